@@ -1,0 +1,36 @@
+# Two commands do all set-up: `make demo` renders scenes/demo to renders/demo (frames + mp4),
+# `make test` runs the test suite. Both create .venv on first use and reinstall when pyproject.toml changes.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test bench lint golden-update system-check clean
+
+$(STAMP): pyproject.toml
+	@$(PYTHON) -m venv --help >/dev/null 2>&1 || { echo "error: '$(PYTHON) -m venv' is missing; install it: sudo apt-get install python3-venv"; exit 1; }
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	@touch $(STAMP)
+
+system-check:
+	@sh .ci/check-system
+
+demo: $(STAMP) system-check
+	$(BIN)/flythrough render scenes/demo/demo.toml --video
+
+test: $(STAMP) system-check
+	$(BIN)/python -m pytest
+
+bench: $(STAMP) system-check
+	$(BIN)/python -m pytest tests/benchmarks -s -p no:cacheprovider
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+golden-update: $(STAMP) system-check
+	$(BIN)/python -m pytest tests/test_golden_images.py --update-golden
+
+clean:
+	rm -rf $(VENV) build *.egg-info
