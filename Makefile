@@ -24,7 +24,7 @@ test: $(STAMP) system-check
 	$(BIN)/python -m pytest
 
 bench: $(STAMP) system-check
-	$(BIN)/python -m pytest tests/benchmarks -s -p no:cacheprovider
+	$(BIN)/python -m pytest tests/benchmarks -s -o python_files="bench_*.py"
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
