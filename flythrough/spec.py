@@ -1,0 +1,518 @@
+"""The shot file: TOML -> one validated, frozen, typed :class:`Shot`, every problem reported at once.
+
+One TOML file describes one shot. Paths in it are relative to the file. :func:`load_spec` reports every
+problem in the file in a single :class:`~flythrough.errors.SpecError`, each naming its field path
+(``path.position.keys[3]``) and what was expected; unknown fields get a "did you mean".
+
+Fields (the defaults apply when a field is left out)::
+
+    [scene]                     what is filmed; give mesh or builtin
+    mesh        str             mesh or scene file (.ply .obj .glb .gltf .stl .off), relative to the spec
+    builtin     str             name of a built-in procedural scene instead of a mesh (e.g. "gallery")
+    background  [r, g, b]       clear colour, floats in [0, 1]                        default [0.18, 0.2, 0.24]
+    ambient     float           ambient light level in [0, 1]                               default 0.3
+    lights      bool            add the default light rig when the scene brings none        default true
+    up          [x, y, z]       world up; Z-up scenes set [0, 0, 1]                     default [0, 1, 0]
+
+    [output]                    the frames
+    width       int             pixels                                                      default 1280
+    height      int             pixels                                                      default 720
+    fps         float           frames per second                                           default 30
+    duration    float           seconds; or frames (not both). Default: the last position key time
+    frames      int             frame count N; duration is then N / fps
+    dir         str             output folder, relative to the spec            default "renders/<spec stem>"
+    pattern     str             frame file name, str.format with index     default "frame_{index:06d}.png"
+
+    [camera]
+    fov         float           vertical field of view in degrees (0, 180), unless [path.fov] default 50
+    near, far   float           clip planes; left out: automatic from the scene bounds
+
+    [path]                      the camera's motion
+    closed      bool            a loop: the path returns to its first key                   default false
+    timing      str | [[t, d]]  "constant" (even speed), an easing name ("ease-in-out", ...),
+                                "cubic-bezier(x1, y1, x2, y2)", or distance-time keys [[t, d], ...] with
+                                t and d normalised to [0, 1]                           default "constant"
+    sync        str             "keys": every channel passes its key i when the position passes key i;
+                                "independent": each channel runs over the whole shot on its own timing
+                                                                                           default "keys"
+    look        str             "ahead": look along the path (the default when neither look_at nor
+                                target is given)
+    look_ahead  float           with look = "ahead": look at the path point this distance ahead,
+                                0 looks along the tangent                                   default 0
+    target      [x, y, z]       a fixed point to look at (instead of look_at keys)
+
+    [path.position]             required. Every channel table has these fields:
+    kind        str             curve family: linear, polynomial, piecewise-cubic, bezier, bspline,
+                                natural, catmull-rom, kochanek-bartels, least-squares default "catmull-rom"
+    keys        list            position, look_at, up: [[x, y, z], ...]; roll, fov: [a, b, ...]
+    times       [float]         seconds at which each key is passed, increasing from 0 (closed paths
+                                give one more: the return to key 0); position only, unless sync is
+                                "independent"
+    timing      as [path]       this channel's own timing; only with sync = "independent"
+    <option>    ...             the family's options, e.g. alpha (catmull-rom), tension, bias,
+                                continuity (kochanek-bartels), degree (least-squares), ends (bspline)
+
+    [path.look_at]              points the camera looks at (the lecture's p + z)
+    [path.up]                   up points: the camera's up is the direction from the position to them
+                                (the lecture's p + y); default: the world up of [scene]
+    [path.roll]                 roll in degrees about the view direction, positive banks right
+    [path.fov]                  vertical field of view keys in degrees
+
+With ``sync = "keys"`` a channel gives one key per position key, or a single key (held constant).
+Field names follow the issue's proposal; ``look``/``look_ahead``/``target`` sit in ``[path]`` because
+they choose between channels rather than configure one.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from difflib import get_close_matches
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import tomllib
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+
+from flythrough.curves import FAMILIES, family_options, make_curve
+from flythrough.errors import CurveError, SpecError, TimingError
+from flythrough.timing import MotionCurve, motion_curve
+
+#: Marks where one message carries several problems, or a field path below the validator's own.
+_SEPARATOR = "\x1e"
+_AT = "\x1f"
+#: Names of the frame pattern that renders cannot share (index 0 and 1 must differ).
+_DEFAULT_PATTERN = "frame_{index:06d}.png"
+
+
+def _at(field: str, message: str) -> str:
+    """A problem found by a model validator, ``field`` relative to the model (``keys[3]``)."""
+    return f"{_AT}{field}{_AT}{message}"
+
+
+def _problems(problems: list[str]) -> None:
+    """Raise all problems of one validator at once (pydantic takes one error per validator)."""
+    if problems:
+        raise ValueError(_SEPARATOR.join(problems))
+
+
+def _vector(size: int, what: str):
+    def check(value: object) -> tuple[float, ...]:
+        ok = isinstance(value, list | tuple) and len(value) == size
+        ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+        if not ok or not all(math.isfinite(v) for v in value):
+            raise ValueError(f"expected {size} finite numbers {what}, got {value!r}")
+        return tuple(float(v) for v in value)
+
+    return BeforeValidator(check)
+
+
+Vec3 = Annotated[tuple[float, float, float], _vector(3, "[x, y, z]")]
+Colour = Annotated[tuple[float, float, float], _vector(3, "[r, g, b]")]
+Pair = Annotated[tuple[float, float], _vector(2, "[t, d]")]
+Number = Annotated[float, Field(allow_inf_nan=False)]
+#: A motion curve: a name or ``cubic-bezier(...)``, or distance-time keys.
+Timing = str | list[Pair]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(strict=True, extra="forbid", frozen=True)
+
+
+def timing_curve(timing: Timing) -> MotionCurve:
+    """The motion curve a spec's ``timing`` names: ``"constant"`` is linear time, a list is distance-time keys."""
+    if isinstance(timing, list):
+        return motion_curve("keys", points=timing)
+    return motion_curve("linear" if timing.strip().lower() == "constant" else timing)
+
+
+def _check_timing(value: Timing | None) -> Timing | None:
+    if value is not None:
+        try:
+            timing_curve(value)
+        except TimingError as error:
+            raise ValueError(str(error).replace("expected one of ", "expected 'constant' or one of ")) from None
+    return value
+
+
+def _resolve(value: str, info: ValidationInfo) -> Path:
+    base = (info.context or {}).get("base")
+    path = Path(value).expanduser()
+    return (Path(base) / path).resolve() if base is not None else path.resolve()
+
+
+class Scene(_Model):
+    """What is filmed: a mesh file or a built-in scene, its background, lights and up axis."""
+
+    mesh: Path | None = None
+    builtin: str | None = None
+    background: Colour = (0.18, 0.2, 0.24)
+    ambient: Number = Field(0.3, ge=0.0, le=1.0)
+    lights: bool = True
+    up: Vec3 = (0.0, 1.0, 0.0)
+
+    @field_validator("mesh", mode="before")
+    @classmethod
+    def _mesh_file(cls, value: object, info: ValidationInfo) -> object:
+        if isinstance(value, Path):
+            value = str(value)
+        if not isinstance(value, str):
+            raise ValueError(f"expected a file path (a string), got {value!r}")
+        path = _resolve(value, info)
+        if not path.is_file():
+            raise ValueError(f"mesh file not found: {path} (relative paths start at the spec's folder)")
+        return path
+
+    @field_validator("background")
+    @classmethod
+    def _unit_colour(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
+        if not all(0.0 <= c <= 1.0 for c in value):
+            raise ValueError(f"expected colour components in [0, 1], got {list(value)}")
+        return value
+
+    @field_validator("up")
+    @classmethod
+    def _unit_up(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
+        norm = math.sqrt(sum(c * c for c in value))
+        if norm == 0.0:
+            raise ValueError("expected a non-zero up vector, got [0, 0, 0]")
+        return tuple(c / norm for c in value)
+
+    @model_validator(mode="after")
+    def _one_source(self) -> Scene:
+        if (self.mesh is None) == (self.builtin is None):
+            raise ValueError("give exactly one of mesh (a file) or builtin (a procedural scene)")
+        return self
+
+
+class Output(_Model):
+    """The frames: size, rate, count and where they go. After loading, frames and duration are both set."""
+
+    width: int = Field(1280, ge=1, le=16384)
+    height: int = Field(720, ge=1, le=16384)
+    fps: Number = Field(30.0, gt=0.0, le=1000.0)
+    duration: Number | None = Field(None, gt=0.0)
+    frames: int | None = Field(None, ge=1)
+    dir: Path | None = None
+    pattern: str = _DEFAULT_PATTERN
+
+    @field_validator("dir", mode="before")
+    @classmethod
+    def _output_dir(cls, value: object, info: ValidationInfo) -> object:
+        if isinstance(value, Path):
+            value = str(value)
+        if not isinstance(value, str):
+            raise ValueError(f"expected a folder path (a string), got {value!r}")
+        return _resolve(value, info)
+
+    @field_validator("pattern")
+    @classmethod
+    def _frame_pattern(cls, value: str) -> str:
+        try:
+            first, second = value.format(index=0), value.format(index=1)
+        except (KeyError, IndexError, ValueError) as error:
+            raise ValueError(f"expected a str.format pattern using only {{index}}, got {value!r} ({error})") from None
+        if first == second:
+            raise ValueError(f"expected a pattern that uses {{index}} (like {_DEFAULT_PATTERN!r}), got {value!r}")
+        if "/" in first or "\\" in first:
+            raise ValueError(f"expected a file name without folders (set output.dir for those), got {value!r}")
+        return value
+
+    @model_validator(mode="after")
+    def _duration_or_frames(self) -> Output:
+        if self.duration is not None and self.frames is not None:
+            raise ValueError("give duration (seconds) or frames (a count), not both")
+        return self
+
+
+class Camera(_Model):
+    """Lens defaults: vertical field of view and clip planes (None: automatic from the scene bounds)."""
+
+    fov: Number = Field(50.0, gt=0.0, lt=180.0)
+    near: Number | None = Field(None, gt=0.0)
+    far: Number | None = Field(None, gt=0.0)
+
+    @model_validator(mode="after")
+    def _near_before_far(self) -> Camera:
+        if self.near is not None and self.far is not None and self.far <= self.near:
+            raise ValueError(f"expected far > near, got near = {self.near}, far = {self.far}")
+        return self
+
+
+class _Channel(_Model):
+    """One keyed channel: its keys, curve family and family options, optional key times and timing."""
+
+    model_config = ConfigDict(strict=True, extra="allow", frozen=True)
+
+    kind: str = "catmull-rom"
+    times: list[Number] | None = None
+    timing: Timing | None = None
+
+    @property
+    def options(self) -> dict[str, Any]:
+        """The family options given (every field that is not one of the channel's own)."""
+        return dict(self.model_extra or {})
+
+    @field_validator("kind")
+    @classmethod
+    def _known_kind(cls, value: str) -> str:
+        if value not in FAMILIES:
+            hint = get_close_matches(value, FAMILIES, n=1)
+            suggestion = f" (did you mean {hint[0]!r}?)" if hint else ""
+            raise ValueError(f"unknown curve kind {value!r}{suggestion}; expected one of: {', '.join(FAMILIES)}")
+        return value
+
+    _timing = field_validator("timing")(classmethod(lambda cls, value: _check_timing(value)))
+
+    @field_validator("times")
+    @classmethod
+    def _increasing(cls, value: list[float] | None) -> list[float] | None:
+        if value is not None:
+            if value[:1] != [0.0]:
+                raise ValueError(f"expected key times in seconds starting at 0, got {value}")
+            bad = [i for i in range(1, len(value)) if value[i] <= value[i - 1]]
+            if bad:
+                i = bad[0]
+                raise ValueError(
+                    f"expected strictly increasing key times; times[{i}] = {value[i]} follows {value[i - 1]}"
+                )
+        return value
+
+
+class PointChannel(_Channel):
+    """A channel of 3-D points: position, look-at or up points."""
+
+    keys: list[Vec3] = Field(min_length=1)
+
+
+class ScalarChannel(_Channel):
+    """A channel of numbers: roll or fov, in degrees."""
+
+    keys: list[Number] = Field(min_length=1)
+
+
+class CameraPath(_Model):
+    """The motion: the position channel, what the camera looks at, its up, roll and fov, and the timing."""
+
+    closed: bool = False
+    timing: Timing = "constant"
+    sync: Literal["keys", "independent"] = "keys"
+    look: Literal["ahead"] | None = None
+    look_ahead: Number = Field(0.0, ge=0.0)
+    target: Vec3 | None = None
+    position: PointChannel
+    look_at: PointChannel | None = None
+    up: PointChannel | None = None
+    roll: ScalarChannel | None = None
+    fov: ScalarChannel | None = None
+
+    @field_validator("timing")
+    @classmethod
+    def _timing(cls, value: Timing) -> Timing:
+        return _check_timing(value)
+
+    @property
+    def channels(self) -> dict[str, _Channel]:
+        """The channels given, by name."""
+        names = ("position", "look_at", "up", "roll", "fov")
+        return {name: getattr(self, name) for name in names if getattr(self, name) is not None}
+
+    @property
+    def view(self) -> Literal["look_at", "target", "ahead"]:
+        """How the view direction is given."""
+        return "look_at" if self.look_at is not None else "target" if self.target is not None else "ahead"
+
+    @model_validator(mode="after")
+    def _consistent(self) -> CameraPath:
+        problems = []
+        views = [name for name, given in (("look_at", self.look_at), ("target", self.target)) if given is not None]
+        if self.look is not None:
+            views.append("look")
+        if len(views) > 1:
+            problems.append(_at(views[1], f"give one view: look_at keys, target or look = 'ahead', not {views}"))
+        if self.look_ahead and self.view != "ahead":
+            problems.append(_at("look_ahead", "only applies with look = 'ahead'"))
+        n = len(self.position.keys)
+        for name, channel in self.channels.items():
+            found = _channel_problems(channel, name=name, closed=self.closed, sync=self.sync, position_keys=n)
+            for problem in found:
+                field, message = problem[1:].split(_AT, 1)
+                problems.append(_at(f"{name}.{field}", message))
+        _problems(problems)
+        return self
+
+
+def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, position_keys: int) -> list[str]:
+    """Problems of one channel that need the path: its curve, key counts, times and timing per sync."""
+    problems = []
+    keys = channel.keys
+    if sync == "keys" and name != "position":
+        if len(keys) not in (1, position_keys):
+            problems.append(_at("keys", f"expected 1 key (held) or {position_keys} (one per position key) "
+                                        f"with sync = 'keys', got {len(keys)}"))
+        for field, leader in (("times", "path.position.times"), ("timing", "path.timing")):
+            if getattr(channel, field) is not None:
+                problems.append(_at(field, f"only with sync = 'independent'; with sync = 'keys' the channel "
+                                           f"follows {leader}"))
+    if name == "position":
+        for i in range(len(keys) - 1 + closed):
+            j = (i + 1) % len(keys)
+            if keys[i] == keys[j] and len(keys) > 1:
+                problems.append(_at(f"keys[{j}]", f"keys[{i}] and keys[{j}] are equal ({list(keys[i])}): "
+                                                  "consecutive position keys must differ (the camera cannot "
+                                                  "rest on a path; use times to slow it down)"))
+    if channel.times is not None:
+        expected = len(keys) + (1 if closed else 0)
+        if len(channel.times) != expected:
+            extra = " (a closed path also gives the time of its return to key 0)" if closed else ""
+            problems.append(_at("times", f"expected {expected} times, one per key{extra}, got {len(channel.times)}"))
+    known = family_options(channel.kind)
+    for option in channel.options:
+        hint = get_close_matches(option, [*known, *type(channel).model_fields], n=1)
+        suggestion = f"did you mean {hint[0]!r}? " if hint else ""
+        listed = ", ".join(known) or "none"
+        problems.append(
+            _at(option, f"unknown field or {channel.kind} option ({suggestion}{channel.kind} options: {listed})")
+        )
+    if (len(keys) > 1 or name == "position") and not problems:
+        try:
+            make_curve(list(keys), channel.kind, closed=closed, **channel.options)
+        except (CurveError, TypeError) as error:
+            problems.append(_at("kind" if "kind" in str(error) else "keys", str(error)))
+    return problems
+
+
+class Shot(_Model):
+    """One validated shot. ``source`` is the spec file; every path in it is absolute."""
+
+    source: Path | None = None
+    scene: Scene
+    output: Output = Output()
+    camera: Camera = Camera()
+    path: CameraPath
+
+    @field_validator("source", mode="before")
+    @classmethod
+    def _absolute(cls, value: object) -> object:
+        return Path(value).resolve() if isinstance(value, str | Path) else value
+
+    @model_validator(mode="after")
+    def _complete(self) -> Shot:
+        """Fill in the output folder, duration and frame count (spec, key times or frames)."""
+        output, times = self.output, self.path.position.times
+        problems = []
+        end = times[-1] if times else None
+        if output.frames is not None:
+            duration = output.frames / output.fps
+        elif output.duration is not None:
+            duration = output.duration
+        elif end is not None:
+            duration = end
+        else:
+            duration = 0.0
+            problems.append(_at("output.duration", "give output.duration (seconds), output.frames or "
+                                                   "path.position.times"))
+        if end is not None and duration and not math.isclose(end, duration, rel_tol=1e-9):
+            problems.append(_at("path.position.times", f"expected the last key time to be the duration "
+                                                       f"{duration:g} s, got {end:g}"))
+        frames = output.frames or round(duration * output.fps)
+        if duration and frames < 1:
+            problems.append(_at("output.duration", f"{duration:g} s at {output.fps:g} fps gives no frame"))
+        _problems(problems)
+        folder = output.dir
+        if folder is None:
+            stem = self.source.stem if self.source else "shot"
+            folder = (self.source.parent if self.source else Path.cwd()) / "renders" / stem
+        complete = output.model_copy(update={"frames": frames, "duration": duration, "dir": folder})
+        return self.model_copy(update={"output": complete})
+
+
+def load_spec(path: str | Path) -> Shot:
+    """Read and validate a spec file; raises :class:`SpecError` listing every problem found."""
+    path = Path(path).resolve()
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SpecError(path, ["file not found"]) from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise SpecError(path, [f"cannot read the file: {error}"]) from None
+    except tomllib.TOMLDecodeError as error:
+        raise SpecError(path, [f"not valid TOML: {error}"]) from None
+    return parse_spec(data, source=path)
+
+
+def parse_spec(data: dict[str, Any], *, source: Path) -> Shot:
+    """Validate spec data (as TOML gives it); relative paths start at ``source``'s folder."""
+    if "source" in data:
+        raise SpecError(source, ["source: unknown field (the spec's own path is implied)"])
+    try:
+        return Shot.model_validate({**data, "source": source}, context={"base": Path(source).resolve().parent})
+    except ValidationError as error:
+        raise SpecError(source, _messages(error)) from None
+
+
+def _messages(error: ValidationError) -> list[str]:
+    """One message per problem: ``field.path[3]: what was expected``, unknown fields with a suggestion."""
+    problems = []
+    for item in error.errors(include_url=False):
+        loc = [part for part in item["loc"] if not _is_union_tag(part)]
+        if item["type"] == "extra_forbidden":
+            known = _fields_at(loc[:-1])
+            hint = get_close_matches(str(loc[-1]), known, n=1)
+            suggestion = f"did you mean {hint[0]!r}? " if hint else ""
+            problems.append(f"{_dotted(loc)}: unknown field ({suggestion}expected one of: {', '.join(known)})")
+            continue
+        message = item["msg"].removeprefix("Value error, ")
+        message = re.sub(r"^Input should be (?=greater|less)", "expected a number ", message)
+        message = message.replace("Input should be ", "expected ")
+        for part in message.split(_SEPARATOR):
+            where = loc
+            if part.startswith(_AT):
+                relative, part = part[1:].split(_AT, 1)
+                where = [*loc, *_split_path(relative)]
+            if item["type"] not in ("value_error", "missing") and "input" in item:
+                part = f"{part}, got {item['input']!r}"
+            problems.append(f"{_dotted(where)}: {part}" if where else part)
+    return problems
+
+
+def _is_union_tag(part: object) -> bool:
+    """pydantic adds the member type (``str``, ``list[...]``) to the path of a union's errors."""
+    return isinstance(part, str) and (part in ("str", "float", "int") or "[" in part or "function-" in part)
+
+
+def _split_path(relative: str) -> list[str | int]:
+    return [int(p) if p.isdigit() else p for p in re.findall(r"[^.\[\]]+", relative)]
+
+
+def _dotted(loc: list[str | int]) -> str:
+    text = ""
+    for part in loc:
+        text += f"[{part}]" if isinstance(part, int) else f".{part}" if text else str(part)
+    return text
+
+
+def _fields_at(loc: list[str | int]) -> list[str]:
+    """Field names of the model at a field path (for "did you mean")."""
+    model: type[BaseModel] = Shot
+    for part in loc:
+        field = model.model_fields.get(str(part))
+        members = getattr(field.annotation, "__args__", (field.annotation,)) if field else ()
+        nested = [t for t in members if _is_model(t)]
+        if not nested:
+            break
+        model = nested[0]
+    return [name for name in model.model_fields if name != "source"]
+
+
+def _is_model(value: object) -> bool:
+    return isinstance(value, type) and issubclass(value, BaseModel)
