@@ -1,0 +1,318 @@
+"""The camera rig: a shot's channels -> one orthonormal camera-to-world pose per frame.
+
+As the lecture reduces orientation to position paths, every channel is a curve of its own, reparameterised by
+its own arc length: the position p, the look-at point (p + z), up points (p + y), roll and fov. With
+``sync = "keys"`` all channels pass their key i when the position passes key i and in between move in step with
+it; with ``sync = "independent"`` each runs over the whole shot on its own motion curve.
+
+Orientation keeps the camera level (right ⟂ world up). Where the view runs through the up axis (looking
+straight down) "level" is undefined and flips; there the previous frame's up is parallel-transported instead,
+and once past, the camera rolls back to level over :data:`RECOVER_SECONDS`, so no shot ends upside down.
+Poses are OpenGL camera-to-world: columns right, up, back (the camera looks along -Z), origin the position.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from flythrough.curves import Curve, make_curve
+from flythrough.errors import CameraError
+from flythrough.spec import CameraPath, Scene, Shot, parse_spec, timing_curve
+from flythrough.timing import MotionCurve, motion_curve
+from flythrough.timing.arclength import ArcLength
+
+#: Closer than this to the up axis (degrees) the view is singular: the up is transported, not levelled.
+POLE_DEGREES = 10.0
+#: Seconds over which the camera rolls back to level after passing the up axis.
+RECOVER_SECONDS = 1.5
+#: Relative distance (to the scene's size) below which a look-at point counts as on the camera.
+COINCIDENT = 1e-9
+
+
+@dataclass(frozen=True)
+class Poses:
+    """Every frame's pose. camera_to_world (N, 4, 4), fov (N,) vertical degrees, time (N,) seconds,
+    position (N, 3), look_at (N, 3) (the point looked at; with look = "ahead" one unit along the view)."""
+
+    camera_to_world: np.ndarray
+    fov: np.ndarray
+    time: np.ndarray
+    position: np.ndarray
+    look_at: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+
+def frame_times(shot: Shot) -> np.ndarray:
+    """Seconds of every frame, (N,), evenly spaced from 0: an open path's last frame shows its end (at the
+    duration), a loop's last frame stops one step short of the start it returns to."""
+    n = shot.output.frames
+    steps = n if shot.path.closed or n == 1 else n - 1
+    return np.arange(n, dtype=np.float64) * (shot.output.duration / steps)
+
+
+def shot_poses(shot: Shot) -> Poses:
+    """The pose of every frame of the shot."""
+    return poses_at(shot, frame_times(shot))
+
+
+def poses_at(shot: Shot, time: np.ndarray) -> Poses:
+    """Poses at the given seconds, (N,) increasing in [0, duration]; the up is transported along this sequence."""
+    time = np.atleast_1d(np.asarray(time, dtype=np.float64))
+    rig = _Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
+    position = rig.evaluate("position", time)
+    scale = max(float(np.ptp(np.asarray(shot.path.position.keys), axis=0).max()), 1.0)
+    path = shot.path
+    if path.view == "look_at":
+        look_at = rig.evaluate("look_at", time)
+        forward = _unit(look_at - position, scale, lambda i: rig.blame(time[i], ("position", "look_at"), "look-at"))
+    elif path.view == "target":
+        look_at = np.broadcast_to(np.asarray(path.target), position.shape).copy()
+        forward = _unit(look_at - position, scale, lambda i: rig.blame(time[i], ("position",), "target"))
+    else:
+        forward = rig.ahead(time, path.look_ahead, scale) - position
+        forward = _unit(forward, scale, lambda i: rig.blame(time[i], ("position",), "path tangent"))
+        look_at = position + forward
+    if "up" in path.channels:
+        up = _unit(rig.evaluate("up", time) - position, scale, lambda i: rig.blame(time[i], ("position", "up"), "up"))
+    else:
+        up = np.broadcast_to(np.asarray(rig.world_up), position.shape)
+    roll = rig.evaluate("roll", time)[:, 0] if "roll" in path.channels else np.zeros(len(time))
+    fov = rig.evaluate("fov", time)[:, 0] if "fov" in path.channels else np.full(len(time), shot.camera.fov)
+    if not ((fov > 0) & (fov < 180)).all():
+        i = int(np.flatnonzero((fov <= 0) | (fov >= 180))[0])
+        raise CameraError(f"at {time[i]:.3f} s the fov curve gives {fov[i]:.3f} degrees; expected (0, 180): "
+                          f"{rig.keys_at('fov', time[i])} (an overshooting family? try kind = 'linear')")
+    matrices = np.zeros((len(time), 4, 4))
+    matrices[:, :3, :3] = level_frames(forward, up, time, roll=np.radians(roll))
+    matrices[:, :3, 3] = position
+    matrices[:, 3, 3] = 1.0
+    return Poses(camera_to_world=matrices, fov=fov, time=time, position=position, look_at=look_at)
+
+
+def level_frames(
+    forward: np.ndarray,
+    up: np.ndarray,
+    time: np.ndarray,
+    *,
+    roll: np.ndarray | None = None,
+    pole_degrees: float = POLE_DEGREES,
+    recover: float = RECOVER_SECONDS,
+) -> np.ndarray:
+    """Rotations (N, 3, 3), columns right, up, back, looking along ``forward`` and kept level with ``up``.
+
+    forward, up : (N, 3) float, unit view directions and world (or per-frame) up vectors
+    time : (N,) float, seconds, increasing (it times the roll back to level after a pole)
+    roll : (N,) float, radians about the view, positive banks right
+
+    Within ``pole_degrees`` of the up axis the frame is parallel-transported from the frame before (the
+    rotation-minimising frame, as an angle ``phi`` accumulated against a per-frame reference), and afterwards
+    eased back to level over ``recover`` seconds by the shorter way round.
+    """
+    n = len(forward)
+    reference = _reference(forward, up)
+    # Transport: the angle of the rotation-minimising frame relative to the reference, summed frame by frame.
+    carried = _rotate_minimal(forward[:-1], forward[1:], reference[:-1])
+    phi = np.concatenate([[0.0], np.cumsum(_angle_about(forward[1:], reference[1:], carried))])
+    level = np.cross(forward, up)
+    sine = np.linalg.norm(level, axis=1)
+    good = sine >= math.sin(math.radians(pole_degrees))
+    level /= np.where(sine > 0, sine, 1.0)[:, None]
+    theta = _angle_about(forward, reference, level) - phi  # the level frame, relative to the transported one
+    psi = np.where(good, theta, 0.0)
+    for start, stop in _runs(~good):
+        hold = psi[start - 1] if start > 0 else (theta[stop] if stop < n else 0.0)
+        psi[start:stop] = hold
+        if start > 0 and stop < n:
+            offset = (hold - theta[stop] + np.pi) % (2 * np.pi) - np.pi
+            span = min(recover, time[-1] - time[stop])
+            after = np.arange(stop, n)
+            fraction = np.clip((time[after] - time[stop]) / span, 0.0, 1.0) if span > 0 else np.ones(len(after))
+            psi[after] = theta[after] + offset * (1.0 - fraction**2 * (3.0 - 2.0 * fraction))
+    angle = phi + psi + (0.0 if roll is None else roll)
+    right = np.cos(angle)[:, None] * reference + np.sin(angle)[:, None] * np.cross(forward, reference)
+    camera_up = np.cross(right, forward)
+    return np.stack([right, camera_up, -forward], axis=2)
+
+
+def _reference(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """A unit vector ⟂ each forward (N, 3), level where possible, else made from the least-aligned axis."""
+    axis = np.eye(3)[np.argmin(np.abs(forward), axis=1)]
+    across = np.cross(forward, up)
+    usable = np.linalg.norm(across, axis=1) > 0.1
+    across = np.where(usable[:, None], across, np.cross(forward, axis))
+    return across / np.linalg.norm(across, axis=1)[:, None]
+
+
+def _rotate_minimal(a: np.ndarray, b: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """v (N, 3) rotated by the smallest rotation taking unit a to unit b (Rodrigues; a = -b leaves v)."""
+    k = np.cross(a, b)
+    c = np.einsum("ij,ij->i", a, b)
+    scale = np.where(c > -1.0 + 1e-12, 1.0 / np.maximum(1.0 + c, 1e-12), 0.0)
+    rotated = v * c[:, None] + np.cross(k, v) + k * (np.einsum("ij,ij->i", k, v) * scale)[:, None]
+    return np.where((c > -1.0 + 1e-12)[:, None], rotated, v)
+
+
+def _angle_about(axis: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Signed angle (N,) about the unit axis from a to b, both ⟂ axis."""
+    return np.arctan2(np.einsum("ij,ij->i", axis, np.cross(a, b)), np.einsum("ij,ij->i", a, b))
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) of each run of True."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist(), strict=True))
+
+
+def _unit(vectors: np.ndarray, scale: float, blame) -> np.ndarray:
+    """Rows normalised; a zero row is a CameraError with the message ``blame(index)`` gives."""
+    norm = np.linalg.norm(vectors, axis=1)
+    bad = norm <= COINCIDENT * scale
+    if bad.any():
+        raise CameraError(blame(int(np.flatnonzero(bad)[0])))
+    return vectors / norm[:, None]
+
+
+class _Rig:
+    """The channels of a path as curves with their arc lengths and their time -> parameter maps."""
+
+    def __init__(self, path: CameraPath, *, duration: float, world_up: tuple[float, float, float] = (0, 1, 0)):
+        self.path = path
+        self.duration = duration
+        self.world_up = world_up
+        self.curves: dict[str, Curve] = {}
+        self.lengths: dict[str, ArcLength] = {}
+        for name, channel in path.channels.items():
+            if len(channel.keys) > 1 or name == "position":
+                curve = make_curve(np.asarray(channel.keys, dtype=np.float64), channel.kind, closed=path.closed,
+                                   **channel.options)
+                self.curves[name] = curve
+                self.lengths[name] = ArcLength(curve)
+
+    def motion(self, name: str) -> MotionCurve:
+        """The motion curve of a channel running on its own (position, or any with sync = "independent")."""
+        channel = self.path.channels[name]
+        own = name == "position" or self.path.sync == "independent"
+        timing = channel.timing if own and channel.timing is not None else self.path.timing
+        times = channel.times if own else None
+        if times is None:
+            return timing_curve(timing or "constant")
+        table = self.lengths[name]
+        distances = table.key_lengths / table.length
+        return motion_curve("keys", points=np.stack([np.asarray(times) / times[-1], distances], axis=1))
+
+    def parameters(self, name: str, time: np.ndarray) -> np.ndarray:
+        """Curve parameters u (N,) of a channel at the given seconds."""
+        t = np.clip(time / self.duration, 0.0, 1.0)
+        table = self.lengths[name]
+        if name == "position" or self.path.sync == "independent":
+            if table.length == 0.0:
+                return t
+            return table.u(self.motion(name)(t) * table.length)
+        # In step with the position: the same fraction of the same key-to-key segment.
+        lead = self.lengths["position"]
+        lead_keys = lead.key_lengths
+        s = lead.s(self.parameters("position", time))
+        k = np.clip(np.searchsorted(lead_keys, s, side="right") - 1, 0, len(lead_keys) - 2)
+        fraction = (s - lead_keys[k]) / (lead_keys[k + 1] - lead_keys[k])
+        own_keys = self.curves[name].key_parameters
+        own_distance = table.key_lengths
+        sigma = own_distance[k] + fraction * (own_distance[k + 1] - own_distance[k])
+        flat = own_distance[k + 1] == own_distance[k]
+        by_length = table.u(sigma)
+        return np.where(flat, own_keys[k] + fraction * (own_keys[k + 1] - own_keys[k]), by_length)
+
+    def evaluate(self, name: str, time: np.ndarray) -> np.ndarray:
+        """Channel values (N, dim) at the given seconds; a one-key channel holds its key."""
+        if name not in self.curves:
+            return np.broadcast_to(np.asarray(self.path.channels[name].keys[0], dtype=np.float64).reshape(1, -1),
+                                   (len(time), np.size(self.path.channels[name].keys[0]))).copy()
+        return self.curves[name](self.parameters(name, time))
+
+    def ahead(self, time: np.ndarray, distance: float, scale: float) -> np.ndarray:
+        """The point looked at with look = "ahead": ``distance`` further along the path, or along the tangent."""
+        curve, table = self.curves["position"], self.lengths["position"]
+        u = self.parameters("position", time)
+        if distance == 0.0:
+            tangent = curve.derivative(u, 1)
+            return curve(u) + tangent / np.maximum(np.linalg.norm(tangent, axis=1), 1e-300)[:, None] * scale
+        s = table.s(u) + distance
+        if self.path.closed:
+            return curve(table.u(s % table.length))
+        past = np.maximum(s - table.length, 0.0)
+        end_tangent = curve.derivative(1.0, 1)
+        end_tangent = end_tangent / np.linalg.norm(end_tangent)
+        return curve(table.u(np.minimum(s, table.length))) + past[:, None] * end_tangent
+
+    def keys_at(self, name: str, time: float) -> str:
+        """Which keys of a channel the given second lies between, for error messages."""
+        if name not in self.curves or self.curves[name].key_parameters is None:
+            return f"path.{name}"
+        u = float(self.parameters(name, np.array([time]))[0])
+        keys = self.curves[name].key_parameters
+        k = int(np.clip(np.searchsorted(keys, u, side="right") - 1, 0, len(keys) - 2))
+        n = len(self.path.channels[name].keys)
+        return f"path.{name}.keys[{k}]..keys[{(k + 1) % n}]"
+
+    def blame(self, time: float, names: tuple[str, ...], what: str) -> str:
+        """The message for a view or up point that falls on the camera."""
+        where = " and ".join(self.keys_at(name, time) for name in names)
+        return f"at {time:.3f} s the {what} point coincides with the camera position (between {where})"
+
+
+def orbit_shot(
+    bounds: np.ndarray,
+    *,
+    source: Path,
+    scene: Scene | Mapping[str, object],
+    keys: int = 8,
+    elevation: float = 20.0,
+    margin: float = 1.15,
+    fov: float = 50.0,
+    duration: float = 6.0,
+    fps: float = 30.0,
+    size: tuple[int, int] = (1280, 720),
+) -> Shot:
+    """The automatic orbit: a closed constant-speed loop of ``keys`` keys around the centre of ``bounds``.
+
+    bounds : (2, 3) float, the scene's axis-aligned box (min, max)
+    source : the (would-be) spec file; the output folder defaults to ``renders/<stem>`` beside it
+    scene : the scene to film (a :class:`Scene` or its fields)
+    elevation : degrees above the horizon; margin : distance factor beyond the bounding sphere filling the view
+    """
+    bounds = np.asarray(bounds, dtype=np.float64)
+    if bounds.shape != (2, 3) or not np.isfinite(bounds).all() or (bounds[1] < bounds[0]).any():
+        raise CameraError(f"bounds must be a finite (2, 3) array [min, max], got {bounds.tolist()}")
+    fields = scene.model_dump(exclude_none=True) if isinstance(scene, Scene) else dict(scene)
+    up = np.asarray(fields.get("up", (0.0, 1.0, 0.0)), dtype=np.float64)
+    up /= np.linalg.norm(up)
+    centre = bounds.mean(axis=0)
+    radius = max(0.5 * float(np.linalg.norm(bounds[1] - bounds[0])), 1e-6)
+    width, height = size
+    half = math.radians(fov) / 2 if width >= height else math.atan(math.tan(math.radians(fov) / 2) * width / height)
+    distance = margin * radius / math.sin(half)
+    e1 = np.cross(up, np.eye(3)[np.argmin(np.abs(up))])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(e1, up)
+    angles = 2 * np.pi * np.arange(keys) / keys
+    lift = math.radians(elevation)
+    ring = -np.cos(angles)[:, None] * e1 + np.sin(angles)[:, None] * e2
+    points = centre + distance * (math.cos(lift) * ring + math.sin(lift) * up)
+    data = {
+        "scene": fields,
+        "output": {"width": width, "height": height, "fps": fps, "duration": duration},
+        "camera": {"fov": fov},
+        "path": {
+            "closed": True,
+            "timing": "constant",
+            "target": centre.tolist(),
+            "position": {"kind": "catmull-rom", "keys": points.tolist()},
+        },
+    }
+    return parse_spec(data, source=Path(source))
