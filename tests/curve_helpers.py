@@ -1,0 +1,45 @@
+"""Measurements on curves shared by the curve tests: jumps of derivatives at the joins."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flythrough.curves import Curve
+
+
+def join_values(curve: Curve, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """The order-th derivative (local t) at the end of each segment and at the start of the next.
+
+    returns : two (J, dim) arrays, J joins (closed curves include the seam), computed from the coefficients.
+    """
+    c = curve.coefficients
+    for _ in range(order):
+        c = c[:, 1:] * np.arange(1, c.shape[1])[None, :, None]
+    ends = c.sum(axis=1)  # t = 1
+    starts = c[:, 0]  # t = 0
+    if curve.closed:
+        return ends, np.roll(starts, -1, axis=0)
+    return ends[:-1], starts[1:]
+
+
+def relative_jump(curve: Curve, order: int) -> float:
+    """Largest jump of the order-th derivative at a join, relative to the derivative's scale."""
+    left, right = join_values(curve, order)
+    if left.size == 0:
+        return 0.0
+    scale = max(np.abs(left).max(), np.abs(right).max(), 1e-300)
+    return float(np.abs(left - right).max() / scale)
+
+
+def tangent_angle(curve: Curve) -> float:
+    """Largest angle (radians) between the tangent directions left and right of a join (G1 defect).
+
+    Joins where a tangent vanishes (a cusp: the direction is undefined) are left out.
+    """
+    left, right = join_values(curve, 1)
+    lengths = np.linalg.norm(left, axis=1) * np.linalg.norm(right, axis=1)
+    defined = lengths > 1e-12 * max(lengths.max(initial=0.0), 1e-300)
+    if not defined.any():
+        return 0.0
+    cos = np.einsum("ij,ij->i", left[defined], right[defined]) / lengths[defined]
+    return float(np.arccos(np.clip(cos, -1.0, 1.0)).max())
