@@ -1,0 +1,233 @@
+"""Headless OpenGL: the platform choice, the pyrender import, and the one offscreen renderer.
+
+PyOpenGL binds its platform (EGL, OSMesa, GLX) when ``OpenGL`` is first imported, read from the environment
+variable ``PYOPENGL_PLATFORM``; pyrender also imports its on-screen viewer eagerly. So the choice happens in
+one place, :func:`load_pyrender`, and every module that needs pyrender gets it from there. EGL (Mesa's
+llvmpipe or a GPU) is the default, OSMesa the fallback when no EGL library is installed.
+
+:class:`Offscreen` wraps pyrender's renderer once: a context manager with an explicit platform, one frame
+type (:class:`Frame`), multisampling that can be switched off (for pixel-exact golden images) and a depth
+read-back only when asked for (pyrender always reads depth, which costs ~10 ms a frame at 1280x720).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+from dataclasses import dataclass
+from types import ModuleType, TracebackType
+
+import numpy as np
+
+from flythrough.errors import RenderError
+
+PLATFORMS = ("egl", "osmesa")
+
+# The shared libraries each platform loads, and the Debian packages that provide them.
+_LIBRARIES = {"egl": ("libEGL.so.1",), "osmesa": ("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so")}
+_PACKAGES = {"egl": "libegl1 libegl-mesa0 libgl1-mesa-dri", "osmesa": "libosmesa6"}
+
+
+def _loadable(platform: str) -> bool:
+    for name in _LIBRARIES[platform]:
+        try:
+            ctypes.CDLL(name)
+        except OSError:
+            continue
+        return True
+    return False
+
+
+def _missing_message(detail: str) -> str:
+    return (
+        f"no headless OpenGL platform ({detail}); install the system packages for EGL: "
+        f"sudo apt-get install {_PACKAGES['egl']} (or for OSMesa: sudo apt-get install {_PACKAGES['osmesa']})"
+    )
+
+
+def select_platform(platform: str | None = None) -> str:
+    """Set ``PYOPENGL_PLATFORM`` once, before OpenGL is imported, and return the platform chosen.
+
+    platform : "egl", "osmesa" or None. None keeps a ``PYOPENGL_PLATFORM`` the user set, else picks EGL when
+    its library loads and OSMesa otherwise. Raises RenderError naming the missing Debian packages.
+    """
+    if platform is not None and platform not in PLATFORMS:
+        raise RenderError(f"OpenGL platform {platform!r} is not supported; expected one of {PLATFORMS}")
+    current = os.environ.get("PYOPENGL_PLATFORM")
+    if "OpenGL" in sys.modules:
+        if current not in PLATFORMS or (platform is not None and platform != current):
+            raise RenderError(
+                f"OpenGL was imported before flythrough chose its platform (PYOPENGL_PLATFORM={current!r});"
+                f" import flythrough.gl.load_pyrender() first"
+            )
+        return current
+    if platform is None:
+        if current:
+            if current not in PLATFORMS:
+                raise RenderError(f"PYOPENGL_PLATFORM={current!r} is not headless; expected one of {PLATFORMS}")
+            platform = current
+        else:
+            platform = next((name for name in PLATFORMS if _loadable(name)), None)
+            if platform is None:
+                raise RenderError(_missing_message("neither libEGL.so.1 nor libOSMesa.so loads"))
+    if not _loadable(platform):
+        raise RenderError(_missing_message(f"{platform} was asked for but {_LIBRARIES[platform][0]} does not load"))
+    os.environ["PYOPENGL_PLATFORM"] = platform
+    return platform
+
+
+def _numpy2_shim() -> None:
+    """pyrender 0.1.45 uses ``np.infty``, removed in numpy 2.0, in ``Mesh.bounds``.
+
+    Scene bounds, centroid and scale (and so directional-light shadow maps, which use them) go through that
+    line; aliasing the old name to ``np.inf`` is the one documented fix until pyrender releases one.
+    """
+    if not hasattr(np, "infty"):
+        np.infty = np.inf  # noqa: NPY201 (restores the removed alias on purpose)
+
+
+def load_pyrender(platform: str | None = None) -> ModuleType:
+    """pyrender, imported once the OpenGL platform is set and numpy is shimmed (see :func:`select_platform`)."""
+    select_platform(platform)
+    _numpy2_shim()
+    import pyrender
+
+    return pyrender
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One rendered image.
+
+    color : (h, w, 3) or (h, w, 4) uint8, rows top to bottom, RGB(A)
+    depth : (h, w) float32 distance along the view axis in scene units, 0 where nothing was hit; or None
+    """
+
+    color: np.ndarray
+    depth: np.ndarray | None
+
+
+def _renderer_class(pyrender: ModuleType) -> type:
+    """pyrender's Renderer with a chosen MSAA sample count and read-back of only the buffers asked for."""
+    from OpenGL import GL
+
+    class _Renderer(pyrender.Renderer):
+        samples = 4
+        read_depth = False
+
+        def _configure_main_framebuffer(self) -> None:
+            dims = (self.viewport_width, self.viewport_height)
+            if self._main_fb is not None and self._main_fb_dims != dims:
+                self._delete_main_framebuffer()
+            if self._main_fb is not None:
+                return
+            self._main_cb, self._main_db = GL.glGenRenderbuffers(2)
+            self._main_cb_ms, self._main_db_ms = GL.glGenRenderbuffers(2)
+            self._main_fb, self._main_fb_ms = GL.glGenFramebuffers(2)
+            for fb, color, depth, samples in (
+                (self._main_fb, self._main_cb, self._main_db, 0),
+                (self._main_fb_ms, self._main_cb_ms, self._main_db_ms, self.samples),
+            ):
+                for buffer, kind in ((color, GL.GL_RGBA), (depth, GL.GL_DEPTH_COMPONENT24)):
+                    GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, buffer)
+                    GL.glRenderbufferStorageMultisample(GL.GL_RENDERBUFFER, samples, kind, *dims)
+                GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, fb)
+                GL.glFramebufferRenderbuffer(
+                    GL.GL_DRAW_FRAMEBUFFER, GL.GL_COLOR_ATTACHMENT0, GL.GL_RENDERBUFFER, color
+                )
+                GL.glFramebufferRenderbuffer(
+                    GL.GL_DRAW_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT, GL.GL_RENDERBUFFER, depth
+                )
+            self._main_fb_dims = dims
+
+        def _read_main_framebuffer(self, scene: object, flags: int) -> tuple[np.ndarray, np.ndarray | None]:
+            width, height = self._main_fb_dims
+            bits = GL.GL_COLOR_BUFFER_BIT | (GL.GL_DEPTH_BUFFER_BIT if self.read_depth else 0)
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb_ms)
+            GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._main_fb)
+            GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, bits, GL.GL_NEAREST)
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
+            GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
+            raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
+            color = np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 4)[::-1]
+            if not self.read_depth:
+                return color, None
+            raw = GL.glReadPixels(0, 0, width, height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
+            z = np.frombuffer(raw, dtype=np.float32).reshape(height, width)[::-1]
+            camera = scene.main_camera_node.camera
+            near, far = np.float32(camera.znear), np.float32(camera.zfar)
+            ndc = np.float32(2.0) * z - np.float32(1.0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                linear = (2.0 * near * far) / (far + near - ndc * (far - near))
+            return color, np.where(z < 1.0, linear, np.float32(0.0)).astype(np.float32)
+
+    return _Renderer
+
+
+class Offscreen:
+    """An offscreen OpenGL context and renderer of a fixed size, reused for every frame of a process.
+
+    width, height : int, pixels
+    msaa : int, multisample count (0 or 1: off, for pixel-exact output; 4 is pyrender's default)
+    platform : "egl", "osmesa" or None (see :func:`select_platform`)
+
+    Use as a context manager; :meth:`render` returns a :class:`Frame`.
+    """
+
+    def __init__(self, width: int, height: int, *, msaa: int = 4, platform: str | None = None) -> None:
+        if width < 1 or height < 1:
+            raise RenderError(f"image size {width}x{height} must be at least 1x1 pixels")
+        if msaa not in (0, 1, 2, 4, 8):
+            raise RenderError(f"msaa={msaa!r} is not supported; expected 0, 1, 2, 4 or 8 samples")
+        self.width, self.height, self.msaa = int(width), int(height), int(msaa)
+        self.platform_name = select_platform(platform)
+        self._pyrender = load_pyrender(self.platform_name)
+        self._platform = None
+        self._renderer = None
+
+    def __enter__(self) -> Offscreen:
+        self._platform = self._make_platform()
+        try:
+            self._platform.init_context()
+            self._platform.make_current()
+        except Exception as error:  # pyrender raises bare exceptions of several types here
+            raise RenderError(_missing_message(f"{self.platform_name} context failed: {error}")) from error
+        self._renderer = _renderer_class(self._pyrender)(self.width, self.height)
+        self._renderer.samples = 0 if self.msaa == 1 else self.msaa
+        return self
+
+    def _make_platform(self) -> object:
+        if self.platform_name == "egl":
+            from pyrender.platforms import egl
+
+            device = egl.get_device_by_index(int(os.environ.get("EGL_DEVICE_ID", "0")))
+            return egl.EGLPlatform(self.width, self.height, device=device)
+        from pyrender.platforms.osmesa import OSMesaPlatform
+
+        return OSMesaPlatform(self.width, self.height)
+
+    def __exit__(
+        self, kind: type[BaseException] | None, value: BaseException | None, trace: TracebackType | None
+    ) -> None:
+        if self._platform is None:
+            return
+        self._platform.make_current()
+        self._renderer.delete()
+        self._platform.delete_context()
+        self._renderer = self._platform = None
+
+    def render(self, scene: object, *, alpha: bool = False, depth: bool = False, flags: int = 0) -> Frame:
+        """Render a pyrender scene (with its main camera set) into a :class:`Frame`.
+
+        alpha : keep the alpha channel (the background is transparent when its alpha is 0)
+        depth : also read back the linear depth
+        flags : extra pyrender ``RenderFlags`` (e.g. shadows, flat shading)
+        """
+        if self._renderer is None:
+            raise RenderError("Offscreen.render called outside its `with` block")
+        pyrender = self._pyrender
+        self._renderer.read_depth = depth
+        bits = flags | pyrender.RenderFlags.OFFSCREEN | pyrender.RenderFlags.RGBA
+        color, depth_image = self._renderer.render(scene, bits)
+        return Frame(color=color if alpha else color[..., :3], depth=depth_image)

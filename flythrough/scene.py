@@ -1,0 +1,337 @@
+"""Scenes: mesh files and built-in procedural scenes -> a pyrender scene with lights, bounds and a digest.
+
+trimesh reads the files (glTF/GLB with node transforms, materials and textures; OBJ with MTL and textures; PLY
+with vertex colours; STL; OFF; ...); pyrender draws them. A scene that brings no lights gets a default rig of
+directional lights fixed in the world (key, fill, back, under) plus a headlight that follows the camera, so any
+mesh is lit from any side. The digest hashes everything in the scene that changes pixels (the file and every
+asset it resolved, or the built-in geometry; background, ambient, lights), for the renderer's resume manifest.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from trimesh.resolvers import FilePathResolver
+
+from flythrough.errors import SceneError
+
+# Directional rig in the frame (right, up, front) of the world up: direction the light comes from, intensity.
+_RIG = (
+    ((0.6, 1.0, 0.8), 2.6),  # key: above, front right
+    ((-1.0, 0.5, 0.4), 1.2),  # fill: left
+    ((0.0, 0.6, -1.0), 1.4),  # back
+    ((0.2, -1.0, 0.3), 0.5),  # under, so undersides are not black
+)
+_HEADLIGHT = 1.2
+# Material for meshes that carry neither colours nor a material: a light matte grey.
+_PLAIN = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
+# The near plane never comes closer than far / _DEPTH_RANGE (24-bit depth: no z-fighting at this ratio).
+_DEPTH_RANGE = 2000.0
+
+
+@dataclass(eq=False)
+class Scene:
+    """A loaded scene ready to render: meshes, lights and one camera node (moved by :meth:`set_camera`).
+
+    pyrender : the pyrender.Scene
+    bounds : (2, 3) float, axis-aligned bounds of the geometry
+    digest : str, hex hash of everything in the scene that changes pixels
+    name : str, the mesh file's stem or the built-in's name
+    """
+
+    pyrender: object
+    bounds: np.ndarray
+    digest: str
+    name: str
+    _camera: object = field(repr=False)
+    _headlight: object | None = field(repr=False)
+
+    def set_camera(self, camera_to_world: np.ndarray, *, fov: float, near: float, far: float, aspect: float) -> None:
+        """Place the camera (pose (4, 4), vertical fov in degrees, clip planes) and the headlight with it."""
+        camera = self._camera.camera
+        camera.yfov, camera.znear, camera.zfar, camera.aspectRatio = np.radians(fov), near, far, aspect
+        self.pyrender.set_pose(self._camera, camera_to_world)
+        if self._headlight is not None:
+            self.pyrender.set_pose(self._headlight, camera_to_world)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Built-in scenes
+
+
+def _piece(
+    mesh: trimesh.Trimesh,
+    at: tuple[float, float, float],
+    rgb: tuple[int, int, int],
+    *,
+    spin: float = 0.0,
+    upright: bool = False,
+    flat: bool = False,
+) -> trimesh.Trimesh:
+    """A primitive in one colour, moved to `at`.
+
+    upright turns trimesh's z axis (of cylinders, cones, capsules, tori) to y; spin (degrees) is about y;
+    flat gives every face its own vertices, so it is shaded with the face's normal.
+    """
+    if upright:
+        mesh.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
+    transform = trimesh.transformations.rotation_matrix(np.radians(spin), [0, 1, 0])
+    transform[:3, 3] = at
+    mesh.apply_transform(transform)
+    if flat:
+        mesh.unmerge_vertices()
+    mesh.visual.vertex_colors = np.array([*rgb, 255], dtype=np.uint8)
+    return mesh
+
+
+def _checker_ground(size: tuple[float, float], *, cell: float, colours: tuple) -> trimesh.Trimesh:
+    """A textured quad on y = 0 centred at the origin: (x, z) extent `size`, checker squares of `cell` units."""
+    from PIL import Image
+
+    sx, sz = size
+    nx, nz = round(sx / cell), round(sz / cell)
+    pixels = 16
+    ix, iz = np.meshgrid(np.arange(nx * pixels) // pixels, np.arange(nz * pixels) // pixels)
+    image = np.asarray(colours, dtype=np.uint8)[(ix + iz) % 2]
+    vertices = np.array([[-sx / 2, 0, -sz / 2], [sx / 2, 0, -sz / 2], [sx / 2, 0, sz / 2], [-sx / 2, 0, sz / 2]])
+    uv = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], dtype=np.float64)
+    faces = np.array([[0, 2, 1], [0, 3, 2]])
+    material = trimesh.visual.material.PBRMaterial(
+        baseColorTexture=Image.fromarray(image), metallicFactor=0.0, roughnessFactor=0.9
+    )
+    visual = trimesh.visual.TextureVisuals(uv=uv, material=material)
+    return trimesh.Trimesh(vertices=vertices, faces=faces, visual=visual, process=False)
+
+
+def _gallery() -> trimesh.Scene:
+    """A little street along x (x in [-10, 10]) between two rows of varied objects, y up, ground at y = 0."""
+    c = trimesh.creation
+    ground = _checker_ground((24.0, 10.0), cell=1.0, colours=((196, 190, 178), (122, 118, 112)))
+    walls = [_piece(c.box((24.0, 1.2, 0.3)), (0, 0.6, side * 4.6), (170, 150, 130), flat=True) for side in (-1, 1)]
+    objects = [
+        _piece(c.box((1.2, 1.2, 1.2)), (-8.5, 0.6, -2.4), (200, 60, 50), spin=20, flat=True),
+        _piece(c.icosphere(subdivisions=3, radius=0.8), (-7.0, 0.8, 2.5), (60, 120, 210)),
+        _piece(c.cylinder(radius=0.5, height=2.4, sections=48), (-5.2, 1.2, -2.6), (230, 180, 40), upright=True),
+        _piece(c.cone(radius=0.8, height=2.0, sections=48), (-3.4, 0.0, 2.3), (80, 170, 90), upright=True),
+        _piece(c.torus(major_radius=0.8, minor_radius=0.25), (-1.5, 1.4, -2.5), (180, 70, 170), spin=35),
+        _piece(c.box((0.8, 3.0, 0.8)), (0.3, 1.5, 2.6), (240, 240, 235), spin=45, flat=True),
+        _piece(c.capsule(height=1.2, radius=0.45), (2.0, 1.05, -2.3), (240, 120, 40), upright=True),
+        _piece(c.icosphere(subdivisions=1, radius=0.9), (3.8, 0.9, 2.4), (40, 180, 190), flat=True),
+        _piece(c.box((2.0, 0.6, 1.0)), (5.6, 0.3, -2.5), (110, 80, 60), spin=-15, flat=True),
+        _piece(c.icosphere(subdivisions=3, radius=0.5), (5.6, 1.1, -2.5), (220, 40, 90)),
+        _piece(c.cylinder(radius=0.9, height=0.5, sections=6), (7.4, 0.25, 2.4), (90, 90, 200), upright=True),
+        _piece(c.cone(radius=0.6, height=1.8, sections=5), (7.4, 0.5, 2.4), (250, 210, 60), upright=True, flat=True),
+        _piece(c.torus(major_radius=1.6, minor_radius=0.2), (10.5, 1.8, 0.0), (210, 170, 60), spin=90),
+    ]
+    return trimesh.Scene([ground, *walls, *objects])
+
+
+def _shapes() -> trimesh.Scene:
+    """Four flat-shaded solid-coloured primitives on a grey plane: pixels that do not depend on smoothing."""
+    c = trimesh.creation
+    return trimesh.Scene(
+        [
+            _piece(c.box((6.0, 0.1, 6.0)), (0, -0.05, 0), (128, 128, 128), flat=True),
+            _piece(c.box((1.0, 1.0, 1.0)), (-1.5, 0.5, 0), (220, 30, 30), flat=True),
+            _piece(c.icosphere(subdivisions=1, radius=0.6), (0, 0.6, -1.2), (30, 200, 40), flat=True),
+            _piece(
+                c.cylinder(radius=0.5, height=1.2, sections=8), (1.5, 0.6, 0), (30, 60, 220), upright=True, flat=True
+            ),
+            _piece(c.cone(radius=0.5, height=1.0, sections=6), (0, 0, 1.4), (240, 220, 20), upright=True, flat=True),
+        ]
+    )
+
+
+_BUILDERS: dict[str, Callable[[], trimesh.Scene]] = {"gallery": _gallery, "shapes": _shapes}
+BUILTIN_SCENES = tuple(_BUILDERS)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Loading
+
+
+class _RecordingResolver(FilePathResolver):
+    """trimesh's file resolver, keeping the bytes of every asset (MTL, textures, .bin) a mesh file pulls in."""
+
+    def __init__(self, source: Path) -> None:
+        super().__init__(str(source))
+        self.assets: dict[str, bytes] = {}
+
+    def get(self, name: str) -> bytes:
+        data = super().get(name)
+        self.assets[name] = data
+        return data
+
+
+def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
+    """The trimesh scene of a mesh file and the hash of the file with every asset it resolved."""
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(f"mesh {str(path)!r}: no such file")
+    suffix = path.suffix.lower().lstrip(".")
+    if suffix not in trimesh.available_formats():
+        raise SceneError(
+            f"mesh {str(path)!r}: format {suffix!r} is not readable; expected one of "
+            f"{', '.join(sorted(trimesh.available_formats()))}"
+        )
+    resolver = _RecordingResolver(path)
+    try:
+        data = path.read_bytes()
+        loaded = trimesh.load(path, force="scene", resolver=resolver)
+    except OSError as error:
+        raise SceneError(f"mesh {str(path)!r}: cannot read it ({error.strerror or error})") from error
+    except Exception as error:  # trimesh's loaders raise anything from KeyError to struct.error
+        raise SceneError(f"mesh {str(path)!r}: not a readable {suffix} file ({error})") from error
+    if not any(isinstance(g, (trimesh.Trimesh, trimesh.PointCloud)) for g in loaded.geometry.values()):
+        raise SceneError(f"mesh {str(path)!r}: holds no triangles or points to render")
+    digest = hashlib.sha256(data)
+    for name in sorted(resolver.assets):
+        digest.update(name.encode() + b"\0" + resolver.assets[name])
+    return loaded, digest.hexdigest()
+
+
+def _trimesh_scene(source: Path | str) -> tuple[trimesh.Scene, str, str]:
+    """(trimesh scene, content hash, name) of a built-in name or a mesh path."""
+    if isinstance(source, str) and source in _BUILDERS:
+        built = _BUILDERS[source]()
+        return built, hashlib.sha256(built.export(file_type="glb")).hexdigest(), source
+    loaded, digest = _read_mesh(Path(source))
+    return loaded, digest, Path(source).stem
+
+
+def scene_bounds(source: Path | str) -> np.ndarray:
+    """(2, 3) axis-aligned bounds of a mesh file or built-in scene (no OpenGL needed)."""
+    return np.asarray(_trimesh_scene(source)[0].bounds, dtype=np.float64)
+
+
+def _decorated(mesh: trimesh.Trimesh) -> bool:
+    """Whether a mesh brings colours or a material of its own (not trimesh's placeholder for bare UVs)."""
+    if not mesh.visual.defined:
+        return False
+    image = getattr(getattr(mesh.visual, "material", None), "image", None)
+    if image is None:
+        return True
+    placeholder = trimesh.visual.material.empty_material().image
+    return image.size != placeholder.size or image.tobytes() != placeholder.tobytes()
+
+
+def _pyrender_mesh(pyrender: object, geometry: object) -> object | None:
+    """A pyrender mesh of one trimesh geometry; None for kinds pyrender cannot draw (paths)."""
+    if isinstance(geometry, trimesh.PointCloud):
+        colours = geometry.colors if len(geometry.colors) else None
+        return pyrender.Mesh.from_points(geometry.vertices, colors=colours)
+    if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0:
+        return None
+    material = None if _decorated(geometry) else pyrender.MetallicRoughnessMaterial(**_PLAIN)
+    return pyrender.Mesh.from_trimesh(geometry, material=material, smooth=geometry.visual.kind != "face")
+
+
+def _rig_poses(up: np.ndarray) -> list[tuple[np.ndarray, float]]:
+    """Light-to-world poses (a directional light shines along its -Z) and intensities of the fixed rig."""
+    up = up / np.linalg.norm(up)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(up[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    right = np.cross(up, helper)
+    right /= np.linalg.norm(right)
+    front = np.cross(right, up)
+    rig = []
+    for (r, u, f), intensity in _RIG:
+        z = r * right + u * up + f * front  # the light's +Z points back towards where it comes from
+        z /= np.linalg.norm(z)
+        x = np.cross(up if abs(z @ up) < 0.99 else front, z)
+        x /= np.linalg.norm(x)
+        pose = np.eye(4)
+        pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+        rig.append((pose, intensity))
+    return rig
+
+
+def _colour(value: object, name: str, size: int) -> np.ndarray:
+    array = np.asarray(value, dtype=np.float64).reshape(-1)
+    if array.shape != (size,) or not np.all((array >= 0) & (array <= 1)):
+        raise SceneError(f"{name}={value!r} must be {size} numbers in [0, 1]")
+    return array
+
+
+def load_scene(
+    mesh: Path | None,
+    builtin: str | None,
+    *,
+    background: tuple[float, float, float] = (0.08, 0.09, 0.11),
+    ambient: float = 0.25,
+    lights: bool = True,
+    up: tuple[float, float, float] = (0.0, 1.0, 0.0),
+) -> Scene:
+    """Load a mesh file or build a built-in scene (exactly one of `mesh`, `builtin`) into a :class:`Scene`.
+
+    background : (3,) floats in [0, 1]; ambient : float in [0, 1], light level everywhere;
+    lights : add the default rig (world-fixed directional lights oriented by `up`, plus a headlight);
+    up : (3,) world up.
+    """
+    from flythrough.gl import load_pyrender
+
+    if (mesh is None) == (builtin is None):
+        raise SceneError(f"give exactly one of mesh={mesh!r} and builtin={builtin!r}")
+    if builtin is not None and builtin not in _BUILDERS:
+        raise SceneError(f"builtin={builtin!r} is not a built-in scene; expected one of {BUILTIN_SCENES}")
+    background = _colour(background, "background", 3)
+    ambient_level = float(_colour([ambient], "ambient", 1)[0])
+    up_vector = np.asarray(up, dtype=np.float64).reshape(-1)
+    if up_vector.shape != (3,) or not np.linalg.norm(up_vector) > 0:
+        raise SceneError(f"up={up!r} must be a non-zero 3-vector")
+    loaded, content, name = _trimesh_scene(builtin if builtin is not None else Path(mesh))
+
+    pyrender = load_pyrender()
+    scene = pyrender.Scene(bg_color=[*background, 1.0], ambient_light=np.full(3, ambient_level))
+    meshes = {key: _pyrender_mesh(pyrender, g) for key, g in loaded.geometry.items()}
+    for node in loaded.graph.nodes_geometry:
+        transform, key = loaded.graph[node]
+        if meshes[key] is not None:
+            scene.add(meshes[key], pose=transform)
+    headlight = None
+    rig = _rig_poses(up_vector) if lights and not scene.light_nodes else []
+    for pose, intensity in rig:
+        scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=intensity), pose=pose)
+    if rig:
+        headlight = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=_HEADLIGHT))
+    camera = scene.add(pyrender.PerspectiveCamera(yfov=np.radians(50.0), znear=0.05, zfar=100.0))
+
+    settings = {
+        "content": content,
+        "background": background.tolist(),
+        "ambient": ambient_level,
+        "rig": [[pose.round(12).tolist(), intensity] for pose, intensity in rig],
+        "headlight": _HEADLIGHT if rig else None,
+        "plain": _PLAIN,
+    }
+    digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
+    bounds = np.asarray(loaded.bounds, dtype=np.float64)
+    return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight)
+
+
+def clip_planes(
+    bounds: np.ndarray, positions: np.ndarray, *, near: float | None = None, far: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Near and far plane distances per camera, from the scene's bounding sphere, so nothing clips.
+
+    bounds : (2, 3) float; positions : (N, 3) float camera positions; near, far : fixed values (None: automatic).
+    Returns near (N,), far (N,): far reaches the sphere's far side, near its near side but never closer than
+    far / 2000 (cameras inside the scene), which keeps 24-bit depth free of z-fighting.
+    """
+    bounds = np.asarray(bounds, dtype=np.float64)
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    centre = bounds.mean(axis=0)
+    radius = max(0.5 * float(np.linalg.norm(bounds[1] - bounds[0])), 1e-9)
+    distance = np.linalg.norm(positions - centre, axis=1)
+    auto_far = 1.02 * (distance + radius)
+    far_planes = np.full(len(positions), float(far)) if far is not None else auto_far
+    auto_near = np.maximum(0.98 * (distance - radius), far_planes / _DEPTH_RANGE)
+    near_planes = np.full(len(positions), float(near)) if near is not None else auto_near
+    if np.any(near_planes <= 0) or np.any(near_planes >= far_planes):
+        raise SceneError(f"near={near!r}, far={far!r}: need 0 < near < far for every frame")
+    return near_planes, far_planes
