@@ -10,12 +10,13 @@ from curve_helpers import relative_jump, tangent_angle
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-from scipy.spatial import ConvexHull, Delaunay
+from scipy.spatial import ConvexHull, Delaunay, QhullError
 
 from flythrough.curves import CLOSABLE, FAMILIES, INTERPOLATING, make_curve
 
 SETTINGS = settings(max_examples=40, deadline=None)
-coordinate = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
+# Multiples of 1/8 in [-10, 10]: exact, and free of subnormal noise that only tests qhull, not the curves.
+coordinate = st.integers(-80, 80).map(lambda i: i / 8)
 
 
 def well_spread(points: np.ndarray) -> bool:
@@ -114,7 +115,7 @@ def test_convex_hull_property_of_bezier_and_bspline_segments(points: np.ndarray)
             samples = curve((k + t) / curve.segments)
             try:
                 ConvexHull(hull_points)
-            except Exception:  # degenerate (collinear) control points: check the bounding box instead
+            except QhullError:  # degenerate (collinear) control points: check the bounding box instead
                 assert (samples >= hull_points.min(axis=0) - 1e-9).all()
                 assert (samples <= hull_points.max(axis=0) + 1e-9).all()
                 continue
