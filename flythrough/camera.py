@@ -57,6 +57,24 @@ def frame_times(shot: Shot) -> np.ndarray:
     return np.arange(n, dtype=np.float64) * (shot.output.duration / steps)
 
 
+@dataclass(frozen=True)
+class MotionSummary:
+    """The position channel's path length (scene units) and the camera's slowest and fastest speed (units/s)."""
+
+    length: float
+    min_speed: float
+    max_speed: float
+
+
+def motion_summary(shot: Shot, *, samples: int = 2001) -> MotionSummary:
+    """Length and speed range of the camera path, the speed exact from the motion curve's slope."""
+    rig = _Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
+    length = rig.lengths["position"].length
+    t = np.linspace(0.0, 1.0, samples)
+    speed = rig.motion("position").derivative(t) * (length / shot.output.duration)
+    return MotionSummary(length=float(length), min_speed=float(speed.min()), max_speed=float(speed.max()))
+
+
 def shot_poses(shot: Shot) -> Poses:
     """The pose of every frame of the shot."""
     return poses_at(shot, frame_times(shot))

@@ -83,7 +83,7 @@ from pydantic import (
     model_validator,
 )
 
-from flythrough.curves import FAMILIES, family_options, make_curve
+from flythrough.curves import FAMILIES, INTERPOLATING, family_options, make_curve
 from flythrough.errors import CurveError, SpecError, TimingError
 from flythrough.timing import MotionCurve, motion_curve
 
@@ -171,6 +171,18 @@ class Scene(_Model):
         if not path.is_file():
             raise ValueError(f"mesh file not found: {path} (relative paths start at the spec's folder)")
         return path
+
+    @field_validator("builtin")
+    @classmethod
+    def _known_builtin(cls, value: str | None) -> str | None:
+        from flythrough.scene import BUILTIN_SCENES  # trimesh: only when a built-in scene is named
+
+        if value is not None and value not in BUILTIN_SCENES:
+            hint = get_close_matches(value, BUILTIN_SCENES, n=1)
+            suggestion = f" (did you mean {hint[0]!r}?)" if hint else ""
+            raise ValueError(f"unknown built-in scene {value!r}{suggestion}; expected one of: "
+                             f"{', '.join(BUILTIN_SCENES)}")
+        return value
 
     @field_validator("background")
     @classmethod
@@ -304,7 +316,7 @@ class CameraPath(_Model):
     """The motion: the position channel, what the camera looks at, its up, roll and fov, and the timing."""
 
     closed: bool = False
-    timing: Timing = "constant"
+    timing: Timing | None = None
     sync: Literal["keys", "independent"] = "keys"
     look: Literal["ahead"] | None = None
     look_ahead: Number = Field(0.0, ge=0.0)
@@ -317,7 +329,7 @@ class CameraPath(_Model):
 
     @field_validator("timing")
     @classmethod
-    def _timing(cls, value: Timing) -> Timing:
+    def _timing(cls, value: Timing | None) -> Timing | None:
         return _check_timing(value)
 
     @property
@@ -341,6 +353,15 @@ class CameraPath(_Model):
             problems.append(_at(views[1], f"give one view: look_at keys, target or look = 'ahead', not {views}"))
         if self.look_ahead and self.view != "ahead":
             problems.append(_at("look_ahead", "only applies with look = 'ahead'"))
+        if self.timing is not None and self.position.times is not None:
+            problems.append(_at("timing", "give path.timing or path.position.times, not both (key times are a "
+                                          "timing of their own)"))
+        keyed = [name for name, c in self.channels.items() if name != "position" and len(c.keys) > 1]
+        if self.sync == "keys" and keyed and self.position.kind not in INTERPOLATING:
+            problems.append(_at("position.kind", f"{self.position.kind!r} does not pass through its keys, so "
+                                                 f"{', '.join(keyed)} cannot sync to them; use an interpolating "
+                                                 f"kind ({', '.join(sorted(INTERPOLATING))}) or sync = "
+                                                 "'independent'"))
         n = len(self.position.keys)
         for name, channel in self.channels.items():
             found = _channel_problems(channel, name=name, closed=self.closed, sync=self.sync, position_keys=n)
@@ -370,6 +391,12 @@ def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, 
                 problems.append(_at(f"keys[{j}]", f"keys[{i}] and keys[{j}] are equal ({list(keys[i])}): "
                                                   "consecutive position keys must differ (the camera cannot "
                                                   "rest on a path; use times to slow it down)"))
+    needs_keys = channel.times is not None or (sync == "keys" and name != "position" and len(keys) > 1)
+    if needs_keys and channel.kind not in INTERPOLATING:
+        problems.append(_at("kind", f"{channel.kind!r} does not pass through its keys, so it cannot be timed by "
+                                    f"keys; use one of {', '.join(sorted(INTERPOLATING))}"))
+    if channel.times is not None and channel.timing is not None:
+        problems.append(_at("timing", "give timing or times, not both"))
     if channel.times is not None:
         expected = len(keys) + (1 if closed else 0)
         if len(channel.times) != expected:

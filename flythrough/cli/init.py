@@ -1,0 +1,66 @@
+"""``flythrough init MESH -o SPEC``: write a commented starter spec orbiting a mesh (or a built-in scene)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from flythrough.camera import orbit_shot
+from flythrough.cli.files import write_text
+from flythrough.errors import SceneError
+from flythrough.export import shot_data, to_toml
+
+#: The starter spec's comments, by field path.
+COMMENTS = {
+    "scene.mesh": "Mesh or scene file, relative to this file (or builtin = \"gallery\" instead).",
+    "scene.builtin": "A built-in procedural scene (or mesh = \"file.glb\" instead).",
+    "scene.background": "Clear colour [r, g, b], floats in [0, 1].",
+    "scene.ambient": "Ambient light level in [0, 1].",
+    "scene.lights": "Add the default light rig when the scene brings no lights.",
+    "scene.up": "World up: the camera stays level with it. Z-up scenes use [0, 0, 1].",
+    "output.fps": "Frames per second.",
+    "output.duration": "Seconds (or frames = N instead).",
+    "output.dir": "Where the frames go, relative to this file.",
+    "output.pattern": "Frame file names: str.format with index.",
+    "camera.fov": "Vertical field of view, degrees. Add near = / far = to fix the clip planes (default: "
+    "from the scene bounds).",
+    "path.closed": "A loop: the path returns to its first key.",
+    "path.timing": "\"constant\" speed, an easing (\"ease-in-out\", \"smoothstep\", ...), \"cubic-bezier(x1, y1, "
+    "x2, y2)\",\nor distance-time keys [[t, d], ...] normalised to [0, 1].",
+    "path.sync": "\"keys\": every channel passes key i with the position; \"independent\": each on its own timing.",
+    "path.target": "The point looked at. Or [path.look_at] keys = [...], or look = \"ahead\" (along the path).",
+    "path.position.kind": "Curve family: linear, polynomial, piecewise-cubic, bezier, bspline, natural, "
+    "catmull-rom,\nkochanek-bartels, least-squares. Family options (alpha, tension, ...) go here too.",
+    "path.position.keys": "Camera positions [x, y, z]; add times = [...] (seconds) to pass each at a given time.",
+}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("init", help="write a starter spec orbiting a mesh",
+                                   description=__doc__.split(":", 1)[1].strip())
+    parser.add_argument("mesh", help="a mesh file, or the name of a built-in scene")
+    parser.add_argument("-o", "--output", type=Path, required=True, help="the spec file to write")
+    parser.add_argument("--overwrite", action="store_true", help="replace the spec if it exists")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from flythrough.scene import BUILTIN_SCENES, scene_bounds
+
+    spec = args.output.resolve()
+    mesh = Path(args.mesh)
+    if mesh.is_file():
+        scene = {"mesh": mesh.resolve()}
+        bounds = scene_bounds(mesh)
+    elif args.mesh in BUILTIN_SCENES:
+        scene = {"builtin": args.mesh}
+        bounds = scene_bounds(args.mesh)
+    else:
+        raise SceneError(f"mesh {args.mesh!r} is neither a file nor a built-in scene ({', '.join(BUILTIN_SCENES)})")
+    shot = orbit_shot(bounds, source=spec, scene=scene)
+    header = (f"flythrough shot: an orbit around {args.mesh}.\nCheck it with `flythrough validate {args.output}`, "
+              f"render it with `flythrough render {args.output}`.")
+    write_text(spec, to_toml(shot_data(shot, folder=spec.parent), comments=COMMENTS, header=header),
+               overwrite=args.overwrite)
+    print(f"wrote {args.output}: an orbit of {len(shot.path.position.keys)} keys, {shot.output.duration:g} s")
+    return 0

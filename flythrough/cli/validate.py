@@ -1,0 +1,33 @@
+"""``flythrough validate SPEC``: check a spec file and summarise its shot (exit 0 only if it is valid)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from flythrough.camera import motion_summary
+from flythrough.spec import load_spec
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("validate", help="check a spec file and summarise its shot",
+                                   description=__doc__.split(":", 1)[1].strip())
+    parser.add_argument("spec", type=Path, help="the shot's TOML file")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    shot = load_spec(args.spec)
+    summary = motion_summary(shot)
+    keys = ", ".join(f"{name} {len(channel.keys)}" for name, channel in shot.path.channels.items())
+    scene = shot.scene.mesh or f"builtin {shot.scene.builtin!r}"
+    print(f"{shot.source}: valid")
+    print(f"  scene      {scene}")
+    print(f"  keys       {keys} ({'closed' if shot.path.closed else 'open'}, sync = {shot.path.sync!r})")
+    print(f"  view       {shot.path.view}")
+    print(f"  length     {summary.length:.6g} (path length in scene units)")
+    print(f"  duration   {shot.output.duration:.6g} s at {shot.output.fps:g} fps, {shot.output.frames} frames "
+          f"of {shot.output.width}x{shot.output.height}")
+    print(f"  speed      {summary.min_speed:.6g} .. {summary.max_speed:.6g} units/s")
+    print(f"  output     {shot.output.dir / shot.output.pattern}")
+    return 0
