@@ -1,0 +1,36 @@
+"""Arguments and file handling shared by the plotting subcommands (preview, curves)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+from flythrough.errors import InputError
+from flythrough.preview import DEFAULT_SIZE, output_format, parse_size, save_figure
+
+
+def add_output_arguments(parser: argparse.ArgumentParser) -> None:
+    """``-o FILE``, ``--size WxH`` and ``--overwrite``."""
+    parser.add_argument("-o", "--output", type=Path, required=True,
+                        help="the plot to write: .png or .svg (by extension)")
+    parser.add_argument("--size", default="{}x{}".format(*DEFAULT_SIZE), metavar="WxH",
+                        help="figure size in pixels (default: %(default)s)")
+    parser.add_argument("--overwrite", action="store_true", help="replace the file if it exists")
+
+
+def checked_output(args: argparse.Namespace) -> tuple[Path, tuple[int, int]]:
+    """The output path and size, checked before any plotting: known format, size, no file in the way."""
+    output_format(args.output)
+    size = parse_size(args.size)
+    if args.output.exists() and not args.overwrite:
+        raise InputError(f"{args.output} exists; pass --overwrite to replace it")
+    return args.output, size
+
+
+def write_plot(figure: Figure, path: Path, what: str) -> int:
+    """Save the figure and say so."""
+    save_figure(figure, path)
+    print(f"wrote {what} to {path}")
+    return 0
