@@ -23,8 +23,7 @@ import numpy as np
 from flythrough.curves import Curve, make_curve
 from flythrough.errors import CameraError
 from flythrough.spec import CameraPath, Scene, Shot, parse_spec, timing_curve
-from flythrough.timing import MotionCurve, motion_curve
-from flythrough.timing.arclength import ArcLength
+from flythrough.timing import ArcLength, MotionCurve, frame_times, parameters_at
 
 #: Closer than this to the up axis (degrees) the view is singular: the up is transported, not levelled.
 POLE_DEGREES = 10.0
@@ -49,12 +48,10 @@ class Poses:
         return len(self.time)
 
 
-def frame_times(shot: Shot) -> np.ndarray:
+def shot_times(shot: Shot) -> np.ndarray:
     """Seconds of every frame, (N,), evenly spaced from 0: an open path's last frame shows its end (at the
     duration), a loop's last frame stops one step short of the start it returns to."""
-    n = shot.output.frames
-    steps = n if shot.path.closed or n == 1 else n - 1
-    return np.arange(n, dtype=np.float64) * (shot.output.duration / steps)
+    return frame_times(shot.output.frames, closed=shot.path.closed) * shot.output.duration
 
 
 @dataclass(frozen=True)
@@ -70,14 +67,13 @@ def motion_summary(shot: Shot, *, samples: int = 2001) -> MotionSummary:
     """Length and speed range of the camera path, the speed exact from the motion curve's slope."""
     rig = _Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
     length = rig.lengths["position"].length
-    t = np.linspace(0.0, 1.0, samples)
-    speed = rig.motion("position").derivative(t) * (length / shot.output.duration)
+    speed = rig.speed(np.linspace(0.0, shot.output.duration, samples))
     return MotionSummary(length=float(length), min_speed=float(speed.min()), max_speed=float(speed.max()))
 
 
 def shot_poses(shot: Shot) -> Poses:
     """The pose of every frame of the shot."""
-    return poses_at(shot, frame_times(shot))
+    return poses_at(shot, shot_times(shot))
 
 
 def poses_at(shot: Shot, time: np.ndarray) -> Poses:
@@ -214,16 +210,27 @@ class _Rig:
                 self.lengths[name] = ArcLength(curve)
 
     def motion(self, name: str) -> MotionCurve:
-        """The motion curve of a channel running on its own (position, or any with sync = "independent")."""
+        """The motion curve of a channel running on its own clock (position, or any with sync = "independent")."""
         channel = self.path.channels[name]
-        own = name == "position" or self.path.sync == "independent"
-        timing = channel.timing if own and channel.timing is not None else self.path.timing
-        times = channel.times if own else None
+        own = channel.timing if name != "position" and channel.timing is not None else self.path.timing
+        return timing_curve(own or "constant")
+
+    def key_times(self, name: str) -> np.ndarray | None:
+        """Seconds at which a channel on its own clock passes its keys, or None (the motion spans the shot)."""
+        times = self.path.channels[name].times
+        return None if times is None else np.asarray(times, dtype=np.float64)
+
+    def speed(self, time: np.ndarray) -> np.ndarray:
+        """The camera's speed (N,) in scene units per second at the given seconds, exact from the motion slope."""
+        table, motion = self.lengths["position"], self.motion("position")
+        times = self.key_times("position")
+        t = np.clip(time / self.duration, 0.0, 1.0)
         if times is None:
-            return timing_curve(timing or "constant")
-        table = self.lengths[name]
-        distances = table.key_lengths / table.length
-        return motion_curve("keys", points=np.stack([np.asarray(times) / times[-1], distances], axis=1))
+            return motion.derivative(t) * (table.length / self.duration)
+        k = np.clip(np.searchsorted(times, time, side="right") - 1, 0, len(times) - 2)
+        span = times[k + 1] - times[k]
+        gaps = np.diff(table.key_lengths)
+        return motion.derivative(np.clip((time - times[k]) / span, 0.0, 1.0)) * gaps[k] / span
 
     def parameters(self, name: str, time: np.ndarray) -> np.ndarray:
         """Curve parameters u (N,) of a channel at the given seconds."""
@@ -232,7 +239,7 @@ class _Rig:
         if name == "position" or self.path.sync == "independent":
             if table.length == 0.0:
                 return t
-            return table.u(self.motion(name)(t) * table.length)
+            return parameters_at(table, self.motion(name), t, key_times=self.key_times(name))
         # In step with the position: the same fraction of the same key-to-key segment.
         lead = self.lengths["position"]
         lead_keys = lead.key_lengths

@@ -31,7 +31,8 @@ Fields (the defaults apply when a field is left out)::
     closed      bool            a loop: the path returns to its first key                   default false
     timing      str | [[t, d]]  "constant" (even speed), an easing name ("ease-in-out", ...),
                                 "cubic-bezier(x1, y1, x2, y2)", or distance-time keys [[t, d], ...] with
-                                t and d normalised to [0, 1]                           default "constant"
+                                t and d normalised to [0, 1]; with position times it eases each
+                                key-to-key interval on its own                         default "constant"
     sync        str             "keys": every channel passes its key i when the position passes key i;
                                 "independent": each channel runs over the whole shot on its own timing
                                                                                            default "keys"
@@ -353,9 +354,6 @@ class CameraPath(_Model):
             problems.append(_at(views[1], f"give one view: look_at keys, target or look = 'ahead', not {views}"))
         if self.look_ahead and self.view != "ahead":
             problems.append(_at("look_ahead", "only applies with look = 'ahead'"))
-        if self.timing is not None and self.position.times is not None:
-            problems.append(_at("timing", "give path.timing or path.position.times, not both (key times are a "
-                                          "timing of their own)"))
         keyed = [name for name, c in self.channels.items() if name != "position" and len(c.keys) > 1]
         if self.sync == "keys" and keyed and self.position.kind not in INTERPOLATING:
             problems.append(_at("position.kind", f"{self.position.kind!r} does not pass through its keys, so "
@@ -395,8 +393,6 @@ def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, 
     if needs_keys and channel.kind not in INTERPOLATING:
         problems.append(_at("kind", f"{channel.kind!r} does not pass through its keys, so it cannot be timed by "
                                     f"keys; use one of {', '.join(sorted(INTERPOLATING))}"))
-    if channel.times is not None and channel.timing is not None:
-        problems.append(_at("timing", "give timing or times, not both"))
     if channel.times is not None:
         expected = len(keys) + (1 if closed else 0)
         if len(channel.times) != expected:
