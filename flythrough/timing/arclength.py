@@ -191,5 +191,5 @@ def _checked(values: float | Array, name: str, upper: float, tolerance: float) -
     slack = tolerance * max(upper, 1.0)
     bad = ~((values >= -slack) & (values <= upper + slack))
     if bad.any():
-        raise TimingError(f"{name} must lie in [0, {upper:.12g}], got {values[bad].ravel()[0]!r}")
+        raise TimingError(f"{name} must lie in [0, {upper:.12g}], got {float(values[bad].ravel()[0])!r}")
     return np.clip(values, 0.0, upper)

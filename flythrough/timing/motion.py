@@ -46,6 +46,8 @@ class MotionCurve:
     """
 
     name: str
+    #: False where m can be flat (holds): then m(t) = 1 may start before t = 1.
+    _strictly_increasing = True
 
     def __call__(self, t: float | Array) -> Array:
         """Normalised distance at normalised times t, exact 0 at t = 0 and 1 at t = 1."""
@@ -60,7 +62,8 @@ class MotionCurve:
     def inverse(self, d: float | Array) -> Array:
         """Smallest t with m(t) = d, for d in [0, 1]."""
         d = unit_interval(d, "d", f"motion curve {self.name!r}")
-        return np.clip(self._inverse(d), 0.0, 1.0)[()]
+        t = np.where(d == 0.0, 0.0, np.clip(self._inverse(d), 0.0, 1.0))
+        return (np.where(d == 1.0, 1.0, t) if self._strictly_increasing else t)[()]
 
     def __repr__(self) -> str:
         return f"motion_curve({self.name!r})"
@@ -193,6 +196,7 @@ class KeyedMotion(MotionCurve):
     """
 
     name = "keys"
+    _strictly_increasing = False
 
     def __init__(self, points: Sequence[Sequence[float]] | Array) -> None:
         self.points = _check_keys(points)
@@ -203,7 +207,10 @@ class KeyedMotion(MotionCurve):
         return f"motion_curve('keys', points={self.points.tolist()})"
 
     def _value(self, t: Array) -> Array:
-        return self._pchip(t)
+        """PCHIP, clipped to each piece's key range: no ulp-sized overshoot next to a (near-)flat key."""
+        times, distances = self.points[:, 0], self.points[:, 1]
+        piece = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+        return np.clip(self._pchip(t), distances[piece], distances[piece + 1])
 
     def _slope(self, t: Array) -> Array:
         return self._pchip_slope(t)
@@ -215,7 +222,7 @@ class KeyedMotion(MotionCurve):
         piece = np.clip(np.searchsorted(distances, flat, side="left") - 1, 0, len(times) - 2)
 
         def residual(x: Array, index: Array) -> tuple[Array, Array]:
-            return self._pchip(x), self._pchip_slope(x)
+            return self._value(x), self._pchip_slope(x)
 
         lo, hi = times[piece], times[piece + 1]
         t = increasing_root(residual, flat, lo, hi, lo + (hi - lo) * 0.5, ftol=SOLVE_TOLERANCE)
@@ -297,7 +304,7 @@ def unit_interval(values: float | Array, name: str, context: str) -> Array:
     values = np.asarray(values, dtype=np.float64)
     bad = ~((values >= -TOLERANCE) & (values <= 1.0 + TOLERANCE))
     if bad.any():
-        raise TimingError(f"{context}: {name} must lie in [0, 1], got {values[bad].ravel()[0]!r}")
+        raise TimingError(f"{context}: {name} must lie in [0, 1], got {float(values[bad].ravel()[0])!r}")
     return np.clip(values, 0.0, 1.0)
 
 
