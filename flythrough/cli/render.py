@@ -1,0 +1,123 @@
+"""``flythrough render SPEC|MESH``: render every frame of a shot, headless, to numbered PNGs (resumable).
+
+SPEC is a .toml shot file; MESH any mesh file (or a built-in scene's name), filmed with the automatic orbit
+and written to renders/<mesh name>/ unless -o says otherwise. A rerun skips the frames already complete.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import signal
+import sys
+from pathlib import Path
+
+from flythrough.errors import InputError
+
+_SIZE = re.compile(r"^\s*(\d+)\s*[xX]\s*(\d+)\s*$")
+
+
+def _size(text: str) -> tuple[int, int]:
+    match = _SIZE.match(text)
+    if match is None or min(int(match[1]), int(match[2])) < 1:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 1280x720, got {text!r}")
+    return int(match[1]), int(match[2])
+
+
+def _positive(kind: type) -> object:
+    def parse(text: str) -> float | int:
+        try:
+            value = kind(text)
+        except ValueError:
+            value = 0
+        if not value > 0:
+            raise argparse.ArgumentTypeError(f"expected a positive {kind.__name__}, got {text!r}")
+        return value
+
+    return parse
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "render", help="render a shot's frames to PNG files", description=__doc__.split(":", 1)[1].strip()
+    )
+    parser.add_argument("target", help="a spec (.toml), a mesh file, or a built-in scene name")
+    parser.add_argument("-o", "--output", type=Path, help="output directory (default: the spec's output.dir)")
+    parser.add_argument("--frames", metavar="START:STOP[:STEP]", help="render a subset (Python slice, end exclusive)")
+    parser.add_argument("--shard", metavar="I/N", help="render share I (0-based) of N, after --frames")
+    parser.add_argument("--overwrite", action="store_true", help="re-render frames already complete")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    parser.add_argument("--size", type=_size, metavar="WxH", help="frame size in pixels, e.g. 1280x720")
+    parser.add_argument("--scale", type=_positive(float), default=1.0, help="scale the frame size, e.g. 0.5")
+    parser.add_argument("--ssaa", type=_positive(int), default=1, help="supersampling factor (1-4)")
+    parser.add_argument("--alpha", action="store_true", help="RGBA frames with a transparent background")
+    parser.add_argument(
+        "--depth", nargs="?", const="npy", choices=("npy", "png"),
+        help="also write depth maps under depth/: float32 .npy in scene units (default) or 16-bit PNG",
+    )
+    parser.add_argument("--video", action="store_true", help="encode an mp4 once every frame is there")
+    parser.set_defaults(run=run)
+
+
+def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
+    """The shot to render, its output directory and the name of its video."""
+    from flythrough.camera import orbit_shot
+    from flythrough.scene import BUILTIN_SCENES, scene_bounds
+    from flythrough.spec import load_spec
+
+    target = Path(args.target)
+    if target.suffix.lower() == ".toml":
+        shot = load_spec(target)
+        return shot, args.output or shot.output.dir, target.stem
+    if target.is_file():
+        scene, name = {"mesh": target.resolve()}, target.stem
+    elif args.target in BUILTIN_SCENES:
+        scene, name = {"builtin": args.target}, args.target
+    else:
+        raise InputError(f"{args.target!r}: no such file, and not a built-in scene ({', '.join(BUILTIN_SCENES)})")
+    bounds = scene_bounds(scene.get("mesh") or name)
+    extra = {} if args.size is None else {"size": args.size}
+    shot = orbit_shot(bounds, source=Path.cwd() / f"{name}.toml", scene=scene, **extra)
+    return shot, args.output or Path.cwd() / "renders" / name, name
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def run(args: argparse.Namespace) -> int:
+    from flythrough.camera import shot_poses
+    from flythrough.render import render_frames
+    from flythrough.scene import load_scene
+
+    signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: same clean exit as Ctrl-C
+    shot, out_dir, name = _shot(args)
+    width, height = args.size or (shot.output.width, shot.output.height)
+    width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
+    spec = shot.scene
+    scene = load_scene(
+        spec.mesh, spec.builtin, background=spec.background, ambient=spec.ambient, lights=spec.lights, up=spec.up
+    )
+    poses = shot_poses(shot)
+    result = render_frames(
+        scene, poses.camera_to_world, poses.fov,
+        width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
+        frames=args.frames, shard=args.shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
+        depth=args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet,
+    )  # fmt: skip
+    if not args.quiet:
+        print(
+            f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
+            f"{result.out_dir / shot.output.pattern.format(index=0)} ..."
+        )
+    if args.video:
+        missing = [i for i in range(len(poses)) if not (result.out_dir / shot.output.pattern.format(index=i)).is_file()]
+        if missing:
+            print(f"no video yet: {len(missing)} of {len(poses)} frames are missing (other shards?)", file=sys.stderr)
+            return 0
+        from flythrough.video import encode_video
+
+        video = encode_video(result.out_dir, result.out_dir / f"{name}.mp4", fps=shot.output.fps, overwrite=True)
+        if not args.quiet:
+            print(f"video: {video}")
+    return 0
