@@ -36,7 +36,7 @@ COINCIDENT = 1e-9
 @dataclass(frozen=True)
 class Poses:
     """Every frame's pose. camera_to_world (N, 4, 4), fov (N,) vertical degrees, time (N,) seconds,
-    position (N, 3), look_at (N, 3) (the point looked at; with look = "ahead" one unit along the view)."""
+    position (N, 3), look_at (N, 3) (the point looked at; along the tangent: one unit along the view)."""
 
     camera_to_world: np.ndarray
     fov: np.ndarray
@@ -90,9 +90,9 @@ def poses_at(shot: Shot, time: np.ndarray) -> Poses:
         look_at = np.broadcast_to(np.asarray(path.target), position.shape).copy()
         forward = _unit(look_at - position, scale, lambda i: rig.blame(time[i], ("position",), "target"))
     else:
-        forward = rig.ahead(time, path.look_ahead, scale) - position
-        forward = _unit(forward, scale, lambda i: rig.blame(time[i], ("position",), "path tangent"))
-        look_at = position + forward
+        ahead = rig.ahead(time, path.look_ahead, scale)
+        forward = _unit(ahead - position, scale, lambda i: rig.blame(time[i], ("position",), "look-ahead"))
+        look_at = ahead if path.look_ahead else position + forward
     if "up" in path.channels:
         up = _unit(rig.evaluate("up", time) - position, scale, lambda i: rig.blame(time[i], ("position", "up"), "up"))
     else:
