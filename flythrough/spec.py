@@ -399,7 +399,7 @@ def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, 
             extra = " (a closed path also gives the time of its return to key 0)" if closed else ""
             problems.append(_at("times", f"expected {expected} times, one per key{extra}, got {len(channel.times)}"))
     known = family_options(channel.kind)
-    for option in channel.options:
+    for option in [name for name in channel.options if name not in known]:
         hint = get_close_matches(option, [*known, *type(channel).model_fields], n=1)
         suggestion = f"did you mean {hint[0]!r}? " if hint else ""
         listed = ", ".join(known) or "none"
