@@ -320,7 +320,8 @@ def clip_planes(
     """Near and far plane distances per camera, from the scene's bounding sphere, so nothing clips.
 
     bounds : (2, 3) float; positions : (N, 3) float camera positions; near, far : fixed values (None: automatic).
-    Returns near (N,), far (N,): far reaches the sphere's far side, near its near side but never closer than
+    Returns near (N,), far (N,): far reaches beyond the sphere's far side; near is half the distance to the
+    sphere (a point seen 60 degrees off the view axis has half its distance as depth) but never closer than
     far / 2000 (cameras inside the scene), which keeps 24-bit depth free of z-fighting.
     """
     bounds = np.asarray(bounds, dtype=np.float64)
@@ -330,7 +331,7 @@ def clip_planes(
     distance = np.linalg.norm(positions - centre, axis=1)
     auto_far = 1.02 * (distance + radius)
     far_planes = np.full(len(positions), float(far)) if far is not None else auto_far
-    auto_near = np.maximum(0.98 * (distance - radius), far_planes / _DEPTH_RANGE)
+    auto_near = np.maximum(0.5 * (distance - radius), far_planes / _DEPTH_RANGE)
     near_planes = np.full(len(positions), float(near)) if near is not None else auto_near
     if np.any(near_planes <= 0) or np.any(near_planes >= far_planes):
         raise SceneError(f"near={near!r}, far={far!r}: need 0 < near < far for every frame")

@@ -1,0 +1,35 @@
+"""Shared by the render tests: camera poses made here (independent of flythrough.camera) and the mesh folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+MESHES = Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes"
+
+needs_meshes = pytest.mark.skipif(not MESHES.is_dir(), reason=f"shared meshes folder {MESHES} is absent")
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up: tuple[float, float, float] = (0.0, 1.0, 0.0)) -> np.ndarray:
+    """(..., 4, 4) OpenGL camera-to-world poses at `eye` looking at `target` (both (..., 3))."""
+    eye, target = np.broadcast_arrays(np.asarray(eye, dtype=float), np.asarray(target, dtype=float))
+    z = eye - target
+    z = z / np.linalg.norm(z, axis=-1, keepdims=True)
+    x = np.cross(np.asarray(up, dtype=float), z)
+    x = x / np.linalg.norm(x, axis=-1, keepdims=True)
+    y = np.cross(z, x)
+    pose = np.zeros((*eye.shape[:-1], 4, 4))
+    pose[..., :3, 0], pose[..., :3, 1], pose[..., :3, 2], pose[..., :3, 3] = x, y, z, eye
+    pose[..., 3, 3] = 1.0
+    return pose
+
+
+def orbit(n: int, centre: np.ndarray, radius: float, height: float) -> np.ndarray:
+    """(n, 4, 4) poses on a horizontal circle around `centre`, `height` above it, looking at it."""
+    angle = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    eye = np.asarray(centre, dtype=float) + np.stack(
+        [radius * np.cos(angle), np.full(n, height), radius * np.sin(angle)], axis=1
+    )
+    return look_at(eye, np.broadcast_to(centre, eye.shape))
