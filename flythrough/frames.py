@@ -21,6 +21,7 @@ import numpy as np
 from flythrough.errors import InputError, RenderError
 
 _SLICE = re.compile(r"^\s*(-?\d*)\s*(?::\s*(-?\d*)\s*(?::\s*(-?\d*)\s*)?)?$")
+_IEND = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the last chunk of every PNG: length 0, type, CRC
 _SHARD = re.compile(r"^\s*(\d+)\s*/\s*(\d+)\s*$")
 
 
@@ -152,11 +153,15 @@ def sha256_file(path: Path) -> str | None:
 
 
 def png_complete(path: Path, width: int, height: int) -> bool:
-    """Whether `path` is a whole PNG (every chunk's CRC checks out) of `width` x `height` pixels."""
+    """Whether `path` is a whole PNG of `width` x `height` pixels: it ends with the IEND chunk and every
+    chunk's CRC checks out (a file cut anywhere, even in its last byte, fails)."""
     from PIL import Image
 
     try:
-        with Image.open(path) as image:
+        data = path.read_bytes()
+        if not data.endswith(_IEND):
+            return False
+        with Image.open(io.BytesIO(data)) as image:
             if image.format != "PNG" or image.size != (width, height):
                 return False
             image.verify()
