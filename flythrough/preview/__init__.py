@@ -6,11 +6,15 @@ comes from the same functions the renderer uses. :func:`save_figure` writes PNG 
 
 from flythrough.preview.families import basis_figure, families_figure, family_panels
 from flythrough.preview.figure import DEFAULT_SIZE, new_figure, output_format, parse_size, save_figure
+from flythrough.preview.paths import PathData, path_data, path_figure, scene_box
 from flythrough.preview.points import KeyPoints, load_points
+from flythrough.preview.timing import TimingData, timing_data, timing_figure
 
 __all__ = [
     "DEFAULT_SIZE",
     "KeyPoints",
+    "PathData",
+    "TimingData",
     "basis_figure",
     "families_figure",
     "family_panels",
@@ -18,5 +22,10 @@ __all__ = [
     "new_figure",
     "output_format",
     "parse_size",
+    "path_data",
+    "path_figure",
     "save_figure",
+    "scene_box",
+    "timing_data",
+    "timing_figure",
 ]
