@@ -24,11 +24,11 @@ from flythrough.timing.solve import increasing_root
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 _GL_X, _GL_W = 0.5 * (_GL_X + 1.0), 0.5 * _GL_W
 #: Equal intervals each segment starts with before adaptive halving.
-INITIAL_INTERVALS = 16
+INITIAL_INTERVALS = 64
 #: Halving depth limit (2**-40 of a segment is far below any speed feature float64 can show).
 MAX_DEPTH = 40
 #: Accepted |s(u) - s| in u(s), relative to the length (the contract is 1e-9).
-INVERSE_TOLERANCE = 1e-12
+INVERSE_TOLERANCE = 1e-14
 #: How far outside [0, 1] (u) or [0, L] (s, relative) an argument may stray (rounding) before it is an error.
 PARAMETER_TOLERANCE = 1e-12
 DISTANCE_TOLERANCE = 1e-9
