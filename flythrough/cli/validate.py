@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from flythrough.camera import motion_summary
+from flythrough.camera import motion_summary, shot_poses
 from flythrough.spec import load_spec
 
 
@@ -18,6 +18,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     shot = load_spec(args.spec)
+    shot_poses(shot)  # a rig that cannot give every frame a pose (look-at on the camera) is not valid
     summary = motion_summary(shot)
     keys = ", ".join(f"{name} {len(channel.keys)}" for name, channel in shot.path.channels.items())
     scene = shot.scene.mesh or f"builtin {shot.scene.builtin!r}"
