@@ -108,6 +108,33 @@ class Frame:
     depth: np.ndarray | None
 
 
+def new_scene(*, bg_color: np.ndarray, ambient_light: np.ndarray) -> object:
+    """An empty pyrender scene that draws and lights its nodes in the order they were added.
+
+    pyrender keeps nodes in sets, whose order follows memory addresses: light contributions would be summed in
+    a different order in every process, so a frame rendered again (a resumed render, a shard, a golden image)
+    could differ by one level in a few pixels.
+    """
+    pyrender = load_pyrender()
+
+    class _OrderedScene(pyrender.Scene):
+        def add_node(self, node: object, parent_node: object = None) -> None:
+            self.__dict__.setdefault("_sequence", {})[node] = len(self.__dict__.get("_sequence", {}))
+            super().add_node(node, parent_node=parent_node)
+
+        def _ordered(self, nodes: set) -> list:
+            return sorted(nodes, key=self._sequence.__getitem__)
+
+        mesh_nodes = property(lambda self: self._ordered(self._mesh_nodes))
+        light_nodes = property(lambda self: self._ordered(self._point_light_nodes | self._spot_light_nodes
+                                                          | self._directional_light_nodes))
+        point_light_nodes = property(lambda self: self._ordered(self._point_light_nodes))
+        spot_light_nodes = property(lambda self: self._ordered(self._spot_light_nodes))
+        directional_light_nodes = property(lambda self: self._ordered(self._directional_light_nodes))
+
+    return _OrderedScene(bg_color=bg_color, ambient_light=ambient_light)
+
+
 def _renderer_class(pyrender: ModuleType) -> type:
     """pyrender's Renderer with a chosen MSAA sample count and read-back of only the buffers asked for."""
     from OpenGL import GL
@@ -214,7 +241,16 @@ class Offscreen:
             return
         self._platform.make_current()
         self._renderer.delete()
-        self._platform.delete_context()
+        if self.platform_name == "egl":
+            # pyrender's delete_context also calls eglTerminate, which kills every other context of the process
+            from OpenGL import EGL
+
+            display = self._platform._egl_display
+            EGL.eglMakeCurrent(display, EGL.EGL_NO_SURFACE, EGL.EGL_NO_SURFACE, EGL.EGL_NO_CONTEXT)
+            EGL.eglDestroyContext(display, self._platform._egl_context)
+            self._platform._egl_context = self._platform._egl_display = None
+        else:
+            self._platform.delete_context()
         self._renderer = self._platform = None
 
     def render(self, scene: object, *, alpha: bool = False, depth: bool = False, flags: int = 0) -> Frame:

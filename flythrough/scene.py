@@ -273,7 +273,7 @@ def load_scene(
     lights : add the default rig (world-fixed directional lights oriented by `up`, plus a headlight);
     up : (3,) world up.
     """
-    from flythrough.gl import load_pyrender
+    from flythrough.gl import load_pyrender, new_scene
 
     if (mesh is None) == (builtin is None):
         raise SceneError(f"give exactly one of mesh={mesh!r} and builtin={builtin!r}")
@@ -287,7 +287,7 @@ def load_scene(
     loaded, content, name = _trimesh_scene(builtin if builtin is not None else Path(mesh))
 
     pyrender = load_pyrender()
-    scene = pyrender.Scene(bg_color=[*background, 1.0], ambient_light=np.full(3, ambient_level))
+    scene = new_scene(bg_color=np.array([*background, 1.0]), ambient_light=np.full(3, ambient_level))
     meshes = {key: _pyrender_mesh(pyrender, g) for key, g in loaded.geometry.items()}
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]

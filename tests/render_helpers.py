@@ -33,3 +33,19 @@ def orbit(n: int, centre: np.ndarray, radius: float, height: float) -> np.ndarra
         [radius * np.cos(angle), np.full(n, height), radius * np.sin(angle)], axis=1
     )
     return look_at(eye, np.broadcast_to(centre, eye.shape))
+
+
+def _gl_problem() -> str | None:
+    from flythrough.errors import RenderError
+    from flythrough.gl import select_platform
+
+    try:
+        select_platform()
+    except RenderError as error:
+        return str(error)
+    return None
+
+
+_PROBLEM = _gl_problem()
+#: Marks a test that renders: skipped, with the reason, where no headless OpenGL platform is installed.
+needs_gl = [pytest.mark.render, pytest.mark.skipif(_PROBLEM is not None, reason=f"no OpenGL: {_PROBLEM}")]
