@@ -184,7 +184,7 @@ class CubicBezier(MotionCurve):
         for order in (1, 2, 3):
             dx, dy = _bezier(self._x, b, order), _bezier(self._y, b, order)
             decided = np.isnan(slope) & ((dx != 0.0) | (dy != 0.0))
-            with np.errstate(divide="ignore"):
+            with np.errstate(divide="ignore", over="ignore"):
                 slope[decided] = np.where(dx[decided] != 0.0, dy[decided] / dx[decided], np.inf)
         return slope
 
@@ -200,7 +200,8 @@ class KeyedMotion(MotionCurve):
 
     def __init__(self, points: Sequence[Sequence[float]] | Array) -> None:
         self.points = _check_keys(points)
-        self._pchip = PchipInterpolator(self.points[:, 0], self.points[:, 1])
+        with np.errstate(over="ignore", divide="ignore"):  # scipy's harmonic mean of subnormal slopes -> 0
+            self._pchip = PchipInterpolator(self.points[:, 0], self.points[:, 1])
         self._pchip_slope = self._pchip.derivative()
 
     def __repr__(self) -> str:
