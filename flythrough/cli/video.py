@@ -1,0 +1,53 @@
+"""``flythrough video DIR -o OUT``: encode a rendered frame directory into an mp4 (H.264), webm (VP9) or GIF.
+
+The format follows OUT's extension. The video keeps the frames' exact size (odd sizes padded to even on the
+right and bottom) and the render's frame rate unless --fps is given (30 without a manifest).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def _at_least(minimum: int) -> object:
+    """An argparse type: an integer >= ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = minimum - 1
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
+        return value
+
+    return parse
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "video", help="encode frames to mp4, webm or GIF", description=__doc__.split(":", 1)[1].strip()
+    )
+    parser.add_argument("frames_dir", type=Path, metavar="DIR", help="directory of frame_<digits>.png files")
+    parser.add_argument("-o", "--output", type=Path, required=True, help="video file: .mp4, .webm or .gif")
+    parser.add_argument("--fps", type=float, help="frames per second (default: the render's, else 30)")
+    parser.add_argument("--crf", type=_at_least(0), default=18,
+                        help="quality, lower is better: 0-51 for mp4, 0-63 for webm (default 18; GIF: unused)")
+    parser.add_argument("--repeat", type=_at_least(1), default=1, help="play the sequence N times")
+    parser.add_argument("--allow-gaps", action="store_true", help="encode the frames present when some are missing")
+    parser.add_argument("--overwrite", action="store_true", help="replace OUT if it exists")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from flythrough.video import encode_video
+
+    video = encode_video(
+        args.frames_dir, args.output, fps=args.fps, crf=args.crf, repeat=args.repeat,
+        overwrite=args.overwrite, allow_gaps=args.allow_gaps, progress=not args.quiet,
+    )  # fmt: skip
+    if not args.quiet:
+        print(f"video: {video}")
+    return 0
