@@ -8,7 +8,7 @@ The lecture's arc-length table (subdivide, accumulate, search, interpolate), mad
 3. s(u) is the node's s plus Gauss-Legendre over the rest of its interval.
 4. u(s) starts from a cubic Hermite in s through the nodes with the exact slope dt/ds = 1 / |p'(t)|
    (slopes limited so the guess stays monotone, which also tames zero speed), then takes safeguarded
-   Newton steps (bisection where Newton would leave the interval) until |s(u) - s| <= 1e-12 · L.
+   Newton steps (bisection where Newton would leave the interval) until |s(u) - s| <= 1e-14 · L.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ _GL_X, _GL_W = 0.5 * (_GL_X + 1.0), 0.5 * _GL_W
 INITIAL_INTERVALS = 64
 #: Halving depth limit (2**-40 of a segment is far below any speed feature float64 can show).
 MAX_DEPTH = 40
-#: Accepted |s(u) - s| in u(s), relative to the length (the contract is 1e-9).
+#: Accepted |s(u) - s| in u(s), relative to the length (the contract is 1e-9; splines reaches ~5e-12).
 INVERSE_TOLERANCE = 1e-14
 #: How far outside [0, 1] (u) or [0, L] (s, relative) an argument may stray (rounding) before it is an error.
 PARAMETER_TOLERANCE = 1e-12
@@ -68,26 +68,25 @@ class ArcLength:
         edges = np.linspace(0.0, 1.0, INITIAL_INTERVALS + 1)
         seg = np.repeat(np.arange(S), INITIAL_INTERVALS)
         a, b = np.tile(edges[:-1], S), np.tile(edges[1:], S)
+        whole = self._integrate(seg, a, b)
         done: list[tuple[Array, ...]] = []
         accepted_length = 0.0
         for depth in range(MAX_DEPTH + 1):
             mid = 0.5 * (a + b)
             left, right = self._integrate(seg, a, mid), self._integrate(seg, mid, b)
-            whole = self._integrate(seg, a, b)
             estimate = accepted_length + float(np.sum(left + right))
             # Each interval may use its share (width / S) of the error budget.
             good = np.abs(whole - (left + right)) <= 0.1 * rtol * estimate * (b - a) / S
             if depth == MAX_DEPTH:
                 good[:] = True
-            for part in ((seg[good], a[good], mid[good], left[good]), (seg[good], mid[good], b[good], right[good])):
-                done.append(part)
+            done.extend([(seg[good], a[good], mid[good], left[good]), (seg[good], mid[good], b[good], right[good])])
             accepted_length += float(np.sum(left[good] + right[good]))
-            seg, a, b = (np.concatenate([x[~good], x[~good]]) for x in (seg, a, b))
-            if seg.size == 0:
+            rest = ~good
+            if not rest.any():
                 break
-            half = seg.size // 2
-            mid = 0.5 * (a + b)
-            a, b = np.concatenate([a[:half], mid[half:]]), np.concatenate([mid[:half], b[half:]])
+            seg = np.concatenate([seg[rest], seg[rest]])
+            a, b = np.concatenate([a[rest], mid[rest]]), np.concatenate([mid[rest], b[rest]])
+            whole = np.concatenate([left[rest], right[rest]])
         seg, a, b, pieces = (np.concatenate(column) for column in zip(*done, strict=True))
         order = np.lexsort((a, seg))
         self._seg, self._a, self._b, pieces = seg[order], a[order], b[order], pieces[order]
