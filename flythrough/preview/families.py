@@ -19,7 +19,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from flythrough.curves import BASIS_MATRICES, Curve, blending_functions, family_options, make_curve
 from flythrough.errors import CurveError
-from flythrough.preview.figure import DEFAULT_SIZE, new_figure
+from flythrough.preview.figure import DEFAULT_SIZE, DPI, new_figure
 
 #: The panels of the families view: title, family, options, and the lecture's one-line summary of it.
 PANELS: tuple[tuple[str, str, dict[str, object], str], ...] = (
@@ -47,13 +47,15 @@ SAMPLES = 600
 #: are points (the rest are tangents or second derivatives).
 GEOMETRY = {
     "linear": (("P_i", "P_{i+1}"), 2, "linear"),
-    "piecewise-cubic": (("P_0", "P_1", "P_2", "P_3"), 4, "piecewise cubic, $M_I$ (keys at t = 0, ⅓, ⅔, 1)"),
-    "bezier": (("P_0", "P_1", "P_2", "P_3"), 4, "Bézier, $M_B$ (Bernstein polynomials)"),
-    "bspline": (("P_i", "P_{i+1}", "P_{i+2}", "P_{i+3}"), 4, "uniform cubic B-spline, $M_S$"),
-    "natural": (("P_i", "P_{i+1}", "M_i", "M_{i+1}"), 2, "natural spline segment (M: second derivatives)"),
-    "catmull-rom": (("P_{i-1}", "P_i", "P_{i+1}", "P_{i+2}"), 4, "Catmull-Rom, uniform"),
-    "kochanek-bartels": (("P_i", "P_{i+1}", "T_i", "T_{i+1}"), 2, "Hermite (Kochanek-Bartels; T: tangents)"),
+    "piecewise-cubic": (("P_0", "P_1", "P_2", "P_3"), 4, "piecewise cubic $M_I$"),
+    "bezier": (("P_0", "P_1", "P_2", "P_3"), 4, "Bézier $M_B$ (Bernstein)"),
+    "bspline": (("P_i", "P_{i+1}", "P_{i+2}", "P_{i+3}"), 4, "uniform B-spline $M_S$"),
+    "natural": (("P_i", "P_{i+1}", "M_i", "M_{i+1}"), 2, "natural spline"),
+    "catmull-rom": (("P_{i-1}", "P_i", "P_{i+1}", "P_{i+2}"), 4, "Catmull-Rom (uniform)"),
+    "kochanek-bartels": (("P_i", "P_{i+1}", "T_i", "T_{i+1}"), 2, "Hermite (Kochanek-Bartels)"),
 }
+#: What the non-point geometry entries of each basis are.
+NON_POINT = {"natural": "second derivative", "kochanek-bartels": "tangent"}
 
 _CURVE_COLOUR = "#1f5fa8"
 _HULL_COLOURS = ("#f28e2b", "#59a14f")
@@ -147,9 +149,14 @@ def _panel(
 
 
 def curve_parameters(curve: Curve, samples: int = SAMPLES) -> np.ndarray:
-    """Increasing u in [0, 1] for drawing: evenly spaced plus every segment join, ``(m,)``."""
+    """Increasing u in [0, 1] for drawing: evenly spaced plus every segment join and key, ``(m,)``.
+
+    Joins make a polyline's corners exact; keys make the drawn curve pass exactly through the points it
+    interpolates (a polynomial's keys are not at joins).
+    """
     joins = np.arange(curve.segments + 1) / curve.segments
-    return np.unique(np.concatenate([np.linspace(0.0, 1.0, samples), joins]))
+    keys = curve.key_parameters if curve.key_parameters is not None else np.empty(0)
+    return np.unique(np.concatenate([np.linspace(0.0, 1.0, samples), joins, keys]))
 
 
 def segment_control_points(curve: Curve) -> np.ndarray:
@@ -206,7 +213,7 @@ def families_figure(
     limits = _shared_limits(points, panels, axes_pair)
     figure = new_figure(size)
     width, height = limits[1] - limits[0]
-    columns, rows = _grid(len(panels), size, width / height)
+    columns, rows = _grid(len(panels), _nominal(figure), width / height)
     axes = figure.subplots(rows, columns, squeeze=False).ravel()
     for index, (ax, panel) in enumerate(zip(axes, panels, strict=False)):
         _draw_panel(ax, panel, points, axes_pair, closed=closed, limits=limits)
@@ -222,7 +229,13 @@ def families_figure(
     return figure
 
 
-def _grid(count: int, size: tuple[int, int], aspect: float = 1.0) -> tuple[int, int]:
+def _nominal(figure: Figure) -> tuple[float, float]:
+    """The figure's size in pixels at the default scale, in which the layout constants are given."""
+    width, height = figure.get_size_inches() * DPI
+    return float(width), float(height)
+
+
+def _grid(count: int, size: tuple[float, float], aspect: float = 1.0) -> tuple[int, int]:
     """Columns and rows for ``count`` panels of width/height ``aspect`` that make them largest in ``size``."""
     width, height = size
     best = max(
@@ -296,35 +309,62 @@ def _draw_panel(
 
 
 def basis_figure(*, size: tuple[int, int] = DEFAULT_SIZE) -> Figure:
-    """The blending functions ``b(t) = M · u(t)`` of every basis matrix, one panel each.
+    """The blending functions ``b(t) = M · u(t)`` of every basis matrix, one panel each, and the B-spline basis.
 
-    The dashed line is the sum of the point weights: 1 everywhere (partition of unity) where the curve is a
+    The dotted line is the sum of the point weights: 1 everywhere (partition of unity) where the curve is a
     barycentric combination of its points, which is what gives Bézier and B-spline the convex-hull property.
+    The last panel assembles the lecture's B-spline basis function B_i from the four blending functions.
     """
     figure = new_figure(size)
     names = list(BASIS_MATRICES)
-    columns, rows = _grid(len(names), size)
-    axes = figure.subplots(rows, columns, squeeze=False).ravel()
+    columns, rows = _grid(len(names) + 1, _nominal(figure))
+    grid = figure.add_gridspec(rows, columns)
     t = np.linspace(0.0, 1.0, 201)
-    for ax, name in zip(axes, names, strict=False):
+    for index, name in enumerate(names):
+        ax = figure.add_subplot(grid[divmod(index, columns)])
         weights = blending_functions(BASIS_MATRICES[name], t)
         labels, point_entries, title = GEOMETRY.get(name, (tuple(f"g_{k}" for k in range(weights.shape[1])),
                                                            weights.shape[1], name))
         for k in range(weights.shape[1]):
-            style = "-" if k < point_entries else (0, (5, 2))
-            ax.plot(t, weights[:, k], lw=2.0, ls=style, label=f"${labels[k]}$", gid=f"blend-{k}")
+            point = k < point_entries
+            label = f"${labels[k]}$" + ("" if point else f" ({NON_POINT.get(name, 'derivative')})")
+            ax.plot(t, weights[:, k], lw=2.0, ls="-" if point else (0, (5, 2)), label=label, gid=f"blend-{k}")
         ax.plot(t, weights[:, :point_entries].sum(axis=1), color="0.35", lw=1.2, ls=":", label="Σ point weights",
                 gid="sum")
-        ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
-        ax.set_title(title, fontsize=10, fontweight="bold")
-        ax.set_xlim(0.0, 1.0)
-        ax.set_xlabel("local parameter t", fontsize=8)
-        ax.set_ylabel("weight $b_i(t)$", fontsize=8)
-        ax.tick_params(labelsize=7)
-        ax.grid(True, color="0.92", lw=0.6)
-        ax.legend(fontsize=7.5, loc="best", framealpha=0.85)
-    for ax in axes[len(names):]:
-        ax.set_visible(False)
+        _finish_basis(ax, title, "local parameter t", (0.0, 1.0))
+    row, column = divmod(len(names), columns)
+    _bspline_basis(figure.add_subplot(grid[row, column:]))
     figure.suptitle("Blending functions of each basis matrix:  r(t) = G · M · u(t),  b(t) = M · u(t)",
                     fontsize=13, fontweight="bold")
     return figure
+
+
+def bspline_basis_function(x: np.ndarray) -> np.ndarray:
+    """The lecture's B-spline basis function B(x) on [0, 4]: b_3, b_2, b_1, b_0 on its four unit intervals."""
+    x = np.asarray(x, dtype=np.float64)
+    piece = np.clip(np.floor(x), 0, 3).astype(np.intp)
+    weights = blending_functions(BASIS_MATRICES["bspline"], x - piece)
+    inside = (x >= 0.0) & (x <= 4.0)
+    return np.where(inside, np.take_along_axis(weights, (3 - piece)[..., None], axis=-1)[..., 0], 0.0)
+
+
+def _bspline_basis(ax: Axes) -> None:
+    """Shifted copies B_i(x) = B(x - i + 3) and their sum, 1 wherever four of them overlap."""
+    x = np.linspace(0.0, 8.0, 801)
+    copies = np.stack([bspline_basis_function(x - shift) for shift in range(5)])
+    for shift, values in enumerate(copies):
+        ax.plot(x, values, lw=2.0, label=f"$B_{{{shift + 3}}}$", gid=f"basis-function-{shift}")
+    ax.plot(x, copies.sum(axis=0), color="0.35", lw=1.2, ls=":", label="Σ", gid="basis-sum")
+    _finish_basis(ax, "B-spline basis functions $B_i$", "global parameter (segments)",
+                  (0.0, 8.0))
+
+
+def _finish_basis(ax: Axes, title: str, xlabel: str, xlim: tuple[float, float]) -> None:
+    ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
+    ax.set_title(title, fontsize=10, fontweight="bold")
+    ax.set_xlim(*xlim)
+    ax.set_xlabel(xlabel, fontsize=8)
+    ax.set_ylabel("weight", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.grid(True, color="0.92", lw=0.6)
+    ax.legend(fontsize=7.5, loc="best", framealpha=0.85)

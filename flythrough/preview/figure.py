@@ -16,7 +16,8 @@ from flythrough.errors import FlythroughError, InputError
 
 #: Figure size in pixels when none is asked for.
 DEFAULT_SIZE = (1600, 1000)
-#: Pixels per inch of every figure: font sizes (in points) look the same at every requested size.
+#: Pixels per inch at the default size; other sizes scale it, so a figure looks the same at any size (fonts,
+#: line widths and margins are in points and grow with the image).
 DPI = 100
 #: Smallest and largest figure side in pixels.
 SIZE_RANGE = (200, 10000)
@@ -47,7 +48,8 @@ def output_format(path: str | Path) -> str:
 def new_figure(size: tuple[int, int] = DEFAULT_SIZE) -> Figure:
     """An empty figure of ``size`` (width, height) pixels with constrained layout, on an Agg canvas."""
     width, height = size
-    figure = Figure(figsize=(width / DPI, height / DPI), dpi=DPI, layout="constrained", facecolor="white")
+    dpi = DPI * min(width / DEFAULT_SIZE[0], height / DEFAULT_SIZE[1])
+    figure = Figure(figsize=(width / dpi, height / dpi), dpi=dpi, layout="constrained", facecolor="white")
     FigureCanvasAgg(figure)
     return figure
 
@@ -62,9 +64,9 @@ def save_figure(figure: Figure, path: str | Path) -> Path:
     fmt = output_format(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        figure.savefig(path, format=fmt, dpi=DPI, facecolor=figure.get_facecolor())
+        figure.savefig(path, format=fmt, dpi=figure.dpi, facecolor=figure.get_facecolor())
         if fmt == "svg":
-            width, height = (round(v * DPI) for v in figure.get_size_inches())
+            width, height = (round(v * figure.dpi) for v in figure.get_size_inches())
             text = path.read_text(encoding="utf-8")
             size = f'width="{width}px" height="{height}px"'
             path.write_text(re.sub(r'width="[\d.]+pt" height="[\d.]+pt"', size, text, count=1), encoding="utf-8")
