@@ -78,6 +78,7 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    PlainValidator,
     ValidationError,
     ValidationInfo,
     field_validator,
@@ -119,30 +120,40 @@ def _vector(size: int, what: str):
 
 Vec3 = Annotated[tuple[float, float, float], _vector(3, "[x, y, z]")]
 Colour = Annotated[tuple[float, float, float], _vector(3, "[r, g, b]")]
-Pair = Annotated[tuple[float, float], _vector(2, "[t, d]")]
 Number = Annotated[float, Field(allow_inf_nan=False)]
-#: A motion curve: a name or ``cubic-bezier(...)``, or distance-time keys.
-Timing = str | list[Pair]
+
+
+def _timing_value(value: object) -> str | list[tuple[float, float]]:
+    """A timing as given: a motion curve name, or distance-time keys; checked by building its motion curve."""
+    if isinstance(value, list) and all(
+        isinstance(pair, list) and len(pair) == 2 and all(isinstance(v, int | float) and not isinstance(v, bool)
+                                                          for v in pair) for pair in value
+    ):
+        value = [(float(t), float(d)) for t, d in value]
+    elif not isinstance(value, str):
+        raise ValueError(f"expected a motion curve name (\"constant\", \"ease-in-out\", \"cubic-bezier(...)\", "
+                         f"...) or distance-time keys [[t, d], ...], got {value!r}")
+    try:
+        timing_curve(value)
+    except TimingError as error:
+        message = str(error).replace("expected one of ", "expected 'constant' or one of ")
+        raise ValueError(message.replace(", keys", ", or distance-time keys [[t, d], ...]")) from None
+    return value
+
+
+#: A motion curve: a name or ``cubic-bezier(...)``, or distance-time keys [[t, d], ...].
+Timing = Annotated[str | list[tuple[float, float]], PlainValidator(_timing_value)]
 
 
 class _Model(BaseModel):
     model_config = ConfigDict(strict=True, extra="forbid", frozen=True)
 
 
-def timing_curve(timing: Timing) -> MotionCurve:
+def timing_curve(timing: str | list[tuple[float, float]]) -> MotionCurve:
     """The motion curve a spec's ``timing`` names: ``"constant"`` is linear time, a list is distance-time keys."""
     if isinstance(timing, list):
         return motion_curve("keys", points=timing)
     return motion_curve("linear" if timing.strip().lower() == "constant" else timing)
-
-
-def _check_timing(value: Timing | None) -> Timing | None:
-    if value is not None:
-        try:
-            timing_curve(value)
-        except TimingError as error:
-            raise ValueError(str(error).replace("expected one of ", "expected 'constant' or one of ")) from None
-    return value
 
 
 def _resolve(value: str, info: ValidationInfo) -> Path:
@@ -284,8 +295,6 @@ class _Channel(_Model):
             raise ValueError(f"unknown curve kind {value!r}{suggestion}; expected one of: {', '.join(FAMILIES)}")
         return value
 
-    _timing = field_validator("timing")(classmethod(lambda cls, value: _check_timing(value)))
-
     @field_validator("times")
     @classmethod
     def _increasing(cls, value: list[float] | None) -> list[float] | None:
@@ -327,11 +336,6 @@ class CameraPath(_Model):
     up: PointChannel | None = None
     roll: ScalarChannel | None = None
     fov: ScalarChannel | None = None
-
-    @field_validator("timing")
-    @classmethod
-    def _timing(cls, value: Timing | None) -> Timing | None:
-        return _check_timing(value)
 
     @property
     def channels(self) -> dict[str, _Channel]:
@@ -494,7 +498,8 @@ def _messages(error: ValidationError) -> list[str]:
             suggestion = f"did you mean {hint[0]!r}? " if hint else ""
             problems.append(f"{_dotted(loc)}: unknown field ({suggestion}expected one of: {', '.join(known)})")
             continue
-        message = item["msg"].removeprefix("Value error, ")
+        message = "missing (a required field)" if item["type"] == "missing" else item["msg"]
+        message = message.removeprefix("Value error, ")
         message = re.sub(r"^Input should be (?=greater|less)", "expected a number ", message)
         message = message.replace("Input should be ", "expected ")
         for part in message.split(_SEPARATOR):
