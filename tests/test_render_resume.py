@@ -1,0 +1,125 @@
+"""`flythrough render` as a user runs it: killed mid-render and resumed, interrupted with Ctrl-C, and split into
+concurrent shards; every result must equal one uninterrupted render, byte for byte."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from render_helpers import needs_gl
+
+pytestmark = [*needs_gl, pytest.mark.slow]
+FRAMES = "0:60"
+COUNT = 60
+SIZE = "320x180"
+
+
+def _command(spec: Path, out_dir: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "flythrough", "render", str(spec), "-o", str(out_dir), "--size", SIZE,
+            "--frames", FRAMES, *extra]
+
+
+def _run(spec: Path, out_dir: Path, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run(_command(spec, out_dir, *extra), capture_output=True, text=True, timeout=300)
+
+
+def _frames(out_dir: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(out_dir.glob("frame_*.png"))}
+
+
+def _counts(stdout: str) -> tuple[int, int]:
+    match = re.search(r"(\d+) frame\(s\) rendered, (\d+) already complete", stdout)
+    assert match, stdout
+    return int(match[1]), int(match[2])
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("spec")
+    made = subprocess.run([sys.executable, "-m", "flythrough", "init", "shapes", "-o", str(folder / "shot.toml")],
+                          capture_output=True, text=True, timeout=120)
+    assert made.returncode == 0, made.stderr
+    return folder / "shot.toml"
+
+
+@pytest.fixture(scope="module")
+def reference(spec, tmp_path_factory) -> dict[str, bytes]:
+    """The frames of one uninterrupted render."""
+    out_dir = tmp_path_factory.mktemp("reference")
+    done = _run(spec, out_dir)
+    assert done.returncode == 0, done.stderr
+    assert _counts(done.stdout) == (COUNT, 0)
+    frames = _frames(out_dir)
+    assert len(frames) == COUNT
+    return frames
+
+
+def _start_and_stop(spec: Path, out_dir: Path, sig: int, *, after: int = 8) -> subprocess.Popen:
+    """Start a render and send `sig` once `after` frames are on disk (well before the end)."""
+    process = subprocess.Popen(_command(spec, out_dir), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while len(list(out_dir.glob("frame_*.png"))) < after:
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, "the render never started"
+        time.sleep(0.002)
+    process.send_signal(sig)
+    process.wait(timeout=60)
+    return process
+
+
+def test_killed_render_resumes_with_only_the_missing_frames(spec, reference, tmp_path):
+    process = _start_and_stop(spec, tmp_path, signal.SIGKILL)
+    assert process.returncode == -signal.SIGKILL
+    survivors = _frames(tmp_path)
+    assert 8 <= len(survivors) < COUNT, "the kill came too late to test a resume"
+    assert all(reference[name] == data for name, data in survivors.items())  # no frame is truncated
+    again = _run(spec, tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert _counts(again.stdout) == (COUNT - len(survivors), len(survivors))
+    assert _frames(tmp_path) == reference
+    assert not list(tmp_path.glob(".*.tmp"))  # the killed process's temporary file is gone
+
+
+def test_ctrl_c_exits_130_cleanly_and_the_rerun_resumes(spec, reference, tmp_path):
+    process = _start_and_stop(spec, tmp_path, signal.SIGINT)
+    _, stderr = process.communicate()
+    assert process.returncode == 130, stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr
+    survivors = _frames(tmp_path)
+    assert all(reference[name] == data for name, data in survivors.items())
+    assert not list(tmp_path.glob(".*.tmp"))
+    again = _run(spec, tmp_path)
+    assert _counts(again.stdout) == (COUNT - len(survivors), len(survivors))
+    assert _frames(tmp_path) == reference
+
+
+def test_concurrent_shards_fill_one_directory_without_overlap(spec, reference, tmp_path):
+    shards = [subprocess.Popen(_command(spec, tmp_path, "--shard", f"{i}/3"), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True) for i in range(3)]
+    outputs = [shard.communicate(timeout=300) for shard in shards]
+    assert [shard.returncode for shard in shards] == [0, 0, 0], [err for _, err in outputs]
+    counts = [_counts(out)[0] for out, _ in outputs]
+    assert counts == [20, 20, 20]  # each rendered its own share, none rendered another's
+    logs = sorted((tmp_path / ".flythrough").glob("progress-*.jsonl"))
+    assert [log.name for log in logs] == [f"progress-{i}-of-3.jsonl" for i in range(3)]
+    shares = [{json.loads(line)["index"] for line in log.read_text().splitlines()} for log in logs]
+    assert set.union(*shares) == set(range(COUNT)) and sum(map(len, shares)) == COUNT  # disjoint, complete
+    assert _frames(tmp_path) == reference
+
+
+def test_partial_renders_and_a_missing_mesh_report_clearly(spec, tmp_path):
+    missing = subprocess.run([sys.executable, "-m", "flythrough", "render", str(tmp_path / "nope.glb")],
+                             capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert missing.returncode == 2
+    assert "nope.glb" in missing.stderr and "Traceback" not in missing.stderr
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    unwritable = _run(spec, blocker / "out")
+    assert unwritable.returncode == 1
+    assert "cannot write to" in unwritable.stderr and "Traceback" not in unwritable.stderr
