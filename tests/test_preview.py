@@ -231,6 +231,16 @@ def test_closed_points_draw_closed_and_unclosable_families_say_so():
     assert refused == {"polynomial", "piecewise-cubic", "bezier", "bspline", "least-squares"}
 
 
+def test_the_specs_family_is_highlighted_or_added():
+    chordal = family_panels(POINTS_2D, spec_kind="catmull-rom", spec_options={"alpha": 1.0})
+    assert [p.title for p in chordal if p.highlight] == ["Catmull-Rom α = 1"]
+    assert len(chordal) == len(family_panels(POINTS_2D))
+    own = family_panels(POINTS_2D, spec_kind="kochanek-bartels", spec_options={"bias": 0.3})
+    assert [p.highlight for p in own].count(True) == 1 and own[-1].highlight
+    expected = make_curve(POINTS_2D, "kochanek-bartels", bias=0.3)
+    np.testing.assert_allclose(own[-1].samples, expected(curve_parameters(expected)))
+
+
 def test_3d_points_use_the_projection_that_spreads_them():
     flat_in_y = np.column_stack([POINTS_2D[:, 0], np.full(7, 2.0), POINTS_2D[:, 1]])
     assert best_projection(flat_in_y) == (0, 2)
@@ -354,6 +364,19 @@ def test_approximating_path_draws_its_control_polygon_and_moving_look_at(tmp_pat
     np.testing.assert_allclose(artist(front, "control-polygon").get_xydata(), np.array(LOOP)[:, [0, 1]])
     look_path = artist(front, "look-path").get_xydata()
     np.testing.assert_allclose(look_path[[0, -1]], [[0, 1], [2, 1]], atol=1e-9)
+
+
+def test_looking_ahead_draws_no_look_at_path(tmp_path):
+    path = spec(tmp_path, look_at="", extra='look = "ahead"')
+    path.write_text(path.read_text(encoding="utf-8").replace("[path.look_at]", ""), encoding="utf-8")
+    shot = load_spec(path)
+    data = path_data(shot)
+    assert data.look_path is None and data.look_keys is None
+    assert "look-path" not in gids(path_figure(shot, size=(800, 600)).axes[0])
+    poses = shot_poses(shot)
+    tangent = make_curve(LOOP, "catmull-rom").derivative(np.array([0.0]))[0]
+    view = data.corners[0].mean(axis=0) - poses.position[0]
+    np.testing.assert_allclose(view / np.linalg.norm(view), tangent / np.linalg.norm(tangent), atol=1e-9)
 
 
 def test_unloadable_scene_draws_without_bounds(tmp_path, monkeypatch):

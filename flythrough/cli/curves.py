@@ -1,7 +1,7 @@
 """``flythrough curves POINTS -o FILE``: the same key points under every curve family (the DotPlacer view).
 
 POINTS is a spec (its position keys), a CSV of 2 or 3 columns (header optional) or a JSON list of points.
-``--basis`` plots the blending functions of every basis matrix instead (no POINTS needed).
+--basis plots the blending functions of every basis matrix instead (no POINTS needed).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
-"""``flythrough preview SPEC -o FILE``: plot the camera path (or with ``--timing`` its pacing) before rendering.
+"""``flythrough preview SPEC -o FILE``: plot the camera path (or with --timing its pacing) before rendering.
 
 The path plot shows the position and look-at curves in top, front and side projections and in 3-D, the keys
 numbered, the control polygon of approximating families, a camera frustum every few frames and the scene's
-bounding box. ``--timing`` plots the speed of the camera and of the look-at point over time, the distance-time
+bounding box. --timing plots the speed of the camera and of the look-at point over time, the distance-time
 curve with its keys and the raw uniform-parameter speed for comparison.
 """
 

@@ -43,7 +43,8 @@ View = tuple[tuple[int, int], tuple[int, int]]
 class PathData:
     """What :func:`path_figure` draws.
 
-    path, look_path : (M, 3) float, camera position and look-at point over the shot (M samples, t 0 -> 1)
+    path : (M, 3) float, camera position over the shot (M samples, time 0 -> duration)
+    look_path : (M, 3) float or None, the look-at point over the shot when it moves on keys of its own
     keys, look_keys : (n, 3) / (k, 3) float, the position and look-at keys (look_keys None without keys)
     target : (3,) float or None, a fixed target
     control_polygon : bool, whether the keys are an approximating family's control points
@@ -54,7 +55,7 @@ class PathData:
     """
 
     path: np.ndarray
-    look_path: np.ndarray
+    look_path: np.ndarray | None
     keys: np.ndarray
     look_keys: np.ndarray | None
     target: np.ndarray | None
@@ -82,7 +83,7 @@ def path_data(shot: Shot, *, bounds: np.ndarray | None = None) -> PathData:
     corners = frustum_corners(frames.camera_to_world[frusta], frames.fov[frusta], aspect, FRUSTUM_DEPTH * size)
     return PathData(
         path=dense.position,
-        look_path=dense.look_at,
+        look_path=dense.look_at if path.view == "look_at" and np.ptp(dense.look_at, axis=0).max() > 0 else None,
         keys=keys,
         look_keys=look_keys,
         target=target,
@@ -194,11 +195,10 @@ def _draw_view(ax: Axes, data: PathData, view: View, norm: Normalize) -> None:
         polygon = np.concatenate([data.keys, data.keys[:1]]) if data.closed else data.keys
         ax.plot(*_project(polygon, view).T, color=_POSITION, lw=0.9, ls=(0, (4, 3)), alpha=0.6, zorder=2,
                 gid="control-polygon", label="control polygon")
-    moving = np.ptp(data.look_path, axis=0).max() > 0
     if data.target is not None:
         ax.plot(*_project(data.target, view), marker="*", ms=14, color=_LOOK, ls="none", zorder=5, gid="target",
                 label="target")
-    elif moving:
+    elif data.look_path is not None:
         ax.plot(*_project(data.look_path, view).T, color=_LOOK, lw=1.6, zorder=3, gid="look-path",
                 label="look-at path")
     _keys(ax, _project(data.keys, view), _POSITION, "keys", "position keys")
@@ -256,7 +256,7 @@ def _draw_3d(ax: Axes, data: PathData, views: dict[str, View], norm: Normalize) 
     ax.plot(*xyz(data.path), color=_POSITION, lw=2.0, gid="path")
     if data.target is not None:
         ax.scatter(*xyz(data.target[None]), marker="*", s=120, color=_LOOK)
-    elif np.ptp(data.look_path, axis=0).max() > 0:
+    elif data.look_path is not None:
         ax.plot(*xyz(data.look_path), color=_LOOK, lw=1.4, gid="look-path")
     ax.scatter(*xyz(data.keys), s=30, facecolors="white", edgecolors=_POSITION, linewidths=1.5, depthshade=False)
     for apex, corners, time in zip(data.frames.position[data.frusta], data.corners, data.frames.time[data.frusta],
@@ -286,8 +286,8 @@ def _draw_3d(ax: Axes, data: PathData, views: dict[str, View], norm: Normalize) 
 
 def _extent_points(data: PathData) -> np.ndarray:
     """Points whose bounding box every view must show, ``(k, 3)``."""
-    parts = [data.path, data.keys, data.look_path, data.corners.reshape(-1, 3)]
-    return np.concatenate(parts + ([data.bounds] if data.bounds is not None else []))
+    parts = [data.path, data.keys, data.corners.reshape(-1, 3), data.look_path, data.look_keys, data.bounds]
+    return np.concatenate([part for part in parts if part is not None])
 
 
 def scene_box(shot: Shot) -> np.ndarray | None:
