@@ -21,6 +21,7 @@ from flythrough.camera import Poses, poses_at, shot_poses
 from flythrough.curves import INTERPOLATING
 from flythrough.errors import FlythroughError
 from flythrough.preview.figure import DEFAULT_SIZE, new_figure
+from flythrough.preview.timing import timing_label
 from flythrough.spec import Shot
 
 #: Samples along the whole shot for the drawn paths.
@@ -168,10 +169,9 @@ def path_figure(shot: Shot, *, size: tuple[int, int] = DEFAULT_SIZE, bounds: np.
     handles, labels = figure.axes[0].get_legend_handles_labels()
     figure.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9, frameon=False)
     name = shot.source.name if shot.source else "shot"
-    pace = shot.path.timing if isinstance(shot.path.timing, str) else "timing keys"
     figure.suptitle(
         f"{name}: {shot.path.position.kind} path, {'closed' if data.closed else 'open'}, {len(data.keys)} keys, "
-        f"{len(data.frames)} frames over {data.duration:g} s ({pace})"
+        f"{len(data.frames)} frames over {data.duration:g} s ({timing_label(shot)})"
         + ("" if bounds is not None else "   ·   scene bounds unavailable"),
         fontsize=13, fontweight="bold",
     )

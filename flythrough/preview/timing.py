@@ -90,7 +90,6 @@ def timing_data(shot: Shot) -> TimingData:
         "ahead": "the camera looks along the path",
     }[shot.path.view]
     n = len(shot.path.position.keys)
-    timing = shot.path.timing if isinstance(shot.path.timing, str) else "distance-time keys"
     return TimingData(
         duration=duration,
         length=float(arc.length),
@@ -108,8 +107,14 @@ def timing_data(shot: Shot) -> TimingData:
         key_parameter=key_parameter,
         key_labels=tuple(str(i % n) for i in range(0 if key_u is None else len(key_u))),
         look_message=look_message,
-        timing="key times" if shot.path.position.times is not None else timing,
+        timing=timing_label(shot),
     )
+
+
+def timing_label(shot: Shot) -> str:
+    """How the shot is paced, in words: the timing name, or distance-time keys, and whether key times apply."""
+    timing = shot.path.timing if isinstance(shot.path.timing, str) else "distance-time keys"
+    return f"{timing} between key times" if shot.path.position.times is not None else timing
 
 
 def _midpoints(values: np.ndarray) -> np.ndarray:
@@ -132,7 +137,7 @@ def timing_figure(shot: Shot, *, size: tuple[int, int] = DEFAULT_SIZE) -> Figure
     _parameter_panel(parameter, data)
     name = shot.source.name if shot.source else "shot"
     figure.suptitle(
-        f"{name}: timing {data.timing!r}, path length {data.length:.4g} over {data.duration:g} s "
+        f"{name}: timing {data.timing}, path length {data.length:.4g} over {data.duration:g} s "
         f"(mean speed {data.length / data.duration:.4g} units/s), {len(data.frame_speed) + 1} frames",
         fontsize=13, fontweight="bold",
     )
