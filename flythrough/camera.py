@@ -65,7 +65,7 @@ class MotionSummary:
 
 def motion_summary(shot: Shot, *, samples: int = 2001) -> MotionSummary:
     """Length and speed range of the camera path, the speed exact from the motion curve's slope."""
-    rig = _Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
+    rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
     length = rig.lengths["position"].length
     speed = rig.speed(np.linspace(0.0, shot.output.duration, samples))
     return MotionSummary(length=float(length), min_speed=float(speed.min()), max_speed=float(speed.max()))
@@ -79,7 +79,7 @@ def shot_poses(shot: Shot) -> Poses:
 def poses_at(shot: Shot, time: np.ndarray) -> Poses:
     """Poses at the given seconds, (N,) increasing in [0, duration]; the up is transported along this sequence."""
     time = np.atleast_1d(np.asarray(time, dtype=np.float64))
-    rig = _Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
+    rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
     position = rig.evaluate("position", time)
     scale = max(float(np.ptp(np.asarray(shot.path.position.keys), axis=0).max()), 1.0)
     path = shot.path
@@ -193,7 +193,7 @@ def _unit(vectors: np.ndarray, scale: float, blame) -> np.ndarray:
     return vectors / norm[:, None]
 
 
-class _Rig:
+class Rig:
     """The channels of a path as curves with their arc lengths and their time -> parameter maps."""
 
     def __init__(self, path: CameraPath, *, duration: float, world_up: tuple[float, float, float] = (0, 1, 0)):

@@ -14,7 +14,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from flythrough.camera import _Rig, poses_at, shot_poses
+from flythrough.camera import Rig, poses_at, shot_poses
 from flythrough.preview.figure import DEFAULT_SIZE, new_figure
 from flythrough.spec import Shot
 
@@ -65,7 +65,7 @@ class TimingData:
 def timing_data(shot: Shot) -> TimingData:
     """The data of the timing preview, from the same rig, motion curve and arc length the renderer uses."""
     duration = shot.output.duration
-    rig = _Rig(shot.path, duration=duration, world_up=shot.scene.up)
+    rig = Rig(shot.path, duration=duration, world_up=shot.scene.up)
     arc = rig.lengths["position"]
     time = np.linspace(0.0, duration, SAMPLES)
     dense = poses_at(shot, time)
