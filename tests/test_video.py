@@ -298,6 +298,18 @@ def test_failed_encode_leaves_no_partial_video_and_keeps_the_old_one(tmp_path):
     assert (out / "v.mp4").read_bytes() == b"old"
 
 
+def test_ffmpeg_failure_reports_its_log_and_leaves_nothing(tmp_path, monkeypatch):
+    write_frames(tmp_path / "f", 30)
+    fake = tmp_path / "ffmpeg"
+    fake.write_text("#!/bin/sh\nhead -c 1000 >/dev/null\necho 'Conversion failed: disk on fire' >&2\nexit 3\n")
+    fake.chmod(0o755)
+    monkeypatch.setattr("imageio_ffmpeg.get_ffmpeg_exe", lambda: str(fake))
+    (tmp_path / "out").mkdir()
+    with pytest.raises(VideoError, match=r"ffmpeg failed \(exit status 3\).*\n.*disk on fire"):
+        encode_video(tmp_path / "f", tmp_path / "out" / "v.mp4")
+    assert list((tmp_path / "out").iterdir()) == []
+
+
 def test_output_folder_is_created(tmp_path):
     write_frames(tmp_path / "f", 2)
     assert encode_video(tmp_path / "f", tmp_path / "a" / "b" / "v.mp4").is_file()
