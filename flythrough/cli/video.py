@@ -30,11 +30,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "video", help="encode frames to mp4, webm or GIF", description=__doc__.split(":", 1)[1].strip()
     )
     parser.add_argument("frames_dir", type=Path, metavar="DIR", help="directory of frame_<digits>.png files")
-    parser.add_argument("-o", "--output", type=Path, required=True, help="video file: .mp4, .webm or .gif")
-    parser.add_argument("--fps", type=float, help="frames per second (default: the render's, else 30)")
+    parser.add_argument(
+        "-o", "--output", type=Path, required=True, metavar="OUT", help="video file: .mp4, .webm or .gif"
+    )
+    parser.add_argument("--fps", type=float, metavar="N", help="frames per second (default: the render's, else 30)")
     parser.add_argument("--crf", type=_at_least(0), default=18,
                         help="quality, lower is better: 0-51 for mp4, 0-63 for webm (default 18; GIF: unused)")
-    parser.add_argument("--repeat", type=_at_least(1), default=1, help="play the sequence N times")
+    parser.add_argument("--repeat", type=_at_least(1), default=1, metavar="N", help="play the sequence N times")
     parser.add_argument("--allow-gaps", action="store_true", help="encode the frames present when some are missing")
     parser.add_argument("--overwrite", action="store_true", help="replace OUT if it exists")
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
