@@ -107,6 +107,7 @@ def encode_video(
         delays in hundredths of a second, so it plays at 100 / round(100 / fps).
     crf : constant rate factor, lower is better (libx264 0..51, VP9 0..63); not used for GIF.
     repeat : play the sequence this many times (for short loops); a GIF loops forever in any case.
+    progress : show a progress bar on stderr.
     """
     output = Path(output)
     suffix = output.suffix.lower()
