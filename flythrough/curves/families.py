@@ -64,6 +64,27 @@ def _chord_parameters(points: np.ndarray, kind: str) -> np.ndarray:
     return cumulative / cumulative[-1]
 
 
+def _hermite_spline(
+    kind: str, points: np.ndarray, closed: bool, geometry: np.ndarray, leaving: np.ndarray, arriving: np.ndarray
+) -> Curve:
+    """Hermite segments P_i -> P_{i+1} whose end tangents are combinations of their geometry P_{i-1}..P_{i+2}.
+
+    leaving, arriving : (S, 4) float, weights of the 4 geometry points in the tangent at P_i and at P_{i+1}
+    """
+    to_hermite = np.zeros((len(geometry), 4, 4))
+    to_hermite[:, 1, 0] = 1.0
+    to_hermite[:, 2, 1] = 1.0
+    to_hermite[:, :, 2] = leaving
+    to_hermite[:, :, 3] = arriving
+    return Curve(
+        from_geometry(geometry, to_hermite @ B.HERMITE),
+        kind=kind,
+        points=points,
+        closed=closed,
+        key_parameters=_segment_keys(len(geometry)),
+    )
+
+
 def linear(points: np.ndarray, *, closed: bool = False) -> Curve:
     """Polyline through the points, C0."""
     check.require_count(points, "linear", 3 if closed else 2, closed)
@@ -212,18 +233,7 @@ def catmull_rom(points: np.ndarray, *, closed: bool = False, alpha: float = 0.5)
     tangent_2 = np.stack(
         [np.zeros_like(d0), -1.0 + d1 / (d1 + d2), 1.0 - d1 / d2, d1 / d2 - d1 / (d1 + d2)], axis=1
     )
-    to_hermite = np.zeros((len(geometry), 4, 4))
-    to_hermite[:, 1, 0] = 1.0
-    to_hermite[:, 2, 1] = 1.0
-    to_hermite[:, :, 2] = tangent_1
-    to_hermite[:, :, 3] = tangent_2
-    return Curve(
-        from_geometry(geometry, to_hermite @ B.HERMITE),
-        kind=kind,
-        points=points,
-        closed=closed,
-        key_parameters=_segment_keys(len(geometry)),
-    )
+    return _hermite_spline(kind, points, closed, geometry, tangent_1, tangent_2)
 
 
 def kochanek_bartels(
@@ -255,24 +265,12 @@ def kochanek_bartels(
     geometry = _neighbourhoods(points, closed)
     start = np.arange(len(geometry))
     end = (start + 1) % n
-    to_hermite = np.zeros((len(geometry), 4, 4))
-    to_hermite[:, 1, 0] = 1.0
-    to_hermite[:, 2, 1] = 1.0
+    zero = np.zeros(len(geometry))
     # Tangent leaving P_i = out_in (P_i - P_{i-1}) + out_out (P_{i+1} - P_i), in the geometry (P_{i-1}..P_{i+2}).
-    to_hermite[:, 0, 2] = -out_in[start]
-    to_hermite[:, 1, 2] = out_in[start] - out_out[start]
-    to_hermite[:, 2, 2] = out_out[start]
+    leaving = np.stack([-out_in[start], out_in[start] - out_out[start], out_out[start], zero], axis=1)
     # Tangent arriving at P_{i+1} = in_in (P_{i+1} - P_i) + in_out (P_{i+2} - P_{i+1}).
-    to_hermite[:, 1, 3] = -in_in[end]
-    to_hermite[:, 2, 3] = in_in[end] - in_out[end]
-    to_hermite[:, 3, 3] = in_out[end]
-    return Curve(
-        from_geometry(geometry, to_hermite @ B.HERMITE),
-        kind=kind,
-        points=points,
-        closed=closed,
-        key_parameters=_segment_keys(len(geometry)),
-    )
+    arriving = np.stack([zero, -in_in[end], in_in[end] - in_out[end], in_out[end]], axis=1)
+    return _hermite_spline(kind, points, closed, geometry, leaving, arriving)
 
 
 def least_squares(points: np.ndarray, *, closed: bool = False, degree: int = 3) -> Curve:
