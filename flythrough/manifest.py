@@ -2,8 +2,9 @@
 
 ``manifest.json`` describes the whole shot (its hash, size, fps, frame pattern, the pose of every frame) and is
 the same for every shard of it, so concurrent shards may each write it. What a process has finished goes to
-its own append-only log ``.flythrough/progress-<shard>.jsonl`` (one line per frame: index and sha256), so no
-two processes ever write the same file. A rerun reads all logs to know which frames are complete.
+its own append-only log ``.flythrough/progress-<shard>.jsonl`` (a line with the frames each run was asked for,
+then one line per finished frame: index and sha256), so no two processes ever write the same file. A rerun
+reads all logs to know which frames are complete.
 """
 
 from __future__ import annotations
@@ -132,10 +133,17 @@ class ProgressLog:
         self.shot = shot
         self._fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
 
+    def asked(self, indices: list[int], *, to_render: int) -> None:
+        """Note which frames this run was asked for and how many of them it had to render."""
+        self._write({"hash": self.shot, "asked": [int(i) for i in indices], "to_render": to_render})
+
     def record(self, index: int, checksums: dict[str, str]) -> None:
-        line = json.dumps({"hash": self.shot, "index": int(index), "sha256": checksums}) + "\n"
+        """Note that frame `index` is complete, with the sha256 of each of its files."""
+        self._write({"hash": self.shot, "index": int(index), "sha256": checksums})
+
+    def _write(self, record: dict) -> None:
         try:
-            os.write(self._fd, line.encode())
+            os.write(self._fd, (json.dumps(record) + "\n").encode())
         except OSError as error:
             raise RenderError(f"cannot write the progress log: {error.strerror or error}") from error
 

@@ -318,6 +318,7 @@ def render_frames(
                     remove_stale_temps(directory)
         with ProgressLog(progress_path(out_dir, shard), shot) as log:
             todo, skipped = _triage(layout, indices, shot=shot, overwrite=overwrite, log=log)
+            log.asked(indices.tolist(), to_render=len(todo))
             _render(
                 scene, layout, todo, poses, fovs, near_planes, far_planes,
                 log=log, quiet=quiet, ssaa=int(ssaa), msaa=msaa, alpha=alpha, workers=workers, platform=platform,
