@@ -108,7 +108,9 @@ def test_concurrent_shards_fill_one_directory_without_overlap(spec, reference, t
     assert counts == [20, 20, 20]  # each rendered its own share, none rendered another's
     logs = sorted((tmp_path / ".flythrough").glob("progress-*.jsonl"))
     assert [log.name for log in logs] == [f"progress-{i}-of-3.jsonl" for i in range(3)]
-    shares = [{json.loads(line)["index"] for line in log.read_text().splitlines()} for log in logs]
+    records = [[json.loads(line) for line in log.read_text().splitlines()] for log in logs]
+    assert [r[0]["asked"] for r in records] == [list(range(i, COUNT, 3)) for i in range(3)]
+    shares = [{r["index"] for r in log if "index" in r} for log in records]
     assert set.union(*shares) == set(range(COUNT)) and sum(map(len, shares)) == COUNT  # disjoint, complete
     assert _frames(tmp_path) == reference
 
