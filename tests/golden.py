@@ -44,7 +44,7 @@ Poses
 ``POSE_TOLERANCE`` and names the first frame and field that differ.
 
 Regenerating is explicit: ``pytest tests/test_golden_images.py tests/test_golden_flight.py --update-golden``
-(or ``make golden-update``) rewrites the golden files; a missing golden file fails and says so.
+(``make golden-update`` runs it for the images) rewrites the golden files; a missing golden file fails and says so.
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ MIN_PSNR = 35.0
 #: Largest absolute difference allowed in any number of a golden pose table.
 POSE_TOLERANCE = 1e-9
 
-_UPDATE = "pytest tests/test_golden_images.py tests/test_golden_flight.py --update-golden (or make golden-update)"
+_UPDATE = "pytest tests/test_golden_images.py tests/test_golden_flight.py --update-golden"
 
 
 @dataclass(frozen=True)
