@@ -160,6 +160,14 @@ def _write(index: int, frame: Frame, layout: _Layout, ssaa: int, alpha: bool) ->
     return checksums
 
 
+def _depth_layout(depth: str, pattern: str, *, far: float) -> dict:
+    """Where depth maps go (``depth/`` with the frames' names) and how to read them (16-bit: its scale)."""
+    layout = {"format": depth, "pattern": f"depth/{os.path.splitext(pattern)[0]}.{depth}"}
+    if depth == "png":
+        return layout | {"scale": far / _DEPTH_COUNTS, "unit": "scene units per count, 0 = background"}
+    return layout | {"unit": "scene units along the view axis, 0 = background"}
+
+
 def _description(scene: Scene, layout: _Layout, *, count: int, ssaa: int, msaa: int, alpha: bool) -> dict:
     return {
         "width": layout.width,
@@ -291,15 +299,8 @@ def render_frames(
     indices = select_frames(count, frames=frames, shard=shard)
     shard = as_shard(shard)
     near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=near, far=far)
-    depth_layout = None
-    if depth is not None:
-        stem = os.path.splitext(pattern)[0]
-        depth_layout = {"format": depth, "pattern": f"depth/{stem}.{depth}"}
-        if depth == "png":
-            depth_layout |= {"scale": float(far_planes.max()) / _DEPTH_COUNTS, "unit": "scene units per count"}
-        else:
-            depth_layout |= {"unit": "scene units along the view axis, 0 = background"}
     out_dir = Path(out_dir).resolve()
+    depth_layout = None if depth is None else _depth_layout(depth, pattern, far=float(far_planes.max()))
     layout = _Layout(out_dir=out_dir, pattern=pattern, width=int(width), height=int(height), depth=depth_layout)
     description = _description(scene, layout, count=count, ssaa=int(ssaa), msaa=msaa, alpha=alpha)
     shot = shot_hash(description, poses, fovs, near_planes, far_planes)

@@ -42,10 +42,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "render", help="render a shot's frames to PNG files", description=__doc__.split(":", 1)[1].strip()
     )
     parser.add_argument("target", help="a spec (.toml), a mesh file, or a built-in scene name")
-    parser.add_argument("-o", "--output", type=Path, help="output directory (default: the spec's output.dir)")
+    parser.add_argument(
+        "-o", "--output", type=Path, help="output directory (default: the spec's output.dir, or renders/<name>/)"
+    )
     parser.add_argument("--frames", metavar="START:STOP[:STEP]", help="render a subset (Python slice, end exclusive)")
-    parser.add_argument("--shard", metavar="I/N", help="render share I (0-based) of N, after --frames")
-    parser.add_argument("--overwrite", action="store_true", help="re-render frames already complete")
+    parser.add_argument(
+        "--shard", metavar="I/N",
+        help="render share I (0-based) of N, after --frames; e.g. $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT",
+    )
+    parser.add_argument(
+        "--overwrite", action="store_true", help="re-render frames already complete; replace another shot's frames"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     parser.add_argument("--size", type=_size, metavar="WxH", help="frame size in pixels, e.g. 1280x720")
     parser.add_argument("--scale", type=_positive(float), default=1.0, help="scale the frame size, e.g. 0.5")
