@@ -11,10 +11,14 @@ scene, tests/test_golden_images.py) on Debian 12, Mesa 22.3.6 llvmpipe (LLVM 15)
 - run to run, 8 fresh processes: identical to the byte (max difference 0).
 - ``LP_NUM_THREADS=1`` and ``=0`` (rasterising on one thread / in the calling thread) and
   ``LP_NATIVE_VECTOR_WIDTH=128`` (SSE instead of AVX2 shader code): identical to the byte.
+- Mesa 25.0.7 llvmpipe (LLVM 19.1.7), Debian 13's, run from its packages unpacked beside Debian 12's (its
+  ``ld-linux`` with ``--library-path``, ``LIBGL_DRIVERS_PATH`` and ``__EGL_VENDOR_LIBRARY_FILENAMES`` pointing
+  there), default threads and ``LP_NUM_THREADS=1``: identical to Mesa 22.3.6, every byte, also for a view of
+  the textured ``gallery``.
 - ``GALLIUM_DRIVER=softpipe`` (with ``MESA_GL_VERSION_OVERRIDE=4.1``): Mesa's other software rasteriser, a
-  different shader and raster implementation, as a harsher stand-in for the Mesa 22 -> 25 change: shading
-  off by at most 4 levels, 1 edge pixel of 19200 (0.005%) on the other side of an edge (difference 189);
-  PSNR >= 47.3 dB. (An earlier candidate view had 2 such pixels, 0.010%, PSNR 44.4 dB.)
+  different shader and raster implementation, as a harsher stand-in for driver changes to come: shading off
+  by at most 4 levels, 1 edge pixel of 19200 (0.005%) on the other side of an edge (difference 189); PSNR
+  >= 47.3 dB. (An earlier candidate view had 2 such pixels, 0.010%, PSNR 44.4 dB.)
 - ``LP_PERF=no_mipmaps,no_linear`` (other texture filtering) leaves these views identical but moves 5.9% of a
   160x120 view of the textured ``gallery`` by more than 16 levels (PSNR 31.3 dB): so no golden shows textures
   or smooth shading, whose pixels depend on driver details.
