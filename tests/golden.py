@@ -209,6 +209,14 @@ def _first_difference(actual: object, expected: object, where: str) -> str | Non
     return None if actual == expected else f"{where}: {actual!r} instead of {expected!r}"
 
 
+def read_poses(name: str) -> dict:
+    """The golden pose table ``tests/golden/<name>.json``; fails the test, saying how to make it, if missing."""
+    path = GOLDEN / f"{name}.json"
+    if not path.is_file():
+        pytest.fail(f"golden pose table {path} is missing: create it with {_UPDATE}, check it, and commit it")
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
 def check_poses(name: str, table: dict, *, update: bool) -> None:
     """Fail the test unless the pose table matches ``tests/golden/<name>.json`` within POSE_TOLERANCE, naming
     the first frame and field that differ and how many frames do; with `update`, write it instead."""
@@ -217,9 +225,7 @@ def check_poses(name: str, table: dict, *, update: bool) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(table, indent=1) + "\n", encoding="utf-8")
         return
-    if not path.is_file():
-        pytest.fail(f"golden pose table {path} is missing: create it with {_UPDATE}, check it, and commit it")
-    expected = json.loads(path.read_text(encoding="utf-8"))
+    expected = read_poses(name)
     found = _first_difference(table, expected, "")
     if found is None:
         return

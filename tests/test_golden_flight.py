@@ -10,7 +10,7 @@ from pathlib import Path
 
 import golden
 import pytest
-from golden import POSE_TOLERANCE, check_poses
+from golden import POSE_TOLERANCE, check_poses, read_poses
 
 from flythrough.cli import main
 
@@ -41,7 +41,7 @@ def test_demo_flight_matches_its_golden_poses(demo, update_golden):
 def test_golden_flight_is_the_demo_shot():
     # the committed table is what the spec says: 8 s at 30 fps, ends at the first and last keys
     spec = tomllib.loads(DEMO.read_text(encoding="utf-8"))
-    table = json.loads((golden.GOLDEN / "demo_poses.json").read_text(encoding="utf-8"))
+    table = read_poses("demo_poses")
     frames = table["frames"]
     output, path = spec["output"], spec["path"]
     assert (table["width"], table["height"], table["fps"]) == (output["width"], output["height"], output["fps"])

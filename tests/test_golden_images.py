@@ -112,6 +112,13 @@ def test_an_image_of_another_size_fails(tmp_path, monkeypatch):
         check_image("small", np.zeros((24, 16, 3), dtype=np.uint8), test_name="t", update=False)
 
 
+#: pyrender lights at most 4 directional lights (pyrender.constants.MAX_N_LIGHTS), those nearest each mesh node;
+#: load_scene adds 5 and for the built-in scenes (mesh nodes at the origin, like the rig) drops the headlight.
+_HEADLIGHT_DROPPED = pytest.mark.xfail(
+    strict=True, reason="pyrender draws at most 4 directional lights; load_scene's fifth, the headlight, is dropped"
+)
+
+
 class TestRenders:
     """Renders of the shapes scene against their goldens, and the variants the comparison must reject."""
 
@@ -121,13 +128,11 @@ class TestRenders:
     def test_render_matches_its_golden_image(self, name, rendered, request, update_golden):
         check_image(name, rendered[name], test_name=request.node.name, update=update_golden)
 
-
     def test_a_fresh_render_of_the_same_poses_passes(self, rendered, tmp_path):
         again = _views_of(load_scene(None, "shapes"), tmp_path)
         for name in VIEWS:
             result = compare(again[name], rendered[name])
             assert result.ok, f"{name}: {result}"
-
 
     def test_golden_views_show_every_object_near_the_centre(self, rendered):
         # the views are worth comparing: each shows all four coloured objects, around the middle of the frame
@@ -144,7 +149,6 @@ class TestRenders:
                 rows, cols = np.nonzero(mask)
                 assert 0.15 * W < cols.mean() < 0.85 * W and 0.15 * H < rows.mean() < 0.85 * H, (name, thing)
 
-
     @pytest.mark.parametrize(
         "move",
         [{"right": 1.0}, {"up": 1.0}, {"turn": 1.0}],
@@ -156,24 +160,14 @@ class TestRenders:
             result = compare(moved[name], rendered[name])
             assert not result.ok, f"{name} moved by {move}: accepted with {result}"
 
-
     @pytest.mark.parametrize("error", [1.0, -1.0])
     def test_comparison_rejects_a_fov_one_degree_off(self, error, rendered, tmp_path):
         names = list(VIEWS)
-        images = _render(load_scene(None, "shapes"), [_pose(n) for n in names], [VIEWS[n][2] + error for n in names],
-                         tmp_path)
+        fovs = [VIEWS[n][2] + error for n in names]
+        images = _render(load_scene(None, "shapes"), [_pose(n) for n in names], fovs, tmp_path)
         for name, image in zip(names, images, strict=True):
             result = compare(image, rendered[name])
             assert not result.ok, f"{name} with fov {error:+} degrees: accepted with {result}"
-
-
-    _HEADLIGHT_DROPPED = pytest.mark.xfail(
-        strict=True,
-        reason="pyrender lights at most 4 directional lights (pyrender.constants.MAX_N_LIGHTS) and keeps those nearest "
-        "each mesh node; load_scene adds 5, and for the built-in scenes (mesh nodes at the origin, like the rig) the "
-        "headlight is the one dropped",
-    )
-
 
     @pytest.mark.parametrize(
         "light", [*range(len(LIGHTS) - 1), pytest.param(len(LIGHTS) - 1, marks=_HEADLIGHT_DROPPED)], ids=LIGHTS
@@ -186,7 +180,6 @@ class TestRenders:
         dark = _views_of(scene, tmp_path)
         results = {name: compare(dark[name], rendered[name]) for name in VIEWS}
         assert not all(result.ok for result in results.values()), f"without the {LIGHTS[light]} light: {results}"
-
 
     @pytest.mark.parametrize("order", [(2, 1, 0), (1, 0, 2)], ids=["red-blue", "red-green"])
     def test_comparison_rejects_swapped_colour_channels(self, order, rendered):
