@@ -60,9 +60,16 @@ def reference(spec, tmp_path_factory) -> dict[str, bytes]:
     return frames
 
 
+def _default_sigint() -> None:
+    """Give the child SIGINT's default action, as a shell gives its foreground job: a test suite started in the
+    background (CI, `cmd &`) inherits SIGINT ignored, and Python then never raises KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_and_stop(spec: Path, out_dir: Path, sig: int, *, after: int = 8) -> subprocess.Popen:
     """Start a render and send `sig` once `after` frames are on disk (well before the end)."""
-    process = subprocess.Popen(_command(spec, out_dir), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(_command(spec, out_dir), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=_default_sigint)
     deadline = time.monotonic() + 240
     while len(list(out_dir.glob("frame_*.png"))) < after:
         assert process.poll() is None, process.communicate()
