@@ -30,7 +30,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 golden-update: $(STAMP) system-check
-	$(BIN)/python -m pytest tests/test_golden_images.py --update-golden
+	$(BIN)/python -m pytest tests/test_golden_images.py tests/test_golden_flight.py --update-golden
 
 clean:
 	rm -rf $(VENV) build *.egg-info

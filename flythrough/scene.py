@@ -2,7 +2,7 @@
 
 trimesh reads the files (glTF/GLB with node transforms, materials and textures; OBJ with MTL and textures; PLY
 with vertex colours; STL; OFF; ...); pyrender draws them. A scene that brings no lights gets a default rig of
-directional lights fixed in the world (key, fill, back, under) plus a headlight that follows the camera, so any
+directional lights fixed in the world (key, fill, back) plus a headlight that follows the camera, so any
 mesh is lit from any side. The digest hashes everything in the scene that changes pixels (the file and every
 asset it resolved, or the built-in geometry; background, ambient, lights), for the renderer's resume manifest.
 """
@@ -22,11 +22,13 @@ from trimesh.resolvers import FilePathResolver
 from flythrough.errors import SceneError
 
 # Directional rig in the frame (right, up, front) of the world up: direction the light comes from, intensity.
+# Three world-fixed lights plus the headlight: pyrender draws at most 4 directional lights
+# (pyrender.constants.MAX_N_LIGHTS) and silently drops the farthest from each mesh beyond that, so a fifth light
+# would vanish or pop as the camera moves. Undersides get the headlight whenever the camera sees them.
 _RIG = (
     ((0.6, 1.0, 0.8), 2.6),  # key: above, front right
     ((-1.0, 0.5, 0.4), 1.2),  # fill: left
     ((0.0, 0.6, -1.0), 1.4),  # back
-    ((0.2, -1.0, 0.3), 0.5),  # under, so undersides are not black
 )
 _HEADLIGHT = 1.2
 # Material for meshes that carry neither colours nor a material: a light matte grey.

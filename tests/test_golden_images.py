@@ -16,7 +16,7 @@ from flythrough.scene import load_scene
 W, H = 160, 120
 
 #: name -> (eye, target, vertical fov in degrees): four sides of the scene, each showing all four objects; the
-#: low view sees the sides the weak under light reaches (the others barely show it missing).
+#: low view sees the sides only the headlight reaches.
 VIEWS = {
     "shapes-front": ((3.2, 3.0, 4.2), (0.0, 0.4, 0.0), 45.0),
     "shapes-back": ((-3.4, 3.6, -3.6), (0.0, 0.3, 0.3), 45.0),
@@ -24,7 +24,7 @@ VIEWS = {
     "shapes-low": ((3.0, 0.35, 3.4), (0.0, 0.5, 0.0), 45.0),
 }
 #: The shapes scene's light nodes in the order load_scene adds them: the world-fixed rig, then the headlight.
-LIGHTS = ("key", "fill", "back", "under", "headlight")
+LIGHTS = ("key", "fill", "back", "headlight")
 
 
 def _pose(name: str, *, right: float = 0.0, up: float = 0.0, turn: float = 0.0) -> np.ndarray:
@@ -112,13 +112,6 @@ def test_an_image_of_another_size_fails(tmp_path, monkeypatch):
         check_image("small", np.zeros((24, 16, 3), dtype=np.uint8), test_name="t", update=False)
 
 
-#: pyrender lights at most 4 directional lights (pyrender.constants.MAX_N_LIGHTS), those nearest each mesh node;
-#: load_scene adds 5 and for the built-in scenes (mesh nodes at the origin, like the rig) drops the headlight.
-_HEADLIGHT_DROPPED = pytest.mark.xfail(
-    strict=True, reason="pyrender draws at most 4 directional lights; load_scene's fifth, the headlight, is dropped"
-)
-
-
 class TestRenders:
     """Renders of the shapes scene against their goldens, and the variants the comparison must reject."""
 
@@ -169,9 +162,7 @@ class TestRenders:
             result = compare(image, rendered[name])
             assert not result.ok, f"{name} with fov {error:+} degrees: accepted with {result}"
 
-    @pytest.mark.parametrize(
-        "light", [*range(len(LIGHTS) - 1), pytest.param(len(LIGHTS) - 1, marks=_HEADLIGHT_DROPPED)], ids=LIGHTS
-    )
+    @pytest.mark.parametrize("light", range(len(LIGHTS)), ids=LIGHTS)
     def test_comparison_rejects_a_missing_light(self, light, rendered, tmp_path):
         scene = load_scene(None, "shapes")
         nodes = scene.pyrender.light_nodes

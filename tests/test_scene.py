@@ -117,18 +117,23 @@ def test_digest_covers_the_textures_an_obj_pulls_in(tmp_path):
 
 
 def test_default_rig_lights_from_every_side_plus_a_headlight():
+    from pyrender.constants import MAX_N_LIGHTS
+
     scene = load_scene(None, "shapes")
     camera = look_at(np.array([0.3, 0.2, 5.0]), np.zeros(3))
     scene.set_camera(camera, fov=40.0, near=0.1, far=20.0, aspect=1.5)
     poses = [scene.pyrender.get_pose(node) for node in scene.pyrender.light_nodes]
-    assert len(poses) == 5
+    # pyrender drops directional lights beyond MAX_N_LIGHTS (the farthest from each mesh): all must be drawn
+    assert len(poses) == 4 <= MAX_N_LIGHTS
     assert sum(np.allclose(pose, camera) for pose in poses) == 1  # the headlight
     fixed = np.array([pose[:3, 2] for pose in poses if not np.allclose(pose, camera)])  # towards each light
-    # every direction on the sphere has some light within 100 degrees of it: no side stays dark
-    probes = np.random.default_rng(1).normal(size=(500, 3))
+    # every direction down to 30 degrees below the horizon has a fixed light within 100 degrees of it: no side
+    # stays dark; undersides (seen only from below) get the headlight
+    probes = np.random.default_rng(1).normal(size=(2000, 3))
     probes /= np.linalg.norm(probes, axis=1, keepdims=True)
+    probes = probes[probes[:, 1] > -0.5]
     assert np.all((probes @ fixed.T).max(axis=1) > np.cos(np.radians(100)))
-    assert fixed[:, 1].max() > 0.5 and fixed[:, 1].min() < 0  # lit from above, and a little from below
+    assert fixed[:, 1].min() > 0  # every fixed light comes from above the horizon
 
 
 def test_no_rig_when_lights_are_off():
