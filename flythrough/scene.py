@@ -25,12 +25,14 @@ from flythrough.errors import SceneError
 # Three world-fixed lights plus the headlight: pyrender draws at most 4 directional lights
 # (pyrender.constants.MAX_N_LIGHTS) and silently drops the farthest from each mesh beyond that, so a fifth light
 # would vanish or pop as the camera moves. Undersides get the headlight whenever the camera sees them.
+# Intensities keep a plain light-grey mesh (a scan without colours) below white: at 1.4x these, half the
+# Stanford bunny's pixels were clipped at 255.
 _RIG = (
-    ((0.6, 1.0, 0.8), 2.6),  # key: above, front right
-    ((-1.0, 0.5, 0.4), 1.2),  # fill: left
-    ((0.0, 0.6, -1.0), 1.4),  # back
+    ((0.6, 1.0, 0.8), 1.8),  # key: above, front right
+    ((-1.0, 0.5, 0.4), 0.85),  # fill: left
+    ((0.0, 0.6, -1.0), 1.0),  # back
 )
-_HEADLIGHT = 1.2
+_HEADLIGHT = 0.85
 # Material for meshes that carry neither colours nor a material: a light matte grey.
 _PLAIN = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
 # The near plane never comes closer than far / _DEPTH_RANGE (24-bit depth: no z-fighting at this ratio).
