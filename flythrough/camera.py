@@ -14,7 +14,7 @@ Poses are OpenGL camera-to-world: columns right, up, back (the camera looks alon
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,7 +23,7 @@ import numpy as np
 from flythrough.curves import Curve, make_curve
 from flythrough.errors import CameraError
 from flythrough.spec import CameraPath, Scene, Shot, parse_spec, timing_curve
-from flythrough.timing import ArcLength, MotionCurve, frame_times, parameters_at
+from flythrough.timing import ArcLength, MotionCurve, frame_times, motion_curve, parameters_at
 
 #: Closer than this to the up axis (degrees) the view is singular: the up is transported, not levelled.
 POLE_DEGREES = 10.0
@@ -208,6 +208,13 @@ class Rig:
                                    **channel.options)
                 self.curves[name] = curve
                 self.lengths[name] = ArcLength(curve)
+        lead = self.lengths["position"]
+        self._followers = {
+            name: _follower(lead.key_lengths / lead.length, table.key_lengths / table.length,
+                            corners=path.channels[name].kind == "linear")
+            for name, table in self.lengths.items()
+            if name != "position" and path.sync == "keys" and table.length > 0.0
+        }
 
     def motion(self, name: str) -> MotionCurve:
         """The motion curve of a channel running on its own clock (position, or any with sync = "independent")."""
@@ -240,18 +247,12 @@ class Rig:
             if table.length == 0.0:
                 return t
             return parameters_at(table, self.motion(name), t, key_times=self.key_times(name))
-        # In step with the position: the same fraction of the same key-to-key segment.
+        # In step with the position: the channel's own distance is a function of the position's (see _follower).
+        if table.length == 0.0:
+            return t
         lead = self.lengths["position"]
-        lead_keys = lead.key_lengths
         s = lead.s(self.parameters("position", time))
-        k = np.clip(np.searchsorted(lead_keys, s, side="right") - 1, 0, len(lead_keys) - 2)
-        fraction = (s - lead_keys[k]) / (lead_keys[k + 1] - lead_keys[k])
-        own_keys = self.curves[name].key_parameters
-        own_distance = table.key_lengths
-        sigma = own_distance[k] + fraction * (own_distance[k + 1] - own_distance[k])
-        flat = own_distance[k + 1] == own_distance[k]
-        by_length = table.u(sigma)
-        return np.where(flat, own_keys[k] + fraction * (own_keys[k + 1] - own_keys[k]), by_length)
+        return table.u(table.length * self._followers[name](s / lead.length))
 
     def evaluate(self, name: str, time: np.ndarray) -> np.ndarray:
         """Channel values (N, dim) at the given seconds; a one-key channel holds its key."""
@@ -289,6 +290,19 @@ class Rig:
         """The message for a view or up point that falls on the camera."""
         where = " and ".join(self.keys_at(name, time) for name in names)
         return f"at {time:.3f} s the {what} point coincides with the camera position (between {where})"
+
+
+def _follower(lead: np.ndarray, own: np.ndarray, *, corners: bool) -> Callable[[np.ndarray], np.ndarray]:
+    """A synced channel's normalised distance as a function of the position's, through the key pairs.
+
+    lead, own : (m,) normalised distances of the keys along the position path and along the channel's own path.
+    A monotone C1 (PCHIP) map makes the channel pass key i exactly when the position passes its key i while its
+    speed stays continuous (a per-segment linear map makes it jump at every key); ``linear`` channels, corners
+    by choice, keep the linear map.
+    """
+    if corners:
+        return lambda d: np.interp(d, lead, own)
+    return motion_curve("keys", points=np.column_stack([lead, own]))
 
 
 def orbit_shot(

@@ -171,6 +171,30 @@ def test_fov_keys_follow_the_position_keys():
     np.testing.assert_allclose(poses_at(s, np.array([0.0, 0.5, 1.0, 4.0])).fov, [40, 50, 60, 30], atol=1e-9)
 
 
+def test_synced_look_at_speed_has_no_jump_at_the_keys():
+    """Regression: a look-at channel mapped linearly per key interval changed speed abruptly at every key (the
+    demo's jumped from 3.3 to 5.4 units/s); the PCHIP map through the key pairs keeps it continuous."""
+    positions = [[-13, 3.2, 5.5], [-8, 1.8, 0.8], [-3, 1.4, -0.9], [2, 1.6, 0.9], [6.5, 1.9, -0.2]]
+    targets = [[-7, 0.8, 0], [-3.4, 1, 2.3], [-1.5, 1.4, -2.5], [3.8, 0.9, 2.4], [10.5, 1.8, 0]]
+    s = shot({"timing": "ease-in-out", "position": {"keys": positions}, "look_at": {"keys": targets}})
+    # The look-at point passes look-at key i exactly when the camera passes position key i; measure its speed
+    # just before and just after each of those moments.
+    h = 1e-4
+    for moment in _key_passing_times(s, positions)[1:-1]:
+        before = poses_at(s, np.array([moment - 2 * h, moment - h])).look_at
+        after = poses_at(s, np.array([moment + h, moment + 2 * h])).look_at
+        speed_before = np.linalg.norm(before[1] - before[0]) / h
+        speed_after = np.linalg.norm(after[1] - after[0]) / h
+        assert speed_after == pytest.approx(speed_before, rel=2e-2), (moment, speed_before, speed_after)
+
+
+def _key_passing_times(s, positions) -> list[float]:
+    """Seconds at which the camera is at each position key, found on a fine time grid."""
+    grid = np.linspace(0.0, s.output.duration, 40001)
+    camera = poses_at(s, grid).position
+    return [float(grid[np.argmin(np.linalg.norm(camera - np.asarray(key), axis=1))]) for key in positions]
+
+
 def test_frames_span_an_open_shot_and_stop_short_of_a_loop_seam():
     np.testing.assert_allclose(shot_times(overhead_pass())[[0, -1]], [0.0, 4.0])
     loop = orbit_shot(np.array([[-1.0, -1, -1], [1, 1, 1]]), source=SOURCE, scene={"builtin": "shapes"})
