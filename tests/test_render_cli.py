@@ -65,8 +65,8 @@ def test_video_waits_for_every_frame_then_encodes(tmp_path, capsys):
     ("arguments", "message"),
     [
         (["--size", "12x"], "expected WIDTHxHEIGHT"),
-        (["--scale", "-1"], "expected a positive float"),
-        (["--ssaa", "0"], "expected a positive int"),
+        (["--scale", "-1"], "expected a positive number"),
+        (["--ssaa", "0"], "expected an integer >= 1"),
         (["--depth", "exr"], "invalid choice"),
     ],
 )

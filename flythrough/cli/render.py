@@ -7,34 +7,12 @@ and written to renders/<mesh name>/ unless -o says otherwise. A rerun skips the 
 from __future__ import annotations
 
 import argparse
-import re
 import signal
 import sys
 from pathlib import Path
 
+from flythrough.cli.arguments import frame_size, integer_at_least, positive_float
 from flythrough.errors import InputError
-
-_SIZE = re.compile(r"^\s*(\d+)\s*[xX]\s*(\d+)\s*$")
-
-
-def _size(text: str) -> tuple[int, int]:
-    match = _SIZE.match(text)
-    if match is None or min(int(match[1]), int(match[2])) < 1:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 1280x720, got {text!r}")
-    return int(match[1]), int(match[2])
-
-
-def _positive(kind: type) -> object:
-    def parse(text: str) -> float | int:
-        try:
-            value = kind(text)
-        except ValueError:
-            value = 0
-        if not value > 0:
-            raise argparse.ArgumentTypeError(f"expected a positive {kind.__name__}, got {text!r}")
-        return value
-
-    return parse
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -54,9 +32,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--overwrite", action="store_true", help="re-render frames already complete; replace another shot's frames"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
-    parser.add_argument("--size", type=_size, metavar="WxH", help="frame size in pixels, e.g. 1280x720")
-    parser.add_argument("--scale", type=_positive(float), default=1.0, help="scale the frame size, e.g. 0.5")
-    parser.add_argument("--ssaa", type=_positive(int), default=1, help="supersampling factor (1-4)")
+    parser.add_argument("--size", type=frame_size, metavar="WxH", help="frame size in pixels, e.g. 1280x720")
+    parser.add_argument("--scale", type=positive_float, default=1.0, help="scale the frame size, e.g. 0.5")
+    parser.add_argument("--ssaa", type=integer_at_least(1), default=1, help="supersampling factor (1-4)")
     parser.add_argument("--alpha", action="store_true", help="RGBA frames with a transparent background")
     parser.add_argument(
         "--depth", nargs="?", const="npy", choices=("npy", "png"),

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from flythrough.cli.video import _at_least
+from flythrough.cli.arguments import integer_at_least
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -18,10 +18,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("frames_dir", type=Path, metavar="DIR", help="directory of frame_<digits>.png files")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="SHEET", help="image file: .png or .jpg")
     pick = parser.add_mutually_exclusive_group()
-    pick.add_argument("--every", type=_at_least(1), metavar="K", help="every K-th frame")
-    pick.add_argument("--count", type=_at_least(1), metavar="N", help="N frames evenly spaced, first and last included")
+    pick.add_argument("--every", type=integer_at_least(1), metavar="K", help="every K-th frame")
+    pick.add_argument(
+        "--count", type=integer_at_least(1), metavar="N", help="N frames evenly spaced, first and last included"
+    )
     parser.add_argument(
-        "--thumb", type=_at_least(16), default=256, metavar="PX", help="thumbnail width in pixels (default 256)"
+        "--thumb", type=integer_at_least(16), default=256, metavar="PX", help="thumbnail width in pixels (default 256)"
     )
     parser.add_argument("--overwrite", action="store_true", help="replace the sheet if it exists")
     parser.set_defaults(run=run)

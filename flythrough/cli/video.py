@@ -9,20 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-
-def _at_least(minimum: int) -> object:
-    """An argparse type: an integer >= ``minimum``."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            value = minimum - 1
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
-        return value
-
-    return parse
+from flythrough.cli.arguments import integer_at_least
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -34,9 +21,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "-o", "--output", type=Path, required=True, metavar="OUT", help="video file: .mp4, .webm or .gif"
     )
     parser.add_argument("--fps", type=float, metavar="N", help="frames per second (default: the render's, else 30)")
-    parser.add_argument("--crf", type=_at_least(0), default=18,
+    parser.add_argument("--crf", type=integer_at_least(0), default=18,
                         help="quality, lower is better: 0-51 for mp4, 0-63 for webm (default 18; GIF: unused)")
-    parser.add_argument("--repeat", type=_at_least(1), default=1, metavar="N", help="play the sequence N times")
+    parser.add_argument("--repeat", type=integer_at_least(1), default=1, metavar="N", help="play the sequence N times")
     parser.add_argument("--allow-gaps", action="store_true", help="encode the frames present when some are missing")
     parser.add_argument("--overwrite", action="store_true", help="replace OUT if it exists")
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
