@@ -6,26 +6,14 @@ noisy machine. Goal (issue 2): every family within 1.5x of scipy's natural splin
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
-
 import numpy as np
 from scipy.interpolate import CubicSpline
+from timer import best_time
 
 from flythrough.curves import FAMILIES, make_curve
 
 N_KEYS = 100
 N_SAMPLES = 10**6
-
-
-def best_time(function: Callable[[], object], repeats: int = 7) -> float:
-    function()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def test_evaluation_against_scipy_cubic_spline() -> None:

@@ -13,11 +13,11 @@ per value (QUADPACK inside bisection, in Python), so it runs on windows of conse
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 
 import numpy as np
 import splines
 from scipy.integrate import quad
+from timer import best_time
 
 from flythrough.curves import make_curve
 from flythrough.timing import ArcLength
@@ -25,16 +25,6 @@ from flythrough.timing import ArcLength
 N_VALUES = 10**4
 WINDOWS, WINDOW = 6, 40  # the adapter's share: 6 windows of 40 consecutive values
 CHORDS = 200  # three.js Curve.arcLengthDivisions
-
-
-def best_time(function: Callable[[], object], repeats: int = 5) -> float:
-    function()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def chord_table_inverse(curve, d: np.ndarray) -> np.ndarray:
