@@ -16,29 +16,40 @@ from collections.abc import Sequence
 from flythrough import __version__
 from flythrough.errors import FlythroughError, InputError
 
-# Module names under flythrough.cli, in the order `--help` lists them.
-COMMANDS = ("validate", "poses", "init", "import_path", "render", "video", "sheet", "preview", "curves")
+# Command name -> module under flythrough.cli, in the order `--help` lists them.
+COMMANDS = {
+    "validate": "validate",
+    "poses": "poses",
+    "init": "init",
+    "import": "import_path",
+    "render": "render",
+    "video": "video",
+    "sheet": "sheet",
+    "preview": "preview",
+    "curves": "curves",
+}
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The top-level parser with every subcommand whose module is present."""
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The top-level parser; when ``argv`` names a command, only that command's module is imported.
+
+    Each command module imports its part of the library (matplotlib, scipy, pyrender ...), so loading just the
+    one asked for keeps start-up short; ``--help`` and unknown commands load them all.
+    """
     parser = argparse.ArgumentParser(prog="flythrough", description="Offline camera flythroughs.")
     parser.add_argument("--version", action="version", version=f"flythrough {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"flythrough.cli.{name}")
-        except ModuleNotFoundError as error:
-            if error.name != f"flythrough.cli.{name}":
-                raise
-            continue
-        module.register(subparsers)
+    named = next((word for word in argv or () if not word.startswith("-")), None)
+    wanted = [named] if named in COMMANDS else list(COMMANDS)
+    for name in wanted:
+        importlib.import_module(f"flythrough.cli.{COMMANDS[name]}").register(subparsers)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(argv).parse_args(argv)
     try:
         return int(args.run(args) or 0)
     except InputError as error:
