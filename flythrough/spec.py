@@ -368,6 +368,7 @@ class CameraPath(_Model):
                                                  f"{', '.join(keyed)} cannot sync to them; use an interpolating "
                                                  f"kind ({', '.join(sorted(INTERPOLATING))}) or sync = "
                                                  "'independent'"))
+        problems.extend(self._points_on_the_camera())
         n = len(self.position.keys)
         for name, channel in self.channels.items():
             found = _channel_problems(channel, name=name, closed=self.closed, sync=self.sync, position_keys=n)
@@ -376,6 +377,27 @@ class CameraPath(_Model):
                 problems.append(_at(f"{name}.{field}", message))
         _problems(problems)
         return self
+
+
+    def _points_on_the_camera(self) -> list[str]:
+        """A look-at or up point that the camera passes through at a key: no view (or up) direction there.
+
+        With sync = 'keys' look-at key i is looked at from position key i; a held key or a target is looked at
+        from every key. (Between keys the rig checks every frame.)
+        """
+        problems = []
+        given = {"look_at": self.look_at.keys if self.look_at else None, "up": self.up.keys if self.up else None,
+                 "target": [self.target] if self.target is not None else None}
+        for name, points in given.items():
+            if points is None or (self.sync != "keys" and name != "target"):
+                continue
+            for i, key in enumerate(self.position.keys):
+                j = i if len(points) > 1 else 0
+                if j < len(points) and tuple(points[j]) == tuple(key):
+                    field = name if name == "target" else f"{name}.keys[{j}]"
+                    problems.append(_at(field, f"equals position key {i} {list(key)}: the camera would "
+                                               f"{'look at' if name != 'up' else 'take its up from'} itself there"))
+        return problems
 
 
 def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, position_keys: int) -> list[str]:

@@ -117,6 +117,9 @@ BROKEN = {
                                "path.position.keys[1]: keys[0] and keys[1] are equal ([0.0, 1.6, 8.0])"),
     "look-at key count": (VALID.replace("[2, 1, 0], ", ""),
                           "path.look_at.keys: expected 1 key (held) or 3 (one per position key) with sync = 'keys'"),
+    "look-at key on the camera": (VALID.replace("[2, 1, 0], ", "[4, 1.6, 4], "),
+                                  "path.look_at.keys[1]: equals position key 1 [4.0, 1.6, 4.0]: the camera would "
+                                  "look at itself there"),
     "two views": (VALID.replace("[path]", "[path]\ntarget = [0, 0, 0]"),
                   "path.target: give one view: look_at keys, target or look = 'ahead'"),
     "fov out of range": (VALID + "\n[camera]\nfov = 190\n", "camera.fov: expected a number less than 180, got 190"),
