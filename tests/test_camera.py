@@ -138,8 +138,11 @@ def test_level_frames_transport_keeps_frame_through_pole_window():
 
 
 def test_look_at_on_the_camera_names_time_and_keys():
-    s = shot({"position": {"keys": POSITIONS}, "look_at": {"keys": POSITIONS}})
-    with pytest.raises(CameraError, match=r"at 0\.000 s the look-at point coincides with the camera position "
+    # Camera and look-at point cross mid-shot, between keys (equal keys are refused by the spec already);
+    # 31 frames over 2 s put frame 15 exactly at the crossing.
+    s = shot({"position": {"kind": "linear", "keys": [[0, 0, 0], [2, 0, 0]]},
+              "look_at": {"kind": "linear", "keys": [[2, 0, 0], [0, 0, 0]]}}, duration=2.0, fps=15.5)
+    with pytest.raises(CameraError, match=r"at 1\.000 s the look-at point coincides with the camera position "
                                           r"\(between path\.position\.keys\[0\]\.\.keys\[1\] and "
                                           r"path\.look_at\.keys\[0\]\.\.keys\[1\]\)"):
         shot_poses(s)

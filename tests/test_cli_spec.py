@@ -70,9 +70,14 @@ def test_validate_reports_every_problem_and_exits_2(spec: Path):
 
 
 def test_validate_camera_error_exits_2(spec: Path):
-    spec.write_text(SPEC.replace("[0, 1, 0], [2, 1, 0]", "[0, 1.6, 8], [2, 1, 0]"))
+    # the look-at path crosses the camera's at 1 s (frame 10 of 21), between keys
+    crossing = (SPEC.replace("[[0, 1.6, 8], [4, 1.6, 4], [6, 2.5, -2]]", "[[0, 1, 0], [2, 1, 0]]")
+                .replace("[[0, 1, 0], [2, 1, 0], [4, 1.5, -4]]", "[[2, 1, 0], [0, 1, 0]]")
+                .replace('timing = "ease-in-out"', 'timing = "constant"').replace("fps = 10", "fps = 10.5"))
+    spec.write_text(crossing.replace("[path.position]", '[path.position]\nkind = "linear"')
+                    .replace("[path.look_at]", '[path.look_at]\nkind = "linear"'))
     result = flythrough("validate", spec)
-    assert result.returncode == 2 and "coincides with the camera position" in result.stderr
+    assert result.returncode == 2 and "at 1.000 s the look-at point coincides with the camera position" in result.stderr
 
 
 def test_validate_missing_file_exits_2(tmp_path: Path):
