@@ -4,6 +4,8 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+# e.g. make demo DEMO_FLAGS=--overwrite after changing the demo spec or the renderer (a rerun otherwise resumes)
+DEMO_FLAGS ?=
 
 .PHONY: demo test bench lint golden-update system-check clean
 
@@ -18,7 +20,7 @@ system-check:
 	@sh .ci/check-system
 
 demo: $(STAMP) system-check
-	$(BIN)/flythrough render scenes/demo/demo.toml --video
+	$(BIN)/flythrough render scenes/demo/demo.toml --video $(DEMO_FLAGS)
 
 test: $(STAMP) system-check
 	$(BIN)/python -m pytest
