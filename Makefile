@@ -10,7 +10,8 @@ DEMO_FLAGS ?=
 .PHONY: demo test bench lint golden-update system-check clean
 
 $(STAMP): pyproject.toml
-	@$(PYTHON) -m venv --help >/dev/null 2>&1 || { echo "error: '$(PYTHON) -m venv' is missing; install it: sudo apt-get install python3-venv"; exit 1; }
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 10))' 2>/dev/null || { echo "error: flythrough needs Python >= 3.10 as '$(PYTHON)' (set PYTHON=python3.11 to choose another)"; exit 1; }
+	@$(PYTHON) -c 'import ensurepip, venv' 2>/dev/null || { echo "error: '$(PYTHON) -m venv' cannot create environments; install it: sudo apt-get install python3-venv"; exit 1; }
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
