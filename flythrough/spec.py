@@ -160,7 +160,12 @@ def timing_curve(timing: str | list[tuple[float, float]]) -> MotionCurve:
     return motion_curve("linear" if timing.strip().lower() == "constant" else timing)
 
 
-def _resolve(value: str, info: ValidationInfo) -> Path:
+def _resolve(value: object, info: ValidationInfo, what: str) -> Path:
+    """A path field (a string) made absolute relative to the spec's folder."""
+    if isinstance(value, Path):
+        value = str(value)
+    if not isinstance(value, str):
+        raise ValueError(f"expected a {what} path (a string), got {value!r}")
     base = (info.context or {}).get("base")
     path = Path(value).expanduser()
     return (Path(base) / path).resolve() if base is not None else path.resolve()
@@ -179,11 +184,7 @@ class Scene(_Model):
     @field_validator("mesh", mode="before")
     @classmethod
     def _mesh_file(cls, value: object, info: ValidationInfo) -> object:
-        if isinstance(value, Path):
-            value = str(value)
-        if not isinstance(value, str):
-            raise ValueError(f"expected a file path (a string), got {value!r}")
-        path = _resolve(value, info)
+        path = _resolve(value, info, "file")
         if not path.is_file():
             raise ValueError(f"mesh file not found: {path} (relative paths start at the spec's folder)")
         return path
@@ -236,11 +237,7 @@ class Output(_Model):
     @field_validator("dir", mode="before")
     @classmethod
     def _output_dir(cls, value: object, info: ValidationInfo) -> object:
-        if isinstance(value, Path):
-            value = str(value)
-        if not isinstance(value, str):
-            raise ValueError(f"expected a folder path (a string), got {value!r}")
-        return _resolve(value, info)
+        return _resolve(value, info, "folder")
 
     @field_validator("pattern")
     @classmethod
