@@ -110,11 +110,6 @@ def import_nerfstudio(data: Mapping[str, Any], *, scene: Mapping[str, Any]) -> d
     fps = float(data.get("fps", 30.0))
     seconds = float(data.get("seconds", (n - 1) / fps))
     position = matrices[:, :3, 3]
-    steps = np.linalg.norm(np.diff(position, axis=0), axis=1)
-    if (steps == 0).any():
-        i = int(np.flatnonzero(steps == 0)[0])
-        raise InputError(f"cameras {i} and {i + 1} share the position {position[i].tolist()}; a flythrough "
-                         "path moves between its keys (drop the repeated camera)")
     look_at = position - matrices[:, :3, 2]
     up = position + matrices[:, :3, 1]
     path: dict[str, Any] = {

@@ -18,14 +18,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
+from functools import cached_property
 from typing import Any, Protocol
 
 import numpy as np
 
 from flythrough.curves import Curve, make_curve
+from flythrough.curves.holds import held_curve
 from flythrough.errors import CameraError
 from flythrough.spec import timing_curve
 from flythrough.timing import ArcLength, MotionCurve, motion_curve, parameters_at
+from flythrough.timing.frames import HOLD_LENGTH
 
 #: Closer than this to the up axis (degrees) the view is singular: the up is transported, not levelled.
 POLE_DEGREES = 10.0
@@ -151,13 +154,15 @@ class Rig:
         self.lengths: dict[str, ArcLength] = {}
         for name, channel in path.channels.items():
             if len(channel.keys) > 1 or name == "position":
-                curve = make_curve(np.asarray(channel.keys, dtype=np.float64), channel.kind, closed=path.closed,
-                                   **channel.options)
+                build = held_curve if name == "position" else make_curve
+                curve = build(np.asarray(channel.keys, dtype=np.float64), channel.kind, closed=path.closed,
+                              **channel.options)
                 self.curves[name] = curve
                 self.lengths[name] = ArcLength(curve)
         lead = self.lengths["position"]
+        self._lead = _lead_keys(lead, self.key_times("position"))
         self._followers = {
-            name: _follower(lead.key_lengths / lead.length, table.key_lengths / table.length,
+            name: _follower(self._lead / self._lead[-1], table.key_lengths / table.length,
                             corners=path.channels[name].kind == "linear")
             for name, table in self.lengths.items()
             if name != "position" and path.sync == "keys" and table.length > 0.0
@@ -197,9 +202,22 @@ class Rig:
         # In step with the position: the channel's own distance is a function of the position's (see _follower).
         if table.length == 0.0:
             return t
+        progress = self._progress(self.parameters("position", time))
+        return table.u(table.length * self._followers[name](progress / self._lead[-1]))
+
+    def _progress(self, u: np.ndarray) -> np.ndarray:
+        """How far the position has come, (N,): its distance along the path, where each hold counts as the
+        distance its duration would cover at the path's mean moving speed (so synced channels turn there)."""
         lead = self.lengths["position"]
-        s = lead.s(self.parameters("position", time))
-        return table.u(table.length * self._followers[name](s / lead.length))
+        s = lead.s(u)
+        if lead.key_lengths is None or np.array_equal(self._lead, lead.key_lengths):
+            return s
+        keys = np.asarray(self.curves["position"].key_parameters)
+        k = np.clip(np.searchsorted(keys, u, side="right") - 1, 0, len(keys) - 2)
+        held = np.diff(lead.key_lengths)[k] <= HOLD_LENGTH * lead.length
+        fraction = (u - keys[k]) / (keys[k + 1] - keys[k])
+        return self._lead[k] + np.where(held, fraction * (self._lead[k + 1] - self._lead[k]),
+                                        s - lead.key_lengths[k])
 
     def evaluate(self, name: str, time: np.ndarray) -> np.ndarray:
         """Channel values (N, dim) at the given seconds; a one-key channel holds its key."""
@@ -213,7 +231,7 @@ class Rig:
         curve, table = self.curves["position"], self.lengths["position"]
         u = self.parameters("position", time)
         if distance == 0.0:
-            tangent = curve.derivative(u, 1)
+            tangent = self.tangent(u)
             return curve(u) + tangent / np.maximum(np.linalg.norm(tangent, axis=1), 1e-300)[:, None] * scale
         s = table.s(u) + distance
         if self.path.closed:
@@ -222,6 +240,32 @@ class Rig:
         end_tangent = curve.derivative(1.0, 1)
         end_tangent = end_tangent / np.linalg.norm(end_tangent)
         return curve(table.u(np.minimum(s, table.length))) + past[:, None] * end_tangent
+
+    def tangent(self, u: np.ndarray) -> np.ndarray:
+        """The position's derivative (N, 3) at u; on a hold (a constant segment) the direction it arrived in
+        (leaving, for a hold at the start), so a car that stops keeps facing the way it drove."""
+        curve = self.curves["position"]
+        tangent = curve.derivative(u, 1)
+        k, _ = curve.locate(u)
+        held = self._held_tangents[k]
+        still = np.isfinite(held[:, 0]) & ~np.any(tangent, axis=1)
+        return np.where(still[:, None], held, tangent)
+
+    @cached_property
+    def _held_tangents(self) -> np.ndarray:
+        """(S, 3) per segment: for a constant one the tangent at the end of the moving segment before it (or
+        the start of the one after), NaN for moving segments."""
+        slope = self.curves["position"].derivative_coefficients[0]  # (S, d, dim), in u
+        moving = np.any(slope, axis=(1, 2))
+        result = np.full((len(slope), slope.shape[2]), np.nan)
+        if not moving.any():
+            return result
+        index = np.arange(len(slope))
+        before = np.maximum.accumulate(np.where(moving, index, -1))
+        after = np.minimum.accumulate(np.where(moving, index, len(slope))[::-1])[::-1]
+        for k in np.flatnonzero(~moving):
+            result[k] = slope[before[k]].sum(axis=0) if before[k] >= 0 else slope[after[k], 0]
+        return result
 
     def keys_at(self, name: str, time: float) -> str:
         """Which keys of a channel the given second lies between, for error messages."""
@@ -237,6 +281,21 @@ class Rig:
         """The message for a view or up point that falls on the camera."""
         where = " and ".join(self.keys_at(name, time) for name in names)
         return f"at {time:.3f} s the {what} point coincides with the camera position (between {where})"
+
+
+def _lead_keys(lead: ArcLength, times: np.ndarray | None) -> np.ndarray | None:
+    """The position's progress at its keys, (m,): its key distances, each hold given the length its duration
+    covers at the mean speed of the moving intervals (holds need key times; without holds: the distances)."""
+    if lead.key_lengths is None:
+        return None
+    gaps = np.diff(lead.key_lengths)
+    held = gaps <= HOLD_LENGTH * lead.length
+    if not held.any() or times is None:
+        return lead.key_lengths
+    durations = np.diff(times)
+    moving = durations[~held].sum()
+    speed = lead.length / moving if moving > 0 else 1.0
+    return np.concatenate([[0.0], np.cumsum(np.where(held, durations * speed, gaps))])
 
 
 def _follower(lead: np.ndarray, own: np.ndarray, *, corners: bool) -> Callable[[np.ndarray], np.ndarray]:

@@ -90,6 +90,7 @@ from pydantic import (
 )
 
 from flythrough.curves import FAMILIES, INTERPOLATING, family_options, make_curve
+from flythrough.curves.holds import held_curve
 from flythrough.errors import CurveError, SpecError, TimingError
 from flythrough.timing import MotionCurve, motion_curve
 
@@ -409,13 +410,14 @@ def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, 
             if getattr(channel, field) is not None:
                 problems.append(_at(field, f"only with sync = 'independent'; with sync = 'keys' the channel "
                                            f"follows {leader}"))
-    if name == "position":
+    if name == "position" and len(keys) > 1:
         for i in range(len(keys) - 1 + closed):
             j = (i + 1) % len(keys)
-            if keys[i] == keys[j] and len(keys) > 1:
+            if keys[i] == keys[j] and (channel.times is None or j == 0):
+                fix = ("give times (a hold stands still for its own duration)" if channel.times is None
+                       else "a loop's return to key 0 cannot be a hold; drop the last key")
                 problems.append(_at(f"keys[{j}]", f"keys[{i}] and keys[{j}] are equal ({list(keys[i])}): "
-                                                  "consecutive position keys must differ (the camera cannot "
-                                                  "rest on a path; use times to slow it down)"))
+                                                  f"consecutive position keys must differ unless timed; {fix}"))
     needs_keys = channel.times is not None or (sync == "keys" and name != "position" and len(keys) > 1)
     if needs_keys and channel.kind not in INTERPOLATING:
         problems.append(_at("kind", f"{channel.kind!r} does not pass through its keys, so it cannot be timed by "
@@ -435,7 +437,8 @@ def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, 
         )
     if (len(keys) > 1 or name == "position") and not problems:
         try:
-            make_curve(list(keys), channel.kind, closed=closed, **channel.options)
+            build = held_curve if name == "position" else make_curve
+            build(list(keys), channel.kind, closed=closed, **channel.options)
         except (CurveError, TypeError) as error:
             problems.append(_at("kind" if "kind" in str(error) else "keys", str(error)))
     return problems

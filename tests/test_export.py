@@ -88,8 +88,6 @@ def test_importer_rejects_what_it_cannot_reproduce():
     base = {"render_width": 64, "render_height": 48, "seconds": 1.0}
     with pytest.raises(InputError, match="not a nerfstudio camera path"):
         import_nerfstudio({"render_width": 64}, scene={"builtin": "shapes"})
-    with pytest.raises(InputError, match="cameras 0 and 1 share the position"):
-        import_nerfstudio({**base, "camera_path": [camera, camera]}, scene={"builtin": "shapes"})
     with pytest.raises(InputError, match="camera_type 'fisheye' is not supported"):
         import_nerfstudio({**base, "camera_type": "fisheye", "camera_path": [camera, camera]}, scene={})
 

@@ -1,0 +1,93 @@
+"""Holds: equal consecutive position keys with times stand still for their own duration while the rest moves."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flythrough.camera import poses_at, shot_poses
+from flythrough.curves.holds import held_curve
+from flythrough.errors import CurveError, SpecError
+from flythrough.export import import_nerfstudio
+from flythrough.spec import parse_spec
+from flythrough.timing import ArcLength
+
+SOURCE = Path("/tmp/flythrough-test/hold.toml")
+KEYS = [[0.0, 1.0, 6.0], [2.0, 1.0, 3.0], [2.0, 1.0, 3.0], [5.0, 1.5, 0.0]]
+TIMES = [0.0, 1.0, 3.0, 4.0]
+
+
+def shot(path: dict, *, duration: float = 4.0):
+    data = {"scene": {"builtin": "shapes"}, "output": {"duration": duration, "fps": 25.0}, "path": path}
+    return parse_spec(data, source=SOURCE)
+
+
+@pytest.mark.parametrize("kind", ["catmull-rom", "natural", "kochanek-bartels", "linear"])
+def test_held_curve_stands_still_on_the_repeat_and_passes_every_key(kind):
+    curve = held_curve(KEYS, kind)
+    np.testing.assert_allclose(curve(curve.key_parameters), KEYS, atol=1e-12)
+    u = np.linspace(curve.key_parameters[1], curve.key_parameters[2], 11)
+    np.testing.assert_array_equal(curve(u), np.tile(KEYS[1], (11, 1)))
+    lengths = ArcLength(curve).key_lengths
+    assert lengths[2] == lengths[1] and lengths[1] > 0 and lengths[3] > lengths[2]
+
+
+def test_held_curve_without_repeats_is_the_family_curve():
+    from flythrough.curves import make_curve
+
+    keys = [KEYS[0], KEYS[1], KEYS[3]]
+    np.testing.assert_array_equal(held_curve(keys).coefficients, make_curve(keys).coefficients)
+
+
+def test_held_curve_refuses_families_it_cannot_split():
+    with pytest.raises(CurveError, match="keys 1 and 2 are equal \\(a hold\\), which needs a family"):
+        held_curve(KEYS, "polynomial")
+
+
+def test_hold_keeps_the_position_while_the_look_at_pans():
+    look_at = [[0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [6.0, 1.0, 3.0], [8.0, 1.0, 0.0]]
+    s = shot({"position": {"keys": KEYS, "times": TIMES}, "look_at": {"kind": "linear", "keys": look_at}})
+    time = np.linspace(1.0, 3.0, 41)
+    poses = poses_at(s, time)
+    assert np.abs(poses.position - KEYS[1]).max() <= 1e-12
+    np.testing.assert_allclose(poses.look_at[[0, -1]], [look_at[1], look_at[2]], atol=1e-9)
+    view = -poses.camera_to_world[:, :3, 2]
+    heading = np.degrees(np.arctan2(view[:, 0], -view[:, 2]))
+    assert np.all(np.diff(heading) > 0), "the pan turns one way all through the hold"
+    assert heading[-1] - heading[0] > 80
+
+
+def test_hold_paces_the_moving_intervals_by_their_times():
+    s = shot({"timing": "constant", "position": {"kind": "linear", "keys": KEYS, "times": TIMES}})
+    poses = poses_at(s, np.array([0.5, 3.5]))
+    np.testing.assert_allclose(poses.position, [np.mean(KEYS[:2], axis=0), np.mean(KEYS[2:], axis=0)], atol=1e-9)
+
+
+def test_look_ahead_keeps_facing_the_way_it_came_during_a_hold():
+    s = shot({"look": "ahead", "position": {"kind": "linear", "keys": KEYS, "times": TIMES}})
+    poses = poses_at(s, np.linspace(1.0, 3.0, 9, endpoint=False))  # at 3 s it sets off again
+    arrival = np.subtract(KEYS[1], KEYS[0]) / np.linalg.norm(np.subtract(KEYS[1], KEYS[0]))
+    np.testing.assert_allclose(-poses.camera_to_world[:, :3, 2], np.tile(arrival, (9, 1)), atol=1e-12)
+
+
+def test_equal_keys_without_times_say_to_add_times():
+    with pytest.raises(SpecError, match=r"path.position.keys\[2\]: keys\[1\] and keys\[2\] are equal .*give times"):
+        shot({"position": {"keys": KEYS}})
+
+
+def test_nerfstudio_pan_on_the_spot_imports_as_a_hold():
+    def camera(yaw: float) -> dict:
+        c, s_ = np.cos(np.radians(yaw)), np.sin(np.radians(yaw))
+        matrix = np.array([[c, 0, s_, 1.0], [0, 1, 0, 1.5], [-s_, 0, c, 2.0], [0, 0, 0, 1]])
+        return {"camera_to_world": matrix.ravel().tolist(), "fov": 50.0}
+
+    cameras = [camera(0), camera(30), camera(60)]
+    cameras[0]["camera_to_world"][3] = -1.0  # the first camera stands elsewhere, the last two on one spot
+    data = {"render_width": 64, "render_height": 48, "seconds": 2.0, "camera_path": cameras}
+    s = parse_spec(import_nerfstudio(data, scene={"builtin": "shapes"}), source=SOURCE)
+    poses = shot_poses(s)
+    assert len(poses) == 3
+    expected = np.array([c["camera_to_world"] for c in cameras]).reshape(-1, 4, 4)
+    np.testing.assert_allclose(poses.camera_to_world, expected, atol=1e-9)
