@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from flythrough.errors import CameraError
+from flythrough.objects import ObjectMotion, object_motions
 from flythrough.rig import (  # noqa: F401  (Rig, level_frames and the constants: the camera's names since 0.1)
     COINCIDENT,
     POLE_DEGREES,
@@ -26,7 +27,7 @@ from flythrough.rig import (  # noqa: F401  (Rig, level_frames and the constants
     rigid,
     up_directions,
 )
-from flythrough.spec import Scene, Shot, parse_spec
+from flythrough.spec import CameraPath, Scene, Shot, parse_spec
 from flythrough.timing import frame_times
 
 
@@ -80,8 +81,16 @@ def poses_at(shot: Shot, time: np.ndarray) -> Poses:
     position = rig.evaluate("position", time)
     scale = path_scale(shot.path.position.keys)
     path = shot.path
-    look_at, forward = aim(rig, time, position, view=path.view, target=path.target, look_ahead=path.look_ahead,
-                           scale=scale)
+    moving = object_motions(shot, time) if shot.objects else {}
+    if path.follow is not None:
+        position = following(position, moving[path.follow], rotation=path.follow_rotation)
+    seen = _object_view(path, rig, time, position, moving, scale)
+    if seen is not None:
+        look_at, forward = aim(rig, time, position, view="target", target=seen[0], what=seen[1], scale=scale)
+    else:
+        look_at, forward = aim(rig, time, position, view=path.view, target=path.target,
+                               look_ahead=path.look_ahead, scale=scale)
+    _clear_of_objects(shot, time, position, moving, scale)
     up = up_directions(rig, time, position, scale=scale)
     roll = rig.evaluate("roll", time)[:, 0] if "roll" in path.channels else np.zeros(len(time))
     fov = rig.evaluate("fov", time)[:, 0] if "fov" in path.channels else np.full(len(time), shot.camera.fov)
@@ -91,6 +100,42 @@ def poses_at(shot: Shot, time: np.ndarray) -> Poses:
                           f"{rig.keys_at('fov', time[i])} (an overshooting family? try kind = 'linear')")
     matrices = rigid(level_frames(forward, up, time, roll=np.radians(roll)), position)
     return Poses(camera_to_world=matrices, fov=fov, time=time, position=position, look_at=look_at)
+
+
+def following(local: np.ndarray, motion: ObjectMotion, *, rotation: bool = True) -> np.ndarray:
+    """World points (N, 3) of points given in a moving object's frame (``rotation``) or offset from its origin."""
+    if not rotation:
+        return motion.position + local
+    return motion.position + np.einsum("nij,nj->ni", motion.frame, local)
+
+
+def _object_view(
+    path: CameraPath, rig: Rig, time: np.ndarray, position: np.ndarray, moving: Mapping[str, ObjectMotion],
+    scale: float,
+) -> tuple[np.ndarray, str] | None:
+    """The points (N, 3) looked at when they move with an object, and what to call them; None otherwise."""
+    if path.target_object is not None:
+        return moving[path.target_object].position, f"target (object {path.target_object!r}'s origin)"
+    if path.view == "look_at" and path.look_at.relative_to is not None:
+        local = rig.evaluate("look_at", time)
+        return following(local, moving[path.look_at.relative_to]), f"look-at (relative to {path.look_at.relative_to!r})"
+    if path.view == "ahead" and path.follow is not None:
+        return position + moving[path.follow].frame[:, :, 2] * scale, f"look-ahead (along {path.follow!r}'s forward)"
+    return None
+
+
+def _clear_of_objects(
+    shot: Shot, time: np.ndarray, position: np.ndarray, moving: Mapping[str, ObjectMotion], scale: float
+) -> None:
+    """A CameraError when an object's origin falls on the camera at some time (its keys put it there)."""
+    for index, item in enumerate(shot.objects):
+        gap = np.linalg.norm(moving[item.name].position - position, axis=1)
+        bad = np.flatnonzero(gap <= COINCIDENT * scale)
+        if bad.size:
+            at = float(time[bad[0]])
+            raise CameraError(f"at {at:.3f} s objects[{index}] ({item.name!r}) is on the camera: its origin "
+                              f"{moving[item.name].position[bad[0]].tolist()} is the camera position (check "
+                              f"objects[{index}].position and path.position keys near that time)")
 
 
 def orbit_shot(

@@ -321,11 +321,13 @@ def aim(
     target: np.ndarray | None = None,
     look_ahead: float = 0.0,
     scale: float,
+    what: str | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The points looked at (N, 3) and the unit view directions (N, 3) from ``position`` (N, 3).
 
     view : "look_at" (the channel ``points`` holds p + z keys), "target" (``target``, (3,) or (N, 3)) or
     "ahead" (along the path, ``look_ahead`` further; 0: along the tangent, one ``scale`` out).
+    what : names the point in the message when it falls on the position (default from the view)
     """
     if view == "look_at":
         look_at = rig.evaluate(points, time)
@@ -336,7 +338,7 @@ def aim(
     else:
         look_at = rig.ahead(time, look_ahead, scale)
         blame = ("position",)
-    what = {"look_at": "look-at", "target": "target"}.get(view, "look-ahead")
+    what = what or {"look_at": "look-at", "target": "target"}.get(view, "look-ahead")
     forward = unit_rows(look_at - position, scale, lambda i: rig.blame(time[i], blame, what))
     if view == "ahead" and not look_ahead:
         look_at = position + forward

@@ -324,6 +324,25 @@ class ScalarChannel(_Channel):
     keys: list[Number] = Field(min_length=1)
 
 
+class LookAtChannel(PointChannel):
+    """Look-at points, in the world or in the frame of a moving object (``relative_to``)."""
+
+    relative_to: str | None = None
+
+
+def _target_value(value: object) -> tuple[float, float, float] | str:
+    """A fixed point [x, y, z] or ``"object:NAME"``, a moving object's origin."""
+    if isinstance(value, str):
+        if not value.startswith("object:") or not value[len("object:"):].strip():
+            raise ValueError(f"expected [x, y, z] or \"object:NAME\" (an [[objects]] name), got {value!r}")
+        return value
+    return _vector(3, "[x, y, z] or \"object:NAME\"").func(value)
+
+
+#: What the camera looks at: a fixed point or an object's moving origin.
+Target = Annotated[tuple[float, float, float] | str, PlainValidator(_target_value)]
+
+
 class CameraPath(_Model):
     """The motion: the position channel, what the camera looks at, its up, roll and fov, and the timing."""
 
@@ -332,9 +351,11 @@ class CameraPath(_Model):
     sync: Literal["keys", "independent"] = "keys"
     look: Literal["ahead"] | None = None
     look_ahead: Number = Field(0.0, ge=0.0)
-    target: Vec3 | None = None
+    target: Target | None = None
+    follow: str | None = None
+    follow_rotation: bool = True
     position: PointChannel
-    look_at: PointChannel | None = None
+    look_at: LookAtChannel | None = None
     up: PointChannel | None = None
     roll: ScalarChannel | None = None
     fov: ScalarChannel | None = None
@@ -344,6 +365,11 @@ class CameraPath(_Model):
         """The channels given, by name."""
         names = ("position", "look_at", "up", "roll", "fov")
         return {name: getattr(self, name) for name in names if getattr(self, name) is not None}
+
+    @property
+    def target_object(self) -> str | None:
+        """The object whose origin ``target = "object:NAME"`` looks at, or None."""
+        return self.target[len("object:"):].strip() if isinstance(self.target, str) else None
 
     @property
     def view(self) -> Literal["look_at", "target", "ahead"]:
@@ -366,6 +392,9 @@ class CameraPath(_Model):
                                                  f"{', '.join(keyed)} cannot sync to them; use an interpolating "
                                                  f"kind ({', '.join(sorted(INTERPOLATING))}) or sync = "
                                                  "'independent'"))
+        if self.follow is None and len(self.position.keys) < 2:
+            problems.append(_at("position.keys", "expected at least 2 position keys (a single one is a fixed "
+                                                 "offset from the object given by path.follow)"))
         problems.extend(self._points_on_the_camera())
         n = len(self.position.keys)
         for name, channel in self.channels.items():
@@ -384,8 +413,12 @@ class CameraPath(_Model):
         from every key. (Between keys the rig checks every frame.)
         """
         problems = []
-        given = {"look_at": self.look_at.keys if self.look_at else None, "up": self.up.keys if self.up else None,
-                 "target": [self.target] if self.target is not None else None}
+        if self.follow is not None:
+            return []  # the position keys are in the followed object's frame
+        relative = self.look_at is not None and self.look_at.relative_to is not None
+        given = {"look_at": self.look_at.keys if self.look_at and not relative else None,
+                 "up": self.up.keys if self.up else None,
+                 "target": [self.target] if isinstance(self.target, tuple) else None}
         for name, points in given.items():
             if points is None or (self.sync != "keys" and name != "target"):
                 continue
@@ -452,6 +485,7 @@ class Shot(_Model):
     output: Output = Output()
     camera: Camera = Camera()
     path: CameraPath
+    objects: list[SceneObject] = []
 
     @field_validator("source", mode="before")
     @classmethod
@@ -480,6 +514,7 @@ class Shot(_Model):
         frames = output.frames or round(duration * output.fps)
         if duration and frames < 1:
             problems.append(_at("output.duration", f"{duration:g} s at {output.fps:g} fps gives no frame"))
+        problems.extend(self._object_problems(duration))
         _problems(problems)
         folder = output.dir
         if folder is None:
@@ -487,6 +522,18 @@ class Shot(_Model):
             folder = (self.source.parent if self.source else Path.cwd()) / "renders" / stem
         complete = output.model_copy(update={"frames": frames, "duration": duration, "dir": folder})
         return self.model_copy(update={"output": complete})
+
+
+    def _object_problems(self, duration: float) -> list[str]:
+        """The objects among themselves, and every reference the camera makes to one."""
+        problems = object_problems(self.objects, duration=duration)
+        path = self.path
+        references = {"path.target": path.target_object, "path.follow": path.follow,
+                      "path.look_at.relative_to": path.look_at.relative_to if path.look_at else None}
+        for field, name in references.items():
+            if name is not None:
+                problems.extend(object_reference(name, self.objects, field))
+        return problems
 
 
 def load_spec(path: str | Path) -> Shot:
@@ -570,3 +617,9 @@ def _fields_at(loc: list[str | int]) -> list[str]:
 
 def _is_model(value: object) -> bool:
     return isinstance(value, type) and issubclass(value, BaseModel)
+
+
+# The objects section lives in its own module, which builds on the channel models above.
+from flythrough.spec_objects import SceneObject, object_problems, object_reference  # noqa: E402
+
+Shot.model_rebuild()

@@ -28,8 +28,11 @@ def repeated_keys(points: object) -> np.ndarray:
 
 
 def held_curve(points: object, kind: str = "catmull-rom", *, closed: bool = False, **options: object) -> Curve:
-    """Like :func:`~flythrough.curves.make_curve`, with equal consecutive keys held (a constant segment each)."""
+    """Like :func:`~flythrough.curves.make_curve`, with equal consecutive keys held (a constant segment each);
+    a single key is a curve that stays there (an object that only turns, a fixed offset from a followed one)."""
     array = as_points(points, kind)
+    if len(array) == 1 and not closed:
+        return Curve(array[None], kind=kind, points=array, key_parameters=np.zeros(1))
     repeats = repeated_keys(array)
     if not repeats.size:
         return make_curve(array, kind, closed=closed, **options)
