@@ -1,0 +1,15 @@
+"""Pose and dataset formats as plain data: each function returns a dict, a string or bytes and the caller writes it.
+
+Matrices are camera-to-world, OpenGL axes (the camera looks along -Z, +Y up); fov is vertical, degrees.
+One module per format: ``tables`` (JSON, CSV), ``nerfstudio`` (camera paths, export and import), ``spec_text``
+(TOML), ``gltf``, ``blender``, ``open3d`` and ``dataset`` (transforms.json).
+"""
+
+from flythrough.export.nerfstudio import import_nerfstudio, nerfstudio_path
+from flythrough.export.spec_text import shot_data, to_toml
+from flythrough.export.tables import poses_csv, poses_table
+
+#: Export formats of ``flythrough poses``.
+FORMATS = ("json", "csv", "nerfstudio")
+
+__all__ = ["FORMATS", "import_nerfstudio", "nerfstudio_path", "poses_csv", "poses_table", "shot_data", "to_toml"]

@@ -1,0 +1,82 @@
+"""Spec data as TOML text: what ``flythrough init`` and ``flythrough import`` write."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flythrough.errors import InputError
+from flythrough.spec import Shot
+
+
+def to_toml(data: Mapping[str, Any], *, comments: Mapping[str, str] | None = None, header: str = "") -> str:
+    """TOML text of nested spec data: tables for mappings, arrays for sequences; ``comments`` by field path
+    (``"path.position.keys"``) go above their line, ``header`` (lines) on top."""
+    comments = comments or {}
+    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+
+    def table(prefix: str, values: Mapping[str, Any]) -> None:
+        scalars = {k: v for k, v in values.items() if not isinstance(v, Mapping)}
+        if prefix:
+            if lines:
+                lines.append("")
+            lines.append(f"[{prefix}]")
+        for key, value in scalars.items():
+            note = comments.get(f"{prefix}.{key}" if prefix else key)
+            if note:
+                lines.extend(f"# {line}" for line in note.splitlines())
+            lines.append(f"{key} = {_value(value)}")
+        for key, value in values.items():
+            if isinstance(value, Mapping):
+                table(f"{prefix}.{key}" if prefix else key, value)
+
+    table("", data)
+    return "\n".join(lines) + "\n"
+
+
+def _value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        if not math.isfinite(value):
+            raise InputError(f"TOML cannot hold the number {value!r}")
+        return repr(float(value))
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list | tuple | np.ndarray):
+        items = [_value(v) for v in value]
+        if any(isinstance(v, list | tuple | np.ndarray) for v in value):
+            return "[\n" + "".join(f"    {item},\n" for item in items) + "]"
+        if len(items) > 8:
+            rows = [", ".join(items[i : i + 6]) for i in range(0, len(items), 6)]
+            return "[\n" + "".join(f"    {row},\n" for row in rows) + "]"
+        return "[" + ", ".join(items) + "]"
+    raise InputError(f"cannot write {value!r} ({type(value).__name__}) to TOML")
+
+
+def shot_data(shot: Shot, *, folder: Path) -> dict[str, Any]:
+    """A shot as spec data for :func:`to_toml`: paths relative to ``folder`` (where the spec will live),
+    the duration rather than the frame count, unset fields left out."""
+    data = shot.model_dump(exclude_none=True, exclude={"source"})
+    data["output"].pop("frames")
+    if shot.path.view != "ahead":
+        data["path"].pop("look_ahead")
+
+    def plain(value: Any) -> Any:
+        if isinstance(value, Path):
+            return Path(os.path.relpath(value, folder)).as_posix()
+        if isinstance(value, Mapping):
+            return {k: plain(v) for k, v in value.items()}
+        if isinstance(value, list | tuple):
+            return [plain(v) for v in value]
+        return value
+
+    return plain(data)
