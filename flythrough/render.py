@@ -12,7 +12,7 @@ import collections
 import hashlib
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -122,6 +122,19 @@ def _validate(
     if not fps > 0:
         raise InputError(f"fps={fps!r} must be positive")
     return poses, fovs
+
+
+def _validate_objects(objects: Mapping[str, np.ndarray] | None, count: int, scene: Scene) -> dict[str, np.ndarray]:
+    """Object transforms as (count, 4, 4) finite float64 arrays, each naming an object of the scene."""
+    checked = {}
+    for name, transform in (objects or {}).items():
+        array = np.asarray(transform, dtype=np.float64)
+        if name not in scene.objects:
+            raise InputError(f"objects[{name!r}]: the scene holds no such object (load it with objects=...)")
+        if array.shape != (count, 4, 4) or not np.isfinite(array).all():
+            raise InputError(f"objects[{name!r}] has shape {array.shape}; expected ({count}, 4, 4) finite values")
+        checked[name] = array
+    return checked
 
 
 def _downsample(image: np.ndarray, factor: int, *, alpha: bool) -> np.ndarray:
@@ -280,6 +293,7 @@ def render_frames(
     msaa: int = 4,
     workers: int = 1,
     platform: str | None = None,
+    objects: Mapping[str, np.ndarray] | None = None,
 ) -> RenderResult:
     """Render the frames of a shot into `out_dir`, skipping those already complete there.
 
@@ -290,19 +304,26 @@ def render_frames(
     ssaa : supersampling factor (render at ssaa x size, box-filter down); msaa : GPU multisamples (0: off).
     alpha : RGBA frames with a transparent background; depth : None, "npy" (float32 scene units) or "png"
     (uint16, scale in the manifest), written under ``depth/``; near, far : fixed clip planes (None: automatic).
+    objects : the animated objects' world transforms (N, 4, 4) by name (see :mod:`flythrough.objects`); they
+    enter the shot's hash, and their swept extent the bounds that set the automatic clip planes.
     """
     poses, fovs = _validate(camera_to_world, fov, width=width, height=height, fps=fps, ssaa=ssaa, depth=depth)
+    objects = _validate_objects(objects, len(poses), scene)
     check_pattern(pattern)
     if not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers={workers!r} must be a positive integer")
     count = len(poses)
     indices = select_frames(count, frames=frames, shard=shard)
     shard = as_shard(shard)
-    near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=near, far=far)
+    near_planes, far_planes = clip_planes(scene.swept_bounds(objects), poses[:, :3, 3], near=near, far=far)
     out_dir = Path(out_dir).resolve()
     depth_layout = None if depth is None else _depth_layout(depth, pattern, far=float(far_planes.max()))
     layout = _Layout(out_dir=out_dir, pattern=pattern, width=int(width), height=int(height), depth=depth_layout)
     description = _description(scene, layout, count=count, ssaa=int(ssaa), msaa=msaa, alpha=alpha)
+    if objects:
+        description["scene"]["bounds"] = scene.swept_bounds(objects).tolist()
+        description["objects"] = {name: hashlib.sha256(np.ascontiguousarray(transform, dtype="<f4")).hexdigest()
+                                  for name, transform in sorted(objects.items())}
     shot = shot_hash(description, poses, fovs, near_planes, far_planes)
     manifest = make_manifest(
         shot=shot, description=description, poses=poses, fov=fovs, near=near_planes, far=far_planes, fps=float(fps)
@@ -321,7 +342,7 @@ def render_frames(
             todo, skipped = _triage(layout, indices, shot=shot, overwrite=overwrite, log=log)
             log.asked(indices.tolist(), to_render=len(todo))
             _render(
-                scene, layout, todo, poses, fovs, near_planes, far_planes,
+                scene, layout, todo, poses, fovs, near_planes, far_planes, objects=objects,
                 log=log, quiet=quiet, ssaa=int(ssaa), msaa=msaa, alpha=alpha, workers=workers, platform=platform,
             )
     except OSError as error:
@@ -357,6 +378,7 @@ def _render(
     near: np.ndarray,
     far: np.ndarray,
     *,
+    objects: Mapping[str, np.ndarray],
     log: ProgressLog,
     quiet: bool,
     ssaa: int,
@@ -379,6 +401,7 @@ def _render(
         _progress_bar(len(todo), quiet=quiet) as bar,
     ):
         for index in todo:
+            scene.set_objects({name: transform[index] for name, transform in objects.items()})
             scene.set_camera(poses[index], fov=fovs[index], near=near[index], far=far[index], aspect=aspect)
             writer.submit(index, gl.render(scene.pyrender, alpha=alpha, depth=layout.depth is not None))
             bar.update()

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +20,7 @@ import trimesh
 from trimesh.resolvers import FilePathResolver
 
 from flythrough.errors import SceneError
+from flythrough.scene_nodes import ObjectSource, object_geometry, static_bounds, swept_bounds
 
 # Directional rig in the frame (right, up, front) of the world up: direction the light comes from, intensity.
 # Three world-fixed lights plus the headlight: pyrender draws at most 4 directional lights
@@ -47,6 +48,7 @@ class Scene:
     bounds : (2, 3) float, axis-aligned bounds of the geometry
     digest : str, hex hash of everything in the scene that changes pixels
     name : str, the mesh file's stem or the built-in's name
+    objects : the animated objects' pyrender nodes by name (moved by :meth:`set_objects`)
     """
 
     pyrender: object
@@ -55,6 +57,21 @@ class Scene:
     name: str
     _camera: object = field(repr=False)
     _headlight: object | None = field(repr=False)
+    objects: dict[str, object] = field(default_factory=dict, repr=False)
+    rests: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    _static: np.ndarray | None = field(default=None, repr=False)
+    _boxes: dict[str, np.ndarray | None] = field(default_factory=dict, repr=False)
+
+    def set_objects(self, transforms: Mapping[str, np.ndarray]) -> None:
+        """Move each animated object to its world transform (4, 4)."""
+        for name, transform in transforms.items():
+            self.pyrender.set_pose(self.objects[name], np.asarray(transform, dtype=np.float64))
+
+    def swept_bounds(self, transforms: Mapping[str, np.ndarray] | None) -> np.ndarray:
+        """(2, 3) bounds of the scene with every object at each of its transforms (N, 4, 4): what a shot sees."""
+        if not transforms:
+            return self.bounds
+        return swept_bounds(self._static, self._boxes, dict(transforms))
 
     def set_camera(self, camera_to_world: np.ndarray, *, fov: float, near: float, far: float, aspect: float) -> None:
         """Place the camera (pose (4, 4), vertical fov in degrees, clip planes) and the headlight with it."""
@@ -152,7 +169,28 @@ def _shapes() -> trimesh.Scene:
     )
 
 
-_BUILDERS: dict[str, Callable[[], trimesh.Scene]] = {"gallery": _gallery, "shapes": _shapes}
+def _traffic() -> trimesh.Scene:
+    """The gallery's street with a little car parked at its west end: node "car" (facing +x, origin on the
+    ground between its wheels) holding "car_body", "car_cabin" and four wheels "wheel_fl", "wheel_fr", ...,
+    so a spec can animate it by name."""
+    c = trimesh.creation
+    scene = _gallery()
+    car = trimesh.transformations.translation_matrix([-9.0, 0.0, 0.0])
+    scene.graph.update(frame_to="car", frame_from=scene.graph.base_frame, matrix=car)
+    parts = {
+        "car_body": _piece(c.box((1.7, 0.45, 0.9)), (0.0, 0.45, 0.0), (240, 200, 30), flat=True),
+        "car_cabin": _piece(c.box((0.85, 0.4, 0.8)), (-0.15, 0.875, 0.0), (60, 70, 90), flat=True),
+    }
+    for name, x, z in (("wheel_fl", 0.55, 0.42), ("wheel_fr", 0.55, -0.42), ("wheel_rl", -0.55, 0.42),
+                       ("wheel_rr", -0.55, -0.42)):
+        parts[name] = _piece(c.cylinder(radius=0.24, height=0.16, sections=16), (x, 0.24, z), (30, 30, 30),
+                             flat=True)
+    for name, mesh in parts.items():
+        scene.add_geometry(mesh, node_name=name, geom_name=name, parent_node_name="car")
+    return scene
+
+
+_BUILDERS: dict[str, Callable[[], trimesh.Scene]] = {"gallery": _gallery, "shapes": _shapes, "traffic": _traffic}
 BUILTIN_SCENES = tuple(_BUILDERS)
 
 
@@ -207,6 +245,12 @@ def _trimesh_scene(source: Path | str) -> tuple[trimesh.Scene, str, str]:
         return built, hashlib.sha256(built.export(file_type="glb")).hexdigest(), source
     loaded, digest = _read_mesh(Path(source))
     return loaded, digest, Path(source).stem
+
+
+def object_rests(source: Path | str, objects: Sequence[ObjectSource]) -> dict[str, np.ndarray]:
+    """The rest world transforms (4, 4) of the objects' nodes by name (no OpenGL needed; checks the names)."""
+    moving, _ = object_geometry(_trimesh_scene(source)[0], objects, read=_read_mesh)
+    return {item.name: item.rest for item in moving}
 
 
 def scene_bounds(source: Path | str) -> np.ndarray:
@@ -270,12 +314,14 @@ def load_scene(
     ambient: float = 0.25,
     lights: bool = True,
     up: tuple[float, float, float] = (0.0, 1.0, 0.0),
+    objects: Sequence[ObjectSource] = (),
 ) -> Scene:
     """Load a mesh file or build a built-in scene (exactly one of `mesh`, `builtin`) into a :class:`Scene`.
 
     background : (3,) floats in [0, 1]; ambient : float in [0, 1], light level everywhere;
     lights : add the default rig (world-fixed directional lights oriented by `up`, plus a headlight);
-    up : (3,) world up.
+    up : (3,) world up; objects : the shot's animated objects (their nodes, or mesh files they add), each
+    put under a node of its own that :meth:`Scene.set_objects` moves.
     """
     from flythrough.gl import load_pyrender, new_scene
 
@@ -292,11 +338,22 @@ def load_scene(
 
     pyrender = load_pyrender()
     scene = new_scene(bg_color=np.array([*background, 1.0]), ambient_light=np.full(3, ambient_level))
+    moving, animated = object_geometry(loaded, objects, read=_read_mesh)
     meshes = {key: _pyrender_mesh(pyrender, g) for key, g in loaded.geometry.items()}
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]
-        if meshes[key] is not None:
+        if meshes[key] is not None and node not in animated:
             scene.add(meshes[key], pose=transform)
+    groups = {}
+    for item in moving:
+        own = meshes
+        if item.digest is not None:
+            own = {key: _pyrender_mesh(pyrender, g) for key, g in item.scene.geometry.items()}
+        groups[item.name] = pyrender.Node(name=f"object:{item.name}", matrix=item.rest)
+        scene.add_node(groups[item.name])
+        for local, key in item.parts:
+            if own[key] is not None:
+                scene.add_node(pyrender.Node(mesh=own[key], matrix=local), parent_node=groups[item.name])
     headlight = None
     rig = _rig_poses(up_vector) if lights and not scene.light_nodes else []
     for pose, intensity in rig:
@@ -312,10 +369,13 @@ def load_scene(
         "rig": [[pose.round(12).tolist(), intensity] for pose, intensity in rig],
         "headlight": _HEADLIGHT if rig else None,
         "plain": _PLAIN,
+        "objects": [[o.name, o.rest.round(12).tolist(), o.digest] for o in moving],
     }
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
     bounds = np.asarray(loaded.bounds, dtype=np.float64)
-    return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight)
+    return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight,
+                 objects=groups, _static=static_bounds(loaded, animated) if objects else bounds,
+                 rests={item.name: item.rest for item in moving}, _boxes={item.name: item.box for item in moving})
 
 
 def clip_planes(

@@ -72,6 +72,7 @@ def _interrupt(signum: int, frame: object) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
+    from flythrough.objects import object_transforms
     from flythrough.render import render_frames
     from flythrough.scene import load_scene
 
@@ -81,14 +82,16 @@ def run(args: argparse.Namespace) -> int:
     width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
     spec = shot.scene
     scene = load_scene(
-        spec.mesh, spec.builtin, background=spec.background, ambient=spec.ambient, lights=spec.lights, up=spec.up
+        spec.mesh, spec.builtin, background=spec.background, ambient=spec.ambient, lights=spec.lights, up=spec.up,
+        objects=shot.objects,
     )
     poses = shot_poses(shot)
+    objects = object_transforms(shot, poses.time, rest=scene.rests)
     result = render_frames(
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
         frames=args.frames, shard=args.shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
-        depth=args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet,
+        depth=args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet, objects=objects,
     )  # fmt: skip
     if not args.quiet:
         print(
