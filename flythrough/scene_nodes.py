@@ -67,7 +67,7 @@ def find_node(loaded: trimesh.Scene, name: str, *, where: str) -> str:
         return name
     hint = get_close_matches(name, names, n=1)
     suggestion = f" (did you mean {hint[0]!r}?)" if hint else ""
-    listed = ", ".join(repr(n) for n in names[:20]) + (", ..." if len(names) > 20 else "")
+    listed = ", ".join(repr(n) for n in sorted(names)[:20]) + (", ..." if len(names) > 20 else "")
     raise SceneError(f"{where}: no node {name!r} in the scene{suggestion}; its nodes: {listed}")
 
 
