@@ -1,4 +1,7 @@
-"""``flythrough poses SPEC -o FILE``: write every frame's pose as JSON, CSV or a nerfstudio camera path."""
+"""``flythrough poses SPEC -o FILE``: write every frame's pose as JSON, CSV or a nerfstudio camera path.
+
+With ``[[objects]]`` the JSON gains ``"objects": {name: [4x4 per frame]}`` (world transforms) and a CSV gets
+``objects.csv`` beside it (object, index, time, m00..m33)."""
 
 from __future__ import annotations
 
@@ -8,7 +11,8 @@ from pathlib import Path
 
 from flythrough.camera import shot_poses
 from flythrough.cli.files import write_text
-from flythrough.export import FORMATS, nerfstudio_path, poses_csv, poses_table
+from flythrough.errors import InputError
+from flythrough.export import FORMATS, nerfstudio_path, objects_csv, poses_csv, poses_table
 from flythrough.spec import load_spec
 
 
@@ -28,14 +32,31 @@ def run(args: argparse.Namespace) -> int:
     poses = shot_poses(shot)
     out = shot.output
     kind = args.format or ("csv" if args.output.suffix.lower() == ".csv" else "json")
+    objects = {}
+    if shot.objects and kind != "nerfstudio":
+        from flythrough.objects import object_transforms
+        from flythrough.scene import object_rests
+
+        rests = object_rests(shot.scene.mesh or shot.scene.builtin, shot.objects)
+        objects = object_transforms(shot, poses.time, rest=rests)
+    beside = args.output.with_name("objects.csv")
+    if kind == "csv" and objects:
+        if beside == args.output:
+            raise InputError(f"{args.output}: the camera poses need another name (objects.csv holds the objects')")
+        if beside.exists() and not args.overwrite:
+            raise InputError(f"{beside} exists; pass --overwrite to replace it")
     if kind == "csv":
         text = poses_csv(poses)
     elif kind == "json":
-        text = json.dumps(poses_table(poses, width=out.width, height=out.height, fps=out.fps), indent=1)
+        table = poses_table(poses, width=out.width, height=out.height, fps=out.fps, objects=objects)
+        text = json.dumps(table, indent=1)
     else:
         data = nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps, duration=out.duration,
                                closed=shot.path.closed)
         text = json.dumps(data, indent=1)
     write_text(args.output, text, overwrite=args.overwrite)
     print(f"wrote {len(poses)} poses ({kind}) to {args.output}")
+    if kind == "csv" and objects:
+        write_text(beside, objects_csv(poses.time, objects), overwrite=True)
+        print(f"wrote {len(objects)} object(s) x {len(poses)} transforms to {beside}")
     return 0

@@ -19,6 +19,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     shot = load_spec(args.spec)
     shot_poses(shot)  # a rig that cannot give every frame a pose (look-at on the camera) is not valid
+    if shot.objects:  # their nodes must be in the scene file
+        from flythrough.scene import object_rests
+
+        object_rests(shot.scene.mesh or shot.scene.builtin, shot.objects)
     summary = motion_summary(shot)
     keys = ", ".join(f"{name} {len(channel.keys)}" for name, channel in shot.path.channels.items())
     scene = shot.scene.mesh or f"builtin {shot.scene.builtin!r}"
@@ -26,6 +30,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"  scene      {scene}")
     print(f"  keys       {keys} ({'closed' if shot.path.closed else 'open'}, sync = {shot.path.sync!r})")
     print(f"  view       {shot.path.view}")
+    for item in shot.objects:
+        what = f"node {item.node_name!r}" if item.node_name else f"mesh {item.mesh}"
+        print(f"  object     {item.name!r}: {what}, position keys {len(item.position.keys)}, "
+              f"orientation {item.view or 'rest'}")
     print(f"  length     {summary.length:.6g} (path length in scene units)")
     print(f"  duration   {shot.output.duration:.6g} s at {shot.output.fps:g} fps, {shot.output.frames} frames "
           f"of {shot.output.width}x{shot.output.height}")

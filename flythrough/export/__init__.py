@@ -7,9 +7,12 @@ One module per format: ``tables`` (JSON, CSV), ``nerfstudio`` (camera paths, exp
 
 from flythrough.export.nerfstudio import import_nerfstudio, nerfstudio_path
 from flythrough.export.spec_text import shot_data, to_toml
-from flythrough.export.tables import poses_csv, poses_table
+from flythrough.export.tables import objects_csv, poses_csv, poses_table
 
 #: Export formats of ``flythrough poses``.
 FORMATS = ("json", "csv", "nerfstudio")
 
-__all__ = ["FORMATS", "import_nerfstudio", "nerfstudio_path", "poses_csv", "poses_table", "shot_data", "to_toml"]
+__all__ = [
+    "FORMATS", "import_nerfstudio", "nerfstudio_path", "objects_csv", "poses_csv", "poses_table", "shot_data",
+    "to_toml",
+]

@@ -4,6 +4,7 @@ data or CSV text (row-major matrices, fov vertical in degrees)."""
 from __future__ import annotations
 
 import io
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -13,9 +14,12 @@ from flythrough.camera import Poses
 _MATRIX_COLUMNS = [f"m{r}{c}" for r in range(4) for c in range(4)]
 
 
-def poses_table(poses: Poses, *, width: int, height: int, fps: float) -> dict[str, Any]:
+def poses_table(
+    poses: Poses, *, width: int, height: int, fps: float, objects: Mapping[str, np.ndarray] | None = None
+) -> dict[str, Any]:
     """``{"width", "height", "fps", "frames": [{"index", "time", "camera_to_world", "position", "look_at",
-    "fov"}]}`` with the matrix as 4 rows of 4 and fov vertical in degrees."""
+    "fov"}]}`` with the matrix as 4 rows of 4 and fov vertical in degrees; with ``objects`` (name -> (N, 4, 4)
+    world transforms) also ``"objects": {name: [4 rows of 4 per frame]}``."""
     frames = [
         {
             "index": i,
@@ -27,7 +31,10 @@ def poses_table(poses: Poses, *, width: int, height: int, fps: float) -> dict[st
         }
         for i in range(len(poses))
     ]
-    return {"width": width, "height": height, "fps": fps, "frames": frames}
+    table = {"width": width, "height": height, "fps": fps, "frames": frames}
+    if objects:
+        table["objects"] = {name: np.asarray(transform).tolist() for name, transform in objects.items()}
+    return table
 
 
 def poses_csv(poses: Poses) -> str:
@@ -50,3 +57,17 @@ def poses_csv(poses: Poses) -> str:
     return out.getvalue()
 
 
+def objects_csv(time: np.ndarray, objects: Mapping[str, np.ndarray]) -> str:
+    """One row per object and frame: object, index, time, m00..m33 (row-major world transform)."""
+    out = io.StringIO()
+    out.write(",".join(["object", "index", "time", *_MATRIX_COLUMNS]) + "\n")
+    for name, transform in objects.items():
+        for index, matrix in enumerate(np.asarray(transform)):
+            values = [repr(float(time[index])), *(repr(float(v)) for v in matrix.reshape(16))]
+            out.write(",".join([_csv_field(name), str(index), *values]) + "\n")
+    return out.getvalue()
+
+
+def _csv_field(text: str) -> str:
+    """A CSV field, quoted when it holds a comma, quote or line break."""
+    return '"' + text.replace('"', '""') + '"' if any(c in text for c in ',"\n\r') else text

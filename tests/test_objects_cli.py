@@ -1,0 +1,89 @@
+"""The spec commands with [[objects]]: poses writes object transforms (JSON key, objects.csv), validate checks
+node names against the scene (exit 2, one line, no traceback), and the chase demo validates."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flythrough.cli import main
+from flythrough.objects import object_transforms
+from flythrough.scene import object_rests
+from flythrough.spec import load_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+SPEC = """
+[scene]
+builtin = "traffic"
+[output]
+fps = 5
+duration = 2.0
+[path]
+target = "object:car"
+[path.position]
+keys = [[0, 3, 8], [4, 3, 6]]
+[[objects]]
+name = "{name}"
+node = "car"
+forward_axis = "+x"
+look = "ahead"
+[objects.position]
+kind = "linear"
+keys = [[-4, 0, 0], [0, 0, 0]]
+"""
+
+
+@pytest.fixture
+def spec(tmp_path: Path) -> Path:
+    path = tmp_path / "shot.toml"
+    path.write_text(SPEC.format(name="car"))
+    return path
+
+
+def test_poses_json_holds_each_objects_world_transform_per_frame(spec: Path, tmp_path: Path):
+    assert main(["poses", str(spec), "-o", str(tmp_path / "poses.json")]) == 0
+    data = json.loads((tmp_path / "poses.json").read_text())
+    car = np.array(data["objects"]["car"])
+    assert car.shape == (10, 4, 4)
+    np.testing.assert_allclose(car[:, :3, 3], np.column_stack([np.linspace(-4, 0, 10), np.zeros(10), np.zeros(10)]),
+                               atol=1e-12)
+    np.testing.assert_allclose(car[:, :3, 0], np.tile([1.0, 0.0, 0.0], (10, 1)), atol=1e-12)  # +x drives ahead
+
+
+def test_poses_csv_writes_objects_csv_beside_it(spec: Path, tmp_path: Path):
+    assert main(["poses", str(spec), "-o", str(tmp_path / "poses.csv")]) == 0
+    rows = list(csv.DictReader((tmp_path / "objects.csv").open()))
+    assert len(rows) == 10 and {row["object"] for row in rows} == {"car"}
+    shot = load_spec(spec)
+    assert float(rows[4]["time"]) == pytest.approx(4 * 2.0 / 9)  # an open path's frames span 0 .. duration
+    expected = object_transforms(shot, np.array([4 * 2.0 / 9]), rest=object_rests("traffic", shot.objects))["car"]
+    matrix = np.array([float(rows[4][f"m{r}{c}"]) for r in range(4) for c in range(4)]).reshape(4, 4)
+    np.testing.assert_allclose(matrix, expected[0], atol=1e-12)
+
+
+def test_poses_csv_refuses_to_overwrite_an_objects_csv_before_writing_anything(spec: Path, tmp_path: Path):
+    (tmp_path / "objects.csv").write_text("mine\n")
+    result = subprocess.run([sys.executable, "-m", "flythrough", "poses", str(spec), "-o", str(tmp_path / "p.csv")],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "objects.csv exists; pass --overwrite" in result.stderr
+    assert not (tmp_path / "p.csv").exists() and (tmp_path / "objects.csv").read_text() == "mine\n"
+
+
+def test_validate_refuses_an_unknown_node_with_a_suggestion(tmp_path: Path):
+    path = tmp_path / "shot.toml"
+    path.write_text(SPEC.format(name="car").replace('node = "car"', 'node = "cra"'))
+    result = subprocess.run([sys.executable, "-m", "flythrough", "validate", str(path)], capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 2
+    assert "objects[0] ('car'): no node 'cra' in the scene (did you mean 'car'?)" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_the_chase_demo_validates():
+    assert main(["validate", str(ROOT / "scenes" / "chase" / "chase.toml")]) == 0
