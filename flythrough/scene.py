@@ -253,6 +253,17 @@ def object_rests(source: Path | str, objects: Sequence[ObjectSource]) -> dict[st
     return {item.name: item.rest for item in moving}
 
 
+def swept_scene_bounds(
+    source: Path | str, objects: Sequence[ObjectSource], transforms: Callable[[dict[str, np.ndarray]], dict]
+) -> np.ndarray:
+    """(2, 3) bounds of a scene whose objects move (no OpenGL needed): the static geometry and every object's
+    box at each transform ``transforms(rests)`` gives (name -> (N, 4, 4), from the objects' rest poses)."""
+    loaded = _trimesh_scene(source)[0]
+    moving, animated = object_geometry(loaded, objects, read=_read_mesh)
+    placed = transforms({item.name: item.rest for item in moving})
+    return swept_bounds(static_bounds(loaded, animated), {item.name: item.box for item in moving}, placed)
+
+
 def scene_bounds(source: Path | str) -> np.ndarray:
     """(2, 3) axis-aligned bounds of a mesh file or built-in scene (no OpenGL needed)."""
     return np.asarray(_trimesh_scene(source)[0].bounds, dtype=np.float64)

@@ -87,3 +87,29 @@ def test_validate_refuses_an_unknown_node_with_a_suggestion(tmp_path: Path):
 
 def test_the_chase_demo_validates():
     assert main(["validate", str(ROOT / "scenes" / "chase" / "chase.toml")]) == 0
+
+
+def test_path_preview_draws_object_paths_forward_axes_and_their_swept_bounds(spec: Path):
+    from flythrough.objects import object_motions
+    from flythrough.preview import path_figure, scene_box
+
+    shot = load_spec(spec)
+    bounds = scene_box(shot)
+    assert bounds[0, 0] == pytest.approx(-12.0) and bounds[1, 1] == pytest.approx(3.6)  # the street's, car inside
+    top = path_figure(shot, size=(800, 600), bounds=bounds).axes[0]
+    trail = next(a for a in top.get_children() if a.get_gid() == "object-car").get_xydata()
+    np.testing.assert_allclose(trail[[0, -1]], [[-4.0, 0.0], [0.0, 0.0]], atol=1e-12)
+    arrows = next(a for a in top.get_children() if a.get_gid() == "object-car-forward")
+    assert np.all(arrows.U > 0) and np.allclose(arrows.V, 0.0)  # it drives along +x, facing +x
+    motion = object_motions(shot, np.array([0.0]))["car"]
+    np.testing.assert_allclose(motion.frame[0, :, 2], [1.0, 0.0, 0.0], atol=1e-12)
+
+
+def test_swept_bounds_grow_with_an_object_that_leaves_the_scene(tmp_path: Path):
+    from flythrough.preview import scene_box
+
+    path = tmp_path / "shot.toml"
+    path.write_text(SPEC.format(name="car").replace("[[-4, 0, 0], [0, 0, 0]]", "[[-4, 0, 0], [20, 0, 0]]"))
+    bounds = scene_box(load_spec(path))
+    assert bounds[1, 0] == pytest.approx(20.0 + 0.85)  # the car's bonnet, 0.85 ahead of its origin, at the end
+    assert bounds[1, 1] == pytest.approx(3.6)  # the car (1.075 high) stays below the street's ring

@@ -6,7 +6,7 @@ sampled densely over the shot, the frame dots and frusta are :func:`~flythrough.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from matplotlib import colormaps
@@ -28,11 +28,14 @@ from flythrough.spec import Shot
 SAMPLES = 1500
 #: About this many camera frusta are drawn, evenly spread over the frames.
 FRUSTA = 14
+#: About this many forward axes are drawn along each object's path.
+AXES = 10
 #: Frustum depth as a fraction of the drawing's size.
 FRUSTUM_DEPTH = 0.045
 
 _POSITION = "#1f5fa8"
 _LOOK = "#d1495b"
+_OBJECT = "#2a9d4b"
 _BOX = "0.45"
 _TIME = colormaps["viridis"]
 
@@ -53,6 +56,8 @@ class PathData:
     frusta : (f,) int, indices of the frames drawn with a frustum
     corners : (f, 4, 3) float, far corners of each frustum drawn (apex: the frame's position)
     bounds : (2, 3) float or None, the scene's bounding box
+    objects : each animated object's origin over the shot (M, 3), and at ``AXES`` spread samples its origin
+        and forward direction ((a, 3), (a, 3)), by name
     """
 
     path: np.ndarray
@@ -67,6 +72,7 @@ class PathData:
     bounds: np.ndarray | None
     closed: bool
     duration: float
+    objects: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
 def path_data(shot: Shot, *, bounds: np.ndarray | None = None) -> PathData:
@@ -74,17 +80,22 @@ def path_data(shot: Shot, *, bounds: np.ndarray | None = None) -> PathData:
     frames = shot_poses(shot)
     dense = poses_at(shot, np.linspace(0.0, shot.output.duration, SAMPLES))
     path = shot.path
-    keys = np.asarray(path.position.keys, dtype=np.float64)
-    look_keys = np.asarray(path.look_at.keys, dtype=np.float64) if path.look_at is not None else None
-    target = np.asarray(path.target, dtype=np.float64) if path.target is not None else None
-    extent = np.concatenate([dense.position, keys] + ([bounds] if bounds is not None else []))
+    # Keys in a moving object's frame have no place in the world drawing; the paths they make are drawn.
+    keys = np.asarray(path.position.keys, dtype=np.float64) if path.follow is None else np.zeros((0, 3))
+    relative = path.look_at is not None and path.look_at.relative_to is not None
+    look_keys = np.asarray(path.look_at.keys, dtype=np.float64) if path.look_at and not relative else None
+    target = np.asarray(path.target, dtype=np.float64) if isinstance(path.target, tuple) else None
+    objects = _object_paths(shot, dense.time)
+    keyed_look = path.view == "look_at" or path.target_object is not None
+    moving = [part for trail, origin, _ in objects.values() for part in (trail, origin)]
+    extent = np.concatenate([dense.position, keys, *moving] + ([bounds] if bounds is not None else []))
     size = float(np.ptp(extent, axis=0).max()) or 1.0
     frusta = spread_frames(frames.position, FRUSTA)
     aspect = shot.output.width / shot.output.height
     corners = frustum_corners(frames.camera_to_world[frusta], frames.fov[frusta], aspect, FRUSTUM_DEPTH * size)
     return PathData(
         path=dense.position,
-        look_path=dense.look_at if path.view == "look_at" and np.ptp(dense.look_at, axis=0).max() > 0 else None,
+        look_path=dense.look_at if keyed_look and np.ptp(dense.look_at, axis=0).max() > 0 else None,
         keys=keys,
         look_keys=look_keys,
         target=target,
@@ -95,7 +106,22 @@ def path_data(shot: Shot, *, bounds: np.ndarray | None = None) -> PathData:
         bounds=bounds,
         closed=path.closed,
         duration=shot.output.duration,
+        objects={name: (trail, origin, forward * FRUSTUM_DEPTH * size * 1.5)
+                 for name, (trail, origin, forward) in objects.items()},
     )
+
+
+def _object_paths(shot: Shot, time: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Each object's origin at the given times, and origin and unit forward direction at AXES spread samples."""
+    if not shot.objects:
+        return {}
+    from flythrough.objects import object_motions
+
+    result = {}
+    for name, motion in object_motions(shot, time).items():
+        chosen = spread_frames(motion.position, AXES)
+        result[name] = (motion.position, motion.position[chosen], motion.frame[chosen, :, 2])
+    return result
 
 
 def spread_frames(position: np.ndarray, count: int) -> np.ndarray:
@@ -201,7 +227,14 @@ def _draw_view(ax: Axes, data: PathData, view: View, norm: Normalize) -> None:
     elif data.look_path is not None:
         ax.plot(*_project(data.look_path, view).T, color=_LOOK, lw=1.6, zorder=3, gid="look-path",
                 label="look-at path")
-    _keys(ax, _project(data.keys, view), _POSITION, "keys", "position keys")
+    for name, (trail, origin, forward) in data.objects.items():
+        ax.plot(*_project(trail, view).T, color=_OBJECT, lw=1.6, ls=(0, (6, 2)), zorder=3, gid=f"object-{name}",
+                label=f"object {name!r}")
+        tips = _project(origin + forward, view) - _project(origin, view)
+        ax.quiver(*_project(origin, view).T, *tips.T, color=_OBJECT, angles="xy", scale_units="xy", scale=1.0,
+                  width=0.004, zorder=4, gid=f"object-{name}-forward")
+    if len(data.keys):
+        _keys(ax, _project(data.keys, view), _POSITION, "keys", "position keys")
     if data.look_keys is not None:
         _keys(ax, _project(data.look_keys, view), _LOOK, "look-keys", "look-at keys")
     frames = _project(data.frames.position, view)
@@ -258,6 +291,10 @@ def _draw_3d(ax: Axes, data: PathData, views: dict[str, View], norm: Normalize) 
         ax.scatter(*xyz(data.target[None]), marker="*", s=120, color=_LOOK)
     elif data.look_path is not None:
         ax.plot(*xyz(data.look_path), color=_LOOK, lw=1.4, gid="look-path")
+    for trail, origin, forward in data.objects.values():
+        ax.plot(*xyz(trail), color=_OBJECT, lw=1.4, ls=(0, (6, 2)))
+        for start, step in zip(origin, forward, strict=True):
+            ax.plot(*xyz(np.stack([start, start + step])), color=_OBJECT, lw=1.6)
     ax.scatter(*xyz(data.keys), s=30, facecolors="white", edgecolors=_POSITION, linewidths=1.5, depthshade=False)
     for apex, corners, time in zip(data.frames.position[data.frusta], data.corners, data.frames.time[data.frusta],
                                    strict=True):
@@ -287,14 +324,21 @@ def _draw_3d(ax: Axes, data: PathData, views: dict[str, View], norm: Normalize) 
 def _extent_points(data: PathData) -> np.ndarray:
     """Points whose bounding box every view must show, ``(k, 3)``."""
     parts = [data.path, data.keys, data.corners.reshape(-1, 3), data.look_path, data.look_keys, data.bounds]
+    parts += [part for trail, origin, forward in data.objects.values() for part in (trail, origin + forward)]
     return np.concatenate([part for part in parts if part is not None])
 
 
 def scene_box(shot: Shot) -> np.ndarray | None:
     """The scene's (2, 3) bounding box, or None when it cannot be loaded (the preview draws without it)."""
     try:
-        from flythrough.scene import scene_bounds
+        from flythrough.scene import scene_bounds, swept_scene_bounds
 
-        return scene_bounds(shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin)
+        source = shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin
+        if shot.objects:
+            from flythrough.objects import object_transforms
+
+            time = np.linspace(0.0, shot.output.duration, SAMPLES)
+            return swept_scene_bounds(source, shot.objects, lambda rests: object_transforms(shot, time, rest=rests))
+        return scene_bounds(source)
     except (ImportError, FlythroughError, OSError, ValueError):
         return None
