@@ -7,6 +7,18 @@ The CLI maps :class:`InputError` (the user's input is at fault) to exit status 2
 
 from __future__ import annotations
 
+#: The most characters of a value an error message quotes (a 50 MB string is cut, not printed).
+QUOTE_LIMIT = 200
+
+
+def quoted(value: object, limit: int = QUOTE_LIMIT) -> str:
+    """``repr(value)`` cut to about ``limit`` characters, saying how long it was when cut."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    size = len(value) if isinstance(value, str | bytes | list | tuple | dict) else len(text)
+    return f"{text[: limit - 20]}... ({size} long)"
+
 
 class FlythroughError(Exception):
     """Base of every error flythrough raises on purpose."""
@@ -48,3 +60,7 @@ class RenderError(FlythroughError):
 
 class VideoError(FlythroughError):
     """Encoding a video or contact sheet failed."""
+
+
+class WriteError(RenderError, VideoError):
+    """An output file could not be written (disk full, no permission); a failure of rendering and of encoding."""

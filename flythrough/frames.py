@@ -1,18 +1,14 @@
-"""Frame files: which frames to render (``--frames``, ``--shard``), and writing and checking them on disk.
+"""Frame files: which frames to render (``--frames``, ``--shard``), encoding them and checking them on disk.
 
-Every file is written atomically (a temporary file in the same directory, then ``os.replace``), so a killed
-render leaves either the old file, the complete new one or nothing, never a truncated frame. PNGs are encoded
+They are written by :mod:`flythrough.outdir` through :func:`flythrough.safeio.write_atomic`. PNGs are encoded
 with OpenCV: lossless, and of the well-kept encoders measured here the fastest (see tests/benchmarks).
 """
 
 from __future__ import annotations
 
-import errno
 import hashlib
 import io
-import os
 import re
-import socket
 from pathlib import Path
 
 import cv2
@@ -80,17 +76,6 @@ def as_shard(shard: str | tuple[int, int] | None) -> tuple[int, int] | None:
     return index, total
 
 
-def check_pattern(pattern: str) -> str:
-    """A file name pattern with an ``{index}`` field and no directory part, e.g. ``frame_{index:06d}.png``."""
-    try:
-        first, second = pattern.format(index=0), pattern.format(index=1)
-    except (KeyError, IndexError, ValueError) as error:
-        raise InputError(f"pattern {pattern!r}: must be a str.format pattern with only an {{index}} field") from error
-    if first == second or os.sep in first or not first.lower().endswith(".png"):
-        raise InputError(f"pattern {pattern!r}: expected a .png file name that changes with {{index}}")
-    return pattern
-
-
 # ---------------------------------------------------------------------------------------------------------------
 # Encoding and writing
 
@@ -110,38 +95,6 @@ def encode_npy(array: np.ndarray) -> bytes:
     buffer = io.BytesIO()
     np.save(buffer, array)
     return buffer.getvalue()
-
-
-def _temp_name(path: Path) -> Path:
-    return path.with_name(f".{path.name}.{socket.gethostname()}.{os.getpid()}.tmp")
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write `data` to `path` through a temporary file and ``os.replace``; RenderError on a full disk etc."""
-    temp = _temp_name(path)
-    try:
-        with open(temp, "wb") as handle:
-            handle.write(data)
-        os.replace(temp, path)
-    except OSError as error:
-        temp.unlink(missing_ok=True)
-        reason = "the disk is full" if error.errno == errno.ENOSPC else error.strerror or str(error)
-        raise RenderError(f"cannot write {str(path)!r}: {reason}") from error
-
-
-def remove_stale_temps(directory: Path) -> None:
-    """Delete temporary files this host's killed renders left in `directory` (live processes keep theirs)."""
-    host = re.escape(socket.gethostname())
-    for temp in directory.glob(".*.tmp"):
-        match = re.fullmatch(rf"\..+\.{host}\.(\d+)\.tmp", temp.name)
-        if match is None:
-            continue
-        try:
-            os.kill(int(match[1]), 0)
-        except ProcessLookupError:
-            temp.unlink(missing_ok=True)
-        except PermissionError:
-            continue
 
 
 def sha256_file(path: Path) -> str | None:

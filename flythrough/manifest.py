@@ -9,22 +9,26 @@ reads all logs to know which frames are complete.
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import hashlib
 import json
+import math
 import os
-from collections.abc import Iterator
+import re
+import stat
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 
 from flythrough import __version__
-from flythrough.errors import RenderError
-from flythrough.frames import write_atomic
+from flythrough.errors import InputError, RenderError, quoted
+from flythrough.limits import MAX_FRAME_SIDE, MAX_FRAMES
+from flythrough.pattern import check_pattern, depth_pattern
+from flythrough.safeio import open_nofollow
 
 MANIFEST = "manifest.json"
 STATE_DIR = ".flythrough"
+_HASH = re.compile(r"^[0-9a-f]{64}$")
 
 
 def shot_hash(description: dict, poses: np.ndarray, fov: np.ndarray, near: np.ndarray, far: np.ndarray) -> str:
@@ -39,68 +43,78 @@ def shot_hash(description: dict, poses: np.ndarray, fov: np.ndarray, near: np.nd
     return digest.hexdigest()
 
 
-def read_manifest(out_dir: Path) -> dict | None:
-    """The manifest in `out_dir`, or None when there is none; RenderError when it is not readable JSON."""
-    path = Path(out_dir) / MANIFEST
+def check_manifest(data: object, path: Path, *, require_hash: bool = True) -> dict:
+    """A manifest read back from disk, validated field by field as untrusted input (InputError naming the
+    field): a planted or stale manifest must not point reads, writes or deletions outside its directory."""
+    where = quoted(str(path))
+    if not isinstance(data, dict):
+        raise InputError(f"{where} is not a flythrough manifest (a JSON object); remove it or use --overwrite")
+    if require_hash and not (isinstance(data.get("hash"), str) and _HASH.match(data["hash"])):
+        raise InputError(f"{where} is not a flythrough manifest (no shot 'hash'); remove it or use --overwrite")
+    count = data.get("frame_count")
+    if not (isinstance(count, int) and not isinstance(count, bool) and 0 <= count <= MAX_FRAMES):
+        raise InputError(f"{where}: 'frame_count' must be an integer in [0, {MAX_FRAMES}], got {quoted(count)}")
     try:
-        text = path.read_text()
-    except FileNotFoundError:
-        return None
-    except OSError as error:
-        raise RenderError(f"cannot read {str(path)!r}: {error.strerror or error}") from error
-    try:
-        manifest = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise RenderError(f"{str(path)!r} is not valid JSON ({error}); remove it or use --overwrite") from error
-    if not isinstance(manifest, dict) or "hash" not in manifest:
-        raise RenderError(f"{str(path)!r} is not a flythrough manifest; remove it or use another output directory")
-    return manifest
+        check_pattern(data.get("frame_pattern"), count=count)
+    except InputError as error:
+        raise InputError(f"{where}: 'frame_pattern': {error}") from None
+    fps = data.get("fps")
+    if fps is not None and not (_number(fps) and fps > 0):
+        raise InputError(f"{where}: 'fps' must be a positive number, got {quoted(fps)}")
+    for side in ("width", "height"):
+        value = data.get(side)
+        if value is not None and not (isinstance(value, int) and not isinstance(value, bool)
+                                      and 1 <= value <= MAX_FRAME_SIDE):
+            raise InputError(f"{where}: {side!r} must be an integer in [1, {MAX_FRAME_SIDE}], got {quoted(value)}")
+    depth = data.get("depth")
+    if depth is not None:
+        kind = depth.get("format") if isinstance(depth, dict) else None
+        if kind not in ("npy", "png") or depth.get("pattern") != depth_pattern(data["frame_pattern"], kind):
+            raise InputError(f"{where}: 'depth' must name format 'npy' or 'png' and the pattern "
+                             f"'depth/<frame name>.<format>', got {quoted(depth)}")
+        if kind == "png" and not (_number(depth.get("scale")) and depth["scale"] > 0):
+            raise InputError(f"{where}: 'depth.scale' must be a positive number, got {quoted(depth.get('scale'))}")
+    records = data.get("frames", [])
+    if not isinstance(records, list) or len(records) > count or not all(
+        isinstance(r, dict) and isinstance(r.get("index"), int) and 0 <= r["index"] < count for r in records
+    ):
+        raise InputError(f"{where}: 'frames' must be a list of at most {count} records with an 'index' in "
+                         f"[0, {count})")
+    return data
 
 
-def write_manifest(out_dir: Path, manifest: dict) -> None:
-    """Write `manifest` to `out_dir`/manifest.json atomically, one line per field and per frame record."""
+def _number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def manifest_text(manifest: dict) -> str:
+    """``manifest`` as JSON, one line per field and per frame record (records sorted by index)."""
     fields = [f"  {json.dumps(key)}: {json.dumps(value)}" for key, value in manifest.items() if key != "frames"]
-    records = ",\n".join(f"    {json.dumps(record)}" for record in manifest.get("frames", []))
-    text = "{\n" + ",\n".join([*fields, f'  "frames": [\n{records}\n  ]']) + "\n}\n"
-    write_atomic(Path(out_dir) / MANIFEST, text.encode())
+    records = sorted(manifest.get("frames", []), key=lambda record: record["index"])
+    lines = ",\n".join(f"    {json.dumps(record)}" for record in records)
+    return "{\n" + ",\n".join([*fields, f'  "frames": [\n{lines}\n  ]']) + "\n}\n"
 
 
-def make_manifest(
-    *,
-    shot: str,
-    description: dict,
-    poses: np.ndarray,
-    fov: np.ndarray,
-    near: np.ndarray,
-    far: np.ndarray,
-    fps: float,
-) -> dict:
-    """The manifest of a shot: its hash, the description's fields and one record per frame."""
-    records = [
+def make_manifest(*, shot: str, description: dict, fps: float) -> dict:
+    """The manifest of a shot without frame records: its hash, the description's fields and fps."""
+    return {"flythrough": __version__, "hash": shot, **description, "fps": fps, "frames": []}
+
+
+def frame_records(
+    indices: Iterable[int], *, poses: np.ndarray, fov: np.ndarray, near: np.ndarray, far: np.ndarray, fps: float
+) -> list[dict]:
+    """One manifest record per frame of ``indices``: time, lens, clip planes and camera-to-world pose."""
+    return [
         {
-            "index": index,
-            "time": index / fps,
+            "index": int(index),
+            "time": int(index) / fps,
             "fov": float(fov[index]),
             "near": float(near[index]),
             "far": float(far[index]),
             "camera_to_world": poses[index].tolist(),
         }
-        for index in range(len(poses))
+        for index in indices
     ]
-    return {"flythrough": __version__, "hash": shot, **description, "fps": fps, "frames": records}
-
-
-@contextlib.contextmanager
-def locked(out_dir: Path) -> Iterator[None]:
-    """Hold an exclusive lock on `out_dir` while a process checks and writes the manifest (start-up only)."""
-    state = Path(out_dir) / STATE_DIR
-    state.mkdir(exist_ok=True)
-    with open(state / "lock", "a") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def progress_path(out_dir: Path, shard: tuple[int, int] | None) -> Path:
@@ -116,6 +130,8 @@ def recorded_checksums(out_dir: Path, shot: str) -> dict[int, dict[str, str]]:
     """
     checksums: dict[int, dict[str, str]] = {}
     for log in sorted((Path(out_dir) / STATE_DIR).glob("progress-*.jsonl")):
+        if not stat.S_ISREG(os.lstat(log).st_mode):
+            continue  # a planted symlink is not this directory's log
         for line in log.read_text(errors="replace").splitlines():
             try:
                 record = json.loads(line)
@@ -131,7 +147,7 @@ class ProgressLog:
 
     def __init__(self, path: Path, shot: str) -> None:
         self.shot = shot
-        self._fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        self._fd = open_nofollow(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT)
 
     def asked(self, indices: list[int], *, to_render: int) -> None:
         """Note which frames this run was asked for and how many of them it had to render."""

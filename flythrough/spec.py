@@ -91,13 +91,12 @@ from pydantic import (
 
 from flythrough.curves import FAMILIES, INTERPOLATING, family_options, make_curve
 from flythrough.errors import CurveError, SpecError, TimingError
+from flythrough.pattern import DEFAULT_PATTERN, check_pattern
 from flythrough.timing import MotionCurve, motion_curve
 
 #: Marks where one message carries several problems, or a field path below the validator's own.
 _SEPARATOR = "\x1e"
 _AT = "\x1f"
-#: Names of the frame pattern that renders cannot share (index 0 and 1 must differ).
-_DEFAULT_PATTERN = "frame_{index:06d}.png"
 
 
 def _at(field: str, message: str) -> str:
@@ -232,7 +231,7 @@ class Output(_Model):
     duration: Number | None = Field(None, gt=0.0)
     frames: int | None = Field(None, ge=1)
     dir: Path | None = None
-    pattern: str = _DEFAULT_PATTERN
+    pattern: str = DEFAULT_PATTERN
 
     @field_validator("dir", mode="before")
     @classmethod
@@ -242,15 +241,7 @@ class Output(_Model):
     @field_validator("pattern")
     @classmethod
     def _frame_pattern(cls, value: str) -> str:
-        try:
-            first, second = value.format(index=0), value.format(index=1)
-        except (KeyError, IndexError, ValueError) as error:
-            raise ValueError(f"expected a str.format pattern using only {{index}}, got {value!r} ({error})") from None
-        if first == second:
-            raise ValueError(f"expected a pattern that uses {{index}} (like {_DEFAULT_PATTERN!r}), got {value!r}")
-        if "/" in first or "\\" in first:
-            raise ValueError(f"expected a file name without folders (set output.dir for those), got {value!r}")
-        return value
+        return check_pattern(value)  # an InputError is a ValueError: reported under output.pattern
 
     @model_validator(mode="after")
     def _duration_or_frames(self) -> Output:

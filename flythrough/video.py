@@ -11,11 +11,11 @@ file under the final name.
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import numbers
 import os
 import re
+import stat
 import subprocess
 import tempfile
 from collections import deque
@@ -27,7 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from flythrough.errors import InputError, VideoError
+from flythrough.errors import InputError, VideoError, quoted
+from flythrough.outdir import RenderDirectory
+from flythrough.safeio import atomic_output, check_output, remove_stale_temps, scratch_file
 
 DEFAULT_FPS = 30.0
 MANIFEST = "manifest.json"
@@ -66,18 +68,18 @@ def find_frames(frames_dir: Path | str, *, allow_gaps: bool = False) -> Frames:
     """
     frames_dir = Path(frames_dir)
     if not frames_dir.is_dir():
-        raise InputError(f"frames directory {str(frames_dir)!r} does not exist or is not a directory")
+        raise InputError(f"frames directory {quoted(str(frames_dir))} does not exist or is not a directory")
     manifest = frames_dir / MANIFEST
-    if manifest.is_file():
-        expected, fps = _manifest_frames(manifest)
-        present = {index: path for index, path in expected.items() if path.is_file()}
-        wanted = np.array(sorted(expected), dtype=np.int64)
+    data = RenderDirectory(frames_dir).read_manifest(require_hash=False)
+    if data is not None:
+        present, fps = RenderDirectory(frames_dir).present_frames(data), data.get("fps")
+        wanted = np.arange(data["frame_count"], dtype=np.int64)
     else:
         present, fps = _scan_frames(frames_dir), None
         keys = sorted(present)
         wanted = np.arange(keys[0], keys[-1] + 1, dtype=np.int64) if keys else np.zeros(0, dtype=np.int64)
     if not present:
-        where = f"named by {manifest}" if manifest.is_file() else "matching '<prefix>_<digits>.png'"
+        where = f"named by {manifest}" if data is not None else "matching '<prefix>_<digits>.png'"
         raise InputError(f"no frames {where} in {str(frames_dir)!r}")
     missing = wanted[~np.isin(wanted, np.fromiter(present, dtype=np.int64))]
     if missing.size and not allow_gaps:
@@ -124,13 +126,13 @@ def encode_video(
     frames = find_frames(frames_dir, allow_gaps=allow_gaps)
     rate = _rate(fps if fps is not None else frames.fps or DEFAULT_FPS, gif=suffix == ".gif")
     paths = frames.paths * repeat
-    with _replacing(output) as partial:
+    with atomic_output(output, overwrite=overwrite) as partial:
         if suffix == ".gif":
-            with tempfile.TemporaryDirectory(dir=output.parent, prefix=".palette-") as tmp:
-                palette = Path(tmp) / "palette.png"
+            with scratch_file(output.with_name(f"{output.stem}-palette.png")) as palette:
                 step = max(1, len(frames.paths) // _PALETTE_SAMPLES)
                 _ffmpeg(frames.paths[::step], frames.size, rate, palette,
-                        ["-vf", "palettegen=stats_mode=full:reserve_transparent=0", "-update", "1"])
+                        ["-vf", "palettegen=stats_mode=full:reserve_transparent=0", "-update", "1",
+                         "-f", "image2", "-c:v", "png"])
                 _ffmpeg(paths, frames.size, rate, partial,
                         ["-lavfi", "[0:v][1:v]paletteuse=diff_mode=rectangle", "-loop", "0", "-f", "gif"],
                         extra_input=palette, progress=progress)
@@ -193,7 +195,7 @@ def contact_sheet(
         index = int(frames.indices[pick])
         label = f"{index}" if frames.fps is None else f"{index}   {index / frames.fps:.2f} s"
         draw.text((x + 2, y + thumb_h + 2), label, fill=(230, 230, 230))
-    with _replacing(output) as partial:
+    with atomic_output(output, overwrite=overwrite) as partial:
         try:
             sheet.save(partial, format="PNG" if output.suffix.lower() == ".png" else "JPEG")
         except OSError as error:
@@ -300,31 +302,12 @@ def _ffmpeg(
             raise VideoError(f"ffmpeg failed (exit status {status}) writing {str(output)!r}:\n{message}")
 
 
-def _manifest_frames(manifest: Path) -> tuple[dict[int, Path], float | None]:
-    """{index: expected path} of the render manifest's frames, and its fps."""
-    try:
-        data = json.loads(manifest.read_text(encoding="utf-8"))
-        count, pattern, fps = data["frame_count"], data["frame_pattern"], data.get("fps")
-    except (OSError, ValueError, KeyError, TypeError) as error:
-        raise InputError(f"{manifest}: not a render manifest with 'frame_count' and 'frame_pattern' "
-                         f"({type(error).__name__}: {error})") from error
-    if not (isinstance(count, int) and count >= 0):
-        raise InputError(f"{manifest}: 'frame_count' must be an integer >= 0, got {count!r}")
-    if fps is not None and not (isinstance(fps, numbers.Real) and math.isfinite(fps) and fps > 0):
-        raise InputError(f"{manifest}: 'fps' must be a positive number, got {fps!r}")
-    try:
-        return {i: manifest.parent / pattern.format(index=i) for i in range(count)}, fps
-    except (AttributeError, KeyError, IndexError, ValueError) as error:
-        raise InputError(f"{manifest}: 'frame_pattern' {pattern!r} is not a str.format pattern "
-                         f"with 'index'") from error
-
-
 def _scan_frames(frames_dir: Path) -> dict[int, Path]:
     """{index: path} of the ``<prefix>_<digits>.png`` files; one prefix (``frame`` wins among several)."""
     by_prefix: dict[str, dict[int, Path]] = {}
     for path in frames_dir.iterdir():
         match = _FRAME_NAME.match(path.name)
-        if match is None or not path.is_file():
+        if match is None or not stat.S_ISREG(os.lstat(path).st_mode):  # a symlink may point anywhere
             continue
         group = by_prefix.setdefault(match["prefix"], {})
         index = int(match["index"])
@@ -377,25 +360,10 @@ def _ranges(indices: np.ndarray, *, limit: int = 20) -> str:
 
 
 def _check_output(output: Path, *, overwrite: bool) -> None:
-    """Refuse an existing output unless ``overwrite``; create the output's folder."""
-    if output.exists() and not overwrite:
-        raise InputError(f"output {str(output)!r} exists (pass overwrite / --overwrite to replace it)")
-    if output.is_dir():
-        raise InputError(f"output {str(output)!r} is a directory, expected a file name")
+    """Refuse an existing output unless ``overwrite`` (and always a symlink); create the output's folder."""
+    check_output(output, overwrite=overwrite)
     try:
         output.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temps(output.parent)  # partial videos and palettes of killed runs
     except OSError as error:
-        raise VideoError(f"cannot create the folder of {str(output)!r}: {error}") from error
-
-
-@contextlib.contextmanager
-def _replacing(output: Path) -> Iterator[Path]:
-    """A temporary path next to ``output``, renamed to it if the block succeeds, removed otherwise."""
-    handle, name = tempfile.mkstemp(dir=output.parent, prefix=f".{output.stem}.", suffix=f".partial{output.suffix}")
-    os.close(handle)
-    partial = Path(name)
-    try:
-        yield partial
-        os.replace(partial, output)
-    finally:
-        partial.unlink(missing_ok=True)
+        raise VideoError(f"cannot create the folder of {quoted(str(output))}: {error}") from error

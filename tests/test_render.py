@@ -216,11 +216,14 @@ def test_frame_files_without_a_manifest_are_not_overwritten(tmp_path):
     assert (tmp_path / "frame_000000.png").read_bytes() == b"someone else's"
 
 
-def test_manifest_describes_the_shot(tmp_path):
+def test_manifest_describes_the_shot_and_the_frames_rendered_so_far(tmp_path):
     _orbit_render(tmp_path, n=6, frames="0:6:2")
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     assert manifest["fps"] == 6 and manifest["width"] == W and manifest["height"] == H
     assert manifest["frame_count"] == 6 and manifest["frame_pattern"] == "frame_{index:06d}.png"
+    assert [f["index"] for f in manifest["frames"]] == [0, 2, 4]  # no records for frames not asked for
+    _orbit_render(tmp_path, n=6, frames="1:6:2")
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
     poses = orbit(6, np.array([0.0, 0.4, 0.0]), 5.0, 2.5)
     np.testing.assert_allclose([f["camera_to_world"] for f in manifest["frames"]], poses)
     assert [f["time"] for f in manifest["frames"]] == pytest.approx(np.arange(6) / 6)

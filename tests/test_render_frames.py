@@ -10,17 +10,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from flythrough.errors import InputError, RenderError
-from flythrough.frames import (
-    check_pattern,
-    encode_png,
-    parse_frames,
-    parse_shard,
-    png_complete,
-    remove_stale_temps,
-    select_frames,
-    write_atomic,
-)
+from flythrough.frames import encode_png, parse_frames, parse_shard, png_complete, select_frames
 from flythrough.manifest import ProgressLog, progress_path, recorded_checksums, shot_hash
+from flythrough.pattern import check_pattern
+from flythrough.safeio import remove_stale_temps, write_atomic
 
 
 @pytest.mark.parametrize(
@@ -113,23 +106,16 @@ def test_png_complete_detects_truncation_and_wrong_size(tmp_path):
 
 
 def test_write_atomic_on_a_full_disk_leaves_nothing(tmp_path, monkeypatch):
-    class FullDisk:
-        def __enter__(self):
-            return self
+    import os
 
-        def __exit__(self, *exc):
-            return False
+    real_write = os.write
 
-        def write(self, data):
+    def full_disk(fd, data):
+        if fd > 2:
             raise OSError(errno.ENOSPC, "No space left on device")
+        return real_write(fd, data)
 
-    real_open = open
-
-    def fake_open(path, mode="r", *args, **kwargs):
-        real_open(path, mode, *args, **kwargs).close()  # the temporary file exists, as with a real disk
-        return FullDisk()
-
-    monkeypatch.setattr("flythrough.frames.open", fake_open, raising=False)
+    monkeypatch.setattr("flythrough.safeio.os.write", full_disk)
     with pytest.raises(RenderError, match=r"frame\.png.*the disk is full"):
         write_atomic(tmp_path / "frame.png", b"data")
     assert list(tmp_path.iterdir()) == []
@@ -142,10 +128,10 @@ def test_stale_temporary_files_of_dead_processes_are_removed(tmp_path):
     import sys
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
-    host = socket.gethostname()
-    stale = tmp_path / f".frame_000001.png.{host}.{int(dead.stdout)}.tmp"
-    alive = tmp_path / f".frame_000002.png.{host}.{os.getpid()}.tmp"
-    other_host = tmp_path / f".frame_000003.png.elsewhere-{host}.{int(dead.stdout)}.tmp"
+    host = socket.gethostname().replace(".", "-")[:32]
+    stale = tmp_path / f".frame_000001.png.{host}.{int(dead.stdout)}.0123456789abcdef.tmp"
+    alive = tmp_path / f".frame_000002.png.{host}.{os.getpid()}.0123456789abcdef.tmp"
+    other_host = tmp_path / f".frame_000003.png.elsewhere-{host}.{int(dead.stdout)}.0123456789abcdef.tmp"
     for path in (stale, alive, other_host):
         path.write_bytes(b"partial")
     remove_stale_temps(tmp_path)

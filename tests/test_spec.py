@@ -125,7 +125,7 @@ BROKEN = {
     "fov out of range": (VALID + "\n[camera]\nfov = 190\n", "camera.fov: expected a number less than 180, got 190"),
     "far before near": (VALID + "\n[camera]\nnear = 2.0\nfar = 1.0\n", "camera: expected far > near"),
     "bad pattern": (VALID.replace("[output]", '[output]\npattern = "frame.png"'),
-                    "output.pattern: expected a pattern that uses {index}"),
+                    "output.pattern: expected a frame pattern that uses {index}"),
     "times with closed path": (VALID.replace("[path]", "[path]\nclosed = true").replace("alpha = 0.5", "times = [0]"),
                                "path.position.times: expected 4 times, one per key (a closed path also gives"),
     "sync needs interpolation": (VALID.replace('kind = "catmull-rom"\nalpha = 0.5', 'kind = "bspline"'),

@@ -249,9 +249,9 @@ def test_empty_or_absent_directory(tmp_path):
 
 @pytest.mark.parametrize(
     ("manifest", "message"),
-    [("{not json", "not a render manifest"), ('{"frame_count": 3}', "not a render manifest"),
+    [("{not json", "not valid JSON"), ('{"frame_count": 3}', "'frame_pattern': expected a frame pattern string"),
      ('{"frame_count": -1, "frame_pattern": "f{index}.png"}', "'frame_count' must be an integer"),
-     ('{"frame_count": 2, "frame_pattern": "f{i}.png"}', "not a str.format pattern"),
+     ('{"frame_count": 2, "frame_pattern": "f{i}.png"}', r"expected only \{index\}.*got '\{i\}'"),
      ('{"frame_count": 2, "frame_pattern": "f{index}.png", "fps": 0}', "'fps' must be a positive")],
 )
 def test_broken_manifest(tmp_path, manifest, message):
@@ -277,7 +277,7 @@ def test_rgba_and_16_bit_frames_are_encoded(tmp_path):
 def test_existing_output_needs_overwrite(tmp_path):
     write_frames(tmp_path / "f", 3)
     (tmp_path / "v.mp4").write_bytes(b"old")
-    with pytest.raises(InputError, match=r"v\.mp4' exists .*--overwrite"):
+    with pytest.raises(InputError, match=r"v\.mp4' exists.*--overwrite"):
         encode_video(tmp_path / "f", tmp_path / "v.mp4")
     assert (tmp_path / "v.mp4").read_bytes() == b"old"
     encode_video(tmp_path / "f", tmp_path / "v.mp4", overwrite=True)

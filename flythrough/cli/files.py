@@ -4,15 +4,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from flythrough.errors import FlythroughError, InputError
+from flythrough.errors import FlythroughError
+from flythrough.safeio import check_output, write_atomic
 
 
 def write_text(path: Path, text: str, *, overwrite: bool) -> None:
-    """Write ``text`` to ``path`` (creating its folder); an existing file needs ``overwrite``."""
-    if path.exists() and not overwrite:
-        raise InputError(f"{path} exists; pass --overwrite to replace it")
+    """Write ``text`` to ``path`` (creating its folder) through the safe writer; an existing file needs
+    ``overwrite``, and a symlink at ``path`` is refused, never written through."""
+    check_output(path, overwrite=overwrite)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text if text.endswith("\n") else text + "\n", encoding="utf-8")
     except OSError as error:
-        raise FlythroughError(f"cannot write {path}: {error}") from None
+        raise FlythroughError(f"cannot write {path}: {error.strerror or error}") from None
+    write_atomic(path, text if text.endswith("\n") else text + "\n", overwrite=overwrite)

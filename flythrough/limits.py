@@ -1,0 +1,26 @@
+"""The documented bounds on input, checked before anything is allocated for it.
+
+A spec or manifest from someone else may ask for anything; these bound what one run can be made to allocate
+or compute, so a hostile or mistaken file gets a one-line error in well under a second instead of running out
+of memory. They are far above what a real shot needs (see the README's "Limits" section).
+"""
+
+from __future__ import annotations
+
+#: Frames in one shot (55 minutes at 30 fps). Bounds the pose arrays, the manifest and video/sheet listings.
+MAX_FRAMES = 100_000
+#: Keys in one channel of a spec.
+MAX_KEYS = 10_000
+#: Largest absolute coordinate of a key, in scene units: squares and products of coordinates, derivatives
+#: and arc lengths stay far inside the float64 range (about 1.8e308), with digits to spare for the path.
+MAX_COORDINATE = 1e12
+#: Bytes of a spec file; a TOML file of 10 000 keys per channel is well under 2 MB.
+MAX_SPEC_BYTES = 16 * 2**20
+#: Nesting of tables and arrays in a spec (a key list is 2 deep, the deepest table 3).
+MAX_SPEC_DEPTH = 16
+#: Bytes of a manifest.json read back (a record per frame, about 400 bytes each, for MAX_FRAMES).
+MAX_MANIFEST_BYTES = 128 * 2**20
+#: Pixels of one frame (the largest frame size, 16384 x 16384); larger images are refused before decoding.
+MAX_FRAME_PIXELS = 16384 * 16384
+#: Largest frame side in pixels (before supersampling; the GL framebuffer may allow less).
+MAX_FRAME_SIDE = 16384
