@@ -47,13 +47,14 @@ def scene_file(tmp_path_factory) -> Path:
     return path
 
 
-def _shot(scene_file: Path, keys: list, **extra):
+def _shot(scene_file: Path, keys: list, others: tuple = (), **extra):
     data = {
         "scene": {"mesh": str(scene_file), "background": [0.0, 0.0, 0.0], "lights": False, "ambient": 1.0},
         "output": {"width": W, "height": H, "frames": 3, "fps": 1.0},
         "camera": {"fov": 50.0},
         "path": {"target": [0.0, 0.0, 0.0], "position": {"kind": "linear", "keys": [[0.0, 0.5, 8.0], [0.5, 0.5, 8.0]]}},
-        "objects": [{"name": "ball", "timing": "constant", "position": {"kind": "linear", "keys": keys}, **extra}],
+        "objects": [{"name": "ball", "timing": "constant", "position": {"kind": "linear", "keys": keys}, **extra},
+                    *others],
     }
     return parse_spec(data, source=scene_file.with_suffix(".toml"))
 
@@ -111,6 +112,27 @@ class TestOnScreen:
         np.testing.assert_allclose(swept[0], [-2.25, -3.05, -1.0], atol=1e-6)  # slab below, ball at its far left
         np.testing.assert_allclose(swept[1, 0], 2.25, atol=1e-6)
         assert swept[1, 1] == pytest.approx(0.5 + MARK[0] + 0.08, abs=1e-6)  # the mark's top, the ball at its highest
+
+
+    def test_an_added_mesh_file_moves_as_an_object(self, scene_file, tmp_path):
+        cube = trimesh.creation.box((0.5, 0.5, 0.5))
+        cube.visual.vertex_colors = [20, 220, 20, 255]
+        mesh = tmp_path / "cube.ply"
+        mesh.write_bytes(cube.export(file_type="ply"))
+        added = {"name": "cube", "mesh": str(mesh), "position": {"kind": "linear",
+                 "keys": [[0.0, -1.5, 0.0], [0.0, 1.5, 0.0]]}}
+        shot = _shot(scene_file, [[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]], others=(added,))
+        poses = shot_poses(shot)
+        scene = load_scene(shot.scene.mesh, None, background=(0, 0, 0), lights=False, ambient=1.0,
+                           objects=shot.objects)
+        transforms = object_transforms(shot, poses.time, rest=scene.rests)
+        render_frames(scene, poses.camera_to_world, poses.fov, width=W, height=H, out_dir=tmp_path / "out",
+                      quiet=True, objects=transforms)
+        for index in (0, 2):
+            image = np.asarray(Image.open(tmp_path / "out" / f"frame_{index:06d}.png")).astype(int)
+            green = (image[..., 1] > 150) & (image[..., 0] < 120) & (image[..., 2] < 120)
+            expected = _project(transforms["cube"][index, :3, 3], poses.camera_to_world[index], 50.0)
+            assert np.linalg.norm(_centroid(green) - expected) < 2.0
 
 
 def test_unknown_node_gets_a_suggestion_from_the_scenes_node_names(scene_file):
