@@ -40,7 +40,13 @@ Fields (the defaults apply when a field is left out)::
                                 target is given)
     look_ahead  float           with look = "ahead": look at the path point this distance ahead,
                                 0 looks along the tangent                                   default 0
-    target      [x, y, z]       a fixed point to look at (instead of look_at keys)
+    target      [x, y, z]       a fixed point to look at (instead of look_at keys), or "object:NAME":
+                                the moving origin of an [[objects]] entry
+    follow      str             an [[objects]] name: the position keys are in that object's frame
+                                (+z its forward, +y its up, +x = y × z its left), so the camera rides
+                                with it; one position key is then a fixed offset
+    follow_rotation bool        with follow: turn with the object too (false: only move with it)
+                                                                                           default true
 
     [path.position]             required. Every channel table has these fields:
     kind        str             curve family: linear, polynomial, piecewise-cubic, bezier, bspline,
@@ -48,16 +54,20 @@ Fields (the defaults apply when a field is left out)::
     keys        list            position, look_at, up: [[x, y, z], ...]; roll, fov: [a, b, ...]
     times       [float]         seconds at which each key is passed, increasing from 0 (closed paths
                                 give one more: the return to key 0); position only, unless sync is
-                                "independent"
+                                "independent". With times, equal consecutive position keys are a hold:
+                                the position stays put while the other channels keep moving
     timing      as [path]       this channel's own timing; only with sync = "independent"
     <option>    ...             the family's options, e.g. alpha (catmull-rom), tension, bias,
                                 continuity (kochanek-bartels), degree (least-squares), ends (bspline)
 
-    [path.look_at]              points the camera looks at (the lecture's p + z)
+    [path.look_at]              points the camera looks at (the lecture's p + z); relative_to = "NAME"
+                                gives them in the frame of an [[objects]] entry
     [path.up]                   up points: the camera's up is the direction from the position to them
                                 (the lecture's p + y); default: the world up of [scene]
     [path.roll]                 roll in degrees about the view direction, positive banks right
     [path.fov]                  vertical field of view keys in degrees
+
+    [[objects]]                 an animated scene node or added mesh file: see flythrough/spec_objects.py
 
 With ``sync = "keys"`` a channel gives one key per position key, or a single key (held constant).
 Field names follow the issue's proposal; ``look``/``look_ahead``/``target`` sit in ``[path]`` because
