@@ -113,3 +113,16 @@ def test_swept_bounds_grow_with_an_object_that_leaves_the_scene(tmp_path: Path):
     bounds = scene_box(load_spec(path))
     assert bounds[1, 0] == pytest.approx(20.0 + 0.85)  # the car's bonnet, 0.85 ahead of its origin, at the end
     assert bounds[1, 1] == pytest.approx(3.6)  # the car (1.075 high) stays below the street's ring
+
+
+def test_a_shot_with_objects_round_trips_through_its_toml_text(spec: Path, tmp_path: Path):
+    import tomllib
+
+    from flythrough.export import shot_data, to_toml
+    from flythrough.spec import parse_spec
+
+    shot = load_spec(spec)
+    text = to_toml(shot_data(shot, folder=tmp_path))
+    assert "[[objects]]" in text and "[objects.position]" in text
+    again = parse_spec(tomllib.loads(text), source=tmp_path / "again.toml")
+    assert again.objects == shot.objects and again.path == shot.path

@@ -16,17 +16,21 @@ from flythrough.spec import Shot
 
 
 def to_toml(data: Mapping[str, Any], *, comments: Mapping[str, str] | None = None, header: str = "") -> str:
-    """TOML text of nested spec data: tables for mappings, arrays for sequences; ``comments`` by field path
-    (``"path.position.keys"``) go above their line, ``header`` (lines) on top."""
+    """TOML text of nested spec data: tables for mappings, arrays of tables for lists of mappings (``[[objects]]``),
+    arrays for other sequences; ``comments`` by field path (``"path.position.keys"``) go above their line,
+    ``header`` (lines) on top."""
     comments = comments or {}
     lines = [f"# {line}".rstrip() for line in header.splitlines()]
 
-    def table(prefix: str, values: Mapping[str, Any]) -> None:
-        scalars = {k: v for k, v in values.items() if not isinstance(v, Mapping)}
+    def tables(value: Any) -> bool:
+        return isinstance(value, list | tuple) and bool(value) and all(isinstance(v, Mapping) for v in value)
+
+    def table(prefix: str, values: Mapping[str, Any], *, array: bool = False) -> None:
+        scalars = {k: v for k, v in values.items() if not isinstance(v, Mapping) and not tables(v)}
         if prefix:
             if lines:
                 lines.append("")
-            lines.append(f"[{prefix}]")
+            lines.append(f"[[{prefix}]]" if array else f"[{prefix}]")
         for key, value in scalars.items():
             note = comments.get(f"{prefix}.{key}" if prefix else key)
             if note:
@@ -35,6 +39,9 @@ def to_toml(data: Mapping[str, Any], *, comments: Mapping[str, str] | None = Non
         for key, value in values.items():
             if isinstance(value, Mapping):
                 table(f"{prefix}.{key}" if prefix else key, value)
+            elif tables(value):
+                for item in value:
+                    table(f"{prefix}.{key}" if prefix else key, item, array=True)
 
     table("", data)
     return "\n".join(lines) + "\n"
