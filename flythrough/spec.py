@@ -181,6 +181,14 @@ def _resolve(value: object, info: ValidationInfo, what: str) -> Path:
     return (Path(base) / path).resolve() if base is not None else path.resolve()
 
 
+def _mesh_path(value: object, info: ValidationInfo) -> Path:
+    """A mesh file field: made absolute relative to the spec's folder, and the file must exist."""
+    path = _resolve(value, info, "file")
+    if not path.is_file():
+        raise ValueError(f"mesh file not found: {path} (relative paths start at the spec's folder)")
+    return path
+
+
 class Scene(_Model):
     """What is filmed: a mesh file or a built-in scene, its background, lights and up axis."""
 
@@ -194,10 +202,7 @@ class Scene(_Model):
     @field_validator("mesh", mode="before")
     @classmethod
     def _mesh_file(cls, value: object, info: ValidationInfo) -> object:
-        path = _resolve(value, info, "file")
-        if not path.is_file():
-            raise ValueError(f"mesh file not found: {path} (relative paths start at the spec's folder)")
-        return path
+        return _mesh_path(value, info)
 
     @field_validator("builtin")
     @classmethod

@@ -39,9 +39,9 @@ from flythrough.spec import (
     _at,
     _Channel,
     _channel_problems,
+    _mesh_path,
     _Model,
     _problems,
-    _resolve,
 )
 
 #: The local axes forward_axis can name.
@@ -89,10 +89,7 @@ class SceneObject(_Model):
     @field_validator("mesh", mode="before")
     @classmethod
     def _mesh_file(cls, value: object, info: ValidationInfo) -> object:
-        path = _resolve(value, info, "file")
-        if not path.is_file():
-            raise ValueError(f"mesh file not found: {path} (relative paths start at the spec's folder)")
-        return path
+        return _mesh_path(value, info)
 
     @property
     def node_name(self) -> str | None:

@@ -159,3 +159,17 @@ def test_object_key_times_must_end_at_the_duration():
     with pytest.raises(SpecError, match=r"objects\[0\]\.position\.times: expected the last key time to be the "
                                         r"shot's duration 2 s, got 3"):
         shot([{"name": "a", "position": {"keys": [[0, 0, 0], [1, 0, 0]], "times": [0.0, 3.0]}}])
+
+
+def test_follow_camera_without_a_view_looks_along_the_objects_forward():
+    s = shot([{"name": "car", "look": "ahead", "position": {"keys": [[0, 0, 0], [4, 0, -2], [6, 0, -6]]}}],
+             path={"follow": "car", "position": {"keys": [[0.0, 1.2, 0.5]]}})  # a bonnet camera
+    poses = shot_poses(s)
+    forward = object_motions(s, poses.time)["car"].frame[:, :, 2]
+    np.testing.assert_allclose(-poses.camera_to_world[:, :3, 2], forward, atol=1e-12)
+
+
+def test_a_single_position_key_needs_follow():
+    with pytest.raises(SpecError, match=r"path.position.keys: expected at least 2 position keys \(a single one is "
+                                        r"a fixed offset from the object given by path.follow\)"):
+        shot([], path={"target": [0, 0, 0], "position": {"keys": [[0, 1, 5]]}})
