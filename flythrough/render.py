@@ -276,6 +276,7 @@ def render_frames(
     depth: str | None = None,
     near: float | None = None,
     far: float | None = None,
+    clearance: np.ndarray | None = None,
     quiet: bool = False,
     msaa: int = 4,
     workers: int = 1,
@@ -289,7 +290,9 @@ def render_frames(
     overwrite : render every asked frame anew (and clear another shot's frames from the directory).
     ssaa : supersampling factor (render at ssaa x size, box-filter down); msaa : GPU multisamples (0: off).
     alpha : RGBA frames with a transparent background; depth : None, "npy" (float32 scene units) or "png"
-    (uint16, scale in the manifest), written under ``depth/``; near, far : fixed clip planes (None: automatic).
+    (uint16, scale in the manifest), written under ``depth/``; near, far : fixed clip planes (None: automatic);
+    clearance : (N,) each camera's distance to the nearest surface, which lets the automatic near plane come
+    as close as that without cutting (see :func:`flythrough.scene.clip_planes`).
     """
     poses, fovs = _validate(camera_to_world, fov, width=width, height=height, fps=fps, ssaa=ssaa, depth=depth)
     check_pattern(pattern)
@@ -298,7 +301,8 @@ def render_frames(
     count = len(poses)
     indices = select_frames(count, frames=frames, shard=shard)
     shard = as_shard(shard)
-    near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=near, far=far)
+    near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=near, far=far, clearance=clearance,
+                                          fov=fovs, aspect=width / height)
     out_dir = Path(out_dir).resolve()
     depth_layout = None if depth is None else _depth_layout(depth, pattern, far=float(far_planes.max()))
     layout = _Layout(out_dir=out_dir, pattern=pattern, width=int(width), height=int(height), depth=depth_layout)

@@ -37,6 +37,8 @@ _HEADLIGHT = 0.85
 _PLAIN = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
 # The near plane never comes closer than far / _DEPTH_RANGE (24-bit depth: no z-fighting at this ratio).
 _DEPTH_RANGE = 2000.0
+# With the measured clearance the near plane may come as close as far / _CLOSE_RANGE.
+_CLOSE_RANGE = 20000.0
 
 
 @dataclass(eq=False)
@@ -55,6 +57,7 @@ class Scene:
     name: str
     _camera: object = field(repr=False)
     _headlight: object | None = field(repr=False)
+    meshes: object = field(default=None, repr=False)  # the trimesh.Scene it was made from (for collide)
 
     def set_camera(self, camera_to_world: np.ndarray, *, fov: float, near: float, far: float, aspect: float) -> None:
         """Place the camera (pose (4, 4), vertical fov in degrees, clip planes) and the headlight with it."""
@@ -133,7 +136,17 @@ def _gallery() -> trimesh.Scene:
         _piece(c.cone(radius=0.6, height=1.8, sections=5), (7.4, 0.5, 2.4), (250, 210, 60), upright=True, flat=True),
         _piece(c.torus(major_radius=1.6, minor_radius=0.2), (10.5, 1.8, 0.0), (210, 170, 60), spin=90),
     ]
-    return trimesh.Scene([ground, *walls, *objects])
+    names = ["ground", "wall -z", "wall +z", "red cube", "blue sphere", "yellow cylinder", "green cone",
+             "purple torus", "white pillar", "orange capsule", "teal icosahedron", "brown block", "pink sphere",
+             "blue hexagon", "yellow pyramid", "ring"]
+    return _named([ground, *walls, *objects], names)
+
+
+def _named(meshes: list[trimesh.Trimesh], names: list[str]) -> trimesh.Scene:
+    """A scene whose nodes carry the given names (collision reports name them)."""
+    for mesh, name in zip(meshes, names, strict=True):
+        mesh.metadata["name"] = name
+    return trimesh.Scene(meshes)
 
 
 def _shapes() -> trimesh.Scene:
@@ -212,6 +225,12 @@ def _trimesh_scene(source: Path | str) -> tuple[trimesh.Scene, str, str]:
 def scene_bounds(source: Path | str) -> np.ndarray:
     """(2, 3) axis-aligned bounds of a mesh file or built-in scene (no OpenGL needed)."""
     return np.asarray(_trimesh_scene(source)[0].bounds, dtype=np.float64)
+
+
+def scene_meshes(source: Path | str) -> trimesh.Scene:
+    """The trimesh scene of a mesh file or built-in scene, read in full (no OpenGL needed); a file that is
+    not a readable mesh is a :class:`SceneError`."""
+    return _trimesh_scene(source)[0]
 
 
 def _decorated(mesh: trimesh.Trimesh) -> bool:
@@ -315,11 +334,19 @@ def load_scene(
     }
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
     bounds = np.asarray(loaded.bounds, dtype=np.float64)
-    return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight)
+    return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight,
+                 meshes=loaded)
 
 
 def clip_planes(
-    bounds: np.ndarray, positions: np.ndarray, *, near: float | None = None, far: float | None = None
+    bounds: np.ndarray,
+    positions: np.ndarray,
+    *,
+    near: float | None = None,
+    far: float | None = None,
+    clearance: np.ndarray | None = None,
+    fov: np.ndarray | float = 50.0,
+    aspect: float = 16 / 9,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Near and far plane distances per camera, from the scene's bounding sphere, so nothing clips.
 
@@ -327,6 +354,10 @@ def clip_planes(
     Returns near (N,), far (N,): far reaches beyond the sphere's far side; near is half the distance to the
     sphere (a point seen 60 degrees off the view axis has half its distance as depth) but never closer than
     far / 2000 (cameras inside the scene), which keeps 24-bit depth free of z-fighting.
+    With ``clearance`` (N,), each camera's measured distance to the nearest surface (fov (N,) vertical
+    degrees, aspect width / height), near is 0.9 of the depth that distance has at the frustum's corner, so
+    no visible surface is cut; it stays above far / 20000 (24-bit depth then still resolves far / 800 at
+    the far plane), below which :func:`flythrough.check.check_shot` reports the cut.
     """
     bounds = np.asarray(bounds, dtype=np.float64)
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
@@ -336,6 +367,12 @@ def clip_planes(
     auto_far = 1.02 * (distance + radius)
     far_planes = np.full(len(positions), float(far)) if far is not None else auto_far
     auto_near = np.maximum(0.5 * (distance - radius), far_planes / _DEPTH_RANGE)
+    if clearance is not None:
+        clearance = np.asarray(clearance, dtype=np.float64).reshape(-1)
+        half = np.tan(np.radians(np.broadcast_to(np.asarray(fov, dtype=np.float64), distance.shape)) / 2)
+        corner = 1.0 / np.sqrt(1.0 + half**2 * (1.0 + aspect**2))  # cos of the corner ray's angle to the axis
+        measured = np.where(np.isfinite(clearance), 0.9 * clearance * corner, auto_near)
+        auto_near = np.maximum(np.maximum(0.5 * (distance - radius), measured), far_planes / _CLOSE_RANGE)
     near_planes = np.full(len(positions), float(near)) if near is not None else auto_near
     if np.any(near_planes <= 0) or np.any(near_planes >= far_planes):
         raise SceneError(f"near={near!r}, far={far!r}: need 0 < near < far for every frame")

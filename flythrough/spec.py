@@ -25,7 +25,10 @@ Fields (the defaults apply when a field is left out)::
 
     [camera]
     fov         float           vertical field of view in degrees (0, 180), unless [path.fov] default 50
-    near, far   float           clip planes; left out: automatic from the scene bounds
+    near, far   float           clip planes; left out: automatic from the scene bounds and the
+                                camera's clearance per frame (near never cuts geometry open)
+    clearance   float           distance to keep from every surface (scene units); closer is
+                                reported like a collision                                   default 0 (off)
 
     [path]                      the camera's motion
     closed      bool            a loop: the path returns to its first key                   default false
@@ -41,6 +44,9 @@ Fields (the defaults apply when a field is left out)::
     look_ahead  float           with look = "ahead": look at the path point this distance ahead,
                                 0 looks along the tangent                                   default 0
     target      [x, y, z]       a fixed point to look at (instead of look_at keys)
+    collisions  str             "error": crossing a surface or being inside a closed mesh stops
+                                validate (exit 2) and render; "warn": reported; "allow": silent
+                                                                                          default "error"
 
     [path.position]             required. Every channel table has these fields:
     kind        str             curve family: linear, polynomial, piecewise-cubic, bezier, bspline,
@@ -265,6 +271,7 @@ class Camera(_Model):
     fov: Number = Field(50.0, gt=0.0, lt=180.0)
     near: Number | None = Field(None, gt=0.0)
     far: Number | None = Field(None, gt=0.0)
+    clearance: Number = Field(0.0, ge=0.0)
 
     @model_validator(mode="after")
     def _near_before_far(self) -> Camera:
@@ -332,6 +339,7 @@ class CameraPath(_Model):
     look: Literal["ahead"] | None = None
     look_ahead: Number = Field(0.0, ge=0.0)
     target: Vec3 | None = None
+    collisions: Literal["error", "warn", "allow"] = "error"
     position: PointChannel
     look_at: PointChannel | None = None
     up: PointChannel | None = None
@@ -531,9 +539,17 @@ def _messages(error: ValidationError) -> list[str]:
                 relative, part = part[1:].split(_AT, 1)
                 where = [*loc, *_split_path(relative)]
             if item["type"] not in ("value_error", "missing") and "input" in item:
-                part = f"{part}, got {item['input']!r}"
+                part = f"{part}, got {item['input']!r}{_literal_hint(item)}"
             problems.append(f"{_dotted(where)}: {part}" if where else part)
     return problems
+
+
+def _literal_hint(item: dict) -> str:
+    """" (did you mean 'error'?)" for a near miss of a fixed set of words."""
+    if item["type"] != "literal_error" or not isinstance(item.get("input"), str):
+        return ""
+    hint = get_close_matches(item["input"], re.findall(r"'([^']*)'", str(item["ctx"]["expected"])), n=1)
+    return f" (did you mean {hint[0]!r}?)" if hint else ""
 
 
 def _is_union_tag(part: object) -> bool:

@@ -1,34 +1,62 @@
-"""``flythrough validate SPEC``: check a spec file and summarise its shot (exit 0 only if it is valid)."""
+"""``flythrough validate SPEC``: check a spec file against its scene and summarise its shot.
+
+The scene is loaded and the whole path measured against it: clearance, surface crossings, time inside closed
+meshes, occlusion of the look-at point and near-plane cuts. Exit 0 when the shot is valid, 2 when the spec or
+the scene is wrong or a collision breaks the spec's path.collisions policy.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 from pathlib import Path
 
 from flythrough.camera import motion_summary, shot_poses
+from flythrough.check import shot_check
 from flythrough.spec import load_spec
+from flythrough.summary import shot_summary
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("validate", help="check a spec file and summarise its shot",
+    parser = subparsers.add_parser("validate", help="check a spec file against its scene and summarise its shot",
                                    description=__doc__.split(":", 1)[1].strip())
     parser.add_argument("spec", type=Path, help="the shot's TOML file")
+    parser.add_argument("--json", action="store_true", help="print the whole summary as JSON (same exit status)")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     shot = load_spec(args.spec)
-    shot_poses(shot)  # a rig that cannot give every frame a pose (look-at on the camera) is not valid
-    summary = motion_summary(shot)
+    poses = shot_poses(shot)  # a rig that cannot give every frame a pose (look-at on the camera) is not valid
+    check = shot_check(shot, poses=poses)
+    summary = shot_summary(shot, motion_summary(shot), check)
+    status = 2 if summary["errors"] else 0
+    if args.json:
+        print(json.dumps(summary, indent=1))
+        return status
     keys = ", ".join(f"{name} {len(channel.keys)}" for name, channel in shot.path.channels.items())
     scene = shot.scene.mesh or f"builtin {shot.scene.builtin!r}"
-    print(f"{shot.source}: valid")
+    clearance = summary["clearance"]
+    print(f"{shot.source}: {'valid' if not status else 'INVALID'}")
     print(f"  scene      {scene}")
     print(f"  keys       {keys} ({'closed' if shot.path.closed else 'open'}, sync = {shot.path.sync!r})")
     print(f"  view       {shot.path.view}")
-    print(f"  length     {summary.length:.6g} (path length in scene units)")
+    print(f"  length     {summary['length']:.6g} (path length in scene units)")
     print(f"  duration   {shot.output.duration:.6g} s at {shot.output.fps:g} fps, {shot.output.frames} frames "
           f"of {shot.output.width}x{shot.output.height}")
-    print(f"  speed      {summary.min_speed:.6g} .. {summary.max_speed:.6g} units/s")
+    print(f"  speed      {summary['speed']['min']:.6g} .. {summary['speed']['max']:.6g} units/s")
+    if clearance["min"] is None:
+        print("  clearance  no surfaces to measure")
+    else:
+        mesh = f" to {clearance['mesh']!r}" if clearance["mesh"] else ""
+        print(f"  clearance  min {clearance['min']:.6g}{mesh} at t = {clearance['time']:.3f} s (frame "
+              f"{clearance['frame']}, nearest position key {clearance['key']})")
+    print(f"  checked    {len(check.collisions)} collision(s), {len(check.occlusions)} occlusion(s), "
+          f"{len(check.near_cuts)} near-plane cut(s); {check.substeps} sample(s) per frame step")
     print(f"  output     {shot.output.dir / shot.output.pattern}")
-    return 0
+    for warning in summary["warnings"]:
+        print(f"  warning    {warning}")
+    for error in summary["errors"]:
+        print(f"flythrough validate: error: {shot.source}: {error}", file=sys.stderr)
+    return status
