@@ -197,7 +197,7 @@ def describe(interval: Interval, rig: Rig) -> str:
     mesh = f" {interval.mesh!r}" if interval.mesh else ""
     frames = (f"frame {interval.start_frame}" if interval.start_frame == interval.end_frame
               else f"frames {interval.start_frame}-{interval.end_frame}")
-    if interval.start_time == interval.end_time:
+    if f"{interval.start_time:.2f}" == f"{interval.end_time:.2f}":
         when = f"at t = {interval.start_time:.2f} s ({frames}, between {where})"
     else:
         when = f"from t = {interval.start_time:.2f} s to {interval.end_time:.2f} s ({frames}, from {where})"

@@ -27,9 +27,12 @@ FORMATS = ("json", "csv", "nerfstudio")
 _MATRIX_COLUMNS = [f"m{r}{c}" for r in range(4) for c in range(4)]
 
 
-def poses_table(poses: Poses, *, width: int, height: int, fps: float) -> dict[str, Any]:
+def poses_table(
+    poses: Poses, *, width: int, height: int, fps: float, clearance: np.ndarray | None = None
+) -> dict[str, Any]:
     """``{"width", "height", "fps", "frames": [{"index", "time", "camera_to_world", "position", "look_at",
-    "fov"}]}`` with the matrix as 4 rows of 4 and fov vertical in degrees."""
+    "fov", "clearance"}]}`` with the matrix as 4 rows of 4, fov vertical in degrees and clearance (N,) the
+    camera's distance to the nearest surface (None where nothing is measured; left out without clearance)."""
     frames = [
         {
             "index": i,
@@ -39,29 +42,37 @@ def poses_table(poses: Poses, *, width: int, height: int, fps: float) -> dict[st
             "look_at": poses.look_at[i].tolist(),
             "fov": float(poses.fov[i]),
         }
+        | ({} if clearance is None else {"clearance": _finite(float(clearance[i]))})
         for i in range(len(poses))
     ]
     return {"width": width, "height": height, "fps": fps, "frames": frames}
 
 
-def poses_csv(poses: Poses) -> str:
-    """One row per frame: index, time, m00..m33 (row-major), position x y z, look-at x y z, fov."""
+def poses_csv(poses: Poses, *, clearance: np.ndarray | None = None) -> str:
+    """One row per frame: index, time, m00..m33 (row-major), position x y z, look-at x y z, fov, and with
+    ``clearance`` (N,) a clearance column (inf where nothing is measured)."""
     header = ["index", "time", *_MATRIX_COLUMNS, "x", "y", "z", "look_at_x", "look_at_y", "look_at_z", "fov"]
-    table = np.column_stack(
-        [
-            np.arange(len(poses)),
-            poses.time,
-            poses.camera_to_world.reshape(len(poses), 16),
-            poses.position,
-            poses.look_at,
-            poses.fov,
-        ]
-    )
+    columns = [
+        np.arange(len(poses)),
+        poses.time,
+        poses.camera_to_world.reshape(len(poses), 16),
+        poses.position,
+        poses.look_at,
+        poses.fov,
+    ]
+    if clearance is not None:
+        header.append("clearance")
+        columns.append(np.asarray(clearance, dtype=np.float64))
+    table = np.column_stack(columns)
     out = io.StringIO()
     out.write(",".join(header) + "\n")
     for row in table:
         out.write(",".join([str(int(row[0])), *(repr(float(v)) for v in row[1:])]) + "\n")
     return out.getvalue()
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
 
 
 def nerfstudio_path(poses: Poses, *, width: int, height: int, fps: float, duration: float, closed: bool) -> dict:

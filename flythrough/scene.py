@@ -152,7 +152,7 @@ def _named(meshes: list[trimesh.Trimesh], names: list[str]) -> trimesh.Scene:
 def _shapes() -> trimesh.Scene:
     """Four flat-shaded solid-coloured primitives on a grey plane: pixels that do not depend on smoothing."""
     c = trimesh.creation
-    return trimesh.Scene(
+    return _named(
         [
             _piece(c.box((6.0, 0.1, 6.0)), (0, -0.05, 0), (128, 128, 128), flat=True),
             _piece(c.box((1.0, 1.0, 1.0)), (-1.5, 0.5, 0), (220, 30, 30), flat=True),
@@ -161,7 +161,8 @@ def _shapes() -> trimesh.Scene:
                 c.cylinder(radius=0.5, height=1.2, sections=8), (1.5, 0.6, 0), (30, 60, 220), upright=True, flat=True
             ),
             _piece(c.cone(radius=0.5, height=1.0, sections=6), (0, 0, 1.4), (240, 220, 20), upright=True, flat=True),
-        ]
+        ],
+        ["ground", "red cube", "green sphere", "blue cylinder", "yellow cone"],
     )
 
 

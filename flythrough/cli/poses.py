@@ -1,4 +1,7 @@
-"""``flythrough poses SPEC -o FILE``: write every frame's pose as JSON, CSV or a nerfstudio camera path."""
+"""``flythrough poses SPEC -o FILE``: write every frame's pose as JSON, CSV or a nerfstudio camera path.
+
+JSON and CSV also give each frame's clearance: the camera's distance to the nearest surface of the scene.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +10,7 @@ import json
 from pathlib import Path
 
 from flythrough.camera import shot_poses
+from flythrough.check import shot_check
 from flythrough.cli.files import write_text
 from flythrough.export import FORMATS, nerfstudio_path, poses_csv, poses_table
 from flythrough.spec import load_spec
@@ -28,10 +32,12 @@ def run(args: argparse.Namespace) -> int:
     poses = shot_poses(shot)
     out = shot.output
     kind = args.format or ("csv" if args.output.suffix.lower() == ".csv" else "json")
+    clearance = shot_check(shot, poses=poses).frame_clearance if kind != "nerfstudio" else None
     if kind == "csv":
-        text = poses_csv(poses)
+        text = poses_csv(poses, clearance=clearance)
     elif kind == "json":
-        text = json.dumps(poses_table(poses, width=out.width, height=out.height, fps=out.fps), indent=1)
+        table = poses_table(poses, width=out.width, height=out.height, fps=out.fps, clearance=clearance)
+        text = json.dumps(table, indent=1)
     else:
         data = nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps, duration=out.duration,
                                closed=shot.path.closed)

@@ -33,6 +33,14 @@ def run(args: argparse.Namespace) -> int:
     output, size = checked_output(args)
     shot = load_spec(args.spec)
     if args.timing:
-        return write_plot(timing_figure(shot, size=size), output, "the timing preview")
+        from flythrough.camera import shot_poses
+        from flythrough.check import shot_check
+        from flythrough.preview.timing import ClearanceData
+
+        poses = shot_poses(shot)
+        check = shot_check(shot, poses=poses)
+        data = ClearanceData(time=poses.time, clearance=check.frame_clearance, near=check.near,
+                             threshold=shot.camera.clearance)
+        return write_plot(timing_figure(shot, size=size, clearance=data), output, "the timing preview")
     bounds = scene_box(shot) if args.bounds else None
     return write_plot(path_figure(shot, size=size, bounds=bounds), output, "the path preview")

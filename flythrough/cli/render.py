@@ -72,6 +72,7 @@ def _interrupt(signum: int, frame: object) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
+    from flythrough.check import shot_check
     from flythrough.render import render_frames
     from flythrough.scene import load_scene
 
@@ -84,11 +85,18 @@ def run(args: argparse.Namespace) -> int:
         spec.mesh, spec.builtin, background=spec.background, ambient=spec.ambient, lights=spec.lights, up=spec.up
     )
     poses = shot_poses(shot)
+    check = shot_check(shot, meshes=scene.meshes, poses=poses, aspect=width / height)
+    if check.errors:  # path.collisions = "error": refuse before the first frame
+        raise InputError(f"{args.target}: not rendered, the camera collides with the scene (path.collisions = "
+                         f"'error'; 'warn' renders anyway):\n" + "\n".join(f"  - {e}" for e in check.errors))
+    for warning in check.warnings if not args.quiet else ():
+        print(f"warning: {warning}", file=sys.stderr)
     result = render_frames(
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
         frames=args.frames, shard=args.shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
-        depth=args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet,
+        depth=args.depth, near=shot.camera.near, far=shot.camera.far, clearance=check.frame_clearance,
+        quiet=args.quiet,
     )  # fmt: skip
     if not args.quiet:
         print(

@@ -126,11 +126,29 @@ def _speeds(points: np.ndarray, time: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(points, axis=0), axis=1) / np.diff(time)
 
 
-def timing_figure(shot: Shot, *, size: tuple[int, int] = DEFAULT_SIZE) -> Figure:
-    """Speed of the camera and of its look-at point over time, the distance-time curve and u over time."""
+@dataclass(frozen=True)
+class ClearanceData:
+    """The camera's distance to the nearest surface at every frame: time (N,) s, clearance (N,), near (N,) the
+    near plane used, threshold the spec's camera.clearance (0: none)."""
+
+    time: np.ndarray
+    clearance: np.ndarray
+    near: np.ndarray
+    threshold: float
+
+
+def timing_figure(
+    shot: Shot, *, size: tuple[int, int] = DEFAULT_SIZE, clearance: ClearanceData | None = None
+) -> Figure:
+    """Speed of the camera and of its look-at point over time, the distance-time curve and u over time; with
+    ``clearance`` a panel of the camera's clearance over time below them."""
     data = timing_data(shot)
     figure = new_figure(size)
-    (speed, look), (distance, parameter) = figure.subplots(2, 2, squeeze=True)
+    layout = [["speed", "look"], ["distance", "parameter"]] + ([["clearance"] * 2] if clearance else [])
+    axes = figure.subplot_mosaic(layout)
+    speed, look, distance, parameter = (axes[k] for k in ("speed", "look", "distance", "parameter"))
+    if clearance is not None:
+        _clearance_panel(axes["clearance"], data, clearance)
     _speed_panel(speed, data)
     _look_panel(look, data)
     _distance_panel(distance, data)
@@ -194,6 +212,24 @@ def _parameter_panel(ax: Axes, data: TimingData) -> None:
     ax.set_ylim(0.0, 1.04)
     _finish(ax, data, "curve parameter over time", "curve parameter u")
     ax.legend(fontsize=8, loc="upper left", framealpha=0.85)
+
+
+def _clearance_panel(ax: Axes, data: TimingData, clearance: ClearanceData) -> None:
+    finite = np.isfinite(clearance.clearance)
+    if not finite.any():
+        ax.text(0.5, 0.5, "no surfaces to measure", transform=ax.transAxes, ha="center", va="center",
+                fontsize=10, color="0.35", gid="message")
+    ax.plot(clearance.time[finite], clearance.clearance[finite], color=_CAMERA, lw=2.2, gid="clearance",
+            label="distance to the nearest surface")
+    ax.plot(clearance.time, clearance.near, color="0.45", lw=1.0, ls="--", gid="near", label="near plane")
+    if clearance.threshold > 0:
+        ax.axhline(clearance.threshold, color=_LOOK, lw=1.4, gid="threshold",
+                   label=f"camera.clearance = {clearance.threshold:g}")
+        low = clearance.clearance < clearance.threshold
+        ax.fill_between(clearance.time, 0, clearance.clearance, where=low, color=_LOOK, alpha=0.25, lw=0)
+    _key_lines(ax, data)
+    _finish(ax, data, "clearance", "distance (units)", bottom=0.0)
+    ax.legend(fontsize=8, loc="best", framealpha=0.85)
 
 
 def _key_lines(ax: Axes, data: TimingData) -> None:
