@@ -195,10 +195,12 @@ class Collider:
         if len(g.faces) and len(points):
             import point_cloud_utils as pcu
 
-            distance, face, _ = pcu.closest_points_on_mesh(points, np.ascontiguousarray(g.vertices),
+            # point-cloud-utils 0.34 answers a single query point wrongly (a (1, 3) array): ask two
+            query = np.repeat(points, 2, axis=0) if len(points) == 1 else points
+            distance, face, _ = pcu.closest_points_on_mesh(query, np.ascontiguousarray(g.vertices),
                                                            np.ascontiguousarray(g.faces))
-            distance = np.asarray(distance, dtype=np.float64)
-            nearest = g.component[face]
+            distance = np.asarray(distance, dtype=np.float64)[: len(points)]
+            nearest = g.component[np.asarray(face)[: len(points)]]
         if self._cloud is not None and len(points):
             to_points = np.maximum(self._cloud.query(points)[0] - g.point_radius, 0.0)
             closer = to_points < distance
@@ -217,6 +219,7 @@ class Collider:
             return fraction, component
         direction = (end[moving] - start[moving]) / length[moving, None]
         face, _, t = self._rays.intersect_rays(start[moving], direction, 0.0, float(length[moving].max()))
+        face, t = np.asarray(face).reshape(-1), np.asarray(t).reshape(-1)
         hit = (face >= 0) & (t <= length[moving])
         index = np.flatnonzero(moving)[hit]
         fraction[index] = t[hit] / length[index]
@@ -239,7 +242,7 @@ class Collider:
         for probe in _PROBES:
             direction = np.broadcast_to(probe, points.shape)
             face, _, _ = rays.intersect_rays(points, np.ascontiguousarray(direction))
-            face = np.asarray(face)
+            face = np.asarray(face).reshape(-1)
             hit = face >= 0
             where = np.full(len(points), -1, dtype=np.int64)
             original = faces[face[hit]]

@@ -1,0 +1,220 @@
+"""Scene checks on analytic scenes whose answers are known in closed form (flythrough.collide, flythrough.check)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from flythrough.camera import shot_times
+from flythrough.check import CHORD_FRACTION, check_shot
+from flythrough.cli import main
+from flythrough.collide import Collider, geometry_of
+from flythrough.spec import load_spec, parse_spec
+
+REPO = Path(__file__).resolve().parents[1]
+EYE = np.eye(4)
+
+
+def _box(size=(2.0, 2.0, 2.0), at=(0.0, 0.0, 0.0)) -> trimesh.Trimesh:
+    box = trimesh.creation.box(size)
+    box.apply_translation(at)
+    return box
+
+
+def _wall(x: float, half: float = 2.0) -> trimesh.Trimesh:
+    """One quad (two triangles) in the plane x = const: an open surface with no inside."""
+    v = [[x, -half, -half], [x, half, -half], [x, half, half], [x, -half, half]]
+    return trimesh.Trimesh(v, [[0, 1, 2], [0, 2, 3]], process=False)
+
+
+def _shot(keys, *, duration=2.0, fps=30.0, kind="linear", **path):
+    data = {"scene": {"builtin": "shapes"}, "output": {"duration": duration, "fps": fps},
+            "path": {"position": {"kind": kind, "keys": keys}, **path}}
+    return parse_spec(data, source=Path("/tmp/analytic.toml"))
+
+
+def test_clearance_along_a_box_face_is_the_distance_to_it():
+    d = 0.37
+    geometry = geometry_of([("box", _box(), EYE)])
+    shot = _shot([[-0.8, 1.0 + d, -0.5], [0.8, 1.0 + d, 0.6]])  # above the face y = 1, inside its outline
+    check = check_shot(shot, geometry)
+    np.testing.assert_allclose(check.frame_clearance, d, rtol=1e-6)
+    assert check.min_clearance == pytest.approx(d, rel=1e-6)
+    assert check.min_mesh == "box"
+    assert not check.collisions and not check.errors
+
+
+def test_a_straight_path_through_a_box_crosses_it_at_the_analytic_entry_and_exit():
+    geometry = geometry_of([("Body", _box(), EYE)])
+    shot = _shot([[-4.0, 0.1, 0.2], [4.0, 0.1, 0.2]], duration=2.0)  # 4 units/s: x = -4 + 4t
+    check = check_shot(shot, geometry)
+    step = np.diff(shot_times(shot)).max() / check.substeps
+    kinds = [c.kind for c in check.collisions]
+    assert kinds == ["crossing", "inside", "crossing"]
+    entry, inside, leave = check.collisions
+    assert entry.start_time == pytest.approx(0.75, abs=step)  # x = -1
+    assert leave.start_time == pytest.approx(1.25, abs=step)  # x = +1
+    assert inside.start_time == pytest.approx(0.75, abs=step) and inside.end_time == pytest.approx(1.25, abs=step)
+    assert inside.mesh == "Body" and abs(inside.start_frame - 0.75 * 59 / 2) <= 1  # frames 2/59 s apart
+    assert check.errors and "camera inside mesh 'Body'" in check.errors[1]
+
+
+def test_a_path_starting_inside_a_sphere_is_inside_from_its_first_frame():
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    geometry = geometry_of([("ball", sphere, EYE)])
+    shot = _shot([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0]], duration=3.0)  # 1 unit/s, leaves near t = 1
+    check = check_shot(shot, geometry)
+    inside = [c for c in check.collisions if c.kind == "inside"]
+    assert len(inside) == 1 and inside[0].start_time == 0.0 and inside[0].start_frame == 0
+    assert inside[0].end_time == pytest.approx(1.0, abs=0.05)  # the polyhedron's radius is slightly below 1
+    crossing = [c for c in check.collisions if c.kind == "crossing"]
+    assert len(crossing) == 1 and crossing[0].start_time == pytest.approx(1.0, abs=0.05)
+
+
+def test_a_thin_wall_crossed_between_two_frames_is_found():
+    geometry = geometry_of([("wall", _wall(0.05), EYE)])
+    shot = _shot([[-3.0, 0.0, 0.0], [3.0, 0.0, 0.0]], duration=1.0, fps=4.0)  # frames at x = -3, -1, 1, 3 ...
+    check = check_shot(shot, geometry)
+    assert [c.kind for c in check.collisions] == ["crossing"]  # an open wall has no inside
+    crossing = check.collisions[0]
+    assert crossing.start_time == pytest.approx((0.05 + 3.0) / 6.0, abs=1e-5)  # exact on the chord
+    assert crossing.mesh == "wall"
+    assert check.min_clearance > 0.9  # no frame is near the wall: only the segment test sees it
+
+
+def test_a_look_at_point_behind_a_wall_is_occluded_only_while_the_wall_is_between():
+    geometry = geometry_of([("wall", _wall(0.0, half=1.0), EYE)])
+    # the camera moves along z at x = -2, looking at (2, 0, 0): the wall spans |z| <= 1
+    shot = _shot([[-2.0, 0.0, -6.0], [-2.0, 0.0, 6.0]], duration=2.0, target=[2.0, 0.0, 0.0])
+    check = check_shot(shot, geometry)
+    assert len(check.occlusions) == 1
+    hidden = check.occlusions[0]
+    # the line of sight meets x = 0 at z_cam / 2, inside the wall while |z_cam| <= 2: z = -6 + 6t
+    assert hidden.start_time == pytest.approx(4 / 6, abs=1 / 29) and hidden.end_time == pytest.approx(8 / 6, abs=1 / 29)
+    assert hidden.mesh == "wall" and not check.collisions
+    assert any("look-at point is hidden behind mesh 'wall'" in w for w in check.warnings)
+
+
+def test_an_open_mesh_gives_clearance_and_crossings_but_never_inside():
+    box = _box()
+    open_box = trimesh.Trimesh(box.vertices, box.faces[2:], process=False)  # one face of the cube missing
+    geometry = geometry_of([("open", open_box, EYE), ("closed", _box(at=(5.0, 0.0, 0.0)), EYE)])
+    assert geometry.closed.tolist() == [False, True]
+    collider = Collider(geometry)
+    assert collider.inside([[0.0, 0.0, 0.0], [5.0, 0.0, 0.0]]).tolist() == [-1, 1]
+    distance, nearest = collider.clearance([[0.0, 0.0, 0.0], [0.0, 3.0, 0.0]])
+    np.testing.assert_allclose(distance, [1.0, 2.0], rtol=1e-12)
+
+
+def test_flat_shaded_closed_meshes_are_closed_and_inside_out_ones_are_turned():
+    box = _box()
+    box.unmerge_vertices()  # every face its own vertices, as the built-in scenes draw them
+    inverted = _box(at=(5.0, 0.0, 0.0))
+    inverted.invert()
+    geometry = geometry_of([("flat", box, EYE), ("inverted", inverted, EYE)])
+    assert geometry.closed.all()
+    assert Collider(geometry).inside([[0.1, 0.2, 0.3], [5.1, 0.0, 0.0], [2.5, 0, 0]]).tolist() == [0, 1, -1]
+
+
+def test_transforms_place_parts_in_the_world():
+    moved = np.eye(4)
+    moved[:3, 3] = [10.0, 0.0, 0.0]
+    collider = Collider(geometry_of([("box", _box(), moved)]))
+    assert collider.clearance([[10.0, 3.0, 0.0]])[0][0] == pytest.approx(2.0)
+
+
+def test_the_sampling_rule_keeps_chords_within_the_stated_fraction():
+    shot = _shot([[0, 0, 0], [4, 0, 3], [8, 0, 0], [4, 0, -3]], kind="catmull-rom", duration=1.0, fps=6.0,
+                 closed=True)
+    from flythrough.camera import Rig
+    from flythrough.check import sample_times
+
+    rig = Rig(shot.path, duration=1.0)
+    times, m = sample_times(shot, rig)
+    assert m > 1  # 6 frames on a loop: the frame chords cut corners
+    points = rig.evaluate("position", times)
+    middle = rig.evaluate("position", 0.5 * (times[1:] + times[:-1]))
+    deviation = np.linalg.norm(middle - 0.5 * (points[1:] + points[:-1]), axis=1)
+    frames = rig.evaluate("position", np.append(shot_times(shot), 1.0))
+    step = np.repeat(np.linalg.norm(np.diff(frames, axis=0), axis=1), m)
+    assert (deviation <= CHORD_FRACTION * step + 1e-12).all()
+
+
+def test_the_near_plane_never_cuts_and_a_fixed_near_that_cuts_is_reported():
+    geometry = geometry_of([("box", _box(), EYE)])
+    path = {"target": [0.0, 0.0, 0.0]}
+    auto = check_shot(_shot([[-3.0, 1.05, 0.0], [3.0, 1.05, 0.0]], **path), geometry)
+    assert (auto.near < auto.frame_clearance).all() and not auto.near_cuts
+    data = {"scene": {"builtin": "shapes"}, "output": {"duration": 2.0}, "camera": {"near": 0.2},
+            "path": {"position": {"kind": "linear", "keys": [[-3.0, 1.05, 0.0], [3.0, 1.05, 0.0]]}, **path}}
+    fixed = check_shot(parse_spec(data, source=Path("/tmp/x.toml")), geometry)
+    assert len(fixed.near_cuts) == 1 and "near plane cuts" in fixed.warnings[-1]
+    cut = fixed.near_cuts[0]
+    # the distance to the box's top edge at x = -1 falls below 0.2 at x = -1 - sqrt(0.2² - 0.05²); x = -3 + 3t
+    assert cut.start_time == pytest.approx((2.0 - np.sqrt(0.2**2 - 0.05**2)) / 3.0, abs=1 / 59)
+
+
+def test_clearance_violations_and_the_policies():
+    geometry = geometry_of([("box", _box(), EYE)])
+    keys = [[-3.0, 1.1, 0.0], [3.0, 1.1, 0.0]]
+    data = {"scene": {"builtin": "shapes"}, "output": {"duration": 2.0}, "camera": {"clearance": 0.25},
+            "path": {"position": {"kind": "linear", "keys": keys}, "collisions": "warn"}}
+    check = check_shot(parse_spec(data, source=Path("/tmp/x.toml")), geometry)
+    assert [c.kind for c in check.collisions] == ["clearance"] and not check.errors
+    # clearance < 0.25 where the distance to the box's edge region is below it: |x| <= 1 + sqrt(0.25² - 0.1²)
+    edge = 1.0 + np.sqrt(0.25**2 - 0.1**2)
+    assert check.collisions[0].start_time == pytest.approx((3.0 - edge) / 3.0, abs=1 / 29)
+    assert "camera.clearance = 0.25" in check.warnings[0]
+    data["path"]["collisions"] = "allow"
+    allowed = check_shot(parse_spec(data, source=Path("/tmp/x.toml")), geometry)
+    assert allowed.collisions and not allowed.warnings and not allowed.errors
+
+
+def test_the_demo_spec_is_collision_free(capsys):
+    assert main(["validate", str(REPO / "scenes/demo/demo.toml"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["collisions"] == [] and summary["errors"] == []
+    assert summary["clearance"]["min"] == pytest.approx(0.6386, abs=1e-3)  # stated in the README
+    assert set(summary) >= {"frames", "duration", "length", "speed", "clearance", "collisions", "occlusions",
+                            "warnings", "errors"}
+
+
+def test_validate_json_lists_collisions_and_exits_2(tmp_path, capsys):
+    spec = tmp_path / "through.toml"
+    spec.write_text('[scene]\nbuiltin = "shapes"\n[output]\nduration = 2.0\n[path]\ntarget = [0, 0.5, 0]\n'
+                    '[path.position]\nkind = "linear"\nkeys = [[-4, 0.5, 0.3], [4, 0.5, 0.3]]\n')
+    assert main(["validate", str(spec), "--json"]) == 2
+    summary = json.loads(capsys.readouterr().out)
+    inside = [c for c in summary["collisions"] if c["kind"] == "inside"]
+    assert [c["mesh"] for c in inside] == ["red cube", "blue cylinder"]
+    cube = inside[0]  # the red cube spans x in [-2, -1]; the camera runs x = -4 + 4t
+    assert cube["start_time"] == pytest.approx(0.5, abs=1 / 59) and cube["end_time"] == pytest.approx(0.75, abs=1 / 59)
+    assert set(cube) == {"kind", "start_time", "end_time", "start_frame", "end_frame", "mesh"}
+    assert summary["errors"]
+    assert main(["render", str(spec), "-o", str(tmp_path / "out")]) == 2  # refused before any frame
+    assert "not rendered" in capsys.readouterr().err and not (tmp_path / "out").exists()
+
+
+def test_validate_reports_a_mesh_file_that_is_not_a_mesh(tmp_path, capsys):
+    (tmp_path / "model.ply").write_text("this is not a mesh\n")
+    spec = tmp_path / "shot.toml"
+    spec.write_text('[scene]\nmesh = "model.ply"\n[output]\nduration = 1.0\n[path.position]\nkeys = [[0, 0, 5], [1, 0, 5]]\n')
+    assert main(["validate", str(spec)]) == 2
+    err = capsys.readouterr().err
+    assert "model.ply" in err and "not a readable ply file" in err and "Traceback" not in err
+
+
+def test_poses_carry_the_clearance(tmp_path):
+    out = tmp_path / "poses.json"
+    assert main(["poses", str(REPO / "scenes/demo/demo.toml"), "-o", str(out)]) == 0
+    frames = json.loads(out.read_text())["frames"]
+    shot = load_spec(REPO / "scenes/demo/demo.toml")
+    assert len(frames) == shot.output.frames and min(f["clearance"] for f in frames) >= 0.6386 - 1e-3
+    csv = tmp_path / "poses.csv"
+    assert main(["poses", str(REPO / "scenes/demo/demo.toml"), "-o", str(csv)]) == 0
+    header, first = csv.read_text().splitlines()[:2]
+    assert header.endswith(",clearance") and float(first.split(",")[-1]) == pytest.approx(frames[0]["clearance"])
