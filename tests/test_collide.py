@@ -107,6 +107,7 @@ def test_an_open_mesh_gives_clearance_and_crossings_but_never_inside():
     collider = Collider(geometry)
     assert collider.inside([[0.0, 0.0, 0.0], [5.0, 0.0, 0.0]]).tolist() == [-1, 1]
     distance, nearest = collider.clearance([[0.0, 0.0, 0.0], [0.0, 3.0, 0.0]])
+    assert nearest.tolist() == [0, 0]
     np.testing.assert_allclose(distance, [1.0, 2.0], rtol=1e-12)
 
 
@@ -202,7 +203,8 @@ def test_validate_json_lists_collisions_and_exits_2(tmp_path, capsys):
 def test_validate_reports_a_mesh_file_that_is_not_a_mesh(tmp_path, capsys):
     (tmp_path / "model.ply").write_text("this is not a mesh\n")
     spec = tmp_path / "shot.toml"
-    spec.write_text('[scene]\nmesh = "model.ply"\n[output]\nduration = 1.0\n[path.position]\nkeys = [[0, 0, 5], [1, 0, 5]]\n')
+    spec.write_text('[scene]\nmesh = "model.ply"\n[output]\nduration = 1.0\n'
+                    '[path.position]\nkeys = [[0, 0, 5], [1, 0, 5]]\n')
     assert main(["validate", str(spec)]) == 2
     err = capsys.readouterr().err
     assert "model.ply" in err and "not a readable ply file" in err and "Traceback" not in err
