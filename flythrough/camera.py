@@ -317,6 +317,7 @@ def orbit_shot(
     duration: float = 6.0,
     fps: float = 30.0,
     size: tuple[int, int] = (1280, 720),
+    distance: float | None = None,
 ) -> Shot:
     """The automatic orbit: a closed constant-speed loop of ``keys`` keys around the centre of ``bounds``.
 
@@ -324,6 +325,7 @@ def orbit_shot(
     source : the (would-be) spec file; the output folder defaults to ``renders/<stem>`` beside it
     scene : the scene to film (a :class:`Scene` or its fields)
     elevation : degrees above the horizon; margin : distance factor beyond the bounding sphere filling the view
+    distance : the keys' distance from the centre instead (:func:`flythrough.framing.framed_orbit` measures it)
     """
     bounds = np.asarray(bounds, dtype=np.float64)
     if bounds.shape != (2, 3) or not np.isfinite(bounds).all() or (bounds[1] < bounds[0]).any():
@@ -335,7 +337,7 @@ def orbit_shot(
     radius = max(0.5 * float(np.linalg.norm(bounds[1] - bounds[0])), 1e-6)
     width, height = size
     half = math.radians(fov) / 2 if width >= height else math.atan(math.tan(math.radians(fov) / 2) * width / height)
-    distance = margin * radius / math.sin(half)
+    distance = margin * radius / math.sin(half) if distance is None else float(distance)
     e1 = np.cross(up, np.eye(3)[np.argmin(np.abs(up))])
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(e1, up)

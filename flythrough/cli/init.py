@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from flythrough.camera import orbit_shot
 from flythrough.cli.files import write_text
 from flythrough.errors import SceneError
 from flythrough.export import shot_data, to_toml
@@ -45,19 +44,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flythrough.scene import BUILTIN_SCENES, scene_bounds
+    from flythrough.framing import framed_orbit, object_points
+    from flythrough.scene import BUILTIN_SCENES, scene_meshes
 
     spec = args.output.resolve()
     mesh = Path(args.mesh)
     if mesh.is_file():
         scene = {"mesh": mesh.resolve()}
-        bounds = scene_bounds(mesh)
+        meshes = scene_meshes(mesh)
     elif args.mesh in BUILTIN_SCENES:
         scene = {"builtin": args.mesh}
-        bounds = scene_bounds(args.mesh)
+        meshes = scene_meshes(args.mesh)
     else:
         raise SceneError(f"mesh {args.mesh!r} is neither a file nor a built-in scene ({', '.join(BUILTIN_SCENES)})")
-    shot = orbit_shot(bounds, source=spec, scene=scene)
+    shot = framed_orbit(object_points(meshes), source=spec, scene=scene)
     header = (f"flythrough shot: an orbit around {args.mesh}.\nCheck it with `flythrough validate {args.output}`, "
               f"render it with `flythrough render {args.output}`.")
     write_text(spec, to_toml(shot_data(shot, folder=spec.parent), comments=COMMENTS, header=header),

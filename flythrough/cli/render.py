@@ -46,8 +46,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
     """The shot to render, its output directory and the name of its video."""
-    from flythrough.camera import orbit_shot
-    from flythrough.scene import BUILTIN_SCENES, scene_bounds
+    from flythrough.framing import framed_orbit, object_points
+    from flythrough.scene import BUILTIN_SCENES, scene_meshes
     from flythrough.spec import load_spec
 
     target = Path(args.target)
@@ -60,9 +60,9 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
         scene, name = {"builtin": args.target}, args.target
     else:
         raise InputError(f"{args.target!r}: no such file, and not a built-in scene ({', '.join(BUILTIN_SCENES)})")
-    bounds = scene_bounds(scene.get("mesh") or name)
+    points = object_points(scene_meshes(scene.get("mesh") or name))
     extra = {} if args.size is None else {"size": args.size}
-    shot = orbit_shot(bounds, source=Path.cwd() / f"{name}.toml", scene=scene, **extra)
+    shot = framed_orbit(points, source=Path.cwd() / f"{name}.toml", scene=scene, **extra)
     return shot, args.output or Path.cwd() / "renders" / name, name
 
 
@@ -89,8 +89,6 @@ def run(args: argparse.Namespace) -> int:
     if check.errors:  # path.collisions = "error": refuse before the first frame
         raise InputError(f"{args.target}: not rendered, the camera collides with the scene (path.collisions = "
                          f"'error'; 'warn' renders anyway):\n" + "\n".join(f"  - {e}" for e in check.errors))
-    for warning in check.warnings if not args.quiet else ():
-        print(f"warning: {warning}", file=sys.stderr)
     result = render_frames(
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
@@ -98,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
         depth=args.depth, near=shot.camera.near, far=shot.camera.far, clearance=check.frame_clearance,
         quiet=args.quiet,
     )  # fmt: skip
+    for warning in check.warnings if not args.quiet else ():
+        print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(
             f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
