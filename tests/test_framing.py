@@ -26,7 +26,7 @@ def test_the_orbit_distance_meets_the_fill_or_the_edge_limit(size):
     shot = framed_orbit(points, source=Path("/tmp/plank.toml"), scene={"builtin": "shapes"})
     fill, reach = view_extent(shot, points)
     assert fill <= FILL * 1.001 and reach <= REACH * 1.001
-    assert 0.70 <= fill  # within the 70-85 % asked for, not a third of the frame
+    assert fill >= 0.70  # within the 70-85 % asked for, not a third of the frame
     assert fill == pytest.approx(FILL, rel=1e-3) or reach == pytest.approx(REACH, rel=1e-3)
 
 

@@ -23,7 +23,10 @@ COMMENTS = {
     "output.pattern": "Frame file names: str.format with index.",
     "camera.fov": "Vertical field of view, degrees. Add near = / far = to fix the clip planes (default: "
     "from the scene bounds).",
+    "camera.clearance": "Distance to keep from every surface (scene units); closer is reported like a collision.",
     "path.closed": "A loop: the path returns to its first key.",
+    "path.collisions": "\"error\": crossing a surface or being inside a closed mesh stops validate and render;\n"
+    "\"warn\": only reported; \"allow\": silent.",
     "path.timing": "\"constant\" speed, an easing (\"ease-in-out\", \"smoothstep\", ...), \"cubic-bezier(x1, y1, "
     "x2, y2)\",\nor distance-time keys [[t, d], ...] normalised to [0, 1].",
     "path.sync": "\"keys\": every channel passes key i with the position; \"independent\": each on its own timing.",
