@@ -45,7 +45,7 @@ class Geometry:
     points: np.ndarray
     point_radius: float = 0.0
 
-    @property
+    @cached_property
     def size(self) -> float:
         """The diagonal of the geometry's bounding box (1 for empty geometry): the scale of tolerances."""
         every = np.concatenate([self.vertices, self.points])
@@ -67,13 +67,12 @@ def geometry_of(parts: Iterable[tuple[str, object, np.ndarray]], *, point_radius
         merged, tris = _merge(world, np.asarray(faces_of, dtype=np.int64))
         if np.linalg.det(transform[:3, :3]) < 0:
             tris = tris[:, ::-1]  # a mirroring transform turns the faces inside out
-        labels, count = _components(tris, len(merged))
-        shut = _closed(tris, labels, count)
+        labels, shut = _closed_components(tris, len(merged))
         tris = _outward(merged, tris, labels, shut)
         vertices.append(merged)
         faces.append(tris + offset)
         component.append(labels + len(names))
-        names.extend([str(name)] * count)
+        names.extend([str(name)] * len(shut))
         closed.extend(shut.tolist())
         offset += len(merged)
 
@@ -101,9 +100,54 @@ def scene_geometry(scene: object) -> Geometry:
 
 
 def _merge(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Coincident vertices merged (exact positions): the vertices kept and the faces re-indexed."""
+    """Coincident vertices merged (exact positions): the vertices kept and the faces re-indexed.
+
+    A hash of the coordinates' bits finds first whether any two coincide at all (loaded scans usually come
+    merged), which costs a sort of V integers instead of V rows.
+    """
+    vertices = vertices + 0.0  # -0.0 -> 0.0: equal coordinates, equal bits
+    bits = vertices.view(np.uint64)
+    mixed = bits ^ (bits >> np.uint64(31))  # the high (sign) bit reaches the low ones
+    with np.errstate(over="ignore"):
+        key = ((mixed[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ mixed[:, 1]) * np.uint64(0xC2B2AE3D27D4EB4F) ^ mixed[:, 2]
+    ordered = np.sort(key)
+    if not (ordered[1:] == ordered[:-1]).any():
+        return vertices, faces
     unique, inverse = np.unique(vertices, axis=0, return_inverse=True)
     return unique, inverse.reshape(-1)[faces]
+
+
+def _closed_components(faces: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(F,) the component of each face and (C,) whether each component is closed.
+
+    Each directed edge (a, b) becomes the key 2·(undirected edge) + (a < b); sorted, a closed and consistently
+    oriented surface gives exactly one pair (2e, 2e + 1) per edge. When the whole part passes, it is one closed
+    component (no labelling needed); otherwise faces are split into components (sharing vertices) and those
+    holding an unpaired edge are open.
+    """
+    a = faces.reshape(-1)
+    b = faces[:, [1, 2, 0]].reshape(-1)
+    key = (np.minimum(a, b) * count + np.maximum(a, b)) * 2 + (a < b)
+
+    def pairs(ordered: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Whether each run of one undirected edge is one edge each way, and the runs' lengths."""
+        edge = ordered >> 1
+        starts = np.flatnonzero(np.concatenate([[True], edge[1:] != edge[:-1]]))
+        lengths = np.diff(np.append(starts, len(edge)))
+        paired = lengths == 2
+        paired[paired] = (ordered[starts[paired]] & 1) == 0  # keys sort 2e before 2e + 1
+        paired[paired] &= (ordered[starts[paired] + 1] & 1) == 1
+        return paired, lengths
+
+    if pairs(np.sort(key))[0].all():
+        return np.zeros(len(faces), dtype=np.int64), np.array([True])
+    order = np.argsort(key)
+    paired, lengths = pairs(key[order])
+    labels, n = _components(faces, count)
+    bad = order[~np.repeat(paired, lengths)] // 3  # faces holding an unpaired directed edge
+    shut = np.ones(n, dtype=bool)
+    shut[np.unique(labels[bad])] = False
+    return labels, shut
 
 
 def _components(faces: np.ndarray, count: int) -> tuple[np.ndarray, int]:
@@ -115,28 +159,8 @@ def _components(faces: np.ndarray, count: int) -> tuple[np.ndarray, int]:
     cols = np.concatenate([faces[:, 1], faces[:, 2]])
     graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(count, count))
     _, vertex_labels = connected_components(graph, directed=False)
-    labels = vertex_labels[faces[:, 0]]
-    used, dense = np.unique(labels, return_inverse=True)
+    used, dense = np.unique(vertex_labels[faces[:, 0]], return_inverse=True)
     return dense.reshape(-1), len(used)
-
-
-def _closed(faces: np.ndarray, labels: np.ndarray, count: int) -> np.ndarray:
-    """(C,) whether each component is closed: every directed edge met by exactly one reversed edge."""
-    a = faces.reshape(-1)
-    b = faces[:, [1, 2, 0]].reshape(-1)
-    n = int(faces.max()) + 1
-    forward, backward = a * n + b, b * n + a
-    owner = np.repeat(labels, 3)
-    sorted_forward = np.sort(forward)
-    twice = sorted_forward[1:] == sorted_forward[:-1]  # a directed edge used twice: inconsistent or non-manifold
-    pos = np.searchsorted(sorted_forward, backward)
-    matched = sorted_forward[np.minimum(pos, len(sorted_forward) - 1)] == backward
-    bad = ~matched
-    if twice.any():
-        bad |= np.isin(forward, sorted_forward[1:][twice])
-    shut = np.ones(count, dtype=bool)
-    shut[np.unique(owner[bad])] = False
-    return shut
 
 
 def _outward(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray, closed: np.ndarray) -> np.ndarray:
@@ -158,21 +182,14 @@ class Collider:
 
     @cached_property
     def _rays(self) -> object | None:
-        return self._intersector(np.ones(len(self.geometry.faces), dtype=bool))
-
-    @cached_property
-    def _closed_rays(self) -> tuple[object | None, np.ndarray]:
-        """Embree over the closed components only, and the indices of their faces."""
-        mask = self.geometry.closed[self.geometry.component] if len(self.geometry.faces) else np.zeros(0, bool)
-        return self._intersector(mask), np.flatnonzero(mask)
-
-    def _intersector(self, mask: np.ndarray) -> object | None:
-        if not mask.any():
+        """Embree's BVH over every triangle (built once, for crossings, the inside test and lines of sight)."""
+        if not len(self.geometry.faces):
             return None
         import point_cloud_utils as pcu
 
         g = self.geometry
-        return pcu.RayMeshIntersector(np.ascontiguousarray(g.vertices), np.ascontiguousarray(g.faces[mask]))
+        return pcu.RayMeshIntersector(np.ascontiguousarray(g.vertices), np.ascontiguousarray(g.faces))
+
 
     @cached_property
     def _cloud(self) -> object | None:
@@ -180,9 +197,9 @@ class Collider:
 
         return cKDTree(self.geometry.points) if len(self.geometry.points) else None
 
-    @cached_property
-    def _normals(self) -> np.ndarray:
-        tri = self.geometry.vertices[self.geometry.faces]
+    def _normals(self, faces: np.ndarray) -> np.ndarray:
+        """(K, 3) unnormalised normals of the given faces (right-handed: outward on closed components)."""
+        tri = self.geometry.vertices[self.geometry.faces[faces]]
         return np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
 
     def clearance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -195,17 +212,51 @@ class Collider:
         if len(g.faces) and len(points):
             import point_cloud_utils as pcu
 
+            faces = self._candidates(points)
             # point-cloud-utils 0.34 answers a single query point wrongly (a (1, 3) array): ask two
             query = np.repeat(points, 2, axis=0) if len(points) == 1 else points
             distance, face, _ = pcu.closest_points_on_mesh(query, np.ascontiguousarray(g.vertices),
-                                                           np.ascontiguousarray(g.faces))
+                                                           np.ascontiguousarray(g.faces[faces]))
             distance = np.asarray(distance, dtype=np.float64)[: len(points)]
-            nearest = g.component[np.asarray(face)[: len(points)]]
+            nearest = g.component[faces[np.asarray(face)[: len(points)]]]
         if self._cloud is not None and len(points):
             to_points = np.maximum(self._cloud.query(points)[0] - g.point_radius, 0.0)
             closer = to_points < distance
             distance, nearest = np.where(closer, to_points, distance), np.where(closer, -1, nearest)
         return distance, nearest
+
+    @cached_property
+    def _vertex_tree(self) -> tuple[object, np.ndarray, float]:
+        """A k-d tree of the vertices of the ordinary triangles, the (F,) mask of the few large ones (longest
+        edge over 8x the median) and the longest edge of the rest."""
+        from scipy.spatial import cKDTree
+
+        g = self.geometry
+        tri = g.vertices[g.faces]
+        longest = np.linalg.norm(tri - tri[:, [1, 2, 0]], axis=2).max(axis=1)
+        large = longest > 8.0 * float(np.median(longest))
+        return cKDTree(g.vertices), large, float(longest[~large].max()) if (~large).any() else 0.0
+
+    def _candidates(self, points: np.ndarray) -> np.ndarray:
+        """Indices of the triangles that can hold the nearest surface point of any of ``points``.
+
+        The nearest vertex bounds the distance d from above; every point of a triangle lies within its longest
+        edge L of each of its vertices, so the nearest triangle has a vertex within d + L. Those triangles
+        (and the few large ones, always) are all the closest-point tree needs; where the balls would hold most
+        of the mesh anyway, every triangle is kept.
+        """
+        g = self.geometry
+        every = np.arange(len(g.faces))
+        if len(g.faces) < 20000:
+            return every
+        tree, large, edge = self._vertex_tree
+        bound = tree.query(points)[0] + edge * (1 + 1e-9) + 1e-12 * g.size
+        if tree.query_ball_point(points, bound, return_length=True).sum() > 8 * len(g.vertices):
+            return every  # listing the balls would cost more than the whole tree
+        near = np.zeros(len(g.vertices), dtype=bool)
+        near[np.concatenate([np.asarray(i, dtype=np.int64) for i in tree.query_ball_point(points, bound)])] = True
+        chosen = np.flatnonzero(near[g.faces].any(axis=1) | large)
+        return chosen if len(chosen) < len(g.faces) // 2 else every
 
     def first_hit(self, start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Where each segment start -> end (N, 3) first meets a surface: the fraction (N,) along it in [0, 1]
@@ -229,27 +280,27 @@ class Collider:
     def inside(self, points: np.ndarray) -> np.ndarray:
         """(N,) the closed component each point is inside of, -1 for none.
 
-        Three probe rays per point against the closed components only: the first surface a ray meets from
-        inside is met from its back (closed components face outward), so a back-face hit means inside. Two of
-        three probes must agree, which outvotes a probe that grazes an edge.
+        Three probe rays per point: the first surface a ray meets from inside a closed component is met from
+        its back (closed components face outward), so a back-face hit on a closed component means inside it.
+        Two of three probes must agree, which outvotes a probe that grazes an edge. (An open surface inside a
+        closed one can hide it from a probe; the other two still decide unless it surrounds the point.)
         """
         points = _points(points)
-        rays, faces = self._closed_rays
         result = np.full(len(points), -1, dtype=np.int64)
-        if rays is None or not len(points):
+        g = self.geometry
+        if self._rays is None or not len(points) or not g.closed.any():
             return result
         votes = []
         for probe in _PROBES:
-            direction = np.broadcast_to(probe, points.shape)
-            face, _, _ = rays.intersect_rays(points, np.ascontiguousarray(direction))
+            direction = np.ascontiguousarray(np.broadcast_to(probe, points.shape))
+            face, _, _ = self._rays.intersect_rays(points, direction)
             face = np.asarray(face).reshape(-1)
-            hit = face >= 0
             where = np.full(len(points), -1, dtype=np.int64)
-            original = faces[face[hit]]
-            back = np.einsum("ij,j->i", self._normals[original], probe) > 0
-            where[np.flatnonzero(hit)[back]] = self.geometry.component[original[back]]
+            hit = np.flatnonzero(face >= 0)
+            component = g.component[face[hit]]
+            back = (self._normals(face[hit]) @ probe > 0) & g.closed[component]
+            where[hit[back]] = component[back]
             votes.append(where)
-        votes = np.array(votes)
         for a, b in ((0, 1), (0, 2), (1, 2)):
             agree = (votes[a] == votes[b]) & (votes[a] >= 0) & (result < 0)
             result[agree] = votes[a][agree]
