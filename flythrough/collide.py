@@ -109,7 +109,8 @@ def _merge(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndar
     bits = vertices.view(np.uint64)
     mixed = bits ^ (bits >> np.uint64(31))  # the high (sign) bit reaches the low ones
     with np.errstate(over="ignore"):
-        key = ((mixed[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ mixed[:, 1]) * np.uint64(0xC2B2AE3D27D4EB4F) ^ mixed[:, 2]
+        key = ((mixed[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ mixed[:, 1]) * np.uint64(0xC2B2AE3D27D4EB4F)
+        key ^= mixed[:, 2]
     ordered = np.sort(key)
     if not (ordered[1:] == ordered[:-1]).any():
         return vertices, faces
