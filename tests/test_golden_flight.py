@@ -23,10 +23,15 @@ DEMO = Path(__file__).resolve().parents[1] / "scenes" / "demo" / "demo.toml"
 
 
 def _export(spec: Path, out_dir: Path) -> dict:
-    """The pose table `flythrough poses SPEC -o FILE --format json` writes."""
+    """The pose table `flythrough poses SPEC -o FILE --format json` writes, without the per-frame clearance: this
+    golden pins the curve, timing and camera maths; clearance is geometry, pinned by analytic scenes in
+    tests/test_collide.py."""
     out = out_dir / "poses.json"
     assert main(["poses", str(spec), "-o", str(out), "--format", "json"]) == 0
-    return json.loads(out.read_text(encoding="utf-8"))
+    table = json.loads(out.read_text(encoding="utf-8"))
+    for frame in table["frames"]:
+        frame.pop("clearance", None)
+    return table
 
 
 @pytest.fixture(scope="module")
