@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from flythrough.errors import CameraError
-from flythrough.objects import ObjectMotion, object_motions
+from flythrough.objects import ObjectMotion, object_motion, object_motions
 from flythrough.rig import (  # noqa: F401  (Rig, level_frames and the constants: the camera's names since 0.1)
     COINCIDENT,
     POLE_DEGREES,
@@ -102,6 +102,18 @@ def poses_at(shot: Shot, time: np.ndarray) -> Poses:
     return Poses(camera_to_world=matrices, fov=fov, time=time, position=position, look_at=look_at)
 
 
+def camera_positions(shot: Shot, time: np.ndarray) -> np.ndarray:
+    """The camera's world positions (N, 3) at the given seconds: its position channel, carried by the object
+    it follows (if any). Cheaper than :func:`poses_at` for scene queries."""
+    time = np.atleast_1d(np.asarray(time, dtype=np.float64))
+    position = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up).evaluate("position", time)
+    if shot.path.follow is None:
+        return position
+    index = next(i for i, item in enumerate(shot.objects) if item.name == shot.path.follow)
+    motion = object_motion(shot.objects[index], time, shot=shot, index=index)
+    return following(position, motion, rotation=shot.path.follow_rotation)
+
+
 def following(local: np.ndarray, motion: ObjectMotion, *, rotation: bool = True) -> np.ndarray:
     """World points (N, 3) of points given in a moving object's frame (``rotation``) or offset from its origin."""
     if not rotation:
@@ -150,6 +162,7 @@ def orbit_shot(
     duration: float = 6.0,
     fps: float = 30.0,
     size: tuple[int, int] = (1280, 720),
+    distance: float | None = None,
 ) -> Shot:
     """The automatic orbit: a closed constant-speed loop of ``keys`` keys around the centre of ``bounds``.
 
@@ -157,6 +170,7 @@ def orbit_shot(
     source : the (would-be) spec file; the output folder defaults to ``renders/<stem>`` beside it
     scene : the scene to film (a :class:`Scene` or its fields)
     elevation : degrees above the horizon; margin : distance factor beyond the bounding sphere filling the view
+    distance : the keys' distance from the centre instead (:func:`flythrough.framing.framed_orbit` measures it)
     """
     bounds = np.asarray(bounds, dtype=np.float64)
     if bounds.shape != (2, 3) or not np.isfinite(bounds).all() or (bounds[1] < bounds[0]).any():
@@ -168,7 +182,7 @@ def orbit_shot(
     radius = max(0.5 * float(np.linalg.norm(bounds[1] - bounds[0])), 1e-6)
     width, height = size
     half = math.radians(fov) / 2 if width >= height else math.atan(math.tan(math.radians(fov) / 2) * width / height)
-    distance = margin * radius / math.sin(half)
+    distance = margin * radius / math.sin(half) if distance is None else float(distance)
     e1 = np.cross(up, np.eye(3)[np.argmin(np.abs(up))])
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(e1, up)

@@ -144,3 +144,14 @@ def swept_bounds(static: np.ndarray | None, boxes: dict[str, np.ndarray | None],
         raise SceneError("the scene holds no geometry to frame")
     stacked = np.vstack(corners)
     return np.array([stacked.min(axis=0), stacked.max(axis=0)])
+
+
+def static_scene(loaded: trimesh.Scene, animated: set[str]) -> trimesh.Scene:
+    """A trimesh scene of the geometry that does not move (the animated nodes left out), for scene queries
+    that know nothing of object poses."""
+    kept = trimesh.Scene()
+    for node in loaded.graph.nodes_geometry:
+        if node not in animated:
+            transform, key = loaded.graph[node]
+            kept.add_geometry(loaded.geometry[key], node_name=node, geom_name=key, transform=transform)
+    return kept

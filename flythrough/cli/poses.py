@@ -1,7 +1,9 @@
 """``flythrough poses SPEC -o FILE``: write every frame's pose as JSON, CSV or a nerfstudio camera path.
 
+JSON and CSV also give each frame's clearance: the camera's distance to the nearest surface of the scene.
 With ``[[objects]]`` the JSON gains ``"objects": {name: [4x4 per frame]}`` (world transforms) and a CSV gets
-``objects.csv`` beside it (object, index, time, m00..m33)."""
+``objects.csv`` beside it (object, index, time, m00..m33).
+"""
 
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ import json
 from pathlib import Path
 
 from flythrough.camera import shot_poses
+from flythrough.check import shot_check
 from flythrough.cli.files import write_text
 from flythrough.errors import InputError
 from flythrough.export import FORMATS, nerfstudio_path, objects_csv, poses_csv, poses_table
@@ -45,10 +48,12 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"{args.output}: the camera poses need another name (objects.csv holds the objects')")
         if beside.exists() and not args.overwrite:
             raise InputError(f"{beside} exists; pass --overwrite to replace it")
+    clearance = shot_check(shot, poses=poses).frame_clearance if kind != "nerfstudio" else None
     if kind == "csv":
-        text = poses_csv(poses)
+        text = poses_csv(poses, clearance=clearance)
     elif kind == "json":
-        table = poses_table(poses, width=out.width, height=out.height, fps=out.fps, objects=objects)
+        table = poses_table(poses, width=out.width, height=out.height, fps=out.fps, clearance=clearance,
+                            objects=objects)
         text = json.dumps(table, indent=1)
     else:
         data = nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps, duration=out.duration,

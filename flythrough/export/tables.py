@@ -4,6 +4,7 @@ data or CSV text (row-major matrices, fov vertical in degrees)."""
 from __future__ import annotations
 
 import io
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -15,11 +16,18 @@ _MATRIX_COLUMNS = [f"m{r}{c}" for r in range(4) for c in range(4)]
 
 
 def poses_table(
-    poses: Poses, *, width: int, height: int, fps: float, objects: Mapping[str, np.ndarray] | None = None
+    poses: Poses,
+    *,
+    width: int,
+    height: int,
+    fps: float,
+    clearance: np.ndarray | None = None,
+    objects: Mapping[str, np.ndarray] | None = None,
 ) -> dict[str, Any]:
     """``{"width", "height", "fps", "frames": [{"index", "time", "camera_to_world", "position", "look_at",
-    "fov"}]}`` with the matrix as 4 rows of 4 and fov vertical in degrees; with ``objects`` (name -> (N, 4, 4)
-    world transforms) also ``"objects": {name: [4 rows of 4 per frame]}``."""
+    "fov", "clearance"}]}`` with the matrix as 4 rows of 4, fov vertical in degrees and clearance (N,) the
+    camera's distance to the nearest surface (None where nothing is measured; left out without clearance);
+    with ``objects`` (name -> (N, 4, 4) world transforms) also ``"objects": {name: [4 rows of 4 per frame]}``."""
     frames = [
         {
             "index": i,
@@ -29,6 +37,7 @@ def poses_table(
             "look_at": poses.look_at[i].tolist(),
             "fov": float(poses.fov[i]),
         }
+        | ({} if clearance is None else {"clearance": _finite(float(clearance[i]))})
         for i in range(len(poses))
     ]
     table = {"width": width, "height": height, "fps": fps, "frames": frames}
@@ -37,19 +46,22 @@ def poses_table(
     return table
 
 
-def poses_csv(poses: Poses) -> str:
-    """One row per frame: index, time, m00..m33 (row-major), position x y z, look-at x y z, fov."""
+def poses_csv(poses: Poses, *, clearance: np.ndarray | None = None) -> str:
+    """One row per frame: index, time, m00..m33 (row-major), position x y z, look-at x y z, fov, and with
+    ``clearance`` (N,) a clearance column (inf where nothing is measured)."""
     header = ["index", "time", *_MATRIX_COLUMNS, "x", "y", "z", "look_at_x", "look_at_y", "look_at_z", "fov"]
-    table = np.column_stack(
-        [
-            np.arange(len(poses)),
-            poses.time,
-            poses.camera_to_world.reshape(len(poses), 16),
-            poses.position,
-            poses.look_at,
-            poses.fov,
-        ]
-    )
+    columns = [
+        np.arange(len(poses)),
+        poses.time,
+        poses.camera_to_world.reshape(len(poses), 16),
+        poses.position,
+        poses.look_at,
+        poses.fov,
+    ]
+    if clearance is not None:
+        header.append("clearance")
+        columns.append(np.asarray(clearance, dtype=np.float64))
+    table = np.column_stack(columns)
     out = io.StringIO()
     out.write(",".join(header) + "\n")
     for row in table:
@@ -71,3 +83,7 @@ def objects_csv(time: np.ndarray, objects: Mapping[str, np.ndarray]) -> str:
 def _csv_field(text: str) -> str:
     """A CSV field, quoted when it holds a comma, quote or line break."""
     return '"' + text.replace('"', '""') + '"' if any(c in text for c in ',"\n\r') else text
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
