@@ -126,3 +126,21 @@ def test_a_shot_with_objects_round_trips_through_its_toml_text(spec: Path, tmp_p
     assert "[[objects]]" in text and "[objects.position]" in text
     again = parse_spec(tomllib.loads(text), source=tmp_path / "again.toml")
     assert again.objects == shot.objects and again.path == shot.path
+
+
+def test_scene_checks_use_the_followed_cameras_world_position_and_leave_moving_nodes_out(tmp_path: Path):
+    from flythrough.camera import shot_poses
+    from flythrough.check import shot_check
+    from flythrough.collide import Collider, scene_geometry
+    from flythrough.scene import scene_meshes
+
+    path = tmp_path / "shot.toml"
+    path.write_text(SPEC.format(name="car").replace('target = "object:car"', 'follow = "car"\ntarget = "object:car"')
+                    .replace("keys = [[0, 3, 8], [4, 3, 6]]", "keys = [[0, 2.5, -5]]"))
+    shot = load_spec(path)
+    static = scene_meshes("traffic", shot.objects)
+    assert "car_body" not in static.geometry and len(static.geometry) == len(scene_meshes("traffic").geometry) - 6
+    poses = shot_poses(shot)
+    check = shot_check(shot, poses=poses)
+    expected, _ = Collider(scene_geometry(static)).clearance(poses.position)
+    np.testing.assert_allclose(check.frame_clearance, expected, atol=1e-9)
