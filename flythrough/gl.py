@@ -13,6 +13,7 @@ read-back only when asked for (pyrender always reads depth, which costs ~10 ms a
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 import sys
 from dataclasses import dataclass
@@ -115,6 +116,12 @@ def new_scene(*, bg_color: np.ndarray, ambient_light: np.ndarray) -> object:
     a different order in every process, so a frame rendered again (a resumed render, a shard, a golden image)
     could differ by one level in a few pixels.
     """
+    return _ordered_scene_class()(bg_color=bg_color, ambient_light=ambient_light)
+
+
+@functools.cache
+def _ordered_scene_class() -> type:
+    """pyrender.Scene with insertion-ordered node lists; made on first use (pyrender loads only then)."""
     pyrender = load_pyrender()
 
     class _OrderedScene(pyrender.Scene):
@@ -132,7 +139,16 @@ def new_scene(*, bg_color: np.ndarray, ambient_light: np.ndarray) -> object:
         spot_light_nodes = property(lambda self: self._ordered(self._spot_light_nodes))
         directional_light_nodes = property(lambda self: self._ordered(self._directional_light_nodes))
 
-    return _OrderedScene(bg_color=bg_color, ambient_light=ambient_light)
+    _OrderedScene.__module__, _OrderedScene.__qualname__ = __name__, "_OrderedScene"
+    return _OrderedScene
+
+
+def __getattr__(name: str) -> object:
+    """``flythrough.gl._OrderedScene`` for pickle: a scene loaded once is shipped whole to other processes
+    (Ray actors), which load pyrender, with their own platform, when they unpickle it."""
+    if name == "_OrderedScene":
+        return _ordered_scene_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _renderer_class(pyrender: ModuleType) -> type:

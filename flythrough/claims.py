@@ -1,0 +1,163 @@
+"""Dynamic frame claiming (``render --claim``): processes sharing one output directory take frames one by one.
+
+Static shards wait for the slowest machine; claiming lets every process take the next unclaimed frame, so N
+processes started together finish together. A claim is a file ``.flythrough/claims/<index>.claim`` created
+with ``O_CREAT | O_EXCL`` (atomic on local file systems and on NFSv3+), holding the claimant's host and pid;
+the claimant removes it once the frame is written and logged. A claim is **stale**, and taken over, when:
+
+- its host is this host and its pid no longer runs (a killed or crashed render on this machine), or
+- its host is another machine and the file's mtime is older than ``stale_after`` seconds: every claimant
+  touches its claims every ``heartbeat`` seconds while it works, so only a dead machine's claims age.
+
+Taking over a stale claim happens under an ``flock`` of ``claims/.lock``, re-reading the claim first, so two
+processes that both find the same stale claim never both take it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import json
+import os
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+from flythrough.errors import RenderError
+
+CLAIMS_DIR = "claims"
+#: Seconds between touches of a process's live claims, and the age after which another host's claim is dead.
+HEARTBEAT = 10.0
+STALE_AFTER = 60.0
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+class FrameClaims:
+    """This process's claims in one output directory's ``.flythrough/claims/`` (a context manager).
+
+    ``acquire(index)`` is True when this process now owns frame `index` (and must render it);
+    ``release(index)`` once the frame is written and logged; claims still held at exit are removed.
+    """
+
+    def __init__(self, state_dir: Path, *, heartbeat: float = HEARTBEAT, stale_after: float = STALE_AFTER) -> None:
+        self.folder = Path(state_dir) / CLAIMS_DIR
+        self.host, self.pid = socket.gethostname(), os.getpid()
+        self._heartbeat, self._stale_after = heartbeat, stale_after
+        self._held: set[int] = set()
+        self._mutex = threading.Lock()
+        self._stop = threading.Event()
+        self._toucher: threading.Thread | None = None
+
+    def __enter__(self) -> FrameClaims:
+        if self.folder.is_symlink():
+            raise RenderError(f"{str(self.folder)!r} is a symlink; refusing to write claims through it")
+        self.folder.mkdir(exist_ok=True)
+        self._toucher = threading.Thread(target=self._touch_loop, name="flythrough-claims", daemon=True)
+        self._toucher.start()
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self._stop.set()
+        if self._toucher is not None:
+            self._toucher.join()
+        for index in list(self._held):
+            self.release(index)
+
+    def _path(self, index: int) -> Path:
+        return self.folder / f"{int(index)}.claim"
+
+    def acquire(self, index: int) -> bool:
+        """Claim frame `index`: True when it is now this process's, False while another live process holds it."""
+        if self._create(index):
+            return True
+        if not self.stale(index):
+            return False
+        with self._takeover_lock():
+            if not self.stale(index):  # someone else took it over (or finished it) meanwhile
+                return False
+            self._path(index).unlink(missing_ok=True)
+            return self._create(index)
+
+    def release(self, index: int) -> None:
+        """Give up frame `index` (it is written, or this process stops)."""
+        with self._mutex:
+            self._held.discard(index)
+        with contextlib.suppress(FileNotFoundError):
+            if self.owner(index) == (self.host, self.pid):
+                self._path(index).unlink()
+
+    def owner(self, index: int) -> tuple[str, int] | None:
+        """(host, pid) of frame `index`'s claim; None when unclaimed; ("", 0) when unreadable (being written)."""
+        try:
+            fd = os.open(self._path(index), os.O_RDONLY | os.O_NOFOLLOW)
+        except FileNotFoundError:
+            return None
+        except OSError as error:
+            if error.errno == errno.ELOOP:
+                return ("", 0)
+            raise
+        with os.fdopen(fd, "rb") as handle:
+            data = handle.read(4096)
+        try:
+            record = json.loads(data)
+            return str(record["host"]), int(record["pid"])
+        except (ValueError, KeyError, TypeError):
+            return ("", 0)
+
+    def stale(self, index: int) -> bool:
+        """Whether frame `index`'s claim belongs to a process that is gone (see the module docstring)."""
+        owner = self.owner(index)
+        if owner is None:
+            return True
+        host, pid = owner
+        if host == self.host and pid:
+            return not _alive(pid)
+        try:
+            age = time.time() - self._path(index).lstat().st_mtime
+        except FileNotFoundError:
+            return True
+        return age > self._stale_after
+
+    def _create(self, index: int) -> bool:
+        record = json.dumps({"host": self.host, "pid": self.pid, "time": time.time()}).encode()
+        try:
+            fd = os.open(self._path(index), os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+        except FileExistsError:
+            return False
+        try:
+            os.write(fd, record)
+        finally:
+            os.close(fd)
+        with self._mutex:
+            self._held.add(index)
+        return True
+
+    @contextlib.contextmanager
+    def _takeover_lock(self) -> Iterator[None]:
+        fd = os.open(self.folder / ".lock", os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            yield
+        finally:
+            os.close(fd)
+
+    def _touch_loop(self) -> None:
+        """Keep this process's claims fresh for other hosts (their mtime is the heartbeat)."""
+        while not self._stop.wait(self._heartbeat):
+            with self._mutex:
+                held = list(self._held)
+            for index in held:
+                with contextlib.suppress(OSError):
+                    os.utime(self._path(index), follow_symlinks=False)
