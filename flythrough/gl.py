@@ -208,6 +208,48 @@ def _renderer_class(pyrender: ModuleType) -> type:
     return _Renderer
 
 
+_EGL_CUDA_DEVICE_NV = 0x323A
+
+
+def egl_device_for_gpu(gpu: int) -> int:
+    """The EGL device index of CUDA GPU `gpu` (as Ray or a scheduler assigns it), for ``EGL_DEVICE_ID``.
+
+    EGL enumerates devices in its own order and ignores ``CUDA_VISIBLE_DEVICES``; NVIDIA's EGL says each
+    device's CUDA ordinal (``EGL_CUDA_DEVICE_NV``), which is matched here. Without that attribute (Mesa, or no
+    NVIDIA driver) the GPU number is used as the index when such a device exists, else device 0.
+    """
+    load_pyrender("egl")
+    from pyrender.platforms import egl
+
+    try:
+        devices = egl.query_devices()
+    except Exception:  # no EGL device enumeration at all: the default device
+        return 0
+    query = egl._get_egl_func(
+        "eglQueryDeviceAttribEXT", egl.egl.EGLBoolean, egl._EGLDeviceEXT, ctypes.c_int, ctypes.POINTER(ctypes.c_ssize_t)
+    )
+    return choose_egl_device([_cuda_ordinal(query, device) for device in devices], gpu)
+
+
+def choose_egl_device(cuda_ordinals: list[int | None], gpu: int) -> int:
+    """Index of the EGL device whose CUDA ordinal is `gpu`; else `gpu` itself if in range; else 0."""
+    if gpu in cuda_ordinals:
+        return cuda_ordinals.index(gpu)
+    return gpu if 0 <= gpu < len(cuda_ordinals) else 0
+
+
+def _cuda_ordinal(query: object, device: object) -> int | None:
+    """EGL_CUDA_DEVICE_NV of one pyrender EGLDevice, None when the driver does not say (or has no query)."""
+    if query is None or getattr(device, "_display", None) is None:
+        return None
+    value = ctypes.c_ssize_t(-1)
+    try:
+        ok = query(device._display, _EGL_CUDA_DEVICE_NV, ctypes.pointer(value))
+    except Exception:  # ctypes refuses the call on an EGL without the extension
+        return None
+    return int(value.value) if ok and value.value >= 0 else None
+
+
 class Offscreen:
     """An offscreen OpenGL context and renderer of a fixed size, reused for every frame of a process.
 

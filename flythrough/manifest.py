@@ -14,6 +14,7 @@ import fcntl
 import hashlib
 import json
 import os
+import socket
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -103,9 +104,12 @@ def locked(out_dir: Path) -> Iterator[None]:
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def progress_path(out_dir: Path, shard: tuple[int, int] | None) -> Path:
-    """This process's progress log: one per shard, so concurrent shards never write the same file."""
+def progress_path(out_dir: Path, shard: tuple[int, int] | None, *, claim: bool = False) -> Path:
+    """This process's progress log: one per shard (per process when claiming), so concurrent processes never
+    write the same file."""
     name = "all" if shard is None else f"{shard[0]}-of-{shard[1]}"
+    if claim:
+        name = f"claim-{socket.gethostname()}-{os.getpid()}"
     return Path(out_dir) / STATE_DIR / f"progress-{name}.jsonl"
 
 

@@ -9,16 +9,20 @@ complete (their sha256 as logged, or else a whole PNG of the right size) are ski
 from __future__ import annotations
 
 import collections
+import contextlib
 import hashlib
 import os
 import sys
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from flythrough.claims import FrameClaims
 from flythrough.errors import InputError, RenderError
 from flythrough.frames import (
     as_shard,
@@ -33,6 +37,7 @@ from flythrough.frames import (
 )
 from flythrough.gl import Frame, Offscreen
 from flythrough.manifest import (
+    STATE_DIR,
     ProgressLog,
     locked,
     make_manifest,
@@ -45,6 +50,9 @@ from flythrough.manifest import (
 )
 from flythrough.scene import Scene, clip_planes
 
+if TYPE_CHECKING:
+    from flythrough.ray_executor import RayOptions
+
 DEPTH_FORMATS = ("npy", "png")
 DEFAULT_PATTERN = "frame_{index:06d}.png"
 _DEPTH_COUNTS = 65535  # 16-bit depth PNGs: counts, 0 meaning nothing was hit
@@ -52,11 +60,13 @@ _DEPTH_COUNTS = 65535  # 16-bit depth PNGs: counts, 0 meaning nothing was hit
 
 @dataclass(frozen=True)
 class RenderResult:
-    """What a call rendered: the output directory, the frames rendered and those found complete."""
+    """What a call rendered: the output directory, the frames it rendered, those found complete (or, with claims,
+    rendered by other processes) and those that failed on every try (Ray)."""
 
     out_dir: Path
     rendered: tuple[int, ...]
     skipped: tuple[int, ...]
+    failed: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -138,23 +148,58 @@ def _downsample(image: np.ndarray, factor: int, *, alpha: bool) -> np.ndarray:
     return np.rint(np.concatenate([colour, coverage * 255.0], axis=-1)).astype(np.uint8)
 
 
-def _encode(frame: Frame, layout: _Layout, ssaa: int, alpha: bool) -> dict[str, bytes]:
-    """The bytes of each file of one frame."""
-    data = {"color": encode_png(_downsample(frame.color, ssaa, alpha=alpha))}
-    if layout.depth is not None:
-        depth = frame.depth[ssaa // 2 :: ssaa, ssaa // 2 :: ssaa]
-        if layout.depth["format"] == "npy":
-            data["depth"] = encode_npy(np.ascontiguousarray(depth, dtype=np.float32))
-        else:
-            counts = np.clip(np.rint(depth / layout.depth["scale"]), 0, _DEPTH_COUNTS).astype(np.uint16)
-            data["depth"] = encode_png(counts)
-    return data
+@dataclass(frozen=True, eq=False)
+class FramePlan:
+    """Everything needed to render and encode any frame of a shot, in this process or another (picklable).
+
+    poses : (N, 4, 4) camera-to-world; fovs, near, far : (N,) degrees and clip distances.
+    """
+
+    layout: _Layout
+    poses: np.ndarray
+    fovs: np.ndarray
+    near: np.ndarray
+    far: np.ndarray
+    ssaa: int
+    msaa: int
+    alpha: bool
+
+    def render(self, scene: Scene, gl: Offscreen, index: int) -> Frame:
+        """Frame `index` as the GL context `gl` (of size ``ssaa`` x the frame's) draws it."""
+        aspect = self.layout.width / self.layout.height
+        scene.set_camera(
+            self.poses[index], fov=self.fovs[index], near=self.near[index], far=self.far[index], aspect=aspect
+        )
+        return gl.render(scene.pyrender, alpha=self.alpha, depth=self.layout.depth is not None)
+
+    def encode(self, frame: Frame) -> dict[str, bytes]:
+        """The bytes of each file of one frame ({"color": PNG, "depth": ...})."""
+        ssaa, depth_layout = self.ssaa, self.layout.depth
+        data = {"color": encode_png(_downsample(frame.color, ssaa, alpha=self.alpha))}
+        if depth_layout is not None:
+            depth = frame.depth[ssaa // 2 :: ssaa, ssaa // 2 :: ssaa]
+            if depth_layout["format"] == "npy":
+                data["depth"] = encode_npy(np.ascontiguousarray(depth, dtype=np.float32))
+            else:
+                counts = np.clip(np.rint(depth / depth_layout["scale"]), 0, _DEPTH_COUNTS).astype(np.uint16)
+                data["depth"] = encode_png(counts)
+        return data
+
+    def offscreen(self, platform: str | None = None) -> Offscreen:
+        """The GL context this plan renders with."""
+        return Offscreen(
+            self.layout.width * self.ssaa, self.layout.height * self.ssaa, msaa=self.msaa, platform=platform
+        )
+
+    def prepare(self, scene: Scene) -> None:
+        """Set what the plan changes in a scene before its first frame (the background's alpha)."""
+        scene.pyrender.bg_color = np.append(np.asarray(scene.pyrender.bg_color)[:3], 0.0 if self.alpha else 1.0)
 
 
-def _write(index: int, frame: Frame, layout: _Layout, ssaa: int, alpha: bool) -> dict[str, str]:
-    """Encode and atomically write one frame's files; returns their sha256."""
+def store_frame(layout: _Layout, index: int, files: dict[str, bytes]) -> dict[str, str]:
+    """Atomically write one frame's encoded files; returns their sha256. The driver alone calls this."""
     checksums = {}
-    for kind, data in _encode(frame, layout, ssaa, alpha).items():
+    for kind, data in files.items():
         write_atomic(layout.files(index)[kind], data)
         checksums[kind] = hashlib.sha256(data).hexdigest()
     return checksums
@@ -225,22 +270,32 @@ def _progress_bar(total: int, *, quiet: bool) -> object:
 
 
 class _Writer:
-    """Encodes and writes frames on worker threads, at most 2 per worker in flight (memory stays flat)."""
+    """Encodes and writes frames on worker threads, at most 2 per worker in flight (memory stays flat).
 
-    def __init__(self, workers: int, write: Callable[[int, Frame], dict[str, str]], log: ProgressLog) -> None:
+    `write` turns (index, payload) into the written files' checksums; `done` is told of each frame logged.
+    """
+
+    def __init__(
+        self,
+        workers: int,
+        write: Callable[[int, object], dict[str, str]],
+        log: ProgressLog,
+        done: Callable[[int], None] = lambda index: None,
+    ) -> None:
         self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="flythrough-writer")
         self._limit = 2 * workers
         self._pending: collections.deque[tuple[int, Future]] = collections.deque()
-        self._write, self._log = write, log
+        self._write, self._log, self._done = write, log, done
 
-    def submit(self, index: int, frame: Frame) -> None:
-        self._pending.append((index, self._pool.submit(self._write, index, frame)))
+    def submit(self, index: int, payload: object) -> None:
+        self._pending.append((index, self._pool.submit(self._write, index, payload)))
         while len(self._pending) > self._limit:
             self._finish_one()
 
     def _finish_one(self) -> None:
         index, future = self._pending.popleft()
         self._log.record(index, future.result())
+        self._done(index)
 
     def __enter__(self) -> _Writer:
         return self
@@ -280,6 +335,8 @@ def render_frames(
     msaa: int = 4,
     workers: int = 1,
     platform: str | None = None,
+    claim: bool = False,
+    ray: RayOptions | None = None,
 ) -> RenderResult:
     """Render the frames of a shot into `out_dir`, skipping those already complete there.
 
@@ -290,11 +347,17 @@ def render_frames(
     ssaa : supersampling factor (render at ssaa x size, box-filter down); msaa : GPU multisamples (0: off).
     alpha : RGBA frames with a transparent background; depth : None, "npy" (float32 scene units) or "png"
     (uint16, scale in the manifest), written under ``depth/``; near, far : fixed clip planes (None: automatic).
+    claim : take frames one by one through claim files, so processes sharing `out_dir` split the work
+    dynamically (:mod:`flythrough.claims`); ray : render on Ray actors instead of here
+    (:mod:`flythrough.ray_executor`); this process alone writes the files either way.
     """
     poses, fovs = _validate(camera_to_world, fov, width=width, height=height, fps=fps, ssaa=ssaa, depth=depth)
     check_pattern(pattern)
     if not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers={workers!r} must be a positive integer")
+    if claim and (overwrite or ray is not None):
+        raise InputError("claim: cannot be combined with overwrite (every claimant would clear the others' frames) "
+                         "or with the Ray executor (its driver already hands frames out one by one)")
     count = len(poses)
     indices = select_frames(count, frames=frames, shard=shard)
     shard = as_shard(shard)
@@ -317,16 +380,27 @@ def render_frames(
             for directory in (out_dir, out_dir / "depth"):
                 if directory.is_dir():
                     remove_stale_temps(directory)
-        with ProgressLog(progress_path(out_dir, shard), shot) as log:
+        with ProgressLog(progress_path(out_dir, shard, claim=claim), shot) as log:
             todo, skipped = _triage(layout, indices, shot=shot, overwrite=overwrite, log=log)
             log.asked(indices.tolist(), to_render=len(todo))
-            _render(
-                scene, layout, todo, poses, fovs, near_planes, far_planes,
-                log=log, quiet=quiet, ssaa=int(ssaa), msaa=msaa, alpha=alpha, workers=workers, platform=platform,
-            )
+            plan = FramePlan(layout, poses, fovs, near_planes, far_planes, ssaa=int(ssaa), msaa=msaa, alpha=alpha)
+            if ray is not None:
+                from flythrough.ray_executor import render_with_ray
+
+                rendered, failed = render_with_ray(
+                    scene, plan, todo, ray, log=log, quiet=quiet, progress=_progress_bar, writer=_Writer
+                )
+            else:
+                with contextlib.ExitStack() as stack:
+                    claims = stack.enter_context(FrameClaims(out_dir / STATE_DIR)) if claim else None
+                    rendered = _render(
+                        scene, plan, todo, log=log, quiet=quiet, workers=workers, platform=platform, claims=claims
+                    )
+                failed = []
     except OSError as error:
         raise RenderError(f"cannot write to {str(out_dir)!r}: {error.strerror or error}") from error
-    return RenderResult(out_dir=out_dir, rendered=tuple(todo), skipped=tuple(skipped))
+    skipped = [i for i in [*skipped, *todo] if i not in set(rendered) | set(failed)] if claim else skipped
+    return RenderResult(out_dir=out_dir, rendered=tuple(rendered), skipped=tuple(skipped), failed=tuple(failed))
 
 
 def _triage(
@@ -350,35 +424,62 @@ def _triage(
 
 def _render(
     scene: Scene,
-    layout: _Layout,
+    plan: FramePlan,
     todo: list[int],
-    poses: np.ndarray,
-    fovs: np.ndarray,
-    near: np.ndarray,
-    far: np.ndarray,
     *,
     log: ProgressLog,
     quiet: bool,
-    ssaa: int,
-    msaa: int,
-    alpha: bool,
     workers: int,
     platform: str | None,
-) -> None:
+    claims: FrameClaims | None,
+) -> list[int]:
+    """Render `todo` in this process: GL here, encoding and writing on `workers` threads. Returns the frames
+    this process rendered: all of `todo`, or with `claims` those it claimed (the others are other processes')."""
     if not todo:
-        return
-    scene.pyrender.bg_color = np.append(np.asarray(scene.pyrender.bg_color)[:3], 0.0 if alpha else 1.0)
+        return []
+    plan.prepare(scene)
+    rendered: list[int] = []
+    release = claims.release if claims is not None else lambda index: None
 
-    def write(index: int, frame: Frame) -> dict[str, str]:
-        return _write(index, frame, layout, ssaa, alpha)
+    def write(index: int, frame: object) -> dict[str, str]:
+        return store_frame(plan.layout, index, plan.encode(frame))
 
-    aspect = layout.width / layout.height
     with (
-        Offscreen(layout.width * ssaa, layout.height * ssaa, msaa=msaa, platform=platform) as gl,
-        _Writer(workers, write, log) as writer,
+        plan.offscreen(platform) as gl,
+        _Writer(workers, write, log, done=release) as writer,
         _progress_bar(len(todo), quiet=quiet) as bar,
     ):
-        for index in todo:
-            scene.set_camera(poses[index], fov=fovs[index], near=near[index], far=far[index], aspect=aspect)
-            writer.submit(index, gl.render(scene.pyrender, alpha=alpha, depth=layout.depth is not None))
+        for index in todo if claims is None else _claimed(todo, claims, plan.layout):
+            writer.submit(index, plan.render(scene, gl, index))
+            rendered.append(index)
             bar.update()
+    return rendered
+
+
+def _claimed(todo: list[int], claims: FrameClaims, layout: _Layout, poll: float = 0.2) -> Iterator[int]:
+    """The frames of `todo` this process gets to render: claimed ones in order, then, once the first pass is
+    done, those other processes held, as their claims go stale (their claimant died) without a finished frame."""
+    waiting = []
+    for index in todo:
+        if claims.acquire(index):
+            if layout.complete(index, None) is None:  # finished by another process since the triage
+                yield index
+                continue
+            claims.release(index)
+        else:
+            waiting.append(index)
+    while waiting:
+        still = []
+        for index in waiting:
+            if claims.owner(index) is None and layout.complete(index, None) is not None:
+                continue  # its claimant finished it
+            if claims.acquire(index):
+                if layout.complete(index, None) is None:
+                    yield index
+                    continue
+                claims.release(index)
+            else:
+                still.append(index)
+        waiting = still
+        if waiting:
+            time.sleep(poll)

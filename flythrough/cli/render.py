@@ -29,6 +29,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="render share I (0-based) of N, after --frames; e.g. $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT",
     )
     parser.add_argument(
+        "--shard-from-env", action="store_true",
+        help="take the shard from FLYTHROUGH_SHARD=I/N, a Slurm job array (SLURM_ARRAY_TASK_ID/COUNT/MIN) or a "
+             "Kubernetes Indexed Job (JOB_COMPLETION_INDEX with --shard-count)",
+    )
+    parser.add_argument("--shard-count", type=integer_at_least(1), metavar="N",
+                        help="with --shard-from-env: the number of shards (a Kubernetes Indexed Job's completions)")
+    parser.add_argument(
+        "--claim", action="store_true",
+        help="claim frames one by one through lock files in the output directory, so processes sharing it "
+             "(on any machines) split the work dynamically and finish together",
+    )
+    parser.add_argument("--executor", choices=("local", "ray"), default="local",
+                        help="render here (default) or on Ray actors (pip install 'flythrough[ray]')")
+    parser.add_argument("--address", default="auto",
+                        help="with --executor ray: 'auto' (a running cluster, else a local instance) or "
+                             "ray://HOST:10001")
+    parser.add_argument("--workers", type=integer_at_least(1), help="with --executor ray: actors (default: CPUs)")
+    parser.add_argument("--gpus-per-worker", type=float, default=0.0, metavar="F",
+                        help="with --executor ray: GPUs each actor reserves (default 0)")
+    parser.add_argument(
         "--overwrite", action="store_true", help="re-render frames already complete; replace another shot's frames"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
@@ -66,6 +86,33 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
     return shot, args.output or Path.cwd() / "renders" / name, name
 
 
+def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | None, object]:
+    """The shard (from --shard or the environment) and the Ray options, checked against each other."""
+    import os
+
+    shard = args.shard
+    if args.shard_from_env:
+        from flythrough.shards import shard_from_env
+
+        if args.shard is not None:
+            raise InputError("give --shard I/N or --shard-from-env, not both")
+        found = shard_from_env(os.environ, shard_count=args.shard_count)
+        print(f"render: {found.describe()}", file=sys.stderr)
+        shard = found.shard
+    elif args.shard_count is not None:
+        raise InputError("--shard-count only applies with --shard-from-env")
+    ray_flags = [f for f, given in (("--workers", args.workers is not None), ("--gpus-per-worker",
+                 args.gpus_per_worker != 0.0), ("--address", args.address != "auto")) if given]
+    if args.executor != "ray":
+        if ray_flags:
+            raise InputError(f"{', '.join(ray_flags)} only apply with --executor ray")
+        return shard, None
+    from flythrough.ray_executor import RayOptions, import_ray
+
+    import_ray()
+    return shard, RayOptions(address=args.address, workers=args.workers, gpus_per_worker=args.gpus_per_worker)
+
+
 def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
@@ -84,17 +131,23 @@ def run(args: argparse.Namespace) -> int:
         spec.mesh, spec.builtin, background=spec.background, ambient=spec.ambient, lights=spec.lights, up=spec.up
     )
     poses = shot_poses(shot)
+    shard, ray = _distribution(args)
     result = render_frames(
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
-        frames=args.frames, shard=args.shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
-        depth=args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet,
+        frames=args.frames, shard=shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
+        depth=args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet, claim=args.claim, ray=ray,
     )  # fmt: skip
     if not args.quiet:
         print(
             f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
             f"{result.out_dir / shot.output.pattern.format(index=0)} ..."
         )
+    if result.failed:
+        shown = ", ".join(map(str, result.failed[:20])) + (" ..." if len(result.failed) > 20 else "")
+        print(f"error: {len(result.failed)} frame(s) failed on every try: {shown}; every other frame is written, "
+              "a rerun renders only what is missing", file=sys.stderr)
+        return 1
     if args.video:
         missing = [i for i in range(len(poses)) if not (result.out_dir / shot.output.pattern.format(index=i)).is_file()]
         if missing:
