@@ -23,10 +23,10 @@ import os
 import socket
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
-from flythrough.errors import RenderError
+from flythrough.safeio import open_nofollow, private_dir
 
 CLAIMS_DIR = "claims"
 #: Seconds between touches of a process's live claims, and the age after which another host's claim is dead.
@@ -61,9 +61,7 @@ class FrameClaims:
         self._toucher: threading.Thread | None = None
 
     def __enter__(self) -> FrameClaims:
-        if self.folder.is_symlink():
-            raise RenderError(f"{str(self.folder)!r} is a symlink; refusing to write claims through it")
-        self.folder.mkdir(exist_ok=True)
+        private_dir(self.folder)
         self._toucher = threading.Thread(target=self._touch_loop, name="flythrough-claims", daemon=True)
         self._toucher.start()
         return self
@@ -146,7 +144,7 @@ class FrameClaims:
 
     @contextlib.contextmanager
     def _takeover_lock(self) -> Iterator[None]:
-        fd = os.open(self.folder / ".lock", os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        fd = open_nofollow(self.folder / ".lock", os.O_RDWR | os.O_CREAT)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX)
             yield
@@ -161,3 +159,34 @@ class FrameClaims:
             for index in held:
                 with contextlib.suppress(OSError):
                     os.utime(self._path(index), follow_symlinks=False)
+
+
+def claimed_frames(
+    todo: Iterable[int], claims: FrameClaims, *, done: Callable[[int], bool], poll: float = 0.2
+) -> Iterator[int]:
+    """The frames of `todo` this process gets to render, lazily: each one it claims, in order; then, once the
+    first pass is through, those other processes held, as each claim goes stale (its claimant died) without a
+    finished frame. `done(index)` says whether a frame is complete on disk (another process may have
+    finished it since this one's triage); the caller releases each claim once the frame is written."""
+    waiting = []
+    for index in todo:
+        if not claims.acquire(index):
+            waiting.append(index)
+        elif done(index):
+            claims.release(index)
+        else:
+            yield index
+    while waiting:
+        still = []
+        for index in waiting:
+            if claims.owner(index) is None and done(index):
+                continue  # its claimant finished it
+            if not claims.acquire(index):
+                still.append(index)
+            elif done(index):
+                claims.release(index)
+            else:
+                yield index
+        waiting = still
+        if waiting:
+            time.sleep(poll)

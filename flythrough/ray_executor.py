@@ -19,17 +19,15 @@ import hashlib
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterable, Iterator, Sized
 from dataclasses import dataclass
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-from flythrough.errors import InputError
+from flythrough.errors import InputError, RenderError
 
 if TYPE_CHECKING:
-    from flythrough.manifest import ProgressLog
-    from flythrough.render import FramePlan
-    from flythrough.scene import Scene
+    from flythrough.executor import EncodedFrame, RenderJob
 
 INSTALL_HINT = "pip install 'flythrough[ray]'"
 
@@ -50,7 +48,6 @@ class RayOptions:
     gpus_per_worker: float = 0.0
     max_restarts: int = 3
     tries: int = 3
-    platform: str | None = None
 
     def __post_init__(self) -> None:
         if self.workers is not None and self.workers < 1:
@@ -72,21 +69,21 @@ def import_ray() -> ModuleType:
 
 
 class FrameActor:
-    """One Ray actor: a GL context and the scene, rendering and encoding the frames it is handed."""
+    """One Ray actor: a GL context and the job's scene, rendering and encoding the frames it is handed."""
 
-    def __init__(self, scene_box: list, plan: FramePlan, platform: str | None) -> None:
+    def __init__(self, job_box: list) -> None:
         import ray
 
         from flythrough.gl import egl_device_for_gpu, load_pyrender
+        from flythrough.render import offscreen, prepare_scene
 
         gpus = ray.get_gpu_ids()
         if gpus:  # EGL ignores CUDA_VISIBLE_DEVICES: choose the device of the GPU Ray assigned
             os.environ["EGL_DEVICE_ID"] = str(egl_device_for_gpu(int(gpus[0])))
-        load_pyrender(platform)  # before the scene unpickles: pyrender binds its GL platform on import
-        self._scene = ray.get(scene_box[0])
-        self._plan = plan
-        self._gl = plan.offscreen(platform).__enter__()
-        plan.prepare(self._scene)
+        load_pyrender(None)  # before the job unpickles: pyrender binds its GL platform on import
+        self._job = ray.get(job_box[0])
+        self._gl = offscreen(self._job).__enter__()
+        prepare_scene(self._job)
 
     def pid(self) -> int:
         """This actor's process id (tests kill it to check recovery)."""
@@ -94,7 +91,9 @@ class FrameActor:
 
     def render(self, index: int) -> tuple[int, dict[str, bytes], dict[str, str]]:
         """Frame `index` encoded: (index, {kind: bytes}, {kind: sha256})."""
-        files = self._plan.encode(self._plan.render(self._scene, self._gl, index))
+        from flythrough.render import encode_frame, render_frame
+
+        files = encode_frame(render_frame(self._job, self._gl, index), self._job)
         return index, files, {kind: hashlib.sha256(data).hexdigest() for kind, data in files.items()}
 
 
@@ -114,74 +113,77 @@ def _connect(ray: ModuleType, address: str) -> bool:
         return True
 
 
-def render_with_ray(
-    scene: Scene,
-    plan: FramePlan,
-    todo: list[int],
-    options: RayOptions,
-    *,
-    log: ProgressLog,
-    quiet: bool,
-    progress: Callable,
-    writer: Callable,
-) -> tuple[list[int], list[int]]:
-    """Render `todo` on Ray actors and write each frame here; returns (rendered, failed) frame indices."""
-    if not todo:
-        return [], []
-    ray = import_ray()
-    from flythrough.render import store_frame
+class RayExecutor:
+    """An :class:`~flythrough.executor.Executor` on Ray actors (see the module docstring)."""
 
-    started = _connect(ray, options.address)
-    try:
-        plan.prepare(scene)
-        scene_ref = ray.put(scene)
-        count = options.workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
-        actor_class = ray.remote(
-            num_cpus=1, num_gpus=options.gpus_per_worker, max_restarts=options.max_restarts, max_task_retries=0
-        )(FrameActor)
-        actors = [actor_class.remote([scene_ref], plan, options.platform) for _ in range(min(count, len(todo)))]
+    def __init__(self, options: RayOptions, *, quiet: bool = True) -> None:
+        self.options, self.quiet = options, quiet
 
-        def write(index: int, files: dict[str, bytes]) -> dict[str, str]:
-            return store_frame(plan.layout, index, files)
+    def frames(self, job: RenderJob, indices: Iterable[int]) -> Iterator[EncodedFrame]:
+        from flythrough.render import progress_bar
 
-        with writer(1, write, log) as sink, progress(len(todo), quiet=quiet) as bar:
-            driver = _Driver(ray, actors, todo, tries=options.tries)
-            for index, files in driver.results():
-                sink.submit(index, files)
-                bar.update()
-        return driver.rendered, sorted(driver.failed)
-    finally:
-        if started:
-            ray.shutdown()
+        ray = import_ray()
+        total = len(indices) if isinstance(indices, Sized) else None
+        if total == 0:
+            return
+        started = _connect(ray, self.options.address)
+        try:
+            job_ref = ray.put(job)
+            count = self.options.workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+            actor_class = ray.remote(
+                num_cpus=1, num_gpus=self.options.gpus_per_worker, max_restarts=self.options.max_restarts,
+                max_task_retries=0,
+            )(FrameActor)
+            actors = [actor_class.remote([job_ref]) for _ in range(count if total is None else min(count, total))]
+            driver = _Driver(ray, actors, indices, tries=self.options.tries)
+            with progress_bar(total, quiet=self.quiet) as bar:
+                for frame in driver.results():
+                    yield frame
+                    bar.update()
+            if driver.failed:
+                shown = ", ".join(str(i) for i in sorted(driver.failed)[:20]) + (" ..." if len(driver.failed) > 20
+                                                                                 else "")
+                raise RenderError(f"{len(driver.failed)} frame(s) failed on {self.options.tries} tries each: {shown}"
+                                  f"; every other frame is written, a rerun renders only what is missing")
+        finally:
+            if started:
+                ray.shutdown()
 
 
 class _Driver:
     """The queue of frames and the actors' in-flight calls: one frame per actor at a time, so a dead actor's
-    frame is known exactly and only that frame's tries are counted."""
+    frame is known exactly and only that frame's tries are counted. New frames are drawn from `indices`
+    lazily, as actors fall idle; retried frames go first."""
 
-    def __init__(self, ray: ModuleType, actors: list, todo: list[int], *, tries: int) -> None:
+    def __init__(self, ray: ModuleType, actors: list, indices: Iterable[int], *, tries: int) -> None:
         self.ray, self.tries = ray, tries
-        self.queue = collections.deque(todo)
+        self.fresh = iter(indices)
+        self.retry: collections.deque[int] = collections.deque()
         self.idle = list(actors)
         self.in_flight: dict[object, tuple[object, int]] = {}
         self.recovering: dict[object, object] = {}
         self.attempts: collections.Counter[int] = collections.Counter()
-        self.rendered: list[int] = []
         self.failed: dict[int, str] = {}
 
-    def results(self) -> Iterator[tuple[int, dict[str, bytes]]]:
+    def _next(self) -> int | None:
+        if self.retry:
+            return self.retry.popleft()
+        return next(self.fresh, None)
+
+    def results(self) -> Iterator[EncodedFrame]:
         """Yield (index, files) of each frame as it arrives, until every frame is done or given up."""
         errors = self.ray.exceptions
-        while self.queue or self.in_flight:
-            while self.idle and self.queue:
+        while True:
+            while self.idle:
+                index = self._next()
+                if index is None:
+                    break
                 actor = self.idle.pop()
-                index = self.queue.popleft()
                 self.in_flight[actor.render.remote(index)] = (actor, index)
             if not self.in_flight and not self.recovering:
-                for index in self.queue:
+                for index in [*self.retry, *self.fresh]:
                     self.failed[index] = "no Ray actor left to render it"
-                self.queue.clear()
-                break
+                return
             ready, _ = self.ray.wait([*self.in_flight, *self.recovering], num_returns=1)
             ref = ready[0]
             if ref in self.recovering:
@@ -208,15 +210,14 @@ class _Driver:
                 continue
             self.idle.append(actor)
             if got != index or any(hashlib.sha256(files[k]).hexdigest() != v for k, v in checksums.items()):
-                self._retry(index, "the files arrived damaged (checksum mismatch)")
+                self._retry(index, "its files arrived damaged (checksum mismatch)")
                 continue
-            self.rendered.append(index)
             yield index, files
 
     def _retry(self, index: int, reason: str) -> None:
         self.attempts[index] += 1
         if self.attempts[index] >= self.tries:
             self.failed[index] = reason
-            print(f"frame {index} failed on each of {self.tries} tries, last: {reason}", file=sys.stderr)
+            print(f"render: frame {index} failed on each of {self.tries} tries, last: {reason}", file=sys.stderr)
         else:
-            self.queue.append(index)
+            self.retry.append(index)

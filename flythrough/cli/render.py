@@ -87,7 +87,7 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
 
 
 def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | None, object]:
-    """The shard (from --shard or the environment) and the Ray options, checked against each other."""
+    """The shard (from --shard or the environment) and the executor (None: local), checked together."""
     import os
 
     shard = args.shard
@@ -107,10 +107,13 @@ def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | Non
         if ray_flags:
             raise InputError(f"{', '.join(ray_flags)} only apply with --executor ray")
         return shard, None
-    from flythrough.ray_executor import RayOptions, import_ray
+    if args.claim:
+        raise InputError("--claim and --executor ray: Ray's driver already hands frames out one by one; give one")
+    from flythrough.ray_executor import RayExecutor, RayOptions, import_ray
 
     import_ray()
-    return shard, RayOptions(address=args.address, workers=args.workers, gpus_per_worker=args.gpus_per_worker)
+    options = RayOptions(address=args.address, workers=args.workers, gpus_per_worker=args.gpus_per_worker)
+    return shard, RayExecutor(options, quiet=args.quiet)
 
 
 def _interrupt(signum: int, frame: object) -> None:
@@ -131,23 +134,19 @@ def run(args: argparse.Namespace) -> int:
         spec.mesh, spec.builtin, background=spec.background, ambient=spec.ambient, lights=spec.lights, up=spec.up
     )
     poses = shot_poses(shot)
-    shard, ray = _distribution(args)
+    shard, executor = _distribution(args)
     result = render_frames(
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
         frames=args.frames, shard=shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
-        depth=args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet, claim=args.claim, ray=ray,
+        depth=args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet, claim=args.claim,
+        executor=executor,
     )  # fmt: skip
     if not args.quiet:
         print(
             f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
             f"{result.out_dir / shot.output.pattern.format(index=0)} ..."
         )
-    if result.failed:
-        shown = ", ".join(map(str, result.failed[:20])) + (" ..." if len(result.failed) > 20 else "")
-        print(f"error: {len(result.failed)} frame(s) failed on every try: {shown}; every other frame is written, "
-              "a rerun renders only what is missing", file=sys.stderr)
-        return 1
     if args.video:
         missing = [i for i in range(len(poses)) if not (result.out_dir / shot.output.pattern.format(index=i)).is_file()]
         if missing:
