@@ -1,8 +1,9 @@
 """Dynamic frame claiming (``render --claim``): processes sharing one output directory take frames one by one.
 
 Static shards wait for the slowest machine; claiming lets every process take the next unclaimed frame, so N
-processes started together finish together. A claim is a file ``.flythrough/claims/<index>.claim`` created
-with ``O_CREAT | O_EXCL`` (atomic on local file systems and on NFSv3+), holding the claimant's host and pid;
+processes started together finish together. A claim is a file ``.flythrough/claims/<index>.claim`` holding the
+claimant's host and pid, made by hard-linking a finished temporary file to that name (it fails when the claim
+exists, atomically, like ``O_EXCL``, on local file systems and on NFS, and no claim is ever seen half-written);
 the claimant removes it once the frame is written and logged. A claim is **stale**, and taken over, when:
 
 - its host is this host and its pid no longer runs (a killed or crashed render on this machine), or
@@ -129,15 +130,21 @@ class FrameClaims:
         return age > self._stale_after
 
     def _create(self, index: int) -> bool:
+        """Make the claim whole or not at all: written to a private temporary name, then hard-linked to the
+        claim's name, which fails when it exists (atomic like O_EXCL, and a claim is never seen empty)."""
         record = json.dumps({"host": self.host, "pid": self.pid, "time": time.time()}).encode()
-        try:
-            fd = os.open(self._path(index), os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
-        except FileExistsError:
-            return False
+        temp = self.folder / f".{int(index)}.{self.host}.{self.pid}.tmp"
+        fd = open_nofollow(temp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
         try:
             os.write(fd, record)
         finally:
             os.close(fd)
+        try:
+            os.link(temp, self._path(index), follow_symlinks=False)
+        except FileExistsError:
+            return False
+        finally:
+            temp.unlink(missing_ok=True)
         with self._mutex:
             self._held.add(index)
         return True
@@ -161,23 +168,32 @@ class FrameClaims:
                     os.utime(self._path(index), follow_symlinks=False)
 
 
-def claimed_frames(
+def claimed_batches(
     todo: Iterable[int], claims: FrameClaims, *, done: Callable[[int], bool], poll: float = 0.2
-) -> Iterator[int]:
-    """The frames of `todo` this process gets to render, lazily: each one it claims, in order; then, once the
-    first pass is through, those other processes held, as each claim goes stale (its claimant died) without a
-    finished frame. `done(index)` says whether a frame is complete on disk (another process may have
-    finished it since this one's triage); the caller releases each claim once the frame is written."""
-    waiting = []
-    for index in todo:
-        if not claims.acquire(index):
-            waiting.append(index)
-        elif done(index):
-            claims.release(index)
-        else:
-            yield index
+) -> Iterator[Iterable[int]]:
+    """Batches of the frames of `todo` this process gets to render, each to be rendered (and every claim of it
+    released) before the next is asked for.
+
+    The first batch is lazy: every frame of `todo` it can claim, claimed only when the renderer asks for it.
+    The frames other processes held then are waited for (polling every `poll` seconds, outside any batch, so
+    this process's own finished frames are all written first and two processes never wait on each other);
+    each later batch is those whose claimant died without finishing them. `done(index)` says whether a frame
+    is complete on disk (another process may have finished it since this one looked).
+    """
+    waiting: list[int] = []
+
+    def first_pass() -> Iterator[int]:
+        for index in todo:
+            if not claims.acquire(index):
+                waiting.append(index)
+            elif done(index):
+                claims.release(index)
+            else:
+                yield index
+
+    yield first_pass()
     while waiting:
-        still = []
+        taken, still = [], []
         for index in waiting:
             if claims.owner(index) is None and done(index):
                 continue  # its claimant finished it
@@ -186,7 +202,9 @@ def claimed_frames(
             elif done(index):
                 claims.release(index)
             else:
-                yield index
+                taken.append(index)
         waiting = still
-        if waiting:
+        if taken:
+            yield taken
+        elif waiting:
             time.sleep(poll)

@@ -112,7 +112,6 @@ class RenderDirectory:
 
     # -- writing ----------------------------------------------------------------------------------------------
 
-    @contextlib.contextmanager
     @property
     def state(self) -> Path:
         """The ``.flythrough/`` folder of locks, progress logs and frame claims."""

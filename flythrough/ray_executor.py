@@ -116,8 +116,9 @@ def _connect(ray: ModuleType, address: str) -> bool:
 class RayExecutor:
     """An :class:`~flythrough.executor.Executor` on Ray actors (see the module docstring)."""
 
-    def __init__(self, options: RayOptions, *, quiet: bool = True) -> None:
-        self.options, self.quiet = options, quiet
+    def __init__(self, options: RayOptions, *, quiet: bool = True, actor: type = FrameActor) -> None:
+        """actor : the actor class (a :class:`FrameActor` or a subclass of it)."""
+        self.options, self.quiet, self.actor = options, quiet, actor
 
     def frames(self, job: RenderJob, indices: Iterable[int]) -> Iterator[EncodedFrame]:
         from flythrough.render import progress_bar
@@ -133,7 +134,7 @@ class RayExecutor:
             actor_class = ray.remote(
                 num_cpus=1, num_gpus=self.options.gpus_per_worker, max_restarts=self.options.max_restarts,
                 max_task_retries=0,
-            )(FrameActor)
+            )(self.actor)
             actors = [actor_class.remote([job_ref]) for _ in range(count if total is None else min(count, total))]
             driver = _Driver(ray, actors, indices, tries=self.options.tries)
             with progress_bar(total, quiet=self.quiet) as bar:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flythrough.claims import FrameClaims, claimed_frames
+from flythrough.claims import FrameClaims, claimed_batches
 from flythrough.errors import InputError
 from flythrough.executor import EncodedFrame, Executor, RenderJob
 from flythrough.frames import as_shard, encode_npy, encode_png, select_frames
@@ -245,14 +245,16 @@ def render_frames(
         todo, skipped = session.missing(indices, overwrite=overwrite)
         session.asked(indices.tolist(), to_render=len(todo))
         with contextlib.ExitStack() as stack:
-            claims = stack.enter_context(FrameClaims(directory.state)) if claim else None
-            complete = lambda index: not session.missing([index])[0]  # noqa: E731
-            stream = todo if claims is None else claimed_frames(todo, claims, done=complete)
-            for index, files in (executor or LocalExecutor(quiet=quiet)).frames(job, stream):
-                session.accept(index, files)
-                rendered.append(index)
-                if claims is not None:
-                    claims.release(index)
+            batches: Iterable[Iterable[int]] = [todo]
+            if claim:
+                claims = stack.enter_context(FrameClaims(directory.state))
+                batches = claimed_batches(todo, claims, done=lambda index: not session.missing([index])[0])
+            for batch in batches:
+                for index, files in (executor or LocalExecutor(quiet=quiet)).frames(job, batch):
+                    session.accept(index, files)
+                    rendered.append(index)
+                    if claim:
+                        claims.release(index)
     if claim:  # the frames other processes rendered count as complete here
         skipped = sorted({*skipped, *todo} - set(rendered))
     return RenderResult(out_dir=directory.path, rendered=tuple(rendered), skipped=tuple(skipped))
