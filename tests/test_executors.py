@@ -91,7 +91,7 @@ def test_a_killed_claimants_frames_are_redone(spec, reference, tmp_path):
     _claim_of(out_dir, victim.pid)
     victim.send_signal(signal.SIGKILL)
     victim.wait(timeout=60)
-    out, err = survivor.communicate(timeout=300)
+    _, err = survivor.communicate(timeout=300)
     assert survivor.returncode == 0, err
     assert _frames(out_dir) == reference  # the survivor took the dead claimant's frames over
 
@@ -154,8 +154,8 @@ def test_missing_ray_says_how_to_install(monkeypatch):
 
 @pytest.fixture(scope="module")
 def ray_instance():
+    os.environ.setdefault("RAY_AUTH_MODE", "disabled")  # a throw-away local instance; Ray reads it on import
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'flythrough[ray]')")
-    os.environ.setdefault("RAY_AUTH_MODE", "disabled")
     from ray import cloudpickle
 
     cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the test's actor classes travel by value
