@@ -199,7 +199,7 @@ def _actor_classes():
     class DiesOnce(FrameActor):
         """Kills its own process (SIGKILL, its pid from itself) the first time it is handed frame 5."""
 
-        marker = Path(os.environ["FLYTHROUGH_TEST_MARKER"])
+        marker: Path  # set by the test; travels with the class (pickled by value)
 
         def render(self, index):
             if index == 5 and not self.marker.exists():
@@ -216,11 +216,10 @@ def _actor_classes():
     return DiesOnce, AlwaysFailsOn3
 
 
-def test_a_killed_ray_actor_is_replaced(ray_instance, workdir, reference, monkeypatch):
+def test_a_killed_ray_actor_is_replaced(ray_instance, workdir, reference):
     from flythrough.ray_executor import RayExecutor, RayOptions
 
     marker = workdir / "killed"
-    monkeypatch.setenv("FLYTHROUGH_TEST_MARKER", str(marker))
     dies_once, _ = _actor_classes()
     dies_once.marker = marker
     result = _render_with(RayExecutor(RayOptions(workers=2), actor=dies_once), workdir / "out")
