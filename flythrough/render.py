@@ -10,15 +10,17 @@ cleared); frames already complete (their sha256 as logged, or else a whole PNG o
 from __future__ import annotations
 
 import collections
+import contextlib
 import hashlib
 import sys
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sized
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from flythrough.claims import FrameClaims, claimed_batches
 from flythrough.errors import InputError
 from flythrough.executor import EncodedFrame, Executor, RenderJob
 from flythrough.frames import as_shard, encode_npy, encode_png, select_frames
@@ -94,7 +96,7 @@ def _downsample(image: np.ndarray, factor: int, *, alpha: bool) -> np.ndarray:
     return np.rint(np.concatenate([colour, coverage * 255.0], axis=-1)).astype(np.uint8)
 
 
-def _encode(frame: Frame, job: RenderJob) -> dict[str, bytes]:
+def encode_frame(frame: Frame, job: RenderJob) -> dict[str, bytes]:
     """The bytes of each file of one frame."""
     data = {"color": encode_png(_downsample(frame.color, job.ssaa, alpha=job.alpha))}
     if job.depth is not None:
@@ -129,7 +131,8 @@ def _description(scene: Scene, job: RenderJob, *, pattern: str, count: int) -> d
     }
 
 
-def _progress_bar(total: int, *, quiet: bool) -> object:
+def progress_bar(total: int | None, *, quiet: bool) -> object:
+    """The render progress bar on stderr (only on a terminal)."""
     from tqdm import tqdm
 
     return tqdm(
@@ -137,29 +140,47 @@ def _progress_bar(total: int, *, quiet: bool) -> object:
     )
 
 
+def prepare_scene(job: RenderJob) -> None:
+    """Set what a job changes in its scene before the first frame: the background's alpha."""
+    scene = job.scene
+    scene.pyrender.bg_color = np.append(np.asarray(scene.pyrender.bg_color)[:3], 0.0 if job.alpha else 1.0)
+
+
+def offscreen(job: RenderJob) -> Offscreen:
+    """The GL context a job renders with (``ssaa`` times the frame size)."""
+    return Offscreen(job.width * job.ssaa, job.height * job.ssaa, msaa=job.msaa, platform=job.platform)
+
+
+def render_frame(job: RenderJob, gl: Offscreen, index: int) -> Frame:
+    """Frame ``index`` of a job as the context ``gl`` draws it (not yet downsampled or encoded)."""
+    job.place(index)
+    return gl.render(job.scene.pyrender, alpha=job.alpha, depth=job.depth is not None)
+
+
 class LocalExecutor:
     """Renders on one offscreen context in this process; encodes on worker threads (OpenCV's PNG encoder
-    releases the GIL), at most 2 frames per worker in flight, so memory stays flat."""
+    releases the GIL), at most 2 frames per worker in flight, so memory stays flat.
+
+    ``indices`` may be any iterable, consumed lazily (frame claims hand out the next frame only when asked).
+    """
 
     def __init__(self, *, quiet: bool = True) -> None:
         self.quiet = quiet
 
-    def frames(self, job: RenderJob, indices: Sequence[int]) -> Iterator[EncodedFrame]:
-        if not indices:
+    def frames(self, job: RenderJob, indices: Iterable[int]) -> Iterator[EncodedFrame]:
+        total = len(indices) if isinstance(indices, Sized) else None
+        if total == 0:
             return
-        scene = job.scene
-        scene.pyrender.bg_color = np.append(np.asarray(scene.pyrender.bg_color)[:3], 0.0 if job.alpha else 1.0)
+        prepare_scene(job)
         pending: collections.deque[tuple[int, Future]] = collections.deque()
         with (
-            Offscreen(job.width * job.ssaa, job.height * job.ssaa, msaa=job.msaa, platform=job.platform) as gl,
+            offscreen(job) as gl,
             ThreadPoolExecutor(max_workers=job.workers, thread_name_prefix="flythrough-encoder") as pool,
-            _progress_bar(len(indices), quiet=self.quiet) as bar,
+            progress_bar(total, quiet=self.quiet) as bar,
         ):
             try:
                 for index in indices:
-                    job.place(index)
-                    frame = gl.render(scene.pyrender, alpha=job.alpha, depth=job.depth is not None)
-                    pending.append((index, pool.submit(_encode, frame, job)))
+                    pending.append((index, pool.submit(encode_frame, render_frame(job, gl, index), job)))
                     bar.update()
                     while len(pending) > 2 * job.workers:
                         index, future = pending.popleft()
@@ -196,6 +217,7 @@ def render_frames(
     workers: int = 1,
     platform: str | None = None,
     executor: Executor | None = None,
+    claim: bool = False,
     objects: Mapping[str, np.ndarray] | None = None,
 ) -> RenderResult:
     """Render the frames of a shot into `out_dir`, skipping those already complete there.
@@ -209,8 +231,10 @@ def render_frames(
     (uint16, scale in the manifest), written under ``depth/``; near, far : fixed clip planes (None: automatic);
     clearance : (N,) each camera's distance to the nearest surface, which lets the automatic near plane come
     as close as that without cutting (see :func:`flythrough.scene.clip_planes`).
-    executor : renders the frames (default: :class:`LocalExecutor`); this function alone writes them, through
-    the directory's :class:`~flythrough.outdir.RenderSession`.
+    executor : renders the frames (default: :class:`LocalExecutor`; :class:`~flythrough.ray_executor.RayExecutor`
+    on Ray); this function alone writes them, through the directory's :class:`~flythrough.outdir.RenderSession`.
+    claim : hand frames to the executor one by one through claim files, so processes sharing ``out_dir``
+    (on any machines) split the work dynamically (:mod:`flythrough.claims`).
     objects : the animated objects' world transforms (N, 4, 4) by name (see :mod:`flythrough.objects`); they
     enter the shot's hash, and their swept extent the bounds that set the automatic clip planes.
     """
@@ -219,9 +243,14 @@ def render_frames(
     check_pattern(pattern, count=len(poses))
     if not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers={workers!r} must be a positive integer")
+    if claim and overwrite:
+        raise InputError("claim: cannot be combined with overwrite (every claimant would clear the others' frames); "
+                         "clear the directory with one --overwrite run first")
     count = len(poses)
     indices = select_frames(count, frames=frames, shard=shard)
     shard = as_shard(shard)
+    if objects and clearance is not None:  # the measured clearance knows only the static scene
+        clearance = np.minimum(clearance, scene.object_clearance(poses[:, :3, 3], objects))
     near_planes, far_planes = clip_planes(scene.swept_bounds(objects), poses[:, :3, 3], near=near, far=far,
                                           clearance=clearance, fov=fovs, aspect=width / height)
     job = RenderJob(
@@ -238,9 +267,21 @@ def render_frames(
     manifest = make_manifest(shot=shot, description=description, fps=float(fps))
     manifest["frames"] = frame_records(indices, poses=poses, fov=fovs, near=near_planes, far=far_planes, fps=fps)
     directory = RenderDirectory(out_dir)
-    with directory.session(manifest, shard=shard, overwrite=overwrite) as session:
+    rendered: list[int] = []
+    with directory.session(manifest, shard=shard, overwrite=overwrite, per_process=claim) as session:
         todo, skipped = session.missing(indices, overwrite=overwrite)
         session.asked(indices.tolist(), to_render=len(todo))
-        for index, files in (executor or LocalExecutor(quiet=quiet)).frames(job, todo):
-            session.accept(index, files)
-    return RenderResult(out_dir=directory.path, rendered=tuple(todo), skipped=tuple(skipped))
+        with contextlib.ExitStack() as stack:
+            batches: Iterable[Iterable[int]] = [todo]
+            if claim:
+                claims = stack.enter_context(FrameClaims(directory.state))
+                batches = claimed_batches(todo, claims, done=lambda index: not session.missing([index])[0])
+            for batch in batches:
+                for index, files in (executor or LocalExecutor(quiet=quiet)).frames(job, batch):
+                    session.accept(index, files)
+                    rendered.append(index)
+                    if claim:
+                        claims.release(index)
+    if claim:  # the frames other processes rendered count as complete here
+        skipped = sorted({*skipped, *todo} - set(rendered))
+    return RenderResult(out_dir=directory.path, rendered=tuple(rendered), skipped=tuple(skipped))
