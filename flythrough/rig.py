@@ -278,9 +278,10 @@ class Rig:
         return f"{self.label}.{name}.keys[{k}]..keys[{(k + 1) % n}]"
 
     def blame(self, time: float, names: tuple[str, ...], what: str) -> str:
-        """The message for a view or up point that falls on the camera."""
+        """The message for a view or up point that falls on the camera (or the object) it is seen from."""
         where = " and ".join(self.keys_at(name, time) for name in names)
-        return f"at {time:.3f} s the {what} point coincides with the camera position (between {where})"
+        who = "camera" if self.label == "path" else self.label
+        return f"at {time:.3f} s the {what} point coincides with the {who} position (between {where})"
 
 
 def _lead_keys(lead: ArcLength, times: np.ndarray | None) -> np.ndarray | None:

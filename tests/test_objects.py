@@ -173,3 +173,10 @@ def test_a_single_position_key_needs_follow():
     with pytest.raises(SpecError, match=r"path.position.keys: expected at least 2 position keys \(a single one is "
                                         r"a fixed offset from the object given by path.follow\)"):
         shot([], path={"target": [0, 0, 0], "position": {"keys": [[0, 1, 5]]}})
+
+
+def test_an_objects_target_on_its_own_path_names_the_object_and_its_keys():
+    s = shot([{"name": "a", "target": [1.0, 0.0, 0.0], "position": {"kind": "linear", "keys": [[0, 0, 0], [2, 0, 0]]}}])
+    with pytest.raises(CameraError, match=r"at 1.000 s the target point coincides with the objects\[0\] position "
+                                          r"\(between objects\[0\].position.keys\[0\]..keys\[1\]\)"):
+        object_motions(s, np.array([0.0, 1.0, 2.0]))
