@@ -86,7 +86,7 @@ import math
 import re
 from difflib import get_close_matches
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 try:  # Python 3.11+; tomli is the same parser for 3.10
     import tomllib
@@ -110,6 +110,9 @@ from flythrough.curves.holds import held_curve
 from flythrough.errors import CurveError, SpecError, TimingError
 from flythrough.pattern import DEFAULT_PATTERN, check_pattern
 from flythrough.timing import MotionCurve, motion_curve
+
+if TYPE_CHECKING:
+    from flythrough.spec_objects import SceneObject
 
 #: Marks where one message carries several problems, or a field path below the validator's own.
 _SEPARATOR = "\x1e"
@@ -540,6 +543,8 @@ class Shot(_Model):
 
     def _object_problems(self, duration: float) -> list[str]:
         """The objects among themselves, and every reference the camera makes to one."""
+        from flythrough.spec_objects import object_problems, object_reference
+
         problems = object_problems(self.objects, duration=duration)
         path = self.path
         references = {"path.target": path.target_object, "path.follow": path.follow,
@@ -568,10 +573,20 @@ def parse_spec(data: dict[str, Any], *, source: Path) -> Shot:
     """Validate spec data (as TOML gives it); relative paths start at ``source``'s folder."""
     if "source" in data:
         raise SpecError(source, ["source: unknown field (the spec's own path is implied)"])
+    _resolve_objects()
     try:
         return Shot.model_validate({**data, "source": source}, context={"base": Path(source).resolve().parent})
     except ValidationError as error:
         raise SpecError(source, _messages(error)) from None
+
+
+def _resolve_objects() -> None:
+    """Complete :class:`Shot`'s ``objects`` field: the ``[[objects]]`` models live in :mod:`flythrough.spec_objects`,
+    which builds on this module's channel models, so they are looked up when the first spec is read."""
+    if not Shot.__pydantic_complete__:
+        from flythrough.spec_objects import SceneObject
+
+        Shot.model_rebuild(_types_namespace={"SceneObject": SceneObject})
 
 
 def _messages(error: ValidationError) -> list[str]:
@@ -640,8 +655,3 @@ def _fields_at(loc: list[str | int]) -> list[str]:
 def _is_model(value: object) -> bool:
     return isinstance(value, type) and issubclass(value, BaseModel)
 
-
-# The objects section lives in its own module, which builds on the channel models above.
-from flythrough.spec_objects import SceneObject, object_problems, object_reference  # noqa: E402
-
-Shot.model_rebuild()

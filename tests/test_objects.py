@@ -180,3 +180,13 @@ def test_an_objects_target_on_its_own_path_names_the_object_and_its_keys():
     with pytest.raises(CameraError, match=r"at 1.000 s the target point coincides with the objects\[0\] position "
                                           r"\(between objects\[0\].position.keys\[0\]..keys\[1\]\)"):
         object_motions(s, np.array([0.0, 1.0, 2.0]))
+
+
+@pytest.mark.parametrize("first", ["flythrough.spec_objects", "flythrough.objects", "flythrough.spec"])
+def test_the_spec_modules_import_in_any_order(first):
+    import subprocess
+    import sys
+
+    code = f"import {first}\nfrom flythrough.spec_objects import SceneObject\nfrom flythrough.spec import Shot"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
