@@ -220,3 +220,22 @@ def test_poses_carry_the_clearance(tmp_path):
     assert main(["poses", str(REPO / "scenes/demo/demo.toml"), "-o", str(csv)]) == 0
     header, first = csv.read_text().splitlines()[:2]
     assert header.endswith(",clearance") and float(first.split(",")[-1]) == pytest.approx(frames[0]["clearance"])
+
+
+def test_clearance_on_a_big_mesh_equals_the_unculled_answer():
+    """Over 20 000 triangles clearance looks only at the triangles near each run of path samples: same answer."""
+    sphere = trimesh.creation.icosphere(subdivisions=6)  # 81 920 triangles
+    n = sphere.vertices
+    bumpy = trimesh.Trimesh(n * (1 + 0.08 * np.sin(9 * n[:, :1]) * np.cos(4 * n[:, 1:2])), sphere.faces)
+    wall = _wall(3.0, half=0.5)  # two large triangles far from the rest: always candidates
+    collider = Collider(geometry_of([("ball", bumpy, EYE), ("wall", wall, EYE)]))
+    angle = np.linspace(0.0, 3.0 * np.pi, 700)
+    path = np.column_stack([1.6 * np.cos(angle), 0.5 * np.sin(3 * angle), 1.6 * np.sin(angle)])
+    path[::97] = [2.9, 0.0, 0.0]  # some samples next to the wall
+    distance, nearest = collider.clearance(path)
+    everything, which = collider._closest(path, None)
+    np.testing.assert_array_equal(distance, everything)
+    np.testing.assert_array_equal(nearest, which)
+    reference = trimesh.proximity.closest_point(bumpy, path[1:6])[1]  # samples far from the wall
+    np.testing.assert_allclose(distance[1:6], reference, rtol=1e-9)
+    assert distance[0] == pytest.approx(0.1) and nearest[0] == collider.geometry.names.index("wall")
