@@ -205,97 +205,61 @@ class Collider:
 
     def clearance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distance (N,) from each point to the nearest surface, and that surface's component (-1: a point
-        cloud, or nothing at all: distance inf). points : (N, 3) float; consecutive points near each other
-        (a path's samples) are answered fastest."""
+        cloud, or nothing at all: distance inf). points : (N, 3) float."""
         points = _points(points)
         distance = np.full(len(points), np.inf)
         nearest = np.full(len(points), -1, dtype=np.int64)
         g = self.geometry
         if len(g.faces) and len(points):
-            everywhere = []
-            for chunk, faces in self._neighbourhoods(points):
-                if faces is None:
-                    everywhere.append(chunk)
-                else:
-                    distance[chunk], nearest[chunk] = self._closest(points[chunk], faces)
-            if everywhere:
-                chunk = np.concatenate(everywhere)
-                distance[chunk], nearest[chunk] = self._closest(points[chunk], None)
+            import point_cloud_utils as pcu
+
+            faces = self._candidates(points)
+            chosen = g.faces if faces is None else g.faces[faces]
+            # point-cloud-utils 0.34 answers a single query point wrongly (a (1, 3) array): ask two
+            query = np.repeat(points, 2, axis=0) if len(points) == 1 else points
+            found, face, _ = pcu.closest_points_on_mesh(query, np.ascontiguousarray(g.vertices),
+                                                        np.ascontiguousarray(chosen))
+            face = np.asarray(face)[: len(points)]
+            distance = np.asarray(found, dtype=np.float64)[: len(points)]
+            nearest = g.component[face if faces is None else faces[face]]
         if self._cloud is not None and len(points):
             to_points = np.maximum(self._cloud.query(points)[0] - g.point_radius, 0.0)
             closer = to_points < distance
             distance, nearest = np.where(closer, to_points, distance), np.where(closer, -1, nearest)
         return distance, nearest
 
-    def _closest(self, points: np.ndarray, faces: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """Exact distance to the given faces (None: all) and their components: libigl's AABB tree in float64."""
-        import point_cloud_utils as pcu
-
-        g = self.geometry
-        chosen = g.faces if faces is None else g.faces[faces]
-        # point-cloud-utils 0.34 answers a single query point wrongly (a (1, 3) array): ask two
-        query = np.repeat(points, 2, axis=0) if len(points) == 1 else points
-        distance, face, _ = pcu.closest_points_on_mesh(query, np.ascontiguousarray(g.vertices),
-                                                       np.ascontiguousarray(chosen))
-        face = np.asarray(face)[: len(points)]
-        return np.asarray(distance, dtype=np.float64)[: len(points)], g.component[face if faces is None else
-                                                                                  faces[face]]
-
     @cached_property
-    def _layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-        """Faces sorted by centroid x: (F,) order, (F, 3) sorted centroids, (F,) large faces (longest edge over
-        8x the median, always candidates) and the longest edge L of the rest."""
+    def _vertex_tree(self) -> tuple[object, np.ndarray, float]:
+        """A k-d tree of the vertices, the few large faces (longest edge over 8x the median: always candidates)
+        and the longest edge L of the others."""
+        from scipy.spatial import cKDTree
+
         g = self.geometry
         tri = g.vertices[g.faces]
-        centroid = tri.mean(axis=1)
         longest = np.sqrt(np.max(np.sum((tri - tri[:, [1, 2, 0]]) ** 2, axis=2), axis=1))
         large = longest > 8.0 * float(np.median(longest))
-        order = np.argsort(centroid[:, 0])
         edge = float(longest[~large].max()) if (~large).any() else 0.0
-        return order, centroid[order], np.flatnonzero(large), edge
+        return cKDTree(g.vertices, balanced_tree=False, compact_nodes=False), np.flatnonzero(large), edge
 
-    def _neighbourhoods(self, points: np.ndarray, size: int = 64) -> list[tuple[np.ndarray, np.ndarray | None]]:
-        """Runs of consecutive points with the faces that can hold their nearest surface point (None: any).
+    def _candidates(self, points: np.ndarray) -> np.ndarray | None:
+        """Indices of the faces that can hold the nearest surface point of any of ``points`` (None: all).
 
-        A probe ray's hit bounds a point's distance d from above; every point of a triangle lies within its
-        longest edge L of its centroid, so the nearest triangle's centroid lies within d + L: inside the box
-        of the run's points grown by that much. Unbounded points, small meshes and boxes holding a quarter of
-        the mesh fall back to the whole mesh (one tree for all of them).
+        The nearest vertex bounds a point's distance d from above; every point of a triangle lies within its
+        longest edge L of each of its vertices, so the nearest triangle has a vertex within d + L of the point.
+        Those faces (and the few large ones) are all the closest-point tree needs. Small meshes, many points,
+        or balls that hold much of the mesh anyway take every face.
         """
         g = self.geometry
-        index = np.arange(len(points))
-        if len(g.faces) < 20000 or len(points) > 64 * size:
-            return [(index, None)]
-        reach = self._reach(points)
-        order, centroid, large, edge = self._layout
-        runs = []
-        for chunk in np.array_split(index, max(1, len(points) // size)):
-            grow = float(reach[chunk].max()) + edge * (1 + 1e-9) + 1e-9 * g.size
-            if not np.isfinite(grow):
-                runs.append((chunk, None))
-                continue
-            low, high = points[chunk].min(axis=0) - grow, points[chunk].max(axis=0) + grow
-            a, b = np.searchsorted(centroid[:, 0], [low[0], high[0]])
-            slab = centroid[a:b, 1:]
-            inside = np.flatnonzero(np.all((slab >= low[1:]) & (slab <= high[1:]), axis=1))
-            faces = np.union1d(order[a + inside], large)
-            runs.append((chunk, faces if len(faces) and len(faces) < len(g.faces) // 4 else None))
-        return runs
-
-    def _reach(self, points: np.ndarray) -> np.ndarray:
-        """(N,) an upper bound of each point's distance to the surfaces: the nearest hit of four probe rays
-        (towards the geometry's centre and the inside test's three directions); inf where none hits."""
-        g = self.geometry
-        centre = 0.5 * (g.vertices.min(axis=0) + g.vertices.max(axis=0))
-        towards = centre - points
-        length = np.linalg.norm(towards, axis=1)
-        towards = np.where(length[:, None] > 0, towards / np.maximum(length, 1e-300)[:, None], _PROBES[0])
-        reach = np.full(len(points), np.inf)
-        for direction in [towards, *(np.broadcast_to(p, points.shape) for p in _PROBES)]:
-            face, _, t = self._rays.intersect_rays(points, np.ascontiguousarray(direction))
-            face, t = np.asarray(face).reshape(-1), np.asarray(t, dtype=np.float64).reshape(-1)
-            reach = np.where(face >= 0, np.minimum(reach, t * (1 + 1e-6)), reach)
-        return reach
+        if len(g.faces) < 20000 or len(points) > 5000:
+            return None
+        tree, large, edge = self._vertex_tree
+        ball = tree.query(points)[0] + edge * (1 + 1e-9) + 1e-9 * g.size
+        if tree.query_ball_point(points, ball, return_length=True).sum() > 2 * len(g.vertices):
+            return None
+        near = np.zeros(len(g.vertices), dtype=bool)
+        near[np.concatenate([np.asarray(i, dtype=np.int64) for i in tree.query_ball_point(points, ball)])] = True
+        faces = np.union1d(np.flatnonzero(near[g.faces].any(axis=1)), large)
+        return faces if len(faces) < len(g.faces) // 2 else None
 
     def first_hit(self, start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Where each segment start -> end (N, 3) first meets a surface: the fraction (N,) along it in [0, 1]
@@ -349,14 +313,19 @@ class Collider:
     def _boxes(self) -> np.ndarray:
         """(C, 2, 3) the bounding box of each component's mesh (all components of the same name)."""
         g = self.geometry
-        names = sorted(set(g.names))
-        boxes = np.zeros((len(g.names), 2, 3))
-        face_names = np.array([names.index(n) for n in g.names], dtype=np.int64)[g.component]
-        for i, mesh in enumerate(names):
-            corners = g.vertices[g.faces[face_names == i].reshape(-1)]
-            for k in np.flatnonzero(np.array(g.names) == mesh):
-                boxes[k] = corners.min(axis=0), corners.max(axis=0)
-        return boxes
+        names, of_component = np.unique(np.array(g.names), return_inverse=True)
+        vertex_name = np.zeros(len(g.vertices), dtype=np.int64)
+        vertex_name[g.faces.reshape(-1)] = np.repeat(of_component.reshape(-1)[g.component], 3)
+        used = np.zeros(len(g.vertices), dtype=bool)
+        used[g.faces.reshape(-1)] = True
+        if len(names) == 1:
+            corners = g.vertices[used]
+            return np.broadcast_to(np.stack([corners.min(axis=0), corners.max(axis=0)]), (len(g.names), 2, 3))
+        order = np.flatnonzero(used)[np.argsort(vertex_name[used], kind="stable")]
+        starts = np.searchsorted(vertex_name[order], np.arange(len(names)))  # every name has vertices
+        low = np.minimum.reduceat(g.vertices[order], starts, axis=0)
+        high = np.maximum.reduceat(g.vertices[order], starts, axis=0)
+        return np.stack([low, high], axis=1)[of_component.reshape(-1)]
 
     def blocked(self, eye: np.ndarray, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Whether a surface lies between each eye and the point it looks at (N, 3), and the component (N,)

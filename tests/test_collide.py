@@ -233,7 +233,8 @@ def test_clearance_on_a_big_mesh_equals_the_unculled_answer():
     path = np.column_stack([1.6 * np.cos(angle), 0.5 * np.sin(3 * angle), 1.6 * np.sin(angle)])
     path[::97] = [2.9, 0.0, 0.0]  # some samples next to the wall
     distance, nearest = collider.clearance(path)
-    everything, which = collider._closest(path, None)
+    collider._candidates = lambda points: None  # the whole mesh
+    everything, which = collider.clearance(path)
     np.testing.assert_array_equal(distance, everything)
     np.testing.assert_array_equal(nearest, which)
     reference = trimesh.proximity.closest_point(bumpy, path[1:6])[1]  # samples far from the wall
