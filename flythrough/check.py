@@ -242,5 +242,6 @@ def shot_check(shot: Shot, *, meshes: object = None, poses: Poses | None = None,
     from flythrough.scene import scene_meshes
 
     if meshes is None:
-        meshes = scene_meshes(shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin)
+        source = shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin
+        meshes = scene_meshes(source, process=False)
     return check_shot(shot, scene_geometry(meshes), poses=poses, aspect=aspect)

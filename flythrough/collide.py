@@ -60,11 +60,19 @@ def geometry_of(parts: Iterable[tuple[str, object, np.ndarray]], *, point_radius
     for name, mesh, transform in parts:
         transform = np.asarray(transform, dtype=np.float64)
         faces_of = getattr(mesh, "faces", None)
-        world = np.asarray(mesh.vertices, dtype=np.float64) @ transform[:3, :3].T + transform[:3, 3]
+        world = np.asarray(mesh.vertices, dtype=np.float64)
+        if not np.array_equal(transform, np.eye(4)):
+            world = world @ transform[:3, :3].T + transform[:3, 3]
         if faces_of is None or len(faces_of) == 0:
             points.append(world)
             continue
-        merged, tris = _merge(world, np.asarray(faces_of, dtype=np.int64))
+        tris = np.asarray(faces_of, dtype=np.int64)
+        finite = np.isfinite(world).all(axis=1)
+        if not finite.all():  # read without trimesh's clean-up: drop faces on NaN or infinite vertices
+            tris = tris[finite[tris].all(axis=1)]
+        if not len(tris):
+            continue
+        merged, tris = _merge(world, tris)
         if np.linalg.det(transform[:3, :3]) < 0:
             tris = tris[:, ::-1]  # a mirroring transform turns the faces inside out
         labels, shut = _closed_components(tris, len(merged))

@@ -187,7 +187,7 @@ class _RecordingResolver(FilePathResolver):
         return data
 
 
-def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
+def _read_mesh(path: Path, *, process: bool = True) -> tuple[trimesh.Scene, str]:
     """The trimesh scene of a mesh file and the hash of the file with every asset it resolved."""
     path = Path(path)
     if not path.is_file():
@@ -201,7 +201,7 @@ def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
     resolver = _RecordingResolver(path)
     try:
         data = path.read_bytes()
-        loaded = trimesh.load(path, force="scene", resolver=resolver)
+        loaded = trimesh.load(path, force="scene", resolver=resolver, process=process)
     except OSError as error:
         raise SceneError(f"mesh {str(path)!r}: cannot read it ({error.strerror or error})") from error
     except Exception as error:  # trimesh's loaders raise anything from KeyError to struct.error
@@ -214,12 +214,12 @@ def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
     return loaded, digest.hexdigest()
 
 
-def _trimesh_scene(source: Path | str) -> tuple[trimesh.Scene, str, str]:
+def _trimesh_scene(source: Path | str, *, process: bool = True) -> tuple[trimesh.Scene, str, str]:
     """(trimesh scene, content hash, name) of a built-in name or a mesh path."""
     if isinstance(source, str) and source in _BUILDERS:
         built = _BUILDERS[source]()
         return built, hashlib.sha256(built.export(file_type="glb")).hexdigest(), source
-    loaded, digest = _read_mesh(Path(source))
+    loaded, digest = _read_mesh(Path(source), process=process)
     return loaded, digest, Path(source).stem
 
 
@@ -228,10 +228,11 @@ def scene_bounds(source: Path | str) -> np.ndarray:
     return np.asarray(_trimesh_scene(source)[0].bounds, dtype=np.float64)
 
 
-def scene_meshes(source: Path | str) -> trimesh.Scene:
+def scene_meshes(source: Path | str, *, process: bool = True) -> trimesh.Scene:
     """The trimesh scene of a mesh file or built-in scene, read in full (no OpenGL needed); a file that is
-    not a readable mesh is a :class:`SceneError`."""
-    return _trimesh_scene(source)[0]
+    not a readable mesh is a :class:`SceneError`. ``process=False`` skips trimesh's clean-up (merging
+    vertices, which takes 97 % of reading a 1.3 M-triangle PLY): the geometry queries do their own."""
+    return _trimesh_scene(source, process=process)[0]
 
 
 def _decorated(mesh: trimesh.Trimesh) -> bool:
