@@ -89,8 +89,8 @@ def geometry_of(parts: Iterable[tuple[str, object, np.ndarray]], *, point_radius
 
     return Geometry(
         vertices=stack(vertices, (0, 3)),
-        faces=stack(faces, (0, 3)).astype(np.int64),
-        component=stack(component, (0,)).astype(np.int64),
+        faces=stack(faces, (0, 3)).astype(np.int64, copy=False),
+        component=stack(component, (0,)).astype(np.int64, copy=False),
         names=tuple(names),
         closed=np.array(closed, dtype=bool),
         points=stack(points, (0, 3)),
@@ -148,8 +148,10 @@ def _closed_components(faces: np.ndarray, count: int) -> tuple[np.ndarray, np.nd
         paired[paired] &= (ordered[starts[paired] + 1] & 1) == 1
         return paired, lengths
 
-    if pairs(np.sort(key))[0].all():
-        return np.zeros(len(faces), dtype=np.int64), np.array([True])
+    ordered = np.sort(key)
+    even, odd = ordered[0::2], ordered[1::2]
+    if len(key) % 2 == 0 and (even & 1 == 0).all() and (odd == even + 1).all() and (even[1:] > odd[:-1]).all():
+        return np.zeros(len(faces), dtype=np.int64), np.array([True])  # every edge once each way: closed
     order = np.argsort(key)
     paired, lengths = pairs(key[order])
     labels, n = _components(faces, count)
@@ -174,10 +176,15 @@ def _components(faces: np.ndarray, count: int) -> tuple[np.ndarray, int]:
 
 def _outward(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray, closed: np.ndarray) -> np.ndarray:
     """Faces with every closed component turned so its signed volume is positive (normals point out)."""
-    tri = vertices[faces]
-    volume = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))
-    signed = np.bincount(labels, weights=volume, minlength=len(closed))
+    if not closed.any():
+        return faces
+    x, y, z = (vertices[:, k][faces] for k in range(3))
+    # divergence theorem with the field (0, 0, z): volume = sum of mean z times the signed xy-area, per face
+    area = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
+    signed = np.bincount(labels, weights=z.sum(axis=1) * area, minlength=len(closed))
     flip = closed[labels] & (signed[labels] < 0)
+    if not flip.any():
+        return faces
     out = faces.copy()
     out[flip] = out[flip][:, ::-1]
     return out
