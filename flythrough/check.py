@@ -102,13 +102,12 @@ def check_shot(
     position = rig.evaluate("position", times)
     count = len(poses)
     frame_of = _frame_index(shot, count)
-    clearance, nearest = collider.clearance(position)
+    clearance, nearest, inside = collider.measure(position)
     frame_clearance = clearance[: count * m : m][:count]
 
     def name(k: int) -> str | None:
         return geometry.names[k] if k >= 0 else None
 
-    inside = collider.inside(position)
     collisions = [*_crossings(collider, times, position, frame_of, name), *_runs("inside", inside >= 0, inside, times,
                                                                              frame_of, name)]
     wanted = shot.camera.clearance

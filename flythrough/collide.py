@@ -191,27 +191,64 @@ def _outward(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray, closed
 
 
 class Collider:
-    """The queries on one :class:`Geometry`; the ray trees are built on first use and kept."""
+    """The queries on one :class:`Geometry`. Trees are built on first use and kept: a k-d tree of the vertices
+    and Embree BVHs over just the triangles a query's segments can meet (their bounding box)."""
 
     def __init__(self, geometry: Geometry) -> None:
         self.geometry = geometry
-
-    @cached_property
-    def _rays(self) -> object | None:
-        """Embree's BVH over every triangle (built once, for crossings, the inside test and lines of sight)."""
-        if not len(self.geometry.faces):
-            return None
-        import point_cloud_utils as pcu
-
-        g = self.geometry
-        return pcu.RayMeshIntersector(np.ascontiguousarray(g.vertices), np.ascontiguousarray(g.faces))
-
+        self._bvhs: dict[bytes, tuple[object | None, np.ndarray]] = {}
 
     @cached_property
     def _cloud(self) -> object | None:
         from scipy.spatial import cKDTree
 
         return cKDTree(self.geometry.points) if len(self.geometry.points) else None
+
+    @cached_property
+    def _face_boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """(F, 3) lower and upper corners of every triangle."""
+        tri = self.geometry.vertices[self.geometry.faces]
+        return tri.min(axis=1), tri.max(axis=1)
+
+    def _bvh(self, faces: np.ndarray | None) -> tuple[object | None, np.ndarray]:
+        """Embree's BVH over the given faces (None: all), cached, and the face index of each of its triangles."""
+        g = self.geometry
+        chosen = np.arange(len(g.faces)) if faces is None else faces
+        key = b"all" if faces is None else chosen.tobytes()
+        if key not in self._bvhs:
+            tree = None
+            if len(chosen):
+                import point_cloud_utils as pcu
+
+                tree = pcu.RayMeshIntersector(np.ascontiguousarray(g.vertices), np.ascontiguousarray(g.faces[chosen]))
+            self._bvhs[key] = (tree, chosen)
+        return self._bvhs[key]
+
+    def _within(self, low: np.ndarray, high: np.ndarray, *, exclude: np.ndarray | None = None) -> np.ndarray:
+        """Faces whose box meets the box [low, high] (all faces when that is most of them), less ``exclude``."""
+        g = self.geometry
+        if len(g.faces) < 20000:
+            keep = np.ones(len(g.faces), dtype=bool)
+        else:
+            lower, upper = self._face_boxes
+            keep = np.all((upper >= low) & (lower <= high), axis=1)
+        if exclude is not None:
+            keep &= ~exclude
+        return np.flatnonzero(keep)
+
+    def _cast(self, faces: np.ndarray | None, origin: np.ndarray, direction: np.ndarray, far: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """First hit along unit rays within ``far``: (N,) distance (inf: none) and face (-1: none)."""
+        tree, chosen = self._bvh(faces)
+        distance = np.full(len(origin), np.inf)
+        face = np.full(len(origin), -1, dtype=np.int64)
+        if tree is None or not len(origin):
+            return distance, face
+        hit, _, t = tree.intersect_rays(np.ascontiguousarray(origin), np.ascontiguousarray(direction), 0.0, far)
+        hit, t = np.asarray(hit).reshape(-1), np.asarray(t, dtype=np.float64).reshape(-1)
+        ok = hit >= 0
+        distance[ok], face[ok] = t[ok], chosen[hit[ok]]
+        return distance, face
 
     def _normals(self, faces: np.ndarray) -> np.ndarray:
         """(K, 3) unnormalised normals of the given faces (right-handed: outward on closed components)."""
@@ -221,10 +258,28 @@ class Collider:
     def clearance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distance (N,) from each point to the nearest surface, and that surface's component (-1: a point
         cloud, or nothing at all: distance inf). points : (N, 3) float."""
+        distance, component, _, _ = self._nearest(_points(points))
+        return distance, component
+
+    def measure(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`clearance` and :meth:`inside` of the same points with one closest-point query."""
         points = _points(points)
-        distance = np.full(len(points), np.inf)
-        nearest = np.full(len(points), -1, dtype=np.int64)
+        distance, component, face, interior = self._nearest(points)
+        return distance, component, self._inside(points, face, interior)
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """(N,) the closed component each point is inside of, -1 for none (see :meth:`_inside`)."""
+        points = _points(points)
+        _, _, face, interior = self._nearest(points)
+        return self._inside(points, face, interior)
+
+    def _nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Distance, component, nearest face (-1: none or a point cloud) and whether the nearest surface point
+        lies inside that face (not on an edge or vertex), for (N, 3) points."""
         g = self.geometry
+        distance = np.full(len(points), np.inf)
+        face = np.full(len(points), -1, dtype=np.int64)
+        interior = np.zeros(len(points), dtype=bool)
         if len(g.faces) and len(points):
             import point_cloud_utils as pcu
 
@@ -232,16 +287,18 @@ class Collider:
             chosen = g.faces if faces is None else g.faces[faces]
             # point-cloud-utils 0.34 answers a single query point wrongly (a (1, 3) array): ask two
             query = np.repeat(points, 2, axis=0) if len(points) == 1 else points
-            found, face, _ = pcu.closest_points_on_mesh(query, np.ascontiguousarray(g.vertices),
-                                                        np.ascontiguousarray(chosen))
-            face = np.asarray(face)[: len(points)]
+            found, index, weights = pcu.closest_points_on_mesh(query, np.ascontiguousarray(g.vertices),
+                                                               np.ascontiguousarray(chosen))
+            index = np.asarray(index)[: len(points)]
             distance = np.asarray(found, dtype=np.float64)[: len(points)]
-            nearest = g.component[face if faces is None else faces[face]]
+            face = index if faces is None else faces[index]
+            interior = np.all(np.asarray(weights).reshape(-1, 3)[: len(points)] > 1e-6, axis=1)
         if self._cloud is not None and len(points):
             to_points = np.maximum(self._cloud.query(points)[0] - g.point_radius, 0.0)
             closer = to_points < distance
-            distance, nearest = np.where(closer, to_points, distance), np.where(closer, -1, nearest)
-        return distance, nearest
+            distance, face = np.where(closer, to_points, distance), np.where(closer, -1, face)
+        component = np.where(face >= 0, g.component[np.maximum(face, 0)], -1) if len(g.faces) else face
+        return distance, component, face, interior
 
     @cached_property
     def _vertex_tree(self) -> tuple[object, np.ndarray, float]:
@@ -283,42 +340,55 @@ class Collider:
         fraction = np.full(len(start), np.nan)
         component = np.full(len(start), -1, dtype=np.int64)
         length = np.linalg.norm(end - start, axis=1)
-        moving = length > 0
-        if self._rays is None or not moving.any():
+        moving = np.flatnonzero(length > 0)
+        if not len(self.geometry.faces) or not len(moving):
             return fraction, component
+        both = np.concatenate([start[moving], end[moving]])
+        faces = self._within(both.min(axis=0), both.max(axis=0))
         direction = (end[moving] - start[moving]) / length[moving, None]
-        face, _, t = self._rays.intersect_rays(start[moving], direction, 0.0, float(length[moving].max()))
-        face, t = np.asarray(face).reshape(-1), np.asarray(t).reshape(-1)
-        hit = (face >= 0) & (t <= length[moving])
-        index = np.flatnonzero(moving)[hit]
+        t, face = self._cast(faces, start[moving], direction, float(length[moving].max()))
+        hit = np.isfinite(t) & (t <= length[moving])
+        index = moving[hit]
         fraction[index] = t[hit] / length[index]
         component[index] = self.geometry.component[face[hit]]
         return fraction, component
 
-    def inside(self, points: np.ndarray) -> np.ndarray:
+    def _inside(self, points: np.ndarray, face: np.ndarray, interior: np.ndarray) -> np.ndarray:
         """(N,) the closed component each point is inside of, -1 for none.
 
-        Three probe rays per point: the first surface a ray meets from inside a closed component is met from
-        its back (closed components face outward), so a back-face hit on a closed component means inside it.
-        Two of three probes must agree, which outvotes a probe that grazes an edge. (An open surface inside a
-        closed one can hide it from a probe; the other two still decide unless it surrounds the point.)
+        Where the nearest surface point lies inside a face of a closed component, the side of that face
+        decides (closed components face outward). Elsewhere (nearest point on an edge or vertex, or on an
+        open surface) three probe rays decide: the first surface a ray meets from inside a closed component
+        is met from its back, and two of three probes must agree, which outvotes one grazing an edge.
         """
-        points = _points(points)
-        result = np.full(len(points), -1, dtype=np.int64)
         g = self.geometry
-        if self._rays is None or not len(points) or not g.closed.any():
+        result = np.full(len(points), -1, dtype=np.int64)
+        if not len(points) or not len(g.faces) or not g.closed.any():
             return result
+        safe = np.maximum(face, 0)
+        sided = (face >= 0) & interior & g.closed[g.component[safe]]
+        at = np.flatnonzero(sided)
+        tri = g.vertices[g.faces[face[at]]]
+        behind = np.einsum("ij,ij->i", points[at] - tri[:, 0], self._normals(face[at])) < 0
+        result[at[behind]] = g.component[face[at[behind]]]
+        rest = np.flatnonzero(~sided)
+        if len(rest):
+            result[rest] = self._probe(points[rest])
+        return result
+
+    def _probe(self, points: np.ndarray) -> np.ndarray:
+        """The inside test by three probe rays (against every triangle)."""
+        g = self.geometry
         votes = []
         for probe in _PROBES:
-            direction = np.ascontiguousarray(np.broadcast_to(probe, points.shape))
-            face, _, _ = self._rays.intersect_rays(points, direction)
-            face = np.asarray(face).reshape(-1)
+            _, face = self._cast(None, points, np.broadcast_to(probe, points.shape), np.inf)
             where = np.full(len(points), -1, dtype=np.int64)
             hit = np.flatnonzero(face >= 0)
             component = g.component[face[hit]]
             back = (self._normals(face[hit]) @ probe > 0) & g.closed[component]
             where[hit[back]] = component[back]
             votes.append(where)
+        result = np.full(len(points), -1, dtype=np.int64)
         for a, b in ((0, 1), (0, 2), (1, 2)):
             agree = (votes[a] == votes[b]) & (votes[a] >= 0) & (result < 0)
             result[agree] = votes[a][agree]
@@ -329,8 +399,9 @@ class Collider:
         """(C, 2, 3) the bounding box of each component's mesh (all components of the same name)."""
         g = self.geometry
         names, of_component = np.unique(np.array(g.names), return_inverse=True)
+        of_component = of_component.reshape(-1)
         vertex_name = np.zeros(len(g.vertices), dtype=np.int64)
-        vertex_name[g.faces.reshape(-1)] = np.repeat(of_component.reshape(-1)[g.component], 3)
+        vertex_name[g.faces.reshape(-1)] = np.repeat(of_component[g.component], 3)
         used = np.zeros(len(g.vertices), dtype=bool)
         used[g.faces.reshape(-1)] = True
         if len(names) == 1:
@@ -340,26 +411,49 @@ class Collider:
         starts = np.searchsorted(vertex_name[order], np.arange(len(names)))  # every name has vertices
         low = np.minimum.reduceat(g.vertices[order], starts, axis=0)
         high = np.maximum.reduceat(g.vertices[order], starts, axis=0)
-        return np.stack([low, high], axis=1)[of_component.reshape(-1)]
+        return np.stack([low, high], axis=1)[of_component]
 
     def blocked(self, eye: np.ndarray, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Whether a surface lies between each eye and the point it looks at (N, 3), and the component (N,)
         that hides it (-1: none).
 
-        The mesh whose bounding box holds the point does not hide it: the point is part of what is looked at
-        (an orbit aimed at an object's centre sees the object, not an obstacle); nor does a surface the point
-        lies on (within 1e-6 of the scene's size).
+        The mesh whose bounding box holds the point is part of what is looked at (an orbit aimed at an
+        object's centre sees the object, not an obstacle): its surfaces never hide that point; nor does a
+        surface the point lies on (within 1e-6 of the scene's size).
         """
         eye, point = _points(eye), _points(point)
+        g = self.geometry
+        hidden = np.zeros(len(eye), dtype=bool)
+        blocker = np.full(len(eye), -1, dtype=np.int64)
         length = np.linalg.norm(point - eye, axis=1)
-        tolerance = 1e-6 * self.geometry.size
-        fraction, component = self.first_hit(eye, point)
-        hit = np.isfinite(fraction) & (fraction * length < length - tolerance)
-        if hit.any():
-            box = self._boxes[component[hit]]
-            own = np.all((point[hit] >= box[:, 0] - tolerance) & (point[hit] <= box[:, 1] + tolerance), axis=1)
-            hit[np.flatnonzero(hit)[own]] = False
-        return hit, np.where(hit, component, -1)
+        tolerance = 1e-6 * g.size
+        rays = np.flatnonzero(length > tolerance)
+        if not len(g.faces) or not len(rays):
+            return hidden, blocker
+        box = self._boxes
+        holds = np.all((point[rays, None] >= box[None, :, 0] - tolerance)
+                       & (point[rays, None] <= box[None, :, 1] + tolerance), axis=2)  # (R, C)
+        always = holds.all(axis=0)  # components looked into from every frame: never obstacles
+        both = np.concatenate([eye[rays], point[rays]])
+        faces = self._within(both.min(axis=0), both.max(axis=0), exclude=always[g.component])
+        origin, direction = eye[rays], (point[rays] - eye[rays]) / length[rays, None]
+        remaining = length[rays] - tolerance
+        todo = np.arange(len(rays))
+        for _ in range(8):  # step past surfaces of the mesh looked into
+            t, face = self._cast(faces, origin[todo], direction[todo], float(remaining[todo].max()))
+            hit = np.isfinite(t) & (t < remaining[todo])
+            component = g.component[np.maximum(face, 0)]
+            own = hit & holds[todo, component]
+            stop = hit & ~own
+            hidden[rays[todo[stop]]] = True
+            blocker[rays[todo[stop]]] = component[stop]
+            step = t[own] + 1e-7 * g.size
+            origin[todo[own]] += direction[todo[own]] * step[:, None]
+            remaining[todo[own]] -= step
+            todo = todo[own]
+            if not len(todo):
+                break
+        return hidden, blocker
 
 
 def _points(points: np.ndarray) -> np.ndarray:
