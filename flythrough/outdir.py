@@ -112,11 +112,24 @@ class RenderDirectory:
 
     # -- writing ----------------------------------------------------------------------------------------------
 
+    @property
+    def state(self) -> Path:
+        """The ``.flythrough/`` folder of locks, progress logs and frame claims."""
+        return self.path / STATE_DIR
+
     @contextlib.contextmanager
     def session(
-        self, manifest: dict, *, shard: tuple[int, int] | None = None, overwrite: bool = False
+        self,
+        manifest: dict,
+        *,
+        shard: tuple[int, int] | None = None,
+        overwrite: bool = False,
+        per_process: bool = False,
     ) -> Iterator[RenderSession]:
-        """Claim the directory for ``manifest``'s shot (its records: the frames this run asks for)."""
+        """Claim the directory for ``manifest``'s shot (its records: the frames this run asks for).
+
+        per_process : a progress log of this process's own (processes claiming frames share no shard name).
+        """
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             if manifest.get("depth"):
@@ -133,7 +146,8 @@ class RenderDirectory:
                 if folder.is_dir():
                     remove_stale_temps(folder)
             start.close()
-            log = stack.enter_context(ProgressLog(progress_path(self.path, shard), manifest["hash"]))
+            log_path = progress_path(self.path, shard, per_process=per_process)
+            log = stack.enter_context(ProgressLog(log_path, manifest["hash"]))
             yield RenderSession(self, manifest, log)
 
     def _prepare(self, manifest: dict, busy: Path, *, overwrite: bool) -> None:
