@@ -1,4 +1,5 @@
-"""``flythrough poses SPEC -o FILE``: write every frame's pose as JSON, CSV or a nerfstudio camera path."""
+"""``flythrough poses SPEC -o FILE``: write every frame's camera pose: JSON, CSV, a nerfstudio camera path, glTF,
+a Blender script or an Open3D trajectory."""
 
 from __future__ import annotations
 
@@ -6,10 +7,12 @@ import argparse
 import json
 from pathlib import Path
 
-from flythrough.camera import shot_poses
-from flythrough.cli.files import write_text
-from flythrough.export import FORMATS, nerfstudio_path, poses_csv, poses_table
-from flythrough.spec import load_spec
+from flythrough.cli.files import write_bytes
+from flythrough.errors import InputError
+from flythrough.export import FORMATS
+
+#: The format a file name asks for when --format is not given.
+_BY_SUFFIX = {".csv": "csv", ".glb": "gltf", ".gltf": "gltf", ".py": "blender"}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -18,24 +21,67 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("spec", type=Path, help="the shot's TOML file")
     parser.add_argument("-o", "--output", type=Path, required=True, help="the file to write")
     parser.add_argument("--format", choices=FORMATS, default=None,
-                        help="json (default; csv when the file ends in .csv) or nerfstudio (camera_path.json)")
+                        help="json (default), csv, nerfstudio (camera_path.json), gltf (.glb or .gltf), blender "
+                             "(a .py script), open3d (PinholeCameraTrajectory); by default from the file's suffix")
+    parser.add_argument("--with-scene", action="store_true", help="gltf: include the scene's meshes")
     parser.add_argument("--overwrite", action="store_true", help="replace the file if it exists")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from flythrough.camera import shot_poses
+    from flythrough.spec import load_spec
+
+    kind = args.format or _BY_SUFFIX.get(args.output.suffix.lower(), "json")
+    if args.with_scene and kind != "gltf":
+        raise InputError(f"--with-scene only applies to --format gltf, not {kind}")
     shot = load_spec(args.spec)
     poses = shot_poses(shot)
-    out = shot.output
-    kind = args.format or ("csv" if args.output.suffix.lower() == ".csv" else "json")
-    if kind == "csv":
-        text = poses_csv(poses)
-    elif kind == "json":
-        text = json.dumps(poses_table(poses, width=out.width, height=out.height, fps=out.fps), indent=1)
-    else:
-        data = nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps, duration=out.duration,
-                               closed=shot.path.closed)
-        text = json.dumps(data, indent=1)
-    write_text(args.output, text, overwrite=args.overwrite)
+    write_bytes(args.output, _encode(kind, shot, poses, args), overwrite=args.overwrite)
     print(f"wrote {len(poses)} poses ({kind}) to {args.output}")
     return 0
+
+
+def _encode(kind: str, shot: object, poses: object, args: argparse.Namespace) -> bytes:
+    """The file's bytes in the format asked for."""
+    out = shot.output
+    if kind == "csv":
+        from flythrough.export import poses_csv
+
+        return poses_csv(poses).encode()
+    if kind in ("json", "nerfstudio", "open3d"):
+        from flythrough.export import nerfstudio_path, poses_table
+        from flythrough.export.open3d import open3d_trajectory
+
+        data = {
+            "json": lambda: poses_table(poses, width=out.width, height=out.height, fps=out.fps),
+            "nerfstudio": lambda: nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps,
+                                                  duration=out.duration, closed=shot.path.closed),
+            "open3d": lambda: open3d_trajectory(poses, width=out.width, height=out.height),
+        }[kind]()
+        return (json.dumps(data, indent=1) + "\n").encode()
+    near, far = _clip_range(shot, poses)
+    if kind == "blender":
+        from flythrough.export.blender import blender_script
+
+        return blender_script(poses, width=out.width, height=out.height, fps=out.fps, near=near, far=far,
+                              up=shot.scene.up, name=args.output.name).encode()
+    from flythrough.export.gltf import gltf_bytes
+
+    return gltf_bytes(poses, width=out.width, height=out.height, near=near, far=far, up=shot.scene.up,
+                      binary=args.output.suffix.lower() != ".gltf", scene=_meshes(shot) if args.with_scene else None)
+
+
+def _clip_range(shot: object, poses: object) -> tuple[float, float]:
+    """The nearest near and farthest far plane of the shot (the spec's, else automatic from the scene bounds)."""
+    from flythrough.scene import clip_planes, scene_bounds
+
+    bounds = scene_bounds(shot.scene.builtin or shot.scene.mesh)
+    near, far = clip_planes(bounds, poses.position, near=shot.camera.near, far=shot.camera.far)
+    return float(near.min()), float(far.max())
+
+
+def _meshes(shot: object) -> object:
+    from flythrough.scene import scene_geometry
+
+    return scene_geometry(shot.scene.builtin or shot.scene.mesh)

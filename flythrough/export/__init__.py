@@ -10,6 +10,6 @@ from flythrough.export.spec_text import shot_data, to_toml
 from flythrough.export.tables import poses_csv, poses_table
 
 #: Export formats of ``flythrough poses``.
-FORMATS = ("json", "csv", "nerfstudio")
+FORMATS = ("json", "csv", "nerfstudio", "gltf", "blender", "open3d")
 
 __all__ = ["FORMATS", "import_nerfstudio", "nerfstudio_path", "poses_csv", "poses_table", "shot_data", "to_toml"]

@@ -1,0 +1,125 @@
+"""glTF 2.0 (``.glb`` or ``.gltf``) of the shot's camera: one camera node, one animation with a LINEAR key per
+frame at the frame times, written with pygltflib; optionally with the scene's meshes (trimesh's exporter).
+
+- The camera is ``perspective``: ``yfov`` the first frame's vertical fov in radians, ``aspectRatio`` the frames'
+  width / height, ``znear``/``zfar`` the nearest and farthest clip planes of the shot.
+- The animation's samplers are ``translation`` and ``rotation`` (unit quaternions, signs continuous); a fov that
+  varies is animated through ``KHR_animation_pointer`` (``/cameras/0/perspective/yfov``), listed in
+  ``extensionsUsed`` only, so viewers without it still play the motion.
+- glTF's world is +Y up. A spec whose ``[scene] up`` is another axis is turned by the smallest rotation taking its
+  up to +Y (for up = +Z: (x, y, z) -> (x, z, -y)), camera and meshes alike, so the shot looks the same.
+- Values are float32 (the only float glTF accessors hold): about 7 significant digits.
+"""
+
+from __future__ import annotations
+
+import base64
+
+import numpy as np
+
+from flythrough.camera import Poses
+from flythrough.errors import FlythroughError
+from flythrough.export.axes import continuous_quaternions, rotation_to
+
+GLTF_UP = (0.0, 1.0, 0.0)
+_FLOAT = 5126  # GL_FLOAT, the component type of every accessor written here
+_POINTER = "KHR_animation_pointer"
+
+
+def gltf_bytes(
+    poses: Poses,
+    *,
+    width: int,
+    height: int,
+    near: float,
+    far: float,
+    up: tuple[float, float, float] = GLTF_UP,
+    binary: bool = True,
+    scene: object | None = None,
+    name: str = "flythrough camera",
+) -> bytes:
+    """The glTF file (GLB bytes, or glTF JSON with its buffer embedded as a data URI when ``binary`` is False).
+
+    poses : the shot's poses; near, far : clip planes (scene units); up : the spec's world up;
+    scene : a trimesh.Scene to include (its meshes), or None for the camera alone.
+    """
+    try:
+        import pygltflib
+    except ImportError:
+        raise FlythroughError("glTF export needs pygltflib: pip install 'flythrough[export]'") from None
+
+    world = rotation_to(up, GLTF_UP)
+    matrices = world @ poses.camera_to_world
+    gltf = _base(pygltflib, scene, world)
+    blob = bytearray(gltf.binary_blob() or b"")
+
+    def accessor(values: np.ndarray, kind: str) -> int:
+        data = np.ascontiguousarray(values, dtype="<f4")
+        while len(blob) % 4:
+            blob.append(0)
+        gltf.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=data.nbytes))
+        blob.extend(data.tobytes())
+        flat = data.reshape(len(data), -1)
+        gltf.accessors.append(pygltflib.Accessor(
+            bufferView=len(gltf.bufferViews) - 1, componentType=_FLOAT, count=len(data), type=kind,
+            min=flat.min(axis=0).tolist(), max=flat.max(axis=0).tolist(),
+        ))
+        return len(gltf.accessors) - 1
+
+    quats = continuous_quaternions(matrices[:, :3, :3])
+    yfov = np.radians(poses.fov)
+    camera = pygltflib.Camera(type="perspective", name=name, perspective=pygltflib.Perspective(
+        yfov=float(yfov[0]), aspectRatio=width / height, znear=float(near), zfar=float(far)))
+    gltf.cameras.append(camera)
+    node = pygltflib.Node(name=name, camera=len(gltf.cameras) - 1,
+                          translation=matrices[0, :3, 3].tolist(), rotation=quats[0].tolist())
+    gltf.nodes.append(node)
+    node_index = len(gltf.nodes) - 1
+    gltf.scenes[gltf.scene or 0].nodes.append(node_index)
+
+    times = accessor(poses.time, "SCALAR")
+    channels, samplers = [], []
+    for path, values, kind in (("translation", matrices[:, :3, 3], "VEC3"), ("rotation", quats, "VEC4")):
+        samplers.append(pygltflib.AnimationSampler(input=times, output=accessor(values, kind), interpolation="LINEAR"))
+        channels.append(pygltflib.AnimationChannel(
+            sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=node_index, path=path)))
+    if np.ptp(yfov) > 0:
+        samplers.append(pygltflib.AnimationSampler(input=times, output=accessor(yfov, "SCALAR"),
+                                                   interpolation="LINEAR"))
+        pointer = {_POINTER: {"pointer": f"/cameras/{len(gltf.cameras) - 1}/perspective/yfov"}}
+        channels.append(pygltflib.AnimationChannel(
+            sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(path="pointer", extensions=pointer)))
+        gltf.extensionsUsed = sorted({*gltf.extensionsUsed, _POINTER})
+    gltf.animations.append(pygltflib.Animation(name=name, channels=channels, samplers=samplers))
+
+    gltf.buffers = [pygltflib.Buffer(byteLength=len(blob))]
+    if binary:
+        gltf.set_binary_blob(bytes(blob))
+        return b"".join(gltf.save_to_bytes())
+    gltf.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(bytes(blob)).decode("ascii")
+    return gltf.to_json().encode("utf-8")
+
+
+def _base(pygltflib: object, scene: object | None, world: np.ndarray) -> object:
+    """An empty glTF with one scene, or the scene's meshes exported by trimesh, turned to +Y up."""
+    if scene is None:
+        return pygltflib.GLTF2(asset=pygltflib.Asset(generator="flythrough", version="2.0"),
+                               scenes=[pygltflib.Scene(nodes=[])], scene=0)
+    turned = scene.copy()
+    if not np.allclose(world, np.eye(4)):
+        turned.apply_transform(world)
+    gltf = pygltflib.GLTF2.load_from_bytes(turned.export(file_type="glb"))
+    gltf.asset.generator = f"flythrough (scene: {gltf.asset.generator})"
+    for mesh in gltf.meshes:  # trimesh leaves the vertex and index views untyped (a validator hint)
+        for primitive in mesh.primitives:
+            for index in (v for v in vars(primitive.attributes).values() if isinstance(v, int)):
+                gltf.bufferViews[gltf.accessors[index].bufferView].target = pygltflib.ARRAY_BUFFER
+            if primitive.indices is not None:
+                gltf.bufferViews[gltf.accessors[primitive.indices].bufferView].target = pygltflib.ELEMENT_ARRAY_BUFFER
+    return gltf
+
+
+def is_binary(path_suffix: str) -> bool:
+    """Whether a file name's suffix asks for GLB (.glb) rather than glTF JSON (.gltf)."""
+    return path_suffix.lower() != ".gltf"
+

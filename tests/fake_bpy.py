@@ -1,0 +1,95 @@
+"""A tiny stand-in for Blender's ``bpy`` and ``mathutils`` that records what a script does, for testing the
+exported Blender script without Blender. It behaves as Blender does where the script depends on it: setting
+``matrix_world`` decomposes into location and quaternion (sign as Blender's ``to_quaternion`` picks it, w >= 0),
+``angle_y`` sets the lens from the sensor height (Blender's 24 mm default), ``keyframe_insert`` keys the value."""
+
+from __future__ import annotations
+
+import math
+import types
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+class Matrix:
+    def __init__(self, rows):
+        self.array = np.array(rows, dtype=np.float64)
+
+
+class Quaternion:
+    def __init__(self, wxyz):
+        self.wxyz = np.array(wxyz, dtype=np.float64)
+
+    def copy(self) -> Quaternion:
+        return Quaternion(self.wxyz)
+
+    def make_compatible(self, other: Quaternion) -> None:
+        if float(self.wxyz @ other.wxyz) < 0:
+            self.wxyz = -self.wxyz
+
+
+class Recorder:
+    """Attributes set on it are kept; ``keyframe_insert`` records (data_path, frame, value)."""
+
+    def __init__(self, **values):
+        self.__dict__.update(values)
+        self.keys: list[tuple[str, int, object]] = []
+
+    def keyframe_insert(self, data_path: str, frame: int) -> None:
+        value = getattr(self, data_path)
+        self.keys.append((data_path, frame, value.wxyz.copy() if isinstance(value, Quaternion) else
+                          np.array(value, dtype=np.float64).copy()))
+
+
+class CameraData(Recorder):
+    sensor_height = 24.0
+
+    @property
+    def angle_y(self) -> float:
+        return 2 * math.atan(self.sensor_height / 2 / self.lens)
+
+    @angle_y.setter
+    def angle_y(self, value: float) -> None:
+        self.lens = self.sensor_height / 2 / math.tan(value / 2)
+
+
+class CameraObject(Recorder):
+    @property
+    def matrix_world(self) -> Matrix:
+        matrix = np.eye(4)
+        w, x, y, z = self.rotation_quaternion.wxyz
+        matrix[:3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix()
+        matrix[:3, 3] = self.location
+        return Matrix(matrix)
+
+    @matrix_world.setter
+    def matrix_world(self, matrix: Matrix) -> None:
+        x, y, z, w = Rotation.from_matrix(matrix.array[:3, :3]).as_quat()
+        quat = np.array([w, x, y, z])
+        self.rotation_quaternion = Quaternion(quat if w >= 0 else -quat)
+        self.location = matrix.array[:3, 3].copy()
+
+
+def modules() -> tuple[types.ModuleType, types.ModuleType]:
+    """Fresh ``bpy`` and ``mathutils`` modules; ``bpy.log`` lists linked objects and frame_set calls."""
+    bpy = types.ModuleType("bpy")
+    mathutils = types.ModuleType("mathutils")
+    mathutils.Matrix, mathutils.Quaternion = Matrix, Quaternion
+    bpy.log = []
+    scene = Recorder(render=Recorder(), camera=None)
+    scene.collection = types.SimpleNamespace(objects=types.SimpleNamespace(link=lambda o: bpy.log.append(("link", o))))
+    scene.frame_set = lambda frame: bpy.log.append(("frame_set", frame))
+    edit = types.SimpleNamespace(keyframe_new_interpolation_type="BEZIER")
+    bpy.context = types.SimpleNamespace(scene=scene, preferences=types.SimpleNamespace(edit=edit))
+    bpy.created = {}
+
+    def new(kind):
+        def make(name, *args):
+            made = CameraData(name=name, lens=50.0) if kind == "camera" else CameraObject(name=name, data=args[0])
+            bpy.created[kind] = made
+            return made
+        return types.SimpleNamespace(new=make)
+
+    bpy.data = types.SimpleNamespace(cameras=new("camera"), objects=new("object"))
+    return bpy, mathutils

@@ -1,0 +1,259 @@
+"""Camera exports read back by independent readers: glTF (Khronos validator, pygltflib, trimesh and a raw
+reader), the Blender script (run against a fake bpy that records its calls) and Open3D trajectories."""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import os
+import shutil
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import fake_bpy
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from flythrough.camera import shot_poses
+from flythrough.cli import main as cli
+from flythrough.export.blender import blender_script
+from flythrough.export.gltf import gltf_bytes
+from flythrough.export.open3d import open3d_trajectory
+from flythrough.scene import scene_geometry
+from flythrough.spec import parse_spec
+
+SOURCE = Path("/tmp/flythrough-test/cameras.toml")
+# +Z up in the spec -> +Y up in glTF: (x, y, z) -> (x, z, -y); +Y up -> +Z up in Blender: (x, y, z) -> (x, -z, y)
+Z_TO_Y = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], dtype=float)
+Y_TO_Z = np.linalg.inv(Z_TO_Y)
+VALIDATOR = Path(os.environ.get("FLYTHROUGH_GLTF_VALIDATOR", Path(__file__).parents[1] / ".venv" / "node"))
+
+
+def _shot(*, up=(0.0, 1.0, 0.0), fov=True, closed=False):
+    u = np.asarray(up)
+    keys = [[4, 1.6, 0], [0, 2, 4], [-4, 1.6, 0], [0, 3, -4]]
+    if u[2] == 1:  # the same path in a +Z-up world
+        keys = [[x, -z, y] for x, y, z in keys]
+    path = {"closed": closed, "target": (Y_TO_Z[:3, :3] @ [0, 0.5, 0]).tolist() if u[2] == 1 else [0, 0.5, 0],
+            "position": {"keys": keys}}
+    if fov:
+        path["fov"] = {"kind": "linear", "keys": [50, 40, 45, 60]}
+    data = {"scene": {"builtin": "shapes", "up": list(up)},
+            "output": {"width": 320, "height": 180, "fps": 12.0, "duration": 2.0}, "path": path}
+    return parse_spec(data, source=SOURCE)
+
+
+def _raw_gltf(data: bytes) -> tuple[dict, bytes]:
+    """The JSON and the binary buffer of a GLB or a glTF with a data-URI buffer (per the glTF 2.0 spec)."""
+    if data[:4] == b"glTF":
+        length = struct.unpack_from("<I", data, 12)[0]
+        document = json.loads(data[20 : 20 + length])
+        start = 20 + length
+        size, kind = struct.unpack_from("<II", data, start)
+        assert kind == 0x004E4942  # "BIN\0"
+        return document, data[start + 8 : start + 8 + size]
+    document = json.loads(data)
+    return document, base64.b64decode(document["buffers"][0]["uri"].split(",", 1)[1])
+
+
+def _accessor(document: dict, blob: bytes, index: int) -> np.ndarray:
+    accessor = document["accessors"][index]
+    view = document["bufferViews"][accessor["bufferView"]]
+    width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[accessor["type"]]
+    offset = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
+    return np.frombuffer(blob, "<f4", accessor["count"] * width, offset).reshape(accessor["count"], width)
+
+
+def _animation(document: dict, blob: bytes) -> dict[str, np.ndarray]:
+    """times, translation, rotation (x, y, z, w) and yfov of the one animation, by channel target."""
+    animation = document["animations"][0]
+    found = {}
+    for channel in animation["channels"]:
+        sampler = animation["samplers"][channel["sampler"]]
+        assert sampler["interpolation"] == "LINEAR"
+        found["times"] = _accessor(document, blob, sampler["input"])[:, 0]
+        target = channel["target"]
+        pointer = target.get("extensions", {}).get("KHR_animation_pointer", {}).get("pointer")
+        name = pointer if target["path"] == "pointer" else target["path"]
+        found[name] = _accessor(document, blob, sampler["output"])
+    return found
+
+
+def _matrices(translation: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    out = np.tile(np.eye(4), (len(translation), 1, 1))
+    out[:, :3, :3] = Rotation.from_quat(rotation).as_matrix()
+    out[:, :3, 3] = translation
+    return out
+
+
+def _validate(data: bytes) -> dict:
+    """The Khronos glTF validator's report (npm gltf-validator, run by node)."""
+    script = ("const v = require('gltf-validator'); const d = require('fs').readFileSync(0);"
+              "v.validateBytes(new Uint8Array(d)).then(r => console.log(JSON.stringify(r.issues)))"
+              ".catch(e => { console.error(e); process.exit(3); });")
+    result = subprocess.run(["node", "-e", script], input=data, capture_output=True, check=True, timeout=60,
+                            env={**os.environ, "NODE_PATH": str(VALIDATOR / "node_modules")})
+    return json.loads(result.stdout)
+
+
+needs_validator = pytest.mark.skipif(
+    shutil.which("node") is None or not (VALIDATOR / "node_modules" / "gltf-validator").is_dir(),
+    reason=f"the Khronos glTF validator is not installed (npm install --prefix {VALIDATOR} gltf-validator)",
+)
+
+
+@pytest.mark.parametrize("binary", [True, False])
+@pytest.mark.parametrize("up", [(0.0, 1.0, 0.0), (0.0, 0.0, 1.0)])
+def test_gltf_animation_reads_back_to_the_poses(binary, up):
+    import pygltflib
+
+    shot = _shot(up=up)
+    poses = shot_poses(shot)
+    data = gltf_bytes(poses, width=320, height=180, near=0.1, far=50.0, up=up, binary=binary)
+    world = Z_TO_Y if up[2] == 1 else np.eye(4)
+    expected = world @ poses.camera_to_world
+    # Reader 1: a raw reader of the file format.
+    document, blob = _raw_gltf(data)
+    animation = _animation(document, blob)
+    np.testing.assert_allclose(animation["times"], poses.time, atol=1e-6)
+    np.testing.assert_allclose(_matrices(animation["translation"], animation["rotation"]), expected, atol=1e-6)
+    np.testing.assert_allclose(animation["/cameras/0/perspective/yfov"][:, 0], np.radians(poses.fov), atol=1e-6)
+    assert document["extensionsUsed"] == ["KHR_animation_pointer"] and "extensionsRequired" not in document
+    # Reader 2: pygltflib.
+    gltf = pygltflib.GLTF2.load_from_bytes(data) if binary else pygltflib.GLTF2.from_json(data.decode())
+    camera = gltf.cameras[gltf.nodes[-1].camera].perspective
+    assert (camera.aspectRatio, camera.znear, camera.zfar) == (pytest.approx(16 / 9), 0.1, 50.0)
+    assert camera.yfov == pytest.approx(math.radians(poses.fov[0]))
+    assert len(gltf.animations[0].channels) == 3 and {s.interpolation for s in gltf.animations[0].samplers} == {
+        "LINEAR"}
+    rotations = np.frombuffer(gltf.binary_blob() if binary else blob, "<f4", offset=gltf.bufferViews[
+        gltf.accessors[gltf.animations[0].samplers[1].output].bufferView].byteOffset, count=4 * len(poses))
+    np.testing.assert_allclose(_matrices(animation["translation"], rotations.reshape(-1, 4)), expected, atol=1e-6)
+    # Consecutive quaternions on the same side: interpolation turns the short way.
+    assert (np.einsum("ij,ij->i", rotations.reshape(-1, 4)[1:], rotations.reshape(-1, 4)[:-1]) > 0).all()
+    # Reader 3: trimesh, the camera node at rest (frame 0) and its fov.
+    import trimesh
+
+    loaded = trimesh.load(trimesh.util.wrap_as_stream(data), file_type="glb" if binary else "gltf", force="scene")
+    np.testing.assert_allclose(loaded.camera_transform, expected[0], atol=1e-6)
+    assert loaded.camera.fov[1] == pytest.approx(poses.fov[0], abs=1e-4)
+
+
+def test_gltf_constant_fov_has_no_pointer_animation():
+    poses = shot_poses(_shot(fov=False))
+    document, blob = _raw_gltf(gltf_bytes(poses, width=320, height=180, near=0.1, far=50.0))
+    assert set(_animation(document, blob)) == {"times", "translation", "rotation"}
+    assert "extensionsUsed" not in document
+
+
+def test_gltf_with_scene_holds_the_meshes_turned_to_y_up():
+    import trimesh
+
+    up = (0.0, 0.0, 1.0)
+    poses = shot_poses(_shot(up=up))
+    meshes = scene_geometry("shapes")
+    # The shapes built-in is y-up; film it as if it were z-up: the glTF turns it by Z_TO_Y like the camera.
+    data = gltf_bytes(poses, width=320, height=180, near=0.1, far=50.0, up=up, scene=meshes)
+    loaded = trimesh.load(trimesh.util.wrap_as_stream(data), file_type="glb", force="scene")
+    assert len(loaded.geometry) == len(meshes.geometry)
+    corners = trimesh.bounds.corners(meshes.bounds) @ Z_TO_Y[:3, :3].T
+    np.testing.assert_allclose(loaded.bounds, [corners.min(axis=0), corners.max(axis=0)], atol=1e-5)
+    np.testing.assert_allclose(loaded.camera_transform, Z_TO_Y @ poses.camera_to_world[0], atol=1e-6)
+
+
+@needs_validator
+@pytest.mark.parametrize("scene", [False, True])
+def test_khronos_validator_finds_nothing(scene):
+    poses = shot_poses(_shot())
+    for binary in (True, False):
+        data = gltf_bytes(poses, width=320, height=180, near=0.1, far=50.0, binary=binary,
+                          scene=scene_geometry("shapes") if scene else None)
+        report = _validate(data)
+        assert (report["numErrors"], report["numWarnings"], report["numHints"]) == (0, 0, 0), report["messages"]
+        # The one info: the validator's support for KHR_animation_pointer is incomplete.
+        assert [m["code"] for m in report["messages"]] == ["INCOMPLETE_EXTENSION_SUPPORT"]
+
+
+def _run_blender(text: str, monkeypatch) -> object:
+    bpy, mathutils = fake_bpy.modules()
+    monkeypatch.setitem(sys.modules, "bpy", bpy)
+    monkeypatch.setitem(sys.modules, "mathutils", mathutils)
+    exec(compile(text, "shot.py", "exec"), {"__name__": "__main__"})
+    return bpy
+
+
+@pytest.mark.parametrize("up", [(0.0, 1.0, 0.0), (0.0, 0.0, 1.0)])
+def test_blender_script_keys_every_frame(up, monkeypatch):
+    shot = _shot(up=up)
+    poses = shot_poses(shot)
+    bpy = _run_blender(blender_script(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, up=up), monkeypatch)
+    scene, camera, data = bpy.context.scene, bpy.created["object"], bpy.created["camera"]
+    render = scene.render
+    assert (render.resolution_x, render.resolution_y, render.resolution_percentage) == (320, 180, 100)
+    assert render.fps / render.fps_base == pytest.approx(12.0)
+    assert (scene.frame_start, scene.frame_end) == (0, len(poses) - 1)
+    assert scene.camera is camera and ("link", camera) in bpy.log and bpy.log[-1] == ("frame_set", 0)
+    assert (data.sensor_fit, data.lens_unit, data.clip_start, data.clip_end) == ("VERTICAL", "FOV", 0.1, 50.0)
+    assert camera.rotation_mode == "QUATERNION"
+    assert bpy.context.preferences.edit.keyframe_new_interpolation_type == "BEZIER"  # the user's, restored
+    keys = {(path, frame): value for path, frame, value in camera.keys}
+    frames = range(len(poses))
+    assert sorted(keys) == sorted([("location", f) for f in frames] + [("rotation_quaternion", f) for f in frames])
+    quats = np.array([keys["rotation_quaternion", f] for f in frames])  # w, x, y, z
+    keyed = _matrices(np.array([keys["location", f] for f in frames]), np.roll(quats, -1, axis=1))
+    world = np.eye(4) if up[2] == 1 else Y_TO_Z
+    np.testing.assert_allclose(keyed, world @ poses.camera_to_world, atol=1e-12)
+    assert (np.einsum("ij,ij->i", quats[1:], quats[:-1]) > 0).all()  # made compatible: no flips between keys
+    lens = {frame: value for path, frame, value in data.keys if path == "lens"}
+    assert sorted(lens) == list(frames)
+    np.testing.assert_allclose([2 * np.degrees(np.arctan(12.0 / lens[f])) for f in frames], poses.fov, atol=1e-9)
+
+
+def test_blender_script_keeps_a_constant_fov_unkeyed(monkeypatch):
+    poses = shot_poses(_shot(fov=False))
+    text = blender_script(poses, width=320, height=180, fps=29.97, near=0.1, far=50.0)
+    bpy = _run_blender(text, monkeypatch)
+    data, render = bpy.created["camera"], bpy.context.scene.render
+    assert data.keys == [] and math.degrees(data.angle_y) == pytest.approx(50.0)
+    assert (render.fps, render.fps / render.fps_base) == (30, pytest.approx(29.97))
+
+
+def test_open3d_trajectory_projects_like_the_camera():
+    shot = _shot()
+    poses = shot_poses(shot)
+    trajectory = json.loads(json.dumps(open3d_trajectory(poses, width=320, height=180)))
+    assert trajectory["class_name"] == "PinholeCameraTrajectory" and len(trajectory["parameters"]) == len(poses)
+    for k in (0, 7, 23):
+        entry = trajectory["parameters"][k]
+        extrinsic = np.reshape(entry["extrinsic"], (4, 4), order="F")  # Eigen stores column-major
+        intrinsic = np.reshape(entry["intrinsic"]["intrinsic_matrix"], (3, 3), order="F")
+        assert (entry["intrinsic"]["width"], entry["intrinsic"]["height"]) == (320, 180)
+        assert intrinsic[2].tolist() == [0, 0, 1] and intrinsic[0, 1] == 0
+        # A point 3 units ahead, 0.4 right and 0.25 up of the camera lands where the fov says (OpenCV pixels:
+        # centres at integers, so the image centre is at (159.5, 89.5)).
+        right, up, back = poses.camera_to_world[k, :3, :3].T
+        point = poses.position[k] - 3 * back + 0.4 * right + 0.25 * up
+        u, v, w = intrinsic @ (extrinsic @ [*point, 1.0])[:3]
+        focal = 90 / math.tan(math.radians(poses.fov[k]) / 2)
+        assert (u / w, v / w) == (pytest.approx(159.5 + focal * 0.4 / 3), pytest.approx(89.5 - focal * 0.25 / 3))
+
+
+def test_poses_cli_writes_each_format(tmp_path: Path, monkeypatch):
+    spec = tmp_path / "shot.toml"
+    spec.write_text('[scene]\nbuiltin = "shapes"\n[output]\nwidth = 64\nheight = 48\nfps = 5\nduration = 1\n'
+                    '[path]\ntarget = [0, 0.5, 0]\n[path.position]\nkeys = [[4, 1.6, 0], [0, 2, 4]]\n')
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "cam.glb")]) == 0
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "cam.gltf"), "--with-scene"]) == 0
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "shot.py")]) == 0
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "o3d.json"), "--format", "open3d"]) == 0
+    assert (tmp_path / "cam.glb").read_bytes()[:4] == b"glTF"
+    document, _ = _raw_gltf((tmp_path / "cam.gltf").read_bytes())
+    assert len(document["meshes"]) == 5 and document["nodes"][-1]["camera"] == 0
+    _run_blender((tmp_path / "shot.py").read_text(), monkeypatch)
+    assert len(json.loads((tmp_path / "o3d.json").read_text())["parameters"]) == 5
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "x.json"), "--with-scene"]) == 2
+    assert not (tmp_path / "x.json").exists()
