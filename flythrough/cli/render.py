@@ -12,6 +12,8 @@ import sys
 from pathlib import Path
 
 from flythrough.cli.arguments import frame_size, integer_at_least, positive_float
+from flythrough.cli.dataset_options import add_arguments as add_dataset_arguments
+from flythrough.cli.dataset_options import dataset_options
 from flythrough.errors import InputError
 
 
@@ -41,6 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="also write depth maps under depth/: float32 .npy in scene units (default) or 16-bit PNG",
     )
     parser.add_argument("--video", action="store_true", help="encode an mp4 once every frame is there")
+    add_dataset_arguments(parser)
     parser.set_defaults(run=run)
 
 
@@ -76,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.scene import load_scene
 
     signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: same clean exit as Ctrl-C
+    dataset = dataset_options(args)
     shot, out_dir, name = _shot(args)
     width, height = args.size or (shot.output.width, shot.output.height)
     width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
@@ -88,13 +92,23 @@ def run(args: argparse.Namespace) -> int:
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
         frames=args.frames, shard=args.shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
-        depth=args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet,
+        depth=None if dataset else args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet,
     )  # fmt: skip
     if not args.quiet:
         print(
             f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
             f"{result.out_dir / shot.output.pattern.format(index=0)} ..."
         )
+    if dataset is not None:
+        from flythrough.dataset import write_dataset
+
+        written = write_dataset(
+            scene, poses.camera_to_world, poses.fov, options=dataset, out_dir=result.out_dir, width=width,
+            height=height, pattern=shot.output.pattern, indices=sorted(result.rendered + result.skipped),
+            up=spec.up, near=shot.camera.near, far=shot.camera.far, overwrite=args.overwrite,
+        )
+        if not args.quiet:
+            print(f"{written.path}: {written.listed} of {written.total} frames ({dataset.kind})")
     if args.video:
         missing = [i for i in range(len(poses)) if not (result.out_dir / shot.output.pattern.format(index=i)).is_file()]
         if missing:

@@ -24,7 +24,9 @@ def rotation_to(up: np.ndarray | tuple[float, float, float], axis: tuple[float, 
         return matrix
     angle = np.arctan2(np.linalg.norm(cross), cosine)
     matrix[:3, :3] = Rotation.from_rotvec(cross / np.linalg.norm(cross) * angle).as_matrix()
-    return matrix
+    rounded = np.round(matrix)
+    exact = np.abs(matrix - rounded) < 1e-15  # quarter turns between axes: exact zeros and ones
+    return np.where(exact, rounded, matrix)
 
 
 def continuous_quaternions(rotations: np.ndarray) -> np.ndarray:

@@ -1,0 +1,48 @@
+"""The dataset options of ``flythrough render`` (``--dataset`` and the passes it can hold), and the step that
+writes the set once the colour frames are rendered."""
+
+from __future__ import annotations
+
+import argparse
+
+from flythrough.errors import InputError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from flythrough.export.dataset import DATASETS, NORMAL_FORMATS, parse_split
+    from flythrough.passes import DEPTH_KINDS
+
+    def split(text: str) -> tuple[float, float, float]:
+        try:
+            return parse_split(text)
+        except InputError as error:
+            raise argparse.ArgumentTypeError(str(error).removeprefix(f"--split {text!r}: ")) from None
+
+    group = parser.add_argument_group("training datasets")
+    group.add_argument("--dataset", choices=DATASETS,
+                       help="also write transforms.json (and the passes asked for) for nerfstudio or instant-ngp; "
+                            "with it --depth writes 16-bit millimetre PNGs under depths/")
+    group.add_argument("--depth-kind", choices=DEPTH_KINDS,
+                       help="with --dataset --depth: z-depth along the view axis (default) or distance along the ray")
+    group.add_argument("--normals", nargs="?", const="png", choices=NORMAL_FORMATS,
+                       help="with --dataset: world-space normals under normals/, 8-bit PNG (default) or float32 .npy")
+    group.add_argument("--masks", action="store_true",
+                       help="with --dataset: instance ids per pixel under masks/ (0: background; masks/legend.json)")
+    group.add_argument("--split", type=split, metavar="TRAIN,VAL,TEST",
+                       help="with --dataset: train/val/test file lists, e.g. 0.8,0.1,0.1 (deterministic)")
+
+
+def dataset_options(args: argparse.Namespace) -> object | None:
+    """The DatasetOptions asked for, or None; InputError for dataset flags without --dataset."""
+    from flythrough.dataset import DatasetOptions
+
+    loose = [flag for flag, given in (("--depth-kind", args.depth_kind), ("--normals", args.normals),
+                                      ("--masks", args.masks), ("--split", args.split)) if given]
+    if args.dataset is None:
+        if loose:
+            raise InputError(f"{', '.join(loose)} only apply with --dataset nerfstudio|instant-ngp")
+        return None
+    if args.depth_kind and not args.depth:
+        raise InputError("--depth-kind applies to the dataset's depth: add --depth")
+    return DatasetOptions(kind=args.dataset, depth=bool(args.depth), depth_kind=args.depth_kind or "z",
+                          normals=args.normals, masks=args.masks, split=args.split)

@@ -1,0 +1,215 @@
+"""``transforms.json`` for training sets (nerfstudio's ``nerfstudio-data`` parser, instant-ngp) and the encodings
+of the files it points to. Plain data and bytes: the renderer's dataset step writes them.
+
+Conventions, stated in the file too (its ``flythrough`` block):
+
+- Intrinsics from the vertical fov and the frame size, square pixels: ``fl_y = (h / 2) / tan(fov / 2)``,
+  ``fl_x = fl_y``, principal point the image centre ``cx = w / 2``, ``cy = h / 2`` with pixel (i, j)'s centre at
+  (i + 0.5, j + 0.5) from the top-left corner (nerfstudio's and instant-ngp's convention); ``camera_model``
+  ``OPENCV`` with zero distortion. A fov that varies goes into every frame instead.
+- ``transform_matrix`` is camera-to-world with OpenGL camera axes (+X right, +Y up, looking along -Z).
+- Both tools expect a +Z-up world. A spec whose ``[scene] up`` differs is turned by the smallest rotation taking its
+  up to +Z (the default +Y up: (x, y, z) -> (x, -z, y)); nerfstudio gets that rotation as ``applied_transform``
+  (so its exports map back to the spec's world) and ``orientation_override = "none"`` (it keeps the orientation
+  rather than guessing one). Normals are given in the same turned world.
+- Depth is z-depth (along the view axis) unless ``--depth-kind ray`` (along the pixel's ray): nerfstudio's depth
+  models read z-depth unless told ``is_euclidean_depth``. 16-bit PNG counts of ``depth_unit_scale_factor`` scene
+  units (1e-3: millimetres for scenes in metres; a coarser power-of-two multiple when the shot sees farther than
+  65.535 units), 0 where nothing was hit; instant-ngp's ``integer_depth_scale`` is the same number.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from flythrough.errors import InputError
+from flythrough.export.axes import rotation_to
+from flythrough.frames import encode_npy, encode_png
+
+DATASETS = ("nerfstudio", "instant-ngp")
+NORMAL_FORMATS = ("png", "npy")
+DATASET_UP = (0.0, 0.0, 1.0)
+_COUNTS = 65535  # 16-bit PNG counts; 0 means no depth
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+@dataclass(frozen=True)
+class DatasetFrame:
+    """One frame of the set: its colour file and pass files (relative to transforms.json, or None)."""
+
+    index: int
+    file_path: str
+    camera_to_world: np.ndarray
+    fov: float
+    depth: str | None = None
+    normal: str | None = None
+    mask: str | None = None
+
+
+def intrinsics(width: int, height: int, fov: float) -> dict[str, float]:
+    """fl_x, fl_y, cx, cy (pixels) and camera_angle_x, camera_angle_y (radians) of a vertical fov in degrees."""
+    focal = 0.5 * height / math.tan(math.radians(fov) / 2)
+    return {"fl_x": focal, "fl_y": focal, "cx": width / 2, "cy": height / 2,
+            "camera_angle_x": 2 * math.atan(0.5 * width / focal), "camera_angle_y": math.radians(fov)}
+
+
+def world_turn(up: Sequence[float]) -> np.ndarray:
+    """(4, 4) the rotation applied to the spec's world so that its up is +Z."""
+    return rotation_to(np.asarray(up, dtype=np.float64), DATASET_UP)
+
+
+def parse_split(text: str) -> tuple[float, float, float]:
+    """``"0.8,0.1,0.1"`` -> (train, val, test) fractions, each >= 0, summing to 1."""
+    try:
+        parts = tuple(float(part) for part in text.split(","))
+    except ValueError:
+        parts = ()
+    if len(parts) != 3 or not all(math.isfinite(p) and p >= 0 for p in parts) or abs(sum(parts) - 1) > 1e-6:
+        raise InputError(f"--split {text!r}: expected three fractions train,val,test >= 0 summing to 1, "
+                         f"e.g. 0.8,0.1,0.1")
+    return parts
+
+
+def split_frames(indices: Sequence[int], fractions: tuple[float, float, float]) -> tuple[list[int], ...]:
+    """(train, val, test) frame indices: round(fraction * n) each for val and test, the rest train, spread
+    evenly over the shot (ranked by the golden-ratio sequence frac(k * 0.618...)), the same on every run."""
+    frames = sorted(int(i) for i in indices)
+    n = len(frames)
+    val, test = round(fractions[1] * n), round(fractions[2] * n)
+    val, test = min(val, n), min(test, n - min(val, n))
+    order = sorted(frames, key=lambda k: ((k * _GOLDEN) % 1.0, k))
+    train = sorted(order[: n - val - test])
+    return train, sorted(order[n - val - test : n - test]), sorted(order[n - test :])
+
+
+def depth_unit(far: float) -> float:
+    """Scene units per 16-bit count: 1e-3 (mm) unless ``far`` needs more range, then 1e-3 * 2**k."""
+    if far <= _COUNTS * 1e-3:
+        return 1e-3
+    return 1e-3 * 2.0 ** math.ceil(math.log2(far / (_COUNTS * 1e-3)))
+
+
+def depth_png(depth: np.ndarray, unit: float) -> bytes:
+    """16-bit PNG counts of ``unit`` (depth / unit, rounded), 0 where depth is 0 or beyond the range."""
+    counts = np.rint(np.asarray(depth, dtype=np.float64) / unit)
+    return encode_png(np.where((counts > 0) & (counts <= _COUNTS), counts, 0).astype(np.uint16))
+
+
+def normals_file(normal: np.ndarray, turn: np.ndarray, kind: str) -> bytes:
+    """World normals (h, w, 3), turned like the poses: float32 .npy, or 8-bit RGB PNG of (n + 1) / 2 * 255
+    (both 0 where nothing was hit)."""
+    turned = normal @ turn[:3, :3].T
+    if kind == "npy":
+        return encode_npy(np.ascontiguousarray(turned, dtype=np.float32))
+    hit = np.any(normal != 0, axis=-1, keepdims=True)
+    return encode_png(np.where(hit, np.rint((turned + 1.0) * 127.5), 0).astype(np.uint8))
+
+
+def mask_png(instance: np.ndarray, count: int) -> bytes:
+    """Instance ids per pixel: 8-bit PNG when every id fits (count <= 256), else 16-bit; 0 is the background."""
+    if count > _COUNTS + 1:
+        raise InputError(f"{count - 1} instances do not fit a 16-bit mask")
+    return encode_png(np.asarray(instance, dtype=np.uint8 if count <= 256 else np.uint16))
+
+
+def legend(names: Sequence[str]) -> str:
+    """The mask legend, JSON ``{"0": "background", "1": name, ...}`` (id -> scene node name)."""
+    return json.dumps({str(i): name for i, name in enumerate(names)}, indent=1) + "\n"
+
+
+def transforms(
+    dataset: str,
+    frames: Sequence[DatasetFrame],
+    *,
+    width: int,
+    height: int,
+    up: Sequence[float],
+    bounds: np.ndarray,
+    depth_kind: str = "z",
+    unit: float = 1e-3,
+    split: tuple[float, float, float] | None = None,
+    mask_legend: str | None = None,
+) -> dict:
+    """The transforms.json data for ``dataset`` ("nerfstudio" or "instant-ngp").
+
+    bounds : (2, 3) scene bounds in the spec's world (instant-ngp's scale and offset fit them in its unit cube).
+    """
+    if dataset not in DATASETS:
+        raise InputError(f"dataset {dataset!r}: expected one of {DATASETS}")
+    turn = world_turn(up)
+    fovs = np.array([frame.fov for frame in frames])
+    fixed = len(frames) == 0 or np.ptp(fovs) == 0
+    data: dict = {"camera_model": "OPENCV", "w": int(width), "h": int(height), "cx": width / 2, "cy": height / 2,
+                  "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0}
+    if fixed and frames:
+        data |= {k: v for k, v in intrinsics(width, height, frames[0].fov).items() if k not in ("cx", "cy")}
+    depth_key = "depth_file_path" if dataset == "nerfstudio" else "depth_path"
+    entries = []
+    for frame in frames:
+        entry: dict = {"file_path": frame.file_path, "transform_matrix": (turn @ frame.camera_to_world).tolist()}
+        if not fixed:
+            entry |= {k: v for k, v in intrinsics(width, height, frame.fov).items() if k not in ("cx", "cy")}
+        for key, value in ((depth_key, frame.depth), ("normal_path", frame.normal), ("mask_path", frame.mask)):
+            if value is not None:
+                entry[key] = value
+        entries.append(entry)
+    data["frames"] = entries
+    has_depth = any(frame.depth for frame in frames)
+    if dataset == "nerfstudio":
+        data["applied_transform"] = turn[:3].tolist()
+        data["orientation_override"] = "none"
+        if has_depth:
+            data["depth_unit_scale_factor"] = unit
+    else:
+        data |= _ngp_box(bounds, turn)
+        if has_depth:
+            data["integer_depth_scale"] = unit
+    if split is not None:
+        parts = split_frames([frame.index for frame in frames], split)
+        paths = {frame.index: frame.file_path for frame in frames}
+        for name, part in zip(("train", "val", "test"), parts, strict=True):
+            data[f"{name}_filenames"] = [paths[i] for i in part]
+    data["flythrough"] = _notes(dataset, depth_kind=depth_kind, unit=unit, turn=turn, legend=mask_legend)
+    return data
+
+
+def _ngp_box(bounds: np.ndarray, turn: np.ndarray) -> dict:
+    """instant-ngp's aabb_scale, scale and offset: the (turned) scene box fills its unit cube, centred at 0.5.
+
+    instant-ngp maps a pose position p to (p_y, p_z, p_x) * scale + offset; the scene has nothing outside its
+    bounds (the background is a plain colour), so aabb_scale 1 marches no farther than the cube.
+    """
+    corners = np.array(np.meshgrid(*np.asarray(bounds, dtype=np.float64).T)).reshape(3, -1).T
+    turned = corners @ turn[:3, :3].T
+    low, high = turned.min(axis=0), turned.max(axis=0)
+    scale = 1.0 / max(float((high - low).max()), 1e-9)
+    centre = (low + high) / 2
+    offset = 0.5 - scale * centre[[1, 2, 0]]
+    return {"aabb_scale": 1, "scale": scale, "offset": offset.tolist()}
+
+
+def _notes(dataset: str, *, depth_kind: str, unit: float, turn: np.ndarray, legend: str | None) -> dict:
+    """What the numbers mean, in the file itself (ignored by the loaders)."""
+    notes = {
+        "pixel_centres": "pixel (i, j) has its centre at (i + 0.5, j + 0.5) from the top-left image corner",
+        "camera_axes": "transform_matrix is camera-to-world, OpenGL axes: +X right, +Y up, looking along -Z",
+        "world": "+Z up; the spec's world turned by applied_rotation (4x4) to get here",
+        "applied_rotation": turn.tolist(),
+        "depth": f"{'z-depth along the view axis' if depth_kind == 'z' else 'distance along the pixel ray'}, "
+                 f"16-bit counts of {unit:g} scene units, 0 = nothing hit",
+        "normals": "world-space geometric normals in this file's world, facing the camera; 0 = nothing hit",
+    }
+    if legend is not None:
+        notes["mask_legend"] = legend
+        notes["masks"] = ("instance ids per pixel, one per scene node, 0 = background; nerfstudio reads mask_path "
+                          "as 'train only where non-zero', i.e. the background is left out of training")
+    if dataset == "nerfstudio" and unit != 1e-3:
+        notes["depth"] += f" (nerfstudio: pass --depth-unit-scale-factor {unit:g}; its default is 0.001)"
+    if dataset == "nerfstudio" and depth_kind == "ray":
+        notes["depth"] += " (nerfstudio: pass --pipeline.model.is-euclidean-depth True)"
+    return notes
