@@ -1,0 +1,236 @@
+"""Training datasets (render --dataset): transforms.json read back independently. Intrinsics and matrices project
+scene points onto the pixels that show them, depth equals the analytic distance to a plane (1 mm), normals the
+plane's, masks' ids match the legend and the scene's objects; splits are deterministic; reruns resume."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from PIL import Image
+from render_helpers import needs_gl
+
+from flythrough.cli import main
+from flythrough.errors import InputError
+from flythrough.export.dataset import depth_unit, intrinsics, parse_split, split_frames, transforms
+from flythrough.scene import scene_geometry
+
+pytestmark = needs_gl
+
+# The tilted plane: through (0, 0, -4), normal (0, sin 30°, cos 30°) (facing the camera at the origin, y up).
+PLANE_POINT = np.array([0.0, 0.0, -4.0])
+PLANE_NORMAL = np.array([0.0, math.sin(math.radians(30)), math.cos(math.radians(30))])
+
+
+def _plane_mesh(path: Path) -> Path:
+    e1 = np.array([1.0, 0.0, 0.0])
+    e2 = np.cross(PLANE_NORMAL, e1)
+    corners = [PLANE_POINT + 10 * (a * e1 + b * e2) for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    mesh = trimesh.Trimesh(vertices=corners, faces=[[0, 1, 2], [0, 2, 3]], process=False)
+    assert np.allclose(mesh.face_normals, PLANE_NORMAL)
+    mesh.export(path)
+    return path
+
+
+def _spec(path: Path, scene: str, *, fov: str = "", frames: int = 4) -> Path:
+    path.write_text(f'[scene]\n{scene}\n[output]\nwidth = 96\nheight = 64\nfps = 4\nframes = {frames}\n'
+                    f'[path]\ntarget = [0, 0.3, -4]\n{fov}[path.position]\nkeys = [[0, 0, 0], [0.6, 0.4, 0.2]]\n')
+    return path
+
+
+def _rays(data: dict, frame: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Origin (3,), unit directions (h, w, 3) and the view axis (3,) of every pixel centre in the spec's world,
+    from the file alone: intrinsics (top level or per frame), transform_matrix and applied_transform."""
+    fl_x, fl_y = (frame.get(k, data.get(k)) for k in ("fl_x", "fl_y"))
+    u, v = np.meshgrid(np.arange(data["w"]) + 0.5, np.arange(data["h"]) + 0.5)
+    camera = np.stack([(u - data["cx"]) / fl_x, -(v - data["cy"]) / fl_y, -np.ones_like(u)], axis=-1)
+    applied = np.vstack([data["applied_transform"], [0, 0, 0, 1]])
+    pose = np.linalg.inv(applied) @ np.asarray(frame["transform_matrix"])
+    directions = camera @ pose[:3, :3].T
+    return pose[:3, 3], directions / np.linalg.norm(directions, axis=-1, keepdims=True), -pose[:3, 2]
+
+
+@pytest.fixture(scope="module")
+def plane_sets(tmp_path_factory) -> dict[str, Path]:
+    """The plane filmed as a nerfstudio set with z-depth and PNG normals, and with ray depth and .npy normals."""
+    folder = tmp_path_factory.mktemp("plane")
+    spec = _spec(folder / "plane.toml", f'mesh = "{_plane_mesh(folder / "plane.ply").name}"')
+    sets = {}
+    for kind, normals in (("z", "png"), ("ray", "npy")):
+        out = folder / kind
+        assert main(["render", str(spec), "-o", str(out), "--quiet", "--dataset", "nerfstudio", "--depth",
+                     "--depth-kind", kind, "--normals", normals, "--masks"]) == 0
+        sets[kind] = out
+    return sets
+
+
+@pytest.mark.parametrize("kind", ["z", "ray"])
+def test_depth_is_the_analytic_distance_to_the_plane(plane_sets, kind):
+    out = plane_sets[kind]
+    data = json.loads((out / "transforms.json").read_text())
+    assert data["camera_model"] == "OPENCV" and data["depth_unit_scale_factor"] == 1e-3
+    assert kind in data["flythrough"]["depth"] or (kind == "z" and "z-depth" in data["flythrough"]["depth"])
+    for frame in data["frames"]:
+        origin, directions, axis = _rays(data, frame)
+        distance = ((PLANE_POINT - origin) @ PLANE_NORMAL) / (directions @ PLANE_NORMAL)  # along each unit ray
+        expected = distance if kind == "ray" else distance * (directions @ axis)
+        depth = np.asarray(Image.open(out / frame["depth_file_path"])).astype(np.float64) * 1e-3
+        assert (depth > 0).all()  # the plane fills the view
+        assert np.abs(depth - expected).max() < 1e-3  # 1 mm, in scene units of metres
+
+
+def test_normals_are_the_planes_in_the_files_world(plane_sets):
+    for kind, tolerance in (("z", 1 / 127.5), ("ray", 1e-6)):
+        out = plane_sets[kind]
+        data = json.loads((out / "transforms.json").read_text())
+        turn = np.asarray(data["applied_transform"])[:, :3]
+        expected = turn @ PLANE_NORMAL  # y up -> z up: (0, -cos 30°, sin 30°)
+        np.testing.assert_allclose(expected, [0, -math.cos(math.radians(30)), math.sin(math.radians(30))],
+                                   atol=1e-15)
+        path = out / data["frames"][2]["normal_path"]
+        if path.suffix == ".npy":
+            normal = np.load(path)
+        else:
+            normal = np.asarray(Image.open(path)).astype(np.float64) / 127.5 - 1.0
+        assert normal.shape == (64, 96, 3)
+        assert np.abs(normal - expected).max() <= tolerance + 1e-9
+
+
+def test_plane_masks_are_one_instance_and_the_legend_names_it(plane_sets):
+    out = plane_sets["z"]
+    legend = json.loads((out / "masks" / "legend.json").read_text())
+    (node,) = scene_geometry(out.parent / "plane.ply").graph.nodes_geometry
+    assert legend == {"0": "background", "1": node}
+    mask = np.asarray(Image.open(out / "masks" / "frame_000000.png"))
+    assert mask.dtype == np.uint8 and (mask == 1).all()
+
+
+@pytest.fixture(scope="module")
+def shapes_set(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("shapes")
+    spec = folder / "shapes.toml"
+    spec.write_text('[scene]\nbuiltin = "shapes"\n[output]\nwidth = 160\nheight = 120\nfps = 4\nframes = 5\n'
+                    '[path]\ntarget = [0, 0.4, 0]\n[path.position]\nkeys = [[4, 3, 3], [-1, 3.5, 4.5]]\n'
+                    '[path.fov]\nkind = "linear"\nkeys = [50, 40]\n')
+    assert main(["render", str(spec), "-o", str(folder / "out"), "--quiet", "--dataset", "nerfstudio", "--depth",
+                 "--masks", "--split", "0.6,0.2,0.2"]) == 0
+    return folder / "out"
+
+
+def test_intrinsics_project_scene_points_onto_the_pixels_showing_them(shapes_set):
+    data = json.loads((shapes_set / "transforms.json").read_text())
+    assert "fl_x" not in data and all("fl_x" in frame for frame in data["frames"])  # the fov varies
+    applied = np.vstack([data["applied_transform"], [0, 0, 0, 1]])
+    # The centres of the red box's and the blue cylinder's top faces, in the spec's world.
+    for point, colour in (([-1.5, 1.0, 0.0], 0), ([1.5, 1.2, 0.0], 2)):
+        hits = 0
+        for frame in data["frames"]:
+            world_to_camera = np.linalg.inv(np.asarray(frame["transform_matrix"]))
+            x, y, z = (world_to_camera @ applied @ [*point, 1.0])[:3]
+            u, v = data["cx"] + frame["fl_x"] * x / -z, data["cy"] - frame["fl_y"] * y / -z
+            image = np.asarray(Image.open(shapes_set / frame["file_path"])).astype(int)
+            depth = np.asarray(Image.open(shapes_set / frame["depth_file_path"])) * 1e-3
+            pixel = image[int(v), int(u)]
+            if depth[int(v), int(u)] == pytest.approx(-z, abs=0.1):  # visible there (not behind another object)
+                hits += 1
+                assert pixel[colour] > 120 and pixel[colour] > 1.6 * np.delete(pixel, colour).max(), (point, pixel)
+        assert hits >= 3
+
+
+def test_mask_ids_match_the_legend_and_the_objects(shapes_set):
+    legend = json.loads((shapes_set / "masks" / "legend.json").read_text())
+    meshes = scene_geometry("shapes")
+    assert legend == {"0": "background", **{str(i + 1): n for i, n in enumerate(meshes.graph.nodes_geometry)}}
+    data = json.loads((shapes_set / "transforms.json").read_text())
+    frame = data["frames"][0]
+    mask = np.asarray(Image.open(shapes_set / frame["mask_path"]))
+    image = np.asarray(Image.open(shapes_set / frame["file_path"])).astype(float)
+    depth = np.asarray(Image.open(shapes_set / frame["depth_file_path"]))
+    assert set(np.unique(mask)) <= {int(k) for k in legend}
+    assert ((mask == 0) == (depth == 0)).all()  # background: no id, no depth
+    for key, name in legend.items():
+        if key == "0" or not (mask == int(key)).any():
+            continue
+        base = meshes.geometry[meshes.graph[name][1]].visual.vertex_colors[0, :3].astype(float)
+        seen = image[mask == int(key)].mean(axis=0)
+        # The lit colour of the pixels with this id has the hue of that node's own colour.
+        if np.ptp(base) > 10:  # not the grey ground
+            assert np.corrcoef(seen, base)[0, 1] > 0.9, (name, seen, base)
+
+
+def test_split_lists_every_frame_once(shapes_set):
+    data = json.loads((shapes_set / "transforms.json").read_text())
+    parts = [data[f"{name}_filenames"] for name in ("train", "val", "test")]
+    assert [len(p) for p in parts] == [3, 1, 1]
+    assert sorted(name for part in parts for name in part) == sorted(frame["file_path"] for frame in data["frames"])
+
+
+def test_split_is_deterministic_exact_and_spread():
+    train, val, test = split_frames(range(100), (0.8, 0.1, 0.1))
+    assert (len(train), len(val), len(test)) == (80, 10, 10)
+    assert sorted(train + val + test) == list(range(100))
+    assert (train, val, test) == split_frames(list(reversed(range(100))), (0.8, 0.1, 0.1))
+    assert max(np.diff(val)) < 20 and max(np.diff(test)) < 20  # spread over the shot, not one block
+    assert parse_split("0.8, 0.1,0.1") == (0.8, 0.1, 0.1)
+    for bad in ("0.8,0.1", "0.8,0.3,0.1", "a,b,c", "1.2,-0.1,-0.1"):
+        with pytest.raises(InputError, match="--split"):
+            parse_split(bad)
+
+
+def test_intrinsics_and_units():
+    values = intrinsics(640, 480, 60.0)
+    assert values["fl_y"] == pytest.approx(240 / math.tan(math.radians(30))) and values["fl_x"] == values["fl_y"]
+    assert (values["cx"], values["cy"]) == (320, 240)
+    assert values["camera_angle_x"] == pytest.approx(2 * math.atan(320 / values["fl_x"]))
+    assert values["camera_angle_y"] == pytest.approx(math.radians(60))
+    assert depth_unit(65.0) == 1e-3 and depth_unit(100.0) == 2e-3 and depth_unit(1000.0) == 16e-3
+
+
+def test_instant_ngp_box_fits_the_scene_in_its_unit_cube():
+    bounds = np.array([[-3.0, 0.0, -1.0], [5.0, 2.0, 1.0]])  # y up
+    data = transforms("instant-ngp", [], width=32, height=24, up=(0, 1, 0), bounds=bounds, split=None)
+    assert data["aabb_scale"] == 1 and "applied_transform" not in data and "orientation_override" not in data
+    corners = np.array(np.meshgrid(*bounds.T)).reshape(3, -1).T
+    turned = corners @ np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]]).T  # y up -> z up
+    ngp = turned[:, [1, 2, 0]] * data["scale"] + data["offset"]  # instant-ngp's nerf_matrix_to_ngp
+    assert ngp.min() == pytest.approx(0.0) and ngp.max() == pytest.approx(1.0)
+    np.testing.assert_allclose((ngp.min(axis=0) + ngp.max(axis=0)) / 2, 0.5, atol=1e-12)
+
+
+def test_instant_ngp_set_and_resume(tmp_path: Path):
+    spec = _spec(tmp_path / "shot.toml", 'builtin = "shapes"', frames=3)
+    out = tmp_path / "out"
+    arguments = ["render", str(spec), "-o", str(out), "--quiet", "--dataset", "instant-ngp", "--depth"]
+    assert main(arguments) == 0
+    data = json.loads((out / "transforms.json").read_text())
+    assert data["integer_depth_scale"] == 1e-3 and "depth_file_path" not in data["frames"][0]
+    assert data["frames"][1]["depth_path"] == "depths/frame_000001.png" and data["fl_x"] > 0
+    depth = out / "depths" / "frame_000001.png"
+    stamp = depth.stat().st_mtime_ns
+    assert main(arguments) == 0 and depth.stat().st_mtime_ns == stamp  # complete: not rendered again
+    before = np.asarray(Image.open(depth))
+    assert main([*arguments, "--depth-kind", "ray"]) == 0  # other options: every pass file anew
+    after = np.asarray(Image.open(depth))
+    assert (after >= before).all() and (after > before).any()  # ray distance >= z-depth
+
+
+def test_dataset_lists_only_complete_frames(tmp_path: Path, capsys):
+    spec = _spec(tmp_path / "shot.toml", 'builtin = "shapes"', frames=4)
+    assert main(["render", str(spec), "-o", str(tmp_path / "o"), "--frames", "0:2", "--dataset", "nerfstudio"]) == 0
+    data = json.loads((tmp_path / "o" / "transforms.json").read_text())
+    assert [f["file_path"] for f in data["frames"]] == ["frame_000000.png", "frame_000001.png"]
+    assert "2 of 4 frames (nerfstudio)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--masks"], "--masks only apply with --dataset"),
+    (["--dataset", "nerfstudio", "--depth-kind", "ray"], "--depth-kind applies to the dataset's depth"),
+])
+def test_dataset_flags_need_their_context(tmp_path: Path, capsys, flags, message):
+    spec = _spec(tmp_path / "shot.toml", 'builtin = "shapes"')
+    assert main(["render", str(spec), "-o", str(tmp_path / "o"), *flags]) == 2
+    assert message in capsys.readouterr().err and not (tmp_path / "o").exists()
