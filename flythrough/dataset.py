@@ -26,7 +26,8 @@ from flythrough.export.dataset import (
     transforms,
     world_turn,
 )
-from flythrough.frames import png_complete, write_atomic
+from flythrough.frames import png_complete
+from flythrough.safeio import write_atomic
 from flythrough.manifest import read_manifest
 from flythrough.scene import Scene, clip_planes
 

@@ -1,32 +1,24 @@
-"""File writing shared by the subcommands that write one text file (poses, init, import)."""
+"""File writing shared by the subcommands that write one file (poses, init, import)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from flythrough.errors import FlythroughError, InputError
+from flythrough.errors import FlythroughError
+from flythrough.safeio import check_output, write_atomic
 
 
 def write_text(path: Path, text: str, *, overwrite: bool) -> None:
-    """Write ``text`` to ``path`` (creating its folder); an existing file needs ``overwrite``."""
-    if path.exists() and not overwrite:
-        raise InputError(f"{path} exists; pass --overwrite to replace it")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text if text.endswith("\n") else text + "\n", encoding="utf-8")
-    except OSError as error:
-        raise FlythroughError(f"cannot write {path}: {error}") from None
+    """Write ``text`` (UTF-8, ending in a newline) to ``path`` as :func:`write_bytes` does."""
+    write_bytes(path, (text if text.endswith("\n") else text + "\n").encode("utf-8"), overwrite=overwrite)
 
 
 def write_bytes(path: Path, data: bytes, *, overwrite: bool) -> None:
-    """Write ``data`` to ``path`` through a temporary file (creating its folder); an existing file needs
-    ``overwrite``. Nothing is left under the final name if writing fails."""
-    from flythrough.frames import write_atomic
-
-    if path.exists() and not overwrite:
-        raise InputError(f"{path} exists; pass --overwrite to replace it")
+    """Write ``data`` to ``path`` (creating its folder) through the safe writer; an existing file needs
+    ``overwrite``, and a symlink at ``path`` is refused, never written through."""
+    check_output(path, overwrite=overwrite)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as error:
-        raise FlythroughError(f"cannot write {path}: {error}") from None
-    write_atomic(path, data)
+        raise FlythroughError(f"cannot write {path}: {error.strerror or error}") from None
+    write_atomic(path, data, overwrite=overwrite)
