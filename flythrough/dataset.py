@@ -27,8 +27,8 @@ from flythrough.export.dataset import (
     world_turn,
 )
 from flythrough.frames import png_complete
-from flythrough.safeio import write_atomic
-from flythrough.manifest import read_manifest
+from flythrough.outdir import RenderDirectory
+from flythrough.safeio import confine, private_dir, write_atomic
 from flythrough.scene import Scene, clip_planes
 
 TRANSFORMS = "transforms.json"
@@ -97,13 +97,14 @@ def write_dataset(
             files["mask"] = f"{_FOLDERS['mask']}/{stem[index]}.png"
         return files
 
-    state = {"shot": (read_manifest(out_dir) or {}).get("hash"), "options": asdict(options), "unit": unit}
+    state = {"shot": (RenderDirectory(out_dir).read_manifest() or {}).get("hash"), "options": asdict(options),
+             "unit": unit}
     fresh = not overwrite and _read_state(out_dir) == json.loads(json.dumps(state))
-    todo = [i for i in indices if not fresh or not all(_whole(out_dir / f, width, height)
+    todo = [i for i in indices if not fresh or not all(_whole(confine(out_dir, f), width, height)
                                                         for f in pass_files(i).values())]
     if pass_files(0):
         for kind in pass_files(0):
-            (out_dir / _FOLDERS[kind]).mkdir(parents=True, exist_ok=True)
+            private_dir(out_dir / _FOLDERS[kind])
         write_atomic(out_dir / _STATE, (json.dumps(state, indent=1) + "\n").encode())
         names = _render_passes(scene, todo, poses, fovs, near_planes, far_planes, out_dir=out_dir, width=width,
                                height=height, options=options, unit=unit, files=pass_files, up=up)
@@ -111,8 +112,8 @@ def write_dataset(
             write_atomic(out_dir / _FOLDERS["mask"] / "legend.json", legend(names).encode())
 
     complete = [i for i in range(len(poses))
-                if png_complete(out_dir / pattern.format(index=i), width, height)
-                and all(_whole(out_dir / f, width, height) for f in pass_files(i).values())]
+                if png_complete(confine(out_dir, pattern.format(index=i)), width, height)
+                and all(_whole(confine(out_dir, f), width, height) for f in pass_files(i).values())]
     frames = [DatasetFrame(index=i, file_path=pattern.format(index=i), camera_to_world=poses[i], fov=float(fovs[i]),
                            **pass_files(i)) for i in complete]
     data = transforms(options.kind, frames, width=width, height=height, up=up, bounds=scene.bounds,
@@ -145,7 +146,7 @@ def _render_passes(
                 "mask": lambda f=frame: mask_png(f.instance, len(passes.names)),
             }
             for kind, name in files(index).items():
-                write_atomic(out_dir / name, encoded[kind]())
+                write_atomic(confine(out_dir, name), encoded[kind]())
     return passes.names
 
 
