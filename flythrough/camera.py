@@ -69,7 +69,11 @@ def motion_summary(shot: Shot, *, samples: int = 2001) -> MotionSummary:
 
 
 def shot_poses(shot: Shot) -> Poses:
-    """The pose of every frame of the shot."""
+    """The pose of every frame of the shot (of a sampler shot: every sampled view)."""
+    if shot.path.sampler is not None:
+        from flythrough.samplers import sampled_poses
+
+        return sampled_poses(shot)
     return poses_at(shot, shot_times(shot))
 
 

@@ -314,6 +314,18 @@ class ScalarChannel(_Channel):
     keys: list[Number] = Field(min_length=1)
 
 
+def _radius(value: object) -> tuple[float, float] | None:
+    """A sampler radius: one number or a range [min, max], 0 < min <= max."""
+    if value is None:
+        return None
+    pair = [value, value] if isinstance(value, int | float) and not isinstance(value, bool) else value
+    ok = isinstance(pair, list | tuple) and len(pair) == 2
+    ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in pair)
+    if not ok or not 0 < pair[0] <= pair[1]:
+        raise ValueError(f"expected a radius > 0 or a range [min, max] with 0 < min <= max, got {value!r}")
+    return float(pair[0]), float(pair[1])
+
+
 class CameraPath(_Model):
     """The motion: the position channel, what the camera looks at, its up, roll and fov, and the timing."""
 
@@ -323,11 +335,18 @@ class CameraPath(_Model):
     look: Literal["ahead"] | None = None
     look_ahead: Number = Field(0.0, ge=0.0)
     target: Vec3 | None = None
-    position: PointChannel
+    position: PointChannel | None = None
     look_at: PointChannel | None = None
     up: PointChannel | None = None
     roll: ScalarChannel | None = None
     fov: ScalarChannel | None = None
+    # Viewpoint samplers instead of a path (flythrough.samplers): views around the target.
+    sampler: Literal["sphere", "random"] | None = None
+    count: int | None = Field(None, ge=1)
+    seed: int = 0
+    radius: Annotated[tuple[float, float] | None, BeforeValidator(_radius)] = None
+    hemisphere: bool = False
+    box: list[Vec3] | None = Field(None, min_length=2, max_length=2)
 
     @property
     def channels(self) -> dict[str, _Channel]:
@@ -342,7 +361,12 @@ class CameraPath(_Model):
 
     @model_validator(mode="after")
     def _consistent(self) -> CameraPath:
-        problems = []
+        from flythrough.samplers import sampler_problems
+
+        if self.sampler is not None or self.position is None:
+            _problems([_at(field, message) for field, message in sampler_problems(self)])
+            return self
+        problems = [_at(field, message) for field, message in sampler_problems(self)]
         views = [name for name, given in (("look_at", self.look_at), ("target", self.target)) if given is not None]
         if self.look is not None:
             views.append("look")
@@ -449,10 +473,15 @@ class Shot(_Model):
     @model_validator(mode="after")
     def _complete(self) -> Shot:
         """Fill in the output folder, duration and frame count (spec, key times or frames)."""
-        output, times = self.output, self.path.position.times
+        output, times = self.output, self.path.position.times if self.path.position else None
         problems = []
         end = times[-1] if times else None
-        if output.frames is not None:
+        if self.path.sampler is not None:  # one frame per sampled view
+            if output.frames is not None or output.duration is not None:
+                problems.append(_at("output.frames", f"a sampler shot has path.count = {self.path.count} frames; "
+                                                     "leave output.frames and output.duration out"))
+            duration = self.path.count / output.fps
+        elif output.frames is not None:
             duration = output.frames / output.fps
         elif output.duration is not None:
             duration = output.duration

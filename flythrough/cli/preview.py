@@ -12,6 +12,7 @@ import argparse
 from pathlib import Path
 
 from flythrough.cli.plots import add_output_arguments, checked_output, write_plot
+from flythrough.errors import InputError
 from flythrough.preview import path_figure, scene_box, timing_figure
 from flythrough.spec import load_spec
 
@@ -32,6 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     output, size = checked_output(args)
     shot = load_spec(args.spec)
+    if shot.path.sampler is not None:
+        raise InputError(f"{args.spec}: a sampler shot ({shot.path.sampler!r}, {shot.path.count} views) has no path "
+                         "to plot; render it and look at the views with flythrough sheet")
     if args.timing:
         return write_plot(timing_figure(shot, size=size), output, "the timing preview")
     bounds = scene_box(shot) if args.bounds else None

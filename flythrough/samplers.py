@@ -1,0 +1,144 @@
+"""Viewpoint samplers for training sets: views spread around a target instead of a path.
+
+``[path] sampler = "sphere"`` puts ``count`` cameras on a Fibonacci lattice (the golden-angle spiral, equal area
+per point) on the sphere, or with ``hemisphere = true`` the half above the target (by the scene's up), at
+``radius`` from ``target``, or at radii drawn uniformly from a ``[min, max]`` range. ``"random"`` draws positions
+uniformly in ``box = [[x0, y0, z0], [x1, y1, z1]]``. Every camera looks at ``target``, level with the world up.
+``seed`` turns the lattice about the up axis and draws the radii and box positions (numpy's PCG64): the same seed,
+the same views. Views can be filtered (``keep``), e.g. by the scene-aware clearance check, redrawing until
+``count`` are kept. Frame k is view k, at k / fps seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from flythrough.errors import CameraError
+
+SAMPLERS = ("sphere", "random")
+_GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
+#: Redraws of the random sampler per view asked for before it gives up on finding views the filter keeps.
+_MAX_DRAWS = 100
+
+
+def sampler_problems(path: object) -> list[tuple[str, str]]:
+    """(field, message) for a [path] whose sampler fields do not fit together (fields relative to [path])."""
+    problems = []
+    if path.sampler is None:
+        if path.position is None:
+            problems.append(("position", "missing (a required field; or give a sampler)"))
+        for name in ("count", "radius", "box"):
+            if getattr(path, name) is not None:
+                problems.append((name, "only applies with sampler = 'sphere' or 'random'"))
+        if path.hemisphere:
+            problems.append(("hemisphere", "only applies with sampler = 'sphere'"))
+        return problems
+    for name in ("position", "look_at", "up", "roll"):
+        if getattr(path, name) is not None:
+            problems.append((name, f"a sampler shot has no {name} keys; remove them or the sampler"))
+    if path.target is None:
+        problems.append(("target", f"sampler = {path.sampler!r} needs the target [x, y, z] every view looks at"))
+    if path.count is None:
+        problems.append(("count", "missing: how many views to sample"))
+    if path.fov is not None and len(path.fov.keys) != 1:
+        problems.append(("fov.keys", "a sampler shot takes one fov key (or set camera.fov)"))
+    if path.sampler == "sphere":
+        if path.radius is None:
+            problems.append(("radius", "missing: the distance from the target, or a range [min, max]"))
+        if path.box is not None:
+            problems.append(("box", "only applies with sampler = 'random'"))
+    else:
+        if path.box is None:
+            problems.append(("box", "missing: [[x0, y0, z0], [x1, y1, z1]], the box views are drawn in"))
+        elif any(low >= high for low, high in zip(*path.box, strict=True)):
+            problems.append(("box", f"expected min < max on every axis, got {[list(c) for c in path.box]}"))
+        for name, given in (("radius", path.radius is not None), ("hemisphere", path.hemisphere)):
+            if given:
+                problems.append((name, "only applies with sampler = 'sphere'"))
+    return problems
+
+
+def sample_positions(
+    kind: str,
+    count: int,
+    *,
+    target: np.ndarray,
+    up: np.ndarray,
+    seed: int = 0,
+    radius: tuple[float, float] | None = None,
+    hemisphere: bool = False,
+    box: np.ndarray | None = None,
+    keep: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> np.ndarray:
+    """(count, 3) camera positions.
+
+    radius : (min, max), equal for one radius; box : (2, 3) min and max corners; keep : (M, 3) -> (M,) bool, the
+    views to keep (None: all). Sphere views the filter drops are replaced by redrawn radii and lattice turns.
+    """
+    target = np.asarray(target, dtype=np.float64)
+    rng = np.random.default_rng(seed)
+    kept: list[np.ndarray] = []
+    draws = 0
+    while sum(len(k) for k in kept) < count:
+        if draws > _MAX_DRAWS:
+            found = sum(len(k) for k in kept)
+            raise CameraError(f"sampler {kind!r}: only {found} of {count} views keep their clearance after "
+                              f"{_MAX_DRAWS * count} draws; widen the {'radius' if kind == 'sphere' else 'box'} "
+                              "or lower camera.clearance")
+        if kind == "sphere":
+            points = _sphere(count, rng, target=target, up=np.asarray(up, dtype=np.float64), radius=radius,
+                             hemisphere=hemisphere)
+        else:
+            points = rng.uniform(box[0], box[1], size=(count, 3))
+        distance = np.linalg.norm(points - target, axis=1)
+        points = points[distance > 1e-9 * max(1.0, float(np.abs(target).max()))]
+        if keep is not None:
+            points = points[np.asarray(keep(points), dtype=bool)]
+        kept.append(points)
+        draws += 1
+    return np.concatenate(kept)[:count]
+
+
+def _sphere(count: int, rng: np.random.Generator, *, target: np.ndarray, up: np.ndarray,
+            radius: tuple[float, float], hemisphere: bool) -> np.ndarray:
+    """A Fibonacci lattice of ``count`` points around ``target``, turned about ``up`` by a random angle."""
+    up = up / np.linalg.norm(up)
+    e1 = np.cross(up, np.eye(3)[np.argmin(np.abs(up))])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(up, e1)
+    i = np.arange(count) + 0.5
+    height = 1.0 - i / count if hemisphere else 1.0 - 2.0 * i / count  # equal-area bands
+    angle = _GOLDEN_ANGLE * np.arange(count) + rng.uniform(0.0, 2.0 * np.pi)
+    ring = np.sqrt(np.maximum(1.0 - height**2, 0.0))
+    directions = ((ring * np.cos(angle))[:, None] * e1 + (ring * np.sin(angle))[:, None] * e2
+                  + height[:, None] * up)
+    low, high = radius
+    distance = np.full(count, low) if low == high else rng.uniform(low, high, size=count)
+    return target + distance[:, None] * directions
+
+
+def sampled_poses(shot: object, *, keep: Callable[[np.ndarray], np.ndarray] | None = None) -> object:
+    """The :class:`~flythrough.camera.Poses` of a sampler shot: view k at k / fps seconds, looking at the target.
+
+    keep : a filter of positions (e.g. the scene's clearance check); None keeps every view.
+    """
+    from flythrough.camera import Poses
+    from flythrough.rig import level_frames, rigid
+
+    path = shot.path
+    target = np.asarray(path.target, dtype=np.float64)
+    up = np.asarray(shot.scene.up, dtype=np.float64)
+    position = sample_positions(path.sampler, path.count, target=target, up=up, seed=path.seed, radius=path.radius,
+                                hemisphere=path.hemisphere, box=None if path.box is None else np.asarray(path.box),
+                                keep=keep)
+    forward = target - position
+    forward /= np.linalg.norm(forward, axis=1, keepdims=True)
+    time = np.arange(path.count) / shot.output.fps
+    # Each view is levelled on its own: no transport between views (pole_degrees 0), a pole view gets any level.
+    rotation = level_frames(forward, np.broadcast_to(up, forward.shape), time, pole_degrees=0.0)
+    fov = np.full(path.count, path.fov.keys[0] if path.fov is not None else shot.camera.fov)
+    return Poses(camera_to_world=rigid(rotation, position), fov=fov, time=time, position=position,
+                 look_at=np.broadcast_to(target, position.shape).copy())
