@@ -41,8 +41,16 @@ Fields (the defaults apply when a field is left out)::
     look_ahead  float           with look = "ahead": look at the path point this distance ahead,
                                 0 looks along the tangent                                   default 0
     target      [x, y, z]       a fixed point to look at (instead of look_at keys)
+    sampler     str             views for a training set instead of a path: "sphere" (a
+                                Fibonacci lattice around target) or "random" (uniform in box),
+                                every view looking at target; no position keys then
+    count       int             with sampler: how many views (one frame each)
+    seed        int             with sampler: the lattice's turn, radii and box draws   default 0
+    radius      float | [a, b]  sampler = "sphere": distance from target, or a range
+    hemisphere  bool            sampler = "sphere": only the half above target         default false
+    box         [[x, y, z], [x, y, z]]  sampler = "random": the box's min and max corners
 
-    [path.position]             required. Every channel table has these fields:
+    [path.position]             required (unless a sampler). Every channel table has these fields:
     kind        str             curve family: linear, polynomial, piecewise-cubic, bezier, bspline,
                                 natural, catmull-rom, kochanek-bartels, least-squares default "catmull-rom"
     keys        list            position, look_at, up: [[x, y, z], ...]; roll, fov: [a, b, ...]
