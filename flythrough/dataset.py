@@ -23,6 +23,7 @@ from flythrough.export.dataset import (
     legend,
     mask_png,
     normals_file,
+    point_cloud_ply,
     transforms,
     world_turn,
 )
@@ -32,6 +33,7 @@ from flythrough.safeio import confine, private_dir, write_atomic
 from flythrough.scene import Scene, clip_planes
 
 TRANSFORMS = "transforms.json"
+POINTS = "sparse_pc.ply"
 _STATE = "dataset.json"
 _FOLDERS = {"depth": "depths", "normal": "normals", "mask": "masks"}
 
@@ -39,7 +41,8 @@ _FOLDERS = {"depth": "depths", "normal": "normals", "mask": "masks"}
 @dataclass(frozen=True)
 class DatasetOptions:
     """What the set holds: ``kind`` "nerfstudio" or "instant-ngp"; depth ("z" or "ray" kind), normals ("png" or
-    "npy"), masks; split (train, val, test) fractions or None."""
+    "npy"), masks; split (train, val, test) fractions or None; points: seed points on the surfaces (nerfstudio's
+    ply_file_path) or None."""
 
     kind: str
     depth: bool = False
@@ -47,6 +50,7 @@ class DatasetOptions:
     normals: str | None = None
     masks: bool = False
     split: tuple[float, float, float] | None = None
+    points: int | None = None
 
 
 @dataclass(frozen=True)
@@ -72,11 +76,13 @@ def write_dataset(
     near: float | None = None,
     far: float | None = None,
     overwrite: bool = False,
+    scene_source: Path | str | None = None,
 ) -> DatasetResult:
     """Render the passes of frames ``indices`` (missing or stale ones) and write transforms.json.
 
     camera_to_world : (N, 4, 4) the whole shot's poses; fov : (N,) vertical, degrees; near, far : the spec's
-    clip planes (None: automatic, as the colour frames); up : the spec's world up.
+    clip planes (None: automatic, as the colour frames); up : the spec's world up; scene_source : the mesh file or
+    built-in name (for the seed points).
     """
     if options.kind not in DATASETS:
         raise ValueError(f"dataset kind {options.kind!r}: expected one of {DATASETS}")
@@ -102,15 +108,22 @@ def write_dataset(
     fresh = not overwrite and _read_state(out_dir) == json.loads(json.dumps(state))
     todo = [i for i in indices if not fresh or not all(_whole(confine(out_dir, f), width, height)
                                                         for f in pass_files(i).values())]
+    write_atomic(out_dir / _STATE, (json.dumps(state, indent=1) + "\n").encode())
     if pass_files(0):
         for kind in pass_files(0):
             private_dir(out_dir / _FOLDERS[kind])
-        write_atomic(out_dir / _STATE, (json.dumps(state, indent=1) + "\n").encode())
         names = _render_passes(scene, todo, poses, fovs, near_planes, far_planes, out_dir=out_dir, width=width,
                                height=height, options=options, unit=unit, files=pass_files, up=up)
         if options.masks:
             write_atomic(out_dir / _FOLDERS["mask"] / "legend.json", legend(names).encode())
 
+    ply = None
+    if options.points:
+        ply = POINTS
+        if not fresh or not (out_dir / POINTS).is_file():
+            from flythrough.scene import scene_geometry
+
+            write_atomic(out_dir / POINTS, point_cloud_ply(scene_geometry(scene_source), options.points, up=up))
     complete = [i for i in range(len(poses))
                 if png_complete(confine(out_dir, pattern.format(index=i)), width, height)
                 and all(_whole(confine(out_dir, f), width, height) for f in pass_files(i).values())]
@@ -118,7 +131,7 @@ def write_dataset(
                            **pass_files(i)) for i in complete]
     data = transforms(options.kind, frames, width=width, height=height, up=up, bounds=scene.bounds,
                       depth_kind=options.depth_kind, unit=unit, split=options.split,
-                      mask_legend=f"{_FOLDERS['mask']}/legend.json" if options.masks else None)
+                      mask_legend=f"{_FOLDERS['mask']}/legend.json" if options.masks else None, ply_file_path=ply)
     path = out_dir / TRANSFORMS
     write_atomic(path, (json.dumps(data, indent=1) + "\n").encode())
     return DatasetResult(path=path, listed=len(frames), total=len(poses), unit=unit)

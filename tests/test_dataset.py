@@ -117,7 +117,7 @@ def shapes_set(tmp_path_factory) -> Path:
                     '[path]\ntarget = [0, 0.4, 0]\n[path.position]\nkeys = [[4, 3, 3], [-1, 3.5, 4.5]]\n'
                     '[path.fov]\nkind = "linear"\nkeys = [50, 40]\n')
     assert main(["render", str(spec), "-o", str(folder / "out"), "--quiet", "--dataset", "nerfstudio", "--depth",
-                 "--masks", "--split", "0.6,0.2,0.2"]) == 0
+                 "--masks", "--split", "0.6,0.2,0.2", "--points", "3000"]) == 0
     return folder / "out"
 
 
@@ -167,6 +167,33 @@ def test_split_lists_every_frame_once(shapes_set):
     parts = [data[f"{name}_filenames"] for name in ("train", "val", "test")]
     assert [len(p) for p in parts] == [3, 1, 1]
     assert sorted(name for part in parts for name in part) == sorted(frame["file_path"] for frame in data["frames"])
+
+
+def test_seed_points_lie_on_the_surfaces_with_their_colours(shapes_set):
+    data = json.loads((shapes_set / "transforms.json").read_text())
+    cloud = trimesh.load(shapes_set / data["ply_file_path"])
+    assert data["ply_file_path"] == "sparse_pc.ply" and cloud.vertices.shape == (3000, 3)
+    turn = np.asarray(data["applied_transform"])[:, :3]
+    points = cloud.vertices @ turn  # back to the spec's world (turn is a rotation)
+    meshes = scene_geometry("shapes")
+    surface = meshes.to_geometry() if hasattr(meshes, "to_geometry") else meshes.dump(concatenate=True)
+    # Each point lies on some triangle: within 1e-5 of its plane and inside it (barycentric coordinates >= 0).
+    a, b, c = (surface.triangles[:, k] for k in range(3))
+    normal = np.cross(b - a, c - a)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    offset = points[:, None, :] - a[None]
+    height = np.abs(np.einsum("ptc,tc->pt", offset, normal))
+    flat = offset - np.einsum("pt,tc->ptc", np.einsum("ptc,tc->pt", offset, normal), normal)
+    e0, e1 = b - a, c - a
+    d00, d01, d11 = (e0 * e0).sum(1), (e0 * e1).sum(1), (e1 * e1).sum(1)
+    d20, d21 = np.einsum("ptc,tc->pt", flat, e0), np.einsum("ptc,tc->pt", flat, e1)
+    v = (d11 * d20 - d01 * d21) / (d00 * d11 - d01**2)
+    w = (d00 * d21 - d01 * d20) / (d00 * d11 - d01**2)
+    on = (height < 1e-5) & (v >= -1e-6) & (w >= -1e-6) & (v + w <= 1 + 1e-6)
+    assert on.any(axis=1).all()
+    # On the red box's sides and top (its bottom sits on the grey ground): the box's own colour.
+    red = (np.abs(points - [-1.5, 0.5, 0.0]) <= 0.5 + 1e-6).all(axis=1) & (points[:, 1] > 0.01)
+    assert red.sum() > 10 and (np.asarray(cloud.colors)[red, :3] == [220, 30, 30]).all()
 
 
 def test_split_is_deterministic_exact_and_spread():

@@ -107,10 +107,10 @@ def test_sampler_spec_errors_name_the_field(path, message):
 
 
 def test_sampler_needs_a_target_and_owns_the_frame_count():
-    with pytest.raises(SpecError, match="path.target: sampler = 'sphere' needs the target"):
+    with pytest.raises(SpecError, match=r"path.target: sampler = 'sphere' needs the target"):
         parse_spec({"scene": {"builtin": "shapes"}, "path": {"sampler": "sphere", "count": 3, "radius": 1.0}},
                    source=SOURCE)
-    with pytest.raises(SpecError, match="output.frames: a sampler shot has path.count = 3 frames"):
+    with pytest.raises(SpecError, match=r"output.frames: a sampler shot has path.count = 3 frames"):
         _shot({"sampler": "sphere", "count": 3, "radius": 1.0}, output={"frames": 10})
     with pytest.raises(SpecError, match=r"path.position: missing \(a required field; or give a sampler\)"):
         parse_spec({"scene": {"builtin": "shapes"}, "output": {"duration": 1.0}, "path": {}}, source=SOURCE)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 
+from flythrough.cli.arguments import integer_at_least
 from flythrough.errors import InputError
 
 
@@ -28,6 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="with --dataset: world-space normals under normals/, 8-bit PNG (default) or float32 .npy")
     group.add_argument("--masks", action="store_true",
                        help="with --dataset: instance ids per pixel under masks/ (0: background; masks/legend.json)")
+    group.add_argument("--points", nargs="?", const=100_000, type=integer_at_least(1), metavar="N",
+                       help="with --dataset nerfstudio: N seed points on the surfaces (default 100000) in "
+                            "sparse_pc.ply, its ply_file_path (splatfacto starts from them)")
     group.add_argument("--split", type=split, metavar="TRAIN,VAL,TEST",
                        help="with --dataset: train/val/test file lists, e.g. 0.8,0.1,0.1 (deterministic)")
 
@@ -37,12 +41,15 @@ def dataset_options(args: argparse.Namespace) -> object | None:
     from flythrough.dataset import DatasetOptions
 
     loose = [flag for flag, given in (("--depth-kind", args.depth_kind), ("--normals", args.normals),
-                                      ("--masks", args.masks), ("--split", args.split)) if given]
+                                      ("--masks", args.masks), ("--split", args.split),
+                                      ("--points", args.points)) if given]
     if args.dataset is None:
         if loose:
             raise InputError(f"{', '.join(loose)} only apply with --dataset nerfstudio|instant-ngp")
         return None
     if args.depth_kind and not args.depth:
         raise InputError("--depth-kind applies to the dataset's depth: add --depth")
+    if args.points and args.dataset != "nerfstudio":
+        raise InputError("--points writes nerfstudio's ply_file_path; instant-ngp has no use for it")
     return DatasetOptions(kind=args.dataset, depth=bool(args.depth), depth_kind=args.depth_kind or "z",
-                          normals=args.normals, masks=args.masks, split=args.split)
+                          normals=args.normals, masks=args.masks, split=args.split, points=args.points)

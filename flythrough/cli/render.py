@@ -106,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
             scene, poses.camera_to_world, poses.fov, options=dataset, out_dir=result.out_dir, width=width,
             height=height, pattern=shot.output.pattern, indices=sorted(result.rendered + result.skipped),
             up=spec.up, near=shot.camera.near, far=shot.camera.far, overwrite=args.overwrite,
+            scene_source=spec.builtin or spec.mesh,
         )
         if not args.quiet:
             print(f"{written.path}: {written.listed} of {written.total} frames ({dataset.kind})")

@@ -134,6 +134,7 @@ def transforms(
     unit: float = 1e-3,
     split: tuple[float, float, float] | None = None,
     mask_legend: str | None = None,
+    ply_file_path: str | None = None,
 ) -> dict:
     """The transforms.json data for ``dataset`` ("nerfstudio" or "instant-ngp").
 
@@ -163,6 +164,8 @@ def transforms(
     if dataset == "nerfstudio":
         data["applied_transform"] = turn[:3].tolist()
         data["orientation_override"] = "none"
+        if ply_file_path is not None:
+            data["ply_file_path"] = ply_file_path
         if has_depth:
             data["depth_unit_scale_factor"] = unit
     else:
@@ -213,3 +216,34 @@ def _notes(dataset: str, *, depth_kind: str, unit: float, turn: np.ndarray, lege
     if dataset == "nerfstudio" and depth_kind == "ray":
         notes["depth"] += " (nerfstudio: pass --pipeline.model.is-euclidean-depth True)"
     return notes
+
+
+def point_cloud_ply(meshes: object, count: int, *, up: Sequence[float], seed: int = 0) -> bytes:
+    """A binary PLY of ``count`` points on the scene's surfaces with their colours (texture or vertex colour),
+    in the file's world (turned like the poses): nerfstudio's ``ply_file_path``, the seed points of splatfacto.
+
+    meshes : the trimesh.Scene; points spread by area over every mesh node, drawn with numpy's PCG64 from seed.
+    """
+    import trimesh
+
+    turn = world_turn(up)
+    parts = []
+    for node in meshes.graph.nodes_geometry:
+        transform, key = meshes.graph[node]
+        mesh = meshes.geometry[key]
+        if isinstance(mesh, trimesh.Trimesh) and len(mesh.faces):
+            parts.append((mesh, transform))
+    if not parts:
+        raise InputError("the scene has no triangles to put seed points on")
+    areas = np.array([mesh.copy().apply_transform(transform).area for mesh, transform in parts])
+    shares = np.random.default_rng(seed).multinomial(count, areas / areas.sum())
+    points, colours = [], []
+    for (mesh, transform), share in zip(parts, shares, strict=True):
+        if share == 0:
+            continue
+        sampled, _, colour = trimesh.sample.sample_surface(mesh, int(share), sample_color=True, seed=seed)
+        points.append(trimesh.transform_points(sampled, turn @ transform))
+        colours.append(np.asarray(colour, dtype=np.uint8)[:, :3] if colour is not None
+                       else np.full((len(sampled), 3), 200, dtype=np.uint8))
+    cloud = trimesh.PointCloud(np.concatenate(points), colors=np.concatenate(colours))
+    return cloud.export(file_type="ply")
