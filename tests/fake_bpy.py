@@ -30,16 +30,19 @@ class Quaternion:
 
 
 class Recorder:
-    """Attributes set on it are kept; ``keyframe_insert`` records (data_path, frame, value)."""
+    """Attributes set on it are kept; ``keyframe_insert`` records (data_path, frame, value) and, in
+    ``interpolations``, the preference for new keys (``edit``) at that moment."""
 
     def __init__(self, **values):
         self.__dict__.update(values)
         self.keys: list[tuple[str, int, object]] = []
+        self.interpolations: set[str] = set()
 
     def keyframe_insert(self, data_path: str, frame: int) -> None:
         value = getattr(self, data_path)
         self.keys.append((data_path, frame, value.wxyz.copy() if isinstance(value, Quaternion) else
                           np.array(value, dtype=np.float64).copy()))
+        self.interpolations.add(self.edit.keyframe_new_interpolation_type)
 
 
 class CameraData(Recorder):
@@ -86,7 +89,8 @@ def modules() -> tuple[types.ModuleType, types.ModuleType]:
 
     def new(kind):
         def make(name, *args):
-            made = CameraData(name=name, lens=50.0) if kind == "camera" else CameraObject(name=name, data=args[0])
+            made = (CameraData(name=name, lens=50.0, edit=edit) if kind == "camera"
+                    else CameraObject(name=name, data=args[0], edit=edit))
             bpy.created[kind] = made
             return made
         return types.SimpleNamespace(new=make)

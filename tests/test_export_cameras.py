@@ -199,6 +199,7 @@ def test_blender_script_keys_every_frame(up, monkeypatch):
     assert scene.camera is camera and ("link", camera) in bpy.log and bpy.log[-1] == ("frame_set", 0)
     assert (data.sensor_fit, data.lens_unit, data.clip_start, data.clip_end) == ("VERTICAL", "FOV", 0.1, 50.0)
     assert camera.rotation_mode == "QUATERNION"
+    assert camera.interpolations == data.interpolations == {"LINEAR"}  # keys are LINEAR between frames
     assert bpy.context.preferences.edit.keyframe_new_interpolation_type == "BEZIER"  # the user's, restored
     keys = {(path, frame): value for path, frame, value in camera.keys}
     frames = range(len(poses))
