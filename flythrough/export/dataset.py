@@ -241,6 +241,10 @@ def point_cloud_ply(meshes: object, count: int, *, up: Sequence[float], seed: in
     for (mesh, transform), share in zip(parts, shares, strict=True):
         if share == 0:
             continue
+        material = getattr(mesh.visual, "material", None)
+        if material is not None and hasattr(material, "to_simple"):  # PBR textures: trimesh samples a simple one
+            mesh = mesh.copy()
+            mesh.visual.material = material.to_simple()
         sampled, _, colour = trimesh.sample.sample_surface(mesh, int(share), sample_color=True, seed=seed)
         points.append(trimesh.transform_points(sampled, turn @ transform))
         colours.append(np.asarray(colour, dtype=np.uint8)[:, :3] if colour is not None
