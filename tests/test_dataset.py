@@ -12,11 +12,18 @@ import numpy as np
 import pytest
 import trimesh
 from PIL import Image
-from render_helpers import needs_gl
+from render_helpers import MESHES, needs_gl, needs_meshes
 
 from flythrough.cli import main
 from flythrough.errors import InputError
-from flythrough.export.dataset import depth_unit, intrinsics, parse_split, split_frames, transforms
+from flythrough.export.dataset import (
+    depth_unit,
+    intrinsics,
+    parse_split,
+    point_cloud_ply,
+    split_frames,
+    transforms,
+)
 from flythrough.scene import scene_geometry
 
 pytestmark = needs_gl
@@ -194,6 +201,16 @@ def test_seed_points_lie_on_the_surfaces_with_their_colours(shapes_set):
     # On the red box's sides and top (its bottom sits on the grey ground): the box's own colour.
     red = (np.abs(points - [-1.5, 0.5, 0.0]) <= 0.5 + 1e-6).all(axis=1) & (points[:, 1] > 0.01)
     assert red.sum() > 10 and (np.asarray(cloud.colors)[red, :3] == [220, 30, 30]).all()
+
+
+@needs_meshes
+def test_seed_points_take_the_texture_colours():
+    """The Duck's PBR base-colour texture: yellow body, orange beak; none of trimesh's placeholder grey."""
+    cloud = trimesh.load(trimesh.util.wrap_as_stream(point_cloud_ply(scene_geometry(MESHES / "Duck.glb"), 2000,
+                                                                     up=(0, 1, 0))), file_type="ply")
+    colours = np.asarray(cloud.colors)[:, :3].astype(int)
+    yellow = (colours[:, 0] > 200) & (colours[:, 1] > 150) & (colours[:, 2] < 80)
+    assert yellow.mean() > 0.5 and not (colours == 102).all(axis=1).any()
 
 
 def test_split_is_deterministic_exact_and_spread():
