@@ -75,21 +75,24 @@ def write_dataset(
     up: tuple[float, float, float],
     near: float | None = None,
     far: float | None = None,
+    clearance: np.ndarray | None = None,
     overwrite: bool = False,
     scene_source: Path | str | None = None,
 ) -> DatasetResult:
     """Render the passes of frames ``indices`` (missing or stale ones) and write transforms.json.
 
     camera_to_world : (N, 4, 4) the whole shot's poses; fov : (N,) vertical, degrees; near, far : the spec's
-    clip planes (None: automatic, as the colour frames); up : the spec's world up; scene_source : the mesh file or
-    built-in name (for the seed points).
+    clip planes and clearance : (N,) each camera's distance to the scene, as the colour frames got them (the
+    same planes, so the passes see what the frames show); up : the spec's world up; scene_source : the mesh
+    file or built-in name (for the seed points).
     """
     if options.kind not in DATASETS:
         raise ValueError(f"dataset kind {options.kind!r}: expected one of {DATASETS}")
     out_dir = Path(out_dir)
     poses = np.asarray(camera_to_world, dtype=np.float64)
     fovs = np.broadcast_to(np.asarray(fov, dtype=np.float64), (len(poses),))
-    near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=near, far=far)
+    near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=near, far=far, clearance=clearance,
+                                          fov=fovs, aspect=width / height)
     unit = depth_unit(float(far_planes.max()))
     stem = [Path(pattern.format(index=i)).stem for i in range(len(poses))]
 
@@ -121,9 +124,9 @@ def write_dataset(
     if options.points:
         ply = POINTS
         if not fresh or not (out_dir / POINTS).is_file():
-            from flythrough.scene import scene_geometry
+            from flythrough.scene import scene_meshes
 
-            write_atomic(out_dir / POINTS, point_cloud_ply(scene_geometry(scene_source), options.points, up=up))
+            write_atomic(out_dir / POINTS, point_cloud_ply(scene_meshes(scene_source), options.points, up=up))
     complete = [i for i in range(len(poses))
                 if png_complete(confine(out_dir, pattern.format(index=i)), width, height)
                 and all(_whole(confine(out_dir, f), width, height) for f in pass_files(i).values())]

@@ -120,10 +120,27 @@ def _sphere(count: int, rng: np.random.Generator, *, target: np.ndarray, up: np.
     return target + distance[:, None] * directions
 
 
+def clearance_filter(shot: object) -> Callable[[np.ndarray], np.ndarray] | None:
+    """The views to keep when ``[camera] clearance`` is set: at least that far from every surface of the scene
+    and outside its closed meshes (flythrough.collide); None when the clearance is 0 (every view is kept)."""
+    wanted = shot.camera.clearance
+    if not wanted > 0:
+        return None
+    from flythrough.collide import Collider, scene_geometry
+    from flythrough.scene import scene_meshes
+
+    collider = Collider(scene_geometry(scene_meshes(shot.scene.mesh or shot.scene.builtin)))
+
+    def keep(points: np.ndarray) -> np.ndarray:
+        return (collider.clearance(points)[0] >= wanted) & (collider.inside(points) < 0)
+
+    return keep
+
+
 def sampled_poses(shot: object, *, keep: Callable[[np.ndarray], np.ndarray] | None = None) -> object:
     """The :class:`~flythrough.camera.Poses` of a sampler shot: view k at k / fps seconds, looking at the target.
 
-    keep : a filter of positions (e.g. the scene's clearance check); None keeps every view.
+    keep : a filter of positions; None: :func:`clearance_filter` (the spec's clearance, if any).
     """
     from flythrough.camera import Poses
     from flythrough.rig import level_frames, rigid
@@ -133,7 +150,7 @@ def sampled_poses(shot: object, *, keep: Callable[[np.ndarray], np.ndarray] | No
     up = np.asarray(shot.scene.up, dtype=np.float64)
     position = sample_positions(path.sampler, path.count, target=target, up=up, seed=path.seed, radius=path.radius,
                                 hemisphere=path.hemisphere, box=None if path.box is None else np.asarray(path.box),
-                                keep=keep)
+                                keep=keep if keep is not None else clearance_filter(shot))
     forward = target - position
     forward /= np.linalg.norm(forward, axis=1, keepdims=True)
     time = np.arange(path.count) / shot.output.fps

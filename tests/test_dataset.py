@@ -24,7 +24,7 @@ from flythrough.export.dataset import (
     split_frames,
     transforms,
 )
-from flythrough.scene import scene_geometry
+from flythrough.scene import scene_meshes
 
 pytestmark = needs_gl
 
@@ -45,7 +45,7 @@ def _plane_mesh(path: Path) -> Path:
 
 def _spec(path: Path, scene: str, *, fov: str = "", frames: int = 4) -> Path:
     path.write_text(f'[scene]\n{scene}\n[output]\nwidth = 96\nheight = 64\nfps = 4\nframes = {frames}\n'
-                    f'[path]\ntarget = [0, 0.3, -4]\n{fov}[path.position]\nkeys = [[0, 0, 0], [0.6, 0.4, 0.2]]\n')
+                    f'[path]\ntarget = [0, 0.3, -4]\n{fov}[path.position]\nkeys = [[0, 0.5, 0.5], [0.6, 0.9, 0.7]]\n')
     return path
 
 
@@ -110,7 +110,7 @@ def test_normals_are_the_planes_in_the_files_world(plane_sets):
 def test_plane_masks_are_one_instance_and_the_legend_names_it(plane_sets):
     out = plane_sets["z"]
     legend = json.loads((out / "masks" / "legend.json").read_text())
-    (node,) = scene_geometry(out.parent / "plane.ply").graph.nodes_geometry
+    (node,) = scene_meshes(out.parent / "plane.ply").graph.nodes_geometry
     assert legend == {"0": "background", "1": node}
     mask = np.asarray(Image.open(out / "masks" / "frame_000000.png"))
     assert mask.dtype == np.uint8 and (mask == 1).all()
@@ -150,7 +150,7 @@ def test_intrinsics_project_scene_points_onto_the_pixels_showing_them(shapes_set
 
 def test_mask_ids_match_the_legend_and_the_objects(shapes_set):
     legend = json.loads((shapes_set / "masks" / "legend.json").read_text())
-    meshes = scene_geometry("shapes")
+    meshes = scene_meshes("shapes")
     assert legend == {"0": "background", **{str(i + 1): n for i, n in enumerate(meshes.graph.nodes_geometry)}}
     data = json.loads((shapes_set / "transforms.json").read_text())
     frame = data["frames"][0]
@@ -182,7 +182,7 @@ def test_seed_points_lie_on_the_surfaces_with_their_colours(shapes_set):
     assert data["ply_file_path"] == "sparse_pc.ply" and cloud.vertices.shape == (3000, 3)
     turn = np.asarray(data["applied_transform"])[:, :3]
     points = cloud.vertices @ turn  # back to the spec's world (turn is a rotation)
-    meshes = scene_geometry("shapes")
+    meshes = scene_meshes("shapes")
     surface = meshes.to_geometry() if hasattr(meshes, "to_geometry") else meshes.dump(concatenate=True)
     # Each point lies on some triangle: within 1e-5 of its plane and inside it (barycentric coordinates >= 0).
     a, b, c = (surface.triangles[:, k] for k in range(3))
@@ -206,7 +206,7 @@ def test_seed_points_lie_on_the_surfaces_with_their_colours(shapes_set):
 @needs_meshes
 def test_seed_points_take_the_texture_colours():
     """The Duck's PBR base-colour texture: yellow body, orange beak; none of trimesh's placeholder grey."""
-    cloud = trimesh.load(trimesh.util.wrap_as_stream(point_cloud_ply(scene_geometry(MESHES / "Duck.glb"), 2000,
+    cloud = trimesh.load(trimesh.util.wrap_as_stream(point_cloud_ply(scene_meshes(MESHES / "Duck.glb"), 2000,
                                                                      up=(0, 1, 0))), file_type="ply")
     colours = np.asarray(cloud.colors)[:, :3].astype(int)
     yellow = (colours[:, 0] > 200) & (colours[:, 1] > 150) & (colours[:, 2] < 80)

@@ -23,7 +23,7 @@ from flythrough.cli import main as cli
 from flythrough.export.blender import blender_script
 from flythrough.export.gltf import gltf_bytes
 from flythrough.export.open3d import open3d_trajectory
-from flythrough.scene import scene_geometry
+from flythrough.scene import scene_meshes
 from flythrough.spec import parse_spec
 
 SOURCE = Path("/tmp/flythrough-test/cameras.toml")
@@ -155,7 +155,7 @@ def test_gltf_with_scene_holds_the_meshes_turned_to_y_up():
 
     up = (0.0, 0.0, 1.0)
     poses = shot_poses(_shot(up=up))
-    meshes = scene_geometry("shapes")
+    meshes = scene_meshes("shapes")
     # The shapes built-in is y-up; film it as if it were z-up: the glTF turns it by Z_TO_Y like the camera.
     data = gltf_bytes(poses, width=320, height=180, near=0.1, far=50.0, up=up, scene=meshes)
     loaded = trimesh.load(trimesh.util.wrap_as_stream(data), file_type="glb", force="scene")
@@ -171,7 +171,7 @@ def test_khronos_validator_finds_nothing(scene):
     poses = shot_poses(_shot())
     for binary in (True, False):
         data = gltf_bytes(poses, width=320, height=180, near=0.1, far=50.0, binary=binary,
-                          scene=scene_geometry("shapes") if scene else None)
+                          scene=scene_meshes("shapes") if scene else None)
         report = _validate(data)
         assert (report["numErrors"], report["numWarnings"], report["numHints"]) == (0, 0, 0), report["messages"]
         # The one info: the validator's support for KHR_animation_pointer is incomplete.

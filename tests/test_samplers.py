@@ -114,3 +114,36 @@ def test_sampler_needs_a_target_and_owns_the_frame_count():
         _shot({"sampler": "sphere", "count": 3, "radius": 1.0}, output={"frames": 10})
     with pytest.raises(SpecError, match=r"path.position: missing \(a required field; or give a sampler\)"):
         parse_spec({"scene": {"builtin": "shapes"}, "output": {"duration": 1.0}, "path": {}}, source=SOURCE)
+
+
+def _ball_spec(tmp_path: Path, clearance: float) -> Path:
+    import trimesh
+
+    trimesh.creation.icosphere(subdivisions=4, radius=1.0).export(tmp_path / "ball.ply")
+    spec = tmp_path / "views.toml"
+    spec.write_text(f'[scene]\nmesh = "ball.ply"\n[camera]\nclearance = {clearance}\n[output]\nfps = 10\n'
+                    '[path]\nsampler = "random"\ncount = 40\nseed = 4\nbox = [[-2, -2, -2], [2, 2, 2]]\n'
+                    'target = [0, 0, 0]\n')
+    return spec
+
+
+def test_random_views_keep_the_clearance_from_the_scene(tmp_path: Path):
+    from flythrough.spec import load_spec
+
+    shot = load_spec(_ball_spec(tmp_path, 0.5))
+    poses = shot_poses(shot)
+    distance = np.linalg.norm(poses.position, axis=1)  # from the ball's centre: the surface is at ~1
+    assert len(poses) == 40 and distance.min() >= 1.5 - 1e-3
+    # Without a clearance the same draws include views inside the ball: validate refuses them (collisions error).
+    unfiltered = load_spec(_ball_spec(tmp_path, 0.0))
+    assert (np.linalg.norm(shot_poses(unfiltered).position, axis=1) < 1.0).any()
+
+
+def test_validate_reports_views_inside_the_scene(tmp_path: Path, capsys):
+    from flythrough.cli import main
+
+    assert main(["validate", str(_ball_spec(tmp_path, 0.5))]) == 0
+    out = capsys.readouterr().out
+    assert "40 from sampler 'random' (seed 4)" in out and "clearance  min" in out
+    assert main(["validate", str(_ball_spec(tmp_path, 0.0))]) == 2
+    assert "is inside mesh" in capsys.readouterr().err

@@ -1,5 +1,8 @@
 """``flythrough poses SPEC -o FILE``: write every frame's camera pose: JSON, CSV, a nerfstudio camera path, glTF,
-a Blender script or an Open3D trajectory."""
+a Blender script or an Open3D trajectory.
+
+JSON and CSV also give each frame's clearance: the camera's distance to the nearest surface of the scene.
+"""
 
 from __future__ import annotations
 
@@ -45,16 +48,20 @@ def run(args: argparse.Namespace) -> int:
 def _encode(kind: str, shot: object, poses: object, args: argparse.Namespace) -> bytes:
     """The file's bytes in the format asked for."""
     out = shot.output
+    if kind in ("csv", "json"):
+        from flythrough.check import shot_check
+
+        clearance = shot_check(shot, poses=poses).frame_clearance
     if kind == "csv":
         from flythrough.export import poses_csv
 
-        return poses_csv(poses).encode()
+        return poses_csv(poses, clearance=clearance).encode()
     if kind in ("json", "nerfstudio", "open3d"):
         from flythrough.export import nerfstudio_path, poses_table
         from flythrough.export.open3d import open3d_trajectory
 
         data = {
-            "json": lambda: poses_table(poses, width=out.width, height=out.height, fps=out.fps),
+            "json": lambda: poses_table(poses, width=out.width, height=out.height, fps=out.fps, clearance=clearance),
             "nerfstudio": lambda: nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps,
                                                   duration=out.duration, closed=shot.path.closed),
             "open3d": lambda: open3d_trajectory(poses, width=out.width, height=out.height),
@@ -82,6 +89,6 @@ def _clip_range(shot: object, poses: object) -> tuple[float, float]:
 
 
 def _meshes(shot: object) -> object:
-    from flythrough.scene import scene_geometry
+    from flythrough.scene import scene_meshes
 
-    return scene_geometry(shot.scene.builtin or shot.scene.mesh)
+    return scene_meshes(shot.scene.builtin or shot.scene.mesh)
