@@ -10,6 +10,7 @@ kept in ``dataset.json``), so shards and resumed renders fill a dataset like the
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -78,13 +79,15 @@ def write_dataset(
     clearance: np.ndarray | None = None,
     overwrite: bool = False,
     scene_source: Path | str | None = None,
+    place: Callable[[int], None] | None = None,
 ) -> DatasetResult:
     """Render the passes of frames ``indices`` (missing or stale ones) and write transforms.json.
 
     camera_to_world : (N, 4, 4) the whole shot's poses; fov : (N,) vertical, degrees; near, far : the spec's
     clip planes and clearance : (N,) each camera's distance to the scene, as the colour frames got them (the
     same planes, so the passes see what the frames show); up : the spec's world up; scene_source : the mesh
-    file or built-in name (for the seed points).
+    file or built-in name (for the seed points); place : puts the scene's moving nodes where frame i has them
+    (the passes follow the scene's nodes), None for a static scene.
     """
     if options.kind not in DATASETS:
         raise ValueError(f"dataset kind {options.kind!r}: expected one of {DATASETS}")
@@ -116,7 +119,7 @@ def write_dataset(
         for kind in pass_files(0):
             private_dir(out_dir / _FOLDERS[kind])
         names = _render_passes(scene, todo, poses, fovs, near_planes, far_planes, out_dir=out_dir, width=width,
-                               height=height, options=options, unit=unit, files=pass_files, up=up)
+                               height=height, options=options, unit=unit, files=pass_files, up=up, place=place)
         if options.masks:
             write_atomic(out_dir / _FOLDERS["mask"] / "legend.json", legend(names).encode())
 
@@ -143,6 +146,7 @@ def write_dataset(
 def _render_passes(
     scene: Scene, todo: list[int], poses: np.ndarray, fovs: np.ndarray, near: np.ndarray, far: np.ndarray, *,
     out_dir: Path, width: int, height: int, options: DatasetOptions, unit: float, files, up: tuple[float, ...],
+    place: Callable[[int], None] | None,
 ) -> list[str]:
     """Render and write the pass files of frames ``todo``; returns the instance names (id -> node)."""
     from flythrough.gl import Offscreen
@@ -154,6 +158,8 @@ def _render_passes(
     turn = world_turn(up)
     with Offscreen(width, height, msaa=0) as gl:
         for index in todo:
+            if place is not None:
+                place(index)
             frame = passes.render(gl, poses[index], fov=float(fovs[index]), near=float(near[index]),
                                   far=float(far[index]), depth_kind=options.depth_kind)
             encoded = {

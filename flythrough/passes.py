@@ -39,23 +39,27 @@ class PassFrame:
 class PassScene:
     """The scene's triangles as id-coloured flat geometry, and the tables that decode an id.
 
+    One pass node per mesh node of the scene, holding its geometry in the node's own frame: :meth:`render`
+    gives each the pose its scene node has at that moment, so nodes that move between frames (objects) are
+    drawn, and their normals turned, where the colour frame drew them.
     names : the node name of each instance id (index 0 is "background")
     """
 
     def __init__(self, scene: object) -> None:
         pyrender = load_pyrender()
         self.pyrender = new_scene(bg_color=np.zeros(4), ambient_light=np.zeros(3))
+        self._source = scene.pyrender
+        self._pairs: list[tuple[object, object, int]] = []  # scene node, pass node, instance id
         self.names = ["background"]
         node_of, normals = [np.zeros(1, dtype=np.int32)], [np.zeros((1, 3))]
         first = 1
         for node in scene.pyrender.mesh_nodes:
-            pose = scene.pyrender.get_pose(node)
             self.names.append(node.name or f"node_{len(self.names)}")
             primitives = []
             for primitive in node.mesh.primitives:
                 if primitive.mode not in (0, 4):  # only points and triangles are drawn
                     continue
-                corners, normal = _world_triangles(primitive, pose)
+                corners, normal = _local_triangles(primitive)
                 count = len(corners) // (1 if primitive.mode == 0 else 3)
                 ids = np.arange(first, first + count)
                 if ids.size and ids[-1] >= _ID_LIMIT:
@@ -70,10 +74,23 @@ class PassScene:
                 normals.append(normal)
                 first += count
             if primitives:
-                self.pyrender.add(pyrender.Mesh(primitives=primitives))
+                pass_node = self.pyrender.add(pyrender.Mesh(primitives=primitives), pose=scene.pyrender.get_pose(node))
+                self._pairs.append((node, pass_node, len(self.names) - 1))
         self.node_of = np.concatenate(node_of)
-        self.normals = np.concatenate(normals)
+        self._normals = np.concatenate(normals)  # in each node's own frame
         self._camera = self.pyrender.add(pyrender.PerspectiveCamera(yfov=1.0, znear=0.05, zfar=100.0))
+
+    def _world_normals(self) -> np.ndarray:
+        """(F + 1, 3) unit world normals of every id at the nodes' current poses (inverse transpose: scaled
+        nodes too)."""
+        turn = np.zeros((len(self.names), 3, 3))
+        for source, target, instance in self._pairs:
+            pose = self._source.get_pose(source)
+            self.pyrender.set_pose(target, pose)
+            turn[instance] = np.linalg.inv(pose[:3, :3]).T
+        normal = np.einsum("fij,fj->fi", turn[self.node_of], self._normals)
+        length = np.linalg.norm(normal, axis=1, keepdims=True)
+        return np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
 
     def render(self, gl: Offscreen, camera_to_world: np.ndarray, *, fov: float, near: float, far: float,
                depth_kind: str = "z") -> PassFrame:
@@ -81,6 +98,7 @@ class PassScene:
         if depth_kind not in DEPTH_KINDS:
             raise InputError(f"depth_kind={depth_kind!r}: expected one of {DEPTH_KINDS}")
         pyrender = load_pyrender()
+        normals = self._world_normals()
         camera = self._camera.camera
         camera.yfov, camera.znear, camera.zfar = math.radians(fov), near, far
         camera.aspectRatio = gl.width / gl.height
@@ -90,7 +108,7 @@ class PassScene:
         ids = np.where(colour[..., 3] > 0, colour[..., 0] | (colour[..., 1] << 8) | (colour[..., 2] << 16), 0)
         ids = np.minimum(ids, len(self.node_of) - 1)
         rays = pixel_rays(gl.width, gl.height, fov)  # camera axes, z = -1
-        normal = self.normals[ids]
+        normal = normals[ids]
         world_rays = rays @ camera_to_world[:3, :3].T
         facing = np.einsum("hwc,hwc->hw", normal, world_rays) > 0
         normal = np.where(facing[..., None], -normal, normal).astype(np.float32)
@@ -113,20 +131,20 @@ def pixel_rays(width: int, height: int, fov: float) -> np.ndarray:
     return np.stack([x, y, -np.ones_like(x)], axis=-1)
 
 
-def _world_triangles(primitive: object, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A primitive's corners in world space, three per triangle ((3T, 3); points: one per point), and the unit
-    normal of each triangle ((T, 3); points: zeros). Instanced primitives repeat for every instance pose."""
+def _local_triangles(primitive: object) -> tuple[np.ndarray, np.ndarray]:
+    """A primitive's corners in its node's frame, three per triangle ((3T, 3); points: one per point), and the
+    unit normal of each triangle ((T, 3); points: zeros). Instanced primitives repeat for every instance pose."""
     positions = np.asarray(primitive.positions, dtype=np.float64)
-    instances = [pose] if primitive.poses is None else [pose @ p for p in primitive.poses]
+    instances = [np.eye(4)] if primitive.poses is None else list(primitive.poses)
     corners, normals = [], []
     for matrix in instances:
-        world = positions @ matrix[:3, :3].T + matrix[:3, 3]
+        local = positions @ matrix[:3, :3].T + matrix[:3, 3]
         if primitive.mode == 0:  # points
-            corners.append(world)
-            normals.append(np.zeros((len(world), 3)))
+            corners.append(local)
+            normals.append(np.zeros((len(local), 3)))
             continue
-        indices = np.arange(len(world)) if primitive.indices is None else np.asarray(primitive.indices, dtype=np.int64)
-        triangles = world[indices.reshape(-1, 3)]
+        indices = np.arange(len(local)) if primitive.indices is None else np.asarray(primitive.indices, dtype=np.int64)
+        triangles = local[indices.reshape(-1, 3)]
         normal = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
         length = np.linalg.norm(normal, axis=1, keepdims=True)
         normals.append(np.divide(normal, length, out=np.zeros_like(normal), where=length > 0))
