@@ -51,7 +51,7 @@ class PassScene:
         self._source = scene.pyrender
         self._pairs: list[tuple[object, object, int]] = []  # scene node, pass node, instance id
         self.names = ["background"]
-        node_of, normals = [np.zeros(1, dtype=np.int32)], [np.zeros((1, 3))]
+        node_of, normals, anchors = [np.zeros(1, dtype=np.int32)], [np.zeros((1, 3))], [np.zeros((1, 3))]
         first = 1
         for node in scene.pyrender.mesh_nodes:
             self.names.append(node.name or f"node_{len(self.names)}")
@@ -72,25 +72,33 @@ class PassScene:
                     .astype(np.uint8), mode=0 if primitive.mode == 0 else 4, material=material))
                 node_of.append(np.full(count, len(self.names) - 1, dtype=np.int32))
                 normals.append(normal)
+                anchors.append(corners[:: 1 if primitive.mode == 0 else 3])
                 first += count
             if primitives:
                 pass_node = self.pyrender.add(pyrender.Mesh(primitives=primitives), pose=scene.pyrender.get_pose(node))
                 self._pairs.append((node, pass_node, len(self.names) - 1))
         self.node_of = np.concatenate(node_of)
         self._normals = np.concatenate(normals)  # in each node's own frame
+        self._anchors = np.concatenate(anchors)  # a corner of each triangle, in its node's frame
         self._camera = self.pyrender.add(pyrender.PerspectiveCamera(yfov=1.0, znear=0.05, zfar=100.0))
 
-    def _world_normals(self) -> np.ndarray:
-        """(F + 1, 3) unit world normals of every id at the nodes' current poses (inverse transpose: scaled
-        nodes too)."""
-        turn = np.zeros((len(self.names), 3, 3))
+    def _world_normals(self, eye: np.ndarray) -> np.ndarray:
+        """(F + 1, 3) float32 unit world normals of every id at the nodes' current poses (inverse transpose:
+        scaled nodes too), each turned to face ``eye``: a flat triangle faces a camera or not as a whole."""
+        linear = np.zeros((len(self.names), 3, 3))
+        inverse_t = np.zeros((len(self.names), 3, 3))
+        shift = np.zeros((len(self.names), 3))
         for source, target, instance in self._pairs:
             pose = self._source.get_pose(source)
             self.pyrender.set_pose(target, pose)
-            turn[instance] = np.linalg.inv(pose[:3, :3]).T
-        normal = np.einsum("fij,fj->fi", turn[self.node_of], self._normals)
+            linear[instance], shift[instance] = pose[:3, :3], pose[:3, 3]
+            inverse_t[instance] = np.linalg.inv(pose[:3, :3]).T
+        normal = np.einsum("fij,fj->fi", inverse_t[self.node_of], self._normals)
         length = np.linalg.norm(normal, axis=1, keepdims=True)
-        return np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+        normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+        corner = np.einsum("fij,fj->fi", linear[self.node_of], self._anchors) + shift[self.node_of]
+        back = np.einsum("fi,fi->f", normal, eye - corner) < 0
+        return np.where(back[:, None], -normal, normal).astype(np.float32)
 
     def render(self, gl: Offscreen, camera_to_world: np.ndarray, *, fov: float, near: float, far: float,
                depth_kind: str = "z") -> PassFrame:
@@ -98,28 +106,23 @@ class PassScene:
         if depth_kind not in DEPTH_KINDS:
             raise InputError(f"depth_kind={depth_kind!r}: expected one of {DEPTH_KINDS}")
         pyrender = load_pyrender()
-        normals = self._world_normals()
+        normals = self._world_normals(np.asarray(camera_to_world, dtype=np.float64)[:3, 3])
         camera = self._camera.camera
         camera.yfov, camera.znear, camera.zfar = math.radians(fov), near, far
         camera.aspectRatio = gl.width / gl.height
         self.pyrender.set_pose(self._camera, camera_to_world)
         frame = gl.render(self.pyrender, alpha=True, depth=True, flags=pyrender.RenderFlags.FLAT)
-        colour = frame.color.astype(np.int64)
-        ids = np.where(colour[..., 3] > 0, colour[..., 0] | (colour[..., 1] << 8) | (colour[..., 2] << 16), 0)
+        packed = np.ascontiguousarray(frame.color).view("<u4")[..., 0]  # r | g << 8 | b << 16 | alpha << 24
+        ids = np.where(packed >> 24 > 0, packed & 0xFFFFFF, 0)
         ids = np.minimum(ids, len(self.node_of) - 1)
-        rays = pixel_rays(gl.width, gl.height, fov)  # camera axes, z = -1
-        normal = normals[ids]
-        world_rays = rays @ camera_to_world[:3, :3].T
-        facing = np.einsum("hwc,hwc->hw", normal, world_rays) > 0
-        normal = np.where(facing[..., None], -normal, normal).astype(np.float32)
         depth = frame.depth
         if depth_kind == "ray":
-            depth = depth * np.linalg.norm(rays, axis=-1)
-        return PassFrame(depth=depth.astype(np.float32), instance=self.node_of[ids], normal=normal)
+            depth = depth * ray_lengths(gl.width, gl.height, fov)
+        return PassFrame(depth=depth.astype(np.float32), instance=self.node_of[ids], normal=normals[ids])
 
 
-def pixel_rays(width: int, height: int, fov: float) -> np.ndarray:
-    """(h, w, 3) directions through the pixel centres in camera axes (+X right, +Y up, -Z ahead), z = -1.
+def ray_lengths(width: int, height: int, fov: float) -> np.ndarray:
+    """(h, w) ray distance / z-depth at each pixel centre: the length of the ray direction with z = -1.
 
     Pixel (i, j) (column, row from the top) has its centre at (i + 0.5, j + 0.5); the principal point is the
     image centre (w / 2, h / 2) and the focal length (h / 2) / tan(fov / 2) pixels, square pixels.
@@ -127,8 +130,7 @@ def pixel_rays(width: int, height: int, fov: float) -> np.ndarray:
     focal = 0.5 * height / math.tan(math.radians(fov) / 2)
     u = (np.arange(width) + 0.5 - width / 2) / focal
     v = (np.arange(height) + 0.5 - height / 2) / focal
-    x, y = np.meshgrid(u, -v)
-    return np.stack([x, y, -np.ones_like(x)], axis=-1)
+    return np.sqrt(1.0 + u[None, :] ** 2 + v[:, None] ** 2)
 
 
 def _local_triangles(primitive: object) -> tuple[np.ndarray, np.ndarray]:

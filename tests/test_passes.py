@@ -11,7 +11,7 @@ from render_helpers import needs_gl
 from scipy.spatial.transform import Rotation
 
 from flythrough.gl import Offscreen
-from flythrough.passes import PassScene, pixel_rays
+from flythrough.passes import PassScene
 from flythrough.scene import load_scene
 
 pytestmark = needs_gl
@@ -65,6 +65,9 @@ def test_depth_kinds_differ_by_the_ray_length(shapes):
     with Offscreen(120, 90, msaa=0) as gl:
         z = passes.render(gl, DOWN, fov=50.0, near=0.5, far=20.0, depth_kind="z")
         ray = passes.render(gl, DOWN, fov=50.0, near=0.5, far=20.0, depth_kind="ray")
-    stretch = np.linalg.norm(pixel_rays(120, 90, 50.0), axis=-1)
+    # The ray through pixel (i, j)'s centre, camera axes: ((i + 0.5 - 60) / f, -(j + 0.5 - 45) / f, -1).
+    f = 45 / math.tan(math.radians(25))
+    i, j = np.meshgrid(np.arange(120) + 0.5, np.arange(90) + 0.5)
+    stretch = np.sqrt(((i - 60) / f) ** 2 + ((j - 45) / f) ** 2 + 1)
     np.testing.assert_allclose(ray.depth, z.depth * stretch, rtol=1e-6)
     assert ((z.depth == 0) == (z.instance == 0)).all()

@@ -96,18 +96,23 @@ def depth_unit(far: float) -> float:
 
 def depth_png(depth: np.ndarray, unit: float) -> bytes:
     """16-bit PNG counts of ``unit`` (depth / unit, rounded), 0 where depth is 0 or beyond the range."""
-    counts = np.rint(np.asarray(depth, dtype=np.float64) / unit)
-    return encode_png(np.where((counts > 0) & (counts <= _COUNTS), counts, 0).astype(np.uint16))
+    counts = np.rint(np.asarray(depth, dtype=np.float32) / np.float32(unit))
+    counts[~((counts > 0) & (counts <= _COUNTS))] = 0
+    return encode_png(counts.astype(np.uint16))
 
 
 def normals_file(normal: np.ndarray, turn: np.ndarray, kind: str) -> bytes:
     """World normals (h, w, 3), turned like the poses: float32 .npy, or 8-bit RGB PNG of (n + 1) / 2 * 255
     (both 0 where nothing was hit)."""
-    turned = normal @ turn[:3, :3].T
+    normal = np.asarray(normal, dtype=np.float32)
+    turned = normal @ turn[:3, :3].T.astype(np.float32)
     if kind == "npy":
-        return encode_npy(np.ascontiguousarray(turned, dtype=np.float32))
-    hit = np.any(normal != 0, axis=-1, keepdims=True)
-    return encode_png(np.where(hit, np.rint((turned + 1.0) * 127.5), 0).astype(np.uint8))
+        return encode_npy(np.ascontiguousarray(turned))
+    turned += 1.0
+    turned *= 127.5
+    image = np.rint(turned, out=turned).astype(np.uint8)
+    image[~normal.any(axis=-1)] = 0
+    return encode_png(image)
 
 
 def mask_png(instance: np.ndarray, count: int) -> bytes:
