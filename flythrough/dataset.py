@@ -4,7 +4,7 @@ instance masks) of every frame beside them, then ``transforms.json`` of the fram
 The passes come from :class:`flythrough.passes.PassScene` in an offscreen context of their own at the output size
 without multisampling, so every value is the pixel centre's (never a blend of two surfaces). Pass files are
 written atomically; a rerun skips those already whole for the same shot (the manifest's hash and the options are
-kept in ``dataset.json``), so shards and resumed renders fill a dataset like they fill the frames.
+kept in ``.flythrough/dataset.json``), so shards and resumed renders fill a dataset like they fill the frames.
 """
 
 from __future__ import annotations
@@ -29,13 +29,14 @@ from flythrough.export.dataset import (
     world_turn,
 )
 from flythrough.frames import png_complete
+from flythrough.manifest import STATE_DIR
 from flythrough.outdir import RenderDirectory
 from flythrough.safeio import confine, private_dir, write_atomic
 from flythrough.scene import Scene, clip_planes
 
 TRANSFORMS = "transforms.json"
 POINTS = "sparse_pc.ply"
-_STATE = "dataset.json"
+_STATE = f"{STATE_DIR}/dataset.json"  # the shot hash and options the pass files were made for
 _FOLDERS = {"depth": "depths", "normal": "normals", "mask": "masks"}
 
 
@@ -114,6 +115,7 @@ def write_dataset(
     fresh = not overwrite and _read_state(out_dir) == json.loads(json.dumps(state))
     todo = [i for i in indices if not fresh or not all(_whole(confine(out_dir, f), width, height)
                                                         for f in pass_files(i).values())]
+    private_dir(out_dir / STATE_DIR)
     write_atomic(out_dir / _STATE, (json.dumps(state, indent=1) + "\n").encode())
     if pass_files(0):
         for kind in pass_files(0):
@@ -130,9 +132,10 @@ def write_dataset(
             from flythrough.scene import scene_meshes
 
             write_atomic(out_dir / POINTS, point_cloud_ply(scene_meshes(scene_source), options.points, up=up))
+    # Listed: every frame whose files are all there (written atomically, so present means whole; this run's
+    # frames were checked above, other shards' by their own runs).
     complete = [i for i in range(len(poses))
-                if png_complete(confine(out_dir, pattern.format(index=i)), width, height)
-                and all(_whole(confine(out_dir, f), width, height) for f in pass_files(i).values())]
+                if all(confine(out_dir, f).is_file() for f in (pattern.format(index=i), *pass_files(i).values()))]
     frames = [DatasetFrame(index=i, file_path=pattern.format(index=i), camera_to_world=poses[i], fov=float(fovs[i]),
                            **pass_files(i)) for i in complete]
     data = transforms(options.kind, frames, width=width, height=height, up=up, bounds=scene.bounds,
