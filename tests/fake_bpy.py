@@ -30,19 +30,33 @@ class Quaternion:
 
 
 class Recorder:
-    """Attributes set on it are kept; ``keyframe_insert`` records (data_path, frame, value) and, in
-    ``interpolations``, the preference for new keys (``edit``) at that moment."""
+    """Attributes set on it are kept; ``keyframe_insert`` records (data_path, frame, value) and adds a key point
+    (interpolation "BEZIER", Blender's default) to the fcurve of that path in ``animation_data.action.fcurves``
+    (the pre-4.4 layout; a ``layers`` attribute is absent)."""
 
     def __init__(self, **values):
         self.__dict__.update(values)
         self.keys: list[tuple[str, int, object]] = []
-        self.interpolations: set[str] = set()
+        self.animation_data = None
 
     def keyframe_insert(self, data_path: str, frame: int) -> None:
         value = getattr(self, data_path)
         self.keys.append((data_path, frame, value.wxyz.copy() if isinstance(value, Quaternion) else
                           np.array(value, dtype=np.float64).copy()))
-        self.interpolations.add(self.edit.keyframe_new_interpolation_type)
+        if self.animation_data is None:
+            self.animation_data = types.SimpleNamespace(action=types.SimpleNamespace(fcurves=[]))
+        curves = self.animation_data.action.fcurves
+        curve = next((c for c in curves if c.data_path == data_path), None)
+        if curve is None:
+            curve = types.SimpleNamespace(data_path=data_path, keyframe_points=[])
+            curves.append(curve)
+        curve.keyframe_points.append(types.SimpleNamespace(co=(frame, value), interpolation="BEZIER"))
+
+    def interpolations(self) -> set[str]:
+        """The interpolation of every key inserted."""
+        if self.animation_data is None:
+            return set()
+        return {p.interpolation for c in self.animation_data.action.fcurves for p in c.keyframe_points}
 
 
 class CameraData(Recorder):
@@ -83,14 +97,12 @@ def modules() -> tuple[types.ModuleType, types.ModuleType]:
     scene = Recorder(render=Recorder(), camera=None)
     scene.collection = types.SimpleNamespace(objects=types.SimpleNamespace(link=lambda o: bpy.log.append(("link", o))))
     scene.frame_set = lambda frame: bpy.log.append(("frame_set", frame))
-    edit = types.SimpleNamespace(keyframe_new_interpolation_type="BEZIER")
-    bpy.context = types.SimpleNamespace(scene=scene, preferences=types.SimpleNamespace(edit=edit))
+    bpy.context = types.SimpleNamespace(scene=scene)
     bpy.created = {}
 
     def new(kind):
         def make(name, *args):
-            made = (CameraData(name=name, lens=50.0, edit=edit) if kind == "camera"
-                    else CameraObject(name=name, data=args[0], edit=edit))
+            made = CameraData(name=name, lens=50.0) if kind == "camera" else CameraObject(name=name, data=args[0])
             bpy.created[kind] = made
             return made
         return types.SimpleNamespace(new=make)

@@ -199,8 +199,7 @@ def test_blender_script_keys_every_frame(up, monkeypatch):
     assert scene.camera is camera and ("link", camera) in bpy.log and bpy.log[-1] == ("frame_set", 0)
     assert (data.sensor_fit, data.lens_unit, data.clip_start, data.clip_end) == ("VERTICAL", "FOV", 0.1, 50.0)
     assert camera.rotation_mode == "QUATERNION"
-    assert camera.interpolations == data.interpolations == {"LINEAR"}  # keys are LINEAR between frames
-    assert bpy.context.preferences.edit.keyframe_new_interpolation_type == "BEZIER"  # the user's, restored
+    assert camera.interpolations() == data.interpolations() == {"LINEAR"}  # keys are LINEAR between frames
     keys = {(path, frame): value for path, frame, value in camera.keys}
     frames = range(len(poses))
     assert sorted(keys) == sorted([("location", f) for f in frames] + [("rotation_quaternion", f) for f in frames])
@@ -258,3 +257,29 @@ def test_poses_cli_writes_each_format(tmp_path: Path, monkeypatch):
     assert len(json.loads((tmp_path / "o3d.json").read_text())["parameters"]) == 5
     assert cli(["poses", str(spec), "-o", str(tmp_path / "x.json"), "--with-scene"]) == 2
     assert not (tmp_path / "x.json").exists()
+
+
+BPY_PYTHON = Path(os.environ.get("FLYTHROUGH_BPY_PYTHON", Path(__file__).parents[1] / ".venv" / "bpy" / "bin" /
+                                 "python"))
+
+
+@pytest.mark.skipif(not BPY_PYTHON.exists(), reason=f"no Python with Blender's bpy module at {BPY_PYTHON} "
+                                                    f"(python3 -m venv .venv/bpy && .venv/bpy/bin/pip install bpy)")
+def test_blender_script_in_real_blender(tmp_path: Path):
+    """The same script in Blender itself (bpy from PyPI): every frame's camera, the fov, and LINEAR keys."""
+    poses = shot_poses(_shot())
+    script = tmp_path / "shot.py"
+    script.write_text(blender_script(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0))
+    result = subprocess.run([str(BPY_PYTHON), str(Path(__file__).parent / "data" / "blender" / "read_back.py"),
+                             str(script)], capture_output=True, text=True, timeout=300, check=True)
+    line = next(line for line in result.stdout.splitlines() if line.startswith("READ-BACK "))
+    found = json.loads(line.removeprefix("READ-BACK "))
+    assert found["fps"] == pytest.approx(12.0) and found["range"] == [0, len(poses) - 1]
+    assert found["size"] == [320, 180, 100] and found["sensor_fit"] == "VERTICAL"
+    assert found["rotation_mode"] == "QUATERNION" and found["clip"] == pytest.approx([0.1, 50.0])
+    expected = Y_TO_Z @ poses.camera_to_world
+    np.testing.assert_allclose([f["matrix"] for f in found["frames"]], expected, atol=2e-6)  # Blender: float32
+    np.testing.assert_allclose([f["fov"] for f in found["frames"]], poses.fov, atol=1e-4)
+    # Half-way between frames 0 and 1 the position is the midpoint: the keys interpolate linearly.
+    np.testing.assert_allclose(np.asarray(found["half"])[:3, 3], (expected[0, :3, 3] + expected[1, :3, 3]) / 2,
+                               atol=2e-6)

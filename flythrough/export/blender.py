@@ -4,7 +4,7 @@ in Blender's text editor), then add the scene, render or save.
 The script makes a camera object ``flythrough``, sets ``sensor_fit = 'VERTICAL'`` with the vertical fov, the
 clip planes, the resolution, fps (``fps``/``fps_base`` for fractional rates) and the frame range (flythrough's
 frame k is Blender's frame k, from 0), and keys ``matrix_world`` on every frame with ``rotation_mode =
-'QUATERNION'`` (no ±180° euler wraps), each quaternion made compatible with the one before, LINEAR between keys.
+'QUATERNION'`` (no ±180° euler wraps), each quaternion made compatible with the one before, every key LINEAR.
 A varying fov keys the lens. Blender's world is +Z up: a spec whose up is another axis is turned by the smallest
 rotation taking it to +Z (the default +Y up: (x, y, z) -> (x, -z, y), as Blender's glTF importer does).
 """
@@ -48,8 +48,6 @@ scene.collection.objects.link(camera)
 scene.camera = camera
 camera.rotation_mode = "QUATERNION"
 
-edit = bpy.context.preferences.edit
-interpolation, edit.keyframe_new_interpolation_type = edit.keyframe_new_interpolation_type, "LINEAR"
 previous = None
 for frame, rows, fov in FRAMES:
     camera.matrix_world = Matrix(rows)
@@ -61,7 +59,23 @@ for frame, rows, fov in FRAMES:
     data.angle_y = math.radians(fov)
     if ANIMATE_FOV:
         data.keyframe_insert(data_path="lens", frame=frame)
-edit.keyframe_new_interpolation_type = interpolation
+
+
+def keyframe_points(owner):
+    """Every key of an animated block: Blender 4.4+ keeps them in layered actions, older ones in action.fcurves."""
+    action = owner.animation_data.action
+    if getattr(action, "layers", None):
+        slot = owner.animation_data.action_slot
+        bags = [strip.channelbag(slot) for layer in action.layers for strip in layer.strips]
+        curves = [curve for bag in bags if bag is not None for curve in bag.fcurves]
+    else:
+        curves = action.fcurves
+    return [point for curve in curves for point in curve.keyframe_points]
+
+
+for owner in (camera, data) if ANIMATE_FOV else (camera,):
+    for point in keyframe_points(owner):
+        point.interpolation = "LINEAR"
 scene.frame_set(scene.frame_start)
 '''
 
