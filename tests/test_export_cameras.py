@@ -113,13 +113,13 @@ def test_gltf_animation_reads_back_to_the_poses(binary, up):
 
     shot = _shot(up=up)
     poses = shot_poses(shot)
-    data = gltf_bytes(poses, width=320, height=180, near=0.1, far=50.0, up=up, binary=binary)
+    data = gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, up=up, binary=binary)
     world = Z_TO_Y if up[2] == 1 else np.eye(4)
     expected = world @ poses.camera_to_world
     # Reader 1: a raw reader of the file format.
     document, blob = _raw_gltf(data)
     animation = _animation(document, blob)
-    np.testing.assert_allclose(animation["times"], poses.time, atol=1e-6)
+    np.testing.assert_allclose(animation["times"], np.arange(len(poses)) / 12.0, atol=1e-6)  # video time k / fps
     np.testing.assert_allclose(_matrices(animation["translation"], animation["rotation"]), expected, atol=1e-6)
     np.testing.assert_allclose(animation["/cameras/0/perspective/yfov"][:, 0], np.radians(poses.fov), atol=1e-6)
     assert document["extensionsUsed"] == ["KHR_animation_pointer"] and "extensionsRequired" not in document
@@ -145,7 +145,7 @@ def test_gltf_animation_reads_back_to_the_poses(binary, up):
 
 def test_gltf_constant_fov_has_no_pointer_animation():
     poses = shot_poses(_shot(fov=False))
-    document, blob = _raw_gltf(gltf_bytes(poses, width=320, height=180, near=0.1, far=50.0))
+    document, blob = _raw_gltf(gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0))
     assert set(_animation(document, blob)) == {"times", "translation", "rotation"}
     assert "extensionsUsed" not in document
 
@@ -157,7 +157,7 @@ def test_gltf_with_scene_holds_the_meshes_turned_to_y_up():
     poses = shot_poses(_shot(up=up))
     meshes = scene_meshes("shapes")
     # The shapes built-in is y-up; film it as if it were z-up: the glTF turns it by Z_TO_Y like the camera.
-    data = gltf_bytes(poses, width=320, height=180, near=0.1, far=50.0, up=up, scene=meshes)
+    data = gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, up=up, scene=meshes)
     loaded = trimesh.load(trimesh.util.wrap_as_stream(data), file_type="glb", force="scene")
     assert len(loaded.geometry) == len(meshes.geometry)
     corners = trimesh.bounds.corners(meshes.bounds) @ Z_TO_Y[:3, :3].T
@@ -170,7 +170,7 @@ def test_gltf_with_scene_holds_the_meshes_turned_to_y_up():
 def test_khronos_validator_finds_nothing(scene):
     poses = shot_poses(_shot())
     for binary in (True, False):
-        data = gltf_bytes(poses, width=320, height=180, near=0.1, far=50.0, binary=binary,
+        data = gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, binary=binary,
                           scene=scene_meshes("shapes") if scene else None)
         report = _validate(data)
         assert (report["numErrors"], report["numWarnings"], report["numHints"]) == (0, 0, 0), report["messages"]
@@ -283,3 +283,19 @@ def test_blender_script_in_real_blender(tmp_path: Path):
     # Half-way between frames 0 and 1 the position is the midpoint: the keys interpolate linearly.
     np.testing.assert_allclose(np.asarray(found["half"])[:3, 3], (expected[0, :3, 3] + expected[1, :3, 3]) / 2,
                                atol=2e-6)
+
+
+@pytest.mark.skipif(not BPY_PYTHON.exists(), reason=f"no Python with Blender's bpy module at {BPY_PYTHON}")
+def test_blender_imports_the_gltf_scene_and_camera_frame_for_frame(tmp_path: Path):
+    """Blender's own glTF importer at the shot's fps: the 5 meshes and the camera, flythrough's frame k on frame k
+    (turned to Blender's +Z up as the importer turns glTF's +Y up), the fov animated."""
+    poses = shot_poses(_shot())
+    path = tmp_path / "shot.glb"
+    path.write_bytes(gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0,
+                                scene=scene_meshes("shapes")))
+    result = subprocess.run([str(BPY_PYTHON), str(Path(__file__).parent / "data" / "blender" / "import_gltf.py"),
+                             str(path), "12", str(len(poses))], capture_output=True, text=True, timeout=300, check=True)
+    found = json.loads(next(line for line in result.stdout.splitlines() if line.startswith("READ-BACK "))[10:])
+    assert (found["meshes"], found["cameras"]) == (5, 1)
+    np.testing.assert_allclose([f["matrix"] for f in found["frames"]], Y_TO_Z @ poses.camera_to_world, atol=1e-5)
+    np.testing.assert_allclose([f["fov"] for f in found["frames"]], poses.fov, atol=1e-3)

@@ -75,7 +75,7 @@ def _encode(kind: str, shot: object, poses: object, args: argparse.Namespace) ->
                               up=shot.scene.up, name=args.output.name).encode()
     from flythrough.export.gltf import gltf_bytes
 
-    return gltf_bytes(poses, width=out.width, height=out.height, near=near, far=far, up=shot.scene.up,
+    return gltf_bytes(poses, width=out.width, height=out.height, fps=out.fps, near=near, far=far, up=shot.scene.up,
                       binary=args.output.suffix.lower() != ".gltf", scene=_meshes(shot) if args.with_scene else None)
 
 

@@ -1,6 +1,11 @@
 """glTF 2.0 (``.glb`` or ``.gltf``) of the shot's camera: one camera node, one animation with a LINEAR key per
 frame at the frame times, written with pygltflib; optionally with the scene's meshes (trimesh's exporter).
 
+- Frame k is keyed at k / fps seconds, its time in the rendered video: an importer running at the shot's fps
+  (Blender: set the scene's frame rate first) shows flythrough's frame k on its frame k. (A closed path's
+  frames are at k / fps on the shot's clock too; an open path's shot clock runs N / (N - 1) faster, so its last
+  frame shows the path's end.)
+
 - The camera is ``perspective``: ``yfov`` the first frame's vertical fov in radians, ``aspectRatio`` the frames'
   width / height, ``znear``/``zfar`` the nearest and farthest clip planes of the shot.
 - The animation's samplers are ``translation`` and ``rotation`` (unit quaternions, signs continuous); a fov that
@@ -31,6 +36,7 @@ def gltf_bytes(
     *,
     width: int,
     height: int,
+    fps: float,
     near: float,
     far: float,
     up: tuple[float, float, float] = GLTF_UP,
@@ -40,7 +46,8 @@ def gltf_bytes(
 ) -> bytes:
     """The glTF file (GLB bytes, or glTF JSON with its buffer embedded as a data URI when ``binary`` is False).
 
-    poses : the shot's poses; near, far : clip planes (scene units); up : the spec's world up;
+    poses : the shot's poses; fps : frames per second (frame k at k / fps); near, far : clip planes (scene
+    units); up : the spec's world up;
     scene : a trimesh.Scene to include (its meshes), or None for the camera alone.
     """
     try:
@@ -77,7 +84,7 @@ def gltf_bytes(
     node_index = len(gltf.nodes) - 1
     gltf.scenes[gltf.scene or 0].nodes.append(node_index)
 
-    times = accessor(poses.time, "SCALAR")
+    times = accessor(np.arange(len(poses)) / fps, "SCALAR")
     channels, samplers = [], []
     for path, values, kind in (("translation", matrices[:, :3, 3], "VEC3"), ("rotation", quats, "VEC4")):
         samplers.append(pygltflib.AnimationSampler(input=times, output=accessor(values, kind), interpolation="LINEAR"))
