@@ -96,6 +96,8 @@ def check_shot(
     from flythrough.scene import clip_planes
 
     poses = shot_poses(shot) if poses is None else poses
+    if shot.path.sampler is not None:
+        return _views_check(shot, geometry, poses, aspect=aspect)
     rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
     collider = Collider(geometry)
     times, m = sample_times(shot, rig)
@@ -135,6 +137,34 @@ def check_shot(
         min_key=int(np.argmin(np.linalg.norm(keys - position[lowest], axis=1))), min_mesh=name(int(nearest[lowest])),
         substeps=m, collisions=tuple(collisions), occlusions=tuple(occlusions), near_cuts=tuple(cuts),
         **_judge(shot, rig, collisions, occlusions, cuts, frame_clearance, near),
+    )  # fmt: skip
+
+
+def _views_check(shot: Shot, geometry: Geometry, poses: Poses, *, aspect: float | None) -> SceneCheck:
+    """A sampler shot's views, each on its own (no path between them): clearance, inside a closed mesh (judged
+    by ``path.collisions``; with ``camera.clearance`` the sampler has already left such views out), near cuts."""
+    from flythrough.scene import clip_planes
+
+    collider = Collider(geometry)
+    clearance, nearest = collider.clearance(poses.position)
+    inside = collider.inside(poses.position)
+    near, far = clip_planes(_bounds(geometry, poses.position), poses.position, near=shot.camera.near,
+                            far=shot.camera.far, clearance=clearance, fov=poses.fov,
+                            aspect=aspect or shot.output.width / shot.output.height)
+    name = {k: geometry.names[k] for k in set(inside.tolist()) | set(nearest.tolist()) if k >= 0}
+    found = [f"view {k} at {np.round(poses.position[k], 6).tolist()} is inside mesh {name[inside[k]]!r}"
+             for k in np.flatnonzero(inside >= 0)]
+    cuts = [f"view {k}: the near plane cuts geometry open (clearance {clearance[k]:.4g} < near {near[k]:.4g})"
+            for k in np.flatnonzero(clearance < near)]
+    lowest = int(np.argmin(clearance))
+    collisions = tuple(Interval("inside", float(poses.time[k]), float(poses.time[k]), int(k), int(k),
+                                name[inside[k]]) for k in np.flatnonzero(inside >= 0))
+    return SceneCheck(
+        frame_clearance=clearance, near=near, far=far, min_clearance=float(clearance[lowest]),
+        min_time=float(poses.time[lowest]), min_frame=lowest, min_key=lowest, min_mesh=name.get(int(nearest[lowest])),
+        substeps=1, collisions=collisions, occlusions=(), near_cuts=(),
+        errors=tuple(found if shot.path.collisions == "error" else ()),
+        warnings=tuple((found if shot.path.collisions == "warn" else []) + cuts),
     )  # fmt: skip
 
 
