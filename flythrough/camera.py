@@ -68,6 +68,20 @@ def motion_summary(shot: Shot, *, samples: int = 2001) -> MotionSummary:
     return MotionSummary(length=float(length), min_speed=float(speed.min()), max_speed=float(speed.max()))
 
 
+def key_pass_times(shot: Shot) -> np.ndarray | None:
+    """Seconds (k,) at which the camera passes its position keys (a closed path's last is its return to key 0),
+    or None for families that do not pass through their keys (B-spline, Bézier, least-squares)."""
+    rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
+    arc = rig.lengths["position"]
+    if rig.curves["position"].key_parameters is None:
+        return None
+    if shot.path.position.times is not None:
+        return np.asarray(shot.path.position.times, dtype=np.float64)
+    fraction = arc.key_lengths / arc.length if arc.length else np.linspace(0.0, 1.0, len(arc.key_lengths))
+    return np.asarray(rig.motion("position").inverse(np.clip(fraction, 0.0, 1.0)), dtype=np.float64) * (
+        shot.output.duration)
+
+
 def shot_poses(shot: Shot) -> Poses:
     """The pose of every frame of the shot."""
     return poses_at(shot, shot_times(shot))

@@ -14,7 +14,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from flythrough.camera import Rig, poses_at, shot_poses
+from flythrough.camera import Rig, key_pass_times, poses_at, shot_poses
 from flythrough.preview.figure import DEFAULT_SIZE, new_figure
 from flythrough.spec import Shot
 
@@ -77,12 +77,7 @@ def timing_data(shot: Shot) -> TimingData:
     else:
         key_parameter = np.asarray(key_u, dtype=np.float64)
         key_distance = np.asarray(arc.key_lengths, dtype=np.float64)
-        times = shot.path.position.times
-        if times is not None:
-            key_time = np.asarray(times, dtype=np.float64)
-        else:
-            fraction = key_distance / arc.length if arc.length else np.linspace(0.0, 1.0, len(key_distance))
-            key_time = np.asarray(rig.motion("position").inverse(np.clip(fraction, 0.0, 1.0))) * duration
+        key_time = key_pass_times(shot)
     moving_look = shot.path.view == "look_at" and "look_at" in rig.curves
     look_message = None if moving_look else {
         "look_at": "the look-at point is held at its one key",

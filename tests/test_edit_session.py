@@ -1,0 +1,207 @@
+"""EditSession: key and option edits on the TOML document, validated like every spec, no browser involved."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flythrough.camera import poses_at, shot_poses
+from flythrough.edit import EditSession
+from flythrough.errors import InputError, SpecError
+from flythrough.spec import load_spec
+
+SPEC = """\
+# the street shot: keep this comment
+[scene]
+builtin = "gallery"  # the built-in street
+
+[output]
+fps = 10
+width = 320
+height = 180
+
+[path]
+timing = "ease-in-out"
+
+# where the camera goes
+[path.position]
+keys = [[-8, 1.6, 0], [-2, 1.8, 0.5], [4, 1.6, 0]]  # three keys
+times = [0, 2, 4]
+
+[path.look_at]
+keys = [[0, 1, 0], [2, 1, 0], [8, 1.5, 0]]
+
+[path.roll]
+keys = [0, 5, 0]
+"""
+
+
+@pytest.fixture
+def spec(tmp_path: Path) -> Path:
+    path = tmp_path / "shot.toml"
+    path.write_text(SPEC, encoding="utf-8")
+    return path
+
+
+def assert_same_poses(session: EditSession, path: Path) -> None:
+    saved, ours = shot_poses(load_spec(path)), session.poses()
+    np.testing.assert_array_equal(saved.camera_to_world, ours.camera_to_world)
+    np.testing.assert_array_equal(saved.time, ours.time)
+
+
+def test_add_append_inserts_a_whole_camera_key_and_extends_the_times(spec: Path) -> None:
+    session = EditSession.from_spec(spec)
+    assert session.add_key([9, 1.6, 1], [12, 1, 0]) == 3
+    assert session.keys("position")[3] == [9.0, 1.6, 1.0]
+    assert session.keys("look_at")[3] == [12.0, 1.0, 0.0]
+    assert session.keys("roll") == [0, 5, 0, 0]  # the neighbour's roll
+    # one more interval of 2 s after the last key: the shot gets longer by it
+    assert session.keys("position") and session.data()["path"]["position"]["times"] == [0, 2, 4, 6]
+    assert session.shot().output.duration == 6.0
+    assert session.problems() == []
+
+
+def test_add_in_the_middle_takes_the_midpoint_time_and_passes_its_key_then(spec: Path) -> None:
+    session = EditSession.from_spec(spec)
+    session.add_key([1, 2.5, 0.5], [5, 1, 0], index=2)
+    assert session.data()["path"]["position"]["times"] == [0, 2, 3, 4]
+    np.testing.assert_allclose(poses_at(session.shot(), np.array([3.0])).position[0], [1, 2.5, 0.5], atol=1e-9)
+    np.testing.assert_allclose(session.key_times(), [0, 2, 3, 4], atol=1e-12)
+
+
+def test_add_before_the_first_key_shifts_every_time(spec: Path) -> None:
+    session = EditSession.from_spec(spec)
+    session.add_key([-10, 1.6, 0], [-5, 1, 0], index=0)
+    assert session.data()["path"]["position"]["times"] == [0, 2, 4, 6]
+    np.testing.assert_allclose(session.poses().position[0], [-10, 1.6, 0])
+
+
+def test_move_then_save_validates_and_gives_the_sessions_poses(spec: Path, tmp_path: Path) -> None:
+    session = EditSession.from_spec(spec)
+    session.move_key("position", 1, [-1.5, 2.0, 0.25])
+    session.move_key("roll", 1, 10)
+    assert session.modified
+    session.save()
+    assert not session.modified
+    shot = load_spec(spec)
+    assert shot.path.position.keys[1] == (-1.5, 2.0, 0.25)
+    assert shot.path.roll.keys == [0.0, 10.0, 0.0]
+    assert_same_poses(session, spec)
+
+
+def test_comments_and_field_order_survive_a_save(spec: Path) -> None:
+    session = EditSession.from_spec(spec)
+    session.add_key([9, 1.6, 1], [12, 1, 0])
+    session.delete_key("position", 0)
+    session.set_option("path.position.kind", "kochanek-bartels")
+    session.save()
+    text = spec.read_text(encoding="utf-8")
+    for comment in ("# the street shot: keep this comment", "# the built-in street", "# where the camera goes",
+                    "# three keys"):
+        assert comment in text
+    order = [text.index(word) for word in ("[scene]", "[output]", "[path]", "[path.position]", "[path.look_at]",
+                                          "[path.roll]")]
+    assert order == sorted(order)
+    assert_same_poses(session, spec)
+
+
+def test_deleting_a_position_key_removes_the_whole_camera_key(spec: Path) -> None:
+    session = EditSession.from_spec(spec)
+    session.delete_key("position", 1)
+    assert session.keys("position") == [[-8, 1.6, 0], [4, 1.6, 0]]
+    assert session.keys("look_at") == [[0, 1, 0], [8, 1.5, 0]]
+    assert session.keys("roll") == [0, 0]
+    assert session.data()["path"]["position"]["times"] == [0, 4]
+    assert session.problems() == []
+    session.delete_key("position", 0)  # the first: times start at 0 again
+    assert session.data()["path"]["position"]["times"] == [0]
+
+
+def test_a_save_that_would_be_invalid_is_refused_and_writes_nothing(spec: Path, tmp_path: Path) -> None:
+    session = EditSession.from_spec(spec)
+    session.move_key("position", 1, [-8, 1.6, 0])  # equal to key 0
+    with pytest.raises(SpecError, match=r"path\.position\.keys\[1\]: keys\[0\] and keys\[1\] are equal"):
+        session.save()
+    assert spec.read_text(encoding="utf-8") == SPEC
+    other = tmp_path / "other.toml"
+    session.set_option("path.timing", "wobbly")
+    with pytest.raises(SpecError, match="path.timing"):
+        session.save(other)
+    assert not other.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["shot.toml"]  # no temporary file left either
+
+
+def test_delete_of_a_look_at_key_alone_is_refused_at_save_with_the_count(spec: Path) -> None:
+    session = EditSession.from_spec(spec)
+    session.delete_key("look_at", 0)
+    assert any("expected 1 key (held) or 3" in p for p in session.problems())
+    with pytest.raises(SpecError, match="look_at.keys: expected 1 key"):
+        session.save()
+
+
+def test_set_option_drops_the_old_familys_options_and_none_removes(spec: Path) -> None:
+    session = EditSession.from_spec(spec)
+    session.set_option("path.position.alpha", 0.0)
+    session.set_option("path.position.kind", "linear")
+    assert "alpha" not in session.data()["path"]["position"]
+    session.set_option("path.timing", None)
+    assert "timing" not in session.data()["path"]
+    assert session.problems() == []
+    with pytest.raises(InputError, match="dotted field path"):
+        session.set_option("timing", "constant")
+
+
+def test_bad_indices_and_channels_are_input_errors(spec: Path) -> None:
+    session = EditSession.from_spec(spec)
+    with pytest.raises(InputError, match=r"path.position.keys\[7\] does not exist: expected 0..2"):
+        session.move_key("position", 7, [0, 0, 0])
+    with pytest.raises(InputError, match="unknown channel 'zoom'"):
+        session.delete_key("zoom", 0)
+    with pytest.raises(InputError, match="3 finite numbers"):
+        session.add_key([0, 0], [1, 1, 1])
+    with pytest.raises(InputError, match="give the point the new key looks at"):
+        session.add_key([0, 0, 3], None)
+
+
+def test_from_mesh_writes_the_stem_toml_beside_it_and_never_overwrites_without_asking(tmp_path: Path) -> None:
+    import trimesh
+
+    mesh = tmp_path / "box.ply"
+    trimesh.creation.box((2, 1, 1)).export(mesh)
+    session = EditSession.from_mesh(mesh)
+    assert session.path == tmp_path / "box.toml" and session.modified
+    assert not (tmp_path / "box.toml").exists()  # nothing until Save
+    session.add_key([0, 4, 4], None, index=1)  # looks at the orbit's target
+    assert session.save() == tmp_path / "box.toml"
+    shot = load_spec(tmp_path / "box.toml")
+    assert shot.scene.mesh == mesh and len(shot.path.position.keys) == 9
+    again = EditSession.from_mesh(mesh)
+    with pytest.raises(InputError, match="box.toml exists"):
+        again.save()
+    again.save(overwrite=True)
+
+
+def test_a_look_at_for_a_target_view_turns_it_into_look_at_keys(tmp_path: Path) -> None:
+    path = tmp_path / "target.toml"
+    path.write_text(SPEC.replace("[path.look_at]\nkeys = [[0, 1, 0], [2, 1, 0], [8, 1.5, 0]]",
+                                 "").replace('timing = "ease-in-out"', 'timing = "ease-in-out"\ntarget = [0, 1, 3]'))
+    session = EditSession.from_spec(path)
+    session.add_key([9, 1.6, 1], [12, 1, 0])
+    assert session.keys("look_at") == [[0, 1, 3]] * 3 + [[12, 1, 0]]
+    assert "target" not in session.data()["path"]
+    session.save()
+    assert_same_poses(session, path)
+
+
+def test_saving_elsewhere_keeps_the_mesh_path_right(tmp_path: Path) -> None:
+    import trimesh
+
+    (tmp_path / "models").mkdir()
+    mesh = tmp_path / "models" / "box.ply"
+    trimesh.creation.box((2, 1, 1)).export(mesh)
+    session = EditSession.from_mesh(mesh)
+    target = tmp_path / "shots" / "box.toml"
+    session.save(target)
+    assert load_spec(target).scene.mesh == mesh
