@@ -127,7 +127,7 @@ def test_a_save_that_would_be_invalid_is_refused_and_writes_nothing(spec: Path, 
     assert spec.read_text(encoding="utf-8") == SPEC
     other = tmp_path / "other.toml"
     session.set_option("path.timing", "wobbly")
-    with pytest.raises(SpecError, match="path.timing"):
+    with pytest.raises(SpecError, match=r"path\.timing"):
         session.save(other)
     assert not other.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["shot.toml"]  # no temporary file left either
@@ -137,7 +137,7 @@ def test_delete_of_a_look_at_key_alone_is_refused_at_save_with_the_count(spec: P
     session = EditSession.from_spec(spec)
     session.delete_key("look_at", 0)
     assert any("expected 1 key (held) or 3" in p for p in session.problems())
-    with pytest.raises(SpecError, match="look_at.keys: expected 1 key"):
+    with pytest.raises(SpecError, match=r"look_at\.keys: expected 1 key"):
         session.save()
 
 
@@ -178,7 +178,7 @@ def test_from_mesh_writes_the_stem_toml_beside_it_and_never_overwrites_without_a
     shot = load_spec(tmp_path / "box.toml")
     assert shot.scene.mesh == mesh and len(shot.path.position.keys) == 9
     again = EditSession.from_mesh(mesh)
-    with pytest.raises(InputError, match="box.toml exists"):
+    with pytest.raises(InputError, match=r"box\.toml exists"):
         again.save()
     again.save(overwrite=True)
 
