@@ -82,6 +82,17 @@ def key_pass_times(shot: Shot) -> np.ndarray | None:
         shot.output.duration)
 
 
+def poses_in_shot(shot: Shot, time: np.ndarray) -> Poses:
+    """Poses at any seconds (k,) in [0, duration], oriented as the render's frames are: the up is transported
+    along the shot's frame times with these merged in, not along ``time`` alone (which may skip a pole)."""
+    time = np.atleast_1d(np.asarray(time, dtype=np.float64))
+    merged, where = np.unique(np.concatenate([shot_times(shot), time]), return_inverse=True)
+    poses = poses_at(shot, merged)
+    pick = where[-len(time):]
+    return Poses(camera_to_world=poses.camera_to_world[pick], fov=poses.fov[pick], time=time,
+                 position=poses.position[pick], look_at=poses.look_at[pick])
+
+
 def shot_poses(shot: Shot) -> Poses:
     """The pose of every frame of the shot."""
     return poses_at(shot, shot_times(shot))

@@ -214,6 +214,12 @@ def scene_bounds(source: Path | str) -> np.ndarray:
     return np.asarray(_trimesh_scene(source)[0].bounds, dtype=np.float64)
 
 
+def scene_geometry(source: Path | str) -> trimesh.Scene:
+    """The trimesh scene (geometry and node transforms) of a mesh file or built-in scene, for drawing it
+    elsewhere than in pyrender (the editor); no OpenGL needed."""
+    return _trimesh_scene(source)[0]
+
+
 def _decorated(mesh: trimesh.Trimesh) -> bool:
     """Whether a mesh brings colours or a material of its own (not trimesh's placeholder for bare UVs)."""
     if not mesh.visual.defined:

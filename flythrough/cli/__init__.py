@@ -27,6 +27,7 @@ COMMANDS = {
     "sheet": "sheet",
     "preview": "preview",
     "curves": "curves",
+    "edit": "edit",
 }
 
 
