@@ -1,0 +1,137 @@
+"""`flythrough edit` in a real browser: Debian's headless Chromium loads the editor, the scene appears, the
+server sees the client, and Ctrl-C stops it cleanly. Skips (with the reason) where no Chromium is installed.
+
+``pytest --update-golden`` also writes the screenshot to docs/editor.png for the README.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+DRIVER = shutil.which("chromedriver")
+FLAGS = ["--headless", "--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader", "--disable-gpu",
+         "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
+         "--disable-sync", "--window-size=1400,860"]
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(CHROMIUM is None or DRIVER is None,
+                       reason="needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)"),
+]
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+class Server:
+    """`flythrough edit` in a subprocess, its output collected line by line."""
+
+    def __init__(self, *args: str) -> None:
+        self.port = free_port()
+        command = [sys.executable, "-m", "flythrough", "edit", *args, "--no-browser", "--port", str(self.port)]
+        self.process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                        cwd=ROOT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.process.stdout:
+            self.lines.append(line.rstrip())
+
+    def wait_for(self, text: str, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while not any(text in line for line in self.lines):
+            if self.process.poll() is not None or time.monotonic() > deadline:
+                pytest.fail(f"the editor never said {text!r}; it said:\n" + "\n".join(self.lines))
+            time.sleep(0.1)
+
+    def stop(self) -> int:
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+        try:
+            code = self.process.wait(timeout=30)
+        finally:
+            if self.process.poll() is None:
+                self.process.kill()
+        self._reader.join(timeout=5)
+        return code
+
+
+@pytest.fixture
+def browser():
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in FLAGS:
+        options.add_argument(flag)
+    profile = tempfile.mkdtemp(prefix="flythrough-chromium-")
+    options.add_argument(f"--user-data-dir={profile}")
+    driver = webdriver.Chrome(options=options, service=Service(DRIVER))
+    try:
+        yield driver
+    finally:
+        driver.quit()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+def scene_drawn(driver, region: tuple[int, int]) -> np.ndarray | None:
+    """The screenshot once the 3-D view (left of the GUI panel) shows many colours, else None."""
+    image = np.asarray(Image.open(io.BytesIO(driver.get_screenshot_as_png())).convert("RGB"))
+    view = image[:, : region[0]]
+    colours = len(np.unique(view.reshape(-1, 3) // 8, axis=0))
+    return image if colours > 300 and view.std() > 20 else None
+
+
+def test_the_editor_shows_the_scene_in_chromium_and_stops_on_ctrl_c(browser, tmp_path: Path,
+                                                                   update_golden: bool) -> None:
+    server = Server("scenes/demo/demo.toml")
+    try:
+        server.wait_for("editing", timeout=60)
+        browser.get(f"http://127.0.0.1:{server.port}")
+        server.wait_for("connected", timeout=60)
+        image = None
+        deadline = time.monotonic() + 60
+        while image is None and time.monotonic() < deadline:
+            time.sleep(1.0)
+            image = scene_drawn(browser, (1000, 700))
+        assert image is not None, "the 3-D view stayed blank"
+        time.sleep(2.0)  # let the client finish the last meshes and labels
+        browser.execute_script(  # the client's "software WebGL" notice is not the editor's
+            "document.querySelectorAll('.mantine-Notification-root, .mantine-Notifications-notification')"
+            ".forEach(e => e.remove())")
+        time.sleep(0.5)
+        path = tmp_path / "editor.png"
+        browser.save_screenshot(str(path))
+        picture = np.asarray(Image.open(path).convert("RGB"))
+        assert picture.std() > 20
+        if update_golden:
+            shutil.copyfile(path, ROOT / "docs" / "editor.png")
+        assert "Connected" in browser.find_element("tag name", "body").text
+        assert "valid · 7 keys · 240 frames" in browser.find_element("tag name", "body").text
+    finally:
+        code = server.stop()
+    assert code == 0, "\n".join(server.lines)
+    assert any("client" in line and "connected" in line for line in server.lines)
+    assert server.lines[-1] == "stopped; every edit is saved"
