@@ -64,6 +64,17 @@ class Scene:
         if self._headlight is not None:
             self.pyrender.set_pose(self._headlight, camera_to_world)
 
+    def set_orthographic(self, camera_to_world: np.ndarray, *, xmag: float, ymag: float, near: float,
+                         far: float) -> None:
+        """Look through an orthographic camera from now on (the previews' top, front and side views), half
+        extents xmag, ymag in scene units; the headlight moves with it."""
+        from flythrough.gl import load_pyrender
+
+        self._camera.camera = load_pyrender().OrthographicCamera(xmag=xmag, ymag=ymag, znear=near, zfar=far)
+        self.pyrender.set_pose(self._camera, camera_to_world)
+        if self._headlight is not None:
+            self.pyrender.set_pose(self._headlight, camera_to_world)
+
 
 # ---------------------------------------------------------------------------------------------------------------
 # Built-in scenes

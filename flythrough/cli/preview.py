@@ -1,9 +1,10 @@
-"""``flythrough preview SPEC -o FILE``: plot the camera path (or with --timing its pacing) before rendering.
+"""``flythrough preview SPEC -o FILE``: plot the camera path (or its pacing, or the view at its keys) before rendering.
 
 The path plot shows the position and look-at curves in top, front and side projections and in 3-D, the keys
-numbered, the control polygon of approximating families, a camera frustum every few frames and the scene's
-bounding box. --timing plots the speed of the camera and of the look-at point over time, the distance-time
-curve with its keys and the raw uniform-parameter speed for comparison.
+numbered, the control polygon of approximating families, a camera frustum every few frames, and the scene
+itself (orthographic renders) in its bounding box. --keys renders what the camera sees at each position key.
+--timing plots the speed of the camera and of the look-at point over time, the distance-time curve with its
+keys and the raw uniform-parameter speed for comparison.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from pathlib import Path
 
 from flythrough.cli.plots import add_output_arguments, checked_output, write_plot
 from flythrough.preview import path_figure, scene_box, timing_figure
+from flythrough.preview.backdrop import SceneBackdrop
 from flythrough.spec import load_spec
 
 
@@ -21,10 +23,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                    description=__doc__.split(":", 1)[1].strip(),
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("spec", type=Path, help="the shot's TOML file")
-    parser.add_argument("--timing", action="store_true",
-                        help="plot speed, distance-time and parameter curves instead of the path")
+    what = parser.add_mutually_exclusive_group()
+    what.add_argument("--timing", action="store_true",
+                      help="plot speed, distance-time and parameter curves instead of the path")
+    what.add_argument("--keys", action="store_true",
+                      help="a strip of small renders: what the camera sees at each position key (and start, end)")
     parser.add_argument("--no-bounds", dest="bounds", action="store_false",
-                        help="do not load the scene for its bounding box (faster for big meshes)")
+                        help="do not load the scene (no bounding box, no scene drawn behind the path; faster for "
+                             "big meshes)")
     add_output_arguments(parser)
     parser.set_defaults(run=run)
 
@@ -34,5 +40,12 @@ def run(args: argparse.Namespace) -> int:
     shot = load_spec(args.spec)
     if args.timing:
         return write_plot(timing_figure(shot, size=size), output, "the timing preview")
-    bounds = scene_box(shot) if args.bounds else None
-    return write_plot(path_figure(shot, size=size, bounds=bounds), output, "the path preview")
+    if args.keys:
+        from flythrough.preview.keys import key_strip_figure
+
+        return write_plot(key_strip_figure(shot), output, "the key views")
+    if not args.bounds:
+        return write_plot(path_figure(shot, size=size), output, "the path preview")
+    with SceneBackdrop(shot) as backdrop:
+        figure = path_figure(shot, size=size, bounds=scene_box(shot), backdrop=backdrop)
+    return write_plot(figure, output, "the path preview")

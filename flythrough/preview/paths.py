@@ -20,6 +20,7 @@ from matplotlib.patches import Rectangle
 from flythrough.camera import Poses, poses_at, shot_poses
 from flythrough.curves import INTERPOLATING
 from flythrough.errors import FlythroughError
+from flythrough.preview.backdrop import SceneBackdrop
 from flythrough.preview.figure import DEFAULT_SIZE, new_figure
 from flythrough.preview.timing import timing_label
 from flythrough.spec import Shot
@@ -145,8 +146,10 @@ def world_views(up: np.ndarray) -> dict[str, View]:
     }
 
 
-def path_figure(shot: Shot, *, size: tuple[int, int] = DEFAULT_SIZE, bounds: np.ndarray | None = None) -> Figure:
-    """Top, front and side projections and a 3-D view of the camera path, its look-at and its frusta."""
+def path_figure(shot: Shot, *, size: tuple[int, int] = DEFAULT_SIZE, bounds: np.ndarray | None = None,
+                backdrop: SceneBackdrop | None = None) -> Figure:
+    """Top, front and side projections and a 3-D view of the camera path, its look-at and its frusta;
+    with a backdrop (entered) the projections show the scene itself behind the path."""
     data = path_data(shot, bounds=bounds)
     views = world_views(shot.scene.up)
     figure = new_figure(size)
@@ -162,6 +165,8 @@ def path_figure(shot: Shot, *, size: tuple[int, int] = DEFAULT_SIZE, bounds: np.
     for cell, name in zip(((0, 0), (1, 0), (1, 1)), ("top", "front", "side"), strict=True):
         ax = figure.add_subplot(grid[cell])
         _draw_view(ax, data, views[name], norm)
+        if backdrop is not None:
+            backdrop.draw(ax, views[name], name)
         ax.set_title(f"{name} view", fontsize=11, fontweight="bold")
     ax3 = figure.add_subplot(grid[0, 1], projection="3d")
     _draw_3d(ax3, data, views, norm)
@@ -172,7 +177,8 @@ def path_figure(shot: Shot, *, size: tuple[int, int] = DEFAULT_SIZE, bounds: np.
     figure.suptitle(
         f"{name}: {shot.path.position.kind} path, {'closed' if data.closed else 'open'}, {len(data.keys)} keys, "
         f"{len(data.frames)} frames over {data.duration:g} s ({timing_label(shot)})"
-        + ("" if bounds is not None else "   ·   scene bounds unavailable"),
+        + ("" if bounds is not None else "   ·   scene bounds unavailable")
+        + (f"   ·   scene not drawn ({backdrop.failure})" if backdrop is not None and backdrop.failure else ""),
         fontsize=13, fontweight="bold",
     )
     return figure
