@@ -21,7 +21,7 @@ from flythrough.camera import Poses, key_pass_times, orbit_shot, shot_poses
 from flythrough.curves import family_options
 from flythrough.errors import InputError, SceneError, SpecError
 from flythrough.export import shot_data, to_toml
-from flythrough.frames import write_atomic
+from flythrough.safeio import write_atomic
 from flythrough.spec import Shot, parse_spec
 
 #: Channels that hold one key per position key when they are keyed (sync = "keys").
@@ -251,7 +251,7 @@ class EditSession:
             document = tomlkit.parse(tomlkit.dumps(self.document))
             _rebase_document(document, self.path.parent, target.parent)
         target.parent.mkdir(parents=True, exist_ok=True)
-        write_atomic(target, tomlkit.dumps(document).encode("utf-8"))
+        write_atomic(target, tomlkit.dumps(document), overwrite=own or overwrite)
         if target == self.path:
             self.modified = False
             self.saved = True
