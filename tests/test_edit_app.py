@@ -1,0 +1,114 @@
+"""The editor without a browser: what it draws is the rig's own output, the display budget, the command's exits."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from flythrough.camera import poses_at, shot_poses
+from flythrough.edit.display import decimate, display_meshes
+from flythrough.edit.drawing import SAMPLES, drawing, opencv_rotation, segments
+from flythrough.spec import load_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_drawing_is_the_rigs_own_poses() -> None:
+    shot = load_spec(ROOT / "scenes" / "demo" / "demo.toml")
+    drawn = drawing(shot)
+    dense = poses_at(shot, np.linspace(0.0, shot.output.duration, SAMPLES))
+    np.testing.assert_array_equal(drawn.path, dense.position)
+    np.testing.assert_array_equal(drawn.look_path, dense.look_at)
+    np.testing.assert_array_equal(drawn.frames.camera_to_world, shot_poses(shot).camera_to_world)
+    # the frusta at the keys stand exactly on the keys (an interpolating family) and look at the look-at keys
+    np.testing.assert_allclose(drawn.key_poses.position, drawn.keys, atol=1e-9)
+    forward = -drawn.key_poses.camera_to_world[:, :3, 2]
+    towards = drawn.look_keys - drawn.keys
+    np.testing.assert_allclose(forward, towards / np.linalg.norm(towards, axis=1, keepdims=True), atol=1e-9)
+    assert drawn.aspect == 1280 / 720
+
+
+def test_opencv_rotation_keeps_the_view_direction_and_flips_up() -> None:
+    pose = np.eye(4)
+    rotation = opencv_rotation(pose)
+    np.testing.assert_array_equal(rotation @ [0, 0, 1], [0, 0, -1])  # OpenCV +Z forward = OpenGL -Z
+    np.testing.assert_array_equal(rotation @ [0, 1, 0], [0, -1, 0])  # OpenCV +Y down
+    assert np.linalg.det(rotation) == 1.0
+
+
+def test_segments_of_a_polyline_and_a_loop() -> None:
+    points = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0]], dtype=float)
+    assert segments(points).shape == (2, 2, 3)
+    np.testing.assert_array_equal(segments(points, closed=True)[-1], [[1, 1, 0], [0, 0, 0]])
+
+
+def test_large_meshes_are_decimated_to_the_budget_small_ones_kept_whole(tmp_path: Path) -> None:
+    sphere = trimesh.creation.icosphere(subdivisions=5)  # 20480 triangles
+    box = trimesh.creation.box()
+    box.apply_translation([3, 0, 0])
+    path = tmp_path / "two.glb"
+    trimesh.Scene([sphere, box]).export(path)
+    whole = display_meshes(path)
+    assert sorted(m.triangles for m in whole) == [12, 20480] and all(m.mesh is not None for m in whole)
+    small = display_meshes(path, budget=2000)
+    assert sum(m.triangles for m in small) <= 2000 * 1.05
+    biggest = max(small, key=lambda m: m.triangles)
+    assert biggest.triangles > 1000
+    # the simplified sphere is still the unit sphere: its vertices stay near radius 1
+    np.testing.assert_allclose(np.linalg.norm(biggest.vertices, axis=1), 1.0, atol=0.05)
+    vertices, faces = decimate(box.vertices, box.faces, 100)
+    assert len(faces) == 12 and vertices is not None  # already under the count: unchanged
+
+
+def start_editor(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "flythrough", "edit", *args, "--no-browser", "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+
+
+def wait_for_line(process: subprocess.Popen, text: str, timeout: float = 60.0) -> list[str]:
+    lines, deadline = [], time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = process.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if text in line:
+            return lines
+    process.kill()
+    pytest.fail(f"the editor never said {text!r}: {lines} {process.stderr.read()}")
+
+
+@pytest.mark.slow
+def test_ctrl_c_with_unsaved_edits_says_so_and_writes_nothing(tmp_path: Path) -> None:
+    pytest.importorskip("viser")
+    mesh = tmp_path / "box.ply"
+    trimesh.creation.box().export(mesh)
+    editor = start_editor(str(mesh))  # a new spec: unsaved until Save
+    lines = wait_for_line(editor, "editing")
+    assert "localhost" in lines[-1] and str(tmp_path / "box.toml") in lines[-1]
+    editor.send_signal(signal.SIGINT)
+    _, err = editor.communicate(timeout=30)
+    assert editor.returncode == 130
+    assert f"stopped with unsaved edits; {tmp_path / 'box.toml'} was not written" in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "box.toml").exists()
+
+
+def test_edit_of_a_bad_spec_names_the_field_and_exits_2(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[scene]\nbuiltin = 'gallery'\n[path.position]\nkeys = [[0, 0, 0]]\n")
+    result = subprocess.run([sys.executable, "-m", "flythrough", "edit", str(bad), "--no-browser"],
+                            capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert result.returncode == 2
+    assert "path.position.keys: catmull-rom: curve needs at least 2 points" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert result.stdout == ""
