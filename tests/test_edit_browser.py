@@ -22,6 +22,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from flythrough.spec import load_spec
+
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 DRIVER = shutil.which("chromedriver")
@@ -104,19 +106,37 @@ def scene_drawn(driver, region: tuple[int, int]) -> np.ndarray | None:
     return image if colours > 300 and view.std() > 20 else None
 
 
+def click(driver, label: str) -> None:
+    """Click the GUI button showing ``label``."""
+    buttons = [b for b in driver.find_elements("tag name", "button") if b.text.strip() == label]
+    assert buttons, f"no button {label!r}"
+    driver.execute_script("arguments[0].click()", buttons[0])
+
+
+def wait_for_text(driver, text: str, timeout: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while text not in driver.find_element("tag name", "body").text:
+        assert time.monotonic() < deadline, f"the page never showed {text!r}"
+        time.sleep(0.2)
+
+
 def test_the_editor_shows_the_scene_in_chromium_and_stops_on_ctrl_c(browser, tmp_path: Path,
                                                                    update_golden: bool) -> None:
-    server = Server("scenes/demo/demo.toml")
+    spec = tmp_path / "demo.toml"
+    shutil.copyfile(ROOT / "scenes" / "demo" / "demo.toml", spec)
+    server = Server(str(spec))
     try:
         server.wait_for("editing", timeout=60)
         browser.get(f"http://127.0.0.1:{server.port}")
-        server.wait_for("connected", timeout=60)
+        server.wait_for("connected", timeout=120)
         image = None
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 150  # software WebGL on a loaded 2-core machine can take a minute
         while image is None and time.monotonic() < deadline:
             time.sleep(1.0)
             image = scene_drawn(browser, (1000, 700))
-        assert image is not None, "the 3-D view stayed blank"
+        if image is None:
+            browser.save_screenshot(str(tmp_path / "blank.png"))
+        assert image is not None, f"the 3-D view stayed blank (see {tmp_path / 'blank.png'})"
         time.sleep(2.0)  # let the client finish the last meshes and labels
         browser.execute_script(  # the client's "software WebGL" notice is not the editor's
             "document.querySelectorAll('.mantine-Notification-root, .mantine-Notifications-notification')"
@@ -129,9 +149,20 @@ def test_the_editor_shows_the_scene_in_chromium_and_stops_on_ctrl_c(browser, tmp
         if update_golden:
             shutil.copyfile(path, ROOT / "docs" / "editor.png")
         assert "Connected" in browser.find_element("tag name", "body").text
-        assert "valid · 7 keys · 240 frames" in browser.find_element("tag name", "body").text
+        wait_for_text(browser, "valid · 7 keys · 240 frames")
+        # a key at the browser's view, then Save: the file gets it, its comments kept
+        click(browser, "Append key at view")
+        wait_for_text(browser, "valid · 8 keys · 240 frames · 8 s at 30 fps · unsaved edits")
+        click(browser, "Save")
+        server.wait_for("saved", timeout=30)
     finally:
         code = server.stop()
     assert code == 0, "\n".join(server.lines)
     assert any("client" in line and "connected" in line for line in server.lines)
     assert server.lines[-1] == "stopped; every edit is saved"
+    saved = load_spec(spec)
+    assert len(saved.path.position.keys) == 8 and len(saved.path.look_at.keys) == 8
+    original = (ROOT / "scenes" / "demo" / "demo.toml").read_text(encoding="utf-8")
+    comments = [line for line in original.splitlines() if line.lstrip().startswith("#")]
+    text = spec.read_text(encoding="utf-8")
+    assert comments and all(line in text for line in comments)
