@@ -123,8 +123,10 @@ class Editor:
             kind = path.get("position", {}).get("kind", "catmull-rom")
             self.family = gui.add_dropdown("curve family", options=FAMILIES, initial_value=kind)
             timing = path.get("timing", "constant")
-            options = TIMINGS if timing in TIMINGS else (*TIMINGS, str(timing))
-            self.timing = gui.add_dropdown("timing", options=options, initial_value=str(timing))
+            # a timing the list lacks (distance-time keys, a cubic-bezier) stays choosable as the spec gives it
+            self._timings = {name: name for name in TIMINGS}
+            self._timings.setdefault(str(timing), timing)
+            self.timing = gui.add_dropdown("timing", options=tuple(self._timings), initial_value=str(timing))
             self.closed = gui.add_checkbox("closed", initial_value=bool(path.get("closed", False)))
         with gui.add_folder("Checks"):
             self.status = gui.add_markdown("")
@@ -141,7 +143,7 @@ class Editor:
         self.family.on_update(lambda event: self._edit(
             lambda: self.session.set_option("path.position.kind", self.family.value)))
         self.timing.on_update(lambda event: self._edit(
-            lambda: self.session.set_option("path.timing", self.timing.value)))
+            lambda: self.session.set_option("path.timing", self._timings[self.timing.value])))
         self.closed.on_update(lambda event: self._edit(
             lambda: self.session.set_option("path.closed", bool(self.closed.value))))
         save.on_click(lambda event: self._save(event.client, overwrite=False))
