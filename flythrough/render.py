@@ -178,6 +178,7 @@ def render_frames(
     depth: str | None = None,
     near: float | None = None,
     far: float | None = None,
+    clearance: np.ndarray | None = None,
     quiet: bool = False,
     msaa: int = 4,
     workers: int = 1,
@@ -192,7 +193,9 @@ def render_frames(
     overwrite : render every asked frame anew (and clear another shot's frames from the directory).
     ssaa : supersampling factor (render at ssaa x size, box-filter down); msaa : GPU multisamples (0: off).
     alpha : RGBA frames with a transparent background; depth : None, "npy" (float32 scene units) or "png"
-    (uint16, scale in the manifest), written under ``depth/``; near, far : fixed clip planes (None: automatic).
+    (uint16, scale in the manifest), written under ``depth/``; near, far : fixed clip planes (None: automatic);
+    clearance : (N,) each camera's distance to the nearest surface, which lets the automatic near plane come
+    as close as that without cutting (see :func:`flythrough.scene.clip_planes`).
     executor : renders the frames (default: :class:`LocalExecutor`); this function alone writes them, through
     the directory's :class:`~flythrough.outdir.RenderSession`.
     """
@@ -203,7 +206,8 @@ def render_frames(
     count = len(poses)
     indices = select_frames(count, frames=frames, shard=shard)
     shard = as_shard(shard)
-    near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=near, far=far)
+    near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=near, far=far, clearance=clearance,
+                                          fov=fovs, aspect=width / height)
     job = RenderJob(
         scene=scene, poses=poses, fov=fovs, near=near_planes, far=far_planes, width=int(width), height=int(height),
         ssaa=int(ssaa), msaa=msaa, alpha=alpha, platform=platform, workers=workers,

@@ -112,3 +112,34 @@ def test_edit_of_a_bad_spec_names_the_field_and_exits_2(tmp_path: Path) -> None:
     assert "path.position.keys: catmull-rom: curve needs at least 2 points" in result.stderr
     assert "Traceback" not in result.stderr
     assert result.stdout == ""
+
+
+def test_the_checks_panel_reports_a_path_through_a_box(tmp_path: Path) -> None:
+    from flythrough.camera import shot_poses
+    from flythrough.edit.report import SceneChecks
+
+    mesh = tmp_path / "box.ply"
+    trimesh.creation.box((2, 2, 2)).export(mesh)
+    spec = tmp_path / "through.toml"
+    spec.write_text(f"""
+[scene]
+mesh = "{mesh.name}"
+[output]
+duration = 2
+fps = 10
+[path]
+look = "ahead"
+[path.position]
+kind = "linear"
+keys = [[-5, 0.25, 0], [5, 0.25, 0]]
+""")
+    shot = load_spec(spec)
+    text = SceneChecks(mesh).report(shot, shot_poses(shot))
+    # constant speed from x = -5 to 5 in 2 s: the faces x = -1 and x = 1 are crossed at 0.8 s and 1.2 s
+    errors = [line for line in text.splitlines() if line.startswith("- **error:** camera crosses a surface")]
+    assert len(errors) == 2 and "at t = 0.80 s" in errors[0] and "at t = 1.20 s" in errors[1]
+    clear = spec.read_text().replace("0.25, 0]", "3, 0]")
+    spec.write_text(clear)
+    shot = load_spec(spec)
+    text = SceneChecks(mesh).report(shot, shot_poses(shot))
+    assert text.startswith("Closest approach 2 ") and "No collisions" in text  # 3 above a box of half-size 1

@@ -39,7 +39,15 @@ def run(args: argparse.Namespace) -> int:
     output, size = checked_output(args)
     shot = load_spec(args.spec)
     if args.timing:
-        return write_plot(timing_figure(shot, size=size), output, "the timing preview")
+        from flythrough.camera import shot_poses
+        from flythrough.check import shot_check
+        from flythrough.preview.timing import ClearanceData
+
+        poses = shot_poses(shot)
+        check = shot_check(shot, poses=poses)
+        data = ClearanceData(time=poses.time, clearance=check.frame_clearance, near=check.near,
+                             threshold=shot.camera.clearance)
+        return write_plot(timing_figure(shot, size=size, clearance=data), output, "the timing preview")
     if args.keys:
         from flythrough.preview.keys import key_strip_figure
 

@@ -46,8 +46,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
     """The shot to render, its output directory and the name of its video."""
-    from flythrough.camera import orbit_shot
-    from flythrough.scene import BUILTIN_SCENES, scene_bounds
+    from flythrough.framing import framed_orbit, object_points
+    from flythrough.scene import BUILTIN_SCENES, scene_meshes
     from flythrough.spec import load_spec
 
     target = Path(args.target)
@@ -60,9 +60,9 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
         scene, name = {"builtin": args.target}, args.target
     else:
         raise InputError(f"{args.target!r}: no such file, and not a built-in scene ({', '.join(BUILTIN_SCENES)})")
-    bounds = scene_bounds(scene.get("mesh") or name)
+    points = object_points(scene_meshes(scene.get("mesh") or name))
     extra = {} if args.size is None else {"size": args.size}
-    shot = orbit_shot(bounds, source=Path.cwd() / f"{name}.toml", scene=scene, **extra)
+    shot = framed_orbit(points, source=Path.cwd() / f"{name}.toml", scene=scene, **extra)
     return shot, args.output or Path.cwd() / "renders" / name, name
 
 
@@ -72,6 +72,7 @@ def _interrupt(signum: int, frame: object) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
+    from flythrough.check import shot_check
     from flythrough.render import render_frames
     from flythrough.scene import load_scene
 
@@ -84,12 +85,19 @@ def run(args: argparse.Namespace) -> int:
         spec.mesh, spec.builtin, background=spec.background, ambient=spec.ambient, lights=spec.lights, up=spec.up
     )
     poses = shot_poses(shot)
+    check = shot_check(shot, meshes=scene.meshes, poses=poses, aspect=width / height)
+    if check.errors:  # path.collisions = "error": refuse before the first frame
+        raise InputError(f"{args.target}: not rendered, the camera collides with the scene (path.collisions = "
+                         f"'error'; 'warn' renders anyway):\n" + "\n".join(f"  - {e}" for e in check.errors))
     result = render_frames(
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
         frames=args.frames, shard=args.shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
-        depth=args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet,
+        depth=args.depth, near=shot.camera.near, far=shot.camera.far, clearance=check.frame_clearance,
+        quiet=args.quiet,
     )  # fmt: skip
+    for warning in check.warnings if not args.quiet else ():
+        print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(
             f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "

@@ -21,7 +21,7 @@ import numpy as np
 from flythrough.curves import FAMILIES
 from flythrough.edit.display import TRIANGLE_BUDGET, display_meshes
 from flythrough.edit.drawing import Drawing, drawing, opencv_rotation, segments
-from flythrough.edit.report import scene_report
+from flythrough.edit.report import SceneChecks
 from flythrough.edit.session import EditSession
 from flythrough.errors import FlythroughError, InputError, SpecError
 from flythrough.timing.motion import CSS_PRESETS, FORMULAS
@@ -68,6 +68,7 @@ class Editor:
         self._gizmos: list[object] = []
         self._layout: tuple | None = None
         self._bounds: np.ndarray | None = None
+        self.checks: SceneChecks | None = None
 
     # -- building ----------------------------------------------------------------------------------------------
 
@@ -88,6 +89,7 @@ class Editor:
         from flythrough.scene import scene_bounds
 
         self._bounds = scene_bounds(source)
+        self.checks = SceneChecks(source)
         triangles = sum(p.triangles for p in pieces)
         self.say(f"scene: {len(pieces)} meshes, {triangles} triangles drawn (budget {TRIANGLE_BUDGET})")
         self._build_gui()
@@ -184,7 +186,7 @@ class Editor:
             edited = " · unsaved edits" if self.session.modified else ""
             self.status.content = (f"valid · {len(shown.keys)} keys · {out.frames} frames · {out.duration:g} s "
                                    f"at {out.fps:g} fps{edited}")
-            self.report.content = scene_report(shot)
+            self.report.content = self.checks.report(shot, shown.frames)
             self._at_frame(self.frame)
 
     def _draw_frusta(self, shown: Drawing) -> None:
