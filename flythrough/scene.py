@@ -99,6 +99,17 @@ class Scene:
         if self._headlight is not None:
             self.pyrender.set_pose(self._headlight, camera_to_world)
 
+    def set_orthographic(self, camera_to_world: np.ndarray, *, xmag: float, ymag: float, near: float,
+                         far: float) -> None:
+        """Look through an orthographic camera from now on (the previews' top, front and side views), half
+        extents xmag, ymag in scene units; the headlight moves with it."""
+        from flythrough.gl import load_pyrender
+
+        self._camera.camera = load_pyrender().OrthographicCamera(xmag=xmag, ymag=ymag, znear=near, zfar=far)
+        self.pyrender.set_pose(self._camera, camera_to_world)
+        if self._headlight is not None:
+            self.pyrender.set_pose(self._headlight, camera_to_world)
+
 
 # ---------------------------------------------------------------------------------------------------------------
 # Built-in scenes
@@ -240,7 +251,7 @@ class _RecordingResolver(FilePathResolver):
         return data
 
 
-def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
+def _read_mesh(path: Path, *, process: bool = True) -> tuple[trimesh.Scene, str]:
     """The trimesh scene of a mesh file and the hash of the file with every asset it resolved."""
     path = Path(path)
     if not path.is_file():
@@ -254,7 +265,7 @@ def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
     resolver = _RecordingResolver(path)
     try:
         data = path.read_bytes()
-        loaded = trimesh.load(path, force="scene", resolver=resolver)
+        loaded = trimesh.load(path, force="scene", resolver=resolver, process=process)
     except OSError as error:
         raise SceneError(f"mesh {str(path)!r}: cannot read it ({error.strerror or error})") from error
     except Exception as error:  # trimesh's loaders raise anything from KeyError to struct.error
@@ -267,12 +278,12 @@ def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
     return loaded, digest.hexdigest()
 
 
-def _trimesh_scene(source: Path | str) -> tuple[trimesh.Scene, str, str]:
+def _trimesh_scene(source: Path | str, *, process: bool = True) -> tuple[trimesh.Scene, str, str]:
     """(trimesh scene, content hash, name) of a built-in name or a mesh path."""
     if isinstance(source, str) and source in _BUILDERS:
         built = _BUILDERS[source]()
         return built, hashlib.sha256(built.export(file_type="glb")).hexdigest(), source
-    loaded, digest = _read_mesh(Path(source))
+    loaded, digest = _read_mesh(Path(source), process=process)
     return loaded, digest, Path(source).stem
 
 
@@ -298,10 +309,14 @@ def scene_bounds(source: Path | str) -> np.ndarray:
     return np.asarray(_trimesh_scene(source)[0].bounds, dtype=np.float64)
 
 
-def scene_meshes(source: Path | str, objects: Sequence[ObjectSource] = ()) -> trimesh.Scene:
+def scene_meshes(
+    source: Path | str, objects: Sequence[ObjectSource] = (), *, process: bool = True
+) -> trimesh.Scene:
     """The trimesh scene of a mesh file or built-in scene, read in full (no OpenGL needed); a file that is
-    not a readable mesh is a :class:`SceneError`. With ``objects``, only what they do not animate."""
-    loaded = _trimesh_scene(source)[0]
+    not a readable mesh is a :class:`SceneError`. ``process=False`` skips trimesh's clean-up (merging
+    vertices, which takes 97 % of reading a 1.3 M-triangle PLY): the geometry queries do their own.
+    With ``objects``, only what they do not animate."""
+    loaded = _trimesh_scene(source, process=process)[0]
     if not objects:
         return loaded
     _, animated = object_geometry(loaded, objects, read=_read_mesh)
@@ -393,7 +408,7 @@ def load_scene(
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]
         if meshes[key] is not None and node not in animated:
-            scene.add(meshes[key], pose=transform)
+            scene.add(meshes[key], pose=transform, name=str(node))
     groups = {}
     for item in moving:
         own = meshes

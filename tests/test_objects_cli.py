@@ -71,7 +71,7 @@ def test_poses_csv_refuses_to_overwrite_an_objects_csv_before_writing_anything(s
     (tmp_path / "objects.csv").write_text("mine\n")
     result = subprocess.run([sys.executable, "-m", "flythrough", "poses", str(spec), "-o", str(tmp_path / "p.csv")],
                             capture_output=True, text=True, timeout=120)
-    assert result.returncode == 2 and "objects.csv exists; pass --overwrite" in result.stderr
+    assert result.returncode == 2 and "objects.csv' exists; pass --overwrite" in result.stderr
     assert not (tmp_path / "p.csv").exists() and (tmp_path / "objects.csv").read_text() == "mine\n"
 
 

@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from flythrough.camera import motion_summary, shot_poses
-from flythrough.check import shot_check
+from flythrough.check import finite, shot_check
 from flythrough.spec import load_spec
 from flythrough.summary import shot_summary
 
@@ -33,6 +36,8 @@ def run(args: argparse.Namespace) -> int:
         from flythrough.scene import object_rests
 
         object_rests(shot.scene.mesh or shot.scene.builtin, shot.objects)
+    if shot.path.sampler is not None:
+        return _sampled(shot, poses, as_json=args.json)
     check = shot_check(shot, poses=poses)
     summary = shot_summary(shot, motion_summary(shot), check)
     status = 2 if summary["errors"] else 0
@@ -66,5 +71,34 @@ def run(args: argparse.Namespace) -> int:
     for warning in summary["warnings"]:
         print(f"  warning    {warning}")
     for error in summary["errors"]:
+        print(f"flythrough validate: error: {shot.source}: {error}", file=sys.stderr)
+    return status
+
+
+def _sampled(shot: object, poses: object, *, as_json: bool) -> int:
+    """The summary of a sampler shot: its views, their distances from the target and from the scene."""
+    path = shot.path
+    check = shot_check(shot, poses=poses)
+    status = 2 if check.errors else 0
+    distance = np.linalg.norm(poses.position - np.asarray(path.target), axis=1)
+    if as_json:
+        print(json.dumps({"valid": not status, "sampler": path.sampler, "views": path.count, "seed": path.seed,
+                          "target": list(path.target), "frames": shot.output.frames,
+                          "distance": {"min": float(distance.min()), "max": float(distance.max())},
+                          "clearance": {"min": finite(check.min_clearance), "frame": check.min_frame,
+                                        "mesh": check.min_mesh},
+                          "errors": list(check.errors), "warnings": list(check.warnings)}, indent=1))
+        return status
+    print(f"{shot.source}: {'valid' if not status else 'INVALID'}")
+    print(f"  scene      {shot.scene.mesh or f'builtin {shot.scene.builtin!r}'}")
+    print(f"  views      {path.count} from sampler {path.sampler!r} (seed {path.seed}), looking at {list(path.target)}")
+    print(f"  distance   {distance.min():.6g} .. {distance.max():.6g} from the target")
+    if math.isfinite(check.min_clearance):
+        print(f"  clearance  min {check.min_clearance:.6g} to {check.min_mesh!r} (view {check.min_frame})")
+    print(f"  frames     {shot.output.frames} of {shot.output.width}x{shot.output.height}")
+    print(f"  output     {shot.output.dir / shot.output.pattern}")
+    for warning in check.warnings:
+        print(f"  warning    {warning}")
+    for error in check.errors:
         print(f"flythrough validate: error: {shot.source}: {error}", file=sys.stderr)
     return status

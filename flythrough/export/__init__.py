@@ -10,7 +10,7 @@ from flythrough.export.spec_text import shot_data, to_toml
 from flythrough.export.tables import objects_csv, poses_csv, poses_table
 
 #: Export formats of ``flythrough poses``.
-FORMATS = ("json", "csv", "nerfstudio")
+FORMATS = ("json", "csv", "nerfstudio", "gltf", "blender", "open3d")
 
 __all__ = [
     "FORMATS", "import_nerfstudio", "nerfstudio_path", "objects_csv", "poses_csv", "poses_table", "shot_data",
