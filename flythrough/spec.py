@@ -443,13 +443,11 @@ class CameraPath(_Model):
                                                  f"{', '.join(keyed)} cannot sync to them; use an interpolating "
                                                  f"kind ({', '.join(sorted(INTERPOLATING))}) or sync = "
                                                  "'independent'"))
-        if self.follow is None and len(self.position.keys) < 2:
-            problems.append(_at("position.keys", "expected at least 2 position keys (a single one is a fixed "
-                                                 "offset from the object given by path.follow)"))
         problems.extend(self._points_on_the_camera())
         n = len(self.position.keys)
         for name, channel in self.channels.items():
-            found = _channel_problems(channel, name=name, closed=self.closed, sync=self.sync, position_keys=n)
+            found = _channel_problems(channel, name=name, closed=self.closed, sync=self.sync, position_keys=n,
+                                      still=self.follow is not None)
             for problem in found:
                 field, message = problem[1:].split(_AT, 1)
                 problems.append(_at(f"{name}.{field}", message))
@@ -482,8 +480,11 @@ class CameraPath(_Model):
         return problems
 
 
-def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, position_keys: int) -> list[str]:
-    """Problems of one channel that need the path: its curve, key counts, times and timing per sync."""
+def _channel_problems(
+    channel: _Channel, *, name: str, closed: bool, sync: str, position_keys: int, still: bool = False
+) -> list[str]:
+    """Problems of one channel that need the path: its curve, key counts, times and timing per sync.
+    ``still``: a single position key is a place to stay (an object, or a camera's offset from one it follows)."""
     problems = []
     keys = channel.keys
     if sync == "keys" and name != "position":
@@ -521,7 +522,7 @@ def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, 
         )
     if (len(keys) > 1 or name == "position") and not problems:
         try:
-            build = held_curve if name == "position" else make_curve
+            build = held_curve if name == "position" and (still or len(keys) > 1) else make_curve
             build(list(keys), channel.kind, closed=closed, **channel.options)
         except (CurveError, TypeError) as error:
             problems.append(_at("kind" if "kind" in str(error) else "keys", str(error)))

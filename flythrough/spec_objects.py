@@ -126,7 +126,7 @@ class SceneObject(_Model):
         n = len(self.position.keys)
         for name, channel in self.channels.items():
             for problem in _channel_problems(channel, name=name, closed=self.closed, sync=self.sync,
-                                             position_keys=n):
+                                             position_keys=n, still=True):
                 field, message = problem[1:].split(_AT, 1)
                 problems.append(_at(f"{name}.{field}", message.replace("path.", "objects.")))
         _problems(problems)

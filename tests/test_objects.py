@@ -170,8 +170,7 @@ def test_follow_camera_without_a_view_looks_along_the_objects_forward():
 
 
 def test_a_single_position_key_needs_follow():
-    with pytest.raises(SpecError, match=r"path.position.keys: expected at least 2 position keys \(a single one is "
-                                        r"a fixed offset from the object given by path.follow\)"):
+    with pytest.raises(SpecError, match=r"path.position.keys: catmull-rom: curve needs at least 2 points, got 1"):
         shot([], path={"target": [0, 0, 0], "position": {"keys": [[0, 1, 5]]}})
 
 
