@@ -121,8 +121,8 @@ def test_deleting_a_position_key_removes_the_whole_camera_key(spec: Path) -> Non
 
 def test_a_save_that_would_be_invalid_is_refused_and_writes_nothing(spec: Path, tmp_path: Path) -> None:
     session = EditSession.from_spec(spec)
-    session.move_key("position", 1, [-8, 1.6, 0])  # equal to key 0
-    with pytest.raises(SpecError, match=r"path\.position\.keys\[1\]: keys\[0\] and keys\[1\] are equal"):
+    session.move_key("look_at", 1, [-2, 1.8, 0.5])  # on position key 1 (equal position keys with times are a hold)
+    with pytest.raises(SpecError, match=r"path\.look_at\.keys\[1\]: equals position key 1"):
         session.save()
     assert spec.read_text(encoding="utf-8") == SPEC
     other = tmp_path / "other.toml"
