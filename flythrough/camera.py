@@ -131,11 +131,12 @@ def poses_at(shot: Shot, time: np.ndarray) -> Poses:
     return Poses(camera_to_world=matrices, fov=fov, time=time, position=position, look_at=look_at)
 
 
-def camera_positions(shot: Shot, time: np.ndarray) -> np.ndarray:
+def camera_positions(shot: Shot, time: np.ndarray, *, rig: Rig | None = None) -> np.ndarray:
     """The camera's world positions (N, 3) at the given seconds: its position channel, carried by the object
-    it follows (if any). Cheaper than :func:`poses_at` for scene queries."""
+    it follows (if any). Cheaper than :func:`poses_at` for scene queries; ``rig``: the path's, if built."""
     time = np.atleast_1d(np.asarray(time, dtype=np.float64))
-    position = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up).evaluate("position", time)
+    rig = rig or Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
+    position = rig.evaluate("position", time)
     if shot.path.follow is None:
         return position
     index = next(i for i, item in enumerate(shot.objects) if item.name == shot.path.follow)

@@ -73,7 +73,7 @@ def sample_times(shot: Shot, rig: Rig) -> tuple[np.ndarray, int]:
         frames = np.append(frames, shot.output.duration)
     if len(frames) == 1:
         return frames, 1
-    step = np.linalg.norm(np.diff(camera_positions(shot, frames), axis=0), axis=1)
+    step = np.linalg.norm(np.diff(camera_positions(shot, frames, rig=rig), axis=0), axis=1)
     slack = 1e-12 * max(float(step.max()), 1.0)
     m = 1
     while True:
@@ -81,8 +81,8 @@ def sample_times(shot: Shot, rig: Rig) -> tuple[np.ndarray, int]:
                                [[frames[-1]]]], axis=None) if m > 1 else frames
         if m >= MAX_SUBSTEPS:
             return fine, m
-        points = camera_positions(shot, fine)
-        middle = camera_positions(shot, 0.5 * (fine[:-1] + fine[1:]))
+        points = camera_positions(shot, fine, rig=rig)
+        middle = camera_positions(shot, 0.5 * (fine[:-1] + fine[1:]), rig=rig)
         deviation = np.linalg.norm(middle - 0.5 * (points[:-1] + points[1:]), axis=1)
         if (deviation <= CHORD_FRACTION * np.repeat(step, m) + slack).all():
             return fine, m
@@ -101,7 +101,7 @@ def check_shot(
     rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
     collider = Collider(geometry)
     times, m = sample_times(shot, rig)
-    position = camera_positions(shot, times)
+    position = camera_positions(shot, times, rig=rig)
     count = len(poses)
     frame_of = _frame_index(shot, count)
     clearance, nearest, inside = collider.measure(position)
