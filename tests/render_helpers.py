@@ -49,3 +49,15 @@ def _gl_problem() -> str | None:
 _PROBLEM = _gl_problem()
 #: Marks a test that renders: skipped, with the reason, where no headless OpenGL platform is installed.
 needs_gl = [pytest.mark.render, pytest.mark.skipif(_PROBLEM is not None, reason=f"no OpenGL: {_PROBLEM}")]
+
+
+def init_spec(folder: Path, scene: str = "shapes") -> Path:
+    """A spec of the automatic orbit of a built-in scene, written by ``flythrough init`` (a real user's start)."""
+    import subprocess
+    import sys
+
+    spec = Path(folder) / "shot.toml"
+    made = subprocess.run([sys.executable, "-m", "flythrough", "init", scene, "-o", str(spec)],
+                          capture_output=True, text=True, timeout=120)
+    assert made.returncode == 0, made.stderr
+    return spec

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
-from render_helpers import needs_gl
+from render_helpers import init_spec, needs_gl
 
 from flythrough.errors import InputError, RenderError
 
@@ -40,11 +40,7 @@ def _rendered(stdout: str) -> int:
 
 @pytest.fixture(scope="module")
 def spec(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("spec")
-    made = subprocess.run([sys.executable, "-m", "flythrough", "init", "shapes", "-o", str(folder / "shot.toml")],
-                          capture_output=True, text=True, timeout=120)
-    assert made.returncode == 0, made.stderr
-    return folder / "shot.toml"
+    return init_spec(tmp_path_factory.mktemp("spec"))
 
 
 @pytest.fixture(scope="module")
