@@ -90,8 +90,10 @@ from pydantic import (
 )
 
 from flythrough.curves import FAMILIES, INTERPOLATING, family_options, make_curve
-from flythrough.errors import CurveError, SpecError, TimingError
+from flythrough.errors import CurveError, InputError, SpecError, TimingError, quoted
+from flythrough.limits import MAX_COORDINATE, MAX_FRAMES, MAX_KEYS, MAX_SPEC_BYTES, MAX_SPEC_DEPTH
 from flythrough.pattern import DEFAULT_PATTERN, check_pattern
+from flythrough.safeio import check_name
 from flythrough.timing import MotionCurve, motion_curve
 
 #: Marks where one message carries several problems, or a field path below the validator's own.
@@ -115,7 +117,10 @@ def _vector(size: int, what: str):
         ok = isinstance(value, list | tuple) and len(value) == size
         ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
         if not ok or not all(math.isfinite(v) for v in value):
-            raise ValueError(f"expected {size} finite numbers {what}, got {value!r}")
+            raise ValueError(f"expected {size} finite numbers {what}, got {quoted(value)}")
+        if any(abs(v) > MAX_COORDINATE for v in value):
+            raise ValueError(f"expected coordinates within +-{MAX_COORDINATE:g} (the documented limit), got "
+                             f"{quoted(value)}")
         return tuple(float(v) for v in value)
 
     return BeforeValidator(check)
@@ -124,6 +129,8 @@ def _vector(size: int, what: str):
 Vec3 = Annotated[tuple[float, float, float], _vector(3, "[x, y, z]")]
 Colour = Annotated[tuple[float, float, float], _vector(3, "[r, g, b]")]
 Number = Annotated[float, Field(allow_inf_nan=False)]
+#: A key value or distance: finite and within the documented coordinate limit.
+Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
 
 
 def _timing_value(value: object) -> str | list[tuple[float, float]]:
@@ -135,7 +142,7 @@ def _timing_value(value: object) -> str | list[tuple[float, float]]:
         value = [(float(t), float(d)) for t, d in value]
     elif not isinstance(value, str):
         raise ValueError(f"expected a motion curve name (\"constant\", \"ease-in-out\", \"cubic-bezier(...)\", "
-                         f"...) or distance-time keys [[t, d], ...], got {value!r}")
+                         f"...) or distance-time keys [[t, d], ...], got {quoted(value)}")
     try:
         timing_curve(value)
     except TimingError as error:
@@ -164,8 +171,9 @@ def _resolve(value: object, info: ValidationInfo, what: str) -> Path:
     if isinstance(value, Path):
         value = str(value)
     if not isinstance(value, str):
-        raise ValueError(f"expected a {what} path (a string), got {value!r}")
+        raise ValueError(f"expected a {what} path (a string), got {quoted(value)}")
     base = (info.context or {}).get("base")
+    check_name(Path(value), what)
     path = Path(value).expanduser()
     return (Path(base) / path).resolve() if base is not None else path.resolve()
 
@@ -194,9 +202,9 @@ class Scene(_Model):
         from flythrough.scene import BUILTIN_SCENES  # trimesh: only when a built-in scene is named
 
         if value is not None and value not in BUILTIN_SCENES:
-            hint = get_close_matches(value, BUILTIN_SCENES, n=1)
+            hint = get_close_matches(value[:100], BUILTIN_SCENES, n=1)
             suggestion = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise ValueError(f"unknown built-in scene {value!r}{suggestion}; expected one of: "
+            raise ValueError(f"unknown built-in scene {quoted(value)}{suggestion}; expected one of: "
                              f"{', '.join(BUILTIN_SCENES)}")
         return value
 
@@ -229,7 +237,7 @@ class Output(_Model):
     height: int = Field(720, ge=1, le=16384)
     fps: Number = Field(30.0, gt=0.0, le=1000.0)
     duration: Number | None = Field(None, gt=0.0)
-    frames: int | None = Field(None, ge=1)
+    frames: int | None = Field(None, ge=1, le=MAX_FRAMES)
     dir: Path | None = None
     pattern: str = DEFAULT_PATTERN
 
@@ -282,9 +290,10 @@ class _Channel(_Model):
     @classmethod
     def _known_kind(cls, value: str) -> str:
         if value not in FAMILIES:
-            hint = get_close_matches(value, FAMILIES, n=1)
+            hint = get_close_matches(value[:100], FAMILIES, n=1)
             suggestion = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise ValueError(f"unknown curve kind {value!r}{suggestion}; expected one of: {', '.join(FAMILIES)}")
+            raise ValueError(f"unknown curve kind {quoted(value)}{suggestion}; expected one of: "
+                             f"{', '.join(FAMILIES)}")
         return value
 
     @field_validator("times")
@@ -311,7 +320,7 @@ class PointChannel(_Channel):
 class ScalarChannel(_Channel):
     """A channel of numbers: roll or fov, in degrees."""
 
-    keys: list[Number] = Field(min_length=1)
+    keys: list[Coordinate] = Field(min_length=1)
 
 
 class CameraPath(_Model):
@@ -321,7 +330,7 @@ class CameraPath(_Model):
     timing: Timing | None = None
     sync: Literal["keys", "independent"] = "keys"
     look: Literal["ahead"] | None = None
-    look_ahead: Number = Field(0.0, ge=0.0)
+    look_ahead: Coordinate = Field(0.0, ge=0.0)
     target: Vec3 | None = None
     position: PointChannel
     look_at: PointChannel | None = None
@@ -418,7 +427,7 @@ def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, 
             problems.append(_at("times", f"expected {expected} times, one per key{extra}, got {len(channel.times)}"))
     known = family_options(channel.kind)
     for option in [name for name in channel.options if name not in known]:
-        hint = get_close_matches(option, [*known, *type(channel).model_fields], n=1)
+        hint = get_close_matches(option[:100], [*known, *type(channel).model_fields], n=1)
         suggestion = f"did you mean {hint[0]!r}? " if hint else ""
         listed = ", ".join(known) or "none"
         problems.append(
@@ -465,8 +474,11 @@ class Shot(_Model):
         if end is not None and duration and not math.isclose(end, duration, rel_tol=1e-9):
             problems.append(_at("path.position.times", f"expected the last key time to be the duration "
                                                        f"{duration:g} s, got {end:g}"))
-        frames = output.frames or round(duration * output.fps)
-        if duration and frames < 1:
+        frames = output.frames or round(min(duration * output.fps, MAX_FRAMES + 1))
+        if frames > MAX_FRAMES:
+            problems.append(_at("output.duration", f"{duration:g} s at {output.fps:g} fps gives more than "
+                                                   f"{MAX_FRAMES} frames, the most one shot may have"))
+        elif duration and frames < 1:
             problems.append(_at("output.duration", f"{duration:g} s at {output.fps:g} fps gives no frame"))
         _problems(problems)
         folder = output.dir
@@ -479,22 +491,56 @@ class Shot(_Model):
 
 def load_spec(path: str | Path) -> Shot:
     """Read and validate a spec file; raises :class:`SpecError` listing every problem found."""
-    path = Path(path).resolve()
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        check_name(Path(path), "spec file")
+        path = Path(path).resolve()
+        with open(path, "rb") as handle:
+            raw = handle.read(MAX_SPEC_BYTES + 1)
+    except InputError as error:
+        raise SpecError(quoted(str(path)), [str(error)]) from None
     except FileNotFoundError:
         raise SpecError(path, ["file not found"]) from None
-    except (OSError, UnicodeDecodeError) as error:
+    except OSError as error:
+        raise SpecError(path, [f"cannot read the file: {error.strerror or error}"]) from None
+    if len(raw) > MAX_SPEC_BYTES:
+        raise SpecError(path, [f"larger than {MAX_SPEC_BYTES} bytes, the most a spec may have"])
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as error:
         raise SpecError(path, [f"cannot read the file: {error}"]) from None
     except tomllib.TOMLDecodeError as error:
         raise SpecError(path, [f"not valid TOML: {error}"]) from None
+    except RecursionError:
+        raise SpecError(path, [f"not valid TOML: nested deeper than {MAX_SPEC_DEPTH} tables or arrays"]) from None
     return parse_spec(data, source=path)
+
+
+def _size_problems(data: object) -> list[str]:
+    """Arrays longer than :data:`MAX_KEYS` and nesting deeper than :data:`MAX_SPEC_DEPTH`, found before any
+    validation allocates per element (a walk with its own stack: no recursion to overflow)."""
+    problems = []
+    stack: list[tuple[object, list[str | int]]] = [(data, [])]
+    while stack:
+        value, loc = stack.pop()
+        if len(loc) > MAX_SPEC_DEPTH:
+            return [f"{_dotted(loc[:MAX_SPEC_DEPTH])}: nested deeper than {MAX_SPEC_DEPTH} tables or arrays"]
+        if isinstance(value, list):
+            if len(value) > MAX_KEYS + 1:
+                problems.append(f"{_dotted(loc)}: {len(value)} entries; at most {MAX_KEYS} keys per channel")
+                continue
+            stack.extend((item, [*loc, i]) for i, item in enumerate(value))
+        elif isinstance(value, dict):
+            stack.extend((item, [*loc, str(key)]) for key, item in value.items())
+    return problems
 
 
 def parse_spec(data: dict[str, Any], *, source: Path) -> Shot:
     """Validate spec data (as TOML gives it); relative paths start at ``source``'s folder."""
     if "source" in data:
         raise SpecError(source, ["source: unknown field (the spec's own path is implied)"])
+    problems = _size_problems(data)
+    if problems:
+        raise SpecError(source, problems)
     try:
         return Shot.model_validate({**data, "source": source}, context={"base": Path(source).resolve().parent})
     except ValidationError as error:
@@ -508,7 +554,7 @@ def _messages(error: ValidationError) -> list[str]:
         loc = [part for part in item["loc"] if not _is_union_tag(part)]
         if item["type"] == "extra_forbidden":
             known = _fields_at(loc[:-1])
-            hint = get_close_matches(str(loc[-1]), known, n=1)
+            hint = get_close_matches(str(loc[-1])[:100], known, n=1)
             suggestion = f"did you mean {hint[0]!r}? " if hint else ""
             problems.append(f"{_dotted(loc)}: unknown field ({suggestion}expected one of: {', '.join(known)})")
             continue
@@ -522,7 +568,7 @@ def _messages(error: ValidationError) -> list[str]:
                 relative, part = part[1:].split(_AT, 1)
                 where = [*loc, *_split_path(relative)]
             if item["type"] not in ("value_error", "missing") and "input" in item:
-                part = f"{part}, got {item['input']!r}"
+                part = f"{part}, got {quoted(item['input'])}"
             problems.append(f"{_dotted(where)}: {part}" if where else part)
     return problems
 
@@ -539,6 +585,7 @@ def _split_path(relative: str) -> list[str | int]:
 def _dotted(loc: list[str | int]) -> str:
     text = ""
     for part in loc:
+        part = part if isinstance(part, int) or len(str(part)) <= 100 else quoted(str(part), 100)
         text += f"[{part}]" if isinstance(part, int) else f".{part}" if text else str(part)
     return text
 

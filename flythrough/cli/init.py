@@ -9,6 +9,7 @@ from flythrough.camera import orbit_shot
 from flythrough.cli.files import write_text
 from flythrough.errors import SceneError
 from flythrough.export import shot_data, to_toml
+from flythrough.safeio import check_name, check_output
 
 #: The starter spec's comments, by field path.
 COMMENTS = {
@@ -47,8 +48,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from flythrough.scene import BUILTIN_SCENES, scene_bounds
 
-    spec = args.output.resolve()
+    check_name(args.output, "spec file")
     mesh = Path(args.mesh)
+    check_name(mesh, "mesh file")
+    check_output(args.output, overwrite=args.overwrite)
+    spec = args.output.resolve()
     if mesh.is_file():
         scene = {"mesh": mesh.resolve()}
         bounds = scene_bounds(mesh)

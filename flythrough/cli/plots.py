@@ -7,8 +7,8 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from flythrough.errors import InputError
 from flythrough.preview import DEFAULT_SIZE, output_format, parse_size, save_figure
+from flythrough.safeio import check_output
 
 
 def add_output_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,8 +24,7 @@ def checked_output(args: argparse.Namespace) -> tuple[Path, tuple[int, int]]:
     """The output path and size, checked before any plotting: known format, size, no file in the way."""
     output_format(args.output)
     size = parse_size(args.size)
-    if args.output.exists() and not args.overwrite:
-        raise InputError(f"{args.output} exists; pass --overwrite to replace it")
+    check_output(args.output, overwrite=args.overwrite)
     return args.output, size
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from flythrough.cli.arguments import frame_size, integer_at_least, positive_float
 from flythrough.errors import InputError
+from flythrough.safeio import check_name
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -51,6 +52,7 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
     from flythrough.spec import load_spec
 
     target = Path(args.target)
+    check_name(target, "render target")
     if target.suffix.lower() == ".toml":
         shot = load_spec(target)
         return shot, args.output or shot.output.dir, target.stem

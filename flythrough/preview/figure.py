@@ -6,6 +6,7 @@ library call or a test never touches matplotlib's global state or needs a displa
 
 from __future__ import annotations
 
+import io
 import re
 from pathlib import Path
 
@@ -13,6 +14,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from flythrough.errors import FlythroughError, InputError
+from flythrough.safeio import write_atomic
 
 #: Figure size in pixels when none is asked for.
 DEFAULT_SIZE = (1600, 1000)
@@ -62,14 +64,16 @@ def save_figure(figure: Figure, path: str | Path) -> Path:
     """
     path = Path(path)
     fmt = output_format(path)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format=fmt, dpi=figure.dpi, facecolor=figure.get_facecolor())
+    data = buffer.getvalue()
+    if fmt == "svg":
+        width, height = (round(v * figure.dpi) for v in figure.get_size_inches())
+        size = f'width="{width}px" height="{height}px"'
+        data = re.sub(rb'width="[\d.]+pt" height="[\d.]+pt"', size.encode(), data, count=1)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        figure.savefig(path, format=fmt, dpi=figure.dpi, facecolor=figure.get_facecolor())
-        if fmt == "svg":
-            width, height = (round(v * figure.dpi) for v in figure.get_size_inches())
-            text = path.read_text(encoding="utf-8")
-            size = f'width="{width}px" height="{height}px"'
-            path.write_text(re.sub(r'width="[\d.]+pt" height="[\d.]+pt"', size, text, count=1), encoding="utf-8")
     except OSError as error:
         raise FlythroughError(f"cannot write {path}: {error.strerror or error}") from None
+    write_atomic(path, data)
     return path
