@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from flythrough.curves import Curve, make_curve
-from flythrough.errors import CameraError
+from flythrough.errors import CameraError, TimingError
 from flythrough.spec import CameraPath, Scene, Shot, parse_spec, timing_curve
 from flythrough.timing import ArcLength, MotionCurve, frame_times, motion_curve, parameters_at
 
@@ -207,7 +207,10 @@ class Rig:
                 curve = make_curve(np.asarray(channel.keys, dtype=np.float64), channel.kind, closed=path.closed,
                                    **channel.options)
                 self.curves[name] = curve
-                self.lengths[name] = ArcLength(curve)
+                try:
+                    self.lengths[name] = ArcLength(curve)
+                except TimingError as error:
+                    raise TimingError(f"path.{name}: {error}") from None
         lead = self.lengths["position"]
         self._followers = {
             name: _follower(lead.key_lengths / lead.length, table.key_lengths / table.length,

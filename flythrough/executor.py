@@ -47,6 +47,11 @@ class RenderJob:
 class Executor(Protocol):
     """Renders frames of a job; yields them in any order, each exactly once, as they are done."""
 
+    def check(self, job: RenderJob) -> None:
+        """Raise (InputError, RenderError) before any file is written when the job cannot run: e.g. frames
+        larger than the GL frame buffer of the machines that would render them."""
+        ...
+
     def frames(self, job: RenderJob, indices: Sequence[int]) -> Iterator[EncodedFrame]:
         """The encoded frames of ``indices``; raises RenderError when a frame cannot be rendered."""
         ...

@@ -13,6 +13,7 @@ read-back only when asked for (pyrender always reads depth, which costs ~10 ms a
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 import sys
 from dataclasses import dataclass
@@ -20,7 +21,7 @@ from types import ModuleType, TracebackType
 
 import numpy as np
 
-from flythrough.errors import RenderError
+from flythrough.errors import InputError, RenderError
 
 PLATFORMS = ("egl", "osmesa")
 
@@ -166,6 +167,10 @@ def _renderer_class(pyrender: ModuleType) -> type:
                 GL.glFramebufferRenderbuffer(
                     GL.GL_DRAW_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT, GL.GL_RENDERBUFFER, depth
                 )
+                if GL.glCheckFramebufferStatus(GL.GL_DRAW_FRAMEBUFFER) != GL.GL_FRAMEBUFFER_COMPLETE:
+                    raise RenderError(f"OpenGL could not allocate a {dims[0]}x{dims[1]} frame buffer with "
+                                      f"{samples} samples (out of memory?); render smaller, or with less "
+                                      f"--ssaa or msaa")
             self._main_fb_dims = dims
 
         def _read_main_framebuffer(self, scene: object, flags: int) -> tuple[np.ndarray, np.ndarray | None]:
@@ -190,6 +195,58 @@ def _renderer_class(pyrender: ModuleType) -> type:
             return color, np.where(z < 1.0, linear, np.float32(0.0)).astype(np.float32)
 
     return _Renderer
+
+
+@functools.cache
+def framebuffer_limit(platform: str | None = None) -> tuple[int, int, bool]:
+    """(width, height, software): the largest frame buffer this OpenGL takes, from ``GL_MAX_RENDERBUFFER_SIZE``
+    and ``GL_MAX_VIEWPORT_DIMS``, and whether it renders in system memory (llvmpipe, softpipe); queried once
+    per process on a 1x1 context."""
+    from OpenGL import GL
+
+    with Offscreen(1, 1, msaa=0, platform=platform):
+        renderbuffer = int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE))
+        viewport = [int(v) for v in np.ravel(GL.glGetIntegerv(GL.GL_MAX_VIEWPORT_DIMS))]
+        name = (GL.glGetString(GL.GL_RENDERER) or b"").decode(errors="replace").lower()
+    return min(renderbuffer, viewport[0]), min(renderbuffer, viewport[1]), "pipe" in name or "soft" in name
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory the kernel could give this process now (Linux ``MemAvailable``), None elsewhere."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def check_frame_buffer(
+    width: int, height: int, *, ssaa: int = 1, msaa: int = 4, platform: str | None = None
+) -> None:
+    """InputError, saying what fits, when frames of ``width`` x ``height`` at ``ssaa`` exceed the GL limit
+    (or, rendering in software, the memory available: colour and depth at every sample, and the read-back)."""
+    limit_w, limit_h, software = framebuffer_limit(platform)
+    pixels = width * ssaa * height * ssaa
+    needed = pixels * 8 * (1 + max(msaa, 1)) + pixels * 16
+    available = _available_memory() if software else None
+    if available is not None and needed > available:
+        raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} (msaa {msaa}) need about "
+                         f"{needed / 2**30:.1f} GiB for the frame buffers, but only {available / 2**30:.1f} GiB "
+                         f"of memory is available: render smaller, or with less --ssaa")
+    if width * ssaa <= limit_w and height * ssaa <= limit_h:
+        return
+    fits = min(limit_w // width, limit_h // height)
+    if fits >= 1:
+        hint = f"use --ssaa {fits}" + (" or less" if fits > 1 else "")
+    else:
+        scale = min(limit_w / width, limit_h / height)
+        hint = f"use --size {max(1, int(width * scale))}x{max(1, int(height * scale))} or smaller"
+    raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} need a {width * ssaa}x{height * ssaa} frame "
+                     f"buffer, but this OpenGL ({select_platform(platform)}) takes at most {limit_w}x{limit_h} "
+                     f"(GL_MAX_RENDERBUFFER_SIZE, GL_MAX_VIEWPORT_DIMS): {hint}")
 
 
 class Offscreen:
@@ -260,10 +317,16 @@ class Offscreen:
         depth : also read back the linear depth
         flags : extra pyrender ``RenderFlags`` (e.g. shadows, flat shading)
         """
+        from OpenGL.error import GLError
+
         if self._renderer is None:
             raise RenderError("Offscreen.render called outside its `with` block")
         pyrender = self._pyrender
         self._renderer.read_depth = depth
         bits = flags | pyrender.RenderFlags.OFFSCREEN | pyrender.RenderFlags.RGBA
-        color, depth_image = self._renderer.render(scene, bits)
+        try:
+            color, depth_image = self._renderer.render(scene, bits)
+        except GLError as error:
+            raise RenderError(f"OpenGL failed rendering a {self.width}x{self.height} frame: "
+                              f"{error.description!r} in {error.baseOperation.__name__} (out of memory?)") from None
         return Frame(color=color if alpha else color[..., :3], depth=depth_image)

@@ -117,6 +117,7 @@ class RenderDirectory:
         self, manifest: dict, *, shard: tuple[int, int] | None = None, overwrite: bool = False
     ) -> Iterator[RenderSession]:
         """Claim the directory for ``manifest``'s shot (its records: the frames this run asks for)."""
+        fresh = not os.path.lexists(self.path)
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             if manifest.get("depth"):
@@ -134,7 +135,26 @@ class RenderDirectory:
                     remove_stale_temps(folder)
             start.close()
             log = stack.enter_context(ProgressLog(progress_path(self.path, shard), manifest["hash"]))
-            yield RenderSession(self, manifest, log)
+            session = RenderSession(self, manifest, log)
+            try:
+                yield session
+            except BaseException:
+                if fresh and not session.accepted:
+                    stack.close()
+                    self._remove_fresh()
+                raise
+
+    def _remove_fresh(self) -> None:
+        """Undo a session that created the directory and wrote no frame (it failed at the start): no stray
+        manifest or state is left behind. Only the files a session creates are removed, then empty folders."""
+        for name in (MANIFEST, f"{STATE_DIR}/lock", f"{STATE_DIR}/busy"):
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.path / name)
+        for log in (self.path / STATE_DIR).glob("progress-*.jsonl"):
+            log.unlink(missing_ok=True)
+        for folder in (self.path / STATE_DIR, self.path / "depth", self.path):
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only when empty
 
     def _prepare(self, manifest: dict, busy: Path, *, overwrite: bool) -> None:
         """Under the start-up lock: make the manifest this shot's, merging the records of earlier runs."""
@@ -179,6 +199,7 @@ class RenderSession:
 
     def __init__(self, directory: RenderDirectory, manifest: dict, log: ProgressLog) -> None:
         self.directory, self.manifest, self._log = directory, manifest, log
+        self.accepted = 0
 
     def missing(self, indices: Iterable[int], *, overwrite: bool = False) -> tuple[list[int], list[int]]:
         """(to render, already complete) of ``indices``; complete frames newly verified are logged."""
@@ -209,6 +230,7 @@ class RenderSession:
             write_atomic(paths[kind], data)
             checksums[kind] = hashlib.sha256(data).hexdigest()
         self._log.record(index, checksums)
+        self.accepted += 1
 
     def _complete(self, index: int, recorded: dict[str, str] | None) -> dict[str, str] | None:
         checksums = {}

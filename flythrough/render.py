@@ -21,7 +21,7 @@ import numpy as np
 from flythrough.errors import InputError
 from flythrough.executor import EncodedFrame, Executor, RenderJob
 from flythrough.frames import as_shard, encode_npy, encode_png, select_frames
-from flythrough.gl import Frame, Offscreen
+from flythrough.gl import Frame, Offscreen, check_frame_buffer
 from flythrough.limits import MAX_FRAME_SIDE, MAX_FRAMES
 from flythrough.manifest import frame_records, make_manifest, shot_hash
 from flythrough.outdir import RenderDirectory
@@ -130,6 +130,9 @@ class LocalExecutor:
     def __init__(self, *, quiet: bool = True) -> None:
         self.quiet = quiet
 
+    def check(self, job: RenderJob) -> None:
+        check_frame_buffer(job.width, job.height, ssaa=job.ssaa, msaa=job.msaa, platform=job.platform)
+
     def frames(self, job: RenderJob, indices: Sequence[int]) -> Iterator[EncodedFrame]:
         if not indices:
             return
@@ -213,10 +216,12 @@ def render_frames(
     shot = shot_hash(description, poses, fovs, near_planes, far_planes)
     manifest = make_manifest(shot=shot, description=description, fps=float(fps))
     manifest["frames"] = frame_records(indices, poses=poses, fov=fovs, near=near_planes, far=far_planes, fps=fps)
+    executor = executor or LocalExecutor(quiet=quiet)
+    executor.check(job)
     directory = RenderDirectory(out_dir)
     with directory.session(manifest, shard=shard, overwrite=overwrite) as session:
         todo, skipped = session.missing(indices, overwrite=overwrite)
         session.asked(indices.tolist(), to_render=len(todo))
-        for index, files in (executor or LocalExecutor(quiet=quiet)).frames(job, todo):
+        for index, files in executor.frames(job, todo):
             session.accept(index, files)
     return RenderResult(out_dir=directory.path, rendered=tuple(todo), skipped=tuple(skipped))

@@ -69,11 +69,13 @@ class ArcLength:
         seg = np.repeat(np.arange(S), INITIAL_INTERVALS)
         a, b = np.tile(edges[:-1], S), np.tile(edges[1:], S)
         whole = self._integrate(seg, a, b)
+        _finite(whole, seg)
         done: list[tuple[Array, ...]] = []
         accepted_length = 0.0
         for depth in range(MAX_DEPTH + 1):
             mid = 0.5 * (a + b)
             left, right = self._integrate(seg, a, mid), self._integrate(seg, mid, b)
+            _finite(left + right, seg)
             estimate = accepted_length + float(np.sum(left + right))
             # Each interval may use its share (width / S) of the error budget.
             good = np.abs(whole - (left + right)) <= 0.1 * rtol * estimate * (b - a) / S
@@ -182,6 +184,16 @@ class ArcLength:
         lengths = np.maximum.accumulate(lengths)  # equal keys: rounding must not make s decrease
         lengths.setflags(write=False)
         return lengths
+
+
+def _finite(lengths: Array, seg: Array) -> None:
+    """Stop the subdivision at the first non-finite length (it would halve forever): a TimingError naming the
+    segment, which runs from key ``k`` to key ``k + 1`` of an interpolating curve."""
+    bad = ~np.isfinite(lengths)
+    if bad.any():
+        k = int(seg[bad][0])
+        raise TimingError(f"the speed is not finite on segment {k} (from key {k} to key {k + 1}): the key "
+                          f"coordinates are too large for float64 arithmetic")
 
 
 def _checked(values: float | Array, name: str, upper: float, tolerance: float) -> Array:

@@ -12,6 +12,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from flythrough.errors import TimingError
+
 #: Residual and slope of the function at x for the samples ``index``: ``fun(x, index) -> (value, slope)``.
 Function = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
@@ -46,6 +48,10 @@ def increasing_root(
         xi = x[todo]
         value, slope = fun(xi, todo)
         residual = value - target[todo]
+        if not np.all(np.isfinite(residual)):
+            first = int(todo[~np.isfinite(residual)][0])
+            raise TimingError(f"the root finder met a non-finite value at sample {first} (x = {x[first]!r}, "
+                              f"target {target[first]!r})")
         above = residual > 0
         hi[todo[above]] = xi[above]
         lo[todo[~above]] = xi[~above]
