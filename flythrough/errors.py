@@ -64,3 +64,7 @@ class VideoError(FlythroughError):
 
 class WriteError(RenderError, VideoError):
     """An output file could not be written (disk full, no permission); a failure of rendering and of encoding."""
+
+
+class SceneWarning(UserWarning):
+    """A scene that loads but will not look as its file says: a texture dropped, faces with NaN vertices."""

@@ -6,15 +6,17 @@ with OpenCV: lossless, and of the well-kept encoders measured here the fastest (
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import re
+import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
-import cv2
 import numpy as np
 
-from flythrough.errors import InputError, RenderError
+from flythrough.errors import InputError, RenderError, VideoError, quoted
 
 _SLICE = re.compile(r"^\s*(-?\d*)\s*(?::\s*(-?\d*)\s*(?::\s*(-?\d*)\s*)?)?$")
 _IEND = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the last chunk of every PNG: length 0, type, CRC
@@ -82,6 +84,8 @@ def as_shard(shard: str | tuple[int, int] | None) -> tuple[int, int] | None:
 
 def encode_png(image: np.ndarray) -> bytes:
     """Lossless PNG of (h, w, 3) RGB or (h, w, 4) RGBA uint8, or (h, w) uint16 grey."""
+    import cv2
+
     if image.ndim == 3:
         image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR if image.shape[2] == 3 else cv2.COLOR_RGBA2BGRA)
     ok, data = cv2.imencode(".png", image)
@@ -105,19 +109,35 @@ def sha256_file(path: Path) -> str | None:
         return None
 
 
+@contextlib.contextmanager
+def open_image(source: Path | io.BytesIO, what: str) -> Iterator[object]:
+    """A Pillow image opened from a file that may come from anyone: one larger than Pillow's
+    decompression-bomb limit is an InputError naming ``what``, one that cannot be read a VideoError."""
+    from PIL import Image
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            image = Image.open(source)
+    except Image.DecompressionBombError as error:
+        raise InputError(f"{what} is too large to decode safely ({error})") from None
+    except OSError as error:
+        raise VideoError(f"cannot read {what}: {error}") from None
+    with image:
+        yield image
+
+
 def png_complete(path: Path, width: int, height: int) -> bool:
     """Whether `path` is a whole PNG of `width` x `height` pixels: it ends with the IEND chunk and every
     chunk's CRC checks out (a file cut anywhere, even in its last byte, fails)."""
-    from PIL import Image
-
     try:
         data = path.read_bytes()
         if not data.endswith(_IEND):
             return False
-        with Image.open(io.BytesIO(data)) as image:
+        with open_image(io.BytesIO(data), quoted(str(path))) as image:
             if image.format != "PNG" or image.size != (width, height):
                 return False
             image.verify()
-    except (OSError, SyntaxError, ValueError):
+    except (OSError, SyntaxError, ValueError, VideoError):
         return False
     return True

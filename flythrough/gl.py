@@ -124,7 +124,7 @@ def new_scene(*, bg_color: np.ndarray, ambient_light: np.ndarray) -> object:
             super().add_node(node, parent_node=parent_node)
 
         def _ordered(self, nodes: set) -> list:
-            return sorted(nodes, key=self._sequence.__getitem__)
+            return sorted(nodes, key=self.__dict__.get("_sequence", {}).__getitem__)
 
         mesh_nodes = property(lambda self: self._ordered(self._mesh_nodes))
         light_nodes = property(lambda self: self._ordered(self._point_light_nodes | self._spot_light_nodes

@@ -9,9 +9,13 @@ asset it resolved, or the built-in geometry; background, ambient, lights), for t
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
-from collections.abc import Callable
+import logging
+import urllib.parse
+import warnings
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,7 +23,8 @@ import numpy as np
 import trimesh
 from trimesh.resolvers import FilePathResolver
 
-from flythrough.errors import SceneError
+from flythrough.errors import SceneError, SceneWarning, quoted
+from flythrough.safeio import confine
 
 # Directional rig in the frame (right, up, front) of the world up: direction the light comes from, intensity.
 # Three world-fixed lights plus the headlight: pyrender draws at most 4 directional lights
@@ -187,17 +192,95 @@ def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
     resolver = _RecordingResolver(path)
     try:
         data = path.read_bytes()
-        loaded = trimesh.load(path, force="scene", resolver=resolver)
+        if suffix == "gltf":
+            _check_gltf(path, data)
+        with _trimesh_problems() as problems:
+            loaded = trimesh.load(path, force="scene", resolver=resolver, process=False)
+            _process(loaded, path)
     except OSError as error:
-        raise SceneError(f"mesh {str(path)!r}: cannot read it ({error.strerror or error})") from error
+        raise SceneError(f"mesh {quoted(str(path))}: cannot read it ({error.strerror or error})") from error
+    except SceneError:
+        raise
     except Exception as error:  # trimesh's loaders raise anything from KeyError to struct.error
-        raise SceneError(f"mesh {str(path)!r}: not a readable {suffix} file ({error})") from error
-    if not any(isinstance(g, (trimesh.Trimesh, trimesh.PointCloud)) for g in loaded.geometry.values()):
-        raise SceneError(f"mesh {str(path)!r}: holds no triangles or points to render")
+        reason = str(error)[:200] or f"{type(error).__name__}: truncated or malformed data"
+        raise SceneError(f"mesh {quoted(str(path))}: not a readable {suffix} file ({reason})") from error
+    for problem in problems:
+        warnings.warn(f"mesh {quoted(str(path))}: {problem}; it renders without it", SceneWarning, stacklevel=2)
+    drawable = (trimesh.Trimesh, trimesh.PointCloud)
+    if not any(isinstance(g, drawable) and len(getattr(g, "faces", g.vertices)) for g in loaded.geometry.values()):
+        raise SceneError(f"mesh {quoted(str(path))}: holds no triangles or points to render")
     digest = hashlib.sha256(data)
     for name in sorted(resolver.assets):
         digest.update(name.encode() + b"\0" + resolver.assets[name])
     return loaded, digest.hexdigest()
+
+
+def _check_gltf(path: Path, data: bytes) -> None:
+    """A .gltf must be a JSON object whose external buffers hold the bytes it declares (trimesh reads other
+    files of the folder for a non-JSON one, and fails with an empty message on a short buffer)."""
+    try:
+        gltf = json.loads(data)
+    except (ValueError, RecursionError) as error:
+        raise SceneError(f"mesh {quoted(str(path))}: not a glTF file, it is not valid JSON "
+                         f"({str(error)[:200] or 'nested too deeply'})") from None
+    if not isinstance(gltf, dict):
+        raise SceneError(f"mesh {quoted(str(path))}: not a glTF file (expected a JSON object)")
+    buffers = gltf.get("buffers", [])
+    for number, buffer in enumerate(buffers if isinstance(buffers, list) else []):
+        uri = buffer.get("uri") if isinstance(buffer, dict) else None
+        if not isinstance(uri, str) or uri.startswith("data:"):
+            continue
+        file = confine(path.parent, urllib.parse.unquote(uri), f"glTF buffer {number} uri")
+        size = file.stat().st_size if file.is_file() else None
+        declared = buffer.get("byteLength")
+        if size is None:
+            raise SceneError(f"mesh {quoted(str(path))}: buffer {number} {quoted(uri)} is missing")
+        if isinstance(declared, int) and size < declared:
+            raise SceneError(f"mesh {quoted(str(path))}: buffer {number} {quoted(uri)} holds {size} bytes but "
+                             f"the file declares {declared} (truncated?)")
+
+
+@contextlib.contextmanager
+def _trimesh_problems() -> Iterator[list[str]]:
+    """The problems trimesh logs and recovers from while loading (a texture it cannot load, dropped at
+    debug level), collected so they can be reported naming the file."""
+    problems: list[str] = []
+
+    class Collect(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            if record.levelno >= logging.WARNING or record.exc_info:
+                error = record.exc_info[1] if record.exc_info else None
+                detail = f" ({type(error).__name__}: {str(error)[:200]})" if error is not None else ""
+                problems.append(f"{record.getMessage()[:200]}{detail}")
+
+    logger = logging.getLogger("trimesh")
+    handler, level, propagate = Collect(), logger.level, logger.propagate
+    logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG)
+    logger.propagate = False
+    try:
+        yield problems
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+        logger.propagate = propagate
+
+
+def _process(loaded: trimesh.Scene, path: Path) -> None:
+    """trimesh's load-time processing (drop non-finite vertices, merge duplicates), done here so the faces
+    it drops for NaN or infinite vertices can be reported: they are not drawn (all of them: blank frames)."""
+    total = bad = 0
+    for geometry in loaded.geometry.values():
+        if isinstance(geometry, trimesh.Trimesh):
+            if len(geometry.faces):
+                finite = np.isfinite(geometry.vertices).all(axis=1)
+                total += len(geometry.faces)
+                bad += int((~finite[geometry.faces].all(axis=1)).sum())
+            geometry.process()
+    if bad:
+        what = "every face" if bad == total else f"{bad} of {total} faces"
+        warnings.warn(f"mesh {quoted(str(path))}: {what} has NaN or infinite vertex coordinates and is not "
+                      f"drawn", SceneWarning, stacklevel=2)
 
 
 def _trimesh_scene(source: Path | str) -> tuple[trimesh.Scene, str, str]:

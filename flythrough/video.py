@@ -15,8 +15,10 @@ import math
 import numbers
 import os
 import re
+import signal
 import stat
 import subprocess
+import sys
 import tempfile
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
@@ -28,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from flythrough.errors import InputError, VideoError, quoted
+from flythrough.frames import open_image
 from flythrough.outdir import RenderDirectory
 from flythrough.safeio import atomic_output, check_output, remove_stale_temps, scratch_file
 
@@ -190,7 +193,7 @@ def contact_sheet(
     for cell, pick in enumerate(picks):
         x = SHEET_GAP + (cell % columns) * (thumb + SHEET_GAP)
         y = SHEET_GAP + (cell // columns) * (cell_h + SHEET_GAP)
-        with Image.open(frames.paths[pick]) as image:
+        with open_image(frames.paths[pick], f"frame {quoted(str(frames.paths[pick]))}") as image:
             sheet.paste(image.convert("RGB").resize((thumb, thumb_h), Image.Resampling.LANCZOS), (x, y))
         index = int(frames.indices[pick])
         label = f"{index}" if frames.fps is None else f"{index}   {index / frames.fps:.2f} s"
@@ -223,17 +226,15 @@ def read_frame(path: Path, size: tuple[int, int], *, even: bool = False) -> np.n
     Alpha is dropped (the renderer writes the scene's colour under transparent pixels); 16-bit grey is
     reduced to 8 bits.
     """
-    from PIL import Image
-
     try:
-        with Image.open(path) as image:
+        with open_image(path, f"frame {quoted(str(path))}") as image:
             if image.mode in ("I", "I;16", "I;16B", "I;16L"):
                 grey = (np.asarray(image, dtype=np.uint32) >> 8).clip(0, 255).astype(np.uint8)
                 rgb = np.repeat(grey[..., None], 3, axis=2)
             else:
                 rgb = np.asarray(image.convert("RGB"))
     except OSError as error:
-        raise VideoError(f"cannot read frame {str(path)!r}: {error}") from error
+        raise VideoError(f"cannot read frame {quoted(str(path))}: {error}") from error
     if (rgb.shape[1], rgb.shape[0]) != size:
         raise InputError(f"frame {str(path)!r} is {rgb.shape[1]}x{rgb.shape[0]}, expected {size[0]}x{size[1]}")
     if not even or (size[0] % 2 == 0 and size[1] % 2 == 0):
@@ -279,7 +280,8 @@ def _ffmpeg(
         command += ["-i", str(extra_input)]
     command += [*output_args, str(output)]
     with tempfile.TemporaryFile() as log:
-        process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=log)
+        process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=log,
+                                   preexec_fn=_die_with_parent(os.getpid()))
         try:
             frames = contextlib.closing(prefetch(lambda path: read_frame(path, size, even=even), paths))
             with frames as decoded:
@@ -302,6 +304,24 @@ def _ffmpeg(
             raise VideoError(f"ffmpeg failed (exit status {status}) writing {str(output)!r}:\n{message}")
 
 
+def _die_with_parent(parent: int) -> Callable[[], None] | None:
+    """A ``preexec_fn`` that makes the child (ffmpeg) get SIGKILL when this process dies, however it dies
+    (Linux ``PR_SET_PDEATHSIG``), so no encoder runs on, orphaned; None where prctl is not available."""
+    if not sys.platform.startswith("linux"):
+        return None
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    pr_set_pdeathsig = 1
+
+    def arm() -> None:
+        libc.prctl(pr_set_pdeathsig, signal.SIGKILL)
+        if os.getppid() != parent:  # the parent died before the signal was armed
+            os._exit(1)
+
+    return arm
+
+
 def _scan_frames(frames_dir: Path) -> dict[int, Path]:
     """{index: path} of the ``<prefix>_<digits>.png`` files; one prefix (``frame`` wins among several)."""
     by_prefix: dict[str, dict[int, Path]] = {}
@@ -322,14 +342,9 @@ def _scan_frames(frames_dir: Path) -> dict[int, Path]:
 
 def _common_size(paths: tuple[Path, ...]) -> tuple[int, int]:
     """(width, height) shared by every frame (read from the headers); names the first frame that differs."""
-    from PIL import Image
-
     def size_of(path: Path) -> tuple[int, int]:
-        try:
-            with Image.open(path) as image:
-                return image.size
-        except OSError as error:
-            raise VideoError(f"cannot read frame {str(path)!r}: {error}") from error
+        with open_image(path, f"frame {quoted(str(path))}") as image:
+            return image.size
 
     first = size_of(paths[0])
     for path in paths[1:]:

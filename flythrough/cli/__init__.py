@@ -3,14 +3,19 @@
 Each subcommand lives in its own small module of this package with two functions:
 ``register(subparsers)`` adds its parser (``set_defaults(run=run)``), ``run(args) -> int`` calls the library.
 Exit codes: 0 success, 2 bad input (:class:`~flythrough.errors.InputError`), 1 failure while working,
-130 interrupted (Ctrl-C). Messages go to stderr without a traceback.
+128 + the signal when stopped: 130 by Ctrl-C (SIGINT), 143 by SIGTERM (a batch system's stop), the status a
+shell reports for a process killed by that signal. Both are handled alike: the work stops cleanly (whole
+files only, partial outputs removed, child processes ended) with a message. Messages go to stderr without a
+traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import warnings
 from collections.abc import Sequence
 
 from flythrough import __version__
@@ -46,10 +51,23 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the main thread is, so it unwinds exactly like Ctrl-C."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(argv).parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    show = warnings.showwarning
+    warnings.showwarning = lambda message, *_, **__: print(  # one line each, no source line
+        f"flythrough {args.command}: warning: {message}", file=sys.stderr
+    )
     try:
         return int(args.run(args) or 0)
     except InputError as error:
@@ -58,9 +76,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FlythroughError as error:
         print(f"flythrough {args.command}: failed: {error}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"flythrough {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as stop:
+        sig = signal.SIGTERM if isinstance(stop, Terminated) else signal.SIGINT
+        print(f"flythrough {args.command}: interrupted ({sig.name})", file=sys.stderr)
+        return 128 + sig
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        warnings.showwarning = show
 
 
 if __name__ == "__main__":

@@ -7,7 +7,6 @@ and written to renders/<mesh name>/ unless -o says otherwise. A rerun skips the 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
@@ -68,16 +67,11 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
     return shot, args.output or Path.cwd() / "renders" / name, name
 
 
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
     from flythrough.render import render_frames
     from flythrough.scene import load_scene
 
-    signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: same clean exit as Ctrl-C
     shot, out_dir, name = _shot(args)
     width, height = args.size or (shot.output.width, shot.output.height)
     width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
