@@ -98,17 +98,34 @@ class RenderDirectory:
 
     def present_frames(self, manifest: dict) -> dict[int, Path]:
         """{index: path} of the manifest's colour frames present as regular files (symlinks are not frames)."""
-        paths = ((index, self.file(manifest["frame_pattern"], index)) for index in range(manifest["frame_count"]))
-        return {index: path for index, path in paths if _regular(path)}
+        present = self._listing(manifest["frame_pattern"], manifest["frame_count"], regular=True)
+        return {index: self.path / name for index, name in present.items()}
 
     def shot_files(self, manifest: dict) -> list[Path]:
         """Every file of the manifest's shot present in the directory (frames and depth maps)."""
-        return [
-            path
-            for index in range(manifest["frame_count"])
-            for path in self.frame_files(manifest, index).values()
-            if os.path.lexists(path)
-        ]
+        patterns = [manifest["frame_pattern"]] + ([manifest["depth"]["pattern"]] if manifest.get("depth") else [])
+        return [self.path / name for pattern in patterns
+                for name in self._listing(pattern, manifest["frame_count"], regular=False).values()]
+
+    def _listing(self, pattern: str, count: int, *, regular: bool) -> dict[int, str]:
+        """{index: name relative to the directory} of the files ``pattern`` names that exist (``regular``:
+        only regular files). One directory listing, not a lookup per frame: a shot may have 100 000."""
+        folder, _, name_pattern = pattern.rpartition("/")
+        base = confine(self.path, folder, "frame folder") if folder else self.path
+        try:
+            if folder and not stat.S_ISDIR(os.lstat(base).st_mode):
+                return {}  # a symlink in place of depth/ leads out of the directory
+            with os.scandir(base) as entries:
+                found = {entry.name: entry for entry in entries}
+        except (FileNotFoundError, NotADirectoryError):
+            return {}
+        names = ((index, name_pattern.format(index=index)) for index in range(count))
+        prefix = f"{folder}/" if folder else ""
+        return {
+            index: prefix + name
+            for index, name in names
+            if name in found and (not regular or found[name].is_file(follow_symlinks=False))
+        }
 
     # -- writing ----------------------------------------------------------------------------------------------
 
