@@ -14,8 +14,8 @@ MAX_KEYS = 10_000
 #: Largest absolute coordinate of a key, in scene units: squares and products of coordinates, derivatives
 #: and arc lengths stay far inside the float64 range (about 1.8e308), with digits to spare for the path.
 MAX_COORDINATE = 1e12
-#: Bytes of a spec file; a TOML file of 10 000 keys per channel is well under 2 MB.
-MAX_SPEC_BYTES = 16 * 2**20
+#: Bytes of a spec file: 10 000 keys of full-precision floats take about 0.6 MB per channel.
+MAX_SPEC_BYTES = 4 * 2**20
 #: Nesting of tables and arrays in a spec (a key list is 2 deep, the deepest table 3).
 MAX_SPEC_DEPTH = 16
 #: Bytes of a manifest.json read back (a record per frame, about 400 bytes each, for MAX_FRAMES).
