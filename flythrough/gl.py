@@ -229,6 +229,16 @@ def check_frame_buffer(
     """InputError, saying what fits, when frames of ``width`` x ``height`` at ``ssaa`` exceed the GL limit
     (or, rendering in software, the memory available: colour and depth at every sample, and the read-back)."""
     limit_w, limit_h, software = framebuffer_limit(platform)
+    if width * ssaa > limit_w or height * ssaa > limit_h:
+        fits = min(limit_w // width, limit_h // height)
+        if fits >= 1:
+            hint = f"use --ssaa {fits}" + (" or less" if fits > 1 else "")
+        else:
+            scale = min(limit_w / width, limit_h / height)
+            hint = f"use --size {max(1, int(width * scale))}x{max(1, int(height * scale))} or smaller"
+        raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} need a {width * ssaa}x{height * ssaa} "
+                         f"frame buffer, but this OpenGL ({select_platform(platform)}) takes at most "
+                         f"{limit_w}x{limit_h} (GL_MAX_RENDERBUFFER_SIZE, GL_MAX_VIEWPORT_DIMS): {hint}")
     pixels = width * ssaa * height * ssaa
     needed = pixels * 8 * (1 + max(msaa, 1)) + pixels * 16
     available = _available_memory() if software else None
@@ -236,17 +246,6 @@ def check_frame_buffer(
         raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} (msaa {msaa}) need about "
                          f"{needed / 2**30:.1f} GiB for the frame buffers, but only {available / 2**30:.1f} GiB "
                          f"of memory is available: render smaller, or with less --ssaa")
-    if width * ssaa <= limit_w and height * ssaa <= limit_h:
-        return
-    fits = min(limit_w // width, limit_h // height)
-    if fits >= 1:
-        hint = f"use --ssaa {fits}" + (" or less" if fits > 1 else "")
-    else:
-        scale = min(limit_w / width, limit_h / height)
-        hint = f"use --size {max(1, int(width * scale))}x{max(1, int(height * scale))} or smaller"
-    raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} need a {width * ssaa}x{height * ssaa} frame "
-                     f"buffer, but this OpenGL ({select_platform(platform)}) takes at most {limit_w}x{limit_h} "
-                     f"(GL_MAX_RENDERBUFFER_SIZE, GL_MAX_VIEWPORT_DIMS): {hint}")
 
 
 class Offscreen:

@@ -93,11 +93,12 @@ def test_killed_render_resumes_with_only_the_missing_frames(spec, reference, tmp
     assert not list(tmp_path.glob(".*.tmp"))  # the killed process's temporary file is gone
 
 
-def test_ctrl_c_exits_130_cleanly_and_the_rerun_resumes(spec, reference, tmp_path):
-    process = _start_and_stop(spec, tmp_path, signal.SIGINT)
+@pytest.mark.parametrize(("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_ctrl_c_or_sigterm_exits_cleanly_and_the_rerun_resumes(spec, reference, tmp_path, sig, status):
+    process = _start_and_stop(spec, tmp_path, sig)
     _, stderr = process.communicate()
-    assert process.returncode == 130, stderr
-    assert "interrupted" in stderr and "Traceback" not in stderr
+    assert process.returncode == status, stderr
+    assert f"interrupted ({sig.name})" in stderr and "Traceback" not in stderr
     survivors = _frames(tmp_path)
     assert all(reference[name] == data for name, data in survivors.items())
     assert not list(tmp_path.glob(".*.tmp"))
