@@ -1,5 +1,7 @@
-"""`flythrough render` as a user runs it: killed mid-render and resumed, interrupted with Ctrl-C, and split into
-concurrent shards; every result must equal one uninterrupted render, byte for byte."""
+"""`flythrough render` as a user runs it: killed mid-render and resumed, interrupted with Ctrl-C or SIGTERM, and
+split into concurrent shards; every result must equal one uninterrupted render, byte for byte. A stopped render
+is held still at a known frame before the signal (no race with the render's speed, which made these tests flaky
+under CPU load)."""
 
 from __future__ import annotations
 
@@ -60,6 +62,30 @@ def reference(spec, tmp_path_factory) -> dict[str, bytes]:
     return frames
 
 
+#: The command line, run with its executor held still after a number of frames: the test waits for the file
+#: that says so instead of racing the render (under CPU load, a render could finish between two polls).
+_HOLD = """
+import os, sys, time
+from pathlib import Path
+import flythrough.render
+from flythrough.cli import main
+
+flag, after = Path(sys.argv[1]), int(sys.argv[2])
+frames = flythrough.render.LocalExecutor.frames
+
+def held(self, job, indices):
+    for done, frame in enumerate(frames(self, job, indices), start=1):
+        yield frame
+        if done == after:  # the driver has written and logged `after` frames; stop here until signalled
+            flag.touch()
+            while True:
+                time.sleep(0.01)
+
+flythrough.render.LocalExecutor.frames = held
+sys.exit(main(sys.argv[3:]))
+"""
+
+
 def _default_sigint() -> None:
     """Give the child SIGINT's default action, as a shell gives its foreground job: a test suite started in the
     background (CI, `cmd &`) inherits SIGINT ignored, and Python then never raises KeyboardInterrupt."""
@@ -67,44 +93,46 @@ def _default_sigint() -> None:
 
 
 def _start_and_stop(spec: Path, out_dir: Path, sig: int, *, after: int = 8) -> subprocess.Popen:
-    """Start a render and send `sig` once `after` frames are on disk (well before the end)."""
-    process = subprocess.Popen(_command(spec, out_dir), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    """Start a render, wait until exactly `after` frames are written and it is held still, then send `sig`."""
+    flag = out_dir.parent / f"{out_dir.name}.held"
+    command = [sys.executable, "-c", _HOLD, str(flag), str(after), *_command(spec, out_dir)[3:]]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                preexec_fn=_default_sigint)
-    deadline = time.monotonic() + 240
-    while len(list(out_dir.glob("frame_*.png"))) < after:
+    while not flag.exists():
         assert process.poll() is None, process.communicate()
-        assert time.monotonic() < deadline, "the render never started"
-        time.sleep(0.002)
+        time.sleep(0.005)
     process.send_signal(sig)
-    process.wait(timeout=60)
+    process.wait(timeout=120)
     return process
 
 
 def test_killed_render_resumes_with_only_the_missing_frames(spec, reference, tmp_path):
-    process = _start_and_stop(spec, tmp_path, signal.SIGKILL)
+    out_dir = tmp_path / "out"
+    process = _start_and_stop(spec, out_dir, signal.SIGKILL)
     assert process.returncode == -signal.SIGKILL
-    survivors = _frames(tmp_path)
-    assert 8 <= len(survivors) < COUNT, "the kill came too late to test a resume"
+    survivors = _frames(out_dir)
+    assert len(survivors) == 8
     assert all(reference[name] == data for name, data in survivors.items())  # no frame is truncated
-    again = _run(spec, tmp_path)
+    again = _run(spec, out_dir)
     assert again.returncode == 0, again.stderr
-    assert _counts(again.stdout) == (COUNT - len(survivors), len(survivors))
-    assert _frames(tmp_path) == reference
-    assert not list(tmp_path.glob(".*.tmp"))  # the killed process's temporary file is gone
+    assert _counts(again.stdout) == (COUNT - 8, 8)
+    assert _frames(out_dir) == reference
+    assert not list(out_dir.glob(".*.tmp"))  # the killed process's temporary files are gone
 
 
 @pytest.mark.parametrize(("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_ctrl_c_or_sigterm_exits_cleanly_and_the_rerun_resumes(spec, reference, tmp_path, sig, status):
-    process = _start_and_stop(spec, tmp_path, sig)
+    out_dir = tmp_path / "out"
+    process = _start_and_stop(spec, out_dir, sig)
     _, stderr = process.communicate()
     assert process.returncode == status, stderr
     assert f"interrupted ({sig.name})" in stderr and "Traceback" not in stderr
-    survivors = _frames(tmp_path)
-    assert all(reference[name] == data for name, data in survivors.items())
-    assert not list(tmp_path.glob(".*.tmp"))
-    again = _run(spec, tmp_path)
-    assert _counts(again.stdout) == (COUNT - len(survivors), len(survivors))
-    assert _frames(tmp_path) == reference
+    survivors = _frames(out_dir)
+    assert len(survivors) == 8 and all(reference[name] == data for name, data in survivors.items())
+    assert not list(out_dir.glob(".*.tmp"))
+    again = _run(spec, out_dir)
+    assert _counts(again.stdout) == (COUNT - 8, 8)
+    assert _frames(out_dir) == reference
 
 
 def test_concurrent_shards_fill_one_directory_without_overlap(spec, reference, tmp_path):
