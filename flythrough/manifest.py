@@ -14,6 +14,7 @@ import json
 import math
 import os
 import re
+import socket
 import stat
 from collections.abc import Iterable
 from pathlib import Path
@@ -117,9 +118,12 @@ def frame_records(
     ]
 
 
-def progress_path(out_dir: Path, shard: tuple[int, int] | None) -> Path:
-    """This process's progress log: one per shard, so concurrent shards never write the same file."""
+def progress_path(out_dir: Path, shard: tuple[int, int] | None, *, per_process: bool = False) -> Path:
+    """This process's progress log: one per shard (or per process), so concurrent processes never write the
+    same file."""
     name = "all" if shard is None else f"{shard[0]}-of-{shard[1]}"
+    if per_process:
+        name = f"{name}-{socket.gethostname()}-{os.getpid()}"
     return Path(out_dir) / STATE_DIR / f"progress-{name}.jsonl"
 
 

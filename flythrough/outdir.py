@@ -129,11 +129,24 @@ class RenderDirectory:
 
     # -- writing ----------------------------------------------------------------------------------------------
 
+    @property
+    def state(self) -> Path:
+        """The ``.flythrough/`` folder of locks, progress logs and frame claims."""
+        return self.path / STATE_DIR
+
     @contextlib.contextmanager
     def session(
-        self, manifest: dict, *, shard: tuple[int, int] | None = None, overwrite: bool = False
+        self,
+        manifest: dict,
+        *,
+        shard: tuple[int, int] | None = None,
+        overwrite: bool = False,
+        per_process: bool = False,
     ) -> Iterator[RenderSession]:
-        """Claim the directory for ``manifest``'s shot (its records: the frames this run asks for)."""
+        """Claim the directory for ``manifest``'s shot (its records: the frames this run asks for).
+
+        per_process : a progress log of this process's own (processes claiming frames share no shard name).
+        """
         fresh = not os.path.lexists(self.path)
         try:
             self.path.mkdir(parents=True, exist_ok=True)
@@ -151,7 +164,8 @@ class RenderDirectory:
                 if folder.is_dir():
                     remove_stale_temps(folder)
             start.close()
-            log = stack.enter_context(ProgressLog(progress_path(self.path, shard), manifest["hash"]))
+            log = stack.enter_context(ProgressLog(progress_path(self.path, shard, per_process=per_process),
+                                                  manifest["hash"]))
             session = RenderSession(self, manifest, log)
             try:
                 yield session

@@ -42,6 +42,8 @@ _HEADLIGHT = 0.85
 _PLAIN = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
 # The near plane never comes closer than far / _DEPTH_RANGE (24-bit depth: no z-fighting at this ratio).
 _DEPTH_RANGE = 2000.0
+# With the measured clearance the near plane may come as close as far / _CLOSE_RANGE.
+_CLOSE_RANGE = 20000.0
 
 
 @dataclass(eq=False)
@@ -60,11 +62,23 @@ class Scene:
     name: str
     _camera: object = field(repr=False)
     _headlight: object | None = field(repr=False)
+    meshes: object = field(default=None, repr=False)  # the trimesh.Scene it was made from (for collide)
 
     def set_camera(self, camera_to_world: np.ndarray, *, fov: float, near: float, far: float, aspect: float) -> None:
         """Place the camera (pose (4, 4), vertical fov in degrees, clip planes) and the headlight with it."""
         camera = self._camera.camera
         camera.yfov, camera.znear, camera.zfar, camera.aspectRatio = np.radians(fov), near, far, aspect
+        self.pyrender.set_pose(self._camera, camera_to_world)
+        if self._headlight is not None:
+            self.pyrender.set_pose(self._headlight, camera_to_world)
+
+    def set_orthographic(self, camera_to_world: np.ndarray, *, xmag: float, ymag: float, near: float,
+                         far: float) -> None:
+        """Look through an orthographic camera from now on (the previews' top, front and side views), half
+        extents xmag, ymag in scene units; the headlight moves with it."""
+        from flythrough.gl import load_pyrender
+
+        self._camera.camera = load_pyrender().OrthographicCamera(xmag=xmag, ymag=ymag, znear=near, zfar=far)
         self.pyrender.set_pose(self._camera, camera_to_world)
         if self._headlight is not None:
             self.pyrender.set_pose(self._headlight, camera_to_world)
@@ -138,13 +152,23 @@ def _gallery() -> trimesh.Scene:
         _piece(c.cone(radius=0.6, height=1.8, sections=5), (7.4, 0.5, 2.4), (250, 210, 60), upright=True, flat=True),
         _piece(c.torus(major_radius=1.6, minor_radius=0.2), (10.5, 1.8, 0.0), (210, 170, 60), spin=90),
     ]
-    return trimesh.Scene([ground, *walls, *objects])
+    names = ["ground", "wall -z", "wall +z", "red cube", "blue sphere", "yellow cylinder", "green cone",
+             "purple torus", "white pillar", "orange capsule", "teal icosahedron", "brown block", "pink sphere",
+             "blue hexagon", "yellow pyramid", "ring"]
+    return _named([ground, *walls, *objects], names)
+
+
+def _named(meshes: list[trimesh.Trimesh], names: list[str]) -> trimesh.Scene:
+    """A scene whose nodes carry the given names (collision reports name them)."""
+    for mesh, name in zip(meshes, names, strict=True):
+        mesh.metadata["name"] = name
+    return trimesh.Scene(meshes)
 
 
 def _shapes() -> trimesh.Scene:
     """Four flat-shaded solid-coloured primitives on a grey plane: pixels that do not depend on smoothing."""
     c = trimesh.creation
-    return trimesh.Scene(
+    return _named(
         [
             _piece(c.box((6.0, 0.1, 6.0)), (0, -0.05, 0), (128, 128, 128), flat=True),
             _piece(c.box((1.0, 1.0, 1.0)), (-1.5, 0.5, 0), (220, 30, 30), flat=True),
@@ -153,7 +177,8 @@ def _shapes() -> trimesh.Scene:
                 c.cylinder(radius=0.5, height=1.2, sections=8), (1.5, 0.6, 0), (30, 60, 220), upright=True, flat=True
             ),
             _piece(c.cone(radius=0.5, height=1.0, sections=6), (0, 0, 1.4), (240, 220, 20), upright=True, flat=True),
-        ]
+        ],
+        ["ground", "red cube", "green sphere", "blue cylinder", "yellow cone"],
     )
 
 
@@ -178,7 +203,7 @@ class _RecordingResolver(FilePathResolver):
         return data
 
 
-def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
+def _read_mesh(path: Path, *, process: bool = True) -> tuple[trimesh.Scene, str]:
     """The trimesh scene of a mesh file and the hash of the file with every asset it resolved."""
     path = Path(path)
     if not path.is_file():
@@ -196,7 +221,7 @@ def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
             _check_gltf(path, data)
         with _trimesh_problems() as problems:
             loaded = trimesh.load(path, force="scene", resolver=resolver, process=False)
-            _process(loaded, path)
+            _process(loaded, path, clean=process)
     except OSError as error:
         raise SceneError(f"mesh {quoted(str(path))}: cannot read it ({error.strerror or error})") from error
     except SceneError:
@@ -266,9 +291,9 @@ def _trimesh_problems() -> Iterator[list[str]]:
         logger.propagate = propagate
 
 
-def _process(loaded: trimesh.Scene, path: Path) -> None:
-    """trimesh's load-time processing (drop non-finite vertices, merge duplicates), done here so the faces
-    it drops for NaN or infinite vertices can be reported: they are not drawn (all of them: blank frames)."""
+def _process(loaded: trimesh.Scene, path: Path, *, clean: bool) -> None:
+    """trimesh's load-time processing (``clean``: drop non-finite vertices, merge duplicates), done here so
+    the faces with NaN or infinite vertices can be reported: they are not drawn (all of them: blank frames)."""
     total = bad = 0
     for geometry in loaded.geometry.values():
         if isinstance(geometry, trimesh.Trimesh):
@@ -276,25 +301,33 @@ def _process(loaded: trimesh.Scene, path: Path) -> None:
                 finite = np.isfinite(geometry.vertices).all(axis=1)
                 total += len(geometry.faces)
                 bad += int((~finite[geometry.faces].all(axis=1)).sum())
-            geometry.process()
+            if clean:
+                geometry.process()
     if bad:
         what = "every face" if bad == total else f"{bad} of {total} faces"
         warnings.warn(f"mesh {quoted(str(path))}: {what} has NaN or infinite vertex coordinates and is not "
                       f"drawn", SceneWarning, stacklevel=2)
 
 
-def _trimesh_scene(source: Path | str) -> tuple[trimesh.Scene, str, str]:
+def _trimesh_scene(source: Path | str, *, process: bool = True) -> tuple[trimesh.Scene, str, str]:
     """(trimesh scene, content hash, name) of a built-in name or a mesh path."""
     if isinstance(source, str) and source in _BUILDERS:
         built = _BUILDERS[source]()
         return built, hashlib.sha256(built.export(file_type="glb")).hexdigest(), source
-    loaded, digest = _read_mesh(Path(source))
+    loaded, digest = _read_mesh(Path(source), process=process)
     return loaded, digest, Path(source).stem
 
 
 def scene_bounds(source: Path | str) -> np.ndarray:
     """(2, 3) axis-aligned bounds of a mesh file or built-in scene (no OpenGL needed)."""
     return np.asarray(_trimesh_scene(source)[0].bounds, dtype=np.float64)
+
+
+def scene_meshes(source: Path | str, *, process: bool = True) -> trimesh.Scene:
+    """The trimesh scene of a mesh file or built-in scene, read in full (no OpenGL needed); a file that is
+    not a readable mesh is a :class:`SceneError`. ``process=False`` skips trimesh's clean-up (merging
+    vertices, which takes 97 % of reading a 1.3 M-triangle PLY): the geometry queries do their own."""
+    return _trimesh_scene(source, process=process)[0]
 
 
 def _decorated(mesh: trimesh.Trimesh) -> bool:
@@ -379,7 +412,7 @@ def load_scene(
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]
         if meshes[key] is not None:
-            scene.add(meshes[key], pose=transform)
+            scene.add(meshes[key], pose=transform, name=str(node))
     headlight = None
     rig = _rig_poses(up_vector) if lights and not scene.light_nodes else []
     for pose, intensity in rig:
@@ -398,11 +431,19 @@ def load_scene(
     }
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
     bounds = np.asarray(loaded.bounds, dtype=np.float64)
-    return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight)
+    return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight,
+                 meshes=loaded)
 
 
 def clip_planes(
-    bounds: np.ndarray, positions: np.ndarray, *, near: float | None = None, far: float | None = None
+    bounds: np.ndarray,
+    positions: np.ndarray,
+    *,
+    near: float | None = None,
+    far: float | None = None,
+    clearance: np.ndarray | None = None,
+    fov: np.ndarray | float = 50.0,
+    aspect: float = 16 / 9,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Near and far plane distances per camera, from the scene's bounding sphere, so nothing clips.
 
@@ -410,6 +451,10 @@ def clip_planes(
     Returns near (N,), far (N,): far reaches beyond the sphere's far side; near is half the distance to the
     sphere (a point seen 60 degrees off the view axis has half its distance as depth) but never closer than
     far / 2000 (cameras inside the scene), which keeps 24-bit depth free of z-fighting.
+    With ``clearance`` (N,), each camera's measured distance to the nearest surface (fov (N,) vertical
+    degrees, aspect width / height), near is 0.9 of the depth that distance has at the frustum's corner, so
+    no visible surface is cut; it stays above far / 20000 (24-bit depth then still resolves far / 800 at
+    the far plane), below which :func:`flythrough.check.check_shot` reports the cut.
     """
     bounds = np.asarray(bounds, dtype=np.float64)
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
@@ -419,6 +464,12 @@ def clip_planes(
     auto_far = 1.02 * (distance + radius)
     far_planes = np.full(len(positions), float(far)) if far is not None else auto_far
     auto_near = np.maximum(0.5 * (distance - radius), far_planes / _DEPTH_RANGE)
+    if clearance is not None:
+        clearance = np.asarray(clearance, dtype=np.float64).reshape(-1)
+        half = np.tan(np.radians(np.broadcast_to(np.asarray(fov, dtype=np.float64), distance.shape)) / 2)
+        corner = 1.0 / np.sqrt(1.0 + half**2 * (1.0 + aspect**2))  # cos of the corner ray's angle to the axis
+        measured = np.where(np.isfinite(clearance), 0.9 * clearance * corner, auto_near)
+        auto_near = np.maximum(np.maximum(0.5 * (distance - radius), measured), far_planes / _CLOSE_RANGE)
     near_planes = np.full(len(positions), float(near)) if near is not None else auto_near
     if np.any(near_planes <= 0) or np.any(near_planes >= far_planes):
         raise SceneError(f"near={near!r}, far={far!r}: need 0 < near < far for every frame")

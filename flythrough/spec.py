@@ -25,7 +25,10 @@ Fields (the defaults apply when a field is left out)::
 
     [camera]
     fov         float           vertical field of view in degrees (0, 180), unless [path.fov] default 50
-    near, far   float           clip planes; left out: automatic from the scene bounds
+    near, far   float           clip planes; left out: automatic from the scene bounds and the
+                                camera's clearance per frame (near never cuts geometry open)
+    clearance   float           distance to keep from every surface (scene units); closer is
+                                reported like a collision                                   default 0 (off)
 
     [path]                      the camera's motion
     closed      bool            a loop: the path returns to its first key                   default false
@@ -41,8 +44,19 @@ Fields (the defaults apply when a field is left out)::
     look_ahead  float           with look = "ahead": look at the path point this distance ahead,
                                 0 looks along the tangent                                   default 0
     target      [x, y, z]       a fixed point to look at (instead of look_at keys)
+    collisions  str             "error": crossing a surface or being inside a closed mesh stops
+                                validate (exit 2) and render; "warn": reported; "allow": silent
+                                                                                          default "error"
+    sampler     str             views for a training set instead of a path: "sphere" (a
+                                Fibonacci lattice around target) or "random" (uniform in box),
+                                every view looking at target; no position keys then
+    count       int             with sampler: how many views (one frame each)
+    seed        int             with sampler: the lattice's turn, radii and box draws   default 0
+    radius      float | [a, b]  sampler = "sphere": distance from target, or a range
+    hemisphere  bool            sampler = "sphere": only the half above target         default false
+    box         [[x, y, z], [x, y, z]]  sampler = "random": the box's min and max corners
 
-    [path.position]             required. Every channel table has these fields:
+    [path.position]             required (unless a sampler). Every channel table has these fields:
     kind        str             curve family: linear, polynomial, piecewise-cubic, bezier, bspline,
                                 natural, catmull-rom, kochanek-bartels, least-squares default "catmull-rom"
     keys        list            position, look_at, up: [[x, y, z], ...]; roll, fov: [a, b, ...]
@@ -264,6 +278,7 @@ class Camera(_Model):
     fov: Number = Field(50.0, gt=0.0, lt=180.0)
     near: Number | None = Field(None, gt=0.0)
     far: Number | None = Field(None, gt=0.0)
+    clearance: Number = Field(0.0, ge=0.0)
 
     @model_validator(mode="after")
     def _near_before_far(self) -> Camera:
@@ -323,6 +338,18 @@ class ScalarChannel(_Channel):
     keys: list[Coordinate] = Field(min_length=1)
 
 
+def _radius(value: object) -> tuple[float, float] | None:
+    """A sampler radius: one number or a range [min, max], 0 < min <= max."""
+    if value is None:
+        return None
+    pair = [value, value] if isinstance(value, int | float) and not isinstance(value, bool) else value
+    ok = isinstance(pair, list | tuple) and len(pair) == 2
+    ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in pair)
+    if not ok or not 0 < pair[0] <= pair[1]:
+        raise ValueError(f"expected a radius > 0 or a range [min, max] with 0 < min <= max, got {value!r}")
+    return float(pair[0]), float(pair[1])
+
+
 class CameraPath(_Model):
     """The motion: the position channel, what the camera looks at, its up, roll and fov, and the timing."""
 
@@ -332,11 +359,19 @@ class CameraPath(_Model):
     look: Literal["ahead"] | None = None
     look_ahead: Coordinate = Field(0.0, ge=0.0)
     target: Vec3 | None = None
-    position: PointChannel
+    collisions: Literal["error", "warn", "allow"] = "error"
+    position: PointChannel | None = None
     look_at: PointChannel | None = None
     up: PointChannel | None = None
     roll: ScalarChannel | None = None
     fov: ScalarChannel | None = None
+    # Viewpoint samplers instead of a path (flythrough.samplers): views around the target.
+    sampler: Literal["sphere", "random"] | None = None
+    count: int | None = Field(None, ge=1)
+    seed: int = 0
+    radius: Annotated[tuple[float, float] | None, BeforeValidator(_radius)] = None
+    hemisphere: bool = False
+    box: list[Vec3] | None = Field(None, min_length=2, max_length=2)
 
     @property
     def channels(self) -> dict[str, _Channel]:
@@ -351,7 +386,12 @@ class CameraPath(_Model):
 
     @model_validator(mode="after")
     def _consistent(self) -> CameraPath:
-        problems = []
+        from flythrough.samplers import sampler_problems
+
+        if self.sampler is not None or self.position is None:
+            _problems([_at(field, message) for field, message in sampler_problems(self)])
+            return self
+        problems = [_at(field, message) for field, message in sampler_problems(self)]
         views = [name for name, given in (("look_at", self.look_at), ("target", self.target)) if given is not None]
         if self.look is not None:
             views.append("look")
@@ -458,10 +498,15 @@ class Shot(_Model):
     @model_validator(mode="after")
     def _complete(self) -> Shot:
         """Fill in the output folder, duration and frame count (spec, key times or frames)."""
-        output, times = self.output, self.path.position.times
+        output, times = self.output, self.path.position.times if self.path.position else None
         problems = []
         end = times[-1] if times else None
-        if output.frames is not None:
+        if self.path.sampler is not None:  # one frame per sampled view
+            if output.frames is not None or output.duration is not None:
+                problems.append(_at("output.frames", f"a sampler shot has path.count = {self.path.count} frames; "
+                                                     "leave output.frames and output.duration out"))
+            duration = self.path.count / output.fps
+        elif output.frames is not None:
             duration = output.frames / output.fps
         elif output.duration is not None:
             duration = output.duration
@@ -568,9 +613,17 @@ def _messages(error: ValidationError) -> list[str]:
                 relative, part = part[1:].split(_AT, 1)
                 where = [*loc, *_split_path(relative)]
             if item["type"] not in ("value_error", "missing") and "input" in item:
-                part = f"{part}, got {quoted(item['input'])}"
+                part = f"{part}, got {quoted(item['input'])}{_literal_hint(item)}"
             problems.append(f"{_dotted(where)}: {part}" if where else part)
     return problems
+
+
+def _literal_hint(item: dict) -> str:
+    """" (did you mean 'error'?)" for a near miss of a fixed set of words."""
+    if item["type"] != "literal_error" or not isinstance(item.get("input"), str):
+        return ""
+    hint = get_close_matches(item["input"], re.findall(r"'([^']*)'", str(item["ctx"]["expected"])), n=1)
+    return f" (did you mean {hint[0]!r}?)" if hint else ""
 
 
 def _is_union_tag(part: object) -> bool:

@@ -32,6 +32,7 @@ COMMANDS = {
     "sheet": "sheet",
     "preview": "preview",
     "curves": "curves",
+    "edit": "edit",
 }
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from flythrough.camera import orbit_shot
 from flythrough.cli.files import write_text
 from flythrough.errors import SceneError
 from flythrough.export import shot_data, to_toml
@@ -25,7 +24,10 @@ COMMENTS = {
     "output.pattern": "Frame file names: str.format with index.",
     "camera.fov": "Vertical field of view, degrees. Add near = / far = to fix the clip planes (default: "
     "from the scene bounds).",
+    "camera.clearance": "Distance to keep from every surface (scene units); closer is reported like a collision.",
     "path.closed": "A loop: the path returns to its first key.",
+    "path.collisions": "\"error\": crossing a surface or being inside a closed mesh stops validate and render;\n"
+    "\"warn\": only reported; \"allow\": silent.",
     "path.timing": "\"constant\" speed, an easing (\"ease-in-out\", \"smoothstep\", ...), \"cubic-bezier(x1, y1, "
     "x2, y2)\",\nor distance-time keys [[t, d], ...] normalised to [0, 1].",
     "path.sync": "\"keys\": every channel passes key i with the position; \"independent\": each on its own timing.",
@@ -46,7 +48,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flythrough.scene import BUILTIN_SCENES, scene_bounds
+    from flythrough.framing import framed_orbit, object_points
+    from flythrough.scene import BUILTIN_SCENES, scene_meshes
 
     check_name(args.output, "spec file")
     mesh = Path(args.mesh)
@@ -55,13 +58,13 @@ def run(args: argparse.Namespace) -> int:
     spec = args.output.resolve()
     if mesh.is_file():
         scene = {"mesh": mesh.resolve()}
-        bounds = scene_bounds(mesh)
+        meshes = scene_meshes(mesh)
     elif args.mesh in BUILTIN_SCENES:
         scene = {"builtin": args.mesh}
-        bounds = scene_bounds(args.mesh)
+        meshes = scene_meshes(args.mesh)
     else:
         raise SceneError(f"mesh {args.mesh!r} is neither a file nor a built-in scene ({', '.join(BUILTIN_SCENES)})")
-    shot = orbit_shot(bounds, source=spec, scene=scene)
+    shot = framed_orbit(object_points(meshes), source=spec, scene=scene)
     header = (f"flythrough shot: an orbit around {args.mesh}.\nCheck it with `flythrough validate {args.output}`, "
               f"render it with `flythrough render {args.output}`.")
     write_text(spec, to_toml(shot_data(shot, folder=spec.parent), comments=COMMENTS, header=header),
