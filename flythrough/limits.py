@@ -20,7 +20,5 @@ MAX_SPEC_BYTES = 4 * 2**20
 MAX_SPEC_DEPTH = 16
 #: Bytes of a manifest.json read back (a record per frame, about 400 bytes each, for MAX_FRAMES).
 MAX_MANIFEST_BYTES = 128 * 2**20
-#: Pixels of one frame (the largest frame size, 16384 x 16384); larger images are refused before decoding.
-MAX_FRAME_PIXELS = 16384 * 16384
 #: Largest frame side in pixels (before supersampling; the GL framebuffer may allow less).
 MAX_FRAME_SIDE = 16384

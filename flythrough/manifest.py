@@ -1,7 +1,9 @@
-"""The output directory's bookkeeping: ``manifest.json``, one progress log per shard, and a start-up lock.
+"""The output directory's bookkeeping formats: ``manifest.json`` and one progress log per shard.
 
-``manifest.json`` describes the whole shot (its hash, size, fps, frame pattern, the pose of every frame) and is
-the same for every shard of it, so concurrent shards may each write it. What a process has finished goes to
+``manifest.json`` describes the whole shot (its hash, size, fps, frame pattern) and holds a record (time, lens,
+pose) of every frame asked for so far; shards merge their records into it under the directory's lock (see
+:mod:`flythrough.outdir`, which owns the directory). Read back, it is untrusted input: :func:`check_manifest`
+validates every field like a spec. What a process has finished goes to
 its own append-only log ``.flythrough/progress-<shard>.jsonl`` (a line with the frames each run was asked for,
 then one line per finished frame: index and sha256), so no two processes ever write the same file. A rerun
 reads all logs to know which frames are complete.
