@@ -383,6 +383,7 @@ class Offscreen:
         try:
             color, depth_image = self._renderer.render(scene, bits)
         except GLError as error:
+            operation = getattr(error.baseOperation, "__name__", "a GL call")
             raise RenderError(f"OpenGL failed rendering a {self.width}x{self.height} frame: "
-                              f"{error.description!r} in {error.baseOperation.__name__} (out of memory?)") from None
+                              f"{error.description!r} in {operation} (out of memory?)") from None
         return Frame(color=color if alpha else color[..., :3], depth=depth_image)
