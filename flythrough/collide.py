@@ -264,22 +264,22 @@ class Collider:
     def measure(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`clearance` and :meth:`inside` of the same points with one closest-point query."""
         points = _points(points)
-        distance, component, face, interior = self._nearest(points)
-        return distance, component, self._inside(points, face, interior)
+        distance, component, face, weights = self._nearest(points)
+        return distance, component, self._inside(points, face, weights)
 
     def inside(self, points: np.ndarray) -> np.ndarray:
         """(N,) the closed component each point is inside of, -1 for none (see :meth:`_inside`)."""
         points = _points(points)
-        _, _, face, interior = self._nearest(points)
-        return self._inside(points, face, interior)
+        _, _, face, weights = self._nearest(points)
+        return self._inside(points, face, weights)
 
     def _nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Distance, component, nearest face (-1: none or a point cloud) and whether the nearest surface point
-        lies inside that face (not on an edge or vertex), for (N, 3) points."""
+        """Distance, component, nearest face (-1: none or a point cloud) and the nearest surface point's
+        barycentric weights (N, 3) in that face, for (N, 3) points."""
         g = self.geometry
         distance = np.full(len(points), np.inf)
         face = np.full(len(points), -1, dtype=np.int64)
-        interior = np.zeros(len(points), dtype=bool)
+        weights = np.zeros((len(points), 3))
         if len(g.faces) and len(points):
             import point_cloud_utils as pcu
 
@@ -287,18 +287,18 @@ class Collider:
             chosen = g.faces if faces is None else g.faces[faces]
             # point-cloud-utils 0.34 answers a single query point wrongly (a (1, 3) array): ask two
             query = np.repeat(points, 2, axis=0) if len(points) == 1 else points
-            found, index, weights = pcu.closest_points_on_mesh(query, np.ascontiguousarray(g.vertices),
+            found, index, bary = pcu.closest_points_on_mesh(query, np.ascontiguousarray(g.vertices),
                                                                np.ascontiguousarray(chosen))
             index = np.asarray(index)[: len(points)]
             distance = np.asarray(found, dtype=np.float64)[: len(points)]
             face = index if faces is None else faces[index]
-            interior = np.all(np.asarray(weights).reshape(-1, 3)[: len(points)] > 1e-6, axis=1)
+            weights = np.asarray(bary, dtype=np.float64).reshape(-1, 3)[: len(points)]
         if self._cloud is not None and len(points):
             to_points = np.maximum(self._cloud.query(points)[0] - g.point_radius, 0.0)
             closer = to_points < distance
             distance, face = np.where(closer, to_points, distance), np.where(closer, -1, face)
         component = np.where(face >= 0, g.component[np.maximum(face, 0)], -1) if len(g.faces) else face
-        return distance, component, face, interior
+        return distance, component, face, weights
 
     @cached_property
     def _vertex_tree(self) -> tuple[object, np.ndarray, float]:
@@ -353,27 +353,65 @@ class Collider:
         component[index] = self.geometry.component[face[hit]]
         return fraction, component
 
-    def _inside(self, points: np.ndarray, face: np.ndarray, interior: np.ndarray) -> np.ndarray:
+    def _inside(self, points: np.ndarray, face: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """(N,) the closed component each point is inside of, -1 for none.
 
-        Where the nearest surface point lies inside a face of a closed component, the side of that face
-        decides (closed components face outward). Elsewhere (nearest point on an edge or vertex, or on an
-        open surface) three probe rays decide: the first surface a ray meets from inside a closed component
-        is met from its back, and two of three probes must agree, which outvotes one grazing an edge.
+        Where the nearest surface point c lies on a closed component, the side of its angle-weighted
+        pseudo-normal decides, exactly (Bærentzen and Aanæs 2005; closed components face outward): the face's
+        normal inside a face, the sum of the two faces' normals on an edge, the incident faces' normals
+        weighted by their angles at a vertex. Elsewhere (the nearest surface is open) three probe rays decide:
+        the first surface a ray meets from inside a closed component is met from its back, and two of three
+        probes must agree, which outvotes one grazing an edge.
         """
         g = self.geometry
         result = np.full(len(points), -1, dtype=np.int64)
         if not len(points) or not len(g.faces) or not g.closed.any():
             return result
         safe = np.maximum(face, 0)
-        sided = (face >= 0) & interior & g.closed[g.component[safe]]
-        at = np.flatnonzero(sided)
-        tri = g.vertices[g.faces[face[at]]]
-        behind = np.einsum("ij,ij->i", points[at] - tri[:, 0], self._normals(face[at])) < 0
-        result[at[behind]] = g.component[face[at[behind]]]
-        rest = np.flatnonzero(~sided)
+        sided = np.flatnonzero((face >= 0) & g.closed[g.component[safe]])
+        corners = weights[sided] > 1e-9  # which of the face's vertices the nearest point depends on
+        tri = g.vertices[g.faces[face[sided]]]
+        nearest = np.einsum("ij,ijk->ik", weights[sided], tri)
+        normal = self._normals(face[sided])
+        normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
+        on_face = corners.sum(axis=1) == 3
+        others = np.flatnonzero(~on_face)
+        if len(others):
+            normal[others] = self._pseudo_normals(face[sided[others]], corners[others])
+        behind = np.einsum("ij,ij->i", points[sided] - nearest, normal) < 0
+        result[sided[behind]] = g.component[face[sided[behind]]]
+        rest = np.setdiff1d(np.arange(len(points)), sided)
         if len(rest):
             result[rest] = self._probe(points[rest])
+        return result
+
+    def _pseudo_normals(self, faces: np.ndarray, corners: np.ndarray) -> np.ndarray:
+        """(K, 3) pseudo-normals at the edge (two corners) or vertex (one corner) of the given faces."""
+        g = self.geometry
+        ends = [g.faces[f][c] for f, c in zip(faces, corners, strict=True)]
+        marked = np.zeros(len(g.vertices), dtype=bool)
+        marked[np.concatenate(ends)] = True
+        around = np.flatnonzero(marked[g.faces].any(axis=1))  # every face touching one of those vertices
+        unit = self._normals(around)
+        unit /= np.maximum(np.linalg.norm(unit, axis=1), 1e-300)[:, None]
+        tri = g.vertices[g.faces[around]]
+        incident: dict[int, list[tuple[int, float]]] = {}
+        for row, corner in enumerate(g.faces[around]):
+            for k, v in enumerate(corner):
+                if marked[v]:
+                    a, b = tri[row, (k + 1) % 3] - tri[row, k], tri[row, (k + 2) % 3] - tri[row, k]
+                    angle = float(np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b))
+                    incident.setdefault(int(v), []).append((row, angle))
+        result = np.zeros((len(faces), 3))
+        for i, vertices in enumerate(ends):
+            if len(vertices) == 1:  # a vertex: the incident faces weighted by their angles there
+                for row, angle in incident[int(vertices[0])]:
+                    result[i] += angle * unit[row]
+            else:  # an edge: the faces holding both of its vertices
+                first, second = ({row for row, _ in incident[int(v)]} for v in vertices)
+                holding = first & second
+                for row in holding:
+                    result[i] += unit[row]
         return result
 
     def _probe(self, points: np.ndarray) -> np.ndarray:

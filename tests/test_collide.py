@@ -240,3 +240,26 @@ def test_clearance_on_a_big_mesh_equals_the_unculled_answer():
     reference = trimesh.proximity.closest_point(bumpy, path[1:6])[1]  # samples far from the wall
     np.testing.assert_allclose(distance[1:6], reference, rtol=1e-9)
     assert distance[0] == pytest.approx(0.1) and nearest[0] == collider.geometry.names.index("wall")
+
+
+def test_inside_matches_closed_forms_near_edges_corners_and_saddles():
+    """Nearest points on edges and vertices (a cube's corners, a torus's saddles) decide by pseudo-normals."""
+    rng = np.random.default_rng(7)
+    # a regular tetrahedron: its face normals are 109.5 degrees apart, so one face's side misjudges points
+    # whose nearest point is on an edge or corner
+    corners = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
+    tetrahedron = trimesh.Trimesh(corners, [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]])
+    points = rng.uniform(-1.8, 1.8, size=(4000, 3))
+    # the face opposite corner i lies in the plane x . (-corner_i) = 1, outward normal -corner_i (length sqrt 3)
+    margin = (points @ -corners.T - 1.0) / np.sqrt(3.0)  # signed distance to each face's plane
+    points, margin = points[np.abs(margin).min(axis=1) > 1e-3], margin[np.abs(margin).min(axis=1) > 1e-3]
+    collider = Collider(geometry_of([("tetrahedron", tetrahedron, EYE)]))
+    np.testing.assert_array_equal(collider.inside(points), np.where((margin < 0).all(axis=1), 0, -1))
+
+    torus = trimesh.creation.torus(major_radius=1.0, minor_radius=0.4, major_sections=96, minor_sections=48)
+    points = rng.uniform(-1.6, 1.6, size=(3000, 3)) * [1, 1, 0.4]
+    tube = (np.hypot(points[:, 0], points[:, 1]) - 1.0) ** 2 + points[:, 2] ** 2
+    points = points[np.abs(np.sqrt(tube) - 0.4) > 0.01]  # clear of the polygonal approximation's error
+    inside = Collider(geometry_of([("ring", torus, EYE)])).inside(points)
+    ring = (np.hypot(points[:, 0], points[:, 1]) - 1.0) ** 2 + points[:, 2] ** 2 < 0.4**2
+    np.testing.assert_array_equal(inside, np.where(ring, 0, -1))
