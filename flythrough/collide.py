@@ -205,10 +205,14 @@ class Collider:
         return cKDTree(self.geometry.points) if len(self.geometry.points) else None
 
     @cached_property
+    def _triangles(self) -> np.ndarray:
+        """(F, 3, 3) the corners of every triangle (gathered once for the boxes and edge lengths)."""
+        return self.geometry.vertices[self.geometry.faces]
+
+    @cached_property
     def _face_boxes(self) -> tuple[np.ndarray, np.ndarray]:
         """(F, 3) lower and upper corners of every triangle."""
-        tri = self.geometry.vertices[self.geometry.faces]
-        return tri.min(axis=1), tri.max(axis=1)
+        return self._triangles.min(axis=1), self._triangles.max(axis=1)
 
     def _bvh(self, faces: np.ndarray | None) -> tuple[object | None, np.ndarray]:
         """Embree's BVH over the given faces (None: all), cached, and the face index of each of its triangles."""
@@ -307,7 +311,7 @@ class Collider:
         from scipy.spatial import cKDTree
 
         g = self.geometry
-        tri = g.vertices[g.faces]
+        tri = self._triangles
         longest = np.sqrt(np.max(np.sum((tri - tri[:, [1, 2, 0]]) ** 2, axis=2), axis=1))
         large = longest > 8.0 * float(np.median(longest))
         edge = float(longest[~large].max()) if (~large).any() else 0.0
