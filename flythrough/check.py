@@ -108,8 +108,8 @@ def check_shot(
     def name(k: int) -> str | None:
         return geometry.names[k] if k >= 0 else None
 
-    collisions = [*_crossings(collider, times, position, frame_of, name), *_runs("inside", inside >= 0, inside, times,
-                                                                             frame_of, name)]
+    collisions = _crossings(collider, times, position, frame_of, name)
+    collisions += _runs("inside", inside >= 0, inside, times, frame_of, name)
     wanted = shot.camera.clearance
     if wanted > 0:
         close = (clearance < wanted) & (inside < 0)
