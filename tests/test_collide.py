@@ -263,3 +263,22 @@ def test_inside_matches_closed_forms_near_edges_corners_and_saddles():
     inside = Collider(geometry_of([("ring", torus, EYE)])).inside(points)
     ring = (np.hypot(points[:, 0], points[:, 1]) - 1.0) ** 2 + points[:, 2] ** 2 < 0.4**2
     np.testing.assert_array_equal(inside, np.where(ring, 0, -1))
+
+
+def test_the_timing_preview_plots_the_clearance_and_its_threshold():
+    from flythrough.check import shot_check
+    from flythrough.preview.timing import ClearanceData, timing_figure
+
+    keys = [[-3.0, 1.5, 0.0], [3.0, 1.5, 0.0]]
+    data = {"scene": {"builtin": "shapes"}, "output": {"duration": 2.0}, "camera": {"clearance": 0.4},
+            "path": {"position": {"kind": "linear", "keys": keys}, "collisions": "warn"}}
+    shot = parse_spec(data, source=Path("/tmp/x.toml"))
+    check = shot_check(shot)
+    figure = timing_figure(shot, clearance=ClearanceData(time=shot_times(shot), clearance=check.frame_clearance,
+                                                         near=check.near, threshold=0.4))
+    panel = next(ax for ax in figure.axes if ax.get_title() == "clearance")
+    line = next(a for a in panel.get_children() if a.get_gid() == "clearance")
+    np.testing.assert_allclose(line.get_ydata(), check.frame_clearance)
+    threshold = next(a for a in panel.get_children() if a.get_gid() == "threshold")
+    assert threshold.get_ydata()[0] == 0.4
+    assert check.frame_clearance.min() == pytest.approx(0.3, abs=1e-9)  # over the blue cylinder's top, y = 1.2
