@@ -282,3 +282,22 @@ def test_the_timing_preview_plots_the_clearance_and_its_threshold():
     threshold = next(a for a in panel.get_children() if a.get_gid() == "threshold")
     assert threshold.get_ydata()[0] == 0.4
     assert check.frame_clearance.min() == pytest.approx(0.3, abs=1e-9)  # over the blue cylinder's top, y = 1.2
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("camera.clearance", -1, "camera.clearance: expected a number greater than or equal to 0, got -1"),
+    ("camera.clearance", "abc", "camera.clearance: expected a valid number, got 'abc'"),
+    ("camera.clearance", float("nan"), "camera.clearance: expected a finite number"),
+    ("path.collisions", "eror", "path.collisions: expected 'error', 'warn' or 'allow', got 'eror' "
+                                "(did you mean 'error'?)"),
+])
+def test_bad_policy_fields_name_the_field(field, value, message):
+    from flythrough.errors import SpecError
+
+    table, key = field.split(".")
+    data = {"scene": {"builtin": "shapes"}, "output": {"duration": 1.0}, "camera": {},
+            "path": {"position": {"keys": [[0, 0, 5], [1, 0, 5]]}}}
+    data[table][key] = value
+    with pytest.raises(SpecError) as error:
+        parse_spec(data, source=Path("/tmp/x.toml"))
+    assert any(problem.startswith(message) for problem in error.value.problems), error.value.problems
