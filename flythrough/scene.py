@@ -67,6 +67,17 @@ class Scene:
         if self._headlight is not None:
             self.pyrender.set_pose(self._headlight, camera_to_world)
 
+    def set_orthographic(self, camera_to_world: np.ndarray, *, xmag: float, ymag: float, near: float,
+                         far: float) -> None:
+        """Look through an orthographic camera from now on (the previews' top, front and side views), half
+        extents xmag, ymag in scene units; the headlight moves with it."""
+        from flythrough.gl import load_pyrender
+
+        self._camera.camera = load_pyrender().OrthographicCamera(xmag=xmag, ymag=ymag, znear=near, zfar=far)
+        self.pyrender.set_pose(self._camera, camera_to_world)
+        if self._headlight is not None:
+            self.pyrender.set_pose(self._headlight, camera_to_world)
+
 
 # ---------------------------------------------------------------------------------------------------------------
 # Built-in scenes
@@ -317,7 +328,7 @@ def load_scene(
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]
         if meshes[key] is not None:
-            scene.add(meshes[key], pose=transform)
+            scene.add(meshes[key], pose=transform, name=str(node))
     headlight = None
     rig = _rig_poses(up_vector) if lights and not scene.light_nodes else []
     for pose, intensity in rig:
