@@ -204,16 +204,6 @@ class Collider:
 
         return cKDTree(self.geometry.points) if len(self.geometry.points) else None
 
-    @cached_property
-    def _triangles(self) -> np.ndarray:
-        """(F, 3, 3) the corners of every triangle (gathered once for the boxes and edge lengths)."""
-        return self.geometry.vertices[self.geometry.faces]
-
-    @cached_property
-    def _face_boxes(self) -> tuple[np.ndarray, np.ndarray]:
-        """(F, 3) lower and upper corners of every triangle."""
-        return self._triangles.min(axis=1), self._triangles.max(axis=1)
-
     def _bvh(self, faces: np.ndarray | None) -> tuple[object | None, np.ndarray]:
         """Embree's BVH over the given faces (None: all), cached, and the face index of each of its triangles."""
         g = self.geometry
@@ -229,13 +219,15 @@ class Collider:
         return self._bvhs[key]
 
     def _within(self, low: np.ndarray, high: np.ndarray, *, exclude: np.ndarray | None = None) -> np.ndarray:
-        """Faces whose box meets the box [low, high] (all faces when that is most of them), less ``exclude``."""
+        """Faces that can meet the box [low, high] (every face of a small mesh), less ``exclude``."""
         g = self.geometry
-        if len(g.faces) < 20000:
-            keep = np.ones(len(g.faces), dtype=bool)
-        else:
-            lower, upper = self._face_boxes
-            keep = np.all((upper >= low) & (lower <= high), axis=1)
+        keep = np.ones(len(g.faces), dtype=bool)
+        if len(g.faces) >= 20000:  # a face meeting the box has every vertex within its longest edge of it
+            _, large, edge = self._vertex_tree
+            grow = edge * (1 + 1e-9) + 1e-9 * g.size
+            near = np.all((g.vertices >= low - grow) & (g.vertices <= high + grow), axis=1)
+            keep = near[g.faces].any(axis=1)
+            keep[large] = True
         if exclude is not None:
             keep &= ~exclude
         return np.flatnonzero(keep)
@@ -311,8 +303,9 @@ class Collider:
         from scipy.spatial import cKDTree
 
         g = self.geometry
-        tri = self._triangles
-        longest = np.sqrt(np.max(np.sum((tri - tri[:, [1, 2, 0]]) ** 2, axis=2), axis=1))
+        a, b, c = (g.vertices[g.faces[:, k]] for k in range(3))
+        squares = [np.einsum("ij,ij->i", e, e) for e in (b - a, c - b, a - c)]
+        longest = np.sqrt(np.maximum(np.maximum(squares[0], squares[1]), squares[2]))
         large = longest > 8.0 * float(np.median(longest))
         edge = float(longest[~large].max()) if (~large).any() else 0.0
         return cKDTree(g.vertices, balanced_tree=False, compact_nodes=False), np.flatnonzero(large), edge

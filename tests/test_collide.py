@@ -237,6 +237,13 @@ def test_clearance_on_a_big_mesh_equals_the_unculled_answer():
     everything, which = collider.clearance(path)
     np.testing.assert_array_equal(distance, everything)
     np.testing.assert_array_equal(nearest, which)
+    unit = path[1:30] / np.linalg.norm(path[1:30], axis=1)[:, None]
+    start, end = 0.85 * unit, 1.2 * unit  # short radial chords through the bumpy surface, all on one side
+    fraction, component = collider.first_hit(start, end)
+    assert len(collider._within(start.min(axis=0), end.max(axis=0))) < len(collider.geometry.faces) // 2
+    collider._within = lambda low, high, exclude=None: np.arange(len(collider.geometry.faces))
+    np.testing.assert_array_equal((fraction, component), collider.first_hit(start, end))
+    assert np.isfinite(fraction).all() and (component == 0).all()
     reference = trimesh.proximity.closest_point(bumpy, path[1:6])[1]  # samples far from the wall
     np.testing.assert_allclose(distance[1:6], reference, rtol=1e-9)
     assert distance[0] == pytest.approx(0.1) and nearest[0] == collider.geometry.names.index("wall")
