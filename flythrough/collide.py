@@ -197,6 +197,7 @@ class Collider:
     def __init__(self, geometry: Geometry) -> None:
         self.geometry = geometry
         self._bvhs: dict[bytes, tuple[object | None, np.ndarray]] = {}
+        self._near_boxes: dict[tuple, np.ndarray] = {}
 
     @cached_property
     def _cloud(self) -> object | None:
@@ -221,6 +222,9 @@ class Collider:
     def _within(self, low: np.ndarray, high: np.ndarray, *, exclude: np.ndarray | None = None) -> np.ndarray:
         """Faces that can meet the box [low, high] (every face of a small mesh), less ``exclude``."""
         g = self.geometry
+        key = (low.tobytes(), high.tobytes(), None if exclude is None else exclude.tobytes())
+        if key in self._near_boxes:
+            return self._near_boxes[key]
         keep = np.ones(len(g.faces), dtype=bool)
         if len(g.faces) >= 20000:  # a face meeting the box has every vertex within its longest edge of it
             _, large, edge = self._vertex_tree
@@ -230,7 +234,8 @@ class Collider:
             keep[large] = True
         if exclude is not None:
             keep &= ~exclude
-        return np.flatnonzero(keep)
+        self._near_boxes[key] = np.flatnonzero(keep)
+        return self._near_boxes[key]
 
     def _cast(self, faces: np.ndarray | None, origin: np.ndarray, direction: np.ndarray, far: float
               ) -> tuple[np.ndarray, np.ndarray]:
@@ -392,13 +397,11 @@ class Collider:
         unit = self._normals(around)
         unit /= np.maximum(np.linalg.norm(unit, axis=1), 1e-300)[:, None]
         tri = g.vertices[g.faces[around]]
+        a, b = tri[:, [1, 2, 0]] - tri, tri[:, [2, 0, 1]] - tri  # (K, 3, 3): the two edges out of each corner
+        angles = np.arctan2(np.linalg.norm(np.cross(a, b), axis=2), np.einsum("ijk,ijk->ij", a, b))
         incident: dict[int, list[tuple[int, float]]] = {}
-        for row, corner in enumerate(g.faces[around]):
-            for k, v in enumerate(corner):
-                if marked[v]:
-                    a, b = tri[row, (k + 1) % 3] - tri[row, k], tri[row, (k + 2) % 3] - tri[row, k]
-                    angle = float(np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b))
-                    incident.setdefault(int(v), []).append((row, angle))
+        for row, k in zip(*np.nonzero(marked[g.faces[around]]), strict=True):
+            incident.setdefault(int(g.faces[around[row], k]), []).append((int(row), float(angles[row, k])))
         result = np.zeros((len(faces), 3))
         for i, vertices in enumerate(ends):
             if len(vertices) == 1:  # a vertex: the incident faces weighted by their angles there
