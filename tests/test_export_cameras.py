@@ -20,6 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from flythrough.camera import shot_poses
 from flythrough.cli import main as cli
+from flythrough.errors import InputError
 from flythrough.export.blender import blender_script
 from flythrough.export.gltf import gltf_bytes
 from flythrough.export.open3d import open3d_trajectory
@@ -171,7 +172,8 @@ def test_khronos_validator_finds_nothing(scene):
     poses = shot_poses(_shot())
     for binary in (True, False):
         data = gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, binary=binary,
-                          scene=scene_meshes("shapes") if scene else None)
+                          scene=scene_meshes("shapes") if scene else None,
+                          objects={"red cube": _moving_cube(len(poses))} if scene else None)
         report = _validate(data)
         assert (report["numErrors"], report["numWarnings"], report["numHints"]) == (0, 0, 0), report["messages"]
         # The one info: the validator's support for KHR_animation_pointer is incomplete.
@@ -288,14 +290,65 @@ def test_blender_script_in_real_blender(tmp_path: Path):
 @pytest.mark.skipif(not BPY_PYTHON.exists(), reason=f"no Python with Blender's bpy module at {BPY_PYTHON}")
 def test_blender_imports_the_gltf_scene_and_camera_frame_for_frame(tmp_path: Path):
     """Blender's own glTF importer at the shot's fps: the 5 meshes and the camera, flythrough's frame k on frame k
-    (turned to Blender's +Z up as the importer turns glTF's +Y up), the fov animated."""
+    (turned to Blender's +Z up as the importer turns glTF's +Y up), the fov animated, a moving object moving."""
     poses = shot_poses(_shot())
+    moving = _moving_cube(len(poses))
     path = tmp_path / "shot.glb"
     path.write_bytes(gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0,
-                                scene=scene_meshes("shapes")))
+                                scene=scene_meshes("shapes"), objects={"red cube": moving}))
     result = subprocess.run([str(BPY_PYTHON), str(Path(__file__).parent / "data" / "blender" / "import_gltf.py"),
-                             str(path), "12", str(len(poses))], capture_output=True, text=True, timeout=300, check=True)
+                             str(path), "12", str(len(poses)), "red cube"], capture_output=True, text=True,
+                            timeout=300, check=True)
     found = json.loads(next(line for line in result.stdout.splitlines() if line.startswith("READ-BACK "))[10:])
     assert (found["meshes"], found["cameras"]) == (5, 1)
     np.testing.assert_allclose([f["matrix"] for f in found["frames"]], Y_TO_Z @ poses.camera_to_world, atol=1e-5)
     np.testing.assert_allclose([f["fov"] for f in found["frames"]], poses.fov, atol=1e-3)
+    # Blender's importer turns a mesh node by (x, y, z) -> (x, -z, y) as it turns the world.
+    np.testing.assert_allclose([f["object"] for f in found["frames"]], Y_TO_Z @ moving @ Z_TO_Y, atol=1e-5)
+
+
+def _moving_cube(count: int) -> np.ndarray:
+    """(count, 4, 4) world transforms: the red cube slides along x, turns about y and grows."""
+    k = np.arange(count)
+    transforms = np.tile(np.eye(4), (count, 1, 1))
+    turn = Rotation.from_euler("y", 10.0 * k[:, None], degrees=True).as_matrix()
+    transforms[:, :3, :3] = turn * (1 + 0.02 * k)[:, None, None]
+    transforms[:, :3, 3] = np.column_stack([0.1 * k, np.zeros(count), np.zeros(count)])
+    return transforms
+
+
+def _node_world(document: dict, index: int, local: np.ndarray) -> np.ndarray:
+    """A node's world transform from its local one and its parents' (raw glTF JSON)."""
+    parents = {child: i for i, node in enumerate(document["nodes"]) for child in node.get("children", [])}
+    world = local
+    while index in parents:
+        index = parents[index]
+        node = document["nodes"][index]
+        matrix = np.asarray(node["matrix"]).reshape(4, 4).T if "matrix" in node else _matrices(
+            np.asarray([node.get("translation", [0, 0, 0])]), np.asarray([node.get("rotation", [0, 0, 0, 1])]))[0]
+        world = matrix @ world
+    return world
+
+
+@pytest.mark.parametrize("up", [(0.0, 1.0, 0.0), (0.0, 0.0, 1.0)])
+def test_gltf_animates_moving_objects_as_nodes(up):
+    poses = shot_poses(_shot(up=up))
+    moving = _moving_cube(len(poses))
+    data = gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, up=up,
+                      scene=scene_meshes("shapes"), objects={"red cube": moving})
+    document, blob = _raw_gltf(data)
+    (index,) = [i for i, node in enumerate(document["nodes"]) if node.get("name") == "red cube"]
+    animation = document["animations"][0]
+    values = {}
+    for channel in animation["channels"]:
+        if channel["target"].get("node") == index:
+            values[channel["target"]["path"]] = _accessor(document, blob, animation["samplers"][channel["sampler"]]
+                                                          ["output"])
+    local = _matrices(values["translation"], values["rotation"])
+    local[:, :3, :3] *= values["scale"][:, None, :]
+    world = np.stack([_node_world(document, index, m) for m in local])
+    turn = Z_TO_Y if up[2] == 1 else np.eye(4)
+    np.testing.assert_allclose(world, turn @ moving, atol=1e-5)
+    with pytest.raises(InputError, match="object 'no such' is not a node of the scene"):
+        gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, scene=scene_meshes("shapes"),
+                   objects={"no such": moving})

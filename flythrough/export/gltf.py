@@ -19,11 +19,13 @@ frame at the frame times, written with pygltflib; optionally with the scene's me
 from __future__ import annotations
 
 import base64
+from collections.abc import Mapping
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from flythrough.camera import Poses
-from flythrough.errors import FlythroughError
+from flythrough.errors import FlythroughError, InputError
 from flythrough.export.axes import continuous_quaternions, rotation_to
 
 GLTF_UP = (0.0, 1.0, 0.0)
@@ -42,13 +44,16 @@ def gltf_bytes(
     up: tuple[float, float, float] = GLTF_UP,
     binary: bool = True,
     scene: object | None = None,
+    objects: Mapping[str, np.ndarray] | None = None,
     name: str = "flythrough camera",
 ) -> bytes:
     """The glTF file (GLB bytes, or glTF JSON with its buffer embedded as a data URI when ``binary`` is False).
 
     poses : the shot's poses; fps : frames per second (frame k at k / fps); near, far : clip planes (scene
     units); up : the spec's world up;
-    scene : a trimesh.Scene to include (its meshes), or None for the camera alone.
+    scene : a trimesh.Scene to include (its meshes), or None for the camera alone;
+    objects : node name -> (N, 4, 4) world transforms (the spec's world) per frame: those nodes of ``scene`` are
+    animated too (translation, rotation, scale samplers on the same keys).
     """
     try:
         import pygltflib
@@ -97,6 +102,19 @@ def gltf_bytes(
         channels.append(pygltflib.AnimationChannel(
             sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(path="pointer", extensions=pointer)))
         gltf.extensionsUsed = sorted({*gltf.extensionsUsed, _POINTER})
+    for node_name, transforms in (objects or {}).items():
+        target = _node_named(gltf, node_name)
+        local = np.linalg.inv(_parent_world(gltf, target)) @ world @ np.asarray(transforms, dtype=np.float64)
+        translation, rotation, scale = _decompose(local)
+        gltf.nodes[target].matrix = None
+        gltf.nodes[target].translation, gltf.nodes[target].rotation, gltf.nodes[target].scale = (
+            translation[0].tolist(), rotation[0].tolist(), scale[0].tolist())
+        for path, values, kind in (("translation", translation, "VEC3"), ("rotation", rotation, "VEC4"),
+                                   ("scale", scale, "VEC3")):
+            samplers.append(pygltflib.AnimationSampler(input=times, output=accessor(values, kind),
+                                                       interpolation="LINEAR"))
+            channels.append(pygltflib.AnimationChannel(
+                sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=target, path=path)))
     gltf.animations.append(pygltflib.Animation(name=name, channels=channels, samplers=samplers))
 
     gltf.buffers = [pygltflib.Buffer(byteLength=len(blob))]
@@ -105,6 +123,48 @@ def gltf_bytes(
         return b"".join(gltf.save_to_bytes())
     gltf.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(bytes(blob)).decode("ascii")
     return gltf.to_json().encode("utf-8")
+
+
+def _node_named(gltf: object, name: str) -> int:
+    """The index of the scene node called ``name`` (an object of the spec)."""
+    found = [i for i, node in enumerate(gltf.nodes) if node.name == name]
+    if not found:
+        names = sorted({node.name for node in gltf.nodes if node.name and node.mesh is not None})
+        raise InputError(f"object {name!r} is not a node of the scene ({', '.join(names) or 'no named nodes'})")
+    return found[0]
+
+
+def _local(node: object) -> np.ndarray:
+    """(4, 4) a node's transform relative to its parent (its matrix, column-major, or its TRS)."""
+    if node.matrix is not None:
+        return np.asarray(node.matrix, dtype=np.float64).reshape(4, 4).T
+    matrix = np.eye(4)
+    if node.rotation is not None:
+        matrix[:3, :3] = Rotation.from_quat(node.rotation).as_matrix()
+    if node.scale is not None:
+        matrix[:3, :3] = matrix[:3, :3] * np.asarray(node.scale)
+    if node.translation is not None:
+        matrix[:3, 3] = node.translation
+    return matrix
+
+
+def _parent_world(gltf: object, index: int) -> np.ndarray:
+    """(4, 4) the world transform of a node's parent (identity for a root node)."""
+    parent = {child: i for i, node in enumerate(gltf.nodes) for child in (node.children or [])}
+    world = np.eye(4)
+    while index in parent:
+        index = parent[index]
+        world = _local(gltf.nodes[index]) @ world
+    return world
+
+
+def _decompose(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Translation (N, 3), continuous unit quaternions (N, 4) and scale (N, 3) of (N, 4, 4) transforms without
+    shear (a mirrored one keeps its mirror in a negative x scale)."""
+    linear = matrices[:, :3, :3]
+    scale = np.linalg.norm(linear, axis=1)
+    scale[:, 0] *= np.sign(np.linalg.det(linear))
+    return matrices[:, :3, 3], continuous_quaternions(linear / scale[:, None, :]), scale
 
 
 def _base(pygltflib: object, scene: object | None, world: np.ndarray) -> object:

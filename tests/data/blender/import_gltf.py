@@ -1,6 +1,6 @@
 """Import a glTF with Blender's own importer (the ``bpy`` module) at a given frame rate and print what it made:
-``python import_gltf.py shot.glb FPS FRAMES`` prints one JSON line with the mesh and camera counts and the
-camera's world matrix and vertical fov at frames 0 .. FRAMES - 1."""
+``python import_gltf.py shot.glb FPS FRAMES [OBJECT]`` prints one JSON line with the mesh and camera counts, the
+camera's world matrix and vertical fov at frames 0 .. FRAMES - 1, and the world matrix of the object named."""
 
 import json
 import math
@@ -18,4 +18,6 @@ for frame in range(int(sys.argv[3])):
     scene.frame_set(frame)
     found["frames"].append({"matrix": [list(row) for row in cameras[0].matrix_world],
                             "fov": math.degrees(cameras[0].data.angle_y)})
+    if len(sys.argv) > 4:
+        found["frames"][-1]["object"] = [list(row) for row in bpy.data.objects[sys.argv[4]].matrix_world]
 print("READ-BACK " + json.dumps(found))
