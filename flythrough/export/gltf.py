@@ -184,9 +184,3 @@ def _base(pygltflib: object, scene: object | None, world: np.ndarray) -> object:
             if primitive.indices is not None:
                 gltf.bufferViews[gltf.accessors[primitive.indices].bufferView].target = pygltflib.ELEMENT_ARRAY_BUFFER
     return gltf
-
-
-def is_binary(path_suffix: str) -> bool:
-    """Whether a file name's suffix asks for GLB (.glb) rather than glTF JSON (.gltf)."""
-    return path_suffix.lower() != ".gltf"
-
