@@ -18,7 +18,6 @@ import numpy as np
 
 from flythrough.errors import CameraError
 
-SAMPLERS = ("sphere", "random")
 _GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 #: Redraws of the random sampler per view asked for before it gives up on finding views the filter keeps.
 _MAX_DRAWS = 100

@@ -169,6 +169,9 @@ def run(args: argparse.Namespace) -> int:
         )
         if not args.quiet:
             print(f"{written.path}: {written.listed} of {written.total} frames ({dataset.kind})")
+            if dataset.depth and written.unit != 1e-3:
+                print(f"depth in counts of {written.unit:g} scene units (the shot sees beyond 65.5): pass "
+                      f"--depth-unit-scale-factor {written.unit:g} to nerfstudio", file=sys.stderr)
     if args.video:
         missing = [i for i in range(len(poses)) if not (result.out_dir / shot.output.pattern.format(index=i)).is_file()]
         if missing:
