@@ -278,3 +278,21 @@ def test_dataset_flags_need_their_context(tmp_path: Path, capsys, flags, message
     spec = _spec(tmp_path / "shot.toml", 'builtin = "shapes"')
     assert main(["render", str(spec), "-o", str(tmp_path / "o"), *flags]) == 2
     assert message in capsys.readouterr().err and not (tmp_path / "o").exists()
+
+
+def test_far_scenes_get_a_coarser_depth_unit(tmp_path: Path, capsys):
+    """A wall 80 units ahead, square to the view: its z-depth is 80 at every pixel, beyond 16-bit millimetres."""
+    wall = trimesh.Trimesh(vertices=[[-100, -100, -80], [100, -100, -80], [100, 100, -80], [-100, 100, -80]],
+                           faces=[[0, 1, 2], [0, 2, 3]], process=False)
+    wall.export(tmp_path / "wall.ply")
+    spec = tmp_path / "far.toml"
+    spec.write_text('[scene]\nmesh = "wall.ply"\n[output]\nwidth = 32\nheight = 24\nfps = 2\nframes = 2\n'
+                    '[path]\ntarget = [0, 0, -80]\n[path.position]\nkeys = [[0, 0, 0], [0, 0, -1]]\n')
+    assert main(["render", str(spec), "-o", str(tmp_path / "o"), "--dataset", "nerfstudio", "--depth"]) == 0
+    data = json.loads((tmp_path / "o" / "transforms.json").read_text())
+    unit = data["depth_unit_scale_factor"]
+    assert unit > 1e-3 and math.log2(unit / 1e-3).is_integer()
+    assert f"--depth-unit-scale-factor {unit:g}" in capsys.readouterr().err
+    for frame, distance in zip(data["frames"], (80.0, 79.0), strict=True):
+        depth = np.asarray(Image.open(tmp_path / "o" / frame["depth_file_path"])) * unit
+        assert np.abs(depth - distance).max() <= unit / 2 + 1e-4
