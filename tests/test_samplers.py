@@ -147,3 +147,14 @@ def test_validate_reports_views_inside_the_scene(tmp_path: Path, capsys):
     assert "40 from sampler 'random' (seed 4)" in out and "clearance  min" in out
     assert main(["validate", str(_ball_spec(tmp_path, 0.0))]) == 2
     assert "is inside mesh" in capsys.readouterr().err
+
+
+def test_the_editor_refuses_a_sampler_shot(tmp_path: Path):
+    from flythrough.edit.session import EditSession
+    from flythrough.errors import InputError
+
+    spec = tmp_path / "views.toml"
+    spec.write_text('[scene]\nbuiltin = "shapes"\n[path]\nsampler = "sphere"\ncount = 4\nradius = 3.0\n'
+                    'target = [0, 0, 0]\n')
+    with pytest.raises(InputError, match="a sampler shot .* has views, not keys to edit"):
+        EditSession.from_spec(spec)

@@ -57,7 +57,9 @@ class EditSession:
         self.saved = False
         self._existing = existing
         self._cache: tuple[str, Shot] | None = None
-        self.shot()  # a session starts from a valid spec
+        if self.shot().path.sampler is not None:  # a session starts from a valid spec of a path
+            raise InputError(f"{self.path}: a sampler shot ([path] sampler = {self.shot().path.sampler!r}) has "
+                             "views, not keys to edit")
 
     # -- construction ------------------------------------------------------------------------------------------
 
