@@ -156,5 +156,5 @@ def test_the_editor_refuses_a_sampler_shot(tmp_path: Path):
     spec = tmp_path / "views.toml"
     spec.write_text('[scene]\nbuiltin = "shapes"\n[path]\nsampler = "sphere"\ncount = 4\nradius = 3.0\n'
                     'target = [0, 0, 0]\n')
-    with pytest.raises(InputError, match="a sampler shot .* has views, not keys to edit"):
+    with pytest.raises(InputError, match=r"a sampler shot .* has views, not keys to edit"):
         EditSession.from_spec(spec)
