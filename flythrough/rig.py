@@ -25,7 +25,7 @@ import numpy as np
 
 from flythrough.curves import Curve, make_curve
 from flythrough.curves.holds import held_curve
-from flythrough.errors import CameraError
+from flythrough.errors import CameraError, TimingError
 from flythrough.spec import timing_curve
 from flythrough.timing import ArcLength, MotionCurve, motion_curve, parameters_at
 from flythrough.timing.frames import HOLD_LENGTH
@@ -158,7 +158,10 @@ class Rig:
                 curve = build(np.asarray(channel.keys, dtype=np.float64), channel.kind, closed=path.closed,
                               **channel.options)
                 self.curves[name] = curve
-                self.lengths[name] = ArcLength(curve)
+                try:
+                    self.lengths[name] = ArcLength(curve)
+                except TimingError as error:
+                    raise TimingError(f"{label}.{name}: {error}") from None
         lead = self.lengths["position"]
         self._lead = _lead_keys(lead, self.key_times("position"))
         self._followers = {

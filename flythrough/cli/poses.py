@@ -41,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
     kind = args.format or _BY_SUFFIX.get(args.output.suffix.lower(), "json")
     if args.with_scene and kind != "gltf":
         raise InputError(f"--with-scene only applies to --format gltf, not {kind}")
+    check_output(args.output, overwrite=args.overwrite)  # before the work, not after
     shot = load_spec(args.spec)
     poses = shot_poses(shot)
     objects = _objects(shot, poses) if kind in ("csv", "json") else {}

@@ -7,7 +7,6 @@ and written to renders/<mesh name>/ unless -o says otherwise. A rerun skips the 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
@@ -15,6 +14,7 @@ from flythrough.cli.arguments import frame_size, integer_at_least, positive_floa
 from flythrough.cli.dataset_options import add_arguments as add_dataset_arguments
 from flythrough.cli.dataset_options import dataset_options
 from flythrough.errors import InputError
+from flythrough.safeio import check_name
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -74,6 +74,7 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
     from flythrough.spec import load_spec
 
     target = Path(args.target)
+    check_name(target, "render target")
     if target.suffix.lower() == ".toml":
         shot = load_spec(target)
         return shot, args.output or shot.output.dir, target.stem
@@ -119,10 +120,6 @@ def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | Non
     return shard, RayExecutor(options, quiet=args.quiet)
 
 
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
     from flythrough.check import shot_check
@@ -130,7 +127,6 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.render import render_frames
     from flythrough.scene import load_scene
 
-    signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: same clean exit as Ctrl-C
     dataset = dataset_options(args)
     shot, out_dir, name = _shot(args)
     width, height = args.size or (shot.output.width, shot.output.height)
@@ -172,6 +168,9 @@ def run(args: argparse.Namespace) -> int:
         )
         if not args.quiet:
             print(f"{written.path}: {written.listed} of {written.total} frames ({dataset.kind})")
+            if dataset.depth and written.unit != 1e-3:
+                print(f"depth in counts of {written.unit:g} scene units (the shot sees beyond 65.5): pass "
+                      f"--depth-unit-scale-factor {written.unit:g} to nerfstudio", file=sys.stderr)
     if args.video:
         missing = [i for i in range(len(poses)) if not (result.out_dir / shot.output.pattern.format(index=i)).is_file()]
         if missing:
