@@ -115,6 +115,11 @@ def write_dataset(
     fresh = not overwrite and _read_state(out_dir) == json.loads(json.dumps(state))
     todo = [i for i in indices if not fresh or not all(_whole(confine(out_dir, f), width, height)
                                                         for f in pass_files(i).values())]
+    if not fresh:  # another shot's or other options' pass files: none of them may be listed as this set's
+        asked = set(indices)
+        for index in (i for i in range(len(poses)) if i not in asked):
+            for name in pass_files(index).values():
+                confine(out_dir, name).unlink(missing_ok=True)
     private_dir(out_dir / STATE_DIR)
     write_atomic(out_dir / _STATE, (json.dumps(state, indent=1) + "\n").encode())
     if pass_files(0):

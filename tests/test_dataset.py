@@ -260,6 +260,10 @@ def test_instant_ngp_set_and_resume(tmp_path: Path):
     assert main([*arguments, "--depth-kind", "ray"]) == 0  # other options: every pass file anew
     after = np.asarray(Image.open(depth))
     assert (after >= before).all() and (after > before).any()  # ray distance >= z-depth
+    # Other options for a few frames only: the rest's pass files are stale, removed and not listed.
+    assert main([*arguments, "--frames", "0:1"]) == 0
+    listed = json.loads((out / "transforms.json").read_text())["frames"]
+    assert [f["file_path"] for f in listed] == ["frame_000000.png"] and not depth.exists()
 
 
 def test_dataset_lists_only_complete_frames(tmp_path: Path, capsys):
