@@ -30,6 +30,8 @@ DRIVER = shutil.which("chromedriver")
 FLAGS = ["--headless", "--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader", "--disable-gpu",
          "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
          "--disable-sync", "--window-size=1400,860"]
+#: The browser window's inner size (the screenshot's), the GUI panel taking about 330 pixels on the right.
+WIDTH, HEIGHT = 1400, 717
 
 pytestmark = [
     pytest.mark.slow,
@@ -91,6 +93,8 @@ def browser():
     profile = tempfile.mkdtemp(prefix="flythrough-chromium-")
     options.add_argument(f"--user-data-dir={profile}")
     driver = webdriver.Chrome(options=options, service=Service(DRIVER))
+    driver.set_page_load_timeout(180)
+    driver.set_script_timeout(180)  # software WebGL on a loaded machine keeps the page busy
     try:
         yield driver
     finally:
@@ -98,10 +102,22 @@ def browser():
         shutil.rmtree(profile, ignore_errors=True)
 
 
-def scene_drawn(driver, region: tuple[int, int]) -> np.ndarray | None:
+def screenshot(driver) -> bytes:
+    """A PNG of the page; software WebGL on a loaded machine can keep the renderer from answering for a while."""
+    from selenium.common.exceptions import TimeoutException
+
+    for _ in range(5):
+        try:
+            return driver.get_screenshot_as_png()
+        except TimeoutException:
+            time.sleep(2.0)
+    return driver.get_screenshot_as_png()
+
+
+def scene_drawn(driver, region: tuple[int, int]) -> np.ndarray | None:  # region: the 3-D view's size
     """The screenshot once the 3-D view (left of the GUI panel) shows many colours, else None."""
-    image = np.asarray(Image.open(io.BytesIO(driver.get_screenshot_as_png())).convert("RGB"))
-    view = image[:, : region[0]]
+    image = np.asarray(Image.open(io.BytesIO(screenshot(driver))).convert("RGB"))
+    view = image[: region[1], : region[0]]
     colours = len(np.unique(view.reshape(-1, 3) // 8, axis=0))
     return image if colours > 300 and view.std() > 20 else None
 
@@ -129,32 +145,35 @@ def test_the_editor_shows_the_scene_in_chromium_and_stops_on_ctrl_c(browser, tmp
         server.wait_for("editing", timeout=60)
         browser.get(f"http://127.0.0.1:{server.port}")
         server.wait_for("connected", timeout=120)
-        image = None
-        deadline = time.monotonic() + 150  # software WebGL on a loaded 2-core machine can take a minute
-        while image is None and time.monotonic() < deadline:
-            time.sleep(1.0)
-            image = scene_drawn(browser, (1000, 700))
-        if image is None:
-            browser.save_screenshot(str(tmp_path / "blank.png"))
-        assert image is not None, f"the 3-D view stayed blank (see {tmp_path / 'blank.png'})"
-        time.sleep(2.0)  # let the client finish the last meshes and labels
+        wait_for_text(browser, "valid · 7 keys · 240 frames", timeout=120)  # the GUI came over the websocket
+        # software WebGL on a loaded 2-core machine is slow: wait for the canvas, then screenshot sparingly
+        deadline = time.monotonic() + 120
+        while not browser.execute_script("return document.querySelector('canvas') !== null"):
+            assert time.monotonic() < deadline, "no WebGL canvas appeared"
+            time.sleep(0.5)
+        time.sleep(5.0)  # the meshes, lines and labels arrive after the GUI
         browser.execute_script(  # the client's "software WebGL" notice is not the editor's
             "document.querySelectorAll('.mantine-Notification-root, .mantine-Notifications-notification')"
             ".forEach(e => e.remove())")
-        time.sleep(0.5)
+        image = None
+        for _ in range(4):
+            image = scene_drawn(browser, (WIDTH - 400, HEIGHT))
+            if image is not None:
+                break
+            time.sleep(5.0)
         path = tmp_path / "editor.png"
-        browser.save_screenshot(str(path))
-        picture = np.asarray(Image.open(path).convert("RGB"))
-        assert picture.std() > 20
+        if image is None:
+            path.write_bytes(screenshot(browser))
+        assert image is not None, f"the 3-D view stayed blank (see {path})"
+        Image.fromarray(image).save(path)
         if update_golden:
             shutil.copyfile(path, ROOT / "docs" / "editor.png")
         assert "Connected" in browser.find_element("tag name", "body").text
-        wait_for_text(browser, "valid · 7 keys · 240 frames")
         # a key at the browser's view, then Save: the file gets it, its comments kept
         click(browser, "Append key at view")
-        wait_for_text(browser, "valid · 8 keys · 240 frames · 8 s at 30 fps · unsaved edits")
+        wait_for_text(browser, "valid · 8 keys · 240 frames · 8 s at 30 fps · unsaved edits", timeout=120)
         click(browser, "Save")
-        server.wait_for("saved", timeout=30)
+        server.wait_for("saved", timeout=120)
     finally:
         code = server.stop()
     assert code == 0, "\n".join(server.lines)
