@@ -94,7 +94,11 @@ def poses_in_shot(shot: Shot, time: np.ndarray) -> Poses:
 
 
 def shot_poses(shot: Shot) -> Poses:
-    """The pose of every frame of the shot."""
+    """The pose of every frame of the shot (of a sampler shot: every sampled view)."""
+    if shot.path.sampler is not None:
+        from flythrough.samplers import sampled_poses
+
+        return sampled_poses(shot)
     return poses_at(shot, shot_times(shot))
 
 

@@ -13,6 +13,7 @@ read-back only when asked for (pyrender always reads depth, which costs ~10 ms a
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 import sys
 from dataclasses import dataclass
@@ -20,7 +21,7 @@ from types import ModuleType, TracebackType
 
 import numpy as np
 
-from flythrough.errors import RenderError
+from flythrough.errors import InputError, RenderError
 
 PLATFORMS = ("egl", "osmesa")
 
@@ -115,6 +116,12 @@ def new_scene(*, bg_color: np.ndarray, ambient_light: np.ndarray) -> object:
     a different order in every process, so a frame rendered again (a resumed render, a shard, a golden image)
     could differ by one level in a few pixels.
     """
+    return _ordered_scene_class()(bg_color=bg_color, ambient_light=ambient_light)
+
+
+@functools.cache
+def _ordered_scene_class() -> type:
+    """pyrender.Scene with insertion-ordered node lists; made on first use (pyrender loads only then)."""
     pyrender = load_pyrender()
 
     class _OrderedScene(pyrender.Scene):
@@ -123,7 +130,7 @@ def new_scene(*, bg_color: np.ndarray, ambient_light: np.ndarray) -> object:
             super().add_node(node, parent_node=parent_node)
 
         def _ordered(self, nodes: set) -> list:
-            return sorted(nodes, key=self._sequence.__getitem__)
+            return sorted(nodes, key=self.__dict__.get("_sequence", {}).__getitem__)
 
         mesh_nodes = property(lambda self: self._ordered(self._mesh_nodes))
         light_nodes = property(lambda self: self._ordered(self._point_light_nodes | self._spot_light_nodes
@@ -132,7 +139,16 @@ def new_scene(*, bg_color: np.ndarray, ambient_light: np.ndarray) -> object:
         spot_light_nodes = property(lambda self: self._ordered(self._spot_light_nodes))
         directional_light_nodes = property(lambda self: self._ordered(self._directional_light_nodes))
 
-    return _OrderedScene(bg_color=bg_color, ambient_light=ambient_light)
+    _OrderedScene.__module__, _OrderedScene.__qualname__ = __name__, "_OrderedScene"
+    return _OrderedScene
+
+
+def __getattr__(name: str) -> object:
+    """``flythrough.gl._OrderedScene`` for pickle: a scene loaded once is shipped whole to other processes
+    (Ray actors), which load pyrender, with their own platform, when they unpickle it."""
+    if name == "_OrderedScene":
+        return _ordered_scene_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _renderer_class(pyrender: ModuleType) -> type:
@@ -166,6 +182,10 @@ def _renderer_class(pyrender: ModuleType) -> type:
                 GL.glFramebufferRenderbuffer(
                     GL.GL_DRAW_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT, GL.GL_RENDERBUFFER, depth
                 )
+                if GL.glCheckFramebufferStatus(GL.GL_DRAW_FRAMEBUFFER) != GL.GL_FRAMEBUFFER_COMPLETE:
+                    raise RenderError(f"OpenGL could not allocate a {dims[0]}x{dims[1]} frame buffer with "
+                                      f"{samples} samples (out of memory?); render smaller, or with less "
+                                      f"--ssaa or msaa")
             self._main_fb_dims = dims
 
         def _read_main_framebuffer(self, scene: object, flags: int) -> tuple[np.ndarray, np.ndarray | None]:
@@ -190,6 +210,99 @@ def _renderer_class(pyrender: ModuleType) -> type:
             return color, np.where(z < 1.0, linear, np.float32(0.0)).astype(np.float32)
 
     return _Renderer
+
+
+@functools.cache
+def framebuffer_limit(platform: str | None = None) -> tuple[int, int, bool]:
+    """(width, height, software): the largest frame buffer this OpenGL takes, from ``GL_MAX_RENDERBUFFER_SIZE``
+    and ``GL_MAX_VIEWPORT_DIMS``, and whether it renders in system memory (llvmpipe, softpipe); queried once
+    per process on a 1x1 context."""
+    from OpenGL import GL
+
+    with Offscreen(1, 1, msaa=0, platform=platform):
+        renderbuffer = int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE))
+        viewport = [int(v) for v in np.ravel(GL.glGetIntegerv(GL.GL_MAX_VIEWPORT_DIMS))]
+        name = (GL.glGetString(GL.GL_RENDERER) or b"").decode(errors="replace").lower()
+    return min(renderbuffer, viewport[0]), min(renderbuffer, viewport[1]), "pipe" in name or "soft" in name
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory the kernel could give this process now (Linux ``MemAvailable``), None elsewhere."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def check_frame_buffer(
+    width: int, height: int, *, ssaa: int = 1, msaa: int = 4, platform: str | None = None
+) -> None:
+    """InputError, saying what fits, when frames of ``width`` x ``height`` at ``ssaa`` exceed the GL limit
+    (or, rendering in software, the memory available: colour and depth at every sample, and the read-back)."""
+    limit_w, limit_h, software = framebuffer_limit(platform)
+    if width * ssaa > limit_w or height * ssaa > limit_h:
+        fits = min(limit_w // width, limit_h // height)
+        if fits >= 1:
+            hint = f"use --ssaa {fits}" + (" or less" if fits > 1 else "")
+        else:
+            scale = min(limit_w / width, limit_h / height)
+            hint = f"use --size {max(1, int(width * scale))}x{max(1, int(height * scale))} or smaller"
+        raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} need a {width * ssaa}x{height * ssaa} "
+                         f"frame buffer, but this OpenGL ({select_platform(platform)}) takes at most "
+                         f"{limit_w}x{limit_h} (GL_MAX_RENDERBUFFER_SIZE, GL_MAX_VIEWPORT_DIMS): {hint}")
+    pixels = width * ssaa * height * ssaa
+    needed = pixels * 8 * (1 + max(msaa, 1)) + pixels * 16
+    available = _available_memory() if software else None
+    if available is not None and needed > available:
+        raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} (msaa {msaa}) need about "
+                         f"{needed / 2**30:.1f} GiB for the frame buffers, but only {available / 2**30:.1f} GiB "
+                         f"of memory is available: render smaller, or with less --ssaa")
+
+
+_EGL_CUDA_DEVICE_NV = 0x323A
+
+
+def egl_device_for_gpu(gpu: int) -> int:
+    """The EGL device index of CUDA GPU `gpu` (as Ray or a scheduler assigns it), for ``EGL_DEVICE_ID``.
+
+    EGL enumerates devices in its own order and ignores ``CUDA_VISIBLE_DEVICES``; NVIDIA's EGL says each
+    device's CUDA ordinal (``EGL_CUDA_DEVICE_NV``), which is matched here. Without that attribute (Mesa, or no
+    NVIDIA driver) the GPU number is used as the index when such a device exists, else device 0.
+    """
+    load_pyrender("egl")
+    from pyrender.platforms import egl
+
+    try:
+        devices = egl.query_devices()
+    except Exception:  # no EGL device enumeration at all: the default device
+        return 0
+    query = egl._get_egl_func(
+        "eglQueryDeviceAttribEXT", egl.egl.EGLBoolean, egl._EGLDeviceEXT, ctypes.c_int, ctypes.POINTER(ctypes.c_ssize_t)
+    )
+    return choose_egl_device([_cuda_ordinal(query, device) for device in devices], gpu)
+
+
+def choose_egl_device(cuda_ordinals: list[int | None], gpu: int) -> int:
+    """Index of the EGL device whose CUDA ordinal is `gpu`; else `gpu` itself if in range; else 0."""
+    if gpu in cuda_ordinals:
+        return cuda_ordinals.index(gpu)
+    return gpu if 0 <= gpu < len(cuda_ordinals) else 0
+
+
+def _cuda_ordinal(query: object, device: object) -> int | None:
+    """EGL_CUDA_DEVICE_NV of one pyrender EGLDevice, None when the driver does not say (or has no query)."""
+    if query is None or getattr(device, "_display", None) is None:
+        return None
+    value = ctypes.c_ssize_t(-1)
+    try:
+        ok = query(device._display, _EGL_CUDA_DEVICE_NV, ctypes.pointer(value))
+    except Exception:  # ctypes refuses the call on an EGL without the extension
+        return None
+    return int(value.value) if ok and value.value >= 0 else None
 
 
 class Offscreen:
@@ -260,10 +373,17 @@ class Offscreen:
         depth : also read back the linear depth
         flags : extra pyrender ``RenderFlags`` (e.g. shadows, flat shading)
         """
+        from OpenGL.error import GLError
+
         if self._renderer is None:
             raise RenderError("Offscreen.render called outside its `with` block")
         pyrender = self._pyrender
         self._renderer.read_depth = depth
         bits = flags | pyrender.RenderFlags.OFFSCREEN | pyrender.RenderFlags.RGBA
-        color, depth_image = self._renderer.render(scene, bits)
+        try:
+            color, depth_image = self._renderer.render(scene, bits)
+        except GLError as error:
+            operation = getattr(error.baseOperation, "__name__", "a GL call")
+            raise RenderError(f"OpenGL failed rendering a {self.width}x{self.height} frame: "
+                              f"{error.description!r} in {operation} (out of memory?)") from None
         return Frame(color=color if alpha else color[..., :3], depth=depth_image)

@@ -1,7 +1,9 @@
-"""The output directory's bookkeeping: ``manifest.json``, one progress log per shard, and a start-up lock.
+"""The output directory's bookkeeping formats: ``manifest.json`` and one progress log per shard.
 
-``manifest.json`` describes the whole shot (its hash, size, fps, frame pattern, the pose of every frame) and is
-the same for every shard of it, so concurrent shards may each write it. What a process has finished goes to
+``manifest.json`` describes the whole shot (its hash, size, fps, frame pattern) and holds a record (time, lens,
+pose) of every frame asked for so far; shards merge their records into it under the directory's lock (see
+:mod:`flythrough.outdir`, which owns the directory). Read back, it is untrusted input: :func:`check_manifest`
+validates every field like a spec. What a process has finished goes to
 its own append-only log ``.flythrough/progress-<shard>.jsonl`` (a line with the frames each run was asked for,
 then one line per finished frame: index and sha256), so no two processes ever write the same file. A rerun
 reads all logs to know which frames are complete.
@@ -14,6 +16,7 @@ import json
 import math
 import os
 import re
+import socket
 import stat
 from collections.abc import Iterable
 from pathlib import Path
@@ -117,9 +120,12 @@ def frame_records(
     ]
 
 
-def progress_path(out_dir: Path, shard: tuple[int, int] | None) -> Path:
-    """This process's progress log: one per shard, so concurrent shards never write the same file."""
+def progress_path(out_dir: Path, shard: tuple[int, int] | None, *, per_process: bool = False) -> Path:
+    """This process's progress log: one per shard (or per process), so concurrent processes never write the
+    same file."""
     name = "all" if shard is None else f"{shard[0]}-of-{shard[1]}"
+    if per_process:
+        name = f"{name}-{socket.gethostname()}-{os.getpid()}"
     return Path(out_dir) / STATE_DIR / f"progress-{name}.jsonl"
 
 

@@ -220,3 +220,91 @@ def test_poses_carry_the_clearance(tmp_path):
     assert main(["poses", str(REPO / "scenes/demo/demo.toml"), "-o", str(csv)]) == 0
     header, first = csv.read_text().splitlines()[:2]
     assert header.endswith(",clearance") and float(first.split(",")[-1]) == pytest.approx(frames[0]["clearance"])
+
+
+def test_clearance_on_a_big_mesh_equals_the_unculled_answer():
+    """Over 20 000 triangles clearance looks only at the triangles near each run of path samples: same answer."""
+    sphere = trimesh.creation.icosphere(subdivisions=6)  # 81 920 triangles
+    n = sphere.vertices
+    bumpy = trimesh.Trimesh(n * (1 + 0.08 * np.sin(9 * n[:, :1]) * np.cos(4 * n[:, 1:2])), sphere.faces)
+    wall = _wall(3.0, half=0.5)  # two large triangles far from the rest: always candidates
+    collider = Collider(geometry_of([("ball", bumpy, EYE), ("wall", wall, EYE)]))
+    angle = np.linspace(0.0, 3.0 * np.pi, 700)
+    path = np.column_stack([1.6 * np.cos(angle), 0.5 * np.sin(3 * angle), 1.6 * np.sin(angle)])
+    path[::97] = [2.9, 0.0, 0.0]  # some samples next to the wall
+    distance, nearest = collider.clearance(path)
+    collider._candidates = lambda points: None  # the whole mesh
+    everything, which = collider.clearance(path)
+    np.testing.assert_array_equal(distance, everything)
+    np.testing.assert_array_equal(nearest, which)
+    unit = path[1:30] / np.linalg.norm(path[1:30], axis=1)[:, None]
+    start, end = 0.85 * unit, 1.2 * unit  # short radial chords through the bumpy surface, all on one side
+    fraction, component = collider.first_hit(start, end)
+    assert len(collider._within(start.min(axis=0), end.max(axis=0))) < len(collider.geometry.faces) // 2
+    collider._within = lambda low, high, exclude=None: np.arange(len(collider.geometry.faces))
+    np.testing.assert_array_equal((fraction, component), collider.first_hit(start, end))
+    assert np.isfinite(fraction).all() and (component == 0).all()
+    reference = trimesh.proximity.closest_point(bumpy, path[1:6])[1]  # samples far from the wall
+    np.testing.assert_allclose(distance[1:6], reference, rtol=1e-9)
+    assert distance[0] == pytest.approx(0.1) and nearest[0] == collider.geometry.names.index("wall")
+
+
+def test_inside_matches_closed_forms_near_edges_corners_and_saddles():
+    """Nearest points on edges and vertices (a cube's corners, a torus's saddles) decide by pseudo-normals."""
+    rng = np.random.default_rng(7)
+    # a regular tetrahedron: its face normals are 109.5 degrees apart, so one face's side misjudges points
+    # whose nearest point is on an edge or corner
+    corners = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
+    tetrahedron = trimesh.Trimesh(corners, [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]])
+    points = rng.uniform(-1.8, 1.8, size=(4000, 3))
+    # the face opposite corner i lies in the plane x . (-corner_i) = 1, outward normal -corner_i (length sqrt 3)
+    margin = (points @ -corners.T - 1.0) / np.sqrt(3.0)  # signed distance to each face's plane
+    points, margin = points[np.abs(margin).min(axis=1) > 1e-3], margin[np.abs(margin).min(axis=1) > 1e-3]
+    collider = Collider(geometry_of([("tetrahedron", tetrahedron, EYE)]))
+    np.testing.assert_array_equal(collider.inside(points), np.where((margin < 0).all(axis=1), 0, -1))
+
+    torus = trimesh.creation.torus(major_radius=1.0, minor_radius=0.4, major_sections=96, minor_sections=48)
+    points = rng.uniform(-1.6, 1.6, size=(3000, 3)) * [1, 1, 0.4]
+    tube = (np.hypot(points[:, 0], points[:, 1]) - 1.0) ** 2 + points[:, 2] ** 2
+    points = points[np.abs(np.sqrt(tube) - 0.4) > 0.01]  # clear of the polygonal approximation's error
+    inside = Collider(geometry_of([("ring", torus, EYE)])).inside(points)
+    ring = (np.hypot(points[:, 0], points[:, 1]) - 1.0) ** 2 + points[:, 2] ** 2 < 0.4**2
+    np.testing.assert_array_equal(inside, np.where(ring, 0, -1))
+
+
+def test_the_timing_preview_plots_the_clearance_and_its_threshold():
+    from flythrough.check import shot_check
+    from flythrough.preview.timing import ClearanceData, timing_figure
+
+    keys = [[-3.0, 1.5, 0.0], [3.0, 1.5, 0.0]]
+    data = {"scene": {"builtin": "shapes"}, "output": {"duration": 2.0}, "camera": {"clearance": 0.4},
+            "path": {"position": {"kind": "linear", "keys": keys}, "collisions": "warn"}}
+    shot = parse_spec(data, source=Path("/tmp/x.toml"))
+    check = shot_check(shot)
+    figure = timing_figure(shot, clearance=ClearanceData(time=shot_times(shot), clearance=check.frame_clearance,
+                                                         near=check.near, threshold=0.4))
+    panel = next(ax for ax in figure.axes if ax.get_title() == "clearance")
+    line = next(a for a in panel.get_children() if a.get_gid() == "clearance")
+    np.testing.assert_allclose(line.get_ydata(), check.frame_clearance)
+    threshold = next(a for a in panel.get_children() if a.get_gid() == "threshold")
+    assert threshold.get_ydata()[0] == 0.4
+    assert check.frame_clearance.min() == pytest.approx(0.3, abs=1e-9)  # over the blue cylinder's top, y = 1.2
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("camera.clearance", -1, "camera.clearance: expected a number greater than or equal to 0, got -1"),
+    ("camera.clearance", "abc", "camera.clearance: expected a valid number, got 'abc'"),
+    ("camera.clearance", float("nan"), "camera.clearance: expected a finite number"),
+    ("path.collisions", "eror", "path.collisions: expected 'error', 'warn' or 'allow', got 'eror' "
+                                "(did you mean 'error'?)"),
+])
+def test_bad_policy_fields_name_the_field(field, value, message):
+    from flythrough.errors import SpecError
+
+    table, key = field.split(".")
+    data = {"scene": {"builtin": "shapes"}, "output": {"duration": 1.0}, "camera": {},
+            "path": {"position": {"keys": [[0, 0, 5], [1, 0, 5]]}}}
+    data[table][key] = value
+    with pytest.raises(SpecError) as error:
+        parse_spec(data, source=Path("/tmp/x.toml"))
+    assert any(problem.startswith(message) for problem in error.value.problems), error.value.problems

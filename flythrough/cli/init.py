@@ -8,6 +8,7 @@ from pathlib import Path
 from flythrough.cli.files import write_text
 from flythrough.errors import SceneError
 from flythrough.export import shot_data, to_toml
+from flythrough.safeio import check_name, check_output
 
 #: The starter spec's comments, by field path.
 COMMENTS = {
@@ -50,8 +51,11 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.framing import framed_orbit, object_points
     from flythrough.scene import BUILTIN_SCENES, scene_meshes
 
-    spec = args.output.resolve()
+    check_name(args.output, "spec file")
     mesh = Path(args.mesh)
+    check_name(mesh, "mesh file")
+    check_output(args.output, overwrite=args.overwrite)
+    spec = args.output.resolve()
     if mesh.is_file():
         scene = {"mesh": mesh.resolve()}
         meshes = scene_meshes(mesh)
