@@ -18,7 +18,7 @@ import tomlkit
 from tomlkit.items import Table
 
 from flythrough.camera import Poses, key_pass_times, orbit_shot, shot_poses
-from flythrough.curves import family_options
+from flythrough.curves import FAMILIES, family_options
 from flythrough.errors import InputError, SceneError, SpecError
 from flythrough.export import shot_data, to_toml
 from flythrough.safeio import write_atomic
@@ -230,7 +230,7 @@ class EditSession:
         else:
             table[name] = value.tolist() if isinstance(value, np.ndarray) else value
         if name == "kind" and isinstance(value, str) and parents[-1] in CHANNELS:
-            known = set(family_options(value)) if _is_family(value) else set()
+            known = set(family_options(value)) if value in FAMILIES else set()
             for option in [k for k in table if k not in ("kind", "keys", "times", "timing") and k not in known]:
                 del table[option]
         self.modified = True
@@ -357,12 +357,6 @@ class EditSession:
             fps = float(output.get("fps", 30.0))
             output["frames"] = max(1, round(values[-1] * fps))
             times[-1] = _number(output["frames"] / fps)
-
-
-def _is_family(kind: str) -> bool:
-    from flythrough.curves import FAMILIES
-
-    return kind in FAMILIES
 
 
 def _relative(value: str, old: Path, new: Path) -> str:

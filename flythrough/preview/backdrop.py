@@ -23,6 +23,15 @@ OPACITY = 0.8
 View = tuple[tuple[int, int], tuple[int, int]]
 
 
+def shot_scene(shot: Shot) -> object:
+    """The shot's scene loaded for rendering, with its background, ambient light, lights and up."""
+    from flythrough.scene import load_scene
+
+    scene = shot.scene
+    return load_scene(scene.mesh, scene.builtin, background=scene.background, ambient=scene.ambient,
+                      lights=scene.lights, up=scene.up)
+
+
 def view_camera(view: View, centre: np.ndarray, distance: float) -> np.ndarray:
     """The (4, 4) camera-to-world pose looking at ``centre`` as the plot shows the view: the screen's right is
     the horizontal axis times its sign, the screen's up the vertical axis times its sign."""
@@ -53,12 +62,9 @@ class SceneBackdrop:
 
     def __enter__(self) -> SceneBackdrop:
         from flythrough.gl import Offscreen
-        from flythrough.scene import load_scene
 
-        scene = self.shot.scene
         try:
-            self._scene = load_scene(scene.mesh, scene.builtin, background=scene.background, ambient=scene.ambient,
-                                     lights=scene.lights, up=scene.up)
+            self._scene = shot_scene(self.shot)
             self._gl = Offscreen(self.pixels, self.pixels, msaa=4, platform=self.platform).__enter__()
         except RenderError as error:
             self.failure = str(error).splitlines()[0]

@@ -15,6 +15,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from flythrough.camera import Poses, key_pass_times, poses_at, poses_in_shot
+from flythrough.preview.backdrop import shot_scene
 from flythrough.spec import Shot
 
 #: Width in pixels of each panel's render (the height follows the shot's aspect).
@@ -62,15 +63,14 @@ def key_renders(shot: Shot, panels: list[KeyPanel], *, width: int = THUMB_WIDTH,
                 platform: str | None = None) -> tuple[np.ndarray, Poses]:
     """RGB renders (k, height, width, 3) uint8 of the panels, and their poses."""
     from flythrough.gl import Offscreen
-    from flythrough.scene import clip_planes, load_scene
+    from flythrough.scene import clip_planes
 
     aspect = shot.output.width / shot.output.height
     height = max(1, round(width / aspect))
     poses = poses_in_shot(shot, np.array([p.time for p in panels]))
-    scene = shot.scene
-    loaded = load_scene(scene.mesh, scene.builtin, background=scene.background, ambient=scene.ambient,
-                        lights=scene.lights, up=scene.up)
-    near, far = clip_planes(loaded.bounds, poses.position, near=shot.camera.near, far=shot.camera.far)
+    loaded = shot_scene(shot)
+    near, far = clip_planes(loaded.bounds, poses.position, near=shot.camera.near, far=shot.camera.far, fov=poses.fov,
+                            aspect=aspect)
     images = np.empty((len(panels), height, width, 3), dtype=np.uint8)
     with Offscreen(width, height, platform=platform) as gl:
         for i in range(len(panels)):
