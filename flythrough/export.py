@@ -1,8 +1,9 @@
-"""Pose formats as plain data: JSON and CSV tables of every frame, nerfstudio camera paths and back, TOML text.
+"""Pose formats as plain data: JSON and CSV tables of every frame, nerfstudio camera paths, TOML text.
 
 Nothing here touches the file system: each function returns a dict or a string and the CLI writes it.
 Matrices are camera-to-world, OpenGL axes (the camera looks along -Z, +Y up), the convention nerfstudio
-uses too, so its ``camera_to_world`` is ours, flattened row-major.
+uses too, so its ``camera_to_world`` is ours, flattened row-major. Reading captures back is
+:mod:`flythrough.capture`.
 """
 
 from __future__ import annotations
@@ -80,56 +81,6 @@ def nerfstudio_path(poses: Poses, *, width: int, height: int, fps: float, durati
             {"camera_to_world": matrix.reshape(16).tolist(), "fov": float(fov), "aspect": aspect}
             for matrix, fov in zip(poses.camera_to_world, poses.fov, strict=True)
         ],
-    }
-
-
-def import_nerfstudio(data: Mapping[str, Any], *, scene: Mapping[str, Any]) -> dict[str, Any]:
-    """Spec data (as TOML gives it) whose position, look-at and up keys reproduce a nerfstudio camera path.
-
-    Camera i becomes key i of every channel, passed at ``i * seconds / (n - 1)``: the position, a look-at
-    point one unit along its view and an up point one unit along its up (the lecture's p + z and p + y),
-    fov keys unless the fov is constant. Rendered with as many frames as cameras, frame i is camera i.
-    """
-    try:
-        cameras = list(data["camera_path"])
-        width, height = int(data["render_width"]), int(data["render_height"])
-        matrices = np.array([camera["camera_to_world"] for camera in cameras], dtype=np.float64)
-        fovs = np.array([camera["fov"] for camera in cameras], dtype=np.float64)
-    except (KeyError, TypeError, ValueError) as error:
-        raise InputError(
-            f"not a nerfstudio camera path: expected render_width, render_height and camera_path entries with "
-            f"camera_to_world (16 numbers) and fov ({type(error).__name__}: {error})"
-        ) from None
-    if len(cameras) < 2 or matrices.shape[1:] != (16,) or not np.isfinite(matrices).all():
-        raise InputError(f"expected at least 2 cameras with 16 finite camera_to_world numbers each, got "
-                         f"{matrices.shape[0]} of shape {matrices.shape[1:]}")
-    if data.get("camera_type", "perspective") != "perspective":
-        raise InputError(f"camera_type {data['camera_type']!r} is not supported; expected 'perspective'")
-    matrices = matrices.reshape(-1, 4, 4)
-    n = len(cameras)
-    fps = float(data.get("fps", 30.0))
-    seconds = float(data.get("seconds", (n - 1) / fps))
-    position = matrices[:, :3, 3]
-    steps = np.linalg.norm(np.diff(position, axis=0), axis=1)
-    if (steps == 0).any():
-        i = int(np.flatnonzero(steps == 0)[0])
-        raise InputError(f"cameras {i} and {i + 1} share the position {position[i].tolist()}; a flythrough "
-                         "path moves between its keys (drop the repeated camera)")
-    look_at = position - matrices[:, :3, 2]
-    up = position + matrices[:, :3, 1]
-    path: dict[str, Any] = {
-        "sync": "keys",
-        "position": {"kind": "catmull-rom", "keys": position.tolist(), "times": np.linspace(0, seconds, n).tolist()},
-        "look_at": {"kind": "catmull-rom", "keys": look_at.tolist()},
-        "up": {"kind": "catmull-rom", "keys": up.tolist()},
-    }
-    if np.ptp(fovs) > 0:
-        path["fov"] = {"kind": "catmull-rom", "keys": fovs.tolist()}
-    return {
-        "scene": dict(scene),
-        "output": {"width": width, "height": height, "fps": n / seconds if seconds else fps, "frames": n},
-        "camera": {"fov": float(fovs[0])},
-        "path": path,
     }
 
 

@@ -119,7 +119,7 @@ def test_import_rejects_a_broken_camera_path(tmp_path: Path):
     broken = tmp_path / "camera_path.json"
     broken.write_text("{not json")
     result = flythrough("import", broken, "-o", tmp_path / "s.toml", "--builtin", "shapes")
-    assert result.returncode == 2 and "cannot read a camera path" in result.stderr
+    assert result.returncode == 2 and "not valid JSON" in result.stderr
 
 
 def test_init_builtin_writes_a_valid_commented_orbit(tmp_path: Path):

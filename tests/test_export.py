@@ -1,4 +1,4 @@
-"""Pose formats: JSON and CSV tables, nerfstudio camera paths (and their import back), TOML text."""
+"""Pose formats: JSON and CSV tables, nerfstudio camera paths, TOML text (their import: test_capture_*.py)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import tomllib
 
 from flythrough.camera import shot_poses
 from flythrough.errors import InputError
-from flythrough.export import import_nerfstudio, nerfstudio_path, poses_csv, poses_table, shot_data, to_toml
+from flythrough.export import nerfstudio_path, poses_csv, poses_table, shot_data, to_toml
 from flythrough.spec import parse_spec
 
 SOURCE = Path("/tmp/flythrough-test/shot.toml")
@@ -67,31 +67,6 @@ def test_nerfstudio_path_has_the_fields_ns_render_reads(shot):
     camera = data["camera_path"][5]
     assert camera["aspect"] == pytest.approx(16 / 9) and camera["fov"] == poses.fov[5]
     np.testing.assert_array_equal(np.reshape(camera["camera_to_world"], (4, 4)), poses.camera_to_world[5])
-
-
-def test_nerfstudio_round_trips_through_the_importer(shot):
-    poses = shot_poses(shot)
-    exported = json.loads(json.dumps(nerfstudio_path(poses, width=640, height=360, fps=10.0, duration=3.0,
-                                                     closed=False)))
-    spec = import_nerfstudio(exported, scene={"builtin": "shapes"})
-    # Through TOML text, as the CLI writes it.
-    back = parse_spec(tomllib.loads(to_toml(spec)), source=SOURCE)
-    assert (back.output.width, back.output.height, back.output.frames) == (640, 360, 30)
-    again = shot_poses(back)
-    np.testing.assert_allclose(again.camera_to_world, poses.camera_to_world, atol=1e-9)
-    np.testing.assert_allclose(again.fov, poses.fov, atol=1e-9)
-    np.testing.assert_allclose(again.time, poses.time, atol=1e-12)
-
-
-def test_importer_rejects_what_it_cannot_reproduce():
-    camera = {"camera_to_world": np.eye(4).ravel().tolist(), "fov": 50}
-    base = {"render_width": 64, "render_height": 48, "seconds": 1.0}
-    with pytest.raises(InputError, match="not a nerfstudio camera path"):
-        import_nerfstudio({"render_width": 64}, scene={"builtin": "shapes"})
-    with pytest.raises(InputError, match="cameras 0 and 1 share the position"):
-        import_nerfstudio({**base, "camera_path": [camera, camera]}, scene={"builtin": "shapes"})
-    with pytest.raises(InputError, match="camera_type 'fisheye' is not supported"):
-        import_nerfstudio({**base, "camera_type": "fisheye", "camera_path": [camera, camera]}, scene={})
 
 
 def test_to_toml_writes_comments_and_parses_back():

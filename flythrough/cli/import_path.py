@@ -1,43 +1,64 @@
-"""``flythrough import camera_path.json -o SPEC``: turn a nerfstudio camera path into a spec reproducing it."""
+"""``flythrough import CAMERAS -o SPEC``: turn a captured camera sequence into a spec.
+
+CAMERAS is a nerfstudio camera_path.json, a nerfstudio/instant-ngp transforms.json or a COLMAP text model
+(images.txt, with cameras.txt beside it for the fov, or their folder), recognised by content. Without --keys or
+--smoothing every camera becomes a key (frame i is camera i); with them the path is smoothed by least squares
+into a few keys of a natural (C2) spline over the capture's own arc length and re-paced at constant speed.
+The path is closed when the file says so (nerfstudio's is_cycle), else when the last camera lies within 2% of
+the capture's path length of the first; --closed/--open override that.
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
+import sys
 from pathlib import Path
 
+from flythrough.capture.build import fitted, per_camera
+from flythrough.capture.read import read_capture
+from flythrough.cli.arguments import integer_at_least, positive_float
 from flythrough.cli.files import write_text
-from flythrough.errors import InputError
-from flythrough.export import import_nerfstudio, shot_data, to_toml
+from flythrough.export import shot_data, to_toml
 from flythrough.spec import parse_spec
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("import", help="turn a nerfstudio camera_path.json into a spec",
-                                   description=__doc__.split(":", 1)[1].strip())
-    parser.add_argument("camera_path", type=Path, help="a nerfstudio camera_path.json")
+    parser = subparsers.add_parser("import", help="turn captured cameras (nerfstudio, transforms.json, COLMAP) "
+                                                  "into a spec", description=__doc__.split(":", 1)[1].strip())
+    parser.add_argument("cameras", type=Path, metavar="CAMERAS",
+                        help="camera_path.json, transforms.json, or a COLMAP images.txt (or its folder)")
     parser.add_argument("-o", "--output", type=Path, required=True, help="the spec file to write")
     scene = parser.add_mutually_exclusive_group(required=True)
     scene.add_argument("--mesh", type=Path, help="the mesh the spec films")
     scene.add_argument("--builtin", help="or a built-in scene")
+    smooth = parser.add_mutually_exclusive_group()
+    smooth.add_argument("--keys", type=integer_at_least(2), metavar="N",
+                        help="fit N keys by least squares (a loop needs at least 3)")
+    smooth.add_argument("--smoothing", type=positive_float, metavar="S",
+                        help="fit the fewest keys that stay within S (scene units, RMS) of the captured positions")
+    loop = parser.add_mutually_exclusive_group()
+    loop.add_argument("--closed", dest="closed", action="store_true", default=None, help="make the path a loop")
+    loop.add_argument("--open", dest="closed", action="store_false", help="make the path open")
     parser.add_argument("--overwrite", action="store_true", help="replace the spec if it exists")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    try:
-        data = json.loads(args.camera_path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise InputError(f"{args.camera_path}: cannot read a camera path: {error}") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{args.camera_path}: expected a JSON object with camera_path, got {type(data).__name__}")
+    capture = read_capture(args.cameras)
     spec = args.output.resolve()
     scene = {"mesh": str(args.mesh.resolve())} if args.mesh else {"builtin": args.builtin}
-    shot = parse_spec(import_nerfstudio(data, scene=scene), source=spec)
-    header = f"flythrough shot imported from {args.camera_path}: camera i of it is key i (and frame i) here."
+    if args.keys is None and args.smoothing is None:
+        imported = per_camera(capture, scene=scene, closed=args.closed)
+    else:
+        imported = fitted(capture, scene=scene, keys=args.keys, smoothing=args.smoothing, closed=args.closed,
+                          source=args.cameras.name)
+    shot = parse_spec(imported.data, source=spec)
     data = shot_data(shot, folder=spec.parent)
-    data["output"]["frames"] = shot.output.frames
-    data["output"].pop("duration")
-    write_text(spec, to_toml(data, header=header), overwrite=args.overwrite)
-    print(f"wrote {args.output}: {len(shot.path.position.keys)} keys, {shot.output.frames} frames")
+    if "frames" in imported.data["output"]:  # one frame per camera: the count is what must survive
+        data["output"]["frames"] = shot.output.frames
+        data["output"].pop("duration")
+    for warning in capture.warnings:
+        print(f"flythrough import: warning: {warning}", file=sys.stderr)
+    write_text(spec, to_toml(data, header=imported.header), overwrite=args.overwrite)
+    print(f"wrote {args.output}: {imported.summary}")
     return 0

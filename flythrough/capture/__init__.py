@@ -1,0 +1,53 @@
+"""Captured camera sequences in: nerfstudio camera paths, transforms.json training sets, COLMAP text models.
+
+A reader turns a file into a :class:`Capture` (camera-to-world 4x4 poses in flythrough's OpenGL camera axes:
++X right, +Y up, looking along -Z), and :mod:`~flythrough.capture.build` turns a capture into spec data, either
+one key per camera or smoothed by the least-squares fit of :mod:`~flythrough.capture.fit`. The format is found
+from the file's content, never from its name: a JSON object with ``camera_path`` is a nerfstudio camera path,
+one with ``frames`` a transforms.json, text whose lines hold ``IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME``
+a COLMAP ``images.txt``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Capture:
+    """A camera sequence as read from a file.
+
+    camera_to_world : (N, 4, 4) float, OpenGL camera axes, the file's world units and axes
+    fov : (N,) float, vertical degrees, or None when the file gives no intrinsics
+    width, height : the images' size in pixels, or None
+    fps, seconds : the file's frame rate and duration where it has them, else None
+    kind : which format was read ("nerfstudio camera_path", "transforms.json", "COLMAP images.txt")
+    warnings : what the file holds that a spec cannot carry over, each naming the field
+    closed : whether the file says the sequence is a loop (nerfstudio's is_cycle), None when it does not say
+    """
+
+    camera_to_world: np.ndarray
+    fov: np.ndarray | None
+    width: int | None
+    height: int | None
+    fps: float | None
+    seconds: float | None
+    kind: str
+    warnings: tuple[str, ...] = field(default=())
+    closed: bool | None = None
+
+    def __len__(self) -> int:
+        return len(self.camera_to_world)
+
+    @property
+    def position(self) -> np.ndarray:
+        """Camera centres (N, 3)."""
+        return self.camera_to_world[:, :3, 3]
+
+    @property
+    def forward(self) -> np.ndarray:
+        """Unit view directions (N, 3): the cameras look along their -Z axis."""
+        axis = -self.camera_to_world[:, :3, 2]
+        return axis / np.linalg.norm(axis, axis=1)[:, None]

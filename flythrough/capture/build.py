@@ -1,0 +1,158 @@
+"""A capture -> spec data (as TOML gives it): one key per camera, or a few keys fitted by least squares.
+
+:func:`per_camera` reproduces the capture: camera i is key i (and frame i) of the position, of look-at points
+one unit along each view and of up points one unit along each camera's up (the lecture's p + z and p + y).
+:func:`fitted` smooths it (see :mod:`~flythrough.capture.fit`) and re-paces it at constant speed; what it was
+fitted from and how far the fit lies from the captured positions go into the header the CLI writes on top.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from flythrough.capture import Capture
+from flythrough.capture import fit as F
+from flythrough.errors import InputError
+
+#: Frame rate of a capture that has none (training sets): one camera per frame at 30 fps.
+DEFAULT_FPS = 30.0
+
+
+@dataclass(frozen=True)
+class Imported:
+    """Spec data, the comment to write above it, and a one-line summary for the terminal."""
+
+    data: dict[str, Any]
+    header: str
+    summary: str
+
+
+def choose_closed(capture: Capture, override: bool | None) -> tuple[bool, str]:
+    """Closed or open, and why: the flag, else the file's own word (is_cycle), else the automatic rule."""
+    if override is not None:
+        return override, "--closed" if override else "--open"
+    if capture.closed is not None:
+        return capture.closed, f"is_cycle = {str(capture.closed).lower()} in the file"
+    closed = F.looks_closed(capture.position)
+    rule = f"the last camera {'within' if closed else 'farther than'} {F.CLOSE_FRACTION:.0%} of the path length " \
+           "from the first"
+    return closed, rule
+
+
+def per_camera(capture: Capture, *, scene: Mapping[str, Any], closed: bool | None = None) -> Imported:
+    """Spec data whose keys are the cameras: rendered with as many frames as cameras, frame i is camera i.
+
+    Open, camera i is passed at ``i * seconds / (n - 1)``; closed (a loop, as nerfstudio samples one), at
+    ``i * seconds / n`` and the path returns to camera 0 at ``seconds``.
+    """
+    n = len(capture)
+    _require_moving(capture)
+    steps = np.linalg.norm(np.diff(capture.position, axis=0), axis=1)
+    if (steps == 0).any():
+        i = int(np.flatnonzero(steps == 0)[0])
+        raise InputError(f"cameras {i} and {i + 1} share the position {capture.position[i].tolist()} (a pan on "
+                         "the spot): one key per camera cannot hold the camera still; smooth the capture with "
+                         "--keys N (or --smoothing S), or drop the repeated cameras")
+    loop, why = choose_closed(capture, closed)
+    fps = capture.fps or DEFAULT_FPS
+    seconds = capture.seconds or (n / fps if loop else (n - 1) / fps)
+    position = capture.position
+    matrices = capture.camera_to_world
+    path: dict[str, Any] = {
+        "closed": loop,
+        "sync": "keys",
+        "position": {"kind": "catmull-rom", "keys": position.tolist(),
+                     "times": np.linspace(0.0, seconds, n + 1 if loop else n).tolist()},
+        "look_at": {"kind": "catmull-rom", "keys": (position - matrices[:, :3, 2]).tolist()},
+        "up": {"kind": "catmull-rom", "keys": (position + matrices[:, :3, 1]).tolist()},
+    }
+    camera: dict[str, Any] = {}
+    if capture.fov is not None:
+        camera["fov"] = float(capture.fov[0])
+        if np.ptp(capture.fov) > 0:
+            path["fov"] = {"kind": "catmull-rom", "keys": capture.fov.tolist()}
+    data = {"scene": dict(scene), "output": {**_size(capture), "fps": n / seconds, "frames": n},
+            "camera": camera, "path": path}
+    header = (f"flythrough shot imported from {capture.kind} ({n} cameras): camera i of it is key i (and frame i) "
+              f"here; {'closed' if loop else 'open'} ({why}).")
+    return Imported(data=data, header=header, summary=f"{n} keys, {n} frames")
+
+
+def fitted(
+    capture: Capture,
+    *,
+    scene: Mapping[str, Any],
+    keys: int | None = None,
+    smoothing: float | None = None,
+    closed: bool | None = None,
+    source: str = "",
+) -> Imported:
+    """Spec data of ``keys`` natural-spline keys (or as many as ``smoothing`` needs) fitted to the capture.
+
+    The position and, unless the capture orbits a point, look-at points at a fixed distance along each view
+    (the capture's size: the diagonal of its positions' bounding box) are fitted with the same basis; an
+    orbiting capture (every camera faces the point nearest all optical axes, missing it by at most
+    :data:`~flythrough.capture.fit.ORBIT_DEGREES` RMS) looks at that point as its ``target`` instead. The world
+    up is the cameras' mean up; timing is constant speed over the capture's duration.
+    """
+    _require_moving(capture)
+    loop, why = choose_closed(capture, closed)
+    points, forward = capture.position, capture.forward
+    count = keys if keys is not None else F.keys_for_smoothing(points, smoothing, closed=loop)
+    position, u = F.fit_path(points, count, closed=loop)
+    deviation = F.residuals(points, u, position, closed=loop)
+    fitted_points = F.basis(u, count, closed=loop) @ position
+    path: dict[str, Any] = {"closed": loop, "timing": "constant", "sync": "keys",
+                            "position": {"kind": "natural", "keys": position.tolist()}}
+    aim = F.focus(points, forward)
+    if aim.orbits:
+        path["target"] = aim.point.tolist()
+        view = aim.point - fitted_points
+        how = (f"looks at the point nearest all optical axes (the capture orbits it: its axes miss it by "
+               f"{aim.rms_degrees:.3g} deg RMS)")
+    else:
+        reach = float(np.linalg.norm(np.ptp(points, axis=0)))
+        look_at = F.fit_keys(points + reach * forward, u, count, closed=loop)
+        path["look_at"] = {"kind": "natural", "keys": look_at.tolist()}
+        view = F.basis(u, count, closed=loop) @ look_at - fitted_points
+        how = f"look-at points fitted {reach:.6g} units along each view"
+    view /= np.linalg.norm(view, axis=1)[:, None]
+    turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", view, forward), -1.0, 1.0)))
+    camera: dict[str, Any] = {}
+    if capture.fov is not None:
+        camera["fov"] = float(np.mean(capture.fov))
+        if np.ptp(capture.fov) > 1e-9 * camera["fov"]:
+            path["fov"] = {"kind": "natural", "keys": F.fit_keys(capture.fov[:, None], u, count,
+                                                                 closed=loop)[:, 0].tolist()}
+    fps = capture.fps or DEFAULT_FPS
+    duration = capture.seconds or len(capture) / fps
+    up = capture.camera_to_world[:, :3, 1].mean(axis=0)
+    data = {"scene": {**scene, "up": (up / np.linalg.norm(up)).tolist()},
+            "output": {**_size(capture), "fps": fps, "duration": duration}, "camera": camera, "path": path}
+    chosen = f"--keys {count}" if keys is not None else f"--smoothing {smoothing:g} chose {count} keys"
+    rms, worst = float(np.sqrt(np.mean(deviation**2))), float(deviation.max())
+    header = "\n".join([
+        f"flythrough shot fitted from {source or capture.kind} ({capture.kind}, {len(capture)} cameras) by",
+        f"`flythrough import {chosen}`: N = {count} keys of a natural (C2) spline, least squares over the",
+        "capture's own arc length, re-paced at constant speed.",
+        f"Deviation of the fit from the captured positions: RMS {rms:.6g}, max {worst:.6g} (scene units);",
+        f"view directions: RMS {np.sqrt(np.mean(turn**2)):.4g} deg, max {turn.max():.4g} deg.",
+        f"{'Closed' if loop else 'Open'} ({why}); the camera {how}; world up = the cameras' mean up.",
+    ])
+    return Imported(data=data, header=header,
+                    summary=f"{count} keys fitted to {len(capture)} cameras, RMS {rms:.3g}, max {worst:.3g}")
+
+
+def _size(capture: Capture) -> dict[str, int]:
+    return {} if capture.width is None else {"width": capture.width, "height": capture.height}
+
+
+def _require_moving(capture: Capture) -> None:
+    """A single camera or a pan on the spot cannot be a path until holds exist: say what to do instead."""
+    if len(capture) < 2:
+        raise InputError("one camera is a still, not a path: flythrough's paths move through at least 2 "
+                         "positions (add a second camera, or render the still with a 2-key spec)")

@@ -1,0 +1,110 @@
+"""COLMAP text models: ``images.txt`` (world-to-camera quaternion and translation, OpenCV camera axes) and,
+where it lies beside it, ``cameras.txt`` for the field of view.
+
+Each image line is ``IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME`` followed by a line of 2-D points (possibly
+empty). The world-to-camera rotation R and translation t give the camera-to-world pose ``[R^T | -R^T t]``;
+OpenCV's camera looks along +Z with +Y down, so its Y and Z axes are negated for flythrough's OpenGL camera.
+Images are ordered by NAME: image ids follow registration, not the capture, while frame names follow the capture.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flythrough.capture import Capture
+from flythrough.errors import InputError
+
+#: Camera models whose second parameter is fy; the others have one focal length f first.
+SEPARATE_FY = ("PINHOLE", "OPENCV", "OPENCV_FISHEYE", "FULL_OPENCV", "THIN_PRISM_FISHEYE")
+SINGLE_F = ("SIMPLE_PINHOLE", "SIMPLE_RADIAL", "RADIAL", "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE", "FOV")
+#: OpenCV camera axes (x right, y down, z forward) to OpenGL's (x right, y up, z back).
+OPENCV_TO_OPENGL = np.diag([1.0, -1.0, -1.0])
+
+
+def read_colmap(images: str, *, cameras: str | None = None) -> Capture:
+    """The cameras of an images.txt text, with the fov from a cameras.txt text when given."""
+    lines = [line for line in images.splitlines() if not line.lstrip().startswith("#")]
+    records = []
+    for number, line in enumerate(lines[0::2]):
+        fields = line.split()
+        if not fields:
+            continue
+        if len(fields) < 10:
+            raise InputError(f"image line {number + 1}: expected IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME, "
+                             f"got {line.strip()[:80]!r} (not a COLMAP images.txt?)")
+        try:
+            values = np.array([float(v) for v in fields[1:8]])
+            camera_id = int(fields[8])
+        except ValueError:
+            raise InputError(f"image line {number + 1}: expected numbers for QW..TZ and CAMERA_ID, got "
+                             f"{line.strip()[:80]!r} (not a COLMAP images.txt?)") from None
+        if not np.isfinite(values).all() or not np.linalg.norm(values[:4]) > 0:
+            raise InputError(f"image {fields[9]}: expected a finite, non-zero quaternion, got {fields[1:5]}")
+        records.append((" ".join(fields[9:]), values, camera_id))
+    if not records:
+        raise InputError("no image lines; expected IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME per image")
+    records.sort(key=lambda record: record[0])
+    matrices = np.array([_camera_to_world(values) for _, values, _ in records])
+    warnings: list[str] = []
+    fov = width = height = None
+    if cameras is None:
+        warnings.append("cameras.txt: not found beside images.txt; the spec keeps the default fov")
+    else:
+        intrinsics = _cameras(cameras, warnings)
+        missing = sorted({camera_id for _, _, camera_id in records} - set(intrinsics))
+        if missing:
+            raise InputError(f"cameras.txt: has no CAMERA_ID {missing[0]} that images.txt uses")
+        used = [intrinsics[camera_id] for _, _, camera_id in records]
+        fov = np.array([item[0] for item in used])
+        width, height = used[0][1], used[0][2]
+        if len({item[1:] for item in used}) > 1:
+            warnings.append(f"cameras.txt: the images differ in size; the spec renders at the first's, "
+                            f"{width}x{height}")
+    return Capture(camera_to_world=matrices, fov=fov, width=width, height=height, fps=None, seconds=None,
+                   kind="COLMAP images.txt", warnings=tuple(warnings))
+
+
+def _camera_to_world(values: np.ndarray) -> np.ndarray:
+    """4x4 camera-to-world (OpenGL axes) from COLMAP's world-to-camera QW QX QY QZ TX TY TZ."""
+    w, x, y, z = values[:4] / np.linalg.norm(values[:4])
+    rotation = np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+    matrix = np.eye(4)
+    matrix[:3, :3] = rotation.T @ OPENCV_TO_OPENGL
+    matrix[:3, 3] = -rotation.T @ values[4:7]
+    return matrix
+
+
+def _cameras(text: str, warnings: list[str]) -> dict[int, tuple[float, int, int]]:
+    """CAMERA_ID -> (vertical fov in degrees, width, height) of a cameras.txt text."""
+    result = {}
+    distorted = []
+    for line in text.splitlines():
+        fields = line.split()
+        if not fields or fields[0].startswith("#"):
+            continue
+        model = fields[1].upper() if len(fields) > 1 else ""
+        try:
+            camera_id, width, height = int(fields[0]), int(fields[2]), int(fields[3])
+            params = [float(v) for v in fields[4:]]
+            fy = params[1] if model in SEPARATE_FY else params[0]
+        except (ValueError, IndexError):
+            raise InputError(f"cameras.txt: expected CAMERA_ID MODEL WIDTH HEIGHT PARAMS..., got "
+                             f"{line.strip()[:80]!r}") from None
+        if model not in SEPARATE_FY + SINGLE_F:
+            raise InputError(f"cameras.txt: camera {camera_id} has the unknown model {fields[1]!r}; expected one "
+                             f"of {', '.join(SEPARATE_FY + SINGLE_F)}")
+        if not (fy > 0 and height > 0 and width > 0):
+            raise InputError(f"cameras.txt: camera {camera_id} needs a positive size and focal length")
+        if model not in ("PINHOLE", "SIMPLE_PINHOLE") and any(params[4 if model in SEPARATE_FY else 3:]):
+            distorted.append(camera_id)
+        result[camera_id] = (math.degrees(2 * math.atan(height / (2 * fy))), width, height)
+    if distorted:
+        warnings.append(f"cameras.txt: camera {distorted[0]}'s lens distortion is not carried over (flythrough "
+                        "renders a pinhole camera)")
+    return result

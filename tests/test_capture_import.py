@@ -1,0 +1,256 @@
+"""``flythrough import``: readers of the three capture formats, the least-squares fit, and the written spec.
+
+The synthetic capture (tests/capture_helpers.py) is an arc of 300 noisy, jittered cameras written as each tool
+writes it; the fit is judged against the noise-free arc, which no reader sees.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import capture_helpers as C
+import numpy as np
+import pytest
+import tomllib
+
+from flythrough.camera import shot_poses
+from flythrough.capture import fit as F
+from flythrough.capture.build import fitted, per_camera
+from flythrough.capture.nerfstudio import read_camera_path
+from flythrough.capture.read import read_capture
+from flythrough.cli import main
+from flythrough.errors import InputError
+from flythrough.export import nerfstudio_path, to_toml
+from flythrough.spec import load_spec, parse_spec
+
+SCENE = {"builtin": "shapes"}
+
+
+@pytest.fixture(scope="module")
+def matrices() -> np.ndarray:
+    return C.capture()
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory: pytest.TempPathFactory, matrices: np.ndarray) -> dict[str, Path]:
+    folder = tmp_path_factory.mktemp("capture")
+    return {
+        "camera_path": C.write_camera_path(folder / "camera_path.json", matrices),
+        "transforms": C.write_transforms(folder / "transforms.json", matrices),
+        "colmap": C.write_colmap(folder / "sparse" / "0", matrices),
+    }
+
+
+def _import(source: Path, out: Path, *args: str) -> str:
+    assert main(["import", str(source), "-o", str(out), "--builtin", "shapes", *args]) == 0
+    return out.read_text()
+
+
+@pytest.mark.parametrize("kind", ["camera_path", "transforms", "colmap"])
+def test_every_format_reads_the_same_cameras(files: dict[str, Path], matrices: np.ndarray, kind: str):
+    source = files[kind] if kind != "colmap" else files[kind].parent  # a COLMAP folder is read too
+    captured = read_capture(source)
+    assert len(captured) == 300
+    np.testing.assert_allclose(captured.camera_to_world, matrices, atol=1e-12)
+    np.testing.assert_allclose(captured.fov, C.fov_degrees(), rtol=1e-12)
+    assert (captured.width, captured.height) == (C.WIDTH, C.HEIGHT)
+
+
+def test_keys_12_fits_far_below_the_noise(files: dict[str, Path], tmp_path: Path):
+    text = _import(files["transforms"], tmp_path / "fit.toml", "--keys", "12")
+    shot = load_spec(tmp_path / "fit.toml")
+    assert len(shot.path.position.keys) == 12 and shot.path.position.kind == "natural"
+    assert shot.path.timing == "constant" and not shot.path.closed  # a 150-degree arc is open
+    assert shot.path.target is not None  # it orbits the centre: the point nearest every optical axis
+    np.testing.assert_allclose(shot.path.target, C.CENTRE, atol=0.05)
+    poses = shot_poses(shot)
+    rms = math.sqrt(np.mean(C.distance_to_arc(poses.position) ** 2))
+    print(f"RMS to the true arc {rms / C.SIGMA:.3f} sigma")
+    assert rms < 0.5 * C.SIGMA, f"RMS {rms} against sigma {C.SIGMA}"
+    # The comment says what it was fitted from, the deviation and N.
+    assert "transforms.json" in text and "N = 12 keys" in text
+    stated = float(text.split("RMS ", 1)[1].split(",")[0])
+    # Measured at each sample's nearest point on the fit, the residual is the noise across the arc: sigma √2.
+    assert stated == pytest.approx(C.SIGMA * math.sqrt(2), rel=0.1)
+    assert main(["validate", str(tmp_path / "fit.toml")]) == 0
+
+
+def test_the_fit_is_a_pure_function_of_the_file(files: dict[str, Path], tmp_path: Path):
+    first = _import(files["camera_path"], tmp_path / "a" / "shot.toml", "--keys", "12")
+    second = _import(files["camera_path"], tmp_path / "b" / "shot.toml", "--keys", "12")
+    assert first == second
+
+
+def _numbers(value: object) -> list[float]:
+    if isinstance(value, dict):
+        return [x for key in sorted(value) for x in _numbers(value[key])]
+    if isinstance(value, list):
+        return [x for item in value for x in _numbers(item)]
+    return [float(value)] if isinstance(value, int | float) and not isinstance(value, bool) else []
+
+
+def test_colmap_and_transforms_give_the_same_spec(files: dict[str, Path], tmp_path: Path):
+    colmap = tomllib.loads(_import(files["colmap"], tmp_path / "c.toml", "--keys", "12"))
+    transforms = tomllib.loads(_import(files["transforms"], tmp_path / "t.toml", "--keys", "12"))
+    assert set(colmap["path"]) == set(transforms["path"])
+    np.testing.assert_allclose(_numbers(colmap), _numbers(transforms), rtol=0, atol=1e-9)
+
+
+def test_uneven_capture_speed_does_not_bunch_the_keys(matrices: np.ndarray):
+    """Keys fitted over the capture's own arc length sit evenly along the arc although the capture is uneven."""
+    points = matrices[:, :3, 3]
+    keys, _ = F.fit_path(points, 8, closed=False)
+    angles = np.unwrap(np.arctan2(keys[:, 2], keys[:, 0]))
+    np.testing.assert_allclose(np.diff(angles), C.SWEEP / 7, rtol=0.05)  # measured within 1.5 %
+    # The raw chord lengths measure the noise: keys fitted on them crowd where the capture was slow.
+    crowded = F.fit_keys(points, F.arc_parameters(points, closed=False), 8, closed=False)
+    assert np.ptp(np.diff(np.unwrap(np.arctan2(crowded[:, 2], crowded[:, 0])))) > 0.5 * C.SWEEP / 7
+
+
+def test_smoothing_picks_the_fewest_keys_within_the_tolerance(matrices: np.ndarray):
+    points = matrices[:, :3, 3]
+
+    def rms(count: int) -> float:
+        keys, u = F.fit_path(points, count, closed=False)
+        return math.sqrt(np.mean(F.residuals(points, u, keys, closed=False) ** 2))
+
+    tolerance = 1.02 * rms(6)
+    count = F.keys_for_smoothing(points, tolerance, closed=False)
+    assert rms(count) <= tolerance and all(rms(n) > tolerance for n in range(2, count))
+    assert F.keys_for_smoothing(points, 10.0, closed=False) == 2  # far above the noise two keys do
+
+
+def test_a_loop_is_closed_automatically_and_the_flags_override(tmp_path: Path):
+    angle = np.linspace(0, 2 * np.pi, 121)[:-1]
+    ring = np.zeros((120, 4, 4))
+    for i, a in enumerate(angle):
+        position = np.array([4 * math.cos(a), 1.0, 4 * math.sin(a)])
+        forward = -position / np.linalg.norm(position)
+        right = np.cross(forward, [0, 1, 0])
+        right /= np.linalg.norm(right)
+        ring[i, :3, :3] = np.column_stack([right, np.cross(right, forward), -forward])
+        ring[i, :3, 3], ring[i, 3, 3] = position, 1.0
+    source = C.write_transforms(tmp_path / "transforms.json", ring)
+    closed = tomllib.loads(_import(source, tmp_path / "loop.toml", "--keys", "8"))
+    assert closed["path"]["closed"] is True
+    shot = load_spec(tmp_path / "loop.toml")
+    radius = np.linalg.norm(shot_poses(shot).position[:, [0, 2]], axis=1)
+    np.testing.assert_allclose(radius, 4.0, rtol=2e-3)  # a periodic fit: no seam
+    assert tomllib.loads(_import(source, tmp_path / "o.toml", "--keys", "8", "--open"))["path"]["closed"] is False
+    half = C.write_transforms(tmp_path / "half.json", ring[:60])
+    assert tomllib.loads(_import(half, tmp_path / "h.toml", "--keys", "6"))["path"]["closed"] is False
+    assert tomllib.loads(_import(half, tmp_path / "hc.toml", "--keys", "6", "--closed"))["path"]["closed"] is True
+
+
+def test_a_capture_that_does_not_orbit_gets_look_at_keys(tmp_path: Path):
+    """Walking down a corridor, looking ahead: no point is near every axis, so look-at points are fitted."""
+    count = 80
+    walk = np.zeros((count, 4, 4))
+    walk[:, :3, :3] = np.eye(3)  # looking along -Z
+    walk[:, :3, 3] = np.column_stack([0.2 * np.sin(np.linspace(0, 3, count)), np.full(count, 1.6),
+                                      -np.linspace(0, 10, count)])
+    walk[:, 3, 3] = 1.0
+    source = C.write_transforms(tmp_path / "walk.json", walk)
+    data = tomllib.loads(_import(source, tmp_path / "walk.toml", "--keys", "6"))
+    assert "target" not in data["path"] and len(data["path"]["look_at"]["keys"]) == 6
+    poses = shot_poses(load_spec(tmp_path / "walk.toml"))
+    forward = -poses.camera_to_world[:, :3, 2]
+    assert np.degrees(np.arccos(np.clip(forward @ [0, 0, -1], -1, 1))).max() < 1.0
+
+
+# ---- per-camera import and what ns-render accepts ------------------------------------------------------------
+
+
+def _camera_path(cameras: list[dict], **extra: object) -> dict:
+    return {"render_width": 64, "render_height": 48, "seconds": 1.0, "camera_path": cameras, **extra}
+
+
+def _camera(x: float, **extra: object) -> dict:
+    matrix = np.eye(4)
+    matrix[0, 3] = x
+    return {"camera_to_world": matrix.reshape(16).tolist(), "fov": 50.0, **extra}
+
+
+def test_one_key_per_camera_round_trips_an_export():
+    data = {
+        "scene": SCENE, "output": {"width": 640, "height": 360, "fps": 10.0, "duration": 3.0},
+        "path": {"timing": "ease-in-out",
+                 "position": {"keys": [[0, 1.6, 8], [4, 1.6, 4], [6, 2.5, -2], [2, 3, -6]]},
+                 "look_at": {"keys": [[0, 1, 0], [2, 1, 0], [4, 1.5, -4], [0, 0.5, -8]]},
+                 "roll": {"keys": [0, 10, -5, 0]}, "fov": {"kind": "linear", "keys": [50, 40, 45, 60]}},
+    }
+    shot = parse_spec(data, source=Path("/tmp/s.toml"))
+    poses = shot_poses(shot)
+    exported = json.loads(json.dumps(nerfstudio_path(poses, width=640, height=360, fps=10.0, duration=3.0,
+                                                     closed=False)))
+    imported = per_camera(read_camera_path(exported), scene=SCENE)
+    back = parse_spec(tomllib.loads(to_toml(imported.data)), source=Path("/tmp/s.toml"))
+    assert (back.output.width, back.output.height, back.output.frames) == (640, 360, 30)
+    again = shot_poses(back)
+    np.testing.assert_allclose(again.camera_to_world, poses.camera_to_world, atol=1e-9)
+    np.testing.assert_allclose(again.fov, poses.fov, atol=1e-9)
+    np.testing.assert_allclose(again.time, poses.time, atol=1e-12)
+
+
+def test_what_ns_render_accepts_is_accepted():
+    nested = _camera(1.0)
+    nested["camera_to_world"] = np.reshape(nested["camera_to_world"], (4, 4)).tolist()
+    captured = read_camera_path(_camera_path([_camera(0.0), nested], camera_type="PERSPECTIVE"))
+    assert captured.camera_to_world.shape == (2, 4, 4) and captured.position[1, 0] == 1.0
+    single = read_camera_path(_camera_path([_camera(0.0)], camera_type="Perspective"))
+    assert len(single) == 1
+    with pytest.raises(InputError, match="one camera is a still"):
+        per_camera(single, scene=SCENE)
+
+
+def test_a_pan_on_the_spot_says_what_to_do():
+    pan = read_camera_path(_camera_path([_camera(0.0), _camera(0.0), _camera(1.0)]))
+    with pytest.raises(InputError, match=r"cameras 0 and 1 share the position .* pan on the spot.*--keys N"):
+        per_camera(pan, scene=SCENE)
+
+
+def test_bad_camera_paths_name_the_field():
+    with pytest.raises(InputError, match="render_height: expected a positive whole number"):
+        read_camera_path({"render_width": 64, "camera_path": [_camera(0)]})
+    with pytest.raises(InputError, match=r"camera_type: expected 'perspective' .*got 'fisheye' \(fisheye is "):
+        read_camera_path(_camera_path([_camera(0), _camera(1)], camera_type="fisheye"))
+    with pytest.raises(InputError, match=r"camera_path\[1\].camera_to_world: expected 16 finite numbers"):
+        read_camera_path(_camera_path([_camera(0), {"camera_to_world": [1, 2, 3], "fov": 50}]))
+    with pytest.raises(InputError, match=r"camera_path\[0\].fov: expected a finite number"):
+        read_camera_path(_camera_path([{"camera_to_world": np.eye(4).ravel().tolist()}]))
+    skewed = _camera(0)
+    skewed["camera_to_world"][0] = 2.0
+    with pytest.raises(InputError, match=r"camera_path\[0\].camera_to_world: expected a rigid"):
+        read_camera_path(_camera_path([skewed]))
+
+
+def test_what_cannot_be_carried_over_is_warned_by_field():
+    cameras = [_camera(0, aspect=64 / 48, render_time=0.0), _camera(1, aspect=2.0, render_time=0.5)]
+    warnings = read_camera_path(_camera_path(cameras, crop={"crop_center": [0, 0, 0]})).warnings
+    assert [w.split(":")[0] for w in warnings] == ["crop", "camera_path[0].render_time", "camera_path[1].aspect"]
+
+
+def test_the_cli_warns_and_refuses_unknown_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    source = tmp_path / "camera_path.json"
+    source.write_text(json.dumps(_camera_path([_camera(0, aspect=2.0), _camera(1, aspect=2.0)])))
+    assert main(["import", str(source), "-o", str(tmp_path / "s.toml"), "--builtin", "shapes"]) == 0
+    assert "warning: camera_path[0].aspect: 2 differs from the render's 1.33333" in capsys.readouterr().err
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"points": []}))
+    assert main(["import", str(other), "-o", str(tmp_path / "t.toml"), "--builtin", "shapes"]) == 2
+    error = capsys.readouterr().err
+    assert "other.json: JSON with points; expected a nerfstudio camera_path.json" in error
+    assert not (tmp_path / "t.toml").exists()
+    text = tmp_path / "notes.txt"
+    text.write_text("hello world\n")
+    assert main(["import", str(text), "-o", str(tmp_path / "t.toml"), "--builtin", "shapes"]) == 2
+    assert "image line 1: expected IMAGE_ID QW QX QY QZ" in capsys.readouterr().err
+
+
+def test_fitted_refuses_more_keys_than_cameras(matrices: np.ndarray):
+    captured = read_camera_path(json.loads(json.dumps({"render_width": 64, "render_height": 48, "camera_path": [
+        {"camera_to_world": m.reshape(16).tolist(), "fov": 50.0} for m in matrices[:5]]})))
+    with pytest.raises(InputError, match="--keys: expected 2 to 5 keys"):
+        fitted(captured, scene=SCENE, keys=6)
