@@ -1,14 +1,7 @@
-"""Pose formats as plain data: JSON and CSV tables of every frame, nerfstudio camera paths, TOML text.
-
-Nothing here touches the file system: each function returns a dict or a string and the CLI writes it.
-Matrices are camera-to-world, OpenGL axes (the camera looks along -Z, +Y up), the convention nerfstudio
-uses too, so its ``camera_to_world`` is ours, flattened row-major. Reading captures back is
-:mod:`flythrough.capture`.
-"""
+"""Spec data as TOML text: what ``flythrough init`` and ``flythrough import`` write."""
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import os
@@ -18,70 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from flythrough.camera import Poses
 from flythrough.errors import InputError
 from flythrough.spec import Shot
-
-#: Export formats of ``flythrough poses``.
-FORMATS = ("json", "csv", "nerfstudio")
-
-_MATRIX_COLUMNS = [f"m{r}{c}" for r in range(4) for c in range(4)]
-
-
-def poses_table(poses: Poses, *, width: int, height: int, fps: float) -> dict[str, Any]:
-    """``{"width", "height", "fps", "frames": [{"index", "time", "camera_to_world", "position", "look_at",
-    "fov"}]}`` with the matrix as 4 rows of 4 and fov vertical in degrees."""
-    frames = [
-        {
-            "index": i,
-            "time": float(poses.time[i]),
-            "camera_to_world": poses.camera_to_world[i].tolist(),
-            "position": poses.position[i].tolist(),
-            "look_at": poses.look_at[i].tolist(),
-            "fov": float(poses.fov[i]),
-        }
-        for i in range(len(poses))
-    ]
-    return {"width": width, "height": height, "fps": fps, "frames": frames}
-
-
-def poses_csv(poses: Poses) -> str:
-    """One row per frame: index, time, m00..m33 (row-major), position x y z, look-at x y z, fov."""
-    header = ["index", "time", *_MATRIX_COLUMNS, "x", "y", "z", "look_at_x", "look_at_y", "look_at_z", "fov"]
-    table = np.column_stack(
-        [
-            np.arange(len(poses)),
-            poses.time,
-            poses.camera_to_world.reshape(len(poses), 16),
-            poses.position,
-            poses.look_at,
-            poses.fov,
-        ]
-    )
-    out = io.StringIO()
-    out.write(",".join(header) + "\n")
-    for row in table:
-        out.write(",".join([str(int(row[0])), *(repr(float(v)) for v in row[1:])]) + "\n")
-    return out.getvalue()
-
-
-def nerfstudio_path(poses: Poses, *, width: int, height: int, fps: float, duration: float, closed: bool) -> dict:
-    """A ``camera_path.json`` for ``ns-render camera-path``: perspective cameras, row-major flattened
-    camera_to_world, vertical fov in degrees and the aspect ratio, ``seconds`` the shot's duration."""
-    aspect = width / height
-    return {
-        "camera_type": "perspective",
-        "render_height": height,
-        "render_width": width,
-        "fps": fps,
-        "seconds": duration,
-        "is_cycle": closed,
-        "smoothness_value": 0.0,
-        "camera_path": [
-            {"camera_to_world": matrix.reshape(16).tolist(), "fov": float(fov), "aspect": aspect}
-            for matrix, fov in zip(poses.camera_to_world, poses.fov, strict=True)
-        ],
-    }
 
 
 def to_toml(data: Mapping[str, Any], *, comments: Mapping[str, str] | None = None, header: str = "") -> str:
