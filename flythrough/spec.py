@@ -41,6 +41,11 @@ Fields (the defaults apply when a field is left out)::
     look_ahead  float           with look = "ahead": look at the path point this distance ahead,
                                 0 looks along the tangent                                   default 0
     target      [x, y, z]       a fixed point to look at (instead of look_at keys)
+    max_turn_rate float         degrees per second the view direction may turn at most; faster
+                                frames are problems (validate exits 2) unless retime is set
+    retime      bool            re-pace the shot so the view never turns faster than max_turn_rate:
+                                slower there, faster elsewhere (up to 2x) to keep the duration, which
+                                grows only when that cannot pay for it                  default false
 
     [path.position]             required. Every channel table has these fields:
     kind        str             curve family: linear, polynomial, piecewise-cubic, bezier, bspline,
@@ -332,6 +337,8 @@ class CameraPath(_Model):
     look: Literal["ahead"] | None = None
     look_ahead: Number = Field(0.0, ge=0.0)
     target: Vec3 | None = None
+    max_turn_rate: Number | None = Field(None, gt=0.0)
+    retime: bool = False
     position: PointChannel
     look_at: PointChannel | None = None
     up: PointChannel | None = None

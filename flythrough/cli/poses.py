@@ -10,6 +10,7 @@ from flythrough.camera import shot_poses
 from flythrough.cli.files import write_text
 from flythrough.export import FORMATS, nerfstudio_path, poses_csv, poses_table
 from flythrough.spec import load_spec
+from flythrough.turning import paced
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -24,7 +25,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    shot = load_spec(args.spec)
+    shot = paced(load_spec(args.spec))
     poses = shot_poses(shot)
     out = shot.output
     kind = args.format or ("csv" if args.output.suffix.lower() == ".csv" else "json")

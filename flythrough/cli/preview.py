@@ -14,6 +14,7 @@ from pathlib import Path
 from flythrough.cli.plots import add_output_arguments, checked_output, write_plot
 from flythrough.preview import path_figure, scene_box, timing_figure
 from flythrough.spec import load_spec
+from flythrough.turning import paced
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     output, size = checked_output(args)
-    shot = load_spec(args.spec)
+    shot = paced(load_spec(args.spec))
     if args.timing:
         return write_plot(timing_figure(shot, size=size), output, "the timing preview")
     bounds = scene_box(shot) if args.bounds else None

@@ -49,10 +49,12 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
     from flythrough.camera import orbit_shot
     from flythrough.scene import BUILTIN_SCENES, scene_bounds
     from flythrough.spec import load_spec
+    from flythrough.turning import paced, refuse_fast_turns
 
     target = Path(args.target)
     if target.suffix.lower() == ".toml":
-        shot = load_spec(target)
+        shot = paced(load_spec(target))
+        refuse_fast_turns(shot)
         return shot, args.output or shot.output.dir, target.stem
     if target.is_file():
         scene, name = {"mesh": target.resolve()}, target.stem
