@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from flythrough.errors import CameraError
+from flythrough.orientation import orientation_frames
 from flythrough.rig import (  # noqa: F401  (Rig, level_frames and the constants: the camera's names since 0.1)
     COINCIDENT,
     POLE_DEGREES,
@@ -80,17 +81,30 @@ def poses_at(shot: Shot, time: np.ndarray) -> Poses:
     position = rig.evaluate("position", time)
     scale = path_scale(shot.path.position.keys)
     path = shot.path
-    look_at, forward = aim(rig, time, position, view=path.view, target=path.target, look_ahead=path.look_ahead,
-                           scale=scale)
-    up = up_directions(rig, time, position, scale=scale)
     roll = rig.evaluate("roll", time)[:, 0] if "roll" in path.channels else np.zeros(len(time))
     fov = rig.evaluate("fov", time)[:, 0] if "fov" in path.channels else np.full(len(time), shot.camera.fov)
     if not ((fov > 0) & (fov < 180)).all():
         i = int(np.flatnonzero((fov <= 0) | (fov >= 180))[0])
         raise CameraError(f"at {time[i]:.3f} s the fov curve gives {fov[i]:.3f} degrees; expected (0, 180): "
                           f"{rig.keys_at('fov', time[i])} (an overshooting family? try kind = 'linear')")
-    matrices = rigid(level_frames(forward, up, time, roll=np.radians(roll)), position)
+    if path.view == "orientation":
+        rotation = orientation_frames(rig, time) @ _bank(roll)
+        look_at = position - rotation[:, :, 2]  # one unit along the view
+    else:
+        look_at, forward = aim(rig, time, position, view=path.view, target=path.target,
+                               look_ahead=path.look_ahead, scale=scale)
+        up = up_directions(rig, time, position, scale=scale)
+        rotation = level_frames(forward, up, time, roll=np.radians(roll))
+    matrices = rigid(rotation, position)
     return Poses(camera_to_world=matrices, fov=fov, time=time, position=position, look_at=look_at)
+
+
+def _bank(roll: np.ndarray) -> np.ndarray:
+    """Rotations (N, 3, 3) about the camera's view by roll degrees, positive banking right (R_z(-roll))."""
+    c, s = np.cos(np.radians(roll)), np.sin(np.radians(roll))
+    bank = np.zeros((len(roll), 3, 3))
+    bank[:, 0, 0], bank[:, 0, 1], bank[:, 1, 0], bank[:, 1, 1], bank[:, 2, 2] = c, s, -s, c, 1.0
+    return bank
 
 
 def orbit_shot(

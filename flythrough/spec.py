@@ -63,6 +63,13 @@ Fields (the defaults apply when a field is left out)::
                                 (the lecture's p + y); default: the world up of [scene]
     [path.roll]                 roll in degrees about the view direction, positive banks right
     [path.fov]                  vertical field of view keys in degrees
+    [path.orientation]          instead of look_at/target/look: the camera's orientation per key
+    keys        list            unit quaternions [[w, x, y, z], ...] (camera-to-world), or
+                                [[yaw, pitch, roll], ...] degrees: yaw about the scene's up (positive
+                                turns left), then pitch (positive looks up), then roll about the view
+                                (positive banks right), from the camera looking along up × +X
+                                (-Z for a +Y up, +Y for a +Z up) with the scene's up
+    tension     float | [float] Kochanek-Bartels tension in [-1, 1], 0 is Catmull-Rom   default 0
 
 With ``sync = "keys"`` a channel gives one key per position key, or a single key (held constant).
 Field names follow the issue's proposal; ``look``/``look_ahead``/``target`` sit in ``[path]`` because
@@ -328,6 +335,34 @@ class ScalarChannel(_Channel):
     keys: list[Number] = Field(min_length=1)
 
 
+class OrientationChannel(_Model):
+    """Orientation keys instead of look-at points: unit quaternions [w, x, y, z] (camera-to-world) or
+    [yaw, pitch, roll] in degrees, one per position key (or one, held); see :mod:`flythrough.orientation`."""
+
+    keys: list[list[Number]] = Field(min_length=1)
+    tension: Number | list[Number] = 0.0
+
+    @field_validator("keys")
+    @classmethod
+    def _quaternions_or_angles(cls, value: list[list[float]]) -> list[list[float]]:
+        sizes = sorted({len(key) for key in value})
+        if sizes not in ([3], [4]):
+            raise ValueError(f"expected every key as [w, x, y, z] (a unit quaternion) or every key as [yaw, pitch, "
+                             f"roll] (degrees), got keys of {' and '.join(map(str, sizes))} numbers")
+        if sizes == [4]:
+            _problems([_at(f"[{i}]", f"expected a unit quaternion [w, x, y, z], got norm {norm:.9g}")
+                       for i, norm in enumerate(math.sqrt(sum(c * c for c in key)) for key in value)
+                       if abs(norm - 1.0) > 1e-6])
+        return value
+
+    @field_validator("tension")
+    @classmethod
+    def _tension(cls, value: float | list[float]) -> float | list[float]:
+        if not all(-1.0 <= v <= 1.0 for v in (value if isinstance(value, list) else [value])):
+            raise ValueError(f"expected a tension in [-1, 1] (or one per key), got {value!r}")
+        return value
+
+
 class CameraPath(_Model):
     """The motion: the position channel, what the camera looks at, its up, roll and fov, and the timing."""
 
@@ -344,6 +379,7 @@ class CameraPath(_Model):
     up: PointChannel | None = None
     roll: ScalarChannel | None = None
     fov: ScalarChannel | None = None
+    orientation: OrientationChannel | None = None
 
     @property
     def channels(self) -> dict[str, _Channel]:
@@ -352,18 +388,24 @@ class CameraPath(_Model):
         return {name: getattr(self, name) for name in names if getattr(self, name) is not None}
 
     @property
-    def view(self) -> Literal["look_at", "target", "ahead"]:
+    def view(self) -> Literal["look_at", "target", "ahead", "orientation"]:
         """How the view direction is given."""
+        if self.orientation is not None:
+            return "orientation"
         return "look_at" if self.look_at is not None else "target" if self.target is not None else "ahead"
 
     @model_validator(mode="after")
     def _consistent(self) -> CameraPath:
         problems = []
-        views = [name for name, given in (("look_at", self.look_at), ("target", self.target)) if given is not None]
+        views = [name for name, given in (("look_at", self.look_at), ("target", self.target),
+                                          ("orientation", self.orientation)) if given is not None]
         if self.look is not None:
             views.append("look")
         if len(views) > 1:
-            problems.append(_at(views[1], f"give one view: look_at keys, target or look = 'ahead', not {views}"))
+            problems.append(_at(views[1], f"give one view: look_at keys, target, orientation keys or look = "
+                                          f"'ahead', not {views}"))
+        if self.orientation is not None:
+            problems.extend(self._orientation_problems())
         if self.look_ahead and self.view != "ahead":
             problems.append(_at("look_ahead", "only applies with look = 'ahead'"))
         keyed = [name for name, c in self.channels.items() if name != "position" and len(c.keys) > 1]
@@ -382,6 +424,22 @@ class CameraPath(_Model):
         _problems(problems)
         return self
 
+
+    def _orientation_problems(self) -> list[str]:
+        """Orientation keys: one per position key with sync = 'keys' (or one, held), no up points beside them."""
+        problems, keys, n = [], self.orientation.keys, len(self.position.keys)
+        if self.up is not None:
+            problems.append(_at("up", "the orientation keys give the camera's up too; drop path.up"))
+        if self.sync == "keys" and len(keys) not in (1, n):
+            problems.append(_at("orientation.keys", f"expected 1 key (held) or {n} (one per position key) with "
+                                                    f"sync = 'keys', got {len(keys)}"))
+        if len(keys) > 1 and len(keys) < (3 if self.closed else 2):
+            problems.append(_at("orientation.keys", "a closed path needs at least 3 orientation keys"))
+        tension = self.orientation.tension
+        if isinstance(tension, list) and len(tension) != len(keys):
+            problems.append(_at("orientation.tension", f"expected one tension per key ({len(keys)}), got "
+                                                       f"{len(tension)}"))
+        return problems
 
     def _points_on_the_camera(self) -> list[str]:
         """A look-at or up point that the camera passes through at a key: no view (or up) direction there.

@@ -121,7 +121,7 @@ BROKEN = {
                                   "path.look_at.keys[1]: equals position key 1 [4.0, 1.6, 4.0]: the camera would "
                                   "look at itself there"),
     "two views": (VALID.replace("[path]", "[path]\ntarget = [0, 0, 0]"),
-                  "path.target: give one view: look_at keys, target or look = 'ahead'"),
+                  "path.target: give one view: look_at keys, target, orientation keys or look = 'ahead'"),
     "fov out of range": (VALID + "\n[camera]\nfov = 190\n", "camera.fov: expected a number less than 180, got 190"),
     "far before near": (VALID + "\n[camera]\nnear = 2.0\nfar = 1.0\n", "camera: expected far > near"),
     "bad pattern": (VALID.replace("[output]", '[output]\npattern = "frame.png"'),
