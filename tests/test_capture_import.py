@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 import tomllib
 
-from flythrough.camera import shot_poses
+from flythrough.camera import poses_at, shot_poses
 from flythrough.capture import fit as F
 from flythrough.capture.build import fitted, per_camera
-from flythrough.capture.nerfstudio import read_camera_path
+from flythrough.capture.nerfstudio import read_camera_path, read_keyframes
 from flythrough.capture.read import read_capture
 from flythrough.cli import main
 from flythrough.errors import InputError
@@ -254,3 +254,59 @@ def test_fitted_refuses_more_keys_than_cameras(matrices: np.ndarray):
         {"camera_to_world": m.reshape(16).tolist(), "fov": 50.0} for m in matrices[:5]]})))
     with pytest.raises(InputError, match="--keys: expected 2 to 5 keys"):
         fitted(captured, scene=SCENE, keys=6)
+
+
+# ---- --keyframes: the viewer's keyframes, against its own camera_path ------------------------------------------
+
+VIEWER = Path(__file__).parent / "data" / "nerfstudio"
+
+
+@pytest.mark.parametrize(("name", "shape", "position", "view"), [
+    # Measured: open 0.038 / 0.61 / 12.6 deg (natural vs reflected ends; parameter vs arc-length pacing),
+    # cycle 1.7e-4 / 0.124 / 8.5e-7 deg (the same spline on a symmetric ring: only the pacing differs).
+    ("viewer_open.json", 0.05, 0.7, 15.0),
+    ("viewer_cycle.json", 1e-3, 0.15, 1e-5),
+])
+def test_keyframes_give_an_editable_spec_close_to_the_viewers_camera_path(
+        tmp_path: Path, name: str, shape: float, position: float, view: float):
+    out = tmp_path / "keyed.toml"
+    text = _import(VIEWER / name, out, "--keyframes")
+    data = json.loads((VIEWER / name).read_text())
+    shot = load_spec(out)
+    keyframes = data["keyframes"]
+    assert len(shot.path.position.keys) == len(keyframes) and shot.path.position.kind == "kochanek-bartels"
+    assert shot.path.position.options["tension"] == data["smoothness_value"]
+    assert shot.path.orientation.tension == data["smoothness_value"] and shot.path.closed == data["is_cycle"]
+    assert shot.output.duration == pytest.approx(data["seconds"])
+    np.testing.assert_allclose(shot.path.position.keys, [np.reshape(k["matrix"], (4, 4))[:3, 3] for k in keyframes])
+    # The file's camera_path, frame by frame, at the viewer's frame times i / num_frames of the duration.
+    sampled = read_camera_path(data)
+    poses = poses_at(shot, np.arange(len(sampled)) / len(sampled) * data["seconds"])
+    distance = np.linalg.norm(poses.position - sampled.position, axis=1)
+    angle = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", -poses.camera_to_world[:, :3, 2], sampled.forward),
+                                         -1, 1)))
+    assert distance.max() < position and angle.max() < view
+    dense = poses_at(shot, np.linspace(0, shot.output.duration, 20001)).position
+    assert max(np.linalg.norm(dense - p, axis=1).min() for p in sampled.position) < shape
+    # The header states the same numbers.
+    assert f"max {distance.max():.3g} (the viewer" in text and f"view RMS {math.sqrt(np.mean(angle**2)):.3g}" in text
+    # Keyframes are hit: at keyframe i's time the pose is its matrix.
+    at_keys = poses_at(shot, np.asarray(shot.path.position.times[:len(keyframes)]))
+    np.testing.assert_allclose(at_keys.camera_to_world, [np.reshape(k["matrix"], (4, 4)) for k in keyframes],
+                               atol=1e-9)
+
+
+def test_keyframe_transition_overrides_become_key_times():
+    data = json.loads((VIEWER / "viewer_open.json").read_text())
+    keyframes = read_keyframes(data)
+    # Keyframe 2 overrides its transition with 1.5 s; the others take the default 1 s.
+    np.testing.assert_allclose(keyframes.times, [0.0, 1.0, 2.5, 3.5])
+    np.testing.assert_allclose(keyframes.fov, [75.0, 60.0, 75.0, 75.0])
+    cycle = read_keyframes(json.loads((VIEWER / "viewer_cycle.json").read_text()))
+    np.testing.assert_allclose(cycle.times, [0.0, 0.5, 1.0, 1.5, 2.0])  # a cycle returns to keyframe 0
+
+
+def test_keyframes_needs_keyframes(tmp_path: Path, files: dict[str, Path], capsys: pytest.CaptureFixture[str]):
+    assert main(["import", str(files["transforms"]), "-o", str(tmp_path / "k.toml"), "--builtin", "shapes",
+                 "--keyframes"]) == 2
+    assert "--keyframes needs a nerfstudio viewer camera_path.json with keyframes" in capsys.readouterr().err

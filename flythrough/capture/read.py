@@ -39,6 +39,19 @@ def read_capture(path: Path) -> Capture:
     return _named(path, lambda: read_colmap(text, cameras=_sibling(path, "cameras.txt")))
 
 
+def read_viewer_file(path: Path) -> dict:
+    """A nerfstudio viewer camera_path.json as JSON data, refused unless it holds ``keyframes``."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise InputError(f"{path}: cannot read a camera path: {error}") from None
+    if not isinstance(data, dict) or "keyframes" not in data:
+        raise InputError(f"{path}: --keyframes needs a nerfstudio viewer camera_path.json with keyframes (the "
+                         "viewer writes them); this file has none")
+    return data
+
+
 def _sibling(path: Path, name: str) -> str | None:
     """The text of a file beside ``path``, or None when there is none."""
     other = path.with_name(name)

@@ -5,19 +5,25 @@ CAMERAS is a nerfstudio camera_path.json, a nerfstudio/instant-ngp transforms.js
 --smoothing every camera becomes a key (frame i is camera i); with them the path is smoothed by least squares
 into a few keys of a natural (C2) spline over the capture's own arc length and re-paced at constant speed.
 The path is closed when the file says so (nerfstudio's is_cycle), else when the last camera lies within 2% of
-the capture's path length of the first; --closed/--open override that.
+the capture's path length of the first; --closed/--open override that. --keyframes keys the spec by a nerfstudio
+viewer path's keyframes instead (editable: a few keys with their tension, transition times, orientations and
+fovs) and says in its header how close that comes to the file's camera_path.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
-from flythrough.capture.build import fitted, per_camera
-from flythrough.capture.read import read_capture
+from flythrough.capture.build import Imported, fitted, per_camera
+from flythrough.capture.keyframes import keyframed
+from flythrough.capture.nerfstudio import read_camera_path, read_keyframes
+from flythrough.capture.read import read_capture, read_viewer_file
 from flythrough.cli.arguments import integer_at_least, positive_float
 from flythrough.cli.files import write_text
+from flythrough.errors import InputError
 from flythrough.export import shot_data, to_toml
 from flythrough.spec import parse_spec
 
@@ -36,6 +42,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="fit N keys by least squares (a loop needs at least 3)")
     smooth.add_argument("--smoothing", type=positive_float, metavar="S",
                         help="fit the fewest keys that stay within S (scene units, RMS) of the captured positions")
+    smooth.add_argument("--keyframes", action="store_true",
+                        help="a nerfstudio viewer path: key the spec by its keyframes (tension, transitions, "
+                             "orientation, fov), not its cameras")
     loop = parser.add_mutually_exclusive_group()
     loop.add_argument("--closed", dest="closed", action="store_true", default=None, help="make the path a loop")
     loop.add_argument("--open", dest="closed", action="store_false", help="make the path open")
@@ -44,21 +53,34 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    capture = read_capture(args.cameras)
     spec = args.output.resolve()
     scene = {"mesh": str(args.mesh.resolve())} if args.mesh else {"builtin": args.builtin}
+    if args.keyframes:
+        if args.closed is not None:
+            raise InputError("--closed/--open: with --keyframes the file's is_cycle decides")
+        data = read_viewer_file(args.cameras)
+        capture = read_camera_path(data) if data.get("camera_path") else None
+        imported = keyframed(read_keyframes(data), scene=scene, sampled=capture, source=args.cameras)
+        _write(args, spec, imported, capture.warnings if capture else ())
+        return 0
+    capture = read_capture(args.cameras)
     if args.keys is None and args.smoothing is None:
         imported = per_camera(capture, scene=scene, closed=args.closed)
     else:
         imported = fitted(capture, scene=scene, keys=args.keys, smoothing=args.smoothing, closed=args.closed,
                           source=args.cameras.name)
+    _write(args, spec, imported, capture.warnings)
+    return 0
+
+
+def _write(args: argparse.Namespace, spec: Path, imported: Imported, warnings: Sequence[str]) -> None:
+    """Validate the spec data, warn about what was not carried over, write the TOML with its header."""
     shot = parse_spec(imported.data, source=spec)
     data = shot_data(shot, folder=spec.parent)
     if "frames" in imported.data["output"]:  # one frame per camera: the count is what must survive
         data["output"]["frames"] = shot.output.frames
         data["output"].pop("duration")
-    for warning in capture.warnings:
+    for warning in warnings:
         print(f"flythrough import: warning: {warning}", file=sys.stderr)
     write_text(spec, to_toml(data, header=imported.header), overwrite=args.overwrite)
     print(f"wrote {args.output}: {imported.summary}")
-    return 0

@@ -88,6 +88,7 @@ def timing_data(shot: Shot) -> TimingData:
         "look_at": "the look-at point is held at its one key",
         "target": "the camera looks at a fixed target",
         "ahead": "the camera looks along the path",
+        "orientation": "the camera turns through its orientation keys",
     }[shot.path.view]
     n = len(shot.path.position.keys)
     return TimingData(
