@@ -310,3 +310,34 @@ def test_keyframes_needs_keyframes(tmp_path: Path, files: dict[str, Path], capsy
     assert main(["import", str(files["transforms"]), "-o", str(tmp_path / "k.toml"), "--builtin", "shapes",
                  "--keyframes"]) == 2
     assert "--keyframes needs a nerfstudio viewer camera_path.json with keyframes" in capsys.readouterr().err
+
+
+def test_a_viewer_cycle_imports_camera_for_camera_as_a_loop():
+    data = json.loads((VIEWER / "viewer_cycle.json").read_text())
+    captured = read_camera_path(data)
+    shot = parse_spec(per_camera(captured, scene=SCENE).data, source=Path("/tmp/s.toml"))
+    assert shot.path.closed and shot.output.frames == len(captured) and shot.output.duration == data["seconds"]
+    np.testing.assert_allclose(shot_poses(shot).camera_to_world, captured.camera_to_world, atol=1e-9)
+
+
+def test_smoothing_through_the_cli_states_the_keys_it_chose(files: dict[str, Path], tmp_path: Path):
+    text = _import(files["camera_path"], tmp_path / "s.toml", "--smoothing", "0.08")
+    count = len(tomllib.loads(text)["path"]["position"]["keys"])
+    assert f"--smoothing 0.08 chose {count} keys" in text and f"N = {count} keys" in text
+    assert float(text.split("RMS ", 1)[1].split(",")[0]) <= 0.08
+
+
+def test_colmap_without_cameras_txt_or_with_distortion_warns(tmp_path: Path, matrices: np.ndarray):
+    images = C.write_colmap(tmp_path / "a", matrices[:20])
+    (tmp_path / "a" / "cameras.txt").unlink()
+    captured = read_capture(images)
+    assert captured.fov is None and captured.warnings[0].startswith("cameras.txt: not found beside images.txt")
+    images = C.write_colmap(tmp_path / "b", matrices[:20])
+    (tmp_path / "b" / "cameras.txt").write_text(f"1 SIMPLE_RADIAL {C.WIDTH} {C.HEIGHT} {C.FOCAL} 320 240 0.01\n")
+    captured = read_capture(images)
+    np.testing.assert_allclose(captured.fov, C.fov_degrees(), rtol=1e-12)
+    assert captured.warnings == ("cameras.txt: camera 1's lens distortion is not carried over (flythrough renders "
+                                 "a pinhole camera)",)
+    (tmp_path / "b" / "cameras.txt").write_text(f"2 PINHOLE {C.WIDTH} {C.HEIGHT} 1 1 1 1\n")
+    with pytest.raises(InputError, match=r"cameras\.txt: has no CAMERA_ID 1 that images\.txt uses"):
+        read_capture(images)
