@@ -51,3 +51,24 @@ class Capture:
         """Unit view directions (N, 3): the cameras look along their -Z axis."""
         axis = -self.camera_to_world[:, :3, 2]
         return axis / np.linalg.norm(axis, axis=1)[:, None]
+
+
+def with_intrinsics(
+    camera_to_world: np.ndarray,
+    intrinsics: list[tuple[float, int | None, int | None]] | None,
+    *,
+    kind: str,
+    warnings: list[str],
+    size_field: str,
+) -> Capture:
+    """A capture of per-camera (vertical fov in degrees, width, height), or None for none; it renders at the first
+    camera's size, with a warning naming ``size_field`` when the cameras differ in size."""
+    fov = width = height = None
+    if intrinsics is not None:
+        fov = np.array([item[0] for item in intrinsics])
+        width, height = intrinsics[0][1], intrinsics[0][2]
+        if len({item[1:] for item in intrinsics}) > 1:
+            warnings.append(f"{size_field}: the images differ in size; the spec renders at the first's, "
+                            f"{width}x{height}")
+    return Capture(camera_to_world=camera_to_world, fov=fov, width=width, height=height, fps=None, seconds=None,
+                   kind=kind, warnings=tuple(warnings))

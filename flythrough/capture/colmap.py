@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from flythrough.capture import Capture
+from flythrough.capture import Capture, with_intrinsics
 from flythrough.errors import InputError
 
 #: Camera models whose second parameter is fy; the others have one focal length f first.
@@ -48,7 +48,7 @@ def read_colmap(images: str, *, cameras: str | None = None) -> Capture:
     records.sort(key=lambda record: record[0])
     matrices = np.array([_camera_to_world(values) for _, values, _ in records])
     warnings: list[str] = []
-    fov = width = height = None
+    used = None
     if cameras is None:
         warnings.append("cameras.txt: not found beside images.txt; the spec keeps the default fov")
     else:
@@ -57,13 +57,7 @@ def read_colmap(images: str, *, cameras: str | None = None) -> Capture:
         if missing:
             raise InputError(f"cameras.txt: has no CAMERA_ID {missing[0]} that images.txt uses")
         used = [intrinsics[camera_id] for _, _, camera_id in records]
-        fov = np.array([item[0] for item in used])
-        width, height = used[0][1], used[0][2]
-        if len({item[1:] for item in used}) > 1:
-            warnings.append(f"cameras.txt: the images differ in size; the spec renders at the first's, "
-                            f"{width}x{height}")
-    return Capture(camera_to_world=matrices, fov=fov, width=width, height=height, fps=None, seconds=None,
-                   kind="COLMAP images.txt", warnings=tuple(warnings))
+    return with_intrinsics(matrices, used, kind="COLMAP images.txt", warnings=warnings, size_field="cameras.txt")
 
 
 def _camera_to_world(values: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from flythrough.capture import Capture
+from flythrough.capture import Capture, with_intrinsics
 from flythrough.capture.nerfstudio import _matrix
 from flythrough.errors import InputError
 
@@ -28,18 +28,10 @@ def read_transforms(data: Mapping[str, Any]) -> Capture:
     intrinsics = [_intrinsics({**data, **frame}) for frame in frames]
     warnings = []
     if any(item is None for item in intrinsics):
-        fov = None
         warnings.append("fl_y: no intrinsics (fl_y with h, camera_angle_y, or camera_angle_x with w and h); "
                         "the spec keeps the default fov")
-        width = height = None
-    else:
-        fov = np.array([item[0] for item in intrinsics])
-        width, height = intrinsics[0][1], intrinsics[0][2]
-        if len({item[1:] for item in intrinsics}) > 1:
-            warnings.append(f"frames[].w, h: the frames differ in size; the spec renders at the first's, "
-                            f"{width}x{height}")
-    return Capture(camera_to_world=matrices, fov=fov, width=width, height=height, fps=None, seconds=None,
-                   kind="transforms.json", warnings=tuple(warnings))
+        intrinsics = None
+    return with_intrinsics(matrices, intrinsics, kind="transforms.json", warnings=warnings, size_field="frames[].w, h")
 
 
 def _intrinsics(fields: Mapping[str, Any]) -> tuple[float, int | None, int | None] | None:
