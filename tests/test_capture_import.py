@@ -48,6 +48,16 @@ def _import(source: Path, out: Path, *args: str) -> str:
     return out.read_text()
 
 
+def _header(text: str) -> str:
+    """The spec's leading comment as one line of text (the writer wraps it)."""
+    lines = []
+    for line in text.splitlines():
+        if not line.startswith("#"):
+            break
+        lines.append(line.lstrip("# "))
+    return " ".join(lines)
+
+
 @pytest.mark.parametrize("kind", ["camera_path", "transforms", "colmap"])
 def test_every_format_reads_the_same_cameras(files: dict[str, Path], matrices: np.ndarray, kind: str):
     source = files[kind] if kind != "colmap" else files[kind].parent  # a COLMAP folder is read too
@@ -70,8 +80,9 @@ def test_keys_12_fits_far_below_the_noise(files: dict[str, Path], tmp_path: Path
     print(f"RMS to the true arc {rms / C.SIGMA:.3f} sigma")
     assert rms < 0.5 * C.SIGMA, f"RMS {rms} against sigma {C.SIGMA}"
     # The comment says what it was fitted from, the deviation and N.
-    assert "transforms.json" in text and "N = 12 keys" in text
-    stated = float(text.split("RMS ", 1)[1].split(",")[0])
+    header = _header(text)
+    assert "from transforms.json, 300 cameras" in header and "N = 12 keys" in header
+    stated = float(header.split("RMS ", 1)[1].split(",")[0])
     # Measured at each sample's nearest point on the fit, the residual is the noise across the arc: sigma √2.
     assert stated == pytest.approx(C.SIGMA * math.sqrt(2), rel=0.1)
     assert main(["validate", str(tmp_path / "fit.toml")]) == 0
@@ -289,7 +300,9 @@ def test_keyframes_give_an_editable_spec_close_to_the_viewers_camera_path(
     dense = poses_at(shot, np.linspace(0, shot.output.duration, 20001)).position
     assert max(np.linalg.norm(dense - p, axis=1).min() for p in sampled.position) < shape
     # The header states the same numbers.
-    assert f"max {distance.max():.3g} (the viewer" in text and f"view RMS {math.sqrt(np.mean(angle**2)):.3g}" in text
+    header = _header(text)
+    assert f"max {distance.max():.3g} (the viewer" in header
+    assert f"view RMS {math.sqrt(np.mean(angle**2)):.3g} deg, max {angle.max():.3g} deg" in header
     # Keyframes are hit: at keyframe i's time the pose is its matrix.
     at_keys = poses_at(shot, np.asarray(shot.path.position.times[:len(keyframes)]))
     np.testing.assert_allclose(at_keys.camera_to_world, [np.reshape(k["matrix"], (4, 4)) for k in keyframes],
@@ -323,8 +336,9 @@ def test_a_viewer_cycle_imports_camera_for_camera_as_a_loop():
 def test_smoothing_through_the_cli_states_the_keys_it_chose(files: dict[str, Path], tmp_path: Path):
     text = _import(files["camera_path"], tmp_path / "s.toml", "--smoothing", "0.08")
     count = len(tomllib.loads(text)["path"]["position"]["keys"])
-    assert f"--smoothing 0.08 chose {count} keys" in text and f"N = {count} keys" in text
-    assert float(text.split("RMS ", 1)[1].split(",")[0]) <= 0.08
+    header = _header(text)
+    assert f"--smoothing 0.08 chose {count} keys" in header and f"N = {count} keys" in header
+    assert float(header.split("RMS ", 1)[1].split(",")[0]) <= 0.08
 
 
 def test_colmap_without_cameras_txt_or_with_distortion_warns(tmp_path: Path, matrices: np.ndarray):

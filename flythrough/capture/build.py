@@ -8,6 +8,7 @@ fitted from and how far the fit lies from the captured positions go into the hea
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -18,6 +19,8 @@ from flythrough.capture import Capture
 from flythrough.capture import fit as F
 from flythrough.errors import InputError
 
+#: Width of the header comment's lines.
+HEADER_WIDTH = 110
 #: Frame rate of a capture that has none (training sets): one camera per frame at 30 fps.
 DEFAULT_FPS = 30.0
 
@@ -77,8 +80,8 @@ def per_camera(capture: Capture, *, scene: Mapping[str, Any], closed: bool | Non
             path["fov"] = {"kind": "catmull-rom", "keys": capture.fov.tolist()}
     data = {"scene": dict(scene), "output": {**_size(capture), "fps": n / seconds, "frames": n},
             "camera": camera, "path": path}
-    header = (f"flythrough shot imported from {capture.kind} ({n} cameras): camera i of it is key i (and frame i) "
-              f"here; {'closed' if loop else 'open'} ({why}).")
+    header = comment(f"flythrough shot imported from {capture.kind} ({n} cameras): camera i of it is key i (and "
+                     f"frame i) here; {'closed' if loop else 'open'} ({why}).")
     return Imported(data=data, header=header, summary=f"{n} keys, {n} frames")
 
 
@@ -130,21 +133,37 @@ def fitted(
                                                                  closed=loop)[:, 0].tolist()}
     fps = capture.fps or DEFAULT_FPS
     duration = capture.seconds or len(capture) / fps
-    up = capture.camera_to_world[:, :3, 1].mean(axis=0)
-    data = {"scene": {**scene, "up": (up / np.linalg.norm(up)).tolist()},
+    data = {"scene": {**scene, **mean_up(capture.camera_to_world)},
             "output": {**_size(capture), "fps": fps, "duration": duration}, "camera": camera, "path": path}
     chosen = f"--keys {count}" if keys is not None else f"--smoothing {smoothing:g} chose {count} keys"
     rms, worst = float(np.sqrt(np.mean(deviation**2))), float(deviation.max())
-    header = "\n".join([
-        f"flythrough shot fitted from {source or capture.kind} ({capture.kind}, {len(capture)} cameras) by",
-        f"`flythrough import {chosen}`: N = {count} keys of a natural (C2) spline, least squares over the",
-        "capture's own arc length, re-paced at constant speed.",
-        f"Deviation of the fit from the captured positions: RMS {rms:.6g}, max {worst:.6g} (scene units);",
-        f"view directions: RMS {np.sqrt(np.mean(turn**2)):.4g} deg, max {turn.max():.4g} deg.",
-        f"{'Closed' if loop else 'Open'} ({why}); the camera {how}; world up = the cameras' mean up.",
-    ])
+    header = comment(
+        f"flythrough shot fitted from {_named(source, capture.kind)}, {len(capture)} cameras, by `flythrough "
+        f"import {chosen}`: N = {count} keys of a natural (C2) spline, least squares over the capture's own arc "
+        "length, re-paced at constant speed.",
+        f"Deviation of the fit from the captured positions: RMS {rms:.6g}, max {worst:.6g} (scene units); view "
+        f"directions: RMS {np.sqrt(np.mean(turn**2)):.4g} deg, max {turn.max():.4g} deg.",
+        f"{'Closed' if loop else 'Open'} ({why}).",
+        f"The camera {how}; world up = the cameras' mean up.",
+    )
     return Imported(data=data, header=header,
                     summary=f"{count} keys fitted to {len(capture)} cameras, RMS {rms:.3g}, max {worst:.3g}")
+
+
+def comment(*paragraphs: str) -> str:
+    """Header text: each paragraph wrapped to the width of the spec's lines."""
+    return "\n".join(line for paragraph in paragraphs for line in textwrap.wrap(paragraph, HEADER_WIDTH))
+
+
+def mean_up(camera_to_world: np.ndarray) -> dict[str, list[float]]:
+    """``{"up": ...}``, the cameras' mean up as the scene's world up, or nothing when their ups cancel out."""
+    up = camera_to_world[:, :3, 1].mean(axis=0)
+    norm = np.linalg.norm(up)
+    return {"up": (up / norm).tolist()} if norm > 0.1 else {}
+
+
+def _named(source: str, kind: str) -> str:
+    return f"{source} ({kind})" if source and source != kind else kind
 
 
 def _size(capture: Capture) -> dict[str, int]:

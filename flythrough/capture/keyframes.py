@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from flythrough.capture import Capture
-from flythrough.capture.build import Imported
+from flythrough.capture.build import Imported, comment, mean_up
 from flythrough.capture.nerfstudio import Keyframes
 from flythrough.curves.quaternion import from_matrix
 from flythrough.errors import InputError
@@ -49,26 +49,23 @@ def keyframed(keyframes: Keyframes, *, scene: Mapping[str, Any], sampled: Captur
     }
     if np.ptp(keyframes.fov) > 0:
         path["fov"] = {"kind": "kochanek-bartels", "tension": tension, "keys": keyframes.fov.tolist()}
-    up = matrices[:, :3, 1].mean(axis=0)
-    data = {"scene": {**scene, "up": (up / np.linalg.norm(up)).tolist()},
+    data = {"scene": {**scene, **mean_up(matrices)},
             "output": {"width": keyframes.width, "height": keyframes.height, "fps": keyframes.fps or 30.0},
             "camera": {"fov": float(keyframes.fov[0])}, "path": path}
-    lines = [f"flythrough shot from the nerfstudio viewer's {len(position)} keyframes of "
-             f"{source.name if source else 'a camera path'}:",
-             f"Kochanek-Bartels keys (tension = smoothness_value {tension:g}), transitions as key times, "
-             f"{'closed' if keyframes.closed else 'open'} (is_cycle)."]
+    paragraphs = [f"flythrough shot from the nerfstudio viewer's {len(position)} keyframes of "
+                  f"{source.name if source else 'a camera path'}: Kochanek-Bartels keys (tension = smoothness_value "
+                  f"{tension:g}), transitions as key times, {'closed' if keyframes.closed else 'open'} (is_cycle)."]
     summary = f"{len(position)} keys from the viewer's keyframes"
     if sampled is not None and len(sampled):
         distance, shape, angle, fov = _deviation(data, sampled, source)
         ends = "" if keyframes.closed else ", at the open ends"
-        lines.append(f"Against the file's camera_path ({len(sampled)} frames): the path itself within "
-                     f"{shape.max():.3g} (scene units{ends});")
-        lines.append(f"frame by frame position RMS {_rms(distance):.3g}, max {distance.max():.3g} (the viewer "
-                     "moves uniformly in its spline parameter,")
-        lines.append("flythrough at constant speed along the path);")
-        lines.append(f"view RMS {_rms(angle):.3g} deg, max {angle.max():.3g} deg; fov max {fov.max():.3g} deg.")
+        paragraphs.append(
+            f"Against the file's camera_path ({len(sampled)} frames): the path itself within {shape.max():.3g} "
+            f"(scene units{ends}); frame by frame position RMS {_rms(distance):.3g}, max {distance.max():.3g} (the "
+            f"viewer moves uniformly in its spline parameter, flythrough at constant speed along the path); view "
+            f"RMS {_rms(angle):.3g} deg, max {angle.max():.3g} deg; fov max {fov.max():.3g} deg.")
         summary += f", within {distance.max():.3g} units and {angle.max():.3g} deg of its camera_path"
-    return Imported(data=data, header="\n".join(lines), summary=summary)
+    return Imported(data=data, header=comment(*paragraphs), summary=summary)
 
 
 def _deviation(data: dict[str, Any], sampled: Capture, source: Path | None) -> tuple[np.ndarray, ...]:
