@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from flythrough.camera import poses_at, shot_poses
@@ -146,3 +148,17 @@ def test_bad_orientation_keys_name_the_field():
         _shot({"keys": [[0, 0, 0], [10, 0, 0]]})
     with pytest.raises(SpecError, match=r"path\.up: the orientation keys give the camera's up too"):
         _shot({"keys": [[0, 0, 0]]}, up={"keys": [[0, 5, 0]]})
+
+
+@given(count=st.integers(2, 7), seed=st.integers(0, 10_000), tension=st.floats(-1.0, 1.0), closed=st.booleans())
+@settings(max_examples=40)
+def test_any_keys_are_hit_unit_and_continuous(count: int, seed: int, tension: float, closed: bool):
+    if closed and count < 3:
+        count = 3
+    keys = _keys(count, seed)
+    spline = QuaternionSpline(keys, closed=closed, tension=tension)
+    expected = np.concatenate([keys, keys[:1]]) if closed else keys
+    np.testing.assert_allclose(to_matrix(spline(spline.key_parameters)), to_matrix(expected), atol=1e-12)
+    q = spline(np.linspace(0.0, 1.0, 400 * spline.segments + 1))
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-14)
+    assert np.sum(q[1:] * q[:-1], axis=1).min() > 0.99  # the sign never jumps, the rotation never leaps
