@@ -106,3 +106,11 @@ def _toml(data: dict) -> str:
     from flythrough.export import to_toml
 
     return to_toml(data)
+
+
+def test_render_refuses_a_shot_above_the_cap_before_rendering(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    spec = tmp_path / "capped.toml"
+    spec.write_text(_toml(_pass_by(max_turn_rate=40.0)))
+    assert main(["render", str(spec), "--quiet"]) == 2
+    assert "path.max_turn_rate: the view turns at up to 76.39 deg/s" in capsys.readouterr().err
+    assert not (tmp_path / "renders").exists()
