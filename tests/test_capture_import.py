@@ -355,3 +355,10 @@ def test_colmap_without_cameras_txt_or_with_distortion_warns(tmp_path: Path, mat
     (tmp_path / "b" / "cameras.txt").write_text(f"2 PINHOLE {C.WIDTH} {C.HEIGHT} 1 1 1 1\n")
     with pytest.raises(InputError, match=r"cameras\.txt: has no CAMERA_ID 1 that images\.txt uses"):
         read_capture(images)
+
+
+def test_a_loop_that_repeats_its_first_camera_says_what_to_do():
+    ring = read_camera_path(_camera_path([_camera(0.0), _camera(1.0), _camera(0.0)], is_cycle=True))
+    with pytest.raises(InputError, match=r"the last camera repeats the first's position .* drop the last camera"):
+        per_camera(ring, scene=SCENE)
+    assert per_camera(ring, scene=SCENE, closed=False).data["path"]["closed"] is False

@@ -61,6 +61,10 @@ def per_camera(capture: Capture, *, scene: Mapping[str, Any], closed: bool | Non
                          "the spot): one key per camera cannot hold the camera still; smooth the capture with "
                          "--keys N (or --smoothing S), or drop the repeated cameras")
     loop, why = choose_closed(capture, closed)
+    if loop and np.array_equal(capture.position[-1], capture.position[0]):
+        raise InputError(f"the last camera repeats the first's position {capture.position[0].tolist()}: as a loop "
+                         "(" + why + ") the path returns to camera 0 by itself; drop the last camera, or import "
+                         "with --open")
     fps = capture.fps or DEFAULT_FPS
     seconds = capture.seconds or (n / fps if loop else (n - 1) / fps)
     position = capture.position
