@@ -162,3 +162,16 @@ def test_any_keys_are_hit_unit_and_continuous(count: int, seed: int, tension: fl
     q = spline(np.linspace(0.0, 1.0, 400 * spline.segments + 1))
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-14)
     assert np.sum(q[1:] * q[:-1], axis=1).min() > 0.99  # the sign never jumps, the rotation never leaps
+
+
+def test_roll_on_orientation_keys_banks_as_roll_on_look_at_points():
+    """A held identity orientation with roll keys equals look-at points straight ahead (-Z) with the same roll."""
+    keys = [[0, 1, 6], [4, 1.5, 3], [5, 2, -2], [0, 1, -5]]
+    roll = {"kind": "linear", "keys": [0.0, 25.0, -10.0, 5.0]}
+    keyed = _shot({"keys": [[1.0, 0.0, 0.0, 0.0]]}, roll=roll)
+    ahead = parse_spec({"scene": {"builtin": "shapes"},
+                        "output": {"fps": 20.0, "duration": 6.0, "width": 64, "height": 48},
+                        "path": {"position": {"keys": keys}, "roll": roll,
+                                 "look_at": {"keys": [[x, y, z - 1] for x, y, z in keys]}}}, source=SOURCE)
+    np.testing.assert_allclose(shot_poses(keyed).camera_to_world, shot_poses(ahead).camera_to_world, atol=1e-9)
+    assert shot_poses(keyed).camera_to_world[40, 0, 1] != 0  # and it does roll
