@@ -3,8 +3,9 @@
 Position pacing says nothing about the view: on a short move past a near target the view whips round. The rate
 at time t is the angle between the view directions at t - h and t + h over 2h (h = :data:`STEP` of the
 duration, second-order one-sided at the ends): exact for a uniform pan, whose directions run along a great
-circle at constant speed. ``[path] max_turn_rate`` caps it: frames above the cap are problems, reported like
-the scene checks; with ``[path] retime = true`` the shot is re-paced instead (:mod:`flythrough.timing.retime`).
+circle at constant speed. ``[path] max_turn_rate`` caps it: frames above the cap are problems, judged by
+``path.collisions`` like the scene checks; with ``[path] retime = true`` the shot is re-paced instead
+(:mod:`flythrough.timing.retime`).
 """
 
 from __future__ import annotations
@@ -84,12 +85,31 @@ def violations(shot: Shot, turning: TurnRate) -> list[str]:
     return problems
 
 
-def refuse_fast_turns(shot: Shot) -> None:
-    """A SpecError naming every run of frames above ``max_turn_rate`` (render refuses before starting)."""
-    if shot.path.max_turn_rate is not None:
-        problems = violations(shot, frame_turn_rates(shot))
-        if problems:
-            raise SpecError(shot.source, problems)
+@dataclass(frozen=True)
+class TurnReport:
+    """The turn rate per frame and what it breaks, judged by ``path.collisions`` as the scene checks are:
+    "error" makes the frames above ``max_turn_rate`` errors, "warn" warnings, "allow" silent."""
+
+    rate: TurnRate
+    errors: tuple[str, ...]
+    warnings: tuple[str, ...]
+
+
+def turn_report(shot: Shot, *, written: Shot | None = None) -> TurnReport:
+    """The turn rates of ``shot`` (as flown, see :func:`paced`) and its problems; ``written`` (the shot as the
+    spec gives it) adds a note when re-pacing changed it, and whether its duration was kept or grew."""
+    rate = frame_turn_rates(shot)
+    found = violations(shot, rate)
+    policy = shot.path.collisions
+    warnings = found if policy == "warn" else []
+    if written is not None and shot is not written:
+        grew = shot.output.duration != written.output.duration
+        change = (f"the duration grew from {written.output.duration:.6g} s to {shot.output.duration:.6g} s "
+                  f"({shot.output.frames} frames): the cap costs more than running up to 2x faster elsewhere saves"
+                  if grew else f"the duration is kept ({shot.output.duration:.6g} s)")
+        warnings = [f"path.retime: re-paced under max_turn_rate = {shot.path.max_turn_rate:g} deg/s; {change}",
+                    *warnings]
+    return TurnReport(rate=rate, errors=tuple(found if policy == "error" else ()), warnings=tuple(warnings))
 
 
 def paced(shot: Shot) -> Shot:

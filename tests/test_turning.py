@@ -17,18 +17,19 @@ from flythrough.spec import parse_spec
 from flythrough.turning import frame_turn_rates, paced, violations
 
 HALF, DEPTH, DURATION = 4.0, 1.5, 4.0
+HEIGHT = 6.0  # above every object of the built-in 'shapes' scene: the scene checks pass
 SOURCE = Path("/tmp/flythrough-test/turn.toml")
 
 
 def _pass_by(**path: object) -> dict:
     """A straight constant-speed pass from x = -HALF to +HALF, looking at a point DEPTH off the line."""
     return {"scene": {"builtin": "shapes"}, "output": {"fps": 25.25, "frames": 101, "width": 64, "height": 48},
-            "path": {"target": [0.0, 0.0, -DEPTH], "timing": "constant",
-                     "position": {"kind": "linear", "keys": [[-HALF, 0.0, 0.0], [HALF, 0.0, 0.0]]}, **path}}
+            "path": {"target": [0.0, HEIGHT, -DEPTH], "timing": "constant",
+                     "position": {"kind": "linear", "keys": [[-HALF, HEIGHT, 0.0], [HALF, HEIGHT, 0.0]]}, **path}}
 
 
 def _analytic(time: np.ndarray, duration: float) -> np.ndarray:
-    """d(angle)/dt of the view from (x(t), 0, 0) to (0, 0, -DEPTH): v DEPTH / (DEPTH^2 + x^2), in deg/s."""
+    """d(angle)/dt of the view from (x(t), h, 0) to (0, h, -DEPTH): v DEPTH / (DEPTH^2 + x^2), in deg/s."""
     speed = 2 * HALF / duration
     x = -HALF + speed * time
     return np.degrees(speed * DEPTH / (DEPTH**2 + x**2))
@@ -114,3 +115,22 @@ def test_render_refuses_a_shot_above_the_cap_before_rendering(tmp_path: Path, ca
     assert main(["render", str(spec), "--quiet"]) == 2
     assert "path.max_turn_rate: the view turns at up to 76.39 deg/s" in capsys.readouterr().err
     assert not (tmp_path / "renders").exists()
+
+
+def test_the_collisions_policy_judges_turns_too(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    for policy, status in (("warn", 0), ("allow", 0), ("error", 2)):
+        spec = tmp_path / f"{policy}.toml"
+        spec.write_text(_toml(_pass_by(max_turn_rate=40.0, collisions=policy)))
+        assert main(["validate", str(spec), "--json"]) == status
+        report = json.loads(capsys.readouterr().out)
+        turning = [m for m in report["warnings"] + report["errors"] if m.startswith("path.max_turn_rate")]
+        assert len(turning) == (0 if policy == "allow" else 1)
+        assert (turning[0] in report["warnings"]) == (policy == "warn") if turning else True
+
+
+def test_validate_says_when_retime_kept_or_grew_the_duration(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    for cap, said in ((60.0, "the duration is kept (4 s)"), (20.0, "the duration grew from 4 s to")):
+        spec = tmp_path / f"retime{cap:g}.toml"
+        spec.write_text(_toml(_pass_by(max_turn_rate=cap, retime=True)))
+        assert main(["validate", str(spec)]) == 0
+        assert said in capsys.readouterr().out

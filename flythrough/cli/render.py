@@ -46,15 +46,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
     """The shot to render, its output directory and the name of its video."""
-    from flythrough.camera import orbit_shot
-    from flythrough.scene import BUILTIN_SCENES, scene_bounds
+    from flythrough.framing import framed_orbit, object_points
+    from flythrough.scene import BUILTIN_SCENES, scene_meshes
     from flythrough.spec import load_spec
-    from flythrough.turning import paced, refuse_fast_turns
+    from flythrough.turning import paced
 
     target = Path(args.target)
     if target.suffix.lower() == ".toml":
         shot = paced(load_spec(target))
-        refuse_fast_turns(shot)
         return shot, args.output or shot.output.dir, target.stem
     if target.is_file():
         scene, name = {"mesh": target.resolve()}, target.stem
@@ -62,9 +61,9 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
         scene, name = {"builtin": args.target}, args.target
     else:
         raise InputError(f"{args.target!r}: no such file, and not a built-in scene ({', '.join(BUILTIN_SCENES)})")
-    bounds = scene_bounds(scene.get("mesh") or name)
+    points = object_points(scene_meshes(scene.get("mesh") or name))
     extra = {} if args.size is None else {"size": args.size}
-    shot = orbit_shot(bounds, source=Path.cwd() / f"{name}.toml", scene=scene, **extra)
+    shot = framed_orbit(points, source=Path.cwd() / f"{name}.toml", scene=scene, **extra)
     return shot, args.output or Path.cwd() / "renders" / name, name
 
 
@@ -74,11 +73,18 @@ def _interrupt(signum: int, frame: object) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
+    from flythrough.check import shot_check
     from flythrough.render import render_frames
     from flythrough.scene import load_scene
+    from flythrough.turning import turn_report
 
     signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: same clean exit as Ctrl-C
     shot, out_dir, name = _shot(args)
+    turns = turn_report(shot) if shot.path.max_turn_rate is not None else None
+    if turns is not None and turns.errors:
+        raise InputError(f"{args.target}: not rendered, the view turns faster than path.max_turn_rate "
+                         f"(path.collisions = 'error'; 'warn' renders anyway, retime = true re-paces):\n"
+                         + "\n".join(f"  - {e}" for e in turns.errors))
     width, height = args.size or (shot.output.width, shot.output.height)
     width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
     spec = shot.scene
@@ -86,12 +92,19 @@ def run(args: argparse.Namespace) -> int:
         spec.mesh, spec.builtin, background=spec.background, ambient=spec.ambient, lights=spec.lights, up=spec.up
     )
     poses = shot_poses(shot)
+    check = shot_check(shot, meshes=scene.meshes, poses=poses, aspect=width / height)
+    if check.errors:  # path.collisions = "error": refuse before the first frame
+        raise InputError(f"{args.target}: not rendered, the camera collides with the scene (path.collisions = "
+                         f"'error'; 'warn' renders anyway):\n" + "\n".join(f"  - {e}" for e in check.errors))
     result = render_frames(
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
         frames=args.frames, shard=args.shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
-        depth=args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet,
+        depth=args.depth, near=shot.camera.near, far=shot.camera.far, clearance=check.frame_clearance,
+        quiet=args.quiet,
     )  # fmt: skip
+    for warning in [*check.warnings, *(turns.warnings if turns else ())] if not args.quiet else ():
+        print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(
             f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
