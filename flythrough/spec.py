@@ -45,7 +45,8 @@ Fields (the defaults apply when a field is left out)::
                                 0 looks along the tangent                                   default 0
     target      [x, y, z]       a fixed point to look at (instead of look_at keys)
     max_turn_rate float         degrees per second the view direction may turn at most; faster
-                                frames are problems (validate exits 2, render refuses) unless retime
+                                frames are problems judged by collisions (as the scene checks:
+                                by default validate exits 2, render refuses) unless retime
     retime      bool            re-pace the shot so the view never turns faster than max_turn_rate:
                                 slower there, faster elsewhere (up to 2x) to keep the duration, which
                                 grows only when that cannot pay for it                  default false
