@@ -118,7 +118,7 @@ def check_shot(
     collisions.sort(key=lambda interval: interval.start_time)
 
     occlusions: list[Interval] = []
-    if shot.path.view != "ahead" or shot.path.look_ahead > 0:
+    if shot.path.view not in ("ahead", "orientation") or shot.path.look_ahead > 0:  # a point is looked at
         blocked, blocker = collider.blocked(poses.position, poses.look_at)
         occlusions = _runs("occlusion", blocked, blocker, poses.time, frame_of, name)
 
