@@ -30,6 +30,8 @@ COMMENTS = {
     "path.timing": "\"constant\" speed, an easing (\"ease-in-out\", \"smoothstep\", ...), \"cubic-bezier(x1, y1, "
     "x2, y2)\",\nor distance-time keys [[t, d], ...] normalised to [0, 1].",
     "path.sync": "\"keys\": every channel passes key i with the position; \"independent\": each on its own timing.",
+    "path.retime": "With max_turn_rate = degrees per second: slow down where the view would turn faster\n"
+    "(keeping the duration where running up to 2x faster elsewhere pays for it).",
     "path.target": "The point looked at. Or [path.look_at] keys = [...], or look = \"ahead\" (along the path).",
     "path.position.kind": "Curve family: linear, polynomial, piecewise-cubic, bezier, bspline, natural, "
     "catmull-rom,\nkochanek-bartels, least-squares. Family options (alpha, tension, ...) go here too.",
