@@ -139,8 +139,10 @@ def fitted(
     duration = capture.seconds or len(capture) / fps
     data = {"scene": {**scene, **mean_up(capture.camera_to_world)},
             "output": {**_size(capture), "fps": fps, "duration": duration}, "camera": camera, "path": path}
-    chosen = f"--keys {count}" if keys is not None else f"--smoothing {smoothing:g} chose {count} keys"
     rms, worst = float(np.sqrt(np.mean(deviation**2))), float(deviation.max())
+    chosen = f"--keys {count}" if keys is not None else f"--smoothing {smoothing:g} chose {count} keys"
+    if keys is None and rms > smoothing:
+        chosen += f", the most it takes, and still lies {rms:.3g} RMS from the cameras (above S: their noise?)"
     header = comment(
         f"flythrough shot fitted from {_named(source, capture.kind)}, {len(capture)} cameras, by `flythrough "
         f"import {chosen}`: N = {count} keys of a natural (C2) spline, least squares over the capture's own arc "

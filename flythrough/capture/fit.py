@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
 from flythrough.curves import make_curve
 from flythrough.errors import InputError
@@ -27,6 +28,8 @@ from flythrough.timing import ArcLength
 
 #: A capture is a loop when its last camera lies within this fraction of its path length of the first.
 CLOSE_FRACTION = 0.02
+#: The most keys --smoothing chooses.
+MAX_SMOOTHING_KEYS = 400
 #: Rounds of parameter correction after the chord-length start, and grid points per key interval they search.
 REFINEMENTS = 3
 GRID = 64
@@ -54,12 +57,26 @@ def minimum_keys(closed: bool) -> int:
 
 
 def fit_keys(values: np.ndarray, u: np.ndarray, count: int, *, closed: bool) -> np.ndarray:
-    """Keys (count, dim) of the natural spline nearest ``values`` (M, dim) at ``u`` in least squares."""
+    """Keys (count, dim) of the natural spline nearest ``values`` (M, dim) at ``u`` in least squares.
+
+    By the normal equations and Cholesky (the basis is well conditioned where the samples cover every key
+    interval: a few ms for hundreds of keys); where they do not, the Gram matrix is singular and the minimum-norm
+    solution (SVD) is taken instead.
+    """
     if not minimum_keys(closed) <= count <= len(values):
         raise InputError(f"--keys: expected {minimum_keys(closed)} to {len(values)} keys (no more than the "
                          f"{len(values)} cameras), got {count}")
-    solution, *_ = np.linalg.lstsq(basis(u, count, closed=closed), values, rcond=None)
-    return solution
+    design = basis(u, count, closed=closed)
+    gram = design.T @ design
+    try:
+        factor = cho_factor(gram)
+        diagonal = np.abs(np.diag(factor[0]))
+        if not diagonal.min() > 1e-5 * diagonal.max():  # condition number (at least) above 1e10
+            raise LinAlgError("ill-conditioned")
+        return cho_solve(factor, design.T @ values)
+    except LinAlgError:
+        solution, *_ = np.linalg.lstsq(design, values, rcond=None)
+        return solution
 
 
 def fit_path(points: np.ndarray, count: int, *, closed: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -94,19 +111,22 @@ def residuals(values: np.ndarray, u: np.ndarray, keys: np.ndarray, *, closed: bo
 
 
 def keys_for_smoothing(points: np.ndarray, strength: float, *, closed: bool) -> int:
-    """The fewest keys whose fit lies within ``strength`` RMS (scene units) of the captured positions.
+    """The fewest keys whose fit lies within ``strength`` RMS (scene units) of the captured positions, at most
+    :data:`MAX_SMOOTHING_KEYS` (a strength below the capture's noise would otherwise ask for every camera).
 
     Doubling then bisection on the RMS (which falls, up to rounding, as keys are added): O(log M) fits.
     """
+    most = min(len(points), MAX_SMOOTHING_KEYS)
+
     def rms(count: int) -> float:
         keys, u = fit_path(points, count, closed=closed)
         return float(np.sqrt(np.mean(residuals(points, u, keys, closed=closed) ** 2)))
 
     low, high = minimum_keys(closed), minimum_keys(closed)
     while rms(high) > strength:
-        if high == len(points):
+        if high == most:
             return high
-        low, high = high + 1, min(2 * high, len(points))
+        low, high = high + 1, min(2 * high, most)
     while low < high:
         middle = (low + high) // 2
         if rms(middle) <= strength:
