@@ -362,3 +362,12 @@ def test_a_loop_that_repeats_its_first_camera_says_what_to_do():
     with pytest.raises(InputError, match=r"the last camera repeats the first's position .* drop the last camera"):
         per_camera(ring, scene=SCENE)
     assert per_camera(ring, scene=SCENE, closed=False).data["path"]["closed"] is False
+
+
+def test_smoothing_below_the_noise_stops_at_the_most_keys_and_says_so(monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.setattr(F, "MAX_SMOOTHING_KEYS", 20)  # the rule, on a capture small enough to be quick
+    captured = read_camera_path({"render_width": 64, "render_height": 48, "camera_path": [
+        {"camera_to_world": m.reshape(16).tolist(), "fov": 50.0} for m in C.capture(60)]})
+    imported = fitted(captured, scene=SCENE, smoothing=1e-6)
+    assert len(imported.data["path"]["position"]["keys"]) == 20
+    assert "the most it takes, and still lies" in " ".join(imported.header.splitlines())
