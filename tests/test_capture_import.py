@@ -371,3 +371,14 @@ def test_smoothing_below_the_noise_stops_at_the_most_keys_and_says_so(monkeypatc
     imported = fitted(captured, scene=SCENE, smoothing=1e-6)
     assert len(imported.data["path"]["position"]["keys"]) == 20
     assert "the most it takes, and still lies" in " ".join(imported.header.splitlines())
+
+
+def test_keyframes_warn_about_what_they_cannot_carry(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    data = json.loads((VIEWER / "viewer_open.json").read_text())
+    data["crop"] = {"crop_center": [0, 0, 0], "crop_scale": [1, 1, 1], "crop_rot": [0, 0, 0]}
+    data["keyframes"][1]["aspect"] = 1.0
+    source = tmp_path / "camera_path.json"
+    source.write_text(json.dumps(data))
+    assert main(["import", str(source), "-o", str(tmp_path / "k.toml"), "--builtin", "shapes", "--keyframes"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning: crop:") == 1 and "warning: keyframes[1].aspect: 1 differs" in err

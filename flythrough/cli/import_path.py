@@ -59,9 +59,10 @@ def run(args: argparse.Namespace) -> int:
         if args.closed is not None:
             raise InputError("--closed/--open: with --keyframes the file's is_cycle decides")
         data = read_viewer_file(args.cameras)
+        keyframes = read_keyframes(data)
         capture = read_camera_path(data) if data.get("camera_path") else None
-        imported = keyframed(read_keyframes(data), scene=scene, sampled=capture, source=args.cameras)
-        _write(args, spec, imported, capture.warnings if capture else ())
+        imported = keyframed(keyframes, scene=scene, sampled=capture, source=args.cameras)
+        _write(args, spec, imported, list(dict.fromkeys([*keyframes.warnings, *(capture.warnings if capture else ())])))
         return 0
     capture = read_capture(args.cameras)
     if args.keys is None and args.smoothing is None:
