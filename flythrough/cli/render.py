@@ -12,6 +12,8 @@ import sys
 from pathlib import Path
 
 from flythrough.cli.arguments import frame_size, integer_at_least, positive_float
+from flythrough.cli.dataset_options import add_arguments as add_dataset_arguments
+from flythrough.cli.dataset_options import dataset_options
 from flythrough.errors import InputError
 
 
@@ -29,6 +31,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="render share I (0-based) of N, after --frames; e.g. $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT",
     )
     parser.add_argument(
+        "--shard-from-env", action="store_true",
+        help="take the shard from FLYTHROUGH_SHARD=I/N, a Slurm job array (SLURM_ARRAY_TASK_ID/COUNT/MIN) or a "
+             "Kubernetes Indexed Job (JOB_COMPLETION_INDEX with --shard-count)",
+    )
+    parser.add_argument("--shard-count", type=integer_at_least(1), metavar="N",
+                        help="with --shard-from-env: the number of shards (a Kubernetes Indexed Job's completions)")
+    parser.add_argument(
+        "--claim", action="store_true",
+        help="claim frames one by one through lock files in the output directory, so processes sharing it "
+             "(on any machines) split the work dynamically and finish together",
+    )
+    parser.add_argument("--executor", choices=("local", "ray"), default="local",
+                        help="render here (default) or on Ray actors (pip install 'flythrough[ray]')")
+    parser.add_argument("--address", default="auto",
+                        help="with --executor ray: 'auto' (a running cluster, else a local instance) or "
+                             "ray://HOST:10001")
+    parser.add_argument("--workers", type=integer_at_least(1), help="with --executor ray: actors (default: CPUs)")
+    parser.add_argument("--gpus-per-worker", type=float, default=0.0, metavar="F",
+                        help="with --executor ray: GPUs each actor reserves (default 0)")
+    parser.add_argument(
         "--overwrite", action="store_true", help="re-render frames already complete; replace another shot's frames"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
@@ -41,6 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="also write depth maps under depth/: float32 .npy in scene units (default) or 16-bit PNG",
     )
     parser.add_argument("--video", action="store_true", help="encode an mp4 once every frame is there")
+    add_dataset_arguments(parser)
     parser.set_defaults(run=run)
 
 
@@ -67,6 +90,36 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
     return shot, args.output or Path.cwd() / "renders" / name, name
 
 
+def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | None, object]:
+    """The shard (from --shard or the environment) and the executor (None: local), checked together."""
+    import os
+
+    shard = args.shard
+    if args.shard_from_env:
+        from flythrough.shards import shard_from_env
+
+        if args.shard is not None:
+            raise InputError("give --shard I/N or --shard-from-env, not both")
+        found = shard_from_env(os.environ, shard_count=args.shard_count)
+        print(f"render: {found.describe()}", file=sys.stderr)
+        shard = found.shard
+    elif args.shard_count is not None:
+        raise InputError("--shard-count only applies with --shard-from-env")
+    ray_flags = [f for f, given in (("--workers", args.workers is not None), ("--gpus-per-worker",
+                 args.gpus_per_worker != 0.0), ("--address", args.address != "auto")) if given]
+    if args.executor != "ray":
+        if ray_flags:
+            raise InputError(f"{', '.join(ray_flags)} only apply with --executor ray")
+        return shard, None
+    if args.claim:
+        raise InputError("--claim and --executor ray: Ray's driver already hands frames out one by one; give one")
+    from flythrough.ray_executor import RayExecutor, RayOptions, import_ray
+
+    import_ray()
+    options = RayOptions(address=args.address, workers=args.workers, gpus_per_worker=args.gpus_per_worker)
+    return shard, RayExecutor(options, quiet=args.quiet)
+
+
 def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
@@ -79,8 +132,9 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.turning import turn_report
 
     signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: same clean exit as Ctrl-C
+    dataset = dataset_options(args)
     shot, out_dir, name = _shot(args)
-    turns = turn_report(shot) if shot.path.max_turn_rate is not None else None
+    turns = turn_report(shot) if shot.path.max_turn_rate is not None and shot.path.sampler is None else None
     if turns is not None and turns.errors:
         raise InputError(f"{args.target}: not rendered, the view turns faster than path.max_turn_rate "
                          f"(path.collisions = 'error'; 'warn' renders anyway, retime = true re-paces):\n"
@@ -96,12 +150,13 @@ def run(args: argparse.Namespace) -> int:
     if check.errors:  # path.collisions = "error": refuse before the first frame
         raise InputError(f"{args.target}: not rendered, the camera collides with the scene (path.collisions = "
                          f"'error'; 'warn' renders anyway):\n" + "\n".join(f"  - {e}" for e in check.errors))
+    shard, executor = _distribution(args)
     result = render_frames(
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
-        frames=args.frames, shard=args.shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
-        depth=args.depth, near=shot.camera.near, far=shot.camera.far, clearance=check.frame_clearance,
-        quiet=args.quiet,
+        frames=args.frames, shard=shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
+        depth=None if dataset else args.depth, near=shot.camera.near, far=shot.camera.far,
+        clearance=check.frame_clearance, quiet=args.quiet, claim=args.claim, executor=executor,
     )  # fmt: skip
     for warning in [*check.warnings, *(turns.warnings if turns else ())] if not args.quiet else ():
         print(f"warning: {warning}", file=sys.stderr)
@@ -110,6 +165,17 @@ def run(args: argparse.Namespace) -> int:
             f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
             f"{result.out_dir / shot.output.pattern.format(index=0)} ..."
         )
+    if dataset is not None:
+        from flythrough.dataset import write_dataset
+
+        written = write_dataset(
+            scene, poses.camera_to_world, poses.fov, options=dataset, out_dir=result.out_dir, width=width,
+            height=height, pattern=shot.output.pattern, indices=sorted(result.rendered + result.skipped),
+            up=spec.up, near=shot.camera.near, far=shot.camera.far, clearance=check.frame_clearance,
+            overwrite=args.overwrite, scene_source=spec.builtin or spec.mesh,
+        )
+        if not args.quiet:
+            print(f"{written.path}: {written.listed} of {written.total} frames ({dataset.kind})")
     if args.video:
         missing = [i for i in range(len(poses)) if not (result.out_dir / shot.output.pattern.format(index=i)).is_file()]
         if missing:
