@@ -20,6 +20,7 @@ from flythrough.capture import fit as F
 from flythrough.capture.build import fitted, per_camera
 from flythrough.capture.nerfstudio import read_camera_path, read_keyframes
 from flythrough.capture.read import read_capture
+from flythrough.capture.transforms import read_transforms
 from flythrough.cli import main
 from flythrough.errors import InputError
 from flythrough.export import nerfstudio_path, to_toml
@@ -382,3 +383,18 @@ def test_keyframes_warn_about_what_they_cannot_carry(tmp_path: Path, capsys: pyt
     assert main(["import", str(source), "-o", str(tmp_path / "k.toml"), "--builtin", "shapes", "--keyframes"]) == 0
     err = capsys.readouterr().err
     assert err.count("warning: crop:") == 1 and "warning: keyframes[1].aspect: 1 differs" in err
+
+
+def test_instant_ngp_intrinsics_give_the_same_fov(tmp_path: Path, matrices: np.ndarray):
+    """instant-ngp writes camera_angle_x (horizontal, radians) with w and h; nerfstudio fl_y with h."""
+    frames = [{"file_path": f"{i}.png", "transform_matrix": m.tolist()} for i, m in enumerate(matrices[:10])]
+    angle_x = 2 * math.atan(C.WIDTH / (2 * C.FOCAL))
+    ngp = read_transforms({"camera_angle_x": angle_x, "w": C.WIDTH, "h": C.HEIGHT, "aabb_scale": 16,
+                           "frames": frames})
+    np.testing.assert_allclose(ngp.fov, C.fov_degrees(), rtol=1e-12)
+    vertical = read_transforms({"camera_angle_y": math.radians(C.fov_degrees()), "frames": frames})
+    np.testing.assert_allclose(vertical.fov, C.fov_degrees(), rtol=1e-12)
+    per_frame = read_transforms({"frames": [{**f, "fl_y": C.FOCAL, "h": C.HEIGHT, "w": C.WIDTH} for f in frames]})
+    np.testing.assert_allclose(per_frame.fov, C.fov_degrees(), rtol=1e-12)
+    bare = read_transforms({"frames": frames})
+    assert bare.fov is None and bare.warnings[0].startswith("fl_y: no intrinsics")
