@@ -65,8 +65,6 @@ def orientation_frames(rig: Rig, time: np.ndarray) -> np.ndarray:
     if rig.path.sync == "independent":
         u = rig.motion("position")(np.clip(time / rig.duration, 0.0, 1.0))
     else:
-        lead = rig.lengths["position"]
-        follow = motion_curve("keys", points=np.column_stack([lead.key_lengths / lead.length,
-                                                              spline.key_parameters]))
-        u = follow(lead.s(rig.parameters("position", time)) / lead.length)
+        follow = motion_curve("keys", points=np.column_stack([rig.key_progress(), spline.key_parameters]))
+        u = follow(rig.progress(time))
     return spline.matrices(u)

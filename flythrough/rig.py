@@ -201,6 +201,17 @@ class Rig:
         s = lead.s(self.parameters("position", time))
         return table.u(table.length * self._followers[name](s / lead.length))
 
+    def progress(self, time: np.ndarray) -> np.ndarray:
+        """How far the position has come at the given seconds, (N,), normalised to [0, 1]: what channels
+        synced to the keys follow (its distance along the path over the path's length)."""
+        lead = self.lengths["position"]
+        return lead.s(self.parameters("position", time)) / lead.length
+
+    def key_progress(self) -> np.ndarray:
+        """:meth:`progress` at the position's keys, (m,) (a loop: m = n + 1)."""
+        lead = self.lengths["position"]
+        return lead.key_lengths / lead.length
+
     def evaluate(self, name: str, time: np.ndarray) -> np.ndarray:
         """Channel values (N, dim) at the given seconds; a one-key channel holds its key."""
         if name not in self.curves:
