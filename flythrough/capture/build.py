@@ -19,6 +19,8 @@ from flythrough.capture import Capture
 from flythrough.capture import fit as F
 from flythrough.errors import InputError
 
+#: How the header names the world up it chose.
+MEAN_UP, DEFAULT_UP = "the cameras' mean up", "the default (the cameras' ups cancel out)"
 #: Width of the header comment's lines.
 HEADER_WIDTH = 110
 #: Frame rate of a capture that has none (training sets): one camera per frame at 30 fps.
@@ -137,7 +139,8 @@ def fitted(
                                                                  closed=loop)[:, 0].tolist()}
     fps = capture.fps or DEFAULT_FPS
     duration = capture.seconds or len(capture) / fps
-    data = {"scene": {**scene, **mean_up(capture.camera_to_world)},
+    up = mean_up(capture.camera_to_world)
+    data = {"scene": {**scene, **up},
             "output": {**_size(capture), "fps": fps, "duration": duration}, "camera": camera, "path": path}
     rms, worst = float(np.sqrt(np.mean(deviation**2))), float(deviation.max())
     chosen = f"--keys {count}" if keys is not None else f"--smoothing {smoothing:g} chose {count} keys"
@@ -150,7 +153,7 @@ def fitted(
         f"Deviation of the fit from the captured positions: RMS {rms:.6g}, max {worst:.6g} (scene units); view "
         f"directions: RMS {np.sqrt(np.mean(turn**2)):.4g} deg, max {turn.max():.4g} deg.",
         f"{'Closed' if loop else 'Open'} ({why}).",
-        f"The camera {how}; world up = the cameras' mean up.",
+        f"The camera {how}; world up = {MEAN_UP if up else DEFAULT_UP}.",
     )
     return Imported(data=data, header=header,
                     summary=f"{count} keys fitted to {len(capture)} cameras, RMS {rms:.3g}, max {worst:.3g}")
