@@ -134,3 +134,15 @@ def test_validate_says_when_retime_kept_or_grew_the_duration(tmp_path: Path, cap
         spec.write_text(_toml(_pass_by(max_turn_rate=cap, retime=True)))
         assert main(["validate", str(spec)]) == 0
         assert said in capsys.readouterr().out
+
+
+def test_the_timing_preview_draws_the_turn_rate_and_its_cap():
+    from flythrough.preview.timing import TurnData, timing_figure
+
+    shot = parse_spec(_pass_by(max_turn_rate=40.0), source=SOURCE)
+    turning = frame_turn_rates(shot)
+    figure = timing_figure(shot, size=(800, 600), turning=TurnData(time=shot_times(shot), rate=turning.rate,
+                                                                   cap=40.0))
+    lines = {line.get_gid(): line for ax in figure.axes for line in ax.get_lines() if line.get_gid()}
+    np.testing.assert_array_equal(lines["turn-rate"].get_ydata(), turning.rate)
+    assert list(lines["turn-cap"].get_ydata()) == [40.0, 40.0]

@@ -46,13 +46,16 @@ def run(args: argparse.Namespace) -> int:
     if args.timing:
         from flythrough.camera import shot_poses
         from flythrough.check import shot_check
-        from flythrough.preview.timing import ClearanceData
+        from flythrough.preview.timing import ClearanceData, TurnData
+        from flythrough.turning import frame_turn_rates
 
         poses = shot_poses(shot)
         check = shot_check(shot, poses=poses)
         data = ClearanceData(time=poses.time, clearance=check.frame_clearance, near=check.near,
                              threshold=shot.camera.clearance)
-        return write_plot(timing_figure(shot, size=size, clearance=data), output, "the timing preview")
+        turning = TurnData(time=poses.time, rate=frame_turn_rates(shot).rate, cap=shot.path.max_turn_rate)
+        figure = timing_figure(shot, size=size, clearance=data, turning=turning)
+        return write_plot(figure, output, "the timing preview")
     if args.keys:
         from flythrough.preview.keys import key_strip_figure
 

@@ -133,18 +133,32 @@ class ClearanceData:
     threshold: float
 
 
+@dataclass(frozen=True)
+class TurnData:
+    """How fast the view turns at every frame: time (N,) s, rate (N,) deg/s, cap the spec's max_turn_rate."""
+
+    time: np.ndarray
+    rate: np.ndarray
+    cap: float | None
+
+
 def timing_figure(
-    shot: Shot, *, size: tuple[int, int] = DEFAULT_SIZE, clearance: ClearanceData | None = None
+    shot: Shot, *, size: tuple[int, int] = DEFAULT_SIZE, clearance: ClearanceData | None = None,
+    turning: TurnData | None = None,
 ) -> Figure:
-    """Speed of the camera and of its look-at point over time, the distance-time curve and u over time; with
-    ``clearance`` a panel of the camera's clearance over time below them."""
+    """Speed of the camera and of its look-at point over time, the distance-time curve and u over time; below
+    them a panel of the camera's clearance over time (``clearance``) and one of the view's turn rate
+    (``turning``), side by side when both are given."""
     data = timing_data(shot)
     figure = new_figure(size)
-    layout = [["speed", "look"], ["distance", "parameter"]] + ([["clearance"] * 2] if clearance else [])
+    below = [name for name, given in (("clearance", clearance), ("turn", turning)) if given is not None]
+    layout = [["speed", "look"], ["distance", "parameter"]] + ([(below * 2)[:2]] if below else [])
     axes = figure.subplot_mosaic(layout)
     speed, look, distance, parameter = (axes[k] for k in ("speed", "look", "distance", "parameter"))
     if clearance is not None:
         _clearance_panel(axes["clearance"], data, clearance)
+    if turning is not None:
+        _turn_panel(axes["turn"], data, turning)
     _speed_panel(speed, data)
     _look_panel(look, data)
     _distance_panel(distance, data)
@@ -226,6 +240,18 @@ def _clearance_panel(ax: Axes, data: TimingData, clearance: ClearanceData) -> No
     _key_lines(ax, data)
     _finish(ax, data, "clearance", "distance (units)", bottom=0.0)
     ax.legend(fontsize=8, loc="best", framealpha=0.85)
+
+
+def _turn_panel(ax: Axes, data: TimingData, turning: TurnData) -> None:
+    ax.plot(turning.time, turning.rate, color=_CAMERA, lw=2.2, gid="turn-rate", label="view direction")
+    if turning.cap is not None:
+        ax.axhline(turning.cap, color=_LOOK, lw=1.4, gid="turn-cap", label=f"max_turn_rate = {turning.cap:g}")
+        ax.fill_between(turning.time, turning.cap, turning.rate, where=turning.rate > turning.cap, color=_LOOK,
+                        alpha=0.25, lw=0)
+    _key_lines(ax, data)
+    ax.legend(fontsize=8, loc="lower right", framealpha=0.85)
+    _finish(ax, data, "turn rate", "degrees per second", bottom=0.0)
+    ax.set_ylim(top=1.15 * max(float(turning.rate.max()), turning.cap or 0.0, 1e-9))
 
 
 def _key_lines(ax: Axes, data: TimingData) -> None:
