@@ -398,3 +398,10 @@ def test_instant_ngp_intrinsics_give_the_same_fov(tmp_path: Path, matrices: np.n
     np.testing.assert_allclose(per_frame.fov, C.fov_degrees(), rtol=1e-12)
     bare = read_transforms({"frames": frames})
     assert bare.fov is None and bare.warnings[0].startswith("fl_y: no intrinsics")
+
+
+def test_a_colmap_binary_model_says_how_to_convert_it(tmp_path: Path):
+    (tmp_path / "images.bin").write_bytes(b"\x00\x01binary")
+    for given in (tmp_path, tmp_path / "images.bin"):
+        with pytest.raises(InputError, match="a COLMAP binary model; convert it to text first: colmap model_conv"):
+            read_capture(given)

@@ -21,6 +21,10 @@ def read_capture(path: Path) -> Capture:
     path = Path(path)
     if path.is_dir():
         path = path / "images.txt"
+    binary = path.with_name("images.bin")
+    if path.suffix == ".bin" or (not path.exists() and binary.is_file()):
+        raise InputError(f"{binary}: a COLMAP binary model; convert it to text first: colmap model_converter "
+                         f"--input_path {binary.parent} --output_path {binary.parent} --output_type TXT")
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as error:
