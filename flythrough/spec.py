@@ -438,6 +438,14 @@ class CameraPath(_Model):
                                           f"'ahead', not {views}"))
         if self.orientation is not None:
             problems.extend(self._orientation_problems())
+        if self.retime:
+            if self.max_turn_rate is None:
+                problems.append(_at("retime", "needs max_turn_rate (degrees per second) to re-pace under"))
+            if self.position.times is not None:
+                problems.append(_at("retime", "re-paces the whole shot, so it cannot keep position.times (drop "
+                                              "them, or retime = false)"))
+            if self.sync != "keys":
+                problems.append(_at("retime", "needs sync = 'keys' (independent channels keep their own clocks)"))
         if self.look_ahead and self.view != "ahead":
             problems.append(_at("look_ahead", "only applies with look = 'ahead'"))
         keyed = [name for name, c in self.channels.items() if name != "position" and len(c.keys) > 1]

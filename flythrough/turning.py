@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from flythrough.camera import poses_at, shot_times
-from flythrough.errors import SpecError
 from flythrough.spec import Shot, timing_curve
 from flythrough.timing.retime import capped_pacing
 
@@ -115,17 +114,8 @@ def turn_report(shot: Shot, *, written: Shot | None = None) -> TurnReport:
 def paced(shot: Shot) -> Shot:
     """The shot as it is flown: re-paced under ``max_turn_rate`` when ``[path] retime = true``, else itself."""
     path = shot.path
-    if not path.retime:
+    if not path.retime:  # (the spec has checked that a retimed path has a cap, no key times and synced keys)
         return shot
-    problems = []
-    if path.max_turn_rate is None:
-        problems.append("path.retime: needs path.max_turn_rate (degrees per second) to re-pace under")
-    if path.position.times is not None:
-        problems.append("path.retime: re-paces the whole shot, so it cannot keep path.position.times (drop them)")
-    if path.sync != "keys":
-        problems.append("path.retime: needs sync = 'keys' (independent channels keep their own clocks)")
-    if problems:
-        raise SpecError(shot.source, problems)
     samples = max(RETIME_SAMPLES, 4 * shot.output.frames)
     t = np.linspace(0.0, 1.0, samples)
     d = timing_curve(path.timing if path.timing is not None else "constant")(t)

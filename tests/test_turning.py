@@ -94,13 +94,13 @@ def test_retime_keeps_every_frame_under_the_cap(cap: float):
 
 
 def test_retime_needs_a_cap_and_no_key_times():
-    with pytest.raises(SpecError, match=r"path\.retime: needs path\.max_turn_rate"):
-        paced(parse_spec(_pass_by(retime=True), source=SOURCE))
+    with pytest.raises(SpecError, match=r"path\.retime: needs max_turn_rate"):
+        parse_spec(_pass_by(retime=True), source=SOURCE)
     timed = _pass_by(retime=True, max_turn_rate=10.0)
     timed["path"]["position"]["times"] = [0.0, 4.0]
     timed["output"] = {"fps": 25.25, "width": 64, "height": 48}
-    with pytest.raises(SpecError, match=r"cannot keep path\.position\.times"):
-        paced(parse_spec(timed, source=SOURCE))
+    with pytest.raises(SpecError, match=r"path\.retime: re-paces the whole shot, so it cannot keep position\.times"):
+        parse_spec(timed, source=SOURCE)
 
 
 def _toml(data: dict) -> str:
