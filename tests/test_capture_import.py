@@ -18,6 +18,7 @@ import tomllib
 from flythrough.camera import poses_at, shot_poses
 from flythrough.capture import fit as F
 from flythrough.capture.build import fitted, per_camera
+from flythrough.capture.keyframes import keyframed
 from flythrough.capture.nerfstudio import read_camera_path, read_keyframes
 from flythrough.capture.read import read_capture
 from flythrough.capture.transforms import read_transforms
@@ -405,3 +406,11 @@ def test_a_colmap_binary_model_says_how_to_convert_it(tmp_path: Path):
     for given in (tmp_path, tmp_path / "images.bin"):
         with pytest.raises(InputError, match="a COLMAP binary model; convert it to text first: colmap model_conv"):
             read_capture(given)
+
+
+def test_keyframes_on_the_spot_say_what_to_do():
+    data = json.loads((VIEWER / "viewer_open.json").read_text())
+    for index in (3, 7, 11):  # keyframe 2 turns where keyframe 1 stands: a pan on the spot
+        data["keyframes"][2]["matrix"][index] = data["keyframes"][1]["matrix"][index]
+    with pytest.raises(InputError, match=r"keyframes\[1\] and keyframes\[2\] share the position .*--keys N"):
+        keyframed(read_keyframes(data), scene=SCENE)

@@ -39,7 +39,8 @@ def keyframed(keyframes: Keyframes, *, scene: Mapping[str, Any], sampled: Captur
         i = int(np.flatnonzero(steps == 0)[0])
         raise InputError(f"keyframes[{i}] and keyframes[{(i + 1) % len(position)}] share the position "
                          f"{position[i].tolist()} (a pan on the spot): a flythrough path cannot hold the camera "
-                         "still between keys yet; import without --keyframes, or move one keyframe a little")
+                         "still between keys yet; import its camera_path smoothed (--keys N instead of "
+                         "--keyframes), or move one keyframe a little")
     tension = keyframes.tension
     path: dict[str, Any] = {
         "closed": keyframes.closed, "sync": "keys", "timing": "constant",
