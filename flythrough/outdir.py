@@ -98,17 +98,34 @@ class RenderDirectory:
 
     def present_frames(self, manifest: dict) -> dict[int, Path]:
         """{index: path} of the manifest's colour frames present as regular files (symlinks are not frames)."""
-        paths = ((index, self.file(manifest["frame_pattern"], index)) for index in range(manifest["frame_count"]))
-        return {index: path for index, path in paths if _regular(path)}
+        present = self._listing(manifest["frame_pattern"], manifest["frame_count"], regular=True)
+        return {index: self.path / name for index, name in present.items()}
 
     def shot_files(self, manifest: dict) -> list[Path]:
         """Every file of the manifest's shot present in the directory (frames and depth maps)."""
-        return [
-            path
-            for index in range(manifest["frame_count"])
-            for path in self.frame_files(manifest, index).values()
-            if os.path.lexists(path)
-        ]
+        patterns = [manifest["frame_pattern"]] + ([manifest["depth"]["pattern"]] if manifest.get("depth") else [])
+        return [self.path / name for pattern in patterns
+                for name in self._listing(pattern, manifest["frame_count"], regular=False).values()]
+
+    def _listing(self, pattern: str, count: int, *, regular: bool) -> dict[int, str]:
+        """{index: name relative to the directory} of the files ``pattern`` names that exist (``regular``:
+        only regular files). One directory listing, not a lookup per frame: a shot may have 100 000."""
+        folder, _, name_pattern = pattern.rpartition("/")
+        base = confine(self.path, folder, "frame folder") if folder else self.path
+        try:
+            if folder and not stat.S_ISDIR(os.lstat(base).st_mode):
+                return {}  # a symlink in place of depth/ leads out of the directory
+            with os.scandir(base) as entries:
+                found = {entry.name: entry for entry in entries}
+        except (FileNotFoundError, NotADirectoryError):
+            return {}
+        names = ((index, name_pattern.format(index=index)) for index in range(count))
+        prefix = f"{folder}/" if folder else ""
+        return {
+            index: prefix + name
+            for index, name in names
+            if name in found and (not regular or found[name].is_file(follow_symlinks=False))
+        }
 
     # -- writing ----------------------------------------------------------------------------------------------
 
@@ -130,6 +147,7 @@ class RenderDirectory:
 
         per_process : a progress log of this process's own (processes claiming frames share no shard name).
         """
+        fresh = not os.path.lexists(self.path)
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             if manifest.get("depth"):
@@ -146,9 +164,28 @@ class RenderDirectory:
                 if folder.is_dir():
                     remove_stale_temps(folder)
             start.close()
-            log_path = progress_path(self.path, shard, per_process=per_process)
-            log = stack.enter_context(ProgressLog(log_path, manifest["hash"]))
-            yield RenderSession(self, manifest, log)
+            log = stack.enter_context(ProgressLog(progress_path(self.path, shard, per_process=per_process),
+                                                  manifest["hash"]))
+            session = RenderSession(self, manifest, log)
+            try:
+                yield session
+            except BaseException:
+                if fresh and not session.accepted:
+                    stack.close()
+                    self._remove_fresh()
+                raise
+
+    def _remove_fresh(self) -> None:
+        """Undo a session that created the directory and wrote no frame (it failed at the start): no stray
+        manifest or state is left behind. Only the files a session creates are removed, then empty folders."""
+        for name in (MANIFEST, f"{STATE_DIR}/lock", f"{STATE_DIR}/busy"):
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.path / name)
+        for log in (self.path / STATE_DIR).glob("progress-*.jsonl"):
+            log.unlink(missing_ok=True)
+        for folder in (self.path / STATE_DIR, self.path / "depth", self.path):
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only when empty
 
     def _prepare(self, manifest: dict, busy: Path, *, overwrite: bool) -> None:
         """Under the start-up lock: make the manifest this shot's, merging the records of earlier runs."""
@@ -193,6 +230,7 @@ class RenderSession:
 
     def __init__(self, directory: RenderDirectory, manifest: dict, log: ProgressLog) -> None:
         self.directory, self.manifest, self._log = directory, manifest, log
+        self.accepted = 0
 
     def missing(self, indices: Iterable[int], *, overwrite: bool = False) -> tuple[list[int], list[int]]:
         """(to render, already complete) of ``indices``; complete frames newly verified are logged."""
@@ -223,6 +261,7 @@ class RenderSession:
             write_atomic(paths[kind], data)
             checksums[kind] = hashlib.sha256(data).hexdigest()
         self._log.record(index, checksums)
+        self.accepted += 1
 
     def _complete(self, index: int, recorded: dict[str, str] | None) -> dict[str, str] | None:
         checksums = {}

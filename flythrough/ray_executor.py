@@ -120,6 +120,9 @@ class RayExecutor:
         """actor : the actor class (a :class:`FrameActor` or a subclass of it)."""
         self.options, self.quiet, self.actor = options, quiet, actor
 
+    def check(self, job: RenderJob) -> None:
+        """Nothing to check here: the frame buffer limit is the workers' (each actor's context says so)."""
+
     def frames(self, job: RenderJob, indices: Iterable[int]) -> Iterator[EncodedFrame]:
         from flythrough.render import progress_bar
 

@@ -23,7 +23,7 @@ from flythrough.claims import FrameClaims, claimed_batches
 from flythrough.errors import InputError
 from flythrough.executor import EncodedFrame, Executor, RenderJob
 from flythrough.frames import as_shard, encode_npy, encode_png, select_frames
-from flythrough.gl import Frame, Offscreen
+from flythrough.gl import Frame, Offscreen, check_frame_buffer
 from flythrough.limits import MAX_FRAME_SIDE, MAX_FRAMES
 from flythrough.manifest import frame_records, make_manifest, shot_hash
 from flythrough.outdir import RenderDirectory
@@ -154,6 +154,9 @@ class LocalExecutor:
     def __init__(self, *, quiet: bool = True) -> None:
         self.quiet = quiet
 
+    def check(self, job: RenderJob) -> None:
+        check_frame_buffer(job.width, job.height, ssaa=job.ssaa, msaa=job.msaa, platform=job.platform)
+
     def frames(self, job: RenderJob, indices: Iterable[int]) -> Iterator[EncodedFrame]:
         total = len(indices) if isinstance(indices, Sized) else None
         if total == 0:
@@ -243,6 +246,8 @@ def render_frames(
     shot = shot_hash(description, poses, fovs, near_planes, far_planes)
     manifest = make_manifest(shot=shot, description=description, fps=float(fps))
     manifest["frames"] = frame_records(indices, poses=poses, fov=fovs, near=near_planes, far=far_planes, fps=fps)
+    executor = executor or LocalExecutor(quiet=quiet)
+    executor.check(job)
     directory = RenderDirectory(out_dir)
     rendered: list[int] = []
     with directory.session(manifest, shard=shard, overwrite=overwrite, per_process=claim) as session:
@@ -254,7 +259,7 @@ def render_frames(
                 claims = stack.enter_context(FrameClaims(directory.state))
                 batches = claimed_batches(todo, claims, done=lambda index: not session.missing([index])[0])
             for batch in batches:
-                for index, files in (executor or LocalExecutor(quiet=quiet)).frames(job, batch):
+                for index, files in executor.frames(job, batch):
                     session.accept(index, files)
                     rendered.append(index)
                     if claim:
