@@ -11,20 +11,22 @@ from typing import Any
 from flythrough.camera import MotionSummary
 from flythrough.check import SceneCheck, finite
 from flythrough.spec import Shot
+from flythrough.turning import TurnReport
 
 
-def shot_summary(shot: Shot, motion: MotionSummary, check: SceneCheck) -> dict[str, Any]:
+def shot_summary(shot: Shot, motion: MotionSummary, check: SceneCheck, turns: TurnReport) -> dict[str, Any]:
     """The summary as plain JSON data, keys in the order they are printed."""
     return {
         "frames": shot.output.frames,
         "duration": shot.output.duration,
         "length": motion.length,
         "speed": {"min": motion.min_speed, "max": motion.max_speed},
+        "turn_rate": {"max": turns.rate.max, "time": turns.rate.time, "frame": turns.rate.frame},
         "clearance": {"min": finite(check.min_clearance), "time": check.min_time, "frame": check.min_frame,
                       "key": check.min_key, "mesh": check.min_mesh, "required": shot.camera.clearance},
         "collisions": [interval.as_dict() for interval in check.collisions],
         "occlusions": [interval.as_dict() for interval in check.occlusions],
         "near_cuts": [interval.as_dict() for interval in check.near_cuts],
-        "warnings": list(check.warnings),
-        "errors": list(check.errors),
+        "warnings": [*check.warnings, *turns.warnings],
+        "errors": [*check.errors, *turns.errors],
     }
