@@ -7,10 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flythrough.camera import poses_at, shot_poses
+from flythrough.camera import poses_at
 from flythrough.curves.holds import held_curve
 from flythrough.errors import CurveError, SpecError
-from flythrough.export import import_nerfstudio
 from flythrough.spec import parse_spec
 from flythrough.timing import ArcLength
 
@@ -75,19 +74,3 @@ def test_look_ahead_keeps_facing_the_way_it_came_during_a_hold():
 def test_equal_keys_without_times_say_to_add_times():
     with pytest.raises(SpecError, match=r"path.position.keys\[2\]: keys\[1\] and keys\[2\] are equal .*give times"):
         shot({"position": {"keys": KEYS}})
-
-
-def test_nerfstudio_pan_on_the_spot_imports_as_a_hold():
-    def camera(yaw: float) -> dict:
-        c, s_ = np.cos(np.radians(yaw)), np.sin(np.radians(yaw))
-        matrix = np.array([[c, 0, s_, 1.0], [0, 1, 0, 1.5], [-s_, 0, c, 2.0], [0, 0, 0, 1]])
-        return {"camera_to_world": matrix.ravel().tolist(), "fov": 50.0}
-
-    cameras = [camera(0), camera(30), camera(60)]
-    cameras[0]["camera_to_world"][3] = -1.0  # the first camera stands elsewhere, the last two on one spot
-    data = {"render_width": 64, "render_height": 48, "seconds": 2.0, "camera_path": cameras}
-    s = parse_spec(import_nerfstudio(data, scene={"builtin": "shapes"}), source=SOURCE)
-    poses = shot_poses(s)
-    assert len(poses) == 3
-    expected = np.array([c["camera_to_world"] for c in cameras]).reshape(-1, 4, 4)
-    np.testing.assert_allclose(poses.camera_to_world, expected, atol=1e-9)

@@ -72,11 +72,12 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
     from flythrough.framing import framed_orbit, object_points
     from flythrough.scene import BUILTIN_SCENES, scene_meshes
     from flythrough.spec import load_spec
+    from flythrough.turning import paced
 
     target = Path(args.target)
     check_name(target, "render target")
     if target.suffix.lower() == ".toml":
-        shot = load_spec(target)
+        shot = paced(load_spec(target))
         return shot, args.output or shot.output.dir, target.stem
     if target.is_file():
         scene, name = {"mesh": target.resolve()}, target.stem
@@ -126,9 +127,15 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.objects import object_transforms
     from flythrough.render import render_frames
     from flythrough.scene import load_scene
+    from flythrough.turning import turn_report
 
     dataset = dataset_options(args)
     shot, out_dir, name = _shot(args)
+    turns = turn_report(shot) if shot.path.max_turn_rate is not None and shot.path.sampler is None else None
+    if turns is not None and turns.errors:
+        raise InputError(f"{args.target}: not rendered, the view turns faster than path.max_turn_rate "
+                         f"(path.collisions = 'error'; 'warn' renders anyway, retime = true re-paces):\n"
+                         + "\n".join(f"  - {e}" for e in turns.errors))
     width, height = args.size or (shot.output.width, shot.output.height)
     width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
     spec = shot.scene
@@ -150,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
         depth=None if dataset else args.depth, near=shot.camera.near, far=shot.camera.far,
         clearance=check.frame_clearance, quiet=args.quiet, claim=args.claim, executor=executor, objects=objects,
     )  # fmt: skip
-    for warning in check.warnings if not args.quiet else ():
+    for warning in [*check.warnings, *(turns.warnings if turns else ())] if not args.quiet else ():
         print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(

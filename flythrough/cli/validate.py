@@ -1,8 +1,9 @@
 """``flythrough validate SPEC``: check a spec file against its scene and summarise its shot.
 
 The scene is loaded and the whole path measured against it: clearance, surface crossings, time inside closed
-meshes, occlusion of the look-at point and near-plane cuts. Exit 0 when the shot is valid, 2 when the spec or
-the scene is wrong or a collision breaks the spec's path.collisions policy.
+meshes, occlusion of the look-at point and near-plane cuts; and how fast the view turns. Exit 0 when the shot is
+valid, 2 when the spec or the scene is wrong or a collision (or a turn faster than path.max_turn_rate) breaks
+the spec's path.collisions policy.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from flythrough.camera import motion_summary, shot_poses
 from flythrough.check import finite, shot_check
 from flythrough.spec import load_spec
 from flythrough.summary import shot_summary
+from flythrough.turning import paced, turn_report
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -30,7 +32,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    shot = load_spec(args.spec)
+    written = load_spec(args.spec)
+    shot = paced(written)
     poses = shot_poses(shot)  # a rig that cannot give every frame a pose (look-at on the camera) is not valid
     if shot.objects:  # their nodes must be in the scene file
         from flythrough.scene import object_rests
@@ -39,7 +42,8 @@ def run(args: argparse.Namespace) -> int:
     if shot.path.sampler is not None:
         return _sampled(shot, poses, as_json=args.json)
     check = shot_check(shot, poses=poses)
-    summary = shot_summary(shot, motion_summary(shot), check)
+    turns = turn_report(shot, written=written)
+    summary = shot_summary(shot, motion_summary(shot), check, turns)
     status = 2 if summary["errors"] else 0
     if args.json:
         print(json.dumps(summary, indent=1))
@@ -59,6 +63,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"  duration   {shot.output.duration:.6g} s at {shot.output.fps:g} fps, {shot.output.frames} frames "
           f"of {shot.output.width}x{shot.output.height}")
     print(f"  speed      {summary['speed']['min']:.6g} .. {summary['speed']['max']:.6g} units/s")
+    turn = summary["turn_rate"]
+    print(f"  turn rate  max {turn['max']:.4g} deg/s at {turn['time']:.3f} s (frame {turn['frame']})")
     if clearance["min"] is None:
         print("  clearance  no surfaces to measure")
     else:
