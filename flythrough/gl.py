@@ -135,6 +135,22 @@ def new_scene(*, bg_color: np.ndarray, ambient_light: np.ndarray) -> object:
     return _OrderedScene(bg_color=bg_color, ambient_light=ambient_light)
 
 
+def new_camera(*, yfov: float, znear: float, zfar: float) -> object:
+    """A pyrender perspective camera whose projection matrix can also be given outright (``camera.projection``,
+    (4, 4), e.g. a thin-lens sample's off-axis frustum); None keeps pyrender's symmetric one."""
+    pyrender = load_pyrender()
+
+    class _Camera(pyrender.PerspectiveCamera):
+        projection: np.ndarray | None = None
+
+        def get_projection_matrix(self, width: int | None = None, height: int | None = None) -> np.ndarray:
+            if self.projection is None:
+                return super().get_projection_matrix(width, height)
+            return self.projection
+
+    return _Camera(yfov=yfov, znear=znear, zfar=zfar)
+
+
 def _renderer_class(pyrender: ModuleType) -> type:
     """pyrender's Renderer with a chosen MSAA sample count and read-back of only the buffers asked for."""
     from OpenGL import GL

@@ -19,7 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+from flythrough.accumulate import render_exposure
 from flythrough.errors import InputError, RenderError
+from flythrough.exposure import Exposure, still_exposure
 from flythrough.frames import (
     as_shard,
     check_pattern,
@@ -124,25 +126,11 @@ def _validate(
     return poses, fovs
 
 
-def _downsample(image: np.ndarray, factor: int, *, alpha: bool) -> np.ndarray:
-    """Box-filter an (h*factor, w*factor, c) uint8 image to (h, w, c); alpha premultiplied while averaging."""
-    if factor == 1:
-        return image
-    h, w = image.shape[0] // factor, image.shape[1] // factor
-    blocks = image.reshape(h, factor, w, factor, image.shape[2]).astype(np.float32)
-    if not alpha:
-        return np.rint(blocks.mean(axis=(1, 3))).astype(np.uint8)
-    weight = blocks[..., 3:] / 255.0
-    coverage = weight.mean(axis=(1, 3))
-    colour = (blocks[..., :3] * weight).mean(axis=(1, 3)) / np.maximum(coverage, 1e-6)
-    return np.rint(np.concatenate([colour, coverage * 255.0], axis=-1)).astype(np.uint8)
-
-
-def _encode(frame: Frame, layout: _Layout, ssaa: int, alpha: bool) -> dict[str, bytes]:
+def _encode(frame: Frame, layout: _Layout) -> dict[str, bytes]:
     """The bytes of each file of one frame."""
-    data = {"color": encode_png(_downsample(frame.color, ssaa, alpha=alpha))}
+    data = {"color": encode_png(frame.color)}
     if layout.depth is not None:
-        depth = frame.depth[ssaa // 2 :: ssaa, ssaa // 2 :: ssaa]
+        depth = frame.depth
         if layout.depth["format"] == "npy":
             data["depth"] = encode_npy(np.ascontiguousarray(depth, dtype=np.float32))
         else:
@@ -151,10 +139,10 @@ def _encode(frame: Frame, layout: _Layout, ssaa: int, alpha: bool) -> dict[str, 
     return data
 
 
-def _write(index: int, frame: Frame, layout: _Layout, ssaa: int, alpha: bool) -> dict[str, str]:
+def _write(index: int, frame: Frame, layout: _Layout) -> dict[str, str]:
     """Encode and atomically write one frame's files; returns their sha256."""
     checksums = {}
-    for kind, data in _encode(frame, layout, ssaa, alpha).items():
+    for kind, data in _encode(frame, layout).items():
         write_atomic(layout.files(index)[kind], data)
         checksums[kind] = hashlib.sha256(data).hexdigest()
     return checksums
@@ -162,20 +150,22 @@ def _write(index: int, frame: Frame, layout: _Layout, ssaa: int, alpha: bool) ->
 
 def _depth_layout(depth: str, pattern: str, *, far: float) -> dict:
     """Where depth maps go (``depth/`` with the frames' names) and how to read them (16-bit: its scale)."""
-    layout = {"format": depth, "pattern": f"depth/{os.path.splitext(pattern)[0]}.{depth}"}
+    layout = {"format": depth, "pattern": f"depth/{os.path.splitext(pattern)[0]}.{depth}",
+              "sample": "centre: the pinhole at the frame's pose and time, no motion blur or depth of field"}
     if depth == "png":
         return layout | {"scale": far / _DEPTH_COUNTS, "unit": "scene units per count, 0 = background"}
     return layout | {"unit": "scene units along the view axis, 0 = background"}
 
 
-def _description(scene: Scene, layout: _Layout, *, count: int, ssaa: int, msaa: int, alpha: bool) -> dict:
+def _description(scene: Scene, layout: _Layout, *, count: int, exposure: Exposure, msaa: int, alpha: bool) -> dict:
     return {
         "width": layout.width,
         "height": layout.height,
         "frame_count": count,
         "frame_pattern": layout.pattern,
         "depth": layout.depth,
-        "ssaa": ssaa,
+        "ssaa": exposure.ssaa,
+        "samples": {"count": exposure.samples, "digest": exposure.digest()},
         "msaa": msaa,
         "alpha": alpha,
         "scene": {"name": scene.name, "digest": scene.digest, "bounds": scene.bounds.tolist()},
@@ -280,6 +270,7 @@ def render_frames(
     msaa: int = 4,
     workers: int = 1,
     platform: str | None = None,
+    exposure: Exposure | None = None,
 ) -> RenderResult:
     """Render the frames of a shot into `out_dir`, skipping those already complete there.
 
@@ -287,22 +278,31 @@ def render_frames(
     width, height : pixels of the output frames; pattern : frame file names, str.format with ``index``.
     frames : a slice string ("0:240:10") or range of the N frames; shard : "I/N" or (I, N), applied after.
     overwrite : render every asked frame anew (and clear another shot's frames from the directory).
-    ssaa : supersampling factor (render at ssaa x size, box-filter down); msaa : GPU multisamples (0: off).
+    ssaa : supersampling, ``ssaa x ssaa`` sub-pixel samples averaged in linear light; msaa : GPU multisamples
+    (0: off). exposure : the K samples of every frame (motion blur, depth of field, supersampling; see
+    :func:`flythrough.exposure.shot_exposure`), instead of `ssaa`; camera_to_world and fov are then each frame's
+    centre (its depth map and manifest entry).
     alpha : RGBA frames with a transparent background; depth : None, "npy" (float32 scene units) or "png"
     (uint16, scale in the manifest), written under ``depth/``; near, far : fixed clip planes (None: automatic).
     """
-    poses, fovs = _validate(camera_to_world, fov, width=width, height=height, fps=fps, ssaa=ssaa, depth=depth)
+    factor = ssaa if exposure is None else exposure.ssaa
+    poses, fovs = _validate(camera_to_world, fov, width=width, height=height, fps=fps, ssaa=factor, depth=depth)
     check_pattern(pattern)
     if not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers={workers!r} must be a positive integer")
     count = len(poses)
+    if exposure is None:
+        exposure = still_exposure(poses, fovs, ssaa=int(ssaa))
+    elif ssaa != 1 or len(exposure) != count:
+        raise InputError(f"exposure of {len(exposure)} frames with ssaa={ssaa!r}: expected one per pose "
+                         f"({count}) and the supersampling in the exposure")
     indices = select_frames(count, frames=frames, shard=shard)
     shard = as_shard(shard)
     near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=near, far=far)
     out_dir = Path(out_dir).resolve()
     depth_layout = None if depth is None else _depth_layout(depth, pattern, far=float(far_planes.max()))
     layout = _Layout(out_dir=out_dir, pattern=pattern, width=int(width), height=int(height), depth=depth_layout)
-    description = _description(scene, layout, count=count, ssaa=int(ssaa), msaa=msaa, alpha=alpha)
+    description = _description(scene, layout, count=count, exposure=exposure, msaa=msaa, alpha=alpha)
     shot = shot_hash(description, poses, fovs, near_planes, far_planes)
     manifest = make_manifest(
         shot=shot, description=description, poses=poses, fov=fovs, near=near_planes, far=far_planes, fps=float(fps)
@@ -321,8 +321,8 @@ def render_frames(
             todo, skipped = _triage(layout, indices, shot=shot, overwrite=overwrite, log=log)
             log.asked(indices.tolist(), to_render=len(todo))
             _render(
-                scene, layout, todo, poses, fovs, near_planes, far_planes,
-                log=log, quiet=quiet, ssaa=int(ssaa), msaa=msaa, alpha=alpha, workers=workers, platform=platform,
+                scene, layout, todo, exposure, (poses, fovs), near_planes, far_planes,
+                log=log, quiet=quiet, msaa=msaa, alpha=alpha, workers=workers, platform=platform,
             )
     except OSError as error:
         raise RenderError(f"cannot write to {str(out_dir)!r}: {error.strerror or error}") from error
@@ -352,14 +352,13 @@ def _render(
     scene: Scene,
     layout: _Layout,
     todo: list[int],
-    poses: np.ndarray,
-    fovs: np.ndarray,
+    exposure: Exposure,
+    centres: tuple[np.ndarray, np.ndarray],
     near: np.ndarray,
     far: np.ndarray,
     *,
     log: ProgressLog,
     quiet: bool,
-    ssaa: int,
     msaa: int,
     alpha: bool,
     workers: int,
@@ -370,15 +369,18 @@ def _render(
     scene.pyrender.bg_color = np.append(np.asarray(scene.pyrender.bg_color)[:3], 0.0 if alpha else 1.0)
 
     def write(index: int, frame: Frame) -> dict[str, str]:
-        return _write(index, frame, layout, ssaa, alpha)
+        return _write(index, frame, layout)
 
-    aspect = layout.width / layout.height
+    poses, fovs = centres
     with (
-        Offscreen(layout.width * ssaa, layout.height * ssaa, msaa=msaa, platform=platform) as gl,
+        Offscreen(layout.width, layout.height, msaa=msaa, platform=platform) as gl,
         _Writer(workers, write, log) as writer,
         _progress_bar(len(todo), quiet=quiet) as bar,
     ):
         for index in todo:
-            scene.set_camera(poses[index], fov=fovs[index], near=near[index], far=far[index], aspect=aspect)
-            writer.submit(index, gl.render(scene.pyrender, alpha=alpha, depth=layout.depth is not None))
+            frame = render_exposure(
+                gl, scene, exposure, index, centre=(poses[index], fovs[index]), near=near[index], far=far[index],
+                alpha=alpha, depth=layout.depth is not None,
+            )
+            writer.submit(index, frame)
             bar.update()

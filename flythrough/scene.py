@@ -56,10 +56,15 @@ class Scene:
     _camera: object = field(repr=False)
     _headlight: object | None = field(repr=False)
 
-    def set_camera(self, camera_to_world: np.ndarray, *, fov: float, near: float, far: float, aspect: float) -> None:
-        """Place the camera (pose (4, 4), vertical fov in degrees, clip planes) and the headlight with it."""
+    def set_camera(
+        self, camera_to_world: np.ndarray, *, fov: float, near: float, far: float, aspect: float,
+        projection: np.ndarray | None = None,
+    ) -> None:
+        """Place the camera (pose (4, 4), vertical fov in degrees, clip planes) and the headlight with it;
+        `projection` (4, 4) replaces the symmetric frustum (a lens or sub-pixel sample's, same clip planes)."""
         camera = self._camera.camera
         camera.yfov, camera.znear, camera.zfar, camera.aspectRatio = np.radians(fov), near, far, aspect
+        camera.projection = projection
         self.pyrender.set_pose(self._camera, camera_to_world)
         if self._headlight is not None:
             self.pyrender.set_pose(self._headlight, camera_to_world)
@@ -277,7 +282,7 @@ def load_scene(
     lights : add the default rig (world-fixed directional lights oriented by `up`, plus a headlight);
     up : (3,) world up.
     """
-    from flythrough.gl import load_pyrender, new_scene
+    from flythrough.gl import load_pyrender, new_camera, new_scene
 
     if (mesh is None) == (builtin is None):
         raise SceneError(f"give exactly one of mesh={mesh!r} and builtin={builtin!r}")
@@ -303,7 +308,7 @@ def load_scene(
         scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=intensity), pose=pose)
     if rig:
         headlight = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=_HEADLIGHT))
-    camera = scene.add(pyrender.PerspectiveCamera(yfov=np.radians(50.0), znear=0.05, zfar=100.0))
+    camera = scene.add(new_camera(yfov=np.radians(50.0), znear=0.05, zfar=100.0))
 
     settings = {
         "content": content,

@@ -26,6 +26,16 @@ Fields (the defaults apply when a field is left out)::
     [camera]
     fov         float           vertical field of view in degrees (0, 180), unless [path.fov] default 50
     near, far   float           clip planes; left out: automatic from the scene bounds
+    shutter     float           fraction of the frame interval the shutter is open, centred on the
+                                frame's time (0.5 = 180-degree shutter); 0 = no motion blur  default 0
+    motion_samples int          sub-frame times per frame when shutter > 0                  default 8
+    aperture    float           lens aperture diameter in scene units; 0 = pinhole           default 0
+    f_stop      float           instead of aperture: focal length (from the fov and sensor_height) / f_stop,
+                                the scene taken to be in metres
+    sensor_height float         sensor height in mm, for f_stop                             default 24
+    focus       "look_at" | float   focus distance: the look-at point's distance, or a number in scene
+                                units; [path.focus] keys instead for a focus pull        default "look_at"
+    lens_samples int            aperture samples per frame when the aperture is open        default 16
 
     [path]                      the camera's motion
     closed      bool            a loop: the path returns to its first key                   default false
@@ -58,6 +68,7 @@ Fields (the defaults apply when a field is left out)::
                                 (the lecture's p + y); default: the world up of [scene]
     [path.roll]                 roll in degrees about the view direction, positive banks right
     [path.fov]                  vertical field of view keys in degrees
+    [path.focus]                focus distance keys in scene units (a rack focus), like roll and fov
 
 With ``sync = "keys"`` a channel gives one key per position key, or a single key (held constant).
 Field names follow the issue's proposal; ``look``/``look_ahead``/``target`` sit in ``[path]`` because
@@ -259,18 +270,42 @@ class Output(_Model):
         return self
 
 
+def _focus_value(value: object) -> str | float:
+    if value == "look_at":
+        return value
+    if isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value) and value > 0:
+        return float(value)
+    raise ValueError(f"expected \"look_at\" or a positive focus distance in scene units, got {value!r}")
+
+
 class Camera(_Model):
-    """Lens defaults: vertical field of view and clip planes (None: automatic from the scene bounds)."""
+    """Lens: vertical field of view, clip planes (None: automatic from the scene bounds), shutter, aperture."""
 
     fov: Number = Field(50.0, gt=0.0, lt=180.0)
     near: Number | None = Field(None, gt=0.0)
     far: Number | None = Field(None, gt=0.0)
+    shutter: Number = Field(0.0, ge=0.0, le=1.0)
+    motion_samples: int = Field(8, ge=1, le=256)
+    aperture: Number | None = Field(None, ge=0.0)
+    f_stop: Number | None = Field(None, gt=0.0)
+    sensor_height: Number = Field(24.0, gt=0.0)
+    focus: Annotated[str | float, PlainValidator(_focus_value)] | None = None
+    lens_samples: int = Field(16, ge=1, le=256)
 
     @model_validator(mode="after")
-    def _near_before_far(self) -> Camera:
+    def _consistent(self) -> Camera:
+        problems = []
         if self.near is not None and self.far is not None and self.far <= self.near:
-            raise ValueError(f"expected far > near, got near = {self.near}, far = {self.far}")
+            problems.append(f"expected far > near, got near = {self.near}, far = {self.far}")
+        if self.aperture is not None and self.f_stop is not None:
+            problems.append(_at("f_stop", "give aperture (scene units) or f_stop, not both"))
+        _problems(problems)
         return self
+
+    @property
+    def lens_open(self) -> bool:
+        """Whether the aperture is open (depth of field) rather than a pinhole."""
+        return self.f_stop is not None or bool(self.aperture)
 
 
 class _Channel(_Model):
@@ -337,11 +372,12 @@ class CameraPath(_Model):
     up: PointChannel | None = None
     roll: ScalarChannel | None = None
     fov: ScalarChannel | None = None
+    focus: ScalarChannel | None = None
 
     @property
     def channels(self) -> dict[str, _Channel]:
         """The channels given, by name."""
-        names = ("position", "look_at", "up", "roll", "fov")
+        names = ("position", "look_at", "up", "roll", "fov", "focus")
         return {name: getattr(self, name) for name in names if getattr(self, name) is not None}
 
     @property
@@ -366,6 +402,9 @@ class CameraPath(_Model):
                                                  f"kind ({', '.join(sorted(INTERPOLATING))}) or sync = "
                                                  "'independent'"))
         problems.extend(self._points_on_the_camera())
+        if self.focus is not None:
+            problems.extend(_at(f"focus.keys[{i}]", f"expected a positive focus distance, got {key}")
+                            for i, key in enumerate(self.focus.keys) if key <= 0)
         n = len(self.position.keys)
         for name, channel in self.channels.items():
             found = _channel_problems(channel, name=name, closed=self.closed, sync=self.sync, position_keys=n)
@@ -474,6 +513,7 @@ class Shot(_Model):
         if end is not None and duration and not math.isclose(end, duration, rel_tol=1e-9):
             problems.append(_at("path.position.times", f"expected the last key time to be the duration "
                                                        f"{duration:g} s, got {end:g}"))
+        problems.extend(_focus_problems(self.camera, self.path))
         frames = output.frames or round(duration * output.fps)
         if duration and frames < 1:
             problems.append(_at("output.duration", f"{duration:g} s at {output.fps:g} fps gives no frame"))
@@ -484,6 +524,17 @@ class Shot(_Model):
             folder = (self.source.parent if self.source else Path.cwd()) / "renders" / stem
         complete = output.model_copy(update={"frames": frames, "duration": duration, "dir": folder})
         return self.model_copy(update={"output": complete})
+
+
+def _focus_problems(camera: Camera, path: CameraPath) -> list[str]:
+    """Where the focus comes from: [path.focus] keys or camera.focus, and a look-at point to focus on."""
+    if path.focus is not None and camera.focus is not None:
+        return [_at("camera.focus", "give camera.focus or [path.focus] keys, not both")]
+    seen = path.view != "ahead" or path.look_ahead > 0
+    if camera.lens_open and path.focus is None and camera.focus in (None, "look_at") and not seen:
+        return [_at("camera.focus", "focus = 'look_at' needs a point looked at (look_at keys, target or "
+                                    "look_ahead > 0); give a focus distance or [path.focus] keys")]
+    return []
 
 
 def load_spec(path: str | Path) -> Shot:

@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 import trimesh
+from golden import compare
 from PIL import Image
 from render_helpers import MESHES, look_at, needs_gl, needs_meshes, orbit
 
@@ -128,14 +129,34 @@ def test_msaa_off_is_deterministic_and_really_off(tmp_path):
     assert len(np.unique(first.reshape(-1, 3), axis=0)) < len(np.unique(smooth.reshape(-1, 3), axis=0))
 
 
-def test_ssaa_is_the_box_filtered_large_render(tmp_path):
+def _srgb_to_linear(levels):
+    x = np.asarray(levels, dtype=float) / 255.0
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
+
+
+def _linear_to_srgb(v):
+    return np.rint(255.0 * np.where(v <= 0.0031308, 12.92 * v, 1.055 * v ** (1 / 2.4) - 0.055)).astype(np.uint8)
+
+
+@pytest.mark.parametrize("factor", [2, 3])
+def test_ssaa_is_the_large_render_box_filtered_in_linear_light(tmp_path, factor):
+    """The accumulator's N x N sub-pixel samples are the pixel centres of a render N times larger: its box filter,
+    averaged in linear light (the old --ssaa averaged sRGB levels, which darkens every edge)."""
     scene = load_scene(None, "shapes")
     pose = look_at(np.array([3.0, 2.5, 4.0]), np.array([0.0, 0.4, 0.0]))
-    render_frames(scene, pose[None], 45.0, width=2 * W, height=2 * H, out_dir=tmp_path / "big", msaa=0, quiet=True)
-    render_frames(scene, pose[None], 45.0, width=W, height=H, out_dir=tmp_path / "ss", msaa=0, ssaa=2, quiet=True)
-    big = _png(tmp_path / "big" / "frame_000000.png").astype(float)
-    expected = np.rint(big.reshape(H, 2, W, 2, 3).mean(axis=(1, 3)))
-    np.testing.assert_array_equal(_png(tmp_path / "ss" / "frame_000000.png"), expected)
+    big_size = {"width": factor * W, "height": factor * H}
+    render_frames(scene, pose[None], 45.0, **big_size, out_dir=tmp_path / "big", msaa=0, quiet=True)
+    render_frames(scene, pose[None], 45.0, width=W, height=H, out_dir=tmp_path / "ss", msaa=0, ssaa=factor, quiet=True)
+    big = _png(tmp_path / "big" / "frame_000000.png")
+    blocks = _srgb_to_linear(big).reshape(H, factor, W, factor, 3)
+    expected = _linear_to_srgb(blocks.mean(axis=(1, 3)))
+    actual = _png(tmp_path / "ss" / "frame_000000.png")
+    result = compare(actual, expected)
+    # measured: at most 3 edge pixels of 14400 where a sample falls the other side of an edge, PSNR >= 59 dB
+    assert result.over <= 5 and result.psnr > 55.0, result
+    old = np.rint(big.reshape(H, factor, W, factor, 3).mean(axis=(1, 3)))
+    assert (actual.astype(int) >= old - 1).mean() > 0.999  # the sRGB curve is concave: linear means are brighter
+    assert (actual.astype(int) > old + 16).mean() > 0.002  # ... and clearly so on edges
 
 
 def test_alpha_makes_the_background_transparent(tmp_path):

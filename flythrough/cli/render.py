@@ -34,7 +34,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     parser.add_argument("--size", type=frame_size, metavar="WxH", help="frame size in pixels, e.g. 1280x720")
     parser.add_argument("--scale", type=positive_float, default=1.0, help="scale the frame size, e.g. 0.5")
-    parser.add_argument("--ssaa", type=integer_at_least(1), default=1, help="supersampling factor (1-4)")
+    parser.add_argument(
+        "--ssaa", type=integer_at_least(1), default=1,
+        help="supersampling: N x N sub-pixel samples per pixel (1-4), averaged in linear light with the spec's "
+             "motion-blur and lens samples",
+    )
+    parser.add_argument(
+        "--draft", action="store_true",
+        help="a quick preview: one sample per frame (no motion blur, depth of field or supersampling)",
+    )
     parser.add_argument("--alpha", action="store_true", help="RGBA frames with a transparent background")
     parser.add_argument(
         "--depth", nargs="?", const="npy", choices=("npy", "png"),
@@ -72,6 +80,7 @@ def _interrupt(signum: int, frame: object) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
+    from flythrough.exposure import shot_exposure
     from flythrough.render import render_frames
     from flythrough.scene import load_scene
 
@@ -83,11 +92,14 @@ def run(args: argparse.Namespace) -> int:
     scene = load_scene(
         spec.mesh, spec.builtin, background=spec.background, ambient=spec.ambient, lights=spec.lights, up=spec.up
     )
+    if args.draft and args.ssaa != 1:
+        raise InputError(f"--draft renders one sample per frame; leave out --ssaa {args.ssaa}")
     poses = shot_poses(shot)
+    exposure = shot_exposure(shot, ssaa=args.ssaa, draft=args.draft)
     result = render_frames(
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
-        frames=args.frames, shard=args.shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
+        frames=args.frames, shard=args.shard, overwrite=args.overwrite, exposure=exposure, alpha=args.alpha,
         depth=args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet,
     )  # fmt: skip
     if not args.quiet:
