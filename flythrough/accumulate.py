@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from flythrough.errors import RenderError
 from flythrough.exposure import Exposure
 from flythrough.gl import Frame, Offscreen
 from flythrough.lens import projections
@@ -103,7 +104,9 @@ def render_exposure(
     width, height = gl.width, gl.height
     aspect = width / height
     k = exposure.samples
+    nodes = {name: _node(scene.pyrender, name) for name in exposure.objects}
     if k == 1 and not exposure.lens[index].any() and not exposure.jitter.any():
+        _place(scene.pyrender, nodes, exposure, lambda poses: poses[0][index, 0])
         scene.set_camera(exposure.camera_to_world[index, 0], fov=exposure.fov[index, 0], near=near, far=far,
                          aspect=aspect)
         return gl.render(scene.pyrender, alpha=alpha, depth=depth)
@@ -111,12 +114,28 @@ def render_exposure(
                            lens=exposure.lens[index], focus=exposure.focus[index], jitter=exposure.jitter)
     average = LinearAverage()
     for sample in range(k):
+        _place(scene.pyrender, nodes, exposure, lambda poses, s=sample: poses[0][index, s])
         scene.set_camera(exposure.camera_to_world[index, sample], fov=exposure.fov[index, sample], near=near,
                          far=far, aspect=aspect, projection=matrices[sample])
         average.add(gl.render(scene.pyrender, alpha=alpha).color)
     depth_image = None
     if depth:
         pose, fov = centre
+        _place(scene.pyrender, nodes, exposure, lambda poses: poses[1][index])
         scene.set_camera(pose, fov=fov, near=near, far=far, aspect=aspect)
         depth_image = gl.render(scene.pyrender, alpha=alpha, depth=True).depth
     return Frame(color=average.mean(), depth=depth_image)
+
+
+def _node(scene: object, name: str) -> object:
+    """The one node of a pyrender scene with this name (moving objects are addressed by name)."""
+    found = scene.get_nodes(name=name)
+    if len(found) != 1:
+        raise RenderError(f"the exposure moves node {name!r}, but the scene has {len(found)} nodes of that name")
+    return next(iter(found))
+
+
+def _place(scene: object, nodes: dict, exposure: Exposure, pick) -> None:
+    """Move each object node to the pose `pick` takes from its (sample poses, centre poses)."""
+    for name, node in nodes.items():
+        scene.set_pose(node, pick(exposure.objects[name]))

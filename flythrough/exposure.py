@@ -7,13 +7,15 @@ interpolated between frames. Depth of field moves each sample's camera onto the 
 is sheared by :func:`flythrough.lens.projections` so the focus plane stays put). The sub-pixel offsets, lens
 points and time strata are one pattern (:mod:`flythrough.sampling`), the same for every frame.
 
-Moving objects sample at the same sub-frame times: :attr:`Exposure.time`.
+Moving objects sample at the same sub-frame times (:attr:`Exposure.time`): their poses go in
+:attr:`Exposure.objects`, by scene node name, and the accumulator moves the nodes with every sample.
 """
 
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -32,7 +34,8 @@ class Exposure:
     lens : (N, K, 2) each camera's offset on the aperture (right, up), scene units; focus : (N, K) focus
     distances along the view axis, scene units (only used with a lens offset); jitter : (K, 2) sub-pixel
     offsets (right, down) in pixels; time : (N, K) seconds of the shot each sample shows; ssaa : the side of
-    the sub-pixel grid
+    the sub-pixel grid; objects : scene node name -> (poses (N, K, 4, 4) at the sample times, poses (N, 4, 4)
+    at the frames' own times, for the centre sample)
     """
 
     camera_to_world: np.ndarray
@@ -42,6 +45,7 @@ class Exposure:
     jitter: np.ndarray
     time: np.ndarray
     ssaa: int = 1
+    objects: Mapping[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     @property
     def samples(self) -> int:
@@ -54,7 +58,11 @@ class Exposure:
     def digest(self) -> str:
         """Hex sha256 of the sample arrays, as float32 (the precision OpenGL receives them in)."""
         digest = hashlib.sha256()
-        for array in (self.camera_to_world, self.fov, self.lens, self.focus, self.jitter):
+        arrays = [self.camera_to_world, self.fov, self.lens, self.focus, self.jitter]
+        for name in sorted(self.objects):
+            digest.update(name.encode())
+            arrays.extend(self.objects[name])
+        for array in arrays:
             digest.update(np.ascontiguousarray(array, dtype="<f4").tobytes())
         return digest.hexdigest()
 

@@ -301,7 +301,7 @@ def load_scene(
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]
         if meshes[key] is not None:
-            scene.add(meshes[key], pose=transform)
+            scene.add(meshes[key], pose=transform, name=node)
     headlight = None
     rig = _rig_poses(up_vector) if lights and not scene.light_nodes else []
     for pose, intensity in rig:
