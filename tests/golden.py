@@ -3,7 +3,10 @@
 Images
 ------
 An image matches its golden when at most ``MAX_FRACTION`` of its pixels differ by more than ``THRESHOLD``
-levels in their worst channel, and its PSNR (over all channels) is at least ``MIN_PSNR`` dB.
+levels in their worst channel, its PSNR (over all channels) is at least ``MIN_PSNR`` dB, and the mean
+absolute difference of the other pixels (those within the threshold, every channel) is at most
+``MAX_MEAN_DIFFERENCE`` levels: the first two bound edge pixels flipping between rasterisers, the last a
+shading change spread thinly over the whole image (a light a few percent brighter), which neither sees.
 
 Measured on the four golden views (160x120 = 19200 pixels, MSAA and SSAA off, the flat-shaded ``shapes``
 scene, tests/test_golden_images.py) on Debian 12, Mesa 22.3.6 llvmpipe (LLVM 15), 2 cores:
@@ -23,14 +26,28 @@ scene, tests/test_golden_images.py) on Debian 12, Mesa 22.3.6 llvmpipe (LLVM 15)
   160x120 view of the textured ``gallery`` by more than 16 levels (PSNR 31.3 dB): so no golden shows textures
   or smooth shading, whose pixels depend on driver details.
 
+Measured again after the rig moved to 0.7x with the headlight drawn (Debian 12, Mesa 22.3.6): softpipe
+against llvmpipe moves one edge pixel (difference 175, shapes-low, PSNR 48.05 dB) and shades a few pixels of
+shapes-front 2 levels off (PSNR 86.2 dB); the mean difference within the threshold is at most 0.0001 levels.
+A light made brighter shifts every lit pixel by a level or less, which the threshold and PSNR let through
+(max 3 levels, PSNR 43.9-50.0 dB, overlapping softpipe's 48.05) but the mean difference does not:
+
+- the headlight 12% brighter: 0.33-1.37 levels (shapes-low the least); 5% brighter: 0.15-0.58;
+- the key light 5% brighter: 0.68-0.85; the fill or back light 5% brighter: 0.12-0.20 and 0.17-0.32;
+- the ambient light 5% brighter: 0.66-0.82.
+
+So ``MAX_MEAN_DIFFERENCE = 0.1`` levels is 1000 times the rasterisers' difference and under every 5% light
+change of every view; the tests assert that a 12% brighter headlight and a 5% brighter key light fail in every
+view.
+
 What must fail, measured on the same views against the correct render (the tests assert each is rejected):
 
 - the camera moved right or up, or turned, by one pixel's worth: 1.7-3.9% of the pixels over the threshold,
   PSNR 21.6-25.5 dB (half a pixel still gives 0.9-2.0%);
 - the fov 1 degree wider or narrower: 1.8-3.7%, PSNR 20.2-25.1 dB;
 - one light of the rig off: key 49-76%, fill 2.7-5.8%, back 11.6-20.8%; the weak under light shows only on
-  sides the low view sees, 0.60% there (difference up to 22 levels, PSNR 44.1 dB). The headlight changes
-  nothing: pyrender draws at most 4 directional lights and drops it (an expected failure in the tests);
+  sides the low view sees, 0.60% there (difference up to 22 levels, PSNR 44.1 dB) (measured before the rig
+  had the headlight as its fourth light);
 - red and blue, or red and green, swapped: 10.6-19.3%, PSNR 15.0-21.5 dB.
 
 So ``THRESHOLD = 16`` levels is four times the largest shading difference seen between rasterisers;
@@ -73,6 +90,8 @@ THRESHOLD = 16
 MAX_FRACTION = 0.002
 #: The lowest PSNR (dB, over every channel) an image may have against its golden.
 MIN_PSNR = 35.0
+#: The largest mean absolute difference (levels) of the pixels within THRESHOLD, over their channels.
+MAX_MEAN_DIFFERENCE = 0.1
 #: Largest absolute difference allowed in any number of a golden pose table.
 POSE_TOLERANCE = 1e-9
 
@@ -81,12 +100,14 @@ _UPDATE = "pytest tests/test_golden_images.py tests/test_golden_flight.py --upda
 
 @dataclass(frozen=True)
 class Comparison:
-    """How an image differs from its golden: pixel count, pixels over the threshold, worst difference, PSNR."""
+    """How an image differs from its golden: pixel count, pixels over the threshold, worst difference, PSNR,
+    mean difference of the pixels within the threshold."""
 
     pixels: int
     over: int
     max_difference: int
     psnr: float
+    mean_difference: float
 
     @property
     def fraction(self) -> float:
@@ -94,13 +115,14 @@ class Comparison:
 
     @property
     def ok(self) -> bool:
-        return self.fraction <= MAX_FRACTION and self.psnr >= MIN_PSNR
+        return self.fraction <= MAX_FRACTION and self.psnr >= MIN_PSNR and self.mean_difference <= MAX_MEAN_DIFFERENCE
 
     def __str__(self) -> str:
         return (
             f"{self.over} of {self.pixels} pixels ({100 * self.fraction:.3f}%, allowed {100 * MAX_FRACTION:.3f}%) "
             f"differ by more than {THRESHOLD} levels, the most by {self.max_difference}; "
-            f"PSNR {self.psnr:.2f} dB (floor {MIN_PSNR:.1f})"
+            f"PSNR {self.psnr:.2f} dB (floor {MIN_PSNR:.1f}); the others differ by {self.mean_difference:.3f} "
+            f"levels on average (allowed {MAX_MEAN_DIFFERENCE})"
         )
 
 
@@ -117,8 +139,10 @@ def compare(actual: np.ndarray, expected: np.ndarray) -> Comparison:
     worst = difference.max(axis=-1)
     mse = float(np.mean(difference.astype(np.float64) ** 2))
     psnr = math.inf if mse == 0 else 10.0 * math.log10(255.0**2 / mse)
+    within = difference[worst <= THRESHOLD]
     return Comparison(
-        pixels=worst.size, over=int((worst > THRESHOLD).sum()), max_difference=int(worst.max()), psnr=psnr
+        pixels=worst.size, over=int((worst > THRESHOLD).sum()), max_difference=int(worst.max()), psnr=psnr,
+        mean_difference=float(within.mean()) if within.size else 0.0,
     )
 
 

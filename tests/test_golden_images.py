@@ -1,13 +1,14 @@
 """Golden images: small renders of the flat-shaded built-in ``shapes`` scene at fixed poses match committed PNGs
 (tolerance and its measurements in tests/golden.py), and the comparison itself rejects the mistakes it must
-catch: the camera one pixel off, a wrong fov, a missing light, swapped colour channels."""
+catch: the camera one pixel off, a wrong fov, a missing light, a light a little brighter, swapped colour
+channels."""
 
 from __future__ import annotations
 
 import golden
 import numpy as np
 import pytest
-from golden import THRESHOLD, check_image, compare, diff_image, read_png
+from golden import MAX_MEAN_DIFFERENCE, THRESHOLD, check_image, compare, diff_image, read_png
 from render_helpers import look_at, needs_gl
 
 from flythrough.render import render_frames
@@ -67,8 +68,21 @@ def test_comparison_counts_pixels_over_the_threshold_and_psnr():
     assert (result.pixels, result.over, result.max_difference) == (192, 5, THRESHOLD + 1)
     mse = (5 * (THRESHOLD + 1) ** 2 + 7 * 3 * THRESHOLD**2) / (192 * 3)
     assert result.psnr == pytest.approx(10 * np.log10(255**2 / mse))
+    assert result.mean_difference == pytest.approx(7 * 3 * THRESHOLD / (187 * 3))  # the 187 pixels within it
     assert not result.ok  # 5 / 192 is far over 0.2%
     assert compare(expected, expected).ok and compare(expected, expected).psnr == np.inf
+
+
+def test_a_thin_shift_of_every_pixel_fails_on_the_mean_difference():
+    expected = np.tile(np.arange(0, 240, 20, dtype=np.uint8)[:, None, None], (1, 16, 3))
+    actual = expected.copy()
+    actual[:, :, :][(np.arange(12)[:, None] + np.arange(16)) % 4 == 0] += 1  # a quarter of the pixels 1 level up
+    result = compare(actual, expected)
+    assert result.over == 0 and result.psnr > 50 and result.mean_difference == pytest.approx(0.25)
+    assert not result.ok and MAX_MEAN_DIFFERENCE < 0.25
+    actual = expected.copy()
+    actual[0, 0] += 1  # one pixel: noise
+    assert compare(actual, expected).ok
 
 
 def test_diff_image_marks_pixels_over_the_threshold_red_and_amplifies_the_rest():
@@ -171,6 +185,16 @@ class TestRenders:
         dark = _views_of(scene, tmp_path)
         results = {name: compare(dark[name], rendered[name]) for name in VIEWS}
         assert not all(result.ok for result in results.values()), f"without the {LIGHTS[light]} light: {results}"
+
+    @pytest.mark.parametrize("light, factor", [("headlight", 1.12), ("key", 1.05)])
+    def test_comparison_rejects_a_light_a_little_brighter(self, light, factor, rendered, tmp_path):
+        scene = load_scene(None, "shapes")
+        scene.pyrender.light_nodes[LIGHTS.index(light)].light.intensity *= factor
+        bright = _views_of(scene, tmp_path)
+        for name in VIEWS:
+            result = compare(bright[name], rendered[name])
+            assert result.over == 0, f"{name}: the change is thin, not over the threshold: {result}"
+            assert not result.ok, f"{name} with the {light} light {factor}x: accepted with {result}"
 
     @pytest.mark.parametrize("order", [(2, 1, 0), (1, 0, 2)], ids=["red-blue", "red-green"])
     def test_comparison_rejects_swapped_colour_channels(self, order, rendered):
