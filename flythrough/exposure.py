@@ -19,9 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flythrough.camera import Poses, Rig, poses_at, shot_times
+from flythrough.camera import Poses, poses_at, shot_times
 from flythrough.errors import CameraError
 from flythrough.lens import aperture_from_f_stop
+from flythrough.rig import Rig
 from flythrough.sampling import Pattern, sample_count, sample_pattern
 from flythrough.spec import Shot
 

@@ -25,7 +25,10 @@ Fields (the defaults apply when a field is left out)::
 
     [camera]
     fov         float           vertical field of view in degrees (0, 180), unless [path.fov] default 50
-    near, far   float           clip planes; left out: automatic from the scene bounds
+    near, far   float           clip planes; left out: automatic from the scene bounds and the
+                                camera's clearance per frame (near never cuts geometry open)
+    clearance   float           distance to keep from every surface (scene units); closer is
+                                reported like a collision                                   default 0 (off)
     shutter     float           fraction of the frame interval the shutter is open, centred on the
                                 frame's time (0.5 = 180-degree shutter); 0 = no motion blur  default 0
     motion_samples int          sub-frame times per frame when shutter > 0                  default 8
@@ -51,6 +54,9 @@ Fields (the defaults apply when a field is left out)::
     look_ahead  float           with look = "ahead": look at the path point this distance ahead,
                                 0 looks along the tangent                                   default 0
     target      [x, y, z]       a fixed point to look at (instead of look_at keys)
+    collisions  str             "error": crossing a surface or being inside a closed mesh stops
+                                validate (exit 2) and render; "warn": reported; "allow": silent
+                                                                                          default "error"
 
     [path.position]             required. Every channel table has these fields:
     kind        str             curve family: linear, polynomial, piecewise-cubic, bezier, bspline,
@@ -102,13 +108,12 @@ from pydantic import (
 
 from flythrough.curves import FAMILIES, INTERPOLATING, family_options, make_curve
 from flythrough.errors import CurveError, SpecError, TimingError
+from flythrough.pattern import DEFAULT_PATTERN, check_pattern
 from flythrough.timing import MotionCurve, motion_curve
 
 #: Marks where one message carries several problems, or a field path below the validator's own.
 _SEPARATOR = "\x1e"
 _AT = "\x1f"
-#: Names of the frame pattern that renders cannot share (index 0 and 1 must differ).
-_DEFAULT_PATTERN = "frame_{index:06d}.png"
 
 
 def _at(field: str, message: str) -> str:
@@ -243,7 +248,7 @@ class Output(_Model):
     duration: Number | None = Field(None, gt=0.0)
     frames: int | None = Field(None, ge=1)
     dir: Path | None = None
-    pattern: str = _DEFAULT_PATTERN
+    pattern: str = DEFAULT_PATTERN
 
     @field_validator("dir", mode="before")
     @classmethod
@@ -253,15 +258,7 @@ class Output(_Model):
     @field_validator("pattern")
     @classmethod
     def _frame_pattern(cls, value: str) -> str:
-        try:
-            first, second = value.format(index=0), value.format(index=1)
-        except (KeyError, IndexError, ValueError) as error:
-            raise ValueError(f"expected a str.format pattern using only {{index}}, got {value!r} ({error})") from None
-        if first == second:
-            raise ValueError(f"expected a pattern that uses {{index}} (like {_DEFAULT_PATTERN!r}), got {value!r}")
-        if "/" in first or "\\" in first:
-            raise ValueError(f"expected a file name without folders (set output.dir for those), got {value!r}")
-        return value
+        return check_pattern(value)  # an InputError is a ValueError: reported under output.pattern
 
     @model_validator(mode="after")
     def _duration_or_frames(self) -> Output:
@@ -284,6 +281,7 @@ class Camera(_Model):
     fov: Number = Field(50.0, gt=0.0, lt=180.0)
     near: Number | None = Field(None, gt=0.0)
     far: Number | None = Field(None, gt=0.0)
+    clearance: Number = Field(0.0, ge=0.0)
     shutter: Number = Field(0.0, ge=0.0, le=1.0)
     motion_samples: int = Field(8, ge=1, le=256)
     aperture: Number | None = Field(None, ge=0.0)
@@ -367,6 +365,7 @@ class CameraPath(_Model):
     look: Literal["ahead"] | None = None
     look_ahead: Number = Field(0.0, ge=0.0)
     target: Vec3 | None = None
+    collisions: Literal["error", "warn", "allow"] = "error"
     position: PointChannel
     look_at: PointChannel | None = None
     up: PointChannel | None = None
@@ -582,9 +581,17 @@ def _messages(error: ValidationError) -> list[str]:
                 relative, part = part[1:].split(_AT, 1)
                 where = [*loc, *_split_path(relative)]
             if item["type"] not in ("value_error", "missing") and "input" in item:
-                part = f"{part}, got {item['input']!r}"
+                part = f"{part}, got {item['input']!r}{_literal_hint(item)}"
             problems.append(f"{_dotted(where)}: {part}" if where else part)
     return problems
+
+
+def _literal_hint(item: dict) -> str:
+    """" (did you mean 'error'?)" for a near miss of a fixed set of words."""
+    if item["type"] != "literal_error" or not isinstance(item.get("input"), str):
+        return ""
+    hint = get_close_matches(item["input"], re.findall(r"'([^']*)'", str(item["ctx"]["expected"])), n=1)
+    return f" (did you mean {hint[0]!r}?)" if hint else ""
 
 
 def _is_union_tag(part: object) -> bool:
