@@ -289,3 +289,15 @@ def test_two_renders_and_a_sharded_render_are_byte_identical(tmp_path):
 def test_draft_with_ssaa_is_refused(tmp_path, capsys):
     assert main(["render", "shapes", "--draft", "--ssaa", "2", "-o", str(tmp_path)]) == 2
     assert "--draft renders one sample per frame" in capsys.readouterr().err
+
+
+def test_depth_maps_come_from_the_centre_sample_and_say_so(planes, tmp_path):
+    scene = _load(planes)
+    pose = look_at(np.zeros(3), np.array([0.0, 0.0, -1.0]))
+    for name, exposure in (("pinhole", None), ("lens", _lens_exposure(APERTURE, FOCUS, samples=8))):
+        render_frames(scene, pose[None], FOV, width=W, height=H, out_dir=tmp_path / name, quiet=True, msaa=0,
+                      exposure=exposure, depth="npy")
+    pinhole, lens = (np.load(tmp_path / name / "depth" / "frame_000000.npy") for name in ("pinhole", "lens"))
+    assert lens.tobytes() == pinhole.tobytes()
+    assert pinhole[NEAR_REGION] == pytest.approx(FOCUS, abs=1e-3)  # the near plane, 3 units along the view
+    assert json.loads((tmp_path / "lens" / "manifest.json").read_text())["depth"]["sample"].startswith("centre")
