@@ -81,13 +81,33 @@ def still_exposure(camera_to_world: np.ndarray, fov: np.ndarray, *, ssaa: int = 
                      np.zeros(fovs.shape), ssaa)
 
 
+def samples_per_frame(shot: Shot, *, ssaa: int = 1, draft: bool = False) -> int:
+    """K: how many renders a frame of the shot averages."""
+    camera = shot.camera
+    if draft:
+        return 1
+    return sample_count(ssaa=ssaa, motion=camera.motion_samples if camera.shutter > 0 else 1,
+                        lens=camera.lens_samples if camera.lens_open else 1)
+
+
+def exposure_summary(shot: Shot) -> dict:
+    """What ``flythrough validate`` reports of the shutter and lens (plain JSON data)."""
+    camera = shot.camera
+    focus = "keys" if shot.path.focus is not None else camera.focus or "look_at"
+    return {
+        "samples": samples_per_frame(shot),
+        "shutter": camera.shutter, "motion_samples": camera.motion_samples if camera.shutter > 0 else None,
+        "aperture": camera.aperture, "f_stop": camera.f_stop,
+        "focus": focus if camera.lens_open else None, "lens_samples": camera.lens_samples if camera.lens_open else None,
+    }
+
+
 def shot_exposure(shot: Shot, *, ssaa: int = 1, draft: bool = False) -> Exposure:
     """The samples of every frame of a shot: its shutter and lens (none with `draft`), `ssaa` x `ssaa` grid."""
     camera = shot.camera
     shutter = 0.0 if draft else camera.shutter
     lens_open = camera.lens_open and not draft
-    count = 1 if draft else sample_count(ssaa=ssaa, motion=camera.motion_samples if shutter > 0 else 1,
-                                         lens=camera.lens_samples if lens_open else 1)
+    count = samples_per_frame(shot, ssaa=ssaa, draft=draft)
     pattern = sample_pattern(count, ssaa=1 if draft else ssaa)
     duration = shot.output.duration
     times = shot_times(shot)[:, None] + pattern.time[None, :] * (shutter / shot.output.fps)

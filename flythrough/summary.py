@@ -10,6 +10,7 @@ from typing import Any
 
 from flythrough.camera import MotionSummary
 from flythrough.check import SceneCheck, finite
+from flythrough.exposure import exposure_summary
 from flythrough.spec import Shot
 
 
@@ -20,6 +21,7 @@ def shot_summary(shot: Shot, motion: MotionSummary, check: SceneCheck) -> dict[s
         "duration": shot.output.duration,
         "length": motion.length,
         "speed": {"min": motion.min_speed, "max": motion.max_speed},
+        "exposure": exposure_summary(shot),
         "clearance": {"min": finite(check.min_clearance), "time": check.min_time, "frame": check.min_frame,
                       "key": check.min_key, "mesh": check.min_mesh, "required": shot.camera.clearance},
         "collisions": [interval.as_dict() for interval in check.collisions],

@@ -286,3 +286,12 @@ def test_an_overshooting_focus_curve_is_refused_where_it_turns_negative():
     shot = _shot({"aperture": 0.1}, focus={"kind": "natural", "keys": [0.05, 0.05, 6.0]})
     with pytest.raises(CameraError, match=r"the focus curve gives .* expected a positive distance: path\.focus"):
         shot_exposure(shot)
+
+
+def test_validate_reports_the_exposure_of_the_cinematic_shot(capsys):
+    from flythrough.cli import main
+
+    spec = Path(__file__).resolve().parents[1] / "scenes" / "cinematic" / "cinematic.toml"
+    assert main(["validate", str(spec)]) == 0
+    assert "exposure   16 sample(s) a frame; shutter 0.5 (180 degrees); aperture 0.05, focus keys" in (
+        capsys.readouterr().out)

@@ -26,6 +26,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(run=run)
 
 
+def _exposure_line(exposure: dict) -> str:
+    parts = [f"{exposure['samples']} sample(s) a frame"]
+    if exposure["motion_samples"]:
+        parts.append(f"shutter {exposure['shutter']:g} ({360 * exposure['shutter']:g} degrees)")
+    if exposure["lens_samples"]:
+        lens = f"f/{exposure['f_stop']:g}" if exposure["f_stop"] else f"aperture {exposure['aperture']:g}"
+        focus = exposure["focus"]
+        parts.append(f"{lens}, focus {focus if isinstance(focus, str) else f'{focus:g}'}")
+    return "; ".join(parts) if len(parts) > 1 else f"{parts[0]} (pinhole, no motion blur)"
+
+
 def run(args: argparse.Namespace) -> int:
     shot = load_spec(args.spec)
     poses = shot_poses(shot)  # a rig that cannot give every frame a pose (look-at on the camera) is not valid
@@ -46,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"  duration   {shot.output.duration:.6g} s at {shot.output.fps:g} fps, {shot.output.frames} frames "
           f"of {shot.output.width}x{shot.output.height}")
     print(f"  speed      {summary['speed']['min']:.6g} .. {summary['speed']['max']:.6g} units/s")
+    print(f"  exposure   {_exposure_line(summary['exposure'])}")
     if clearance["min"] is None:
         print("  clearance  no surfaces to measure")
     else:
