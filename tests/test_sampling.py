@@ -295,3 +295,12 @@ def test_validate_reports_the_exposure_of_the_cinematic_shot(capsys):
     assert main(["validate", str(spec)]) == 0
     assert "exposure   16 sample(s) a frame; shutter 0.5 (180 degrees); aperture 0.05, focus keys" in (
         capsys.readouterr().out)
+
+
+def test_an_f_stop_opens_the_aperture_of_each_frames_focal_length():
+    shot = _shot({"f_stop": 2.0, "sensor_height": 24.0, "lens_samples": 4, "fov": 30.0})
+    exposure = shot_exposure(shot)
+    expected = aperture_from_f_stop(30.0, 2.0, 24.0)  # 44.8 mm focal length: a 22.4 mm (0.0224 unit) aperture
+    assert expected == pytest.approx(12.0 / np.tan(np.radians(15.0)) / 2.0 / 1000.0)
+    radius = np.linalg.norm(exposure.lens, axis=-1)
+    assert radius.max() == pytest.approx(expected / 2 * np.sqrt(3.5 / 4))  # the Vogel spiral's outermost point
