@@ -106,7 +106,7 @@ def render_exposure(
     k = exposure.samples
     nodes = {name: _node(scene.pyrender, name) for name in exposure.objects}
     if k == 1 and not exposure.lens[index].any() and not exposure.jitter.any():
-        _place(scene.pyrender, nodes, exposure, lambda poses: poses[0][index, 0])
+        _place(scene.pyrender, nodes, {name: samples[index, 0] for name, (samples, _) in exposure.objects.items()})
         scene.set_camera(exposure.camera_to_world[index, 0], fov=exposure.fov[index, 0], near=near, far=far,
                          aspect=aspect)
         return gl.render(scene.pyrender, alpha=alpha, depth=depth)
@@ -114,14 +114,14 @@ def render_exposure(
                            lens=exposure.lens[index], focus=exposure.focus[index], jitter=exposure.jitter)
     average = LinearAverage()
     for sample in range(k):
-        _place(scene.pyrender, nodes, exposure, lambda poses, s=sample: poses[0][index, s])
+        _place(scene.pyrender, nodes, {name: poses[index, sample] for name, (poses, _) in exposure.objects.items()})
         scene.set_camera(exposure.camera_to_world[index, sample], fov=exposure.fov[index, sample], near=near,
                          far=far, aspect=aspect, projection=matrices[sample])
         average.add(gl.render(scene.pyrender, alpha=alpha).color)
     depth_image = None
     if depth:
         pose, fov = centre
-        _place(scene.pyrender, nodes, exposure, lambda poses: poses[1][index])
+        _place(scene.pyrender, nodes, {name: centres[index] for name, (_, centres) in exposure.objects.items()})
         scene.set_camera(pose, fov=fov, near=near, far=far, aspect=aspect)
         depth_image = gl.render(scene.pyrender, alpha=alpha, depth=True).depth
     return Frame(color=average.mean(), depth=depth_image)
@@ -135,7 +135,7 @@ def _node(scene: object, name: str) -> object:
     return next(iter(found))
 
 
-def _place(scene: object, nodes: dict, exposure: Exposure, pick) -> None:
-    """Move each object node to the pose `pick` takes from its (sample poses, centre poses)."""
+def _place(scene: object, nodes: dict[str, object], poses: dict[str, np.ndarray]) -> None:
+    """Move each moving object's node to its (4, 4) pose."""
     for name, node in nodes.items():
-        scene.set_pose(node, pick(exposure.objects[name]))
+        scene.set_pose(node, poses[name])
