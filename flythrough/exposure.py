@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flythrough.camera import Poses, poses_at, shot_times
+from flythrough.camera import Poses, poses_at, shot_poses, shot_times
 from flythrough.errors import CameraError
 from flythrough.lens import aperture_from_f_stop
 from flythrough.rig import Rig
@@ -112,7 +112,7 @@ def shot_exposure(shot: Shot, *, ssaa: int = 1, draft: bool = False) -> Exposure
     duration = shot.output.duration
     times = shot_times(shot)[:, None] + pattern.time[None, :] * (shutter / shot.output.fps)
     times = times % duration if shot.path.closed and duration > 0 else np.clip(times, 0.0, duration)
-    poses = _poses_in_any_order(shot, times.ravel())
+    poses = _poses_in_any_order(shot, times.ravel()) if shutter > 0 else _repeated(shot_poses(shot), count)
     shape = times.shape
     matrices = poses.camera_to_world.reshape(*shape, 4, 4)
     fov = poses.fov.reshape(shape)
@@ -131,6 +131,11 @@ def shot_exposure(shot: Shot, *, ssaa: int = 1, draft: bool = False) -> Exposure
 def _exposure(poses, fov, lens, focus, pattern: Pattern, times, ssaa: int) -> Exposure:
     return Exposure(camera_to_world=poses, fov=fov, lens=lens, focus=focus, jitter=pattern.jitter, time=times,
                     ssaa=ssaa)
+
+
+def _repeated(poses: Poses, count: int) -> Poses:
+    """Each frame's pose `count` times in a row (no shutter: every sample sees the frame's own instant)."""
+    return Poses(**{name: np.repeat(getattr(poses, name), count, axis=0) for name in Poses.__dataclass_fields__})
 
 
 def _poses_in_any_order(shot: Shot, times: np.ndarray) -> Poses:
