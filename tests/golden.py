@@ -36,6 +36,9 @@ A light made brighter shifts every lit pixel by a level or less, which the thres
 - the key light 5% brighter: 0.68-0.85; the fill or back light 5% brighter: 0.12-0.20 and 0.17-0.32;
 - the ambient light 5% brighter: 0.66-0.82.
 
+``shapes-front-lens`` (the front view through a thin lens, 16 samples averaged in linear light on a 2 x 2
+sub-pixel grid) matches its golden under softpipe as well.
+
 So ``MAX_MEAN_DIFFERENCE = 0.1`` levels is 1000 times the rasterisers' difference and under every 5% light
 change of every view; the tests assert that a 12% brighter headlight and a 5% brighter key light fail in every
 view.

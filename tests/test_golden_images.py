@@ -11,7 +11,9 @@ import pytest
 from golden import MAX_MEAN_DIFFERENCE, THRESHOLD, check_image, compare, diff_image, read_png
 from render_helpers import look_at, needs_gl
 
+from flythrough.exposure import Exposure
 from flythrough.render import render_frames
+from flythrough.sampling import sample_pattern
 from flythrough.scene import load_scene
 
 W, H = 160, 120
@@ -155,6 +157,24 @@ class TestRenders:
                 assert mask.mean() > 0.004, f"{name}: the {thing} covers {mask.mean():.2%} of the frame"
                 rows, cols = np.nonzero(mask)
                 assert 0.15 * W < cols.mean() < 0.85 * W and 0.15 * H < rows.mean() < 0.85 * H, (name, thing)
+
+    def test_an_accumulated_render_matches_its_golden_image(self, rendered, request, update_golden, tmp_path):
+        """shapes-front through a thin lens focused on the view's target (aperture 0.3, 16 samples on a 2 x 2
+        sub-pixel grid): averaging, lens shear and jitter are deterministic, so they have a golden too."""
+        eye, target, fov = (np.asarray(v, dtype=np.float64) for v in VIEWS["shapes-front"])
+        pattern = sample_pattern(16, ssaa=2)
+        pose = look_at(eye, target)
+        lens = pattern.lens * 0.15
+        poses = np.repeat(pose[None], 16, axis=0)
+        poses[:, :3, 3] += lens @ pose[:3, :2].T
+        exposure = Exposure(camera_to_world=poses[None], fov=np.full((1, 16), fov), lens=lens[None],
+                            focus=np.full((1, 16), np.linalg.norm(target - eye)), jitter=pattern.jitter,
+                            time=np.zeros((1, 16)), ssaa=2)
+        render_frames(load_scene(None, "shapes"), pose[None], fov, width=W, height=H, out_dir=tmp_path, quiet=True,
+                      msaa=0, exposure=exposure)
+        image = read_png(tmp_path / "frame_000000.png")
+        check_image("shapes-front-lens", image, test_name=request.node.name, update=update_golden)
+        assert not compare(image, rendered["shapes-front"]).ok  # the lens shows: far and near parts blur
 
     @pytest.mark.parametrize(
         "move",
