@@ -96,19 +96,20 @@ def check_shot(
     from flythrough.scene import clip_planes
 
     poses = shot_poses(shot) if poses is None else poses
+    if shot.path.sampler is not None:
+        return _views_check(shot, geometry, poses, aspect=aspect)
     rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
     collider = Collider(geometry)
     times, m = sample_times(shot, rig)
     position = rig.evaluate("position", times)
     count = len(poses)
     frame_of = _frame_index(shot, count)
-    clearance, nearest = collider.clearance(position)
+    clearance, nearest, inside = collider.measure(position)
     frame_clearance = clearance[: count * m : m][:count]
 
     def name(k: int) -> str | None:
         return geometry.names[k] if k >= 0 else None
 
-    inside = collider.inside(position)
     collisions = [*_crossings(collider, times, position, frame_of, name), *_runs("inside", inside >= 0, inside, times,
                                                                              frame_of, name)]
     wanted = shot.camera.clearance
@@ -136,6 +137,34 @@ def check_shot(
         min_key=int(np.argmin(np.linalg.norm(keys - position[lowest], axis=1))), min_mesh=name(int(nearest[lowest])),
         substeps=m, collisions=tuple(collisions), occlusions=tuple(occlusions), near_cuts=tuple(cuts),
         **_judge(shot, rig, collisions, occlusions, cuts, frame_clearance, near),
+    )  # fmt: skip
+
+
+def _views_check(shot: Shot, geometry: Geometry, poses: Poses, *, aspect: float | None) -> SceneCheck:
+    """A sampler shot's views, each on its own (no path between them): clearance, inside a closed mesh (judged
+    by ``path.collisions``; with ``camera.clearance`` the sampler has already left such views out), near cuts."""
+    from flythrough.scene import clip_planes
+
+    collider = Collider(geometry)
+    clearance, nearest = collider.clearance(poses.position)
+    inside = collider.inside(poses.position)
+    near, far = clip_planes(_bounds(geometry, poses.position), poses.position, near=shot.camera.near,
+                            far=shot.camera.far, clearance=clearance, fov=poses.fov,
+                            aspect=aspect or shot.output.width / shot.output.height)
+    name = {k: geometry.names[k] for k in set(inside.tolist()) | set(nearest.tolist()) if k >= 0}
+    found = [f"view {k} at {np.round(poses.position[k], 6).tolist()} is inside mesh {name[inside[k]]!r}"
+             for k in np.flatnonzero(inside >= 0)]
+    cuts = [f"view {k}: the near plane cuts geometry open (clearance {clearance[k]:.4g} < near {near[k]:.4g})"
+            for k in np.flatnonzero(clearance < near)]
+    lowest = int(np.argmin(clearance))
+    collisions = tuple(Interval("inside", float(poses.time[k]), float(poses.time[k]), int(k), int(k),
+                                name[inside[k]]) for k in np.flatnonzero(inside >= 0))
+    return SceneCheck(
+        frame_clearance=clearance, near=near, far=far, min_clearance=float(clearance[lowest]),
+        min_time=float(poses.time[lowest]), min_frame=lowest, min_key=lowest, min_mesh=name.get(int(nearest[lowest])),
+        substeps=1, collisions=collisions, occlusions=(), near_cuts=(),
+        errors=tuple(found if shot.path.collisions == "error" else ()),
+        warnings=tuple((found if shot.path.collisions == "warn" else []) + cuts),
     )  # fmt: skip
 
 
@@ -242,5 +271,6 @@ def shot_check(shot: Shot, *, meshes: object = None, poses: Poses | None = None,
     from flythrough.scene import scene_meshes
 
     if meshes is None:
-        meshes = scene_meshes(shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin)
+        source = shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin
+        meshes = scene_meshes(source, process=False)
     return check_shot(shot, scene_geometry(meshes), poses=poses, aspect=aspect)

@@ -81,12 +81,17 @@ def still_exposure(camera_to_world: np.ndarray, fov: np.ndarray, *, ssaa: int = 
                      np.zeros(fovs.shape), ssaa)
 
 
+def _shutter(shot: Shot) -> float:
+    """The shutter fraction that applies: views sampled around a target (path.sampler) are still, not a motion."""
+    return shot.camera.shutter if getattr(shot.path, "sampler", None) is None else 0.0
+
+
 def samples_per_frame(shot: Shot, *, ssaa: int = 1, draft: bool = False) -> int:
     """K: how many renders a frame of the shot averages."""
     camera = shot.camera
     if draft:
         return 1
-    return sample_count(ssaa=ssaa, motion=camera.motion_samples if camera.shutter > 0 else 1,
+    return sample_count(ssaa=ssaa, motion=camera.motion_samples if _shutter(shot) > 0 else 1,
                         lens=camera.lens_samples if camera.lens_open else 1)
 
 
@@ -105,7 +110,7 @@ def exposure_summary(shot: Shot) -> dict:
 def shot_exposure(shot: Shot, *, ssaa: int = 1, draft: bool = False) -> Exposure:
     """The samples of every frame of a shot: its shutter and lens (none with `draft`), `ssaa` x `ssaa` grid."""
     camera = shot.camera
-    shutter = 0.0 if draft else camera.shutter
+    shutter = 0.0 if draft else _shutter(shot)
     lens_open = camera.lens_open and not draft
     count = samples_per_frame(shot, ssaa=ssaa, draft=draft)
     pattern = sample_pattern(count, ssaa=1 if draft else ssaa)

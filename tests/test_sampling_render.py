@@ -60,9 +60,10 @@ def _checker(x0: float, x1: float, y0: float, y1: float, z: float, cell: float, 
     for i, x in enumerate(np.arange(x0, x1 - 1e-9, cell)):
         for j, y in enumerate(np.arange(y0, y1 - 1e-9, cell)):
             base = len(vertices)
-            vertices += [[x, y, z], [x + cell, y, z], [x + cell, y + cell, z], [x, y + cell, z]]
-            faces += [[base, base + 1, base + 2], [base, base + 2, base + 3]]
             white = (i + j) % 2 == 0 if split is None or y >= 0 else x + cell / 2 < split
+            depth = z + (1e-4 if white else 0.0)  # cells of two colours share no vertex (loading merges them)
+            vertices += [[x, y, depth], [x + cell, y, depth], [x + cell, y + cell, depth], [x, y + cell, depth]]
+            faces += [[base, base + 1, base + 2], [base, base + 2, base + 3]]
             colours += [[255, 255, 255, 255] if white else [0, 0, 0, 255]] * 2
     mesh = trimesh.Trimesh(np.array(vertices), np.array(faces), process=False)
     mesh.visual.face_colors = np.array(colours, dtype=np.uint8)
