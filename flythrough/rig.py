@@ -23,7 +23,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from flythrough.curves import Curve, make_curve
-from flythrough.errors import CameraError
+from flythrough.errors import CameraError, TimingError
 from flythrough.spec import timing_curve
 from flythrough.timing import ArcLength, MotionCurve, motion_curve, parameters_at
 
@@ -154,7 +154,10 @@ class Rig:
                 curve = make_curve(np.asarray(channel.keys, dtype=np.float64), channel.kind, closed=path.closed,
                                    **channel.options)
                 self.curves[name] = curve
-                self.lengths[name] = ArcLength(curve)
+                try:
+                    self.lengths[name] = ArcLength(curve)
+                except TimingError as error:
+                    raise TimingError(f"path.{name}: {error}") from None
         lead = self.lengths["position"]
         self._followers = {
             name: _follower(lead.key_lengths / lead.length, table.key_lengths / table.length,
@@ -200,6 +203,17 @@ class Rig:
         lead = self.lengths["position"]
         s = lead.s(self.parameters("position", time))
         return table.u(table.length * self._followers[name](s / lead.length))
+
+    def progress(self, time: np.ndarray) -> np.ndarray:
+        """How far the position has come at the given seconds, (N,), normalised to [0, 1]: what channels
+        synced to the keys follow (its distance along the path over the path's length)."""
+        lead = self.lengths["position"]
+        return lead.s(self.parameters("position", time)) / lead.length
+
+    def key_progress(self) -> np.ndarray:
+        """:meth:`progress` at the position's keys, (m,) (a loop: m = n + 1)."""
+        lead = self.lengths["position"]
+        return lead.key_lengths / lead.length
 
     def evaluate(self, name: str, time: np.ndarray) -> np.ndarray:
         """Channel values (N, dim) at the given seconds; a one-key channel holds its key."""

@@ -54,6 +54,12 @@ Fields (the defaults apply when a field is left out)::
     look_ahead  float           with look = "ahead": look at the path point this distance ahead,
                                 0 looks along the tangent                                   default 0
     target      [x, y, z]       a fixed point to look at (instead of look_at keys)
+    max_turn_rate float         degrees per second the view direction may turn at most; faster
+                                frames are problems judged by collisions (as the scene checks:
+                                by default validate exits 2, render refuses) unless retime
+    retime      bool            re-pace the shot so the view never turns faster than max_turn_rate:
+                                slower there, faster elsewhere (up to 2x) to keep the duration, which
+                                grows only when that cannot pay for it                  default false
     collisions  str             "error": crossing a surface or being inside a closed mesh stops
                                 validate (exit 2) and render; "warn": reported; "allow": silent
                                                                                           default "error"
@@ -83,6 +89,13 @@ Fields (the defaults apply when a field is left out)::
     [path.roll]                 roll in degrees about the view direction, positive banks right
     [path.fov]                  vertical field of view keys in degrees
     [path.focus]                focus distance keys in scene units (a rack focus), like roll and fov
+    [path.orientation]          instead of look_at/target/look: the camera's orientation per key
+    keys        list            unit quaternions [[w, x, y, z], ...] (camera-to-world), or
+                                [[yaw, pitch, roll], ...] degrees: yaw about the scene's up (positive
+                                turns left), then pitch (positive looks up), then roll about the view
+                                (positive banks right), from the camera looking along up × +X
+                                (-Z for a +Y up, +Y for a +Z up) with the scene's up
+    tension     float | [float] Kochanek-Bartels tension in [-1, 1], 0 is Catmull-Rom   default 0
 
 With ``sync = "keys"`` a channel gives one key per position key, or a single key (held constant).
 Field names follow the issue's proposal; ``look``/``look_ahead``/``target`` sit in ``[path]`` because
@@ -115,8 +128,10 @@ from pydantic import (
 )
 
 from flythrough.curves import FAMILIES, INTERPOLATING, family_options, make_curve
-from flythrough.errors import CurveError, SpecError, TimingError
+from flythrough.errors import CurveError, InputError, SpecError, TimingError, quoted
+from flythrough.limits import MAX_COORDINATE, MAX_FRAMES, MAX_KEYS, MAX_SPEC_BYTES, MAX_SPEC_DEPTH
 from flythrough.pattern import DEFAULT_PATTERN, check_pattern
+from flythrough.safeio import check_name
 from flythrough.timing import MotionCurve, motion_curve
 
 #: Marks where one message carries several problems, or a field path below the validator's own.
@@ -140,7 +155,10 @@ def _vector(size: int, what: str):
         ok = isinstance(value, list | tuple) and len(value) == size
         ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
         if not ok or not all(math.isfinite(v) for v in value):
-            raise ValueError(f"expected {size} finite numbers {what}, got {value!r}")
+            raise ValueError(f"expected {size} finite numbers {what}, got {quoted(value)}")
+        if any(abs(v) > MAX_COORDINATE for v in value):
+            raise ValueError(f"expected coordinates within +-{MAX_COORDINATE:g} (the documented limit), got "
+                             f"{quoted(value)}")
         return tuple(float(v) for v in value)
 
     return BeforeValidator(check)
@@ -149,6 +167,8 @@ def _vector(size: int, what: str):
 Vec3 = Annotated[tuple[float, float, float], _vector(3, "[x, y, z]")]
 Colour = Annotated[tuple[float, float, float], _vector(3, "[r, g, b]")]
 Number = Annotated[float, Field(allow_inf_nan=False)]
+#: A key value or distance: finite and within the documented coordinate limit.
+Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
 
 
 def _timing_value(value: object) -> str | list[tuple[float, float]]:
@@ -160,7 +180,7 @@ def _timing_value(value: object) -> str | list[tuple[float, float]]:
         value = [(float(t), float(d)) for t, d in value]
     elif not isinstance(value, str):
         raise ValueError(f"expected a motion curve name (\"constant\", \"ease-in-out\", \"cubic-bezier(...)\", "
-                         f"...) or distance-time keys [[t, d], ...], got {value!r}")
+                         f"...) or distance-time keys [[t, d], ...], got {quoted(value)}")
     try:
         timing_curve(value)
     except TimingError as error:
@@ -189,8 +209,9 @@ def _resolve(value: object, info: ValidationInfo, what: str) -> Path:
     if isinstance(value, Path):
         value = str(value)
     if not isinstance(value, str):
-        raise ValueError(f"expected a {what} path (a string), got {value!r}")
+        raise ValueError(f"expected a {what} path (a string), got {quoted(value)}")
     base = (info.context or {}).get("base")
+    check_name(Path(value), what)
     path = Path(value).expanduser()
     return (Path(base) / path).resolve() if base is not None else path.resolve()
 
@@ -219,9 +240,9 @@ class Scene(_Model):
         from flythrough.scene import BUILTIN_SCENES  # trimesh: only when a built-in scene is named
 
         if value is not None and value not in BUILTIN_SCENES:
-            hint = get_close_matches(value, BUILTIN_SCENES, n=1)
+            hint = get_close_matches(value[:100], BUILTIN_SCENES, n=1)
             suggestion = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise ValueError(f"unknown built-in scene {value!r}{suggestion}; expected one of: "
+            raise ValueError(f"unknown built-in scene {quoted(value)}{suggestion}; expected one of: "
                              f"{', '.join(BUILTIN_SCENES)}")
         return value
 
@@ -254,7 +275,7 @@ class Output(_Model):
     height: int = Field(720, ge=1, le=16384)
     fps: Number = Field(30.0, gt=0.0, le=1000.0)
     duration: Number | None = Field(None, gt=0.0)
-    frames: int | None = Field(None, ge=1)
+    frames: int | None = Field(None, ge=1, le=MAX_FRAMES)
     dir: Path | None = None
     pattern: str = DEFAULT_PATTERN
 
@@ -332,9 +353,10 @@ class _Channel(_Model):
     @classmethod
     def _known_kind(cls, value: str) -> str:
         if value not in FAMILIES:
-            hint = get_close_matches(value, FAMILIES, n=1)
+            hint = get_close_matches(value[:100], FAMILIES, n=1)
             suggestion = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise ValueError(f"unknown curve kind {value!r}{suggestion}; expected one of: {', '.join(FAMILIES)}")
+            raise ValueError(f"unknown curve kind {quoted(value)}{suggestion}; expected one of: "
+                             f"{', '.join(FAMILIES)}")
         return value
 
     @field_validator("times")
@@ -361,7 +383,35 @@ class PointChannel(_Channel):
 class ScalarChannel(_Channel):
     """A channel of numbers: roll or fov, in degrees."""
 
-    keys: list[Number] = Field(min_length=1)
+    keys: list[Coordinate] = Field(min_length=1)
+
+
+class OrientationChannel(_Model):
+    """Orientation keys instead of look-at points: unit quaternions [w, x, y, z] (camera-to-world) or
+    [yaw, pitch, roll] in degrees, one per position key (or one, held); see :mod:`flythrough.orientation`."""
+
+    keys: list[list[Number]] = Field(min_length=1)
+    tension: Number | list[Number] = 0.0
+
+    @field_validator("keys")
+    @classmethod
+    def _quaternions_or_angles(cls, value: list[list[float]]) -> list[list[float]]:
+        sizes = sorted({len(key) for key in value})
+        if sizes not in ([3], [4]):
+            raise ValueError(f"expected every key as [w, x, y, z] (a unit quaternion) or every key as [yaw, pitch, "
+                             f"roll] (degrees), got keys of {' and '.join(map(str, sizes))} numbers")
+        if sizes == [4]:
+            _problems([_at(f"[{i}]", f"expected a unit quaternion [w, x, y, z], got norm {norm:.9g}")
+                       for i, norm in enumerate(math.sqrt(sum(c * c for c in key)) for key in value)
+                       if abs(norm - 1.0) > 1e-6])
+        return value
+
+    @field_validator("tension")
+    @classmethod
+    def _tension(cls, value: float | list[float]) -> float | list[float]:
+        if not all(-1.0 <= v <= 1.0 for v in (value if isinstance(value, list) else [value])):
+            raise ValueError(f"expected a tension in [-1, 1] (or one per key), got {value!r}")
+        return value
 
 
 def _radius(value: object) -> tuple[float, float] | None:
@@ -383,8 +433,10 @@ class CameraPath(_Model):
     timing: Timing | None = None
     sync: Literal["keys", "independent"] = "keys"
     look: Literal["ahead"] | None = None
-    look_ahead: Number = Field(0.0, ge=0.0)
+    look_ahead: Coordinate = Field(0.0, ge=0.0)
     target: Vec3 | None = None
+    max_turn_rate: Number | None = Field(None, gt=0.0)
+    retime: bool = False
     collisions: Literal["error", "warn", "allow"] = "error"
     position: PointChannel | None = None
     look_at: PointChannel | None = None
@@ -392,6 +444,7 @@ class CameraPath(_Model):
     roll: ScalarChannel | None = None
     fov: ScalarChannel | None = None
     focus: ScalarChannel | None = None
+    orientation: OrientationChannel | None = None
     # Viewpoint samplers instead of a path (flythrough.samplers): views around the target.
     sampler: Literal["sphere", "random"] | None = None
     count: int | None = Field(None, ge=1)
@@ -407,8 +460,10 @@ class CameraPath(_Model):
         return {name: getattr(self, name) for name in names if getattr(self, name) is not None}
 
     @property
-    def view(self) -> Literal["look_at", "target", "ahead"]:
+    def view(self) -> Literal["look_at", "target", "ahead", "orientation"]:
         """How the view direction is given."""
+        if self.orientation is not None:
+            return "orientation"
         return "look_at" if self.look_at is not None else "target" if self.target is not None else "ahead"
 
     @model_validator(mode="after")
@@ -419,11 +474,23 @@ class CameraPath(_Model):
             _problems([_at(field, message) for field, message in sampler_problems(self)])
             return self
         problems = [_at(field, message) for field, message in sampler_problems(self)]
-        views = [name for name, given in (("look_at", self.look_at), ("target", self.target)) if given is not None]
+        views = [name for name, given in (("look_at", self.look_at), ("target", self.target),
+                                          ("orientation", self.orientation)) if given is not None]
         if self.look is not None:
             views.append("look")
         if len(views) > 1:
-            problems.append(_at(views[1], f"give one view: look_at keys, target or look = 'ahead', not {views}"))
+            problems.append(_at(views[1], f"give one view: look_at keys, target, orientation keys or look = "
+                                          f"'ahead', not {views}"))
+        if self.orientation is not None:
+            problems.extend(self._orientation_problems())
+        if self.retime:
+            if self.max_turn_rate is None:
+                problems.append(_at("retime", "needs max_turn_rate (degrees per second) to re-pace under"))
+            if self.position.times is not None:
+                problems.append(_at("retime", "re-paces the whole shot, so it cannot keep position.times (drop "
+                                              "them, or retime = false)"))
+            if self.sync != "keys":
+                problems.append(_at("retime", "needs sync = 'keys' (independent channels keep their own clocks)"))
         if self.look_ahead and self.view != "ahead":
             problems.append(_at("look_ahead", "only applies with look = 'ahead'"))
         keyed = [name for name, c in self.channels.items() if name != "position" and len(c.keys) > 1]
@@ -445,6 +512,22 @@ class CameraPath(_Model):
         _problems(problems)
         return self
 
+
+    def _orientation_problems(self) -> list[str]:
+        """Orientation keys: one per position key with sync = 'keys' (or one, held), no up points beside them."""
+        problems, keys, n = [], self.orientation.keys, len(self.position.keys)
+        if self.up is not None:
+            problems.append(_at("up", "the orientation keys give the camera's up too; drop path.up"))
+        if self.sync == "keys" and len(keys) not in (1, n):
+            problems.append(_at("orientation.keys", f"expected 1 key (held) or {n} (one per position key) with "
+                                                    f"sync = 'keys', got {len(keys)}"))
+        if len(keys) > 1 and len(keys) < (3 if self.closed else 2):
+            problems.append(_at("orientation.keys", "a closed path needs at least 3 orientation keys"))
+        tension = self.orientation.tension
+        if isinstance(tension, list) and len(tension) != len(keys):
+            problems.append(_at("orientation.tension", f"expected one tension per key ({len(keys)}), got "
+                                                       f"{len(tension)}"))
+        return problems
 
     def _points_on_the_camera(self) -> list[str]:
         """A look-at or up point that the camera passes through at a key: no view (or up) direction there.
@@ -497,7 +580,7 @@ def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, 
             problems.append(_at("times", f"expected {expected} times, one per key{extra}, got {len(channel.times)}"))
     known = family_options(channel.kind)
     for option in [name for name in channel.options if name not in known]:
-        hint = get_close_matches(option, [*known, *type(channel).model_fields], n=1)
+        hint = get_close_matches(option[:100], [*known, *type(channel).model_fields], n=1)
         suggestion = f"did you mean {hint[0]!r}? " if hint else ""
         listed = ", ".join(known) or "none"
         problems.append(
@@ -550,8 +633,11 @@ class Shot(_Model):
             problems.append(_at("path.position.times", f"expected the last key time to be the duration "
                                                        f"{duration:g} s, got {end:g}"))
         problems.extend(_focus_problems(self.camera, self.path))
-        frames = output.frames or round(duration * output.fps)
-        if duration and frames < 1:
+        frames = output.frames or round(min(duration * output.fps, MAX_FRAMES + 1))
+        if frames > MAX_FRAMES:
+            problems.append(_at("output.duration", f"{duration:g} s at {output.fps:g} fps gives more than "
+                                                   f"{MAX_FRAMES} frames, the most one shot may have"))
+        elif duration and frames < 1:
             problems.append(_at("output.duration", f"{duration:g} s at {output.fps:g} fps gives no frame"))
         _problems(problems)
         folder = output.dir
@@ -575,22 +661,56 @@ def _focus_problems(camera: Camera, path: CameraPath) -> list[str]:
 
 def load_spec(path: str | Path) -> Shot:
     """Read and validate a spec file; raises :class:`SpecError` listing every problem found."""
-    path = Path(path).resolve()
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        check_name(Path(path), "spec file")
+        path = Path(path).resolve()
+        with open(path, "rb") as handle:
+            raw = handle.read(MAX_SPEC_BYTES + 1)
+    except InputError as error:
+        raise SpecError(quoted(str(path)), [str(error)]) from None
     except FileNotFoundError:
         raise SpecError(path, ["file not found"]) from None
-    except (OSError, UnicodeDecodeError) as error:
+    except OSError as error:
+        raise SpecError(path, [f"cannot read the file: {error.strerror or error}"]) from None
+    if len(raw) > MAX_SPEC_BYTES:
+        raise SpecError(path, [f"larger than {MAX_SPEC_BYTES} bytes, the most a spec may have"])
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as error:
         raise SpecError(path, [f"cannot read the file: {error}"]) from None
     except tomllib.TOMLDecodeError as error:
         raise SpecError(path, [f"not valid TOML: {error}"]) from None
+    except RecursionError:
+        raise SpecError(path, [f"not valid TOML: nested deeper than {MAX_SPEC_DEPTH} tables or arrays"]) from None
     return parse_spec(data, source=path)
+
+
+def _size_problems(data: object) -> list[str]:
+    """Arrays longer than :data:`MAX_KEYS` and nesting deeper than :data:`MAX_SPEC_DEPTH`, found before any
+    validation allocates per element (a walk with its own stack: no recursion to overflow)."""
+    problems = []
+    stack: list[tuple[object, list[str | int]]] = [(data, [])]
+    while stack:
+        value, loc = stack.pop()
+        if len(loc) > MAX_SPEC_DEPTH:
+            return [f"{_dotted(loc[:MAX_SPEC_DEPTH])}: nested deeper than {MAX_SPEC_DEPTH} tables or arrays"]
+        if isinstance(value, list):
+            if len(value) > MAX_KEYS + 1:
+                problems.append(f"{_dotted(loc)}: {len(value)} entries; at most {MAX_KEYS} keys per channel")
+                continue
+            stack.extend((item, [*loc, i]) for i, item in enumerate(value))
+        elif isinstance(value, dict):
+            stack.extend((item, [*loc, str(key)]) for key, item in value.items())
+    return problems
 
 
 def parse_spec(data: dict[str, Any], *, source: Path) -> Shot:
     """Validate spec data (as TOML gives it); relative paths start at ``source``'s folder."""
     if "source" in data:
         raise SpecError(source, ["source: unknown field (the spec's own path is implied)"])
+    problems = _size_problems(data)
+    if problems:
+        raise SpecError(source, problems)
     try:
         return Shot.model_validate({**data, "source": source}, context={"base": Path(source).resolve().parent})
     except ValidationError as error:
@@ -604,7 +724,7 @@ def _messages(error: ValidationError) -> list[str]:
         loc = [part for part in item["loc"] if not _is_union_tag(part)]
         if item["type"] == "extra_forbidden":
             known = _fields_at(loc[:-1])
-            hint = get_close_matches(str(loc[-1]), known, n=1)
+            hint = get_close_matches(str(loc[-1])[:100], known, n=1)
             suggestion = f"did you mean {hint[0]!r}? " if hint else ""
             problems.append(f"{_dotted(loc)}: unknown field ({suggestion}expected one of: {', '.join(known)})")
             continue
@@ -618,7 +738,7 @@ def _messages(error: ValidationError) -> list[str]:
                 relative, part = part[1:].split(_AT, 1)
                 where = [*loc, *_split_path(relative)]
             if item["type"] not in ("value_error", "missing") and "input" in item:
-                part = f"{part}, got {item['input']!r}{_literal_hint(item)}"
+                part = f"{part}, got {quoted(item['input'])}{_literal_hint(item)}"
             problems.append(f"{_dotted(where)}: {part}" if where else part)
     return problems
 
@@ -643,6 +763,7 @@ def _split_path(relative: str) -> list[str | int]:
 def _dotted(loc: list[str | int]) -> str:
     text = ""
     for part in loc:
+        part = part if isinstance(part, int) or len(str(part)) <= 100 else quoted(str(part), 100)
         text += f"[{part}]" if isinstance(part, int) else f".{part}" if text else str(part)
     return text
 

@@ -8,6 +8,7 @@ from pathlib import Path
 from flythrough.cli.files import write_text
 from flythrough.errors import SceneError
 from flythrough.export import shot_data, to_toml
+from flythrough.safeio import check_name, check_output
 
 #: The starter spec's comments, by field path.
 COMMENTS = {
@@ -30,6 +31,8 @@ COMMENTS = {
     "path.timing": "\"constant\" speed, an easing (\"ease-in-out\", \"smoothstep\", ...), \"cubic-bezier(x1, y1, "
     "x2, y2)\",\nor distance-time keys [[t, d], ...] normalised to [0, 1].",
     "path.sync": "\"keys\": every channel passes key i with the position; \"independent\": each on its own timing.",
+    "path.retime": "With max_turn_rate = degrees per second: slow down where the view would turn faster\n"
+    "(keeping the duration where running up to 2x faster elsewhere pays for it).",
     "path.target": "The point looked at. Or [path.look_at] keys = [...], or look = \"ahead\" (along the path).",
     "path.position.kind": "Curve family: linear, polynomial, piecewise-cubic, bezier, bspline, natural, "
     "catmull-rom,\nkochanek-bartels, least-squares. Family options (alpha, tension, ...) go here too.",
@@ -50,8 +53,11 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.framing import framed_orbit, object_points
     from flythrough.scene import BUILTIN_SCENES, scene_meshes
 
-    spec = args.output.resolve()
+    check_name(args.output, "spec file")
     mesh = Path(args.mesh)
+    check_name(mesh, "mesh file")
+    check_output(args.output, overwrite=args.overwrite)
+    spec = args.output.resolve()
     if mesh.is_file():
         scene = {"mesh": mesh.resolve()}
         meshes = scene_meshes(mesh)

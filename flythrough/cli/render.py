@@ -7,7 +7,6 @@ and written to renders/<mesh name>/ unless -o says otherwise. A rerun skips the 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
@@ -15,6 +14,7 @@ from flythrough.cli.arguments import frame_size, integer_at_least, positive_floa
 from flythrough.cli.dataset_options import add_arguments as add_dataset_arguments
 from flythrough.cli.dataset_options import dataset_options
 from flythrough.errors import InputError
+from flythrough.safeio import check_name
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -80,10 +80,12 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
     from flythrough.framing import framed_orbit, object_points
     from flythrough.scene import BUILTIN_SCENES, scene_meshes
     from flythrough.spec import load_spec
+    from flythrough.turning import paced
 
     target = Path(args.target)
+    check_name(target, "render target")
     if target.suffix.lower() == ".toml":
-        shot = load_spec(target)
+        shot = paced(load_spec(target))
         return shot, args.output or shot.output.dir, target.stem
     if target.is_file():
         scene, name = {"mesh": target.resolve()}, target.stem
@@ -127,22 +129,23 @@ def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | Non
     return shard, RayExecutor(options, quiet=args.quiet)
 
 
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
     from flythrough.check import shot_check
     from flythrough.exposure import shot_exposure
     from flythrough.render import render_frames
     from flythrough.scene import load_scene
+    from flythrough.turning import turn_report
 
-    signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: same clean exit as Ctrl-C
     if args.draft and args.ssaa != 1:
         raise InputError(f"--draft renders one sample per frame; leave out --ssaa {args.ssaa}")
     dataset = dataset_options(args)
     shot, out_dir, name = _shot(args)
+    turns = turn_report(shot) if shot.path.max_turn_rate is not None and shot.path.sampler is None else None
+    if turns is not None and turns.errors:
+        raise InputError(f"{args.target}: not rendered, the view turns faster than path.max_turn_rate "
+                         f"(path.collisions = 'error'; 'warn' renders anyway, retime = true re-paces):\n"
+                         + "\n".join(f"  - {e}" for e in turns.errors))
     width, height = args.size or (shot.output.width, shot.output.height)
     width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
     spec = shot.scene
@@ -163,7 +166,7 @@ def run(args: argparse.Namespace) -> int:
         depth=None if dataset else args.depth, near=shot.camera.near, far=shot.camera.far,
         clearance=check.frame_clearance, quiet=args.quiet, claim=args.claim, executor=executor,
     )  # fmt: skip
-    for warning in check.warnings if not args.quiet else ():
+    for warning in [*check.warnings, *(turns.warnings if turns else ())] if not args.quiet else ():
         print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(
@@ -181,6 +184,9 @@ def run(args: argparse.Namespace) -> int:
         )
         if not args.quiet:
             print(f"{written.path}: {written.listed} of {written.total} frames ({dataset.kind})")
+            if dataset.depth and written.unit != 1e-3:
+                print(f"depth in counts of {written.unit:g} scene units (the shot sees beyond 65.5): pass "
+                      f"--depth-unit-scale-factor {written.unit:g} to nerfstudio", file=sys.stderr)
     if args.video:
         missing = [i for i in range(len(poses)) if not (result.out_dir / shot.output.pattern.format(index=i)).is_file()]
         if missing:
