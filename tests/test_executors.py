@@ -80,16 +80,18 @@ def _claim_of(out_dir: Path, pid: int, timeout: float = 120.0) -> Path:
 
 
 def test_a_killed_claimants_frames_are_redone(spec, reference, tmp_path):
+    """The victim is killed as soon as it holds a claim, while the survivor is starting or running: the
+    survivor takes the dead claimant's frames over (the victim starts first, so it always gets a claim)."""
     out_dir = tmp_path / "out"
     victim = subprocess.Popen(_command(spec, out_dir, "--claim"), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _claim_of(out_dir, victim.pid, timeout=300)
     survivor = subprocess.Popen(_command(spec, out_dir, "--claim"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)
-    _claim_of(out_dir, victim.pid)
     victim.send_signal(signal.SIGKILL)
     victim.wait(timeout=60)
     _, err = survivor.communicate(timeout=300)
     assert survivor.returncode == 0, err
-    assert _frames(out_dir) == reference  # the survivor took the dead claimant's frames over
+    assert _frames(out_dir) == reference
 
 
 def test_a_claim_left_by_a_dead_process_is_recovered(spec, reference, tmp_path):
