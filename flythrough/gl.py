@@ -8,6 +8,10 @@ llvmpipe or a GPU) is the default, OSMesa the fallback when no EGL library is in
 :class:`Offscreen` wraps pyrender's renderer once: a context manager with an explicit platform, one frame
 type (:class:`Frame`), multisampling that can be switched off (for pixel-exact golden images) and a depth
 read-back only when asked for (pyrender always reads depth, which costs ~10 ms a frame at 1280x720).
+
+Point clouds (:func:`point_mesh`) are drawn by flythrough's own shader (``shaders/points.*``): pyrender would
+light them like surfaces (a point coloured (230, 30, 30) came out (177, 70, 70)) as square sprites of one
+size. Here each point is a disc of its file's colour, unlit, sized in pixels or in scene units, depth-tested.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import ctypes
 import os
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 from types import ModuleType, TracebackType
 
 import numpy as np
@@ -23,6 +28,9 @@ import numpy as np
 from flythrough.errors import RenderError
 
 PLATFORMS = ("egl", "osmesa")
+_SHADERS = Path(__file__).with_name("shaders")
+# Vertex layout of a point primitive: positions (0) and colours only, then pyrender's instance matrices.
+_POINT_DEFINES = {"COLOR_0_LOC": 1, "INST_M_LOC": 2}
 
 # The shared libraries each platform loads, and the Debian packages that provide them.
 _LIBRARIES = {"egl": ("libEGL.so.1",), "osmesa": ("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so")}
@@ -108,6 +116,29 @@ class Frame:
     depth: np.ndarray | None
 
 
+@dataclass(frozen=True)
+class PointStyle:
+    """How a point cloud's points are drawn: discs `pixels` wide on the output frame, or `world` scene units."""
+
+    pixels: float = 2.0
+    world: float | None = None
+
+
+def point_mesh(positions: np.ndarray, colours: np.ndarray, style: PointStyle) -> object:
+    """A pyrender mesh of points drawn by flythrough's point shader.
+
+    positions : (N, 3) float, in the node's frame (keep them small: they are uploaded as float32);
+    colours : (N, 4) uint8 sRGB, drawn as they are.
+    """
+    pyrender = load_pyrender()
+
+    class _PointPrimitive(pyrender.Primitive):
+        point_style = style
+
+    primitive = _PointPrimitive(positions=positions, color_0=colours, mode=pyrender.constants.GLTF.POINTS)
+    return pyrender.Mesh(primitives=[primitive])
+
+
 def new_scene(*, bg_color: np.ndarray, ambient_light: np.ndarray) -> object:
     """An empty pyrender scene that draws and lights its nodes in the order they were added.
 
@@ -139,9 +170,47 @@ def _renderer_class(pyrender: ModuleType) -> type:
     """pyrender's Renderer with a chosen MSAA sample count and read-back of only the buffers asked for."""
     from OpenGL import GL
 
+    flags = pyrender.RenderFlags
+    not_shaded = flags.DEPTH_ONLY | flags.SEG | flags.FLAT
+
     class _Renderer(pyrender.Renderer):
         samples = 4
         read_depth = False
+        pixel_scale = 1  # framebuffer pixels per output pixel (supersampling)
+        _points = None  # flythrough's shader cache, made on first use
+        _scene = None  # the scene being rendered (its camera pose), for the point shader's float64 MV
+
+        def render(self, scene: object, flags: int, seg_node_map: dict | None = None) -> object:
+            self._scene = scene
+            try:
+                return super().render(scene, flags, seg_node_map)
+            finally:
+                self._scene = None
+
+        def _get_primitive_program(self, primitive: object, flags: int, program_flags: int) -> object:
+            if getattr(primitive, "point_style", None) is None or flags & not_shaded:
+                return super()._get_primitive_program(primitive, flags, program_flags)
+            if self._points is None:
+                self._points = pyrender.shader_program.ShaderProgramCache(shader_dir=str(_SHADERS))
+            program = self._points.get_program("points.vert", "points.frag", defines=_POINT_DEFINES)
+            if not program._in_context():
+                program._add_to_context()
+            return program
+
+        def _bind_and_draw_primitive(self, primitive: object, pose: np.ndarray, program: object, flags: int) -> None:
+            style = getattr(primitive, "point_style", None)
+            if style is not None and not flags & not_shaded:
+                camera = self._scene.get_pose(self._scene.main_camera_node)
+                program.set_uniform("MV", np.linalg.inv(camera) @ pose)  # float64 before the float32 upload
+                program.set_uniform("point_pixels", float(style.pixels * self.pixel_scale))
+                program.set_uniform("point_world", float(style.world or 0.0))
+                program.set_uniform("viewport_height", float(self.viewport_height))
+            super()._bind_and_draw_primitive(primitive, pose, program, flags)
+
+        def delete(self) -> None:
+            if self._points is not None:
+                self._points.clear()
+            super().delete()
 
         def _configure_main_framebuffer(self) -> None:
             dims = (self.viewport_width, self.viewport_height)
@@ -198,16 +267,21 @@ class Offscreen:
     width, height : int, pixels
     msaa : int, multisample count (0 or 1: off, for pixel-exact output; 4 is pyrender's default)
     platform : "egl", "osmesa" or None (see :func:`select_platform`)
+    pixel_scale : int, framebuffer pixels per output pixel (the supersampling factor): point sizes given in
+    pixels are output pixels
 
     Use as a context manager; :meth:`render` returns a :class:`Frame`.
     """
 
-    def __init__(self, width: int, height: int, *, msaa: int = 4, platform: str | None = None) -> None:
+    def __init__(
+        self, width: int, height: int, *, msaa: int = 4, platform: str | None = None, pixel_scale: int = 1
+    ) -> None:
         if width < 1 or height < 1:
             raise RenderError(f"image size {width}x{height} must be at least 1x1 pixels")
         if msaa not in (0, 1, 2, 4, 8):
             raise RenderError(f"msaa={msaa!r} is not supported; expected 0, 1, 2, 4 or 8 samples")
         self.width, self.height, self.msaa = int(width), int(height), int(msaa)
+        self.pixel_scale = int(pixel_scale)
         self.platform_name = select_platform(platform)
         self._pyrender = load_pyrender(self.platform_name)
         self._platform = None
@@ -222,6 +296,7 @@ class Offscreen:
             raise RenderError(_missing_message(f"{self.platform_name} context failed: {error}")) from error
         self._renderer = _renderer_class(self._pyrender)(self.width, self.height)
         self._renderer.samples = 0 if self.msaa == 1 else self.msaa
+        self._renderer.pixel_scale = self.pixel_scale
         return self
 
     def _make_platform(self) -> object:

@@ -374,7 +374,7 @@ def _render(
 
     aspect = layout.width / layout.height
     with (
-        Offscreen(layout.width * ssaa, layout.height * ssaa, msaa=msaa, platform=platform) as gl,
+        Offscreen(layout.width * ssaa, layout.height * ssaa, msaa=msaa, platform=platform, pixel_scale=ssaa) as gl,
         _Writer(workers, write, log) as writer,
         _progress_bar(len(todo), quiet=quiet) as bar,
     ):

@@ -20,6 +20,8 @@ import trimesh
 from trimesh.resolvers import FilePathResolver
 
 from flythrough.errors import SceneError
+from flythrough.gl import PointStyle
+from flythrough.points import LAS_SUFFIXES, cloud_mesh, is_point_cloud, read_las
 
 # Directional rig in the frame (right, up, front) of the world up: direction the light comes from, intensity.
 # Three world-fixed lights plus the headlight: pyrender draws at most 4 directional lights
@@ -179,22 +181,29 @@ def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
     if not path.is_file():
         raise SceneError(f"mesh {str(path)!r}: no such file")
     suffix = path.suffix.lower().lstrip(".")
-    if suffix not in trimesh.available_formats():
+    readable = (*trimesh.available_formats(), *LAS_SUFFIXES)
+    if suffix not in readable:
         raise SceneError(
-            f"mesh {str(path)!r}: format {suffix!r} is not readable; expected one of "
-            f"{', '.join(sorted(trimesh.available_formats()))}"
+            f"mesh {str(path)!r}: format {suffix!r} is not readable; expected one of {', '.join(sorted(readable))}"
         )
     resolver = _RecordingResolver(path)
     try:
-        data = path.read_bytes()
-        loaded = trimesh.load(path, force="scene", resolver=resolver)
+        digest = hashlib.sha256()
+        with path.open("rb") as stream:  # streamed: no second copy of a large file in memory
+            for block in iter(lambda: stream.read(1 << 20), b""):
+                digest.update(block)
+        if suffix in LAS_SUFFIXES:
+            loaded = trimesh.Scene(read_las(path))
+        else:
+            loaded = trimesh.load(path, force="scene", resolver=resolver)
     except OSError as error:
         raise SceneError(f"mesh {str(path)!r}: cannot read it ({error.strerror or error})") from error
+    except SceneError:
+        raise
     except Exception as error:  # trimesh's loaders raise anything from KeyError to struct.error
         raise SceneError(f"mesh {str(path)!r}: not a readable {suffix} file ({error})") from error
     if not any(isinstance(g, (trimesh.Trimesh, trimesh.PointCloud)) for g in loaded.geometry.values()):
         raise SceneError(f"mesh {str(path)!r}: holds no triangles or points to render")
-    digest = hashlib.sha256(data)
     for name in sorted(resolver.assets):
         digest.update(name.encode() + b"\0" + resolver.assets[name])
     return loaded, digest.hexdigest()
@@ -214,6 +223,20 @@ def scene_bounds(source: Path | str) -> np.ndarray:
     return np.asarray(_trimesh_scene(source)[0].bounds, dtype=np.float64)
 
 
+def scene_points(source: Path | str) -> np.ndarray:
+    """(N, 3) world positions of every point-cloud point in a mesh file or built-in scene (no OpenGL needed).
+
+    A scene of meshes gives (0, 3); the scene-aware checks treat these points as spheres of the point radius.
+    """
+    loaded = _trimesh_scene(source)[0]
+    clouds = []
+    for node in loaded.graph.nodes_geometry:
+        transform, key = loaded.graph[node]
+        if is_point_cloud(loaded.geometry[key]):
+            clouds.append(trimesh.transform_points(np.asarray(loaded.geometry[key].vertices), transform))
+    return np.concatenate(clouds) if clouds else np.zeros((0, 3))
+
+
 def _decorated(mesh: trimesh.Trimesh) -> bool:
     """Whether a mesh brings colours or a material of its own (not trimesh's placeholder for bare UVs)."""
     if not mesh.visual.defined:
@@ -225,15 +248,16 @@ def _decorated(mesh: trimesh.Trimesh) -> bool:
     return image.size != placeholder.size or image.tobytes() != placeholder.tobytes()
 
 
-def _pyrender_mesh(pyrender: object, geometry: object) -> object | None:
-    """A pyrender mesh of one trimesh geometry; None for kinds pyrender cannot draw (paths)."""
-    if isinstance(geometry, trimesh.PointCloud):
-        colours = geometry.colors if len(geometry.colors) else None
-        return pyrender.Mesh.from_points(geometry.vertices, colors=colours)
-    if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0:
+def _pyrender_mesh(
+    pyrender: object, geometry: object, points: PointStyle, up: np.ndarray
+) -> tuple[object, np.ndarray] | None:
+    """(pyrender mesh, (4, 4) pose offset) of one trimesh geometry; None for kinds pyrender cannot draw (paths)."""
+    if is_point_cloud(geometry):
+        return cloud_mesh(geometry, points, up)
+    if not isinstance(geometry, trimesh.Trimesh):
         return None
     material = None if _decorated(geometry) else pyrender.MetallicRoughnessMaterial(**_PLAIN)
-    return pyrender.Mesh.from_trimesh(geometry, material=material, smooth=geometry.visual.kind != "face")
+    return pyrender.Mesh.from_trimesh(geometry, material=material, smooth=geometry.visual.kind != "face"), np.eye(4)
 
 
 def _rig_poses(up: np.ndarray) -> list[tuple[np.ndarray, float]]:
@@ -270,12 +294,15 @@ def load_scene(
     ambient: float = 0.25,
     lights: bool = True,
     up: tuple[float, float, float] = (0.0, 1.0, 0.0),
+    point_size: float = 2.0,
+    point_size_world: float | None = None,
 ) -> Scene:
     """Load a mesh file or build a built-in scene (exactly one of `mesh`, `builtin`) into a :class:`Scene`.
 
     background : (3,) floats in [0, 1]; ambient : float in [0, 1], light level everywhere;
     lights : add the default rig (world-fixed directional lights oriented by `up`, plus a headlight);
-    up : (3,) world up.
+    up : (3,) world up; point_size : diameter of a point cloud's points in output pixels, or
+    point_size_world : in scene units (then point_size is unused).
     """
     from flythrough.gl import load_pyrender, new_scene
 
@@ -288,15 +315,20 @@ def load_scene(
     up_vector = np.asarray(up, dtype=np.float64).reshape(-1)
     if up_vector.shape != (3,) or not np.linalg.norm(up_vector) > 0:
         raise SceneError(f"up={up!r} must be a non-zero 3-vector")
+    for size_name, size in (("point_size", point_size), ("point_size_world", point_size_world or 1.0)):
+        if not (np.isfinite(size) and size > 0):
+            raise SceneError(f"{size_name}={size!r} must be a positive number")
+    points = PointStyle(pixels=float(point_size), world=None if point_size_world is None else float(point_size_world))
     loaded, content, name = _trimesh_scene(builtin if builtin is not None else Path(mesh))
 
     pyrender = load_pyrender()
     scene = new_scene(bg_color=np.array([*background, 1.0]), ambient_light=np.full(3, ambient_level))
-    meshes = {key: _pyrender_mesh(pyrender, g) for key, g in loaded.geometry.items()}
+    meshes = {key: _pyrender_mesh(pyrender, g, points, up_vector) for key, g in loaded.geometry.items()}
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]
         if meshes[key] is not None:
-            scene.add(meshes[key], pose=transform)
+            mesh, offset = meshes[key]
+            scene.add(mesh, pose=transform @ offset)
     headlight = None
     rig = _rig_poses(up_vector) if lights and not scene.light_nodes else []
     for pose, intensity in rig:
@@ -312,6 +344,7 @@ def load_scene(
         "rig": [[pose.round(12).tolist(), intensity] for pose, intensity in rig],
         "headlight": _HEADLIGHT if rig else None,
         "plain": _PLAIN,
+        "points": [points.pixels, points.world] if any(map(is_point_cloud, loaded.geometry.values())) else None,
     }
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
     bounds = np.asarray(loaded.bounds, dtype=np.float64)

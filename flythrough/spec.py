@@ -7,12 +7,15 @@ problem in the file in a single :class:`~flythrough.errors.SpecError`, each nami
 Fields (the defaults apply when a field is left out)::
 
     [scene]                     what is filmed; give mesh or builtin
-    mesh        str             mesh or scene file (.ply .obj .glb .gltf .stl .off), relative to the spec
+    mesh        str             mesh, scene or point-cloud file (.ply .obj .glb .gltf .stl .off .las .laz),
+                                relative to the spec
     builtin     str             name of a built-in procedural scene instead of a mesh (e.g. "gallery")
     background  [r, g, b]       clear colour, floats in [0, 1]                        default [0.18, 0.2, 0.24]
     ambient     float           ambient light level in [0, 1]                               default 0.3
     lights      bool            add the default light rig when the scene brings none        default true
     up          [x, y, z]       world up; Z-up scenes set [0, 0, 1]                     default [0, 1, 0]
+    point_size  float           point clouds: diameter of a point in output pixels          default 2
+    point_size_world float      point clouds: diameter in scene units instead (not with point_size)
 
     [output]                    the frames
     width       int             pixels                                                      default 1280
@@ -180,6 +183,8 @@ class Scene(_Model):
     ambient: Number = Field(0.3, ge=0.0, le=1.0)
     lights: bool = True
     up: Vec3 = (0.0, 1.0, 0.0)
+    point_size: Number = Field(2.0, gt=0.0, le=1000.0)
+    point_size_world: Number | None = Field(None, gt=0.0)
 
     @field_validator("mesh", mode="before")
     @classmethod
@@ -220,6 +225,8 @@ class Scene(_Model):
     def _one_source(self) -> Scene:
         if (self.mesh is None) == (self.builtin is None):
             raise ValueError("give exactly one of mesh (a file) or builtin (a procedural scene)")
+        if {"point_size", "point_size_world"} <= self.model_fields_set:
+            raise ValueError("give point_size (pixels) or point_size_world (scene units), not both")
         return self
 
 

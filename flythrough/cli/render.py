@@ -81,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
     width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
     spec = shot.scene
     scene = load_scene(
-        spec.mesh, spec.builtin, background=spec.background, ambient=spec.ambient, lights=spec.lights, up=spec.up
+        spec.mesh, spec.builtin, background=spec.background, ambient=spec.ambient, lights=spec.lights, up=spec.up,
+        point_size=spec.point_size, point_size_world=spec.point_size_world,
     )
     poses = shot_poses(shot)
     result = render_frames(
