@@ -169,3 +169,20 @@ def test_bad_point_sizes_are_scene_errors(tmp_path, options):
     trimesh.PointCloud([[0.0, 0.0, 0.0]]).export(tmp_path / "one.ply")
     with pytest.raises(SceneError, match=next(iter(options))):
         load_scene(tmp_path / "one.ply", None, **options)
+
+
+def test_the_spec_takes_point_size_or_point_size_world_not_both(tmp_path):
+    from flythrough.errors import SpecError
+    from flythrough.spec import load_spec
+
+    (tmp_path / "scan.ply").write_text("ply\n")
+    base = '[scene]\nmesh = "scan.ply"\n{}\n[path.position]\nkeys = [[0, 0, 5], [1, 0, 5]]\ntimes = [0, 1]\n'
+    (tmp_path / "world.toml").write_text(base.format("point_size_world = 0.02"))
+    assert load_spec(tmp_path / "world.toml").scene.point_size_world == 0.02
+    assert load_spec(tmp_path / "world.toml").scene.point_size == 2.0
+    (tmp_path / "both.toml").write_text(base.format("point_size = 3\npoint_size_world = 0.02"))
+    with pytest.raises(SpecError, match=r"scene.*point_size \(pixels\) or point_size_world"):
+        load_spec(tmp_path / "both.toml")
+    (tmp_path / "zero.toml").write_text(base.format("point_size = 0"))
+    with pytest.raises(SpecError, match=r"scene\.point_size"):
+        load_spec(tmp_path / "zero.toml")
