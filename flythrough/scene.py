@@ -21,6 +21,7 @@ from trimesh.resolvers import FilePathResolver
 
 from flythrough.errors import SceneError
 from flythrough.gl import PointStyle
+from flythrough.meshes import ply_counts, surface_mesh
 from flythrough.points import LAS_SUFFIXES, cloud_mesh, is_point_cloud, read_las
 
 # Directional rig in the frame (right, up, front) of the world up: direction the light comes from, intensity.
@@ -37,6 +38,10 @@ _RIG = (
 _HEADLIGHT = 0.85
 # Material for meshes that carry neither colours nor a material: a light matte grey.
 _PLAIN = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
+# Formats whose files index shared vertices themselves: trimesh's processing (merging vertices) is not needed.
+_INDEXED = ("ply", "off")
+# A scene this large gets a progress line while it loads (bytes of the file).
+_LARGE_FILE = 32 << 20
 # The near plane never comes closer than far / _DEPTH_RANGE (24-bit depth: no z-fighting at this ratio).
 _DEPTH_RANGE = 2000.0
 
@@ -175,7 +180,21 @@ class _RecordingResolver(FilePathResolver):
         return data
 
 
-def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
+def _announce(path: Path, suffix: str, report: Callable[[str], None] | None) -> None:
+    """Say what a large file holds before the long part of loading it (`report` takes the message)."""
+    size = path.stat().st_size
+    if report is None or size < _LARGE_FILE:
+        return
+    counts = ply_counts(path) if suffix == "ply" else None
+    if counts is not None and counts[1]:
+        report(f"loading {path.name}: {counts[1] / 1e6:.1f} M triangles ...")
+    elif counts is not None:
+        report(f"loading {path.name}: {counts[0] / 1e6:.1f} M points ...")
+    else:
+        report(f"loading {path.name}: {size / 2**20:.0f} MB ...")
+
+
+def _read_mesh(path: Path, report: Callable[[str], None] | None = None) -> tuple[trimesh.Scene, str]:
     """The trimesh scene of a mesh file and the hash of the file with every asset it resolved."""
     path = Path(path)
     if not path.is_file():
@@ -188,6 +207,7 @@ def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
         )
     resolver = _RecordingResolver(path)
     try:
+        _announce(path, suffix, report)
         digest = hashlib.sha256()
         with path.open("rb") as stream:  # streamed: no second copy of a large file in memory
             for block in iter(lambda: stream.read(1 << 20), b""):
@@ -195,7 +215,7 @@ def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
         if suffix in LAS_SUFFIXES:
             loaded = trimesh.Scene(read_las(path))
         else:
-            loaded = trimesh.load(path, force="scene", resolver=resolver)
+            loaded = trimesh.load(path, force="scene", resolver=resolver, process=suffix not in _INDEXED)
     except OSError as error:
         raise SceneError(f"mesh {str(path)!r}: cannot read it ({error.strerror or error})") from error
     except SceneError:
@@ -204,17 +224,21 @@ def _read_mesh(path: Path) -> tuple[trimesh.Scene, str]:
         raise SceneError(f"mesh {str(path)!r}: not a readable {suffix} file ({error})") from error
     if not any(isinstance(g, (trimesh.Trimesh, trimesh.PointCloud)) for g in loaded.geometry.values()):
         raise SceneError(f"mesh {str(path)!r}: holds no triangles or points to render")
+    if not np.isfinite(loaded.bounds).all():
+        raise SceneError(f"mesh {str(path)!r}: has vertices that are not finite numbers (NaN or infinity)")
     for name in sorted(resolver.assets):
         digest.update(name.encode() + b"\0" + resolver.assets[name])
     return loaded, digest.hexdigest()
 
 
-def _trimesh_scene(source: Path | str) -> tuple[trimesh.Scene, str, str]:
+def _trimesh_scene(
+    source: Path | str, report: Callable[[str], None] | None = None
+) -> tuple[trimesh.Scene, str, str]:
     """(trimesh scene, content hash, name) of a built-in name or a mesh path."""
     if isinstance(source, str) and source in _BUILDERS:
         built = _BUILDERS[source]()
         return built, hashlib.sha256(built.export(file_type="glb")).hexdigest(), source
-    loaded, digest = _read_mesh(Path(source))
+    loaded, digest = _read_mesh(Path(source), report)
     return loaded, digest, Path(source).stem
 
 
@@ -257,7 +281,7 @@ def _pyrender_mesh(
     if not isinstance(geometry, trimesh.Trimesh):
         return None
     material = None if _decorated(geometry) else pyrender.MetallicRoughnessMaterial(**_PLAIN)
-    return pyrender.Mesh.from_trimesh(geometry, material=material, smooth=geometry.visual.kind != "face"), np.eye(4)
+    return surface_mesh(geometry, material), np.eye(4)
 
 
 def _rig_poses(up: np.ndarray) -> list[tuple[np.ndarray, float]]:
@@ -296,13 +320,15 @@ def load_scene(
     up: tuple[float, float, float] = (0.0, 1.0, 0.0),
     point_size: float = 2.0,
     point_size_world: float | None = None,
+    report: Callable[[str], None] | None = None,
 ) -> Scene:
     """Load a mesh file or build a built-in scene (exactly one of `mesh`, `builtin`) into a :class:`Scene`.
 
     background : (3,) floats in [0, 1]; ambient : float in [0, 1], light level everywhere;
     lights : add the default rig (world-fixed directional lights oriented by `up`, plus a headlight);
     up : (3,) world up; point_size : diameter of a point cloud's points in output pixels, or
-    point_size_world : in scene units (then point_size is unused).
+    point_size_world : in scene units (then point_size is unused); report : called with a progress message
+    while a large file loads (e.g. ``print`` to stderr), None: silent.
     """
     from flythrough.gl import load_pyrender, new_scene
 
@@ -319,7 +345,7 @@ def load_scene(
         if not (np.isfinite(size) and size > 0):
             raise SceneError(f"{size_name}={size!r} must be a positive number")
     points = PointStyle(pixels=float(point_size), world=None if point_size_world is None else float(point_size_world))
-    loaded, content, name = _trimesh_scene(builtin if builtin is not None else Path(mesh))
+    loaded, content, name = _trimesh_scene(builtin if builtin is not None else Path(mesh), report)
 
     pyrender = load_pyrender()
     scene = new_scene(bg_color=np.array([*background, 1.0]), ambient_light=np.full(3, ambient_level))

@@ -44,26 +44,43 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(run=run)
 
 
-def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
-    """The shot to render, its output directory and the name of its video."""
+def _say(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def _load(fields: dict, *, quiet: bool) -> object:
+    """The scene of a spec's [scene] fields (a progress line on stderr while a large one loads)."""
+    from flythrough.scene import load_scene
+
+    return load_scene(
+        fields["mesh"], fields["builtin"], background=fields["background"], ambient=fields["ambient"],
+        lights=fields["lights"], up=fields["up"], point_size=fields["point_size"],
+        point_size_world=fields["point_size_world"], report=None if quiet else _say,
+    )  # fmt: skip
+
+
+def _shot(args: argparse.Namespace) -> tuple[object, Path, str, object]:
+    """The shot to render, its output directory, the name of its video and its loaded scene."""
     from flythrough.camera import orbit_shot
-    from flythrough.scene import BUILTIN_SCENES, scene_bounds
-    from flythrough.spec import load_spec
+    from flythrough.scene import BUILTIN_SCENES
+    from flythrough.spec import Scene, load_spec
 
     target = Path(args.target)
     if target.suffix.lower() == ".toml":
         shot = load_spec(target)
-        return shot, args.output or shot.output.dir, target.stem
+        return shot, args.output or shot.output.dir, target.stem, _load(shot.scene.model_dump(), quiet=args.quiet)
     if target.is_file():
-        scene, name = {"mesh": target.resolve()}, target.stem
+        source, name = {"mesh": target.resolve()}, target.stem
     elif args.target in BUILTIN_SCENES:
-        scene, name = {"builtin": args.target}, args.target
+        source, name = {"builtin": args.target}, args.target
     else:
         raise InputError(f"{args.target!r}: no such file, and not a built-in scene ({', '.join(BUILTIN_SCENES)})")
-    bounds = scene_bounds(scene.get("mesh") or name)
+    # the orbit's scene has the spec's defaults: load it once, with them, and frame its bounds
+    defaults = {key: field.default for key, field in Scene.model_fields.items()}
+    scene = _load(defaults | source, quiet=args.quiet)
     extra = {} if args.size is None else {"size": args.size}
-    shot = orbit_shot(bounds, source=Path.cwd() / f"{name}.toml", scene=scene, **extra)
-    return shot, args.output or Path.cwd() / "renders" / name, name
+    shot = orbit_shot(scene.bounds, source=Path.cwd() / f"{name}.toml", scene=source, **extra)
+    return shot, args.output or Path.cwd() / "renders" / name, name, scene
 
 
 def _interrupt(signum: int, frame: object) -> None:
@@ -73,17 +90,11 @@ def _interrupt(signum: int, frame: object) -> None:
 def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
     from flythrough.render import render_frames
-    from flythrough.scene import load_scene
 
     signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: same clean exit as Ctrl-C
-    shot, out_dir, name = _shot(args)
+    shot, out_dir, name, scene = _shot(args)
     width, height = args.size or (shot.output.width, shot.output.height)
     width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
-    spec = shot.scene
-    scene = load_scene(
-        spec.mesh, spec.builtin, background=spec.background, ambient=spec.ambient, lights=spec.lights, up=spec.up,
-        point_size=spec.point_size, point_size_world=spec.point_size_world,
-    )
     poses = shot_poses(shot)
     result = render_frames(
         scene, poses.camera_to_world, poses.fov,

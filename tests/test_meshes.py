@@ -1,0 +1,72 @@
+"""Large-mesh loading: our float32 chunked vertex normals against trimesh's, the PLY header peek, progress."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from render_helpers import MESHES, needs_meshes
+
+from flythrough import meshes
+from flythrough.errors import SceneError
+from flythrough.meshes import ply_counts, vertex_normals
+from flythrough.scene import load_scene
+
+
+def _bumpy_sphere() -> trimesh.Trimesh:
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    rng = np.random.default_rng(3)
+    return trimesh.Trimesh(sphere.vertices * rng.uniform(0.8, 1.2, (len(sphere.vertices), 1)), sphere.faces)
+
+
+def test_vertex_normals_are_trimeshs_angle_weighted_normals(monkeypatch):
+    mesh = _bumpy_sphere()
+    monkeypatch.setattr(meshes, "_CHUNK", 1000)  # several chunks, one of them partial
+    np.testing.assert_allclose(vertex_normals(mesh.vertices, mesh.faces), mesh.vertex_normals, atol=1e-5)
+
+
+@needs_meshes
+def test_vertex_normals_match_trimesh_on_a_real_scan():
+    mesh = trimesh.load(MESHES / "bunny.ply", process=False)
+    ours, theirs = vertex_normals(mesh.vertices, mesh.faces), mesh.vertex_normals
+    # trimesh zeroes the normals of faces below its area tolerance; ours keep a direction there
+    kept = np.linalg.norm(theirs, axis=1) > 0.5
+    assert kept.mean() > 0.99
+    np.testing.assert_allclose(ours[kept], theirs[kept], atol=1e-5)
+    np.testing.assert_allclose(np.linalg.norm(ours[np.linalg.norm(ours, axis=1) > 0], axis=1), 1.0, atol=1e-6)
+
+
+def test_an_unused_vertex_gets_a_zero_normal():
+    normals = vertex_normals([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]], [[0, 1, 2]])
+    np.testing.assert_allclose(normals, [[0, 0, 1]] * 3 + [[0, 0, 0]], atol=1e-7)
+
+
+def test_ply_counts_come_from_the_header(tmp_path):
+    mesh = _bumpy_sphere()
+    mesh.export(tmp_path / "ball.ply")
+    assert ply_counts(tmp_path / "ball.ply") == (len(mesh.vertices), len(mesh.faces))
+    trimesh.PointCloud(mesh.vertices).export(tmp_path / "cloud.ply")
+    assert ply_counts(tmp_path / "cloud.ply") == (len(mesh.vertices), 0)
+    mesh.export(tmp_path / "ball.stl")
+    assert ply_counts(tmp_path / "ball.stl") is None
+
+
+def test_a_large_file_reports_its_triangles_while_loading(tmp_path, monkeypatch):
+    from flythrough import scene as scene_module
+
+    _bumpy_sphere().export(tmp_path / "scan.ply")
+    messages = []
+    monkeypatch.setattr(scene_module, "_LARGE_FILE", 0)
+    load_scene(tmp_path / "scan.ply", None, report=messages.append)
+    assert messages == ["loading scan.ply: 0.0 M triangles ..."]  # 5120 triangles
+    monkeypatch.setattr(scene_module, "_LARGE_FILE", 1 << 40)
+    load_scene(tmp_path / "scan.ply", None, report=messages.append)
+    assert len(messages) == 1  # small files load silently
+
+
+def test_a_mesh_with_nan_vertices_is_a_scene_error(tmp_path):
+    mesh = _bumpy_sphere()
+    mesh.vertices[5] = np.nan
+    mesh.export(tmp_path / "nan.ply")
+    with pytest.raises(SceneError, match=r"nan\.ply.*not finite"):
+        load_scene(tmp_path / "nan.ply", None)
