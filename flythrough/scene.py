@@ -19,6 +19,7 @@ import numpy as np
 import trimesh
 from trimesh.resolvers import FilePathResolver
 
+from flythrough.decimate import decimate
 from flythrough.errors import SceneError
 from flythrough.gl import PointStyle
 from flythrough.meshes import ply_counts, surface_mesh
@@ -321,6 +322,8 @@ def load_scene(
     point_size: float = 2.0,
     point_size_world: float | None = None,
     report: Callable[[str], None] | None = None,
+    max_triangles: int | None = None,
+    cache_dir: Path | None = None,
 ) -> Scene:
     """Load a mesh file or build a built-in scene (exactly one of `mesh`, `builtin`) into a :class:`Scene`.
 
@@ -328,7 +331,8 @@ def load_scene(
     lights : add the default rig (world-fixed directional lights oriented by `up`, plus a headlight);
     up : (3,) world up; point_size : diameter of a point cloud's points in output pixels, or
     point_size_world : in scene units (then point_size is unused); report : called with a progress message
-    while a large file loads (e.g. ``print`` to stderr), None: silent.
+    while a large file loads (e.g. ``print`` to stderr), None: silent; max_triangles : simplify meshes to about
+    this many triangles in all (drafts; see :mod:`flythrough.decimate`), cached in `cache_dir` when given.
     """
     from flythrough.gl import load_pyrender, new_scene
 
@@ -346,6 +350,10 @@ def load_scene(
             raise SceneError(f"{size_name}={size!r} must be a positive number")
     points = PointStyle(pixels=float(point_size), world=None if point_size_world is None else float(point_size_world))
     loaded, content, name = _trimesh_scene(builtin if builtin is not None else Path(mesh), report)
+    bounds = np.asarray(loaded.bounds, dtype=np.float64)  # of the full scene: a draft frames the same shot
+    decimated = max_triangles is not None and decimate(
+        loaded, max_triangles=max_triangles, content=content, cache_dir=cache_dir, name=name, report=report
+    )
 
     pyrender = load_pyrender()
     scene = new_scene(bg_color=np.array([*background, 1.0]), ambient_light=np.full(3, ambient_level))
@@ -371,9 +379,9 @@ def load_scene(
         "headlight": _HEADLIGHT if rig else None,
         "plain": _PLAIN,
         "points": [points.pixels, points.world] if any(map(is_point_cloud, loaded.geometry.values())) else None,
+        "decimated": max_triangles if decimated else None,
     }
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
-    bounds = np.asarray(loaded.bounds, dtype=np.float64)
     return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight)
 
 

@@ -14,6 +14,8 @@ from pathlib import Path
 from flythrough.cli.arguments import frame_size, integer_at_least, positive_float
 from flythrough.errors import InputError
 
+DRAFT_TRIANGLES = 500_000
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -41,6 +43,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="also write depth maps under depth/: float32 .npy in scene units (default) or 16-bit PNG",
     )
     parser.add_argument("--video", action="store_true", help="encode an mp4 once every frame is there")
+    parser.add_argument(
+        "--draft", action="store_true",
+        help="quick preview: meshes above --max-triangles are simplified (cached in the output's .flythrough/)",
+    )
+    parser.add_argument(
+        "--max-triangles", type=integer_at_least(1), metavar="N",
+        help=f"with --draft: triangle budget of the whole scene (default {DRAFT_TRIANGLES})",
+    )
     parser.set_defaults(run=run)
 
 
@@ -48,14 +58,19 @@ def _say(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def _load(fields: dict, *, quiet: bool) -> object:
-    """The scene of a spec's [scene] fields (a progress line on stderr while a large one loads)."""
+def _load(fields: dict, args: argparse.Namespace, out_dir: Path) -> object:
+    """The scene of a spec's [scene] fields (a progress line on stderr while a large one loads), drafted."""
+    from flythrough.manifest import STATE_DIR
     from flythrough.scene import load_scene
 
+    if args.max_triangles is not None and not args.draft:
+        raise InputError(f"--max-triangles {args.max_triangles}: only used with --draft; add --draft")
+    draft = {"max_triangles": args.max_triangles or DRAFT_TRIANGLES, "cache_dir": out_dir / STATE_DIR}
     return load_scene(
         fields["mesh"], fields["builtin"], background=fields["background"], ambient=fields["ambient"],
         lights=fields["lights"], up=fields["up"], point_size=fields["point_size"],
-        point_size_world=fields["point_size_world"], report=None if quiet else _say,
+        point_size_world=fields["point_size_world"], report=None if args.quiet else _say,
+        **(draft if args.draft else {}),
     )  # fmt: skip
 
 
@@ -68,7 +83,8 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str, object]:
     target = Path(args.target)
     if target.suffix.lower() == ".toml":
         shot = load_spec(target)
-        return shot, args.output or shot.output.dir, target.stem, _load(shot.scene.model_dump(), quiet=args.quiet)
+        out_dir = args.output or shot.output.dir
+        return shot, out_dir, target.stem, _load(shot.scene.model_dump(), args, out_dir)
     if target.is_file():
         source, name = {"mesh": target.resolve()}, target.stem
     elif args.target in BUILTIN_SCENES:
@@ -77,10 +93,11 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str, object]:
         raise InputError(f"{args.target!r}: no such file, and not a built-in scene ({', '.join(BUILTIN_SCENES)})")
     # the orbit's scene has the spec's defaults: load it once, with them, and frame its bounds
     defaults = {key: field.default for key, field in Scene.model_fields.items()}
-    scene = _load(defaults | source, quiet=args.quiet)
+    out_dir = args.output or Path.cwd() / "renders" / name
+    scene = _load(defaults | source, args, out_dir)
     extra = {} if args.size is None else {"size": args.size}
     shot = orbit_shot(scene.bounds, source=Path.cwd() / f"{name}.toml", scene=source, **extra)
-    return shot, args.output or Path.cwd() / "renders" / name, name, scene
+    return shot, out_dir, name, scene
 
 
 def _interrupt(signum: int, frame: object) -> None:
