@@ -8,9 +8,11 @@ Two bumpy icospheres made here (subdivision 8: 1.3 M triangles, 9: 5.2 M), writt
 Each runs in its own Python process, so its peak memory (ru_maxrss) is its own. Time to first frame runs
 from after the imports to the first frame read back ("load": to the pyrender mesh, before the GPU upload);
 per-frame time is the best of a few more frames, at 1280x720 with 4x MSAA, from one pose that fills most of
-the frame. The baseline and flythrough run twice, alternating, and keep their best times: the machine is
-shared, and its load drifts by more than the differences measured. Target ratios (issue #17): first frame
-<= 1.2x, peak memory <= 1.3x, per frame <= 1.05x. Prints numbers only; timings are never asserted.
+the frame. The ratios compare CPU seconds (of every thread, llvmpipe's included): on a shared machine wall
+time drifts with the others' load by more than the differences measured (a load average of 8 on 2 cores
+made the same baseline frame take 4 s in one run and 10 s in the next); wall times are printed beside them.
+"draft again" reuses the first draft's cache. Target ratios (issue #17): first frame <= 1.2x, peak memory
+<= 1.3x, per frame <= 1.05x. Prints numbers only; timings are never asserted.
 """
 
 from __future__ import annotations
@@ -38,18 +40,21 @@ pyrender = load_pyrender()
 import trimesh
 path, (width, height), frames = {path!r}, {size!r}, {frames}
 pose = look_at(np.array([0.0, 0.4, 2.7]), np.zeros(3))
+def clock():
+    return time.perf_counter(), time.process_time()  # wall, and CPU seconds of every thread of this process
 def finish(start, loaded, first, render):
-    times = []
+    walls, cpus = [], []
     for _ in range(frames):
-        t = time.perf_counter(); render(); times.append(time.perf_counter() - t)
+        wall, cpu = clock(); render(); walls.append(clock()[0] - wall); cpus.append(clock()[1] - cpu)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(json.dumps({{"load": loaded - start, "first": first - start, "frame": min(times), "peak_mb": peak}}))
-start = time.perf_counter()
+    print(json.dumps({{"load": loaded[0] - start[0], "first": first[0] - start[0], "first_cpu": first[1] - start[1],
+                      "frame": min(walls), "frame_cpu": min(cpus), "peak_mb": peak}}))
+start = clock()
 """
 
 _BASELINE = """
 mesh = pyrender.Mesh.from_trimesh(trimesh.load(path))
-loaded = time.perf_counter()
+loaded = clock()
 scene = pyrender.Scene(bg_color=[0.1, 0.1, 0.1, 1.0], ambient_light=[0.3, 0.3, 0.3])
 scene.add(mesh)
 for angle in (0.0, 1.6, 3.2, 4.8):
@@ -59,7 +64,7 @@ scene.add(pyrender.PerspectiveCamera(yfov=np.radians(50.0), znear=0.1, zfar=10.0
           pose=pose)
 renderer = pyrender.OffscreenRenderer(width, height)
 renderer.render(scene)
-finish(start, loaded, time.perf_counter(), lambda: renderer.render(scene))
+finish(start, loaded, clock(), lambda: renderer.render(scene))
 """
 
 _FLYTHROUGH = """
@@ -67,11 +72,11 @@ from flythrough.gl import Offscreen
 from flythrough.scene import load_scene
 options = {options}
 scene = load_scene(path, None, **options)
-loaded = time.perf_counter()
+loaded = clock()
 scene.set_camera(pose, fov=50.0, near=0.1, far=10.0, aspect=width / height)
 with Offscreen(width, height) as gl:
     gl.render(scene.pyrender)
-    finish(start, loaded, time.perf_counter(), lambda: gl.render(scene.pyrender))
+    finish(start, loaded, clock(), lambda: gl.render(scene.pyrender))
 """
 
 
@@ -96,24 +101,20 @@ def _run(body: str, path: Path, **fields: object) -> dict:
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
-def _best(runs: list[dict]) -> dict:
-    """Each measure's best (smallest) value over repeated runs of one kind."""
-    return {key: min(run[key] for run in runs) for key in runs[0]}
-
-
 def test_large_meshes_against_the_bare_baseline():
     print()
-    print(f"{'mesh':>12} {'run':>11} {'load':>8} {'first frame':>12} {'per frame':>10} {'peak MB':>8}   ratios")
+    print(f"{'':>24} {'wall':>8} {'first frame':>17} {'per frame':>17}")
+    print(f"{'mesh':>12} {'run':>11} {'load':>8} {'wall':>8} {'CPU':>8} {'wall':>8} {'CPU':>8} {'peak MB':>7}   "
+          "ratios (CPU time)")
     with tempfile.TemporaryDirectory() as folder:
         for subdivisions in (8, 9):
             path = Path(folder) / f"bumpy{subdivisions}.ply"
             count = _bumpy_sphere(subdivisions, path)
             cache = Path(folder) / f"out{subdivisions}" / ".flythrough"
             draft = repr({"max_triangles": 500_000, "cache_dir": str(cache)})
-            pairs = [(_run(_BASELINE, path), _run(_FLYTHROUGH, path, options="{}")) for _ in range(2)]
             runs = {
-                "baseline": _best([a for a, _ in pairs]),
-                "flythrough": _best([b for _, b in pairs]),
+                "baseline": _run(_BASELINE, path),
+                "flythrough": _run(_FLYTHROUGH, path, options="{}"),
                 "draft": _run(_FLYTHROUGH, path, options=draft),
                 "draft again": _run(_FLYTHROUGH, path, options=draft),
             }
@@ -121,10 +122,11 @@ def test_large_meshes_against_the_bare_baseline():
             for name, run in runs.items():
                 ratios = ""
                 if name == "flythrough":
-                    ratios = (f"first {run['first'] / base['first']:.2f}x (<= 1.2)  "
+                    ratios = (f"first {run['first_cpu'] / base['first_cpu']:.2f}x (<= 1.2)  "
                               f"peak {run['peak_mb'] / base['peak_mb']:.2f}x (<= 1.3)  "
-                              f"frame {run['frame'] / base['frame']:.2f}x (<= 1.05)")
+                              f"frame {run['frame_cpu'] / base['frame_cpu']:.2f}x (<= 1.05)")
                 elif name.startswith("draft"):
-                    ratios = f"frame {run['frame'] / runs['flythrough']['frame']:.2f}x of full"
-                print(f"{count / 1e6:>10.1f} M {name:>11} {run['load']:>6.2f} s {run['first']:>10.2f} s "
-                      f"{run['frame']:>8.3f} s {run['peak_mb']:>8.0f}   {ratios}")
+                    ratios = f"frame {run['frame_cpu'] / runs['flythrough']['frame_cpu']:.2f}x of full"
+                print(f"{count / 1e6:>10.1f} M {name:>11} {run['load']:>6.2f} s {run['first']:>6.2f} s "
+                      f"{run['first_cpu']:>6.2f} s {run['frame']:>6.2f} s {run['frame_cpu']:>6.2f} s "
+                      f"{run['peak_mb']:>7.0f}   {ratios}")
