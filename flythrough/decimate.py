@@ -124,18 +124,19 @@ def decimate(
     cache_dir: Path | None,
     name: str,
     report: Callable[[str], None] | None = None,
-) -> bool:
-    """Simplify the meshes of `loaded` (in place) so that it holds at most about `max_triangles` triangles.
+) -> dict[str, trimesh.Trimesh]:
+    """Simplified stand-ins for the meshes of `loaded` so that it holds at most about `max_triangles` triangles.
 
     content : the scene's content hash (the cache key); cache_dir : folder of the cache (None: no cache);
-    name : the scene's name for messages. Returns whether anything was simplified.
+    name : the scene's name for messages. Returns {geometry name: simplified mesh}, empty when the scene is
+    within the budget; `loaded` itself is left whole (the scene-aware checks measure the full geometry).
     """
     if not isinstance(max_triangles, int) or max_triangles < 1:
         raise SceneError(f"max_triangles={max_triangles!r} must be a positive integer")
     meshes = {key: g for key, g in loaded.geometry.items() if isinstance(g, trimesh.Trimesh) and len(g.faces)}
     total = sum(len(g.faces) for g in meshes.values())
     if total <= max_triangles:
-        return False
+        return {}
     cap = _caps([len(g.faces) for g in meshes.values()], max_triangles)
     large = sorted(key for key, g in meshes.items() if len(g.faces) > cap)
     path = None if cache_dir is None else Path(cache_dir) / f"{_PREFIX}{cache_key(content, max_triangles)}.npz"
@@ -148,6 +149,4 @@ def decimate(
             _write_cache(Path(cache_dir), path, results)
     elif report is not None:
         report(f"draft of {name}: decimated meshes from {path}")
-    for key in large:
-        loaded.geometry[key] = _rebuilt(meshes[key], results[key])
-    return True
+    return {key: _rebuilt(meshes[key], results[key]) for key in large}

@@ -67,8 +67,9 @@ def test_vertex_colours_follow_the_simplified_vertices(tmp_path):
     sphere = trimesh.creation.icosphere(subdivisions=5)
     sphere.visual.vertex_colors = np.where(sphere.vertices[:, 1:2] > 0, [255, 0, 0, 255], [0, 0, 255, 255])
     scene = trimesh.Scene(sphere)
-    assert decimate_module.decimate(scene, max_triangles=2000, content="x", cache_dir=None, name="ball")
-    simplified = next(iter(scene.geometry.values()))
+    result = decimate_module.decimate(scene, max_triangles=2000, content="x", cache_dir=None, name="ball")
+    [simplified] = result.values()
+    assert len(next(iter(scene.geometry.values())).faces) == len(sphere.faces)  # the scene itself stays whole
     assert len(simplified.faces) <= 2000
     colours, y = simplified.visual.vertex_colors, simplified.vertices[:, 1]
     clear = np.abs(y) > 0.1
@@ -77,7 +78,7 @@ def test_vertex_colours_follow_the_simplified_vertices(tmp_path):
 
 def test_a_scene_within_the_budget_is_left_alone():
     scene = trimesh.Scene(trimesh.creation.icosphere(subdivisions=2))
-    assert not decimate_module.decimate(scene, max_triangles=10_000, content="x", cache_dir=None, name="ball")
+    assert decimate_module.decimate(scene, max_triangles=10_000, content="x", cache_dir=None, name="ball") == {}
 
 
 def test_the_cache_is_reused_and_invalidated_when_the_mesh_changes(tmp_path, monkeypatch):

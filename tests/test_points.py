@@ -9,7 +9,7 @@ from render_helpers import look_at, needs_gl
 
 from flythrough.errors import SceneError
 from flythrough.gl import Offscreen
-from flythrough.scene import load_scene, scene_points
+from flythrough.scene import load_scene
 
 pytestmark = needs_gl
 
@@ -154,16 +154,6 @@ def test_a_broken_las_file_is_a_scene_error_naming_it(tmp_path):
         load_scene(tmp_path / "broken.las", None)
 
 
-def test_scene_points_are_world_positions_with_node_transforms(tmp_path):
-    cloud = trimesh.PointCloud([[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]])
-    scene = trimesh.Scene()
-    scene.add_geometry(cloud, transform=trimesh.transformations.translation_matrix([10.0, 0.0, 0.0]))
-    scene.add_geometry(trimesh.creation.box())
-    scene.export(tmp_path / "moved.glb")
-    np.testing.assert_allclose(scene_points(tmp_path / "moved.glb"), [[10.0, 0.0, 0.0], [11.0, 2.0, 3.0]], atol=1e-6)
-    assert scene_points("shapes").shape == (0, 3)
-
-
 @pytest.mark.parametrize("options", [{"point_size": 0.0}, {"point_size_world": -1.0}, {"point_size": float("nan")}])
 def test_bad_point_sizes_are_scene_errors(tmp_path, options):
     trimesh.PointCloud([[0.0, 0.0, 0.0]]).export(tmp_path / "one.ply")
@@ -186,3 +176,19 @@ def test_the_spec_takes_point_size_or_point_size_world_not_both(tmp_path):
     (tmp_path / "zero.toml").write_text(base.format("point_size = 0"))
     with pytest.raises(SpecError, match=r"scene\.point_size"):
         load_spec(tmp_path / "zero.toml")
+
+
+def test_the_scene_checks_see_points_as_spheres_of_point_size_world(tmp_path):
+    """Clearance to a point cloud: the distance to the nearest point, less half of point_size_world."""
+    from flythrough.camera import shot_poses
+    from flythrough.check import shot_check
+    from flythrough.spec import load_spec
+
+    trimesh.PointCloud([[0.0, 0.0, 0.0], [0.0, 0.0, -50.0]]).export(tmp_path / "cloud.ply")
+    spec = ('[scene]\nmesh = "cloud.ply"\n{}\n[output]\nfps = 4\n[path.position]\nkind = "linear"\n'
+            'keys = [[-3, 0, 2], [3, 0, 2]]\ntimes = [0, 1]\n[path]\ntarget = [0, 0, -10]\n')
+    for size, radius in (("point_size_world = 0.5", 0.25), ("point_size = 4", 0.0)):
+        (tmp_path / "shot.toml").write_text(spec.format(size))
+        shot = load_spec(tmp_path / "shot.toml")
+        distance = np.linalg.norm(shot_poses(shot).camera_to_world[:, :3, 3], axis=1)  # to the point at 0
+        np.testing.assert_allclose(shot_check(shot).frame_clearance, distance - radius, atol=1e-9)

@@ -76,7 +76,7 @@ def _load(fields: dict, args: argparse.Namespace, out_dir: Path) -> object:
 
 def _shot(args: argparse.Namespace) -> tuple[object, Path, str, object]:
     """The shot to render, its output directory, the name of its video and its loaded scene."""
-    from flythrough.camera import orbit_shot
+    from flythrough.framing import framed_orbit, object_points
     from flythrough.scene import BUILTIN_SCENES
     from flythrough.spec import Scene, load_spec
 
@@ -91,12 +91,12 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str, object]:
         source, name = {"builtin": args.target}, args.target
     else:
         raise InputError(f"{args.target!r}: no such file, and not a built-in scene ({', '.join(BUILTIN_SCENES)})")
-    # the orbit's scene has the spec's defaults: load it once, with them, and frame its bounds
+    # the orbit's scene has the spec's defaults: load it once, with them, and frame what it holds
     defaults = {key: field.default for key, field in Scene.model_fields.items()}
     out_dir = args.output or Path.cwd() / "renders" / name
     scene = _load(defaults | source, args, out_dir)
     extra = {} if args.size is None else {"size": args.size}
-    shot = orbit_shot(scene.bounds, source=Path.cwd() / f"{name}.toml", scene=source, **extra)
+    shot = framed_orbit(object_points(scene.meshes), source=Path.cwd() / f"{name}.toml", scene=source, **extra)
     return shot, out_dir, name, scene
 
 
@@ -106,6 +106,7 @@ def _interrupt(signum: int, frame: object) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
+    from flythrough.check import shot_check
     from flythrough.render import render_frames
 
     signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: same clean exit as Ctrl-C
@@ -113,12 +114,19 @@ def run(args: argparse.Namespace) -> int:
     width, height = args.size or (shot.output.width, shot.output.height)
     width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
     poses = shot_poses(shot)
+    check = shot_check(shot, meshes=scene.meshes, poses=poses, aspect=width / height)
+    if check.errors:  # path.collisions = "error": refuse before the first frame
+        raise InputError(f"{args.target}: not rendered, the camera collides with the scene (path.collisions = "
+                         f"'error'; 'warn' renders anyway):\n" + "\n".join(f"  - {e}" for e in check.errors))
     result = render_frames(
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
         frames=args.frames, shard=args.shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
-        depth=args.depth, near=shot.camera.near, far=shot.camera.far, quiet=args.quiet,
+        depth=args.depth, near=shot.camera.near, far=shot.camera.far, clearance=check.frame_clearance,
+        quiet=args.quiet,
     )  # fmt: skip
+    for warning in check.warnings if not args.quiet else ():
+        print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(
             f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
