@@ -11,6 +11,7 @@ bisection on the distance finds it.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -25,6 +26,11 @@ FILL = 0.78
 #: No vertex comes closer to the frame's edge than this (as a fraction of the half frame from the centre).
 REACH = 0.95
 _STEPS = 40
+#: Hulls with more vertices than this (dense scans: a 5 M-triangle one has ~300 000) are thinned to their
+#: support points in _DIRECTIONS directions (6 degrees apart: the outline shrinks by at most 0.6 %), so each
+#: bisection step projects a few thousand points, not millions, into every frame.
+_MAX_POINTS = 4096
+_DIRECTIONS = 1024
 
 
 def object_points(meshes: object) -> np.ndarray:
@@ -38,10 +44,29 @@ def object_points(meshes: object) -> np.ndarray:
         if len(vertices):
             parts.append(vertices @ transform[:3, :3].T + transform[:3, 3])
     points = np.concatenate(parts)
-    try:
-        return points[ConvexHull(points).vertices]
-    except QhullError:  # flat or degenerate: every point counts
-        return points
+    with contextlib.suppress(QhullError):  # flat or degenerate: every point counts
+        points = points[ConvexHull(points).vertices]
+    return _support_points(points) if len(points) > _MAX_POINTS else points
+
+
+def _support_points(points: np.ndarray) -> np.ndarray:
+    """(<= _DIRECTIONS, 3) the points of ``points`` (K, 3) farthest along each of _DIRECTIONS directions spread
+    evenly over the sphere (a Fibonacci lattice): the hull's outline as seen from any side, within 0.6 %."""
+    index = np.arange(_DIRECTIONS) + 0.5
+    z = 1.0 - 2.0 * index / _DIRECTIONS
+    angle = np.pi * (1.0 + 5.0**0.5) * index
+    ring = np.sqrt(1.0 - z * z)
+    directions = np.stack([ring * np.cos(angle), ring * np.sin(angle), z], axis=1)
+    centred = points - points.mean(axis=0)
+    best = np.full(_DIRECTIONS, -np.inf)
+    chosen = np.zeros(_DIRECTIONS, dtype=np.int64)
+    for start in range(0, len(points), 32768):  # (32768, 1024) float64 at a time: 256 MB at most
+        along = centred[start : start + 32768] @ directions.T
+        top = along.argmax(axis=0)
+        value = along[top, np.arange(_DIRECTIONS)]
+        better = value > best
+        best[better], chosen[better] = value[better], top[better] + start
+    return points[np.unique(chosen)]
 
 
 def view_extent(shot: Shot, points: np.ndarray) -> tuple[float, float]:

@@ -49,3 +49,24 @@ def test_a_long_flat_object_fills_the_rendered_frame_without_touching_its_edge(t
         touching += bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
     assert len(fills) == 180 and touching == 0
     assert 0.70 <= max(fills) <= 0.85, max(fills)
+
+
+def test_a_dense_scan_is_framed_from_a_thousand_support_points(monkeypatch):
+    """A hull of ~3 700 vertices (over a lowered limit) is thinned to at most 1024 support points; the orbit they
+    frame is the one all the hull's vertices frame, within 1 % (a 5 M-triangle scan took 10 minutes to frame)."""
+    from flythrough import framing
+
+    monkeypatch.setattr(framing, "_MAX_POINTS", 2000)
+    sphere = trimesh.creation.icosphere(subdivisions=6)
+    rng = np.random.default_rng(5)
+    scan = trimesh.Trimesh(sphere.vertices * [2.0, 1.0, 0.7] * rng.uniform(0.98, 1.0, (len(sphere.vertices), 1)),
+                           sphere.faces)
+    points = object_points(trimesh.Scene([scan]))
+    assert len(points) <= framing._DIRECTIONS
+    every = np.asarray(scan.convex_hull.vertices)
+    assert len(every) > framing._MAX_POINTS
+    fill, reach = view_extent(framed_orbit(points, source=Path("/tmp/s.toml"), scene={"builtin": "shapes"}), every)
+    exact = framed_orbit(every, source=Path("/tmp/s.toml"), scene={"builtin": "shapes"})
+    exact_fill, exact_reach = view_extent(exact, every)
+    assert fill == pytest.approx(exact_fill, rel=0.01)
+    assert reach == pytest.approx(exact_reach, rel=0.01)
