@@ -57,13 +57,14 @@ def _support_points(points: np.ndarray) -> np.ndarray:
     angle = np.pi * (1.0 + 5.0**0.5) * index
     ring = np.sqrt(1.0 - z * z)
     directions = np.stack([ring * np.cos(angle), ring * np.sin(angle), z], axis=1)
-    centred = points - points.mean(axis=0)
-    best = np.full(_DIRECTIONS, -np.inf)
+    centred = (points - points.mean(axis=0)).astype(np.float32)
+    directions = directions.astype(np.float32)
+    best = np.full(_DIRECTIONS, -np.inf, dtype=np.float32)
     chosen = np.zeros(_DIRECTIONS, dtype=np.int64)
-    for start in range(0, len(points), 32768):  # (32768, 1024) float64 at a time: 256 MB at most
-        along = centred[start : start + 32768] @ directions.T
-        top = along.argmax(axis=0)
-        value = along[top, np.arange(_DIRECTIONS)]
+    for start in range(0, len(points), 65536):  # (1024, 65536) float32 at a time: 256 MB at most
+        along = directions @ centred[start : start + 65536].T
+        top = along.argmax(axis=1)  # along rows: contiguous
+        value = along[np.arange(_DIRECTIONS), top]
         better = value > best
         best[better], chosen[better] = value[better], top[better] + start
     return points[np.unique(chosen)]
