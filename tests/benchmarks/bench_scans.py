@@ -11,8 +11,10 @@ per-frame time is the best of a few more frames, at 1280x720 with 4x MSAA, from 
 the frame. The ratios compare CPU seconds (of every thread, llvmpipe's included): on a shared machine wall
 time drifts with the others' load by more than the differences measured (a load average of 8 on 2 cores
 made the same baseline frame take 4 s in one run and 10 s in the next); wall times are printed beside them.
-"draft again" reuses the first draft's cache. Target ratios (issue #17): first frame <= 1.2x, peak memory
-<= 1.3x, per frame <= 1.05x. Prints numbers only; timings are never asserted.
+"draft again" reuses the first draft's cache; "CLI render" is ``flythrough render MESH --frames 0:1`` as a
+user starts it (imports, the automatic orbit's framing and the scene checks included). Target ratios (issue
+#17): first frame <= 1.2x, peak memory <= 1.3x, per frame <= 1.05x. Prints numbers only; timings are never
+asserted.
 """
 
 from __future__ import annotations
@@ -101,6 +103,21 @@ def _run(body: str, path: Path, **fields: object) -> dict:
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
+def _cli_first_frame(path: Path, out: Path) -> dict:
+    """Wall and CPU seconds of ``flythrough render MESH --frames 0:1`` (imports, the orbit's framing, the scene
+    checks and the PNG included), as a user starts it."""
+    import resource
+    import time
+
+    before, start = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
+    command = [str(Path(sys.executable).with_name("flythrough")), "render", str(path), "-o", str(out),
+               "--frames", "0:1", "--size", f"{SIZE[0]}x{SIZE[1]}", "--quiet"]
+    subprocess.run(command, check=True, timeout=1800, capture_output=True)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    return {"first": time.perf_counter() - start, "first_cpu": cpu}
+
+
 def test_large_meshes_against_the_bare_baseline():
     print()
     print(f"{'':>24} {'wall':>8} {'first frame':>17} {'per frame':>17}")
@@ -119,6 +136,10 @@ def test_large_meshes_against_the_bare_baseline():
                 "draft again": _run(_FLYTHROUGH, path, options=draft),
             }
             base = runs["baseline"]
+            cli = _cli_first_frame(path, Path(folder) / f"cli{subdivisions}")
+            print(f"{count / 1e6:>10.1f} M {'CLI render':>11} {'':>8} {cli['first']:>6.2f} s "
+                  f"{cli['first_cpu']:>6.2f} s {'':>17} {'':>7}   "
+                  f"first {cli['first_cpu'] / base['first_cpu']:.2f}x (imports, framing, checks)")
             for name, run in runs.items():
                 ratios = ""
                 if name == "flythrough":
