@@ -59,10 +59,12 @@ def surface_mesh(geometry: object, material: object | None) -> object:
         normals=vertex_normals(geometry.vertices, geometry.faces),
         texcoord_0=uv,
         color_0=colours,
-        indices=geometry.faces,
         material=material if material is not None else own,
         mode=pyrender.constants.GLTF.TRIANGLES,
     )
+    # pyrender's setter stores indices as float32, exact only below 2**24 vertices: a 40 M-triangle scan would
+    # draw garbage. Its upload casts them to uint32 anyway, so they are kept as uint32 from the start.
+    primitive._indices = np.ascontiguousarray(geometry.faces, dtype=np.uint32)
     return pyrender.Mesh(primitives=[primitive])
 
 

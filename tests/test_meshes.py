@@ -70,3 +70,17 @@ def test_a_mesh_with_nan_vertices_is_a_scene_error(tmp_path):
     mesh.export(tmp_path / "nan.ply")
     with pytest.raises(SceneError, match=r"nan\.ply.*not finite"):
         load_scene(tmp_path / "nan.ply", None)
+
+
+def test_face_indices_are_kept_as_uint32_not_pyrenders_float32():
+    """pyrender's setter keeps indices as float32, where 16 777 217 becomes 16 777 216 (scans past 2**24
+    vertices would draw garbage); ours are the faces exactly, as uint32."""
+    from flythrough.gl import load_pyrender
+    from flythrough.meshes import surface_mesh
+
+    load_pyrender()
+    mesh = _bumpy_sphere()
+    primitive = surface_mesh(mesh, None).primitives[0]
+    assert primitive.indices.dtype == np.uint32
+    np.testing.assert_array_equal(primitive.indices, mesh.faces)
+    assert int(np.float32(2**24 + 1)) != 2**24 + 1  # what float32 indices would lose
