@@ -75,6 +75,17 @@ class Scene:
         if self._headlight is not None:
             self.pyrender.set_pose(self._headlight, camera_to_world)
 
+    def set_orthographic(self, camera_to_world: np.ndarray, *, xmag: float, ymag: float, near: float,
+                         far: float) -> None:
+        """Look through an orthographic camera from now on (the previews' top, front and side views), half
+        extents xmag, ymag in scene units; the headlight moves with it."""
+        from flythrough.gl import load_pyrender
+
+        self._camera.camera = load_pyrender().OrthographicCamera(xmag=xmag, ymag=ymag, znear=near, zfar=far)
+        self.pyrender.set_pose(self._camera, camera_to_world)
+        if self._headlight is not None:
+            self.pyrender.set_pose(self._headlight, camera_to_world)
+
 
 # ---------------------------------------------------------------------------------------------------------------
 # Built-in scenes
@@ -209,7 +220,9 @@ def _announce(path: Path, suffix: str, report: Callable[[str], None] | None) -> 
         report(f"loading {path.name}: {size / 2**20:.0f} MB ...")
 
 
-def _read_mesh(path: Path, report: Callable[[str], None] | None = None) -> tuple[trimesh.Scene, str]:
+def _read_mesh(
+    path: Path, *, process: bool = True, report: Callable[[str], None] | None = None
+) -> tuple[trimesh.Scene, str]:
     """The trimesh scene of a mesh file and the hash of the file with every asset it resolved."""
     path = Path(path)
     if not path.is_file():
@@ -230,7 +243,7 @@ def _read_mesh(path: Path, report: Callable[[str], None] | None = None) -> tuple
         if suffix in LAS_SUFFIXES:
             loaded = trimesh.Scene(read_las(path))
         else:
-            loaded = trimesh.load(path, force="scene", resolver=resolver, process=suffix not in _INDEXED)
+            loaded = trimesh.load(path, force="scene", resolver=resolver, process=process and suffix not in _INDEXED)
     except OSError as error:
         raise SceneError(f"mesh {str(path)!r}: cannot read it ({error.strerror or error})") from error
     except SceneError:
@@ -247,13 +260,13 @@ def _read_mesh(path: Path, report: Callable[[str], None] | None = None) -> tuple
 
 
 def _trimesh_scene(
-    source: Path | str, report: Callable[[str], None] | None = None
+    source: Path | str, *, process: bool = True, report: Callable[[str], None] | None = None
 ) -> tuple[trimesh.Scene, str, str]:
     """(trimesh scene, content hash, name) of a built-in name or a mesh path."""
     if isinstance(source, str) and source in _BUILDERS:
         built = _BUILDERS[source]()
         return built, hashlib.sha256(built.export(file_type="glb")).hexdigest(), source
-    loaded, digest = _read_mesh(Path(source), report)
+    loaded, digest = _read_mesh(Path(source), process=process, report=report)
     return loaded, digest, Path(source).stem
 
 
@@ -262,10 +275,11 @@ def scene_bounds(source: Path | str) -> np.ndarray:
     return np.asarray(_trimesh_scene(source)[0].bounds, dtype=np.float64)
 
 
-def scene_meshes(source: Path | str) -> trimesh.Scene:
+def scene_meshes(source: Path | str, *, process: bool = True) -> trimesh.Scene:
     """The trimesh scene of a mesh file or built-in scene, read in full (no OpenGL needed); a file that is
-    not a readable mesh is a :class:`SceneError`."""
-    return _trimesh_scene(source)[0]
+    not a readable mesh is a :class:`SceneError`. ``process=False`` skips trimesh's clean-up (merging
+    vertices, which takes 97 % of reading a 1.3 M-triangle PLY): the geometry queries do their own."""
+    return _trimesh_scene(source, process=process)[0]
 
 
 def _decorated(mesh: trimesh.Trimesh) -> bool:
@@ -355,7 +369,7 @@ def load_scene(
         if not (np.isfinite(size) and size > 0):
             raise SceneError(f"{size_name}={size!r} must be a positive number")
     points = PointStyle(pixels=float(point_size), world=None if point_size_world is None else float(point_size_world))
-    loaded, content, name = _trimesh_scene(builtin if builtin is not None else Path(mesh), report)
+    loaded, content, name = _trimesh_scene(builtin if builtin is not None else Path(mesh), report=report)
     simplified = {} if max_triangles is None else decimate(
         loaded, max_triangles=max_triangles, content=content, cache_dir=cache_dir, name=name, report=report
     )
@@ -368,7 +382,7 @@ def load_scene(
         transform, key = loaded.graph[node]
         if meshes[key] is not None:
             mesh, offset = meshes[key]
-            scene.add(mesh, pose=transform @ offset)
+            scene.add(mesh, pose=transform @ offset, name=str(node))
     headlight = None
     rig = _rig_poses(up_vector) if lights and not scene.light_nodes else []
     for pose, intensity in rig:
