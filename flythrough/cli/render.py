@@ -67,7 +67,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--video", action="store_true", help="encode an mp4 once every frame is there")
     parser.add_argument(
         "--draft", action="store_true",
-        help="quick preview: meshes above --max-triangles are simplified (cached in the output's .flythrough/)",
+        help="a quick preview: one sample per frame (no motion blur, depth of field or supersampling); meshes above "
+             "--max-triangles simplified (cached in the output's .flythrough/)",
     )
     parser.add_argument(
         "--max-triangles", type=integer_at_least(1), metavar="N",
