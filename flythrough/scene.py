@@ -39,8 +39,6 @@ _RIG = (
 _HEADLIGHT = 0.85
 # Material for meshes that carry neither colours nor a material: a light matte grey.
 _PLAIN = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
-# Formats whose files index shared vertices themselves: trimesh's processing (merging vertices) is not needed.
-_INDEXED = ("ply", "off")
 # A scene this large gets a progress line while it loads (bytes of the file).
 _LARGE_FILE = 32 << 20
 # The near plane never comes closer than far / _DEPTH_RANGE (24-bit depth: no z-fighting at this ratio).
@@ -220,6 +218,14 @@ def _announce(path: Path, suffix: str, report: Callable[[str], None] | None) -> 
         report(f"loading {path.name}: {size / 2**20:.0f} MB ...")
 
 
+def _indexed(path: Path, suffix: str) -> bool:
+    """Whether a file is a PLY whose faces share vertices (a scan) or a point cloud: trimesh's processing
+    (merging coincident vertices, seconds on millions) has nothing to do there. A triangle soup (three vertices
+    of its own per face) is still merged, so it is shaded smooth as before."""
+    counts = ply_counts(path) if suffix == "ply" else None
+    return counts is not None and (counts[1] == 0 or counts[0] < 3 * counts[1])
+
+
 def _read_mesh(
     path: Path, *, process: bool = True, report: Callable[[str], None] | None = None
 ) -> tuple[trimesh.Scene, str]:
@@ -243,7 +249,8 @@ def _read_mesh(
         if suffix in LAS_SUFFIXES:
             loaded = trimesh.Scene(read_las(path))
         else:
-            loaded = trimesh.load(path, force="scene", resolver=resolver, process=process and suffix not in _INDEXED)
+            process = process and not _indexed(path, suffix)
+            loaded = trimesh.load(path, force="scene", resolver=resolver, process=process)
     except OSError as error:
         raise SceneError(f"mesh {str(path)!r}: cannot read it ({error.strerror or error})") from error
     except SceneError:

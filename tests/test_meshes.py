@@ -84,3 +84,18 @@ def test_face_indices_are_kept_as_uint32_not_pyrenders_float32():
     assert primitive.indices.dtype == np.uint32
     np.testing.assert_array_equal(primitive.indices, mesh.faces)
     assert int(np.float32(2**24 + 1)) != 2**24 + 1  # what float32 indices would lose
+
+
+def test_an_indexed_ply_skips_trimeshs_processing_and_a_triangle_soup_is_still_merged(tmp_path):
+    from flythrough.scene import scene_meshes
+
+    scan = _bumpy_sphere()
+    extra = trimesh.Trimesh(np.vstack([scan.vertices, [[9.0, 9.0, 9.0]]]), scan.faces, process=False)
+    extra.export(tmp_path / "scan.ply")  # an unused vertex: processing would drop it
+    [loaded] = scene_meshes(tmp_path / "scan.ply").geometry.values()
+    assert len(loaded.vertices) == len(scan.vertices) + 1
+    soup = trimesh.creation.box()
+    soup.unmerge_vertices()
+    soup.export(tmp_path / "soup.ply")  # three vertices of its own per face
+    [loaded] = scene_meshes(tmp_path / "soup.ply").geometry.values()
+    assert len(loaded.vertices) == 8  # merged, so shaded smooth as before
