@@ -110,8 +110,8 @@ def check_shot(
     def name(k: int) -> str | None:
         return geometry.names[k] if k >= 0 else None
 
-    collisions = [*_crossings(collider, times, position, frame_of, name), *_runs("inside", inside >= 0, inside, times,
-                                                                             frame_of, name)]
+    collisions = _crossings(collider, times, position, frame_of, name)
+    collisions += _runs("inside", inside >= 0, inside, times, frame_of, name)
     wanted = shot.camera.clearance
     if wanted > 0:
         close = (clearance < wanted) & (inside < 0)
@@ -119,7 +119,7 @@ def check_shot(
     collisions.sort(key=lambda interval: interval.start_time)
 
     occlusions: list[Interval] = []
-    if shot.path.view != "ahead" or shot.path.look_ahead > 0:
+    if shot.path.view not in ("ahead", "orientation") or shot.path.look_ahead > 0:  # a point is looked at
         blocked, blocker = collider.blocked(poses.position, poses.look_at)
         occlusions = _runs("occlusion", blocked, blocker, poses.time, frame_of, name)
 

@@ -26,7 +26,7 @@ from types import ModuleType, TracebackType
 
 import numpy as np
 
-from flythrough.errors import RenderError
+from flythrough.errors import InputError, RenderError
 
 PLATFORMS = ("egl", "osmesa")
 _SHADERS = Path(__file__).with_name("shaders")
@@ -161,7 +161,7 @@ def _ordered_scene_class() -> type:
             super().add_node(node, parent_node=parent_node)
 
         def _ordered(self, nodes: set) -> list:
-            return sorted(nodes, key=self._sequence.__getitem__)
+            return sorted(nodes, key=self.__dict__.get("_sequence", {}).__getitem__)
 
         mesh_nodes = property(lambda self: self._ordered(self._mesh_nodes))
         light_nodes = property(lambda self: self._ordered(self._point_light_nodes | self._spot_light_nodes
@@ -182,6 +182,22 @@ def __getattr__(name: str) -> object:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+def new_camera(*, yfov: float, znear: float, zfar: float) -> object:
+    """A pyrender perspective camera whose projection matrix can also be given outright (``camera.projection``,
+    (4, 4), e.g. a thin-lens sample's off-axis frustum); None keeps pyrender's symmetric one."""
+    pyrender = load_pyrender()
+
+    class _Camera(pyrender.PerspectiveCamera):
+        projection: np.ndarray | None = None
+
+        def get_projection_matrix(self, width: int | None = None, height: int | None = None) -> np.ndarray:
+            if self.projection is None:
+                return super().get_projection_matrix(width, height)
+            return self.projection
+
+    return _Camera(yfov=yfov, znear=znear, zfar=zfar)
+
+
 def _renderer_class(pyrender: ModuleType) -> type:
     """pyrender's Renderer with a chosen MSAA sample count and read-back of only the buffers asked for."""
     from OpenGL import GL
@@ -192,7 +208,6 @@ def _renderer_class(pyrender: ModuleType) -> type:
     class _Renderer(pyrender.Renderer):
         samples = 4
         read_depth = False
-        pixel_scale = 1  # framebuffer pixels per output pixel (supersampling)
         _points = None  # flythrough's shader cache, made on first use
         _scene = None  # the scene being rendered (its camera pose), for the point shader's float64 MV
 
@@ -218,7 +233,7 @@ def _renderer_class(pyrender: ModuleType) -> type:
             if style is not None and not flags & not_shaded:
                 camera = self._scene.get_pose(self._scene.main_camera_node)
                 program.set_uniform("MV", np.linalg.inv(camera) @ pose)  # float64 before the float32 upload
-                program.set_uniform("point_pixels", float(style.pixels * self.pixel_scale))
+                program.set_uniform("point_pixels", float(style.pixels))
                 program.set_uniform("point_world", float(style.world or 0.0))
                 program.set_uniform("viewport_height", float(self.viewport_height))
             super()._bind_and_draw_primitive(primitive, pose, program, flags)
@@ -251,6 +266,10 @@ def _renderer_class(pyrender: ModuleType) -> type:
                 GL.glFramebufferRenderbuffer(
                     GL.GL_DRAW_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT, GL.GL_RENDERBUFFER, depth
                 )
+                if GL.glCheckFramebufferStatus(GL.GL_DRAW_FRAMEBUFFER) != GL.GL_FRAMEBUFFER_COMPLETE:
+                    raise RenderError(f"OpenGL could not allocate a {dims[0]}x{dims[1]} frame buffer with "
+                                      f"{samples} samples (out of memory?); render smaller, or with less "
+                                      f"--ssaa or msaa")
             self._main_fb_dims = dims
 
         def _read_main_framebuffer(self, scene: object, flags: int) -> tuple[np.ndarray, np.ndarray | None]:
@@ -275,6 +294,57 @@ def _renderer_class(pyrender: ModuleType) -> type:
             return color, np.where(z < 1.0, linear, np.float32(0.0)).astype(np.float32)
 
     return _Renderer
+
+
+@functools.cache
+def framebuffer_limit(platform: str | None = None) -> tuple[int, int, bool]:
+    """(width, height, software): the largest frame buffer this OpenGL takes, from ``GL_MAX_RENDERBUFFER_SIZE``
+    and ``GL_MAX_VIEWPORT_DIMS``, and whether it renders in system memory (llvmpipe, softpipe); queried once
+    per process on a 1x1 context."""
+    from OpenGL import GL
+
+    with Offscreen(1, 1, msaa=0, platform=platform):
+        renderbuffer = int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE))
+        viewport = [int(v) for v in np.ravel(GL.glGetIntegerv(GL.GL_MAX_VIEWPORT_DIMS))]
+        name = (GL.glGetString(GL.GL_RENDERER) or b"").decode(errors="replace").lower()
+    return min(renderbuffer, viewport[0]), min(renderbuffer, viewport[1]), "pipe" in name or "soft" in name
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory the kernel could give this process now (Linux ``MemAvailable``), None elsewhere."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def check_frame_buffer(
+    width: int, height: int, *, ssaa: int = 1, msaa: int = 4, platform: str | None = None
+) -> None:
+    """InputError, saying what fits, when frames of ``width`` x ``height`` at ``ssaa`` exceed the GL limit
+    (or, rendering in software, the memory available: colour and depth at every sample, and the read-back)."""
+    limit_w, limit_h, software = framebuffer_limit(platform)
+    if width * ssaa > limit_w or height * ssaa > limit_h:
+        fits = min(limit_w // width, limit_h // height)
+        if fits >= 1:
+            hint = f"use --ssaa {fits}" + (" or less" if fits > 1 else "")
+        else:
+            scale = min(limit_w / width, limit_h / height)
+            hint = f"use --size {max(1, int(width * scale))}x{max(1, int(height * scale))} or smaller"
+        raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} need a {width * ssaa}x{height * ssaa} "
+                         f"frame buffer, but this OpenGL ({select_platform(platform)}) takes at most "
+                         f"{limit_w}x{limit_h} (GL_MAX_RENDERBUFFER_SIZE, GL_MAX_VIEWPORT_DIMS): {hint}")
+    pixels = width * ssaa * height * ssaa
+    needed = pixels * 8 * (1 + max(msaa, 1)) + pixels * 16
+    available = _available_memory() if software else None
+    if available is not None and needed > available:
+        raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} (msaa {msaa}) need about "
+                         f"{needed / 2**30:.1f} GiB for the frame buffers, but only {available / 2**30:.1f} GiB "
+                         f"of memory is available: render smaller, or with less --ssaa")
 
 
 _EGL_CUDA_DEVICE_NV = 0x323A
@@ -325,21 +395,16 @@ class Offscreen:
     width, height : int, pixels
     msaa : int, multisample count (0 or 1: off, for pixel-exact output; 4 is pyrender's default)
     platform : "egl", "osmesa" or None (see :func:`select_platform`)
-    pixel_scale : int, framebuffer pixels per output pixel (the supersampling factor): point sizes given in
-    pixels are output pixels
 
     Use as a context manager; :meth:`render` returns a :class:`Frame`.
     """
 
-    def __init__(
-        self, width: int, height: int, *, msaa: int = 4, platform: str | None = None, pixel_scale: int = 1
-    ) -> None:
+    def __init__(self, width: int, height: int, *, msaa: int = 4, platform: str | None = None) -> None:
         if width < 1 or height < 1:
             raise RenderError(f"image size {width}x{height} must be at least 1x1 pixels")
         if msaa not in (0, 1, 2, 4, 8):
             raise RenderError(f"msaa={msaa!r} is not supported; expected 0, 1, 2, 4 or 8 samples")
         self.width, self.height, self.msaa = int(width), int(height), int(msaa)
-        self.pixel_scale = int(pixel_scale)
         self.platform_name = select_platform(platform)
         self._pyrender = load_pyrender(self.platform_name)
         self._platform = None
@@ -354,7 +419,6 @@ class Offscreen:
             raise RenderError(_missing_message(f"{self.platform_name} context failed: {error}")) from error
         self._renderer = _renderer_class(self._pyrender)(self.width, self.height)
         self._renderer.samples = 0 if self.msaa == 1 else self.msaa
-        self._renderer.pixel_scale = self.pixel_scale
         return self
 
     def _make_platform(self) -> object:
@@ -393,10 +457,17 @@ class Offscreen:
         depth : also read back the linear depth
         flags : extra pyrender ``RenderFlags`` (e.g. shadows, flat shading)
         """
+        from OpenGL.error import GLError
+
         if self._renderer is None:
             raise RenderError("Offscreen.render called outside its `with` block")
         pyrender = self._pyrender
         self._renderer.read_depth = depth
         bits = flags | pyrender.RenderFlags.OFFSCREEN | pyrender.RenderFlags.RGBA
-        color, depth_image = self._renderer.render(scene, bits)
+        try:
+            color, depth_image = self._renderer.render(scene, bits)
+        except GLError as error:
+            operation = getattr(error.baseOperation, "__name__", "a GL call")
+            raise RenderError(f"OpenGL failed rendering a {self.width}x{self.height} frame: "
+                              f"{error.description!r} in {operation} (out of memory?)") from None
         return Frame(color=color if alpha else color[..., :3], depth=depth_image)

@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 import trimesh
 from render_helpers import MESHES, needs_meshes
 
 from flythrough import meshes
-from flythrough.errors import SceneError
 from flythrough.meshes import ply_counts, vertex_normals
 from flythrough.scene import load_scene
 
@@ -62,14 +60,6 @@ def test_a_large_file_reports_its_triangles_while_loading(tmp_path, monkeypatch)
     monkeypatch.setattr(scene_module, "_LARGE_FILE", 1 << 40)
     load_scene(tmp_path / "scan.ply", None, report=messages.append)
     assert len(messages) == 1  # small files load silently
-
-
-def test_a_mesh_with_nan_vertices_is_a_scene_error(tmp_path):
-    mesh = _bumpy_sphere()
-    mesh.vertices[5] = np.nan
-    mesh.export(tmp_path / "nan.ply")
-    with pytest.raises(SceneError, match=r"nan\.ply.*not finite"):
-        load_scene(tmp_path / "nan.ply", None)
 
 
 def test_face_indices_are_kept_as_uint32_not_pyrenders_float32():

@@ -24,10 +24,10 @@ def _project(pose: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.column_stack([W / 2 + focal * eye[:, 0] / -eye[:, 2], H / 2 - focal * eye[:, 1] / -eye[:, 2]])
 
 
-def _render(path, pose, *, msaa=4, pixel_scale=1, **options) -> np.ndarray:
+def _render(path, pose, *, msaa=4, **options) -> np.ndarray:
     scene = load_scene(path, None, background=BLACK, **options)
     scene.set_camera(pose, fov=FOV, near=0.5, far=20.0, aspect=W / H)
-    with Offscreen(W * pixel_scale, H * pixel_scale, msaa=msaa, pixel_scale=pixel_scale) as gl:
+    with Offscreen(W, H, msaa=msaa) as gl:
         return gl.render(scene.pyrender).color
 
 
@@ -63,14 +63,13 @@ def test_points_show_their_file_colours_exactly_where_they_project(tmp_path, ori
     assert (image.sum(axis=-1) > 0).mean() < 0.02  # only the discs, no stray geometry
 
 
-@pytest.mark.parametrize(("size", "scale"), [(4.0, 1), (9.0, 1), (15.0, 1), (6.0, 2)])
-def test_point_size_is_the_disc_diameter_in_output_pixels(tmp_path, size, scale):
+@pytest.mark.parametrize("size", [4.0, 9.0, 15.0])
+def test_point_size_is_the_disc_diameter_in_output_pixels(tmp_path, size):
     trimesh.PointCloud([[0.0, 0.0, 0.0]], colors=[[230, 30, 30, 255]]).export(tmp_path / "one.ply")
-    image = _render(tmp_path / "one.ply", look_at(np.array([0.0, 0.0, 3.0]), np.zeros(3)), msaa=0,
-                    pixel_scale=scale, point_size=size)
+    image = _render(tmp_path / "one.ply", look_at(np.array([0.0, 0.0, 3.0]), np.zeros(3)), msaa=0, point_size=size)
     mask = (image == [230, 30, 30]).all(axis=-1)
     assert mask.sum() == (image.sum(axis=-1) > 0).sum()  # every lit pixel is exactly the point's colour
-    diameter = size * scale
+    diameter = size
     rows, cols = np.nonzero(mask)
     assert abs((cols.max() - cols.min() + 1) - diameter) <= 1
     assert abs((rows.max() - rows.min() + 1) - diameter) <= 1

@@ -13,6 +13,7 @@ from pathlib import Path
 from flythrough.cli.files import write_bytes
 from flythrough.errors import InputError
 from flythrough.export import FORMATS
+from flythrough.safeio import check_output
 
 #: The format a file name asks for when --format is not given.
 _BY_SUFFIX = {".csv": "csv", ".glb": "gltf", ".gltf": "gltf", ".py": "blender"}
@@ -34,11 +35,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
     from flythrough.spec import load_spec
+    from flythrough.turning import paced
 
     kind = args.format or _BY_SUFFIX.get(args.output.suffix.lower(), "json")
     if args.with_scene and kind != "gltf":
         raise InputError(f"--with-scene only applies to --format gltf, not {kind}")
-    shot = load_spec(args.spec)
+    check_output(args.output, overwrite=args.overwrite)  # before the work, not after
+    shot = paced(load_spec(args.spec))
     poses = shot_poses(shot)
     write_bytes(args.output, _encode(kind, shot, poses, args), overwrite=args.overwrite)
     print(f"wrote {len(poses)} poses ({kind}) to {args.output}")

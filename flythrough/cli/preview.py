@@ -17,6 +17,7 @@ from flythrough.errors import InputError
 from flythrough.preview import path_figure, scene_box, timing_figure
 from flythrough.preview.backdrop import SceneBackdrop
 from flythrough.spec import load_spec
+from flythrough.turning import paced
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -38,20 +39,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     output, size = checked_output(args)
-    shot = load_spec(args.spec)
+    shot = paced(load_spec(args.spec))
     if shot.path.sampler is not None:
         raise InputError(f"{args.spec}: a sampler shot ({shot.path.sampler!r}, {shot.path.count} views) has no path "
                          "to plot; render it and look at the views with flythrough sheet")
     if args.timing:
         from flythrough.camera import shot_poses
         from flythrough.check import shot_check
-        from flythrough.preview.timing import ClearanceData
+        from flythrough.preview.timing import ClearanceData, TurnData
+        from flythrough.turning import frame_turn_rates
 
         poses = shot_poses(shot)
         check = shot_check(shot, poses=poses)
         data = ClearanceData(time=poses.time, clearance=check.frame_clearance, near=check.near,
                              threshold=shot.camera.clearance)
-        return write_plot(timing_figure(shot, size=size, clearance=data), output, "the timing preview")
+        turning = TurnData(time=poses.time, rate=frame_turn_rates(shot).rate, cap=shot.path.max_turn_rate)
+        figure = timing_figure(shot, size=size, clearance=data, turning=turning)
+        return write_plot(figure, output, "the timing preview")
     if args.keys:
         from flythrough.preview.keys import key_strip_figure
 

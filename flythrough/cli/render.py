@@ -7,7 +7,6 @@ and written to renders/<mesh name>/ unless -o says otherwise. A rerun skips the 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
@@ -15,6 +14,7 @@ from flythrough.cli.arguments import frame_size, integer_at_least, positive_floa
 from flythrough.cli.dataset_options import add_arguments as add_dataset_arguments
 from flythrough.cli.dataset_options import dataset_options
 from flythrough.errors import InputError
+from flythrough.safeio import check_name
 
 DRAFT_TRIANGLES = 500_000
 
@@ -58,18 +58,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     parser.add_argument("--size", type=frame_size, metavar="WxH", help="frame size in pixels, e.g. 1280x720")
     parser.add_argument("--scale", type=positive_float, default=1.0, help="scale the frame size, e.g. 0.5")
-    parser.add_argument("--ssaa", type=integer_at_least(1), default=1, help="supersampling factor (1-4)")
+    parser.add_argument(
+        "--ssaa", type=integer_at_least(1), default=1,
+        help="supersampling: N x N sub-pixel samples per pixel (1-4), averaged in linear light with the spec's "
+             "motion-blur and lens samples",
+    )
+    parser.add_argument(
+        "--draft", action="store_true",
+        help="a quick preview: one sample per frame (no motion blur, depth of field or supersampling); meshes above "
+             "--max-triangles simplified (cached in the output's .flythrough/)",
+    )
     parser.add_argument("--alpha", action="store_true", help="RGBA frames with a transparent background")
     parser.add_argument(
         "--depth", nargs="?", const="npy", choices=("npy", "png"),
         help="also write depth maps under depth/: float32 .npy in scene units (default) or 16-bit PNG",
     )
     parser.add_argument("--video", action="store_true", help="encode an mp4 once every frame is there")
-    parser.add_argument(
-        "--draft", action="store_true",
-        help="a quick preview: one sample per frame (no motion blur, depth of field or supersampling); meshes above "
-             "--max-triangles simplified (cached in the output's .flythrough/)",
-    )
     parser.add_argument(
         "--max-triangles", type=integer_at_least(1), metavar="N",
         help=f"with --draft: triangle budget of the whole scene (default {DRAFT_TRIANGLES})",
@@ -103,10 +107,12 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str, object]:
     from flythrough.framing import framed_orbit, object_points
     from flythrough.scene import BUILTIN_SCENES
     from flythrough.spec import Scene, load_spec
+    from flythrough.turning import paced
 
     target = Path(args.target)
+    check_name(target, "render target")
     if target.suffix.lower() == ".toml":
-        shot = load_spec(target)
+        shot = paced(load_spec(target))
         out_dir = args.output or shot.output.dir
         return shot, out_dir, target.stem, _load(shot.scene.model_dump(), args, out_dir)
     if target.is_file():
@@ -154,18 +160,22 @@ def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | Non
     return shard, RayExecutor(options, quiet=args.quiet)
 
 
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
     from flythrough.check import shot_check
+    from flythrough.exposure import shot_exposure
     from flythrough.render import render_frames
+    from flythrough.turning import turn_report
 
-    signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: same clean exit as Ctrl-C
+    if args.draft and args.ssaa != 1:
+        raise InputError(f"--draft renders one sample per frame; leave out --ssaa {args.ssaa}")
     dataset = dataset_options(args)
     shot, out_dir, name, scene = _shot(args)
+    turns = turn_report(shot) if shot.path.max_turn_rate is not None and shot.path.sampler is None else None
+    if turns is not None and turns.errors:
+        raise InputError(f"{args.target}: not rendered, the view turns faster than path.max_turn_rate "
+                         f"(path.collisions = 'error'; 'warn' renders anyway, retime = true re-paces):\n"
+                         + "\n".join(f"  - {e}" for e in turns.errors))
     width, height = args.size or (shot.output.width, shot.output.height)
     width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
     spec = shot.scene
@@ -178,11 +188,12 @@ def run(args: argparse.Namespace) -> int:
     result = render_frames(
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
-        frames=args.frames, shard=shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
+        frames=args.frames, shard=shard, overwrite=args.overwrite, alpha=args.alpha,
+        exposure=shot_exposure(shot, ssaa=args.ssaa, draft=args.draft),
         depth=None if dataset else args.depth, near=shot.camera.near, far=shot.camera.far,
         clearance=check.frame_clearance, quiet=args.quiet, claim=args.claim, executor=executor,
     )  # fmt: skip
-    for warning in check.warnings if not args.quiet else ():
+    for warning in [*check.warnings, *(turns.warnings if turns else ())] if not args.quiet else ():
         print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(
@@ -200,6 +211,9 @@ def run(args: argparse.Namespace) -> int:
         )
         if not args.quiet:
             print(f"{written.path}: {written.listed} of {written.total} frames ({dataset.kind})")
+            if dataset.depth and written.unit != 1e-3:
+                print(f"depth in counts of {written.unit:g} scene units (the shot sees beyond 65.5): pass "
+                      f"--depth-unit-scale-factor {written.unit:g} to nerfstudio", file=sys.stderr)
     if args.video:
         missing = [i for i in range(len(poses)) if not (result.out_dir / shot.output.pattern.format(index=i)).is_file()]
         if missing:
