@@ -16,6 +16,8 @@ from flythrough.cli.dataset_options import dataset_options
 from flythrough.errors import InputError
 from flythrough.safeio import check_name
 
+DRAFT_TRIANGLES = 500_000
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -63,7 +65,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--draft", action="store_true",
-        help="a quick preview: one sample per frame (no motion blur, depth of field or supersampling)",
+        help="a quick preview: one sample per frame (no motion blur, depth of field or supersampling); meshes above "
+             "--max-triangles simplified (cached in the output's .flythrough/)",
     )
     parser.add_argument("--alpha", action="store_true", help="RGBA frames with a transparent background")
     parser.add_argument(
@@ -71,32 +74,60 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="also write depth maps under depth/: float32 .npy in scene units (default) or 16-bit PNG",
     )
     parser.add_argument("--video", action="store_true", help="encode an mp4 once every frame is there")
+    parser.add_argument(
+        "--max-triangles", type=integer_at_least(1), metavar="N",
+        help=f"with --draft: triangle budget of the whole scene (default {DRAFT_TRIANGLES})",
+    )
     add_dataset_arguments(parser)
     parser.set_defaults(run=run)
 
 
-def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
-    """The shot to render, its output directory and the name of its video."""
+def _say(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def _load(fields: dict, args: argparse.Namespace, out_dir: Path) -> object:
+    """The scene of a spec's [scene] fields (a progress line on stderr while a large one loads), drafted."""
+    from flythrough.manifest import STATE_DIR
+    from flythrough.scene import load_scene
+
+    if args.max_triangles is not None and not args.draft:
+        raise InputError(f"--max-triangles {args.max_triangles}: only used with --draft; add --draft")
+    draft = {"max_triangles": args.max_triangles or DRAFT_TRIANGLES, "cache_dir": out_dir / STATE_DIR}
+    return load_scene(
+        fields["mesh"], fields["builtin"], background=fields["background"], ambient=fields["ambient"],
+        lights=fields["lights"], up=fields["up"], point_size=fields["point_size"],
+        point_size_world=fields["point_size_world"], report=None if args.quiet else _say,
+        **(draft if args.draft else {}),
+    )  # fmt: skip
+
+
+def _shot(args: argparse.Namespace) -> tuple[object, Path, str, object]:
+    """The shot to render, its output directory, the name of its video and its loaded scene."""
     from flythrough.framing import framed_orbit, object_points
-    from flythrough.scene import BUILTIN_SCENES, scene_meshes
-    from flythrough.spec import load_spec
+    from flythrough.scene import BUILTIN_SCENES
+    from flythrough.spec import Scene, load_spec
     from flythrough.turning import paced
 
     target = Path(args.target)
     check_name(target, "render target")
     if target.suffix.lower() == ".toml":
         shot = paced(load_spec(target))
-        return shot, args.output or shot.output.dir, target.stem
+        out_dir = args.output or shot.output.dir
+        return shot, out_dir, target.stem, _load(shot.scene.model_dump(), args, out_dir)
     if target.is_file():
-        scene, name = {"mesh": target.resolve()}, target.stem
+        source, name = {"mesh": target.resolve()}, target.stem
     elif args.target in BUILTIN_SCENES:
-        scene, name = {"builtin": args.target}, args.target
+        source, name = {"builtin": args.target}, args.target
     else:
         raise InputError(f"{args.target!r}: no such file, and not a built-in scene ({', '.join(BUILTIN_SCENES)})")
-    points = object_points(scene_meshes(scene.get("mesh") or name))
+    # the orbit's scene has the spec's defaults: load it once, with them, and frame what it holds
+    defaults = {key: field.default for key, field in Scene.model_fields.items()}
+    out_dir = args.output or Path.cwd() / "renders" / name
+    scene = _load(defaults | source, args, out_dir)
     extra = {} if args.size is None else {"size": args.size}
-    shot = framed_orbit(points, source=Path.cwd() / f"{name}.toml", scene=scene, **extra)
-    return shot, args.output or Path.cwd() / "renders" / name, name
+    shot = framed_orbit(object_points(scene.meshes), source=Path.cwd() / f"{name}.toml", scene=source, **extra)
+    return shot, out_dir, name, scene
 
 
 def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | None, object]:
@@ -134,13 +165,12 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.check import shot_check
     from flythrough.exposure import shot_exposure
     from flythrough.render import render_frames
-    from flythrough.scene import load_scene
     from flythrough.turning import turn_report
 
     if args.draft and args.ssaa != 1:
         raise InputError(f"--draft renders one sample per frame; leave out --ssaa {args.ssaa}")
     dataset = dataset_options(args)
-    shot, out_dir, name = _shot(args)
+    shot, out_dir, name, scene = _shot(args)
     turns = turn_report(shot) if shot.path.max_turn_rate is not None and shot.path.sampler is None else None
     if turns is not None and turns.errors:
         raise InputError(f"{args.target}: not rendered, the view turns faster than path.max_turn_rate "
@@ -149,9 +179,6 @@ def run(args: argparse.Namespace) -> int:
     width, height = args.size or (shot.output.width, shot.output.height)
     width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
     spec = shot.scene
-    scene = load_scene(
-        spec.mesh, spec.builtin, background=spec.background, ambient=spec.ambient, lights=spec.lights, up=spec.up
-    )
     poses = shot_poses(shot)
     check = shot_check(shot, meshes=scene.meshes, poses=poses, aspect=width / height)
     if check.errors:  # path.collisions = "error": refuse before the first frame
