@@ -93,6 +93,7 @@ def browser():
     profile = tempfile.mkdtemp(prefix="flythrough-chromium-")
     options.add_argument(f"--user-data-dir={profile}")
     driver = webdriver.Chrome(options=options, service=Service(DRIVER))
+    driver.command_executor.client_config.timeout = 180  # no WebDriver command may hang the suite
     driver.set_page_load_timeout(180)
     driver.set_script_timeout(180)  # software WebGL on a loaded machine keeps the page busy
     try:
@@ -156,11 +157,10 @@ def test_the_editor_shows_the_scene_in_chromium_and_stops_on_ctrl_c(browser, tmp
             "document.querySelectorAll('.mantine-Notification-root, .mantine-Notifications-notification')"
             ".forEach(e => e.remove())")
         image = None
-        for _ in range(4):
+        deadline = time.monotonic() + 240
+        while image is None and time.monotonic() < deadline:
             image = scene_drawn(browser, (WIDTH - 400, HEIGHT))
-            if image is not None:
-                break
-            time.sleep(5.0)
+            time.sleep(0 if image is not None else 3.0)
         path = tmp_path / "editor.png"
         if image is None:
             path.write_bytes(screenshot(browser))
