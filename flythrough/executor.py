@@ -14,6 +14,7 @@ from typing import Protocol
 
 import numpy as np
 
+from flythrough.exposure import Exposure
 from flythrough.scene import Scene
 
 #: One rendered frame: its index and the bytes of each of its files, ``{"color": png, "depth": npy|png}``.
@@ -27,6 +28,7 @@ class RenderJob:
     poses : (N, 4, 4) camera-to-world; fov, near, far : (N,) per frame (degrees, scene units).
     width, height : output pixels; ssaa : supersampling factor; msaa : GPU samples (0: off).
     depth : the manifest's depth layout (``format``, ``pattern``, ``scale``) or None.
+    exposure : the K samples of every frame the accumulator averages (its ssaa is ``ssaa``).
     """
 
     scene: Scene
@@ -42,6 +44,7 @@ class RenderJob:
     depth: dict | None = None
     platform: str | None = None
     workers: int = 1
+    exposure: Exposure | None = None
 
 
 class Executor(Protocol):

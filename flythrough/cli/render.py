@@ -56,7 +56,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     parser.add_argument("--size", type=frame_size, metavar="WxH", help="frame size in pixels, e.g. 1280x720")
     parser.add_argument("--scale", type=positive_float, default=1.0, help="scale the frame size, e.g. 0.5")
-    parser.add_argument("--ssaa", type=integer_at_least(1), default=1, help="supersampling factor (1-4)")
+    parser.add_argument(
+        "--ssaa", type=integer_at_least(1), default=1,
+        help="supersampling: N x N sub-pixel samples per pixel (1-4), averaged in linear light with the spec's "
+             "motion-blur and lens samples",
+    )
+    parser.add_argument(
+        "--draft", action="store_true",
+        help="a quick preview: one sample per frame (no motion blur, depth of field or supersampling)",
+    )
     parser.add_argument("--alpha", action="store_true", help="RGBA frames with a transparent background")
     parser.add_argument(
         "--depth", nargs="?", const="npy", choices=("npy", "png"),
@@ -72,11 +80,12 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str]:
     from flythrough.framing import framed_orbit, object_points
     from flythrough.scene import BUILTIN_SCENES, scene_meshes
     from flythrough.spec import load_spec
+    from flythrough.turning import paced
 
     target = Path(args.target)
     check_name(target, "render target")
     if target.suffix.lower() == ".toml":
-        shot = load_spec(target)
+        shot = paced(load_spec(target))
         return shot, args.output or shot.output.dir, target.stem
     if target.is_file():
         scene, name = {"mesh": target.resolve()}, target.stem
@@ -123,11 +132,20 @@ def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | Non
 def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
     from flythrough.check import shot_check
+    from flythrough.exposure import shot_exposure
     from flythrough.render import render_frames
     from flythrough.scene import load_scene
+    from flythrough.turning import turn_report
 
+    if args.draft and args.ssaa != 1:
+        raise InputError(f"--draft renders one sample per frame; leave out --ssaa {args.ssaa}")
     dataset = dataset_options(args)
     shot, out_dir, name = _shot(args)
+    turns = turn_report(shot) if shot.path.max_turn_rate is not None and shot.path.sampler is None else None
+    if turns is not None and turns.errors:
+        raise InputError(f"{args.target}: not rendered, the view turns faster than path.max_turn_rate "
+                         f"(path.collisions = 'error'; 'warn' renders anyway, retime = true re-paces):\n"
+                         + "\n".join(f"  - {e}" for e in turns.errors))
     width, height = args.size or (shot.output.width, shot.output.height)
     width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
     spec = shot.scene
@@ -143,11 +161,12 @@ def run(args: argparse.Namespace) -> int:
     result = render_frames(
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
-        frames=args.frames, shard=shard, overwrite=args.overwrite, ssaa=args.ssaa, alpha=args.alpha,
+        frames=args.frames, shard=shard, overwrite=args.overwrite, alpha=args.alpha,
+        exposure=shot_exposure(shot, ssaa=args.ssaa, draft=args.draft),
         depth=None if dataset else args.depth, near=shot.camera.near, far=shot.camera.far,
         clearance=check.frame_clearance, quiet=args.quiet, claim=args.claim, executor=executor,
     )  # fmt: skip
-    for warning in check.warnings if not args.quiet else ():
+    for warning in [*check.warnings, *(turns.warnings if turns else ())] if not args.quiet else ():
         print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(
