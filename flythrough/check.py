@@ -273,4 +273,5 @@ def shot_check(shot: Shot, *, meshes: object = None, poses: Poses | None = None,
     if meshes is None:
         source = shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin
         meshes = scene_meshes(source, shot.objects, process=False)
-    return check_shot(shot, scene_geometry(meshes), poses=poses, aspect=aspect)
+    radius = 0.5 * (shot.scene.point_size_world or 0.0)  # points sized in pixels have no size in the scene
+    return check_shot(shot, scene_geometry(meshes, point_radius=radius), poses=poses, aspect=aspect)

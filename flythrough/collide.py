@@ -98,13 +98,14 @@ def geometry_of(parts: Iterable[tuple[str, object, np.ndarray]], *, point_radius
     )
 
 
-def scene_geometry(scene: object) -> Geometry:
-    """The :class:`Geometry` of a trimesh.Scene: one part per node that holds geometry, named after the node."""
+def scene_geometry(scene: object, *, point_radius: float = 0.0) -> Geometry:
+    """The :class:`Geometry` of a trimesh.Scene: one part per node that holds geometry, named after the node;
+    point-cloud points are spheres of ``point_radius`` (scene units)."""
     parts = []
     for node in scene.graph.nodes_geometry:
         transform, key = scene.graph[node]
         parts.append((node, scene.geometry[key], transform))
-    return geometry_of(parts)
+    return geometry_of(parts, point_radius=point_radius)
 
 
 def _merge(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

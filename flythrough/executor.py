@@ -8,12 +8,13 @@ directory, so however it is distributed it cannot write outside it or skip the s
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
+from flythrough.exposure import Exposure
 from flythrough.scene import Scene
 
 #: One rendered frame: its index and the bytes of each of its files, ``{"color": png, "depth": npy|png}``.
@@ -27,8 +28,8 @@ class RenderJob:
     poses : (N, 4, 4) camera-to-world; fov, near, far : (N,) per frame (degrees, scene units).
     width, height : output pixels; ssaa : supersampling factor; msaa : GPU samples (0: off).
     depth : the manifest's depth layout (``format``, ``pattern``, ``scale``) or None.
-    objects : the animated objects' world transforms (N, 4, 4) by name; an executor sets frame i's before
-    drawing it (:meth:`~flythrough.scene.Scene.set_objects`).
+    exposure : the K samples of every frame the accumulator averages (its ssaa is ``ssaa``), with the animated
+    objects' poses at every sample (:attr:`~flythrough.exposure.Exposure.objects`).
     """
 
     scene: Scene
@@ -44,13 +45,7 @@ class RenderJob:
     depth: dict | None = None
     platform: str | None = None
     workers: int = 1
-    objects: Mapping[str, np.ndarray] = field(default_factory=dict)
-
-    def place(self, index: int) -> None:
-        """Put the scene's objects and camera where frame ``index`` has them."""
-        self.scene.set_objects({name: transform[index] for name, transform in self.objects.items()})
-        self.scene.set_camera(self.poses[index], fov=self.fov[index], near=self.near[index], far=self.far[index],
-                              aspect=self.width / self.height)
+    exposure: Exposure | None = None
 
 
 class Executor(Protocol):

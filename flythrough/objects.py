@@ -88,3 +88,20 @@ def object_transforms(
             linear = linear @ np.asarray(rest[name], dtype=np.float64)[:3, :3]
         result[name] = rigid(linear, motion.position)
     return result
+
+
+def exposure_objects(
+    shot: Shot, sample_times: np.ndarray, frame_times: np.ndarray, *, rest: Mapping[str, np.ndarray] | None = None
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The objects' poses for an exposure, by scene node name: (at every sample time (N, K, 4, 4), at the frames'
+    own times (N, 4, 4)). The sample times (N, K) are evaluated in increasing order (the level frames follow
+    the time sequence they are given) and put back in the exposure's order."""
+    order = np.argsort(sample_times, axis=None, kind="stable")
+    flat = object_transforms(shot, sample_times.reshape(-1)[order], rest=rest)
+    centre = object_transforms(shot, frame_times, rest=rest)
+    result = {}
+    for name, sorted_poses in flat.items():
+        poses = np.empty_like(sorted_poses)
+        poses[order] = sorted_poses
+        result[f"object:{name}"] = (poses.reshape(*sample_times.shape, 4, 4), centre[name])
+    return result

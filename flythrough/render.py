@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import dataclasses
 import hashlib
 import sys
 from collections.abc import Iterable, Iterator, Mapping, Sized
@@ -20,9 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
+from flythrough.accumulate import render_exposure
 from flythrough.claims import FrameClaims, claimed_batches
 from flythrough.errors import InputError
 from flythrough.executor import EncodedFrame, Executor, RenderJob
+from flythrough.exposure import Exposure, still_exposure
 from flythrough.frames import as_shard, encode_npy, encode_png, select_frames
 from flythrough.gl import Frame, Offscreen, check_frame_buffer
 from flythrough.limits import MAX_FRAME_SIDE, MAX_FRAMES
@@ -82,25 +85,22 @@ def _validate_objects(objects: Mapping[str, np.ndarray] | None, count: int, scen
     return checked
 
 
-def _downsample(image: np.ndarray, factor: int, *, alpha: bool) -> np.ndarray:
-    """Box-filter an (h*factor, w*factor, c) uint8 image to (h, w, c); alpha premultiplied while averaging."""
-    if factor == 1:
-        return image
-    h, w = image.shape[0] // factor, image.shape[1] // factor
-    blocks = image.reshape(h, factor, w, factor, image.shape[2]).astype(np.float32)
-    if not alpha:
-        return np.rint(blocks.mean(axis=(1, 3))).astype(np.uint8)
-    weight = blocks[..., 3:] / 255.0
-    coverage = weight.mean(axis=(1, 3))
-    colour = (blocks[..., :3] * weight).mean(axis=(1, 3)) / np.maximum(coverage, 1e-6)
-    return np.rint(np.concatenate([colour, coverage * 255.0], axis=-1)).astype(np.uint8)
+def _with_objects(exposure: Exposure, objects: Mapping[str, np.ndarray]) -> Exposure:
+    """The exposure with the objects' frame poses as its samples' when it brings none (a one-sample exposure)."""
+    if not objects or exposure.objects:
+        return exposure
+    if exposure.samples != 1:
+        raise InputError("objects with a multi-sample exposure: give their poses at the sample times in "
+                         "exposure.objects (flythrough.objects.exposure_objects)")
+    nodes = {f"object:{name}": (transform[:, None], transform) for name, transform in objects.items()}
+    return dataclasses.replace(exposure, objects=nodes)
 
 
 def encode_frame(frame: Frame, job: RenderJob) -> dict[str, bytes]:
     """The bytes of each file of one frame."""
-    data = {"color": encode_png(_downsample(frame.color, job.ssaa, alpha=job.alpha))}
+    data = {"color": encode_png(frame.color)}
     if job.depth is not None:
-        depth = frame.depth[job.ssaa // 2 :: job.ssaa, job.ssaa // 2 :: job.ssaa]
+        depth = frame.depth
         if job.depth["format"] == "npy":
             data["depth"] = encode_npy(np.ascontiguousarray(depth, dtype=np.float32))
         else:
@@ -111,7 +111,8 @@ def encode_frame(frame: Frame, job: RenderJob) -> dict[str, bytes]:
 
 def _depth_layout(depth: str, pattern: str, *, far: float) -> dict:
     """Where depth maps go (``depth/`` with the frames' names) and how to read them (16-bit: its scale)."""
-    layout = {"format": depth, "pattern": depth_pattern(pattern, depth)}
+    layout = {"format": depth, "pattern": depth_pattern(pattern, depth),
+              "sample": "centre: the pinhole at the frame's pose and time, no motion blur or depth of field"}
     if depth == "png":
         return layout | {"scale": far / _DEPTH_COUNTS, "unit": "scene units per count, 0 = background"}
     return layout | {"unit": "scene units along the view axis, 0 = background"}
@@ -125,6 +126,7 @@ def _description(scene: Scene, job: RenderJob, *, pattern: str, count: int) -> d
         "frame_pattern": pattern,
         "depth": job.depth,
         "ssaa": job.ssaa,
+        "samples": {"count": job.exposure.samples, "digest": job.exposure.digest()},
         "msaa": job.msaa,
         "alpha": job.alpha,
         "scene": {"name": scene.name, "digest": scene.digest, "bounds": scene.bounds.tolist()},
@@ -147,14 +149,14 @@ def prepare_scene(job: RenderJob) -> None:
 
 
 def offscreen(job: RenderJob) -> Offscreen:
-    """The GL context a job renders with (``ssaa`` times the frame size)."""
-    return Offscreen(job.width * job.ssaa, job.height * job.ssaa, msaa=job.msaa, platform=job.platform)
+    """The GL context a job renders with (the frame's size: supersampling is the accumulator's)."""
+    return Offscreen(job.width, job.height, msaa=job.msaa, platform=job.platform)
 
 
 def render_frame(job: RenderJob, gl: Offscreen, index: int) -> Frame:
-    """Frame ``index`` of a job as the context ``gl`` draws it (not yet downsampled or encoded)."""
-    job.place(index)
-    return gl.render(job.scene.pyrender, alpha=job.alpha, depth=job.depth is not None)
+    """Frame ``index`` of a job as the context ``gl`` draws it: its exposure's samples averaged (not encoded)."""
+    return render_exposure(gl, job.scene, job.exposure, index, centre=(job.poses[index], job.fov[index]),
+                           near=job.near[index], far=job.far[index], alpha=job.alpha, depth=job.depth is not None)
 
 
 class LocalExecutor:
@@ -222,6 +224,7 @@ def render_frames(
     executor: Executor | None = None,
     claim: bool = False,
     objects: Mapping[str, np.ndarray] | None = None,
+    exposure: Exposure | None = None,
 ) -> RenderResult:
     """Render the frames of a shot into `out_dir`, skipping those already complete there.
 
@@ -229,7 +232,10 @@ def render_frames(
     width, height : pixels of the output frames; pattern : frame file names, str.format with ``index``.
     frames : a slice string ("0:240:10") or range of the N frames; shard : "I/N" or (I, N), applied after.
     overwrite : render every asked frame anew (and clear another shot's frames from the directory).
-    ssaa : supersampling factor (render at ssaa x size, box-filter down); msaa : GPU multisamples (0: off).
+    ssaa : supersampling, ``ssaa x ssaa`` sub-pixel samples averaged in linear light; msaa : GPU multisamples
+    (0: off). exposure : the K samples of every frame (motion blur, depth of field, supersampling; see
+    :func:`flythrough.exposure.shot_exposure`) instead of `ssaa`; camera_to_world and fov are then each frame's
+    centre (its depth map and manifest entry).
     alpha : RGBA frames with a transparent background; depth : None, "npy" (float32 scene units) or "png"
     (uint16, scale in the manifest), written under ``depth/``; near, far : fixed clip planes (None: automatic);
     clearance : (N,) each camera's distance to the nearest surface, which lets the automatic near plane come
@@ -238,10 +244,13 @@ def render_frames(
     on Ray); this function alone writes them, through the directory's :class:`~flythrough.outdir.RenderSession`.
     claim : hand frames to the executor one by one through claim files, so processes sharing ``out_dir``
     (on any machines) split the work dynamically (:mod:`flythrough.claims`).
-    objects : the animated objects' world transforms (N, 4, 4) by name (see :mod:`flythrough.objects`); they
-    enter the shot's hash, and their swept extent the bounds that set the automatic clip planes.
+    objects : the animated objects' world transforms (N, 4, 4) at the frames, by name (see
+    :mod:`flythrough.objects`); they enter the shot's hash, and their swept extent the bounds that set the
+    automatic clip planes. A multi-sample exposure carries their poses at its sample times itself
+    (:func:`flythrough.objects.exposure_objects`).
     """
-    poses, fovs = _validate(camera_to_world, fov, width=width, height=height, fps=fps, ssaa=ssaa, depth=depth)
+    factor = ssaa if exposure is None else exposure.ssaa
+    poses, fovs = _validate(camera_to_world, fov, width=width, height=height, fps=fps, ssaa=factor, depth=depth)
     objects = _validate_objects(objects, len(poses), scene)
     check_pattern(pattern, count=len(poses))
     if not isinstance(workers, int) or workers < 1:
@@ -250,6 +259,12 @@ def render_frames(
         raise InputError("claim: cannot be combined with overwrite (every claimant would clear the others' frames); "
                          "clear the directory with one --overwrite run first")
     count = len(poses)
+    if exposure is None:
+        exposure = still_exposure(poses, fovs, ssaa=int(ssaa))
+    elif ssaa != 1 or len(exposure) != count:
+        raise InputError(f"exposure of {len(exposure)} frames with ssaa={ssaa!r}: expected one per pose "
+                         f"({count}) and the supersampling in the exposure")
+    exposure = _with_objects(exposure, objects)
     indices = select_frames(count, frames=frames, shard=shard)
     shard = as_shard(shard)
     if objects and clearance is not None:  # the measured clearance knows only the static scene
@@ -258,7 +273,7 @@ def render_frames(
                                           clearance=clearance, fov=fovs, aspect=width / height)
     job = RenderJob(
         scene=scene, poses=poses, fov=fovs, near=near_planes, far=far_planes, width=int(width), height=int(height),
-        ssaa=int(ssaa), msaa=msaa, alpha=alpha, platform=platform, workers=workers, objects=objects,
+        ssaa=int(factor), msaa=msaa, exposure=exposure, alpha=alpha, platform=platform, workers=workers,
         depth=None if depth is None else _depth_layout(depth, pattern, far=float(far_planes.max())),
     )  # fmt: skip
     description = _description(scene, job, pattern=pattern, count=count)

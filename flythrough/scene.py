@@ -23,7 +23,11 @@ import numpy as np
 import trimesh
 from trimesh.resolvers import FilePathResolver
 
+from flythrough.decimate import decimate
 from flythrough.errors import SceneError, SceneWarning, quoted
+from flythrough.gl import PointStyle
+from flythrough.meshes import ply_counts, surface_mesh
+from flythrough.points import LAS_SUFFIXES, cloud_mesh, is_point_cloud, read_las
 from flythrough.safeio import confine
 from flythrough.scene_nodes import ObjectSource, object_geometry, static_bounds, static_scene, swept_bounds
 
@@ -41,6 +45,8 @@ _RIG = (
 _HEADLIGHT = 0.85
 # Material for meshes that carry neither colours nor a material: a light matte grey.
 _PLAIN = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
+# A scene this large gets a progress line while it loads (bytes of the file).
+_LARGE_FILE = 32 << 20
 # The near plane never comes closer than far / _DEPTH_RANGE (24-bit depth: no z-fighting at this ratio).
 _DEPTH_RANGE = 2000.0
 # With the measured clearance the near plane may come as close as far / _CLOSE_RANGE.
@@ -96,10 +102,15 @@ class Scene:
             nearest = np.minimum(nearest, np.maximum(np.linalg.norm(positions - centre, axis=1) - reach, 0.0))
         return nearest
 
-    def set_camera(self, camera_to_world: np.ndarray, *, fov: float, near: float, far: float, aspect: float) -> None:
-        """Place the camera (pose (4, 4), vertical fov in degrees, clip planes) and the headlight with it."""
+    def set_camera(
+        self, camera_to_world: np.ndarray, *, fov: float, near: float, far: float, aspect: float,
+        projection: np.ndarray | None = None,
+    ) -> None:
+        """Place the camera (pose (4, 4), vertical fov in degrees, clip planes) and the headlight with it;
+        `projection` (4, 4) replaces the symmetric frustum (a lens or sub-pixel sample's, same clip planes)."""
         camera = self._camera.camera
         camera.yfov, camera.znear, camera.zfar, camera.aspectRatio = np.radians(fov), near, far, aspect
+        camera.projection = projection
         self.pyrender.set_pose(self._camera, camera_to_world)
         if self._headlight is not None:
             self.pyrender.set_pose(self._headlight, camera_to_world)
@@ -256,25 +267,56 @@ class _RecordingResolver(FilePathResolver):
         return data
 
 
-def _read_mesh(path: Path, *, process: bool = True) -> tuple[trimesh.Scene, str]:
+def _announce(path: Path, suffix: str, report: Callable[[str], None] | None) -> None:
+    """Say what a large file holds before the long part of loading it (`report` takes the message)."""
+    size = path.stat().st_size
+    if report is None or size < _LARGE_FILE:
+        return
+    counts = ply_counts(path) if suffix == "ply" else None
+    if counts is not None and counts[1]:
+        report(f"loading {path.name}: {counts[1] / 1e6:.1f} M triangles ...")
+    elif counts is not None:
+        report(f"loading {path.name}: {counts[0] / 1e6:.1f} M points ...")
+    else:
+        report(f"loading {path.name}: {size / 2**20:.0f} MB ...")
+
+
+def _indexed(path: Path, suffix: str) -> bool:
+    """Whether a file is a PLY whose faces share vertices (a scan) or a point cloud: trimesh's processing
+    (merging coincident vertices, seconds on millions) has nothing to do there. A triangle soup (three vertices
+    of its own per face) is still merged, so it is shaded smooth as before."""
+    counts = ply_counts(path) if suffix == "ply" else None
+    return counts is not None and (counts[1] == 0 or counts[0] < 3 * counts[1])
+
+
+def _read_mesh(
+    path: Path, *, process: bool = True, report: Callable[[str], None] | None = None
+) -> tuple[trimesh.Scene, str]:
     """The trimesh scene of a mesh file and the hash of the file with every asset it resolved."""
     path = Path(path)
     if not path.is_file():
         raise SceneError(f"mesh {str(path)!r}: no such file")
     suffix = path.suffix.lower().lstrip(".")
-    if suffix not in trimesh.available_formats():
+    readable = (*trimesh.available_formats(), *LAS_SUFFIXES)
+    if suffix not in readable:
         raise SceneError(
-            f"mesh {str(path)!r}: format {suffix!r} is not readable; expected one of "
-            f"{', '.join(sorted(trimesh.available_formats()))}"
+            f"mesh {str(path)!r}: format {suffix!r} is not readable; expected one of {', '.join(sorted(readable))}"
         )
     resolver = _RecordingResolver(path)
     try:
-        data = path.read_bytes()
+        _announce(path, suffix, report)
+        digest = hashlib.sha256()
+        with path.open("rb") as stream:  # streamed: no second copy of a large file in memory
+            for block in iter(lambda: stream.read(1 << 20), b""):
+                digest.update(block)
         if suffix == "gltf":
-            _check_gltf(path, data)
+            _check_gltf(path, path.read_bytes())
         with _trimesh_problems() as problems:
-            loaded = trimesh.load(path, force="scene", resolver=resolver, process=False)
-            _process(loaded, path, clean=process)
+            if suffix in LAS_SUFFIXES:
+                loaded = trimesh.Scene(read_las(path))
+            else:
+                loaded = trimesh.load(path, force="scene", resolver=resolver, process=False)
+                _process(loaded, path, clean=process and not _indexed(path, suffix))
     except OSError as error:
         raise SceneError(f"mesh {quoted(str(path))}: cannot read it ({error.strerror or error})") from error
     except SceneError:
@@ -287,7 +329,6 @@ def _read_mesh(path: Path, *, process: bool = True) -> tuple[trimesh.Scene, str]
     drawable = (trimesh.Trimesh, trimesh.PointCloud)
     if not any(isinstance(g, drawable) and len(getattr(g, "faces", g.vertices)) for g in loaded.geometry.values()):
         raise SceneError(f"mesh {quoted(str(path))}: holds no triangles or points to render")
-    digest = hashlib.sha256(data)
     for name in sorted(resolver.assets):
         digest.update(name.encode() + b"\0" + resolver.assets[name])
     return loaded, digest.hexdigest()
@@ -362,12 +403,14 @@ def _process(loaded: trimesh.Scene, path: Path, *, clean: bool) -> None:
                       f"drawn", SceneWarning, stacklevel=2)
 
 
-def _trimesh_scene(source: Path | str, *, process: bool = True) -> tuple[trimesh.Scene, str, str]:
+def _trimesh_scene(
+    source: Path | str, *, process: bool = True, report: Callable[[str], None] | None = None
+) -> tuple[trimesh.Scene, str, str]:
     """(trimesh scene, content hash, name) of a built-in name or a mesh path."""
     if isinstance(source, str) and source in _BUILDERS:
         built = _BUILDERS[source]()
         return built, hashlib.sha256(built.export(file_type="glb")).hexdigest(), source
-    loaded, digest = _read_mesh(Path(source), process=process)
+    loaded, digest = _read_mesh(Path(source), process=process, report=report)
     return loaded, digest, Path(source).stem
 
 
@@ -418,15 +461,16 @@ def _decorated(mesh: trimesh.Trimesh) -> bool:
     return image.size != placeholder.size or image.tobytes() != placeholder.tobytes()
 
 
-def _pyrender_mesh(pyrender: object, geometry: object) -> object | None:
-    """A pyrender mesh of one trimesh geometry; None for kinds pyrender cannot draw (paths)."""
-    if isinstance(geometry, trimesh.PointCloud):
-        colours = geometry.colors if len(geometry.colors) else None
-        return pyrender.Mesh.from_points(geometry.vertices, colors=colours)
-    if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0:
+def _pyrender_mesh(
+    pyrender: object, geometry: object, points: PointStyle, up: np.ndarray
+) -> tuple[object, np.ndarray] | None:
+    """(pyrender mesh, (4, 4) pose offset) of one trimesh geometry; None for kinds pyrender cannot draw (paths)."""
+    if is_point_cloud(geometry):
+        return cloud_mesh(geometry, points, up)
+    if not isinstance(geometry, trimesh.Trimesh):
         return None
     material = None if _decorated(geometry) else pyrender.MetallicRoughnessMaterial(**_PLAIN)
-    return pyrender.Mesh.from_trimesh(geometry, material=material, smooth=geometry.visual.kind != "face")
+    return surface_mesh(geometry, material), np.eye(4)
 
 
 def _rig_poses(up: np.ndarray) -> list[tuple[np.ndarray, float]]:
@@ -464,15 +508,24 @@ def load_scene(
     lights: bool = True,
     up: tuple[float, float, float] = (0.0, 1.0, 0.0),
     objects: Sequence[ObjectSource] = (),
+    point_size: float = 2.0,
+    point_size_world: float | None = None,
+    report: Callable[[str], None] | None = None,
+    max_triangles: int | None = None,
+    cache_dir: Path | None = None,
 ) -> Scene:
     """Load a mesh file or build a built-in scene (exactly one of `mesh`, `builtin`) into a :class:`Scene`.
 
     background : (3,) floats in [0, 1]; ambient : float in [0, 1], light level everywhere;
     lights : add the default rig (world-fixed directional lights oriented by `up`, plus a headlight);
     up : (3,) world up; objects : the shot's animated objects (their nodes, or mesh files they add), each
-    put under a node of its own that :meth:`Scene.set_objects` moves.
+    put under a node of its own that :meth:`Scene.set_objects` moves; point_size : diameter of a point cloud's
+    points in output pixels, or point_size_world : in scene units (then point_size is unused); report : called
+    with a progress message while a large file loads (e.g. ``print`` to stderr), None: silent; max_triangles :
+    simplify meshes to about this many triangles in all (drafts; see :mod:`flythrough.decimate`), cached in
+    `cache_dir` when given.
     """
-    from flythrough.gl import load_pyrender, new_scene
+    from flythrough.gl import load_pyrender, new_camera, new_scene
 
     if (mesh is None) == (builtin is None):
         raise SceneError(f"give exactly one of mesh={mesh!r} and builtin={builtin!r}")
@@ -483,33 +536,43 @@ def load_scene(
     up_vector = np.asarray(up, dtype=np.float64).reshape(-1)
     if up_vector.shape != (3,) or not np.linalg.norm(up_vector) > 0:
         raise SceneError(f"up={up!r} must be a non-zero 3-vector")
-    loaded, content, name = _trimesh_scene(builtin if builtin is not None else Path(mesh))
+    for size_name, size in (("point_size", point_size), ("point_size_world", point_size_world or 1.0)):
+        if not (np.isfinite(size) and size > 0):
+            raise SceneError(f"{size_name}={size!r} must be a positive number")
+    points = PointStyle(pixels=float(point_size), world=None if point_size_world is None else float(point_size_world))
+    loaded, content, name = _trimesh_scene(builtin if builtin is not None else Path(mesh), report=report)
+    simplified = {} if max_triangles is None else decimate(
+        loaded, max_triangles=max_triangles, content=content, cache_dir=cache_dir, name=name, report=report
+    )
 
     pyrender = load_pyrender()
     scene = new_scene(bg_color=np.array([*background, 1.0]), ambient_light=np.full(3, ambient_level))
     moving, animated = object_geometry(loaded, objects, read=_read_mesh)
-    meshes = {key: _pyrender_mesh(pyrender, g) for key, g in loaded.geometry.items()}
+    meshes = {key: _pyrender_mesh(pyrender, simplified.get(key, g), points, up_vector)
+              for key, g in loaded.geometry.items()}
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]
         if meshes[key] is not None and node not in animated:
-            scene.add(meshes[key], pose=transform, name=str(node))
+            mesh, offset = meshes[key]
+            scene.add(mesh, pose=transform @ offset, name=str(node))
     groups = {}
     for item in moving:
         own = meshes
         if item.digest is not None:
-            own = {key: _pyrender_mesh(pyrender, g) for key, g in item.scene.geometry.items()}
+            own = {key: _pyrender_mesh(pyrender, g, points, up_vector) for key, g in item.scene.geometry.items()}
         groups[item.name] = pyrender.Node(name=f"object:{item.name}", matrix=item.rest)
         scene.add_node(groups[item.name])
         for local, key in item.parts:
             if own[key] is not None:
-                scene.add_node(pyrender.Node(mesh=own[key], matrix=local), parent_node=groups[item.name])
+                mesh, offset = own[key]
+                scene.add_node(pyrender.Node(mesh=mesh, matrix=local @ offset), parent_node=groups[item.name])
     headlight = None
     rig = _rig_poses(up_vector) if lights and not scene.light_nodes else []
     for pose, intensity in rig:
         scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=intensity), pose=pose)
     if rig:
         headlight = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=_HEADLIGHT))
-    camera = scene.add(pyrender.PerspectiveCamera(yfov=np.radians(50.0), znear=0.05, zfar=100.0))
+    camera = scene.add(new_camera(yfov=np.radians(50.0), znear=0.05, zfar=100.0))
 
     settings = {
         "content": content,
@@ -519,9 +582,11 @@ def load_scene(
         "headlight": _HEADLIGHT if rig else None,
         "plain": _PLAIN,
         "objects": [[o.name, o.rest.round(12).tolist(), o.digest] for o in moving],
+        "points": [points.pixels, points.world] if any(map(is_point_cloud, loaded.geometry.values())) else None,
+        "decimated": max_triangles if simplified else None,
     }
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
-    bounds = np.asarray(loaded.bounds, dtype=np.float64)
+    bounds = np.asarray(loaded.bounds, dtype=np.float64)  # of the full scene: a draft frames the same shot
     return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight,
                  meshes=static_scene(loaded, animated) if animated else loaded, objects=groups,
                  _static=static_bounds(loaded, animated) if objects else bounds,

@@ -7,12 +7,15 @@ problem in the file in a single :class:`~flythrough.errors.SpecError`, each nami
 Fields (the defaults apply when a field is left out)::
 
     [scene]                     what is filmed; give mesh or builtin
-    mesh        str             mesh or scene file (.ply .obj .glb .gltf .stl .off), relative to the spec
+    mesh        str             mesh, scene or point-cloud file (.ply .obj .glb .gltf .stl .off .las .laz),
+                                relative to the spec
     builtin     str             name of a built-in procedural scene instead of a mesh (e.g. "gallery")
     background  [r, g, b]       clear colour, floats in [0, 1]                        default [0.18, 0.2, 0.24]
     ambient     float           ambient light level in [0, 1]                               default 0.3
     lights      bool            add the default light rig when the scene brings none        default true
     up          [x, y, z]       world up; Z-up scenes set [0, 0, 1]                     default [0, 1, 0]
+    point_size  float           point clouds: diameter of a point in output pixels          default 2
+    point_size_world float      point clouds: diameter in scene units instead (not with point_size)
 
     [output]                    the frames
     width       int             pixels                                                      default 1280
@@ -29,6 +32,16 @@ Fields (the defaults apply when a field is left out)::
                                 camera's clearance per frame (near never cuts geometry open)
     clearance   float           distance to keep from every surface (scene units); closer is
                                 reported like a collision                                   default 0 (off)
+    shutter     float           fraction of the frame interval the shutter is open, centred on the
+                                frame's time (0.5 = 180-degree shutter); 0 = no motion blur  default 0
+    motion_samples int          sub-frame times per frame when shutter > 0                  default 8
+    aperture    float           lens aperture diameter in scene units; 0 = pinhole           default 0
+    f_stop      float           instead of aperture: focal length (from the fov and sensor_height) / f_stop,
+                                the scene taken to be in metres
+    sensor_height float         sensor height in mm, for f_stop                             default 24
+    focus       "look_at" | float   focus distance: the look-at point's distance, or a number in scene
+                                units; [path.focus] keys instead for a focus pull        default "look_at"
+    lens_samples int            aperture samples per frame when the aperture is open        default 16
 
     [path]                      the camera's motion
     closed      bool            a loop: the path returns to its first key                   default false
@@ -86,6 +99,7 @@ Fields (the defaults apply when a field is left out)::
                                 (the lecture's p + y); default: the world up of [scene]
     [path.roll]                 roll in degrees about the view direction, positive banks right
     [path.fov]                  vertical field of view keys in degrees
+    [path.focus]                focus distance keys in scene units (a rack focus), like roll and fov
     [path.orientation]          instead of look_at/target/look: the camera's orientation per key
     keys        list            unit quaternions [[w, x, y, z], ...] (camera-to-world), or
                                 [[yaw, pitch, roll], ...] degrees: yaw about the scene's up (positive
@@ -236,6 +250,8 @@ class Scene(_Model):
     ambient: Number = Field(0.3, ge=0.0, le=1.0)
     lights: bool = True
     up: Vec3 = (0.0, 1.0, 0.0)
+    point_size: Number = Field(2.0, gt=0.0, le=1000.0)
+    point_size_world: Number | None = Field(None, gt=0.0)
 
     @field_validator("mesh", mode="before")
     @classmethod
@@ -273,6 +289,8 @@ class Scene(_Model):
     def _one_source(self) -> Scene:
         if (self.mesh is None) == (self.builtin is None):
             raise ValueError("give exactly one of mesh (a file) or builtin (a procedural scene)")
+        if {"point_size", "point_size_world"} <= self.model_fields_set:
+            raise ValueError("give point_size (pixels) or point_size_world (scene units), not both")
         return self
 
 
@@ -304,19 +322,43 @@ class Output(_Model):
         return self
 
 
+def _focus_value(value: object) -> str | float:
+    if value == "look_at":
+        return value
+    if isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value) and value > 0:
+        return float(value)
+    raise ValueError(f"expected \"look_at\" or a positive focus distance in scene units, got {value!r}")
+
+
 class Camera(_Model):
-    """Lens defaults: vertical field of view and clip planes (None: automatic from the scene bounds)."""
+    """Lens: vertical field of view, clip planes (None: automatic from the scene bounds), shutter, aperture."""
 
     fov: Number = Field(50.0, gt=0.0, lt=180.0)
     near: Number | None = Field(None, gt=0.0)
     far: Number | None = Field(None, gt=0.0)
     clearance: Number = Field(0.0, ge=0.0)
+    shutter: Number = Field(0.0, ge=0.0, le=1.0)
+    motion_samples: int = Field(8, ge=1, le=256)
+    aperture: Number | None = Field(None, ge=0.0)
+    f_stop: Number | None = Field(None, gt=0.0)
+    sensor_height: Number = Field(24.0, gt=0.0)
+    focus: Annotated[str | float, PlainValidator(_focus_value)] | None = None
+    lens_samples: int = Field(16, ge=1, le=256)
 
     @model_validator(mode="after")
-    def _near_before_far(self) -> Camera:
+    def _consistent(self) -> Camera:
+        problems = []
         if self.near is not None and self.far is not None and self.far <= self.near:
-            raise ValueError(f"expected far > near, got near = {self.near}, far = {self.far}")
+            problems.append(f"expected far > near, got near = {self.near}, far = {self.far}")
+        if self.aperture is not None and self.f_stop is not None:
+            problems.append(_at("f_stop", "give aperture (scene units) or f_stop, not both"))
+        _problems(problems)
         return self
+
+    @property
+    def lens_open(self) -> bool:
+        """Whether the aperture is open (depth of field) rather than a pinhole."""
+        return self.f_stop is not None or bool(self.aperture)
 
 
 class _Channel(_Model):
@@ -446,6 +488,7 @@ class CameraPath(_Model):
     up: PointChannel | None = None
     roll: ScalarChannel | None = None
     fov: ScalarChannel | None = None
+    focus: ScalarChannel | None = None
     orientation: OrientationChannel | None = None
     # Viewpoint samplers instead of a path (flythrough.samplers): views around the target.
     sampler: Literal["sphere", "random"] | None = None
@@ -458,7 +501,7 @@ class CameraPath(_Model):
     @property
     def channels(self) -> dict[str, _Channel]:
         """The channels given, by name."""
-        names = ("position", "look_at", "up", "roll", "fov")
+        names = ("position", "look_at", "up", "roll", "fov", "focus")
         return {name: getattr(self, name) for name in names if getattr(self, name) is not None}
 
     @property
@@ -509,6 +552,9 @@ class CameraPath(_Model):
                                                  f"kind ({', '.join(sorted(INTERPOLATING))}) or sync = "
                                                  "'independent'"))
         problems.extend(self._points_on_the_camera())
+        if self.focus is not None:
+            problems.extend(_at(f"focus.keys[{i}]", f"expected a positive focus distance, got {key}")
+                            for i, key in enumerate(self.focus.keys) if key <= 0)
         n = len(self.position.keys)
         for name, channel in self.channels.items():
             found = _channel_problems(channel, name=name, closed=self.closed, sync=self.sync, position_keys=n,
@@ -649,6 +695,7 @@ class Shot(_Model):
         if end is not None and duration and not math.isclose(end, duration, rel_tol=1e-9):
             problems.append(_at("path.position.times", f"expected the last key time to be the duration "
                                                        f"{duration:g} s, got {end:g}"))
+        problems.extend(_focus_problems(self.camera, self.path))
         frames = output.frames or round(min(duration * output.fps, MAX_FRAMES + 1))
         if frames > MAX_FRAMES:
             problems.append(_at("output.duration", f"{duration:g} s at {output.fps:g} fps gives more than "
@@ -677,6 +724,17 @@ class Shot(_Model):
             if name is not None:
                 problems.extend(object_reference(name, self.objects, field))
         return problems
+
+
+def _focus_problems(camera: Camera, path: CameraPath) -> list[str]:
+    """Where the focus comes from: [path.focus] keys or camera.focus, and a look-at point to focus on."""
+    if path.focus is not None and camera.focus is not None:
+        return [_at("camera.focus", "give camera.focus or [path.focus] keys, not both")]
+    seen = path.view != "ahead" or path.look_ahead > 0
+    if camera.lens_open and path.focus is None and camera.focus in (None, "look_at") and not seen:
+        return [_at("camera.focus", "focus = 'look_at' needs a point looked at (look_at keys, target or "
+                                    "look_ahead > 0); give a focus distance or [path.focus] keys")]
+    return []
 
 
 def load_spec(path: str | Path) -> Shot:

@@ -10,6 +10,7 @@ from typing import Any
 
 from flythrough.camera import MotionSummary
 from flythrough.check import SceneCheck, finite
+from flythrough.exposure import exposure_summary
 from flythrough.spec import Shot
 from flythrough.turning import TurnReport
 
@@ -22,6 +23,7 @@ def shot_summary(shot: Shot, motion: MotionSummary, check: SceneCheck, turns: Tu
         "length": motion.length,
         "speed": {"min": motion.min_speed, "max": motion.max_speed},
         "turn_rate": {"max": turns.rate.max, "time": turns.rate.time, "frame": turns.rate.frame},
+        "exposure": exposure_summary(shot),
         "clearance": {"min": finite(check.min_clearance), "time": check.min_time, "frame": check.min_frame,
                       "key": check.min_key, "mesh": check.min_mesh, "required": shot.camera.clearance},
         "collisions": [interval.as_dict() for interval in check.collisions],

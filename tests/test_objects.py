@@ -189,3 +189,24 @@ def test_the_spec_modules_import_in_any_order(first):
     code = f"import {first}\nfrom flythrough.spec_objects import SceneObject\nfrom flythrough.spec import Shot"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
+
+
+def test_exposure_objects_are_the_transforms_at_each_samples_own_time():
+    """Motion blur moves objects per sample: the poses handed to the accumulator are those at the sample times,
+    whatever order the sample pattern puts them in (and the frame's own pose for the centre)."""
+    from flythrough.exposure import shot_exposure
+    from flythrough.objects import exposure_objects
+
+    keys = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [4.0, 0.0, 3.0]]
+    s = shot([{"name": "box", "look": "ahead", "position": {"keys": keys}}],
+             path={**CAMERA, "target": [2.0, 0.0, 1.0]})
+    s = s.model_copy(update={"camera": s.camera.model_copy(update={"shutter": 0.5, "motion_samples": 8})})
+    exposure = shot_exposure(s, ssaa=1, draft=False)
+    assert exposure.samples == 8 and not np.all(np.diff(exposure.time[3]) > 0)  # not in time order
+    samples, centre = exposure_objects(s, exposure.time, shot_times(s))["object:box"]
+    assert samples.shape == (len(exposure), 8, 4, 4)
+    for frame in (0, 3, len(exposure) - 1):
+        for k in range(8):
+            alone = object_transforms(s, np.array([exposure.time[frame, k]]))["box"][0]
+            np.testing.assert_allclose(samples[frame, k, :3, 3], alone[:3, 3], atol=1e-12)
+    np.testing.assert_allclose(centre, object_transforms(s, shot_times(s))["box"], atol=1e-12)
