@@ -5,14 +5,15 @@ Each subcommand lives in its own small module of this package with two functions
 Exit codes: 0 success, 2 bad input (:class:`~flythrough.errors.InputError`), 1 failure while working,
 128 + the signal when stopped: 130 by Ctrl-C (SIGINT), 143 by SIGTERM (a batch system's stop), the status a
 shell reports for a process killed by that signal. Both are handled alike: the work stops cleanly (whole
-files only, partial outputs removed, child processes ended) with a message. Messages go to stderr without a
-traceback.
+files only, partial outputs removed, child processes ended) with a message; 141 (SIGPIPE's) without one when
+the reader of stdout goes away (``... | head``). Messages go to stderr without a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 import warnings
@@ -70,7 +71,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"flythrough {args.command}: warning: {message}", file=sys.stderr
     )
     try:
-        return int(args.run(args) or 0)
+        status = int(args.run(args) or 0)
+        sys.stdout.flush()  # here, where a closed pipe is caught, not at exit
+        return status
     except InputError as error:
         print(f"flythrough {args.command}: error: {error}", file=sys.stderr)
         return 2
@@ -81,6 +84,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         sig = signal.SIGTERM if isinstance(stop, Terminated) else signal.SIGINT
         print(f"flythrough {args.command}: interrupted ({sig.name})", file=sys.stderr)
         return 128 + sig
+    except BrokenPipeError:  # the reader went away (`... | head`): stop quietly, as a killed pipe writer would
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     finally:
         signal.signal(signal.SIGTERM, previous)
         warnings.showwarning = show
