@@ -263,7 +263,7 @@ def _read_mesh(
                 loaded = trimesh.Scene(read_las(path))
             else:
                 loaded = trimesh.load(path, force="scene", resolver=resolver, process=False)
-                _process(loaded, path, clean=process and not _indexed(path, suffix))
+                _process(loaded, path, clean=process, merge=not _indexed(path, suffix))
     except OSError as error:
         raise SceneError(f"mesh {quoted(str(path))}: cannot read it ({error.strerror or error})") from error
     except SceneError:
@@ -332,18 +332,22 @@ def _trimesh_problems() -> Iterator[list[str]]:
         logger.propagate = propagate
 
 
-def _process(loaded: trimesh.Scene, path: Path, *, clean: bool) -> None:
-    """trimesh's load-time processing (``clean``: drop non-finite vertices, merge duplicates), done here so
-    the faces with NaN or infinite vertices can be reported: they are not drawn (all of them: blank frames)."""
+def _process(loaded: trimesh.Scene, path: Path, *, clean: bool, merge: bool = True) -> None:
+    """trimesh's load-time processing (``clean``: drop non-finite vertices, and with ``merge`` merge
+    duplicates), done here so the faces with NaN or infinite vertices can be reported: they are not drawn (all
+    of them: blank frames). A scan that shares its vertices already skips the merge (seconds on millions)."""
     total = bad = 0
     for geometry in loaded.geometry.values():
         if isinstance(geometry, trimesh.Trimesh):
+            kept = None
             if len(geometry.faces):
-                finite = np.isfinite(geometry.vertices).all(axis=1)
+                kept = np.isfinite(geometry.vertices).all(axis=1)[geometry.faces].all(axis=1)
                 total += len(geometry.faces)
-                bad += int((~finite[geometry.faces].all(axis=1)).sum())
-            if clean:
+                bad += int((~kept).sum())
+            if clean and merge:
                 geometry.process()
+            elif clean and kept is not None and not kept.all():
+                geometry.update_faces(kept)
     if bad:
         what = "every face" if bad == total else f"{bad} of {total} faces"
         warnings.warn(f"mesh {quoted(str(path))}: {what} has NaN or infinite vertex coordinates and is not "
