@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flythrough.camera import Poses, Rig, shot_poses, shot_times
+from flythrough.camera import Poses, Rig, camera_positions, shot_poses, shot_times
 from flythrough.collide import Collider, Geometry
 from flythrough.spec import Shot
 
@@ -73,7 +73,7 @@ def sample_times(shot: Shot, rig: Rig) -> tuple[np.ndarray, int]:
         frames = np.append(frames, shot.output.duration)
     if len(frames) == 1:
         return frames, 1
-    step = np.linalg.norm(np.diff(rig.evaluate("position", frames), axis=0), axis=1)
+    step = np.linalg.norm(np.diff(camera_positions(shot, frames, rig=rig), axis=0), axis=1)
     slack = 1e-12 * max(float(step.max()), 1.0)
     m = 1
     while True:
@@ -81,8 +81,8 @@ def sample_times(shot: Shot, rig: Rig) -> tuple[np.ndarray, int]:
                                [[frames[-1]]]], axis=None) if m > 1 else frames
         if m >= MAX_SUBSTEPS:
             return fine, m
-        points = rig.evaluate("position", fine)
-        middle = rig.evaluate("position", 0.5 * (fine[:-1] + fine[1:]))
+        points = camera_positions(shot, fine, rig=rig)
+        middle = camera_positions(shot, 0.5 * (fine[:-1] + fine[1:]), rig=rig)
         deviation = np.linalg.norm(middle - 0.5 * (points[:-1] + points[1:]), axis=1)
         if (deviation <= CHORD_FRACTION * np.repeat(step, m) + slack).all():
             return fine, m
@@ -101,7 +101,7 @@ def check_shot(
     rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
     collider = Collider(geometry)
     times, m = sample_times(shot, rig)
-    position = rig.evaluate("position", times)
+    position = camera_positions(shot, times, rig=rig)
     count = len(poses)
     frame_of = _frame_index(shot, count)
     clearance, nearest, inside = collider.measure(position)
@@ -272,6 +272,6 @@ def shot_check(shot: Shot, *, meshes: object = None, poses: Poses | None = None,
 
     if meshes is None:
         source = shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin
-        meshes = scene_meshes(source, process=False)
+        meshes = scene_meshes(source, shot.objects, process=False)
     radius = 0.5 * (shot.scene.point_size_world or 0.0)  # points sized in pixels have no size in the scene
     return check_shot(shot, scene_geometry(meshes, point_radius=radius), poses=poses, aspect=aspect)

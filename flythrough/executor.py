@@ -28,7 +28,8 @@ class RenderJob:
     poses : (N, 4, 4) camera-to-world; fov, near, far : (N,) per frame (degrees, scene units).
     width, height : output pixels; ssaa : supersampling factor; msaa : GPU samples (0: off).
     depth : the manifest's depth layout (``format``, ``pattern``, ``scale``) or None.
-    exposure : the K samples of every frame the accumulator averages (its ssaa is ``ssaa``).
+    exposure : the K samples of every frame the accumulator averages (its ssaa is ``ssaa``), with the animated
+    objects' poses at every sample (:attr:`~flythrough.exposure.Exposure.objects`).
     """
 
     scene: Scene

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import dataclasses
+import hashlib
 import sys
-from collections.abc import Iterable, Iterator, Sized
+from collections.abc import Iterable, Iterator, Mapping, Sized
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,6 +70,30 @@ def _validate(
     if not fps > 0:
         raise InputError(f"fps={fps!r} must be positive")
     return poses, fovs
+
+
+def _validate_objects(objects: Mapping[str, np.ndarray] | None, count: int, scene: Scene) -> dict[str, np.ndarray]:
+    """Object transforms as (count, 4, 4) finite float64 arrays, each naming an object of the scene."""
+    checked = {}
+    for name, transform in (objects or {}).items():
+        array = np.asarray(transform, dtype=np.float64)
+        if name not in scene.objects:
+            raise InputError(f"objects[{name!r}]: the scene holds no such object (load it with objects=...)")
+        if array.shape != (count, 4, 4) or not np.isfinite(array).all():
+            raise InputError(f"objects[{name!r}] has shape {array.shape}; expected ({count}, 4, 4) finite values")
+        checked[name] = array
+    return checked
+
+
+def _with_objects(exposure: Exposure, objects: Mapping[str, np.ndarray]) -> Exposure:
+    """The exposure with the objects' frame poses as its samples' when it brings none (a one-sample exposure)."""
+    if not objects or exposure.objects:
+        return exposure
+    if exposure.samples != 1:
+        raise InputError("objects with a multi-sample exposure: give their poses at the sample times in "
+                         "exposure.objects (flythrough.objects.exposure_objects)")
+    nodes = {f"object:{name}": (transform[:, None], transform) for name, transform in objects.items()}
+    return dataclasses.replace(exposure, objects=nodes)
 
 
 def encode_frame(frame: Frame, job: RenderJob) -> dict[str, bytes]:
@@ -197,6 +223,7 @@ def render_frames(
     platform: str | None = None,
     executor: Executor | None = None,
     claim: bool = False,
+    objects: Mapping[str, np.ndarray] | None = None,
     exposure: Exposure | None = None,
 ) -> RenderResult:
     """Render the frames of a shot into `out_dir`, skipping those already complete there.
@@ -217,9 +244,14 @@ def render_frames(
     on Ray); this function alone writes them, through the directory's :class:`~flythrough.outdir.RenderSession`.
     claim : hand frames to the executor one by one through claim files, so processes sharing ``out_dir``
     (on any machines) split the work dynamically (:mod:`flythrough.claims`).
+    objects : the animated objects' world transforms (N, 4, 4) at the frames, by name (see
+    :mod:`flythrough.objects`); they enter the shot's hash, and their swept extent the bounds that set the
+    automatic clip planes. A multi-sample exposure carries their poses at its sample times itself
+    (:func:`flythrough.objects.exposure_objects`).
     """
     factor = ssaa if exposure is None else exposure.ssaa
     poses, fovs = _validate(camera_to_world, fov, width=width, height=height, fps=fps, ssaa=factor, depth=depth)
+    objects = _validate_objects(objects, len(poses), scene)
     check_pattern(pattern, count=len(poses))
     if not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers={workers!r} must be a positive integer")
@@ -232,16 +264,23 @@ def render_frames(
     elif ssaa != 1 or len(exposure) != count:
         raise InputError(f"exposure of {len(exposure)} frames with ssaa={ssaa!r}: expected one per pose "
                          f"({count}) and the supersampling in the exposure")
+    exposure = _with_objects(exposure, objects)
     indices = select_frames(count, frames=frames, shard=shard)
     shard = as_shard(shard)
-    near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=near, far=far, clearance=clearance,
-                                          fov=fovs, aspect=width / height)
+    if objects and clearance is not None:  # the measured clearance knows only the static scene
+        clearance = np.minimum(clearance, scene.object_clearance(poses[:, :3, 3], objects))
+    near_planes, far_planes = clip_planes(scene.swept_bounds(objects), poses[:, :3, 3], near=near, far=far,
+                                          clearance=clearance, fov=fovs, aspect=width / height)
     job = RenderJob(
         scene=scene, poses=poses, fov=fovs, near=near_planes, far=far_planes, width=int(width), height=int(height),
         ssaa=int(factor), msaa=msaa, exposure=exposure, alpha=alpha, platform=platform, workers=workers,
         depth=None if depth is None else _depth_layout(depth, pattern, far=float(far_planes.max())),
     )  # fmt: skip
     description = _description(scene, job, pattern=pattern, count=count)
+    if objects:
+        description["scene"]["bounds"] = scene.swept_bounds(objects).tolist()
+        description["objects"] = {name: hashlib.sha256(np.ascontiguousarray(transform, dtype="<f4")).hexdigest()
+                                  for name, transform in sorted(objects.items())}
     shot = shot_hash(description, poses, fovs, near_planes, far_planes)
     manifest = make_manifest(shot=shot, description=description, fps=float(fps))
     manifest["frames"] = frame_records(indices, poses=poses, fov=fovs, near=near_planes, far=far_planes, fps=fps)

@@ -15,7 +15,7 @@ import json
 import logging
 import urllib.parse
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,6 +29,7 @@ from flythrough.gl import PointStyle
 from flythrough.meshes import ply_counts, surface_mesh
 from flythrough.points import LAS_SUFFIXES, cloud_mesh, is_point_cloud, read_las
 from flythrough.safeio import confine
+from flythrough.scene_nodes import ObjectSource, object_geometry, static_bounds, static_scene, swept_bounds
 
 # Directional rig in the frame (right, up, front) of the world up: direction the light comes from, intensity.
 # Three world-fixed lights plus the headlight: pyrender draws at most 4 directional lights
@@ -60,6 +61,7 @@ class Scene:
     bounds : (2, 3) float, axis-aligned bounds of the geometry
     digest : str, hex hash of everything in the scene that changes pixels
     name : str, the mesh file's stem or the built-in's name
+    objects : the animated objects' pyrender nodes by name (moved by :meth:`set_objects`)
     """
 
     pyrender: object
@@ -69,6 +71,36 @@ class Scene:
     _camera: object = field(repr=False)
     _headlight: object | None = field(repr=False)
     meshes: object = field(default=None, repr=False)  # the trimesh.Scene it was made from (for collide)
+    objects: dict[str, object] = field(default_factory=dict, repr=False)
+    rests: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    _static: np.ndarray | None = field(default=None, repr=False)
+    _boxes: dict[str, np.ndarray | None] = field(default_factory=dict, repr=False)
+
+    def set_objects(self, transforms: Mapping[str, np.ndarray]) -> None:
+        """Move each animated object to its world transform (4, 4)."""
+        for name, transform in transforms.items():
+            self.pyrender.set_pose(self.objects[name], np.asarray(transform, dtype=np.float64))
+
+    def swept_bounds(self, transforms: Mapping[str, np.ndarray] | None) -> np.ndarray:
+        """(2, 3) bounds of the scene with every object at each of its transforms (N, 4, 4): what a shot sees."""
+        if not transforms:
+            return self.bounds
+        return swept_bounds(self._static, self._boxes, dict(transforms))
+
+    def object_clearance(self, positions: np.ndarray, transforms: Mapping[str, np.ndarray]) -> np.ndarray:
+        """(N,) a lower bound of each camera's distance (positions (N, 3)) to the moving objects' geometry at
+        their transforms (N, 4, 4): the distance to each box's bounding sphere, so automatic near planes that
+        come as close as the measured clearance never cut a passing object."""
+        nearest = np.full(len(positions), np.inf)
+        for name, transform in transforms.items():
+            box = self._boxes.get(name)
+            if box is None:
+                continue
+            centre = np.einsum("nij,j->ni", transform[:, :3, :3], box.mean(axis=0)) + transform[:, :3, 3]
+            stretch = np.linalg.norm(transform[:, :3, :3], axis=1).max(axis=1)
+            reach = 0.5 * float(np.linalg.norm(box[1] - box[0])) * stretch
+            nearest = np.minimum(nearest, np.maximum(np.linalg.norm(positions - centre, axis=1) - reach, 0.0))
+        return nearest
 
     def set_camera(
         self, camera_to_world: np.ndarray, *, fov: float, near: float, far: float, aspect: float,
@@ -193,7 +225,28 @@ def _shapes() -> trimesh.Scene:
     )
 
 
-_BUILDERS: dict[str, Callable[[], trimesh.Scene]] = {"gallery": _gallery, "shapes": _shapes}
+def _traffic() -> trimesh.Scene:
+    """The gallery's street with a little car parked at its west end: node "car" (facing +x, origin on the
+    ground between its wheels) holding "car_body", "car_cabin" and four wheels "wheel_fl", "wheel_fr", ...,
+    so a spec can animate it by name."""
+    c = trimesh.creation
+    scene = _gallery()
+    car = trimesh.transformations.translation_matrix([-9.0, 0.0, 0.0])
+    scene.graph.update(frame_to="car", frame_from=scene.graph.base_frame, matrix=car)
+    parts = {
+        "car_body": _piece(c.box((1.7, 0.45, 0.9)), (0.0, 0.45, 0.0), (240, 200, 30), flat=True),
+        "car_cabin": _piece(c.box((0.85, 0.4, 0.8)), (-0.15, 0.875, 0.0), (60, 70, 90), flat=True),
+    }
+    for name, x, z in (("wheel_fl", 0.55, 0.42), ("wheel_fr", 0.55, -0.42), ("wheel_rl", -0.55, 0.42),
+                       ("wheel_rr", -0.55, -0.42)):
+        parts[name] = _piece(c.cylinder(radius=0.24, height=0.16, sections=16), (x, 0.24, z), (30, 30, 30),
+                             flat=True)
+    for name, mesh in parts.items():
+        scene.add_geometry(mesh, node_name=name, geom_name=name, parent_node_name="car")
+    return scene
+
+
+_BUILDERS: dict[str, Callable[[], trimesh.Scene]] = {"gallery": _gallery, "shapes": _shapes, "traffic": _traffic}
 BUILTIN_SCENES = tuple(_BUILDERS)
 
 
@@ -365,16 +418,40 @@ def _trimesh_scene(
     return loaded, digest, Path(source).stem
 
 
+def object_rests(source: Path | str, objects: Sequence[ObjectSource]) -> dict[str, np.ndarray]:
+    """The rest world transforms (4, 4) of the objects' nodes by name (no OpenGL needed; checks the names)."""
+    moving, _ = object_geometry(_trimesh_scene(source)[0], objects, read=_read_mesh)
+    return {item.name: item.rest for item in moving}
+
+
+def swept_scene_bounds(
+    source: Path | str, objects: Sequence[ObjectSource], transforms: Callable[[dict[str, np.ndarray]], dict]
+) -> np.ndarray:
+    """(2, 3) bounds of a scene whose objects move (no OpenGL needed): the static geometry and every object's
+    box at each transform ``transforms(rests)`` gives (name -> (N, 4, 4), from the objects' rest poses)."""
+    loaded = _trimesh_scene(source)[0]
+    moving, animated = object_geometry(loaded, objects, read=_read_mesh)
+    placed = transforms({item.name: item.rest for item in moving})
+    return swept_bounds(static_bounds(loaded, animated), {item.name: item.box for item in moving}, placed)
+
+
 def scene_bounds(source: Path | str) -> np.ndarray:
     """(2, 3) axis-aligned bounds of a mesh file or built-in scene (no OpenGL needed)."""
     return np.asarray(_trimesh_scene(source)[0].bounds, dtype=np.float64)
 
 
-def scene_meshes(source: Path | str, *, process: bool = True) -> trimesh.Scene:
+def scene_meshes(
+    source: Path | str, objects: Sequence[ObjectSource] = (), *, process: bool = True
+) -> trimesh.Scene:
     """The trimesh scene of a mesh file or built-in scene, read in full (no OpenGL needed); a file that is
     not a readable mesh is a :class:`SceneError`. ``process=False`` skips trimesh's clean-up (merging
-    vertices, which takes 97 % of reading a 1.3 M-triangle PLY): the geometry queries do their own."""
-    return _trimesh_scene(source, process=process)[0]
+    vertices, which takes 97 % of reading a 1.3 M-triangle PLY): the geometry queries do their own.
+    With ``objects``, only what they do not animate."""
+    loaded = _trimesh_scene(source, process=process)[0]
+    if not objects:
+        return loaded
+    _, animated = object_geometry(loaded, objects, read=_read_mesh)
+    return static_scene(loaded, animated)
 
 
 def _decorated(mesh: trimesh.Trimesh) -> bool:
@@ -434,6 +511,7 @@ def load_scene(
     ambient: float = 0.25,
     lights: bool = True,
     up: tuple[float, float, float] = (0.0, 1.0, 0.0),
+    objects: Sequence[ObjectSource] = (),
     point_size: float = 2.0,
     point_size_world: float | None = None,
     report: Callable[[str], None] | None = None,
@@ -444,10 +522,12 @@ def load_scene(
 
     background : (3,) floats in [0, 1]; ambient : float in [0, 1], light level everywhere;
     lights : add the default rig (world-fixed directional lights oriented by `up`, plus a headlight);
-    up : (3,) world up; point_size : diameter of a point cloud's points in output pixels, or
-    point_size_world : in scene units (then point_size is unused); report : called with a progress message
-    while a large file loads (e.g. ``print`` to stderr), None: silent; max_triangles : simplify meshes to about
-    this many triangles in all (drafts; see :mod:`flythrough.decimate`), cached in `cache_dir` when given.
+    up : (3,) world up; objects : the shot's animated objects (their nodes, or mesh files they add), each
+    put under a node of its own that :meth:`Scene.set_objects` moves; point_size : diameter of a point cloud's
+    points in output pixels, or point_size_world : in scene units (then point_size is unused); report : called
+    with a progress message while a large file loads (e.g. ``print`` to stderr), None: silent; max_triangles :
+    simplify meshes to about this many triangles in all (drafts; see :mod:`flythrough.decimate`), cached in
+    `cache_dir` when given.
     """
     from flythrough.gl import load_pyrender, new_camera, new_scene
 
@@ -471,13 +551,25 @@ def load_scene(
 
     pyrender = load_pyrender()
     scene = new_scene(bg_color=np.array([*background, 1.0]), ambient_light=np.full(3, ambient_level))
+    moving, animated = object_geometry(loaded, objects, read=_read_mesh)
     meshes = {key: _pyrender_mesh(pyrender, simplified.get(key, g), points, up_vector)
               for key, g in loaded.geometry.items()}
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]
-        if meshes[key] is not None:
+        if meshes[key] is not None and node not in animated:
             mesh, offset = meshes[key]
             scene.add(mesh, pose=transform @ offset, name=str(node))
+    groups = {}
+    for item in moving:
+        own = meshes
+        if item.digest is not None:
+            own = {key: _pyrender_mesh(pyrender, g, points, up_vector) for key, g in item.scene.geometry.items()}
+        groups[item.name] = pyrender.Node(name=f"object:{item.name}", matrix=item.rest)
+        scene.add_node(groups[item.name])
+        for local, key in item.parts:
+            if own[key] is not None:
+                mesh, offset = own[key]
+                scene.add_node(pyrender.Node(mesh=mesh, matrix=local @ offset), parent_node=groups[item.name])
     headlight = None
     rig = _rig_poses(up_vector) if lights and not scene.light_nodes else []
     for pose, intensity in rig:
@@ -493,13 +585,16 @@ def load_scene(
         "rig": [[pose.round(12).tolist(), intensity] for pose, intensity in rig],
         "headlight": _HEADLIGHT if rig else None,
         "plain": _PLAIN,
+        "objects": [[o.name, o.rest.round(12).tolist(), o.digest] for o in moving],
         "points": [points.pixels, points.world] if any(map(is_point_cloud, loaded.geometry.values())) else None,
         "decimated": max_triangles if simplified else None,
     }
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
     bounds = np.asarray(loaded.bounds, dtype=np.float64)  # of the full scene: a draft frames the same shot
     return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight,
-                 meshes=loaded)
+                 meshes=static_scene(loaded, animated) if animated else loaded, objects=groups,
+                 _static=static_bounds(loaded, animated) if objects else bounds,
+                 rests={item.name: item.rest for item in moving}, _boxes={item.name: item.box for item in moving})
 
 
 def clip_planes(

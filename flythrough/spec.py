@@ -56,7 +56,13 @@ Fields (the defaults apply when a field is left out)::
                                 target is given)
     look_ahead  float           with look = "ahead": look at the path point this distance ahead,
                                 0 looks along the tangent                                   default 0
-    target      [x, y, z]       a fixed point to look at (instead of look_at keys)
+    target      [x, y, z]       a fixed point to look at (instead of look_at keys), or "object:NAME":
+                                the moving origin of an [[objects]] entry
+    follow      str             an [[objects]] name: the position keys are in that object's frame
+                                (+z its forward, +y its up, +x = y × z its left), so the camera rides
+                                with it; one position key is then a fixed offset
+    follow_rotation bool        with follow: turn with the object too (false: only move with it)
+                                                                                           default true
     max_turn_rate float         degrees per second the view direction may turn at most; faster
                                 frames are problems judged by collisions (as the scene checks:
                                 by default validate exits 2, render refuses) unless retime
@@ -81,12 +87,14 @@ Fields (the defaults apply when a field is left out)::
     keys        list            position, look_at, up: [[x, y, z], ...]; roll, fov: [a, b, ...]
     times       [float]         seconds at which each key is passed, increasing from 0 (closed paths
                                 give one more: the return to key 0); position only, unless sync is
-                                "independent"
+                                "independent". With times, equal consecutive position keys are a hold:
+                                the position stays put while the other channels keep moving
     timing      as [path]       this channel's own timing; only with sync = "independent"
     <option>    ...             the family's options, e.g. alpha (catmull-rom), tension, bias,
                                 continuity (kochanek-bartels), degree (least-squares), ends (bspline)
 
-    [path.look_at]              points the camera looks at (the lecture's p + z)
+    [path.look_at]              points the camera looks at (the lecture's p + z); relative_to = "NAME"
+                                gives them in the frame of an [[objects]] entry
     [path.up]                   up points: the camera's up is the direction from the position to them
                                 (the lecture's p + y); default: the world up of [scene]
     [path.roll]                 roll in degrees about the view direction, positive banks right
@@ -100,6 +108,8 @@ Fields (the defaults apply when a field is left out)::
                                 (-Z for a +Y up, +Y for a +Z up) with the scene's up
     tension     float | [float] Kochanek-Bartels tension in [-1, 1], 0 is Catmull-Rom   default 0
 
+    [[objects]]                 an animated scene node or added mesh file: see flythrough/spec_objects.py
+
 With ``sync = "keys"`` a channel gives one key per position key, or a single key (held constant).
 Field names follow the issue's proposal; ``look``/``look_ahead``/``target`` sit in ``[path]`` because
 they choose between channels rather than configure one.
@@ -111,7 +121,7 @@ import math
 import re
 from difflib import get_close_matches
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 try:  # Python 3.11+; tomli is the same parser for 3.10
     import tomllib
@@ -131,11 +141,15 @@ from pydantic import (
 )
 
 from flythrough.curves import FAMILIES, INTERPOLATING, family_options, make_curve
+from flythrough.curves.holds import held_curve
 from flythrough.errors import CurveError, InputError, SpecError, TimingError, quoted
 from flythrough.limits import MAX_COORDINATE, MAX_FRAMES, MAX_KEYS, MAX_SPEC_BYTES, MAX_SPEC_DEPTH
 from flythrough.pattern import DEFAULT_PATTERN, check_pattern
 from flythrough.safeio import check_name
 from flythrough.timing import MotionCurve, motion_curve
+
+if TYPE_CHECKING:
+    from flythrough.spec_objects import SceneObject
 
 #: Marks where one message carries several problems, or a field path below the validator's own.
 _SEPARATOR = "\x1e"
@@ -219,6 +233,14 @@ def _resolve(value: object, info: ValidationInfo, what: str) -> Path:
     return (Path(base) / path).resolve() if base is not None else path.resolve()
 
 
+def _mesh_path(value: object, info: ValidationInfo) -> Path:
+    """A mesh file field: made absolute relative to the spec's folder, and the file must exist."""
+    path = _resolve(value, info, "file")
+    if not path.is_file():
+        raise ValueError(f"mesh file not found: {path} (relative paths start at the spec's folder)")
+    return path
+
+
 class Scene(_Model):
     """What is filmed: a mesh file or a built-in scene, its background, lights and up axis."""
 
@@ -234,10 +256,7 @@ class Scene(_Model):
     @field_validator("mesh", mode="before")
     @classmethod
     def _mesh_file(cls, value: object, info: ValidationInfo) -> object:
-        path = _resolve(value, info, "file")
-        if not path.is_file():
-            raise ValueError(f"mesh file not found: {path} (relative paths start at the spec's folder)")
-        return path
+        return _mesh_path(value, info)
 
     @field_validator("builtin")
     @classmethod
@@ -393,6 +412,23 @@ class ScalarChannel(_Channel):
     keys: list[Coordinate] = Field(min_length=1)
 
 
+class LookAtChannel(PointChannel):
+    """Look-at points, in the world or in the frame of a moving object (``relative_to``)."""
+
+    relative_to: str | None = None
+
+
+def _target_value(value: object) -> tuple[float, float, float] | str:
+    """A fixed point [x, y, z] or ``"object:NAME"``, a moving object's origin."""
+    if isinstance(value, str):
+        if not value.startswith("object:") or not value[len("object:"):].strip():
+            raise ValueError(f"expected [x, y, z] or \"object:NAME\" (an [[objects]] name), got {value!r}")
+        return value
+    return _vector(3, "[x, y, z] or \"object:NAME\"").func(value)
+
+
+#: What the camera looks at: a fixed point or an object's moving origin.
+Target = Annotated[tuple[float, float, float] | str, PlainValidator(_target_value)]
 class OrientationChannel(_Model):
     """Orientation keys instead of look-at points: unit quaternions [w, x, y, z] (camera-to-world) or
     [yaw, pitch, roll] in degrees, one per position key (or one, held); see :mod:`flythrough.orientation`."""
@@ -441,12 +477,14 @@ class CameraPath(_Model):
     sync: Literal["keys", "independent"] = "keys"
     look: Literal["ahead"] | None = None
     look_ahead: Coordinate = Field(0.0, ge=0.0)
-    target: Vec3 | None = None
+    target: Target | None = None
+    follow: str | None = None
+    follow_rotation: bool = True
     max_turn_rate: Number | None = Field(None, gt=0.0)
     retime: bool = False
     collisions: Literal["error", "warn", "allow"] = "error"
     position: PointChannel | None = None
-    look_at: PointChannel | None = None
+    look_at: LookAtChannel | None = None
     up: PointChannel | None = None
     roll: ScalarChannel | None = None
     fov: ScalarChannel | None = None
@@ -467,6 +505,11 @@ class CameraPath(_Model):
         return {name: getattr(self, name) for name in names if getattr(self, name) is not None}
 
     @property
+    def target_object(self) -> str | None:
+        """The object whose origin ``target = "object:NAME"`` looks at, or None."""
+        return self.target[len("object:"):].strip() if isinstance(self.target, str) else None
+
+    @property
     def view(self) -> Literal["look_at", "target", "ahead", "orientation"]:
         """How the view direction is given."""
         if self.orientation is not None:
@@ -478,7 +521,9 @@ class CameraPath(_Model):
         from flythrough.samplers import sampler_problems
 
         if self.sampler is not None or self.position is None:
-            _problems([_at(field, message) for field, message in sampler_problems(self)])
+            moving = [_at(field, "a sampler's views look at a fixed target [x, y, z], not a moving object")
+                      for field, given in (("target", self.target_object), ("follow", self.follow)) if given]
+            _problems([_at(field, message) for field, message in sampler_problems(self)] + moving)
             return self
         problems = [_at(field, message) for field, message in sampler_problems(self)]
         views = [name for name, given in (("look_at", self.look_at), ("target", self.target),
@@ -512,7 +557,8 @@ class CameraPath(_Model):
                             for i, key in enumerate(self.focus.keys) if key <= 0)
         n = len(self.position.keys)
         for name, channel in self.channels.items():
-            found = _channel_problems(channel, name=name, closed=self.closed, sync=self.sync, position_keys=n)
+            found = _channel_problems(channel, name=name, closed=self.closed, sync=self.sync, position_keys=n,
+                                      still=self.follow is not None)
             for problem in found:
                 field, message = problem[1:].split(_AT, 1)
                 problems.append(_at(f"{name}.{field}", message))
@@ -543,8 +589,12 @@ class CameraPath(_Model):
         from every key. (Between keys the rig checks every frame.)
         """
         problems = []
-        given = {"look_at": self.look_at.keys if self.look_at else None, "up": self.up.keys if self.up else None,
-                 "target": [self.target] if self.target is not None else None}
+        if self.follow is not None:
+            return []  # the position keys are in the followed object's frame
+        relative = self.look_at is not None and self.look_at.relative_to is not None
+        given = {"look_at": self.look_at.keys if self.look_at and not relative else None,
+                 "up": self.up.keys if self.up else None,
+                 "target": [self.target] if isinstance(self.target, tuple) else None}
         for name, points in given.items():
             if points is None or (self.sync != "keys" and name != "target"):
                 continue
@@ -557,8 +607,11 @@ class CameraPath(_Model):
         return problems
 
 
-def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, position_keys: int) -> list[str]:
-    """Problems of one channel that need the path: its curve, key counts, times and timing per sync."""
+def _channel_problems(
+    channel: _Channel, *, name: str, closed: bool, sync: str, position_keys: int, still: bool = False
+) -> list[str]:
+    """Problems of one channel that need the path: its curve, key counts, times and timing per sync.
+    ``still``: a single position key is a place to stay (an object, or a camera's offset from one it follows)."""
     problems = []
     keys = channel.keys
     if sync == "keys" and name != "position":
@@ -569,13 +622,14 @@ def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, 
             if getattr(channel, field) is not None:
                 problems.append(_at(field, f"only with sync = 'independent'; with sync = 'keys' the channel "
                                            f"follows {leader}"))
-    if name == "position":
+    if name == "position" and len(keys) > 1:
         for i in range(len(keys) - 1 + closed):
             j = (i + 1) % len(keys)
-            if keys[i] == keys[j] and len(keys) > 1:
+            if keys[i] == keys[j] and (channel.times is None or j == 0):
+                fix = ("give times (a hold stands still for its own duration)" if channel.times is None
+                       else "a loop's return to key 0 cannot be a hold; drop the last key")
                 problems.append(_at(f"keys[{j}]", f"keys[{i}] and keys[{j}] are equal ({list(keys[i])}): "
-                                                  "consecutive position keys must differ (the camera cannot "
-                                                  "rest on a path; use times to slow it down)"))
+                                                  f"consecutive position keys must differ unless timed; {fix}"))
     needs_keys = channel.times is not None or (sync == "keys" and name != "position" and len(keys) > 1)
     if needs_keys and channel.kind not in INTERPOLATING:
         problems.append(_at("kind", f"{channel.kind!r} does not pass through its keys, so it cannot be timed by "
@@ -595,7 +649,8 @@ def _channel_problems(channel: _Channel, *, name: str, closed: bool, sync: str, 
         )
     if (len(keys) > 1 or name == "position") and not problems:
         try:
-            make_curve(list(keys), channel.kind, closed=closed, **channel.options)
+            build = held_curve if name == "position" and (still or len(keys) > 1) else make_curve
+            build(list(keys), channel.kind, closed=closed, **channel.options)
         except (CurveError, TypeError) as error:
             problems.append(_at("kind" if "kind" in str(error) else "keys", str(error)))
     return problems
@@ -609,6 +664,7 @@ class Shot(_Model):
     output: Output = Output()
     camera: Camera = Camera()
     path: CameraPath
+    objects: list[SceneObject] = []
 
     @field_validator("source", mode="before")
     @classmethod
@@ -646,6 +702,7 @@ class Shot(_Model):
                                                    f"{MAX_FRAMES} frames, the most one shot may have"))
         elif duration and frames < 1:
             problems.append(_at("output.duration", f"{duration:g} s at {output.fps:g} fps gives no frame"))
+        problems.extend(self._object_problems(duration))
         _problems(problems)
         folder = output.dir
         if folder is None:
@@ -653,6 +710,20 @@ class Shot(_Model):
             folder = (self.source.parent if self.source else Path.cwd()) / "renders" / stem
         complete = output.model_copy(update={"frames": frames, "duration": duration, "dir": folder})
         return self.model_copy(update={"output": complete})
+
+
+    def _object_problems(self, duration: float) -> list[str]:
+        """The objects among themselves, and every reference the camera makes to one."""
+        from flythrough.spec_objects import object_problems, object_reference
+
+        problems = object_problems(self.objects, duration=duration)
+        path = self.path
+        references = {"path.target": path.target_object, "path.follow": path.follow,
+                      "path.look_at.relative_to": path.look_at.relative_to if path.look_at else None}
+        for field, name in references.items():
+            if name is not None:
+                problems.extend(object_reference(name, self.objects, field))
+        return problems
 
 
 def _focus_problems(camera: Camera, path: CameraPath) -> list[str]:
@@ -718,10 +789,20 @@ def parse_spec(data: dict[str, Any], *, source: Path) -> Shot:
     problems = _size_problems(data)
     if problems:
         raise SpecError(source, problems)
+    _resolve_objects()
     try:
         return Shot.model_validate({**data, "source": source}, context={"base": Path(source).resolve().parent})
     except ValidationError as error:
         raise SpecError(source, _messages(error)) from None
+
+
+def _resolve_objects() -> None:
+    """Complete :class:`Shot`'s ``objects`` field: the ``[[objects]]`` models live in :mod:`flythrough.spec_objects`,
+    which builds on this module's channel models, so they are looked up when the first spec is read."""
+    if not Shot.__pydantic_complete__:
+        from flythrough.spec_objects import SceneObject
+
+        Shot.model_rebuild(_types_namespace={"SceneObject": SceneObject})
 
 
 def _messages(error: ValidationError) -> list[str]:
@@ -790,3 +871,4 @@ def _fields_at(loc: list[str | int]) -> list[str]:
 
 def _is_model(value: object) -> bool:
     return isinstance(value, type) and issubclass(value, BaseModel)
+

@@ -218,10 +218,18 @@ def test_what_ns_render_accepts_is_accepted():
         per_camera(single, scene=SCENE)
 
 
-def test_a_pan_on_the_spot_says_what_to_do():
-    pan = read_camera_path(_camera_path([_camera(0.0), _camera(0.0), _camera(1.0)]))
-    with pytest.raises(InputError, match=r"cameras 0 and 1 share the position .* pan on the spot.*--keys N"):
-        per_camera(pan, scene=SCENE)
+def test_a_pan_on_the_spot_imports_as_a_hold():
+    turned = _camera(0.0)
+    turned["camera_to_world"][:3] = [0.0, 0.0, 1.0]  # the second camera on the spot looks along -x
+    turned["camera_to_world"][8:11] = [-1.0, 0.0, 0.0]
+    cameras = [_camera(0.0), turned, _camera(1.0)]
+    imported = per_camera(read_camera_path(_camera_path(cameras)), scene=SCENE)
+    shot = parse_spec(imported.data, source=Path("/tmp/flythrough-test/pan.toml"))
+    poses = shot_poses(shot)
+    expected = np.array([c["camera_to_world"] for c in cameras]).reshape(-1, 4, 4)
+    np.testing.assert_allclose(poses.camera_to_world, expected, atol=1e-9)
+    middle = poses_at(shot, np.linspace(0.0, 0.5, 11))  # the hold: still while it pans
+    assert np.abs(middle.position - expected[0, :3, 3]).max() <= 1e-12
 
 
 def test_bad_camera_paths_name_the_field():

@@ -56,12 +56,7 @@ def per_camera(capture: Capture, *, scene: Mapping[str, Any], closed: bool | Non
     """
     n = len(capture)
     _require_moving(capture)
-    steps = np.linalg.norm(np.diff(capture.position, axis=0), axis=1)
-    if (steps == 0).any():
-        i = int(np.flatnonzero(steps == 0)[0])
-        raise InputError(f"cameras {i} and {i + 1} share the position {capture.position[i].tolist()} (a pan on "
-                         "the spot): one key per camera cannot hold the camera still; smooth the capture with "
-                         "--keys N (or --smoothing S), or drop the repeated cameras")
+    # Cameras sharing a position (a pan on the spot) are position keys that repeat with times: holds.
     loop, why = choose_closed(capture, closed)
     if loop and np.array_equal(capture.position[-1], capture.position[0]):
         raise InputError(f"the last camera repeats the first's position {capture.position[0].tolist()}: as a loop "

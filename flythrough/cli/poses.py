@@ -2,6 +2,8 @@
 a Blender script or an Open3D trajectory.
 
 JSON and CSV also give each frame's clearance: the camera's distance to the nearest surface of the scene.
+With ``[[objects]]`` the JSON gains ``"objects": {name: [4x4 per frame]}`` (world transforms) and a CSV gets
+``objects.csv`` beside it (object, index, time, m00..m33).
 """
 
 from __future__ import annotations
@@ -43,12 +45,34 @@ def run(args: argparse.Namespace) -> int:
     check_output(args.output, overwrite=args.overwrite)  # before the work, not after
     shot = paced(load_spec(args.spec))
     poses = shot_poses(shot)
-    write_bytes(args.output, _encode(kind, shot, poses, args), overwrite=args.overwrite)
+    objects = _objects(shot, poses) if kind in ("csv", "json") else {}
+    beside = args.output.with_name("objects.csv")
+    if kind == "csv" and objects:  # checked before anything is written
+        if beside == args.output:
+            raise InputError(f"{args.output}: the camera poses need another name (objects.csv holds the objects')")
+        check_output(beside, overwrite=args.overwrite, what="objects file")
+    write_bytes(args.output, _encode(kind, shot, poses, args, objects), overwrite=args.overwrite)
     print(f"wrote {len(poses)} poses ({kind}) to {args.output}")
+    if kind == "csv" and objects:
+        from flythrough.export import objects_csv
+
+        write_bytes(beside, objects_csv(poses.time, objects).encode(), overwrite=args.overwrite)
+        print(f"wrote {len(objects)} object(s) x {len(poses)} transforms to {beside}")
     return 0
 
 
-def _encode(kind: str, shot: object, poses: object, args: argparse.Namespace) -> bytes:
+def _objects(shot: object, poses: object) -> dict:
+    """Every object's world transform (N, 4, 4) at the frames, by name (their nodes' rest poses from the scene)."""
+    if not shot.objects:
+        return {}
+    from flythrough.objects import object_transforms
+    from flythrough.scene import object_rests
+
+    rests = object_rests(shot.scene.mesh or shot.scene.builtin, shot.objects)
+    return object_transforms(shot, poses.time, rest=rests)
+
+
+def _encode(kind: str, shot: object, poses: object, args: argparse.Namespace, objects: dict) -> bytes:
     """The file's bytes in the format asked for."""
     out = shot.output
     if kind in ("csv", "json"):
@@ -64,7 +88,8 @@ def _encode(kind: str, shot: object, poses: object, args: argparse.Namespace) ->
         from flythrough.export.open3d import open3d_trajectory
 
         data = {
-            "json": lambda: poses_table(poses, width=out.width, height=out.height, fps=out.fps, clearance=clearance),
+            "json": lambda: poses_table(poses, width=out.width, height=out.height, fps=out.fps, clearance=clearance,
+                                        objects=objects),
             "nerfstudio": lambda: nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps,
                                                   duration=out.duration, closed=shot.path.closed),
             "open3d": lambda: open3d_trajectory(poses, width=out.width, height=out.height),

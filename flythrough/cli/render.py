@@ -7,6 +7,7 @@ and written to renders/<mesh name>/ unless -o says otherwise. A rerun skips the 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -86,8 +87,9 @@ def _say(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def _load(fields: dict, args: argparse.Namespace, out_dir: Path) -> object:
-    """The scene of a spec's [scene] fields (a progress line on stderr while a large one loads), drafted."""
+def _load(fields: dict, args: argparse.Namespace, out_dir: Path, *, objects: tuple = ()) -> object:
+    """The scene of a spec's [scene] fields (a progress line on stderr while a large one loads), drafted, with
+    the shot's animated objects under nodes of their own."""
     from flythrough.manifest import STATE_DIR
     from flythrough.scene import load_scene
 
@@ -97,7 +99,7 @@ def _load(fields: dict, args: argparse.Namespace, out_dir: Path) -> object:
     return load_scene(
         fields["mesh"], fields["builtin"], background=fields["background"], ambient=fields["ambient"],
         lights=fields["lights"], up=fields["up"], point_size=fields["point_size"],
-        point_size_world=fields["point_size_world"], report=None if args.quiet else _say,
+        point_size_world=fields["point_size_world"], report=None if args.quiet else _say, objects=objects,
         **(draft if args.draft else {}),
     )  # fmt: skip
 
@@ -114,7 +116,7 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str, object]:
     if target.suffix.lower() == ".toml":
         shot = paced(load_spec(target))
         out_dir = args.output or shot.output.dir
-        return shot, out_dir, target.stem, _load(shot.scene.model_dump(), args, out_dir)
+        return shot, out_dir, target.stem, _load(shot.scene.model_dump(), args, out_dir, objects=shot.objects)
     if target.is_file():
         source, name = {"mesh": target.resolve()}, target.stem
     elif args.target in BUILTIN_SCENES:
@@ -164,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.camera import shot_poses
     from flythrough.check import shot_check
     from flythrough.exposure import shot_exposure
+    from flythrough.objects import exposure_objects, object_transforms
     from flythrough.render import render_frames
     from flythrough.turning import turn_report
 
@@ -180,6 +183,11 @@ def run(args: argparse.Namespace) -> int:
     width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
     spec = shot.scene
     poses = shot_poses(shot)
+    objects = object_transforms(shot, poses.time, rest=scene.rests)
+    exposure = shot_exposure(shot, ssaa=args.ssaa, draft=args.draft)
+    if objects:  # moving objects are drawn where they are at each sample's time
+        exposure = dataclasses.replace(exposure, objects=exposure_objects(shot, exposure.time, poses.time,
+                                                                          rest=scene.rests))
     check = shot_check(shot, meshes=scene.meshes, poses=poses, aspect=width / height)
     if check.errors:  # path.collisions = "error": refuse before the first frame
         raise InputError(f"{args.target}: not rendered, the camera collides with the scene (path.collisions = "
@@ -189,9 +197,9 @@ def run(args: argparse.Namespace) -> int:
         scene, poses.camera_to_world, poses.fov,
         width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
         frames=args.frames, shard=shard, overwrite=args.overwrite, alpha=args.alpha,
-        exposure=shot_exposure(shot, ssaa=args.ssaa, draft=args.draft),
+        exposure=exposure,
         depth=None if dataset else args.depth, near=shot.camera.near, far=shot.camera.far,
-        clearance=check.frame_clearance, quiet=args.quiet, claim=args.claim, executor=executor,
+        clearance=check.frame_clearance, quiet=args.quiet, claim=args.claim, executor=executor, objects=objects,
     )  # fmt: skip
     for warning in [*check.warnings, *(turns.warnings if turns else ())] if not args.quiet else ():
         print(f"warning: {warning}", file=sys.stderr)

@@ -46,6 +46,10 @@ def run(args: argparse.Namespace) -> int:
     written = load_spec(args.spec)
     shot = paced(written)
     poses = shot_poses(shot)  # a rig that cannot give every frame a pose (look-at on the camera) is not valid
+    if shot.objects:  # their nodes must be in the scene file
+        from flythrough.scene import object_rests
+
+        object_rests(shot.scene.mesh or shot.scene.builtin, shot.objects)
     if shot.path.sampler is not None:
         return _sampled(shot, poses, as_json=args.json)
     check = shot_check(shot, poses=poses)
@@ -62,6 +66,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"  scene      {scene}")
     print(f"  keys       {keys} ({'closed' if shot.path.closed else 'open'}, sync = {shot.path.sync!r})")
     print(f"  view       {shot.path.view}")
+    for item in shot.objects:
+        what = f"node {item.node_name!r}" if item.node_name else f"mesh {item.mesh}"
+        print(f"  object     {item.name!r}: {what}, position keys {len(item.position.keys)}, "
+              f"orientation {item.view or 'rest'}")
     print(f"  length     {summary['length']:.6g} (path length in scene units)")
     print(f"  duration   {shot.output.duration:.6g} s at {shot.output.fps:g} fps, {shot.output.frames} frames "
           f"of {shot.output.width}x{shot.output.height}")
