@@ -101,8 +101,8 @@ class Editor:
     def _connected(self, client: object) -> None:
         self.clients.add(client.client_id)
         self.say(f"client {client.client_id} connected")
-        with self.lock:
-            if self.shown is not None:
+        with self.lock:  # a new browser starts at the overview, unless it is to look through the rig's camera
+            if self.shown is not None and self.follow.value:
                 self._view_from_rig(client, self.frame)
 
     def _build_gui(self) -> None:
