@@ -178,7 +178,7 @@ def test_the_editor_shows_the_scene_in_chromium_and_stops_on_ctrl_c(browser, tmp
         code = server.stop()
     assert code == 0, "\n".join(server.lines)
     assert any("client" in line and "connected" in line for line in server.lines)
-    assert server.lines[-1] == "stopped; every edit is saved"
+    assert "stopped; every edit is saved" in server.lines  # (viser may still print a shutdown warning after it)
     saved = load_spec(spec)
     assert len(saved.path.position.keys) == 8 and len(saved.path.look_at.keys) == 8
     original = (ROOT / "scenes" / "demo" / "demo.toml").read_text(encoding="utf-8")
