@@ -119,6 +119,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from difflib import get_close_matches
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
@@ -154,6 +155,13 @@ if TYPE_CHECKING:
 #: Marks where one message carries several problems, or a field path below the validator's own.
 _SEPARATOR = "\x1e"
 _AT = "\x1f"
+
+
+def _unknown(what: str, value: str, known: Sequence[str]) -> str:
+    """``unknown curve kind 'catmul-rom' (did you mean 'catmull-rom'?); expected one of: ...``."""
+    hint = get_close_matches(value[:100], known, n=1)
+    suggestion = f" (did you mean {hint[0]!r}?)" if hint else ""
+    return f"unknown {what} {quoted(value)}{suggestion}; expected one of: {', '.join(known)}"
 
 
 def _at(field: str, message: str) -> str:
@@ -264,10 +272,7 @@ class Scene(_Model):
         from flythrough.scene import BUILTIN_SCENES  # trimesh: only when a built-in scene is named
 
         if value is not None and value not in BUILTIN_SCENES:
-            hint = get_close_matches(value[:100], BUILTIN_SCENES, n=1)
-            suggestion = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise ValueError(f"unknown built-in scene {quoted(value)}{suggestion}; expected one of: "
-                             f"{', '.join(BUILTIN_SCENES)}")
+            raise ValueError(_unknown("built-in scene", value, BUILTIN_SCENES))
         return value
 
     @field_validator("background")
@@ -379,10 +384,7 @@ class _Channel(_Model):
     @classmethod
     def _known_kind(cls, value: str) -> str:
         if value not in FAMILIES:
-            hint = get_close_matches(value[:100], FAMILIES, n=1)
-            suggestion = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise ValueError(f"unknown curve kind {quoted(value)}{suggestion}; expected one of: "
-                             f"{', '.join(FAMILIES)}")
+            raise ValueError(_unknown("curve kind", value, FAMILIES))
         return value
 
     @field_validator("times")
