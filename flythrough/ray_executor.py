@@ -17,6 +17,7 @@ from __future__ import annotations
 import collections
 import hashlib
 import os
+import signal
 import sys
 import time
 from collections.abc import Iterable, Iterator, Sized
@@ -98,19 +99,29 @@ class FrameActor:
 
 
 def _connect(ray: ModuleType, address: str) -> bool:
-    """Join the cluster at `address` or start a local instance; True when this call started Ray."""
+    """Join the cluster at `address` or start a local instance; True when this call started Ray.
+
+    Ray's core worker installs its own SIGTERM handler in the driver, which kills the process on the spot;
+    flythrough's (stop like Ctrl-C: frames written so far kept, Ray shut down, exit 143) is put back.
+    """
     if ray.is_initialized():
         return False
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     quiet = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
-    if address != "auto":
-        ray.init(address=address, **quiet)
-        return False
     try:
-        ray.init(address="auto", **quiet)
-        return False
-    except ConnectionError:  # no cluster running: start one on this machine
-        ray.init(num_cpus=os.cpu_count() or 1, **quiet)
-        return True
+        if address != "auto":
+            ray.init(address=address, **quiet)
+            return False
+        try:
+            ray.init(address="auto", **quiet)
+            return False
+        except ConnectionError:  # no cluster running: start one on this machine
+            ray.init(num_cpus=os.cpu_count() or 1, **quiet)
+            return True
+    finally:
+        for sig, handler in handlers.items():
+            if handler is not None:
+                signal.signal(sig, handler)
 
 
 class RayExecutor:

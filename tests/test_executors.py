@@ -235,3 +235,26 @@ def test_a_frame_that_always_fails_is_reported_by_index(ray_instance, workdir, r
     written = _frames(workdir / "out")
     assert sorted(written) == sorted(name for name in reference if name != "frame_000003.png")
     assert all(written[name] == reference[name] for name in written)
+
+
+def test_sigterm_stops_a_ray_render_cleanly(ray_instance, spec, tmp_path):
+    """Ray's driver-side SIGTERM handler would kill the process on the spot; flythrough's own stops it like
+    Ctrl-C: exit 143 with a message, the frames written so far whole, the next run resumes."""
+    from flythrough.frames import png_complete
+
+    out_dir = tmp_path / "out"
+    command = [*_command(spec, out_dir, "--executor", "ray", "--workers", "2", "--quiet")]
+    command[command.index("--frames") + 1] = "0:180"
+    command[command.index("--size") + 1] = "640x480"
+    child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while len(list(out_dir.glob("frame_*.png"))) < 3 and child.poll() is None:
+        assert time.monotonic() < deadline, "no frame written in 300 s"
+        time.sleep(0.05)
+    child.send_signal(signal.SIGTERM)
+    _, err = child.communicate(timeout=120)
+    assert child.returncode == 143, err
+    assert "interrupted (SIGTERM)" in err and "Traceback" not in err
+    frames = sorted(out_dir.glob("frame_*.png"))
+    assert 3 <= len(frames) < 180
+    assert all(png_complete(path, 640, 480) for path in frames)
