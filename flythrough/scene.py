@@ -61,7 +61,8 @@ class Scene:
     bounds : (2, 3) float, axis-aligned bounds of the geometry
     digest : str, hex hash of everything in the scene that changes pixels
     name : str, the mesh file's stem or the built-in's name
-    objects : the animated objects' pyrender nodes by name (moved by :meth:`set_objects`)
+    objects : the animated objects' pyrender nodes by name (named ``object:NAME``; the accumulator moves
+    them to each sample's pose, :mod:`flythrough.accumulate`)
     """
 
     pyrender: object
@@ -75,11 +76,6 @@ class Scene:
     rests: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     _static: np.ndarray | None = field(default=None, repr=False)
     _boxes: dict[str, np.ndarray | None] = field(default_factory=dict, repr=False)
-
-    def set_objects(self, transforms: Mapping[str, np.ndarray]) -> None:
-        """Move each animated object to its world transform (4, 4)."""
-        for name, transform in transforms.items():
-            self.pyrender.set_pose(self.objects[name], np.asarray(transform, dtype=np.float64))
 
     def swept_bounds(self, transforms: Mapping[str, np.ndarray] | None) -> np.ndarray:
         """(2, 3) bounds of the scene with every object at each of its transforms (N, 4, 4): what a shot sees."""
@@ -523,7 +519,7 @@ def load_scene(
     background : (3,) floats in [0, 1]; ambient : float in [0, 1], light level everywhere;
     lights : add the default rig (world-fixed directional lights oriented by `up`, plus a headlight);
     up : (3,) world up; objects : the shot's animated objects (their nodes, or mesh files they add), each
-    put under a node of its own that :meth:`Scene.set_objects` moves; point_size : diameter of a point cloud's
+    put under a node of its own, ``object:NAME``, that the accumulator moves; point_size : diameter of a point cloud's
     points in output pixels, or point_size_world : in scene units (then point_size is unused); report : called
     with a progress message while a large file loads (e.g. ``print`` to stderr), None: silent; max_triangles :
     simplify meshes to about this many triangles in all (drafts; see :mod:`flythrough.decimate`), cached in
