@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import tomllib
 
-from flythrough.camera import poses_at, shot_poses
+from flythrough.animation.camera import poses_at, shot_poses
 from flythrough.capture import fit as F
 from flythrough.capture.build import fitted, per_camera
 from flythrough.capture.keyframes import keyframed
@@ -25,7 +25,7 @@ from flythrough.capture.transforms import read_transforms
 from flythrough.cli import main
 from flythrough.errors import InputError
 from flythrough.export import nerfstudio_path, to_toml
-from flythrough.spec import load_spec, parse_spec
+from flythrough.spec.shot import load_spec, parse_spec
 
 SCENE = {"builtin": "shapes"}
 

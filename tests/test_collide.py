@@ -1,4 +1,4 @@
-"""Scene checks on analytic scenes whose answers are known in closed form (flythrough.collide, flythrough.check)."""
+"""Scene checks on analytic scenes whose answers are known in closed form (flythrough.checks.collide, flythrough.checks.scene_checks)."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import trimesh
 
-from flythrough.camera import shot_times
-from flythrough.check import CHORD_FRACTION, check_shot
+from flythrough.animation.camera import shot_times
+from flythrough.checks.collide import Collider, geometry_of
+from flythrough.checks.scene_checks import CHORD_FRACTION, check_shot
 from flythrough.cli import main
-from flythrough.collide import Collider, geometry_of
-from flythrough.spec import load_spec, parse_spec
+from flythrough.spec.shot import load_spec, parse_spec
 
 REPO = Path(__file__).resolve().parents[1]
 EYE = np.eye(4)
@@ -131,8 +131,8 @@ def test_transforms_place_parts_in_the_world():
 def test_the_sampling_rule_keeps_chords_within_the_stated_fraction():
     shot = _shot([[0, 0, 0], [4, 0, 3], [8, 0, 0], [4, 0, -3]], kind="catmull-rom", duration=1.0, fps=6.0,
                  closed=True)
-    from flythrough.camera import Rig
-    from flythrough.check import sample_times
+    from flythrough.animation.camera import Rig
+    from flythrough.checks.scene_checks import sample_times
 
     rig = Rig(shot.path, duration=1.0)
     times, m = sample_times(shot, rig)
@@ -273,7 +273,7 @@ def test_inside_matches_closed_forms_near_edges_corners_and_saddles():
 
 
 def test_the_timing_preview_plots_the_clearance_and_its_threshold():
-    from flythrough.check import shot_check
+    from flythrough.checks.scene_checks import shot_check
     from flythrough.preview.timing import ClearanceData, timing_figure
 
     keys = [[-3.0, 1.5, 0.0], [3.0, 1.5, 0.0]]

@@ -24,7 +24,7 @@ from flythrough.export.dataset import (
     split_frames,
     transforms,
 )
-from flythrough.scene import scene_meshes
+from flythrough.scene.load import scene_meshes
 
 pytestmark = needs_gl
 

@@ -9,11 +9,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 from render_helpers import look_at, needs_gl
 
-from flythrough import decimate as decimate_module
 from flythrough.cli import main
-from flythrough.decimate import _caps
-from flythrough.gl import Offscreen
-from flythrough.scene import load_scene
+from flythrough.gl.offscreen import Offscreen
+from flythrough.scene import decimate as decimate_module
+from flythrough.scene.decimate import _caps
+from flythrough.scene.load import load_scene
 
 pytestmark = needs_gl  # load_scene builds pyrender meshes
 

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from flythrough.camera import poses_at, shot_poses
+from flythrough.animation.camera import poses_at, shot_poses
 from flythrough.edit.display import decimate, display_meshes
 from flythrough.edit.drawing import SAMPLES, drawing, opencv_rotation, segments
-from flythrough.spec import load_spec
+from flythrough.spec.shot import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -115,7 +115,7 @@ def test_edit_of_a_bad_spec_names_the_field_and_exits_2(tmp_path: Path) -> None:
 
 
 def test_the_checks_panel_reports_a_path_through_a_box(tmp_path: Path) -> None:
-    from flythrough.camera import shot_poses
+    from flythrough.animation.camera import shot_poses
     from flythrough.edit.report import SceneChecks
 
     mesh = tmp_path / "box.ply"

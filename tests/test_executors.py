@@ -139,7 +139,7 @@ def test_ray_flags_need_the_ray_executor(spec, tmp_path):
 
 
 def test_missing_ray_says_how_to_install(monkeypatch):
-    from flythrough.ray_executor import import_ray
+    from flythrough.run.ray import import_ray
 
     monkeypatch.setitem(sys.modules, "ray", None)
     with pytest.raises(InputError, match=r"pip install 'flythrough\[ray\]'"):
@@ -163,10 +163,10 @@ def ray_instance():
 
 
 def _render_with(executor, out_dir: Path):
-    from flythrough.camera import shot_poses
-    from flythrough.render import render_frames
-    from flythrough.scene import load_scene
-    from flythrough.spec import load_spec
+    from flythrough.animation.camera import shot_poses
+    from flythrough.run.driver import render_frames
+    from flythrough.scene.load import load_scene
+    from flythrough.spec.shot import load_spec
 
     shot = load_spec(out_dir.parent / "shot.toml")
     poses = shot_poses(shot)
@@ -184,7 +184,7 @@ def workdir(spec, tmp_path) -> Path:
 
 
 def test_ray_render_equals_a_local_render(ray_instance, workdir, reference):
-    from flythrough.ray_executor import RayExecutor, RayOptions
+    from flythrough.run.ray import RayExecutor, RayOptions
 
     result = _render_with(RayExecutor(RayOptions(workers=2)), workdir / "out")
     assert sorted(result.rendered) == list(range(COUNT))
@@ -192,7 +192,7 @@ def test_ray_render_equals_a_local_render(ray_instance, workdir, reference):
 
 
 def _actor_classes():
-    from flythrough.ray_executor import FrameActor
+    from flythrough.run.ray import FrameActor
 
     class DiesOnce(FrameActor):
         """Kills its own process (SIGKILL, its pid from itself) the first time it is handed frame 5."""
@@ -215,7 +215,7 @@ def _actor_classes():
 
 
 def test_a_killed_ray_actor_is_replaced(ray_instance, workdir, reference):
-    from flythrough.ray_executor import RayExecutor, RayOptions
+    from flythrough.run.ray import RayExecutor, RayOptions
 
     marker = workdir / "killed"
     dies_once, _ = _actor_classes()
@@ -227,7 +227,7 @@ def test_a_killed_ray_actor_is_replaced(ray_instance, workdir, reference):
 
 
 def test_a_frame_that_always_fails_is_reported_by_index(ray_instance, workdir, reference):
-    from flythrough.ray_executor import RayExecutor, RayOptions
+    from flythrough.run.ray import RayExecutor, RayOptions
 
     _, fails = _actor_classes()
     with pytest.raises(RenderError, match=r"1 frame\(s\) failed on 3 tries each: 3;"):
@@ -240,7 +240,7 @@ def test_a_frame_that_always_fails_is_reported_by_index(ray_instance, workdir, r
 def test_sigterm_stops_a_ray_render_cleanly(ray_instance, spec, tmp_path):
     """Ray's driver-side SIGTERM handler would kill the process on the spot; flythrough's own stops it like
     Ctrl-C: exit 143 with a message, the frames written so far whole, the next run resumes."""
-    from flythrough.frames import png_complete
+    from flythrough.output.files import png_complete
 
     out_dir = tmp_path / "out"
     command = [*_command(spec, out_dir, "--executor", "ray", "--workers", "2", "--quiet")]

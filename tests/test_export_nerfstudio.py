@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flythrough.camera import shot_poses
+from flythrough.animation.camera import shot_poses
 from flythrough.export import nerfstudio_path
-from flythrough.spec import parse_spec
+from flythrough.spec.shot import parse_spec
 
 EXAMPLES = Path(__file__).parent / "data" / "nerfstudio"
 

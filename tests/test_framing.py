@@ -10,8 +10,8 @@ import trimesh
 from PIL import Image
 from render_helpers import needs_gl
 
+from flythrough.animation.orbit import FILL, REACH, framed_orbit, object_points, view_extent
 from flythrough.cli import main
-from flythrough.framing import FILL, REACH, framed_orbit, object_points, view_extent
 
 
 def _plank(tmp_path: Path, size=(4.0, 0.3, 1.0)) -> Path:
@@ -54,7 +54,7 @@ def test_a_long_flat_object_fills_the_rendered_frame_without_touching_its_edge(t
 def test_a_dense_scan_is_framed_from_a_thousand_support_points(monkeypatch):
     """A hull of ~3 700 vertices (over a lowered limit) is thinned to at most 1024 support points; the orbit they
     frame is the one all the hull's vertices frame, within 1 % (a 5 M-triangle scan took 10 minutes to frame)."""
-    from flythrough import framing
+    from flythrough.animation import orbit as framing
 
     monkeypatch.setattr(framing, "_MAX_POINTS", 2000)
     sphere = trimesh.creation.icosphere(subdivisions=6)

@@ -11,10 +11,10 @@ import pytest
 from golden import MAX_MEAN_DIFFERENCE, THRESHOLD, check_image, compare, diff_image, read_png
 from render_helpers import look_at, needs_gl
 
-from flythrough.exposure import Exposure
-from flythrough.render import render_frames
-from flythrough.sampling import sample_pattern
-from flythrough.scene import load_scene
+from flythrough.animation.exposure import Exposure
+from flythrough.animation.samples import sample_pattern
+from flythrough.run.driver import render_frames
+from flythrough.scene.load import load_scene
 
 W, H = 160, 120
 

@@ -20,12 +20,12 @@ from sandbox import clean_error, flythrough, outside, peak_rss, snapshot
 
 from flythrough.errors import InputError, RenderError, SceneError, SceneWarning, SpecError, quoted
 from flythrough.limits import MAX_FRAMES, MAX_SPEC_BYTES
-from flythrough.manifest import make_manifest
-from flythrough.outdir import RenderDirectory
+from flythrough.output.directory import RenderDirectory
+from flythrough.output.manifest import make_manifest
 from flythrough.pattern import check_pattern
 from flythrough.safeio import atomic_output, confine, write_atomic
-from flythrough.scene import scene_bounds
-from flythrough.spec import load_spec
+from flythrough.scene.load import scene_bounds
+from flythrough.spec.shot import load_spec
 
 SPEC = """
 [scene]
@@ -324,9 +324,9 @@ def test_a_million_keys_are_refused_before_parsing(tmp_path):
 
 
 def test_arc_length_stops_on_non_finite_speed_naming_channel_and_segment():
-    from flythrough.camera import Rig
+    from flythrough.animation.camera import Rig
     from flythrough.errors import TimingError
-    from flythrough.spec import CameraPath, PointChannel
+    from flythrough.spec.shot import CameraPath, PointChannel
 
     keys = [(0.0, 0.0, 0.0), (1e200, 0.0, 0.0), (0.0, 1e200, 0.0)]  # past the spec's limit: a library caller
     position = PointChannel.model_construct(keys=keys, kind="catmull-rom", times=None, timing=None)

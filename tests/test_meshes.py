@@ -6,9 +6,9 @@ import numpy as np
 import trimesh
 from render_helpers import MESHES, needs_meshes
 
-from flythrough import meshes
-from flythrough.meshes import ply_counts, vertex_normals
-from flythrough.scene import load_scene
+from flythrough.scene import meshes
+from flythrough.scene.load import load_scene
+from flythrough.scene.meshes import ply_counts, vertex_normals
 
 
 def _bumpy_sphere() -> trimesh.Trimesh:
@@ -50,7 +50,7 @@ def test_ply_counts_come_from_the_header(tmp_path):
 
 
 def test_a_large_file_reports_its_triangles_while_loading(tmp_path, monkeypatch):
-    from flythrough import scene as scene_module
+    from flythrough.scene import load as scene_module
 
     _bumpy_sphere().export(tmp_path / "scan.ply")
     messages = []
@@ -65,8 +65,8 @@ def test_a_large_file_reports_its_triangles_while_loading(tmp_path, monkeypatch)
 def test_face_indices_are_kept_as_uint32_not_pyrenders_float32():
     """pyrender's setter keeps indices as float32, where 16 777 217 becomes 16 777 216 (scans past 2**24
     vertices would draw garbage); ours are the faces exactly, as uint32."""
-    from flythrough.gl import load_pyrender
-    from flythrough.meshes import surface_mesh
+    from flythrough.gl.offscreen import load_pyrender
+    from flythrough.scene.meshes import surface_mesh
 
     load_pyrender()
     mesh = _bumpy_sphere()
@@ -77,7 +77,7 @@ def test_face_indices_are_kept_as_uint32_not_pyrenders_float32():
 
 
 def test_an_indexed_ply_skips_trimeshs_processing_and_a_triangle_soup_is_still_merged(tmp_path):
-    from flythrough.scene import scene_meshes
+    from flythrough.scene.load import scene_meshes
 
     scan = _bumpy_sphere()
     extra = trimesh.Trimesh(np.vstack([scan.vertices, [[9.0, 9.0, 9.0]]]), scan.faces, process=False)

@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flythrough.camera import shot_poses, shot_times
+from flythrough.animation.camera import shot_poses, shot_times
+from flythrough.animation.objects import axis_turn, object_motions, object_transforms
+from flythrough.animation.rig import Rig
 from flythrough.curves import make_curve
 from flythrough.errors import CameraError, SpecError
-from flythrough.objects import axis_turn, object_motions, object_transforms
-from flythrough.rig import Rig
-from flythrough.spec import parse_spec
+from flythrough.spec.shot import parse_spec
 
 SOURCE = Path("/tmp/flythrough-test/objects.toml")
 CAMERA = {"target": [0.0, 0.0, 0.0], "position": {"keys": [[0.0, 6.0, 12.0], [3.0, 6.0, 12.0]]}}
@@ -181,12 +181,12 @@ def test_an_objects_target_on_its_own_path_names_the_object_and_its_keys():
         object_motions(s, np.array([0.0, 1.0, 2.0]))
 
 
-@pytest.mark.parametrize("first", ["flythrough.spec_objects", "flythrough.objects", "flythrough.spec"])
+@pytest.mark.parametrize("first", ["flythrough.spec.objects", "flythrough.animation.objects", "flythrough.spec.shot"])
 def test_the_spec_modules_import_in_any_order(first):
     import subprocess
     import sys
 
-    code = f"import {first}\nfrom flythrough.spec_objects import SceneObject\nfrom flythrough.spec import Shot"
+    code = f"import {first}\nfrom flythrough.spec.objects import SceneObject\nfrom flythrough.spec.shot import Shot"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
 
@@ -194,8 +194,8 @@ def test_the_spec_modules_import_in_any_order(first):
 def test_exposure_objects_are_the_transforms_at_each_samples_own_time():
     """Motion blur moves objects per sample: the poses handed to the accumulator are those at the sample times,
     whatever order the sample pattern puts them in (and the frame's own pose for the centre)."""
-    from flythrough.exposure import shot_exposure
-    from flythrough.objects import exposure_objects
+    from flythrough.animation.exposure import shot_exposure
+    from flythrough.animation.objects import exposure_objects
 
     keys = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [4.0, 0.0, 3.0]]
     s = shot([{"name": "box", "look": "ahead", "position": {"keys": keys}}],

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from flythrough.animation.objects import object_transforms
 from flythrough.cli import main
-from flythrough.objects import object_transforms
-from flythrough.scene import object_rests
-from flythrough.spec import load_spec
+from flythrough.scene.load import object_rests
+from flythrough.spec.shot import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = """
@@ -90,7 +90,7 @@ def test_the_chase_demo_validates():
 
 
 def test_path_preview_draws_object_paths_forward_axes_and_their_swept_bounds(spec: Path):
-    from flythrough.objects import object_motions
+    from flythrough.animation.objects import object_motions
     from flythrough.preview import path_figure, scene_box
 
     shot = load_spec(spec)
@@ -119,7 +119,7 @@ def test_a_shot_with_objects_round_trips_through_its_toml_text(spec: Path, tmp_p
     import tomllib
 
     from flythrough.export import shot_data, to_toml
-    from flythrough.spec import parse_spec
+    from flythrough.spec.shot import parse_spec
 
     shot = load_spec(spec)
     text = to_toml(shot_data(shot, folder=tmp_path))
@@ -129,10 +129,10 @@ def test_a_shot_with_objects_round_trips_through_its_toml_text(spec: Path, tmp_p
 
 
 def test_scene_checks_use_the_followed_cameras_world_position_and_leave_moving_nodes_out(tmp_path: Path):
-    from flythrough.camera import shot_poses
-    from flythrough.check import shot_check
-    from flythrough.collide import Collider, scene_geometry
-    from flythrough.scene import scene_meshes
+    from flythrough.animation.camera import shot_poses
+    from flythrough.checks.collide import Collider, scene_geometry
+    from flythrough.checks.scene_checks import shot_check
+    from flythrough.scene.load import scene_meshes
 
     path = tmp_path / "shot.toml"
     path.write_text(SPEC.format(name="car").replace('target = "object:car"', 'follow = "car"\ntarget = "object:car"')

@@ -11,12 +11,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from flythrough.camera import poses_at, shot_poses
+from flythrough.animation.camera import poses_at, shot_poses
+from flythrough.animation.orientation import yaw_pitch_roll
+from flythrough.animation.rig import Rig
 from flythrough.curves.quaternion import QuaternionSpline, conjugate, from_matrix, log, multiply, to_matrix
 from flythrough.errors import SpecError
-from flythrough.orientation import yaw_pitch_roll
-from flythrough.rig import Rig
-from flythrough.spec import parse_spec
+from flythrough.spec.shot import parse_spec
 
 SOURCE = Path("/tmp/flythrough-test/orientation.toml")
 

@@ -10,9 +10,9 @@ import pytest
 from render_helpers import needs_gl
 from scipy.spatial.transform import Rotation
 
-from flythrough.gl import Offscreen
-from flythrough.passes import PassScene
-from flythrough.scene import load_scene
+from flythrough.gl.offscreen import Offscreen
+from flythrough.render.passes import PassScene
+from flythrough.scene.load import load_scene
 
 pytestmark = needs_gl
 

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from matplotlib.path import Path as MplPath
 from PIL import Image
 
-from flythrough.camera import shot_poses
+from flythrough.animation.camera import shot_poses
 from flythrough.cli import main
 from flythrough.curves import BASIS_MATRICES, make_curve
 from flythrough.errors import CurveError, InputError
@@ -37,7 +37,7 @@ from flythrough.preview.families import (
     segment_control_points,
 )
 from flythrough.preview.paths import world_views
-from flythrough.spec import load_spec
+from flythrough.spec.shot import load_spec
 from flythrough.timing import ArcLength, motion_curve
 
 SMALL = (480, 320)
@@ -380,13 +380,13 @@ def test_looking_ahead_draws_no_look_at_path(tmp_path):
 
 
 def test_unloadable_scene_draws_without_bounds(tmp_path, monkeypatch):
-    import flythrough.scene
+    import flythrough.scene.load
     from flythrough.errors import SceneError
 
     def broken(_source):
         raise SceneError("cannot read")
 
-    monkeypatch.setattr(flythrough.scene, "scene_bounds", broken)
+    monkeypatch.setattr(flythrough.scene.load, "scene_bounds", broken)
     shot = load_spec(spec(tmp_path))
     assert scene_box(shot) is None
     figure = path_figure(shot, size=(800, 600), bounds=None)

@@ -16,7 +16,7 @@ pytestmark = needs_gl
 
 def test_render_mesh_without_output_writes_to_renders_mesh_name(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    from flythrough.scene import scene_bounds
+    from flythrough.scene.load import scene_bounds
 
     mesh = tmp_path / "ball.stl"
     import trimesh
@@ -52,7 +52,7 @@ def test_depth_png_alpha_and_ssaa_options(tmp_path):
 
 
 def test_video_waits_for_every_frame_then_encodes(tmp_path, capsys):
-    pytest.importorskip("flythrough.video")
+    pytest.importorskip("flythrough.output.video")
     arguments = ["render", "shapes", "-o", str(tmp_path), "--size", "32x18", "--video"]
     assert main([*arguments, "--frames", "0:10"]) == 0
     assert "no video yet: 170 of 180 frames are missing" in capsys.readouterr().err

@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from flythrough.errors import InputError, RenderError
-from flythrough.frames import encode_png, parse_frames, parse_shard, png_complete, select_frames
-from flythrough.manifest import ProgressLog, progress_path, recorded_checksums, shot_hash
+from flythrough.output.files import encode_png, parse_frames, parse_shard, png_complete, select_frames
+from flythrough.output.manifest import ProgressLog, progress_path, recorded_checksums, shot_hash
 from flythrough.pattern import check_pattern
 from flythrough.safeio import remove_stale_temps, write_atomic
 

@@ -11,13 +11,13 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from flythrough.accumulate import DECODE, LinearAverage, encode
-from flythrough.camera import poses_at, shot_poses, shot_times
+from flythrough.animation.camera import poses_at, shot_poses, shot_times
+from flythrough.animation.exposure import shot_exposure, still_exposure
+from flythrough.animation.lens import aperture_from_f_stop, circle_of_confusion, projections
+from flythrough.animation.samples import sample_count, sample_pattern
 from flythrough.errors import CameraError, SpecError
-from flythrough.exposure import shot_exposure, still_exposure
-from flythrough.lens import aperture_from_f_stop, circle_of_confusion, projections
-from flythrough.sampling import sample_count, sample_pattern
-from flythrough.spec import parse_spec
+from flythrough.render.accumulate import DECODE, LinearAverage, encode
+from flythrough.spec.shot import parse_spec
 
 
 def _srgb(linear: np.ndarray) -> np.ndarray:
@@ -88,7 +88,7 @@ def _pixel(matrix: np.ndarray, point_camera: np.ndarray, width: int, height: int
 
 
 def test_a_centred_lens_is_pyrenders_perspective_camera():
-    from flythrough.gl import new_camera
+    from flythrough.gl.offscreen import new_camera
 
     camera = new_camera(yfov=np.radians(47.0), znear=0.3, zfar=40.0)
     camera.aspectRatio = 160 / 90

@@ -14,13 +14,13 @@ import trimesh
 from golden import read_png
 from render_helpers import look_at, needs_gl
 
-from flythrough.camera import shot_poses
+from flythrough.animation.camera import shot_poses
+from flythrough.animation.exposure import Exposure, shot_exposure
+from flythrough.animation.samples import sample_pattern
 from flythrough.cli import main
-from flythrough.exposure import Exposure, shot_exposure
-from flythrough.render import render_frames
-from flythrough.sampling import sample_pattern
-from flythrough.scene import load_scene
-from flythrough.spec import parse_spec
+from flythrough.run.driver import render_frames
+from flythrough.scene.load import load_scene
+from flythrough.spec.shot import parse_spec
 
 pytestmark = needs_gl
 W, H, FOV = 160, 120, 40.0

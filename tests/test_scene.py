@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from render_helpers import MESHES, look_at, needs_meshes
 
 from flythrough.errors import SceneError
-from flythrough.scene import BUILTIN_SCENES, clip_planes, load_scene, scene_bounds
+from flythrough.scene.load import BUILTIN_SCENES, clip_planes, load_scene, scene_bounds
 
 
 def test_builtin_scenes_are_listed_and_deterministic():

@@ -10,10 +10,10 @@ import time
 
 import pytest
 
-from flythrough.claims import FrameClaims
 from flythrough.errors import InputError
-from flythrough.gl import choose_egl_device
-from flythrough.shards import shard_from_env
+from flythrough.gl.offscreen import choose_egl_device
+from flythrough.run.claims import FrameClaims
+from flythrough.run.shards import shard_from_env
 
 
 @pytest.mark.parametrize(

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from flythrough.errors import SpecError
-from flythrough.spec import load_spec, parse_spec
+from flythrough.spec.shot import load_spec, parse_spec
 
 VALID = """
 [scene]

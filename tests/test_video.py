@@ -14,7 +14,7 @@ from PIL import Image, ImageSequence
 
 from flythrough.cli import main
 from flythrough.errors import InputError, VideoError
-from flythrough.video import contact_sheet, encode_video, find_frames, prefetch, sheet_grid, sheet_picks
+from flythrough.output.video import contact_sheet, encode_video, find_frames, prefetch, sheet_grid, sheet_picks
 
 
 def frame_image(index: int, width: int, height: int) -> np.ndarray:

@@ -11,7 +11,7 @@ from flythrough.errors import InputError
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from flythrough.export.dataset import DATASETS, NORMAL_FORMATS, parse_split
-    from flythrough.passes import DEPTH_KINDS
+    from flythrough.render.passes import DEPTH_KINDS
 
     def split(text: str) -> tuple[float, float, float]:
         try:
@@ -38,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def dataset_options(args: argparse.Namespace) -> object | None:
     """The DatasetOptions asked for, or None; InputError for dataset flags without --dataset."""
-    from flythrough.dataset import DatasetOptions
+    from flythrough.run.dataset import DatasetOptions
 
     loose = [flag for flag, given in (("--depth-kind", args.depth_kind), ("--normals", args.normals),
                                       ("--masks", args.masks), ("--split", args.split),

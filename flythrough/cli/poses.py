@@ -35,9 +35,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flythrough.camera import shot_poses
-    from flythrough.spec import load_spec
-    from flythrough.turning import paced
+    from flythrough.animation.camera import shot_poses
+    from flythrough.animation.turning import paced
+    from flythrough.spec.shot import load_spec
 
     kind = args.format or _BY_SUFFIX.get(args.output.suffix.lower(), "json")
     if args.with_scene and kind != "gltf":
@@ -65,8 +65,8 @@ def _objects(shot: object, poses: object) -> dict:
     """Every object's world transform (N, 4, 4) at the frames, by name (their nodes' rest poses from the scene)."""
     if not shot.objects:
         return {}
-    from flythrough.objects import object_transforms
-    from flythrough.scene import object_rests
+    from flythrough.animation.objects import object_transforms
+    from flythrough.scene.load import object_rests
 
     rests = object_rests(shot.scene.mesh or shot.scene.builtin, shot.objects)
     return object_transforms(shot, poses.time, rest=rests)
@@ -76,7 +76,7 @@ def _encode(kind: str, shot: object, poses: object, args: argparse.Namespace, ob
     """The file's bytes in the format asked for."""
     out = shot.output
     if kind in ("csv", "json"):
-        from flythrough.check import shot_check
+        from flythrough.checks.scene_checks import shot_check
 
         clearance = shot_check(shot, poses=poses).frame_clearance
     if kind == "csv":
@@ -109,7 +109,7 @@ def _encode(kind: str, shot: object, poses: object, args: argparse.Namespace, ob
 
 def _clip_range(shot: object, poses: object) -> tuple[float, float]:
     """The nearest near and farthest far plane of the shot (the spec's, else automatic from the scene bounds)."""
-    from flythrough.scene import clip_planes, scene_bounds
+    from flythrough.scene.load import clip_planes, scene_bounds
 
     bounds = scene_bounds(shot.scene.builtin or shot.scene.mesh)
     near, far = clip_planes(bounds, poses.position, near=shot.camera.near, far=shot.camera.far)
@@ -117,6 +117,6 @@ def _clip_range(shot: object, poses: object) -> tuple[float, float]:
 
 
 def _meshes(shot: object) -> object:
-    from flythrough.scene import scene_meshes
+    from flythrough.scene.load import scene_meshes
 
     return scene_meshes(shot.scene.builtin or shot.scene.mesh)

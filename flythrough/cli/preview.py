@@ -12,12 +12,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from flythrough.animation.turning import paced
 from flythrough.cli.plots import add_output_arguments, checked_output, write_plot
 from flythrough.errors import InputError
 from flythrough.preview import path_figure, scene_box, timing_figure
 from flythrough.preview.backdrop import SceneBackdrop
-from flythrough.spec import load_spec
-from flythrough.turning import paced
+from flythrough.spec.shot import load_spec
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -44,10 +44,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{args.spec}: a sampler shot ({shot.path.sampler!r}, {shot.path.count} views) has no path "
                          "to plot; render it and look at the views with flythrough sheet")
     if args.timing:
-        from flythrough.camera import shot_poses
-        from flythrough.check import shot_check
+        from flythrough.animation.camera import shot_poses
+        from flythrough.animation.turning import frame_turn_rates
+        from flythrough.checks.scene_checks import shot_check
         from flythrough.preview.timing import ClearanceData, TurnData
-        from flythrough.turning import frame_turn_rates
 
         poses = shot_poses(shot)
         check = shot_check(shot, poses=poses)

@@ -90,8 +90,8 @@ def _say(message: str) -> None:
 def _load(fields: dict, args: argparse.Namespace, out_dir: Path, *, objects: tuple = ()) -> object:
     """The scene of a spec's [scene] fields (a progress line on stderr while a large one loads), drafted, with
     the shot's animated objects under nodes of their own."""
-    from flythrough.manifest import STATE_DIR
-    from flythrough.scene import load_scene
+    from flythrough.output.manifest import STATE_DIR
+    from flythrough.scene.load import load_scene
 
     if args.max_triangles is not None and not args.draft:
         raise InputError(f"--max-triangles {args.max_triangles}: only used with --draft; add --draft")
@@ -106,10 +106,10 @@ def _load(fields: dict, args: argparse.Namespace, out_dir: Path, *, objects: tup
 
 def _shot(args: argparse.Namespace) -> tuple[object, Path, str, object]:
     """The shot to render, its output directory, the name of its video and its loaded scene."""
-    from flythrough.framing import framed_orbit, object_points
-    from flythrough.scene import BUILTIN_SCENES
-    from flythrough.spec import Scene, load_spec
-    from flythrough.turning import paced
+    from flythrough.animation.orbit import framed_orbit, object_points
+    from flythrough.animation.turning import paced
+    from flythrough.scene.load import BUILTIN_SCENES
+    from flythrough.spec.shot import Scene, load_spec
 
     target = Path(args.target)
     check_name(target, "render target")
@@ -138,7 +138,7 @@ def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | Non
 
     shard = args.shard
     if args.shard_from_env:
-        from flythrough.shards import shard_from_env
+        from flythrough.run.shards import shard_from_env
 
         if args.shard is not None:
             raise InputError("give --shard I/N or --shard-from-env, not both")
@@ -155,7 +155,7 @@ def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | Non
         return shard, None
     if args.claim:
         raise InputError("--claim and --executor ray: Ray's driver already hands frames out one by one; give one")
-    from flythrough.ray_executor import RayExecutor, RayOptions, import_ray
+    from flythrough.run.ray import RayExecutor, RayOptions, import_ray
 
     import_ray()
     options = RayOptions(address=args.address, workers=args.workers, gpus_per_worker=args.gpus_per_worker)
@@ -163,12 +163,12 @@ def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | Non
 
 
 def run(args: argparse.Namespace) -> int:
-    from flythrough.camera import shot_poses
-    from flythrough.check import shot_check
-    from flythrough.exposure import shot_exposure
-    from flythrough.objects import exposure_objects, object_transforms
-    from flythrough.render import render_frames
-    from flythrough.turning import turn_report
+    from flythrough.animation.camera import shot_poses
+    from flythrough.animation.exposure import shot_exposure
+    from flythrough.animation.objects import exposure_objects, object_transforms
+    from flythrough.animation.turning import turn_report
+    from flythrough.checks.scene_checks import shot_check
+    from flythrough.run.driver import render_frames
 
     if args.draft and args.ssaa != 1:
         raise InputError(f"--draft renders one sample per frame; leave out --ssaa {args.ssaa}")
@@ -209,7 +209,7 @@ def run(args: argparse.Namespace) -> int:
             f"{result.out_dir / shot.output.pattern.format(index=0)} ..."
         )
     if dataset is not None:
-        from flythrough.dataset import write_dataset
+        from flythrough.run.dataset import write_dataset
 
         written = write_dataset(
             scene, poses.camera_to_world, poses.fov, options=dataset, out_dir=result.out_dir, width=width,
@@ -227,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
         if missing:
             print(f"no video yet: {len(missing)} of {len(poses)} frames are missing (other shards?)", file=sys.stderr)
             return 0
-        from flythrough.video import encode_video
+        from flythrough.output.video import encode_video
 
         video = encode_video(result.out_dir, result.out_dir / f"{name}.mp4", fps=shot.output.fps, overwrite=True)
         if not args.quiet:

@@ -30,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flythrough.video import contact_sheet
+    from flythrough.output.video import contact_sheet
 
     sheet = contact_sheet(
         args.frames_dir, args.output, every=args.every, count=args.count, thumb=args.thumb, overwrite=args.overwrite

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from flythrough.camera import motion_summary, shot_poses
-from flythrough.check import finite, shot_check
-from flythrough.spec import load_spec
-from flythrough.summary import shot_summary
-from flythrough.turning import paced, turn_report
+from flythrough.animation.camera import motion_summary, shot_poses
+from flythrough.animation.turning import paced, turn_report
+from flythrough.checks.scene_checks import finite, shot_check
+from flythrough.checks.summary import shot_summary
+from flythrough.spec.shot import load_spec
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     shot = paced(written)
     poses = shot_poses(shot)  # a rig that cannot give every frame a pose (look-at on the camera) is not valid
     if shot.objects:  # their nodes must be in the scene file
-        from flythrough.scene import object_rests
+        from flythrough.scene.load import object_rests
 
         object_rests(shot.scene.mesh or shot.scene.builtin, shot.objects)
     if shot.path.sampler is not None:

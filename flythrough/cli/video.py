@@ -31,7 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flythrough.video import encode_video
+    from flythrough.output.video import encode_video
 
     video = encode_video(
         args.frames_dir, args.output, fps=args.fps, crf=args.crf, repeat=args.repeat,

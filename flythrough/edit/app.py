@@ -86,7 +86,7 @@ class Editor:
                 scene.add_mesh_trimesh(f"/scene/{piece.name}", piece.mesh)
             else:
                 scene.add_mesh_simple(f"/scene/{piece.name}", piece.vertices, piece.faces, color=piece.colour)
-        from flythrough.scene import scene_bounds
+        from flythrough.scene.load import scene_bounds
 
         self._bounds = scene_bounds(source)
         self.checks = SceneChecks(source)

@@ -55,7 +55,7 @@ def display_meshes(source: Path | str, *, budget: int = TRIANGLE_BUDGET) -> list
     """Every geometry of a mesh file or built-in scene in world space, within ``budget`` triangles in all."""
     import trimesh
 
-    from flythrough.scene import scene_meshes
+    from flythrough.scene.load import scene_meshes
 
     pieces = scene_meshes(source).dump(concatenate=False)
     meshes = [p for p in pieces if isinstance(p, trimesh.Trimesh) and len(p.faces)]

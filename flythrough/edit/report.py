@@ -1,26 +1,26 @@
-"""The editor's Checks panel: the scene-aware checks of ``flythrough validate`` (:mod:`flythrough.check`), on
+"""The editor's Checks panel: the scene-aware checks of ``flythrough validate`` (:mod:`flythrough.checks.scene_checks`), on
 the shot as it is being edited, as Markdown. The scene's geometry is built once; each edit re-measures."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from flythrough.camera import Poses
-from flythrough.spec import Shot
+from flythrough.animation.camera import Poses
+from flythrough.spec.shot import Shot
 
 
 class SceneChecks:
     """Clearance, crossings, occlusion and near-plane cuts of edited shots against one scene."""
 
     def __init__(self, source: Path | str) -> None:
-        from flythrough.collide import scene_geometry
-        from flythrough.scene import scene_meshes
+        from flythrough.checks.collide import scene_geometry
+        from flythrough.scene.load import scene_meshes
 
         self.geometry = scene_geometry(scene_meshes(source))
 
     def report(self, shot: Shot, poses: Poses) -> str:
         """Markdown: the closest approach, then the errors and warnings as ``validate`` words them."""
-        from flythrough.check import check_shot
+        from flythrough.checks.scene_checks import check_shot
 
         check = check_shot(shot, self.geometry, poses=poses)
         lines = []

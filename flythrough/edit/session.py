@@ -2,7 +2,7 @@
 
 :class:`EditSession` is what ``flythrough edit`` drives; it knows nothing of browsers, so every edit the editor
 offers is testable here. The document is a tomlkit document, so a save keeps the user's comments, field order
-and formatting; only the values edited change. Every pose it reports comes from :func:`~flythrough.camera.
+and formatting; only the values edited change. Every pose it reports comes from :func:`~flythrough.animation.camera.
 shot_poses` on the spec as it would be saved, so the editor shows exactly what ``render`` renders.
 """
 
@@ -17,12 +17,12 @@ import numpy as np
 import tomlkit
 from tomlkit.items import Table
 
-from flythrough.camera import Poses, key_pass_times, orbit_shot, shot_poses
+from flythrough.animation.camera import Poses, key_pass_times, orbit_shot, shot_poses
 from flythrough.curves import FAMILIES, family_options
 from flythrough.errors import InputError, SceneError, SpecError
 from flythrough.export import shot_data, to_toml
 from flythrough.safeio import write_atomic
-from flythrough.spec import Shot, parse_spec
+from flythrough.spec.shot import Shot, parse_spec
 
 #: Channels that hold one key per position key when they are keyed (sync = "keys").
 SYNCED = ("look_at", "up", "roll", "fov")
@@ -86,7 +86,7 @@ class EditSession:
         spec : the file Save writes; default ``<mesh stem>.toml`` beside the mesh (a built-in: in the current
         folder). Nothing is written until :meth:`save`, which never replaces an existing file unless asked.
         """
-        from flythrough.scene import BUILTIN_SCENES, scene_bounds
+        from flythrough.scene.load import BUILTIN_SCENES, scene_bounds
 
         source = Path(mesh)
         if source.is_file():
@@ -303,7 +303,7 @@ class EditSession:
             points = [list(shot.path.target)] * n
         else:
             times = key_pass_times(shot)
-            from flythrough.camera import poses_at
+            from flythrough.animation.camera import poses_at
 
             points = poses_at(shot, times[:n]).look_at.tolist()
         path = self.document["path"]

@@ -15,7 +15,7 @@ import json
 
 import numpy as np
 
-from flythrough.camera import Poses
+from flythrough.animation.camera import Poses
 from flythrough.export.axes import rotation_to
 
 BLENDER_UP = (0.0, 0.0, 1.0)

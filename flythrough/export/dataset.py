@@ -29,7 +29,7 @@ import numpy as np
 
 from flythrough.errors import InputError
 from flythrough.export.axes import rotation_to
-from flythrough.frames import encode_npy, encode_png
+from flythrough.output.files import encode_npy, encode_png
 
 DATASETS = ("nerfstudio", "instant-ngp")
 NORMAL_FORMATS = ("png", "npy")

@@ -24,7 +24,7 @@ from collections.abc import Mapping
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from flythrough.camera import Poses
+from flythrough.animation.camera import Poses
 from flythrough.errors import FlythroughError, InputError
 from flythrough.export.axes import continuous_quaternions, rotation_to
 

@@ -7,7 +7,7 @@ uses too, so its ``camera_to_world`` (and a keyframe's ``matrix``) is ours, flat
 
 from __future__ import annotations
 
-from flythrough.camera import Poses
+from flythrough.animation.camera import Poses
 
 
 def nerfstudio_path(poses: Poses, *, width: int, height: int, fps: float, duration: float, closed: bool) -> dict:

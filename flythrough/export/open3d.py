@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from flythrough.camera import Poses
+from flythrough.animation.camera import Poses
 
 #: flythrough (OpenGL) camera axes -> OpenCV camera axes: Y and Z negated.
 OPENGL_TO_OPENCV = np.diag([1.0, -1.0, -1.0, 1.0])

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from flythrough.camera import Poses
+from flythrough.animation.camera import Poses
 
 _MATRIX_COLUMNS = [f"m{r}{c}" for r in range(4) for c in range(4)]
 

@@ -11,7 +11,7 @@ import numpy as np
 from matplotlib.axes import Axes
 
 from flythrough.errors import RenderError
-from flythrough.spec import Shot
+from flythrough.spec.shot import Shot
 
 #: Pixels along each side of a view's render.
 PIXELS = 720
@@ -25,7 +25,7 @@ View = tuple[tuple[int, int], tuple[int, int]]
 
 def shot_scene(shot: Shot) -> object:
     """The shot's scene loaded for rendering, with its background, ambient light, lights and up."""
-    from flythrough.scene import load_scene
+    from flythrough.scene.load import load_scene
 
     scene = shot.scene
     return load_scene(scene.mesh, scene.builtin, background=scene.background, ambient=scene.ambient,
@@ -61,7 +61,7 @@ class SceneBackdrop:
         self._gl = None
 
     def __enter__(self) -> SceneBackdrop:
-        from flythrough.gl import Offscreen
+        from flythrough.gl.offscreen import Offscreen
 
         try:
             self._scene = shot_scene(self.shot)

@@ -1,7 +1,7 @@
 """``preview --keys``: what the camera sees at each position key (and at the start and end): small renders.
 
 Each panel is a real render of the shot (its scene, lights, fov and clip planes) at the second the camera
-passes the key, posed as the render's own frames are (:func:`~flythrough.camera.poses_in_shot`). Families that
+passes the key, posed as the render's own frames are (:func:`~flythrough.animation.camera.poses_in_shot`). Families that
 do not pass their keys (B-spline, Bézier, least-squares) show the path point nearest each key.
 """
 
@@ -14,9 +14,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from flythrough.camera import Poses, key_pass_times, poses_at, poses_in_shot
+from flythrough.animation.camera import Poses, key_pass_times, poses_at, poses_in_shot
 from flythrough.preview.backdrop import shot_scene
-from flythrough.spec import Shot
+from flythrough.spec.shot import Shot
 
 #: Width in pixels of each panel's render (the height follows the shot's aspect).
 THUMB_WIDTH = 320
@@ -62,8 +62,8 @@ def key_panels(shot: Shot) -> list[KeyPanel]:
 def key_renders(shot: Shot, panels: list[KeyPanel], *, width: int = THUMB_WIDTH,
                 platform: str | None = None) -> tuple[np.ndarray, Poses]:
     """RGB renders (k, height, width, 3) uint8 of the panels, and their poses."""
-    from flythrough.gl import Offscreen
-    from flythrough.scene import clip_planes
+    from flythrough.gl.offscreen import Offscreen
+    from flythrough.scene.load import clip_planes
 
     aspect = shot.output.width / shot.output.height
     height = max(1, round(width / aspect))

@@ -1,7 +1,7 @@
 """``preview SPEC``: the camera path and what it looks at, in top, side and front projections and in 3-D.
 
-Everything drawn comes from the renderer's own functions: the paths are :func:`~flythrough.camera.poses_at`
-sampled densely over the shot, the frame dots and frusta are :func:`~flythrough.camera.shot_poses`.
+Everything drawn comes from the renderer's own functions: the paths are :func:`~flythrough.animation.camera.poses_at`
+sampled densely over the shot, the frame dots and frusta are :func:`~flythrough.animation.camera.shot_poses`.
 """
 
 from __future__ import annotations
@@ -17,13 +17,13 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
-from flythrough.camera import Poses, poses_at, shot_poses
+from flythrough.animation.camera import Poses, poses_at, shot_poses
 from flythrough.curves import INTERPOLATING
 from flythrough.errors import FlythroughError
 from flythrough.preview.backdrop import SceneBackdrop
 from flythrough.preview.figure import DEFAULT_SIZE, new_figure
 from flythrough.preview.timing import timing_label
-from flythrough.spec import Shot
+from flythrough.spec.shot import Shot
 
 #: Samples along the whole shot for the drawn paths.
 SAMPLES = 1500
@@ -116,7 +116,7 @@ def _object_paths(shot: Shot, time: np.ndarray) -> dict[str, tuple[np.ndarray, n
     """Each object's origin at the given times, and origin and unit forward direction at AXES spread samples."""
     if not shot.objects:
         return {}
-    from flythrough.objects import object_motions
+    from flythrough.animation.objects import object_motions
 
     result = {}
     for name, motion in object_motions(shot, time).items():
@@ -337,11 +337,11 @@ def _extent_points(data: PathData) -> np.ndarray:
 def scene_box(shot: Shot) -> np.ndarray | None:
     """The scene's (2, 3) bounding box, or None when it cannot be loaded (the preview draws without it)."""
     try:
-        from flythrough.scene import scene_bounds, swept_scene_bounds
+        from flythrough.scene.load import scene_bounds, swept_scene_bounds
 
         source = shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin
         if shot.objects:
-            from flythrough.objects import object_transforms
+            from flythrough.animation.objects import object_transforms
 
             time = np.linspace(0.0, shot.output.duration, SAMPLES)
             return swept_scene_bounds(source, shot.objects, lambda rests: object_transforms(shot, time, rest=rests))

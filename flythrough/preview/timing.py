@@ -1,7 +1,7 @@
 """``preview SPEC --timing``: how fast the camera and its look-at point move, and where the pace comes from.
 
-Speeds are measured from the renderer's own poses (:func:`~flythrough.camera.poses_at` sampled densely, and
-:func:`~flythrough.camera.shot_poses` per frame); the distance-time curve and the key marks come from the
+Speeds are measured from the renderer's own poses (:func:`~flythrough.animation.camera.poses_at` sampled densely, and
+:func:`~flythrough.animation.camera.shot_poses` per frame); the distance-time curve and the key marks come from the
 camera's motion curve and the position's arc-length table. The raw speed of the uniform parameter (u = t, no
 reparameterisation) is drawn for comparison: it is what a naive renderer would show.
 """
@@ -14,9 +14,9 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from flythrough.camera import Rig, key_pass_times, poses_at, shot_poses
+from flythrough.animation.camera import Rig, key_pass_times, poses_at, shot_poses
 from flythrough.preview.figure import DEFAULT_SIZE, new_figure
-from flythrough.spec import Shot
+from flythrough.spec.shot import Shot
 
 #: Samples over the shot for the dense curves.
 SAMPLES = 2001

@@ -13,7 +13,15 @@ Example::
 
 from flythrough.timing.arclength import ArcLength
 from flythrough.timing.frames import frame_parameters, frame_times, parameters_at
-from flythrough.timing.motion import CSS_PRESETS, MOTION_CURVES, CubicBezier, KeyedMotion, MotionCurve, motion_curve
+from flythrough.timing.motion import (
+    CSS_PRESETS,
+    MOTION_CURVES,
+    CubicBezier,
+    KeyedMotion,
+    MotionCurve,
+    motion_curve,
+    timing_curve,
+)
 
 __all__ = [
     "CSS_PRESETS",
@@ -26,4 +34,5 @@ __all__ = [
     "frame_times",
     "motion_curve",
     "parameters_at",
+    "timing_curve",
 ]

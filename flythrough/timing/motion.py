@@ -324,3 +324,10 @@ def _bezier(handles: tuple[float, float], b: Array, order: int) -> Array:
     if order == 2:
         return 6.0 * (c * (p2 - 2.0 * p1) + b * (1.0 - 2.0 * p2 + p1))
     return np.full(np.shape(b), 6.0 * (1.0 - 3.0 * p2 + 3.0 * p1))
+
+
+def timing_curve(timing: str | list[tuple[float, float]]) -> MotionCurve:
+    """The motion curve a spec's ``timing`` names: ``"constant"`` is linear time, a list is distance-time keys."""
+    if isinstance(timing, list):
+        return motion_curve("keys", points=timing)
+    return motion_curve("linear" if timing.strip().lower() == "constant" else timing)

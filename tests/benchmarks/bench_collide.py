@@ -21,9 +21,9 @@ import numpy as np
 import trimesh
 from timer import best_time
 
+from flythrough.checks.collide import Collider, geometry_of
 from flythrough.cli import main
-from flythrough.collide import Collider, geometry_of
-from flythrough.scene import scene_meshes
+from flythrough.scene.load import scene_meshes
 
 N_POINTS = 10**4
 BASELINE_POINTS = 40

@@ -26,8 +26,8 @@ FRAMES, SIZE = 120, (640, 360)
 
 
 def _job_inputs():
-    from flythrough.camera import orbit_shot, shot_poses
-    from flythrough.scene import load_scene, scene_bounds
+    from flythrough.animation.camera import orbit_shot, shot_poses
+    from flythrough.scene.load import load_scene, scene_bounds
 
     shot = orbit_shot(scene_bounds("gallery"), source=Path.cwd() / "gallery.toml", scene={"builtin": "gallery"})
     poses = shot_poses(shot)
@@ -35,7 +35,7 @@ def _job_inputs():
 
 
 def _render(out_dir: Path, executor) -> float:
-    from flythrough.render import render_frames
+    from flythrough.run.driver import render_frames
 
     scene, poses = _job_inputs()
     start = time.perf_counter()
@@ -47,7 +47,7 @@ def _render(out_dir: Path, executor) -> float:
 def test_ray_overhead_on_one_machine():
     os.environ.setdefault("RAY_AUTH_MODE", "disabled")
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'flythrough[ray]')")
-    from flythrough.ray_executor import RayExecutor, RayOptions
+    from flythrough.run.ray import RayExecutor, RayOptions
 
     with tempfile.TemporaryDirectory() as folder:
         local = _render(Path(folder) / "local", None)

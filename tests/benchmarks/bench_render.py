@@ -3,7 +3,7 @@
 The Stanford bunny, 90 frames of one orbit, at 1280x720 and 640x480:
   bare                      pyrender.OffscreenRenderer.render + imageio PNG write, sequential (a plain script)
   render                    pyrender.OffscreenRenderer.render, nothing written (the issue's ceiling)
-  flythrough renderer only  flythrough.gl.Offscreen.render, nothing written (flythrough's own ceiling)
+  flythrough renderer only  flythrough.gl.offscreen.Offscreen.render, nothing written (flythrough's own ceiling)
   flythrough                render_frames: writer thread, atomic files, manifest, progress log
   flythrough 2 writers      the same with two writer threads (does a pool help?)
 All use the same scene (flythrough's loader and light rig) and poses. "Whole processes" times the bare loop's
@@ -47,8 +47,8 @@ _BASELINE = textwrap.dedent(
     import sys, time
     from pathlib import Path
     import imageio.v3 as iio
-    from flythrough.gl import load_pyrender
-    from flythrough.scene import clip_planes, load_scene
+    from flythrough.gl.offscreen import load_pyrender
+    from flythrough.scene.load import clip_planes, load_scene
     sys.path.insert(0, {tests!r})
     from bench_render import _poses
     pyrender = load_pyrender()
@@ -71,8 +71,8 @@ _OFFSCREEN = textwrap.dedent(
     """
     import sys, time
     from pathlib import Path
-    from flythrough.gl import Offscreen
-    from flythrough.scene import clip_planes, load_scene
+    from flythrough.gl.offscreen import Offscreen
+    from flythrough.scene.load import clip_planes, load_scene
     sys.path.insert(0, {tests!r})
     from bench_render import _poses
     width, height = {width}, {height}
@@ -93,8 +93,8 @@ _FLYTHROUGH = textwrap.dedent(
     import resource, sys, time
     sys.path.insert(0, {tests!r})
     from bench_render import _poses
-    from flythrough.render import render_frames
-    from flythrough.scene import load_scene
+    from flythrough.run.driver import render_frames
+    from flythrough.scene.load import load_scene
     poses = _poses({n})
     scene = load_scene(__import__("pathlib").Path({bunny!r}), None)
     start = time.perf_counter()

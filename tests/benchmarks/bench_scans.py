@@ -37,7 +37,7 @@ import json, resource, sys, time
 import numpy as np
 sys.path.insert(0, {tests!r})
 from render_helpers import look_at
-from flythrough.gl import load_pyrender
+from flythrough.gl.offscreen import load_pyrender
 pyrender = load_pyrender()
 import trimesh
 path, (width, height), frames = {path!r}, {size!r}, {frames}
@@ -70,8 +70,8 @@ finish(start, loaded, clock(), lambda: renderer.render(scene))
 """
 
 _FLYTHROUGH = """
-from flythrough.gl import Offscreen
-from flythrough.scene import load_scene
+from flythrough.gl.offscreen import Offscreen
+from flythrough.scene.load import load_scene
 options = {options}
 scene = load_scene(path, None, **options)
 loaded = clock()

@@ -19,7 +19,7 @@ import cv2
 import imageio.v2 as imageio
 import numpy as np
 
-from flythrough.video import encode_video
+from flythrough.output.video import encode_video
 
 WIDTH, HEIGHT, COUNT, FPS, CRF = 1280, 720, 240, 30, 18
 

@@ -1,0 +1,473 @@
+"""Headless OpenGL: the platform choice, the pyrender import, and the one offscreen renderer.
+
+PyOpenGL binds its platform (EGL, OSMesa, GLX) when ``OpenGL`` is first imported, read from the environment
+variable ``PYOPENGL_PLATFORM``; pyrender also imports its on-screen viewer eagerly. So the choice happens in
+one place, :func:`load_pyrender`, and every module that needs pyrender gets it from there. EGL (Mesa's
+llvmpipe or a GPU) is the default, OSMesa the fallback when no EGL library is installed.
+
+:class:`Offscreen` wraps pyrender's renderer once: a context manager with an explicit platform, one frame
+type (:class:`Frame`), multisampling that can be switched off (for pixel-exact golden images) and a depth
+read-back only when asked for (pyrender always reads depth, which costs ~10 ms a frame at 1280x720).
+
+Point clouds (:func:`point_mesh`) are drawn by flythrough's own shader (``shaders/points.*``): pyrender would
+light them like surfaces (a point coloured (230, 30, 30) came out (177, 70, 70)) as square sprites of one
+size. Here each point is a disc of its file's colour, unlit, sized in pixels or in scene units, depth-tested.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType, TracebackType
+
+import numpy as np
+
+from flythrough.errors import InputError, RenderError
+
+PLATFORMS = ("egl", "osmesa")
+_SHADERS = Path(__file__).with_name("shaders")
+# Vertex layout of a point primitive: positions (0) and colours only, then pyrender's instance matrices.
+_POINT_DEFINES = {"COLOR_0_LOC": 1, "INST_M_LOC": 2}
+
+# The shared libraries each platform loads, and the Debian packages that provide them.
+_LIBRARIES = {"egl": ("libEGL.so.1",), "osmesa": ("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so")}
+_PACKAGES = {"egl": "libegl1 libegl-mesa0 libgl1-mesa-dri", "osmesa": "libosmesa6"}
+
+
+def _loadable(platform: str) -> bool:
+    for name in _LIBRARIES[platform]:
+        try:
+            ctypes.CDLL(name)
+        except OSError:
+            continue
+        return True
+    return False
+
+
+def _missing_message(detail: str) -> str:
+    return (
+        f"no headless OpenGL platform ({detail}); install the system packages for EGL: "
+        f"sudo apt-get install {_PACKAGES['egl']} (or for OSMesa: sudo apt-get install {_PACKAGES['osmesa']})"
+    )
+
+
+def select_platform(platform: str | None = None) -> str:
+    """Set ``PYOPENGL_PLATFORM`` once, before OpenGL is imported, and return the platform chosen.
+
+    platform : "egl", "osmesa" or None. None keeps a ``PYOPENGL_PLATFORM`` the user set, else picks EGL when
+    its library loads and OSMesa otherwise. Raises RenderError naming the missing Debian packages.
+    """
+    if platform is not None and platform not in PLATFORMS:
+        raise RenderError(f"OpenGL platform {platform!r} is not supported; expected one of {PLATFORMS}")
+    current = os.environ.get("PYOPENGL_PLATFORM")
+    if "OpenGL" in sys.modules:
+        if current not in PLATFORMS or (platform is not None and platform != current):
+            raise RenderError(
+                f"OpenGL was imported before flythrough chose its platform (PYOPENGL_PLATFORM={current!r});"
+                f" import flythrough.gl.offscreen.load_pyrender() first"
+            )
+        return current
+    if platform is None:
+        if current:
+            if current not in PLATFORMS:
+                raise RenderError(f"PYOPENGL_PLATFORM={current!r} is not headless; expected one of {PLATFORMS}")
+            platform = current
+        else:
+            platform = next((name for name in PLATFORMS if _loadable(name)), None)
+            if platform is None:
+                raise RenderError(_missing_message("neither libEGL.so.1 nor libOSMesa.so loads"))
+    if not _loadable(platform):
+        raise RenderError(_missing_message(f"{platform} was asked for but {_LIBRARIES[platform][0]} does not load"))
+    os.environ["PYOPENGL_PLATFORM"] = platform
+    return platform
+
+
+def _numpy2_shim() -> None:
+    """pyrender 0.1.45 uses ``np.infty``, removed in numpy 2.0, in ``Mesh.bounds``.
+
+    Scene bounds, centroid and scale (and so directional-light shadow maps, which use them) go through that
+    line; aliasing the old name to ``np.inf`` is the one documented fix until pyrender releases one.
+    """
+    if not hasattr(np, "infty"):
+        np.infty = np.inf  # noqa: NPY201 (restores the removed alias on purpose)
+
+
+def load_pyrender(platform: str | None = None) -> ModuleType:
+    """pyrender, imported once the OpenGL platform is set and numpy is shimmed (see :func:`select_platform`)."""
+    select_platform(platform)
+    _numpy2_shim()
+    import pyrender
+
+    return pyrender
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One rendered image.
+
+    color : (h, w, 3) or (h, w, 4) uint8, rows top to bottom, RGB(A)
+    depth : (h, w) float32 distance along the view axis in scene units, 0 where nothing was hit; or None
+    """
+
+    color: np.ndarray
+    depth: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class PointStyle:
+    """How a point cloud's points are drawn: discs `pixels` wide on the output frame, or `world` scene units."""
+
+    pixels: float = 2.0
+    world: float | None = None
+
+
+def point_mesh(positions: np.ndarray, colours: np.ndarray, style: PointStyle) -> object:
+    """A pyrender mesh of points drawn by flythrough's point shader.
+
+    positions : (N, 3) float, in the node's frame (keep them small: they are uploaded as float32);
+    colours : (N, 4) uint8 sRGB, drawn as they are.
+    """
+    pyrender = load_pyrender()
+
+    class _PointPrimitive(pyrender.Primitive):
+        point_style = style
+
+    primitive = _PointPrimitive(positions=positions, color_0=colours, mode=pyrender.constants.GLTF.POINTS)
+    return pyrender.Mesh(primitives=[primitive])
+
+
+def new_scene(*, bg_color: np.ndarray, ambient_light: np.ndarray) -> object:
+    """An empty pyrender scene that draws and lights its nodes in the order they were added.
+
+    pyrender keeps nodes in sets, whose order follows memory addresses: light contributions would be summed in
+    a different order in every process, so a frame rendered again (a resumed render, a shard, a golden image)
+    could differ by one level in a few pixels.
+    """
+    return _ordered_scene_class()(bg_color=bg_color, ambient_light=ambient_light)
+
+
+@functools.cache
+def _ordered_scene_class() -> type:
+    """pyrender.Scene with insertion-ordered node lists; made on first use (pyrender loads only then)."""
+    pyrender = load_pyrender()
+
+    class _OrderedScene(pyrender.Scene):
+        def add_node(self, node: object, parent_node: object = None) -> None:
+            self.__dict__.setdefault("_sequence", {})[node] = len(self.__dict__.get("_sequence", {}))
+            super().add_node(node, parent_node=parent_node)
+
+        def _ordered(self, nodes: set) -> list:
+            return sorted(nodes, key=self.__dict__.get("_sequence", {}).__getitem__)
+
+        mesh_nodes = property(lambda self: self._ordered(self._mesh_nodes))
+        light_nodes = property(lambda self: self._ordered(self._point_light_nodes | self._spot_light_nodes
+                                                          | self._directional_light_nodes))
+        point_light_nodes = property(lambda self: self._ordered(self._point_light_nodes))
+        spot_light_nodes = property(lambda self: self._ordered(self._spot_light_nodes))
+        directional_light_nodes = property(lambda self: self._ordered(self._directional_light_nodes))
+
+    _OrderedScene.__module__, _OrderedScene.__qualname__ = __name__, "_OrderedScene"
+    return _OrderedScene
+
+
+def __getattr__(name: str) -> object:
+    """``flythrough.gl.offscreen._OrderedScene`` for pickle: a scene loaded once is shipped whole to other processes
+    (Ray actors), which load pyrender, with their own platform, when they unpickle it."""
+    if name == "_OrderedScene":
+        return _ordered_scene_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def new_camera(*, yfov: float, znear: float, zfar: float) -> object:
+    """A pyrender perspective camera whose projection matrix can also be given outright (``camera.projection``,
+    (4, 4), e.g. a thin-lens sample's off-axis frustum); None keeps pyrender's symmetric one."""
+    pyrender = load_pyrender()
+
+    class _Camera(pyrender.PerspectiveCamera):
+        projection: np.ndarray | None = None
+
+        def get_projection_matrix(self, width: int | None = None, height: int | None = None) -> np.ndarray:
+            if self.projection is None:
+                return super().get_projection_matrix(width, height)
+            return self.projection
+
+    return _Camera(yfov=yfov, znear=znear, zfar=zfar)
+
+
+def _renderer_class(pyrender: ModuleType) -> type:
+    """pyrender's Renderer with a chosen MSAA sample count and read-back of only the buffers asked for."""
+    from OpenGL import GL
+
+    flags = pyrender.RenderFlags
+    not_shaded = flags.DEPTH_ONLY | flags.SEG | flags.FLAT
+
+    class _Renderer(pyrender.Renderer):
+        samples = 4
+        read_depth = False
+        _points = None  # flythrough's shader cache, made on first use
+        _scene = None  # the scene being rendered (its camera pose), for the point shader's float64 MV
+
+        def render(self, scene: object, flags: int, seg_node_map: dict | None = None) -> object:
+            self._scene = scene
+            try:
+                return super().render(scene, flags, seg_node_map)
+            finally:
+                self._scene = None
+
+        def _get_primitive_program(self, primitive: object, flags: int, program_flags: int) -> object:
+            if getattr(primitive, "point_style", None) is None or flags & not_shaded:
+                return super()._get_primitive_program(primitive, flags, program_flags)
+            if self._points is None:
+                self._points = pyrender.shader_program.ShaderProgramCache(shader_dir=str(_SHADERS))
+            program = self._points.get_program("points.vert", "points.frag", defines=_POINT_DEFINES)
+            if not program._in_context():
+                program._add_to_context()
+            return program
+
+        def _bind_and_draw_primitive(self, primitive: object, pose: np.ndarray, program: object, flags: int) -> None:
+            style = getattr(primitive, "point_style", None)
+            if style is not None and not flags & not_shaded:
+                camera = self._scene.get_pose(self._scene.main_camera_node)
+                program.set_uniform("MV", np.linalg.inv(camera) @ pose)  # float64 before the float32 upload
+                program.set_uniform("point_pixels", float(style.pixels))
+                program.set_uniform("point_world", float(style.world or 0.0))
+                program.set_uniform("viewport_height", float(self.viewport_height))
+            super()._bind_and_draw_primitive(primitive, pose, program, flags)
+
+        def delete(self) -> None:
+            if self._points is not None:
+                self._points.clear()
+            super().delete()
+
+        def _configure_main_framebuffer(self) -> None:
+            dims = (self.viewport_width, self.viewport_height)
+            if self._main_fb is not None and self._main_fb_dims != dims:
+                self._delete_main_framebuffer()
+            if self._main_fb is not None:
+                return
+            self._main_cb, self._main_db = GL.glGenRenderbuffers(2)
+            self._main_cb_ms, self._main_db_ms = GL.glGenRenderbuffers(2)
+            self._main_fb, self._main_fb_ms = GL.glGenFramebuffers(2)
+            for fb, color, depth, samples in (
+                (self._main_fb, self._main_cb, self._main_db, 0),
+                (self._main_fb_ms, self._main_cb_ms, self._main_db_ms, self.samples),
+            ):
+                for buffer, kind in ((color, GL.GL_RGBA), (depth, GL.GL_DEPTH_COMPONENT24)):
+                    GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, buffer)
+                    GL.glRenderbufferStorageMultisample(GL.GL_RENDERBUFFER, samples, kind, *dims)
+                GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, fb)
+                GL.glFramebufferRenderbuffer(
+                    GL.GL_DRAW_FRAMEBUFFER, GL.GL_COLOR_ATTACHMENT0, GL.GL_RENDERBUFFER, color
+                )
+                GL.glFramebufferRenderbuffer(
+                    GL.GL_DRAW_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT, GL.GL_RENDERBUFFER, depth
+                )
+                if GL.glCheckFramebufferStatus(GL.GL_DRAW_FRAMEBUFFER) != GL.GL_FRAMEBUFFER_COMPLETE:
+                    raise RenderError(f"OpenGL could not allocate a {dims[0]}x{dims[1]} frame buffer with "
+                                      f"{samples} samples (out of memory?); render smaller, or with less "
+                                      f"--ssaa or msaa")
+            self._main_fb_dims = dims
+
+        def _read_main_framebuffer(self, scene: object, flags: int) -> tuple[np.ndarray, np.ndarray | None]:
+            width, height = self._main_fb_dims
+            bits = GL.GL_COLOR_BUFFER_BIT | (GL.GL_DEPTH_BUFFER_BIT if self.read_depth else 0)
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb_ms)
+            GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._main_fb)
+            GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, bits, GL.GL_NEAREST)
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
+            GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
+            raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
+            color = np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 4)[::-1]
+            if not self.read_depth:
+                return color, None
+            raw = GL.glReadPixels(0, 0, width, height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
+            z = np.frombuffer(raw, dtype=np.float32).reshape(height, width)[::-1]
+            camera = scene.main_camera_node.camera
+            near, far = np.float32(camera.znear), np.float32(camera.zfar)
+            ndc = np.float32(2.0) * z - np.float32(1.0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                linear = (2.0 * near * far) / (far + near - ndc * (far - near))
+            return color, np.where(z < 1.0, linear, np.float32(0.0)).astype(np.float32)
+
+    return _Renderer
+
+
+@functools.cache
+def framebuffer_limit(platform: str | None = None) -> tuple[int, int, bool]:
+    """(width, height, software): the largest frame buffer this OpenGL takes, from ``GL_MAX_RENDERBUFFER_SIZE``
+    and ``GL_MAX_VIEWPORT_DIMS``, and whether it renders in system memory (llvmpipe, softpipe); queried once
+    per process on a 1x1 context."""
+    from OpenGL import GL
+
+    with Offscreen(1, 1, msaa=0, platform=platform):
+        renderbuffer = int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE))
+        viewport = [int(v) for v in np.ravel(GL.glGetIntegerv(GL.GL_MAX_VIEWPORT_DIMS))]
+        name = (GL.glGetString(GL.GL_RENDERER) or b"").decode(errors="replace").lower()
+    return min(renderbuffer, viewport[0]), min(renderbuffer, viewport[1]), "pipe" in name or "soft" in name
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory the kernel could give this process now (Linux ``MemAvailable``), None elsewhere."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def check_frame_buffer(
+    width: int, height: int, *, ssaa: int = 1, msaa: int = 4, platform: str | None = None
+) -> None:
+    """InputError, saying what fits, when frames of ``width`` x ``height`` at ``ssaa`` exceed the GL limit
+    (or, rendering in software, the memory available: colour and depth at every sample, and the read-back)."""
+    limit_w, limit_h, software = framebuffer_limit(platform)
+    if width * ssaa > limit_w or height * ssaa > limit_h:
+        fits = min(limit_w // width, limit_h // height)
+        if fits >= 1:
+            hint = f"use --ssaa {fits}" + (" or less" if fits > 1 else "")
+        else:
+            scale = min(limit_w / width, limit_h / height)
+            hint = f"use --size {max(1, int(width * scale))}x{max(1, int(height * scale))} or smaller"
+        raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} need a {width * ssaa}x{height * ssaa} "
+                         f"frame buffer, but this OpenGL ({select_platform(platform)}) takes at most "
+                         f"{limit_w}x{limit_h} (GL_MAX_RENDERBUFFER_SIZE, GL_MAX_VIEWPORT_DIMS): {hint}")
+    pixels = width * ssaa * height * ssaa
+    needed = pixels * 8 * (1 + max(msaa, 1)) + pixels * 16
+    available = _available_memory() if software else None
+    if available is not None and needed > available:
+        raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} (msaa {msaa}) need about "
+                         f"{needed / 2**30:.1f} GiB for the frame buffers, but only {available / 2**30:.1f} GiB "
+                         f"of memory is available: render smaller, or with less --ssaa")
+
+
+_EGL_CUDA_DEVICE_NV = 0x323A
+
+
+def egl_device_for_gpu(gpu: int) -> int:
+    """The EGL device index of CUDA GPU `gpu` (as Ray or a scheduler assigns it), for ``EGL_DEVICE_ID``.
+
+    EGL enumerates devices in its own order and ignores ``CUDA_VISIBLE_DEVICES``; NVIDIA's EGL says each
+    device's CUDA ordinal (``EGL_CUDA_DEVICE_NV``), which is matched here. Without that attribute (Mesa, or no
+    NVIDIA driver) the GPU number is used as the index when such a device exists, else device 0.
+    """
+    load_pyrender("egl")
+    from pyrender.platforms import egl
+
+    try:
+        devices = egl.query_devices()
+    except Exception:  # no EGL device enumeration at all: the default device
+        return 0
+    query = egl._get_egl_func(
+        "eglQueryDeviceAttribEXT", egl.egl.EGLBoolean, egl._EGLDeviceEXT, ctypes.c_int, ctypes.POINTER(ctypes.c_ssize_t)
+    )
+    return choose_egl_device([_cuda_ordinal(query, device) for device in devices], gpu)
+
+
+def choose_egl_device(cuda_ordinals: list[int | None], gpu: int) -> int:
+    """Index of the EGL device whose CUDA ordinal is `gpu`; else `gpu` itself if in range; else 0."""
+    if gpu in cuda_ordinals:
+        return cuda_ordinals.index(gpu)
+    return gpu if 0 <= gpu < len(cuda_ordinals) else 0
+
+
+def _cuda_ordinal(query: object, device: object) -> int | None:
+    """EGL_CUDA_DEVICE_NV of one pyrender EGLDevice, None when the driver does not say (or has no query)."""
+    if query is None or getattr(device, "_display", None) is None:
+        return None
+    value = ctypes.c_ssize_t(-1)
+    try:
+        ok = query(device._display, _EGL_CUDA_DEVICE_NV, ctypes.pointer(value))
+    except Exception:  # ctypes refuses the call on an EGL without the extension
+        return None
+    return int(value.value) if ok and value.value >= 0 else None
+
+
+class Offscreen:
+    """An offscreen OpenGL context and renderer of a fixed size, reused for every frame of a process.
+
+    width, height : int, pixels
+    msaa : int, multisample count (0 or 1: off, for pixel-exact output; 4 is pyrender's default)
+    platform : "egl", "osmesa" or None (see :func:`select_platform`)
+
+    Use as a context manager; :meth:`render` returns a :class:`Frame`.
+    """
+
+    def __init__(self, width: int, height: int, *, msaa: int = 4, platform: str | None = None) -> None:
+        if width < 1 or height < 1:
+            raise RenderError(f"image size {width}x{height} must be at least 1x1 pixels")
+        if msaa not in (0, 1, 2, 4, 8):
+            raise RenderError(f"msaa={msaa!r} is not supported; expected 0, 1, 2, 4 or 8 samples")
+        self.width, self.height, self.msaa = int(width), int(height), int(msaa)
+        self.platform_name = select_platform(platform)
+        self._pyrender = load_pyrender(self.platform_name)
+        self._platform = None
+        self._renderer = None
+
+    def __enter__(self) -> Offscreen:
+        self._platform = self._make_platform()
+        try:
+            self._platform.init_context()
+            self._platform.make_current()
+        except Exception as error:  # pyrender raises bare exceptions of several types here
+            raise RenderError(_missing_message(f"{self.platform_name} context failed: {error}")) from error
+        self._renderer = _renderer_class(self._pyrender)(self.width, self.height)
+        self._renderer.samples = 0 if self.msaa == 1 else self.msaa
+        return self
+
+    def _make_platform(self) -> object:
+        if self.platform_name == "egl":
+            from pyrender.platforms import egl
+
+            device = egl.get_device_by_index(int(os.environ.get("EGL_DEVICE_ID", "0")))
+            return egl.EGLPlatform(self.width, self.height, device=device)
+        from pyrender.platforms.osmesa import OSMesaPlatform
+
+        return OSMesaPlatform(self.width, self.height)
+
+    def __exit__(
+        self, kind: type[BaseException] | None, value: BaseException | None, trace: TracebackType | None
+    ) -> None:
+        if self._platform is None:
+            return
+        self._platform.make_current()
+        self._renderer.delete()
+        if self.platform_name == "egl":
+            # pyrender's delete_context also calls eglTerminate, which kills every other context of the process
+            from OpenGL import EGL
+
+            display = self._platform._egl_display
+            EGL.eglMakeCurrent(display, EGL.EGL_NO_SURFACE, EGL.EGL_NO_SURFACE, EGL.EGL_NO_CONTEXT)
+            EGL.eglDestroyContext(display, self._platform._egl_context)
+            self._platform._egl_context = self._platform._egl_display = None
+        else:
+            self._platform.delete_context()
+        self._renderer = self._platform = None
+
+    def render(self, scene: object, *, alpha: bool = False, depth: bool = False, flags: int = 0) -> Frame:
+        """Render a pyrender scene (with its main camera set) into a :class:`Frame`.
+
+        alpha : keep the alpha channel (the background is transparent when its alpha is 0)
+        depth : also read back the linear depth
+        flags : extra pyrender ``RenderFlags`` (e.g. shadows, flat shading)
+        """
+        from OpenGL.error import GLError
+
+        if self._renderer is None:
+            raise RenderError("Offscreen.render called outside its `with` block")
+        pyrender = self._pyrender
+        self._renderer.read_depth = depth
+        bits = flags | pyrender.RenderFlags.OFFSCREEN | pyrender.RenderFlags.RGBA
+        try:
+            color, depth_image = self._renderer.render(scene, bits)
+        except GLError as error:
+            operation = getattr(error.baseOperation, "__name__", "a GL call")
+            raise RenderError(f"OpenGL failed rendering a {self.width}x{self.height} frame: "
+                              f"{error.description!r} in {operation} (out of memory?)") from None
+        return Frame(color=color if alpha else color[..., :3], depth=depth_image)

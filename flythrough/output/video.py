@@ -1,0 +1,384 @@
+"""Frame directory -> video (mp4, webm, gif) and contact sheet.
+
+Every format goes through the one ffmpeg that the ``imageio-ffmpeg`` wheel ships: raw RGB frames are piped
+to it while a thread decodes the next PNGs, so decoding overlaps encoding. The video keeps the frames' size
+exactly (no rescaling to macro blocks); odd sizes are padded to even on the right and bottom edge by
+repeating the last column/row, because yuv420p stores chroma per 2x2 block. Outputs are written under a
+temporary name in the same folder and renamed at the end, so a failed encode never leaves a half-written
+file under the final name.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import numbers
+import os
+import re
+import signal
+import stat
+import subprocess
+import sys
+import tempfile
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from flythrough.errors import InputError, VideoError, quoted
+from flythrough.output.directory import RenderDirectory
+from flythrough.output.files import open_image
+from flythrough.safeio import atomic_output, check_output, remove_stale_temps, scratch_file
+
+DEFAULT_FPS = 30.0
+MANIFEST = "manifest.json"
+VIDEO_FORMATS = (".mp4", ".webm", ".gif")
+_CRF_RANGE = {".mp4": 51, ".webm": 63}  # libx264 and libvpx-vp9 CRF scales both start at 0 (lossless/best)
+_FRAME_NAME = re.compile(r"^(?P<prefix>.+)_(?P<index>\d+)\.png$", re.IGNORECASE)
+_PREFETCH = 4  # decoded frames kept ahead of the encoder
+_PALETTE_SAMPLES = 64  # frames the GIF palette is computed from
+SHEET_GAP = 4  # pixels between and around the thumbnails
+SHEET_LABEL = 16  # pixels of label strip under each thumbnail
+SHEET_DEFAULT_COUNT = 16
+
+
+@dataclass(frozen=True)
+class Frames:
+    """The frames of one rendered shot, in playback order.
+
+    paths : the PNG files, sorted by index
+    indices : (n,) int, the frame number of each path
+    fps : the render manifest's frame rate, None without a manifest
+    size : (width, height) of every frame
+    """
+
+    paths: tuple[Path, ...]
+    indices: np.ndarray
+    fps: float | None
+    size: tuple[int, int]
+
+
+def find_frames(frames_dir: Path | str, *, allow_gaps: bool = False) -> Frames:
+    """The frames of ``frames_dir``, checked: none missing (unless ``allow_gaps``), all of one size.
+
+    With a ``manifest.json`` the frames are the manifest's ``frame_count`` files named by its
+    ``frame_pattern``; without one, every ``<prefix>_<digits>.png`` file, and a gap between the lowest and
+    the highest number counts as missing.
+    """
+    frames_dir = Path(frames_dir)
+    if not frames_dir.is_dir():
+        raise InputError(f"frames directory {quoted(str(frames_dir))} does not exist or is not a directory")
+    manifest = frames_dir / MANIFEST
+    data = RenderDirectory(frames_dir).read_manifest(require_hash=False)
+    if data is not None:
+        present, fps = RenderDirectory(frames_dir).present_frames(data), data.get("fps")
+        wanted = np.arange(data["frame_count"], dtype=np.int64)
+    else:
+        present, fps = _scan_frames(frames_dir), None
+        keys = sorted(present)
+        wanted = np.arange(keys[0], keys[-1] + 1, dtype=np.int64) if keys else np.zeros(0, dtype=np.int64)
+    if not present:
+        where = f"named by {manifest}" if data is not None else "matching '<prefix>_<digits>.png'"
+        raise InputError(f"no frames {where} in {str(frames_dir)!r}")
+    missing = wanted[~np.isin(wanted, np.fromiter(present, dtype=np.int64))]
+    if missing.size and not allow_gaps:
+        raise InputError(
+            f"{missing.size} of {wanted.size} frames missing in {str(frames_dir)!r}: indices "
+            f"{_ranges(missing)} (pass allow_gaps / --allow-gaps to encode the frames that exist)"
+        )
+    indices = np.array(sorted(present), dtype=np.int64)
+    paths = tuple(present[int(i)] for i in indices)
+    return Frames(paths=paths, indices=indices, fps=fps, size=_common_size(paths))
+
+
+def encode_video(
+    frames_dir: Path | str,
+    output: Path | str,
+    *,
+    fps: float | None = None,
+    crf: int = 18,
+    repeat: int = 1,
+    overwrite: bool = False,
+    allow_gaps: bool = False,
+    progress: bool = False,
+) -> Path:
+    """Encode the frames of ``frames_dir`` into ``output`` (.mp4 H.264, .webm VP9, .gif); returns its path.
+
+    fps : frames per second; None takes the render manifest's fps, else 30. A GIF stores per-frame
+        delays in hundredths of a second, so it plays at 100 / round(100 / fps).
+    crf : constant rate factor, lower is better (libx264 0..51, VP9 0..63); not used for GIF.
+    repeat : play the sequence this many times (for short loops); a GIF loops forever in any case.
+    progress : show a progress bar on stderr.
+    """
+    output = Path(output)
+    suffix = output.suffix.lower()
+    if suffix not in VIDEO_FORMATS:
+        raise InputError(f"output {str(output)!r}: unknown video format {suffix!r}, expected one of "
+                         f"{', '.join(VIDEO_FORMATS)}")
+    if fps is not None and not (isinstance(fps, numbers.Real) and math.isfinite(fps) and fps > 0):
+        raise InputError(f"fps must be a positive number, got {fps!r}")
+    if suffix in _CRF_RANGE and not (isinstance(crf, int) and 0 <= crf <= _CRF_RANGE[suffix]):
+        raise InputError(f"crf must be an integer in 0..{_CRF_RANGE[suffix]} for {suffix}, got {crf!r}")
+    if not (isinstance(repeat, int) and repeat >= 1):
+        raise InputError(f"repeat must be an integer >= 1, got {repeat!r}")
+    _check_output(output, overwrite=overwrite)
+    frames = find_frames(frames_dir, allow_gaps=allow_gaps)
+    rate = _rate(fps if fps is not None else frames.fps or DEFAULT_FPS, gif=suffix == ".gif")
+    paths = frames.paths * repeat
+    with atomic_output(output, overwrite=overwrite) as partial:
+        if suffix == ".gif":
+            with scratch_file(output.with_name(f"{output.stem}-palette.png")) as palette:
+                step = max(1, len(frames.paths) // _PALETTE_SAMPLES)
+                _ffmpeg(frames.paths[::step], frames.size, rate, palette,
+                        ["-vf", "palettegen=stats_mode=full:reserve_transparent=0", "-update", "1",
+                         "-f", "image2", "-c:v", "png"])
+                _ffmpeg(paths, frames.size, rate, partial,
+                        ["-lavfi", "[0:v][1:v]paletteuse=diff_mode=rectangle", "-loop", "0", "-f", "gif"],
+                        extra_input=palette, progress=progress)
+        elif suffix == ".webm":
+            _ffmpeg(paths, frames.size, rate, partial,
+                    ["-c:v", "libvpx-vp9", "-crf", str(crf), "-b:v", "0", "-row-mt", "1",
+                     "-pix_fmt", "yuv420p", "-f", "webm"], even=True, progress=progress)
+        else:
+            _ffmpeg(paths, frames.size, rate, partial,
+                    ["-c:v", "libx264", "-crf", str(crf), "-pix_fmt", "yuv420p",
+                     "-movflags", "+faststart", "-f", "mp4"], even=True, progress=progress)
+    return output
+
+
+def contact_sheet(
+    frames_dir: Path | str,
+    output: Path | str,
+    *,
+    every: int | None = None,
+    count: int | None = None,
+    thumb: int = 256,
+    overwrite: bool = False,
+) -> Path:
+    """A grid of thumbnails labelled with their frame numbers (and times), for a quick look at a shot.
+
+    every : take every k-th frame; count : take n frames evenly spaced from the first to the last
+    (at most one of the two; neither: ``SHEET_DEFAULT_COUNT`` frames).
+    thumb : thumbnail width in pixels; the height keeps the frames' aspect ratio.
+    The grid has ceil(sqrt(n)) columns and as many rows as needed; each cell is ``thumb`` x (thumb height +
+    ``SHEET_LABEL``) with a ``SHEET_GAP`` pixel gap around it. Missing frames are skipped (the labels show
+    the gaps).
+    """
+    from PIL import Image, ImageDraw
+
+    output = Path(output)
+    if every is not None and count is not None:
+        raise InputError(f"give every or count, not both (got every={every!r}, count={count!r})")
+    for name, value in (("every", every), ("count", count)):
+        if value is not None and not (isinstance(value, int) and value >= 1):
+            raise InputError(f"{name} must be an integer >= 1, got {value!r}")
+    if not (isinstance(thumb, int) and thumb >= 16):
+        raise InputError(f"thumb must be an integer width >= 16 pixels, got {thumb!r}")
+    if output.suffix.lower() not in (".png", ".jpg", ".jpeg"):
+        raise InputError(f"contact sheet {str(output)!r}: expected a .png or .jpg file")
+    _check_output(output, overwrite=overwrite)
+    frames = find_frames(frames_dir, allow_gaps=True)
+    picks = sheet_picks(len(frames.paths), every=every, count=count)
+    width, height = frames.size
+    thumb_h = max(1, round(thumb * height / width))
+    columns, rows = sheet_grid(picks.size)
+    cell_h = thumb_h + SHEET_LABEL
+    sheet = Image.new("RGB", (columns * (thumb + SHEET_GAP) + SHEET_GAP, rows * (cell_h + SHEET_GAP) + SHEET_GAP),
+                      (24, 24, 24))
+    draw = ImageDraw.Draw(sheet)
+    for cell, pick in enumerate(picks):
+        x = SHEET_GAP + (cell % columns) * (thumb + SHEET_GAP)
+        y = SHEET_GAP + (cell // columns) * (cell_h + SHEET_GAP)
+        with open_image(frames.paths[pick], f"frame {quoted(str(frames.paths[pick]))}") as image:
+            sheet.paste(image.convert("RGB").resize((thumb, thumb_h), Image.Resampling.LANCZOS), (x, y))
+        index = int(frames.indices[pick])
+        label = f"{index}" if frames.fps is None else f"{index}   {index / frames.fps:.2f} s"
+        draw.text((x + 2, y + thumb_h + 2), label, fill=(230, 230, 230))
+    with atomic_output(output, overwrite=overwrite) as partial:
+        try:
+            sheet.save(partial, format="PNG" if output.suffix.lower() == ".png" else "JPEG")
+        except OSError as error:
+            raise VideoError(f"cannot write contact sheet {str(output)!r}: {error}") from error
+    return output
+
+
+def sheet_picks(n: int, *, every: int | None = None, count: int | None = None) -> np.ndarray:
+    """Positions (k,) int into a sequence of n frames for the contact sheet (see :func:`contact_sheet`)."""
+    if every is not None:
+        return np.arange(0, n, every)
+    count = SHEET_DEFAULT_COUNT if count is None else count
+    return np.unique(np.round(np.linspace(0, n - 1, min(count, n))).astype(np.int64))
+
+
+def sheet_grid(k: int) -> tuple[int, int]:
+    """(columns, rows) of a contact sheet of k thumbnails: ceil(sqrt(k)) columns."""
+    columns = math.ceil(math.sqrt(k))
+    return columns, math.ceil(k / columns)
+
+
+def read_frame(path: Path, size: tuple[int, int], *, even: bool = False) -> np.ndarray:
+    """(h', w', 3) uint8 RGB of one PNG of ``size`` (w, h); ``even``: padded to even h', w' by edge repetition.
+
+    Alpha is dropped (the renderer writes the scene's colour under transparent pixels); 16-bit grey is
+    reduced to 8 bits.
+    """
+    try:
+        with open_image(path, f"frame {quoted(str(path))}") as image:
+            if image.mode in ("I", "I;16", "I;16B", "I;16L"):
+                grey = (np.asarray(image, dtype=np.uint32) >> 8).clip(0, 255).astype(np.uint8)
+                rgb = np.repeat(grey[..., None], 3, axis=2)
+            else:
+                rgb = np.asarray(image.convert("RGB"))
+    except OSError as error:
+        raise VideoError(f"cannot read frame {quoted(str(path))}: {error}") from error
+    if (rgb.shape[1], rgb.shape[0]) != size:
+        raise InputError(f"frame {str(path)!r} is {rgb.shape[1]}x{rgb.shape[0]}, expected {size[0]}x{size[1]}")
+    if not even or (size[0] % 2 == 0 and size[1] % 2 == 0):
+        return rgb
+    return np.pad(rgb, ((0, size[1] % 2), (0, size[0] % 2), (0, 0)), mode="edge")
+
+
+def prefetch(function: Callable, items: Iterable, *, depth: int = _PREFETCH) -> Iterator:
+    """``map(function, items)`` computed up to ``depth`` items ahead in a worker thread, in order."""
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        pending: deque = deque()
+        try:
+            for item in items:
+                pending.append(pool.submit(function, item))
+                if len(pending) > depth:
+                    yield pending.popleft().result()
+            while pending:
+                yield pending.popleft().result()
+        finally:
+            for future in pending:
+                future.cancel()
+
+
+def _ffmpeg(
+    paths: tuple[Path, ...],
+    size: tuple[int, int],
+    rate: Fraction,
+    output: Path,
+    output_args: list[str],
+    *,
+    extra_input: Path | None = None,
+    even: bool = False,
+    progress: bool = False,
+) -> None:
+    """Pipe the frames ``paths`` as raw RGB into one ffmpeg run writing ``output``; ``even``: pad to even size."""
+    import imageio_ffmpeg
+    from tqdm import tqdm
+
+    width, height = (size[0] + size[0] % 2, size[1] + size[1] % 2) if even else size
+    command = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-nostats", "-loglevel", "error", "-y",
+               "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}", "-r", str(rate), "-i", "-"]
+    if extra_input is not None:
+        command += ["-i", str(extra_input)]
+    command += [*output_args, str(output)]
+    with tempfile.TemporaryFile() as log:
+        process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=log,
+                                   preexec_fn=_die_with_parent(os.getpid()))
+        try:
+            frames = contextlib.closing(prefetch(lambda path: read_frame(path, size, even=even), paths))
+            with frames as decoded:
+                for frame in tqdm(decoded, total=len(paths), unit="frame", disable=not progress, leave=False):
+                    process.stdin.write(frame.data if frame.flags.c_contiguous else frame.tobytes())
+            process.stdin.close()
+        except BrokenPipeError:
+            pass  # ffmpeg quit early; its log below says why
+        except BaseException:
+            process.kill()
+            process.wait()
+            raise
+        finally:
+            with contextlib.suppress(BrokenPipeError):
+                process.stdin.close()
+        status = process.wait()
+        if status != 0:
+            log.seek(0)
+            message = log.read().decode(errors="replace").strip()[-2000:]
+            raise VideoError(f"ffmpeg failed (exit status {status}) writing {str(output)!r}:\n{message}")
+
+
+def _die_with_parent(parent: int) -> Callable[[], None] | None:
+    """A ``preexec_fn`` that makes the child (ffmpeg) get SIGKILL when this process dies, however it dies
+    (Linux ``PR_SET_PDEATHSIG``), so no encoder runs on, orphaned; None where prctl is not available."""
+    if not sys.platform.startswith("linux"):
+        return None
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    pr_set_pdeathsig = 1
+
+    def arm() -> None:
+        libc.prctl(pr_set_pdeathsig, signal.SIGKILL)
+        if os.getppid() != parent:  # the parent died before the signal was armed
+            os._exit(1)
+
+    return arm
+
+
+def _scan_frames(frames_dir: Path) -> dict[int, Path]:
+    """{index: path} of the ``<prefix>_<digits>.png`` files; one prefix (``frame`` wins among several)."""
+    by_prefix: dict[str, dict[int, Path]] = {}
+    for path in frames_dir.iterdir():
+        match = _FRAME_NAME.match(path.name)
+        if match is None or not stat.S_ISREG(os.lstat(path).st_mode):  # a symlink may point anywhere
+            continue
+        group = by_prefix.setdefault(match["prefix"], {})
+        index = int(match["index"])
+        if index in group:
+            raise InputError(f"frames {group[index].name!r} and {path.name!r} both have number {index}")
+        group[index] = path
+    if len(by_prefix) > 1 and "frame" not in by_prefix:
+        raise InputError(f"{str(frames_dir)!r} holds several frame sequences ({', '.join(sorted(by_prefix))}); "
+                         f"expected one, or one named 'frame_<digits>.png'")
+    return by_prefix.get("frame", next(iter(by_prefix.values()), {})) if by_prefix else {}
+
+
+def _common_size(paths: tuple[Path, ...]) -> tuple[int, int]:
+    """(width, height) shared by every frame (read from the headers); names the first frame that differs."""
+    def size_of(path: Path) -> tuple[int, int]:
+        with open_image(path, f"frame {quoted(str(path))}") as image:
+            return image.size
+
+    first = size_of(paths[0])
+    for path in paths[1:]:
+        size = size_of(path)
+        if size != first:
+            raise InputError(f"frame {str(path)!r} is {size[0]}x{size[1]}, but {paths[0].name!r} and the "
+                             f"frames before it are {first[0]}x{first[1]}; all frames must have one size")
+    return first
+
+
+def _rate(fps: float, *, gif: bool) -> Fraction:
+    """The exact frame rate handed to ffmpeg; for GIF the one its 1/100 s delays can express."""
+    if not gif:
+        return Fraction(fps).limit_denominator(1001)
+    delay = round(100 / fps)
+    if delay < 1:
+        raise InputError(f"fps {fps!r} is too high for GIF, whose frame delays are whole hundredths of a "
+                         f"second (at most 200 fps)")
+    return Fraction(100, delay)
+
+
+def _ranges(indices: np.ndarray, *, limit: int = 20) -> str:
+    """'3, 7-9, 12' for sorted ints, cut after ``limit`` runs."""
+    breaks = np.flatnonzero(np.diff(indices) != 1) + 1
+    runs = [(int(r[0]), int(r[-1])) for r in np.split(indices, breaks)]
+    text = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in runs[:limit])
+    return text + (f", ... ({len(runs) - limit} more runs)" if len(runs) > limit else "")
+
+
+def _check_output(output: Path, *, overwrite: bool) -> None:
+    """Refuse an existing output unless ``overwrite`` (and always a symlink); create the output's folder."""
+    check_output(output, overwrite=overwrite)
+    try:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temps(output.parent)  # partial videos and palettes of killed runs
+    except OSError as error:
+        raise VideoError(f"cannot create the folder of {quoted(str(output))}: {error}") from error

@@ -1,0 +1,141 @@
+"""The sample accumulator: a frame is the average, in linear light, of its K sample renders.
+
+Each sample is rendered into the one offscreen buffer, read back as sRGB bytes, decoded to linear light (a
+256-entry table) and summed in float32 on the CPU; the mean is encoded back to sRGB once per frame. Averaging
+the sRGB bytes instead would darken every blurred edge (half white over black would give level 128, not 188).
+With alpha, colours are averaged weighted by coverage (premultiplied) and alpha is averaged as it is.
+
+Every step is exact IEEE arithmetic in a fixed order (table look-ups, float32 sums, one multiplication, an
+integer table for the encoding), so a frame is byte-identical on every run, shard and machine. One sample is
+passed through untouched. Depth maps (and anything else per pixel that cannot be averaged) come from the
+centre sample: the pinhole at the frame's own pose and time, no sub-pixel offset.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flythrough.animation.exposure import Exposure
+from flythrough.animation.lens import projections
+from flythrough.errors import RenderError
+from flythrough.gl.offscreen import Frame, Offscreen
+
+#: Resolution of the linear-light -> sRGB table (levels of the averaged linear value).
+_ENCODE_STEPS = 65535
+
+
+def _decode_continuous(value: np.ndarray) -> np.ndarray:
+    """sRGB (IEC 61966-2-1) in [0, 1] -> linear light, float64."""
+    return np.where(value <= 0.04045, value / 12.92, ((value + 0.055) / 1.055) ** 2.4)
+
+
+#: sRGB byte -> linear light in [0, 1].
+DECODE = _decode_continuous(np.arange(256) / 255.0).astype(np.float32)
+# linear value quantised to _ENCODE_STEPS -> the sRGB byte nearest its exact encoding: the thresholds between
+# bytes are the decoded half-levels, so the table is the rounding of the exact curve, computed in float64.
+_THRESHOLDS = _decode_continuous((np.arange(255) + 0.5) / 255.0)
+_ENCODE = np.searchsorted(_THRESHOLDS, np.arange(_ENCODE_STEPS + 1) / _ENCODE_STEPS, side="right").astype(np.uint8)
+
+
+def encode(linear: np.ndarray) -> np.ndarray:
+    """Linear light (float32 in [0, 1], any shape) -> sRGB bytes."""
+    index = np.clip(linear, 0.0, 1.0) * np.float32(_ENCODE_STEPS) + np.float32(0.5)
+    return _ENCODE[index.astype(np.int32)]
+
+
+class LinearAverage:
+    """Running sum of (h, w, 3) or (h, w, 4) sRGB uint8 images in linear light; :meth:`mean` encodes it."""
+
+    def __init__(self) -> None:
+        self._sum: np.ndarray | None = None
+        self._first: np.ndarray | None = None
+        self._count = 0
+
+    def add(self, color: np.ndarray) -> None:
+        self._count += 1
+        if self._count == 1:
+            self._first = color
+            return
+        if self._sum is None:
+            self._sum = self._linear(self._first)
+            self._first = None
+        self._sum += self._linear(color)
+
+    @staticmethod
+    def _linear(color: np.ndarray) -> np.ndarray:
+        linear = DECODE[color[..., :3]]
+        if color.shape[-1] == 4:
+            weight = color[..., 3:].astype(np.float32) * np.float32(1.0 / 255.0)
+            linear = np.concatenate([linear * weight, weight], axis=-1)
+        return linear
+
+    def mean(self) -> np.ndarray:
+        """The average as sRGB uint8 of the images' shape (the image itself when there was one)."""
+        if self._count == 0:
+            raise ValueError("no image was added")
+        if self._sum is None:
+            return self._first
+        total = self._sum
+        if total.shape[-1] == 3:
+            return encode(total * np.float32(1.0 / self._count))
+        coverage = total[..., 3:]
+        colour = total[..., :3] / np.maximum(coverage, np.float32(1e-6))
+        alpha = np.rint(coverage * np.float32(255.0 / self._count)).astype(np.uint8)
+        return np.concatenate([encode(colour), alpha], axis=-1)
+
+
+def render_exposure(
+    gl: Offscreen,
+    scene: object,
+    exposure: Exposure,
+    index: int,
+    *,
+    centre: tuple[np.ndarray, float],
+    near: float,
+    far: float,
+    alpha: bool,
+    depth: bool,
+) -> Frame:
+    """Render frame `index` of `exposure` (its K samples averaged) into a :class:`Frame`.
+
+    scene : a :class:`flythrough.scene.load.Scene`; centre : the frame's own pose (4, 4) and fov (degrees), whose
+    pinhole render gives the depth map (rendered once more when no sample is the centre one).
+    """
+    width, height = gl.width, gl.height
+    aspect = width / height
+    k = exposure.samples
+    nodes = {name: _node(scene.pyrender, name) for name in exposure.objects}
+    if k == 1 and not exposure.lens[index].any() and not exposure.jitter.any():
+        _place(scene.pyrender, nodes, {name: samples[index, 0] for name, (samples, _) in exposure.objects.items()})
+        scene.set_camera(exposure.camera_to_world[index, 0], fov=exposure.fov[index, 0], near=near, far=far,
+                         aspect=aspect)
+        return gl.render(scene.pyrender, alpha=alpha, depth=depth)
+    matrices = projections(exposure.fov[index], width=width, height=height, near=near, far=far,
+                           lens=exposure.lens[index], focus=exposure.focus[index], jitter=exposure.jitter)
+    average = LinearAverage()
+    for sample in range(k):
+        _place(scene.pyrender, nodes, {name: poses[index, sample] for name, (poses, _) in exposure.objects.items()})
+        scene.set_camera(exposure.camera_to_world[index, sample], fov=exposure.fov[index, sample], near=near,
+                         far=far, aspect=aspect, projection=matrices[sample])
+        average.add(gl.render(scene.pyrender, alpha=alpha).color)
+    depth_image = None
+    if depth:
+        pose, fov = centre
+        _place(scene.pyrender, nodes, {name: centres[index] for name, (_, centres) in exposure.objects.items()})
+        scene.set_camera(pose, fov=fov, near=near, far=far, aspect=aspect)
+        depth_image = gl.render(scene.pyrender, alpha=alpha, depth=True).depth
+    return Frame(color=average.mean(), depth=depth_image)
+
+
+def _node(scene: object, name: str) -> object:
+    """The one node of a pyrender scene with this name (moving objects are addressed by name)."""
+    found = scene.get_nodes(name=name)
+    if len(found) != 1:
+        raise RenderError(f"the exposure moves node {name!r}, but the scene has {len(found)} nodes of that name")
+    return next(iter(found))
+
+
+def _place(scene: object, nodes: dict[str, object], poses: dict[str, np.ndarray]) -> None:
+    """Move each moving object's node to its (4, 4) pose."""
+    for name, node in nodes.items():
+        scene.set_pose(node, poses[name])

@@ -1,0 +1,196 @@
+"""The dataset step of ``flythrough render --dataset``: after the colour frames, the asked passes (depth, normals,
+instance masks) of every frame beside them, then ``transforms.json`` of the frames that are complete.
+
+The passes come from :class:`flythrough.render.passes.PassScene` in an offscreen context of their own at the output size
+without multisampling, so every value is the pixel centre's (never a blend of two surfaces). Pass files are
+written atomically; a rerun skips those already whole for the same shot (the manifest's hash and the options are
+kept in ``.flythrough/dataset.json``), so shards and resumed renders fill a dataset like they fill the frames.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from flythrough.export.dataset import (
+    DATASETS,
+    DatasetFrame,
+    depth_png,
+    depth_unit,
+    legend,
+    mask_png,
+    normals_file,
+    point_cloud_ply,
+    transforms,
+    world_turn,
+)
+from flythrough.output.directory import RenderDirectory
+from flythrough.output.files import png_complete
+from flythrough.output.manifest import STATE_DIR
+from flythrough.safeio import confine, private_dir, write_atomic
+from flythrough.scene.load import Scene, clip_planes
+
+TRANSFORMS = "transforms.json"
+POINTS = "sparse_pc.ply"
+_STATE = f"{STATE_DIR}/dataset.json"  # the shot hash and options the pass files were made for
+_FOLDERS = {"depth": "depths", "normal": "normals", "mask": "masks"}
+
+
+@dataclass(frozen=True)
+class DatasetOptions:
+    """What the set holds: ``kind`` "nerfstudio" or "instant-ngp"; depth ("z" or "ray" kind), normals ("png" or
+    "npy"), masks; split (train, val, test) fractions or None; points: seed points on the surfaces (nerfstudio's
+    ply_file_path) or None."""
+
+    kind: str
+    depth: bool = False
+    depth_kind: str = "z"
+    normals: str | None = None
+    masks: bool = False
+    split: tuple[float, float, float] | None = None
+    points: int | None = None
+
+
+@dataclass(frozen=True)
+class DatasetResult:
+    path: Path
+    listed: int
+    total: int
+    unit: float
+
+
+def write_dataset(
+    scene: Scene,
+    camera_to_world: np.ndarray,
+    fov: np.ndarray,
+    *,
+    options: DatasetOptions,
+    out_dir: Path,
+    width: int,
+    height: int,
+    pattern: str,
+    indices: list[int],
+    up: tuple[float, float, float],
+    near: float | None = None,
+    far: float | None = None,
+    clearance: np.ndarray | None = None,
+    overwrite: bool = False,
+    scene_source: Path | str | None = None,
+    place: Callable[[int], None] | None = None,
+) -> DatasetResult:
+    """Render the passes of frames ``indices`` (missing or stale ones) and write transforms.json.
+
+    camera_to_world : (N, 4, 4) the whole shot's poses; fov : (N,) vertical, degrees; near, far : the spec's
+    clip planes and clearance : (N,) each camera's distance to the scene, as the colour frames got them (the
+    same planes, so the passes see what the frames show); up : the spec's world up; scene_source : the mesh
+    file or built-in name (for the seed points); place : puts the scene's moving nodes where frame i has them
+    (the passes follow the scene's nodes), None for a static scene.
+    """
+    if options.kind not in DATASETS:
+        raise ValueError(f"dataset kind {options.kind!r}: expected one of {DATASETS}")
+    out_dir = Path(out_dir)
+    poses = np.asarray(camera_to_world, dtype=np.float64)
+    fovs = np.broadcast_to(np.asarray(fov, dtype=np.float64), (len(poses),))
+    near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=near, far=far, clearance=clearance,
+                                          fov=fovs, aspect=width / height)
+    unit = depth_unit(float(far_planes.max()))
+    stem = [Path(pattern.format(index=i)).stem for i in range(len(poses))]
+
+    def pass_files(index: int) -> dict[str, str]:
+        files = {}
+        if options.depth:
+            files["depth"] = f"{_FOLDERS['depth']}/{stem[index]}.png"
+        if options.normals:
+            files["normal"] = f"{_FOLDERS['normal']}/{stem[index]}.{options.normals}"
+        if options.masks:
+            files["mask"] = f"{_FOLDERS['mask']}/{stem[index]}.png"
+        return files
+
+    state = {"shot": (RenderDirectory(out_dir).read_manifest() or {}).get("hash"), "options": asdict(options),
+             "unit": unit}
+    fresh = not overwrite and _read_state(out_dir) == json.loads(json.dumps(state))
+    todo = [i for i in indices if not fresh or not all(_whole(confine(out_dir, f), width, height)
+                                                        for f in pass_files(i).values())]
+    if not fresh:  # another shot's or other options' pass files: none of them may be listed as this set's
+        asked = set(indices)
+        for index in (i for i in range(len(poses)) if i not in asked):
+            for name in pass_files(index).values():
+                confine(out_dir, name).unlink(missing_ok=True)
+    private_dir(out_dir / STATE_DIR)
+    write_atomic(out_dir / _STATE, (json.dumps(state, indent=1) + "\n").encode())
+    if pass_files(0):
+        for kind in pass_files(0):
+            private_dir(out_dir / _FOLDERS[kind])
+        names = _render_passes(scene, todo, poses, fovs, near_planes, far_planes, out_dir=out_dir, width=width,
+                               height=height, options=options, unit=unit, files=pass_files, up=up, place=place)
+        if options.masks:
+            write_atomic(out_dir / _FOLDERS["mask"] / "legend.json", legend(names).encode())
+
+    ply = None
+    if options.points:
+        ply = POINTS
+        if not fresh or not (out_dir / POINTS).is_file():
+            from flythrough.scene.load import scene_meshes
+
+            write_atomic(out_dir / POINTS, point_cloud_ply(scene_meshes(scene_source), options.points, up=up))
+    # Listed: every frame whose files are all there (written atomically, so present means whole; this run's
+    # frames were checked above, other shards' by their own runs).
+    complete = [i for i in range(len(poses))
+                if all(confine(out_dir, f).is_file() for f in (pattern.format(index=i), *pass_files(i).values()))]
+    frames = [DatasetFrame(index=i, file_path=pattern.format(index=i), camera_to_world=poses[i], fov=float(fovs[i]),
+                           **pass_files(i)) for i in complete]
+    data = transforms(options.kind, frames, width=width, height=height, up=up, bounds=scene.bounds,
+                      depth_kind=options.depth_kind, unit=unit, split=options.split,
+                      mask_legend=f"{_FOLDERS['mask']}/legend.json" if options.masks else None, ply_file_path=ply)
+    path = out_dir / TRANSFORMS
+    write_atomic(path, (json.dumps(data, indent=1) + "\n").encode())
+    return DatasetResult(path=path, listed=len(frames), total=len(poses), unit=unit)
+
+
+def _render_passes(
+    scene: Scene, todo: list[int], poses: np.ndarray, fovs: np.ndarray, near: np.ndarray, far: np.ndarray, *,
+    out_dir: Path, width: int, height: int, options: DatasetOptions, unit: float, files, up: tuple[float, ...],
+    place: Callable[[int], None] | None,
+) -> list[str]:
+    """Render and write the pass files of frames ``todo``; returns the instance names (id -> node)."""
+    from flythrough.gl.offscreen import Offscreen
+    from flythrough.render.passes import PassScene
+
+    passes = PassScene(scene)
+    if not todo:
+        return passes.names
+    turn = world_turn(up)
+    with Offscreen(width, height, msaa=0) as gl:
+        for index in todo:
+            if place is not None:
+                place(index)
+            frame = passes.render(gl, poses[index], fov=float(fovs[index]), near=float(near[index]),
+                                  far=float(far[index]), depth_kind=options.depth_kind)
+            encoded = {
+                "depth": lambda f=frame: depth_png(f.depth, unit),
+                "normal": lambda f=frame: normals_file(f.normal, turn, options.normals),
+                "mask": lambda f=frame: mask_png(f.instance, len(passes.names)),
+            }
+            for kind, name in files(index).items():
+                write_atomic(confine(out_dir, name), encoded[kind]())
+    return passes.names
+
+
+def _whole(path: Path, width: int, height: int) -> bool:
+    if path.suffix == ".npy":
+        try:
+            return np.load(path, mmap_mode="r").shape[:2] == (height, width)
+        except (OSError, ValueError):
+            return False
+    return path.is_file() and png_complete(path, width, height)
+
+
+def _read_state(out_dir: Path) -> dict | None:
+    try:
+        return json.loads((out_dir / _STATE).read_text())
+    except (OSError, ValueError):
+        return None

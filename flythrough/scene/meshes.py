@@ -1,0 +1,83 @@
+"""Triangle meshes -> pyrender meshes without needless work, so multi-million-triangle scans load fast and lean.
+
+Measured on a 5.2 M-triangle PLY (``tests/benchmarks/bench_scans.py``): pyrender's ``Mesh.from_trimesh`` spent
+most of the load in trimesh's vertex normals (float64 triangle arrays of 5.2 M x 3 x 3, face angles, a sparse
+sum) and copied vertices, normals and faces before casting them to float32. Here the normals are computed
+once, in float32 and in chunks of faces (the same angle-weighted normals as trimesh's), and the pyrender
+primitive is built from the arrays as they are.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_CHUNK = 1 << 20  # faces per pass: bounds the temporary arrays to ~100 MB however large the mesh
+
+
+def _unit(vectors: np.ndarray) -> np.ndarray:
+    """(n, 3) vectors scaled to length 1; zero vectors stay zero."""
+    length = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
+    return vectors / np.where(length > 0, length, 1)[:, None]
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(V, 3) float32 unit vertex normals: face normals weighted by the face's angle at the vertex (as trimesh).
+
+    vertices : (V, 3) float; faces : (F, 3) int, counter-clockwise seen from outside. Vertices used by no face
+    (or only by degenerate ones) get a zero normal.
+    """
+    vertices = np.asarray(vertices, dtype=np.float32)
+    faces = np.asarray(faces)
+    total = np.zeros((len(vertices), 3), dtype=np.float64)
+    for start in range(0, len(faces), _CHUNK):
+        chunk = faces[start : start + _CHUNK]
+        corners = [vertices[chunk[:, k]] for k in range(3)]
+        edges = [_unit(corners[(k + 1) % 3] - corners[k]) for k in range(3)]  # k -> k + 1
+        normal = _unit(np.cross(corners[1] - corners[0], corners[2] - corners[0]))
+        for k in range(3):
+            cosine = -np.einsum("ij,ij->i", edges[k], edges[(k + 2) % 3])  # at corner k: to k+1 and to k-1
+            weight = np.arccos(np.clip(cosine, -1.0, 1.0))
+            for axis in range(3):
+                total[:, axis] += np.bincount(chunk[:, k], weights=normal[:, axis] * weight, minlength=len(vertices))
+    return _unit(total).astype(np.float32)
+
+
+def surface_mesh(geometry: object, material: object | None) -> object:
+    """A pyrender mesh of a trimesh.Trimesh: smooth-shaded unless it has face colours; `material` overrides its own."""
+    from flythrough.gl.offscreen import load_pyrender
+
+    pyrender = load_pyrender()
+    if geometry.visual.kind == "face":  # one colour per face: every face needs its own vertices
+        return pyrender.Mesh.from_trimesh(geometry, material=material, smooth=False)
+    colours, uv, own = pyrender.Mesh._get_trimesh_props(geometry, smooth=True, material=material)
+    if material is None and own is None:  # pyrender's own default for a mesh that brings nothing
+        own = pyrender.MetallicRoughnessMaterial(
+            alphaMode="BLEND", baseColorFactor=[0.3, 0.3, 0.3, 1.0], metallicFactor=0.2, roughnessFactor=0.8
+        )
+    primitive = pyrender.Primitive(
+        positions=geometry.vertices,
+        normals=vertex_normals(geometry.vertices, geometry.faces),
+        texcoord_0=uv,
+        color_0=colours,
+        material=material if material is not None else own,
+        mode=pyrender.constants.GLTF.TRIANGLES,
+    )
+    # pyrender's setter stores indices as float32, exact only below 2**24 vertices: a 40 M-triangle scan would
+    # draw garbage. Its upload casts them to uint32 anyway, so they are kept as uint32 from the start.
+    primitive._indices = np.ascontiguousarray(geometry.faces, dtype=np.uint32)
+    return pyrender.Mesh(primitives=[primitive])
+
+
+def ply_counts(path: object) -> tuple[int, int] | None:
+    """(vertex count, face count) from a PLY file's header, read without parsing the file; None if not a PLY."""
+    counts = {"vertex": 0, "face": 0}
+    with open(path, "rb") as stream:
+        if stream.readline().strip() != b"ply":
+            return None
+        for _ in range(200):  # a header is a few dozen lines
+            words = stream.readline().split()
+            if not words or words[0] == b"end_header":
+                break
+            if words[0] == b"element" and len(words) == 3 and words[1].decode(errors="replace") in counts:
+                counts[words[1].decode()] = int(words[2]) if words[2].isdigit() else 0
+    return counts["vertex"], counts["face"]
