@@ -22,3 +22,5 @@ MAX_SPEC_DEPTH = 16
 MAX_MANIFEST_BYTES = 128 * 2**20
 #: Largest frame side in pixels (before supersampling; the GL framebuffer may allow less).
 MAX_FRAME_SIDE = 16384
+#: The triangle budget of a whole scene under ``render --draft`` when no --max-triangles is given.
+DRAFT_TRIANGLES = 500_000

@@ -22,6 +22,8 @@ MAX_WIDTH = 20
 _NAME_MAX = 255
 _SPEC = re.compile(r"^(?:0(?P<width>[1-9]\d?)d?|d)?$")
 DEFAULT_PATTERN = "frame_{index:06d}.png"
+#: Depth maps: z along the view axis, or the distance along each pixel's ray.
+DEPTH_KINDS = ("z", "ray")
 
 
 def check_pattern(pattern: object, *, count: int | None = None, suffixes: tuple[str, ...] = (".png",)) -> str:

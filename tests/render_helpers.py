@@ -1,4 +1,5 @@
-"""Shared by the render tests: camera poses made here (independent of flythrough.animation.camera) and the mesh folder."""
+"""Shared by the render tests: camera poses made here (independent of flythrough.animation.camera), the mesh
+folder, and rendering bare poses."""
 
 from __future__ import annotations
 
@@ -61,3 +62,18 @@ def init_spec(folder: Path, scene: str = "shapes") -> Path:
                           capture_output=True, text=True, timeout=120)
     assert made.returncode == 0, made.stderr
     return spec
+
+
+#: Keyword arguments of :meth:`Production.of_poses` (the rest are :class:`RenderOptions`).
+_PRODUCTION_FIELDS = {"fps", "ssaa", "exposure", "pattern", "objects", "clearance", "near", "far"}
+
+
+def render_poses(scene: object, camera_to_world: np.ndarray, fov: object, *, width: int, height: int,
+                 out_dir: Path, **options: object) -> object:
+    """``render_frames`` of bare poses: the production's fields and the render options, split by name."""
+    from flythrough.run.driver import RenderOptions, render_frames
+    from flythrough.run.pipeline import Production
+
+    fields = {name: options.pop(name) for name in list(options) if name in _PRODUCTION_FIELDS}
+    production = Production.of_poses(camera_to_world, fov, width=width, height=height, **fields)
+    return render_frames(scene, production, RenderOptions(out_dir=Path(out_dir), **options))

@@ -24,7 +24,8 @@ from flythrough.capture.read import read_capture
 from flythrough.capture.transforms import read_transforms
 from flythrough.cli import main
 from flythrough.errors import InputError
-from flythrough.export import nerfstudio_path, to_toml
+from flythrough.export.nerfstudio import nerfstudio_path
+from flythrough.export.spec_text import to_toml
 from flythrough.spec.shot import load_spec, parse_spec
 
 SCENE = {"builtin": "shapes"}

@@ -1,4 +1,5 @@
-"""Scene checks on analytic scenes whose answers are known in closed form (flythrough.checks.collide, flythrough.checks.scene_checks)."""
+"""Scene checks on analytic scenes whose answers are known in closed form (flythrough.checks.collide,
+flythrough.checks.scene_checks)."""
 
 from __future__ import annotations
 
@@ -273,14 +274,14 @@ def test_inside_matches_closed_forms_near_edges_corners_and_saddles():
 
 
 def test_the_timing_preview_plots_the_clearance_and_its_threshold():
-    from flythrough.checks.scene_checks import shot_check
     from flythrough.preview.timing import ClearanceData, timing_figure
+    from flythrough.run.pipeline import produce
 
     keys = [[-3.0, 1.5, 0.0], [3.0, 1.5, 0.0]]
     data = {"scene": {"builtin": "shapes"}, "output": {"duration": 2.0}, "camera": {"clearance": 0.4},
             "path": {"position": {"kind": "linear", "keys": keys}, "collisions": "warn"}}
     shot = parse_spec(data, source=Path("/tmp/x.toml"))
-    check = shot_check(shot)
+    check = produce(shot).check
     figure = timing_figure(shot, clearance=ClearanceData(time=shot_times(shot), clearance=check.frame_clearance,
                                                          near=check.near, threshold=0.4))
     panel = next(ax for ax in figure.axes if ax.get_title() == "clearance")

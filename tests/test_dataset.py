@@ -16,10 +16,10 @@ from render_helpers import MESHES, needs_gl, needs_meshes
 
 from flythrough.cli import main
 from flythrough.errors import InputError
+from flythrough.export.choices import parse_split
 from flythrough.export.dataset import (
     depth_unit,
     intrinsics,
-    parse_split,
     point_cloud_ply,
     split_frames,
     transforms,

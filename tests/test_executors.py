@@ -163,8 +163,9 @@ def ray_instance():
 
 
 def _render_with(executor, out_dir: Path):
+    from render_helpers import render_poses
+
     from flythrough.animation.camera import shot_poses
-    from flythrough.run.driver import render_frames
     from flythrough.scene.load import load_scene
     from flythrough.spec.shot import load_spec
 
@@ -172,7 +173,7 @@ def _render_with(executor, out_dir: Path):
     poses = shot_poses(shot)
     scene = load_scene(shot.scene.mesh, shot.scene.builtin, background=shot.scene.background,
                        ambient=shot.scene.ambient, lights=shot.scene.lights, up=shot.scene.up)
-    return render_frames(scene, poses.camera_to_world, poses.fov, width=SIZE[0], height=SIZE[1], out_dir=out_dir,
+    return render_poses(scene, poses.camera_to_world, poses.fov, width=SIZE[0], height=SIZE[1], out_dir=out_dir,
                          pattern=shot.output.pattern, fps=shot.output.fps, frames=f"0:{COUNT}", quiet=True,
                          executor=executor)
 

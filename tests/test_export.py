@@ -13,7 +13,9 @@ import tomllib
 
 from flythrough.animation.camera import shot_poses
 from flythrough.errors import InputError
-from flythrough.export import nerfstudio_path, poses_csv, poses_table, shot_data, to_toml
+from flythrough.export.nerfstudio import nerfstudio_path
+from flythrough.export.spec_text import shot_data, to_toml
+from flythrough.export.tables import poses_csv, poses_table
 from flythrough.spec.shot import parse_spec
 
 SOURCE = Path("/tmp/flythrough-test/shot.toml")

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from flythrough.animation.camera import shot_poses
-from flythrough.export import nerfstudio_path
+from flythrough.export.nerfstudio import nerfstudio_path
 from flythrough.spec.shot import parse_spec
 
 EXAMPLES = Path(__file__).parent / "data" / "nerfstudio"

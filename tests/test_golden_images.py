@@ -9,11 +9,10 @@ import golden
 import numpy as np
 import pytest
 from golden import MAX_MEAN_DIFFERENCE, THRESHOLD, check_image, compare, diff_image, read_png
-from render_helpers import look_at, needs_gl
+from render_helpers import look_at, needs_gl, render_poses
 
 from flythrough.animation.exposure import Exposure
 from flythrough.animation.samples import sample_pattern
-from flythrough.run.driver import render_frames
 from flythrough.scene.load import load_scene
 
 W, H = 160, 120
@@ -42,7 +41,7 @@ def _pose(name: str, *, right: float = 0.0, up: float = 0.0, turn: float = 0.0) 
 
 def _render(scene: object, poses: list[np.ndarray], fovs: list[float], out_dir) -> list[np.ndarray]:
     """Render poses the way `flythrough render` does (MSAA and SSAA off) and read the PNG frames back."""
-    render_frames(scene, np.stack(poses), np.asarray(fovs), width=W, height=H, out_dir=out_dir, quiet=True, msaa=0)
+    render_poses(scene, np.stack(poses), np.asarray(fovs), width=W, height=H, out_dir=out_dir, quiet=True, msaa=0)
     return [read_png(out_dir / f"frame_{i:06d}.png") for i in range(len(poses))]
 
 
@@ -170,7 +169,7 @@ class TestRenders:
         exposure = Exposure(camera_to_world=poses[None], fov=np.full((1, 16), fov), lens=lens[None],
                             focus=np.full((1, 16), np.linalg.norm(target - eye)), jitter=pattern.jitter,
                             time=np.zeros((1, 16)), ssaa=2)
-        render_frames(load_scene(None, "shapes"), pose[None], fov, width=W, height=H, out_dir=tmp_path, quiet=True,
+        render_poses(load_scene(None, "shapes"), pose[None], fov, width=W, height=H, out_dir=tmp_path, quiet=True,
                       msaa=0, exposure=exposure)
         image = read_png(tmp_path / "frame_000000.png")
         check_image("shapes-front-lens", image, test_name=request.node.name, update=update_golden)

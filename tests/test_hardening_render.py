@@ -10,10 +10,9 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image
-from render_helpers import needs_gl, orbit
+from render_helpers import needs_gl, orbit, render_poses
 from sandbox import clean_error, outside, peak_rss, snapshot
 
-from flythrough.run.driver import render_frames
 from flythrough.scene.load import load_scene
 
 pytestmark = needs_gl
@@ -36,7 +35,7 @@ keys = [[0.0, 2.0, 8.0], [8.0, 2.0, 0.0], [0.0, 2.0, -8.0]]
 def _render(out_dir: Path, n: int = 2, **options: object):
     scene = load_scene(None, "shapes")
     poses = orbit(n, np.array([0.0, 0.4, 0.0]), 5.0, 2.5)
-    return render_frames(scene, poses, 45.0, width=W, height=H, out_dir=out_dir, fps=10, quiet=True, msaa=0,
+    return render_poses(scene, poses, 45.0, width=W, height=H, out_dir=out_dir, fps=10, quiet=True, msaa=0,
                          **options)
 
 

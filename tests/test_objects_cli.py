@@ -118,7 +118,7 @@ def test_swept_bounds_grow_with_an_object_that_leaves_the_scene(tmp_path: Path):
 def test_a_shot_with_objects_round_trips_through_its_toml_text(spec: Path, tmp_path: Path):
     import tomllib
 
-    from flythrough.export import shot_data, to_toml
+    from flythrough.export.spec_text import shot_data, to_toml
     from flythrough.spec.shot import parse_spec
 
     shot = load_spec(spec)
@@ -131,7 +131,7 @@ def test_a_shot_with_objects_round_trips_through_its_toml_text(spec: Path, tmp_p
 def test_scene_checks_use_the_followed_cameras_world_position_and_leave_moving_nodes_out(tmp_path: Path):
     from flythrough.animation.camera import shot_poses
     from flythrough.checks.collide import Collider, scene_geometry
-    from flythrough.checks.scene_checks import shot_check
+    from flythrough.run.pipeline import produce
     from flythrough.scene.load import scene_meshes
 
     path = tmp_path / "shot.toml"
@@ -141,6 +141,6 @@ def test_scene_checks_use_the_followed_cameras_world_position_and_leave_moving_n
     static = scene_meshes("traffic", shot.objects)
     assert "car_body" not in static.geometry and len(static.geometry) == len(scene_meshes("traffic").geometry) - 6
     poses = shot_poses(shot)
-    check = shot_check(shot, poses=poses)
+    check = produce(shot).check
     expected, _ = Collider(scene_geometry(static)).clearance(poses.position)
     np.testing.assert_allclose(check.frame_clearance, expected, atol=1e-9)

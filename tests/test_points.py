@@ -180,7 +180,7 @@ def test_the_spec_takes_point_size_or_point_size_world_not_both(tmp_path):
 def test_the_scene_checks_see_points_as_spheres_of_point_size_world(tmp_path):
     """Clearance to a point cloud: the distance to the nearest point, less half of point_size_world."""
     from flythrough.animation.camera import shot_poses
-    from flythrough.checks.scene_checks import shot_check
+    from flythrough.run.pipeline import produce
     from flythrough.spec.shot import load_spec
 
     trimesh.PointCloud([[0.0, 0.0, 0.0], [0.0, 0.0, -50.0]]).export(tmp_path / "cloud.ply")
@@ -190,4 +190,4 @@ def test_the_scene_checks_see_points_as_spheres_of_point_size_world(tmp_path):
         (tmp_path / "shot.toml").write_text(spec.format(size))
         shot = load_spec(tmp_path / "shot.toml")
         distance = np.linalg.norm(shot_poses(shot).camera_to_world[:, :3, 3], axis=1)  # to the point at 0
-        np.testing.assert_allclose(shot_check(shot).frame_clearance, distance - radius, atol=1e-9)
+        np.testing.assert_allclose(produce(shot).check.frame_clearance, distance - radius, atol=1e-9)

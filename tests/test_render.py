@@ -10,11 +10,10 @@ import pytest
 import trimesh
 from golden import compare
 from PIL import Image
-from render_helpers import MESHES, look_at, needs_gl, needs_meshes, orbit
+from render_helpers import MESHES, look_at, needs_gl, needs_meshes, orbit, render_poses
 
 from flythrough.errors import InputError, RenderError
 from flythrough.gl.offscreen import Offscreen
-from flythrough.run.driver import render_frames
 from flythrough.scene.load import clip_planes, load_scene
 
 pytestmark = needs_gl
@@ -27,7 +26,7 @@ def _png(path):
 
 def _render_one(scene, pose, tmp_path, **options):
     """Render one pose with render_frames and read the frame back."""
-    result = render_frames(scene, pose[None], 45.0, width=W, height=H, out_dir=tmp_path, quiet=True, **options)
+    result = render_poses(scene, pose[None], 45.0, width=W, height=H, out_dir=tmp_path, quiet=True, **options)
     assert result.rendered == (0,)
     return _png(tmp_path / "frame_000000.png")
 
@@ -145,8 +144,8 @@ def test_ssaa_is_the_large_render_box_filtered_in_linear_light(tmp_path, factor)
     scene = load_scene(None, "shapes")
     pose = look_at(np.array([3.0, 2.5, 4.0]), np.array([0.0, 0.4, 0.0]))
     big_size = {"width": factor * W, "height": factor * H}
-    render_frames(scene, pose[None], 45.0, **big_size, out_dir=tmp_path / "big", msaa=0, quiet=True)
-    render_frames(scene, pose[None], 45.0, width=W, height=H, out_dir=tmp_path / "ss", msaa=0, ssaa=factor, quiet=True)
+    render_poses(scene, pose[None], 45.0, **big_size, out_dir=tmp_path / "big", msaa=0, quiet=True)
+    render_poses(scene, pose[None], 45.0, width=W, height=H, out_dir=tmp_path / "ss", msaa=0, ssaa=factor, quiet=True)
     big = _png(tmp_path / "big" / "frame_000000.png")
     blocks = _srgb_to_linear(big).reshape(H, factor, W, factor, 3)
     expected = _linear_to_srgb(blocks.mean(axis=(1, 3)))
@@ -190,7 +189,7 @@ def test_depth_maps_hold_distances_along_the_view_axis(tmp_path):
 def _orbit_render(out_dir, n=6, **options):
     scene = load_scene(None, "shapes")
     poses = orbit(n, np.array([0.0, 0.4, 0.0]), 5.0, 2.5)
-    return render_frames(scene, poses, 45.0, width=W, height=H, out_dir=out_dir, fps=6, quiet=True, **options)
+    return render_poses(scene, poses, 45.0, width=W, height=H, out_dir=out_dir, fps=6, quiet=True, **options)
 
 
 def test_rerun_redoes_only_missing_and_corrupt_frames(tmp_path):
@@ -274,12 +273,12 @@ def test_bad_options_are_input_errors(tmp_path, options, match):
     arguments = {"width": W, "height": H, "out_dir": tmp_path, "quiet": True, "fov": 45.0} | options
     fov = arguments.pop("fov")
     with pytest.raises(InputError, match=match):
-        render_frames(scene, orbit(2, np.zeros(3), 5.0, 2.0), fov, **arguments)
+        render_poses(scene, orbit(2, np.zeros(3), 5.0, 2.0), fov, **arguments)
 
 
 def test_bad_pose_arrays_are_input_errors(tmp_path):
     scene = load_scene(None, "shapes")
     with pytest.raises(InputError, match=r"camera_to_world has shape \(3, 4\)"):
-        render_frames(scene, np.eye(4)[:3], 45.0, width=W, height=H, out_dir=tmp_path)
+        render_poses(scene, np.eye(4)[:3], 45.0, width=W, height=H, out_dir=tmp_path)
     with pytest.raises(InputError, match="NaN"):
-        render_frames(scene, np.full((1, 4, 4), np.nan), 45.0, width=W, height=H, out_dir=tmp_path)
+        render_poses(scene, np.full((1, 4, 4), np.nan), 45.0, width=W, height=H, out_dir=tmp_path)

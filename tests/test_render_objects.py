@@ -10,12 +10,11 @@ import numpy as np
 import pytest
 import trimesh
 from PIL import Image
-from render_helpers import needs_gl
+from render_helpers import needs_gl, render_poses
 
 from flythrough.animation.camera import shot_poses
 from flythrough.animation.objects import object_transforms
 from flythrough.errors import RenderError, SceneError
-from flythrough.run.driver import render_frames
 from flythrough.scene.load import load_scene, object_rests
 from flythrough.spec.shot import parse_spec
 
@@ -79,7 +78,7 @@ class TestOnScreen:
         poses = shot_poses(shot)
         scene = load_scene(shot.scene.mesh, None, background=(0, 0, 0), lights=False, ambient=1.0, objects=shot.objects)
         transforms = object_transforms(shot, poses.time, rest=scene.rests)
-        render_frames(scene, poses.camera_to_world, poses.fov, width=W, height=H, out_dir=tmp_path, quiet=True,
+        render_poses(scene, poses.camera_to_world, poses.fov, width=W, height=H, out_dir=tmp_path, quiet=True,
                       objects=transforms)
         turned = np.array([0.0, MARK[0], 0.0])  # the rest pose's quarter turn about z takes +x to +y
         for index in range(3):
@@ -102,11 +101,11 @@ class TestOnScreen:
             scene = load_scene(shot.scene.mesh, None, objects=shot.objects)
             transforms = object_transforms(shot, poses.time, rest=scene.rests)
             if keys[1][1] == 0.0:
-                render_frames(scene, poses.camera_to_world, poses.fov, width=32, height=24, out_dir=tmp_path,
+                render_poses(scene, poses.camera_to_world, poses.fov, width=32, height=24, out_dir=tmp_path,
                               quiet=True, objects=transforms)
             else:
                 with pytest.raises(RenderError, match="holds 3 frame\\(s\\) of a different shot"):
-                    render_frames(scene, poses.camera_to_world, poses.fov, width=32, height=24, out_dir=tmp_path,
+                    render_poses(scene, poses.camera_to_world, poses.fov, width=32, height=24, out_dir=tmp_path,
                                   quiet=True, objects=transforms)
         swept = scene.swept_bounds(transforms)
         np.testing.assert_allclose(swept[0], [-2.25, -3.05, -1.0], atol=1e-6)  # slab below, ball at its far left
@@ -126,7 +125,7 @@ class TestOnScreen:
         scene = load_scene(shot.scene.mesh, None, background=(0, 0, 0), lights=False, ambient=1.0,
                            objects=shot.objects)
         transforms = object_transforms(shot, poses.time, rest=scene.rests)
-        render_frames(scene, poses.camera_to_world, poses.fov, width=W, height=H, out_dir=tmp_path / "out",
+        render_poses(scene, poses.camera_to_world, poses.fov, width=W, height=H, out_dir=tmp_path / "out",
                       quiet=True, objects=transforms)
         for index in (0, 2):
             image = np.asarray(Image.open(tmp_path / "out" / f"frame_{index:06d}.png")).astype(int)

@@ -67,11 +67,11 @@ def reference(spec, tmp_path_factory) -> dict[str, bytes]:
 _HOLD = """
 import os, sys, time
 from pathlib import Path
-import flythrough.run.driver
+import flythrough.run.local
 from flythrough.cli import main
 
 flag, after = Path(sys.argv[1]), int(sys.argv[2])
-frames = flythrough.run.driver.LocalExecutor.frames
+frames = flythrough.run.local.LocalExecutor.frames
 
 def held(self, job, indices):
     for done, frame in enumerate(frames(self, job, indices), start=1):
@@ -81,7 +81,7 @@ def held(self, job, indices):
             while True:
                 time.sleep(0.01)
 
-flythrough.run.driver.LocalExecutor.frames = held
+flythrough.run.local.LocalExecutor.frames = held
 sys.exit(main(sys.argv[3:]))
 """
 

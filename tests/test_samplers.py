@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flythrough.animation.camera import shot_poses
-from flythrough.animation.views import sample_positions, sampled_poses
+from flythrough.animation.camera import sampled_poses, shot_poses
+from flythrough.animation.views import sample_positions
 from flythrough.errors import CameraError, SpecError
 from flythrough.spec.shot import parse_spec
 
@@ -128,10 +128,11 @@ def _ball_spec(tmp_path: Path, clearance: float) -> Path:
 
 
 def test_random_views_keep_the_clearance_from_the_scene(tmp_path: Path):
+    from flythrough.run.pipeline import produce
     from flythrough.spec.shot import load_spec
 
     shot = load_spec(_ball_spec(tmp_path, 0.5))
-    poses = shot_poses(shot)
+    poses = produce(shot).poses
     distance = np.linalg.norm(poses.position, axis=1)  # from the ball's centre: the surface is at ~1
     assert len(poses) == 40 and distance.min() >= 1.5 - 1e-3
     # Without a clearance the same draws include views inside the ball: validate refuses them (collisions error).

@@ -12,13 +12,12 @@ import numpy as np
 import pytest
 import trimesh
 from golden import read_png
-from render_helpers import look_at, needs_gl
+from render_helpers import look_at, needs_gl, render_poses
 
 from flythrough.animation.camera import shot_poses
 from flythrough.animation.exposure import Exposure, shot_exposure
 from flythrough.animation.samples import sample_pattern
 from flythrough.cli import main
-from flythrough.run.driver import render_frames
 from flythrough.scene.load import load_scene
 from flythrough.spec.shot import parse_spec
 
@@ -72,7 +71,7 @@ def _checker(x0: float, x1: float, y0: float, y1: float, z: float, cell: float, 
 
 def _render(scene, pose, out_dir: Path, *, exposure: Exposure | None = None, frames=None, fov=FOV) -> list:
     poses = np.asarray(pose).reshape(-1, 4, 4)
-    render_frames(scene, poses, fov, width=W, height=H, out_dir=out_dir, quiet=True, msaa=0, exposure=exposure,
+    render_poses(scene, poses, fov, width=W, height=H, out_dir=out_dir, quiet=True, msaa=0, exposure=exposure,
                   frames=frames)
     return [read_png(path) for path in sorted(out_dir.glob("frame_*.png"))]
 
@@ -296,7 +295,7 @@ def test_depth_maps_come_from_the_centre_sample_and_say_so(planes, tmp_path):
     scene = _load(planes)
     pose = look_at(np.zeros(3), np.array([0.0, 0.0, -1.0]))
     for name, exposure in (("pinhole", None), ("lens", _lens_exposure(APERTURE, FOCUS, samples=8))):
-        render_frames(scene, pose[None], FOV, width=W, height=H, out_dir=tmp_path / name, quiet=True, msaa=0,
+        render_poses(scene, pose[None], FOV, width=W, height=H, out_dir=tmp_path / name, quiet=True, msaa=0,
                       exposure=exposure, depth="npy")
     pinhole, lens = (np.load(tmp_path / name / "depth" / "frame_000000.npy") for name in ("pinhole", "lens"))
     assert lens.tobytes() == pinhole.tobytes()

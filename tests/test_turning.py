@@ -104,7 +104,7 @@ def test_retime_needs_a_cap_and_no_key_times():
 
 
 def _toml(data: dict) -> str:
-    from flythrough.export import to_toml
+    from flythrough.export.spec_text import to_toml
 
     return to_toml(data)
 

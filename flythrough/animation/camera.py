@@ -8,7 +8,7 @@ columns right, up, back (the camera looks along -Z), origin the position.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +27,7 @@ from flythrough.animation.rig import (  # noqa: F401  (Rig, level_frames and the
     rigid,
     up_directions,
 )
+from flythrough.animation.views import sample_positions
 from flythrough.errors import CameraError
 from flythrough.spec.shot import CameraPath, Scene, Shot, parse_spec
 from flythrough.timing import frame_times
@@ -95,13 +96,34 @@ def poses_in_shot(shot: Shot, time: np.ndarray) -> Poses:
                  position=poses.position[pick], look_at=poses.look_at[pick])
 
 
-def shot_poses(shot: Shot) -> Poses:
-    """The pose of every frame of the shot (of a sampler shot: every sampled view)."""
+def shot_poses(shot: Shot, *, keep: Callable[[np.ndarray], np.ndarray] | None = None) -> Poses:
+    """The pose of every frame of the shot (of a sampler shot: every sampled view that ``keep`` keeps, see
+    :func:`flythrough.checks.clearance.clearance_filter`; the pipeline passes it)."""
     if shot.path.sampler is not None:
-        from flythrough.animation.views import sampled_poses
-
-        return sampled_poses(shot)
+        return sampled_poses(shot, keep=keep)
     return poses_at(shot, shot_times(shot))
+
+
+def sampled_poses(shot: Shot, *, keep: Callable[[np.ndarray], np.ndarray] | None = None) -> Poses:
+    """The :class:`Poses` of a sampler shot: view k at k / fps seconds, looking at the target.
+
+    keep : a filter of positions (the scene's clearance, see :func:`flythrough.checks.clearance.clearance_filter`);
+    None keeps every view.
+    """
+    path = shot.path
+    target = np.asarray(path.target, dtype=np.float64)
+    up = np.asarray(shot.scene.up, dtype=np.float64)
+    position = sample_positions(path.sampler, path.count, target=target, up=up, seed=path.seed, radius=path.radius,
+                                hemisphere=path.hemisphere, box=None if path.box is None else np.asarray(path.box),
+                                keep=keep)
+    forward = target - position
+    forward /= np.linalg.norm(forward, axis=1, keepdims=True)
+    time = np.arange(path.count) / shot.output.fps
+    # Each view is levelled on its own: no transport between views (pole_degrees 0), a pole view gets any level.
+    rotation = level_frames(forward, np.broadcast_to(up, forward.shape), time, pole_degrees=0.0)
+    fov = np.full(path.count, path.fov.keys[0] if path.fov is not None else shot.camera.fov)
+    return Poses(camera_to_world=rigid(rotation, position), fov=fov, time=time, position=position,
+                 look_at=np.broadcast_to(target, position.shape).copy())
 
 
 def poses_at(shot: Shot, time: np.ndarray) -> Poses:

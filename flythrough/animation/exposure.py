@@ -107,8 +107,10 @@ def exposure_summary(shot: Shot) -> dict:
     }
 
 
-def shot_exposure(shot: Shot, *, ssaa: int = 1, draft: bool = False) -> Exposure:
-    """The samples of every frame of a shot: its shutter and lens (none with `draft`), `ssaa` x `ssaa` grid."""
+def shot_exposure(shot: Shot, *, poses: Poses | None = None, ssaa: int = 1, draft: bool = False) -> Exposure:
+    """The samples of every frame of a shot: its shutter and lens (none with `draft`), `ssaa` x `ssaa` grid.
+
+    poses : the frames' poses when already computed (a sampler shot's come from the pipeline's filter)."""
     camera = shot.camera
     shutter = 0.0 if draft else _shutter(shot)
     lens_open = camera.lens_open and not draft
@@ -117,7 +119,10 @@ def shot_exposure(shot: Shot, *, ssaa: int = 1, draft: bool = False) -> Exposure
     duration = shot.output.duration
     times = shot_times(shot)[:, None] + pattern.time[None, :] * (shutter / shot.output.fps)
     times = times % duration if shot.path.closed and duration > 0 else np.clip(times, 0.0, duration)
-    poses = _poses_in_any_order(shot, times.ravel()) if shutter > 0 else _repeated(shot_poses(shot), count)
+    if shutter > 0:
+        poses = _poses_in_any_order(shot, times.ravel())
+    else:
+        poses = _repeated(shot_poses(shot) if poses is None else poses, count)
     shape = times.shape
     matrices = poses.camera_to_world.reshape(*shape, 4, 4)
     fov = poses.fov.reshape(shape)

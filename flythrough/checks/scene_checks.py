@@ -19,6 +19,7 @@ import numpy as np
 
 from flythrough.animation.camera import Poses, Rig, camera_positions, shot_poses, shot_times
 from flythrough.checks.collide import Collider, Geometry
+from flythrough.scene.load import clip_planes
 from flythrough.spec.shot import Shot
 
 #: The chord of a sub-step may leave the curve by at most this fraction of the frame-to-frame step.
@@ -90,16 +91,16 @@ def sample_times(shot: Shot, rig: Rig) -> tuple[np.ndarray, int]:
 
 
 def check_shot(
-    shot: Shot, geometry: Geometry, *, poses: Poses | None = None, aspect: float | None = None
+    shot: Shot, geometry: Geometry, *, collider: Collider | None = None, poses: Poses | None = None,
+    aspect: float | None = None,
 ) -> SceneCheck:
-    """Measure the shot's path against the scene's geometry and judge it by the spec's policies."""
-    from flythrough.scene.load import clip_planes
-
+    """Measure the shot's path against the scene's geometry (its ``collider`` when already built) and judge it
+    by the spec's policies."""
     poses = shot_poses(shot) if poses is None else poses
     if shot.path.sampler is not None:
-        return _views_check(shot, geometry, poses, aspect=aspect)
+        return _views_check(shot, geometry, collider or Collider(geometry), poses, aspect=aspect)
     rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
-    collider = Collider(geometry)
+    collider = Collider(geometry) if collider is None else collider
     times, m = sample_times(shot, rig)
     position = camera_positions(shot, times, rig=rig)
     count = len(poses)
@@ -140,12 +141,10 @@ def check_shot(
     )  # fmt: skip
 
 
-def _views_check(shot: Shot, geometry: Geometry, poses: Poses, *, aspect: float | None) -> SceneCheck:
+def _views_check(shot: Shot, geometry: Geometry, collider: Collider, poses: Poses, *,
+                 aspect: float | None) -> SceneCheck:
     """A sampler shot's views, each on its own (no path between them): clearance, inside a closed mesh (judged
     by ``path.collisions``; with ``camera.clearance`` the sampler has already left such views out), near cuts."""
-    from flythrough.scene.load import clip_planes
-
-    collider = Collider(geometry)
     clearance, nearest = collider.clearance(poses.position)
     inside = collider.inside(poses.position)
     near, far = clip_planes(_bounds(geometry, poses.position), poses.position, near=shot.camera.near,
@@ -263,15 +262,3 @@ def finite(value: float) -> float | None:
     """A number for JSON: None for inf (no geometry)."""
     return value if math.isfinite(value) else None
 
-
-def shot_check(shot: Shot, *, meshes: object = None, poses: Poses | None = None,
-               aspect: float | None = None) -> SceneCheck:
-    """:func:`check_shot` against the shot's own scene (``meshes``: its trimesh.Scene when already loaded)."""
-    from flythrough.checks.collide import scene_geometry
-    from flythrough.scene.load import scene_meshes
-
-    if meshes is None:
-        source = shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin
-        meshes = scene_meshes(source, shot.objects, process=False)
-    radius = 0.5 * (shot.scene.point_size_world or 0.0)  # points sized in pixels have no size in the scene
-    return check_shot(shot, scene_geometry(meshes, point_radius=radius), poses=poses, aspect=aspect)

@@ -22,34 +22,36 @@ from collections.abc import Sequence
 from flythrough import __version__
 from flythrough.errors import FlythroughError, InputError
 
-# Command name -> module under flythrough.cli, in the order `--help` lists them.
+# Command name -> (module under flythrough.cli, its one line in `--help`), in the order `--help` lists them.
 COMMANDS = {
-    "validate": "validate",
-    "poses": "poses",
-    "init": "init",
-    "import": "import_path",
-    "render": "render",
-    "video": "video",
-    "sheet": "sheet",
-    "preview": "preview",
-    "curves": "curves",
-    "edit": "edit",
+    "validate": ("validate", "check a spec file against its scene and summarise its shot"),
+    "poses": ("poses", "write every frame's camera pose to a file"),
+    "init": ("init", "write a starter spec orbiting a mesh"),
+    "import": ("import_path", "turn captured cameras (nerfstudio, transforms.json, COLMAP) into a spec"),
+    "render": ("render", "render a shot's frames to PNG files"),
+    "video": ("video", "encode frames to mp4, webm or GIF"),
+    "sheet": ("sheet", "contact sheet of a frame directory"),
+    "preview": ("preview", "plot the camera path or its timing (PNG or SVG)"),
+    "curves": ("curves", "plot key points under every curve family, or the basis functions"),
+    "edit": ("edit", "edit a spec's keys in the browser (viser)"),
 }
 
 
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
-    """The top-level parser; when ``argv`` names a command, only that command's module is imported.
+    """The top-level parser; only the command ``argv`` names is imported and registered in full.
 
-    Each command module imports its part of the library (matplotlib, scipy, pyrender ...), so loading just the
-    one asked for keeps start-up short; ``--help`` and unknown commands load them all.
+    Each command module imports its part of the library (matplotlib, scipy, pyrender ...) only when it runs, and
+    the others are listed by their one line, so ``flythrough --help`` and ``flythrough CMD --help`` start fast.
     """
     parser = argparse.ArgumentParser(prog="flythrough", description="Offline camera flythroughs.")
     parser.add_argument("--version", action="version", version=f"flythrough {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     named = next((word for word in argv or () if not word.startswith("-")), None)
-    wanted = [named] if named in COMMANDS else list(COMMANDS)
-    for name in wanted:
-        importlib.import_module(f"flythrough.cli.{COMMANDS[name]}").register(subparsers)
+    for name, (module, summary) in COMMANDS.items():
+        if name == named:
+            importlib.import_module(f"flythrough.cli.{module}").register(subparsers, summary)
+        else:
+            subparsers.add_parser(name, help=summary, add_help=False)
     return parser
 
 

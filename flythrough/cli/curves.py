@@ -11,11 +11,10 @@ from pathlib import Path
 
 from flythrough.cli.plots import add_output_arguments, checked_output, write_plot
 from flythrough.errors import InputError
-from flythrough.preview import basis_figure, families_figure, load_points
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("curves", help="plot key points under every curve family, or the basis functions",
+def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
+    parser = subparsers.add_parser("curves", help=summary,
                                    description=__doc__.split(":", 1)[1].strip(),
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("points", type=Path, nargs="?", help="a spec (.toml), CSV (.csv) or JSON (.json) of points")
@@ -29,6 +28,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from flythrough.preview import basis_figure, families_figure, load_points
+
     if args.basis:
         if args.points is not None or args.closed is not None:
             raise InputError("--basis plots the basis matrices alone; give it no POINTS, --closed or --open")

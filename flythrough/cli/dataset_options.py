@@ -10,8 +10,8 @@ from flythrough.errors import InputError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from flythrough.export.dataset import DATASETS, NORMAL_FORMATS, parse_split
-    from flythrough.render.passes import DEPTH_KINDS
+    from flythrough.export.choices import DATASETS, NORMAL_FORMATS, parse_split
+    from flythrough.pattern import DEPTH_KINDS
 
     def split(text: str) -> tuple[float, float, float]:
         try:

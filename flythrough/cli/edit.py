@@ -14,8 +14,8 @@ from pathlib import Path
 from flythrough.cli.arguments import integer_at_least
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("edit", help="edit a spec's keys in the browser (viser)",
+def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
+    parser = subparsers.add_parser("edit", help=summary,
                                    description=__doc__.split(":", 1)[1].strip(),
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("spec", metavar="SPEC|MESH", help="a spec (.toml) to edit, or a mesh / built-in scene")

@@ -16,21 +16,18 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from flythrough.capture.build import Imported, fitted, per_camera
-from flythrough.capture.keyframes import keyframed
-from flythrough.capture.nerfstudio import read_camera_path, read_keyframes
-from flythrough.capture.read import read_capture, read_viewer_file
 from flythrough.cli.arguments import integer_at_least, positive_float
 from flythrough.cli.files import write_text
 from flythrough.errors import InputError
-from flythrough.export import shot_data, to_toml
-from flythrough.spec.shot import parse_spec
+
+if TYPE_CHECKING:
+    from flythrough.capture.build import Imported
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("import", help="turn captured cameras (nerfstudio, transforms.json, COLMAP) "
-                                                  "into a spec", description=__doc__.split(":", 1)[1].strip())
+def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
+    parser = subparsers.add_parser("import", help=summary, description=__doc__.split(":", 1)[1].strip())
     parser.add_argument("cameras", type=Path, metavar="CAMERAS",
                         help="camera_path.json, transforms.json, or a COLMAP images.txt (or its folder)")
     parser.add_argument("-o", "--output", type=Path, required=True, help="the spec file to write")
@@ -53,6 +50,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from flythrough.capture.build import fitted, per_camera
+    from flythrough.capture.keyframes import keyframed
+    from flythrough.capture.nerfstudio import read_camera_path, read_keyframes
+    from flythrough.capture.read import read_capture, read_viewer_file
+
     spec = args.output.resolve()
     scene = {"mesh": str(args.mesh.resolve())} if args.mesh else {"builtin": args.builtin}
     if args.keyframes:
@@ -76,6 +78,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _write(args: argparse.Namespace, spec: Path, imported: Imported, warnings: Sequence[str]) -> None:
     """Validate the spec data, warn about what was not carried over, write the TOML with its header."""
+    from flythrough.export.spec_text import shot_data, to_toml
+    from flythrough.spec.shot import parse_spec
+
     shot = parse_spec(imported.data, source=spec)
     data = shot_data(shot, folder=spec.parent)
     if "frames" in imported.data["output"]:  # one frame per camera: the count is what must survive

@@ -7,7 +7,6 @@ from pathlib import Path
 
 from flythrough.cli.files import write_text
 from flythrough.errors import SceneError
-from flythrough.export import shot_data, to_toml
 from flythrough.safeio import check_name, check_output
 
 #: The starter spec's comments, by field path.
@@ -40,8 +39,8 @@ COMMENTS = {
 }
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("init", help="write a starter spec orbiting a mesh",
+def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
+    parser = subparsers.add_parser("init", help=summary,
                                    description=__doc__.split(":", 1)[1].strip())
     parser.add_argument("mesh", help="a mesh file, or the name of a built-in scene")
     parser.add_argument("-o", "--output", type=Path, required=True, help="the spec file to write")
@@ -51,6 +50,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from flythrough.animation.orbit import framed_orbit, object_points
+    from flythrough.export.spec_text import shot_data, to_toml
     from flythrough.scene.load import BUILTIN_SCENES, scene_meshes
 
     check_name(args.output, "spec file")

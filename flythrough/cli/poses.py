@@ -14,15 +14,16 @@ from pathlib import Path
 
 from flythrough.cli.files import write_bytes
 from flythrough.errors import InputError
-from flythrough.export import FORMATS
 from flythrough.safeio import check_output
 
+#: The formats a pose file can have.
+FORMATS = ("json", "csv", "nerfstudio", "gltf", "blender", "open3d")
 #: The format a file name asks for when --format is not given.
 _BY_SUFFIX = {".csv": "csv", ".glb": "gltf", ".gltf": "gltf", ".py": "blender"}
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("poses", help="write every frame's camera pose to a file",
+def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
+    parser = subparsers.add_parser("poses", help=summary,
                                    description=__doc__.split(":", 1)[1].strip())
     parser.add_argument("spec", type=Path, help="the shot's TOML file")
     parser.add_argument("-o", "--output", type=Path, required=True, help="the file to write")
@@ -35,57 +36,44 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flythrough.animation.camera import shot_poses
     from flythrough.animation.turning import paced
+    from flythrough.run.pipeline import produce
     from flythrough.spec.shot import load_spec
 
     kind = args.format or _BY_SUFFIX.get(args.output.suffix.lower(), "json")
     if args.with_scene and kind != "gltf":
         raise InputError(f"--with-scene only applies to --format gltf, not {kind}")
     check_output(args.output, overwrite=args.overwrite)  # before the work, not after
-    shot = paced(load_spec(args.spec))
-    poses = shot_poses(shot)
-    objects = _objects(shot, poses) if kind in ("csv", "json") else {}
+    production = produce(paced(load_spec(args.spec)))
+    poses = production.poses
+    objects = production.objects if kind in ("csv", "json") else {}
     beside = args.output.with_name("objects.csv")
     if kind == "csv" and objects:  # checked before anything is written
         if beside == args.output:
             raise InputError(f"{args.output}: the camera poses need another name (objects.csv holds the objects')")
         check_output(beside, overwrite=args.overwrite, what="objects file")
-    write_bytes(args.output, _encode(kind, shot, poses, args, objects), overwrite=args.overwrite)
+    write_bytes(args.output, _encode(kind, production, args, objects), overwrite=args.overwrite)
     print(f"wrote {len(poses)} poses ({kind}) to {args.output}")
     if kind == "csv" and objects:
-        from flythrough.export import objects_csv
+        from flythrough.export.tables import objects_csv
 
         write_bytes(beside, objects_csv(poses.time, objects).encode(), overwrite=args.overwrite)
         print(f"wrote {len(objects)} object(s) x {len(poses)} transforms to {beside}")
     return 0
 
 
-def _objects(shot: object, poses: object) -> dict:
-    """Every object's world transform (N, 4, 4) at the frames, by name (their nodes' rest poses from the scene)."""
-    if not shot.objects:
-        return {}
-    from flythrough.animation.objects import object_transforms
-    from flythrough.scene.load import object_rests
-
-    rests = object_rests(shot.scene.mesh or shot.scene.builtin, shot.objects)
-    return object_transforms(shot, poses.time, rest=rests)
-
-
-def _encode(kind: str, shot: object, poses: object, args: argparse.Namespace, objects: dict) -> bytes:
+def _encode(kind: str, production: object, args: argparse.Namespace, objects: dict) -> bytes:
     """The file's bytes in the format asked for."""
+    shot, poses, clearance = production.shot, production.poses, production.clearance
     out = shot.output
-    if kind in ("csv", "json"):
-        from flythrough.checks.scene_checks import shot_check
-
-        clearance = shot_check(shot, poses=poses).frame_clearance
     if kind == "csv":
-        from flythrough.export import poses_csv
+        from flythrough.export.tables import poses_csv
 
         return poses_csv(poses, clearance=clearance).encode()
     if kind in ("json", "nerfstudio", "open3d"):
-        from flythrough.export import nerfstudio_path, poses_table
+        from flythrough.export.nerfstudio import nerfstudio_path
         from flythrough.export.open3d import open3d_trajectory
+        from flythrough.export.tables import poses_table
 
         data = {
             "json": lambda: poses_table(poses, width=out.width, height=out.height, fps=out.fps, clearance=clearance,

@@ -12,16 +12,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from flythrough.animation.turning import paced
 from flythrough.cli.plots import add_output_arguments, checked_output, write_plot
 from flythrough.errors import InputError
-from flythrough.preview import path_figure, scene_box, timing_figure
-from flythrough.preview.backdrop import SceneBackdrop
-from flythrough.spec.shot import load_spec
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("preview", help="plot the camera path or its timing (PNG or SVG)",
+def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
+    parser = subparsers.add_parser("preview", help=summary,
                                    description=__doc__.split(":", 1)[1].strip(),
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("spec", type=Path, help="the shot's TOML file")
@@ -38,22 +34,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from flythrough.animation.turning import paced
+    from flythrough.preview import path_figure, scene_box, timing_figure
+    from flythrough.preview.backdrop import SceneBackdrop
+    from flythrough.spec.shot import load_spec
+
     output, size = checked_output(args)
     shot = paced(load_spec(args.spec))
     if shot.path.sampler is not None:
         raise InputError(f"{args.spec}: a sampler shot ({shot.path.sampler!r}, {shot.path.count} views) has no path "
                          "to plot; render it and look at the views with flythrough sheet")
     if args.timing:
-        from flythrough.animation.camera import shot_poses
-        from flythrough.animation.turning import frame_turn_rates
-        from flythrough.checks.scene_checks import shot_check
         from flythrough.preview.timing import ClearanceData, TurnData
+        from flythrough.run.pipeline import produce
 
-        poses = shot_poses(shot)
-        check = shot_check(shot, poses=poses)
+        production = produce(shot)
+        poses, check = production.poses, production.check
         data = ClearanceData(time=poses.time, clearance=check.frame_clearance, near=check.near,
                              threshold=shot.camera.clearance)
-        turning = TurnData(time=poses.time, rate=frame_turn_rates(shot).rate, cap=shot.path.max_turn_rate)
+        turning = TurnData(time=poses.time, rate=production.turns.rate.rate, cap=shot.path.max_turn_rate)
         figure = timing_figure(shot, size=size, clearance=data, turning=turning)
         return write_plot(figure, output, "the timing preview")
     if args.keys:

@@ -7,7 +7,6 @@ and written to renders/<mesh name>/ unless -o says otherwise. A rerun skips the 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 from pathlib import Path
 
@@ -15,14 +14,12 @@ from flythrough.cli.arguments import frame_size, integer_at_least, positive_floa
 from flythrough.cli.dataset_options import add_arguments as add_dataset_arguments
 from flythrough.cli.dataset_options import dataset_options
 from flythrough.errors import InputError
-from flythrough.safeio import check_name
-
-DRAFT_TRIANGLES = 500_000
+from flythrough.limits import DRAFT_TRIANGLES
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
+def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
     parser = subparsers.add_parser(
-        "render", help="render a shot's frames to PNG files", description=__doc__.split(":", 1)[1].strip()
+        "render", help=summary, description=__doc__.split(":", 1)[1].strip()
     )
     parser.add_argument("target", help="a spec (.toml), a mesh file, or a built-in scene name")
     parser.add_argument(
@@ -87,51 +84,6 @@ def _say(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def _load(fields: dict, args: argparse.Namespace, out_dir: Path, *, objects: tuple = ()) -> object:
-    """The scene of a spec's [scene] fields (a progress line on stderr while a large one loads), drafted, with
-    the shot's animated objects under nodes of their own."""
-    from flythrough.output.manifest import STATE_DIR
-    from flythrough.scene.load import load_scene
-
-    if args.max_triangles is not None and not args.draft:
-        raise InputError(f"--max-triangles {args.max_triangles}: only used with --draft; add --draft")
-    draft = {"max_triangles": args.max_triangles or DRAFT_TRIANGLES, "cache_dir": out_dir / STATE_DIR}
-    return load_scene(
-        fields["mesh"], fields["builtin"], background=fields["background"], ambient=fields["ambient"],
-        lights=fields["lights"], up=fields["up"], point_size=fields["point_size"],
-        point_size_world=fields["point_size_world"], report=None if args.quiet else _say, objects=objects,
-        **(draft if args.draft else {}),
-    )  # fmt: skip
-
-
-def _shot(args: argparse.Namespace) -> tuple[object, Path, str, object]:
-    """The shot to render, its output directory, the name of its video and its loaded scene."""
-    from flythrough.animation.orbit import framed_orbit, object_points
-    from flythrough.animation.turning import paced
-    from flythrough.scene.load import BUILTIN_SCENES
-    from flythrough.spec.shot import Scene, load_spec
-
-    target = Path(args.target)
-    check_name(target, "render target")
-    if target.suffix.lower() == ".toml":
-        shot = paced(load_spec(target))
-        out_dir = args.output or shot.output.dir
-        return shot, out_dir, target.stem, _load(shot.scene.model_dump(), args, out_dir, objects=shot.objects)
-    if target.is_file():
-        source, name = {"mesh": target.resolve()}, target.stem
-    elif args.target in BUILTIN_SCENES:
-        source, name = {"builtin": args.target}, args.target
-    else:
-        raise InputError(f"{args.target!r}: no such file, and not a built-in scene ({', '.join(BUILTIN_SCENES)})")
-    # the orbit's scene has the spec's defaults: load it once, with them, and frame what it holds
-    defaults = {key: field.default for key, field in Scene.model_fields.items()}
-    out_dir = args.output or Path.cwd() / "renders" / name
-    scene = _load(defaults | source, args, out_dir)
-    extra = {} if args.size is None else {"size": args.size}
-    shot = framed_orbit(object_points(scene.meshes), source=Path.cwd() / f"{name}.toml", scene=source, **extra)
-    return shot, out_dir, name, scene
-
-
 def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | None, object]:
     """The shard (from --shard or the environment) and the executor (None: local), checked together."""
     import os
@@ -163,45 +115,20 @@ def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | Non
 
 
 def run(args: argparse.Namespace) -> int:
-    from flythrough.animation.camera import shot_poses
-    from flythrough.animation.exposure import shot_exposure
-    from flythrough.animation.objects import exposure_objects, object_transforms
-    from flythrough.animation.turning import turn_report
-    from flythrough.checks.scene_checks import shot_check
-    from flythrough.run.driver import render_frames
+    from flythrough.run.driver import RenderOptions, render_frames
+    from flythrough.run.targets import Sampling, load_target, render_warnings
 
-    if args.draft and args.ssaa != 1:
-        raise InputError(f"--draft renders one sample per frame; leave out --ssaa {args.ssaa}")
+    sampling = Sampling(size=args.size, scale=args.scale, ssaa=args.ssaa, draft=args.draft,
+                        max_triangles=args.max_triangles)
     dataset = dataset_options(args)
-    shot, out_dir, name, scene = _shot(args)
-    turns = turn_report(shot) if shot.path.max_turn_rate is not None and shot.path.sampler is None else None
-    if turns is not None and turns.errors:
-        raise InputError(f"{args.target}: not rendered, the view turns faster than path.max_turn_rate "
-                         f"(path.collisions = 'error'; 'warn' renders anyway, retime = true re-paces):\n"
-                         + "\n".join(f"  - {e}" for e in turns.errors))
-    width, height = args.size or (shot.output.width, shot.output.height)
-    width, height = max(1, round(width * args.scale)), max(1, round(height * args.scale))
-    spec = shot.scene
-    poses = shot_poses(shot)
-    objects = object_transforms(shot, poses.time, rest=scene.rests)
-    exposure = shot_exposure(shot, ssaa=args.ssaa, draft=args.draft)
-    if objects:  # moving objects are drawn where they are at each sample's time
-        exposure = dataclasses.replace(exposure, objects=exposure_objects(shot, exposure.time, poses.time,
-                                                                          rest=scene.rests))
-    check = shot_check(shot, meshes=scene.meshes, poses=poses, aspect=width / height)
-    if check.errors:  # path.collisions = "error": refuse before the first frame
-        raise InputError(f"{args.target}: not rendered, the camera collides with the scene (path.collisions = "
-                         f"'error'; 'warn' renders anyway):\n" + "\n".join(f"  - {e}" for e in check.errors))
+    target = load_target(args.target, output=args.output, sampling=sampling, report=None if args.quiet else _say)
+    production, shot = target.production, target.production.shot
     shard, executor = _distribution(args)
-    result = render_frames(
-        scene, poses.camera_to_world, poses.fov,
-        width=width, height=height, out_dir=out_dir, pattern=shot.output.pattern, fps=shot.output.fps,
-        frames=args.frames, shard=shard, overwrite=args.overwrite, alpha=args.alpha,
-        exposure=exposure,
-        depth=None if dataset else args.depth, near=shot.camera.near, far=shot.camera.far,
-        clearance=check.frame_clearance, quiet=args.quiet, claim=args.claim, executor=executor, objects=objects,
-    )  # fmt: skip
-    for warning in [*check.warnings, *(turns.warnings if turns else ())] if not args.quiet else ():
+    options = RenderOptions(out_dir=target.out_dir, frames=args.frames, shard=shard, overwrite=args.overwrite,
+                            alpha=args.alpha, depth=None if dataset else args.depth, quiet=args.quiet,
+                            claim=args.claim, executor=executor)
+    result = render_frames(target.scene, production, options)
+    for warning in render_warnings(production) if not args.quiet else ():
         print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(
@@ -211,25 +138,23 @@ def run(args: argparse.Namespace) -> int:
     if dataset is not None:
         from flythrough.run.dataset import write_dataset
 
-        written = write_dataset(
-            scene, poses.camera_to_world, poses.fov, options=dataset, out_dir=result.out_dir, width=width,
-            height=height, pattern=shot.output.pattern, indices=sorted(result.rendered + result.skipped),
-            up=spec.up, near=shot.camera.near, far=shot.camera.far, clearance=check.frame_clearance,
-            overwrite=args.overwrite, scene_source=spec.builtin or spec.mesh,
-        )
+        written = write_dataset(target.scene, production, options=dataset, out_dir=result.out_dir,
+                                indices=sorted(result.rendered + result.skipped), overwrite=args.overwrite)
         if not args.quiet:
             print(f"{written.path}: {written.listed} of {written.total} frames ({dataset.kind})")
             if dataset.depth and written.unit != 1e-3:
                 print(f"depth in counts of {written.unit:g} scene units (the shot sees beyond 65.5): pass "
                       f"--depth-unit-scale-factor {written.unit:g} to nerfstudio", file=sys.stderr)
     if args.video:
-        missing = [i for i in range(len(poses)) if not (result.out_dir / shot.output.pattern.format(index=i)).is_file()]
+        count = len(production)
+        missing = [i for i in range(count) if not (result.out_dir / shot.output.pattern.format(index=i)).is_file()]
         if missing:
-            print(f"no video yet: {len(missing)} of {len(poses)} frames are missing (other shards?)", file=sys.stderr)
+            print(f"no video yet: {len(missing)} of {count} frames are missing (other shards?)", file=sys.stderr)
             return 0
         from flythrough.output.video import encode_video
 
-        video = encode_video(result.out_dir, result.out_dir / f"{name}.mp4", fps=shot.output.fps, overwrite=True)
+        video = encode_video(result.out_dir, result.out_dir / f"{target.name}.mp4", fps=shot.output.fps,
+                             overwrite=True)
         if not args.quiet:
             print(f"video: {video}")
     return 0

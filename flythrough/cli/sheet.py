@@ -11,9 +11,9 @@ from pathlib import Path
 from flythrough.cli.arguments import integer_at_least
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
+def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
     parser = subparsers.add_parser(
-        "sheet", help="contact sheet of a frame directory", description=__doc__.split(":", 1)[1].strip()
+        "sheet", help=summary, description=__doc__.split(":", 1)[1].strip()
     )
     parser.add_argument("frames_dir", type=Path, metavar="DIR", help="directory of frame_<digits>.png files")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="SHEET", help="image file: .png or .jpg")

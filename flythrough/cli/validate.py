@@ -14,17 +14,9 @@ import math
 import sys
 from pathlib import Path
 
-import numpy as np
 
-from flythrough.animation.camera import motion_summary, shot_poses
-from flythrough.animation.turning import paced, turn_report
-from flythrough.checks.scene_checks import finite, shot_check
-from flythrough.checks.summary import shot_summary
-from flythrough.spec.shot import load_spec
-
-
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("validate", help="check a spec file against its scene and summarise its shot",
+def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
+    parser = subparsers.add_parser("validate", help=summary,
                                    description=__doc__.split(":", 1)[1].strip())
     parser.add_argument("spec", type=Path, help="the shot's TOML file")
     parser.add_argument("--json", action="store_true", help="print the whole summary as JSON (same exit status)")
@@ -43,18 +35,18 @@ def _exposure_line(exposure: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    written = load_spec(args.spec)
-    shot = paced(written)
-    poses = shot_poses(shot)  # a rig that cannot give every frame a pose (look-at on the camera) is not valid
-    if shot.objects:  # their nodes must be in the scene file
-        from flythrough.scene.load import object_rests
+    from flythrough.animation.camera import motion_summary
+    from flythrough.animation.turning import paced
+    from flythrough.checks.summary import shot_summary
+    from flythrough.run.pipeline import produce
+    from flythrough.spec.shot import load_spec
 
-        object_rests(shot.scene.mesh or shot.scene.builtin, shot.objects)
+    written = load_spec(args.spec)
+    production = produce(paced(written), written=written)  # a rig without a pose for every frame is not valid
+    shot, check = production.shot, production.check
     if shot.path.sampler is not None:
-        return _sampled(shot, poses, as_json=args.json)
-    check = shot_check(shot, poses=poses)
-    turns = turn_report(shot, written=written)
-    summary = shot_summary(shot, motion_summary(shot), check, turns)
+        return _sampled(shot, production.poses, check, as_json=args.json)
+    summary = shot_summary(shot, motion_summary(shot), check, production.turns)
     status = 2 if summary["errors"] else 0
     if args.json:
         print(json.dumps(summary, indent=1))
@@ -93,11 +85,14 @@ def run(args: argparse.Namespace) -> int:
     return status
 
 
-def _sampled(shot: object, poses: object, *, as_json: bool) -> int:
+def _sampled(shot: object, poses: object, check: object, *, as_json: bool) -> int:
     """The summary of a sampler shot: its views, their distances from the target and from the scene."""
+    from flythrough.checks.scene_checks import finite
+
     path = shot.path
-    check = shot_check(shot, poses=poses)
     status = 2 if check.errors else 0
+    import numpy as np
+
     distance = np.linalg.norm(poses.position - np.asarray(path.target), axis=1)
     if as_json:
         print(json.dumps({"valid": not status, "sampler": path.sampler, "views": path.count, "seed": path.seed,

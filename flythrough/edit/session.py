@@ -20,7 +20,7 @@ from tomlkit.items import Table
 from flythrough.animation.camera import Poses, key_pass_times, orbit_shot, shot_poses
 from flythrough.curves import FAMILIES, family_options
 from flythrough.errors import InputError, SceneError, SpecError
-from flythrough.export import shot_data, to_toml
+from flythrough.export.spec_text import shot_data, to_toml
 from flythrough.safeio import write_atomic
 from flythrough.spec.shot import Shot, parse_spec
 

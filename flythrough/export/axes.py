@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 
 def rotation_to(up: np.ndarray | tuple[float, float, float], axis: tuple[float, float, float]) -> np.ndarray:
@@ -12,6 +11,8 @@ def rotation_to(up: np.ndarray | tuple[float, float, float], axis: tuple[float, 
     Opposite directions turn half a turn about the x axis (or z, when x is the axis itself), so an upside-down
     world becomes upright with its x axis kept.
     """
+    from scipy.spatial.transform import Rotation  # scipy: only when a dataset or export is written
+
     a = np.asarray(up, dtype=np.float64)
     a = a / np.linalg.norm(a)
     b = np.asarray(axis, dtype=np.float64)
@@ -32,6 +33,8 @@ def rotation_to(up: np.ndarray | tuple[float, float, float], axis: tuple[float, 
 def continuous_quaternions(rotations: np.ndarray) -> np.ndarray:
     """(N, 4) unit quaternions (x, y, z, w) of (N, 3, 3) rotations, signs chosen so consecutive ones have a
     positive dot product: interpolation between frames then turns the short way, never the long way round."""
+    from scipy.spatial.transform import Rotation  # scipy: only when a dataset or export is written
+
     quats = Rotation.from_matrix(rotations).as_quat()
     signs = np.ones(len(quats))
     if len(quats) > 1:

@@ -29,10 +29,9 @@ import numpy as np
 
 from flythrough.errors import InputError
 from flythrough.export.axes import rotation_to
+from flythrough.export.choices import DATASETS
 from flythrough.output.files import encode_npy, encode_png
 
-DATASETS = ("nerfstudio", "instant-ngp")
-NORMAL_FORMATS = ("png", "npy")
 DATASET_UP = (0.0, 0.0, 1.0)
 _COUNTS = 65535  # 16-bit PNG counts; 0 means no depth
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -61,18 +60,6 @@ def intrinsics(width: int, height: int, fov: float) -> dict[str, float]:
 def world_turn(up: Sequence[float]) -> np.ndarray:
     """(4, 4) the rotation applied to the spec's world so that its up is +Z."""
     return rotation_to(np.asarray(up, dtype=np.float64), DATASET_UP)
-
-
-def parse_split(text: str) -> tuple[float, float, float]:
-    """``"0.8,0.1,0.1"`` -> (train, val, test) fractions, each >= 0, summing to 1."""
-    try:
-        parts = tuple(float(part) for part in text.split(","))
-    except ValueError:
-        parts = ()
-    if len(parts) != 3 or not all(math.isfinite(p) and p >= 0 for p in parts) or abs(sum(parts) - 1) > 1e-6:
-        raise InputError(f"--split {text!r}: expected three fractions train,val,test >= 0 summing to 1, "
-                         f"e.g. 0.8,0.1,0.1")
-    return parts
 
 
 def split_frames(indices: Sequence[int], fractions: tuple[float, float, float]) -> tuple[list[int], ...]:

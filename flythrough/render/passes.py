@@ -17,8 +17,8 @@ import numpy as np
 
 from flythrough.errors import InputError, SceneError
 from flythrough.gl.offscreen import Offscreen, load_pyrender, new_scene
+from flythrough.pattern import DEPTH_KINDS
 
-DEPTH_KINDS = ("z", "ray")
 _ID_LIMIT = 1 << 24  # triangle ids are 24-bit colours
 
 

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from flythrough.export.choices import DATASETS
 from flythrough.export.dataset import (
-    DATASETS,
     DatasetFrame,
     depth_png,
     depth_unit,
@@ -28,11 +28,14 @@ from flythrough.export.dataset import (
     transforms,
     world_turn,
 )
+from flythrough.gl.offscreen import Offscreen
 from flythrough.output.directory import RenderDirectory
 from flythrough.output.files import png_complete
 from flythrough.output.manifest import STATE_DIR
+from flythrough.render.passes import PassScene
+from flythrough.run.pipeline import Production
 from flythrough.safeio import confine, private_dir, write_atomic
-from flythrough.scene.load import Scene, clip_planes
+from flythrough.scene.load import Scene, clip_planes, scene_meshes
 
 TRANSFORMS = "transforms.json"
 POINTS = "sparse_pc.ply"
@@ -65,38 +68,29 @@ class DatasetResult:
 
 def write_dataset(
     scene: Scene,
-    camera_to_world: np.ndarray,
-    fov: np.ndarray,
+    production: Production,
     *,
     options: DatasetOptions,
     out_dir: Path,
-    width: int,
-    height: int,
-    pattern: str,
     indices: list[int],
-    up: tuple[float, float, float],
-    near: float | None = None,
-    far: float | None = None,
-    clearance: np.ndarray | None = None,
     overwrite: bool = False,
-    scene_source: Path | str | None = None,
     place: Callable[[int], None] | None = None,
 ) -> DatasetResult:
     """Render the passes of frames ``indices`` (missing or stale ones) and write transforms.json.
 
-    camera_to_world : (N, 4, 4) the whole shot's poses; fov : (N,) vertical, degrees; near, far : the spec's
-    clip planes and clearance : (N,) each camera's distance to the scene, as the colour frames got them (the
-    same planes, so the passes see what the frames show); up : the spec's world up; scene_source : the mesh
-    file or built-in name (for the seed points); place : puts the scene's moving nodes where frame i has them
-    (the passes follow the scene's nodes), None for a static scene.
+    The production's poses, clip planes and clearance are the colour frames' (the same planes, so the passes see
+    what the frames show); its spec gives the world up and the scene (for the seed points). place : puts the
+    scene's moving nodes where frame i has them (the passes follow the scene's nodes), None for a static scene.
     """
     if options.kind not in DATASETS:
         raise ValueError(f"dataset kind {options.kind!r}: expected one of {DATASETS}")
     out_dir = Path(out_dir)
-    poses = np.asarray(camera_to_world, dtype=np.float64)
-    fovs = np.broadcast_to(np.asarray(fov, dtype=np.float64), (len(poses),))
-    near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=near, far=far, clearance=clearance,
-                                          fov=fovs, aspect=width / height)
+    poses, fovs = production.camera_to_world, production.fov
+    width, height, pattern = production.width, production.height, production.pattern
+    spec = production.shot.scene
+    up, scene_source = spec.up, spec.builtin or spec.mesh
+    near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=production.near, far=production.far,
+                                          clearance=production.clearance, fov=fovs, aspect=width / height)
     unit = depth_unit(float(far_planes.max()))
     stem = [Path(pattern.format(index=i)).stem for i in range(len(poses))]
 
@@ -134,8 +128,6 @@ def write_dataset(
     if options.points:
         ply = POINTS
         if not fresh or not (out_dir / POINTS).is_file():
-            from flythrough.scene.load import scene_meshes
-
             write_atomic(out_dir / POINTS, point_cloud_ply(scene_meshes(scene_source), options.points, up=up))
     # Listed: every frame whose files are all there (written atomically, so present means whole; this run's
     # frames were checked above, other shards' by their own runs).
@@ -157,9 +149,6 @@ def _render_passes(
     place: Callable[[int], None] | None,
 ) -> list[str]:
     """Render and write the pass files of frames ``todo``; returns the instance names (id -> node)."""
-    from flythrough.gl.offscreen import Offscreen
-    from flythrough.render.passes import PassScene
-
     passes = PassScene(scene)
     if not todo:
         return passes.names

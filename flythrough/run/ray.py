@@ -76,7 +76,7 @@ class FrameActor:
         import ray
 
         from flythrough.gl.offscreen import egl_device_for_gpu, load_pyrender
-        from flythrough.run.driver import offscreen, prepare_scene
+        from flythrough.render.frame import offscreen, prepare_scene
 
         gpus = ray.get_gpu_ids()
         if gpus:  # EGL ignores CUDA_VISIBLE_DEVICES: choose the device of the GPU Ray assigned
@@ -92,7 +92,7 @@ class FrameActor:
 
     def render(self, index: int) -> tuple[int, dict[str, bytes], dict[str, str]]:
         """Frame `index` encoded: (index, {kind: bytes}, {kind: sha256})."""
-        from flythrough.run.driver import encode_frame, render_frame
+        from flythrough.render.frame import encode_frame, render_frame
 
         files = encode_frame(render_frame(self._job, self._gl, index), self._job)
         return index, files, {kind: hashlib.sha256(data).hexdigest() for kind, data in files.items()}
@@ -135,7 +135,7 @@ class RayExecutor:
         """Nothing to check here: the frame buffer limit is the workers' (each actor's context says so)."""
 
     def frames(self, job: RenderJob, indices: Iterable[int]) -> Iterator[EncodedFrame]:
-        from flythrough.run.driver import progress_bar
+        from flythrough.run.local import progress_bar
 
         ray = import_ray()
         total = len(indices) if isinstance(indices, Sized) else None

@@ -35,11 +35,11 @@ def _job_inputs():
 
 
 def _render(out_dir: Path, executor) -> float:
-    from flythrough.run.driver import render_frames
+    from render_helpers import render_poses
 
     scene, poses = _job_inputs()
     start = time.perf_counter()
-    render_frames(scene, poses.camera_to_world, poses.fov, width=SIZE[0], height=SIZE[1], out_dir=out_dir,
+    render_poses(scene, poses.camera_to_world, poses.fov, width=SIZE[0], height=SIZE[1], out_dir=out_dir,
                   frames=f"0:{FRAMES}", quiet=True, executor=executor)
     return time.perf_counter() - start
 

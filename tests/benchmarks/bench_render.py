@@ -93,13 +93,14 @@ _FLYTHROUGH = textwrap.dedent(
     import resource, sys, time
     sys.path.insert(0, {tests!r})
     from bench_render import _poses
-    from flythrough.run.driver import render_frames
+    from flythrough.run.driver import RenderOptions, render_frames
+    from flythrough.run.pipeline import Production
     from flythrough.scene.load import load_scene
     poses = _poses({n})
     scene = load_scene(__import__("pathlib").Path({bunny!r}), None)
     start = time.perf_counter()
-    render_frames(scene, poses, 50.0, width={width}, height={height}, out_dir={out!r}, quiet=True,
-                  workers={workers})
+    render_frames(scene, Production.of_poses(poses, 50.0, width={width}, height={height}),
+                  RenderOptions(out_dir=__import__("pathlib").Path({out!r}), quiet=True, workers={workers}))
     print(time.perf_counter() - start, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
     """
 )

@@ -11,11 +11,11 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
+from render_helpers import render_poses
 from timer import best_time
 
 from flythrough.animation.camera import shot_poses
 from flythrough.animation.exposure import shot_exposure
-from flythrough.run.driver import render_frames
 from flythrough.scene.load import load_scene
 from flythrough.spec.shot import load_spec
 
@@ -40,12 +40,12 @@ def test_eight_motion_samples_against_eight_single_renders() -> None:
 
     def accumulated() -> None:
         with tempfile.TemporaryDirectory() as out:
-            render_frames(scene, poses.camera_to_world, poses.fov, out_dir=Path(out), frames=frames,
+            render_poses(scene, poses.camera_to_world, poses.fov, out_dir=Path(out), frames=frames,
                           exposure=exposure, **size)
 
     def separate() -> None:
         with tempfile.TemporaryDirectory() as out:
-            render_frames(scene, singles, single_fov, out_dir=Path(out), **size)
+            render_poses(scene, singles, single_fov, out_dir=Path(out), **size)
 
     times = {"accumulated": [], "separate": []}
     for _ in range(2):  # interleaved: the machine may be shared

@@ -1,0 +1,46 @@
+"""One frame of a render job: its scene prepared, its GL context, its samples averaged, its files encoded.
+
+Shared by every executor (local, Ray): what a frame looks like never depends on where it was rendered.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flythrough.gl.offscreen import Frame, Offscreen
+from flythrough.output.files import encode_npy, encode_png
+from flythrough.render.accumulate import render_exposure
+from flythrough.render.job import RenderJob
+
+#: 16-bit depth PNGs: counts, 0 meaning nothing was hit.
+DEPTH_COUNTS = 65535
+
+
+def prepare_scene(job: RenderJob) -> None:
+    """Set what a job changes in its scene before the first frame: the background's alpha."""
+    scene = job.scene
+    scene.pyrender.bg_color = np.append(np.asarray(scene.pyrender.bg_color)[:3], 0.0 if job.alpha else 1.0)
+
+
+def offscreen(job: RenderJob) -> Offscreen:
+    """The GL context a job renders with (the frame's size: supersampling is the accumulator's)."""
+    return Offscreen(job.width, job.height, msaa=job.msaa, platform=job.platform)
+
+
+def render_frame(job: RenderJob, gl: Offscreen, index: int) -> Frame:
+    """Frame ``index`` of a job as the context ``gl`` draws it: its exposure's samples averaged (not encoded)."""
+    return render_exposure(gl, job.scene, job.exposure, index, centre=(job.poses[index], job.fov[index]),
+                           near=job.near[index], far=job.far[index], alpha=job.alpha, depth=job.depth is not None)
+
+
+def encode_frame(frame: Frame, job: RenderJob) -> dict[str, bytes]:
+    """The bytes of each file of one frame."""
+    data = {"color": encode_png(frame.color)}
+    if job.depth is not None:
+        depth = frame.depth
+        if job.depth["format"] == "npy":
+            data["depth"] = encode_npy(np.ascontiguousarray(depth, dtype=np.float32))
+        else:
+            counts = np.clip(np.rint(depth / job.depth["scale"]), 0, DEPTH_COUNTS).astype(np.uint16)
+            data["depth"] = encode_png(counts)
+    return data

@@ -1,0 +1,60 @@
+"""The local executor: one offscreen context in this process, PNG encoding overlapped on worker threads."""
+
+from __future__ import annotations
+
+import collections
+import sys
+from collections.abc import Iterable, Iterator, Sized
+from concurrent.futures import Future, ThreadPoolExecutor
+
+from flythrough.gl.offscreen import check_frame_buffer
+from flythrough.render.frame import encode_frame, offscreen, prepare_scene, render_frame
+from flythrough.render.job import EncodedFrame, RenderJob
+
+
+def progress_bar(total: int | None, *, quiet: bool) -> object:
+    """The render progress bar on stderr (only on a terminal)."""
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total, unit="frame", desc="render", disable=quiet or not sys.stderr.isatty(), dynamic_ncols=True
+    )
+
+
+class LocalExecutor:
+    """Renders on one offscreen context in this process; encodes on worker threads (OpenCV's PNG encoder
+    releases the GIL), at most 2 frames per worker in flight, so memory stays flat.
+
+    ``indices`` may be any iterable, consumed lazily (frame claims hand out the next frame only when asked).
+    """
+
+    def __init__(self, *, quiet: bool = True) -> None:
+        self.quiet = quiet
+
+    def check(self, job: RenderJob) -> None:
+        check_frame_buffer(job.width, job.height, ssaa=job.ssaa, msaa=job.msaa, platform=job.platform)
+
+    def frames(self, job: RenderJob, indices: Iterable[int]) -> Iterator[EncodedFrame]:
+        total = len(indices) if isinstance(indices, Sized) else None
+        if total == 0:
+            return
+        prepare_scene(job)
+        pending: collections.deque[tuple[int, Future]] = collections.deque()
+        with (
+            offscreen(job) as gl,
+            ThreadPoolExecutor(max_workers=job.workers, thread_name_prefix="flythrough-encoder") as pool,
+            progress_bar(total, quiet=self.quiet) as bar,
+        ):
+            try:
+                for index in indices:
+                    pending.append((index, pool.submit(encode_frame, render_frame(job, gl, index), job)))
+                    bar.update()
+                    while len(pending) > 2 * job.workers:
+                        index, future = pending.popleft()
+                        yield index, future.result()
+                while pending:
+                    index, future = pending.popleft()
+                    yield index, future.result()
+            finally:
+                for _, future in pending:
+                    future.cancel()

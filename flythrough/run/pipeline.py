@@ -1,0 +1,153 @@
+"""The one pipeline: a spec -> the shot, ready to film (:class:`Production`) -> every consumer.
+
+spec -> paced :class:`~flythrough.spec.shot.Shot` -> the scene's geometry, read once -> one collider -> camera
+poses (a sampler's clearance filter gets that collider; it never reads a file), object transforms and exposure
+samples -> the scene checks, with the same collider. ``render``, ``validate``, ``poses``, ``preview``, ``edit``,
+the dataset writer and every executor read the :class:`Production`; none of them evaluates curves, places
+objects or loads geometry on its own, so what one of them sees every other sees too.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from flythrough.animation.camera import Poses, shot_poses
+from flythrough.animation.exposure import Exposure, shot_exposure, still_exposure
+from flythrough.animation.objects import exposure_objects, object_transforms
+from flythrough.animation.turning import TurnReport, turn_report
+from flythrough.checks.clearance import clearance_filter
+from flythrough.checks.collide import Collider, scene_geometry
+from flythrough.checks.scene_checks import SceneCheck, check_shot
+from flythrough.errors import InputError
+from flythrough.limits import MAX_FRAMES
+from flythrough.pattern import DEFAULT_PATTERN
+from flythrough.scene.load import object_rests, scene_meshes
+from flythrough.spec.shot import Shot
+
+
+@dataclass(frozen=True)
+class Production:
+    """The shot, ready to film: the world at every frame and at every sample of its exposure.
+
+    poses : every frame's camera (its centre sample: the pose its depth map and manifest entry record).
+    objects : name -> (N, 4, 4) world transform of each animated object at the frames; the exposure carries
+    them at every sample's own time. exposure : the K samples of every frame (pose, fov, lens, focus, time).
+    clearance : (N,) each camera's distance to the static scene (None: not measured), which lets the
+    automatic near plane come that close; near, far : fixed clip planes from the spec (None: automatic).
+    shot, written, check : the spec as flown and as written, its scene checks (None when filmed from bare poses).
+    """
+
+    poses: Poses
+    exposure: Exposure
+    width: int
+    height: int
+    fps: float = 30.0
+    pattern: str = DEFAULT_PATTERN
+    objects: Mapping[str, np.ndarray] = field(default_factory=dict)
+    clearance: np.ndarray | None = None
+    near: float | None = None
+    far: float | None = None
+    shot: Shot | None = None
+    written: Shot | None = None
+    check: SceneCheck | None = None
+
+    def __len__(self) -> int:
+        return len(self.poses)
+
+    @cached_property
+    def turns(self) -> TurnReport | None:
+        """The view's turn rate at every frame and what it breaks (None for a sampler's views or bare poses);
+        computed when first asked, as it costs a rig evaluation per frame."""
+        if self.shot is None or self.shot.path.sampler is not None:
+            return None
+        return turn_report(self.shot, written=self.written)
+
+    @property
+    def camera_to_world(self) -> np.ndarray:
+        """(N, 4, 4) every frame's camera-to-world pose."""
+        return self.poses.camera_to_world
+
+    @property
+    def fov(self) -> np.ndarray:
+        """(N,) every frame's vertical field of view, degrees."""
+        return self.poses.fov
+
+    @classmethod
+    def of_poses(
+        cls,
+        camera_to_world: np.ndarray,
+        fov: np.ndarray | float,
+        *,
+        width: int,
+        height: int,
+        fps: float = 30.0,
+        ssaa: int = 1,
+        exposure: Exposure | None = None,
+        **fields: object,
+    ) -> Production:
+        """A production of bare poses (N, 4, 4) and fovs (N,) or one fov, degrees: frame i at i / fps seconds,
+        each a still exposure of ``ssaa x ssaa`` samples unless ``exposure`` is given (with its own ssaa)."""
+        matrices = np.asarray(camera_to_world, dtype=np.float64)
+        if matrices.ndim != 3 or matrices.shape[1:] != (4, 4) or len(matrices) == 0:
+            raise InputError(f"camera_to_world has shape {matrices.shape}; expected (N, 4, 4) with N >= 1")
+        if len(matrices) > MAX_FRAMES:
+            raise InputError(f"{len(matrices)} frames; a shot has at most {MAX_FRAMES}")
+        if not np.all(np.isfinite(matrices)):
+            raise InputError("camera_to_world holds NaN or infinite values")
+        fovs = np.broadcast_to(np.asarray(fov, dtype=np.float64), (len(matrices),)).copy()
+        if not np.all((fovs > 0) & (fovs < 180)):
+            raise InputError(f"fov must lie in (0, 180) degrees; got values from {fovs.min()} to {fovs.max()}")
+        if not isinstance(ssaa, (int, np.integer)) or not 1 <= ssaa <= 4:
+            raise InputError(f"ssaa={ssaa!r} must be an integer supersampling factor in [1, 4]")
+        if exposure is None:
+            exposure = still_exposure(matrices, fovs, ssaa=int(ssaa))
+        elif ssaa != 1 or len(exposure) != len(matrices):
+            raise InputError(f"exposure of {len(exposure)} frames with ssaa={ssaa!r}: expected one per pose "
+                             f"({len(matrices)}) and the supersampling in the exposure")
+        position = matrices[:, :3, 3]
+        poses = Poses(camera_to_world=matrices, fov=fovs, time=np.arange(len(matrices)) / fps, position=position,
+                      look_at=position - matrices[:, :3, 2])
+        return cls(poses=poses, exposure=exposure, width=width, height=height, fps=fps, **fields)
+
+
+def produce(
+    shot: Shot,
+    *,
+    written: Shot | None = None,
+    meshes: object = None,
+    rests: Mapping[str, np.ndarray] | None = None,
+    size: tuple[int, int] | None = None,
+    ssaa: int = 1,
+    draft: bool = False,
+) -> Production:
+    """The shot ready to film: ``shot`` as flown (see :func:`~flythrough.animation.turning.paced`), ``written``
+    as the spec gives it (for the re-pacing note).
+
+    meshes : the scene's static geometry (a trimesh.Scene) when already loaded, else it is read here, once;
+    rests : the animated objects' rest transforms by name (read from the scene file when None);
+    size : (width, height) of the frames (default the spec's); ssaa, draft : the exposure's sampling.
+    """
+    source = shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin
+    if meshes is None:
+        meshes = scene_meshes(source, shot.objects, process=False)
+    if rests is None:
+        rests = object_rests(source, shot.objects) if shot.objects else {}
+    geometry = scene_geometry(meshes, point_radius=0.5 * (shot.scene.point_size_world or 0.0))
+    collider = Collider(geometry)
+    poses = shot_poses(shot, keep=clearance_filter(shot, collider))
+    width, height = size or (shot.output.width, shot.output.height)
+    objects = object_transforms(shot, poses.time, rest=rests)
+    exposure = shot_exposure(shot, poses=poses, ssaa=ssaa, draft=draft)
+    if objects:  # moving objects are where they are at each sample's own time
+        exposure = dataclasses.replace(exposure, objects=exposure_objects(shot, exposure.time, poses.time, rest=rests))
+    check = check_shot(shot, geometry, collider=collider, poses=poses, aspect=width / height)
+    return Production(
+        poses=poses, exposure=exposure, width=width, height=height, fps=shot.output.fps, pattern=shot.output.pattern,
+        objects=objects, clearance=check.frame_clearance, near=shot.camera.near, far=shot.camera.far, shot=shot,
+        written=written, check=check,
+    )  # fmt: skip

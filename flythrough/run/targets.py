@@ -1,0 +1,118 @@
+"""What ``render TARGET`` films: a spec, or a mesh file / built-in scene under the automatic orbit.
+
+Loads the spec (paced), the renderer's scene once (drafted when asked) and hands both to
+:func:`~flythrough.run.pipeline.produce`, which reuses the scene's geometry for the checks. The refusals a render
+makes before its first frame (a turn above the cap, a collision under ``path.collisions = "error"``) are here,
+so every interface that films refuses the same shots with the same words.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from flythrough.animation.orbit import framed_orbit, object_points
+from flythrough.animation.turning import paced
+from flythrough.errors import InputError
+from flythrough.limits import DRAFT_TRIANGLES
+from flythrough.output.manifest import STATE_DIR
+from flythrough.run.pipeline import Production, produce
+from flythrough.safeio import check_name
+from flythrough.scene.load import Scene, load_scene
+from flythrough.spec.shot import BUILTIN_SCENES, Shot, load_spec
+from flythrough.spec.shot import Scene as SceneSpec
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """How a render samples its frames: ``size`` (width, height) before ``scale``; ``ssaa`` x ``ssaa`` sub-pixel
+    samples; ``draft``: one sample a frame and meshes simplified to ``max_triangles``."""
+
+    size: tuple[int, int] | None = None
+    scale: float = 1.0
+    ssaa: int = 1
+    draft: bool = False
+    max_triangles: int | None = None
+
+    def frame_size(self, shot: Shot) -> tuple[int, int]:
+        width, height = self.size or (shot.output.width, shot.output.height)
+        return max(1, round(width * self.scale)), max(1, round(height * self.scale))
+
+
+@dataclass(frozen=True)
+class Target:
+    """A render target ready to film: its production, the renderer's scene, its directory and its name."""
+
+    production: Production
+    scene: Scene
+    out_dir: Path
+    name: str
+
+
+def load_target(
+    target: str, *, output: Path | None, sampling: Sampling, report: Callable[[str], None] | None = None
+) -> Target:
+    """The production of ``target`` (a .toml spec, a mesh file or a built-in scene's name), refused as a render
+    refuses it; ``output`` overrides the directory (default: the spec's, or renders/<name>/ for a mesh)."""
+    if sampling.max_triangles is not None and not sampling.draft:
+        raise InputError(f"--max-triangles {sampling.max_triangles}: only used with --draft; add --draft")
+    if sampling.draft and sampling.ssaa != 1:
+        raise InputError(f"--draft renders one sample per frame; leave out --ssaa {sampling.ssaa}")
+    path = Path(target)
+    check_name(path, "render target")
+    written = None
+    if path.suffix.lower() == ".toml":
+        written = load_spec(path)
+        shot = paced(written)
+        out_dir = output or shot.output.dir
+        scene = _scene(shot.scene.model_dump(), sampling, out_dir, objects=shot.objects, report=report)
+        name = path.stem
+    else:
+        if path.is_file():
+            source, name = {"mesh": path.resolve()}, path.stem
+        elif target in BUILTIN_SCENES:
+            source, name = {"builtin": target}, target
+        else:
+            raise InputError(f"{target!r}: no such file, and not a built-in scene ({', '.join(BUILTIN_SCENES)})")
+        # the orbit's scene has the spec's defaults: load it once, with them, and frame what it holds
+        defaults = {key: field.default for key, field in SceneSpec.model_fields.items()}
+        out_dir = output or Path.cwd() / "renders" / name
+        scene = _scene(defaults | source, sampling, out_dir, report=report)
+        extra = {} if sampling.size is None else {"size": sampling.size}
+        shot = framed_orbit(object_points(scene.meshes), source=Path.cwd() / f"{name}.toml", scene=source, **extra)
+    production = produce(shot, written=written, meshes=scene.meshes, rests=scene.rests,
+                         size=sampling.frame_size(shot), ssaa=sampling.ssaa, draft=sampling.draft)
+    refuse_unfilmable(production, target)
+    return Target(production=production, scene=scene, out_dir=Path(out_dir), name=name)
+
+
+def refuse_unfilmable(production: Production, target: str) -> None:
+    """Refuse, before the first frame, a shot whose spec says its turn rate or collisions are errors."""
+    turns = production.turns if production.shot.path.max_turn_rate is not None else None
+    if turns is not None and turns.errors:
+        raise InputError(f"{target}: not rendered, the view turns faster than path.max_turn_rate "
+                         f"(path.collisions = 'error'; 'warn' renders anyway, retime = true re-paces):\n"
+                         + "\n".join(f"  - {e}" for e in turns.errors))
+    if production.check.errors:
+        raise InputError(f"{target}: not rendered, the camera collides with the scene (path.collisions = "
+                         f"'error'; 'warn' renders anyway):\n" + "\n".join(f"  - {e}" for e in production.check.errors))
+
+
+def render_warnings(production: Production) -> list[str]:
+    """What a render warns of: the scene checks' warnings, then the turn rate's (when the spec caps it)."""
+    turns = production.turns if production.shot.path.max_turn_rate is not None else None
+    return [*production.check.warnings, *(turns.warnings if turns else ())]
+
+
+def _scene(fields: dict, sampling: Sampling, out_dir: Path, *, objects: Sequence = (),
+           report: Callable[[str], None] | None) -> Scene:
+    """The renderer's scene of a spec's [scene] fields, drafted, with the shot's animated objects under nodes of
+    their own (a progress line through ``report`` while a large file loads)."""
+    draft = {"max_triangles": sampling.max_triangles or DRAFT_TRIANGLES, "cache_dir": out_dir / STATE_DIR}
+    return load_scene(
+        fields["mesh"], fields["builtin"], background=fields["background"], ambient=fields["ambient"],
+        lights=fields["lights"], up=fields["up"], point_size=fields["point_size"],
+        point_size_world=fields["point_size_world"], report=report, objects=objects,
+        **(draft if sampling.draft else {}),
+    )  # fmt: skip

@@ -1,0 +1,38 @@
+"""Start-up of the command (run by `make bench`): ``flythrough --help`` and ``flythrough CMD --help``.
+
+Each is timed as a whole fresh process, best of REPEATS, beside a bare ``python -c pass`` measured in the same
+run (the machine may be shared): the goal (issue 22) is under 0.3 s for every one, and the ratio to the bare
+interpreter shows how much of it is flythrough's own.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+from flythrough.cli import COMMANDS
+
+REPEATS = 5
+GOAL_SECONDS = 0.3
+
+
+def _best(argv: list[str]) -> float:
+    best = float("inf")
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, timeout=120)
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def test_help_starts_within_the_goal():
+    bare = _best([sys.executable, "-c", "pass"])
+    print(f"\npython -c pass: {bare:.3f} s (baseline)")
+    slowest = 0.0
+    for words in ([], *([name] for name in COMMANDS)):
+        seconds = _best([sys.executable, "-m", "flythrough", *words, "--help"])
+        slowest = max(slowest, seconds)
+        print(f"flythrough {' '.join([*words, '--help'])}: {seconds:.3f} s ({seconds / bare:.1f}x the bare interpreter)")
+    print(f"slowest: {slowest:.3f} s, goal < {GOAL_SECONDS} s")
+    assert slowest < GOAL_SECONDS
