@@ -1,4 +1,5 @@
-"""Shared by the render tests: camera poses made here (independent of flythrough.animation.camera) and the mesh folder."""
+"""Shared by the render tests: camera poses made here (independent of flythrough.animation.camera) and the mesh
+folder."""
 
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ def orbit(n: int, centre: np.ndarray, radius: float, height: float) -> np.ndarra
 
 def _gl_problem() -> str | None:
     from flythrough.errors import RenderError
-    from flythrough.gl.offscreen import select_platform
+    from flythrough.gl.platform import select_platform
 
     try:
         select_platform()

@@ -1,4 +1,5 @@
-"""Scene checks on analytic scenes whose answers are known in closed form (flythrough.checks.collide, flythrough.checks.scene_checks)."""
+"""Scene checks on analytic scenes whose answers are known in closed form (flythrough.checks.geometry,
+flythrough.checks.collide, flythrough.checks.scene_checks)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ import pytest
 import trimesh
 
 from flythrough.animation.camera import shot_times
-from flythrough.checks.collide import Collider, geometry_of
+from flythrough.checks.collide import Collider
+from flythrough.checks.geometry import geometry_of
 from flythrough.checks.scene_checks import CHORD_FRACTION, check_shot
 from flythrough.cli import main
 from flythrough.spec.shot import load_spec, parse_spec

@@ -13,7 +13,7 @@ from flythrough.cli import main
 from flythrough.gl.offscreen import Offscreen
 from flythrough.scene import decimate as decimate_module
 from flythrough.scene.decimate import _caps
-from flythrough.scene.load import load_scene
+from flythrough.scene.scene import load_scene
 
 pytestmark = needs_gl  # load_scene builds pyrender meshes
 

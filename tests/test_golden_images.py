@@ -14,7 +14,7 @@ from render_helpers import look_at, needs_gl
 from flythrough.animation.exposure import Exposure
 from flythrough.animation.samples import sample_pattern
 from flythrough.run.driver import render_frames
-from flythrough.scene.load import load_scene
+from flythrough.scene.scene import load_scene
 
 W, H = 160, 120
 

@@ -14,7 +14,7 @@ from render_helpers import needs_gl, orbit
 from sandbox import clean_error, outside, peak_rss, snapshot
 
 from flythrough.run.driver import render_frames
-from flythrough.scene.load import load_scene
+from flythrough.scene.scene import load_scene
 
 pytestmark = needs_gl
 W, H = 24, 16

@@ -7,8 +7,8 @@ import trimesh
 from render_helpers import MESHES, needs_meshes
 
 from flythrough.scene import meshes
-from flythrough.scene.load import load_scene
 from flythrough.scene.meshes import ply_counts, vertex_normals
+from flythrough.scene.scene import load_scene
 
 
 def _bumpy_sphere() -> trimesh.Trimesh:
@@ -65,7 +65,7 @@ def test_a_large_file_reports_its_triangles_while_loading(tmp_path, monkeypatch)
 def test_face_indices_are_kept_as_uint32_not_pyrenders_float32():
     """pyrender's setter keeps indices as float32, where 16 777 217 becomes 16 777 216 (scans past 2**24
     vertices would draw garbage); ours are the faces exactly, as uint32."""
-    from flythrough.gl.offscreen import load_pyrender
+    from flythrough.gl.platform import load_pyrender
     from flythrough.scene.meshes import surface_mesh
 
     load_pyrender()

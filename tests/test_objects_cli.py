@@ -130,7 +130,8 @@ def test_a_shot_with_objects_round_trips_through_its_toml_text(spec: Path, tmp_p
 
 def test_scene_checks_use_the_followed_cameras_world_position_and_leave_moving_nodes_out(tmp_path: Path):
     from flythrough.animation.camera import shot_poses
-    from flythrough.checks.collide import Collider, scene_geometry
+    from flythrough.checks.collide import Collider
+    from flythrough.checks.geometry import scene_geometry
     from flythrough.checks.scene_checks import shot_check
     from flythrough.scene.load import scene_meshes
 

@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from flythrough.gl.offscreen import Offscreen
 from flythrough.render.passes import PassScene
-from flythrough.scene.load import load_scene
+from flythrough.scene.scene import load_scene
 
 pytestmark = needs_gl
 

@@ -9,7 +9,7 @@ from render_helpers import look_at, needs_gl
 
 from flythrough.errors import SceneError
 from flythrough.gl.offscreen import Offscreen
-from flythrough.scene.load import load_scene
+from flythrough.scene.scene import load_scene
 
 pytestmark = needs_gl
 

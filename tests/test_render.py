@@ -15,7 +15,8 @@ from render_helpers import MESHES, look_at, needs_gl, needs_meshes, orbit
 from flythrough.errors import InputError, RenderError
 from flythrough.gl.offscreen import Offscreen
 from flythrough.run.driver import render_frames
-from flythrough.scene.load import clip_planes, load_scene
+from flythrough.scene.clip import clip_planes
+from flythrough.scene.scene import load_scene
 
 pytestmark = needs_gl
 W, H = 160, 90
@@ -110,7 +111,7 @@ def test_ply_vertex_colours_and_stl_render(gl, tmp_path):
 
 def test_directional_shadows_work_with_the_numpy2_shim(gl):
     """pyrender's shadow pass sizes its light frustum from scene.scale, which goes through np.infty."""
-    from flythrough.gl.offscreen import load_pyrender
+    from flythrough.gl.platform import load_pyrender
 
     scene = load_scene(None, "shapes")
     plain = _look_at_whole(gl, scene)

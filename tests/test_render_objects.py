@@ -16,7 +16,8 @@ from flythrough.animation.camera import shot_poses
 from flythrough.animation.objects import object_transforms
 from flythrough.errors import RenderError, SceneError
 from flythrough.run.driver import render_frames
-from flythrough.scene.load import load_scene, object_rests
+from flythrough.scene.load import object_rests
+from flythrough.scene.scene import load_scene
 from flythrough.spec.shot import parse_spec
 
 W, H = 320, 240

@@ -19,7 +19,7 @@ from flythrough.animation.exposure import Exposure, shot_exposure
 from flythrough.animation.samples import sample_pattern
 from flythrough.cli import main
 from flythrough.run.driver import render_frames
-from flythrough.scene.load import load_scene
+from flythrough.scene.scene import load_scene
 from flythrough.spec.shot import parse_spec
 
 pytestmark = needs_gl

@@ -12,13 +12,21 @@ from hypothesis import strategies as st
 from render_helpers import MESHES, look_at, needs_meshes
 
 from flythrough.errors import SceneError
-from flythrough.scene.load import BUILTIN_SCENES, clip_planes, load_scene, scene_bounds
+from flythrough.scene.builtins import BUILTIN_SCENES
+from flythrough.scene.clip import clip_planes
+from flythrough.scene.load import scene_bounds
+from flythrough.scene.scene import load_scene
+from flythrough.spec import shot as spec_shot
 
 
 def test_builtin_scenes_are_listed_and_deterministic():
     assert set(BUILTIN_SCENES) >= {"gallery", "shapes"}
     for name in BUILTIN_SCENES:
         assert load_scene(None, name).digest == load_scene(None, name).digest
+
+
+def test_the_spec_knows_the_same_builtin_scenes_the_scene_package_builds():
+    assert spec_shot.BUILTIN_SCENES == BUILTIN_SCENES
 
 
 def test_gallery_is_a_street_about_20_units_long_on_the_xz_plane():

@@ -11,7 +11,7 @@ import time
 import pytest
 
 from flythrough.errors import InputError
-from flythrough.gl.offscreen import choose_egl_device
+from flythrough.gl.platform import choose_egl_device
 from flythrough.run.claims import FrameClaims
 from flythrough.run.shards import shard_from_env
 

@@ -88,7 +88,8 @@ def clearance_filter(shot: object) -> Callable[[np.ndarray], np.ndarray] | None:
     wanted = shot.camera.clearance
     if not wanted > 0:
         return None
-    from flythrough.checks.collide import Collider, scene_geometry
+    from flythrough.checks.collide import Collider
+    from flythrough.checks.geometry import scene_geometry
     from flythrough.scene.load import scene_meshes
 
     collider = Collider(scene_geometry(scene_meshes(shot.scene.mesh or shot.scene.builtin)))
@@ -100,7 +101,8 @@ def clearance_filter(shot: object) -> Callable[[np.ndarray], np.ndarray] | None:
 
 
 def sampled_poses(shot: object, *, keep: Callable[[np.ndarray], np.ndarray] | None = None) -> object:
-    """The :class:`~flythrough.animation.camera.Poses` of a sampler shot: view k at k / fps seconds, looking at the target.
+    """The :class:`~flythrough.animation.camera.Poses` of a sampler shot: view k at k / fps seconds, looking at
+    the target.
 
     keep : a filter of positions; None: :func:`clearance_filter` (the spec's clearance, if any).
     """

@@ -1,194 +1,23 @@
 """Scene geometry queries: clearance, surface crossings, inside closed meshes, lines of sight. No OpenGL.
 
-The scene is flattened once into world-space triangles (:class:`Geometry`), each face tagged with its
-*component*: a set of faces of one mesh node connected through shared vertices (coincident vertices merged,
-so flat-shaded meshes count as connected). A component is **closed** when every directed edge (a, b) of its
-faces is matched by exactly one reversed edge (b, a): a watertight, consistently oriented surface, which has
-an inside. Closed components are oriented outward (by their signed volume) when the geometry is built. Open
-components (scans, single walls, CAD without caps) have no inside; they still give clearance and crossings.
+The queries run on one :class:`~flythrough.checks.geometry.Geometry` (world-space triangles in components, closed
+ones facing outward, plus point-cloud points with a radius; see :mod:`flythrough.checks.geometry`).
 
 Engine: point-cloud-utils (MIT). Its closest-point query is libigl's AABB tree in float64 (exact to rounding);
 its rays are Embree's BVH. See the README for the comparison with the other candidates.
-
-Moving objects or per-frame transforms: build a :class:`Geometry` from the parts posed at that time
-(:func:`geometry_of` takes (name, mesh, transform) triples). Point clouds are kept as points with a radius:
-they count for clearance (distance to the nearest point minus the radius), not for crossings or inside.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
+from flythrough.checks.geometry import Geometry
+
 #: Directions of the inside test's rays (unit, irrational slopes so they rarely run along an edge).
 _PROBES = np.array([[0.5773, 0.5774, 0.5773], [-0.2672, 0.8018, -0.5345], [0.7071, -0.3015, -0.6396]])
 _PROBES = _PROBES / np.linalg.norm(_PROBES, axis=1)[:, None]
-
-
-@dataclass(frozen=True, eq=False)
-class Geometry:
-    """World-space triangles grouped into components, plus point-cloud points.
-
-    vertices : (V, 3) float; faces : (F, 3) int; component : (F,) int, the component of each face;
-    names : the mesh (node) name of each component; closed : (C,) bool, whether it has an inside;
-    points : (M, 3) float, point-cloud points, with ``point_radius`` (scene units).
-    """
-
-    vertices: np.ndarray
-    faces: np.ndarray
-    component: np.ndarray
-    names: tuple[str, ...]
-    closed: np.ndarray
-    points: np.ndarray
-    point_radius: float = 0.0
-
-    @cached_property
-    def size(self) -> float:
-        """The diagonal of the geometry's bounding box (1 for empty geometry): the scale of tolerances."""
-        every = np.concatenate([self.vertices, self.points])
-        diagonal = float(np.linalg.norm(np.ptp(every, axis=0))) if len(every) else 0.0
-        return diagonal or 1.0
-
-
-def geometry_of(parts: Iterable[tuple[str, object, np.ndarray]], *, point_radius: float = 0.0) -> Geometry:
-    """A :class:`Geometry` of named parts: (name, trimesh.Trimesh or trimesh.PointCloud, (4, 4) transform)."""
-    vertices, faces, component, names, closed, points = [], [], [], [], [], []
-    offset = 0
-    for name, mesh, transform in parts:
-        transform = np.asarray(transform, dtype=np.float64)
-        faces_of = getattr(mesh, "faces", None)
-        world = np.asarray(mesh.vertices, dtype=np.float64)
-        if not np.array_equal(transform, np.eye(4)):
-            world = world @ transform[:3, :3].T + transform[:3, 3]
-        if faces_of is None or len(faces_of) == 0:
-            points.append(world)
-            continue
-        tris = np.asarray(faces_of, dtype=np.int64)
-        finite = np.isfinite(world).all(axis=1)
-        if not finite.all():  # read without trimesh's clean-up: drop faces on NaN or infinite vertices
-            tris = tris[finite[tris].all(axis=1)]
-        if not len(tris):
-            continue
-        merged, tris = _merge(world, tris)
-        if np.linalg.det(transform[:3, :3]) < 0:
-            tris = tris[:, ::-1]  # a mirroring transform turns the faces inside out
-        labels, shut = _closed_components(tris, len(merged))
-        tris = _outward(merged, tris, labels, shut)
-        vertices.append(merged)
-        faces.append(tris + offset)
-        component.append(labels + len(names))
-        names.extend([str(name)] * len(shut))
-        closed.extend(shut.tolist())
-        offset += len(merged)
-
-    def stack(arrays: list[np.ndarray], shape: tuple[int, ...]) -> np.ndarray:
-        return np.concatenate(arrays) if arrays else np.zeros(shape)
-
-    return Geometry(
-        vertices=stack(vertices, (0, 3)),
-        faces=stack(faces, (0, 3)).astype(np.int64, copy=False),
-        component=stack(component, (0,)).astype(np.int64, copy=False),
-        names=tuple(names),
-        closed=np.array(closed, dtype=bool),
-        points=stack(points, (0, 3)),
-        point_radius=float(point_radius),
-    )
-
-
-def scene_geometry(scene: object, *, point_radius: float = 0.0) -> Geometry:
-    """The :class:`Geometry` of a trimesh.Scene: one part per node that holds geometry, named after the node;
-    point-cloud points are spheres of ``point_radius`` (scene units)."""
-    parts = []
-    for node in scene.graph.nodes_geometry:
-        transform, key = scene.graph[node]
-        parts.append((node, scene.geometry[key], transform))
-    return geometry_of(parts, point_radius=point_radius)
-
-
-def _merge(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Coincident vertices merged (exact positions): the vertices kept and the faces re-indexed.
-
-    A hash of the coordinates' bits finds first whether any two coincide at all (loaded scans usually come
-    merged), which costs a sort of V integers instead of V rows.
-    """
-    vertices = vertices + 0.0  # -0.0 -> 0.0: equal coordinates, equal bits
-    bits = vertices.view(np.uint64)
-    mixed = bits ^ (bits >> np.uint64(31))  # the high (sign) bit reaches the low ones
-    with np.errstate(over="ignore"):
-        key = ((mixed[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ mixed[:, 1]) * np.uint64(0xC2B2AE3D27D4EB4F)
-        key ^= mixed[:, 2]
-    ordered = np.sort(key)
-    if not (ordered[1:] == ordered[:-1]).any():
-        return vertices, faces
-    unique, inverse = np.unique(vertices, axis=0, return_inverse=True)
-    return unique, inverse.reshape(-1)[faces]
-
-
-def _closed_components(faces: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """(F,) the component of each face and (C,) whether each component is closed.
-
-    Each directed edge (a, b) becomes the key 2·(undirected edge) + (a < b); sorted, a closed and consistently
-    oriented surface gives exactly one pair (2e, 2e + 1) per edge. When the whole part passes, it is one closed
-    component (no labelling needed); otherwise faces are split into components (sharing vertices) and those
-    holding an unpaired edge are open.
-    """
-    a = faces.reshape(-1)
-    b = faces[:, [1, 2, 0]].reshape(-1)
-    key = (np.minimum(a, b) * count + np.maximum(a, b)) * 2 + (a < b)
-
-    def pairs(ordered: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Whether each run of one undirected edge is one edge each way, and the runs' lengths."""
-        edge = ordered >> 1
-        starts = np.flatnonzero(np.concatenate([[True], edge[1:] != edge[:-1]]))
-        lengths = np.diff(np.append(starts, len(edge)))
-        paired = lengths == 2
-        paired[paired] = (ordered[starts[paired]] & 1) == 0  # keys sort 2e before 2e + 1
-        paired[paired] &= (ordered[starts[paired] + 1] & 1) == 1
-        return paired, lengths
-
-    ordered = np.sort(key)
-    even, odd = ordered[0::2], ordered[1::2]
-    if len(key) % 2 == 0 and (even & 1 == 0).all() and (odd == even + 1).all() and (even[1:] > odd[:-1]).all():
-        return np.zeros(len(faces), dtype=np.int64), np.array([True])  # every edge once each way: closed
-    order = np.argsort(key)
-    paired, lengths = pairs(key[order])
-    labels, n = _components(faces, count)
-    bad = order[~np.repeat(paired, lengths)] // 3  # faces holding an unpaired directed edge
-    shut = np.ones(n, dtype=bool)
-    shut[np.unique(labels[bad])] = False
-    return labels, shut
-
-
-def _components(faces: np.ndarray, count: int) -> tuple[np.ndarray, int]:
-    """(F,) component label of each face (faces sharing a vertex are connected) and the number of them."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    rows = np.concatenate([faces[:, 0], faces[:, 1]])
-    cols = np.concatenate([faces[:, 1], faces[:, 2]])
-    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(count, count))
-    _, vertex_labels = connected_components(graph, directed=False)
-    used, dense = np.unique(vertex_labels[faces[:, 0]], return_inverse=True)
-    return dense.reshape(-1), len(used)
-
-
-def _outward(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray, closed: np.ndarray) -> np.ndarray:
-    """Faces with every closed component turned so its signed volume is positive (normals point out)."""
-    if not closed.any():
-        return faces
-    x, y, z = (vertices[:, k][faces] for k in range(3))
-    # divergence theorem with the field (0, 0, z): volume = sum of mean z times the signed xy-area, per face
-    area = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
-    signed = np.bincount(labels, weights=z.sum(axis=1) * area, minlength=len(closed))
-    flip = closed[labels] & (signed[labels] < 0)
-    if not flip.any():
-        return faces
-    out = faces.copy()
-    out[flip] = out[flip][:, ::-1]
-    return out
 
 
 class Collider:

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from flythrough.animation.camera import Poses, Rig, camera_positions, shot_poses, shot_times
-from flythrough.checks.collide import Collider, Geometry
+from flythrough.checks.collide import Collider
+from flythrough.checks.geometry import Geometry
 from flythrough.spec.shot import Shot
 
 #: The chord of a sub-step may leave the curve by at most this fraction of the frame-to-frame step.
@@ -93,7 +94,7 @@ def check_shot(
     shot: Shot, geometry: Geometry, *, poses: Poses | None = None, aspect: float | None = None
 ) -> SceneCheck:
     """Measure the shot's path against the scene's geometry and judge it by the spec's policies."""
-    from flythrough.scene.load import clip_planes
+    from flythrough.scene.clip import clip_planes
 
     poses = shot_poses(shot) if poses is None else poses
     if shot.path.sampler is not None:
@@ -143,7 +144,7 @@ def check_shot(
 def _views_check(shot: Shot, geometry: Geometry, poses: Poses, *, aspect: float | None) -> SceneCheck:
     """A sampler shot's views, each on its own (no path between them): clearance, inside a closed mesh (judged
     by ``path.collisions``; with ``camera.clearance`` the sampler has already left such views out), near cuts."""
-    from flythrough.scene.load import clip_planes
+    from flythrough.scene.clip import clip_planes
 
     collider = Collider(geometry)
     clearance, nearest = collider.clearance(poses.position)
@@ -267,7 +268,7 @@ def finite(value: float) -> float | None:
 def shot_check(shot: Shot, *, meshes: object = None, poses: Poses | None = None,
                aspect: float | None = None) -> SceneCheck:
     """:func:`check_shot` against the shot's own scene (``meshes``: its trimesh.Scene when already loaded)."""
-    from flythrough.checks.collide import scene_geometry
+    from flythrough.checks.geometry import scene_geometry
     from flythrough.scene.load import scene_meshes
 
     if meshes is None:

@@ -51,7 +51,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from flythrough.animation.orbit import framed_orbit, object_points
-    from flythrough.scene.load import BUILTIN_SCENES, scene_meshes
+    from flythrough.scene.builtins import BUILTIN_SCENES
+    from flythrough.scene.load import scene_meshes
 
     check_name(args.output, "spec file")
     mesh = Path(args.mesh)

@@ -109,7 +109,8 @@ def _encode(kind: str, shot: object, poses: object, args: argparse.Namespace, ob
 
 def _clip_range(shot: object, poses: object) -> tuple[float, float]:
     """The nearest near and farthest far plane of the shot (the spec's, else automatic from the scene bounds)."""
-    from flythrough.scene.load import clip_planes, scene_bounds
+    from flythrough.scene.clip import clip_planes
+    from flythrough.scene.load import scene_bounds
 
     bounds = scene_bounds(shot.scene.builtin or shot.scene.mesh)
     near, far = clip_planes(bounds, poses.position, near=shot.camera.near, far=shot.camera.far)

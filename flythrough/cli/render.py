@@ -91,7 +91,7 @@ def _load(fields: dict, args: argparse.Namespace, out_dir: Path, *, objects: tup
     """The scene of a spec's [scene] fields (a progress line on stderr while a large one loads), drafted, with
     the shot's animated objects under nodes of their own."""
     from flythrough.output.manifest import STATE_DIR
-    from flythrough.scene.load import load_scene
+    from flythrough.scene.scene import load_scene
 
     if args.max_triangles is not None and not args.draft:
         raise InputError(f"--max-triangles {args.max_triangles}: only used with --draft; add --draft")
@@ -108,7 +108,7 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str, object]:
     """The shot to render, its output directory, the name of its video and its loaded scene."""
     from flythrough.animation.orbit import framed_orbit, object_points
     from flythrough.animation.turning import paced
-    from flythrough.scene.load import BUILTIN_SCENES
+    from flythrough.scene.builtins import BUILTIN_SCENES
     from flythrough.spec.shot import Scene, load_spec
 
     target = Path(args.target)

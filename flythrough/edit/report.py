@@ -1,5 +1,6 @@
-"""The editor's Checks panel: the scene-aware checks of ``flythrough validate`` (:mod:`flythrough.checks.scene_checks`), on
-the shot as it is being edited, as Markdown. The scene's geometry is built once; each edit re-measures."""
+"""The editor's Checks panel: the scene-aware checks of ``flythrough validate``
+(:mod:`flythrough.checks.scene_checks`), on the shot as it is being edited, as Markdown. The scene's
+geometry is built once; each edit re-measures."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ class SceneChecks:
     """Clearance, crossings, occlusion and near-plane cuts of edited shots against one scene."""
 
     def __init__(self, source: Path | str) -> None:
-        from flythrough.checks.collide import scene_geometry
+        from flythrough.checks.geometry import scene_geometry
         from flythrough.scene.load import scene_meshes
 
         self.geometry = scene_geometry(scene_meshes(source))

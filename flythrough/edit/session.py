@@ -86,7 +86,8 @@ class EditSession:
         spec : the file Save writes; default ``<mesh stem>.toml`` beside the mesh (a built-in: in the current
         folder). Nothing is written until :meth:`save`, which never replaces an existing file unless asked.
         """
-        from flythrough.scene.load import BUILTIN_SCENES, scene_bounds
+        from flythrough.scene.builtins import BUILTIN_SCENES
+        from flythrough.scene.load import scene_bounds
 
         source = Path(mesh)
         if source.is_file():

@@ -1,1 +1,22 @@
-"""flythrough.gl.offscreen."""
+"""Headless OpenGL: the platform choice (:mod:`.platform`), the offscreen renderer (:mod:`.offscreen`) and the
+largest frame it takes (:mod:`.framebuffer`)."""
+
+from flythrough.gl.framebuffer import check_frame_buffer, framebuffer_limit
+from flythrough.gl.offscreen import Frame, Offscreen, PointStyle, new_camera, new_scene, point_mesh
+from flythrough.gl.platform import PLATFORMS, choose_egl_device, egl_device_for_gpu, load_pyrender, select_platform
+
+__all__ = [
+    "PLATFORMS",
+    "Frame",
+    "Offscreen",
+    "PointStyle",
+    "check_frame_buffer",
+    "choose_egl_device",
+    "egl_device_for_gpu",
+    "framebuffer_limit",
+    "load_pyrender",
+    "new_camera",
+    "new_scene",
+    "point_mesh",
+    "select_platform",
+]

@@ -1,13 +1,9 @@
-"""Headless OpenGL: the platform choice, the pyrender import, and the one offscreen renderer.
+"""The one offscreen renderer: pyrender's, wrapped once, and the pyrender scenes and cameras it draws.
 
-PyOpenGL binds its platform (EGL, OSMesa, GLX) when ``OpenGL`` is first imported, read from the environment
-variable ``PYOPENGL_PLATFORM``; pyrender also imports its on-screen viewer eagerly. So the choice happens in
-one place, :func:`load_pyrender`, and every module that needs pyrender gets it from there. EGL (Mesa's
-llvmpipe or a GPU) is the default, OSMesa the fallback when no EGL library is installed.
-
-:class:`Offscreen` wraps pyrender's renderer once: a context manager with an explicit platform, one frame
-type (:class:`Frame`), multisampling that can be switched off (for pixel-exact golden images) and a depth
-read-back only when asked for (pyrender always reads depth, which costs ~10 ms a frame at 1280x720).
+:class:`Offscreen` wraps pyrender's renderer once: a context manager with an explicit platform
+(:mod:`flythrough.gl.platform`), one frame type (:class:`Frame`), multisampling that can be switched off (for
+pixel-exact golden images) and a depth read-back only when asked for (pyrender always reads depth, which costs
+~10 ms a frame at 1280x720).
 
 Point clouds (:func:`point_mesh`) are drawn by flythrough's own shader (``shaders/points.*``): pyrender would
 light them like surfaces (a point coloured (230, 30, 30) came out (177, 70, 70)) as square sprites of one
@@ -16,93 +12,20 @@ size. Here each point is a disc of its file's colour, unlit, sized in pixels or 
 
 from __future__ import annotations
 
-import ctypes
 import functools
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType, TracebackType
 
 import numpy as np
 
-from flythrough.errors import InputError, RenderError
+from flythrough.errors import RenderError
+from flythrough.gl.platform import load_pyrender, missing_message, select_platform
 
-PLATFORMS = ("egl", "osmesa")
 _SHADERS = Path(__file__).with_name("shaders")
 # Vertex layout of a point primitive: positions (0) and colours only, then pyrender's instance matrices.
 _POINT_DEFINES = {"COLOR_0_LOC": 1, "INST_M_LOC": 2}
-
-# The shared libraries each platform loads, and the Debian packages that provide them.
-_LIBRARIES = {"egl": ("libEGL.so.1",), "osmesa": ("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so")}
-_PACKAGES = {"egl": "libegl1 libegl-mesa0 libgl1-mesa-dri", "osmesa": "libosmesa6"}
-
-
-def _loadable(platform: str) -> bool:
-    for name in _LIBRARIES[platform]:
-        try:
-            ctypes.CDLL(name)
-        except OSError:
-            continue
-        return True
-    return False
-
-
-def _missing_message(detail: str) -> str:
-    return (
-        f"no headless OpenGL platform ({detail}); install the system packages for EGL: "
-        f"sudo apt-get install {_PACKAGES['egl']} (or for OSMesa: sudo apt-get install {_PACKAGES['osmesa']})"
-    )
-
-
-def select_platform(platform: str | None = None) -> str:
-    """Set ``PYOPENGL_PLATFORM`` once, before OpenGL is imported, and return the platform chosen.
-
-    platform : "egl", "osmesa" or None. None keeps a ``PYOPENGL_PLATFORM`` the user set, else picks EGL when
-    its library loads and OSMesa otherwise. Raises RenderError naming the missing Debian packages.
-    """
-    if platform is not None and platform not in PLATFORMS:
-        raise RenderError(f"OpenGL platform {platform!r} is not supported; expected one of {PLATFORMS}")
-    current = os.environ.get("PYOPENGL_PLATFORM")
-    if "OpenGL" in sys.modules:
-        if current not in PLATFORMS or (platform is not None and platform != current):
-            raise RenderError(
-                f"OpenGL was imported before flythrough chose its platform (PYOPENGL_PLATFORM={current!r});"
-                f" import flythrough.gl.offscreen.load_pyrender() first"
-            )
-        return current
-    if platform is None:
-        if current:
-            if current not in PLATFORMS:
-                raise RenderError(f"PYOPENGL_PLATFORM={current!r} is not headless; expected one of {PLATFORMS}")
-            platform = current
-        else:
-            platform = next((name for name in PLATFORMS if _loadable(name)), None)
-            if platform is None:
-                raise RenderError(_missing_message("neither libEGL.so.1 nor libOSMesa.so loads"))
-    if not _loadable(platform):
-        raise RenderError(_missing_message(f"{platform} was asked for but {_LIBRARIES[platform][0]} does not load"))
-    os.environ["PYOPENGL_PLATFORM"] = platform
-    return platform
-
-
-def _numpy2_shim() -> None:
-    """pyrender 0.1.45 uses ``np.infty``, removed in numpy 2.0, in ``Mesh.bounds``.
-
-    Scene bounds, centroid and scale (and so directional-light shadow maps, which use them) go through that
-    line; aliasing the old name to ``np.inf`` is the one documented fix until pyrender releases one.
-    """
-    if not hasattr(np, "infty"):
-        np.infty = np.inf  # noqa: NPY201 (restores the removed alias on purpose)
-
-
-def load_pyrender(platform: str | None = None) -> ModuleType:
-    """pyrender, imported once the OpenGL platform is set and numpy is shimmed (see :func:`select_platform`)."""
-    select_platform(platform)
-    _numpy2_shim()
-    import pyrender
-
-    return pyrender
 
 
 @dataclass(frozen=True)
@@ -296,99 +219,6 @@ def _renderer_class(pyrender: ModuleType) -> type:
     return _Renderer
 
 
-@functools.cache
-def framebuffer_limit(platform: str | None = None) -> tuple[int, int, bool]:
-    """(width, height, software): the largest frame buffer this OpenGL takes, from ``GL_MAX_RENDERBUFFER_SIZE``
-    and ``GL_MAX_VIEWPORT_DIMS``, and whether it renders in system memory (llvmpipe, softpipe); queried once
-    per process on a 1x1 context."""
-    from OpenGL import GL
-
-    with Offscreen(1, 1, msaa=0, platform=platform):
-        renderbuffer = int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE))
-        viewport = [int(v) for v in np.ravel(GL.glGetIntegerv(GL.GL_MAX_VIEWPORT_DIMS))]
-        name = (GL.glGetString(GL.GL_RENDERER) or b"").decode(errors="replace").lower()
-    return min(renderbuffer, viewport[0]), min(renderbuffer, viewport[1]), "pipe" in name or "soft" in name
-
-
-def _available_memory() -> int | None:
-    """Bytes of memory the kernel could give this process now (Linux ``MemAvailable``), None elsewhere."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as meminfo:
-            for line in meminfo:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return None
-
-
-def check_frame_buffer(
-    width: int, height: int, *, ssaa: int = 1, msaa: int = 4, platform: str | None = None
-) -> None:
-    """InputError, saying what fits, when frames of ``width`` x ``height`` at ``ssaa`` exceed the GL limit
-    (or, rendering in software, the memory available: colour and depth at every sample, and the read-back)."""
-    limit_w, limit_h, software = framebuffer_limit(platform)
-    if width * ssaa > limit_w or height * ssaa > limit_h:
-        fits = min(limit_w // width, limit_h // height)
-        if fits >= 1:
-            hint = f"use --ssaa {fits}" + (" or less" if fits > 1 else "")
-        else:
-            scale = min(limit_w / width, limit_h / height)
-            hint = f"use --size {max(1, int(width * scale))}x{max(1, int(height * scale))} or smaller"
-        raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} need a {width * ssaa}x{height * ssaa} "
-                         f"frame buffer, but this OpenGL ({select_platform(platform)}) takes at most "
-                         f"{limit_w}x{limit_h} (GL_MAX_RENDERBUFFER_SIZE, GL_MAX_VIEWPORT_DIMS): {hint}")
-    pixels = width * ssaa * height * ssaa
-    needed = pixels * 8 * (1 + max(msaa, 1)) + pixels * 16
-    available = _available_memory() if software else None
-    if available is not None and needed > available:
-        raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} (msaa {msaa}) need about "
-                         f"{needed / 2**30:.1f} GiB for the frame buffers, but only {available / 2**30:.1f} GiB "
-                         f"of memory is available: render smaller, or with less --ssaa")
-
-
-_EGL_CUDA_DEVICE_NV = 0x323A
-
-
-def egl_device_for_gpu(gpu: int) -> int:
-    """The EGL device index of CUDA GPU `gpu` (as Ray or a scheduler assigns it), for ``EGL_DEVICE_ID``.
-
-    EGL enumerates devices in its own order and ignores ``CUDA_VISIBLE_DEVICES``; NVIDIA's EGL says each
-    device's CUDA ordinal (``EGL_CUDA_DEVICE_NV``), which is matched here. Without that attribute (Mesa, or no
-    NVIDIA driver) the GPU number is used as the index when such a device exists, else device 0.
-    """
-    load_pyrender("egl")
-    from pyrender.platforms import egl
-
-    try:
-        devices = egl.query_devices()
-    except Exception:  # no EGL device enumeration at all: the default device
-        return 0
-    query = egl._get_egl_func(
-        "eglQueryDeviceAttribEXT", egl.egl.EGLBoolean, egl._EGLDeviceEXT, ctypes.c_int, ctypes.POINTER(ctypes.c_ssize_t)
-    )
-    return choose_egl_device([_cuda_ordinal(query, device) for device in devices], gpu)
-
-
-def choose_egl_device(cuda_ordinals: list[int | None], gpu: int) -> int:
-    """Index of the EGL device whose CUDA ordinal is `gpu`; else `gpu` itself if in range; else 0."""
-    if gpu in cuda_ordinals:
-        return cuda_ordinals.index(gpu)
-    return gpu if 0 <= gpu < len(cuda_ordinals) else 0
-
-
-def _cuda_ordinal(query: object, device: object) -> int | None:
-    """EGL_CUDA_DEVICE_NV of one pyrender EGLDevice, None when the driver does not say (or has no query)."""
-    if query is None or getattr(device, "_display", None) is None:
-        return None
-    value = ctypes.c_ssize_t(-1)
-    try:
-        ok = query(device._display, _EGL_CUDA_DEVICE_NV, ctypes.pointer(value))
-    except Exception:  # ctypes refuses the call on an EGL without the extension
-        return None
-    return int(value.value) if ok and value.value >= 0 else None
-
-
 class Offscreen:
     """An offscreen OpenGL context and renderer of a fixed size, reused for every frame of a process.
 
@@ -416,7 +246,7 @@ class Offscreen:
             self._platform.init_context()
             self._platform.make_current()
         except Exception as error:  # pyrender raises bare exceptions of several types here
-            raise RenderError(_missing_message(f"{self.platform_name} context failed: {error}")) from error
+            raise RenderError(missing_message(f"{self.platform_name} context failed: {error}")) from error
         self._renderer = _renderer_class(self._pyrender)(self.width, self.height)
         self._renderer.samples = 0 if self.msaa == 1 else self.msaa
         return self

@@ -25,7 +25,7 @@ View = tuple[tuple[int, int], tuple[int, int]]
 
 def shot_scene(shot: Shot) -> object:
     """The shot's scene loaded for rendering, with its background, ambient light, lights and up."""
-    from flythrough.scene.load import load_scene
+    from flythrough.scene.scene import load_scene
 
     scene = shot.scene
     return load_scene(scene.mesh, scene.builtin, background=scene.background, ambient=scene.ambient,

@@ -63,7 +63,7 @@ def key_renders(shot: Shot, panels: list[KeyPanel], *, width: int = THUMB_WIDTH,
                 platform: str | None = None) -> tuple[np.ndarray, Poses]:
     """RGB renders (k, height, width, 3) uint8 of the panels, and their poses."""
     from flythrough.gl.offscreen import Offscreen
-    from flythrough.scene.load import clip_planes
+    from flythrough.scene.clip import clip_planes
 
     aspect = shot.output.width / shot.output.height
     height = max(1, round(width / aspect))

@@ -98,7 +98,7 @@ def render_exposure(
 ) -> Frame:
     """Render frame `index` of `exposure` (its K samples averaged) into a :class:`Frame`.
 
-    scene : a :class:`flythrough.scene.load.Scene`; centre : the frame's own pose (4, 4) and fov (degrees), whose
+    scene : a :class:`flythrough.scene.scene.Scene`; centre : the frame's own pose (4, 4) and fov (degrees), whose
     pinhole render gives the depth map (rendered once more when no sample is the centre one).
     """
     width, height = gl.width, gl.height

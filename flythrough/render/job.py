@@ -15,7 +15,7 @@ from typing import Protocol
 import numpy as np
 
 from flythrough.animation.exposure import Exposure
-from flythrough.scene.load import Scene
+from flythrough.scene.scene import Scene
 
 #: One rendered frame: its index and the bytes of each of its files, ``{"color": png, "depth": npy|png}``.
 EncodedFrame = tuple[int, dict[str, bytes]]

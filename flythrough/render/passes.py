@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from flythrough.errors import InputError, SceneError
-from flythrough.gl.offscreen import Offscreen, load_pyrender, new_scene
+from flythrough.gl.offscreen import Offscreen, new_scene
+from flythrough.gl.platform import load_pyrender
 
 DEPTH_KINDS = ("z", "ray")
 _ID_LIMIT = 1 << 24  # triangle ids are 24-bit colours

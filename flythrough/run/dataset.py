@@ -32,7 +32,8 @@ from flythrough.output.directory import RenderDirectory
 from flythrough.output.files import png_complete
 from flythrough.output.manifest import STATE_DIR
 from flythrough.safeio import confine, private_dir, write_atomic
-from flythrough.scene.load import Scene, clip_planes
+from flythrough.scene.clip import clip_planes
+from flythrough.scene.scene import Scene
 
 TRANSFORMS = "transforms.json"
 POINTS = "sparse_pc.ply"

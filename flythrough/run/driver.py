@@ -23,7 +23,8 @@ import numpy as np
 
 from flythrough.animation.exposure import Exposure, still_exposure
 from flythrough.errors import InputError
-from flythrough.gl.offscreen import Frame, Offscreen, check_frame_buffer
+from flythrough.gl.framebuffer import check_frame_buffer
+from flythrough.gl.offscreen import Frame, Offscreen
 from flythrough.limits import MAX_FRAME_SIDE, MAX_FRAMES
 from flythrough.output.directory import RenderDirectory
 from flythrough.output.files import as_shard, encode_npy, encode_png, select_frames
@@ -32,7 +33,8 @@ from flythrough.pattern import DEFAULT_PATTERN, check_pattern, depth_pattern
 from flythrough.render.accumulate import render_exposure
 from flythrough.render.job import EncodedFrame, Executor, RenderJob
 from flythrough.run.claims import FrameClaims, claimed_batches
-from flythrough.scene.load import Scene, clip_planes
+from flythrough.scene.clip import clip_planes
+from flythrough.scene.scene import Scene
 
 DEPTH_FORMATS = ("npy", "png")
 _DEPTH_COUNTS = 65535  # 16-bit depth PNGs: counts, 0 meaning nothing was hit

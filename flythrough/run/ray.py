@@ -75,7 +75,7 @@ class FrameActor:
     def __init__(self, job_box: list) -> None:
         import ray
 
-        from flythrough.gl.offscreen import egl_device_for_gpu, load_pyrender
+        from flythrough.gl.platform import egl_device_for_gpu, load_pyrender
         from flythrough.run.driver import offscreen, prepare_scene
 
         gpus = ray.get_gpu_ids()

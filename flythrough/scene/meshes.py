@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from flythrough.gl.platform import load_pyrender
+
 _CHUNK = 1 << 20  # faces per pass: bounds the temporary arrays to ~100 MB however large the mesh
 
 
@@ -44,8 +46,6 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 def surface_mesh(geometry: object, material: object | None) -> object:
     """A pyrender mesh of a trimesh.Trimesh: smooth-shaded unless it has face colours; `material` overrides its own."""
-    from flythrough.gl.offscreen import load_pyrender
-
     pyrender = load_pyrender()
     if geometry.visual.kind == "face":  # one colour per face: every face needs its own vertices
         return pyrender.Mesh.from_trimesh(geometry, material=material, smooth=False)

@@ -21,7 +21,8 @@ import numpy as np
 import trimesh
 from timer import best_time
 
-from flythrough.checks.collide import Collider, geometry_of
+from flythrough.checks.collide import Collider
+from flythrough.checks.geometry import geometry_of
 from flythrough.cli import main
 from flythrough.scene.load import scene_meshes
 

@@ -27,7 +27,8 @@ FRAMES, SIZE = 120, (640, 360)
 
 def _job_inputs():
     from flythrough.animation.camera import orbit_shot, shot_poses
-    from flythrough.scene.load import load_scene, scene_bounds
+    from flythrough.scene.load import scene_bounds
+    from flythrough.scene.scene import load_scene
 
     shot = orbit_shot(scene_bounds("gallery"), source=Path.cwd() / "gallery.toml", scene={"builtin": "gallery"})
     poses = shot_poses(shot)

@@ -47,8 +47,9 @@ _BASELINE = textwrap.dedent(
     import sys, time
     from pathlib import Path
     import imageio.v3 as iio
-    from flythrough.gl.offscreen import load_pyrender
-    from flythrough.scene.load import clip_planes, load_scene
+    from flythrough.gl.platform import load_pyrender
+    from flythrough.scene.clip import clip_planes
+    from flythrough.scene.scene import load_scene
     sys.path.insert(0, {tests!r})
     from bench_render import _poses
     pyrender = load_pyrender()
@@ -72,7 +73,8 @@ _OFFSCREEN = textwrap.dedent(
     import sys, time
     from pathlib import Path
     from flythrough.gl.offscreen import Offscreen
-    from flythrough.scene.load import clip_planes, load_scene
+    from flythrough.scene.clip import clip_planes
+    from flythrough.scene.scene import load_scene
     sys.path.insert(0, {tests!r})
     from bench_render import _poses
     width, height = {width}, {height}
@@ -94,7 +96,7 @@ _FLYTHROUGH = textwrap.dedent(
     sys.path.insert(0, {tests!r})
     from bench_render import _poses
     from flythrough.run.driver import render_frames
-    from flythrough.scene.load import load_scene
+    from flythrough.scene.scene import load_scene
     poses = _poses({n})
     scene = load_scene(__import__("pathlib").Path({bunny!r}), None)
     start = time.perf_counter()

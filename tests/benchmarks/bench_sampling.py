@@ -16,7 +16,7 @@ from timer import best_time
 from flythrough.animation.camera import shot_poses
 from flythrough.animation.exposure import shot_exposure
 from flythrough.run.driver import render_frames
-from flythrough.scene.load import load_scene
+from flythrough.scene.scene import load_scene
 from flythrough.spec.shot import load_spec
 
 DEMO = Path(__file__).resolve().parents[2] / "scenes" / "demo" / "demo.toml"

@@ -37,7 +37,7 @@ import json, resource, sys, time
 import numpy as np
 sys.path.insert(0, {tests!r})
 from render_helpers import look_at
-from flythrough.gl.offscreen import load_pyrender
+from flythrough.gl.platform import load_pyrender
 pyrender = load_pyrender()
 import trimesh
 path, (width, height), frames = {path!r}, {size!r}, {frames}
@@ -71,7 +71,7 @@ finish(start, loaded, clock(), lambda: renderer.render(scene))
 
 _FLYTHROUGH = """
 from flythrough.gl.offscreen import Offscreen
-from flythrough.scene.load import load_scene
+from flythrough.scene.scene import load_scene
 options = {options}
 scene = load_scene(path, None, **options)
 loaded = clock()
