@@ -38,7 +38,7 @@ def orbit(n: int, centre: np.ndarray, radius: float, height: float) -> np.ndarra
 
 def _gl_problem() -> str | None:
     from flythrough.errors import RenderError
-    from flythrough.gl.offscreen import select_platform
+    from flythrough.gl.platform import select_platform
 
     try:
         select_platform()

@@ -42,4 +42,4 @@ def test_the_plot_size_default_is_the_previews():
     from flythrough.cli.plots import DEFAULT_PLOT_SIZE
     from flythrough.preview.figure import DEFAULT_SIZE
 
-    assert DEFAULT_PLOT_SIZE == "{}x{}".format(*DEFAULT_SIZE)
+    assert "{}x{}".format(*DEFAULT_SIZE) == DEFAULT_PLOT_SIZE

@@ -166,7 +166,7 @@ def _render_with(executor, out_dir: Path):
     from render_helpers import render_poses
 
     from flythrough.animation.camera import shot_poses
-    from flythrough.scene.load import load_scene
+    from flythrough.scene.scene import load_scene
     from flythrough.spec.shot import load_spec
 
     shot = load_spec(out_dir.parent / "shot.toml")

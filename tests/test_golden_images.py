@@ -13,7 +13,7 @@ from render_helpers import look_at, needs_gl, render_poses
 
 from flythrough.animation.exposure import Exposure
 from flythrough.animation.samples import sample_pattern
-from flythrough.scene.load import load_scene
+from flythrough.scene.scene import load_scene
 
 W, H = 160, 120
 

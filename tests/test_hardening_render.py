@@ -13,7 +13,7 @@ from PIL import Image
 from render_helpers import needs_gl, orbit, render_poses
 from sandbox import clean_error, outside, peak_rss, snapshot
 
-from flythrough.scene.load import load_scene
+from flythrough.scene.scene import load_scene
 
 pytestmark = needs_gl
 W, H = 24, 16

@@ -15,7 +15,8 @@ from render_helpers import needs_gl, render_poses
 from flythrough.animation.camera import shot_poses
 from flythrough.animation.objects import object_transforms
 from flythrough.errors import RenderError, SceneError
-from flythrough.scene.load import load_scene, object_rests
+from flythrough.scene.load import object_rests
+from flythrough.scene.scene import load_scene
 from flythrough.spec.shot import parse_spec
 
 W, H = 320, 240

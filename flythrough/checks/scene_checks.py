@@ -18,8 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from flythrough.animation.camera import Poses, Rig, camera_positions, shot_poses, shot_times
-from flythrough.checks.collide import Collider, Geometry
-from flythrough.scene.load import clip_planes
+from flythrough.checks.collide import Collider
+from flythrough.checks.geometry import Geometry
+from flythrough.scene.clip import clip_planes
 from flythrough.spec.shot import Shot
 
 #: The chord of a sub-step may leave the curve by at most this fraction of the frame-to-frame step.

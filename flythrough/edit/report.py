@@ -14,7 +14,7 @@ class SceneChecks:
     """Clearance, crossings, occlusion and near-plane cuts of edited shots against one scene."""
 
     def __init__(self, source: Path | str) -> None:
-        from flythrough.checks.collide import scene_geometry
+        from flythrough.checks.geometry import scene_geometry
         from flythrough.scene.load import scene_meshes
 
         self.geometry = scene_geometry(scene_meshes(source))

@@ -35,7 +35,9 @@ from flythrough.output.manifest import STATE_DIR
 from flythrough.render.passes import PassScene
 from flythrough.run.pipeline import Production
 from flythrough.safeio import confine, private_dir, write_atomic
-from flythrough.scene.load import Scene, clip_planes, scene_meshes
+from flythrough.scene.clip import clip_planes
+from flythrough.scene.load import scene_meshes
+from flythrough.scene.scene import Scene
 
 TRANSFORMS = "transforms.json"
 POINTS = "sparse_pc.ply"

@@ -30,7 +30,8 @@ from flythrough.render.job import Executor, RenderJob
 from flythrough.run.claims import FrameClaims, claimed_batches
 from flythrough.run.local import LocalExecutor
 from flythrough.run.pipeline import Production
-from flythrough.scene.load import Scene, clip_planes
+from flythrough.scene.clip import clip_planes
+from flythrough.scene.scene import Scene
 
 DEPTH_FORMATS = ("npy", "png")
 

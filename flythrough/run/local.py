@@ -7,7 +7,7 @@ import sys
 from collections.abc import Iterable, Iterator, Sized
 from concurrent.futures import Future, ThreadPoolExecutor
 
-from flythrough.gl.offscreen import check_frame_buffer
+from flythrough.gl.framebuffer import check_frame_buffer
 from flythrough.render.frame import encode_frame, offscreen, prepare_scene, render_frame
 from flythrough.render.job import EncodedFrame, RenderJob
 

@@ -21,7 +21,8 @@ from flythrough.animation.exposure import Exposure, shot_exposure, still_exposur
 from flythrough.animation.objects import exposure_objects, object_transforms
 from flythrough.animation.turning import TurnReport, turn_report
 from flythrough.checks.clearance import clearance_filter
-from flythrough.checks.collide import Collider, scene_geometry
+from flythrough.checks.collide import Collider
+from flythrough.checks.geometry import scene_geometry
 from flythrough.checks.scene_checks import SceneCheck, check_shot
 from flythrough.errors import InputError
 from flythrough.limits import MAX_FRAMES

@@ -19,7 +19,7 @@ from flythrough.limits import DRAFT_TRIANGLES
 from flythrough.output.manifest import STATE_DIR
 from flythrough.run.pipeline import Production, produce
 from flythrough.safeio import check_name
-from flythrough.scene.load import Scene, load_scene
+from flythrough.scene.scene import Scene, load_scene
 from flythrough.spec.shot import BUILTIN_SCENES, Shot, load_spec
 from flythrough.spec.shot import Scene as SceneSpec
 

@@ -33,6 +33,7 @@ def test_help_starts_within_the_goal():
     for words in ([], *([name] for name in COMMANDS)):
         seconds = _best([sys.executable, "-m", "flythrough", *words, "--help"])
         slowest = max(slowest, seconds)
-        print(f"flythrough {' '.join([*words, '--help'])}: {seconds:.3f} s ({seconds / bare:.1f}x the bare interpreter)")
+        name = " ".join([*words, "--help"])
+        print(f"flythrough {name}: {seconds:.3f} s ({seconds / bare:.1f}x the bare interpreter)")
     print(f"slowest: {slowest:.3f} s, goal < {GOAL_SECONDS} s")
     assert slowest < GOAL_SECONDS
