@@ -10,7 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flythrough.animation.camera import level_frames, motion_summary, orbit_shot, poses_at, shot_poses, shot_times
+from flythrough.animation.camera import motion_summary, orbit_shot, poses_at, shot_poses, shot_times
+from flythrough.animation.rig import level_frames
 from flythrough.curves import make_curve
 from flythrough.errors import CameraError
 from flythrough.spec.shot import parse_spec

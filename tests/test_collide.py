@@ -1,4 +1,5 @@
-"""Scene checks on analytic scenes whose answers are known in closed form (flythrough.checks.collide, flythrough.checks.scene_checks)."""
+"""Scene checks on analytic scenes whose answers are known in closed form (flythrough.checks.collide,
+flythrough.checks.scene_checks)."""
 
 from __future__ import annotations
 
@@ -131,7 +132,7 @@ def test_transforms_place_parts_in_the_world():
 def test_the_sampling_rule_keeps_chords_within_the_stated_fraction():
     shot = _shot([[0, 0, 0], [4, 0, 3], [8, 0, 0], [4, 0, -3]], kind="catmull-rom", duration=1.0, fps=6.0,
                  closed=True)
-    from flythrough.animation.camera import Rig
+    from flythrough.animation.rig import Rig
     from flythrough.checks.scene_checks import sample_times
 
     rig = Rig(shot.path, duration=1.0)

@@ -324,7 +324,7 @@ def test_a_million_keys_are_refused_before_parsing(tmp_path):
 
 
 def test_arc_length_stops_on_non_finite_speed_naming_channel_and_segment():
-    from flythrough.animation.camera import Rig
+    from flythrough.animation.rig import Rig
     from flythrough.errors import TimingError
     from flythrough.spec.shot import CameraPath, PointChannel
 

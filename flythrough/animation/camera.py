@@ -16,15 +16,14 @@ import numpy as np
 
 from flythrough.animation.objects import ObjectMotion, object_motion, object_motions
 from flythrough.animation.orientation import orientation_frames
-from flythrough.animation.rig import (  # noqa: F401  (Rig, level_frames and the constants: the camera's names since 0.1)
+from flythrough.animation.rig import (
     COINCIDENT,
-    POLE_DEGREES,
-    RECOVER_SECONDS,
     Rig,
     aim,
     level_frames,
     path_scale,
     rigid,
+    unit_perpendicular,
     up_directions,
 )
 from flythrough.errors import CameraError
@@ -225,8 +224,7 @@ def orbit_shot(
     width, height = size
     half = math.radians(fov) / 2 if width >= height else math.atan(math.tan(math.radians(fov) / 2) * width / height)
     distance = margin * radius / math.sin(half) if distance is None else float(distance)
-    e1 = np.cross(up, np.eye(3)[np.argmin(np.abs(up))])
-    e1 /= np.linalg.norm(e1)
+    e1 = unit_perpendicular(up)
     e2 = np.cross(e1, up)
     angles = 2 * np.pi * np.arange(keys) / keys
     lift = math.radians(elevation)

@@ -37,11 +37,6 @@ class ObjectMotion:
     frame: np.ndarray
     scale: np.ndarray
 
-    @property
-    def frame_to_world(self) -> np.ndarray:
-        """(N, 4, 4) the motion frame (no forward-axis turn, scale or rest): what camera offsets are given in."""
-        return rigid(self.frame, self.position)
-
 
 def axis_turn(forward_axis: str) -> np.ndarray:
     """(3, 3) rotation A taking the model's forward axis to +z and its up to +y."""

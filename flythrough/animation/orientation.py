@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flythrough.animation.rig import Rig
+from flythrough.animation.rig import Rig, least_aligned_axis
 from flythrough.curves.quaternion import QuaternionSpline, from_matrix, to_matrix, unit_keys
 from flythrough.timing import motion_curve
 
@@ -26,7 +26,7 @@ from flythrough.timing import motion_curve
 def base_camera(up: np.ndarray) -> np.ndarray:
     """The yaw = pitch = roll = 0 camera (3, 3): columns right, up, back; right is the world axis least along up."""
     up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
-    axis = np.eye(3)[np.argmin(np.abs(up))]
+    axis = least_aligned_axis(up)
     right = axis - np.dot(axis, up) * up
     right /= np.linalg.norm(right)
     return np.column_stack([right, up, np.cross(right, up)])

@@ -23,6 +23,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from flythrough.animation.runs import true_runs
 from flythrough.curves import Curve, make_curve
 from flythrough.curves.holds import held_curve
 from flythrough.errors import CameraError, TimingError
@@ -78,7 +79,7 @@ def level_frames(
     level /= np.where(sine > 0, sine, 1.0)[:, None]
     theta = _angle_about(forward, reference, level) - phi  # the level frame, relative to the transported one
     psi = np.where(good, theta, 0.0)
-    for start, stop in _runs(~good):
+    for start, stop in true_runs(~good):
         hold = psi[start - 1] if start > 0 else (theta[stop] if stop < n else 0.0)
         psi[start:stop] = hold
         if start > 0 and stop < n:
@@ -93,12 +94,27 @@ def level_frames(
     return np.stack([right, camera_up, -forward], axis=2)
 
 
+def least_aligned_axis(vectors: np.ndarray) -> np.ndarray:
+    """The world axis (..., 3) least along each vector (..., 3): x, y or z, where its smallest component is."""
+    return np.eye(3)[np.argmin(np.abs(vectors), axis=-1)]
+
+
+def perpendicular(vectors: np.ndarray) -> np.ndarray:
+    """A vector (..., 3) ⟂ each nonzero vector (..., 3), not unit: its cross product with its least-aligned axis."""
+    return np.cross(vectors, least_aligned_axis(vectors))
+
+
+def unit_perpendicular(vector: np.ndarray) -> np.ndarray:
+    """A unit vector (3,) ⟂ the nonzero vector (3,): :func:`perpendicular`, normalised."""
+    across = perpendicular(vector)
+    return across / np.linalg.norm(across)
+
+
 def _reference(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
     """A unit vector ⟂ each forward (N, 3), level where possible, else made from the least-aligned axis."""
-    axis = np.eye(3)[np.argmin(np.abs(forward), axis=1)]
     across = np.cross(forward, up)
     usable = np.linalg.norm(across, axis=1) > 0.1
-    across = np.where(usable[:, None], across, np.cross(forward, axis))
+    across = np.where(usable[:, None], across, perpendicular(forward))
     return across / np.linalg.norm(across, axis=1)[:, None]
 
 
@@ -114,12 +130,6 @@ def _rotate_minimal(a: np.ndarray, b: np.ndarray, v: np.ndarray) -> np.ndarray:
 def _angle_about(axis: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Signed angle (N,) about the unit axis from a to b, both ⟂ axis."""
     return np.arctan2(np.einsum("ij,ij->i", axis, np.cross(a, b)), np.einsum("ij,ij->i", a, b))
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, stop) of each run of True."""
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist(), strict=True))
 
 
 def unit_rows(vectors: np.ndarray, scale: float, blame) -> np.ndarray:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flythrough.animation.camera import poses_at, shot_times
+from flythrough.animation.runs import true_runs
 from flythrough.spec.shot import Shot
 from flythrough.timing import timing_curve
 from flythrough.timing.retime import capped_pacing
@@ -73,11 +74,9 @@ def violations(shot: Shot, turning: TurnRate) -> list[str]:
     cap = shot.path.max_turn_rate
     if cap is None:
         return []
-    over = turning.rate > cap
-    edges = np.diff(np.concatenate([[0], over.astype(np.int8), [0]]))
     time = shot_times(shot)
     problems = []
-    for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
+    for start, stop in true_runs(turning.rate > cap):
         peak = float(turning.rate[start:stop].max())
         problems.append(f"path.max_turn_rate: the view turns at up to {peak:.4g} deg/s, above the cap of {cap:g}, "
                         f"from t = {time[start]:.3f} s to {time[stop - 1]:.3f} s (frames {start}-{stop - 1}); "

@@ -11,14 +11,14 @@ the same views. Views can be filtered (``keep``), e.g. by the scene-aware cleara
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
 
+from flythrough.animation.rig import level_frames, rigid, unit_perpendicular
+from flythrough.animation.samples import GOLDEN_ANGLE
 from flythrough.errors import CameraError
 
-_GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 #: Redraws of the random sampler per view asked for before it gives up on finding views the filter keeps.
 _MAX_DRAWS = 100
 
@@ -68,12 +68,11 @@ def _sphere(count: int, rng: np.random.Generator, *, target: np.ndarray, up: np.
             radius: tuple[float, float], hemisphere: bool) -> np.ndarray:
     """A Fibonacci lattice of ``count`` points around ``target``, turned about ``up`` by a random angle."""
     up = up / np.linalg.norm(up)
-    e1 = np.cross(up, np.eye(3)[np.argmin(np.abs(up))])
-    e1 /= np.linalg.norm(e1)
+    e1 = unit_perpendicular(up)
     e2 = np.cross(up, e1)
     i = np.arange(count) + 0.5
     height = 1.0 - i / count if hemisphere else 1.0 - 2.0 * i / count  # equal-area bands
-    angle = _GOLDEN_ANGLE * np.arange(count) + rng.uniform(0.0, 2.0 * np.pi)
+    angle = GOLDEN_ANGLE * np.arange(count) + rng.uniform(0.0, 2.0 * np.pi)
     ring = np.sqrt(np.maximum(1.0 - height**2, 0.0))
     directions = ((ring * np.cos(angle))[:, None] * e1 + (ring * np.sin(angle))[:, None] * e2
                   + height[:, None] * up)
@@ -100,12 +99,12 @@ def clearance_filter(shot: object) -> Callable[[np.ndarray], np.ndarray] | None:
 
 
 def sampled_poses(shot: object, *, keep: Callable[[np.ndarray], np.ndarray] | None = None) -> object:
-    """The :class:`~flythrough.animation.camera.Poses` of a sampler shot: view k at k / fps seconds, looking at the target.
+    """The :class:`~flythrough.animation.camera.Poses` of a sampler shot: view k at k / fps seconds, looking at
+    the target.
 
     keep : a filter of positions; None: :func:`clearance_filter` (the spec's clearance, if any).
     """
     from flythrough.animation.camera import Poses
-    from flythrough.animation.rig import level_frames, rigid
 
     path = shot.path
     target = np.asarray(path.target, dtype=np.float64)

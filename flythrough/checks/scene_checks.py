@@ -17,7 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flythrough.animation.camera import Poses, Rig, camera_positions, shot_poses, shot_times
+from flythrough.animation.camera import Poses, camera_positions, shot_poses, shot_times
+from flythrough.animation.rig import Rig
+from flythrough.animation.runs import true_runs
 from flythrough.checks.collide import Collider, Geometry
 from flythrough.spec.shot import Shot
 
@@ -209,13 +211,9 @@ def _crossings(collider: Collider, times: np.ndarray, position: np.ndarray, fram
 def _runs(kind: str, mask: np.ndarray, component: np.ndarray, times: np.ndarray, frame_of, name) -> list[Interval]:
     """Intervals of consecutive samples where ``mask`` holds (split where the component changes)."""
     intervals = []
-    index = np.flatnonzero(mask)
-    if not len(index):
-        return intervals
-    breaks = np.flatnonzero((np.diff(index) > 1) | (np.diff(component[index]) != 0)) + 1
-    for run in np.split(index, breaks):
-        a, b = float(times[run[0]]), float(times[run[-1]])
-        intervals.append(Interval(kind, a, b, frame_of(a), frame_of(b), name(int(component[run[0]]))))
+    for start, stop in true_runs(mask, by=component):
+        a, b = float(times[start]), float(times[stop - 1])
+        intervals.append(Interval(kind, a, b, frame_of(a), frame_of(b), name(int(component[start]))))
     return intervals
 
 

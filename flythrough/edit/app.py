@@ -18,6 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from flythrough.animation.rig import unit_perpendicular
 from flythrough.curves import FAMILIES
 from flythrough.edit.display import TRIANGLE_BUDGET, display_meshes
 from flythrough.edit.drawing import Drawing, drawing, opencv_rotation, segments
@@ -48,8 +49,7 @@ def overview(shown: Drawing, up: tuple[float, float, float]) -> tuple[tuple, tup
     up_vector = np.asarray(up, dtype=np.float64)
     points = np.concatenate([shown.path, shown.keys])
     centre = points.min(axis=0) / 2 + points.max(axis=0) / 2
-    side = np.cross(up_vector, np.eye(3)[int(np.argmin(np.abs(up_vector)))])
-    side /= np.linalg.norm(side)
+    side = unit_perpendicular(up_vector)
     position = centre + shown.size * (0.55 * up_vector + 0.75 * side)
     return tuple(float(c) for c in position), tuple(float(c) for c in centre)
 

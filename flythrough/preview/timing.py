@@ -14,7 +14,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from flythrough.animation.camera import Rig, key_pass_times, poses_at, shot_poses
+from flythrough.animation.camera import key_pass_times, poses_at, shot_poses
+from flythrough.animation.rig import Rig
 from flythrough.preview.figure import DEFAULT_SIZE, new_figure
 from flythrough.spec.shot import Shot
 
