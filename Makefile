@@ -24,6 +24,7 @@ demo: $(STAMP) system-check
 	$(BIN)/flythrough render scenes/demo/demo.toml --video $(DEMO_FLAGS)
 
 test: $(STAMP) system-check
+	$(BIN)/lint-imports  # the layers contract in pyproject.toml
 	$(BIN)/python -m pytest
 
 bench: $(STAMP) system-check
