@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from flythrough.animation.camera import level_frames, motion_summary, orbit_shot, poses_at, shot_poses, shot_times
 from flythrough.curves import make_curve
 from flythrough.errors import CameraError
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 from flythrough.timing import ArcLength, timing_curve
 
 SOURCE = Path("/tmp/flythrough-test/shot.toml")

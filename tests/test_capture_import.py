@@ -25,7 +25,7 @@ from flythrough.capture.transforms import read_transforms
 from flythrough.cli import main
 from flythrough.errors import InputError
 from flythrough.export import nerfstudio_path, to_toml
-from flythrough.spec.shot import load_spec, parse_spec
+from flythrough.spec import load_spec, parse_spec
 
 SCENE = {"builtin": "shapes"}
 

@@ -1,4 +1,5 @@
-"""Scene checks on analytic scenes whose answers are known in closed form (flythrough.checks.collide, flythrough.checks.scene_checks)."""
+"""Scene checks on analytic scenes whose answers are known in closed form (flythrough.checks.collide,
+flythrough.checks.scene_checks)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from flythrough.animation.camera import shot_times
 from flythrough.checks.collide import Collider, geometry_of
 from flythrough.checks.scene_checks import CHORD_FRACTION, check_shot
 from flythrough.cli import main
-from flythrough.spec.shot import load_spec, parse_spec
+from flythrough.spec import load_spec, parse_spec
 
 REPO = Path(__file__).resolve().parents[1]
 EYE = np.eye(4)

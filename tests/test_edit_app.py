@@ -16,7 +16,7 @@ import trimesh
 from flythrough.animation.camera import poses_at, shot_poses
 from flythrough.edit.display import decimate, display_meshes
 from flythrough.edit.drawing import SAMPLES, drawing, opencv_rotation, segments
-from flythrough.spec.shot import load_spec
+from flythrough.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 

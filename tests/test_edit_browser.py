@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from flythrough.spec.shot import load_spec
+from flythrough.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")

@@ -10,7 +10,7 @@ import pytest
 from flythrough.animation.camera import poses_at, shot_poses
 from flythrough.edit import EditSession
 from flythrough.errors import InputError, SpecError
-from flythrough.spec.shot import load_spec
+from flythrough.spec import load_spec
 
 SPEC = """\
 # the street shot: keep this comment

@@ -166,7 +166,7 @@ def _render_with(executor, out_dir: Path):
     from flythrough.animation.camera import shot_poses
     from flythrough.run.driver import render_frames
     from flythrough.scene.load import load_scene
-    from flythrough.spec.shot import load_spec
+    from flythrough.spec import load_spec
 
     shot = load_spec(out_dir.parent / "shot.toml")
     poses = shot_poses(shot)

@@ -14,7 +14,7 @@ import tomllib
 from flythrough.animation.camera import shot_poses
 from flythrough.errors import InputError
 from flythrough.export import nerfstudio_path, poses_csv, poses_table, shot_data, to_toml
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 
 SOURCE = Path("/tmp/flythrough-test/shot.toml")
 

@@ -25,7 +25,7 @@ from flythrough.export.blender import blender_script
 from flythrough.export.gltf import gltf_bytes
 from flythrough.export.open3d import open3d_trajectory
 from flythrough.scene.load import scene_meshes
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 
 SOURCE = Path("/tmp/flythrough-test/cameras.toml")
 # +Z up in the spec -> +Y up in glTF: (x, y, z) -> (x, z, -y); +Y up -> +Z up in Blender: (x, y, z) -> (x, -z, y)

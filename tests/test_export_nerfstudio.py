@@ -11,7 +11,7 @@ import pytest
 
 from flythrough.animation.camera import shot_poses
 from flythrough.export import nerfstudio_path
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 
 EXAMPLES = Path(__file__).parent / "data" / "nerfstudio"
 

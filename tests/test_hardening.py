@@ -25,7 +25,7 @@ from flythrough.output.manifest import make_manifest
 from flythrough.pattern import check_pattern
 from flythrough.safeio import atomic_output, confine, write_atomic
 from flythrough.scene.load import scene_bounds
-from flythrough.spec.shot import load_spec
+from flythrough.spec import load_spec
 
 SPEC = """
 [scene]
@@ -326,7 +326,7 @@ def test_a_million_keys_are_refused_before_parsing(tmp_path):
 def test_arc_length_stops_on_non_finite_speed_naming_channel_and_segment():
     from flythrough.animation.camera import Rig
     from flythrough.errors import TimingError
-    from flythrough.spec.shot import CameraPath, PointChannel
+    from flythrough.spec import CameraPath, PointChannel
 
     keys = [(0.0, 0.0, 0.0), (1e200, 0.0, 0.0), (0.0, 1e200, 0.0)]  # past the spec's limit: a library caller
     position = PointChannel.model_construct(keys=keys, kind="catmull-rom", times=None, timing=None)

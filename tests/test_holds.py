@@ -10,7 +10,7 @@ import pytest
 from flythrough.animation.camera import poses_at
 from flythrough.curves.holds import held_curve
 from flythrough.errors import CurveError, SpecError
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 from flythrough.timing import ArcLength
 
 SOURCE = Path("/tmp/flythrough-test/hold.toml")

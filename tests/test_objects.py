@@ -12,7 +12,7 @@ from flythrough.animation.objects import axis_turn, object_motions, object_trans
 from flythrough.animation.rig import Rig
 from flythrough.curves import make_curve
 from flythrough.errors import CameraError, SpecError
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 
 SOURCE = Path("/tmp/flythrough-test/objects.toml")
 CAMERA = {"target": [0.0, 0.0, 0.0], "position": {"keys": [[0.0, 6.0, 12.0], [3.0, 6.0, 12.0]]}}
@@ -179,16 +179,6 @@ def test_an_objects_target_on_its_own_path_names_the_object_and_its_keys():
     with pytest.raises(CameraError, match=r"at 1.000 s the target point coincides with the objects\[0\] position "
                                           r"\(between objects\[0\].position.keys\[0\]..keys\[1\]\)"):
         object_motions(s, np.array([0.0, 1.0, 2.0]))
-
-
-@pytest.mark.parametrize("first", ["flythrough.spec.objects", "flythrough.animation.objects", "flythrough.spec.shot"])
-def test_the_spec_modules_import_in_any_order(first):
-    import subprocess
-    import sys
-
-    code = f"import {first}\nfrom flythrough.spec.objects import SceneObject\nfrom flythrough.spec.shot import Shot"
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert result.returncode == 0, result.stderr
 
 
 def test_exposure_objects_are_the_transforms_at_each_samples_own_time():

@@ -15,7 +15,7 @@ import pytest
 from flythrough.animation.objects import object_transforms
 from flythrough.cli import main
 from flythrough.scene.load import object_rests
-from flythrough.spec.shot import load_spec
+from flythrough.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = """
@@ -119,7 +119,7 @@ def test_a_shot_with_objects_round_trips_through_its_toml_text(spec: Path, tmp_p
     import tomllib
 
     from flythrough.export import shot_data, to_toml
-    from flythrough.spec.shot import parse_spec
+    from flythrough.spec import parse_spec
 
     shot = load_spec(spec)
     text = to_toml(shot_data(shot, folder=tmp_path))

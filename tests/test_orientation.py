@@ -16,7 +16,7 @@ from flythrough.animation.orientation import yaw_pitch_roll
 from flythrough.animation.rig import Rig
 from flythrough.curves.quaternion import QuaternionSpline, conjugate, from_matrix, log, multiply, to_matrix
 from flythrough.errors import SpecError
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 
 SOURCE = Path("/tmp/flythrough-test/orientation.toml")
 

@@ -162,7 +162,7 @@ def test_bad_point_sizes_are_scene_errors(tmp_path, options):
 
 def test_the_spec_takes_point_size_or_point_size_world_not_both(tmp_path):
     from flythrough.errors import SpecError
-    from flythrough.spec.shot import load_spec
+    from flythrough.spec import load_spec
 
     (tmp_path / "scan.ply").write_text("ply\n")
     base = '[scene]\nmesh = "scan.ply"\n{}\n[path.position]\nkeys = [[0, 0, 5], [1, 0, 5]]\ntimes = [0, 1]\n'
@@ -181,7 +181,7 @@ def test_the_scene_checks_see_points_as_spheres_of_point_size_world(tmp_path):
     """Clearance to a point cloud: the distance to the nearest point, less half of point_size_world."""
     from flythrough.animation.camera import shot_poses
     from flythrough.checks.scene_checks import shot_check
-    from flythrough.spec.shot import load_spec
+    from flythrough.spec import load_spec
 
     trimesh.PointCloud([[0.0, 0.0, 0.0], [0.0, 0.0, -50.0]]).export(tmp_path / "cloud.ply")
     spec = ('[scene]\nmesh = "cloud.ply"\n{}\n[output]\nfps = 4\n[path.position]\nkind = "linear"\n'

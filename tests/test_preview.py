@@ -37,7 +37,7 @@ from flythrough.preview.families import (
     segment_control_points,
 )
 from flythrough.preview.paths import world_views
-from flythrough.spec.shot import load_spec
+from flythrough.spec import load_spec
 from flythrough.timing import ArcLength, motion_curve
 
 SMALL = (480, 320)

@@ -15,7 +15,7 @@ from flythrough.preview import path_figure, scene_box
 from flythrough.preview.backdrop import SceneBackdrop, view_camera
 from flythrough.preview.keys import key_panels, key_strip_figure
 from flythrough.preview.paths import world_views
-from flythrough.spec.shot import load_spec
+from flythrough.spec import load_spec
 
 pytestmark = needs_gl
 

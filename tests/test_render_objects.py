@@ -17,7 +17,7 @@ from flythrough.animation.objects import object_transforms
 from flythrough.errors import RenderError, SceneError
 from flythrough.run.driver import render_frames
 from flythrough.scene.load import load_scene, object_rests
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 
 W, H = 320, 240
 MARK = np.array([0.6, 0.0, 0.0])  # the child's offset in the ball node's frame

@@ -11,7 +11,7 @@ import pytest
 from flythrough.animation.camera import shot_poses
 from flythrough.animation.views import sample_positions, sampled_poses
 from flythrough.errors import CameraError, SpecError
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 
 SOURCE = Path("/tmp/flythrough-test/sampler.toml")
 
@@ -128,7 +128,7 @@ def _ball_spec(tmp_path: Path, clearance: float) -> Path:
 
 
 def test_random_views_keep_the_clearance_from_the_scene(tmp_path: Path):
-    from flythrough.spec.shot import load_spec
+    from flythrough.spec import load_spec
 
     shot = load_spec(_ball_spec(tmp_path, 0.5))
     poses = shot_poses(shot)

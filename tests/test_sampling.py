@@ -17,7 +17,7 @@ from flythrough.animation.lens import aperture_from_f_stop, circle_of_confusion,
 from flythrough.animation.samples import sample_count, sample_pattern
 from flythrough.errors import CameraError, SpecError
 from flythrough.render.accumulate import DECODE, LinearAverage, encode
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 
 
 def _srgb(linear: np.ndarray) -> np.ndarray:

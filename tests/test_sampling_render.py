@@ -20,7 +20,7 @@ from flythrough.animation.samples import sample_pattern
 from flythrough.cli import main
 from flythrough.run.driver import render_frames
 from flythrough.scene.load import load_scene
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 
 pytestmark = needs_gl
 W, H, FOV = 160, 120, 40.0

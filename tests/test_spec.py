@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from flythrough.errors import SpecError
-from flythrough.spec.shot import load_spec, parse_spec
+from flythrough.spec import load_spec, parse_spec
 
 VALID = """
 [scene]
@@ -80,6 +80,14 @@ def test_z_up_scene_and_builtin(folder: Path):
     text = VALID.replace('mesh = "models/house.ply"', 'builtin = "gallery"\nup = [0, 0, 2]')
     shot = load_spec(write(folder, text))
     assert shot.scene.builtin == "gallery" and shot.scene.up == (0.0, 0.0, 1.0)
+
+
+def test_the_spec_names_exactly_the_builtin_scenes_the_scene_loader_builds():
+    """The spec keeps its own list (it must not import the mesh libraries); this keeps the two from drifting."""
+    from flythrough.scene.load import _BUILDERS
+    from flythrough.spec import BUILTIN_SCENES
+
+    assert tuple(_BUILDERS) == BUILTIN_SCENES
 
 
 # Each broken spec with the message it must produce (a substring of one problem).

@@ -14,7 +14,7 @@ from flythrough.animation.rig import Rig
 from flythrough.animation.turning import frame_turn_rates, paced, violations
 from flythrough.cli import main
 from flythrough.errors import SpecError
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 
 HALF, DEPTH, DURATION = 4.0, 1.5, 4.0
 HEIGHT = 6.0  # above every object of the built-in 'shapes' scene: the scene checks pass

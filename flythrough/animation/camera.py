@@ -28,7 +28,7 @@ from flythrough.animation.rig import (  # noqa: F401  (Rig, level_frames and the
     up_directions,
 )
 from flythrough.errors import CameraError
-from flythrough.spec.shot import CameraPath, Scene, Shot, parse_spec
+from flythrough.spec import CameraPath, Scene, Shot, parse_spec
 from flythrough.timing import frame_times
 
 

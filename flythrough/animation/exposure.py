@@ -24,7 +24,7 @@ from flythrough.animation.lens import aperture_from_f_stop
 from flythrough.animation.rig import Rig
 from flythrough.animation.samples import Pattern, sample_count, sample_pattern
 from flythrough.errors import CameraError
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 
 @dataclass(frozen=True)

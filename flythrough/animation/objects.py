@@ -18,8 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flythrough.animation.rig import Rig, aim, level_frames, path_scale, rigid, up_directions
-from flythrough.spec.objects import SceneObject
-from flythrough.spec.shot import Shot
+from flythrough.spec import SceneObject, Shot
 
 #: Local forward axes and the local up that goes with them (a model pointing up has -z as its up).
 _AXES = {

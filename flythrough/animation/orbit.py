@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from flythrough.animation.camera import orbit_shot, shot_poses
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 #: The fill aimed for on the frame where the object appears largest (the issue asks for 70-85 %).
 FILL = 0.78

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flythrough.animation.camera import poses_at, shot_times
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 from flythrough.timing import timing_curve
 from flythrough.timing.retime import capped_pacing
 

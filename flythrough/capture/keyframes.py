@@ -73,7 +73,7 @@ def _deviation(data: dict[str, Any], sampled: Capture, source: Path | None) -> t
     """Per camera_path frame: the distance to the spec's pose at its time, to the spec's path anywhere, and the
     view angle (deg) and fov difference (deg) at its time."""
     from flythrough.animation.camera import poses_at
-    from flythrough.spec.shot import parse_spec
+    from flythrough.spec import parse_spec
 
     shot = parse_spec(data, source=source or Path("camera_path.toml"))
     seconds = sampled.seconds or shot.output.duration

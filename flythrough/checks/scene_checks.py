@@ -19,7 +19,7 @@ import numpy as np
 
 from flythrough.animation.camera import Poses, Rig, camera_positions, shot_poses, shot_times
 from flythrough.checks.collide import Collider, Geometry
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 #: The chord of a sub-step may leave the curve by at most this fraction of the frame-to-frame step.
 CHORD_FRACTION = 0.01

@@ -12,7 +12,7 @@ from flythrough.animation.camera import MotionSummary
 from flythrough.animation.exposure import exposure_summary
 from flythrough.animation.turning import TurnReport
 from flythrough.checks.scene_checks import SceneCheck, finite
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 
 def shot_summary(shot: Shot, motion: MotionSummary, check: SceneCheck, turns: TurnReport) -> dict[str, Any]:

@@ -25,7 +25,7 @@ from flythrough.cli.arguments import integer_at_least, positive_float
 from flythrough.cli.files import write_text
 from flythrough.errors import InputError
 from flythrough.export import shot_data, to_toml
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -37,7 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from flythrough.animation.camera import shot_poses
     from flythrough.animation.turning import paced
-    from flythrough.spec.shot import load_spec
+    from flythrough.spec import load_spec
 
     kind = args.format or _BY_SUFFIX.get(args.output.suffix.lower(), "json")
     if args.with_scene and kind != "gltf":

@@ -17,7 +17,7 @@ from flythrough.cli.plots import add_output_arguments, checked_output, write_plo
 from flythrough.errors import InputError
 from flythrough.preview import path_figure, scene_box, timing_figure
 from flythrough.preview.backdrop import SceneBackdrop
-from flythrough.spec.shot import load_spec
+from flythrough.spec import load_spec
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

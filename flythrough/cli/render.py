@@ -109,7 +109,7 @@ def _shot(args: argparse.Namespace) -> tuple[object, Path, str, object]:
     from flythrough.animation.orbit import framed_orbit, object_points
     from flythrough.animation.turning import paced
     from flythrough.scene.load import BUILTIN_SCENES
-    from flythrough.spec.shot import Scene, load_spec
+    from flythrough.spec import Scene, load_spec
 
     target = Path(args.target)
     check_name(target, "render target")

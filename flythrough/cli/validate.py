@@ -20,7 +20,7 @@ from flythrough.animation.camera import motion_summary, shot_poses
 from flythrough.animation.turning import paced, turn_report
 from flythrough.checks.scene_checks import finite, shot_check
 from flythrough.checks.summary import shot_summary
-from flythrough.spec.shot import load_spec
+from flythrough.spec import load_spec
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -1,8 +1,8 @@
 """What the editor draws of a shot, computed by flythrough's own rig: the browser only displays these arrays.
 
-The camera path and look-at path are :func:`~flythrough.animation.camera.poses_at` sampled densely, the frusta at the keys
-and the camera at the timeline's frame are :func:`~flythrough.animation.camera.poses_in_shot` / the render's own
-:func:`~flythrough.animation.camera.shot_poses`; nothing is interpolated in JavaScript.
+The camera path and look-at path are :func:`~flythrough.animation.camera.poses_at` sampled densely, the frusta at
+the keys and the camera at the timeline's frame are :func:`~flythrough.animation.camera.poses_in_shot` / the
+render's own :func:`~flythrough.animation.camera.shot_poses`; nothing is interpolated in JavaScript.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flythrough.animation.camera import Poses, key_pass_times, poses_at, poses_in_shot, shot_poses
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 #: Samples along the shot for the drawn curves.
 SAMPLES = 1200

@@ -1,12 +1,13 @@
-"""The editor's Checks panel: the scene-aware checks of ``flythrough validate`` (:mod:`flythrough.checks.scene_checks`), on
-the shot as it is being edited, as Markdown. The scene's geometry is built once; each edit re-measures."""
+"""The editor's Checks panel: the scene-aware checks of ``flythrough validate``
+(:mod:`flythrough.checks.scene_checks`), on the shot as it is being edited, as Markdown. The scene's geometry is
+built once; each edit re-measures."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from flythrough.animation.camera import Poses
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 
 class SceneChecks:

@@ -22,7 +22,7 @@ from flythrough.curves import FAMILIES, family_options
 from flythrough.errors import InputError, SceneError, SpecError
 from flythrough.export import shot_data, to_toml
 from flythrough.safeio import write_atomic
-from flythrough.spec.shot import Shot, parse_spec
+from flythrough.spec import Shot, parse_spec
 
 #: Channels that hold one key per position key when they are keyed (sync = "keys").
 SYNCED = ("look_at", "up", "roll", "fov")

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from flythrough.errors import InputError
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 
 def to_toml(data: Mapping[str, Any], *, comments: Mapping[str, str] | None = None, header: str = "") -> str:

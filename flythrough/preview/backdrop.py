@@ -11,7 +11,7 @@ import numpy as np
 from matplotlib.axes import Axes
 
 from flythrough.errors import RenderError
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 #: Pixels along each side of a view's render.
 PIXELS = 720

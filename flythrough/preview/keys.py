@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 
 from flythrough.animation.camera import Poses, key_pass_times, poses_at, poses_in_shot
 from flythrough.preview.backdrop import shot_scene
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 #: Width in pixels of each panel's render (the height follows the shot's aspect).
 THUMB_WIDTH = 320

@@ -23,7 +23,7 @@ from flythrough.errors import FlythroughError
 from flythrough.preview.backdrop import SceneBackdrop
 from flythrough.preview.figure import DEFAULT_SIZE, new_figure
 from flythrough.preview.timing import timing_label
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 #: Samples along the whole shot for the drawn paths.
 SAMPLES = 1500

@@ -39,7 +39,7 @@ def load_points(path: str | Path) -> KeyPoints:
     if fmt is None:
         raise CurveError(f"{path}: points must come from a {', '.join(FORMATS)} file, got {path.suffix or 'none'!r}")
     if fmt == "spec":
-        from flythrough.spec.shot import load_spec
+        from flythrough.spec import load_spec
 
         shot = load_spec(path)
         position = shot.path.position

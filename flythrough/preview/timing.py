@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 
 from flythrough.animation.camera import Rig, key_pass_times, poses_at, shot_poses
 from flythrough.preview.figure import DEFAULT_SIZE, new_figure
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 #: Samples over the shot for the dense curves.
 SAMPLES = 2001

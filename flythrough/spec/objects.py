@@ -30,19 +30,10 @@ from typing import Annotated, Literal
 
 from pydantic import BeforeValidator, Field, ValidationInfo, field_validator, model_validator
 
-from flythrough.spec.shot import (
-    _AT,
-    INTERPOLATING,
-    PointChannel,
-    Timing,
-    Vec3,
-    _at,
-    _Channel,
-    _channel_problems,
-    _mesh_path,
-    _Model,
-    _problems,
-)
+from flythrough.curves import INTERPOLATING
+from flythrough.spec.channels import Channel, PointChannel, channel_problems
+from flythrough.spec.fields import StrictModel, Timing, Vec3, mesh_path
+from flythrough.spec.messages import closest, problem_at, raise_problems, split_problem
 
 #: The local axes forward_axis can name.
 AXES = ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -55,7 +46,7 @@ def _scale_key(value: object) -> object:
     return value
 
 
-class ScaleChannel(_Channel):
+class ScaleChannel(Channel):
     """Scale keys, each a number (uniform) or [sx, sy, sz]; every factor positive."""
 
     keys: list[Annotated[Vec3, BeforeValidator(_scale_key)]] = Field(min_length=1)
@@ -69,7 +60,7 @@ class ScaleChannel(_Channel):
         return value
 
 
-class SceneObject(_Model):
+class SceneObject(StrictModel):
     """One animated object: which node (or file), its channels and how it is oriented."""
 
     name: str = Field(min_length=1)
@@ -89,7 +80,7 @@ class SceneObject(_Model):
     @field_validator("mesh", mode="before")
     @classmethod
     def _mesh_file(cls, value: object, info: ValidationInfo) -> object:
-        return _mesh_path(value, info)
+        return mesh_path(value, info)
 
     @property
     def node_name(self) -> str | None:
@@ -97,7 +88,7 @@ class SceneObject(_Model):
         return None if self.mesh is not None else self.node or self.name
 
     @property
-    def channels(self) -> dict[str, _Channel]:
+    def channels(self) -> dict[str, Channel]:
         """The channels given, by name."""
         names = ("position", "forward", "up", "scale")
         return {name: getattr(self, name) for name in names if getattr(self, name) is not None}
@@ -113,23 +104,23 @@ class SceneObject(_Model):
     def _consistent(self) -> SceneObject:
         problems = []
         if self.node is not None and self.mesh is not None:
-            problems.append(_at("mesh", "give node (a node of the scene) or mesh (a new object), not both"))
+            problems.append(problem_at("mesh", "give node (a node of the scene) or mesh (a new object), not both"))
         views = [name for name in ("forward", "target", "look") if getattr(self, name) is not None]
         if len(views) > 1:
-            problems.append(_at(views[1], f"give one orientation: forward keys, target or look = 'ahead', "
-                                          f"not {views}"))
+            problems.append(problem_at(views[1], f"give one orientation: forward keys, target or look = 'ahead', "
+                                                 f"not {views}"))
         keyed = [name for name, c in self.channels.items() if name != "position" and len(c.keys) > 1]
         if self.sync == "keys" and keyed and self.position.kind not in INTERPOLATING:
-            problems.append(_at("position.kind", f"{self.position.kind!r} does not pass through its keys, so "
-                                                 f"{', '.join(keyed)} cannot sync to them; use an interpolating "
-                                                 "kind or sync = 'independent'"))
+            problems.append(problem_at("position.kind", f"{self.position.kind!r} does not pass through its keys, so "
+                                                        f"{', '.join(keyed)} cannot sync to them; use an interpolating "
+                                                        "kind or sync = 'independent'"))
         n = len(self.position.keys)
         for name, channel in self.channels.items():
-            for problem in _channel_problems(channel, name=name, closed=self.closed, sync=self.sync,
-                                             position_keys=n, still=True):
-                field, message = problem[1:].split(_AT, 1)
-                problems.append(_at(f"{name}.{field}", message.replace("path.", "objects.")))
-        _problems(problems)
+            for problem in channel_problems(channel, name=name, closed=self.closed, sync=self.sync,
+                                            position_keys=n, still=True):
+                field, message = split_problem(problem)
+                problems.append(problem_at(f"{name}.{field}", message.replace("path.", "objects.")))
+        raise_problems(problems)
         return self
 
 
@@ -140,33 +131,34 @@ def object_problems(objects: list[SceneObject], *, duration: float) -> list[str]
     nodes: dict[str, int] = {}
     for i, item in enumerate(objects):
         if item.name in names:
-            problems.append(_at(f"objects[{i}].name", f"{item.name!r} already names objects[{names[item.name]}]"))
+            problems.append(problem_at(f"objects[{i}].name",
+                                       f"{item.name!r} already names objects[{names[item.name]}]"))
         names.setdefault(item.name, i)
         node = item.node_name
         if node is not None and node in nodes:
-            problems.append(_at(f"objects[{i}].node", f"node {node!r} is already animated by objects[{nodes[node]}] "
-                                                      f"({objects[nodes[node]].name!r}); one object per node"))
+            problems.append(problem_at(f"objects[{i}].node",
+                                       f"node {node!r} is already animated by objects[{nodes[node]}] "
+                                       f"({objects[nodes[node]].name!r}); one object per node"))
         if node is not None:
             nodes.setdefault(node, i)
         for name, channel in item.channels.items():
             times = channel.times
             if times and abs(times[-1] - duration) > 1e-9 * max(duration, 1.0):
-                problems.append(_at(f"objects[{i}].{name}.times", f"expected the last key time to be the shot's "
-                                                                  f"duration {duration:g} s, got {times[-1]:g}"))
+                problems.append(problem_at(f"objects[{i}].{name}.times",
+                                           f"expected the last key time to be the shot's duration {duration:g} s, "
+                                           f"got {times[-1]:g}"))
     return problems
 
 
 def object_reference(value: str, objects: list[SceneObject], field: str) -> list[str]:
     """A problem when ``value`` names no object of the shot (with a did-you-mean)."""
-    from difflib import get_close_matches
-
     names = [item.name for item in objects]
     if value in names:
         return []
-    hint = get_close_matches(value, names, n=1)
-    suggestion = f" (did you mean {hint[0]!r}?)" if hint else ""
+    hint = closest(value, names)
+    suggestion = f" (did you mean {hint!r}?)" if hint else ""
     listed = ", ".join(repr(n) for n in names) or "none ([[objects]] tables define them)"
-    return [_at(field, f"no object named {value!r}{suggestion}; the shot's objects: {listed}")]
+    return [problem_at(field, f"no object named {value!r}{suggestion}; the shot's objects: {listed}")]
 
 
 __all__ = ["AXES", "ScaleChannel", "SceneObject", "object_problems", "object_reference"]

@@ -17,7 +17,7 @@ from flythrough.animation.camera import shot_poses
 from flythrough.animation.exposure import shot_exposure
 from flythrough.run.driver import render_frames
 from flythrough.scene.load import load_scene
-from flythrough.spec.shot import load_spec
+from flythrough.spec import load_spec
 
 DEMO = Path(__file__).resolve().parents[2] / "scenes" / "demo" / "demo.toml"
 FRAMES = 4

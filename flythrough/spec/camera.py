@@ -1,0 +1,54 @@
+"""The ``[camera]`` section: the lens (field of view, clip planes, clearance, shutter, aperture and focus).
+
+Keyed lens values (``[path.fov]``, ``[path.focus]``) are channels of the path; whether the focus has a point
+to focus on needs both sections and is checked by :class:`flythrough.spec.shot.Shot`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated
+
+from pydantic import Field, PlainValidator, model_validator
+
+from flythrough.spec.fields import Number, StrictModel
+from flythrough.spec.messages import problem_at, raise_problems
+
+
+def _focus_value(value: object) -> str | float:
+    if value == "look_at":
+        return value
+    if isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value) and value > 0:
+        return float(value)
+    raise ValueError(f"expected \"look_at\" or a positive focus distance in scene units, got {value!r}")
+
+
+class Camera(StrictModel):
+    """Lens: vertical field of view, clip planes (None: automatic from the scene bounds), shutter, aperture."""
+
+    fov: Number = Field(50.0, gt=0.0, lt=180.0)
+    near: Number | None = Field(None, gt=0.0)
+    far: Number | None = Field(None, gt=0.0)
+    clearance: Number = Field(0.0, ge=0.0)
+    shutter: Number = Field(0.0, ge=0.0, le=1.0)
+    motion_samples: int = Field(8, ge=1, le=256)
+    aperture: Number | None = Field(None, ge=0.0)
+    f_stop: Number | None = Field(None, gt=0.0)
+    sensor_height: Number = Field(24.0, gt=0.0)
+    focus: Annotated[str | float, PlainValidator(_focus_value)] | None = None
+    lens_samples: int = Field(16, ge=1, le=256)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Camera:
+        problems = []
+        if self.near is not None and self.far is not None and self.far <= self.near:
+            problems.append(f"expected far > near, got near = {self.near}, far = {self.far}")
+        if self.aperture is not None and self.f_stop is not None:
+            problems.append(problem_at("f_stop", "give aperture (scene units) or f_stop, not both"))
+        raise_problems(problems)
+        return self
+
+    @property
+    def lens_open(self) -> bool:
+        """Whether the aperture is open (depth of field) rather than a pinhole."""
+        return self.f_stop is not None or bool(self.aperture)

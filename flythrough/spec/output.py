@@ -1,0 +1,43 @@
+"""The ``[output]`` section: the frames' size, rate, count, folder and file names.
+
+Only what the section says on its own is checked here; the duration a shot takes from its key times and the
+default folder next to the spec are filled in by :class:`flythrough.spec.shot.Shot`, which sees the whole file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import Field, ValidationInfo, field_validator, model_validator
+
+from flythrough.limits import MAX_FRAMES
+from flythrough.pattern import DEFAULT_PATTERN, check_pattern
+from flythrough.spec.fields import Number, StrictModel, resolve_path
+
+
+class Output(StrictModel):
+    """The frames: size, rate, count and where they go. After loading, frames and duration are both set."""
+
+    width: int = Field(1280, ge=1, le=16384)
+    height: int = Field(720, ge=1, le=16384)
+    fps: Number = Field(30.0, gt=0.0, le=1000.0)
+    duration: Number | None = Field(None, gt=0.0)
+    frames: int | None = Field(None, ge=1, le=MAX_FRAMES)
+    dir: Path | None = None
+    pattern: str = DEFAULT_PATTERN
+
+    @field_validator("dir", mode="before")
+    @classmethod
+    def _output_dir(cls, value: object, info: ValidationInfo) -> object:
+        return resolve_path(value, info, "folder")
+
+    @field_validator("pattern")
+    @classmethod
+    def _frame_pattern(cls, value: str) -> str:
+        return check_pattern(value)  # an InputError is a ValueError: reported under output.pattern
+
+    @model_validator(mode="after")
+    def _duration_or_frames(self) -> Output:
+        if self.duration is not None and self.frames is not None:
+            raise ValueError("give duration (seconds) or frames (a count), not both")
+        return self

@@ -1,0 +1,66 @@
+"""The ``[scene]`` section: what is filmed (a mesh file or a built-in scene), its background, lights and up.
+
+The built-in scenes are named here, not imported from :mod:`flythrough.scene`, so reading a spec never loads
+the mesh libraries; a test keeps :data:`BUILTIN_SCENES` equal to the builders of :mod:`flythrough.scene.load`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from pydantic import Field, ValidationInfo, field_validator, model_validator
+
+from flythrough.spec.fields import Colour, Number, StrictModel, Vec3, mesh_path
+from flythrough.spec.messages import unknown_name
+
+#: The built-in procedural scenes (flythrough.scene builds them; a test keeps the two lists equal).
+BUILTIN_SCENES = ("gallery", "shapes", "traffic")
+
+
+class Scene(StrictModel):
+    """What is filmed: a mesh file or a built-in scene, its background, lights and up axis."""
+
+    mesh: Path | None = None
+    builtin: str | None = None
+    background: Colour = (0.18, 0.2, 0.24)
+    ambient: Number = Field(0.3, ge=0.0, le=1.0)
+    lights: bool = True
+    up: Vec3 = (0.0, 1.0, 0.0)
+    point_size: Number = Field(2.0, gt=0.0, le=1000.0)
+    point_size_world: Number | None = Field(None, gt=0.0)
+
+    @field_validator("mesh", mode="before")
+    @classmethod
+    def _mesh_file(cls, value: object, info: ValidationInfo) -> object:
+        return mesh_path(value, info)
+
+    @field_validator("builtin")
+    @classmethod
+    def _known_builtin(cls, value: str | None) -> str | None:
+        if value is not None and value not in BUILTIN_SCENES:
+            raise ValueError(unknown_name("built-in scene", value, BUILTIN_SCENES))
+        return value
+
+    @field_validator("background")
+    @classmethod
+    def _unit_colour(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
+        if not all(0.0 <= c <= 1.0 for c in value):
+            raise ValueError(f"expected colour components in [0, 1], got {list(value)}")
+        return value
+
+    @field_validator("up")
+    @classmethod
+    def _unit_up(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
+        norm = math.sqrt(sum(c * c for c in value))
+        if norm == 0.0:
+            raise ValueError("expected a non-zero up vector, got [0, 0, 0]")
+        return tuple(c / norm for c in value)
+
+    @model_validator(mode="after")
+    def _one_source(self) -> Scene:
+        if (self.mesh is None) == (self.builtin is None):
+            raise ValueError("give exactly one of mesh (a file) or builtin (a procedural scene)")
+        if {"point_size", "point_size_world"} <= self.model_fields_set:
+            raise ValueError("give point_size (pixels) or point_size_world (scene units), not both")
+        return self
