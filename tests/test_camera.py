@@ -14,7 +14,7 @@ from flythrough.animation.camera import motion_summary, orbit_shot, poses_at, sh
 from flythrough.animation.rig import level_frames
 from flythrough.curves import make_curve
 from flythrough.errors import CameraError
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 from flythrough.timing import ArcLength, timing_curve
 
 SOURCE = Path("/tmp/flythrough-test/shot.toml")

@@ -26,7 +26,7 @@ from flythrough.cli import main
 from flythrough.errors import InputError
 from flythrough.export.nerfstudio import nerfstudio_path
 from flythrough.export.spec_text import to_toml
-from flythrough.spec.shot import load_spec, parse_spec
+from flythrough.spec import load_spec, parse_spec
 
 SCENE = {"builtin": "shapes"}
 

@@ -15,7 +15,7 @@ from flythrough.checks.collide import Collider
 from flythrough.checks.geometry import geometry_of
 from flythrough.checks.scene_checks import CHORD_FRACTION, check_shot
 from flythrough.cli import main
-from flythrough.spec.shot import load_spec, parse_spec
+from flythrough.spec import load_spec, parse_spec
 
 REPO = Path(__file__).resolve().parents[1]
 EYE = np.eye(4)

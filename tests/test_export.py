@@ -16,7 +16,7 @@ from flythrough.errors import InputError
 from flythrough.export.nerfstudio import nerfstudio_path
 from flythrough.export.spec_text import shot_data, to_toml
 from flythrough.export.tables import poses_csv, poses_table
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 
 SOURCE = Path("/tmp/flythrough-test/shot.toml")
 

@@ -11,7 +11,7 @@ import pytest
 from flythrough.animation.camera import sampled_poses, shot_poses
 from flythrough.animation.views import sample_positions
 from flythrough.errors import CameraError, SpecError
-from flythrough.spec.shot import parse_spec
+from flythrough.spec import parse_spec
 
 SOURCE = Path("/tmp/flythrough-test/sampler.toml")
 
@@ -129,7 +129,7 @@ def _ball_spec(tmp_path: Path, clearance: float) -> Path:
 
 def test_random_views_keep_the_clearance_from_the_scene(tmp_path: Path):
     from flythrough.run.pipeline import produce
-    from flythrough.spec.shot import load_spec
+    from flythrough.spec import load_spec
 
     shot = load_spec(_ball_spec(tmp_path, 0.5))
     poses = produce(shot).poses

@@ -16,7 +16,7 @@ from flythrough.scene.builtins import BUILTIN_SCENES
 from flythrough.scene.clip import clip_planes
 from flythrough.scene.load import scene_bounds
 from flythrough.scene.scene import load_scene
-from flythrough.spec import shot as spec_shot
+from flythrough.spec import BUILTIN_SCENES as SPEC_BUILTIN_SCENES
 
 
 def test_builtin_scenes_are_listed_and_deterministic():
@@ -26,7 +26,9 @@ def test_builtin_scenes_are_listed_and_deterministic():
 
 
 def test_the_spec_knows_the_same_builtin_scenes_the_scene_package_builds():
-    assert spec_shot.BUILTIN_SCENES == BUILTIN_SCENES
+    """The spec keeps its own list (it must not import the mesh libraries); this keeps the two from drifting, in
+    order too (messages list them in order)."""
+    assert SPEC_BUILTIN_SCENES == BUILTIN_SCENES
 
 
 def test_gallery_is_a_street_about_20_units_long_on_the_xz_plane():

@@ -16,7 +16,7 @@ import numpy as np
 
 from flythrough.animation.camera import poses_at, shot_times
 from flythrough.animation.runs import true_runs
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 from flythrough.timing import timing_curve
 from flythrough.timing.retime import capped_pacing
 

@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 
 from flythrough.checks.collide import Collider
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 
 def clearance_filter(shot: Shot, collider: Collider) -> Callable[[np.ndarray], np.ndarray] | None:

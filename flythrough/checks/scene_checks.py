@@ -23,7 +23,7 @@ from flythrough.animation.runs import true_runs
 from flythrough.checks.collide import Collider
 from flythrough.checks.geometry import Geometry
 from flythrough.scene.clip import clip_planes
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 #: The chord of a sub-step may leave the curve by at most this fraction of the frame-to-frame step.
 CHORD_FRACTION = 0.01

@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
 def _write(args: argparse.Namespace, spec: Path, imported: Imported, warnings: Sequence[str]) -> None:
     """Validate the spec data, warn about what was not carried over, write the TOML with its header."""
     from flythrough.export.spec_text import shot_data, to_toml
-    from flythrough.spec.shot import parse_spec
+    from flythrough.spec import parse_spec
 
     shot = parse_spec(imported.data, source=spec)
     data = shot_data(shot, folder=spec.parent)

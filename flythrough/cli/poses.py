@@ -38,7 +38,7 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
 def run(args: argparse.Namespace) -> int:
     from flythrough.animation.turning import paced
     from flythrough.run.pipeline import produce
-    from flythrough.spec.shot import load_spec
+    from flythrough.spec import load_spec
 
     kind = args.format or _BY_SUFFIX.get(args.output.suffix.lower(), "json")
     if args.with_scene and kind != "gltf":

@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.animation.turning import paced
     from flythrough.preview import path_figure, scene_box, timing_figure
     from flythrough.preview.backdrop import SceneBackdrop
-    from flythrough.spec.shot import load_spec
+    from flythrough.spec import load_spec
 
     output, size = checked_output(args)
     shot = paced(load_spec(args.spec))

@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.animation.turning import paced
     from flythrough.checks.summary import shot_summary
     from flythrough.run.pipeline import produce
-    from flythrough.spec.shot import load_spec
+    from flythrough.spec import load_spec
 
     written = load_spec(args.spec)
     production = produce(paced(written), written=written)  # a rig without a pose for every frame is not valid

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flythrough.animation.camera import Poses, key_pass_times, poses_at, poses_in_shot, shot_poses
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 #: Samples along the shot for the drawn curves.
 SAMPLES = 1200

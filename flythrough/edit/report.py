@@ -7,7 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from flythrough.animation.camera import Poses
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 
 class SceneChecks:

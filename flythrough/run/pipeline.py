@@ -28,7 +28,7 @@ from flythrough.errors import InputError
 from flythrough.limits import MAX_FRAMES
 from flythrough.pattern import DEFAULT_PATTERN
 from flythrough.scene.load import object_rests, scene_meshes
-from flythrough.spec.shot import Shot
+from flythrough.spec import Shot
 
 
 @dataclass(frozen=True)

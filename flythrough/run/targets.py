@@ -20,8 +20,8 @@ from flythrough.output.manifest import STATE_DIR
 from flythrough.run.pipeline import Production, produce
 from flythrough.safeio import check_name
 from flythrough.scene.scene import Scene, load_scene
-from flythrough.spec.shot import BUILTIN_SCENES, Shot, load_spec
-from flythrough.spec.shot import Scene as SceneSpec
+from flythrough.spec import BUILTIN_SCENES, Shot, load_spec
+from flythrough.spec import Scene as SceneSpec
 
 
 @dataclass(frozen=True)
