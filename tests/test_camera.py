@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from factory import SOURCE, shot
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -14,15 +14,7 @@ from flythrough.animation.camera import motion_summary, orbit_shot, poses_at, sh
 from flythrough.animation.rig import level_frames
 from flythrough.curves import make_curve
 from flythrough.errors import CameraError
-from flythrough.spec import parse_spec
 from flythrough.timing import ArcLength, timing_curve
-
-SOURCE = Path("/tmp/flythrough-test/shot.toml")
-
-
-def shot(path: dict, *, duration: float = 4.0, fps: float = 30.0, up=(0.0, 1.0, 0.0)):
-    data = {"scene": {"builtin": "shapes", "up": list(up)}, "output": {"duration": duration, "fps": fps}, "path": path}
-    return parse_spec(data, source=SOURCE)
 
 
 def rotation_error(matrices: np.ndarray) -> float:
@@ -92,7 +84,7 @@ def random_shots(draw):
     if draw(st.booleans()):
         path["roll"] = {"kind": "linear", "keys": draw(st.lists(st.floats(-90, 90), min_size=n, max_size=n))}
     up = draw(st.sampled_from([(0, 1, 0), (0, 0, 1), (1, 1, 0)]))
-    return shot(path, duration=2.0, fps=15.0, up=up)
+    return shot(path, output={"duration": 2.0, "fps": 15.0}, up=up)
 
 
 @settings(max_examples=40, deadline=None)
@@ -107,8 +99,7 @@ def test_poses_are_orthonormal_right_handed(s):
 
 def overhead_pass(target=(0.0, 0.0, 0.0)):
     """A camera flying straight over the point it looks at: the view passes through straight down."""
-    return shot({"target": list(target), "position": {"kind": "linear", "keys": [[-5, 5, 0], [5, 5, 0]]}},
-                duration=4.0, fps=30.0)
+    return shot({"target": list(target), "position": {"kind": "linear", "keys": [[-5, 5, 0], [5, 5, 0]]}})
 
 
 @pytest.mark.parametrize("target", [(0.0, 0.0, 0.0), (0.3, 0.0, 0.2), (0.0, 0.0, -0.05)])
@@ -142,7 +133,7 @@ def test_look_at_on_the_camera_names_time_and_keys():
     # Camera and look-at point cross mid-shot, between keys (equal keys are refused by the spec already);
     # 31 frames over 2 s put frame 15 exactly at the crossing.
     s = shot({"position": {"kind": "linear", "keys": [[0, 0, 0], [2, 0, 0]]},
-              "look_at": {"kind": "linear", "keys": [[2, 0, 0], [0, 0, 0]]}}, duration=2.0, fps=15.5)
+              "look_at": {"kind": "linear", "keys": [[2, 0, 0], [0, 0, 0]]}}, output={"duration": 2.0, "fps": 15.5})
     with pytest.raises(CameraError, match=r"at 1\.000 s the look-at point coincides with the camera position "
                                           r"\(between path\.position\.keys\[0\]\.\.keys\[1\] and "
                                           r"path\.look_at\.keys\[0\]\.\.keys\[1\]\)"):

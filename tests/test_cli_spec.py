@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import tomllib
+from factory import write_spec
 
 from flythrough.cli import main
 
@@ -47,9 +48,7 @@ def run(*args: object) -> int:
 
 @pytest.fixture
 def spec(tmp_path: Path) -> Path:
-    path = tmp_path / "shot.toml"
-    path.write_text(SPEC)
-    return path
+    return write_spec(tmp_path, SPEC)
 
 
 def test_validate_prints_a_summary_and_exits_0(spec: Path):

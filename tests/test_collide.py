@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import factory
 import numpy as np
 import pytest
 import trimesh
@@ -34,9 +35,8 @@ def _wall(x: float, half: float = 2.0) -> trimesh.Trimesh:
 
 
 def _shot(keys, *, duration=2.0, fps=30.0, kind="linear", **path):
-    data = {"scene": {"builtin": "shapes"}, "output": {"duration": duration, "fps": fps},
-            "path": {"position": {"kind": kind, "keys": keys}, **path}}
-    return parse_spec(data, source=Path("/tmp/analytic.toml"))
+    """The shapes scene filmed along ``keys`` (linear by default) for ``duration`` seconds."""
+    return factory.shot({"position": {"kind": kind, "keys": keys}, **path}, output={"duration": duration, "fps": fps})
 
 
 def test_clearance_along_a_box_face_is_the_distance_to_it():

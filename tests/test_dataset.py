@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from factory import write_spec
 from PIL import Image
 from render_helpers import MESHES, needs_gl, needs_meshes
 
@@ -44,9 +45,10 @@ def _plane_mesh(path: Path) -> Path:
 
 
 def _spec(path: Path, scene: str, *, fov: str = "", frames: int = 4) -> Path:
-    path.write_text(f'[scene]\n{scene}\n[output]\nwidth = 96\nheight = 64\nfps = 4\nframes = {frames}\n'
-                    f'[path]\ntarget = [0, 0.3, -4]\n{fov}[path.position]\nkeys = [[0, 0.5, 0.5], [0.6, 0.9, 0.7]]\n')
-    return path
+    """A spec file at ``path``: the ``scene`` table's line, a short pan at the plane, ``fov`` lines of [path]."""
+    return write_spec(path.parent, f'[scene]\n{scene}\n[output]\nwidth = 96\nheight = 64\nfps = 4\n'
+                      f'frames = {frames}\n[path]\ntarget = [0, 0.3, -4]\n{fov}[path.position]\n'
+                      'keys = [[0, 0.5, 0.5], [0.6, 0.9, 0.7]]\n', name=path.name)
 
 
 def _rays(data: dict, frame: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

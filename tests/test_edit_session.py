@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from factory import write_spec
 
 from flythrough.animation.camera import poses_at, shot_poses
 from flythrough.edit import EditSession
@@ -40,9 +41,7 @@ keys = [0, 5, 0]
 
 @pytest.fixture
 def spec(tmp_path: Path) -> Path:
-    path = tmp_path / "shot.toml"
-    path.write_text(SPEC, encoding="utf-8")
-    return path
+    return write_spec(tmp_path, SPEC)
 
 
 def assert_same_poses(session: EditSession, path: Path) -> None:

@@ -7,6 +7,7 @@ import io
 import json
 from pathlib import Path
 
+import factory
 import numpy as np
 import pytest
 import tomllib
@@ -18,23 +19,19 @@ from flythrough.export.spec_text import shot_data, to_toml
 from flythrough.export.tables import poses_csv, poses_table
 from flythrough.spec import parse_spec
 
-SOURCE = Path("/tmp/flythrough-test/shot.toml")
-
 
 @pytest.fixture(scope="module")
 def shot():
-    data = {
-        "scene": {"builtin": "shapes"},
-        "output": {"width": 640, "height": 360, "fps": 10.0, "duration": 3.0},
-        "path": {
+    return factory.shot(
+        {
             "timing": "ease-in-out",
             "position": {"keys": [[0, 1.6, 8], [4, 1.6, 4], [6, 2.5, -2], [2, 3, -6]]},
             "look_at": {"keys": [[0, 1, 0], [2, 1, 0], [4, 1.5, -4], [0, 0.5, -8]]},
             "roll": {"keys": [0, 10, -5, 0]},
             "fov": {"kind": "linear", "keys": [50, 40, 45, 60]},
         },
-    }
-    return parse_spec(data, source=SOURCE)
+        output={"width": 640, "height": 360, "fps": 10.0, "duration": 3.0},
+    )
 
 
 def test_json_table_holds_every_frame(shot):

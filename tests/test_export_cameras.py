@@ -16,6 +16,7 @@ from pathlib import Path
 import fake_bpy
 import numpy as np
 import pytest
+from factory import AROUND, shot
 from scipy.spatial.transform import Rotation
 
 from flythrough.animation.camera import shot_poses
@@ -25,7 +26,6 @@ from flythrough.export.blender import blender_script
 from flythrough.export.gltf import gltf_bytes
 from flythrough.export.open3d import open3d_trajectory
 from flythrough.scene.load import scene_meshes
-from flythrough.spec import parse_spec
 
 SOURCE = Path("/tmp/flythrough-test/cameras.toml")
 # +Z up in the spec -> +Y up in glTF: (x, y, z) -> (x, z, -y); +Y up -> +Z up in Blender: (x, y, z) -> (x, -z, y)
@@ -35,17 +35,14 @@ VALIDATOR = Path(os.environ.get("FLYTHROUGH_GLTF_VALIDATOR", Path(__file__).pare
 
 
 def _shot(*, up=(0.0, 1.0, 0.0), fov=True, closed=False):
-    u = np.asarray(up)
-    keys = [[4, 1.6, 0], [0, 2, 4], [-4, 1.6, 0], [0, 3, -4]]
-    if u[2] == 1:  # the same path in a +Z-up world
-        keys = [[x, -z, y] for x, y, z in keys]
-    path = {"closed": closed, "target": (Y_TO_Z[:3, :3] @ [0, 0.5, 0]).tolist() if u[2] == 1 else [0, 0.5, 0],
-            "position": {"keys": keys}}
-    if fov:
-        path["fov"] = {"kind": "linear", "keys": [50, 40, 45, 60]}
-    data = {"scene": {"builtin": "shapes", "up": list(up)},
-            "output": {"width": 320, "height": 180, "fps": 12.0, "duration": 2.0}, "path": path}
-    return parse_spec(data, source=SOURCE)
+    """The path round the origin (factory.AROUND), in a +Z-up world when ``up`` says so, with or without its zoom."""
+    path = {"closed": closed, **AROUND}
+    if up[2] == 1:  # the same path in a +Z-up world
+        path["position"] = {"keys": [[x, -z, y] for x, y, z in AROUND["position"]["keys"]]}
+        path["target"] = (Y_TO_Z[:3, :3] @ AROUND["target"]).tolist()
+    if not fov:
+        del path["fov"]
+    return shot(path, up=up, output={"width": 320, "height": 180, "fps": 12.0, "duration": 2.0}, source=SOURCE)
 
 
 def _raw_gltf(data: bytes) -> tuple[dict, bytes]:

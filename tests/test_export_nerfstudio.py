@@ -8,23 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from factory import AROUND, shot
 
 from flythrough.animation.camera import shot_poses
 from flythrough.export.nerfstudio import nerfstudio_path
-from flythrough.spec import parse_spec
 
 EXAMPLES = Path(__file__).parent / "data" / "nerfstudio"
-
-
-def _shot(closed: bool):
-    data = {
-        "scene": {"builtin": "shapes"},
-        "output": {"width": 640, "height": 360, "fps": 10.0, "duration": 2.0},
-        "path": {"closed": closed, "target": [0, 0.5, 0],
-                 "position": {"keys": [[4, 1.6, 0], [0, 2, 4], [-4, 1.6, 0], [0, 3, -4]]},
-                 "fov": {"kind": "linear", "keys": [50, 40, 45, 60]}},
-    }
-    return parse_spec(data, source=Path("/tmp/flythrough-test/ns.toml"))
+OUTPUT = {"width": 640, "height": 360, "fps": 10.0, "duration": 2.0}
 
 
 def _schema(value: object) -> object:
@@ -52,8 +42,8 @@ def _load_path(data: dict) -> tuple[list[np.ndarray], list[float], float]:
 @pytest.mark.parametrize("example", ["viewer_open.json", "viewer_cycle.json"])
 def test_export_has_every_field_the_viewer_writes_with_its_types(example):
     viewer = json.loads((EXAMPLES / example).read_text())
-    ours = json.loads(json.dumps(nerfstudio_path(shot_poses(_shot(False)), width=640, height=360, fps=10.0,
-                                                 duration=2.0, closed=False)))
+    poses = shot_poses(shot({"closed": False, **AROUND}, output=OUTPUT))
+    ours = json.loads(json.dumps(nerfstudio_path(poses, width=640, height=360, fps=10.0, duration=2.0, closed=False)))
     theirs, mine = _schema(viewer), _schema(ours)
     assert set(theirs) <= set(mine)
     for key in theirs:
@@ -76,7 +66,7 @@ def test_viewer_example_round_trips_through_the_viewer_reader():
 
 @pytest.mark.parametrize("closed", [False, True])
 def test_viewer_loads_every_camera_as_a_keyframe_with_the_shot_duration(closed):
-    poses = shot_poses(_shot(closed))
+    poses = shot_poses(shot({"closed": closed, **AROUND}, output=OUTPUT))
     data = json.loads(json.dumps(nerfstudio_path(poses, width=640, height=360, fps=10.0, duration=2.0,
                                                  closed=closed)))
     matrices, fovs, duration = _load_path(data)

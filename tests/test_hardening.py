@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from factory import write_spec
 from PIL import Image
 from sandbox import clean_error, flythrough, outside, peak_rss, snapshot
 
@@ -43,15 +44,6 @@ keys = [[0.0, 2.0, 8.0], [8.0, 2.0, 0.0], [0.0, 2.0, -8.0]]
 """
 
 
-def _spec(folder: Path, **replace: str) -> Path:
-    text = SPEC
-    for old, new in replace.items():
-        text = text.replace(old, new)
-    path = folder / "shot.toml"
-    path.write_text(text)
-    return path
-
-
 # --- 1. every frame name is a plain file name in the output directory --------------------------------------
 
 HOSTILE_PATTERNS = {
@@ -75,7 +67,7 @@ HOSTILE_PATTERNS = {
 def test_validate_and_render_refuse_the_same_patterns(tmp_path, pattern):
     """One check for the spec and the renderer: what validate accepts, render accepts, and vice versa."""
     escaped = json.dumps(pattern)
-    spec = _spec(tmp_path, **{'"frame_{index:06d}.png"': escaped})
+    spec = write_spec(tmp_path, SPEC, replace={'"frame_{index:06d}.png"': escaped})
     before = snapshot(tmp_path)
     with pytest.raises(SpecError, match=r"output\.pattern: expected"):
         load_spec(spec)
@@ -94,7 +86,7 @@ def test_plain_index_patterns_are_accepted_and_name_plain_files(pattern):
 
 
 def test_validate_cli_refuses_a_character_pattern_leaving_nothing(tmp_path):
-    spec = _spec(tmp_path, **{'"frame_{index:06d}.png"': '"x{index:c}.png"'})
+    spec = write_spec(tmp_path, SPEC, replace={'"frame_{index:06d}.png"': '"x{index:c}.png"'})
     before = snapshot(tmp_path)
     result = flythrough("validate", spec)
     clean_error(result, 2, "output.pattern", "{index:c}")
@@ -233,7 +225,7 @@ def test_outputs_honour_the_umask(tmp_path, umask):
 
 @pytest.mark.parametrize("command", ["poses", "init"])
 def test_text_outputs_refuse_a_symlink_even_with_overwrite(tmp_path, command):
-    spec = _spec(tmp_path)
+    spec = write_spec(tmp_path, SPEC)
     dangling = tmp_path / "out.json"
     dangling.symlink_to(tmp_path / "would-be-created")
     before = snapshot(tmp_path)
@@ -280,7 +272,7 @@ HUGE = {
 @pytest.mark.parametrize("case", list(HUGE))
 def test_huge_requests_are_refused_naming_the_field(tmp_path, case):
     replace, field = HUGE[case]
-    spec = _spec(tmp_path, **replace)
+    spec = write_spec(tmp_path, SPEC, replace=replace)
     before = snapshot(tmp_path)
     with pytest.raises(SpecError, match=re.escape(field)):
         load_spec(spec)
@@ -299,11 +291,12 @@ def test_huge_requests_are_refused_in_bounded_memory(tmp_path, case):
         field = "'frame_count' must be an integer in [0, 100000]"
     elif case == "a million keys":
         keys = ", ".join(f"[{i}, 1, 2]" for i in range(1_300_000))
-        args = ("validate", _spec(tmp_path, **{"[[0.0, 2.0, 8.0], [8.0, 2.0, 0.0], [0.0, 2.0, -8.0]]": f"[{keys}]"}))
+        args = ("validate", write_spec(tmp_path, SPEC,
+                                       replace={"[[0.0, 2.0, 8.0], [8.0, 2.0, 0.0], [0.0, 2.0, -8.0]]": f"[{keys}]"}))
         field = "larger than"
     else:
         replace, field = HUGE[case]
-        args = ("validate", _spec(tmp_path, **replace))
+        args = ("validate", write_spec(tmp_path, SPEC, replace=replace))
     before = snapshot(tmp_path)
     result, peak = peak_rss(*args, timeout=60)
     clean_error(result, 2, field)
@@ -313,12 +306,12 @@ def test_huge_requests_are_refused_in_bounded_memory(tmp_path, case):
 
 def test_a_million_keys_are_refused_before_parsing(tmp_path):
     keys = ", ".join(f"[{i}, 1, 2]" for i in range(1_300_000))
-    spec = _spec(tmp_path, **{"[[0.0, 2.0, 8.0], [8.0, 2.0, 0.0], [0.0, 2.0, -8.0]]": f"[{keys}]"})
+    spec = write_spec(tmp_path, SPEC, replace={"[[0.0, 2.0, 8.0], [8.0, 2.0, 0.0], [0.0, 2.0, -8.0]]": f"[{keys}]"})
     assert spec.stat().st_size > MAX_SPEC_BYTES
     with pytest.raises(SpecError, match=f"larger than {MAX_SPEC_BYTES} bytes"):
         load_spec(spec)
     keys = ", ".join(f"[{i}, 1, 2]" for i in range(10_002))
-    spec = _spec(tmp_path, **{"[[0.0, 2.0, 8.0], [8.0, 2.0, 0.0], [0.0, 2.0, -8.0]]": f"[{keys}]"})
+    spec = write_spec(tmp_path, SPEC, replace={"[[0.0, 2.0, 8.0], [8.0, 2.0, 0.0], [0.0, 2.0, -8.0]]": f"[{keys}]"})
     with pytest.raises(SpecError, match=r"path.position.keys: 10002 entries; at most 10000 keys"):
         load_spec(spec)
 
@@ -355,7 +348,7 @@ def test_toml_nested_1000_deep_is_a_spec_error(tmp_path):
 @pytest.mark.parametrize("where", ["scene.mesh", "render MESH", "init MESH"])
 def test_a_file_name_over_255_bytes_is_a_clean_error(tmp_path, where):
     name = "m" * 300 + ".ply"
-    spec = _spec(tmp_path, **{'builtin = "shapes"': f'mesh = "{name}"'})
+    spec = write_spec(tmp_path, SPEC, replace={'builtin = "shapes"': f'mesh = "{name}"'})
     before = snapshot(tmp_path)
     args = {"scene.mesh": ("validate", spec), "render MESH": ("render", name),
             "init MESH": ("init", name, "-o", tmp_path / "x.toml")}[where]
@@ -364,9 +357,9 @@ def test_a_file_name_over_255_bytes_is_a_clean_error(tmp_path, where):
 
 
 def test_error_messages_quote_at_most_about_200_characters(tmp_path):
-    spec = _spec(tmp_path, **{'[path.position]': f'[path.position]\nkind = "{"k" * 2_000_000}"',
-                              "frame_{index:06d}.png": "p" * 1_000_000 + "{index}.png",
-                              'builtin = "shapes"': f'builtin = "{"b" * 500_000}"'})
+    spec = write_spec(tmp_path, SPEC, replace={'[path.position]': f'[path.position]\nkind = "{"k" * 2_000_000}"',
+                                               "frame_{index:06d}.png": "p" * 1_000_000 + "{index}.png",
+                                               'builtin = "shapes"': f'builtin = "{"b" * 500_000}"'})
     with pytest.raises(SpecError) as error:
         load_spec(spec)
     message = str(error.value)

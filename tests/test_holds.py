@@ -2,25 +2,18 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from factory import shot
 
 from flythrough.animation.camera import poses_at
 from flythrough.curves.holds import held_curve
 from flythrough.errors import CurveError, SpecError
-from flythrough.spec import parse_spec
 from flythrough.timing import ArcLength
 
-SOURCE = Path("/tmp/flythrough-test/hold.toml")
 KEYS = [[0.0, 1.0, 6.0], [2.0, 1.0, 3.0], [2.0, 1.0, 3.0], [5.0, 1.5, 0.0]]
 TIMES = [0.0, 1.0, 3.0, 4.0]
-
-
-def shot(path: dict, *, duration: float = 4.0):
-    data = {"scene": {"builtin": "shapes"}, "output": {"duration": duration, "fps": 25.0}, "path": path}
-    return parse_spec(data, source=SOURCE)
+OUTPUT = {"duration": 4.0, "fps": 25.0}
 
 
 @pytest.mark.parametrize("kind", ["catmull-rom", "natural", "kochanek-bartels", "linear"])
@@ -47,7 +40,8 @@ def test_held_curve_refuses_families_it_cannot_split():
 
 def test_hold_keeps_the_position_while_the_look_at_pans():
     look_at = [[0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [6.0, 1.0, 3.0], [8.0, 1.0, 0.0]]
-    s = shot({"position": {"keys": KEYS, "times": TIMES}, "look_at": {"kind": "linear", "keys": look_at}})
+    s = shot({"position": {"keys": KEYS, "times": TIMES}, "look_at": {"kind": "linear", "keys": look_at}},
+             output=OUTPUT)
     time = np.linspace(1.0, 3.0, 41)
     poses = poses_at(s, time)
     assert np.abs(poses.position - KEYS[1]).max() <= 1e-12
@@ -59,13 +53,13 @@ def test_hold_keeps_the_position_while_the_look_at_pans():
 
 
 def test_hold_paces_the_moving_intervals_by_their_times():
-    s = shot({"timing": "constant", "position": {"kind": "linear", "keys": KEYS, "times": TIMES}})
+    s = shot({"timing": "constant", "position": {"kind": "linear", "keys": KEYS, "times": TIMES}}, output=OUTPUT)
     poses = poses_at(s, np.array([0.5, 3.5]))
     np.testing.assert_allclose(poses.position, [np.mean(KEYS[:2], axis=0), np.mean(KEYS[2:], axis=0)], atol=1e-9)
 
 
 def test_look_ahead_keeps_facing_the_way_it_came_during_a_hold():
-    s = shot({"look": "ahead", "position": {"kind": "linear", "keys": KEYS, "times": TIMES}})
+    s = shot({"look": "ahead", "position": {"kind": "linear", "keys": KEYS, "times": TIMES}}, output=OUTPUT)
     poses = poses_at(s, np.linspace(1.0, 3.0, 9, endpoint=False))  # at 3 s it sets off again
     arrival = np.subtract(KEYS[1], KEYS[0]) / np.linalg.norm(np.subtract(KEYS[1], KEYS[0]))
     np.testing.assert_allclose(-poses.camera_to_world[:, :3, 2], np.tile(arrival, (9, 1)), atol=1e-12)
@@ -73,4 +67,4 @@ def test_look_ahead_keeps_facing_the_way_it_came_during_a_hold():
 
 def test_equal_keys_without_times_say_to_add_times():
     with pytest.raises(SpecError, match=r"path.position.keys\[2\]: keys\[1\] and keys\[2\] are equal .*give times"):
-        shot({"position": {"keys": KEYS}})
+        shot({"position": {"keys": KEYS}}, output=OUTPUT)

@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
+import factory
 import numpy as np
 import pytest
 
@@ -12,16 +11,13 @@ from flythrough.animation.objects import axis_turn, object_motions, object_trans
 from flythrough.animation.rig import Rig
 from flythrough.curves import make_curve
 from flythrough.errors import CameraError, SpecError
-from flythrough.spec import parse_spec
 
-SOURCE = Path("/tmp/flythrough-test/objects.toml")
 CAMERA = {"target": [0.0, 0.0, 0.0], "position": {"keys": [[0.0, 6.0, 12.0], [3.0, 6.0, 12.0]]}}
 
 
 def shot(objects: list[dict], *, path: dict | None = None, duration: float = 2.0, fps: float = 10.0):
-    data = {"scene": {"builtin": "shapes"}, "output": {"duration": duration, "fps": fps},
-            "path": path or CAMERA, "objects": objects}
-    return parse_spec(data, source=SOURCE)
+    """These objects in the shapes scene, filmed from CAMERA unless ``path`` says otherwise."""
+    return factory.shot(path or CAMERA, output={"duration": duration, "fps": fps}, objects=objects)
 
 
 def test_object_on_linear_keys_at_constant_timing_is_at_the_interpolated_point():

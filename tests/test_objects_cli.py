@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from factory import write_spec
 
 from flythrough.animation.objects import object_transforms
 from flythrough.cli import main
@@ -41,9 +42,7 @@ keys = [[-4, 0, 0], [0, 0, 0]]
 
 @pytest.fixture
 def spec(tmp_path: Path) -> Path:
-    path = tmp_path / "shot.toml"
-    path.write_text(SPEC.format(name="car"))
-    return path
+    return write_spec(tmp_path, SPEC.format(name="car"))
 
 
 def test_poses_json_holds_each_objects_world_transform_per_frame(spec: Path, tmp_path: Path):

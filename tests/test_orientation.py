@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import factory
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -78,10 +79,10 @@ def test_from_matrix_inverts_to_matrix():
 
 
 def _shot(orientation: dict, **path: object) -> object:
-    data = {"scene": {"builtin": "shapes"}, "output": {"fps": 20.0, "duration": 6.0, "width": 64, "height": 48},
-            "path": {"position": {"keys": [[0, 1, 6], [4, 1.5, 3], [5, 2, -2], [0, 1, -5]]},
-                     "orientation": orientation, **path}}
-    return parse_spec(data, source=SOURCE)
+    """Four position keys with these orientation keys (and path fields), 6 s at 20 fps."""
+    return factory.shot({"position": {"keys": [[0, 1, 6], [4, 1.5, 3], [5, 2, -2], [0, 1, -5]]},
+                         "orientation": orientation, **path},
+                        output={"fps": 20.0, "duration": 6.0, "width": 64, "height": 48}, source=SOURCE)
 
 
 def test_the_rig_passes_each_orientation_key_with_its_position_key():

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from factory import write_spec
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from matplotlib.path import Path as MplPath
@@ -71,9 +72,7 @@ keys = {json.dumps(keys)}
 [path.look_at]
 {look_at}
 """
-    path = tmp_path / f"{name}.toml"
-    path.write_text(text, encoding="utf-8")
-    return path
+    return write_spec(tmp_path, text, name=f"{name}.toml")
 
 
 def artist(ax, gid: str):

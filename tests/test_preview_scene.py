@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from factory import write_spec
 from PIL import Image
 from render_helpers import needs_gl
 
@@ -48,9 +49,7 @@ height = 180
 [path.position]
 {path}
 """
-    file = tmp_path / f"{name}.toml"
-    file.write_text(text, encoding="utf-8")
-    return file
+    return write_spec(tmp_path, text, name=f"{name}.toml")
 
 
 def cube_mesh(tmp_path: Path) -> Path:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import factory
 import numpy as np
 import pytest
 import trimesh
@@ -48,15 +49,16 @@ def scene_file(tmp_path_factory) -> Path:
 
 
 def _shot(scene_file: Path, keys: list, others: tuple = (), **extra):
-    data = {
-        "scene": {"mesh": str(scene_file), "background": [0.0, 0.0, 0.0], "lights": False, "ambient": 1.0},
-        "output": {"width": W, "height": H, "frames": 3, "fps": 1.0},
-        "camera": {"fov": 50.0},
-        "path": {"target": [0.0, 0.0, 0.0], "position": {"kind": "linear", "keys": [[0.0, 0.5, 8.0], [0.5, 0.5, 8.0]]}},
-        "objects": [{"name": "ball", "timing": "constant", "position": {"kind": "linear", "keys": keys}, **extra},
-                    *others],
-    }
-    return parse_spec(data, source=scene_file.with_suffix(".toml"))
+    """The ball node moved along ``keys`` (and ``others`` objects), seen unlit from a fixed camera in 3 frames."""
+    return factory.shot(
+        {"target": [0.0, 0.0, 0.0], "position": {"kind": "linear", "keys": [[0.0, 0.5, 8.0], [0.5, 0.5, 8.0]]}},
+        scene={"mesh": str(scene_file), "background": [0.0, 0.0, 0.0], "lights": False, "ambient": 1.0},
+        output={"width": W, "height": H, "frames": 3, "fps": 1.0},
+        camera={"fov": 50.0},
+        objects=[{"name": "ball", "timing": "constant", "position": {"kind": "linear", "keys": keys}, **extra},
+                 *others],
+        source=scene_file.with_suffix(".toml"),
+    )
 
 
 def _project(point: np.ndarray, camera_to_world: np.ndarray, fov: float) -> np.ndarray:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import factory
 import numpy as np
 import pytest
 
@@ -17,9 +18,9 @@ SOURCE = Path("/tmp/flythrough-test/sampler.toml")
 
 
 def _shot(path: dict, *, up=(0.0, 1.0, 0.0), output: dict | None = None):
-    data = {"scene": {"builtin": "shapes", "up": list(up)}, "output": {"fps": 10.0, **(output or {})},
-            "path": {"target": [0.5, 0.4, -0.2], **path}}
-    return parse_spec(data, source=SOURCE)
+    """Views of the shapes round one target at 10 fps: the sampler fields in ``path``."""
+    return factory.shot({"target": [0.5, 0.4, -0.2], **path}, up=up, output={"fps": 10.0, **(output or {})},
+                        source=SOURCE)
 
 
 @pytest.mark.parametrize("up", [(0.0, 1.0, 0.0), (0.0, 0.0, 1.0)])
@@ -120,11 +121,9 @@ def _ball_spec(tmp_path: Path, clearance: float) -> Path:
     import trimesh
 
     trimesh.creation.icosphere(subdivisions=4, radius=1.0).export(tmp_path / "ball.ply")
-    spec = tmp_path / "views.toml"
-    spec.write_text(f'[scene]\nmesh = "ball.ply"\n[camera]\nclearance = {clearance}\n[output]\nfps = 10\n'
-                    '[path]\nsampler = "random"\ncount = 40\nseed = 4\nbox = [[-2, -2, -2], [2, 2, 2]]\n'
-                    'target = [0, 0, 0]\n')
-    return spec
+    return factory.write_spec(tmp_path, f'[scene]\nmesh = "ball.ply"\n[camera]\nclearance = {clearance}\n'
+                              '[output]\nfps = 10\n[path]\nsampler = "random"\ncount = 40\nseed = 4\n'
+                              'box = [[-2, -2, -2], [2, 2, 2]]\ntarget = [0, 0, 0]\n', name="views.toml")
 
 
 def test_random_views_keep_the_clearance_from_the_scene(tmp_path: Path):

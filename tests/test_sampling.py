@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import factory
 import numpy as np
 import pytest
 from hypothesis import given
@@ -187,8 +188,8 @@ SHOT = {
 
 
 def _shot(camera: dict | None = None, **path: object):
-    data = {**SHOT, "camera": camera or {}, "path": {**SHOT["path"], **path}}
-    return parse_spec(data, source=Path("/tmp/shot.toml"))
+    """SHOT with this camera section and these path fields."""
+    return factory.shot({**SHOT["path"], **path}, output=SHOT["output"], camera=camera or {})
 
 
 def test_sub_frame_poses_come_from_the_exact_curves_at_times_centred_on_the_frame():

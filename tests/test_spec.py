@@ -6,6 +6,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from factory import write_spec
 
 from flythrough.errors import SpecError
 from flythrough.spec import load_spec, parse_spec
@@ -37,9 +38,7 @@ def folder(tmp_path: Path) -> Path:
 
 
 def write(folder: Path, text: str, name: str = "shot.toml") -> Path:
-    path = folder / name
-    path.write_text(textwrap.dedent(text))
-    return path
+    return write_spec(folder, textwrap.dedent(text), name=name)
 
 
 def problems(folder: Path, text: str) -> list[str]:

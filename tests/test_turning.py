@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from factory import spec_dict, write_spec
 
 from flythrough.animation.camera import shot_poses, shot_times
 from flythrough.animation.rig import Rig
@@ -23,9 +24,9 @@ SOURCE = Path("/tmp/flythrough-test/turn.toml")
 
 def _pass_by(**path: object) -> dict:
     """A straight constant-speed pass from x = -HALF to +HALF, looking at a point DEPTH off the line."""
-    return {"scene": {"builtin": "shapes"}, "output": {"fps": 25.25, "frames": 101, "width": 64, "height": 48},
-            "path": {"target": [0.0, HEIGHT, -DEPTH], "timing": "constant",
-                     "position": {"kind": "linear", "keys": [[-HALF, HEIGHT, 0.0], [HALF, HEIGHT, 0.0]]}, **path}}
+    return spec_dict({"target": [0.0, HEIGHT, -DEPTH], "timing": "constant",
+                      "position": {"kind": "linear", "keys": [[-HALF, HEIGHT, 0.0], [HALF, HEIGHT, 0.0]]}, **path},
+                     output={"fps": 25.25, "frames": 101, "width": 64, "height": 48})
 
 
 def _analytic(time: np.ndarray, duration: float) -> np.ndarray:
@@ -45,8 +46,7 @@ def test_a_pan_past_a_target_turns_as_the_closed_form_says():
 
 
 def test_validate_reports_the_turn_rate_in_text_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
-    spec = tmp_path / "pan.toml"
-    spec.write_text(_toml(_pass_by()))
+    spec = write_spec(tmp_path, _pass_by(), name="pan.toml")
     assert main(["validate", str(spec)]) == 0
     assert "turn rate  max 76.39 deg/s at 2.000 s (frame 50)" in capsys.readouterr().out
     assert main(["validate", str(spec), "--json"]) == 0
@@ -64,8 +64,7 @@ def test_a_cap_below_the_peak_is_an_error_naming_the_frames(tmp_path: Path, caps
     first, last = math.ceil((HALF - x) / (2 * HALF) * 100), math.floor((HALF + x) / (2 * HALF) * 100)
     assert len(problems) == 1 and f"(frames {first}-{last})" in problems[0]
     assert problems[0].startswith("path.max_turn_rate: the view turns at up to 76.39 deg/s, above the cap of 40")
-    spec = tmp_path / "capped.toml"
-    spec.write_text(_toml(_pass_by(max_turn_rate=40.0)))
+    spec = write_spec(tmp_path, _pass_by(max_turn_rate=40.0), name="capped.toml")
     assert main(["validate", str(spec)]) == 2
     assert "path.max_turn_rate" in capsys.readouterr().err
     assert main(["validate", str(spec), "--json"]) == 2
@@ -103,15 +102,8 @@ def test_retime_needs_a_cap_and_no_key_times():
         parse_spec(timed, source=SOURCE)
 
 
-def _toml(data: dict) -> str:
-    from flythrough.export.spec_text import to_toml
-
-    return to_toml(data)
-
-
 def test_render_refuses_a_shot_above_the_cap_before_rendering(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
-    spec = tmp_path / "capped.toml"
-    spec.write_text(_toml(_pass_by(max_turn_rate=40.0)))
+    spec = write_spec(tmp_path, _pass_by(max_turn_rate=40.0), name="capped.toml")
     assert main(["render", str(spec), "--quiet"]) == 2
     assert "path.max_turn_rate: the view turns at up to 76.39 deg/s" in capsys.readouterr().err
     assert not (tmp_path / "renders").exists()
@@ -119,8 +111,7 @@ def test_render_refuses_a_shot_above_the_cap_before_rendering(tmp_path: Path, ca
 
 def test_the_collisions_policy_judges_turns_too(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
     for policy, status in (("warn", 0), ("allow", 0), ("error", 2)):
-        spec = tmp_path / f"{policy}.toml"
-        spec.write_text(_toml(_pass_by(max_turn_rate=40.0, collisions=policy)))
+        spec = write_spec(tmp_path, _pass_by(max_turn_rate=40.0, collisions=policy), name=f"{policy}.toml")
         assert main(["validate", str(spec), "--json"]) == status
         report = json.loads(capsys.readouterr().out)
         turning = [m for m in report["warnings"] + report["errors"] if m.startswith("path.max_turn_rate")]
@@ -130,8 +121,7 @@ def test_the_collisions_policy_judges_turns_too(tmp_path: Path, capsys: pytest.C
 
 def test_validate_says_when_retime_kept_or_grew_the_duration(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
     for cap, said in ((60.0, "the duration is kept (4 s)"), (20.0, "the duration grew from 4 s to")):
-        spec = tmp_path / f"retime{cap:g}.toml"
-        spec.write_text(_toml(_pass_by(max_turn_rate=cap, retime=True)))
+        spec = write_spec(tmp_path, _pass_by(max_turn_rate=cap, retime=True), name=f"retime{cap:g}.toml")
         assert main(["validate", str(spec)]) == 0
         assert said in capsys.readouterr().out
 
