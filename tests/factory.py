@@ -4,7 +4,8 @@ The default shot films the built-in 'shapes' scene for 4 s at 30 fps past four k
 test says only what it changes: ``path`` (the first argument: most tests vary it) and every other keyword replace
 a whole section (``output={"fps": 10.0}``, ``camera={...}``, ``objects=[...]``), and ``up`` sets the scene's up
 axis. A module whose shots share more than that keeps a small builder of its own that calls :func:`shot` with its
-constants; a CLI test writes its spec file with :func:`write_spec`.
+constants; a CLI test writes its spec file with :func:`write_spec`, or has ``flythrough init`` write one
+(:func:`init_spec`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ import copy
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+
+from cli_helpers import run_cli
 
 from flythrough.export.spec_text import to_toml
 from flythrough.spec import Shot, parse_spec
@@ -56,3 +59,11 @@ def write_spec(folder: Path, spec: str | dict | None = None, *, name: str = "sho
     path = Path(folder) / name
     path.write_text(spec, encoding="utf-8")
     return path
+
+
+def init_spec(folder: Path, scene: str = "shapes") -> Path:
+    """A spec of the automatic orbit of a built-in scene, written by ``flythrough init`` (a real user's start)."""
+    spec = Path(folder) / "shot.toml"
+    made = run_cli("init", scene, "-o", spec)
+    assert made.returncode == 0, made.stderr
+    return spec

@@ -52,18 +52,6 @@ _PROBLEM = _gl_problem()
 needs_gl = [pytest.mark.render, pytest.mark.skipif(_PROBLEM is not None, reason=f"no OpenGL: {_PROBLEM}")]
 
 
-def init_spec(folder: Path, scene: str = "shapes") -> Path:
-    """A spec of the automatic orbit of a built-in scene, written by ``flythrough init`` (a real user's start)."""
-    import subprocess
-    import sys
-
-    spec = Path(folder) / "shot.toml"
-    made = subprocess.run([sys.executable, "-m", "flythrough", "init", scene, "-o", str(spec)],
-                          capture_output=True, text=True, timeout=120)
-    assert made.returncode == 0, made.stderr
-    return spec
-
-
 #: Keyword arguments of :meth:`Production.of_poses` (the rest are :class:`RenderOptions`).
 _PRODUCTION_FIELDS = {"fps", "ssaa", "exposure", "pattern", "objects", "clearance", "near", "far"}
 

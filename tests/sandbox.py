@@ -13,6 +13,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from cli_helpers import cli_command
+
 
 def snapshot(root: Path) -> dict[str, str]:
     """{relative path: content hash, or "link -> target", or "dir"} of everything under ``root``."""
@@ -39,17 +41,6 @@ def outside(before: dict[str, str], after: dict[str, str], inside: str) -> dict[
     return {k: (before.get(k), after.get(k)) for k in sorted(keys) if before.get(k) != after.get(k)}
 
 
-def flythrough(*args: str, cwd: Path | None = None, timeout: float = 120, umask: int | None = None,
-               ) -> subprocess.CompletedProcess:
-    """Run the command line in a fresh interpreter (as a user would), capturing its output."""
-    def prepare() -> None:
-        if umask is not None:
-            os.umask(umask)
-
-    return subprocess.run([sys.executable, "-m", "flythrough", *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, cwd=cwd, preexec_fn=prepare)
-
-
 def clean_error(result: subprocess.CompletedProcess, status: int, *fragments: str) -> None:
     """Exit ``status``, one short message naming every fragment, no traceback."""
     assert result.returncode == status, (result.returncode, result.stderr[-2000:])
@@ -64,7 +55,7 @@ def peak_rss(*args: str, cwd: Path | None = None, timeout: float = 120) -> tuple
     probe = ("import json, resource, subprocess, sys; r = subprocess.run(sys.argv[1:], capture_output=True, "
              "text=True); print(json.dumps([r.returncode, r.stdout, r.stderr, "
              "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss]))")
-    command = [sys.executable, "-m", "flythrough", *map(str, args)]
+    command = cli_command(*args)
     measured = subprocess.run([sys.executable, "-c", probe, *command], capture_output=True, text=True,
                               timeout=timeout, cwd=cwd, check=True)
     status, stdout, stderr, kilobytes = json.loads(measured.stdout)

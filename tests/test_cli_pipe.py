@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
+
+from cli_helpers import cli_command
 
 DEMO = Path(__file__).resolve().parents[1] / "scenes" / "demo" / "demo.toml"
 
 
 def test_a_closed_pipe_ends_quietly_with_sigpipes_status():
-    child = subprocess.Popen([sys.executable, "-m", "flythrough", "validate", str(DEMO), "--json"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    child = subprocess.Popen(cli_command("validate", DEMO, "--json"), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     child.stdout.close()  # the reader leaves before the summary is written
     _, err = child.communicate(timeout=300)
     assert child.returncode == 141, err

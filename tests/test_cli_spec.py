@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import tomllib
+from cli_helpers import run_cli
 from factory import write_spec
 
 from flythrough.cli import main
@@ -35,12 +34,6 @@ keys = [[0, 1, 0], [2, 1, 0], [4, 1.5, -4]]
 """
 
 
-def flythrough(*args: object) -> subprocess.CompletedProcess:
-    """The command in a fresh interpreter."""
-    return subprocess.run([sys.executable, "-m", "flythrough", *map(str, args)], capture_output=True, text=True,
-                          timeout=120)
-
-
 def run(*args: object) -> int:
     """The command in this process; returns its exit status."""
     return main([str(a) for a in args])
@@ -52,7 +45,7 @@ def spec(tmp_path: Path) -> Path:
 
 
 def test_validate_prints_a_summary_and_exits_0(spec: Path):
-    result = flythrough("validate", spec)
+    result = run_cli("validate", spec)
     assert result.returncode == 0, result.stderr
     assert "valid" in result.stdout and "position 3, look_at 3" in result.stdout
     assert "20 frames" in result.stdout and "2 s at 10 fps" in result.stdout
@@ -61,7 +54,7 @@ def test_validate_prints_a_summary_and_exits_0(spec: Path):
 
 def test_validate_reports_every_problem_and_exits_2(spec: Path):
     spec.write_text(SPEC.replace("fps = 10", "fps = -10").replace("[6, 2.5, -2]", "[6, 2.5]"))
-    result = flythrough("validate", spec)
+    result = run_cli("validate", spec)
     assert result.returncode == 2
     assert "2 problem(s)" in result.stderr and "output.fps" in result.stderr
     assert "path.position.keys[2]: expected 3 finite numbers" in result.stderr
@@ -75,12 +68,12 @@ def test_validate_camera_error_exits_2(spec: Path):
                 .replace('timing = "ease-in-out"', 'timing = "constant"').replace("fps = 10", "fps = 10.5"))
     spec.write_text(crossing.replace("[path.position]", '[path.position]\nkind = "linear"')
                     .replace("[path.look_at]", '[path.look_at]\nkind = "linear"'))
-    result = flythrough("validate", spec)
+    result = run_cli("validate", spec)
     assert result.returncode == 2 and "at 1.000 s the look-at point coincides with the camera position" in result.stderr
 
 
 def test_validate_missing_file_exits_2(tmp_path: Path):
-    assert flythrough("validate", tmp_path / "absent.toml").returncode == 2
+    assert run_cli("validate", tmp_path / "absent.toml").returncode == 2
 
 
 def test_poses_json_csv_and_nerfstudio(spec: Path, tmp_path: Path):
@@ -95,7 +88,7 @@ def test_poses_json_csv_and_nerfstudio(spec: Path, tmp_path: Path):
     out = tmp_path / "camera_path.json"
     assert run("poses", spec, "-o", out, "--format", "nerfstudio") == 0
     assert json.loads(out.read_text())["render_width"] == 320
-    again = flythrough("poses", spec, "-o", out, "--format", "nerfstudio")
+    again = run_cli("poses", spec, "-o", out, "--format", "nerfstudio")
     assert again.returncode == 2 and "--overwrite" in again.stderr
     assert run("poses", spec, "-o", out, "--format", "nerfstudio", "--overwrite") == 0
 
@@ -117,7 +110,7 @@ def test_import_writes_a_spec_reproducing_the_cameras(spec: Path, tmp_path: Path
 def test_import_rejects_a_broken_camera_path(tmp_path: Path):
     broken = tmp_path / "camera_path.json"
     broken.write_text("{not json")
-    result = flythrough("import", broken, "-o", tmp_path / "s.toml", "--builtin", "shapes")
+    result = run_cli("import", broken, "-o", tmp_path / "s.toml", "--builtin", "shapes")
     assert result.returncode == 2 and "not valid JSON" in result.stderr
 
 
@@ -142,5 +135,5 @@ def test_init_mesh_orbits_its_bounding_box(tmp_path: Path):
 
 
 def test_init_unknown_mesh_exits_2(tmp_path: Path):
-    result = flythrough("init", tmp_path / "nothing.glb", "-o", tmp_path / "s.toml")
+    result = run_cli("init", tmp_path / "nothing.glb", "-o", tmp_path / "s.toml")
     assert result.returncode == 2 and "neither a file nor a built-in scene" in result.stderr

@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import pytest
+from cli_helpers import run_cli
 
 from flythrough.cli import COMMANDS
 
@@ -31,8 +32,7 @@ def test_help_imports_no_heavy_library(words):
 
 
 def test_every_command_is_listed_with_its_own_help_line():
-    done = subprocess.run([sys.executable, "-m", "flythrough", "--help"], capture_output=True, text=True,
-                          timeout=120, check=True)
+    done = run_cli("--help", check=True)
     listed = " ".join(done.stdout.split())  # argparse wraps long lines
     for name, (_, summary) in COMMANDS.items():
         assert f"{name} {summary}" in listed

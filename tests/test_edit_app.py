@@ -5,13 +5,13 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
+from cli_helpers import cli_command, run_cli
 
 from flythrough.animation.camera import poses_at, shot_poses
 from flythrough.edit.display import decimate, display_meshes
@@ -69,7 +69,7 @@ def test_large_meshes_are_decimated_to_the_budget_small_ones_kept_whole(tmp_path
 
 
 def start_editor(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "flythrough", "edit", *args, "--no-browser", "--port", "0"],
+    return subprocess.Popen(cli_command("edit", *args, "--no-browser", "--port", "0"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
 
@@ -106,8 +106,7 @@ def test_ctrl_c_with_unsaved_edits_says_so_and_writes_nothing(tmp_path: Path) ->
 def test_edit_of_a_bad_spec_names_the_field_and_exits_2(tmp_path: Path) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text("[scene]\nbuiltin = 'gallery'\n[path.position]\nkeys = [[0, 0, 0]]\n")
-    result = subprocess.run([sys.executable, "-m", "flythrough", "edit", str(bad), "--no-browser"],
-                            capture_output=True, text=True, cwd=ROOT, timeout=60)
+    result = run_cli("edit", bad, "--no-browser", cwd=ROOT, timeout=60)
     assert result.returncode == 2
     assert "path.position.keys: catmull-rom: curve needs at least 2 points" in result.stderr
     assert "Traceback" not in result.stderr

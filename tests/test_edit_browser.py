@@ -12,7 +12,6 @@ import shutil
 import signal
 import socket
 import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -20,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import cli_command
 from PIL import Image
 
 from flythrough.spec import load_spec
@@ -51,7 +51,7 @@ class Server:
 
     def __init__(self, *args: str) -> None:
         self.port = free_port()
-        command = [sys.executable, "-m", "flythrough", "edit", *args, "--no-browser", "--port", str(self.port)]
+        command = cli_command("edit", *args, "--no-browser", "--port", self.port)
         self.process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                         cwd=ROOT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.lines: list[str] = []

@@ -14,7 +14,9 @@ import time
 from pathlib import Path
 
 import pytest
-from render_helpers import init_spec, needs_gl
+from cli_helpers import cli_command, run_cli
+from factory import init_spec
+from render_helpers import needs_gl
 
 from flythrough.errors import InputError, RenderError
 
@@ -23,9 +25,10 @@ COUNT = 24
 SIZE = (160, 120)
 
 
-def _command(spec: Path, out_dir: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "flythrough", "render", str(spec), "-o", str(out_dir), "--size",
-            f"{SIZE[0]}x{SIZE[1]}", "--frames", f"0:{COUNT}", *extra]
+def _render_args(spec: Path, out_dir: Path, *extra: str) -> list[str]:
+    """The arguments of the render every test here runs (after ``flythrough``)."""
+    return ["render", str(spec), "-o", str(out_dir), "--size", f"{SIZE[0]}x{SIZE[1]}", "--frames", f"0:{COUNT}",
+            *extra]
 
 
 def _frames(out_dir: Path) -> dict[str, bytes]:
@@ -46,7 +49,7 @@ def spec(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def reference(spec, tmp_path_factory) -> dict[str, bytes]:
     out_dir = tmp_path_factory.mktemp("reference")
-    done = subprocess.run(_command(spec, out_dir), capture_output=True, text=True, timeout=300)
+    done = run_cli(*_render_args(spec, out_dir), timeout=300)
     assert done.returncode == 0, done.stderr
     frames = _frames(out_dir)
     assert len(frames) == COUNT
@@ -55,8 +58,8 @@ def reference(spec, tmp_path_factory) -> dict[str, bytes]:
 
 def test_three_claimants_render_every_frame_once(spec, reference, tmp_path):
     out_dir = tmp_path / "out"
-    processes = [subprocess.Popen(_command(spec, out_dir, "--claim"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                  text=True) for _ in range(3)]
+    processes = [subprocess.Popen(cli_command(*_render_args(spec, out_dir, "--claim")), stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True) for _ in range(3)]
     results = [p.communicate(timeout=300) for p in processes]
     assert [p.returncode for p in processes] == [0, 0, 0], [err for _, err in results]
     counts = [_rendered(out) for out, _ in results]
@@ -83,10 +86,11 @@ def test_a_killed_claimants_frames_are_redone(spec, reference, tmp_path):
     """The victim is killed as soon as it holds a claim, while the survivor is starting or running: the
     survivor takes the dead claimant's frames over (the victim starts first, so it always gets a claim)."""
     out_dir = tmp_path / "out"
-    victim = subprocess.Popen(_command(spec, out_dir, "--claim"), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    victim = subprocess.Popen(cli_command(*_render_args(spec, out_dir, "--claim")), stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE)
     _claim_of(out_dir, victim.pid, timeout=300)
-    survivor = subprocess.Popen(_command(spec, out_dir, "--claim"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True)
+    survivor = subprocess.Popen(cli_command(*_render_args(spec, out_dir, "--claim")), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
     victim.send_signal(signal.SIGKILL)
     victim.wait(timeout=60)
     _, err = survivor.communicate(timeout=300)
@@ -100,14 +104,14 @@ def test_a_claim_left_by_a_dead_process_is_recovered(spec, reference, tmp_path):
     import socket
 
     out_dir = tmp_path / "out"
-    first = subprocess.run(_command(spec, out_dir, "--claim"), capture_output=True, text=True, timeout=300)
+    first = run_cli(*_render_args(spec, out_dir, "--claim"), timeout=300)
     assert first.returncode == 0, first.stderr
     (out_dir / "frame_000005.png").unlink()
     gone = subprocess.Popen([sys.executable, "-c", "pass"])
     gone.wait()
     claim = out_dir / ".flythrough" / "claims" / "5.claim"
     claim.write_text(json.dumps({"host": socket.gethostname(), "pid": gone.pid, "time": 0}))
-    again = subprocess.run(_command(spec, out_dir, "--claim"), capture_output=True, text=True, timeout=300)
+    again = run_cli(*_render_args(spec, out_dir, "--claim"), timeout=300)
     assert again.returncode == 0, again.stderr
     assert _rendered(again.stdout) == 1
     assert _frames(out_dir) == reference
@@ -115,16 +119,14 @@ def test_a_claim_left_by_a_dead_process_is_recovered(spec, reference, tmp_path):
 
 
 def test_claim_with_overwrite_is_refused(spec, tmp_path):
-    done = subprocess.run(_command(spec, tmp_path / "out", "--claim", "--overwrite"), capture_output=True, text=True,
-                          timeout=120)
+    done = run_cli(*_render_args(spec, tmp_path / "out", "--claim", "--overwrite"))
     assert done.returncode == 2
     assert "claim" in done.stderr and "Traceback" not in done.stderr
 
 
 def test_shard_from_env_renders_that_share(spec, reference, tmp_path):
     env = {**os.environ, "SLURM_ARRAY_TASK_ID": "2", "SLURM_ARRAY_TASK_COUNT": "3", "SLURM_ARRAY_TASK_MIN": "1"}
-    done = subprocess.run(_command(spec, tmp_path / "out", "--shard-from-env"), capture_output=True, text=True,
-                          timeout=300, env=env)
+    done = run_cli(*_render_args(spec, tmp_path / "out", "--shard-from-env"), timeout=300, env=env)
     assert done.returncode == 0, done.stderr
     assert "shard 1/3 from SLURM_ARRAY_TASK_ID=2" in done.stderr
     names = sorted(reference)[1::3]
@@ -132,8 +134,7 @@ def test_shard_from_env_renders_that_share(spec, reference, tmp_path):
 
 
 def test_ray_flags_need_the_ray_executor(spec, tmp_path):
-    done = subprocess.run(_command(spec, tmp_path / "out", "--workers", "2"), capture_output=True, text=True,
-                          timeout=120)
+    done = run_cli(*_render_args(spec, tmp_path / "out", "--workers", "2"))
     assert done.returncode == 2
     assert "--workers only apply with --executor ray" in done.stderr
 
@@ -244,7 +245,7 @@ def test_sigterm_stops_a_ray_render_cleanly(ray_instance, spec, tmp_path):
     from flythrough.output.files import png_complete
 
     out_dir = tmp_path / "out"
-    command = [*_command(spec, out_dir, "--executor", "ray", "--workers", "2", "--quiet")]
+    command = cli_command(*_render_args(spec, out_dir, "--executor", "ray", "--workers", "2", "--quiet"))
     command[command.index("--frames") + 1] = "0:180"
     command[command.index("--size") + 1] = "640x480"
     child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -9,15 +9,15 @@ import os
 import re
 import stat
 import subprocess
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import cli_command, run_cli
 from factory import write_spec
 from PIL import Image
-from sandbox import clean_error, flythrough, outside, peak_rss, snapshot
+from sandbox import clean_error, outside, peak_rss, snapshot
 
 from flythrough.errors import InputError, RenderError, SceneError, SceneWarning, SpecError, quoted
 from flythrough.limits import MAX_FRAMES, MAX_SPEC_BYTES
@@ -88,7 +88,7 @@ def test_plain_index_patterns_are_accepted_and_name_plain_files(pattern):
 def test_validate_cli_refuses_a_character_pattern_leaving_nothing(tmp_path):
     spec = write_spec(tmp_path, SPEC, replace={'"frame_{index:06d}.png"': '"x{index:c}.png"'})
     before = snapshot(tmp_path)
-    result = flythrough("validate", spec)
+    result = run_cli("validate", spec)
     clean_error(result, 2, "output.pattern", "{index:c}")
     assert snapshot(tmp_path) == before
 
@@ -129,7 +129,7 @@ def test_video_and_sheet_refuse_a_manifest_pointing_outside(tmp_path):
     _planted(out_dir, frame_pattern="../victim_{index}.png", frame_count=1)
     before = snapshot(tmp_path)
     for command in (("video", out_dir, "-o", tmp_path / "v.mp4"), ("sheet", out_dir, "-o", tmp_path / "s.png")):
-        clean_error(flythrough(*command), 2, "frame_pattern", "without folders")
+        clean_error(run_cli(*command), 2, "frame_pattern", "without folders")
     assert snapshot(tmp_path) == before
 
 
@@ -230,7 +230,7 @@ def test_text_outputs_refuse_a_symlink_even_with_overwrite(tmp_path, command):
     dangling.symlink_to(tmp_path / "would-be-created")
     before = snapshot(tmp_path)
     args = ("poses", spec, "-o", dangling) if command == "poses" else ("init", "shapes", "-o", dangling)
-    clean_error(flythrough(*args, "--overwrite"), 2, "symbolic link")
+    clean_error(run_cli(*args, "--overwrite"), 2, "symbolic link")
     assert snapshot(tmp_path) == before
 
 
@@ -352,7 +352,7 @@ def test_a_file_name_over_255_bytes_is_a_clean_error(tmp_path, where):
     before = snapshot(tmp_path)
     args = {"scene.mesh": ("validate", spec), "render MESH": ("render", name),
             "init MESH": ("init", name, "-o", tmp_path / "x.toml")}[where]
-    clean_error(flythrough(*args, cwd=tmp_path), 2, "304 bytes long")
+    clean_error(run_cli(*args, cwd=tmp_path), 2, "304 bytes long")
     assert snapshot(tmp_path) == before
 
 
@@ -381,7 +381,7 @@ def test_a_decompression_bomb_frame_is_a_clean_error(tmp_path, command):
     _bomb(frames / "frame_000001.png")
     before = snapshot(tmp_path)
     output = tmp_path / ("v.mp4" if command == "video" else "s.png")
-    clean_error(flythrough(command, frames, "-o", output), 2, "frame_000001.png", "too large to decode safely")
+    clean_error(run_cli(command, frames, "-o", output), 2, "frame_000001.png", "too large to decode safely")
     assert snapshot(tmp_path) == before
 
 
@@ -416,8 +416,8 @@ def test_a_stopped_video_takes_ffmpeg_with_it_and_the_next_run_cleans_up(tmp_pat
     for i in range(8):
         Image.fromarray(np.roll(noise, 40 * i, axis=1)).save(frames / f"frame_{i:06d}.png")
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "flythrough", "video", frames, "-o", out / "v.mp4",
-                                "--repeat", "10000", "--quiet"], stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(cli_command("video", frames, "-o", out / "v.mp4", "--repeat", "10000", "--quiet"),
+                               stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     encoder = []
     while not (encoder and any(out.glob(".v.mp4.*.tmp"))):  # ffmpeg runs, writing the partial (80 000 frames)
@@ -438,7 +438,7 @@ def test_a_stopped_video_takes_ffmpeg_with_it_and_the_next_run_cleans_up(tmp_pat
     else:
         assert process.returncode == -signal.SIGKILL
         assert len(list(out.glob(".v.mp4.*.tmp"))) == 1  # the stale partial, until the next run
-    done = flythrough("video", frames, "-o", out / "v.gif", "--quiet")
+    done = run_cli("video", frames, "-o", out / "v.gif", "--quiet")
     assert done.returncode == 0, done.stderr
     assert sorted(p.name for p in out.iterdir()) == ["v.gif"]  # stale partials and palettes removed
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
+from cli_helpers import cli_command, run_cli
 from PIL import Image
 from render_helpers import needs_gl, orbit, render_poses
 from sandbox import clean_error, outside, peak_rss, snapshot
@@ -88,7 +88,7 @@ def test_two_renders_of_different_shots_started_at_once_never_mix(tmp_path):
         specs.append(tmp_path / f"{name}.toml")
         specs[-1].write_text(SPEC.replace("FRAMES", str(frames)))
     out_dir = tmp_path / "out"
-    runs = [subprocess.Popen([sys.executable, "-m", "flythrough", "render", spec, "-o", out_dir, "--quiet"],
+    runs = [subprocess.Popen(cli_command("render", spec, "-o", out_dir, "--quiet"),
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for spec in specs]
     results = [(run.wait(timeout=300), run.communicate()[1]) for run in runs]
     statuses = sorted(status for status, _ in results)
@@ -104,7 +104,6 @@ def test_a_frame_buffer_past_the_gl_limit_is_refused_before_any_file(tmp_path):
     spec = tmp_path / "shot.toml"
     spec.write_text(SPEC.replace("FRAMES", "2"))
     before = snapshot(tmp_path)
-    result = subprocess.run([sys.executable, "-m", "flythrough", "render", spec, "-o", tmp_path / "out",
-                             "--size", "16384x16384", "--ssaa", "4"], capture_output=True, text=True, timeout=120)
+    result = run_cli("render", spec, "-o", tmp_path / "out", "--size", "16384x16384", "--ssaa", "4")
     clean_error(result, 2, "65536x65536 frame buffer", "GL_MAX_RENDERBUFFER_SIZE")
     assert snapshot(tmp_path) == before

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import run_cli
 from factory import write_spec
 
 from flythrough.animation.objects import object_transforms
@@ -68,8 +67,7 @@ def test_poses_csv_writes_objects_csv_beside_it(spec: Path, tmp_path: Path):
 
 def test_poses_csv_refuses_to_overwrite_an_objects_csv_before_writing_anything(spec: Path, tmp_path: Path):
     (tmp_path / "objects.csv").write_text("mine\n")
-    result = subprocess.run([sys.executable, "-m", "flythrough", "poses", str(spec), "-o", str(tmp_path / "p.csv")],
-                            capture_output=True, text=True, timeout=120)
+    result = run_cli("poses", spec, "-o", tmp_path / "p.csv")
     assert result.returncode == 2 and "objects.csv' exists; pass --overwrite" in result.stderr
     assert not (tmp_path / "p.csv").exists() and (tmp_path / "objects.csv").read_text() == "mine\n"
 
@@ -77,8 +75,7 @@ def test_poses_csv_refuses_to_overwrite_an_objects_csv_before_writing_anything(s
 def test_validate_refuses_an_unknown_node_with_a_suggestion(tmp_path: Path):
     path = tmp_path / "shot.toml"
     path.write_text(SPEC.format(name="car").replace('node = "car"', 'node = "cra"'))
-    result = subprocess.run([sys.executable, "-m", "flythrough", "validate", str(path)], capture_output=True,
-                            text=True, timeout=120)
+    result = run_cli("validate", path)
     assert result.returncode == 2
     assert "objects[0] ('car'): no node 'cra' in the scene (did you mean 'car'?)" in result.stderr
     assert "Traceback" not in result.stderr

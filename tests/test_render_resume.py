@@ -14,6 +14,8 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_helpers import cli_command, run_cli
+from factory import init_spec
 from render_helpers import needs_gl
 
 pytestmark = [*needs_gl, pytest.mark.slow]
@@ -22,13 +24,9 @@ COUNT = 60
 SIZE = "320x180"
 
 
-def _command(spec: Path, out_dir: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "flythrough", "render", str(spec), "-o", str(out_dir), "--size", SIZE,
-            "--frames", FRAMES, *extra]
-
-
-def _run(spec: Path, out_dir: Path, *extra: str) -> subprocess.CompletedProcess:
-    return subprocess.run(_command(spec, out_dir, *extra), capture_output=True, text=True, timeout=300)
+def _render_args(spec: Path, out_dir: Path, *extra: str) -> list[str]:
+    """The arguments of the render every test here runs (after ``flythrough``)."""
+    return ["render", str(spec), "-o", str(out_dir), "--size", SIZE, "--frames", FRAMES, *extra]
 
 
 def _frames(out_dir: Path) -> dict[str, bytes]:
@@ -43,18 +41,14 @@ def _counts(stdout: str) -> tuple[int, int]:
 
 @pytest.fixture(scope="module")
 def spec(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("spec")
-    made = subprocess.run([sys.executable, "-m", "flythrough", "init", "shapes", "-o", str(folder / "shot.toml")],
-                          capture_output=True, text=True, timeout=120)
-    assert made.returncode == 0, made.stderr
-    return folder / "shot.toml"
+    return init_spec(tmp_path_factory.mktemp("spec"))
 
 
 @pytest.fixture(scope="module")
 def reference(spec, tmp_path_factory) -> dict[str, bytes]:
     """The frames of one uninterrupted render."""
     out_dir = tmp_path_factory.mktemp("reference")
-    done = _run(spec, out_dir)
+    done = run_cli(*_render_args(spec, out_dir), timeout=300)
     assert done.returncode == 0, done.stderr
     assert _counts(done.stdout) == (COUNT, 0)
     frames = _frames(out_dir)
@@ -95,7 +89,7 @@ def _default_sigint() -> None:
 def _start_and_stop(spec: Path, out_dir: Path, sig: int, *, after: int = 8) -> subprocess.Popen:
     """Start a render, wait until exactly `after` frames are written and it is held still, then send `sig`."""
     flag = out_dir.parent / f"{out_dir.name}.held"
-    command = [sys.executable, "-c", _HOLD, str(flag), str(after), *_command(spec, out_dir)[3:]]
+    command = [sys.executable, "-c", _HOLD, str(flag), str(after), *_render_args(spec, out_dir)]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                preexec_fn=_default_sigint)
     while not flag.exists():
@@ -113,7 +107,7 @@ def test_killed_render_resumes_with_only_the_missing_frames(spec, reference, tmp
     survivors = _frames(out_dir)
     assert len(survivors) == 8
     assert all(reference[name] == data for name, data in survivors.items())  # no frame is truncated
-    again = _run(spec, out_dir)
+    again = run_cli(*_render_args(spec, out_dir), timeout=300)
     assert again.returncode == 0, again.stderr
     assert _counts(again.stdout) == (COUNT - 8, 8)
     assert _frames(out_dir) == reference
@@ -130,14 +124,14 @@ def test_ctrl_c_or_sigterm_exits_cleanly_and_the_rerun_resumes(spec, reference, 
     survivors = _frames(out_dir)
     assert len(survivors) == 8 and all(reference[name] == data for name, data in survivors.items())
     assert not list(out_dir.glob(".*.tmp"))
-    again = _run(spec, out_dir)
+    again = run_cli(*_render_args(spec, out_dir), timeout=300)
     assert _counts(again.stdout) == (COUNT - 8, 8)
     assert _frames(out_dir) == reference
 
 
 def test_concurrent_shards_fill_one_directory_without_overlap(spec, reference, tmp_path):
-    shards = [subprocess.Popen(_command(spec, tmp_path, "--shard", f"{i}/3"), stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True) for i in range(3)]
+    shards = [subprocess.Popen(cli_command(*_render_args(spec, tmp_path, "--shard", f"{i}/3")),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in range(3)]
     outputs = [shard.communicate(timeout=300) for shard in shards]
     assert [shard.returncode for shard in shards] == [0, 0, 0], [err for _, err in outputs]
     counts = [_counts(out)[0] for out, _ in outputs]
@@ -152,12 +146,11 @@ def test_concurrent_shards_fill_one_directory_without_overlap(spec, reference, t
 
 
 def test_partial_renders_and_a_missing_mesh_report_clearly(spec, tmp_path):
-    missing = subprocess.run([sys.executable, "-m", "flythrough", "render", str(tmp_path / "nope.glb")],
-                             capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    missing = run_cli("render", tmp_path / "nope.glb", cwd=tmp_path)
     assert missing.returncode == 2
     assert "nope.glb" in missing.stderr and "Traceback" not in missing.stderr
     blocker = tmp_path / "file"
     blocker.write_text("")
-    unwritable = _run(spec, blocker / "out")
+    unwritable = run_cli(*_render_args(spec, blocker / "out"), timeout=300)
     assert unwritable.returncode == 1
     assert "cannot write to" in unwritable.stderr and "Traceback" not in unwritable.stderr
