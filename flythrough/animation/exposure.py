@@ -23,7 +23,7 @@ from flythrough.animation.camera import Poses, poses_at, shot_poses, shot_times
 from flythrough.animation.lens import aperture_from_f_stop
 from flythrough.animation.rig import Rig
 from flythrough.animation.samples import Pattern, sample_count, sample_pattern
-from flythrough.errors import CameraError
+from flythrough.errors import CameraError, InputError
 from flythrough.spec import Shot
 
 
@@ -107,10 +107,18 @@ def exposure_summary(shot: Shot) -> dict:
     }
 
 
+def check_ssaa(ssaa: object) -> int:
+    """The supersampling factor, refused unless an integer in [1, 4] (x 16 samples is the most a frame takes)."""
+    if isinstance(ssaa, bool) or not isinstance(ssaa, (int, np.integer)) or not 1 <= ssaa <= 4:
+        raise InputError(f"ssaa={ssaa!r} must be an integer supersampling factor in [1, 4]")
+    return int(ssaa)
+
+
 def shot_exposure(shot: Shot, *, poses: Poses | None = None, ssaa: int = 1, draft: bool = False) -> Exposure:
     """The samples of every frame of a shot: its shutter and lens (none with `draft`), `ssaa` x `ssaa` grid.
 
     poses : the frames' poses when already computed (a sampler shot's come from the pipeline's filter)."""
+    ssaa = check_ssaa(ssaa)
     camera = shot.camera
     shutter = 0.0 if draft else _shutter(shot)
     lens_open = camera.lens_open and not draft

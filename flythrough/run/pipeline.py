@@ -17,7 +17,7 @@ from functools import cached_property
 import numpy as np
 
 from flythrough.animation.camera import Poses, shot_poses
-from flythrough.animation.exposure import Exposure, shot_exposure, still_exposure
+from flythrough.animation.exposure import Exposure, check_ssaa, shot_exposure, still_exposure
 from flythrough.animation.objects import exposure_objects, object_transforms
 from flythrough.animation.turning import TurnReport, turn_report
 from flythrough.checks.clearance import clearance_filter
@@ -103,10 +103,8 @@ class Production:
         fovs = np.broadcast_to(np.asarray(fov, dtype=np.float64), (len(matrices),)).copy()
         if not np.all((fovs > 0) & (fovs < 180)):
             raise InputError(f"fov must lie in (0, 180) degrees; got values from {fovs.min()} to {fovs.max()}")
-        if not isinstance(ssaa, (int, np.integer)) or not 1 <= ssaa <= 4:
-            raise InputError(f"ssaa={ssaa!r} must be an integer supersampling factor in [1, 4]")
         if exposure is None:
-            exposure = still_exposure(matrices, fovs, ssaa=int(ssaa))
+            exposure = still_exposure(matrices, fovs, ssaa=check_ssaa(ssaa))
         elif ssaa != 1 or len(exposure) != len(matrices):
             raise InputError(f"exposure of {len(exposure)} frames with ssaa={ssaa!r}: expected one per pose "
                              f"({len(matrices)}) and the supersampling in the exposure")
