@@ -118,26 +118,27 @@ def test_deleting_a_position_key_removes_the_whole_camera_key(spec: Path) -> Non
     assert session.data()["path"]["position"]["times"] == [0]
 
 
-def test_a_save_that_would_be_invalid_is_refused_and_writes_nothing(spec: Path, tmp_path: Path) -> None:
+def test_a_save_that_would_be_invalid_still_writes_and_says_why(spec: Path, tmp_path: Path) -> None:
     session = EditSession.from_spec(spec)
     session.move_key("look_at", 1, [-2, 1.8, 0.5])  # on position key 1 (equal position keys with times are a hold)
+    assert any("path.look_at.keys[1]: equals position key 1" in p for p in session.refusals())
+    session.save()  # work is never lost
+    assert "[-2.0, 1.8, 0.5]" in spec.read_text(encoding="utf-8") and not session.modified
     with pytest.raises(SpecError, match=r"path\.look_at\.keys\[1\]: equals position key 1"):
-        session.save()
-    assert spec.read_text(encoding="utf-8") == SPEC
+        load_spec(spec)  # what validate and render will say of it
     other = tmp_path / "other.toml"
     session.set_option("path.timing", "wobbly")
-    with pytest.raises(SpecError, match=r"path\.timing"):
-        session.save(other)
-    assert not other.exists()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["shot.toml"]  # no temporary file left either
+    assert any("path.timing" in p for p in session.refusals())
+    session.save(other)
+    assert "wobbly" in other.read_text(encoding="utf-8")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["other.toml", "shot.toml"]  # no temporary file left
 
 
-def test_delete_of_a_look_at_key_alone_is_refused_at_save_with_the_count(spec: Path) -> None:
+def test_delete_of_a_look_at_key_alone_is_reported_with_the_count(spec: Path) -> None:
     session = EditSession.from_spec(spec)
     session.delete_key("look_at", 0)
     assert any("expected 1 key (held) or 3" in p for p in session.problems())
-    with pytest.raises(SpecError, match=r"look_at\.keys: expected 1 key"):
-        session.save()
+    assert session.refusals() == session.problems()
 
 
 def test_set_option_drops_the_old_familys_options_and_none_removes(spec: Path) -> None:
@@ -170,7 +171,7 @@ def test_from_mesh_writes_the_stem_toml_beside_it_and_never_overwrites_without_a
     mesh = tmp_path / "box.ply"
     trimesh.creation.box((2, 1, 1)).export(mesh)
     session = EditSession.from_mesh(mesh)
-    assert session.path == tmp_path / "box.toml" and session.modified
+    assert session.path == tmp_path / "box.toml" and not session.modified and not session.on_disk
     assert not (tmp_path / "box.toml").exists()  # nothing until Save
     session.add_key([0, 4, 4], None, index=1)  # looks at the orbit's target
     assert session.save() == tmp_path / "box.toml"

@@ -8,8 +8,9 @@ shot_poses` on the spec as it would be saved, so the editor shows exactly what `
 
 from __future__ import annotations
 
+import functools
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,15 +20,21 @@ from tomlkit.items import Table
 
 from flythrough.animation.camera import Poses, key_pass_times, orbit_shot, shot_poses
 from flythrough.curves import FAMILIES, family_options
+from flythrough.edit.world import EditWorld, read_world, world_key
 from flythrough.errors import InputError, SceneError, SpecError
 from flythrough.export.spec_text import shot_data, to_toml
+from flythrough.run.pipeline import Production
 from flythrough.safeio import write_atomic
 from flythrough.spec import Shot, parse_spec
 
 #: Channels that hold one key per position key when they are keyed (sync = "keys").
-SYNCED = ("look_at", "up", "roll", "fov")
+SYNCED = ("look_at", "up", "roll", "fov", "focus")
 #: Channels the editor can move keys of.
 CHANNELS = ("position", *SYNCED)
+#: An object's channels (``[objects.position]`` ...), those after position one key per position key.
+OBJECT_CHANNELS = ("position", "forward", "up", "scale")
+#: Channels whose keys are numbers (the others are points [x, y, z]; scale keys may be either).
+SCALARS = ("roll", "fov", "focus")
 #: Significant digits kept of an edited coordinate (a dragged gizmo gives 17).
 DIGITS = 7
 
@@ -43,6 +50,31 @@ def _point(value: Sequence[float] | np.ndarray) -> list[float]:
     return [_number(v) for v in point]
 
 
+def _undoable(verb: Callable) -> Callable:
+    """An edit verb as one step of undo: the document as it was before is kept for :meth:`EditSession.undo`, and a
+    verb that fails half-way leaves the document as it was (no half-made edit)."""
+
+    @functools.wraps(verb)
+    def step(self: EditSession, *args: Any, **kwargs: Any) -> Any:
+        if self._editing:  # a verb calling another is one step
+            return verb(self, *args, **kwargs)
+        before = tomlkit.dumps(self.document)
+        self._editing = True
+        try:
+            result = verb(self, *args, **kwargs)
+        except BaseException:
+            self.document = tomlkit.parse(before)
+            raise
+        finally:
+            self._editing = False
+        if tomlkit.dumps(self.document) != before:
+            self._undo.append(before)
+            self._redo.clear()
+        return result
+
+    return step
+
+
 class EditSession:
     """One spec under edit: a tomlkit document, the file it saves to, and whether it has unsaved edits.
 
@@ -53,10 +85,15 @@ class EditSession:
     def __init__(self, document: tomlkit.TOMLDocument, path: Path, *, existing: bool) -> None:
         self.document = document
         self.path = Path(path).resolve()
-        self.modified = False
         self.saved = False
         self._existing = existing
+        self._baseline = tomlkit.dumps(document)  # the text on disk (or, from a mesh, the text it started as)
+        self._undo: list[str] = []
+        self._redo: list[str] = []
+        self._editing = False
         self._cache: tuple[str, Shot] | None = None
+        self._world: EditWorld | None = None
+        self._productions: dict[tuple, tuple[str, Production]] = {}
         if self.shot().path.sampler is not None:  # a session starts from a valid spec of a path
             raise InputError(f"{self.path}: a sampler shot ([path] sampler = {self.shot().path.sampler!r}) has "
                              "views, not keys to edit")
@@ -106,11 +143,19 @@ class EditSession:
                   f"Check it with `flythrough validate {target.name}`, render it with `flythrough render "
                   f"{target.name}`.")
         text = to_toml(shot_data(shot, folder=target.parent), header=header)
-        session = cls(tomlkit.parse(text), target, existing=False)
-        session.modified = True  # nothing on disk yet
-        return session
+        return cls(tomlkit.parse(text), target, existing=False)
 
     # -- reading -----------------------------------------------------------------------------------------------
+
+    @property
+    def modified(self) -> bool:
+        """Whether the document differs from the file (or, for a new spec, from the orbit it started as)."""
+        return tomlkit.dumps(self.document) != self._baseline
+
+    @property
+    def on_disk(self) -> bool:
+        """Whether the spec file exists as this session knows it (read from it, or saved)."""
+        return self._existing or self.saved
 
     def data(self) -> dict[str, Any]:
         """The spec as plain TOML data (what a save would write)."""
@@ -131,7 +176,7 @@ class EditSession:
         return shot
 
     def problems(self) -> list[str]:
-        """What stops the document from being saved now (empty when it is valid)."""
+        """What makes the document an invalid spec now (empty when it is valid)."""
         try:
             shot_poses(self.shot())
         except SpecError as error:
@@ -139,6 +184,39 @@ class EditSession:
         except InputError as error:
             return [str(error)]
         return []
+
+    def production(self, *, size: tuple[int, int] | None = None, draft: bool = False) -> Production:
+        """The shot as ``render`` films it, from the pipeline (:func:`~flythrough.run.pipeline.produce`): every
+        frame's camera, every object's transform, the scene checks. The scene is read once per session."""
+        written = self.shot()
+        if self._world is None or self._world.key != world_key(written):
+            self._world = read_world(written)
+            self._productions.clear()
+        text = tomlkit.dumps(self.document)
+        key = (size, draft)
+        cached = self._productions.get(key)
+        if cached is None or cached[0] != text:
+            if len(self._productions) > 4:
+                self._productions.clear()
+            cached = (text, self._world.production(written, size=size, draft=draft))
+            self._productions[key] = cached
+        return cached[1]
+
+    @property
+    def world(self) -> EditWorld:
+        """The scene as read for the current spec (read on first use)."""
+        if self._world is None:
+            self.production()
+        return self._world
+
+    def refusals(self) -> list[str]:
+        """Why ``validate`` and ``render`` would refuse the spec as it stands (empty: they take it)."""
+        problems = self.problems()
+        if problems:
+            return problems
+        production = self.production()
+        capped = production.shot.path.max_turn_rate is not None and production.turns is not None
+        return [*production.check.errors, *(production.turns.errors if capped else ())]
 
     def poses(self) -> Poses:
         """Every frame's pose, exactly as ``render`` would compute them from the saved spec."""
@@ -149,66 +227,145 @@ class EditSession:
         times = key_pass_times(self.shot())
         return None if times is None else times[: len(self.keys("position"))]
 
-    def keys(self, channel: str) -> list[Any]:
-        """The keys of a channel as plain values ([] when the channel is not given)."""
-        table = self._channel(channel, create=False)
+    def keys(self, channel: str, *, owner: str | None = None) -> list[Any]:
+        """The keys of a channel of the camera (owner None) or of an object, as plain values ([] when the
+        channel is not given)."""
+        table = self._channel(channel, create=False, owner=owner)
         return [] if table is None else list(table.unwrap().get("keys", []))
+
+    def times(self, *, owner: str | None = None) -> list[float] | None:
+        """The position keys' times in seconds of the camera or an object, None when the spec gives none."""
+        table = self._channel("position", create=False, owner=owner)
+        times = None if table is None else table.get("times")
+        return None if times is None else [float(t) for t in times]
+
+    # -- undo --------------------------------------------------------------------------------------------------
+
+    def undo(self) -> bool:
+        """Take back the last edit (False when there is none); unlimited within the session."""
+        return self._step(self._undo, self._redo)
+
+    def redo(self) -> bool:
+        """Make again the last edit undone (False when there is none); a new edit clears what could be redone."""
+        return self._step(self._redo, self._undo)
+
+    @property
+    def can_undo(self) -> bool:
+        return bool(self._undo)
+
+    @property
+    def can_redo(self) -> bool:
+        return bool(self._redo)
+
+    def _step(self, source: list[str], other: list[str]) -> bool:
+        if not source:
+            return False
+        other.append(tomlkit.dumps(self.document))
+        self.document = tomlkit.parse(source.pop())
+        return True
 
     # -- editing -----------------------------------------------------------------------------------------------
 
+    @_undoable
     def add_key(self, position: Sequence[float], look_at: Sequence[float] | None, index: int | None = None) -> int:
         """Insert a camera key (position and the point it looks at) before key ``index``, or append it.
 
-        Every channel synced to the position gets a key there too (up and roll/fov copy their neighbour), key
-        times make room (between neighbours, or one interval before the start or after the end), and a fixed
+        Every channel synced to the position gets a key there too (up and roll/fov/focus copy their neighbour),
+        key times make room (between neighbours, or one interval before the start or after the end), and a fixed
         target or look-ahead view becomes look-at keys so the new key's view is kept. Returns the new index.
         """
         point = _point(position)
         n = len(self.keys("position"))
-        index = n if index is None else int(index)
-        if not 0 <= index <= n:
-            raise InputError(f"key index {index} is out of range: expected 0..{n}")
-        neighbour = max(index - 1, 0)
-        synced = self._synced_channels(n)
+        index = self._insertion(n, index)
         if look_at is not None:
             self._keyed_view(n)
-            synced = self._synced_channels(n)
-        elif "look_at" in synced:
+        elif "look_at" in self._synced_channels(n):
             raise InputError("this spec has look-at keys: give the point the new key looks at")
-        old_position = np.asarray(self.keys("position")[neighbour], dtype=np.float64)
-        for name in synced:
-            table = self._channel(name, create=False)
-            keys = table["keys"]
-            if name == "look_at":
-                value: Any = _point(look_at)
-            elif name == "up":
-                value = _point(point + (np.asarray(keys[neighbour].unwrap()) - old_position))
-            else:
-                value = _number(keys[neighbour])
-            keys.insert(index, value)
-        self._channel("position", create=False)["keys"].insert(index, point)
-        self._insert_time(index, n)
-        self.modified = True
+        self._insert(None, index, point, {"look_at": None if look_at is None else _point(look_at)})
         return index
 
-    def move_key(self, channel: str, index: int, point: Sequence[float] | float) -> None:
-        """Set key ``index`` of a channel: a point [x, y, z] (position, look_at, up) or a number (roll, fov)."""
-        keys = self._existing_keys(channel, index)
-        keys[index] = _number(point) if channel in ("roll", "fov") else _point(point)
-        self.modified = True
+    @_undoable
+    def add_object_key(self, owner: str, position: Sequence[float], index: int | None = None) -> int:
+        """Insert a position key of object ``owner`` before key ``index`` (or append it), its synced channels
+        and times making room as for the camera's. Returns the new index."""
+        n = len(self.keys("position", owner=owner))
+        index = self._insertion(n, index)
+        self._insert(owner, index, _point(position), {})
+        return index
 
-    def delete_key(self, channel: str, index: int) -> None:
-        """Remove key ``index`` of a channel; on ``"position"`` with sync = "keys" the whole camera key goes (its
-        look-at, up, roll and fov keys and its time), so the spec stays valid."""
-        keys = self._existing_keys(channel, index)
+    @_undoable
+    def move_key(self, channel: str, index: int, point: Sequence[float] | float, *, owner: str | None = None) -> None:
+        """Set key ``index`` of a channel: a point [x, y, z] (position, look_at, up, forward) or a number (roll,
+        fov, focus; scale takes either)."""
+        keys = self._existing_keys(channel, index, owner)
+        scalar = channel in SCALARS or (channel == "scale" and not isinstance(point, Sequence | np.ndarray))
+        keys[index] = _number(point) if scalar else _point(point)
+
+    @_undoable
+    def set_value(self, channel: str, index: int, value: Sequence[float] | float) -> None:
+        """Set key ``index`` of a camera channel, keying it first when the spec holds it fixed: a roll, fov or
+        focus (or a held single key) becomes one key per position key, each the value it has now."""
+        n = len(self.keys("position"))
+        if not 0 <= int(index) < n:
+            raise InputError(f"key index {index} is out of range: expected 0..{n - 1}")
+        if channel in SCALARS and len(self.keys(channel)) != n and self._sync() == "keys":
+            held = self.keys(channel)
+            start = held[0] if held else self._lens_value(channel)
+            table = self._channel(channel, create=True)
+            table["keys"] = [start] * n
+        self.move_key(channel, index, value)
+
+    @_undoable
+    def set_time(self, index: int, seconds: float, *, owner: str | None = None) -> None:
+        """Set the time of position key ``index`` (seconds), between its neighbours' times; a spec without key
+        times gets them (the camera: where it passes its keys now; an object: spread evenly over the shot). The
+        last camera key's time is the shot's duration."""
+        current = self.times(owner=owner)
+        n = len(self.keys("position", owner=owner))
+        if current is None:
+            current = self._pass_times(owner, n)
+        if not 0 <= int(index) < n:
+            raise InputError(f"key index {index} is out of range: expected 0..{n - 1}")
+        seconds = float(seconds)
+        if index == 0 and seconds != 0:
+            raise InputError("the first key is at 0 s: key times start at 0")
+        low = current[index - 1] if index > 0 else -np.inf
+        high = current[index + 1] if index + 1 < n else np.inf
+        if not (low < seconds < high or (index == 0 and seconds == 0)) or not np.isfinite(seconds):
+            raise InputError(f"key {index}'s time must lie between its neighbours' ({low:g} s and {high:g} s), got "
+                             f"{seconds:g}")
+        current[index] = seconds
+        self._set_times(current, owner)
+
+    @_undoable
+    def set_duration(self, seconds: float) -> None:
+        """Set the shot's length, stretching the camera's key times with it (and the frame count, when the spec
+        gives frames instead of a duration)."""
+        seconds = float(seconds)
+        if not np.isfinite(seconds) or seconds <= 0:
+            raise InputError(f"expected a positive duration in seconds, got {seconds:g}")
+        output = self.document.setdefault("output", tomlkit.table())
+        times = self.times()
+        if times is not None and times[-1] > 0:
+            self._set_times([t * seconds / times[-1] for t in times], None)
+        if "frames" in output:
+            output["frames"] = max(1, round(seconds * float(output.get("fps", 30.0))))
+        else:
+            output["duration"] = _number(seconds)
+
+    @_undoable
+    def delete_key(self, channel: str, index: int, *, owner: str | None = None) -> None:
+        """Remove key ``index`` of a channel; on ``"position"`` with sync = "keys" the whole key goes (its
+        look-at, up, roll, fov and focus keys and its time), so the spec stays valid."""
+        keys = self._existing_keys(channel, index, owner)
         if channel == "position":
             n = len(keys)
-            for name in self._synced_channels(n):
-                del self._channel(name, create=False)["keys"][index]
-            self._delete_time(index, n)
+            for name in self._synced_channels(n, owner):
+                del self._channel(name, create=False, owner=owner)["keys"][index]
+            self._delete_time(index, n, owner)
         del keys[index]
-        self.modified = True
 
+    @_undoable
     def set_option(self, path: str, value: Any) -> None:
         """Set a field by its dotted path (``"path.timing"``, ``"path.position.kind"``); None removes it.
 
@@ -234,19 +391,17 @@ class EditSession:
             known = set(family_options(value)) if value in FAMILIES else set()
             for option in [k for k in table if k not in ("kind", "keys", "times", "timing") and k not in known]:
                 del table[option]
-        self.modified = True
 
     # -- saving ------------------------------------------------------------------------------------------------
 
     def save(self, path: str | Path | None = None, *, overwrite: bool = False) -> Path:
-        """Validate, then write the spec (default: the file it was read from or is meant for).
+        """Write the spec (default: the file it was read from or is meant for), valid or not: work is never
+        lost; :meth:`refusals` says what ``validate`` and ``render`` will say of it.
 
-        Nothing is written when the spec would not validate (SpecError with every problem, or the rig's error)
-        or when ``path`` exists and is not the session's own existing file, unless ``overwrite``.
+        Nothing is written when ``path`` exists and is not the session's own existing file, unless ``overwrite``.
         """
         target = Path(path).resolve() if path is not None else self.path
-        shot_poses(self.shot(target))
-        own = target == self.path and (self._existing or self.saved)
+        own = target == self.path and self.on_disk
         if target.exists() and not own and not overwrite:
             raise InputError(f"{target} exists; choose another file or confirm replacing it")
         document = self.document
@@ -256,40 +411,103 @@ class EditSession:
         target.parent.mkdir(parents=True, exist_ok=True)
         write_atomic(target, tomlkit.dumps(document), overwrite=own or overwrite)
         if target == self.path:
-            self.modified = False
+            self._baseline = tomlkit.dumps(self.document)
             self.saved = True
         return target
 
     # -- internals ---------------------------------------------------------------------------------------------
 
-    def _channel(self, name: str, *, create: bool) -> Table | None:
-        if name not in CHANNELS:
-            raise InputError(f"unknown channel {name!r}; expected one of {', '.join(CHANNELS)}")
-        path = self.document.get("path")
-        if path is None or name not in path:
+    def _owner_table(self, owner: str | None, *, create: bool) -> Any:
+        """The camera's [path] table (owner None) or the [[objects]] entry named ``owner``."""
+        if owner is None:
+            path = self.document.get("path")
+            if path is None and create:
+                path = self.document.setdefault("path", tomlkit.table())
+            return path
+        for entry in self.document.get("objects", []):
+            if entry.get("name") == owner:
+                return entry
+        raise InputError(f"no object {owner!r} in this spec's [[objects]]")
+
+    def _channel(self, name: str, *, create: bool, owner: str | None = None) -> Table | None:
+        known = CHANNELS if owner is None else OBJECT_CHANNELS
+        if name not in known:
+            raise InputError(f"unknown channel {name!r}; expected one of {', '.join(known)}")
+        table = self._owner_table(owner, create=create)
+        if table is None or name not in table:
             if not create:
                 return None
-            path = self.document.setdefault("path", tomlkit.table())
-            path[name] = tomlkit.table()
-        return path[name]
+            table[name] = tomlkit.table()
+        return table[name]
 
-    def _existing_keys(self, channel: str, index: int) -> Any:
-        table = self._channel(channel, create=False)
+    def _existing_keys(self, channel: str, index: int, owner: str | None = None) -> Any:
+        table = self._channel(channel, create=False, owner=owner)
         keys = None if table is None else table.get("keys")
+        where = "path" if owner is None else f"objects {owner!r}"
         if keys is None:
-            raise InputError(f"path.{channel} has no keys to edit")
+            raise InputError(f"{where}.{channel} has no keys to edit")
         if not 0 <= int(index) < len(keys):
-            raise InputError(f"path.{channel}.keys[{index}] does not exist: expected 0..{len(keys) - 1}")
+            raise InputError(f"{where}.{channel}.keys[{index}] does not exist: expected 0..{len(keys) - 1}")
         return keys
 
-    def _sync(self) -> str:
-        return str(self.data().get("path", {}).get("sync", "keys"))
+    @staticmethod
+    def _insertion(n: int, index: int | None) -> int:
+        index = n if index is None else int(index)
+        if not 0 <= index <= n:
+            raise InputError(f"key index {index} is out of range: expected 0..{n}")
+        return index
 
-    def _synced_channels(self, n: int) -> list[str]:
+    def _insert(self, owner: str | None, index: int, point: list[float], given: dict[str, Any]) -> None:
+        """A new position key at ``index`` with a key in every synced channel (``given`` values, else an up
+        point kept at its neighbour's offset, else the neighbour's value) and room in the times."""
+        n = len(self.keys("position", owner=owner))
+        neighbour = max(index - 1, 0)
+        old_position = np.asarray(self.keys("position", owner=owner)[neighbour], dtype=np.float64)
+        for name in self._synced_channels(n, owner):
+            keys = self._channel(name, create=False, owner=owner)["keys"]
+            if given.get(name) is not None:
+                value: Any = given[name]
+            elif name in ("up", "forward"):
+                value = _point(point + (np.asarray(keys[neighbour].unwrap()) - old_position))
+            elif isinstance(keys[neighbour], list):
+                value = list(keys[neighbour].unwrap())
+            else:
+                value = _number(keys[neighbour])
+            keys.insert(index, value)
+        self._channel("position", create=False, owner=owner)["keys"].insert(index, point)
+        self._insert_time(index, n, owner)
+
+    def _lens_value(self, channel: str) -> float:
+        """What a roll, fov or focus is while the spec does not key it."""
+        shot = self.shot()
+        if channel == "roll":
+            return 0.0
+        if channel == "fov":
+            return float(shot.camera.fov)
+        if isinstance(shot.camera.focus, float | int):
+            return float(shot.camera.focus)
+        poses = self.production().poses  # focused on the look-at point: its distance at the middle frame
+        middle = len(poses) // 2
+        return _number(np.linalg.norm(poses.look_at[middle] - poses.position[middle]))
+
+    def _pass_times(self, owner: str | None, n: int) -> list[float]:
+        if owner is None:
+            times = key_pass_times(self.shot())
+            if times is not None:
+                return [_number(t) for t in times[:n]]
+        duration = float(self.shot().output.duration)
+        return [_number(t) for t in np.linspace(0.0, duration, n)]
+
+    def _sync(self, owner: str | None = None) -> str:
+        table = self._owner_table(owner, create=False)
+        return "keys" if table is None else str(table.get("sync", "keys"))
+
+    def _synced_channels(self, n: int, owner: str | None = None) -> list[str]:
         """Channels holding one key per position key, which follow every position key added or removed."""
-        if self._sync() != "keys":
+        if self._sync(owner) != "keys":
             return []
-        return [name for name in SYNCED if len(self.keys(name)) == n and (n > 1 or name == "look_at")]
+        names = SYNCED if owner is None else OBJECT_CHANNELS[1:]
+        return [name for name in names if len(self.keys(name, owner=owner)) == n and (n > 1 or name == "look_at")]
 
     def _keyed_view(self, n: int) -> None:
         """Make the view look-at keys, one per position key, from the view as it is now (target, look-ahead,
@@ -303,10 +521,9 @@ class EditSession:
         elif shot.path.view == "target":
             points = [list(shot.path.target)] * n
         else:
-            times = key_pass_times(shot)
-            from flythrough.animation.camera import poses_at
+            from flythrough.run.pipeline import world_at
 
-            points = poses_at(shot, times[:n]).look_at.tolist()
+            points = world_at(shot, key_pass_times(shot)[:n], rests=self.world.rests)[0].look_at.tolist()
         path = self.document["path"]
         for field in ("target", "look", "look_ahead"):
             path.pop(field, None)
@@ -317,15 +534,10 @@ class EditSession:
         keys.multiline(True)
         table["keys"] = keys
 
-    def _times(self) -> Any:
-        table = self._channel("position", create=False)
-        return table.get("times")
-
-    def _insert_time(self, index: int, n: int) -> None:
-        times = self._times()
-        if times is None:
+    def _insert_time(self, index: int, n: int, owner: str | None) -> None:
+        values = self.times(owner=owner)
+        if values is None:
             return
-        values = [float(t) for t in times]
         gap = values[1] - values[0] if len(values) > 1 else 1.0
         if index == 0:
             values = [0.0] + [t + gap for t in values]
@@ -333,31 +545,33 @@ class EditSession:
             values.insert(index, (values[index - 1] + values[index]) / 2)
         else:
             values.append(values[-1] + (values[-1] - values[-2] if len(values) > 1 else 1.0))
-        self._set_times(values)
+        self._set_times(values, owner)
 
-    def _delete_time(self, index: int, n: int) -> None:
-        times = self._times()
-        if times is None:
+    def _delete_time(self, index: int, n: int, owner: str | None) -> None:
+        values = self.times(owner=owner)
+        if values is None:
             return
-        values = [float(t) for t in times]
         if index == 0 and len(values) > 1:
             values = [t - values[1] for t in values[1:]]
         else:
             del values[index]
-        self._set_times(values)
+        self._set_times(values, owner)
 
-    def _set_times(self, values: list[float]) -> None:
-        """New key times; a duration or frame count given in [output] moves with the last time."""
-        times = self._times()
-        times.clear()
+    def _set_times(self, values: list[float], owner: str | None) -> None:
+        """New key times; for the camera a duration or frame count given in [output] moves with the last time."""
+        table = self._channel("position", create=False, owner=owner)
+        times = tomlkit.array()
         times.extend([_number(t) for t in values])
+        table["times"] = times
+        if owner is not None:
+            return
         output = self.document.get("output", {})
-        if "duration" in output:
-            output["duration"] = _number(values[-1])
-        elif "frames" in output:
+        if "frames" in output:
             fps = float(output.get("fps", 30.0))
             output["frames"] = max(1, round(values[-1] * fps))
             times[-1] = _number(output["frames"] / fps)
+        else:
+            self.document.setdefault("output", tomlkit.table())["duration"] = _number(values[-1])
 
 
 def _relative(value: str, old: Path, new: Path) -> str:

@@ -16,7 +16,7 @@ from functools import cached_property
 
 import numpy as np
 
-from flythrough.animation.camera import Poses, shot_poses
+from flythrough.animation.camera import Poses, poses_in_shot, shot_poses
 from flythrough.animation.exposure import Exposure, check_ssaa, shot_exposure, still_exposure
 from flythrough.animation.objects import exposure_objects, object_transforms
 from flythrough.animation.turning import TurnReport, turn_report
@@ -112,6 +112,14 @@ class Production:
         poses = Poses(camera_to_world=matrices, fov=fovs, time=np.arange(len(matrices)) / fps, position=position,
                       look_at=position - matrices[:, :3, 2])
         return cls(poses=poses, exposure=exposure, width=width, height=height, fps=fps, **fields)
+
+
+def world_at(shot: Shot, times: np.ndarray, *, rests: Mapping[str, np.ndarray]) -> tuple[Poses, dict[str, np.ndarray]]:
+    """The world at any seconds (k,) in [0, duration] between the frames: the camera's poses (oriented as the
+    frames are) and each animated object's (k, 4, 4) world transform from its ``rests`` transform. For drawing
+    a shot more finely than its frames (the editor's curves, the frusta at the keys); films read :func:`produce`."""
+    times = np.atleast_1d(np.asarray(times, dtype=np.float64))
+    return poses_in_shot(shot, times), object_transforms(shot, times, rest=rests)
 
 
 def produce(
