@@ -14,16 +14,19 @@ import trimesh
 from cli_helpers import cli_command, run_cli
 
 from flythrough.animation.camera import poses_at, shot_poses
+from flythrough.edit import EditSession
 from flythrough.edit.display import decimate, display_meshes
-from flythrough.edit.drawing import SAMPLES, drawing, opencv_rotation, segments
+from flythrough.edit.drawing import SAMPLES, drawing, frame_pose, opencv_rotation, problem_segments, segments
+from flythrough.scene.load import scene_meshes
 from flythrough.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_the_drawing_is_the_rigs_own_poses() -> None:
-    shot = load_spec(ROOT / "scenes" / "demo" / "demo.toml")
-    drawn = drawing(shot)
+def test_the_drawing_is_the_pipelines_own_poses() -> None:
+    session = EditSession.from_spec(ROOT / "scenes" / "demo" / "demo.toml")
+    shot = session.shot()
+    drawn = drawing(session.production(), rests={})
     dense = poses_at(shot, np.linspace(0.0, shot.output.duration, SAMPLES))
     np.testing.assert_array_equal(drawn.path, dense.position)
     np.testing.assert_array_equal(drawn.look_path, dense.look_at)
@@ -56,9 +59,9 @@ def test_large_meshes_are_decimated_to_the_budget_small_ones_kept_whole(tmp_path
     box.apply_translation([3, 0, 0])
     path = tmp_path / "two.glb"
     trimesh.Scene([sphere, box]).export(path)
-    whole = display_meshes(path)
+    whole = display_meshes(scene_meshes(path))
     assert sorted(m.triangles for m in whole) == [12, 20480] and all(m.mesh is not None for m in whole)
-    small = display_meshes(path, budget=2000)
+    small = display_meshes(scene_meshes(path), budget=2000)
     assert sum(m.triangles for m in small) <= 2000 * 1.05
     biggest = max(small, key=lambda m: m.triangles)
     assert biggest.triangles > 1000
@@ -88,18 +91,18 @@ def wait_for_line(process: subprocess.Popen, text: str, timeout: float = 60.0) -
 
 
 @pytest.mark.slow
-def test_ctrl_c_with_unsaved_edits_says_so_and_writes_nothing(tmp_path: Path) -> None:
+def test_ctrl_c_with_nothing_edited_says_nothing_was_saved_and_exits_0(tmp_path: Path) -> None:
     pytest.importorskip("viser")
     mesh = tmp_path / "box.ply"
     trimesh.creation.box().export(mesh)
-    editor = start_editor(str(mesh))  # a new spec: unsaved until Save
+    editor = start_editor(str(mesh))  # a new spec, never edited
     lines = wait_for_line(editor, "editing")
     assert "localhost" in lines[-1] and str(tmp_path / "box.toml") in lines[-1]
     editor.send_signal(signal.SIGINT)
-    _, err = editor.communicate(timeout=30)
-    assert editor.returncode == 130
-    assert f"stopped with unsaved edits; {tmp_path / 'box.toml'} was not written" in err
-    assert "Traceback" not in err
+    out, err = editor.communicate(timeout=30)
+    assert editor.returncode == 0, err
+    assert f"stopped; nothing was edited, nothing was saved ({tmp_path / 'box.toml'} was not written)" in out
+    assert "Traceback" not in err and "unsaved" not in err
     assert not (tmp_path / "box.toml").exists()
 
 
@@ -114,8 +117,7 @@ def test_edit_of_a_bad_spec_names_the_field_and_exits_2(tmp_path: Path) -> None:
 
 
 def test_the_checks_panel_reports_a_path_through_a_box(tmp_path: Path) -> None:
-    from flythrough.animation.camera import shot_poses
-    from flythrough.edit.report import SceneChecks
+    from flythrough.edit.report import check_report
 
     mesh = tmp_path / "box.ply"
     trimesh.creation.box((2, 2, 2)).export(mesh)
@@ -132,13 +134,62 @@ look = "ahead"
 kind = "linear"
 keys = [[-5, 0.25, 0], [5, 0.25, 0]]
 """)
-    shot = load_spec(spec)
-    text = SceneChecks(mesh).report(shot, shot_poses(shot))
+    session = EditSession.from_spec(spec)
+    production = session.production()
+    text = check_report(production.shot, production.check)
     # constant speed from x = -5 to 5 in 2 s: the faces x = -1 and x = 1 are crossed at 0.8 s and 1.2 s
     errors = [line for line in text.splitlines() if line.startswith("- **error:** camera crosses a surface")]
     assert len(errors) == 2 and "at t = 0.80 s" in errors[0] and "at t = 1.20 s" in errors[1]
-    clear = spec.read_text().replace("0.25, 0]", "3, 0]")
-    spec.write_text(clear)
-    shot = load_spec(spec)
-    text = SceneChecks(mesh).report(shot, shot_poses(shot))
+    assert [e for e in session.refusals() if "crosses a surface" in e] == [e[len("- **error:** "):] for e in errors]
+    # the problem intervals (the crossings, and inside the box between them) are drawn red on the path: the
+    # segments from x = -1 to 1, give or take one drawn step (10 / 1199) at each end
+    red = problem_segments(drawing(production, rests={}))
+    step = 10 / (SAMPLES - 1)
+    assert red[..., 0].min() == pytest.approx(-1, abs=2 * step) and red[..., 0].max() == pytest.approx(1, abs=2 * step)
+    session.move_key("position", 0, [-5, 3, 0])
+    session.move_key("position", 1, [5, 3, 0])
+    production = session.production()
+    text = check_report(production.shot, production.check)
     assert text.startswith("Closest approach 2 ") and "No collisions" in text  # 3 above a box of half-size 1
+    assert session.refusals() == [] and len(problem_segments(drawing(production, rests={}))) == 0
+
+
+def test_frame_pose_gives_viser_the_transforms_rotation_translation_and_scale() -> None:
+    import viser.transforms as tf
+
+    angle = 0.7
+    rotation = np.array([[np.cos(angle), 0, np.sin(angle)], [0, 1, 0], [-np.sin(angle), 0, np.cos(angle)]])
+    transform = np.eye(4)
+    transform[:3, :3] = rotation @ np.diag([2.0, 0.5, 3.0])
+    transform[:3, 3] = [1, 2, 3]
+    wxyz, position, scale = frame_pose(transform)
+    np.testing.assert_allclose(tf.SO3(np.asarray(wxyz)).as_matrix(), rotation, atol=1e-12)
+    np.testing.assert_allclose(position, [1, 2, 3])
+    np.testing.assert_allclose(scale, [2.0, 0.5, 3.0], atol=1e-12)
+
+
+def test_moving_objects_are_drawn_where_the_pipeline_puts_them() -> None:
+    """The chase car: its drawn transform at every frame is the production's, its drawn path the pipeline's
+    world_at, and its parts in its own frame put back where the static scene had them at rest."""
+    from flythrough.edit.world import object_parts
+    from flythrough.run.pipeline import world_at
+
+    session = EditSession.from_spec(ROOT / "scenes" / "chase" / "chase.toml")
+    production = session.production()
+    drawn = drawing(production, rests=session.world.rests)
+    np.testing.assert_array_equal(drawn.objects["car"], production.objects["car"])
+    _, placed = world_at(production.shot, drawn.times, rests=session.world.rests)
+    np.testing.assert_array_equal(drawn.object_paths["car"], placed["car"][:, :3, 3])
+    # the path runs from the first key to the last (objects.position keys of chase.toml)
+    np.testing.assert_allclose(drawn.object_paths["car"][[0, -1]], [[-9.0, 0.0, 1.2], [8.5, 0.0, 0.6]], atol=1e-9)
+    np.testing.assert_allclose(drawn.object_keys["car"][1], [1.0, 0.0, -0.4])
+    parts = object_parts(session.world)["car"]
+    assert len(parts) >= 2  # the body and its wheels, each a mesh
+    rest = session.world.rests["car"]
+    whole = scene_meshes("traffic")
+    at_rest = np.vstack([trimesh.transform_points(p.vertices, rest) for p in parts])
+    static = np.vstack([g.vertices for g in whole.dump(concatenate=False)])
+    # every vertex of the car in its frame, put at its rest pose, is a vertex of the scene as loaded
+    from scipy.spatial import cKDTree
+
+    assert cKDTree(static).query(at_rest)[0].max() < 1e-6

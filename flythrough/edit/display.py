@@ -8,7 +8,6 @@ renderer always uses the full meshes: decimation is only for the editor's displa
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -51,13 +50,12 @@ def _mean_colour(mesh: object) -> tuple[int, int, int]:
     return tuple(int(c) for c in colours.mean(axis=0).round())
 
 
-def display_meshes(source: Path | str, *, budget: int = TRIANGLE_BUDGET) -> list[DisplayMesh]:
-    """Every geometry of a mesh file or built-in scene in world space, within ``budget`` triangles in all."""
+def display_meshes(loaded: object, *, budget: int = TRIANGLE_BUDGET) -> list[DisplayMesh]:
+    """Every geometry of a trimesh.Scene (the static scene: moving objects are drawn on their own) in world
+    space, within ``budget`` triangles in all."""
     import trimesh
 
-    from flythrough.scene.load import scene_meshes
-
-    pieces = scene_meshes(source).dump(concatenate=False)
+    pieces = loaded.dump(concatenate=False)
     meshes = [p for p in pieces if isinstance(p, trimesh.Trimesh) and len(p.faces)]
     total = sum(len(m.faces) for m in meshes)
     triangulated = {id(m) for m in meshes}

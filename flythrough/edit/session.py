@@ -20,6 +20,7 @@ from tomlkit.items import Table
 
 from flythrough.animation.camera import Poses, key_pass_times, orbit_shot, shot_poses
 from flythrough.curves import FAMILIES, family_options
+from flythrough.edit.renders import SceneCache
 from flythrough.edit.world import EditWorld, read_world, world_key
 from flythrough.errors import InputError, SceneError, SpecError
 from flythrough.export.spec_text import shot_data, to_toml
@@ -94,6 +95,7 @@ class EditSession:
         self._cache: tuple[str, Shot] | None = None
         self._world: EditWorld | None = None
         self._productions: dict[tuple, tuple[str, Production]] = {}
+        self._scenes = SceneCache()
         if self.shot().path.sampler is not None:  # a session starts from a valid spec of a path
             raise InputError(f"{self.path}: a sampler shot ([path] sampler = {self.shot().path.sampler!r}) has "
                              "views, not keys to edit")
@@ -238,6 +240,29 @@ class EditSession:
         table = self._channel("position", create=False, owner=owner)
         times = None if table is None else table.get("times")
         return None if times is None else [float(t) for t in times]
+
+    def surface_point(self, origin: Sequence[float], direction: Sequence[float]) -> list[float] | None:
+        """Where the ray from ``origin`` along ``direction`` first meets the static scene (the collider's ray
+        query), or None when it meets nothing."""
+        return self.world.surface_point(origin, direction)
+
+    def render_frame(self, index: int, *, size: tuple[int, int] | None = None) -> np.ndarray:
+        """(H, W, 3) uint8: frame ``index`` of the shot as it stands, rendered by the pipeline at ``size``
+        (width, height; default the spec's), as ``render`` would write it."""
+        from flythrough.edit.renders import render_frame
+
+        production = self.production(size=size)
+        return render_frame(self._scenes.scene(production.shot), production, index)
+
+    def draft_video(self, *, size: tuple[int, int] | None = None,
+                    progress: Callable[[int, int], None] | None = None) -> Path:
+        """Render the whole shot as it stands (one sample a frame, as ``render --draft``) at ``size`` and write
+        it as ``draft.mp4`` in the spec's output directory; returns its path."""
+        from flythrough.edit.renders import DRAFT_VIDEO, draft_video
+
+        production = self.production(size=size, draft=True)
+        output = Path(production.shot.output.dir) / DRAFT_VIDEO
+        return draft_video(self._scenes.scene(production.shot), production, output, progress=progress)
 
     # -- undo --------------------------------------------------------------------------------------------------
 

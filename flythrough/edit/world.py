@@ -5,7 +5,9 @@ instead of reading the file again, so an edit costs the pipeline's work on the n
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +27,29 @@ class EditWorld:
     static: object
     moving: tuple
     key: tuple
+
+    @cached_property
+    def collider(self) -> object:
+        """The checks' collider of the static scene (built on first use, for ray queries)."""
+        from flythrough.checks.collide import Collider
+        from flythrough.checks.geometry import scene_geometry
+
+        return Collider(scene_geometry(self.static))
+
+    def surface_point(self, origin: Sequence[float], direction: Sequence[float]) -> list[float] | None:
+        """The first surface point on the ray, or None (no surface within the scene's size x 100)."""
+        start = np.asarray(origin, dtype=np.float64).reshape(1, 3)
+        heading = np.asarray(direction, dtype=np.float64).reshape(1, 3)
+        length = float(np.linalg.norm(heading))
+        if not np.isfinite(start).all() or not np.isfinite(heading).all() or length == 0:
+            return None
+        bounds = np.asarray(self.static.bounds, dtype=np.float64) if len(self.static.geometry) else np.zeros((2, 3))
+        reach = 100.0 * max(float(np.ptp(bounds, axis=0).max()), 1.0) + float(np.abs(start).max())
+        end = start + heading / length * reach
+        fraction, _ = self.collider.first_hit(start, end)
+        if not np.isfinite(fraction[0]):
+            return None
+        return [float(c) for c in start[0] + fraction[0] * (end[0] - start[0])]
 
     @property
     def rests(self) -> dict[str, np.ndarray]:

@@ -1,0 +1,148 @@
+"""The editor's number panels: the selected key's every channel and time, and the shot's length, rate, size and
+curve. Each field edits through one :class:`~flythrough.edit.session.EditSession` verb; :meth:`KeyPanel.show`
+writes the session's values back without the writes counting as edits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from flythrough.curves import FAMILIES, family_options
+from flythrough.edit.session import EditSession
+from flythrough.timing.motion import CSS_PRESETS, FORMULAS
+
+#: Timings the dropdown offers (any other, e.g. distance-time keys, stays as the spec gives it).
+TIMINGS = ("constant", *(name for name in FORMULAS if name != "linear"), *CSS_PRESETS)
+#: The camera key's number fields: channel -> label.
+CAMERA_FIELDS = {"position": "position", "look_at": "look at", "up": "up point", "roll": "roll (deg)",
+                 "fov": "fov (deg)", "focus": "focus distance"}
+#: A curve family's options the shot panel edits as numbers, with their range.
+FAMILY_NUMBERS = {"tension": (-1.0, 1.0), "bias": (-1.0, 1.0), "continuity": (-1.0, 1.0), "alpha": (0.0, 1.0)}
+
+Edit = Callable[[Callable[[], object]], None]
+
+
+class Quiet:
+    """Writes to GUI handles that are not edits (viser calls a handle's callbacks on server writes too)."""
+
+    def __init__(self) -> None:
+        self.on = False
+
+    def set(self, handle: Any, value: Any) -> None:
+        self.on = True
+        try:
+            handle.value = value
+        finally:
+            self.on = False
+
+    def guard(self, action: Callable[[Any], None]) -> Callable[[Any], None]:
+        return lambda event: None if self.on else action(event)
+
+
+class KeyPanel:
+    """Numbers of the selected key of the camera or of an object; ``selection()`` gives (owner, index)."""
+
+    def __init__(self, gui: Any, session: EditSession, edit: Edit, selection: Callable[[], tuple[str | None, int]],
+                 quiet: Quiet) -> None:
+        self.session, self.edit, self.selection, self.quiet = session, edit, selection, quiet
+        self.time = gui.add_number("time (s)", initial_value=0.0, step=0.01, hint="when the camera passes this key")
+        self.fields: dict[str, Any] = {}
+        for channel, label in CAMERA_FIELDS.items():
+            if channel in ("position", "look_at", "up"):
+                handle = gui.add_vector3(label, initial_value=(0.0, 0.0, 0.0), step=0.01)
+            else:
+                handle = gui.add_number(label, initial_value=0.0, step=0.1)
+            handle.on_update(quiet.guard(lambda event, c=channel: self._set(c)))
+            self.fields[channel] = handle
+        self.time.on_update(quiet.guard(lambda event: self._time()))
+
+    def _set(self, channel: str) -> None:
+        owner, index = self.selection()
+        value = self.fields[channel].value
+        if owner is None:
+            self.edit(lambda: self.session.set_value(channel, index, value))
+        else:
+            self.edit(lambda: self.session.move_key(channel, index, value, owner=owner))
+
+    def _time(self) -> None:
+        owner, index = self.selection()
+        seconds = float(self.time.value)
+        self.edit(lambda: self.session.set_time(index, seconds, owner=owner))
+
+    def show(self, key_times: list[float] | None) -> None:
+        """Fill the fields with the selected key's values (a channel the key does not have: its field hidden)."""
+        owner, index = self.selection()
+        times = self.session.times(owner=owner) or key_times
+        self.time.visible = times is not None and index < len(times)
+        if self.time.visible:
+            self.quiet.set(self.time, round(float(times[index]), 6))
+        for channel, handle in self.fields.items():
+            keys = self._keys(channel, owner)
+            value = keys[index] if index < len(keys) else keys[0] if len(keys) == 1 else None
+            if value is None and owner is None and channel in ("roll", "fov", "focus"):
+                value = self.session._lens_value(channel)  # shown as it is, keyed on the first edit
+            handle.visible = value is not None
+            if value is not None:
+                self.quiet.set(handle, tuple(float(v) for v in value) if isinstance(value, list) else float(value))
+
+    def _keys(self, channel: str, owner: str | None) -> list[Any]:
+        if owner is not None and channel not in ("position", "up"):
+            return []
+        return self.session.keys(channel, owner=owner)
+
+
+class ShotPanel:
+    """The shot's duration, frame rate, size, curve family (with its numeric options), timing and loop."""
+
+    def __init__(self, gui: Any, session: EditSession, edit: Edit, quiet: Quiet) -> None:
+        self.session, self.edit, self.quiet = session, edit, quiet
+        self.duration = gui.add_number("duration (s)", initial_value=1.0, min=0.01, step=0.1)
+        self.fps = gui.add_number("fps", initial_value=30.0, min=1.0, max=240.0, step=1.0)
+        self.size = gui.add_vector2("resolution", initial_value=(1280, 720), min=(16, 16), max=(8192, 8192), step=1)
+        self.family = gui.add_dropdown("curve family", options=FAMILIES, initial_value=FAMILIES[0])
+        self.options = {name: gui.add_number(name, initial_value=0.0, min=low, max=high, step=0.05)
+                        for name, (low, high) in FAMILY_NUMBERS.items()}
+        self.timings = {name: name for name in TIMINGS}
+        self.timing = gui.add_dropdown("timing", options=tuple(self.timings), initial_value="constant")
+        self.closed = gui.add_checkbox("closed", initial_value=False)
+        guard = quiet.guard
+        self.duration.on_update(guard(lambda event: edit(lambda: session.set_duration(float(self.duration.value)))))
+        self.fps.on_update(guard(lambda event: edit(lambda: session.set_option("output.fps", float(self.fps.value)))))
+        self.size.on_update(guard(lambda event: self._size()))
+        self.family.on_update(guard(lambda event: edit(
+            lambda: session.set_option("path.position.kind", self.family.value))))
+        for name, handle in self.options.items():
+            handle.on_update(guard(lambda event, n=name, h=handle: edit(
+                lambda: session.set_option(f"path.position.{n}", float(h.value)))))
+        self.timing.on_update(guard(lambda event: edit(
+            lambda: session.set_option("path.timing", self.timings[self.timing.value]))))
+        self.closed.on_update(guard(lambda event: edit(lambda: session.set_option("path.closed",
+                                                                                  bool(self.closed.value)))))
+
+    def _size(self) -> None:
+        width, height = (int(v) for v in self.size.value)
+        self.edit(lambda: (self.session.set_option("output.width", width),
+                           self.session.set_option("output.height", height)))
+
+    def show(self) -> None:
+        """Fill the fields from the shot as it stands."""
+        shot = self.session.shot()
+        data = self.session.data().get("path", {})
+        quiet = self.quiet
+        quiet.set(self.duration, float(shot.output.duration))
+        quiet.set(self.fps, float(shot.output.fps))
+        quiet.set(self.size, (int(shot.output.width), int(shot.output.height)))
+        quiet.set(self.family, shot.path.position.kind)
+        known = family_options(shot.path.position.kind)
+        for name, handle in self.options.items():
+            value = shot.path.position.options.get(name, known.get(name))
+            handle.visible = name in known and isinstance(value, int | float)  # per-key lists stay in the file
+            if handle.visible:
+                quiet.set(handle, float(value))
+        timing = data.get("timing", "constant")
+        self.timings.setdefault(str(timing), timing)
+        if tuple(self.timing.options) != tuple(self.timings):
+            self.timing.options = tuple(self.timings)
+        quiet.set(self.timing, str(timing))
+        quiet.set(self.closed, bool(shot.path.closed))
