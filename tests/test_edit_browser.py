@@ -6,6 +6,7 @@ server sees the client, and Ctrl-C stops it cleanly. Skips (with the reason) whe
 
 from __future__ import annotations
 
+import contextlib
 import io
 import os
 import shutil
@@ -81,8 +82,9 @@ class Server:
         return code
 
 
-@pytest.fixture
-def browser():
+@contextlib.contextmanager
+def chromium():
+    """A headless Chromium under WebDriver, every command bounded."""
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
@@ -101,6 +103,18 @@ def browser():
     finally:
         driver.quit()
         shutil.rmtree(profile, ignore_errors=True)
+
+
+@pytest.fixture
+def browser():
+    with chromium() as driver:
+        yield driver
+
+
+@pytest.fixture
+def second_browser():
+    with chromium() as driver:
+        yield driver
 
 
 def screenshot(driver) -> bytes:
@@ -185,3 +199,94 @@ def test_the_editor_shows_the_scene_in_chromium_and_stops_on_ctrl_c(browser, tmp
     comments = [line for line in original.splitlines() if line.lstrip().startswith("#")]
     text = spec.read_text(encoding="utf-8")
     assert comments and all(line in text for line in comments)
+
+
+def field(driver, label: str):
+    """The input of the GUI field labelled ``label`` (a vector's first coordinate)."""
+    element = driver.execute_script(
+        "const l = Array.from(document.querySelectorAll('label')).find(l => l.textContent.trim() === arguments[0]);"
+        "return l ? document.getElementById(l.htmlFor) : null;", label)
+    assert element is not None, f"no field {label!r}"
+    return element
+
+
+def type_into(driver, label: str, value: float) -> None:
+    """Type a number into a field as a user does: select what is there, type, Enter."""
+    from selenium.webdriver.common.keys import Keys
+
+    element = field(driver, label)
+    element.click()
+    element.send_keys(Keys.CONTROL, "a")
+    element.send_keys(str(value), Keys.ENTER)
+
+
+def wait_for_value(driver, label: str, value: str, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while field(driver, label).get_attribute("value") != value:
+        assert time.monotonic() < deadline, (f"{label!r} shows {field(driver, label).get_attribute('value')!r}, "
+                                             f"never {value!r}")
+        time.sleep(0.3)
+
+
+def choose(driver, label: str, option: str) -> None:
+    """Pick ``option`` of the dropdown labelled ``label``."""
+    field(driver, label).click()
+    deadline = time.monotonic() + 30
+    while True:
+        options = [o for o in driver.find_elements("css selector", "[role=option]") if o.text.strip() == option]
+        if options:
+            options[0].click()
+            return
+        assert time.monotonic() < deadline, f"{label!r} never offered {option!r}"
+        time.sleep(0.3)
+
+
+def wait_for_image(driver, width: int, timeout: float = 240.0) -> None:
+    """Wait until the panel shows an image ``width`` pixels wide (flythrough's rendered frame)."""
+    deadline = time.monotonic() + timeout
+    script = "return Array.from(document.querySelectorAll('img')).map(i => i.naturalWidth)"
+    while width not in driver.execute_script(script):
+        assert time.monotonic() < deadline, f"no {width}-pixel image appeared: {driver.execute_script(script)}"
+        time.sleep(1.0)
+
+
+def test_key_time_and_fov_undo_redo_render_and_save_with_two_browsers(browser, second_browser,
+                                                                       tmp_path: Path) -> None:
+    """The chase shot (a moving car): key 1's time and fov changed in the panel, undone, redone, the frame
+    rendered by flythrough shown in the panel, a key appended that a second browser sees, then saved."""
+    spec = tmp_path / "chase.toml"
+    text = (ROOT / "scenes" / "chase" / "chase.toml").read_text(encoding="utf-8")
+    spec.write_text(text.replace('dir = "../../renders/chase"', 'dir = "renders"'), encoding="utf-8")
+    server = Server(str(spec))
+    try:
+        server.wait_for("editing", timeout=60)
+        browser.get(f"http://127.0.0.1:{server.port}")
+        wait_for_text(browser, "valid · 4 keys · 192 frames", timeout=120)
+        second_browser.get(f"http://127.0.0.1:{server.port}")
+        wait_for_text(second_browser, "valid · 4 keys · 192 frames", timeout=120)
+        choose(browser, "selected key", "1")
+        wait_for_value(browser, "time (s)", "3")
+        type_into(browser, "time (s)", 2.5)
+        wait_for_text(browser, "unsaved edits")
+        type_into(browser, "fov (deg)", 40)
+        click(browser, "Undo")
+        wait_for_value(browser, "fov (deg)", "55")  # the fov edit taken back, the time kept
+        assert field(browser, "time (s)").get_attribute("value") == "2.5"
+        click(browser, "Redo")
+        wait_for_value(browser, "fov (deg)", "40")
+        click(browser, "Render this frame")
+        wait_for_image(browser, 480)  # the draft size of 640x360
+        wait_for_text(browser, "frame 0 at 480x270, rendered in")
+        click(browser, "Append key at view")
+        wait_for_text(browser, "valid · 5 keys", timeout=120)
+        wait_for_text(second_browser, "valid · 5 keys", timeout=120)  # the second browser sees the new key
+        click(browser, "Save")
+        server.wait_for("saved", timeout=120)
+    finally:
+        code = server.stop()
+    assert code == 0, "\n".join(server.lines)
+    assert sum("connected" in line for line in server.lines) >= 2
+    saved = load_spec(spec)  # it validates
+    assert saved.path.position.times[:3] == [0.0, 2.5, 5.5] and len(saved.path.position.keys) == 5
+    assert saved.path.fov.keys[:4] == [55.0, 40.0, 55.0, 55.0]
+    assert "# A chase shot" in spec.read_text(encoding="utf-8")  # comments kept

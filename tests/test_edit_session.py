@@ -13,6 +13,7 @@ from flythrough.edit import EditSession
 from flythrough.errors import InputError, SpecError
 from flythrough.spec import load_spec
 
+ROOT = Path(__file__).resolve().parents[1]
 SPEC = """\
 # the street shot: keep this comment
 [scene]
@@ -205,3 +206,155 @@ def test_saving_elsewhere_keeps_the_mesh_path_right(tmp_path: Path) -> None:
     target = tmp_path / "shots" / "box.toml"
     session.save(target)
     assert load_spec(target).scene.mesh == mesh
+
+
+def test_set_time_moves_a_key_in_time_and_the_last_one_sets_the_duration(spec: Path) -> None:
+    session = EditSession.from_spec(spec)
+    session.set_time(1, 1.5)
+    assert session.times() == [0, 1.5, 4]
+    np.testing.assert_allclose(poses_at(session.shot(), np.array([1.5])).position[0], [-2, 1.8, 0.5], atol=1e-9)
+    session.set_time(2, 6)
+    assert session.shot().output.duration == 6.0 and session.times() == [0, 1.5, 6]
+    for index, seconds, message in ((1, 6, "between its neighbours"), (1, 0, "between its neighbours"),
+                                    (0, 1, "first key is at 0 s"), (3, 9, "out of range")):
+        with pytest.raises(InputError, match=message):
+            session.set_time(index, seconds)
+    assert session.times() == [0, 1.5, 6]  # a refused edit changes nothing
+
+
+def test_set_time_on_a_spec_without_times_keys_them_where_the_camera_passes(tmp_path: Path) -> None:
+    path = write_spec(tmp_path, SPEC.replace("times = [0, 2, 4]\n", "").replace("fps = 10", "fps = 10\nduration = 4"))
+    session = EditSession.from_spec(path)
+    passes = session.key_times()
+    session.set_time(1, 1.0)
+    assert session.times()[0] == 0 and session.times()[1] == 1.0
+    assert session.times()[2] == pytest.approx(passes[2], abs=1e-6)
+    assert session.problems() == []
+
+
+def test_set_value_keys_a_fixed_fov_and_focus_one_key_per_position_key(spec: Path) -> None:
+    session = EditSession.from_spec(spec)
+    session.set_value("fov", 1, 30)
+    assert session.keys("fov") == [50.0, 30.0, 50.0]  # the camera's fov (the default 50) at the other keys
+    np.testing.assert_allclose(poses_at(session.shot(), session.key_times()).fov, [50.0, 30.0, 50.0], atol=1e-9)
+    session.set_value("focus", 0, 4.5)
+    assert session.keys("focus")[0] == 4.5 and len(session.keys("focus")) == 3
+    session.set_value("roll", 2, -10)
+    assert session.keys("roll") == [0, 5, -10]
+    with pytest.raises(InputError, match="out of range"):
+        session.set_value("fov", 3, 40)
+    assert session.problems() == []
+    session.add_key([9, 1.6, 1], [12, 1, 0])  # a new key copies its neighbour's fov and focus
+    assert session.keys("fov")[-1] == 50.0 and session.keys("focus")[-1] == session.keys("focus")[-2]
+
+
+def test_set_duration_stretches_the_key_times(spec: Path) -> None:
+    session = EditSession.from_spec(spec)
+    session.set_duration(8)
+    assert session.times() == [0, 4, 8] and session.shot().output.duration == 8.0
+    with pytest.raises(InputError, match="positive duration"):
+        session.set_duration(0)
+
+
+def test_undo_and_redo_every_verb_back_to_the_same_text(spec: Path) -> None:
+    session = EditSession.from_spec(spec)
+    texts = [session.document.as_string()]
+    edits = [lambda: session.add_key([9, 1.6, 1], [12, 1, 0]),
+             lambda: session.move_key("position", 0, [-7, 1, 0]),
+             lambda: session.set_value("fov", 1, 35),
+             lambda: session.set_time(1, 2.5),
+             lambda: session.set_duration(10),
+             lambda: session.set_option("path.timing", "ease-in"),
+             lambda: session.delete_key("position", 1)]
+    for edit in edits:
+        edit()
+        session._last_step = (None, 0.0)  # each a separate step, however fast the test runs
+        texts.append(session.document.as_string())
+    assert session.can_undo and not session.can_redo
+    for text in reversed(texts[:-1]):
+        assert session.undo()
+        assert session.document.as_string() == text
+    assert not session.undo() and not session.modified
+    for text in texts[1:]:
+        assert session.redo()
+        assert session.document.as_string() == text
+    assert not session.redo()
+    session.undo()
+    session.move_key("roll", 0, 3)  # a new edit: what was undone can no longer be redone
+    assert not session.can_redo
+
+
+def test_one_field_edited_again_and_again_is_one_undo_step(spec: Path) -> None:
+    session = EditSession.from_spec(spec)
+    original = session.document.as_string()
+    for value in (4, 40, 41):  # typed digit by digit, or a gizmo's drag
+        session.set_value("fov", 1, value)
+    session.move_key("position", 1, [0, 2, 0])
+    assert session.keys("fov")[1] == 41.0
+    session.undo()
+    assert session.keys("fov")[1] == 41.0 and session.keys("position")[1] == [-2, 1.8, 0.5]
+    session.undo()
+    assert session.document.as_string() == original
+
+
+def test_object_keys_add_move_time_and_delete_like_the_cameras(tmp_path: Path) -> None:
+    text = (ROOT / "scenes" / "chase" / "chase.toml").read_text(encoding="utf-8")
+    path = tmp_path / "chase.toml"
+    path.write_text(text.replace('dir = "../../renders/chase"', 'dir = "renders"'), encoding="utf-8")
+    session = EditSession.from_spec(path)
+    assert session.keys("position", owner="car")[1] == [1.0, 0.0, -0.4]
+    session.move_key("position", 3, [9.0, 0.0, 0.6], owner="car")
+    assert session.add_object_key("car", [12.0, 0.0, 0.6]) == 4
+    # one more interval of 3 s after the last key, then every time stretched to end with the 8 s shot
+    np.testing.assert_allclose(session.times(owner="car"), np.array([0, 3.5, 5, 8, 11]) * 8 / 11, rtol=1e-6)
+    session.set_time(1, 3.0, owner="car")
+    with pytest.raises(InputError, match="last key is at the shot's end"):
+        session.set_time(4, 7.0, owner="car")
+    before = session.times(owner="car")
+    session.delete_key("position", 0, owner="car")
+    expected = (np.array(before[1:]) - before[1]) * 8 / (before[-1] - before[1])
+    np.testing.assert_allclose(session.times(owner="car"), expected, rtol=1e-6)
+    assert session.shot().output.duration == 8.0  # an object's times never change the shot's length
+    assert session.problems() == []
+    car = session.production().objects["car"]
+    np.testing.assert_allclose(car[0, :3, 3], [1.0, 0.0, -0.4], atol=1e-9)  # the old key 1 is its start now
+    np.testing.assert_allclose(car[-1, :3, 3], [12.0, 0.0, 0.6], atol=1e-9)  # and the added key its end
+    with pytest.raises(InputError, match="no object 'bus'"):
+        session.move_key("position", 0, [0, 0, 0], owner="bus")
+    with pytest.raises(InputError, match="unknown channel 'fov'"):
+        session.move_key("fov", 0, 30, owner="car")
+    session.save()
+    saved = load_spec(path)
+    assert saved.objects[0].position.times == session.times(owner="car")
+
+
+def test_the_saved_spec_films_the_sessions_poses(spec: Path) -> None:
+    from flythrough.run.targets import Sampling, load_target
+
+    session = EditSession.from_spec(spec)
+    session.set_value("fov", 1, 35)
+    session.set_time(1, 2.5)
+    session.save()
+    ours = session.production()
+    theirs = load_target(str(spec), output=None, sampling=Sampling()).production
+    np.testing.assert_allclose(theirs.camera_to_world, ours.camera_to_world, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(theirs.fov, ours.fov, atol=1e-12, rtol=0)
+
+
+def test_render_frame_is_the_renders_own_frame(spec: Path, tmp_path: Path) -> None:
+    from PIL import Image
+
+    from flythrough.run.driver import RenderOptions, render_frames
+    from flythrough.run.targets import Sampling, load_target
+
+    session = EditSession.from_spec(spec)
+    image = session.render_frame(20, size=(160, 90))
+    assert image.shape == (90, 160, 3) and image.std() > 10  # not a blank frame
+    session.save()
+    target = load_target(str(spec), output=tmp_path / "out", sampling=Sampling(size=(160, 90)))
+    render_frames(target.scene, target.production, RenderOptions(out_dir=tmp_path / "out", frames="20:21",
+                                                                  quiet=True))
+    rendered = np.asarray(Image.open(tmp_path / "out" / target.production.pattern.format(index=20)).convert("RGB"))
+    np.testing.assert_array_equal(image, rendered)
+    with pytest.raises(InputError, match="frame 40 does not exist"):
+        session.render_frame(40, size=(160, 90))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import os
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -51,29 +52,50 @@ def _point(value: Sequence[float] | np.ndarray) -> list[float]:
     return [_number(v) for v in point]
 
 
-def _undoable(verb: Callable) -> Callable:
+#: Seconds within which repeated edits of one field are one undo step (a drag, or typing a number).
+MERGE_SECONDS = 2.0
+
+
+def _undoable(fields: int | None = None) -> Callable[[Callable], Callable]:
     """An edit verb as one step of undo: the document as it was before is kept for :meth:`EditSession.undo`, and a
-    verb that fails half-way leaves the document as it was (no half-made edit)."""
+    verb that fails half-way leaves the document as it was (no half-made edit).
 
-    @functools.wraps(verb)
-    def step(self: EditSession, *args: Any, **kwargs: Any) -> Any:
-        if self._editing:  # a verb calling another is one step
-            return verb(self, *args, **kwargs)
-        before = tomlkit.dumps(self.document)
-        self._editing = True
-        try:
-            result = verb(self, *args, **kwargs)
-        except BaseException:
-            self.document = tomlkit.parse(before)
-            raise
-        finally:
-            self._editing = False
-        if tomlkit.dumps(self.document) != before:
-            self._undo.append(before)
-            self._redo.clear()
-        return result
+    fields : how many leading arguments name the field edited (a channel and key index, a dotted path); edits
+    of the same field following each other within :data:`MERGE_SECONDS` are one step, as a gizmo's drag or a
+    number typed digit by digit is one edit to the user. None: every call is a step of its own.
+    """
 
-    return step
+    def wrap(verb: Callable) -> Callable:
+        @functools.wraps(verb)
+        def step(self: EditSession, *args: Any, **kwargs: Any) -> Any:
+            if self._editing:  # a verb calling another is one step
+                return verb(self, *args, **kwargs)
+            before = tomlkit.dumps(self.document)
+            self._editing = True
+            try:
+                self._duration = float(self.shot().output.duration)  # the shot's length before this edit
+            except (SpecError, InputError):
+                pass  # an invalid spec keeps the last length known
+            try:
+                result = verb(self, *args, **kwargs)
+            except BaseException:
+                self.document = tomlkit.parse(before)
+                raise
+            finally:
+                self._editing = False
+            if tomlkit.dumps(self.document) != before:
+                key = None if fields is None else (verb.__name__, *args[:fields], kwargs.get("owner"))
+                now = time.monotonic()
+                last_key, last_time = self._last_step
+                if key is None or key != last_key or now - last_time > MERGE_SECONDS or not self._undo:
+                    self._undo.append(before)
+                self._last_step = (key, now)
+                self._redo.clear()
+            return result
+
+        return step
+
+    return wrap
 
 
 class EditSession:
@@ -92,6 +114,8 @@ class EditSession:
         self._undo: list[str] = []
         self._redo: list[str] = []
         self._editing = False
+        self._last_step: tuple[tuple | None, float] = (None, 0.0)  # the field of the last step, and when
+        self._duration = 0.0
         self._cache: tuple[str, Shot] | None = None
         self._world: EditWorld | None = None
         self._productions: dict[tuple, tuple[str, Production]] = {}
@@ -287,11 +311,12 @@ class EditSession:
             return False
         other.append(tomlkit.dumps(self.document))
         self.document = tomlkit.parse(source.pop())
+        self._last_step = (None, 0.0)
         return True
 
     # -- editing -----------------------------------------------------------------------------------------------
 
-    @_undoable
+    @_undoable()
     def add_key(self, position: Sequence[float], look_at: Sequence[float] | None, index: int | None = None) -> int:
         """Insert a camera key (position and the point it looks at) before key ``index``, or append it.
 
@@ -309,7 +334,7 @@ class EditSession:
         self._insert(None, index, point, {"look_at": None if look_at is None else _point(look_at)})
         return index
 
-    @_undoable
+    @_undoable()
     def add_object_key(self, owner: str, position: Sequence[float], index: int | None = None) -> int:
         """Insert a position key of object ``owner`` before key ``index`` (or append it), its synced channels
         and times making room as for the camera's. Returns the new index."""
@@ -318,7 +343,7 @@ class EditSession:
         self._insert(owner, index, _point(position), {})
         return index
 
-    @_undoable
+    @_undoable(2)
     def move_key(self, channel: str, index: int, point: Sequence[float] | float, *, owner: str | None = None) -> None:
         """Set key ``index`` of a channel: a point [x, y, z] (position, look_at, up, forward) or a number (roll,
         fov, focus; scale takes either)."""
@@ -326,7 +351,7 @@ class EditSession:
         scalar = channel in SCALARS or (channel == "scale" and not isinstance(point, Sequence | np.ndarray))
         keys[index] = _number(point) if scalar else _point(point)
 
-    @_undoable
+    @_undoable(2)
     def set_value(self, channel: str, index: int, value: Sequence[float] | float) -> None:
         """Set key ``index`` of a camera channel, keying it first when the spec holds it fixed: a roll, fov or
         focus (or a held single key) becomes one key per position key, each the value it has now."""
@@ -340,7 +365,7 @@ class EditSession:
             table["keys"] = [start] * n
         self.move_key(channel, index, value)
 
-    @_undoable
+    @_undoable(1)
     def set_time(self, index: int, seconds: float, *, owner: str | None = None) -> None:
         """Set the time of position key ``index`` (seconds), between its neighbours' times; a spec without key
         times gets them (the camera: where it passes its keys now; an object: spread evenly over the shot). The
@@ -354,6 +379,8 @@ class EditSession:
         seconds = float(seconds)
         if index == 0 and seconds != 0:
             raise InputError("the first key is at 0 s: key times start at 0")
+        if owner is not None and index == n - 1:
+            raise InputError(f"object {owner!r}'s last key is at the shot's end; change the shot's duration instead")
         low = current[index - 1] if index > 0 else -np.inf
         high = current[index + 1] if index + 1 < n else np.inf
         if not (low < seconds < high or (index == 0 and seconds == 0)) or not np.isfinite(seconds):
@@ -362,7 +389,7 @@ class EditSession:
         current[index] = seconds
         self._set_times(current, owner)
 
-    @_undoable
+    @_undoable(0)
     def set_duration(self, seconds: float) -> None:
         """Set the shot's length, stretching the camera's key times with it (and the frame count, when the spec
         gives frames instead of a duration)."""
@@ -378,7 +405,7 @@ class EditSession:
         else:
             output["duration"] = _number(seconds)
 
-    @_undoable
+    @_undoable()
     def delete_key(self, channel: str, index: int, *, owner: str | None = None) -> None:
         """Remove key ``index`` of a channel; on ``"position"`` with sync = "keys" the whole key goes (its
         look-at, up, roll, fov and focus keys and its time), so the spec stays valid."""
@@ -390,7 +417,7 @@ class EditSession:
             self._delete_time(index, n, owner)
         del keys[index]
 
-    @_undoable
+    @_undoable(1)
     def set_option(self, path: str, value: Any) -> None:
         """Set a field by its dotted path (``"path.timing"``, ``"path.position.kind"``); None removes it.
 
@@ -583,8 +610,11 @@ class EditSession:
         self._set_times(values, owner)
 
     def _set_times(self, values: list[float], owner: str | None) -> None:
-        """New key times; for the camera a duration or frame count given in [output] moves with the last time."""
+        """New key times; for the camera a duration or frame count given in [output] moves with the last time, an
+        object's are stretched to end with the shot (as the spec asks)."""
         table = self._channel("position", create=False, owner=owner)
+        if owner is not None and values[-1] > 0:  # an object's keys end with the shot: its times keep their pace
+            values = [t * self._duration / values[-1] for t in values]
         times = tomlkit.array()
         times.extend([_number(t) for t in values])
         table["times"] = times
