@@ -18,7 +18,6 @@ from flythrough.edit import EditSession
 from flythrough.edit.display import decimate, display_meshes
 from flythrough.edit.drawing import SAMPLES, drawing, frame_pose, opencv_rotation, problem_segments, segments
 from flythrough.scene.load import scene_meshes
-from flythrough.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 

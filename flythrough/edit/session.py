@@ -8,6 +8,7 @@ shot_poses` on the spec as it would be saved, so the editor shows exactly what `
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import time
@@ -72,10 +73,8 @@ def _undoable(fields: int | None = None) -> Callable[[Callable], Callable]:
                 return verb(self, *args, **kwargs)
             before = tomlkit.dumps(self.document)
             self._editing = True
-            try:
+            with contextlib.suppress(SpecError, InputError):  # an invalid spec keeps the last length known
                 self._duration = float(self.shot().output.duration)  # the shot's length before this edit
-            except (SpecError, InputError):
-                pass  # an invalid spec keeps the last length known
             try:
                 result = verb(self, *args, **kwargs)
             except BaseException:
