@@ -358,3 +358,16 @@ def test_render_frame_is_the_renders_own_frame(spec: Path, tmp_path: Path) -> No
     np.testing.assert_array_equal(image, rendered)
     with pytest.raises(InputError, match="frame 40 does not exist"):
         session.render_frame(40, size=(160, 90))
+
+
+def test_a_longer_shot_stretches_the_objects_times_with_it(tmp_path: Path) -> None:
+    text = (ROOT / "scenes" / "chase" / "chase.toml").read_text(encoding="utf-8")
+    path = tmp_path / "chase.toml"
+    path.write_text(text.replace('dir = "../../renders/chase"', 'dir = "renders"'), encoding="utf-8")
+    session = EditSession.from_spec(path)
+    session.add_key([0.4, 2.6, -4.0], [0.0, 0.6, 1.5])  # one more camera interval: the shot is 10.5 s now
+    assert session.times() == [0, 3, 5.5, 8, 10.5]
+    np.testing.assert_allclose(session.times(owner="car"), np.array([0, 3.5, 5, 8]) * 10.5 / 8, rtol=1e-6)
+    session.set_duration(5.25)
+    np.testing.assert_allclose(session.times(owner="car"), np.array([0, 3.5, 5, 8]) * 5.25 / 8, rtol=1e-6)
+    assert session.problems() == []

@@ -403,6 +403,8 @@ class EditSession:
             output["frames"] = max(1, round(seconds * float(output.get("fps", 30.0))))
         else:
             output["duration"] = _number(seconds)
+        self._duration = seconds
+        self._stretch_objects()
 
     @_undoable()
     def delete_key(self, channel: str, index: int, *, owner: str | None = None) -> None:
@@ -626,6 +628,16 @@ class EditSession:
             times[-1] = _number(output["frames"] / fps)
         else:
             self.document.setdefault("output", tomlkit.table())["duration"] = _number(values[-1])
+        self._duration = float(times[-1])
+        self._stretch_objects()
+
+    def _stretch_objects(self) -> None:
+        """Every object's key times stretched to end with the shot's new length (the spec asks them to)."""
+        for entry in self.document.get("objects", []):
+            name = entry.get("name")
+            times = self.times(owner=name)
+            if times is not None and times[-1] > 0 and times[-1] != self._duration:
+                self._set_times(times, name)
 
 
 def _relative(value: str, old: Path, new: Path) -> str:
