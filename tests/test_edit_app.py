@@ -17,6 +17,7 @@ from flythrough.animation.camera import poses_at, shot_poses
 from flythrough.edit import EditSession
 from flythrough.edit.display import decimate, display_meshes
 from flythrough.edit.drawing import SAMPLES, drawing, frame_pose, opencv_rotation, problem_segments, segments
+from flythrough.edit.panels import interval_text
 from flythrough.scene.load import scene_meshes
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -192,3 +193,12 @@ def test_moving_objects_are_drawn_where_the_pipeline_puts_them() -> None:
     from scipy.spatial import cKDTree
 
     assert cKDTree(static).query(at_rest)[0].max() < 1e-6
+
+
+def test_the_key_panel_says_how_long_the_next_interval_is_and_how_it_is_eased() -> None:
+    data = {"path": {"timing": "ease-in-out"}, "objects": [{"name": "car"}]}
+    assert interval_text(data, None, 1, [0, 2.5, 5.5]) == "to key 2: 3 s, eased `ease-in-out` (the shot's timing)"
+    assert interval_text(data, None, 2, [0, 2.5, 5.5]) == "after this key: the end of the shot"
+    assert interval_text(data, "car", 0, [0, 4]) == "to key 1: 4 s, constant speed (the shot's timing)"
+    assert interval_text({"path": {"timing": [[0, 0], [1, 1]]}}, None, 0, None) == (
+        "over the shot: eased by distance-time keys")

@@ -371,3 +371,34 @@ def test_a_longer_shot_stretches_the_objects_times_with_it(tmp_path: Path) -> No
     session.set_duration(5.25)
     np.testing.assert_allclose(session.times(owner="car"), np.array([0, 3.5, 5, 8]) * 5.25 / 8, rtol=1e-6)
     assert session.problems() == []
+
+
+def test_a_click_ray_meets_the_mesh_where_the_box_face_is(tmp_path: Path) -> None:
+    import trimesh
+
+    box = trimesh.creation.box(extents=(2.0, 2.0, 2.0))  # faces at x, y, z = +-1
+    box.export(tmp_path / "box.ply")
+    session = EditSession.from_mesh(tmp_path / "box.ply")
+    hit = session.surface_point([5, 0.3, -0.2], [-2, 0, 0])
+    np.testing.assert_allclose(hit, [1, 0.3, -0.2], atol=1e-5)  # the ray query works in float32
+    hit = session.surface_point([0.5, 6, 0.5], [0, -1, 0.05])  # slanted: meets y = 1 five units down
+    np.testing.assert_allclose(hit, [0.5, 1.0, 0.75], atol=1e-5)
+    assert session.surface_point([5, 0, 0], [1, 0, 0]) is None  # looking away from the box
+    assert session.surface_point([5, 0, 0], [0, 0, 0]) is None  # no direction: no ray
+
+
+def test_the_draft_video_has_every_frame_at_the_size_and_rate_of_the_shot(spec: Path) -> None:
+    import imageio.v2 as imageio
+
+    session = EditSession.from_spec(spec)
+    session.set_duration(1.5)  # 15 frames at 10 fps
+    done: list[tuple[int, int]] = []
+    video = session.draft_video(size=(96, 54), progress=lambda n, total: done.append((n, total)))
+    assert video == spec.parent / "renders" / "shot" / "draft.mp4"
+    with imageio.get_reader(video, "ffmpeg") as reader:
+        frames, fps = [np.asarray(f) for f in reader], reader.get_meta_data()["fps"]
+    assert len(frames) == 15 and frames[0].shape == (54, 96, 3) and fps == 10
+    assert done == [(12, 15), (15, 15)]
+    first = session.render_frame(0, size=(96, 54)).astype(np.float64)  # the shot has no blur: the same picture
+    mse = np.mean((frames[0].astype(np.float64) - first) ** 2)
+    assert 10 * np.log10(255**2 / mse) > 30  # PSNR in dB, after the video's lossy encoding

@@ -47,6 +47,7 @@ class KeyPanel:
                  quiet: Quiet) -> None:
         self.session, self.edit, self.selection, self.quiet = session, edit, selection, quiet
         self.time = gui.add_number("time (s)", initial_value=0.0, step=0.01, hint="when the camera passes this key")
+        self.interval = gui.add_markdown("")
         self.fields: dict[str, Any] = {}
         for channel, label in CAMERA_FIELDS.items():
             if channel in ("position", "look_at", "up"):
@@ -77,6 +78,7 @@ class KeyPanel:
         self.time.visible = times is not None and index < len(times)
         if self.time.visible:
             self.quiet.set(self.time, round(float(times[index]), 6))
+        self.interval.content = interval_text(self.session.data(), owner, index, times)
         for channel, handle in self.fields.items():
             keys = self._keys(channel, owner)
             value = keys[index] if index < len(keys) else keys[0] if len(keys) == 1 else None
@@ -90,6 +92,24 @@ class KeyPanel:
         if owner is not None and channel not in ("position", "up"):
             return []
         return self.session.keys(channel, owner=owner)
+
+
+def interval_text(data: dict[str, Any], owner: str | None, index: int, times: list[float] | None) -> str:
+    """The interval after key ``index``: its length and how it is eased. The spec has one timing that eases
+    every key-to-key interval alike (with key times), so the Shot panel's timing is where it is changed."""
+    if owner is None:
+        timing = data.get("path", {}).get("timing", "constant")
+    else:
+        timing = next((o.get("timing") for o in data.get("objects", []) if o.get("name") == owner), None) or "constant"
+    if not isinstance(timing, str):
+        eased = "eased by distance-time keys"
+    else:
+        eased = "constant speed" if timing == "constant" else f"eased `{timing}`"
+    if times is None:
+        return f"over the shot: {eased}"
+    if index + 1 >= len(times):
+        return "after this key: the end of the shot"
+    return f"to key {index + 1}: {times[index + 1] - times[index]:.3g} s, {eased} (the shot's timing)"
 
 
 class ShotPanel:
