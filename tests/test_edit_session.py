@@ -402,3 +402,13 @@ def test_the_draft_video_has_every_frame_at_the_size_and_rate_of_the_shot(spec: 
     first = session.render_frame(0, size=(96, 54)).astype(np.float64)  # the shot has no blur: the same picture
     mse = np.mean((frames[0].astype(np.float64) - first) ** 2)
     assert 10 * np.log10(255**2 / mse) > 30  # PSNR in dB, after the video's lossy encoding
+
+
+def test_set_time_on_a_closed_orbit_keeps_the_return_to_the_first_key(tmp_path: Path) -> None:
+    session = EditSession.from_mesh(ROOT / "scenes" / "orbit" / "suzanne.ply", tmp_path / "orbit.toml")
+    assert session.shot().path.closed and session.times() is None  # 8 keys, 6 s, passed every 0.75 s
+    session.set_time(1, 1.0)
+    assert session.times() == [0, 1.0, 1.5, 2.25, 3, 3.75, 4.5, 5.25, 6]  # nine: the last is the return to key 0
+    assert session.problems() == []
+    session.set_time(7, 5.5)
+    assert session.times()[-2:] == [5.5, 6] and session.shot().output.duration == 6

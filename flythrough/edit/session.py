@@ -372,16 +372,16 @@ class EditSession:
         current = self.times(owner=owner)
         n = len(self.keys("position", owner=owner))
         if current is None:
-            current = self._pass_times(owner, n)
+            current = self._pass_times(owner, n + self._closed(owner))
         if not 0 <= int(index) < n:
             raise InputError(f"key index {index} is out of range: expected 0..{n - 1}")
         seconds = float(seconds)
         if index == 0 and seconds != 0:
             raise InputError("the first key is at 0 s: key times start at 0")
-        if owner is not None and index == n - 1:
+        if owner is not None and index == len(current) - 1:
             raise InputError(f"object {owner!r}'s last key is at the shot's end; change the shot's duration instead")
         low = current[index - 1] if index > 0 else -np.inf
-        high = current[index + 1] if index + 1 < n else np.inf
+        high = current[index + 1] if index + 1 < len(current) else np.inf
         if not (low < seconds < high or (index == 0 and seconds == 0)) or not np.isfinite(seconds):
             raise InputError(f"key {index}'s time must lie between its neighbours' ({low:g} s and {high:g} s), got "
                              f"{seconds:g}")
@@ -543,7 +543,13 @@ class EditSession:
         middle = len(poses) // 2
         return _number(np.linalg.norm(poses.look_at[middle] - poses.position[middle]))
 
+    def _closed(self, owner: str | None) -> bool:
+        """Whether the camera's path (owner None) or the object's is a loop, whose times end with the return."""
+        return bool(self._owner_table(owner, create=False).get("closed", False))
+
     def _pass_times(self, owner: str | None, n: int) -> list[float]:
+        """``n`` key times of a spec without them: where the camera passes its keys (and, closed, returns to
+        the first), or for an object spread evenly over the shot."""
         if owner is None:
             times = key_pass_times(self.shot())
             if times is not None:
