@@ -16,11 +16,12 @@ import subprocess
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
-from cli_helpers import cli_command
+from cli_helpers import cli_command, run_cli
 from PIL import Image
 
 from flythrough.spec import load_spec
@@ -83,6 +84,18 @@ class Server:
 
 
 @contextlib.contextmanager
+def editing(*args: str) -> Iterator[Server]:
+    """`flythrough edit ARGS` serving until the block ends, then stopped by Ctrl-C: it must exit 0."""
+    server = Server(*args)
+    try:
+        server.wait_for("editing", timeout=60)
+        yield server
+    finally:
+        code = server.stop()
+    assert code == 0, "\n".join(server.lines)
+
+
+@contextlib.contextmanager
 def chromium():
     """A headless Chromium under WebDriver, every command bounded."""
     from selenium import webdriver
@@ -137,11 +150,23 @@ def scene_drawn(driver, region: tuple[int, int]) -> np.ndarray | None:  # region
     return image if colours > 300 and view.std() > 20 else None
 
 
+def hide_the_3d_view(driver) -> None:
+    """Stop drawing the 3-D view for the panel steps: software WebGL on a loaded 2-core machine starves the page
+    (measured: 17-51 s per WebDriver call with the view drawn, 2-3 s without). Tests that look at the view take
+    their screenshot first."""
+    driver.execute_script("document.querySelectorAll('canvas').forEach(c => c.parentElement.style.display = 'none')")
+
+
 def click(driver, label: str) -> None:
     """Click the GUI button showing ``label``."""
     buttons = [b for b in driver.find_elements("tag name", "button") if b.text.strip() == label]
     assert buttons, f"no button {label!r}"
     driver.execute_script("arguments[0].click()", buttons[0])
+
+
+def save(driver, server: Server) -> None:
+    click(driver, "Save")
+    server.wait_for("saved", timeout=120)
 
 
 def wait_for_text(driver, text: str, timeout: float = 30.0) -> None:
@@ -155,9 +180,7 @@ def test_the_editor_shows_the_scene_in_chromium_and_stops_on_ctrl_c(browser, tmp
                                                                    update_golden: bool) -> None:
     spec = tmp_path / "demo.toml"
     shutil.copyfile(ROOT / "scenes" / "demo" / "demo.toml", spec)
-    server = Server(str(spec))
-    try:
-        server.wait_for("editing", timeout=60)
+    with editing(str(spec)) as server:
         browser.get(f"http://127.0.0.1:{server.port}")
         server.wait_for("connected", timeout=120)
         wait_for_text(browser, "valid · 7 keys · 240 frames", timeout=120)  # the GUI came over the websocket
@@ -183,14 +206,11 @@ def test_the_editor_shows_the_scene_in_chromium_and_stops_on_ctrl_c(browser, tmp
         if update_golden:
             shutil.copyfile(path, ROOT / "docs" / "editor.png")
         assert "Connected" in browser.find_element("tag name", "body").text
+        hide_the_3d_view(browser)
         # a key at the browser's view, then Save: the file gets it, its comments kept
         click(browser, "Append key at view")
         wait_for_text(browser, "valid · 8 keys · 240 frames · 8 s at 30 fps · unsaved edits", timeout=120)
-        click(browser, "Save")
-        server.wait_for("saved", timeout=120)
-    finally:
-        code = server.stop()
-    assert code == 0, "\n".join(server.lines)
+        save(browser, server)
     assert any("client" in line and "connected" in line for line in server.lines)
     assert "stopped; every edit is saved" in server.lines  # (viser may still print a shutdown warning after it)
     saved = load_spec(spec)
@@ -257,13 +277,13 @@ def test_key_time_and_fov_undo_redo_render_and_save_with_two_browsers(browser, s
     spec = tmp_path / "chase.toml"
     text = (ROOT / "scenes" / "chase" / "chase.toml").read_text(encoding="utf-8")
     spec.write_text(text.replace('dir = "../../renders/chase"', 'dir = "renders"'), encoding="utf-8")
-    server = Server(str(spec))
-    try:
-        server.wait_for("editing", timeout=60)
+    with editing(str(spec)) as server:
         browser.get(f"http://127.0.0.1:{server.port}")
-        wait_for_text(browser, "valid · 4 keys · 192 frames", timeout=120)
+        wait_for_text(browser, "valid · 4 keys · 192 frames", timeout=180)
+        hide_the_3d_view(browser)
         second_browser.get(f"http://127.0.0.1:{server.port}")
-        wait_for_text(second_browser, "valid · 4 keys · 192 frames", timeout=120)
+        wait_for_text(second_browser, "valid · 4 keys · 192 frames", timeout=180)
+        hide_the_3d_view(second_browser)
         choose(browser, "selected key", "1")
         wait_for_value(browser, "time (s)", "3")
         type_into(browser, "time (s)", 2.5)
@@ -280,13 +300,57 @@ def test_key_time_and_fov_undo_redo_render_and_save_with_two_browsers(browser, s
         click(browser, "Append key at view")
         wait_for_text(browser, "valid · 5 keys", timeout=120)
         wait_for_text(second_browser, "valid · 5 keys", timeout=120)  # the second browser sees the new key
-        click(browser, "Save")
-        server.wait_for("saved", timeout=120)
-    finally:
-        code = server.stop()
-    assert code == 0, "\n".join(server.lines)
+        save(browser, server)
     assert sum("connected" in line for line in server.lines) >= 2
     saved = load_spec(spec)  # it validates
     assert saved.path.position.times[:3] == [0.0, 2.5, 5.5] and len(saved.path.position.keys) == 5
     assert saved.path.fov.keys[:4] == [55.0, 40.0, 55.0, 55.0]
     assert "# A chase shot" in spec.read_text(encoding="utf-8")  # comments kept
+
+
+def test_a_path_made_from_scratch_on_a_mesh_in_the_browser_alone(browser, tmp_path: Path) -> None:
+    """From the automatic orbit of a mesh: an open path of 2 s at 12 fps, key 1 at 0.4 s with fov, roll and a
+    focus pulled from key 1 to key 3, every interval eased; a real frame and a draft video, then saved."""
+    import imageio.v2 as imageio
+
+    mesh = tmp_path / "suzanne.ply"
+    shutil.copyfile(ROOT / "scenes" / "orbit" / "suzanne.ply", mesh)
+    with editing(str(mesh)) as server:
+        browser.get(f"http://127.0.0.1:{server.port}")
+        wait_for_text(browser, "valid · 8 keys · 180 frames · 6 s at 30 fps · not saved yet", timeout=180)
+        hide_the_3d_view(browser)
+        browser.execute_script("arguments[0].click()", field(browser, "closed"))
+        wait_for_text(browser, "valid · 8 keys · 180 frames")  # an open path now: it ends at key 7
+        type_into(browser, "duration (s)", 2)
+        wait_for_text(browser, "60 frames · 2 s at 30 fps")
+        type_into(browser, "fps", 12)
+        wait_for_text(browser, "24 frames · 2 s at 12 fps")
+        choose(browser, "selected key", "1")
+        type_into(browser, "time (s)", 0.4)
+        wait_for_value(browser, "time (s)", "0.4")
+        for label, value in (("fov (deg)", 35), ("roll (deg)", 10), ("focus distance", 3)):
+            type_into(browser, label, value)
+            wait_for_value(browser, label, str(value))
+            time.sleep(2.0)  # the redraw after the edit writes every field back
+        choose(browser, "selected key", "3")
+        type_into(browser, "focus distance", 6)
+        wait_for_value(browser, "focus distance", "6")
+        choose(browser, "timing", "ease-in-out")
+        wait_for_text(browser, "eased ease-in-out (the shot's timing)")
+        click(browser, "Render this frame")
+        wait_for_image(browser, 480)  # the draft size of 1280x720
+        click(browser, "Render a draft video")
+        wait_for_text(browser, "draft video written", timeout=300)
+        save(browser, server)
+    spec = tmp_path / "suzanne.toml"
+    checked = run_cli("validate", spec)
+    assert checked.returncode == 0, checked.stdout + checked.stderr
+    saved = load_spec(spec)
+    path = saved.path
+    assert not path.closed and path.timing == "ease-in-out"
+    assert (saved.output.duration, saved.output.fps, len(path.position.keys)) == (2.0, 12.0, 8)
+    assert path.position.times[:2] == [0.0, 0.4] and path.position.times[-1] == 2.0
+    assert path.fov.keys[:3] == [50.0, 35.0, 50.0] and path.roll.keys[:3] == [0.0, 10.0, 0.0]
+    assert path.focus.keys[1] == 3.0 and path.focus.keys[3] == 6.0
+    with imageio.get_reader(tmp_path / "renders" / "suzanne" / "draft.mp4", "ffmpeg") as reader:
+        assert sum(1 for _ in reader) == 24

@@ -222,12 +222,8 @@ class Editor:
             options = tuple(str(i) for i in range(len(keys)))
             if tuple(self.selected.options) != options:
                 chosen = self.selected.value if self.selected.value in options else options[-1]
-                self.quiet.on = True
-                try:
-                    self.selected.options = options
-                    self.selected.value = chosen
-                finally:
-                    self.quiet.on = False
+                self.selected.options = options
+                self.selected.value = chosen
             out = production.shot.output
             self._fps = float(production.fps)
             self.status.content = (f"valid · {len(shown.keys)} keys · {out.frames} frames · {out.duration:g} s "
@@ -368,15 +364,20 @@ class Editor:
 
     # -- edits -------------------------------------------------------------------------------------------------
 
-    def _edit(self, change: Callable[[], object], *, moved: bool = False) -> None:
+    def _edit(self, change: Callable[[], object], *, moved: bool = False, source: object = None) -> None:
+        """Apply one edit and redraw; ``source``: the panel field it came from, not written back meanwhile (the
+        browser may hold the next keystroke already)."""
         with self.lock:
+            self.quiet.typing = source
             try:
                 change()
             except InputError as error:
                 self._notify(None, "Cannot do that", str(error), error=True)
-                self._show_panels()  # the field shows the value kept
-                return
-            self.redraw(moved=moved)
+                self._show_panels()  # the other fields show the values kept
+            else:
+                self.redraw(moved=moved)
+            finally:
+                self.quiet.typing = None
 
     def _undo(self, step: Callable[[], bool], client: object, word: str) -> None:
         with self.lock:
@@ -395,8 +396,10 @@ class Editor:
             view = self.session.shot().path.view
             look = None if view == "target" else [float(c) for c in camera.look_at]
             self._edit(lambda: self.session.add_key([float(c) for c in camera.position], look, index))
-        count = len(self.selected.options)
-        self.selected.value = str(count - 1 if index is None else min(index, count - 1))
+        with self.lock:
+            count = len(self.selected.options)
+            self.selected.value = str(count - 1 if index is None else min(index, count - 1))
+            self._show_panels()  # the new key's numbers (a server write calls no guarded callback)
 
     def _delete(self) -> None:
         owner, index = self._selection()

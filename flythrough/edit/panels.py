@@ -20,24 +20,28 @@ CAMERA_FIELDS = {"position": "position", "look_at": "look at", "up": "up point",
 #: A curve family's options the shot panel edits as numbers, with their range.
 FAMILY_NUMBERS = {"tension": (-1.0, 1.0), "bias": (-1.0, 1.0), "continuity": (-1.0, 1.0), "alpha": (0.0, 1.0)}
 
-Edit = Callable[[Callable[[], object]], None]
+#: The editor's edit: ``edit(change, source=handle)`` runs ``change`` on the session and redraws; ``source`` is
+#: the field the value came from.
+Edit = Callable[..., None]
 
 
 class Quiet:
-    """Writes to GUI handles that are not edits (viser calls a handle's callbacks on server writes too)."""
+    """The editor's writes to GUI handles, which are not edits: viser calls a handle's callbacks on a server
+    write too (with no client), and :meth:`guard` lets only a browser's updates through.
+
+    typing : the field whose edit is being applied; it is not written back, as the browser may already hold
+    the next keystroke of a number being typed (a write of the value being applied would take it away)."""
 
     def __init__(self) -> None:
-        self.on = False
+        self.typing: Any = None
 
     def set(self, handle: Any, value: Any) -> None:
-        self.on = True
-        try:
+        if handle is not self.typing:
             handle.value = value
-        finally:
-            self.on = False
 
-    def guard(self, action: Callable[[Any], None]) -> Callable[[Any], None]:
-        return lambda event: None if self.on else action(event)
+    @staticmethod
+    def guard(action: Callable[[Any], None]) -> Callable[[Any], None]:
+        return lambda event: None if event.client is None else action(event)
 
 
 class KeyPanel:
@@ -61,15 +65,16 @@ class KeyPanel:
     def _set(self, channel: str) -> None:
         owner, index = self.selection()
         value = self.fields[channel].value
+        source = self.fields[channel]
         if owner is None:
-            self.edit(lambda: self.session.set_value(channel, index, value))
+            self.edit(lambda: self.session.set_value(channel, index, value), source=source)
         else:
-            self.edit(lambda: self.session.move_key(channel, index, value, owner=owner))
+            self.edit(lambda: self.session.move_key(channel, index, value, owner=owner), source=source)
 
     def _time(self) -> None:
         owner, index = self.selection()
         seconds = float(self.time.value)
-        self.edit(lambda: self.session.set_time(index, seconds, owner=owner))
+        self.edit(lambda: self.session.set_time(index, seconds, owner=owner), source=self.time)
 
     def show(self, key_times: list[float] | None) -> None:
         """Fill the fields with the selected key's values (a channel the key does not have: its field hidden)."""
@@ -126,24 +131,23 @@ class ShotPanel:
         self.timings = {name: name for name in TIMINGS}
         self.timing = gui.add_dropdown("timing", options=tuple(self.timings), initial_value="constant")
         self.closed = gui.add_checkbox("closed", initial_value=False)
-        guard = quiet.guard
-        self.duration.on_update(guard(lambda event: edit(lambda: session.set_duration(float(self.duration.value)))))
-        self.fps.on_update(guard(lambda event: edit(lambda: session.set_option("output.fps", float(self.fps.value)))))
-        self.size.on_update(guard(lambda event: self._size()))
-        self.family.on_update(guard(lambda event: edit(
-            lambda: session.set_option("path.position.kind", self.family.value))))
+        self._on(self.duration, lambda value: session.set_duration(float(value)))
+        self._on(self.fps, lambda value: session.set_option("output.fps", float(value)))
+        self._on(self.size, self._size)
+        self._on(self.family, lambda value: session.set_option("path.position.kind", value))
         for name, handle in self.options.items():
-            handle.on_update(guard(lambda event, n=name, h=handle: edit(
-                lambda: session.set_option(f"path.position.{n}", float(h.value)))))
-        self.timing.on_update(guard(lambda event: edit(
-            lambda: session.set_option("path.timing", self.timings[self.timing.value]))))
-        self.closed.on_update(guard(lambda event: edit(lambda: session.set_option("path.closed",
-                                                                                  bool(self.closed.value)))))
+            self._on(handle, lambda value, n=name: session.set_option(f"path.position.{n}", float(value)))
+        self._on(self.timing, lambda value: session.set_option("path.timing", self.timings[value]))
+        self._on(self.closed, lambda value: session.set_option("path.closed", bool(value)))
 
-    def _size(self) -> None:
-        width, height = (int(v) for v in self.size.value)
-        self.edit(lambda: (self.session.set_option("output.width", width),
-                           self.session.set_option("output.height", height)))
+    def _on(self, handle: Any, change: Callable[[Any], object]) -> None:
+        """A field's updates as edits: ``change(value)`` with the field's value when the update came."""
+        handle.on_update(self.quiet.guard(lambda event: self.edit(lambda v=handle.value: change(v), source=handle)))
+
+    def _size(self, value: tuple[int, int]) -> None:
+        width, height = (int(v) for v in value)
+        self.session.set_option("output.width", width)
+        self.session.set_option("output.height", height)
 
     def show(self) -> None:
         """Fill the fields from the shot as it stands."""
