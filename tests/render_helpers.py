@@ -53,7 +53,8 @@ needs_gl = [pytest.mark.render, pytest.mark.skipif(_PROBLEM is not None, reason=
 
 
 #: Keyword arguments of :meth:`Production.of_poses` (the rest are :class:`RenderOptions`).
-_PRODUCTION_FIELDS = {"fps", "ssaa", "exposure", "pattern", "objects", "clearance", "near", "far"}
+_PRODUCTION_FIELDS = {"fps", "ssaa", "exposure", "pattern", "objects", "clearance", "near", "far", "lens",
+                      "ortho_height"}
 
 
 def render_poses(scene: object, camera_to_world: np.ndarray, fov: object, *, width: int, height: int,

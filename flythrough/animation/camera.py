@@ -34,8 +34,9 @@ from flythrough.timing import frame_times
 
 @dataclass(frozen=True)
 class Poses:
-    """Every frame's pose. camera_to_world (N, 4, 4), fov (N,) vertical degrees, time (N,) seconds,
-    position (N, 3), look_at (N, 3) (the point looked at; along the tangent: one unit along the view)."""
+    """Every frame's pose. camera_to_world (N, 4, 4), fov (N,) vertical degrees (a panorama's: 90, its cube
+    faces'), time (N,) seconds, position (N, 3), look_at (N, 3) (the point looked at; along the tangent: one unit
+    along the view)."""
 
     camera_to_world: np.ndarray
     fov: np.ndarray
@@ -120,7 +121,7 @@ def sampled_poses(shot: Shot, *, keep: Callable[[np.ndarray], np.ndarray] | None
     time = np.arange(path.count) / shot.output.fps
     # Each view is levelled on its own: no transport between views (pole_degrees 0), a pole view gets any level.
     rotation = level_frames(forward, np.broadcast_to(up, forward.shape), time, pole_degrees=0.0)
-    fov = np.full(path.count, path.fov.keys[0] if path.fov is not None else shot.camera.fov)
+    fov = np.full(path.count, path.fov.keys[0] if path.fov is not None else _fixed_fov(shot))
     return Poses(camera_to_world=rigid(rotation, position), fov=fov, time=time, position=position,
                  look_at=np.broadcast_to(target, position.shape).copy())
 
@@ -137,7 +138,7 @@ def poses_at(shot: Shot, time: np.ndarray) -> Poses:
         position = following(position, moving[path.follow], rotation=path.follow_rotation)
     _clear_of_objects(shot, time, position, moving, scale)
     roll = rig.evaluate("roll", time)[:, 0] if "roll" in path.channels else np.zeros(len(time))
-    fov = rig.evaluate("fov", time)[:, 0] if "fov" in path.channels else np.full(len(time), shot.camera.fov)
+    fov = rig.evaluate("fov", time)[:, 0] if "fov" in path.channels else np.full(len(time), _fixed_fov(shot))
     if not ((fov > 0) & (fov < 180)).all():
         i = int(np.flatnonzero((fov <= 0) | (fov >= 180))[0])
         raise CameraError(f"at {time[i]:.3f} s the fov curve gives {fov[i]:.3f} degrees; expected (0, 180): "
@@ -156,6 +157,30 @@ def poses_at(shot: Shot, time: np.ndarray) -> Poses:
         rotation = level_frames(forward, up, time, roll=np.radians(roll))
     matrices = rigid(rotation, position)
     return Poses(camera_to_world=matrices, fov=fov, time=time, position=position, look_at=look_at)
+
+
+def _fixed_fov(shot: Shot) -> float:
+    """The vertical fov (degrees) of the pinhole views a frame is rendered from when no keys give it: the
+    spec's, or for a panorama (equirectangular, fisheye) a cube face's 90, which the clip planes are set for."""
+    return 90.0 if shot.camera.projection in ("equirectangular", "fisheye") else shot.camera.fov
+
+
+def ortho_heights(shot: Shot, time: np.ndarray) -> np.ndarray | None:
+    """(N,) the height in scene units an orthographic camera's frame spans at the given seconds ([path.ortho_height]
+    keys or camera.ortho_height); None for the other projections."""
+    if shot.camera.projection != "orthographic":
+        return None
+    time = np.atleast_1d(np.asarray(time, dtype=np.float64))
+    if shot.path.ortho_height is None:
+        return np.full(len(time), float(shot.camera.ortho_height))
+    rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
+    height = rig.evaluate("ortho_height", time)[:, 0]
+    if not (height > 0).all():
+        i = int(np.flatnonzero(height <= 0)[0])
+        raise CameraError(f"at {time[i]:.3f} s the ortho_height curve gives {height[i]:.4g}; expected a positive "
+                          f"height: {rig.keys_at('ortho_height', time[i])} (an overshooting family? try "
+                          f"kind = 'linear')")
+    return height
 
 
 def camera_positions(shot: Shot, time: np.ndarray, *, rig: Rig | None = None) -> np.ndarray:

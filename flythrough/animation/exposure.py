@@ -13,14 +13,15 @@ Moving objects sample at the same sub-frame times (:attr:`Exposure.time`): their
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from flythrough.animation.camera import Poses, poses_at, shot_poses, shot_times
-from flythrough.animation.lens import aperture_from_f_stop
+from flythrough.animation.camera import Poses, ortho_heights, poses_at, shot_poses, shot_times
+from flythrough.animation.lens import aperture_from_f_stop, equivalent_fov, lens_of
 from flythrough.animation.rig import Rig
 from flythrough.animation.samples import Pattern, sample_count, sample_pattern
 from flythrough.errors import CameraError
@@ -36,7 +37,8 @@ class Exposure:
     distances along the view axis, scene units (only used with a lens offset); jitter : (K, 2) sub-pixel
     offsets (right, down) in pixels; time : (N, K) seconds of the shot each sample shows; ssaa : the side of
     the sub-pixel grid; objects : scene node name -> (poses (N, K, 4, 4) at the sample times, poses (N, 4, 4)
-    at the frames' own times, for the centre sample)
+    at the frames' own times, for the centre sample); ortho_height : (N, K) the height an orthographic camera's
+    frame spans at each sample, scene units (None for other projections)
     """
 
     camera_to_world: np.ndarray
@@ -47,6 +49,7 @@ class Exposure:
     time: np.ndarray
     ssaa: int = 1
     objects: Mapping[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    ortho_height: np.ndarray | None = None
 
     @property
     def samples(self) -> int:
@@ -63,6 +66,8 @@ class Exposure:
         for name in sorted(self.objects):
             digest.update(name.encode())
             arrays.extend(self.objects[name])
+        if self.ortho_height is not None:
+            arrays.append(self.ortho_height)
         for array in arrays:
             digest.update(np.ascontiguousarray(array, dtype="<f4").tobytes())
         return digest.hexdigest()
@@ -129,13 +134,16 @@ def shot_exposure(shot: Shot, *, poses: Poses | None = None, ssaa: int = 1, draf
     focus = _focus(shot, poses).reshape(shape)
     if lens_open:
         aperture = (np.full(shape, camera.aperture) if camera.f_stop is None
-                    else aperture_from_f_stop(fov, camera.f_stop, camera.sensor_height))
+                    else aperture_from_f_stop(equivalent_fov(lens_of(camera), fov), camera.f_stop,
+                                              camera.sensor_height))
         lens = pattern.lens[None, :, :] * (aperture / 2.0)[..., None]
         matrices = matrices.copy()
         matrices[..., :3, 3] += np.einsum("nkij,nkj->nki", matrices[..., :3, :2], lens)
     else:
         lens = np.zeros((*shape, 2))
-    return _exposure(matrices, fov, lens, focus, pattern, times, 1 if draft else ssaa)
+    exposure = _exposure(matrices, fov, lens, focus, pattern, times, 1 if draft else ssaa)
+    heights = ortho_heights(shot, times.ravel())
+    return exposure if heights is None else dataclasses.replace(exposure, ortho_height=heights.reshape(shape))
 
 
 def _exposure(poses, fov, lens, focus, pattern: Pattern, times, ssaa: int) -> Exposure:

@@ -8,6 +8,10 @@ pixel-exact golden images) and a depth read-back only when asked for (pyrender a
 Point clouds (:func:`point_mesh`) are drawn by flythrough's own shader (``shaders/points.*``): pyrender would
 light them like surfaces (a point coloured (230, 30, 30) came out (177, 70, 70)) as square sprites of one
 size. Here each point is a disc of its file's colour, unlit, sized in pixels or in scene units, depth-tested.
+
+Cameras: a projection matrix of its own (``camera.projection``: an off-axis lens sample, an orthographic frame,
+a cube face), whose depth is read back linear either way; :meth:`Offscreen.stereo` draws meshes as one eye of
+an omni-directional stereo pair sees them (``shaders/mesh_ods.vert``; point clouds are drawn from the centre).
 """
 
 from __future__ import annotations
@@ -127,12 +131,30 @@ def _renderer_class(pyrender: ModuleType) -> type:
 
     flags = pyrender.RenderFlags
     not_shaded = flags.DEPTH_ONLY | flags.SEG | flags.FLAT
+    stereo_shader = str(_SHADERS / "mesh_ods.vert")
+
+    class _StereoPrograms:
+        """pyrender's program cache, with the stereo vertex shader in place of ``mesh.vert``."""
+
+        def __init__(self, cache: object, made: set) -> None:
+            self._cache, self._made = cache, made
+
+        def get_program(self, vertex_shader: str, fragment_shader: str, geometry_shader: str | None = None,
+                        defines: dict | None = None) -> object:
+            stereo = vertex_shader == "mesh.vert"
+            program = self._cache.get_program(stereo_shader if stereo else vertex_shader, fragment_shader,
+                                              geometry_shader=geometry_shader, defines=defines)
+            if stereo:
+                self._made.add(program)
+            return program
 
     class _Renderer(pyrender.Renderer):
         samples = 4
         read_depth = False
         _points = None  # flythrough's shader cache, made on first use
         _scene = None  # the scene being rendered (its camera pose), for the point shader's float64 MV
+        stereo_eye = None  # (centre (3,), up (3,), signed radius): meshes as that ODS eye sees them
+        _stereo_programs: set = frozenset()
 
         def render(self, scene: object, flags: int, seg_node_map: dict | None = None) -> object:
             self._scene = scene
@@ -143,7 +165,16 @@ def _renderer_class(pyrender: ModuleType) -> type:
 
         def _get_primitive_program(self, primitive: object, flags: int, program_flags: int) -> object:
             if getattr(primitive, "point_style", None) is None or flags & not_shaded:
-                return super()._get_primitive_program(primitive, flags, program_flags)
+                if self.stereo_eye is None or flags & not_shaded:
+                    return super()._get_primitive_program(primitive, flags, program_flags)
+                if not self._stereo_programs:
+                    self._stereo_programs = set()
+                cache = self._program_cache
+                self._program_cache = _StereoPrograms(cache, self._stereo_programs)
+                try:
+                    return super()._get_primitive_program(primitive, flags, program_flags)
+                finally:
+                    self._program_cache = cache
             if self._points is None:
                 self._points = pyrender.shader_program.ShaderProgramCache(shader_dir=str(_SHADERS))
             program = self._points.get_program("points.vert", "points.frag", defines=_POINT_DEFINES)
@@ -152,6 +183,11 @@ def _renderer_class(pyrender: ModuleType) -> type:
             return program
 
         def _bind_and_draw_primitive(self, primitive: object, pose: np.ndarray, program: object, flags: int) -> None:
+            if self.stereo_eye is not None and program in self._stereo_programs:
+                centre, up, radius = self.stereo_eye
+                program.set_uniform("ods_centre", np.asarray(centre, dtype=np.float64))
+                program.set_uniform("ods_up", np.asarray(up, dtype=np.float64))
+                program.set_uniform("ods_radius", float(radius))
             style = getattr(primitive, "point_style", None)
             if style is not None and not flags & not_shaded:
                 camera = self._scene.get_pose(self._scene.main_camera_node)
@@ -211,12 +247,22 @@ def _renderer_class(pyrender: ModuleType) -> type:
             z = np.frombuffer(raw, dtype=np.float32).reshape(height, width)[::-1]
             camera = scene.main_camera_node.camera
             near, far = np.float32(camera.znear), np.float32(camera.zfar)
+            if _orthographic(camera):  # window depth is linear in the distance
+                return color, np.where(z < 1.0, near + z * (far - near), np.float32(0.0)).astype(np.float32)
             ndc = np.float32(2.0) * z - np.float32(1.0)
             with np.errstate(divide="ignore", invalid="ignore"):
                 linear = (2.0 * near * far) / (far + near - ndc * (far - near))
             return color, np.where(z < 1.0, linear, np.float32(0.0)).astype(np.float32)
 
     return _Renderer
+
+
+def _orthographic(camera: object) -> bool:
+    """Whether a pyrender camera projects orthographically (its own class, or a projection matrix given)."""
+    projection = getattr(camera, "projection", None)
+    if projection is not None:
+        return bool(projection[3, 3] == 1.0)
+    return type(camera).__name__ == "OrthographicCamera"
 
 
 class Offscreen:
@@ -279,6 +325,21 @@ class Offscreen:
         else:
             self._platform.delete_context()
         self._renderer = self._platform = None
+
+    def resize(self, width: int, height: int) -> None:
+        """Render frames of ``width`` x ``height`` from now on (a resampled projection's views)."""
+        if self._renderer is None:
+            raise RenderError("Offscreen.resize called outside its `with` block")
+        if (width, height) != (self.width, self.height):
+            self.width, self.height = int(width), int(height)
+            self._renderer.viewport_width, self._renderer.viewport_height = self.width, self.height
+
+    def stereo(self, eye: tuple[np.ndarray, np.ndarray, float] | None) -> None:
+        """Draw meshes as one eye of an omni-directional stereo pair sees them from now on: (centre (3,), up
+        (3,), signed radius: half the eye distance, > 0 the right eye), world coordinates; None: the camera's own."""
+        if self._renderer is None:
+            raise RenderError("Offscreen.stereo called outside its `with` block")
+        self._renderer.stereo_eye = eye
 
     def render(self, scene: object, *, alpha: bool = False, depth: bool = False, flags: int = 0) -> Frame:
         """Render a pyrender scene (with its main camera set) into a :class:`Frame`.

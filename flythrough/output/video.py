@@ -32,6 +32,7 @@ import numpy as np
 from flythrough.errors import InputError, VideoError, quoted
 from flythrough.output.directory import RenderDirectory
 from flythrough.output.files import open_image
+from flythrough.output.spherical import write_spherical
 from flythrough.safeio import atomic_output, check_output, remove_stale_temps, scratch_file
 
 DEFAULT_FPS = 30.0
@@ -54,12 +55,15 @@ class Frames:
     indices : (n,) int, the frame number of each path
     fps : the render manifest's frame rate, None without a manifest
     size : (width, height) of every frame
+    sphere : the stereo mode ("mono", "top-bottom") when the manifest says the frames are equirectangular
+    panoramas, else None
     """
 
     paths: tuple[Path, ...]
     indices: np.ndarray
     fps: float | None
     size: tuple[int, int]
+    sphere: str | None = None
 
 
 def find_frames(frames_dir: Path | str, *, allow_gaps: bool = False) -> Frames:
@@ -92,7 +96,16 @@ def find_frames(frames_dir: Path | str, *, allow_gaps: bool = False) -> Frames:
         )
     indices = np.array(sorted(present), dtype=np.int64)
     paths = tuple(present[int(i)] for i in indices)
-    return Frames(paths=paths, indices=indices, fps=fps, size=_common_size(paths))
+    return Frames(paths=paths, indices=indices, fps=fps, size=_common_size(paths), sphere=_sphere(data))
+
+
+def _sphere(manifest: dict | None) -> str | None:
+    """The stereo mode of a manifest whose lens is equirectangular (the manifest is untrusted: anything else
+    in its lens is not a panorama)."""
+    lens = (manifest or {}).get("lens")
+    if not isinstance(lens, dict) or lens.get("projection") != "equirectangular":
+        return None
+    return "top-bottom" if lens.get("stereo") == "top-bottom" else "mono"
 
 
 def encode_video(
@@ -105,8 +118,12 @@ def encode_video(
     overwrite: bool = False,
     allow_gaps: bool = False,
     progress: bool = False,
+    spherical: bool | None = None,
 ) -> Path:
     """Encode the frames of ``frames_dir`` into ``output`` (.mp4 H.264, .webm VP9, .gif); returns its path.
+
+    spherical : mark an mp4 as a 360° video (:mod:`flythrough.output.spherical`); None: when the render's
+    manifest says its frames are equirectangular (the stereo mode comes from it too).
 
     fps : frames per second; None takes the render manifest's fps, else 30. A GIF stores per-frame
         delays in hundredths of a second, so it plays at 100 / round(100 / fps).
@@ -125,6 +142,8 @@ def encode_video(
         raise InputError(f"crf must be an integer in 0..{_CRF_RANGE[suffix]} for {suffix}, got {crf!r}")
     if not (isinstance(repeat, int) and repeat >= 1):
         raise InputError(f"repeat must be an integer >= 1, got {repeat!r}")
+    if spherical and suffix != ".mp4":
+        raise InputError(f"output {str(output)!r}: spherical-video metadata is written into mp4 files only")
     _check_output(output, overwrite=overwrite)
     frames = find_frames(frames_dir, allow_gaps=allow_gaps)
     rate = _rate(fps if fps is not None else frames.fps or DEFAULT_FPS, gif=suffix == ".gif")
@@ -147,6 +166,8 @@ def encode_video(
             _ffmpeg(paths, frames.size, rate, partial,
                     ["-c:v", "libx264", "-crf", str(crf), "-pix_fmt", "yuv420p",
                      "-movflags", "+faststart", "-f", "mp4"], even=True, progress=progress)
+            if spherical or (spherical is None and frames.sphere is not None):
+                write_spherical(partial, stereo=frames.sphere or "mono")
     return output
 
 

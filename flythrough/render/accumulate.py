@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from flythrough.animation.exposure import Exposure
-from flythrough.animation.lens import projections
+from flythrough.animation.lens import orthographic_projections, projections
 from flythrough.errors import RenderError
 from flythrough.gl.offscreen import Frame, Offscreen
 
@@ -95,39 +95,49 @@ def render_exposure(
     far: float,
     alpha: bool,
     depth: bool,
+    ortho_height: float | None = None,
 ) -> Frame:
     """Render frame `index` of `exposure` (its K samples averaged) into a :class:`Frame`.
 
     scene : a :class:`flythrough.scene.scene.Scene`; centre : the frame's own pose (4, 4) and fov (degrees), whose
-    pinhole render gives the depth map (rendered once more when no sample is the centre one).
+    pinhole render gives the depth map (rendered once more when no sample is the centre one). An orthographic
+    camera: the exposure's ``ortho_height`` per sample, and ``ortho_height`` the centre's.
     """
     width, height = gl.width, gl.height
     aspect = width / height
     k = exposure.samples
-    nodes = {name: _node(scene.pyrender, name) for name in exposure.objects}
+    nodes = {name: scene_node(scene.pyrender, name) for name in exposure.objects}
+    objects = exposure.objects
+    ortho = exposure.ortho_height
     if k == 1 and not exposure.lens[index].any() and not exposure.jitter.any():
-        _place(scene.pyrender, nodes, {name: samples[index, 0] for name, (samples, _) in exposure.objects.items()})
+        place_nodes(scene.pyrender, nodes, {name: samples[index, 0] for name, (samples, _) in objects.items()})
         scene.set_camera(exposure.camera_to_world[index, 0], fov=exposure.fov[index, 0], near=near, far=far,
-                         aspect=aspect)
+                         aspect=aspect, projection=None if ortho is None else orthographic_projections(
+                             ortho[index], width=width, height=height, near=near, far=far)[0])
         return gl.render(scene.pyrender, alpha=alpha, depth=depth)
-    matrices = projections(exposure.fov[index], width=width, height=height, near=near, far=far,
-                           lens=exposure.lens[index], focus=exposure.focus[index], jitter=exposure.jitter)
+    if ortho is not None:
+        matrices = orthographic_projections(ortho[index], width=width, height=height, near=near, far=far,
+                                            jitter=exposure.jitter)
+    else:
+        matrices = projections(exposure.fov[index], width=width, height=height, near=near, far=far,
+                               lens=exposure.lens[index], focus=exposure.focus[index], jitter=exposure.jitter)
     average = LinearAverage()
     for sample in range(k):
-        _place(scene.pyrender, nodes, {name: poses[index, sample] for name, (poses, _) in exposure.objects.items()})
+        place_nodes(scene.pyrender, nodes, {name: poses[index, sample] for name, (poses, _) in objects.items()})
         scene.set_camera(exposure.camera_to_world[index, sample], fov=exposure.fov[index, sample], near=near,
                          far=far, aspect=aspect, projection=matrices[sample])
         average.add(gl.render(scene.pyrender, alpha=alpha).color)
     depth_image = None
     if depth:
         pose, fov = centre
-        _place(scene.pyrender, nodes, {name: centres[index] for name, (_, centres) in exposure.objects.items()})
-        scene.set_camera(pose, fov=fov, near=near, far=far, aspect=aspect)
+        place_nodes(scene.pyrender, nodes, {name: centres[index] for name, (_, centres) in objects.items()})
+        scene.set_camera(pose, fov=fov, near=near, far=far, aspect=aspect, projection=None if ortho is None else
+                         orthographic_projections(ortho_height, width=width, height=height, near=near, far=far)[0])
         depth_image = gl.render(scene.pyrender, alpha=alpha, depth=True).depth
     return Frame(color=average.mean(), depth=depth_image)
 
 
-def _node(scene: object, name: str) -> object:
+def scene_node(scene: object, name: str) -> object:
     """The one node of a pyrender scene with this name (moving objects are addressed by name)."""
     found = scene.get_nodes(name=name)
     if len(found) != 1:
@@ -135,7 +145,7 @@ def _node(scene: object, name: str) -> object:
     return next(iter(found))
 
 
-def _place(scene: object, nodes: dict[str, object], poses: dict[str, np.ndarray]) -> None:
+def place_nodes(scene: object, nodes: dict[str, object], poses: dict[str, np.ndarray]) -> None:
     """Move each moving object's node to its (4, 4) pose."""
     for name, node in nodes.items():
         scene.set_pose(node, poses[name])

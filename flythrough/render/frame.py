@@ -11,6 +11,7 @@ from flythrough.gl.offscreen import Frame, Offscreen
 from flythrough.output.files import encode_npy, encode_png
 from flythrough.render.accumulate import render_exposure
 from flythrough.render.job import RenderJob
+from flythrough.render.projection import render_resampled
 
 #: 16-bit depth PNGs: counts, 0 meaning nothing was hit.
 DEPTH_COUNTS = 65535
@@ -23,14 +24,21 @@ def prepare_scene(job: RenderJob) -> None:
 
 
 def offscreen(job: RenderJob) -> Offscreen:
-    """The GL context a job renders with (the frame's size: supersampling is the accumulator's)."""
+    """The GL context a job renders with (the frame's size: supersampling is the accumulator's; a resampled
+    projection's views are sized by its plan, :mod:`flythrough.render.projection`)."""
     return Offscreen(job.width, job.height, msaa=job.msaa, platform=job.platform)
 
 
 def render_frame(job: RenderJob, gl: Offscreen, index: int) -> Frame:
     """Frame ``index`` of a job as the context ``gl`` draws it: its exposure's samples averaged (not encoded)."""
-    return render_exposure(gl, job.scene, job.exposure, index, centre=(job.poses[index], job.fov[index]),
-                           near=job.near[index], far=job.far[index], alpha=job.alpha, depth=job.depth is not None)
+    centre = (job.poses[index], job.fov[index])
+    near, far, depth = job.near[index], job.far[index], job.depth is not None
+    if job.lens.resampled:
+        return render_resampled(gl, job.scene, job.exposure, index, lens=job.lens, width=job.width,
+                                height=job.height, centre=centre, near=near, far=far, alpha=job.alpha, depth=depth)
+    ortho = None if job.ortho_height is None else float(job.ortho_height[index])
+    return render_exposure(gl, job.scene, job.exposure, index, centre=centre, near=near, far=far, alpha=job.alpha,
+                           depth=depth, ortho_height=ortho)
 
 
 def encode_frame(frame: Frame, job: RenderJob) -> dict[str, bytes]:

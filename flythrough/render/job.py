@@ -15,6 +15,7 @@ from typing import Protocol
 import numpy as np
 
 from flythrough.animation.exposure import Exposure
+from flythrough.animation.lens import PINHOLE, Lens
 from flythrough.scene.scene import Scene
 
 #: One rendered frame: its index and the bytes of each of its files, ``{"color": png, "depth": npy|png}``.
@@ -30,6 +31,8 @@ class RenderJob:
     depth : the manifest's depth layout (``format``, ``pattern``, ``scale``) or None.
     exposure : the K samples of every frame the accumulator averages (its ssaa is ``ssaa``), with the animated
     objects' poses at every sample (:attr:`~flythrough.animation.exposure.Exposure.objects`).
+    lens : the projection (:class:`~flythrough.animation.lens.Lens`); ortho_height : (N,) an orthographic camera's
+    frame height per frame, scene units (its samples' are the exposure's).
     """
 
     scene: Scene
@@ -46,6 +49,8 @@ class RenderJob:
     platform: str | None = None
     workers: int = 1
     exposure: Exposure | None = None
+    lens: Lens = PINHOLE
+    ortho_height: np.ndarray | None = None
 
 
 class Executor(Protocol):

@@ -56,6 +56,12 @@ def _check_options(production: Production, options: RenderOptions) -> None:
         raise InputError(f"fps={production.fps!r} must be positive")
     if not isinstance(options.workers, int) or options.workers < 1:
         raise InputError(f"workers={options.workers!r} must be a positive integer")
+    lens = production.lens
+    if lens.projection == "equirectangular" and production.width != (3 - lens.eyes) * production.height:
+        shape = "1:1 (top-bottom stereo)" if lens.stereo else "2:1"
+        raise InputError(f"an equirectangular frame is {shape}; got {production.width}x{production.height}")
+    if lens.projection == "orthographic" and production.ortho_height is None:
+        raise InputError("an orthographic production needs ortho_height (N,): the height each frame spans")
     if options.claim and options.overwrite:
         raise InputError("claim: cannot be combined with overwrite (every claimant would clear the others' frames); "
                          "clear the directory with one --overwrite run first")
@@ -85,13 +91,15 @@ def _with_objects(exposure: Exposure, objects: Mapping[str, np.ndarray]) -> Expo
     return dataclasses.replace(exposure, objects=nodes)
 
 
-def _depth_layout(depth: str, pattern: str, *, far: float) -> dict:
-    """Where depth maps go (``depth/`` with the frames' names) and how to read them (16-bit: its scale)."""
+def _depth_layout(depth: str, pattern: str, *, far: float, along: str = "the view axis") -> dict:
+    """Where depth maps go (``depth/`` with the frames' names) and how to read them (16-bit: its scale);
+    ``along``: what the distance is measured along (a panorama's: the pixel's ray)."""
     layout = {"format": depth, "pattern": depth_pattern(pattern, depth),
               "sample": "centre: the pinhole at the frame's pose and time, no motion blur or depth of field"}
     if depth == "png":
-        return layout | {"scale": far / DEPTH_COUNTS, "unit": "scene units per count, 0 = background"}
-    return layout | {"unit": "scene units along the view axis, 0 = background"}
+        return layout | {"scale": far / DEPTH_COUNTS, "unit": "scene units per count, 0 = background"} | (
+            {} if along == "the view axis" else {"along": along})
+    return layout | {"unit": f"scene units along {along}, 0 = background"}
 
 
 def _description(scene: Scene, job: RenderJob, *, pattern: str, count: int) -> dict:
@@ -155,16 +163,25 @@ def render_frames(scene: Scene, production: Production, options: RenderOptions) 
     clearance = production.clearance
     if objects and clearance is not None:  # the measured clearance knows only the static scene
         clearance = np.minimum(clearance, scene.object_clearance(poses[:, :3, 3], objects))
+    lens = production.lens
+    if lens.projection == "orthographic":  # parallel rays: a surface beside the camera may lie just ahead of it
+        clearance = None
     near_planes, far_planes = clip_planes(scene.swept_bounds(objects), poses[:, :3, 3], near=production.near,
                                           far=production.far, clearance=clearance, fov=fovs, aspect=width / height)
     depth = options.depth
+    along = "the pixel's ray" if lens.panoramic else "the view axis"
     job = RenderJob(
         scene=scene, poses=poses, fov=fovs, near=near_planes, far=far_planes, width=int(width), height=int(height),
         ssaa=int(exposure.ssaa), msaa=options.msaa, exposure=exposure, alpha=options.alpha, platform=options.platform,
         workers=options.workers,
-        depth=None if depth is None else _depth_layout(depth, pattern, far=float(far_planes.max())),
+        depth=None if depth is None else _depth_layout(depth, pattern, far=float(far_planes.max()), along=along),
+        lens=lens, ortho_height=production.ortho_height,
     )  # fmt: skip
     description = _description(scene, job, pattern=pattern, count=count)
+    if lens.describe() is not None:  # a plain perspective camera's manifest stays as it was
+        description["lens"] = lens.describe()
+        if production.ortho_height is not None:
+            description["lens"]["ortho_height"] = np.asarray(production.ortho_height, dtype=np.float64).tolist()
     if objects:
         description["scene"]["bounds"] = scene.swept_bounds(objects).tolist()
         description["objects"] = {name: hashlib.sha256(np.ascontiguousarray(transform, dtype="<f4")).hexdigest()

@@ -16,8 +16,9 @@ from functools import cached_property
 
 import numpy as np
 
-from flythrough.animation.camera import Poses, shot_poses
+from flythrough.animation.camera import Poses, ortho_heights, shot_poses
 from flythrough.animation.exposure import Exposure, shot_exposure, still_exposure
+from flythrough.animation.lens import PINHOLE, Lens, lens_of
 from flythrough.animation.objects import exposure_objects, object_transforms
 from flythrough.animation.turning import TurnReport, turn_report
 from flythrough.checks.clearance import clearance_filter
@@ -41,6 +42,8 @@ class Production:
     clearance : (N,) each camera's distance to the static scene (None: not measured), which lets the
     automatic near plane come that close; near, far : fixed clip planes from the spec (None: automatic).
     shot, written, check : the spec as flown and as written, its scene checks (None when filmed from bare poses).
+    lens : the camera's projection (intrinsics beside the per-frame fov); ortho_height : (N,) the height an
+    orthographic camera's frame spans at every frame, scene units (None for other projections).
     """
 
     poses: Poses
@@ -56,6 +59,8 @@ class Production:
     shot: Shot | None = None
     written: Shot | None = None
     check: SceneCheck | None = None
+    lens: Lens = PINHOLE
+    ortho_height: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.poses)
@@ -110,6 +115,14 @@ class Production:
         elif ssaa != 1 or len(exposure) != len(matrices):
             raise InputError(f"exposure of {len(exposure)} frames with ssaa={ssaa!r}: expected one per pose "
                              f"({len(matrices)}) and the supersampling in the exposure")
+        if fields.get("ortho_height") is not None:  # an orthographic camera: every sample spans its frame's height
+            heights = np.broadcast_to(np.asarray(fields["ortho_height"], dtype=np.float64), (len(matrices),)).copy()
+            if not (np.isfinite(heights).all() and (heights > 0).all()):
+                raise InputError("ortho_height must be positive scene units")
+            fields["ortho_height"] = heights
+            if exposure.ortho_height is None:
+                exposure = dataclasses.replace(exposure, ortho_height=np.repeat(heights[:, None], exposure.samples,
+                                                                                axis=1))
         position = matrices[:, :3, 3]
         poses = Poses(camera_to_world=matrices, fov=fovs, time=np.arange(len(matrices)) / fps, position=position,
                       look_at=position - matrices[:, :3, 2])
@@ -150,5 +163,5 @@ def produce(
     return Production(
         poses=poses, exposure=exposure, width=width, height=height, fps=shot.output.fps, pattern=shot.output.pattern,
         objects=objects, clearance=check.frame_clearance, near=shot.camera.near, far=shot.camera.far, shot=shot,
-        written=written, check=check,
+        written=written, check=check, lens=lens_of(shot.camera), ortho_height=ortho_heights(shot, poses.time),
     )  # fmt: skip

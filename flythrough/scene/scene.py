@@ -90,16 +90,17 @@ class Scene:
 
     def set_camera(
         self, camera_to_world: np.ndarray, *, fov: float, near: float, far: float, aspect: float,
-        projection: np.ndarray | None = None,
+        projection: np.ndarray | None = None, headlight: np.ndarray | None = None,
     ) -> None:
         """Place the camera (pose (4, 4), vertical fov in degrees, clip planes) and the headlight with it;
-        `projection` (4, 4) replaces the symmetric frustum (a lens or sub-pixel sample's, same clip planes)."""
+        `projection` (4, 4) replaces the symmetric frustum (a lens or sub-pixel sample's, same clip planes);
+        `headlight` (4, 4) places the headlight elsewhere (a cube face's camera: the headlight stays the frame's)."""
         camera = self._camera.camera
         camera.yfov, camera.znear, camera.zfar, camera.aspectRatio = np.radians(fov), near, far, aspect
         camera.projection = projection
         self.pyrender.set_pose(self._camera, camera_to_world)
         if self._headlight is not None:
-            self.pyrender.set_pose(self._headlight, camera_to_world)
+            self.pyrender.set_pose(self._headlight, camera_to_world if headlight is None else headlight)
 
     def set_orthographic(self, camera_to_world: np.ndarray, *, xmag: float, ymag: float, near: float,
                          far: float) -> None:

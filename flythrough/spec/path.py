@@ -128,6 +128,7 @@ class CameraPath(StrictModel):
     roll: ScalarChannel | None = None
     fov: ScalarChannel | None = None
     focus: ScalarChannel | None = None
+    ortho_height: ScalarChannel | None = None
     orientation: OrientationChannel | None = None
     # Viewpoint samplers instead of a path (flythrough.animation.views): views around the target.
     sampler: Literal["sphere", "random"] | None = None
@@ -140,7 +141,7 @@ class CameraPath(StrictModel):
     @property
     def channels(self) -> dict[str, Channel]:
         """The channels given, by name."""
-        names = ("position", "look_at", "up", "roll", "fov", "focus")
+        names = ("position", "look_at", "up", "roll", "fov", "focus", "ortho_height")
         return {name: getattr(self, name) for name in names if getattr(self, name) is not None}
 
     @property
@@ -190,9 +191,10 @@ class CameraPath(StrictModel):
                                                         f"interpolating kind ({', '.join(sorted(INTERPOLATING))}) "
                                                         "or sync = 'independent'"))
         problems.extend(self._points_on_the_camera())
-        if self.focus is not None:
-            problems.extend(problem_at(f"focus.keys[{i}]", f"expected a positive focus distance, got {key}")
-                            for i, key in enumerate(self.focus.keys) if key <= 0)
+        for name, what in (("focus", "focus distance"), ("ortho_height", "height in scene units")):
+            channel = getattr(self, name)
+            problems.extend(problem_at(f"{name}.keys[{i}]", f"expected a positive {what}, got {key}")
+                            for i, key in enumerate(channel.keys if channel else ()) if key <= 0)
         n = len(self.position.keys)
         for name, channel in self.channels.items():
             found = channel_problems(channel, name=name, closed=self.closed, sync=self.sync, position_keys=n,

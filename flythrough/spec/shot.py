@@ -70,6 +70,7 @@ class Shot(StrictModel):
             problems.append(problem_at("path.position.times", f"expected the last key time to be the duration "
                                                               f"{duration:g} s, got {end:g}"))
         problems.extend(_focus_problems(self.camera, self.path))
+        problems.extend(_projection_problems(self.camera, self.path, output))
         frames = output.frames or round(min(duration * output.fps, MAX_FRAMES + 1))
         if frames > MAX_FRAMES:
             problems.append(problem_at("output.duration", f"{duration:g} s at {output.fps:g} fps gives more than "
@@ -106,6 +107,30 @@ def _focus_problems(camera: Camera, path: CameraPath) -> list[str]:
         return [problem_at("camera.focus", "focus = 'look_at' needs a point looked at (look_at keys, target or "
                                            "look_ahead > 0); give a focus distance or [path.focus] keys")]
     return []
+
+
+def _projection_problems(camera: Camera, path: CameraPath, output: object) -> list[str]:
+    """What a projection needs from the path and the frame: an orthographic camera its height (a number or
+    keys), an equirectangular one a 2:1 frame (1:1 for top-bottom stereo); keyed fields of other projections."""
+    problems, projection = [], camera.projection
+    if path.fov is not None and projection != "perspective":
+        problems.append(problem_at("path.fov", f"applies to perspective cameras, not {projection} ones"))
+    if path.ortho_height is not None and projection != "orthographic":
+        problems.append(problem_at("path.ortho_height", "only applies with camera.projection = 'orthographic'"))
+    if projection == "orthographic":
+        given = (camera.ortho_height is not None) + (path.ortho_height is not None)
+        if given != 1:
+            problems.append(problem_at("camera.ortho_height", "an orthographic camera needs the height its frame "
+                                                              "spans in scene units: camera.ortho_height or "
+                                                              "[path.ortho_height] keys" +
+                                                              (", not both" if given else "")))
+    if projection == "equirectangular":
+        ratio = 1 if camera.stereo else 2
+        if output.width != ratio * output.height:
+            shape = "1:1 (two 2:1 panoramas, one above the other" if camera.stereo else "2:1 (the full sphere"
+            problems.append(problem_at("output.width", f"an equirectangular frame is {shape}, e.g. "
+                                                       f"{ratio * 1920}x1920); got {output.width}x{output.height}"))
+    return problems
 
 
 def load_spec(path: str | Path) -> Shot:
