@@ -236,8 +236,10 @@ def test_a_pan_on_the_spot_imports_as_a_hold():
 def test_bad_camera_paths_name_the_field():
     with pytest.raises(InputError, match="render_height: expected a positive whole number"):
         read_camera_path({"render_width": 64, "camera_path": [_camera(0)]})
-    with pytest.raises(InputError, match=r"camera_type: expected 'perspective' .*got 'fisheye' \(fisheye is "):
-        read_camera_path(_camera_path([_camera(0), _camera(1)], camera_type="fisheye"))
+    with pytest.raises(InputError, match=r"camera_type: expected one of perspective, .*got 'vr180' \(two half "):
+        read_camera_path(_camera_path([_camera(0), _camera(1)], camera_type="VR180"))
+    with pytest.raises(InputError, match=r"camera_type: expected one of .*got 'cubemap'"):
+        read_camera_path(_camera_path([_camera(0), _camera(1)], camera_type="cubemap"))
     with pytest.raises(InputError, match=r"camera_path\[1\].camera_to_world: expected 16 finite numbers"):
         read_camera_path(_camera_path([_camera(0), {"camera_to_world": [1, 2, 3], "fov": 50}]))
     with pytest.raises(InputError, match=r"camera_path\[0\].fov: expected a finite number"):
@@ -361,8 +363,13 @@ def test_colmap_without_cameras_txt_or_with_distortion_warns(tmp_path: Path, mat
     (tmp_path / "b" / "cameras.txt").write_text(f"1 SIMPLE_RADIAL {C.WIDTH} {C.HEIGHT} {C.FOCAL} 320 240 0.01\n")
     captured = read_capture(images)
     np.testing.assert_allclose(captured.fov, C.fov_degrees(), rtol=1e-12)
-    assert captured.warnings == ("cameras.txt: camera 1's lens distortion is not carried over (flythrough renders "
-                                 "a pinhole camera)",)
+    assert captured.lens == {"distortion": [0.01, 0.0, 0.0, 0.0]} and captured.warnings == ()  # carried over
+    (tmp_path / "b" / "cameras.txt").write_text(
+        f"1 FULL_OPENCV {C.WIDTH} {C.HEIGHT} {C.FOCAL} {C.FOCAL} 320 240 0.01 0.002 0 0 0.0005 0 0 0\n")
+    captured = read_capture(images)
+    assert captured.lens == {"distortion": [0.01, 0.002, 0.0, 0.0]}
+    assert captured.warnings == ("cameras.txt: camera 1's lens terms beyond OpenCV's four are not carried over "
+                                 "(flythrough's distortion is [k1, k2, p1, p2], or [k1..k4] for a fisheye)",)
     (tmp_path / "b" / "cameras.txt").write_text(f"2 PINHOLE {C.WIDTH} {C.HEIGHT} 1 1 1 1\n")
     with pytest.raises(InputError, match=r"cameras\.txt: has no CAMERA_ID 1 that images\.txt uses"):
         read_capture(images)

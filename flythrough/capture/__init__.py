@@ -10,7 +10,9 @@ a COLMAP ``images.txt``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -26,6 +28,8 @@ class Capture:
     kind : which format was read ("nerfstudio camera_path", "transforms.json", "COLMAP images.txt")
     warnings : what the file holds that a spec cannot carry over, each naming the field
     closed : whether the file says the sequence is a loop (nerfstudio's is_cycle), None when it does not say
+    lens : the spec's ``[camera]`` fields of a camera that is not a plain pinhole (projection, fisheye_fov,
+    distortion, stereo, ipd); a panorama's fov is None (it has no vertical fov), a fisheye's is in fisheye_fov
     """
 
     camera_to_world: np.ndarray
@@ -37,6 +41,7 @@ class Capture:
     kind: str
     warnings: tuple[str, ...] = field(default=())
     closed: bool | None = None
+    lens: Mapping[str, Any] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.camera_to_world)
@@ -55,20 +60,28 @@ class Capture:
 
 def with_intrinsics(
     camera_to_world: np.ndarray,
-    intrinsics: list[tuple[float, int | None, int | None]] | None,
+    intrinsics: list[tuple[float | None, int | None, int | None]] | None,
     *,
     kind: str,
     warnings: list[str],
     size_field: str,
+    lenses: list[Mapping[str, Any]] | None = None,
 ) -> Capture:
-    """A capture of per-camera (vertical fov in degrees, width, height), or None for none; it renders at the first
-    camera's size, with a warning naming ``size_field`` when the cameras differ in size."""
+    """A capture of per-camera (vertical fov in degrees or None, width, height), or None for none; it renders at
+    the first camera's size and lens (``lenses``: per camera, the [camera] fields of one that is not a pinhole),
+    with a warning naming ``size_field`` when the cameras differ in size or lens."""
     fov = width = height = None
+    lens: Mapping[str, Any] = {}
     if intrinsics is not None:
-        fov = np.array([item[0] for item in intrinsics])
         width, height = intrinsics[0][1], intrinsics[0][2]
+        lens = (lenses or [{}])[0]
+        if "fisheye_fov" not in lens and lens.get("projection") != "equirectangular":
+            fov = np.array([item[0] for item in intrinsics])
         if len({item[1:] for item in intrinsics}) > 1:
             warnings.append(f"{size_field}: the images differ in size; the spec renders at the first's, "
                             f"{width}x{height}")
+        if lenses and any(other != lens for other in lenses):
+            warnings.append(f"{size_field}: the cameras differ in their lens model or distortion; the spec takes "
+                            f"the first's, {dict(lens) or 'a pinhole'}")
     return Capture(camera_to_world=camera_to_world, fov=fov, width=width, height=height, fps=None, seconds=None,
-                   kind=kind, warnings=tuple(warnings))
+                   kind=kind, warnings=tuple(warnings), lens=lens)

@@ -74,7 +74,7 @@ def per_camera(capture: Capture, *, scene: Mapping[str, Any], closed: bool | Non
         "look_at": {"kind": "catmull-rom", "keys": (position - matrices[:, :3, 2]).tolist()},
         "up": {"kind": "catmull-rom", "keys": (position + matrices[:, :3, 1]).tolist()},
     }
-    camera: dict[str, Any] = {}
+    camera: dict[str, Any] = dict(capture.lens)
     if capture.fov is not None:
         camera["fov"] = float(capture.fov[0])
         if np.ptp(capture.fov) > 0:
@@ -126,7 +126,7 @@ def fitted(
         how = f"look-at points fitted {reach:.6g} units along each view"
     view /= np.linalg.norm(view, axis=1)[:, None]
     turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", view, forward), -1.0, 1.0)))
-    camera: dict[str, Any] = {}
+    camera: dict[str, Any] = dict(capture.lens)
     if capture.fov is not None:
         camera["fov"] = float(np.mean(capture.fov))
         if np.ptp(capture.fov) > 1e-9 * camera["fov"]:

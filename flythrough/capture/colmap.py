@@ -1,5 +1,9 @@
 """COLMAP text models: ``images.txt`` (world-to-camera quaternion and translation, OpenCV camera axes) and,
-where it lies beside it, ``cameras.txt`` for the field of view.
+where it lies beside it, ``cameras.txt`` for the field of view and the lens: SIMPLE_RADIAL (``k``), RADIAL
+(``k1 k2``), OPENCV (``k1 k2 p1 p2``) and FULL_OPENCV's first four become the perspective ``distortion``
+[k1, k2, p1, p2]; OPENCV_FISHEYE (``k1..k4``), SIMPLE_RADIAL_FISHEYE and RADIAL_FISHEYE (the same equidistant
+model with fewer terms) a fisheye of ``fisheye_fov = HEIGHT / fy`` radians. What a model holds beyond that
+(FULL_OPENCV's k3..k6, FOV's and THIN_PRISM_FISHEYE's terms) is not carried over, with a warning.
 
 Each image line is ``IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME`` followed by a line of 2-D points (possibly
 empty). The world-to-camera rotation R and translation t give the camera-to-world pose ``[R^T | -R^T t]``;
@@ -13,6 +17,7 @@ import math
 
 import numpy as np
 
+from flythrough.animation.lens import MAX_FISHEYE_FOV
 from flythrough.capture import Capture, with_intrinsics
 from flythrough.errors import InputError
 
@@ -48,7 +53,7 @@ def read_colmap(images: str, *, cameras: str | None = None) -> Capture:
     records.sort(key=lambda record: record[0])
     matrices = np.array([_camera_to_world(values) for _, values, _ in records])
     warnings: list[str] = []
-    used = None
+    used = lenses = None
     if cameras is None:
         warnings.append("cameras.txt: not found beside images.txt; the spec keeps the default fov")
     else:
@@ -56,8 +61,10 @@ def read_colmap(images: str, *, cameras: str | None = None) -> Capture:
         missing = sorted({camera_id for _, _, camera_id in records} - set(intrinsics))
         if missing:
             raise InputError(f"cameras.txt: has no CAMERA_ID {missing[0]} that images.txt uses")
-        used = [intrinsics[camera_id] for _, _, camera_id in records]
-    return with_intrinsics(matrices, used, kind="COLMAP images.txt", warnings=warnings, size_field="cameras.txt")
+        used = [intrinsics[camera_id][:3] for _, _, camera_id in records]
+        lenses = [intrinsics[camera_id][3] for _, _, camera_id in records]
+    return with_intrinsics(matrices, used, kind="COLMAP images.txt", warnings=warnings, size_field="cameras.txt",
+                           lenses=lenses)
 
 
 def _camera_to_world(values: np.ndarray) -> np.ndarray:
@@ -74,8 +81,30 @@ def _camera_to_world(values: np.ndarray) -> np.ndarray:
     return matrix
 
 
-def _cameras(text: str, warnings: list[str]) -> dict[int, tuple[float, int, int]]:
-    """CAMERA_ID -> (vertical fov in degrees, width, height) of a cameras.txt text."""
+#: Where each model's distortion terms start among its parameters, and how many become flythrough's four.
+_TERMS = {"SIMPLE_RADIAL": (3, 1), "RADIAL": (3, 2), "OPENCV": (4, 4), "FULL_OPENCV": (4, 4),
+          "OPENCV_FISHEYE": (4, 4), "SIMPLE_RADIAL_FISHEYE": (3, 1), "RADIAL_FISHEYE": (3, 2)}
+FISHEYE_MODELS = ("OPENCV_FISHEYE", "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE")
+
+
+def _lens(model: str, params: list[float], fy: float, height: int, camera_id: int) -> tuple[dict, bool]:
+    """(the spec's [camera] lens fields, whether terms were left out) of one camera."""
+    start, count = _TERMS.get(model, (len(params), 0))
+    terms = params[start:start + count]
+    coefficients = [*terms, *[0.0] * (4 - len(terms))]
+    left_out = any(params[start + count:]) if model in _TERMS else any(params[4 if model in SEPARATE_FY else 3:])
+    if model in FISHEYE_MODELS:
+        span = math.degrees(height / fy)
+        if span > MAX_FISHEYE_FOV:
+            raise InputError(f"cameras.txt: camera {camera_id} ({model}, fy {fy:g} px) spans {span:.4g} degrees over "
+                             f"its height; flythrough's fisheye_fov is at most {MAX_FISHEYE_FOV:g}")
+        lens = {"projection": "fisheye", "fisheye_fov": span}
+        return lens | ({"distortion": coefficients} if any(coefficients) else {}), left_out
+    return ({"distortion": coefficients} if any(coefficients) else {}), left_out
+
+
+def _cameras(text: str, warnings: list[str]) -> dict[int, tuple[float, int, int, dict]]:
+    """CAMERA_ID -> (vertical fov in degrees, width, height, lens fields) of a cameras.txt text."""
     result = {}
     distorted = []
     for line in text.splitlines():
@@ -95,10 +124,11 @@ def _cameras(text: str, warnings: list[str]) -> dict[int, tuple[float, int, int]
                              f"of {', '.join(SEPARATE_FY + SINGLE_F)}")
         if not (fy > 0 and height > 0 and width > 0):
             raise InputError(f"cameras.txt: camera {camera_id} needs a positive size and focal length")
-        if model not in ("PINHOLE", "SIMPLE_PINHOLE") and any(params[4 if model in SEPARATE_FY else 3:]):
+        lens, left_out = _lens(model, params, fy, height, camera_id)
+        if left_out:
             distorted.append(camera_id)
-        result[camera_id] = (math.degrees(2 * math.atan(height / (2 * fy))), width, height)
+        result[camera_id] = (math.degrees(2 * math.atan(height / (2 * fy))), width, height, lens)
     if distorted:
-        warnings.append(f"cameras.txt: camera {distorted[0]}'s lens distortion is not carried over (flythrough "
-                        "renders a pinhole camera)")
+        warnings.append(f"cameras.txt: camera {distorted[0]}'s lens terms beyond OpenCV's four are not carried "
+                        "over (flythrough's distortion is [k1, k2, p1, p2], or [k1..k4] for a fisheye)")
     return result

@@ -48,11 +48,14 @@ def keyframed(keyframes: Keyframes, *, scene: Mapping[str, Any], sampled: Captur
                      "times": keyframes.times.tolist()},
         "orientation": {"tension": tension, "keys": from_matrix(matrices[:, :3, :3]).tolist()},
     }
-    if np.ptp(keyframes.fov) > 0:
-        path["fov"] = {"kind": "kochanek-bartels", "tension": tension, "keys": keyframes.fov.tolist()}
+    camera: dict[str, Any] = dict(keyframes.lens)
+    if keyframes.fov is not None:
+        camera["fov"] = float(keyframes.fov[0])
+        if np.ptp(keyframes.fov) > 0:
+            path["fov"] = {"kind": "kochanek-bartels", "tension": tension, "keys": keyframes.fov.tolist()}
     data = {"scene": {**scene, **mean_up(matrices)},
             "output": {"width": keyframes.width, "height": keyframes.height, "fps": keyframes.fps or 30.0},
-            "camera": {"fov": float(keyframes.fov[0])}, "path": path}
+            "camera": camera, "path": path}
     paragraphs = [f"flythrough shot from the nerfstudio viewer's {len(position)} keyframes of "
                   f"{source.name if source else 'a camera path'}: Kochanek-Bartels keys (tension = smoothness_value "
                   f"{tension:g}), transitions as key times, {'closed' if keyframes.closed else 'open'} (is_cycle)."]

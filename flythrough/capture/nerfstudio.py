@@ -2,25 +2,29 @@
 
 ns-render takes each ``camera_to_world`` as 16 numbers viewed as 4x4 (a flat list or nested rows), ``fov`` in
 vertical degrees, ``render_width``/``render_height``, ``camera_type`` compared without case (a missing one is
-perspective). The viewer also writes ``keyframes`` (``matrix``, ``fov``, ``aspect``, transition overrides),
-``default_fov``, ``default_transition_sec``, ``is_cycle`` and ``smoothness_value`` (its Kochanek-Bartels
-tension). Matrices are camera-to-world in OpenGL camera axes, flythrough's own convention.
+perspective; :func:`camera_lens` reads the others). The viewer also writes ``keyframes`` (``matrix``, ``fov``,
+``aspect``, transition overrides), ``default_fov``, ``default_transition_sec``, ``is_cycle`` and
+``smoothness_value`` (its Kochanek-Bartels tension). Matrices are camera-to-world in OpenGL camera axes,
+flythrough's own convention.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from flythrough.animation.lens import MAX_FISHEYE_FOV
 from flythrough.capture import Capture
 from flythrough.errors import InputError
 
-#: ns-render's camera types that are not a pinhole camera: flythrough cannot render them.
-UNSUPPORTED_TYPES = ("fisheye", "equirectangular", "omnidirectional", "vr180")
+#: ns-render's camera types flythrough has no projection for.
+UNSUPPORTED_TYPES = ("vr180",)
+#: The interpupillary distance ns-render's omni-directional stereo uses (scene units, metres).
+NERFSTUDIO_IPD = 0.064
 #: Relative difference between a camera's aspect and the render's above which the import warns.
 ASPECT_TOLERANCE = 1e-6
 
@@ -28,11 +32,10 @@ ASPECT_TOLERANCE = 1e-6
 def read_camera_path(data: Mapping[str, Any]) -> Capture:
     """The cameras of a camera_path.json (``data`` as JSON gives it)."""
     width, height = _size(data)
-    _check_camera_type(data)
     cameras = _list(data, "camera_path")
     matrices = np.array([_matrix(camera, f"camera_path[{i}]", "camera_to_world") for i, camera in enumerate(cameras)])
     fov = np.array([_number(camera, f"camera_path[{i}]", "fov") for i, camera in enumerate(cameras)])
-    warnings = []
+    lens, fov, height, warnings = camera_lens(data, fov, "camera_path", width=width, height=height)
     if data.get("crop") is not None:
         warnings.append("crop: the crop box is not carried over (flythrough renders the whole scene)")
     timed = [i for i, camera in enumerate(cameras) if isinstance(camera, Mapping) and "render_time" in camera]
@@ -42,14 +45,15 @@ def read_camera_path(data: Mapping[str, Any]) -> Capture:
     warnings.extend(_aspect_warnings(cameras, "camera_path", width / height))
     return Capture(camera_to_world=matrices, fov=fov, width=width, height=height, fps=_optional(data, "fps"),
                    seconds=_optional(data, "seconds"), kind="nerfstudio camera_path",
-                   warnings=tuple(warnings), closed=_cycle(data))
+                   warnings=tuple(warnings), closed=_cycle(data), lens=lens)
 
 
 @dataclass(frozen=True)
 class Keyframes:
     """The viewer's keyframes: what its spline interpolates, before it samples ``camera_path``.
 
-    camera_to_world : (K, 4, 4) float; fov : (K,) vertical degrees
+    camera_to_world : (K, 4, 4) float; fov : (K,) vertical degrees, None for a panorama or a fisheye (whose
+    field of view is in ``lens``); lens : the spec's [camera] fields of a camera_type other than perspective
     times : (K,) seconds at which each keyframe is passed, (K + 1,) when closed (the return to keyframe 0)
     tension : the viewer's ``smoothness_value``, its Kochanek-Bartels tension for position, orientation and fov
     """
@@ -63,6 +67,7 @@ class Keyframes:
     height: int
     fps: float | None
     warnings: tuple[str, ...]
+    lens: Mapping[str, Any] = field(default_factory=dict)
 
 
 def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
@@ -73,12 +78,12 @@ def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
     keyframe 0 after keyframe 0's transition.
     """
     width, height = _size(data)
-    _check_camera_type(data)
     frames = _list(data, "keyframes")
     if len(frames) < 2:
         raise InputError(f"keyframes: expected at least 2 keyframes, got {len(frames)}")
     matrices = np.array([_matrix(frame, f"keyframes[{i}]", "matrix") for i, frame in enumerate(frames)])
     fov = np.array([_number(frame, f"keyframes[{i}]", "fov") for i, frame in enumerate(frames)])
+    lens, fov, height, warnings = camera_lens(data, fov, "keyframes", width=width, height=height)
     default = _optional(data, "default_transition_sec")
     closed = _cycle(data)
     steps = []
@@ -96,7 +101,6 @@ def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
     tension = _optional(data, "smoothness_value") or 0.0
     if not 0.0 <= tension <= 1.0:
         raise InputError(f"smoothness_value: expected a number in [0, 1] (the viewer's tension), got {tension!r}")
-    warnings = []
     if data.get("crop") is not None:
         warnings.append("crop: the crop box is not carried over (flythrough renders the whole scene)")
     timed = [i for i, frame in enumerate(frames) if frame.get("override_time_enabled")]
@@ -105,7 +109,7 @@ def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
     warnings.extend(_aspect_warnings(frames, "keyframes", width / height))
     return Keyframes(camera_to_world=matrices, fov=fov, times=np.concatenate([[0.0], np.cumsum(steps)]),
                      tension=float(tension), closed=closed, width=width, height=height,
-                     fps=_optional(data, "fps"), warnings=tuple(warnings))
+                     fps=_optional(data, "fps"), warnings=tuple(warnings), lens=lens)
 
 
 def _size(data: Mapping[str, Any]) -> tuple[int, int]:
@@ -118,11 +122,48 @@ def _size(data: Mapping[str, Any]) -> tuple[int, int]:
     return size[0], size[1]
 
 
-def _check_camera_type(data: Mapping[str, Any]) -> None:
+def camera_lens(data: Mapping[str, Any], fov: np.ndarray, name: str, *, width: int,
+                height: int) -> tuple[dict[str, Any], np.ndarray | None, int, list[str]]:
+    """(the spec's [camera] lens fields, the fov the spec keeps (None: none), the frame's height, warnings) of a
+    camera path's ``camera_type``, read as ns-render reads it:
+
+    - "perspective" (or missing): a pinhole of ``fov``;
+    - "fisheye": equidistant, with the focal length of a pinhole of ``fov``: f = (h/2) / tan(fov/2), so
+      ``fisheye_fov`` = h / f radians = 2 tan(fov/2);
+    - "equirectangular": the full sphere (``fov`` unused), a 2:1 frame;
+    - "omnidirectional": omni-directional stereo, each eye an equirectangular render_width x render_height,
+      stacked left over right (6.4 cm apart): ``stereo = "top-bottom"``, twice the height;
+    - "vr180" (two half spheres side by side) has no flythrough projection: refused.
+    """
     kind = data.get("camera_type", "perspective")
-    if not isinstance(kind, str) or kind.lower() != "perspective":
-        known = f" ({kind} is ns-render's, not a pinhole camera)" if str(kind).lower() in UNSUPPORTED_TYPES else ""
-        raise InputError(f"camera_type: expected 'perspective' (in any case), got {kind!r}{known}")
+    kind = kind.lower() if isinstance(kind, str) else kind
+    known = ("perspective", "fisheye", "equirectangular", "omnidirectional")
+    if kind not in known:
+        hint = (" (two half spheres side by side: flythrough renders the full sphere, omnidirectional)"
+                if kind in UNSUPPORTED_TYPES else "")
+        raise InputError(f"camera_type: expected one of {', '.join(known)} (in any case), got {kind!r}{hint}")
+    if kind == "perspective":
+        return {}, fov, height, []
+    warnings = []
+    if kind == "fisheye":
+        spans = np.degrees(2.0 * np.tan(np.radians(fov) / 2.0))
+        if spans[0] > MAX_FISHEYE_FOV:
+            raise InputError(f"{name}[0].fov: a nerfstudio fisheye of fov {fov[0]:g} degrees spans "
+                             f"{spans[0]:.4g} degrees over the frame's height (r = f theta); flythrough's "
+                             f"fisheye_fov is at most {MAX_FISHEYE_FOV:g}")
+        if np.ptp(fov) > 0:
+            warnings.append(f"{name}[].fov: a fisheye's field of view cannot be keyed; the spec keeps the "
+                            f"first's, fisheye_fov = {spans[0]:.6g}")
+        warnings.append("camera_type: fisheye: flythrough's fisheye sees the circle of fisheye_fov as tall as "
+                        "the frame; ns-render also fills the corners beyond it")
+        return {"projection": "fisheye", "fisheye_fov": float(spans[0])}, None, height, warnings
+    if width != 2 * height:
+        raise InputError(f"render_width, render_height: an {kind} camera's frame is 2:1 (the full sphere), got "
+                         f"{width}x{height}")
+    if kind == "equirectangular":
+        return {"projection": "equirectangular"}, None, height, warnings
+    return ({"projection": "equirectangular", "stereo": "top-bottom", "ipd": NERFSTUDIO_IPD}, None, 2 * height,
+            warnings)
 
 
 def _cycle(data: Mapping[str, Any]) -> bool | None:

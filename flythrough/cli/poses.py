@@ -79,7 +79,8 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
             "json": lambda: poses_table(poses, width=out.width, height=out.height, fps=out.fps, clearance=clearance,
                                         objects=objects),
             "nerfstudio": lambda: nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps,
-                                                  duration=out.duration, closed=shot.path.closed),
+                                                  duration=out.duration, closed=shot.path.closed,
+                                                  lens=production.lens),
             "open3d": lambda: open3d_trajectory(poses, width=out.width, height=out.height),
         }[kind]()
         return (json.dumps(data, indent=1) + "\n").encode()
@@ -92,7 +93,8 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
     from flythrough.export.gltf import gltf_bytes
 
     return gltf_bytes(poses, width=out.width, height=out.height, fps=out.fps, near=near, far=far, up=shot.scene.up,
-                      binary=args.output.suffix.lower() != ".gltf", scene=_meshes(shot) if args.with_scene else None)
+                      binary=args.output.suffix.lower() != ".gltf", scene=_meshes(shot) if args.with_scene else None,
+                      lens=production.lens, ortho_height=production.ortho_height)
 
 
 def _clip_range(shot: object, poses: object) -> tuple[float, float]:

@@ -7,7 +7,11 @@ frame at the frame times, written with pygltflib; optionally with the scene's me
   frame shows the path's end.)
 
 - The camera is ``perspective``: ``yfov`` the first frame's vertical fov in radians, ``aspectRatio`` the frames'
-  width / height, ``znear``/``zfar`` the nearest and farthest clip planes of the shot.
+  width / height, ``znear``/``zfar`` the nearest and farthest clip planes of the shot. An orthographic one is
+  ``orthographic``: ``ymag`` half its ``ortho_height``, ``xmag`` half its width (keyed heights animate both).
+  glTF has no panoramic or distorted camera: an equirectangular or fisheye shot's is written as the perspective
+  camera looking along the frame's centre (a cube face's 90 degrees; a fisheye's pinhole of the same focal
+  length), and its ``extras.flythrough`` holds the real projection and a note saying so.
 - The animation's samplers are ``translation`` and ``rotation`` (unit quaternions, signs continuous); a fov that
   varies is animated through ``KHR_animation_pointer`` (``/cameras/0/perspective/yfov``), listed in
   ``extensionsUsed`` only, so viewers without it still play the motion.
@@ -25,12 +29,15 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from flythrough.animation.camera import Poses
+from flythrough.animation.lens import PINHOLE, Lens, equivalent_fov
 from flythrough.errors import FlythroughError, InputError
 from flythrough.export.axes import continuous_quaternions, rotation_to
 
 GLTF_UP = (0.0, 1.0, 0.0)
 _FLOAT = 5126  # GL_FLOAT, the component type of every accessor written here
 _POINTER = "KHR_animation_pointer"
+_PANORAMA_NOTE = ("glTF has no camera of this projection: this perspective camera looks along the frame's centre; "
+                  "render through flythrough for the real one")
 
 
 def gltf_bytes(
@@ -46,6 +53,8 @@ def gltf_bytes(
     scene: object | None = None,
     objects: Mapping[str, np.ndarray] | None = None,
     name: str = "flythrough camera",
+    lens: Lens = PINHOLE,
+    ortho_height: np.ndarray | None = None,
 ) -> bytes:
     """The glTF file (GLB bytes, or glTF JSON with its buffer embedded as a data URI when ``binary`` is False).
 
@@ -53,7 +62,8 @@ def gltf_bytes(
     units); up : the spec's world up;
     scene : a trimesh.Scene to include (its meshes), or None for the camera alone;
     objects : node name -> (N, 4, 4) world transforms (the spec's world) per frame: those nodes of ``scene`` are
-    animated too (translation, rotation, scale samplers on the same keys).
+    animated too (translation, rotation, scale samplers on the same keys);
+    lens : the shot's projection; ortho_height : (N,) an orthographic camera's frame height per frame.
     """
     try:
         import pygltflib
@@ -79,9 +89,20 @@ def gltf_bytes(
         return len(gltf.accessors) - 1
 
     quats = continuous_quaternions(matrices[:, :3, :3])
-    yfov = np.radians(poses.fov)
-    camera = pygltflib.Camera(type="perspective", name=name, perspective=pygltflib.Perspective(
-        yfov=float(yfov[0]), aspectRatio=width / height, znear=float(near), zfar=float(far)))
+    aspect = width / height
+    if lens.projection == "orthographic":
+        if ortho_height is None:
+            raise InputError("an orthographic camera's glTF export needs its ortho_height per frame")
+        animated = {"ymag": np.asarray(ortho_height, dtype=np.float64) / 2}
+        animated["xmag"] = animated["ymag"] * aspect
+        camera = pygltflib.Camera(type="orthographic", name=name, orthographic=pygltflib.Orthographic(
+            xmag=float(animated["xmag"][0]), ymag=float(animated["ymag"][0]), znear=float(near), zfar=float(far)))
+    else:
+        animated = {"yfov": np.radians(equivalent_fov(lens, poses.fov))}
+        camera = pygltflib.Camera(type="perspective", name=name, perspective=pygltflib.Perspective(
+            yfov=float(animated["yfov"][0]), aspectRatio=aspect, znear=float(near), zfar=float(far)))
+    if lens.resampled:
+        camera.extras = {"flythrough": {**lens.describe(), "note": _PANORAMA_NOTE}}
     gltf.cameras.append(camera)
     node = pygltflib.Node(name=name, camera=len(gltf.cameras) - 1,
                           translation=matrices[0, :3, 3].tolist(), rotation=quats[0].tolist())
@@ -95,10 +116,12 @@ def gltf_bytes(
         samplers.append(pygltflib.AnimationSampler(input=times, output=accessor(values, kind), interpolation="LINEAR"))
         channels.append(pygltflib.AnimationChannel(
             sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=node_index, path=path)))
-    if np.ptp(yfov) > 0:
-        samplers.append(pygltflib.AnimationSampler(input=times, output=accessor(yfov, "SCALAR"),
+    for field, values in animated.items():
+        if not np.ptp(values) > 0:
+            continue
+        samplers.append(pygltflib.AnimationSampler(input=times, output=accessor(values, "SCALAR"),
                                                    interpolation="LINEAR"))
-        pointer = {_POINTER: {"pointer": f"/cameras/{len(gltf.cameras) - 1}/perspective/yfov"}}
+        pointer = {_POINTER: {"pointer": f"/cameras/{len(gltf.cameras) - 1}/{camera.type}/{field}"}}
         channels.append(pygltflib.AnimationChannel(
             sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(path="pointer", extensions=pointer)))
         gltf.extensionsUsed = sorted({*gltf.extensionsUsed, _POINTER})
