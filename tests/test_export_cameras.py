@@ -349,3 +349,54 @@ def test_gltf_animates_moving_objects_as_nodes(up):
     with pytest.raises(InputError, match="object 'no such' is not a node of the scene"):
         gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, scene=scene_meshes("shapes"),
                    objects={"no such": moving})
+
+
+def _ortho_shot(heights):
+    """The path round the origin through an orthographic camera, its height keyed (a list) or fixed (a number)."""
+    path = {key: value for key, value in AROUND.items() if key != "fov"}
+    camera = {"projection": "orthographic"}
+    if isinstance(heights, list):
+        path["ortho_height"] = {"kind": "linear", "keys": heights}
+    else:
+        camera["ortho_height"] = heights
+    return shot(path, camera=camera, output={"width": 320, "height": 180, "fps": 12.0, "duration": 2.0},
+                source=SOURCE)
+
+
+@pytest.mark.parametrize("heights", [3.0, [2.0, 3.0, 4.0, 6.0]], ids=["fixed", "keyed"])
+def test_an_orthographic_shot_exports_a_gltf_orthographic_camera(heights):
+    """glTF's xmag and ymag are half the frame's width and height in scene units: ymag = ortho_height / 2."""
+    from flythrough.run.pipeline import produce
+
+    production = produce(_ortho_shot(heights))
+    data = gltf_bytes(production.poses, width=320, height=180, fps=12.0, near=0.1, far=50.0,
+                      lens=production.lens, ortho_height=production.ortho_height)
+    document, blob = _raw_gltf(data)
+    camera = document["cameras"][0]
+    assert camera["type"] == "orthographic" and "perspective" not in camera
+    expected = production.ortho_height / 2
+    assert camera["orthographic"]["ymag"] == pytest.approx(expected[0], rel=1e-6)
+    assert camera["orthographic"]["xmag"] == pytest.approx(expected[0] * 320 / 180, rel=1e-6)
+    animation = _animation(document, blob)
+    if isinstance(heights, list):
+        np.testing.assert_allclose(animation["/cameras/0/orthographic/ymag"][:, 0], expected, rtol=1e-6)
+        np.testing.assert_allclose(animation["/cameras/0/orthographic/xmag"][:, 0], expected * 320 / 180, rtol=1e-6)
+    else:
+        assert not any(name.startswith("/cameras") for name in animation)
+    if shutil.which("node") and (VALIDATOR / "node_modules" / "gltf-validator").is_dir():
+        report = _validate(data)
+        assert (report["numErrors"], report["numWarnings"]) == (0, 0), report["messages"]
+
+
+def test_a_panorama_exports_as_a_perspective_camera_with_a_note():
+    from flythrough.run.pipeline import produce
+
+    path = {key: value for key, value in AROUND.items() if key != "fov"}
+    production = produce(shot(path, camera={"projection": "equirectangular"}, source=SOURCE,
+                              output={"width": 512, "height": 256, "fps": 12.0, "duration": 2.0}))
+    document, _ = _raw_gltf(gltf_bytes(production.poses, width=512, height=256, fps=12.0, near=0.1, far=50.0,
+                                       lens=production.lens))
+    camera = document["cameras"][0]
+    assert camera["type"] == "perspective" and camera["perspective"]["yfov"] == pytest.approx(math.pi / 2)
+    assert camera["extras"]["flythrough"]["projection"] == "equirectangular"
+    assert camera["extras"]["flythrough"]["note"].startswith("glTF has no camera of this projection")

@@ -34,7 +34,7 @@ def _look(position: list[float], target: list[float]) -> np.ndarray:
 
 
 def _example(keys: list[dict], *, loop: bool, tension: float, default_fov: float, transition: float,
-             fps: float, size: tuple[int, int]) -> dict:
+             fps: float, size: tuple[int, int], camera_type: str = "Perspective") -> dict:
     width, height = size
     aspect = width / height
     matrices = [_look(k["position"], k["target"]) for k in keys]
@@ -73,7 +73,7 @@ def _example(keys: list[dict], *, loop: bool, tension: float, default_fov: float
         for m, k in zip(matrices, keys, strict=True)
     ]
     return {"default_fov": default_fov, "default_transition_sec": transition, "keyframes": keyframes,
-            "camera_type": "perspective", "render_height": height, "render_width": width, "fps": fps,
+            "camera_type": camera_type.lower(), "render_height": height, "render_width": width, "fps": fps,
             "seconds": duration, "is_cycle": loop, "smoothness_value": tension, "camera_path": path}
 
 
@@ -86,11 +86,17 @@ def main() -> None:
     ]
     ring = [{"position": [3 * np.cos(a), 3 * np.sin(a), 1.0], "target": [0.0, 0.0, 0.0]}
             for a in np.linspace(0, 2 * np.pi, 5)[:-1]]
+    unzoomed = [{name: value for name, value in key.items() if name != "fov"} for key in open_keys[:3]]
     examples = {
         "viewer_open.json": _example(open_keys, loop=False, tension=0.5, default_fov=75.0, transition=1.0,
                                      fps=8.0, size=(640, 360)),
         "viewer_cycle.json": _example(ring, loop=True, tension=0.0, default_fov=50.0, transition=0.5,
                                       fps=6.0, size=(320, 240)),
+        # the viewer's "Camera type" dropdown (Perspective, Fisheye, Equirectangular), written lower-cased
+        "viewer_fisheye.json": _example(unzoomed, loop=False, tension=0.5, default_fov=90.0, transition=1.0,
+                                        fps=8.0, size=(480, 480), camera_type="Fisheye"),
+        "viewer_equirectangular.json": _example(ring, loop=True, tension=0.0, default_fov=75.0, transition=0.5,
+                                                fps=6.0, size=(512, 256), camera_type="Equirectangular"),
     }
     for name, data in examples.items():
         with open(HERE / name, "w") as outfile:
