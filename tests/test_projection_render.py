@@ -274,3 +274,27 @@ def test_every_cube_face_is_lit_by_the_frames_headlight(tmp_path):
     rows = slice(H360 // 3, 2 * H360 // 3)
     assert np.abs(image[rows, column] - image[rows, column - 1]).max() <= 3
     assert CUBE_FACES.shape == (6, 3, 3)
+
+
+def test_the_demo_rendered_as_a_360_video_is_recognised_as_one(tmp_path):
+    """`flythrough render scenes/demo/demo.toml --video` with projection = "equirectangular" (a short, small
+    copy): the mp4 carries the spherical boxes a player reads."""
+    from cli_helpers import run_cli
+    from test_spherical import _ffmpeg_side_data
+    from test_video import read_video
+
+    from flythrough.output.spherical import read_spherical
+
+    text = (Path(__file__).resolve().parents[1] / "scenes" / "demo" / "demo.toml").read_text()
+    text = text.replace("fov = 55.0", 'projection = "equirectangular"').replace("width = 1280", "width = 256")
+    text = text.replace("height = 720", "height = 128").replace("duration = 8.0", "duration = 0.2")
+    text = text.replace('dir = "../../renders/demo"', f'dir = "{tmp_path / "out"}"')
+    spec = tmp_path / "demo360.toml"
+    spec.write_text(text)
+    made = run_cli("render", spec, "--video", "--quiet")
+    assert made.returncode == 0, made.stderr
+    video = tmp_path / "out" / "demo360.mp4"
+    assert read_spherical(video)["v2"] == {"stereo": "mono", "projection": "equirectangular", "source": "flythrough"}
+    assert "Spherical Mapping: equirectangular" in _ffmpeg_side_data(video)
+    frames, _ = read_video(video)
+    assert len(frames) == 6 and frames[0].shape == (128, 256, 3) and frames[0].std() > 10  # not a blank frame
