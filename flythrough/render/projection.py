@@ -46,6 +46,8 @@ _CHUNK = 1 << 18  # output points per block while the map is built (bounds its m
 # The cube faces as signed permutations: (R^T d)_i = _SIGN[f, i] * d[_AXIS[f, i]].
 _AXIS = np.argmax(np.abs(CUBE_FACES), axis=1)
 _SIGN = np.take_along_axis(CUBE_FACES, _AXIS[:, None, :], axis=1)[:, 0, :]
+# The face a direction falls in by its largest component (axis, positive): the face looking along that axis.
+_FACE_OF = np.array([[int(np.argmax(-CUBE_FACES[:, axis, 2] * sign)) for sign in (-1, 1)] for axis in range(3)])
 
 
 @dataclass(frozen=True, eq=False)
@@ -130,12 +132,18 @@ def _cube_lookup(directions: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray
     """(face, x, y, ray), each of the directions' shape (..., 3) without its last axis: the cube face each
     direction falls in, its pixel coordinates in that face (N + 2 MARGIN pixels across), and the ray length per
     unit of the face's z-depth."""
-    face = np.argmax(directions @ -CUBE_FACES[:, :, 2].T, axis=-1)
-    local = _SIGN[face] * np.take_along_axis(directions, _AXIS[face], axis=-1)  # R^T d: R a signed permutation
-    depth = -local[..., 2]
+    components = [np.ascontiguousarray(directions[..., i], dtype=np.float64) for i in range(3)]
+    size = [np.abs(c) for c in components]
+    major = np.where((size[0] >= size[1]) & (size[0] >= size[2]), 0, np.where(size[1] >= size[2], 1, 2))
+    face = _FACE_OF[major, (np.choose(major, components) > 0).astype(np.intp)]
+    chosen = [face == f for f in range(6)]
+    # R^T d, R a signed permutation: each local axis is one signed component of d, per face
+    right, up, back = (np.select(chosen, [_SIGN[f, i] * components[_AXIS[f, i]] for f in range(6)])
+                       for i in range(3))
+    depth = -back
     side = n + 2 * MARGIN
-    x = side / 2.0 + (n / 2.0) * local[..., 0] / depth
-    y = side / 2.0 - (n / 2.0) * local[..., 1] / depth
+    x = side / 2.0 + (n / 2.0) * right / depth
+    y = side / 2.0 - (n / 2.0) * up / depth
     return face, x, y, 1.0 / depth
 
 
@@ -160,11 +168,11 @@ def _cube_plan(lens: Lens, width: int, height: int) -> Plan:
             index, weight = _bilinear(x, y, side, side)
             index += np.repeat((e * 6 + face) * area, 4, axis=1).astype(np.int32)
             weight *= np.repeat(valid, 4, axis=1) * np.float32(1.0 / (s * s))
-            used[e * 6 + np.unique(face[valid])] = True
+            used[e * 6:e * 6 + 6] |= np.bincount(face[valid], minlength=6) > 0
             blocks.append(_csr(index, weight, 6 * len(eyes) * area))
             centre, seen = rays(lens, _points(eye_w, rows, 1)[:, 0], width=eye_w, height=eye_h)
             face, x, y, factor = _cube_lookup(centre, n)
-            used[e * 6 + np.unique(face[seen])] = True
+            used[e * 6:e * 6 + 6] |= np.bincount(face[seen], minlength=6) > 0
             nearest.append(np.where(seen, (e * 6 + face) * area + _nearest(x, y, side, side), -1))
             ray.append(factor.astype(np.float32))
     weights = sparse.vstack(blocks, format="csr")
