@@ -302,3 +302,22 @@ def test_far_scenes_get_a_coarser_depth_unit(tmp_path: Path, capsys):
     for frame, distance in zip(data["frames"], (80.0, 79.0), strict=True):
         depth = np.asarray(Image.open(tmp_path / "o" / frame["depth_file_path"])) * unit
         assert np.abs(depth - distance).max() <= unit / 2 + 1e-4
+
+
+@pytest.mark.parametrize("camera, message", [
+    ('projection = "equirectangular"', "camera.projection: --dataset writes pinhole cameras only (transforms.json's "
+                                       "intrinsics and the depth, normal and mask passes), not projection = "
+                                       "'equirectangular'"),
+    ('projection = "orthographic"\northo_height = 2.0', "not projection = 'orthographic'"),
+    ('projection = "fisheye"\nfisheye_fov = 180.0', "not projection = 'fisheye'"),
+    ("distortion = [0.1, 0.0, 0.0, 0.0]", "camera.distortion: --dataset writes pinhole cameras only"),
+])
+def test_a_lens_the_set_cannot_hold_is_refused_before_any_frame(tmp_path: Path, capsys, camera, message):
+    """transforms.json's intrinsics and the passes are pinholes: another lens exits 2 and writes nothing."""
+    width = 128 if "equirectangular" in camera else 96
+    spec = write_spec(tmp_path, f'[scene]\nbuiltin = "shapes"\n[output]\nwidth = {width}\nheight = 64\nfps = 4\n'
+                      f'frames = 2\n[camera]\n{camera}\n[path]\ntarget = [0, 0.3, -4]\n[path.position]\n'
+                      'keys = [[0, 0.5, 0.5], [0.6, 0.9, 0.7]]\n', name="lens.toml")
+    assert main(["render", str(spec), "-o", str(tmp_path / "o"), "--dataset", "nerfstudio", "--depth"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and not (tmp_path / "o").exists()

@@ -123,6 +123,10 @@ def run(args: argparse.Namespace) -> int:
     dataset = dataset_options(args)
     target = load_target(args.target, output=args.output, sampling=sampling, report=None if args.quiet else _say)
     production, shot = target.production, target.production.shot
+    if dataset is not None:  # before any frame: the set could not describe them
+        from flythrough.run.dataset import check_dataset_lens
+
+        check_dataset_lens(production.lens)
     shard, executor = _distribution(args)
     options = RenderOptions(out_dir=target.out_dir, frames=args.frames, shard=shard, overwrite=args.overwrite,
                             alpha=args.alpha, depth=None if dataset else args.depth, quiet=args.quiet,

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from flythrough.animation.lens import Lens
+from flythrough.errors import InputError
 from flythrough.export.choices import DATASETS
 from flythrough.export.dataset import (
     DatasetFrame,
@@ -68,6 +70,17 @@ class DatasetResult:
     unit: float
 
 
+def check_dataset_lens(lens: Lens) -> None:
+    """Refuse a lens a training set cannot hold: transforms.json gets pinhole intrinsics and the depth, normal and
+    mask passes are pinhole renders, so any other projection (or a distortion) would mislabel every pixel."""
+    if lens.pinhole:
+        return
+    field, what = (("camera.distortion", f"distortion = {list(lens.distortion)}") if lens.projection == "perspective"
+                   else ("camera.projection", f"projection = {lens.projection!r}"))
+    raise InputError(f"{field}: --dataset writes pinhole cameras only (transforms.json's intrinsics and the depth, "
+                     f"normal and mask passes), not {what}; render the set with a plain perspective camera")
+
+
 def write_dataset(
     scene: Scene,
     production: Production,
@@ -86,6 +99,7 @@ def write_dataset(
     """
     if options.kind not in DATASETS:
         raise ValueError(f"dataset kind {options.kind!r}: expected one of {DATASETS}")
+    check_dataset_lens(production.lens)
     out_dir = Path(out_dir)
     poses, fovs = production.camera_to_world, production.fov
     width, height, pattern = production.width, production.height, production.pattern
