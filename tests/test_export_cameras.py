@@ -400,3 +400,45 @@ def test_a_panorama_exports_as_a_perspective_camera_with_a_note():
     assert camera["type"] == "perspective" and camera["perspective"]["yfov"] == pytest.approx(math.pi / 2)
     assert camera["extras"]["flythrough"]["projection"] == "equirectangular"
     assert camera["extras"]["flythrough"]["note"].startswith("glTF has no camera of this projection")
+
+
+def _lens_spec(folder: Path, camera: str, *, width: int = 64) -> Path:
+    spec = folder / "lens.toml"
+    spec.write_text(f'[scene]\nbuiltin = "shapes"\n[output]\nwidth = {width}\nheight = 32\nfps = 5\nduration = 1\n'
+                    f'[camera]\n{camera}\n[path]\ntarget = [0, 0.5, 0]\n[path.position]\n'
+                    'keys = [[4, 1.6, 0], [0, 2, 4]]\n')
+    return spec
+
+
+@pytest.mark.parametrize("kind", ["csv", "blender", "open3d"])
+@pytest.mark.parametrize("camera, message", [
+    ('projection = "equirectangular"', "camera.projection: --format {kind} holds pinhole cameras only"),
+    ('projection = "orthographic"\northo_height = 2.0', "not projection = 'orthographic'; use --format json or gltf"),
+    ("distortion = [0.1, 0.0, 0.0, 0.0]", "camera.distortion: --format {kind} holds pinhole cameras only ("),
+])
+def test_a_pose_format_that_holds_pinholes_only_refuses_another_lens(tmp_path: Path, capsys, kind, camera, message):
+    spec = _lens_spec(tmp_path, camera)
+    out = tmp_path / "poses.out"
+    assert cli(["poses", str(spec), "-o", str(out), "--format", kind]) == 2
+    err = capsys.readouterr().err
+    assert message.format(kind=kind) in err and "Traceback" not in err and not out.exists()
+
+
+def test_the_pose_table_holds_the_lens(tmp_path: Path):
+    """JSON poses: the lens block, an orthographic frame's height and no fov where there is no vertical fov."""
+    spec = _lens_spec(tmp_path, 'projection = "orthographic"\northo_height = 2.5')
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "ortho.json")]) == 0
+    table = json.loads((tmp_path / "ortho.json").read_text())
+    assert table["lens"] == {"projection": "orthographic"}
+    assert [frame["ortho_height"] for frame in table["frames"]] == [2.5] * 5
+    assert not any("fov" in frame for frame in table["frames"])
+    spec = _lens_spec(tmp_path, 'projection = "equirectangular"\nstereo = "top-bottom"', width=32)
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "pano.json")]) == 0
+    table = json.loads((tmp_path / "pano.json").read_text())
+    assert table["lens"] == {"projection": "equirectangular", "stereo": "top-bottom", "ipd": 0.064}
+    assert not any("fov" in frame or "ortho_height" in frame for frame in table["frames"])
+    spec = _lens_spec(tmp_path, "fov = 40.0\ndistortion = [0.1, 0.0, 0.0, 0.0]")
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "bent.json")]) == 0
+    table = json.loads((tmp_path / "bent.json").read_text())
+    assert table["lens"] == {"projection": "perspective", "distortion": [0.1, 0.0, 0.0, 0.0]}
+    assert [frame["fov"] for frame in table["frames"]] == [40.0] * 5

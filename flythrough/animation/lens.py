@@ -98,6 +98,14 @@ class Lens:
         """(w, h) of one eye's image in a frame of width x height (top-bottom stereo: half the height)."""
         return width, height // self.eyes
 
+    @property
+    def spec_field(self) -> tuple[str, str]:
+        """(field, as written): the ``[camera]`` field that makes this lens more than a plain pinhole, for the
+        messages of consumers that cannot honour it (``("camera.distortion", "distortion = [...]")``)."""
+        if self.projection == "perspective":
+            return "camera.distortion", f"distortion = {list(self.distortion or ())}"
+        return "camera.projection", f"projection = {self.projection!r}"
+
     def describe(self) -> dict | None:
         """The lens as plain data for a manifest (None for a plain perspective camera, whose manifests stay as
         they were)."""

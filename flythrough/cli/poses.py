@@ -20,6 +20,9 @@ from flythrough.safeio import check_output
 FORMATS = ("json", "csv", "nerfstudio", "gltf", "blender", "open3d")
 #: The format a file name asks for when --format is not given.
 _BY_SUFFIX = {".csv": "csv", ".glb": "gltf", ".gltf": "gltf", ".py": "blender"}
+#: The formats that hold a pinhole camera only (a vertical fov, no projection or distortion), and why.
+_PINHOLE_ONLY = {"csv": "its one fov column", "blender": "the script keys a perspective lens",
+                 "open3d": "a PinholeCameraTrajectory holds pinhole intrinsics"}
 
 
 def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
@@ -36,6 +39,7 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from flythrough.animation.lens import lens_of
     from flythrough.animation.turning import paced
     from flythrough.run.pipeline import produce
     from flythrough.spec import load_spec
@@ -44,7 +48,9 @@ def run(args: argparse.Namespace) -> int:
     if args.with_scene and kind != "gltf":
         raise InputError(f"--with-scene only applies to --format gltf, not {kind}")
     check_output(args.output, overwrite=args.overwrite)  # before the work, not after
-    production = produce(paced(load_spec(args.spec)))
+    shot = load_spec(args.spec)
+    _check_lens(kind, lens_of(shot.camera))
+    production = produce(paced(shot))
     poses = production.poses
     objects = production.objects if kind in ("csv", "json") else {}
     beside = args.output.with_name("objects.csv")
@@ -62,6 +68,15 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_lens(kind: str, lens: object) -> None:
+    """Refuse a format that would write a lens it cannot hold as a pinhole (json and gltf hold every lens)."""
+    if lens.pinhole or kind not in _PINHOLE_ONLY:
+        return
+    field, what = lens.spec_field
+    raise InputError(f"{field}: --format {kind} holds pinhole cameras only ({_PINHOLE_ONLY[kind]}), not {what}; "
+                     f"use --format json or gltf, which carry the lens")
+
+
 def _encode(kind: str, production: object, args: argparse.Namespace, objects: dict) -> bytes:
     """The file's bytes in the format asked for."""
     shot, poses, clearance = production.shot, production.poses, production.clearance
@@ -77,7 +92,7 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
 
         data = {
             "json": lambda: poses_table(poses, width=out.width, height=out.height, fps=out.fps, clearance=clearance,
-                                        objects=objects),
+                                        objects=objects, lens=production.lens, ortho_height=production.ortho_height),
             "nerfstudio": lambda: nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps,
                                                   duration=out.duration, closed=shot.path.closed,
                                                   lens=production.lens),

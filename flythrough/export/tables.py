@@ -1,5 +1,7 @@
 """Pose tables: every frame's index, time, camera-to-world matrix, position, look-at point and fov, as JSON
-data or CSV text (row-major matrices, fov vertical in degrees)."""
+data or CSV text (row-major matrices, fov vertical in degrees). The JSON also holds a lens that is not a plain
+pinhole (``"lens"``: projection, distortion, ...; an orthographic frame's ``ortho_height``, no fov for a panorama
+or an orthographic camera); CSV has no place for one (``flythrough poses`` refuses it)."""
 
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from flythrough.animation.camera import Poses
+from flythrough.animation.lens import PINHOLE, Lens
 
 _MATRIX_COLUMNS = [f"m{r}{c}" for r in range(4) for c in range(4)]
 
@@ -23,11 +26,16 @@ def poses_table(
     fps: float,
     clearance: np.ndarray | None = None,
     objects: Mapping[str, np.ndarray] | None = None,
+    lens: Lens = PINHOLE,
+    ortho_height: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """``{"width", "height", "fps", "frames": [{"index", "time", "camera_to_world", "position", "look_at",
     "fov", "clearance"}]}`` with the matrix as 4 rows of 4, fov vertical in degrees and clearance (N,) the
     camera's distance to the nearest surface (None where nothing is measured; left out without clearance);
-    with ``objects`` (name -> (N, 4, 4) world transforms) also ``"objects": {name: [4 rows of 4 per frame]}``."""
+    with ``objects`` (name -> (N, 4, 4) world transforms) also ``"objects": {name: [4 rows of 4 per frame]}``.
+    A lens that is not a plain pinhole: ``"lens"`` (:meth:`Lens.describe`), each frame's ``ortho_height`` (N,)
+    for an orthographic camera and no fov but a perspective one's (a panorama's poses hold its cube faces')."""
+    perspective = lens.projection == "perspective"
     frames = [
         {
             "index": i,
@@ -35,12 +43,15 @@ def poses_table(
             "camera_to_world": poses.camera_to_world[i].tolist(),
             "position": poses.position[i].tolist(),
             "look_at": poses.look_at[i].tolist(),
-            "fov": float(poses.fov[i]),
         }
+        | ({"fov": float(poses.fov[i])} if perspective else {})
+        | ({} if ortho_height is None else {"ortho_height": float(ortho_height[i])})
         | ({} if clearance is None else {"clearance": _finite(float(clearance[i]))})
         for i in range(len(poses))
     ]
     table = {"width": width, "height": height, "fps": fps, "frames": frames}
+    if lens.describe() is not None:
+        table["lens"] = lens.describe()
     if objects:
         table["objects"] = {name: np.asarray(transform).tolist() for name, transform in objects.items()}
     return table

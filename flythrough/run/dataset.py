@@ -75,8 +75,7 @@ def check_dataset_lens(lens: Lens) -> None:
     mask passes are pinhole renders, so any other projection (or a distortion) would mislabel every pixel."""
     if lens.pinhole:
         return
-    field, what = (("camera.distortion", f"distortion = {list(lens.distortion)}") if lens.projection == "perspective"
-                   else ("camera.projection", f"projection = {lens.projection!r}"))
+    field, what = lens.spec_field
     raise InputError(f"{field}: --dataset writes pinhole cameras only (transforms.json's intrinsics and the depth, "
                      f"normal and mask passes), not {what}; render the set with a plain perspective camera")
 
