@@ -158,3 +158,22 @@ def test_preview_keys_on_the_command_line(tmp_path: Path) -> None:
     with pytest.raises(SystemExit) as refused:  # argparse: one of --keys and --timing
         main(["preview", str(path), "--keys", "--timing", "-o", str(tmp_path / "both.png")])
     assert refused.value.code == 2 and not (tmp_path / "both.png").exists()
+
+
+@pytest.mark.parametrize("camera", ['projection = "equirectangular"', 'projection = "fisheye"\nfisheye_fov = 190',
+                                    'projection = "orthographic"\northo_height = 3.0'])
+def test_a_key_panel_is_the_frame_render_draws_through_its_projection(tmp_path: Path, camera: str) -> None:
+    """The first key's panel (0 s) against frame 0 of `render` of the same spec at the same size."""
+    from flythrough.preview.keys import key_renders
+
+    path = spec(tmp_path, cube_mesh(tmp_path), path=PATH + "\ntimes = [0, 0.5, 2]", view=f"target = {CUBE.tolist()}")
+    path.write_text(path.read_text().replace("width = 320\nheight = 180", "width = 160\nheight = 80")
+                    + f"\n[camera]\n{camera}\n")
+    shot = load_spec(path)
+    images, _ = key_renders(shot, key_panels(shot), width=160)
+    assert main(["render", str(path), "-o", str(tmp_path / "out"), "--frames", "0:1", "--quiet"]) == 0
+    with Image.open(tmp_path / "out" / "frame_000000.png") as frame:
+        expected = np.asarray(frame.convert("RGB")).astype(int)
+    assert images[0].shape == expected.shape == (80, 160, 3)
+    assert np.abs(images[0].astype(int) - expected).max() <= 2
+    assert (np.abs(expected - expected[0, 0]).sum(axis=-1) > 30).sum() > 10  # the cube is in the picture

@@ -1,12 +1,13 @@
 """``preview --keys``: what the camera sees at each position key (and at the start and end): small renders.
 
-Each panel is a real render of the shot (its scene, lights, fov and clip planes) at the second the camera
+Each panel is a real render of the shot (its scene, lights, projection, fov and clip planes) at the second the camera
 passes the key, posed as the render's own frames are (:func:`~flythrough.animation.camera.poses_in_shot`). Families that
 do not pass their keys (B-spline, Bézier, least-squares) show the path point nearest each key.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -14,7 +15,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from flythrough.animation.camera import Poses, key_pass_times, poses_at, poses_in_shot
+from flythrough.animation.camera import Poses, key_pass_times, ortho_heights, poses_at, poses_in_shot
+from flythrough.animation.exposure import still_exposure
+from flythrough.animation.lens import lens_of
 from flythrough.preview.backdrop import shot_scene
 from flythrough.spec import Shot
 
@@ -61,22 +64,30 @@ def key_panels(shot: Shot) -> list[KeyPanel]:
 
 def key_renders(shot: Shot, panels: list[KeyPanel], *, width: int = THUMB_WIDTH,
                 platform: str | None = None) -> tuple[np.ndarray, Poses]:
-    """RGB renders (k, height, width, 3) uint8 of the panels, and their poses."""
+    """RGB renders (k, height, width, 3) uint8 of the panels, and their poses: each a frame as ``render`` draws it
+    (:func:`~flythrough.render.frame.render_frame`), through the shot's projection, without blur or depth of field."""
     from flythrough.gl.offscreen import Offscreen
+    from flythrough.render.frame import render_frame
+    from flythrough.render.job import RenderJob
     from flythrough.scene.clip import clip_planes
 
     aspect = shot.output.width / shot.output.height
     height = max(1, round(width / aspect))
-    poses = poses_in_shot(shot, np.array([p.time for p in panels]))
+    times = np.array([p.time for p in panels])
+    poses = poses_in_shot(shot, times)
+    heights = ortho_heights(shot, times)
+    exposure = still_exposure(poses.camera_to_world, poses.fov)
+    if heights is not None:
+        exposure = dataclasses.replace(exposure, ortho_height=heights[:, None])
     loaded = shot_scene(shot)
     near, far = clip_planes(loaded.bounds, poses.position, near=shot.camera.near, far=shot.camera.far, fov=poses.fov,
                             aspect=aspect)
+    job = RenderJob(scene=loaded, poses=poses.camera_to_world, fov=poses.fov, near=near, far=far, width=width,
+                    height=height, exposure=exposure, lens=lens_of(shot.camera), ortho_height=heights)
     images = np.empty((len(panels), height, width, 3), dtype=np.uint8)
     with Offscreen(width, height, platform=platform) as gl:
         for i in range(len(panels)):
-            loaded.set_camera(poses.camera_to_world[i], fov=float(poses.fov[i]), near=float(near[i]),
-                              far=float(far[i]), aspect=aspect)
-            images[i] = gl.render(loaded.pyrender).color
+            images[i] = render_frame(job, gl, i).color
     return images, poses
 
 
