@@ -4,8 +4,8 @@ ffmpeg writes the spherical boxes only from side data a decoder or a filter atta
 have, so they are written here, into the finished file, the way Google's spatial-media injector does:
 
 - **Spherical Video V2** (``st3d`` and ``sv3d`` > ``svhd``, ``proj`` > ``prhd``, ``equi``), boxes of the video
-  track's sample entry (``avc1``): read by YouTube, ExoPlayer, VLC and ffmpeg (``ffprobe`` shows
-  "Side data: spherical: equirectangular" and "stereo3d: top and bottom").
+  track's sample entry (``avc1``): read by YouTube, ExoPlayer, VLC and ffmpeg (ffmpeg 9 lists
+  "Spherical Mapping: equirectangular" and "Stereo 3D: top and bottom" in the stream's side data).
 - **Spherical Video V1** (RFC: an XML ``uuid`` box ``ffcc8263-f855-4a93-8814-587a02521fdd`` in the video
   ``trak``): what older players and the YouTube uploader of the time read.
 
