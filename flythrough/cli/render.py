@@ -139,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
         from flythrough.run.dataset import write_dataset
 
         written = write_dataset(target.scene, production, options=dataset, out_dir=result.out_dir,
-                                indices=sorted(result.rendered + result.skipped), overwrite=args.overwrite)
+                                indices=sorted(result.rendered + result.skipped), overwrite=args.overwrite,
+                                executor=executor, claim=args.claim)
         if not args.quiet:
             print(f"{written.path}: {written.listed} of {written.total} frames ({dataset.kind})")
             if dataset.depth and written.unit != 1e-3:

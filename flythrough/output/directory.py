@@ -135,6 +135,56 @@ class RenderDirectory:
         return self.path / STATE_DIR
 
     @contextlib.contextmanager
+    def locked(self) -> Iterator[None]:
+        """Hold the directory's start-up lock (the one a :meth:`session` starts under): a read, check and write
+        of files beside the frames done inside is seen whole by every other process (``transforms.json`` listing
+        what shards finishing together wrote)."""
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            state = private_dir(self.state)
+        except OSError as error:
+            raise RenderError(f"cannot write to {quoted(str(self.path))}: {error.strerror or error}") from None
+        with _flock(state / "lock", fcntl.LOCK_EX):
+            yield
+
+    def held(self, name: str) -> bool:
+        """Whether another process holds the lock ``.flythrough/NAME`` (see :meth:`holding`)."""
+        return _held(confine(self.state, name, "lock name"))
+
+    @contextlib.contextmanager
+    def holding(self, name: str) -> Iterator[None]:
+        """Hold the lock ``.flythrough/NAME`` shared while a step works (others test it with :meth:`held`)."""
+        with _flock(confine(self.state, name, "lock name"), fcntl.LOCK_SH):
+            yield
+
+    def named(self, name: str) -> Path:
+        """The path of the file ``name`` beside the frames (a relative name, confined to the directory)."""
+        return confine(self.path, name)
+
+    def has(self, name: str) -> bool:
+        """Whether the file ``name`` beside the frames is there as a regular file (a symlink is not)."""
+        return _regular(self.named(name))
+
+    def write(self, name: str, data: bytes | str) -> Path:
+        """Write the file ``name`` (relative, confined) atomically, its folders made (never through a symlink)."""
+        path = self.named(name)
+        folder = self.path
+        for part in Path(name).parts[:-1]:
+            folder = private_dir(folder / part)
+        write_atomic(path, data)
+        return path
+
+    def remove(self, name: str) -> None:
+        """Delete the file ``name`` beside the frames when it is there."""
+        self.named(name).unlink(missing_ok=True)
+
+    def tidy(self, folder: str) -> None:
+        """Remove the temporary files this host's dead processes left in ``folder`` (relative, confined)."""
+        path = confine(self.path, folder, "folder name") if folder else self.path
+        if path.is_dir():
+            remove_stale_temps(path)
+
+    @contextlib.contextmanager
     def session(
         self,
         manifest: dict,

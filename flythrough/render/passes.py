@@ -3,14 +3,17 @@
 The colour frames come from the renderer as usual; these come from a second, exact pass: every triangle of the
 scene, drawn flat (no lighting, no multisampling) in a colour that encodes its id (24 bits), so each pixel holds
 the one triangle seen at its centre and the depth there. From the triangle id follow the instance (one id per
-scene node: a mesh or a glTF node, background 0) and the geometric normal (the triangle's, in world space,
-turned to face the camera). Depth is z-depth (along the view axis) or the distance along the pixel's ray.
-Point clouds get instance ids but no normals (zero vectors).
+scene node: a mesh or a glTF node, or a part of a moving object, background 0) and the geometric normal (the
+triangle's, in world space, turned to face the camera). Depth is z-depth (along the view axis) or the distance
+along the pixel's ray. Point clouds get instance ids but no normals (zero vectors). Moving objects are drawn where
+the frame has them: :meth:`PassScene.render` takes their transforms (those of the frame's centre sample, the
+pose its colour frame's depth map records).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,10 +43,12 @@ class PassFrame:
 class PassScene:
     """The scene's triangles as id-coloured flat geometry, and the tables that decode an id.
 
-    One pass node per mesh node of the scene, holding its geometry in the node's own frame: :meth:`render`
-    gives each the pose its scene node has at that moment, so nodes that move between frames (objects) are
-    drawn, and their normals turned, where the colour frame drew them.
-    names : the node name of each instance id (index 0 is "background")
+    One pass node per mesh node of the scene (in the order the scene was built, so every process numbers them
+    alike), holding its geometry in the node's own frame: :meth:`render` gives each the pose its scene node has
+    at that moment, or, for the parts of a moving object, the object's transform given for the frame, so objects
+    are drawn, and their normals turned, where the colour frame drew them.
+    names : the node name of each instance id (index 0 is "background"; a moving object's parts are named after
+    it, ``car``, ``car/wheel_fl``)
     """
 
     def __init__(self, scene: object) -> None:
@@ -51,11 +56,11 @@ class PassScene:
         self.pyrender = new_scene(bg_color=np.zeros(4), ambient_light=np.zeros(3))
         self._source = scene.pyrender
         self._pairs: list[tuple[object, object, int]] = []  # scene node, pass node, instance id
-        self.names = ["background"]
+        self._parts = _object_parts(scene)  # scene node -> (object name, its pose in the object's frame)
+        self.names = instance_names(scene)
         node_of, normals, anchors = [np.zeros(1, dtype=np.int32)], [np.zeros((1, 3))], [np.zeros((1, 3))]
         first = 1
-        for node in scene.pyrender.mesh_nodes:
-            self.names.append(node.name or f"node_{len(self.names)}")
+        for instance, node in enumerate(scene.pyrender.mesh_nodes, start=1):
             primitives = []
             for primitive in node.mesh.primitives:
                 if primitive.mode not in (0, 4):  # only points and triangles are drawn
@@ -71,26 +76,33 @@ class PassScene:
                 primitives.append(pyrender.Primitive(
                     positions=corners, color_0=np.repeat(colours, 1 if primitive.mode == 0 else 3, axis=0)
                     .astype(np.uint8), mode=0 if primitive.mode == 0 else 4, material=material))
-                node_of.append(np.full(count, len(self.names) - 1, dtype=np.int32))
+                node_of.append(np.full(count, instance, dtype=np.int32))
                 normals.append(normal)
                 anchors.append(corners[:: 1 if primitive.mode == 0 else 3])
                 first += count
             if primitives:
                 pass_node = self.pyrender.add(pyrender.Mesh(primitives=primitives), pose=scene.pyrender.get_pose(node))
-                self._pairs.append((node, pass_node, len(self.names) - 1))
+                self._pairs.append((node, pass_node, instance))
         self.node_of = np.concatenate(node_of)
         self._normals = np.concatenate(normals)  # in each node's own frame
         self._anchors = np.concatenate(anchors)  # a corner of each triangle, in its node's frame
         self._camera = self.pyrender.add(pyrender.PerspectiveCamera(yfov=1.0, znear=0.05, zfar=100.0))
+        self._owners = sorted(getattr(scene, "objects", {}))
 
-    def _world_normals(self, eye: np.ndarray) -> np.ndarray:
-        """(F + 1, 3) float32 unit world normals of every id at the nodes' current poses (inverse transpose:
-        scaled nodes too), each turned to face ``eye``: a flat triangle faces a camera or not as a whole."""
+    def _world_normals(self, eye: np.ndarray, objects: Mapping[str, np.ndarray]) -> np.ndarray:
+        """(F + 1, 3) float32 unit world normals of every id at the nodes' poses (inverse transpose: scaled
+        nodes too), each turned to face ``eye``: a flat triangle faces a camera or not as a whole. The pass
+        nodes are put there too: a moving object's part at its transform in ``objects``, the rest where
+        their scene nodes are."""
         linear = np.zeros((len(self.names), 3, 3))
         inverse_t = np.zeros((len(self.names), 3, 3))
         shift = np.zeros((len(self.names), 3))
         for source, target, instance in self._pairs:
-            pose = self._source.get_pose(source)
+            owner, local = self._parts.get(source, (None, None))
+            if owner in objects:
+                pose = np.asarray(objects[owner], dtype=np.float64) @ local
+            else:
+                pose = self._source.get_pose(source)
             self.pyrender.set_pose(target, pose)
             linear[instance], shift[instance] = pose[:3, :3], pose[:3, 3]
             inverse_t[instance] = np.linalg.inv(pose[:3, :3]).T
@@ -102,12 +114,19 @@ class PassScene:
         return np.where(back[:, None], -normal, normal).astype(np.float32)
 
     def render(self, gl: Offscreen, camera_to_world: np.ndarray, *, fov: float, near: float, far: float,
-               depth_kind: str = "z") -> PassFrame:
-        """The passes of one view (gl: an Offscreen of the output size with msaa=0). fov vertical, degrees."""
+               depth_kind: str = "z", objects: Mapping[str, np.ndarray] | None = None) -> PassFrame:
+        """The passes of one view (gl: an Offscreen of the output size with msaa=0). fov vertical, degrees.
+
+        objects : moving object name -> its (4, 4) world transform in this view (the frame's centre sample);
+        an object left out is drawn where its scene node is.
+        """
         if depth_kind not in DEPTH_KINDS:
             raise InputError(f"depth_kind={depth_kind!r}: expected one of {DEPTH_KINDS}")
+        unknown = sorted(set(objects or {}) - set(self._owners))
+        if unknown:
+            raise InputError(f"objects {unknown}: the scene moves no such object (its objects: {self._owners})")
         pyrender = load_pyrender()
-        normals = self._world_normals(np.asarray(camera_to_world, dtype=np.float64)[:3, 3])
+        normals = self._world_normals(np.asarray(camera_to_world, dtype=np.float64)[:3, 3], objects or {})
         camera = self._camera.camera
         camera.yfov, camera.znear, camera.zfar = math.radians(fov), near, far
         camera.aspectRatio = gl.width / gl.height
@@ -120,6 +139,28 @@ class PassScene:
         if depth_kind == "ray":
             depth = depth * ray_lengths(gl.width, gl.height, fov)
         return PassFrame(depth=depth.astype(np.float32), instance=self.node_of[ids], normal=normals[ids])
+
+
+def instance_names(scene: object) -> list[str]:
+    """The name of each instance id of a scene's passes: "background", then every mesh node's, in the order the
+    scene was built (a node without a name: the scene's name and its id)."""
+    nodes = scene.pyrender.mesh_nodes
+    return ["background", *(node.name or f"{scene.name}/{i}" for i, node in enumerate(nodes, start=1))]
+
+
+def _object_parts(scene: object) -> dict[object, tuple[str, np.ndarray]]:
+    """The mesh nodes below each moving object's node (``scene.objects``: name -> pyrender node), each with its
+    pose (4, 4) in the object's frame (the product of the node matrices below the object's, as pyrender takes
+    it), so a part's world pose is the object's transform times that."""
+    parts = {}
+    for name, group in getattr(scene, "objects", {}).items():
+        todo = [(child, np.asarray(child.matrix, dtype=np.float64)) for child in group.children]
+        while todo:
+            node, local = todo.pop()
+            if node.mesh is not None:
+                parts[node] = (name, local)
+            todo.extend((child, local @ child.matrix) for child in node.children)
+    return parts
 
 
 def ray_lengths(width: int, height: int, fov: float) -> np.ndarray:

@@ -136,6 +136,18 @@ class RenderOptions:
     claim: bool = False
 
 
+def frame_clip_planes(scene: Scene, production: Production) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) near and (N,) far planes of every frame, the ones its colour frame and its dataset passes are cut by:
+    from the bounds the animated objects sweep and the clearance to the static scene and the moving objects."""
+    poses = production.camera_to_world
+    objects = _validate_objects(production.objects, len(poses), scene)
+    clearance = production.clearance
+    if objects and clearance is not None:  # the measured clearance knows only the static scene
+        clearance = np.minimum(clearance, scene.object_clearance(poses[:, :3, 3], objects))
+    return clip_planes(scene.swept_bounds(objects), poses[:, :3, 3], near=production.near, far=production.far,
+                       clearance=clearance, fov=production.fov, aspect=production.width / production.height)
+
+
 def render_frames(scene: Scene, production: Production, options: RenderOptions) -> RenderResult:
     """Render the frames of a production into ``options.out_dir``, skipping those already complete there.
 
@@ -152,11 +164,7 @@ def render_frames(scene: Scene, production: Production, options: RenderOptions) 
     exposure = _with_objects(production.exposure, objects)
     indices = select_frames(count, frames=options.frames, shard=options.shard)
     shard = as_shard(options.shard)
-    clearance = production.clearance
-    if objects and clearance is not None:  # the measured clearance knows only the static scene
-        clearance = np.minimum(clearance, scene.object_clearance(poses[:, :3, 3], objects))
-    near_planes, far_planes = clip_planes(scene.swept_bounds(objects), poses[:, :3, 3], near=production.near,
-                                          far=production.far, clearance=clearance, fov=fovs, aspect=width / height)
+    near_planes, far_planes = frame_clip_planes(scene, production)
     depth = options.depth
     job = RenderJob(
         scene=scene, poses=poses, fov=fovs, near=near_planes, far=far_planes, width=int(width), height=int(height),

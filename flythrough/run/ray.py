@@ -70,21 +70,35 @@ def import_ray() -> ModuleType:
 
 
 class FrameActor:
-    """One Ray actor: a GL context and the job's scene, rendering and encoding the frames it is handed."""
+    """One Ray actor: a GL context and the job's scene, rendering and encoding the frames it is handed.
+
+    A subclass films another kind of job (the dataset's passes, :class:`flythrough.run.dataset.PassActor`)
+    by overriding :meth:`_setup` and :meth:`_encode`."""
 
     def __init__(self, job_box: list) -> None:
         import ray
 
         from flythrough.gl.platform import egl_device_for_gpu, load_pyrender
-        from flythrough.render.frame import offscreen, prepare_scene
 
         gpus = ray.get_gpu_ids()
         if gpus:  # EGL ignores CUDA_VISIBLE_DEVICES: choose the device of the GPU Ray assigned
             os.environ["EGL_DEVICE_ID"] = str(egl_device_for_gpu(int(gpus[0])))
         load_pyrender(None)  # before the job unpickles: pyrender binds its GL platform on import
         self._job = ray.get(job_box[0])
-        self._gl = offscreen(self._job).__enter__()
-        prepare_scene(self._job)
+        self._setup(self._job)
+
+    def _setup(self, job: RenderJob) -> None:
+        """Open the GL context and prepare the scene, once per actor."""
+        from flythrough.render.frame import offscreen, prepare_scene
+
+        self._gl = offscreen(job).__enter__()
+        prepare_scene(job)
+
+    def _encode(self, index: int) -> dict[str, bytes]:
+        """The files of frame ``index``, encoded."""
+        from flythrough.render.frame import encode_frame, render_frame
+
+        return encode_frame(render_frame(self._job, self._gl, index), self._job)
 
     def pid(self) -> int:
         """This actor's process id (tests kill it to check recovery)."""
@@ -92,9 +106,7 @@ class FrameActor:
 
     def render(self, index: int) -> tuple[int, dict[str, bytes], dict[str, str]]:
         """Frame `index` encoded: (index, {kind: bytes}, {kind: sha256})."""
-        from flythrough.render.frame import encode_frame, render_frame
-
-        files = encode_frame(render_frame(self._job, self._gl, index), self._job)
+        files = self._encode(index)
         return index, files, {kind: hashlib.sha256(data).hexdigest() for kind, data in files.items()}
 
 

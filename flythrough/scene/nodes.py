@@ -8,6 +8,7 @@ moves it with one pose per frame, and its box in that frame gives the swept exte
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from difflib import get_close_matches
@@ -33,8 +34,9 @@ class ObjectSource(Protocol):
 @dataclass(frozen=True)
 class ObjectGeometry:
     """An animated object's geometry: ``parts`` (transform in the object's frame (4, 4), geometry key) of
-    ``scene``, ``rest`` its rest world transform (4, 4), ``box`` (2, 3) its geometry's bounds in its frame and
-    ``digest`` the hash of the mesh file it adds (None for a node of the scene)."""
+    ``scene``, ``rest`` its rest world transform (4, 4), ``box`` (2, 3) its geometry's bounds in its frame,
+    ``digest`` the hash of the mesh file it adds (None for a node of the scene) and ``labels`` the name of each
+    part (:func:`part_label`), as the mask legend gives it."""
 
     name: str
     scene: trimesh.Scene
@@ -42,6 +44,24 @@ class ObjectGeometry:
     rest: np.ndarray
     box: np.ndarray | None
     digest: str | None
+    labels: tuple[str, ...] = ()
+
+
+# The names trimesh makes up for nodes a file leaves unnamed (a glTF node's index, made unique with "_1", ...).
+_UNNAMED = re.compile(r"\d+(_\d+)*")
+
+
+def node_label(node: str, *, file: str) -> str:
+    """A node's name as a person reads it: its own, or ``FILE/INDEX`` when the file gave it none (trimesh
+    names an unnamed glTF node by its index)."""
+    return f"{file}/{node}" if _UNNAMED.fullmatch(node) else node
+
+
+def part_label(owner: str, node: str, *, top: str | None, file: str) -> str:
+    """The name of one part of the moving object ``owner``: the object's own name for the node it animates
+    (``top``; None: a mesh file of its own, whose single part is the object), else ``OWNER/NODE`` (``car/wheel_fl``),
+    with a node the file left unnamed after the file and its index (``crate/crate.glb/3``)."""
+    return owner if node == top else f"{owner}/{node_label(node, file=file)}"
 
 
 def node_names(loaded: trimesh.Scene) -> list[str]:
@@ -72,11 +92,12 @@ def find_node(loaded: trimesh.Scene, name: str, *, where: str) -> str:
 
 
 def object_geometry(
-    loaded: trimesh.Scene, objects: Sequence[ObjectSource], *, read: object
+    loaded: trimesh.Scene, objects: Sequence[ObjectSource], *, read: object, source_name: str = "scene"
 ) -> tuple[list[ObjectGeometry], set[str]]:
     """The animated objects' geometry, and the geometry nodes of ``loaded`` they take out of the static scene.
 
-    read : ``path -> (trimesh scene, digest)`` for objects that add a mesh file
+    read : ``path -> (trimesh scene, digest)`` for objects that add a mesh file; source_name : the file name of
+    ``loaded`` (names the parts it left unnamed)
     """
     taken: dict[str, str] = {}
     result = []
@@ -86,6 +107,7 @@ def object_geometry(
             added, digest = read(Path(item.mesh))
             nodes = added.graph.nodes_geometry
             rest, source = np.eye(4), added
+            top, file = (nodes[0] if len(nodes) == 1 else None), Path(item.mesh).name
         else:
             node = find_node(loaded, item.node_name, where=where)
             below = descendants(loaded, node)
@@ -96,6 +118,7 @@ def object_geometry(
             taken.update({n: where for n in below})
             nodes = [n for n in below if n in set(loaded.graph.nodes_geometry)]
             rest, source, digest = np.asarray(loaded.graph.get(node)[0], dtype=np.float64), loaded, None
+            top, file = node, source_name
         inverse = np.linalg.inv(rest)
         parts = []
         corners = []
@@ -107,8 +130,9 @@ def object_geometry(
             if bounds is not None:
                 corners.append(trimesh.transform_points(trimesh.bounds.corners(bounds), local))
         box = None if not corners else np.array([np.min(np.vstack(corners), 0), np.max(np.vstack(corners), 0)])
+        labels = tuple(part_label(item.name, str(n), top=top, file=file) for n in nodes)
         result.append(ObjectGeometry(name=item.name, scene=source, parts=tuple(parts), rest=rest, box=box,
-                                     digest=digest))
+                                     digest=digest, labels=labels))
     animated = {n for n in taken if n in set(loaded.graph.nodes_geometry)}
     return result, animated
 

@@ -24,7 +24,14 @@ from flythrough.scene.builtins import BUILTIN_SCENES
 from flythrough.scene.decimate import decimate
 from flythrough.scene.load import read_mesh, source_scene
 from flythrough.scene.meshes import surface_mesh
-from flythrough.scene.nodes import ObjectSource, object_geometry, static_bounds, static_scene, swept_bounds
+from flythrough.scene.nodes import (
+    ObjectSource,
+    node_label,
+    object_geometry,
+    static_bounds,
+    static_scene,
+    swept_bounds,
+)
 from flythrough.scene.points import cloud_mesh, is_point_cloud
 
 # Directional rig in the frame (right, up, front) of the world up: direction the light comes from, intensity.
@@ -180,7 +187,8 @@ def load_scene(
     background : (3,) floats in [0, 1]; ambient : float in [0, 1], light level everywhere;
     lights : add the default rig (world-fixed directional lights oriented by `up`, plus a headlight);
     up : (3,) world up; objects : the shot's animated objects (their nodes, or mesh files they add), each
-    put under a node of its own, ``object:NAME``, that the accumulator moves; point_size : diameter of a point cloud's
+    put under a node of its own, ``object:NAME``, that the accumulator moves (each part named after the object,
+    :func:`~flythrough.scene.nodes.part_label`: ``car``, ``car/wheel_fl``); point_size : diameter of a point cloud's
     points in output pixels, or point_size_world : in scene units (then point_size is unused); report : called
     with a progress message while a large file loads (e.g. ``print`` to stderr), None: silent; max_triangles :
     simplify meshes to about this many triangles in all (drafts; see :mod:`flythrough.scene.decimate`), cached in
@@ -206,14 +214,15 @@ def load_scene(
 
     pyrender = load_pyrender()
     scene = new_scene(bg_color=np.array([*background, 1.0]), ambient_light=np.full(3, ambient_level))
-    moving, animated = object_geometry(loaded, objects, read=read_mesh)
+    file = builtin if builtin is not None else Path(mesh).name
+    moving, animated = object_geometry(loaded, objects, read=read_mesh, source_name=file)
     meshes = {key: _pyrender_mesh(pyrender, simplified.get(key, g), points, up_vector)
               for key, g in loaded.geometry.items()}
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]
         if meshes[key] is not None and node not in animated:
             mesh, offset = meshes[key]
-            scene.add(mesh, pose=transform @ offset, name=str(node))
+            scene.add(mesh, pose=transform @ offset, name=node_label(str(node), file=file))
     groups = {}
     for item in moving:
         own = meshes
@@ -221,10 +230,11 @@ def load_scene(
             own = {key: _pyrender_mesh(pyrender, g, points, up_vector) for key, g in item.scene.geometry.items()}
         groups[item.name] = pyrender.Node(name=f"object:{item.name}", matrix=item.rest)
         scene.add_node(groups[item.name])
-        for local, key in item.parts:
+        for (local, key), label in zip(item.parts, item.labels, strict=True):
             if own[key] is not None:
                 mesh, offset = own[key]
-                scene.add_node(pyrender.Node(mesh=mesh, matrix=local @ offset), parent_node=groups[item.name])
+                scene.add_node(pyrender.Node(name=label, mesh=mesh, matrix=local @ offset),
+                               parent_node=groups[item.name])
     headlight = None
     rig = _rig_poses(up_vector) if lights and not scene.light_nodes else []
     for pose, intensity in rig:
