@@ -71,3 +71,40 @@ def test_depth_kinds_differ_by_the_ray_length(shapes):
     stretch = np.sqrt(((i - 60) / f) ** 2 + ((j - 45) / f) ** 2 + 1)
     np.testing.assert_allclose(ray.depth, z.depth * stretch, rtol=1e-6)
     assert ((z.depth == 0) == (z.instance == 0)).all()
+
+
+def test_passes_draw_a_moving_object_at_the_transform_given(shapes):
+    """The traffic car moved 2 units along +x and turned 90° about y, seen from straight above: its parts (named
+    after it) land where the transform puts them, and a missing or unknown transform is refused."""
+    from types import SimpleNamespace
+
+    from flythrough.errors import InputError
+
+    car = SimpleNamespace(name="car", mesh=None, node_name="car")
+    scene = load_scene(None, "traffic", objects=[car])
+    passes = PassScene(scene)
+    ids = [i for i, name in enumerate(passes.names) if name.startswith("car/")]
+    assert sorted(passes.names[i] for i in ids) == ["car/car_body", "car/car_cabin", "car/wheel_fl",
+                                                    "car/wheel_fr", "car/wheel_rl", "car/wheel_rr"]
+    above = DOWN.copy()
+    above[:3, 3] = [0.0, 8.0, 0.0]
+    at = np.eye(4)
+    at[:3, 3] = [2.0, 0.0, 0.0]
+    turned = at.copy()
+    turned[:3, :3] = Rotation.from_euler("y", 90, degrees=True).as_matrix()
+    with Offscreen(200, 200, msaa=0) as gl:
+        frames = [passes.render(gl, above, fov=60.0, near=0.5, far=20.0, objects={"car": t}) for t in (at, turned)]
+        with pytest.raises(InputError, match="expected the transforms of the scene's moving objects"):
+            passes.render(gl, above, fov=60.0, near=0.5, far=20.0)
+        with pytest.raises(InputError, match="'bus'"):
+            passes.render(gl, above, fov=60.0, near=0.5, far=20.0, objects={"car": at, "bus": at})
+    # The cabin's roof (centre (-0.15, 1.075, 0) in the car's frame, 6.925 below the camera, parallel to the
+    # image: its pixels' centroid is its centre's projection) at 100 / tan 30° / 6.925 px per unit from (100, 100).
+    scale = 100 / math.tan(math.radians(30)) / 6.925
+    cabin = passes.names.index("car/car_cabin")
+    for frame, (x, z) in zip(frames, ((1.85, 0.0), (2.0, 0.15)), strict=True):
+        rows, columns = np.nonzero((frame.instance == cabin) & (frame.normal[..., 1] > 0.999))
+        assert len(rows) > 300
+        assert columns.mean() + 0.5 == pytest.approx(100 + x * scale, abs=0.5)
+        assert rows.mean() + 0.5 == pytest.approx(100 + z * scale, abs=0.5)  # image up is -z
+    assert (frames[1].instance != frames[0].instance).sum() > 200  # the turn is drawn, not only the move

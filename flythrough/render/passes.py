@@ -92,17 +92,17 @@ class PassScene:
     def _world_normals(self, eye: np.ndarray, objects: Mapping[str, np.ndarray]) -> np.ndarray:
         """(F + 1, 3) float32 unit world normals of every id at the nodes' poses (inverse transpose: scaled
         nodes too), each turned to face ``eye``: a flat triangle faces a camera or not as a whole. The pass
-        nodes are put there too: a moving object's part at its transform in ``objects``, the rest where
+        nodes are put there too: a moving object's part at its transform in ``objects``, the static ones where
         their scene nodes are."""
         linear = np.zeros((len(self.names), 3, 3))
         inverse_t = np.zeros((len(self.names), 3, 3))
         shift = np.zeros((len(self.names), 3))
         for source, target, instance in self._pairs:
             owner, local = self._parts.get(source, (None, None))
-            if owner in objects:
-                pose = np.asarray(objects[owner], dtype=np.float64) @ local
-            else:
+            if owner is None:
                 pose = self._source.get_pose(source)
+            else:
+                pose = np.asarray(objects[owner], dtype=np.float64) @ local
             self.pyrender.set_pose(target, pose)
             linear[instance], shift[instance] = pose[:3, :3], pose[:3, 3]
             inverse_t[instance] = np.linalg.inv(pose[:3, :3]).T
@@ -117,14 +117,15 @@ class PassScene:
                depth_kind: str = "z", objects: Mapping[str, np.ndarray] | None = None) -> PassFrame:
         """The passes of one view (gl: an Offscreen of the output size with msaa=0). fov vertical, degrees.
 
-        objects : moving object name -> its (4, 4) world transform in this view (the frame's centre sample);
-        an object left out is drawn where its scene node is.
+        objects : every moving object's name -> its (4, 4) world transform in this view (the frame's centre
+        sample); required, as its scene node holds whatever pose the last colour render left there.
         """
         if depth_kind not in DEPTH_KINDS:
             raise InputError(f"depth_kind={depth_kind!r}: expected one of {DEPTH_KINDS}")
-        unknown = sorted(set(objects or {}) - set(self._owners))
-        if unknown:
-            raise InputError(f"objects {unknown}: the scene moves no such object (its objects: {self._owners})")
+        given = sorted(objects or {})
+        if given != self._owners:
+            raise InputError(f"objects {given}: expected the transforms of the scene's moving objects, "
+                             f"{self._owners}")
         pyrender = load_pyrender()
         normals = self._world_normals(np.asarray(camera_to_world, dtype=np.float64)[:3, 3], objects or {})
         camera = self._camera.camera
