@@ -139,13 +139,18 @@ class RenderDirectory:
         """Hold the directory's start-up lock (the one a :meth:`session` starts under): a read, check and write
         of files beside the frames done inside is seen whole by every other process (``transforms.json`` listing
         what shards finishing together wrote)."""
+        with _flock(self._made("") / "lock", fcntl.LOCK_EX):
+            yield
+
+    def _made(self, folder: str) -> Path:
+        """The state folder, made with the directory and ``folder`` (relative; "" for none) when missing."""
         try:
             self.path.mkdir(parents=True, exist_ok=True)
-            state = private_dir(self.state)
+            if folder:
+                private_dir(confine(self.path, folder, "folder name"))
+            return private_dir(self.state)
         except OSError as error:
             raise RenderError(f"cannot write to {quoted(str(self.path))}: {error.strerror or error}") from None
-        with _flock(state / "lock", fcntl.LOCK_EX):
-            yield
 
     def held(self, name: str) -> bool:
         """Whether another process holds the lock ``.flythrough/NAME`` (see :meth:`holding`)."""
@@ -198,13 +203,7 @@ class RenderDirectory:
         per_process : a progress log of this process's own (processes claiming frames share no shard name).
         """
         fresh = not os.path.lexists(self.path)
-        try:
-            self.path.mkdir(parents=True, exist_ok=True)
-            if manifest.get("depth"):
-                private_dir(self.path / "depth")
-            state = private_dir(self.path / STATE_DIR)
-        except OSError as error:
-            raise RenderError(f"cannot write to {quoted(str(self.path))}: {error.strerror or error}") from None
+        state = self._made("depth" if manifest.get("depth") else "")
         with contextlib.ExitStack() as stack:
             start = stack.enter_context(_flock(state / "lock", fcntl.LOCK_EX))
             busy = state / "busy"
