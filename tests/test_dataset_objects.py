@@ -192,3 +192,22 @@ def test_the_legend_names_unnamed_parts_after_their_file(tmp_path):
     legend = json.loads((tmp_path / "out" / "masks" / "legend.json").read_text())
     assert sorted(legend.values()) == ["background", "ball", "cart/cart.glb/0", "cart/cart.glb/1", "ground.glb/0",
                                        "ground.glb/1"]
+
+
+def test_with_a_shutter_the_passes_show_the_centre_sample(tmp_path):
+    """Motion blur: the colour frame averages the shutter's samples, its depth map (and the manifest) is the
+    centre sample's; the dataset's depth is that same depth map (the colour driver's, without multisampling),
+    the car included, where it drives fastest."""
+    spec = tmp_path / "blur.toml"
+    spec.write_text(CHASE.read_text().replace("fov = 55.0", "fov = 55.0\nshutter = 0.5"))
+    assert main(["render", str(spec), "-o", str(tmp_path / "set"), "--size", "160x90", "--frames", "40:41",
+                 "--quiet", "--dataset", "nerfstudio", "--depth", "--masks"]) == 0
+    target = load_target(str(spec), output=None, sampling=Sampling(size=(160, 90)))
+    assert target.production.exposure.samples > 1
+    render_frames(target.scene, target.production, RenderOptions(out_dir=tmp_path / "colour", frames="40:41",
+                                                                  msaa=0, depth="npy", quiet=True))
+    depth = np.asarray(Image.open(tmp_path / "set" / "depths" / "frame_000040.png")) * 1e-3
+    centre = np.load(tmp_path / "colour" / "depth" / "frame_000040.npy")
+    car = np.isin(np.asarray(Image.open(tmp_path / "set" / "masks" / "frame_000040.png")), _car_ids(tmp_path / "set"))
+    assert car.sum() > 150 and ((depth == 0) == (centre == 0)).all()
+    assert np.abs(depth - centre).max() <= 5e-4 + 1e-4
