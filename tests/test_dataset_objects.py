@@ -181,10 +181,10 @@ def test_the_legend_names_unnamed_parts_after_their_file(tmp_path):
     _unnamed_glb(tmp_path / "ground.glb", [box, trimesh.creation.box((1, 1, 1)).apply_translation([3, 0.5, 0])])
     _unnamed_glb(tmp_path / "cart.glb", [trimesh.creation.box((1, 0.5, 0.6)),
                                          trimesh.creation.icosphere(radius=0.2).apply_translation([0, 0.5, 0])])
-    trimesh.creation.icosphere(radius=0.3).export(tmp_path / "ball.glb")
+    trimesh.creation.icosphere(radius=0.6).export(tmp_path / "ball.glb")
     objects = "".join(f'[[objects]]\nname = "{name}"\nmesh = "{name}.glb"\n[objects.position]\nkind = "linear"\n'
                       f'keys = [[{x}, 0.5, 0], [{x}, 0.5, 2]]\n' for name, x in (("cart", -2), ("ball", 0)))
-    spec = write_spec(tmp_path, '[scene]\nmesh = "ground.glb"\n[output]\nwidth = 64\nheight = 48\nfps = 2\n'
+    spec = write_spec(tmp_path, '[scene]\nmesh = "ground.glb"\n[output]\nwidth = 128\nheight = 96\nfps = 2\n'
                       'frames = 2\n[path]\ntarget = [0, 0, 0]\n[path.position]\nkeys = [[0, 4, 8], [2, 4, 8]]\n'
                       + objects)
     assert main(["render", str(spec), "-o", str(tmp_path / "out"), "--quiet", "--dataset", "nerfstudio",
@@ -192,6 +192,11 @@ def test_the_legend_names_unnamed_parts_after_their_file(tmp_path):
     legend = json.loads((tmp_path / "out" / "masks" / "legend.json").read_text())
     assert sorted(legend.values()) == ["background", "ball", "cart/cart.glb/0", "cart/cart.glb/1", "ground.glb/0",
                                        "ground.glb/1"]
+    # The ball (an object of its own file) is drawn where it drives: towards the camera, so lower and larger.
+    ball = int(next(key for key, name in legend.items() if name == "ball"))
+    seen = [np.asarray(Image.open(tmp_path / "out" / "masks" / f"frame_{i:06d}.png")) == ball for i in (0, 1)]
+    assert 20 < seen[0].sum() < seen[1].sum()
+    assert _centroid(seen[1])[1] > _centroid(seen[0])[1] + 2
 
 
 def test_with_a_shutter_the_passes_show_the_centre_sample(tmp_path):
