@@ -3,12 +3,9 @@ reader), the Blender script (run against a fake bpy that records its calls) and 
 
 from __future__ import annotations
 
-import base64
 import json
 import math
 import os
-import shutil
-import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -17,6 +14,7 @@ import fake_bpy
 import numpy as np
 import pytest
 from factory import AROUND, shot
+from gltf_helpers import accessor, needs_validator, raw_gltf, validate
 from scipy.spatial.transform import Rotation
 
 from flythrough.animation.camera import shot_poses
@@ -31,7 +29,6 @@ SOURCE = Path("/tmp/flythrough-test/cameras.toml")
 # +Z up in the spec -> +Y up in glTF: (x, y, z) -> (x, z, -y); +Y up -> +Z up in Blender: (x, y, z) -> (x, -z, y)
 Z_TO_Y = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], dtype=float)
 Y_TO_Z = np.linalg.inv(Z_TO_Y)
-VALIDATOR = Path(os.environ.get("FLYTHROUGH_GLTF_VALIDATOR", Path(__file__).parents[1] / ".venv" / "node"))
 
 
 def _shot(*, up=(0.0, 1.0, 0.0), fov=True, closed=False):
@@ -45,27 +42,6 @@ def _shot(*, up=(0.0, 1.0, 0.0), fov=True, closed=False):
     return shot(path, up=up, output={"width": 320, "height": 180, "fps": 12.0, "duration": 2.0}, source=SOURCE)
 
 
-def _raw_gltf(data: bytes) -> tuple[dict, bytes]:
-    """The JSON and the binary buffer of a GLB or a glTF with a data-URI buffer (per the glTF 2.0 spec)."""
-    if data[:4] == b"glTF":
-        length = struct.unpack_from("<I", data, 12)[0]
-        document = json.loads(data[20 : 20 + length])
-        start = 20 + length
-        size, kind = struct.unpack_from("<II", data, start)
-        assert kind == 0x004E4942  # "BIN\0"
-        return document, data[start + 8 : start + 8 + size]
-    document = json.loads(data)
-    return document, base64.b64decode(document["buffers"][0]["uri"].split(",", 1)[1])
-
-
-def _accessor(document: dict, blob: bytes, index: int) -> np.ndarray:
-    accessor = document["accessors"][index]
-    view = document["bufferViews"][accessor["bufferView"]]
-    width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[accessor["type"]]
-    offset = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
-    return np.frombuffer(blob, "<f4", accessor["count"] * width, offset).reshape(accessor["count"], width)
-
-
 def _animation(document: dict, blob: bytes) -> dict[str, np.ndarray]:
     """times, translation, rotation (x, y, z, w) and yfov of the one animation, by channel target."""
     animation = document["animations"][0]
@@ -73,11 +49,11 @@ def _animation(document: dict, blob: bytes) -> dict[str, np.ndarray]:
     for channel in animation["channels"]:
         sampler = animation["samplers"][channel["sampler"]]
         assert sampler["interpolation"] == "LINEAR"
-        found["times"] = _accessor(document, blob, sampler["input"])[:, 0]
+        found["times"] = accessor(document, blob, sampler["input"])[:, 0]
         target = channel["target"]
         pointer = target.get("extensions", {}).get("KHR_animation_pointer", {}).get("pointer")
         name = pointer if target["path"] == "pointer" else target["path"]
-        found[name] = _accessor(document, blob, sampler["output"])
+        found[name] = accessor(document, blob, sampler["output"])
     return found
 
 
@@ -86,22 +62,6 @@ def _matrices(translation: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     out[:, :3, :3] = Rotation.from_quat(rotation).as_matrix()
     out[:, :3, 3] = translation
     return out
-
-
-def _validate(data: bytes) -> dict:
-    """The Khronos glTF validator's report (npm gltf-validator, run by node)."""
-    script = ("const v = require('gltf-validator'); const d = require('fs').readFileSync(0);"
-              "v.validateBytes(new Uint8Array(d)).then(r => console.log(JSON.stringify(r.issues)))"
-              ".catch(e => { console.error(e); process.exit(3); });")
-    result = subprocess.run(["node", "-e", script], input=data, capture_output=True, check=True, timeout=60,
-                            env={**os.environ, "NODE_PATH": str(VALIDATOR / "node_modules")})
-    return json.loads(result.stdout)
-
-
-needs_validator = pytest.mark.skipif(
-    shutil.which("node") is None or not (VALIDATOR / "node_modules" / "gltf-validator").is_dir(),
-    reason=f"the Khronos glTF validator is not installed (npm install --prefix {VALIDATOR} gltf-validator)",
-)
 
 
 @pytest.mark.parametrize("binary", [True, False])
@@ -115,7 +75,7 @@ def test_gltf_animation_reads_back_to_the_poses(binary, up):
     world = Z_TO_Y if up[2] == 1 else np.eye(4)
     expected = world @ poses.camera_to_world
     # Reader 1: a raw reader of the file format.
-    document, blob = _raw_gltf(data)
+    document, blob = raw_gltf(data)
     animation = _animation(document, blob)
     np.testing.assert_allclose(animation["times"], np.arange(len(poses)) / 12.0, atol=1e-6)  # video time k / fps
     np.testing.assert_allclose(_matrices(animation["translation"], animation["rotation"]), expected, atol=1e-6)
@@ -143,7 +103,7 @@ def test_gltf_animation_reads_back_to_the_poses(binary, up):
 
 def test_gltf_constant_fov_has_no_pointer_animation():
     poses = shot_poses(_shot(fov=False))
-    document, blob = _raw_gltf(gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0))
+    document, blob = raw_gltf(gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0))
     assert set(_animation(document, blob)) == {"times", "translation", "rotation"}
     assert "extensionsUsed" not in document
 
@@ -171,7 +131,7 @@ def test_khronos_validator_finds_nothing(scene):
         data = gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, binary=binary,
                           scene=scene_meshes("shapes") if scene else None,
                           objects={"red cube": _moving_cube(len(poses))} if scene else None)
-        report = _validate(data)
+        report = validate(data)
         assert (report["numErrors"], report["numWarnings"], report["numHints"]) == (0, 0, 0), report["messages"]
         # The one info: the validator's support for KHR_animation_pointer is incomplete.
         assert [m["code"] for m in report["messages"]] == ["INCOMPLETE_EXTENSION_SUPPORT"]
@@ -250,7 +210,7 @@ def test_poses_cli_writes_each_format(tmp_path: Path, monkeypatch):
     assert cli(["poses", str(spec), "-o", str(tmp_path / "shot.py")]) == 0
     assert cli(["poses", str(spec), "-o", str(tmp_path / "o3d.json"), "--format", "open3d"]) == 0
     assert (tmp_path / "cam.glb").read_bytes()[:4] == b"glTF"
-    document, _ = _raw_gltf((tmp_path / "cam.gltf").read_bytes())
+    document, _ = raw_gltf((tmp_path / "cam.gltf").read_bytes())
     assert len(document["meshes"]) == 5 and document["nodes"][-1]["camera"] == 0
     _run_blender((tmp_path / "shot.py").read_text(), monkeypatch)
     assert len(json.loads((tmp_path / "o3d.json").read_text())["parameters"]) == 5
@@ -333,13 +293,13 @@ def test_gltf_animates_moving_objects_as_nodes(up):
     moving = _moving_cube(len(poses))
     data = gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, up=up,
                       scene=scene_meshes("shapes"), objects={"red cube": moving})
-    document, blob = _raw_gltf(data)
+    document, blob = raw_gltf(data)
     (index,) = [i for i, node in enumerate(document["nodes"]) if node.get("name") == "red cube"]
     animation = document["animations"][0]
     values = {}
     for channel in animation["channels"]:
         if channel["target"].get("node") == index:
-            values[channel["target"]["path"]] = _accessor(document, blob, animation["samplers"][channel["sampler"]]
+            values[channel["target"]["path"]] = accessor(document, blob, animation["samplers"][channel["sampler"]]
                                                           ["output"])
     local = _matrices(values["translation"], values["rotation"])
     local[:, :3, :3] *= values["scale"][:, None, :]

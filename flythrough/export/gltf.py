@@ -18,7 +18,6 @@ frame at the frame times, written with pygltflib; optionally with the scene's me
 
 from __future__ import annotations
 
-import base64
 from collections.abc import Mapping
 
 import numpy as np
@@ -27,10 +26,11 @@ from scipy.spatial.transform import Rotation
 from flythrough.animation.camera import Poses
 from flythrough.errors import FlythroughError, InputError
 from flythrough.export.axes import continuous_quaternions, rotation_to
+from flythrough.export.gltf_scene import GltfWriter, add_scene
 
 GLTF_UP = (0.0, 1.0, 0.0)
-_FLOAT = 5126  # GL_FLOAT, the component type of every accessor written here
 _POINTER = "KHR_animation_pointer"
+_LIGHTS = "KHR_lights_punctual"
 
 
 def gltf_bytes(
@@ -45,15 +45,20 @@ def gltf_bytes(
     binary: bool = True,
     scene: object | None = None,
     objects: Mapping[str, np.ndarray] | None = None,
+    lights: bool = False,
+    background: tuple[float, float, float] | None = None,
+    ambient: float | None = None,
     name: str = "flythrough camera",
 ) -> bytes:
     """The glTF file (GLB bytes, or glTF JSON with its buffer embedded as a data URI when ``binary`` is False).
 
     poses : the shot's poses; fps : frames per second (frame k at k / fps); near, far : clip planes (scene
     units); up : the spec's world up;
-    scene : a trimesh.Scene to include (its meshes), or None for the camera alone;
+    scene : a trimesh.Scene to include, as drawn (:mod:`flythrough.export.gltf_scene`), or None for the camera;
     objects : node name -> (N, 4, 4) world transforms (the spec's world) per frame: those nodes of ``scene`` are
-    animated too (translation, rotation, scale samplers on the same keys).
+    animated too (translation, rotation, scale samplers on the camera's keys);
+    lights : add flythrough's default lights (KHR_lights_punctual): the three world-fixed directional lights
+    and the headlight, a child of the camera; background, ambient : the scene's, kept in the scene's extras.
     """
     try:
         import pygltflib
@@ -62,46 +67,43 @@ def gltf_bytes(
 
     world = rotation_to(up, GLTF_UP)
     matrices = world @ poses.camera_to_world
-    gltf = _base(pygltflib, scene, world)
-    blob = bytearray(gltf.binary_blob() or b"")
-
-    def accessor(values: np.ndarray, kind: str) -> int:
-        data = np.ascontiguousarray(values, dtype="<f4")
-        while len(blob) % 4:
-            blob.append(0)
-        gltf.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=data.nbytes))
-        blob.extend(data.tobytes())
-        flat = data.reshape(len(data), -1)
-        gltf.accessors.append(pygltflib.Accessor(
-            bufferView=len(gltf.bufferViews) - 1, componentType=_FLOAT, count=len(data), type=kind,
-            min=flat.min(axis=0).tolist(), max=flat.max(axis=0).tolist(),
-        ))
-        return len(gltf.accessors) - 1
+    writer = GltfWriter(pygltflib)
+    gltf = writer.gltf
+    if scene is not None:
+        gltf.asset.generator = "flythrough (the scene as flythrough draws it)"
+        add_scene(writer, scene, world=world, up=np.asarray(up, dtype=np.float64), keep=set(objects or ()))
+    headlight = _lights(writer, world, up) if lights else None
+    looks = {"background": None if background is None else [float(c) for c in background],
+             "ambient": None if ambient is None else float(ambient)}
+    if any(value is not None for value in looks.values()):
+        gltf.scenes[gltf.scene].extras = {key: value for key, value in looks.items() if value is not None}
 
     quats = continuous_quaternions(matrices[:, :3, :3])
     yfov = np.radians(poses.fov)
     camera = pygltflib.Camera(type="perspective", name=name, perspective=pygltflib.Perspective(
         yfov=float(yfov[0]), aspectRatio=width / height, znear=float(near), zfar=float(far)))
     gltf.cameras.append(camera)
-    node = pygltflib.Node(name=name, camera=len(gltf.cameras) - 1,
+    node = pygltflib.Node(name=name, camera=len(gltf.cameras) - 1, children=[] if headlight is None else [headlight],
                           translation=matrices[0, :3, 3].tolist(), rotation=quats[0].tolist())
     gltf.nodes.append(node)
     node_index = len(gltf.nodes) - 1
-    gltf.scenes[gltf.scene or 0].nodes.append(node_index)
+    gltf.scenes[gltf.scene].nodes.append(node_index)
 
-    times = accessor(np.arange(len(poses)) / fps, "SCALAR")
+    times = writer.accessor(np.arange(len(poses)) / fps, "SCALAR")
     channels, samplers = [], []
-    for path, values, kind in (("translation", matrices[:, :3, 3], "VEC3"), ("rotation", quats, "VEC4")):
-        samplers.append(pygltflib.AnimationSampler(input=times, output=accessor(values, kind), interpolation="LINEAR"))
-        channels.append(pygltflib.AnimationChannel(
-            sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=node_index, path=path)))
-    if np.ptp(yfov) > 0:
-        samplers.append(pygltflib.AnimationSampler(input=times, output=accessor(yfov, "SCALAR"),
+
+    def animate(target: int | None, path: str, values: np.ndarray, kind: str, **extensions: object) -> None:
+        samplers.append(pygltflib.AnimationSampler(input=times, output=writer.accessor(values, kind),
                                                    interpolation="LINEAR"))
-        pointer = {_POINTER: {"pointer": f"/cameras/{len(gltf.cameras) - 1}/perspective/yfov"}}
-        channels.append(pygltflib.AnimationChannel(
-            sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(path="pointer", extensions=pointer)))
-        gltf.extensionsUsed = sorted({*gltf.extensionsUsed, _POINTER})
+        channels.append(pygltflib.AnimationChannel(sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(
+            node=target, path=path, extensions=extensions or None)))
+
+    animate(node_index, "translation", matrices[:, :3, 3], "VEC3")
+    animate(node_index, "rotation", quats, "VEC4")
+    if np.ptp(yfov) > 0:
+        pointer = {"pointer": f"/cameras/{len(gltf.cameras) - 1}/perspective/yfov"}
+        animate(None, "pointer", yfov, "SCALAR", **{_POINTER: pointer})
+        writer.uses(_POINTER)
     for node_name, transforms in (objects or {}).items():
         target = _node_named(gltf, node_name)
         local = np.linalg.inv(_parent_world(gltf, target)) @ world @ np.asarray(transforms, dtype=np.float64)
@@ -111,18 +113,32 @@ def gltf_bytes(
             translation[0].tolist(), rotation[0].tolist(), scale[0].tolist())
         for path, values, kind in (("translation", translation, "VEC3"), ("rotation", rotation, "VEC4"),
                                    ("scale", scale, "VEC3")):
-            samplers.append(pygltflib.AnimationSampler(input=times, output=accessor(values, kind),
-                                                       interpolation="LINEAR"))
-            channels.append(pygltflib.AnimationChannel(
-                sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=target, path=path)))
+            animate(target, path, values, kind)
     gltf.animations.append(pygltflib.Animation(name=name, channels=channels, samplers=samplers))
+    return writer.to_bytes(binary=binary)
 
-    gltf.buffers = [pygltflib.Buffer(byteLength=len(blob))]
-    if binary:
-        gltf.set_binary_blob(bytes(blob))
-        return b"".join(gltf.save_to_bytes())
-    gltf.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(bytes(blob)).decode("ascii")
-    return gltf.to_json().encode("utf-8")
+
+def _lights(writer: GltfWriter, world: np.ndarray, up: tuple[float, float, float]) -> int:
+    """flythrough's default rig as KHR_lights_punctual directional lights (white, the renderer's intensities,
+    each shining along its node's -Z like pyrender's): the world-fixed ones as root nodes, the headlight as a
+    node to put under the camera. Returns the headlight's node index."""
+    from flythrough.scene.scene import HEADLIGHT, rig_poses
+
+    p = writer.pygltflib
+    rig = rig_poses(np.asarray(up, dtype=np.float64))
+    names = ("key", "fill", "back")
+    lights = [{"type": "directional", "name": f"flythrough {n} light", "color": [1.0, 1.0, 1.0],
+               "intensity": float(intensity)} for n, (_, intensity) in zip(names, rig, strict=True)]
+    lights.append({"type": "directional", "name": "flythrough headlight", "color": [1.0, 1.0, 1.0],
+                   "intensity": float(HEADLIGHT)})
+    writer.gltf.extensions = {**(writer.gltf.extensions or {}), _LIGHTS: {"lights": lights}}
+    writer.uses(_LIGHTS)
+    for index, ((pose, _), label) in enumerate(zip(rig, names, strict=True)):
+        writer.gltf.nodes.append(p.Node(name=f"flythrough {label} light", matrix=(world @ pose).T.reshape(-1).tolist(),
+                                        extensions={_LIGHTS: {"light": index}}))
+        writer.gltf.scenes[writer.gltf.scene].nodes.append(len(writer.gltf.nodes) - 1)
+    writer.gltf.nodes.append(p.Node(name="flythrough headlight", extensions={_LIGHTS: {"light": len(rig)}}))
+    return len(writer.gltf.nodes) - 1
 
 
 def _node_named(gltf: object, name: str) -> int:
@@ -165,22 +181,3 @@ def _decompose(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     scale = np.linalg.norm(linear, axis=1)
     scale[:, 0] *= np.sign(np.linalg.det(linear))
     return matrices[:, :3, 3], continuous_quaternions(linear / scale[:, None, :]), scale
-
-
-def _base(pygltflib: object, scene: object | None, world: np.ndarray) -> object:
-    """An empty glTF with one scene, or the scene's meshes exported by trimesh, turned to +Y up."""
-    if scene is None:
-        return pygltflib.GLTF2(asset=pygltflib.Asset(generator="flythrough", version="2.0"),
-                               scenes=[pygltflib.Scene(nodes=[])], scene=0)
-    turned = scene.copy()
-    if not np.allclose(world, np.eye(4)):
-        turned.apply_transform(world)
-    gltf = pygltflib.GLTF2.load_from_bytes(turned.export(file_type="glb"))
-    gltf.asset.generator = f"flythrough (scene: {gltf.asset.generator})"
-    for mesh in gltf.meshes:  # trimesh leaves the vertex and index views untyped (a validator hint)
-        for primitive in mesh.primitives:
-            for index in (v for v in vars(primitive.attributes).values() if isinstance(v, int)):
-                gltf.bufferViews[gltf.accessors[index].bufferView].target = pygltflib.ARRAY_BUFFER
-            if primitive.indices is not None:
-                gltf.bufferViews[gltf.accessors[primitive.indices].bufferView].target = pygltflib.ELEMENT_ARRAY_BUFFER
-    return gltf

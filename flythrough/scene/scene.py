@@ -38,9 +38,9 @@ _RIG = (
     ((-1.0, 0.5, 0.4), 0.85),  # fill: left
     ((0.0, 0.6, -1.0), 1.0),  # back
 )
-_HEADLIGHT = 0.85
+HEADLIGHT = 0.85
 # Material for meshes that carry neither colours nor a material: a light matte grey.
-_PLAIN = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
+PLAIN_MATERIAL = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
 
 
 @dataclass(eq=False)
@@ -111,7 +111,7 @@ class Scene:
             self.pyrender.set_pose(self._headlight, camera_to_world)
 
 
-def _decorated(mesh: trimesh.Trimesh) -> bool:
+def decorated(mesh: trimesh.Trimesh) -> bool:
     """Whether a mesh brings colours or a material of its own (not trimesh's placeholder for bare UVs)."""
     if not mesh.visual.defined:
         return False
@@ -130,11 +130,11 @@ def _pyrender_mesh(
         return cloud_mesh(geometry, points, up)
     if not isinstance(geometry, trimesh.Trimesh):
         return None
-    material = None if _decorated(geometry) else pyrender.MetallicRoughnessMaterial(**_PLAIN)
+    material = None if decorated(geometry) else pyrender.MetallicRoughnessMaterial(**PLAIN_MATERIAL)
     return surface_mesh(geometry, material), np.eye(4)
 
 
-def _rig_poses(up: np.ndarray) -> list[tuple[np.ndarray, float]]:
+def rig_poses(up: np.ndarray) -> list[tuple[np.ndarray, float]]:
     """Light-to-world poses (a directional light shines along its -Z) and intensities of the fixed rig."""
     up = up / np.linalg.norm(up)
     helper = np.array([0.0, 0.0, 1.0]) if abs(up[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
@@ -226,11 +226,11 @@ def load_scene(
                 mesh, offset = own[key]
                 scene.add_node(pyrender.Node(mesh=mesh, matrix=local @ offset), parent_node=groups[item.name])
     headlight = None
-    rig = _rig_poses(up_vector) if lights and not scene.light_nodes else []
+    rig = rig_poses(up_vector) if lights and not scene.light_nodes else []
     for pose, intensity in rig:
         scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=intensity), pose=pose)
     if rig:
-        headlight = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=_HEADLIGHT))
+        headlight = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=HEADLIGHT))
     camera = scene.add(new_camera(yfov=np.radians(50.0), znear=0.05, zfar=100.0))
 
     settings = {
@@ -238,8 +238,8 @@ def load_scene(
         "background": background.tolist(),
         "ambient": ambient_level,
         "rig": [[pose.round(12).tolist(), intensity] for pose, intensity in rig],
-        "headlight": _HEADLIGHT if rig else None,
-        "plain": _PLAIN,
+        "headlight": HEADLIGHT if rig else None,
+        "plain": PLAIN_MATERIAL,
         "objects": [[o.name, o.rest.round(12).tolist(), o.digest] for o in moving],
         "points": [points.pixels, points.world] if any(map(is_point_cloud, loaded.geometry.values())) else None,
         "decimated": max_triangles if simplified else None,
