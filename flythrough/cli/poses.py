@@ -3,7 +3,9 @@ a Blender script or an Open3D trajectory.
 
 JSON and CSV also give each frame's clearance: the camera's distance to the nearest surface of the scene.
 With ``[[objects]]`` the JSON gains ``"objects": {name: [4x4 per frame]}`` (world transforms) and a CSV gets
-``objects.csv`` beside it (object, index, time, m00..m33).
+``objects.csv`` beside it (object, index, time, m00..m33); the glTF's object nodes (with the scene) and the
+Blender script's objects are keyed on the camera's keys. Every transform is the production's
+(:func:`~flythrough.run.pipeline.produce`), the same the renderer films.
 """
 
 from __future__ import annotations
@@ -30,7 +32,9 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
     parser.add_argument("--format", choices=FORMATS, default=None,
                         help="json (default), csv, nerfstudio (camera_path.json), gltf (.glb or .gltf), blender "
                              "(a .py script), open3d (PinholeCameraTrajectory); by default from the file's suffix")
-    parser.add_argument("--with-scene", action="store_true", help="gltf: include the scene's meshes")
+    parser.add_argument("--with-scene", action="store_true",
+                        help="gltf: include the scene as flythrough draws it (meshes with normals and materials, "
+                             "the moving objects animated, the default lights, the background in the extras)")
     parser.add_argument("--overwrite", action="store_true", help="replace the file if it exists")
     parser.set_defaults(run=run)
 
@@ -83,29 +87,59 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
             "open3d": lambda: open3d_trajectory(poses, width=out.width, height=out.height),
         }[kind]()
         return (json.dumps(data, indent=1) + "\n").encode()
-    near, far = _clip_range(shot, poses)
+    near, far = _clip_range(shot, production)
+    nodes = _object_nodes(shot, production.objects)
     if kind == "blender":
         from flythrough.export.blender import blender_script
 
         return blender_script(poses, width=out.width, height=out.height, fps=out.fps, near=near, far=far,
-                              up=shot.scene.up, name=args.output.name).encode()
+                              up=shot.scene.up, name=args.output.name, objects=nodes).encode()
     from flythrough.export.gltf import gltf_bytes
 
-    return gltf_bytes(poses, width=out.width, height=out.height, fps=out.fps, near=near, far=far, up=shot.scene.up,
-                      binary=args.output.suffix.lower() != ".gltf", scene=_meshes(shot) if args.with_scene else None)
+    scene = shot.scene
+    extras = {"lights": scene.lights, "background": scene.background, "ambient": scene.ambient}
+    return gltf_bytes(poses, width=out.width, height=out.height, fps=out.fps, near=near, far=far, up=scene.up,
+                      binary=args.output.suffix.lower() != ".gltf", scene=_meshes(shot) if args.with_scene else None,
+                      objects=nodes if args.with_scene else None, **(extras if args.with_scene else {}))
 
 
-def _clip_range(shot: object, poses: object) -> tuple[float, float]:
-    """The nearest near and farthest far plane of the shot (the spec's, else automatic from the scene bounds)."""
+def _object_nodes(shot: object, objects: dict) -> dict:
+    """The production's object transforms by the name of the node that carries each: the scene node it animates,
+    or for an added mesh file the object's own name (:func:`_meshes` adds it as a node of that name)."""
+    return {item.node_name or item.name: objects[item.name] for item in shot.objects}
+
+
+def _clip_range(shot: object, production: object) -> tuple[float, float]:
+    """The nearest near and farthest far plane of the shot (the spec's, else automatic from the scene's bounds
+    with every moving object at every one of its transforms)."""
     from flythrough.scene.clip import clip_planes
-    from flythrough.scene.load import scene_bounds
+    from flythrough.scene.load import scene_bounds, swept_scene_bounds
 
-    bounds = scene_bounds(shot.scene.builtin or shot.scene.mesh)
-    near, far = clip_planes(bounds, poses.position, near=shot.camera.near, far=shot.camera.far)
+    source = shot.scene.builtin or shot.scene.mesh
+    if production.objects:
+        bounds = swept_scene_bounds(source, shot.objects, lambda _rests: dict(production.objects))
+    else:
+        bounds = scene_bounds(source)
+    near, far = clip_planes(bounds, production.poses.position, near=shot.camera.near, far=shot.camera.far)
     return float(near.min()), float(far.max())
 
 
 def _meshes(shot: object) -> object:
-    from flythrough.scene.load import scene_meshes
+    """The scene as the renderer reads it, with each object that adds a mesh file as a node of the object's name
+    (its rest pose the identity, as the renderer places it) holding the file's nodes."""
+    from flythrough.scene.load import read_mesh, source_scene
 
-    return scene_meshes(shot.scene.builtin or shot.scene.mesh)
+    loaded = source_scene(shot.scene.builtin or shot.scene.mesh)[0]
+    for item in shot.objects:
+        if item.node_name is not None:
+            continue
+        if item.name in loaded.graph.nodes:
+            raise InputError(f"object {item.name!r} adds a mesh file, but the scene has a node of that name; "
+                             "rename the object to export it with the scene")
+        added, _ = read_mesh(item.mesh)
+        loaded.graph.update(frame_to=item.name, frame_from=loaded.graph.base_frame)
+        for node in added.graph.nodes_geometry:
+            transform, key = added.graph[node]
+            loaded.add_geometry(added.geometry[key], node_name=f"{item.name}/{node}", geom_name=f"{item.name}/{key}",
+                                parent_node_name=item.name, transform=transform)
+    return loaded

@@ -7,16 +7,26 @@ frame k is Blender's frame k, from 0), and keys ``matrix_world`` on every frame 
 'QUATERNION'`` (no ±180° euler wraps), each quaternion made compatible with the one before, every key LINEAR.
 A varying fov keys the lens. Blender's world is +Z up: a spec whose up is another axis is turned by the smallest
 rotation taking it to +Z (the default +Y up: (x, y, z) -> (x, -z, y), as Blender's glTF importer does).
+
+The fps and the frame range 0 .. N - 1 are set before anything is keyed, so every key lands on its frame.
+Each moving object is keyed the same way (``matrix_world`` per frame, location, quaternion and scale, LINEAR)
+on the object of its node's name (the scene node it animates, an added mesh file's object name), or on a new
+empty of that name when the Blender scene has none. Its matrix is the one Blender's glTF importer gives that
+node: import the scene (``flythrough poses --with-scene``'s glTF, or a +Y-up spec's own glTF) and run the script,
+and the objects move as flythrough filmed them (the importer turns the mesh data from +Y up to +Z up, so the
+matrix is world turn · transform · that turn's inverse).
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 
 import numpy as np
 
 from flythrough.animation.camera import Poses
 from flythrough.export.axes import rotation_to
+from flythrough.export.gltf import GLTF_UP
 
 BLENDER_UP = (0.0, 0.0, 1.0)
 
@@ -31,6 +41,8 @@ NEAR, FAR = {near!r}, {far!r}
 ANIMATE_FOV = {animate_fov}
 # frame, camera-to-world rows (Blender world, +Z up), vertical fov in degrees
 FRAMES = {frames}
+# object (node) name -> its matrix_world rows at every frame
+OBJECTS = {objects}
 
 scene = bpy.context.scene
 scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
@@ -48,17 +60,37 @@ scene.collection.objects.link(camera)
 scene.camera = camera
 camera.rotation_mode = "QUATERNION"
 
+
+
+def key(owner, frame, rows, previous, paths):
+    """Key owner's matrix_world at frame (its quaternion made compatible with the previous key's)."""
+    owner.matrix_world = Matrix(rows)
+    if previous is not None:
+        owner.rotation_quaternion.make_compatible(previous)
+    for path in paths:
+        owner.keyframe_insert(data_path=path, frame=frame)
+    return owner.rotation_quaternion.copy()
+
+
 previous = None
 for frame, rows, fov in FRAMES:
-    camera.matrix_world = Matrix(rows)
-    if previous is not None:
-        camera.rotation_quaternion.make_compatible(previous)
-    previous = camera.rotation_quaternion.copy()
-    camera.keyframe_insert(data_path="location", frame=frame)
-    camera.keyframe_insert(data_path="rotation_quaternion", frame=frame)
+    previous = key(camera, frame, rows, previous, ("location", "rotation_quaternion"))
     data.angle_y = math.radians(fov)
     if ANIMATE_FOV:
         data.keyframe_insert(data_path="lens", frame=frame)
+
+animated = [camera, data] if ANIMATE_FOV else [camera]
+for name, matrices in OBJECTS.items():
+    moving = bpy.data.objects.get(name)
+    if moving is None:
+        moving = bpy.data.objects.new(name, None)
+        moving.empty_display_type = "ARROWS"
+        scene.collection.objects.link(moving)
+    moving.rotation_mode = "QUATERNION"
+    previous = None
+    for (frame, _, _), rows in zip(FRAMES, matrices):
+        previous = key(moving, frame, rows, previous, ("location", "rotation_quaternion", "scale"))
+    animated.append(moving)
 
 
 def keyframe_points(owner):
@@ -73,7 +105,7 @@ def keyframe_points(owner):
     return [point for curve in curves for point in curve.keyframe_points]
 
 
-for owner in (camera, data) if ANIMATE_FOV else (camera,):
+for owner in animated:
     for point in keyframe_points(owner):
         point.interpolation = "LINEAR"
 scene.frame_set(scene.frame_start)
@@ -81,14 +113,22 @@ scene.frame_set(scene.frame_start)
 
 
 def blender_script(poses: Poses, *, width: int, height: int, fps: float, near: float, far: float,
-                   up: tuple[float, float, float] = (0.0, 1.0, 0.0), name: str = "shot.py") -> str:
-    """The script's text. near, far : clip planes (scene units); up : the spec's world up."""
-    matrices = rotation_to(up, BLENDER_UP) @ poses.camera_to_world
+                   up: tuple[float, float, float] = (0.0, 1.0, 0.0), name: str = "shot.py",
+                   objects: Mapping[str, np.ndarray] | None = None) -> str:
+    """The script's text. near, far : clip planes (scene units); up : the spec's world up;
+    objects : node name -> (N, 4, 4) world transforms (the spec's world) at the frames."""
+    world = rotation_to(up, BLENDER_UP)
+    matrices = world @ poses.camera_to_world
     frames = ",\n    ".join(
         json.dumps([index, matrix.tolist(), float(fov)])
         for index, (matrix, fov) in enumerate(zip(matrices, poses.fov, strict=True))
     )
+    imported = np.linalg.inv(rotation_to(GLTF_UP, BLENDER_UP))  # undoes the importer's turn of the mesh data
+    moving = {node: (world @ np.asarray(transforms, dtype=np.float64) @ imported).tolist()
+              for node, transforms in (objects or {}).items()}
+    listed = "".join(f"\n    {json.dumps(node)}: {json.dumps(rows)}," for node, rows in moving.items())
     return _SCRIPT.format(
         name=name, width=int(width), height=int(height), fps=float(fps), near=float(near), far=float(far),
         frames=f"[\n    {frames},\n]", animate_fov=bool(np.ptp(poses.fov) > 0),
+        objects="{" + listed + ("\n}" if listed else "}"),
     )
