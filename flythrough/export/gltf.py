@@ -1,5 +1,6 @@
 """glTF 2.0 (``.glb`` or ``.gltf``) of the shot's camera: one camera node, one animation with a LINEAR key per
-frame at the frame times, written with pygltflib; optionally with the scene's meshes (trimesh's exporter).
+frame at the frame times, written with pygltflib; optionally with the scene as flythrough draws it
+(:mod:`flythrough.export.gltf_scene`), its moving objects animated on the same keys, and its lights.
 
 - Frame k is keyed at k / fps seconds, its time in the rendered video: an importer running at the shot's fps
   (Blender: set the scene's frame rate first) shows flythrough's frame k on its frame k. (A closed path's
@@ -13,6 +14,12 @@ frame at the frame times, written with pygltflib; optionally with the scene's me
   ``extensionsUsed`` only, so viewers without it still play the motion.
 - glTF's world is +Y up. A spec whose ``[scene] up`` is another axis is turned by the smallest rotation taking its
   up to +Y (for up = +Z: (x, y, z) -> (x, z, -y)), camera and meshes alike, so the shot looks the same.
+- Each moving object's node gets translation, rotation and scale samplers on the camera's key times (its
+  transform relative to its parent node); the animation is one, so every player plays camera and objects
+  together.
+- Lights (KHR_lights_punctual) are flythrough's default rig, directional, with pyrender's intensities (a
+  radiance factor, as the Khronos sample viewer reads it; Blender's importer: lighting mode "Unitless"); the
+  headlight is a child of the camera. glTF has no background or ambient light: they go in the scene's extras.
 - Values are float32 (the only float glTF accessors hold): about 7 significant digits.
 """
 

@@ -1,0 +1,40 @@
+"""Film a glTF with Blender's own importer and Cycles on the CPU: ``python film_gltf.py shot.glb FPS WIDTH HEIGHT
+OUT_DIR SAMPLES FRAME [FRAME ...]`` imports the file at FPS (set before the import, so its keys land on frames),
+looks through its camera and writes each FRAME as OUT_DIR/blender_FRAME.png, RGBA with a transparent background.
+
+The pixel filter is narrowed to about one pixel, as a rasteriser's coverage is. The look starts from the file's:
+its lights imported unitless (flythrough's intensities are pyrender's radiance factors, not lux), the scene's
+ambient level (its extras) as a uniform world light, the "Standard" view transform (plain sRGB, as flythrough
+writes its frames)."""
+
+import sys
+from pathlib import Path
+
+import bpy
+
+path, fps, width, height, out, samples, *frames = sys.argv[1:]
+bpy.ops.wm.read_factory_settings(use_empty=True)
+scene = bpy.context.scene
+scene.render.fps, scene.render.fps_base = round(float(fps)), round(float(fps)) / float(fps)
+bpy.ops.import_scene.gltf(filepath=path, export_import_convert_lighting_mode="COMPAT")
+ambient = float(scene.get("ambient", 0.0))
+world = bpy.data.worlds.new("flythrough ambient")
+world.use_nodes = True
+world.node_tree.nodes["Background"].inputs["Color"].default_value = (ambient, ambient, ambient, 1.0)
+scene.world = world
+scene.view_settings.view_transform = "Standard"
+scene.camera = next(o for o in bpy.data.objects if o.type == "CAMERA")
+scene.render.engine = "CYCLES"
+scene.cycles.device = "CPU"
+scene.cycles.samples = int(samples)
+scene.cycles.use_denoising = False
+scene.cycles.filter_width = 0.01
+scene.render.film_transparent = True
+scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = int(width), int(height), 100
+scene.render.image_settings.file_format = "PNG"
+scene.render.image_settings.color_mode = "RGBA"
+for frame in frames:
+    scene.frame_set(int(frame))
+    scene.render.filepath = str(Path(out) / f"blender_{int(frame):04d}.png")
+    bpy.ops.render.render(write_still=True)
+print("FILMED " + " ".join(frames))
