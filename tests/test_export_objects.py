@@ -22,8 +22,8 @@ from test_export_cameras import BPY_PYTHON, Y_TO_Z, Z_TO_Y
 
 from flythrough.animation.turning import paced
 from flythrough.cli import main
-from flythrough.export.gltf import gltf_bytes
 from flythrough.run.pipeline import produce
+from flythrough.scene.builtins import builtin_scene
 from flythrough.spec import load_spec
 
 SPEC = """
@@ -240,15 +240,12 @@ def test_json_and_csv_objects_are_the_productions(spec: Path, production, tmp_pa
 
 
 @pytest.mark.skipif(not BPY_PYTHON.exists(), reason=f"no Python with Blender's bpy module at {BPY_PYTHON}")
-def test_blender_script_moves_the_imported_scenes_objects_in_real_blender(spec: Path, production, tmp_path: Path):
-    """Blender imports the scene at rest (a glTF without the objects' animation), the script keys the car: the
-    car's body is at every frame where flythrough filmed it (Blender's +Z-up world)."""
-    from flythrough.cli.poses import _meshes
-
-    shot = production.shot
-    meshes = _meshes(shot)
+def test_blender_script_moves_the_imported_scenes_objects_in_real_blender(spec: Path, glb: bytes, production,
+                                                                          tmp_path: Path):
+    """Blender imports the ``--with-scene`` glTF (its animation cleared), the script keys the car: the car's body
+    is at every frame where flythrough filmed it (Blender's +Z-up world)."""
     scene = tmp_path / "scene.glb"
-    scene.write_bytes(gltf_bytes(production.poses, width=64, height=48, fps=5.0, near=0.1, far=50.0, scene=meshes))
+    scene.write_bytes(glb)
     script = spec.with_name("shot.py")
     assert main(["poses", str(spec), "-o", str(script), "--overwrite"]) == 0
     result = subprocess.run([str(BPY_PYTHON), str(Path(__file__).parent / "data" / "blender" / "script_objects.py"),
@@ -256,9 +253,10 @@ def test_blender_script_moves_the_imported_scenes_objects_in_real_blender(spec: 
                             check=True, cwd=tmp_path)
     found = json.loads(next(line for line in result.stdout.splitlines() if line.startswith("READ-BACK "))[10:])
     assert found["range"] == [0, len(production) - 1] and found["fps"] == pytest.approx(5.0)
-    body, key = meshes.graph["car_body"]
-    part = np.linalg.inv(meshes.graph["car"][0]) @ body  # the body in the car's frame
-    centre = np.append(meshes.geometry[key].bounds.mean(axis=0), 1.0)
+    street = builtin_scene("traffic")
+    body, key = street.graph["car_body"]
+    part = np.linalg.inv(street.graph["car"][0]) @ body  # the body in the car's frame
+    centre = np.append(street.geometry[key].bounds.mean(axis=0), 1.0)
     expected = np.einsum("ij,njk,kl,l->ni", Y_TO_Z, production.objects["hero"], part, centre)[:, :3]
     np.testing.assert_allclose([f["centre"] for f in found["frames"]], expected, atol=1e-5)
     np.testing.assert_allclose([f["car"] for f in found["frames"]], Y_TO_Z @ production.objects["hero"] @ Z_TO_Y,
