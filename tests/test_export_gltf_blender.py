@@ -1,22 +1,29 @@
 """The glTF ``--with-scene`` filmed by real Blender (its glTF importer, Cycles on the CPU) frames the pixels
 flythrough frames: silhouettes (alpha >= 1/2 of ``render --alpha`` and of Blender's transparent film) of the
-chase shot (the street, the moving car, the camera following it) and of the car alone, at frames 0, 40, 80."""
+chase shot (the street, the moving car, the camera following it) and of the car alone, at frames 0, 40, 80;
+the camera and the car where the production puts them; the street's sphere shaded smoothly, with the normals
+flythrough draws it with."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
+from gltf_helpers import accessor, raw_gltf
 from PIL import Image
 from render_helpers import needs_gl
-from test_export_cameras import BPY_PYTHON
+from test_export_cameras import BPY_PYTHON, Y_TO_Z, Z_TO_Y
 
+from flythrough.animation.turning import paced
 from flythrough.cli import main
+from flythrough.run.pipeline import produce
 from flythrough.scene.builtins import builtin_scene
 from flythrough.scene.nodes import descendants
+from flythrough.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 FRAMES = (0, 40, 80)
@@ -65,9 +72,12 @@ def test_blender_films_the_pixels_flythrough_films(scene, size, least_iou, tmp_p
     # The glTF at the spec's own size: the camera's aspect ratio is the size's.
     assert main(["poses", str(spec), "-o", str(tmp_path / "shot.glb"), "--with-scene"]) == 0
     width, height = size.split("x")
-    subprocess.run([str(BPY_PYTHON), str(Path(__file__).parent / "data" / "blender" / "film_gltf.py"),
-                    str(tmp_path / "shot.glb"), "24", width, height, str(out), "16", *map(str, FRAMES)],
-                   capture_output=True, text=True, timeout=600, check=True, cwd=tmp_path)
+    names = ["car", "blue sphere"] if scene == "street" else ["car"]
+    result = subprocess.run([str(BPY_PYTHON), str(Path(__file__).parent / "data" / "blender" / "film_gltf.py"),
+                             str(tmp_path / "shot.glb"), "24", width, height, str(out), "16",
+                             ",".join(map(str, FRAMES)), *names],
+                            capture_output=True, text=True, timeout=600, check=True, cwd=tmp_path)
+    found = json.loads(next(line for line in result.stdout.splitlines() if line.startswith("READ-BACK "))[10:])
     for frame in FRAMES:
         ours, theirs, colour = _silhouettes(out, frame)
         iou = (ours & theirs).sum() / (ours | theirs).sum()
@@ -75,3 +85,29 @@ def test_blender_films_the_pixels_flythrough_films(scene, size, least_iou, tmp_p
         print(f"{scene} frame {frame}: IoU {iou:.4f}, centroid {shift:.3f} px, mean |rgb| {colour:.1f}")
         assert iou >= least_iou and shift <= 0.25
         assert colour < 30  # the same look to start from (Cycles adds shadows)
+    # Blender's camera and car at the filmed frames are the production's (turned to Blender's +Z up).
+    production = produce(paced(load_spec(spec)))
+    camera = np.abs([f["camera"] for f in found["frames"]] - Y_TO_Z @ production.camera_to_world[list(FRAMES)])
+    car = np.abs([f["car"] for f in found["frames"]] - Y_TO_Z @ production.objects["car"][list(FRAMES)] @ Z_TO_Y)
+    print(f"{scene}: camera matrix error {camera.max():.2e}, car matrix error {car.max():.2e}")
+    assert camera.max() < 1e-5 and car.max() < 1e-5
+    if "blue sphere" in found["corners"]:
+        _assert_smooth(raw_gltf((tmp_path / "shot.glb").read_bytes()), np.array(found["corners"]["blue sphere"]))
+
+
+def _assert_smooth(gltf: tuple[dict, bytes], corners: np.ndarray) -> None:
+    """Blender shades the sphere with the glTF's vertex normals (each corner's normal is its vertex's, not its
+    face's): smoothly, as flythrough draws it."""
+    document, blob = gltf
+    (primitive,) = next(m for m in document["meshes"] if m["name"] == "blue sphere")["primitives"]
+    turn = Y_TO_Z[:3, :3]  # the importer turns mesh data from +Y up to +Z up
+    positions = accessor(document, blob, primitive["attributes"]["POSITION"]) @ turn.T
+    normals = accessor(document, blob, primitive["attributes"]["NORMAL"]) @ turn.T
+    nearest = np.argmin(np.linalg.norm(corners[:, None, :3] - positions[None], axis=2), axis=1)
+    assert np.linalg.norm(corners[:, :3] - positions[nearest], axis=1).max() < 1e-5
+    error = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", corners[:, 3:6], normals[nearest]), -1, 1)))
+    from_face = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", corners[:, 3:6], corners[:, 6:9]), -1, 1)))
+    print(f"sphere: corner normals {error.max():.3f} deg from the file's, median {np.median(from_face):.2f} deg "
+          f"from the face's")
+    assert error.max() < 0.1
+    assert np.median(from_face) > 2.0  # faceted shading would be 0
