@@ -14,7 +14,7 @@ import fake_bpy
 import numpy as np
 import pytest
 from factory import AROUND, shot
-from gltf_helpers import accessor, needs_validator, raw_gltf, validate
+from gltf_helpers import accessor, keyed, needs_validator, node_index, raw_gltf, trs, validate
 from scipy.spatial.transform import Rotation
 
 from flythrough.animation.camera import shot_poses
@@ -57,13 +57,6 @@ def _animation(document: dict, blob: bytes) -> dict[str, np.ndarray]:
     return found
 
 
-def _matrices(translation: np.ndarray, rotation: np.ndarray) -> np.ndarray:
-    out = np.tile(np.eye(4), (len(translation), 1, 1))
-    out[:, :3, :3] = Rotation.from_quat(rotation).as_matrix()
-    out[:, :3, 3] = translation
-    return out
-
-
 @pytest.mark.parametrize("binary", [True, False])
 @pytest.mark.parametrize("up", [(0.0, 1.0, 0.0), (0.0, 0.0, 1.0)])
 def test_gltf_animation_reads_back_to_the_poses(binary, up):
@@ -78,7 +71,7 @@ def test_gltf_animation_reads_back_to_the_poses(binary, up):
     document, blob = raw_gltf(data)
     animation = _animation(document, blob)
     np.testing.assert_allclose(animation["times"], np.arange(len(poses)) / 12.0, atol=1e-6)  # video time k / fps
-    np.testing.assert_allclose(_matrices(animation["translation"], animation["rotation"]), expected, atol=1e-6)
+    np.testing.assert_allclose(trs(animation["translation"], animation["rotation"]), expected, atol=1e-6)
     np.testing.assert_allclose(animation["/cameras/0/perspective/yfov"][:, 0], np.radians(poses.fov), atol=1e-6)
     assert document["extensionsUsed"] == ["KHR_animation_pointer"] and "extensionsRequired" not in document
     # Reader 2: pygltflib.
@@ -90,7 +83,7 @@ def test_gltf_animation_reads_back_to_the_poses(binary, up):
         "LINEAR"}
     rotations = np.frombuffer(gltf.binary_blob() if binary else blob, "<f4", offset=gltf.bufferViews[
         gltf.accessors[gltf.animations[0].samplers[1].output].bufferView].byteOffset, count=4 * len(poses))
-    np.testing.assert_allclose(_matrices(animation["translation"], rotations.reshape(-1, 4)), expected, atol=1e-6)
+    np.testing.assert_allclose(trs(animation["translation"], rotations.reshape(-1, 4)), expected, atol=1e-6)
     # Consecutive quaternions on the same side: interpolation turns the short way.
     assert (np.einsum("ij,ij->i", rotations.reshape(-1, 4)[1:], rotations.reshape(-1, 4)[:-1]) > 0).all()
     # Reader 3: trimesh, the camera node at rest (frame 0) and its fov.
@@ -163,7 +156,7 @@ def test_blender_script_keys_every_frame(up, monkeypatch):
     frames = range(len(poses))
     assert sorted(keys) == sorted([("location", f) for f in frames] + [("rotation_quaternion", f) for f in frames])
     quats = np.array([keys["rotation_quaternion", f] for f in frames])  # w, x, y, z
-    keyed = _matrices(np.array([keys["location", f] for f in frames]), np.roll(quats, -1, axis=1))
+    keyed = trs(np.array([keys["location", f] for f in frames]), np.roll(quats, -1, axis=1))
     world = np.eye(4) if up[2] == 1 else Y_TO_Z
     np.testing.assert_allclose(keyed, world @ poses.camera_to_world, atol=1e-12)
     assert (np.einsum("ij,ij->i", quats[1:], quats[:-1]) > 0).all()  # made compatible: no flips between keys
@@ -274,19 +267,6 @@ def _moving_cube(count: int) -> np.ndarray:
     return transforms
 
 
-def _node_world(document: dict, index: int, local: np.ndarray) -> np.ndarray:
-    """A node's world transform from its local one and its parents' (raw glTF JSON)."""
-    parents = {child: i for i, node in enumerate(document["nodes"]) for child in node.get("children", [])}
-    world = local
-    while index in parents:
-        index = parents[index]
-        node = document["nodes"][index]
-        matrix = np.asarray(node["matrix"]).reshape(4, 4).T if "matrix" in node else _matrices(
-            np.asarray([node.get("translation", [0, 0, 0])]), np.asarray([node.get("rotation", [0, 0, 0, 1])]))[0]
-        world = matrix @ world
-    return world
-
-
 @pytest.mark.parametrize("up", [(0.0, 1.0, 0.0), (0.0, 0.0, 1.0)])
 def test_gltf_animates_moving_objects_as_nodes(up):
     poses = shot_poses(_shot(up=up))
@@ -294,16 +274,8 @@ def test_gltf_animates_moving_objects_as_nodes(up):
     data = gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, up=up,
                       scene=scene_meshes("shapes"), objects={"red cube": moving})
     document, blob = raw_gltf(data)
-    (index,) = [i for i, node in enumerate(document["nodes"]) if node.get("name") == "red cube"]
-    animation = document["animations"][0]
-    values = {}
-    for channel in animation["channels"]:
-        if channel["target"].get("node") == index:
-            values[channel["target"]["path"]] = accessor(document, blob, animation["samplers"][channel["sampler"]]
-                                                          ["output"])
-    local = _matrices(values["translation"], values["rotation"])
-    local[:, :3, :3] *= values["scale"][:, None, :]
-    world = np.stack([_node_world(document, index, m) for m in local])
+    times, world = keyed(document, blob, node_index(document, "red cube"))
+    assert times == pytest.approx(np.arange(len(poses)) / 12.0)
     turn = Z_TO_Y if up[2] == 1 else np.eye(4)
     np.testing.assert_allclose(world, turn @ moving, atol=1e-5)
     with pytest.raises(InputError, match="object 'no such' is not a node of the scene"):

@@ -16,8 +16,7 @@ import numpy as np
 import pytest
 import trimesh
 from factory import write_spec
-from gltf_helpers import accessor, needs_validator, raw_gltf, validate
-from scipy.spatial.transform import Rotation
+from gltf_helpers import keyed, needs_validator, node_index, raw_gltf, trs, validate
 from test_export_cameras import BPY_PYTHON, Y_TO_Z, Z_TO_Y
 
 from flythrough.animation.turning import paced
@@ -80,61 +79,16 @@ def glb(spec: Path) -> bytes:
     return out.read_bytes()
 
 
-def _trs(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    out = np.tile(np.eye(4), (len(translation), 1, 1))
-    out[:, :3, :3] = Rotation.from_quat(rotation).as_matrix() * scale[:, None, :]
-    out[:, :3, 3] = translation
-    return out
-
-
-def _local(node: dict) -> np.ndarray:
-    if "matrix" in node:
-        return np.reshape(node["matrix"], (4, 4)).T
-    return _trs(np.array([node.get("translation", [0, 0, 0])]), np.array([node.get("rotation", [0, 0, 0, 1])]),
-                np.array([node.get("scale", [1, 1, 1])]))[0]
-
-
-def _parent_world(document: dict, index: int) -> np.ndarray:
-    parents = {child: i for i, node in enumerate(document["nodes"]) for child in node.get("children", [])}
-    world = np.eye(4)
-    while index in parents:
-        index = parents[index]
-        world = _local(document["nodes"][index]) @ world
-    return world
-
-
-def _keyed(document: dict, blob: bytes, node: int) -> tuple[np.ndarray, np.ndarray]:
-    """(key times, (N, 4, 4) local transforms) of a node's channels in the one animation."""
-    (animation,) = document["animations"]
-    values, inputs = {}, set()
-    for channel in animation["channels"]:
-        if channel["target"].get("node") == node:
-            sampler = animation["samplers"][channel["sampler"]]
-            assert sampler["interpolation"] == "LINEAR"
-            inputs.add(sampler["input"])
-            values[channel["target"]["path"]] = accessor(document, blob, sampler["output"])
-    (times,) = inputs
-    return accessor(document, blob, times)[:, 0], _trs(values["translation"], values["rotation"], values["scale"])
-
-
 def test_gltf_animates_each_object_on_the_cameras_keys(glb: bytes, production):
     document, blob = raw_gltf(glb)
-    names = {node.get("name"): i for i, node in enumerate(document["nodes"])}
-    camera_times, _ = _keyed_camera(document, blob, names["flythrough camera"])
+    camera_times, _ = keyed(document, blob, node_index(document, "flythrough camera"))
     for node, name in (("car", "hero"), ("crate", "crate")):
-        times, local = _keyed(document, blob, names[node])
+        times, world = keyed(document, blob, node_index(document, node))
         np.testing.assert_array_equal(times, camera_times)  # the same key times as the camera
-        world = _parent_world(document, names[node]) @ local
         np.testing.assert_allclose(world, production.objects[name], atol=1e-6)  # +Y up: the spec's own world
     # The added mesh file is a node of the object's name holding the file's geometry.
-    (child,) = document["nodes"][names["crate"]]["children"]
+    (child,) = document["nodes"][node_index(document, "crate")]["children"]
     assert document["meshes"][document["nodes"][child]["mesh"]]["name"].startswith("crate/")
-
-
-def _keyed_camera(document: dict, blob: bytes, node: int) -> tuple[np.ndarray, None]:
-    (animation,) = document["animations"]
-    channel = next(c for c in animation["channels"] if c["target"].get("node") == node)
-    return accessor(document, blob, animation["samplers"][channel["sampler"]]["input"])[:, 0], None
 
 
 def test_pygltflib_and_trimesh_read_the_objects_back(glb: bytes, production):
@@ -150,7 +104,7 @@ def test_pygltflib_and_trimesh_read_the_objects_back(glb: bytes, production):
         view = gltf.bufferViews[gltf.accessors[index].bufferView]
         return np.frombuffer(blob, "<f4", gltf.accessors[index].count * width, view.byteOffset).reshape(-1, width)
 
-    local = _trs(read(channels["translation"].output, 3), read(channels["rotation"].output, 4),
+    local = trs(read(channels["translation"].output, 3), read(channels["rotation"].output, 4),
                  read(channels["scale"].output, 3))
     np.testing.assert_allclose(local, production.objects["hero"], atol=1e-6)  # "car" is a root node
     assert read(channels["translation"].input, 1)[:, 0] == pytest.approx(np.arange(len(production)) / 5.0, abs=1e-7)
@@ -178,10 +132,8 @@ def test_gltf_objects_in_a_z_up_world(tmp_path: Path):
     out = tmp_path / "shot.gltf"
     assert main(["poses", str(spec), "-o", str(out), "--with-scene"]) == 0
     document, blob = raw_gltf(out.read_bytes())
-    crate_node = next(i for i, node in enumerate(document["nodes"]) if node.get("name") == "crate")
-    _, local = _keyed(document, blob, crate_node)
-    np.testing.assert_allclose(_parent_world(document, crate_node) @ local, Z_TO_Y @ production.objects["crate"],
-                               atol=1e-6)
+    _, world = keyed(document, blob, node_index(document, "crate"))
+    np.testing.assert_allclose(world, Z_TO_Y @ production.objects["crate"], atol=1e-6)
 
 
 def test_an_added_mesh_named_like_a_scene_node_is_refused(tmp_path: Path):
@@ -212,7 +164,7 @@ def test_blender_script_keys_each_objects_matrix_world(spec: Path, production, m
         assert sorted(keys) == sorted((path, f) for f in frames for path in ("location", "rotation_quaternion",
                                                                                 "scale"))
         quats = np.array([keys["rotation_quaternion", f] for f in frames])
-        keyed = _trs(np.array([keys["location", f] for f in frames]), np.roll(quats, -1, axis=1),
+        keyed = trs(np.array([keys["location", f] for f in frames]), np.roll(quats, -1, axis=1),
                      np.array([keys["scale", f] for f in frames]))
         # Blender's world is +Z up; the mesh data is as Blender's glTF importer turns it (+Y up to +Z up).
         np.testing.assert_allclose(keyed, Y_TO_Z @ production.objects[name] @ Z_TO_Y, atol=1e-12)
