@@ -176,6 +176,21 @@ def test_blender_script_keys_each_objects_matrix_world(spec: Path, production, m
     assert (bpy.context.scene.frame_start, bpy.context.scene.frame_end) == (0, len(production) - 1)
 
 
+def test_blender_script_with_hostile_file_and_object_names(tmp_path: Path, monkeypatch):
+    """Quotes, backslashes, braces, a line break and an emoji in the output's and an object's names: the script
+    still runs, and keys the object of exactly that name."""
+    trimesh.creation.box().export(tmp_path / "crate.ply")
+    name = 'crate """ \' {x} \\ \U0001F697'
+    text = SPEC.format(up="").replace('name = "crate"', f"name = {json.dumps(name, ensure_ascii=False)}")
+    text = text[: text.index('[[objects]]\nname = "hero"')] + text[text.index("[[objects]]\nname = \"crate"):]
+    spec = write_spec(tmp_path, text)
+    out = tmp_path / 'shot """ \\ {0}\n.py'
+    assert main(["poses", str(spec), "-o", str(out)]) == 0
+    bpy = _run_fake_blender(out.read_text(encoding="utf-8"), monkeypatch)
+    (moving,) = [thing for key, thing in bpy.objects.items() if key != "flythrough"]
+    assert moving.name == 'crate """ \' {x} \\ \N{AUTOMOBILE}' and len(moving.keys) == 3 * 10
+
+
 def test_json_and_csv_objects_are_the_productions(spec: Path, production, tmp_path: Path):
     assert main(["poses", str(spec), "-o", str(tmp_path / "poses.json")]) == 0
     table = json.loads((tmp_path / "poses.json").read_text())

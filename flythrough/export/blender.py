@@ -30,7 +30,7 @@ from flythrough.export.gltf import GLTF_UP
 
 BLENDER_UP = (0.0, 0.0, 1.0)
 
-_SCRIPT = '''"""flythrough shot for Blender: blender --background --python {name}"""
+_SCRIPT = '''{doc}
 import math
 
 import bpy
@@ -126,9 +126,11 @@ def blender_script(poses: Poses, *, width: int, height: int, fps: float, near: f
     imported = np.linalg.inv(rotation_to(GLTF_UP, BLENDER_UP))  # undoes the importer's turn of the mesh data
     moving = {node: (world @ np.asarray(transforms, dtype=np.float64) @ imported).tolist()
               for node, transforms in (objects or {}).items()}
-    listed = "".join(f"\n    {json.dumps(node)}: {json.dumps(rows)}," for node, rows in moving.items())
+    # Names as Python literals (repr): a file or node name may hold quotes, backslashes, any character.
+    listed = "".join(f"\n    {node!r}: {json.dumps(rows)}," for node, rows in moving.items())
     return _SCRIPT.format(
-        name=name, width=int(width), height=int(height), fps=float(fps), near=float(near), far=float(far),
+        doc=repr(f"flythrough shot for Blender: blender --background --python {name}"), width=int(width),
+        height=int(height), fps=float(fps), near=float(near), far=float(far),
         frames=f"[\n    {frames},\n]", animate_fov=bool(np.ptp(poses.fov) > 0),
         objects="{" + listed + ("\n}" if listed else "}"),
     )
