@@ -2,11 +2,13 @@
 exported Blender script without Blender. It behaves as Blender does where the script depends on it: setting
 ``matrix_world`` decomposes into location, quaternion (sign as Blender's ``to_quaternion`` picks it, w >= 0) and
 scale (all three negated for a mirror), ``angle_y`` sets the lens from the sensor height (Blender's 24 mm
-default), ``keyframe_insert`` keys the value. ``bpy.log`` lists, in order, the objects linked, the scene and
-render settings made, the keys inserted and the frame_set calls."""
+default), ``keyframe_insert`` keys the value (of a dotted path too: ``"dof.focus_distance"``). ``bpy.log``
+lists, in order, the objects linked, the scene and render settings made, the keys inserted and the frame_set
+calls."""
 
 from __future__ import annotations
 
+import functools
 import math
 import types
 
@@ -44,7 +46,7 @@ class Recorder:
     def keyframe_insert(self, data_path: str, frame: int) -> None:
         if LOG is not None:
             LOG.append(("key", self.name, data_path, frame))
-        value = getattr(self, data_path)
+        value = functools.reduce(getattr, data_path.split("."), self)
         self.keys.append((data_path, frame, value.wxyz.copy() if isinstance(value, Quaternion) else
                           np.array(value, dtype=np.float64).copy()))
         if self.animation_data is None:
@@ -64,7 +66,13 @@ class Recorder:
 
 
 class CameraData(Recorder):
+    """A camera's data: its lens, sensor and depth of field (Blender's defaults)."""
+
     sensor_height = 24.0
+
+    def __init__(self, **values):
+        super().__init__(**values)
+        self.dof = types.SimpleNamespace(use_dof=False, focus_distance=10.0, aperture_fstop=2.8)
 
     @property
     def angle_y(self) -> float:

@@ -13,7 +13,7 @@ from pathlib import Path
 import fake_bpy
 import numpy as np
 import pytest
-from factory import AROUND, shot
+from factory import AROUND, shot, spec_dict
 from gltf_helpers import accessor, keyed, needs_validator, node_index, raw_gltf, trs, validate
 from scipy.spatial.transform import Rotation
 
@@ -23,7 +23,9 @@ from flythrough.errors import InputError
 from flythrough.export.blender import blender_script
 from flythrough.export.gltf import gltf_bytes
 from flythrough.export.open3d import open3d_trajectory
+from flythrough.export.spec_text import to_toml
 from flythrough.scene.load import scene_meshes
+from flythrough.spec import load_spec
 
 SOURCE = Path("/tmp/flythrough-test/cameras.toml")
 # +Z up in the spec -> +Y up in glTF: (x, y, z) -> (x, z, -y); +Y up -> +Z up in Blender: (x, y, z) -> (x, -z, y)
@@ -174,6 +176,44 @@ def test_blender_script_keeps_a_constant_fov_unkeyed(monkeypatch):
     assert (render.fps, render.fps / render.fps_base) == (30, pytest.approx(29.97))
 
 
+@pytest.mark.parametrize("camera", [{"shutter": 0.5}, {"aperture": 0.2}, {"f_stop": 1.4, "sensor_height": 36.0},
+                                    {"aperture": 0.1, "focus": 3.5}, {}])
+def test_blender_script_carries_the_shutter_and_the_lens(camera, tmp_path: Path, monkeypatch):
+    """Motion blur with the spec's shutter, centred on the frame; depth of field keyed on every frame: the focus
+    distance (the look-at point's along the view, or the spec's) and the f-stop at which Cycles opens the
+    spec's aperture (diameter = lens mm / 1000 / f-stop Blender units), the spec's own f-stop when it gives one."""
+    spec = tmp_path / "shot.toml"
+    spec.write_text(to_toml(spec_dict({"closed": False, **AROUND}, camera=camera,
+                                      output={"width": 64, "height": 48, "fps": 12.0, "duration": 1.0})))
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "shot.py")]) == 0
+    poses = shot_poses(load_spec(spec))
+    bpy = _run_blender((tmp_path / "shot.py").read_text(), monkeypatch)
+    render, data = bpy.context.scene.render, bpy.created["camera"]
+    blurred = getattr(render, "use_motion_blur", False)
+    assert blurred == ("shutter" in camera)
+    if blurred:
+        assert (render.motion_blur_shutter, render.motion_blur_position) == (0.5, "CENTER")
+    assert data.sensor_height == camera.get("sensor_height", 24.0)
+    assert data.dof.use_dof == ("aperture" in camera or "f_stop" in camera)
+    keys = {(path, frame): float(value) for path, frame, value in data.keys}
+    if not data.dof.use_dof:
+        assert not any(path.startswith("dof.") for path, _ in keys)
+        return
+    frames = range(len(poses))
+    focus = np.array([keys["dof.focus_distance", f] for f in frames])
+    f_stop = np.array([keys["dof.aperture_fstop", f] for f in frames])
+    forward = -poses.camera_to_world[:, :3, 2]
+    expected = np.full(len(poses), camera["focus"]) if "focus" in camera else np.einsum(
+        "ij,ij->i", poses.look_at - poses.position, forward)
+    np.testing.assert_allclose(focus, expected, rtol=1e-12)
+    lens = data.sensor_height / 2 / np.tan(np.radians(poses.fov) / 2)  # mm, as Blender derives it from the fov
+    if "f_stop" in camera:
+        np.testing.assert_allclose(f_stop, 1.4, rtol=1e-12)
+    else:
+        np.testing.assert_allclose(lens / 1000 / f_stop, camera["aperture"], rtol=1e-12)
+    assert data.interpolations() == {"LINEAR"}
+
+
 def test_open3d_trajectory_projects_like_the_camera():
     shot = _shot()
     poses = shot_poses(shot)
@@ -235,6 +275,26 @@ def test_blender_script_in_real_blender(tmp_path: Path):
     # Half-way between frames 0 and 1 the position is the midpoint: the keys interpolate linearly.
     np.testing.assert_allclose(np.asarray(found["half"])[:3, 3], (expected[0, :3, 3] + expected[1, :3, 3]) / 2,
                                atol=2e-6)
+
+
+@pytest.mark.skipif(not BPY_PYTHON.exists(), reason=f"no Python with Blender's bpy module at {BPY_PYTHON}")
+def test_blender_takes_the_shutter_and_the_lens(tmp_path: Path):
+    """Real Blender accepts the motion blur and the keyed depth of field: at every frame the aperture Cycles
+    opens (lens mm / 1000 / f-stop) is the spec's and the focus is on the look-at point."""
+    spec = tmp_path / "shot.toml"
+    spec.write_text(to_toml(spec_dict({"closed": False, **AROUND}, camera={"shutter": 0.5, "aperture": 0.2},
+                                      output={"width": 64, "height": 48, "fps": 12.0, "duration": 1.0})))
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "shot.py")]) == 0
+    poses = shot_poses(load_spec(spec))
+    result = subprocess.run([str(BPY_PYTHON), str(Path(__file__).parent / "data" / "blender" / "read_back.py"),
+                             str(tmp_path / "shot.py")], capture_output=True, text=True, timeout=300, check=True)
+    found = json.loads(next(line for line in result.stdout.splitlines() if line.startswith("READ-BACK "))[10:])
+    assert found["motion_blur"] == [True, 0.5, "CENTER"] and found["dof"] is True
+    frames = found["frames"]
+    np.testing.assert_allclose([f["lens"] / 1000 / f["f_stop"] for f in frames], 0.2, rtol=1e-5)  # float32
+    forward = -poses.camera_to_world[:, :3, 2]
+    np.testing.assert_allclose([f["focus"] for f in frames],
+                               np.einsum("ij,ij->i", poses.look_at - poses.position, forward), rtol=1e-5)
 
 
 @pytest.mark.skipif(not BPY_PYTHON.exists(), reason=f"no Python with Blender's bpy module at {BPY_PYTHON}")

@@ -24,7 +24,7 @@ from flythrough.animation.lens import aperture_from_f_stop
 from flythrough.animation.rig import Rig
 from flythrough.animation.samples import Pattern, sample_count, sample_pattern
 from flythrough.errors import CameraError, InputError
-from flythrough.spec import Shot
+from flythrough.spec import Camera, Shot
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ def still_exposure(camera_to_world: np.ndarray, fov: np.ndarray, *, ssaa: int = 
                      np.zeros(fovs.shape), ssaa)
 
 
-def _shutter(shot: Shot) -> float:
+def open_shutter(shot: Shot) -> float:
     """The shutter fraction that applies: views sampled around a target (path.sampler) are still, not a motion."""
     return shot.camera.shutter if getattr(shot.path, "sampler", None) is None else 0.0
 
@@ -91,7 +91,7 @@ def samples_per_frame(shot: Shot, *, ssaa: int = 1, draft: bool = False) -> int:
     camera = shot.camera
     if draft:
         return 1
-    return sample_count(ssaa=ssaa, motion=camera.motion_samples if _shutter(shot) > 0 else 1,
+    return sample_count(ssaa=ssaa, motion=camera.motion_samples if open_shutter(shot) > 0 else 1,
                         lens=camera.lens_samples if camera.lens_open else 1)
 
 
@@ -120,7 +120,7 @@ def shot_exposure(shot: Shot, *, poses: Poses | None = None, ssaa: int = 1, draf
     poses : the frames' poses when already computed (a sampler shot's come from the pipeline's filter)."""
     ssaa = check_ssaa(ssaa)
     camera = shot.camera
-    shutter = 0.0 if draft else _shutter(shot)
+    shutter = 0.0 if draft else open_shutter(shot)
     lens_open = camera.lens_open and not draft
     count = samples_per_frame(shot, ssaa=ssaa, draft=draft)
     pattern = sample_pattern(count, ssaa=1 if draft else ssaa)
@@ -134,11 +134,9 @@ def shot_exposure(shot: Shot, *, poses: Poses | None = None, ssaa: int = 1, draf
     shape = times.shape
     matrices = poses.camera_to_world.reshape(*shape, 4, 4)
     fov = poses.fov.reshape(shape)
-    focus = _focus(shot, poses).reshape(shape)
+    focus = focus_distances(shot, poses).reshape(shape)
     if lens_open:
-        aperture = (np.full(shape, camera.aperture) if camera.f_stop is None
-                    else aperture_from_f_stop(fov, camera.f_stop, camera.sensor_height))
-        lens = pattern.lens[None, :, :] * (aperture / 2.0)[..., None]
+        lens = pattern.lens[None, :, :] * (aperture_diameters(camera, fov) / 2.0)[..., None]
         matrices = matrices.copy()
         matrices[..., :3, 3] += np.einsum("nkij,nkj->nki", matrices[..., :3, :2], lens)
     else:
@@ -165,7 +163,15 @@ def _poses_in_any_order(shot: Shot, times: np.ndarray) -> Poses:
     return Poses(**{name: getattr(poses, name)[back] for name in Poses.__dataclass_fields__})
 
 
-def _focus(shot: Shot, poses: Poses) -> np.ndarray:
+def aperture_diameters(camera: Camera, fov: np.ndarray) -> np.ndarray:
+    """The open lens's aperture diameters (scene units), shaped as ``fov`` (vertical degrees): the spec's
+    ``aperture``, or its ``f_stop``'s on a lens whose focal length gives that fov."""
+    if camera.f_stop is None:
+        return np.full(np.shape(fov), float(camera.aperture))
+    return aperture_from_f_stop(fov, camera.f_stop, camera.sensor_height)
+
+
+def focus_distances(shot: Shot, poses: Poses) -> np.ndarray:
     """Focus distances (N,) along the view axis: [path.focus] keys, a fixed distance, or the look-at point's."""
     if shot.path.focus is not None:
         rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)

@@ -90,10 +90,15 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
     near, far = _clip_range(shot, production)
     nodes = _object_nodes(shot, production.objects)
     if kind == "blender":
+        from flythrough.animation.exposure import aperture_diameters, focus_distances, open_shutter
         from flythrough.export.blender import blender_script
 
+        camera = shot.camera
+        lens = ({"focus": focus_distances(shot, poses), "aperture": aperture_diameters(camera, poses.fov)}
+                if camera.lens_open else {})
         return blender_script(poses, width=out.width, height=out.height, fps=out.fps, near=near, far=far,
-                              up=shot.scene.up, name=args.output.name, objects=nodes).encode()
+                              up=shot.scene.up, name=args.output.name, objects=nodes, shutter=open_shutter(shot),
+                              sensor_height=camera.sensor_height, **lens).encode()
     from flythrough.export.gltf import gltf_bytes
 
     scene = shot.scene

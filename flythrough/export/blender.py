@@ -25,6 +25,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from flythrough.animation.camera import Poses
+from flythrough.animation.lens import MM_PER_UNIT
 from flythrough.export.axes import rotation_to
 from flythrough.export.gltf import GLTF_UP
 
@@ -43,6 +44,11 @@ ANIMATE_FOV = {animate_fov}
 FRAMES = {frames}
 # object (node) name -> its matrix_world rows at every frame
 OBJECTS = {objects}
+# the fraction of the frame interval the shutter is open, centred on the frame (0: no motion blur)
+SHUTTER = {shutter!r}
+SENSOR_HEIGHT = {sensor_height!r}
+# frame -> (focus distance, f-stop) with depth of field; empty for a pinhole
+DEPTH_OF_FIELD = {depth_of_field}
 
 scene = bpy.context.scene
 scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
@@ -50,9 +56,15 @@ scene.render.resolution_percentage = 100
 scene.render.fps = max(1, round(FPS))
 scene.render.fps_base = scene.render.fps / FPS
 scene.frame_start, scene.frame_end = FRAMES[0][0], FRAMES[-1][0]
+if SHUTTER > 0:
+    scene.render.use_motion_blur = True
+    scene.render.motion_blur_shutter = SHUTTER
+    scene.render.motion_blur_position = "CENTER"
 
 data = bpy.data.cameras.new("flythrough")
 data.sensor_fit = "VERTICAL"
+data.sensor_height = SENSOR_HEIGHT
+data.dof.use_dof = bool(DEPTH_OF_FIELD)
 data.lens_unit = "FOV"
 data.clip_start, data.clip_end = NEAR, FAR
 camera = bpy.data.objects.new("flythrough", data)
@@ -78,8 +90,12 @@ for frame, rows, fov in FRAMES:
     data.angle_y = math.radians(fov)
     if ANIMATE_FOV:
         data.keyframe_insert(data_path="lens", frame=frame)
+    if DEPTH_OF_FIELD:
+        data.dof.focus_distance, data.dof.aperture_fstop = DEPTH_OF_FIELD[frame]
+        data.keyframe_insert(data_path="dof.focus_distance", frame=frame)
+        data.keyframe_insert(data_path="dof.aperture_fstop", frame=frame)
 
-animated = [camera, data] if ANIMATE_FOV else [camera]
+animated = [camera, data] if ANIMATE_FOV or DEPTH_OF_FIELD else [camera]
 for name, matrices in OBJECTS.items():
     moving = bpy.data.objects.get(name)
     if moving is None:
@@ -114,9 +130,14 @@ scene.frame_set(scene.frame_start)
 
 def blender_script(poses: Poses, *, width: int, height: int, fps: float, near: float, far: float,
                    up: tuple[float, float, float] = (0.0, 1.0, 0.0), name: str = "shot.py",
-                   objects: Mapping[str, np.ndarray] | None = None) -> str:
+                   objects: Mapping[str, np.ndarray] | None = None, shutter: float = 0.0,
+                   sensor_height: float = 24.0, focus: np.ndarray | None = None,
+                   aperture: np.ndarray | None = None) -> str:
     """The script's text. near, far : clip planes (scene units); up : the spec's world up;
-    objects : node name -> (N, 4, 4) world transforms (the spec's world) at the frames."""
+    objects : node name -> (N, 4, 4) world transforms (the spec's world) at the frames;
+    shutter : the open fraction of the frame interval (Blender's motion blur, centred on the frame);
+    sensor_height : mm (the lens Blender shows is the focal length for the fov on it);
+    focus, aperture : (N,) focus distances and aperture diameters (scene units) of an open lens, or None."""
     world = rotation_to(up, BLENDER_UP)
     matrices = world @ poses.camera_to_world
     frames = ",\n    ".join(
@@ -132,5 +153,19 @@ def blender_script(poses: Poses, *, width: int, height: int, fps: float, near: f
         doc=repr(f"flythrough shot for Blender: blender --background --python {name}"), width=int(width),
         height=int(height), fps=float(fps), near=float(near), far=float(far),
         frames=f"[\n    {frames},\n]", animate_fov=bool(np.ptp(poses.fov) > 0),
-        objects="{" + listed + ("\n}" if listed else "}"),
+        objects="{" + listed + ("\n}" if listed else "}"), shutter=float(shutter),
+        sensor_height=float(sensor_height), depth_of_field=_depth_of_field(poses.fov, sensor_height, focus, aperture),
     )
+
+
+def _depth_of_field(fov: np.ndarray, sensor_height: float, focus: np.ndarray | None,
+                    aperture: np.ndarray | None) -> str:
+    """The script's frame -> (focus distance, f-stop) literal. Cycles opens an aperture of diameter
+    lens (mm) / 1000 / f-stop Blender units: the f-stop giving each frame's diameter at its lens."""
+    if focus is None or aperture is None:
+        return "{}"
+    lens = sensor_height / (2.0 * np.tan(np.radians(fov) / 2.0))
+    f_stops = lens / MM_PER_UNIT / np.asarray(aperture, dtype=np.float64)
+    pairs = enumerate(zip(focus, f_stops, strict=True))
+    rows = "".join(f"\n    {k}: ({float(d)!r}, {float(n)!r})," for k, (d, n) in pairs)
+    return "{" + rows + "\n}"
