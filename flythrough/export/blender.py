@@ -15,6 +15,11 @@ empty of that name when the Blender scene has none. Its matrix is the one Blende
 node: import the scene (``flythrough poses --with-scene``'s glTF, or a +Y-up spec's own glTF) and run the script,
 and the objects move as flythrough filmed them (the importer turns the mesh data from +Y up to +Z up, so the
 matrix is world turn · transform · that turn's inverse).
+
+The shutter and the lens are Blender's own: motion blur with the spec's shutter, centred on the frame (Blender
+blurs along the LINEAR keys between frames, flythrough along the curves: the same at these frame rates); depth
+of field keyed per frame, focus distance and the f-stop at which Cycles opens the spec's aperture (Cycles'
+aperture diameter is lens mm / 1000 / f-stop Blender units; the sensor height is the spec's).
 """
 
 from __future__ import annotations
