@@ -17,7 +17,7 @@ and the objects move as flythrough filmed them (the importer turns the mesh data
 matrix is world turn · transform · that turn's inverse).
 
 The shutter and the lens are Blender's own: motion blur with the spec's shutter, centred on the frame (Blender
-blurs along the LINEAR keys between frames, flythrough along the curves: the same at these frame rates); depth
+blurs along the LINEAR keys between frames, flythrough along the curves: on a bend Blender takes the chord); depth
 of field keyed per frame, focus distance and the f-stop at which Cycles opens the spec's aperture (Cycles'
 aperture diameter is lens mm / 1000 / f-stop Blender units; the sensor height is the spec's).
 """
