@@ -1,6 +1,7 @@
 """Film a glTF with Blender's own importer and Cycles on the CPU: ``python film_gltf.py shot.glb FPS WIDTH HEIGHT
-OUT_DIR SAMPLES FRAMES [OBJECT ...]`` imports the file at FPS (set before the import, so its keys land on frames),
-looks through its camera and writes each of FRAMES (comma-separated) as OUT_DIR/blender_FRAME.png, RGBA with a
+OUT_DIR SAMPLES FRAMES [OBJECT ...] [--script shot.py]`` imports the file at FPS (set before the import, so its keys
+land on frames), runs flythrough's Blender script if one is given (its camera, objects, shutter and lens), looks
+through the camera and writes each of FRAMES (comma-separated) as OUT_DIR/blender_FRAME.png, RGBA with a
 transparent background. It prints one JSON line, ``READ-BACK {...}``: at each frame the camera's world matrix and
 each OBJECT's, and for each OBJECT with a mesh its corners as Blender shades them (vertex position and corner
 normal in the mesh's space, and the face normal), which says whether Blender shades it smoothly.
@@ -16,7 +17,12 @@ from pathlib import Path
 
 import bpy
 
-path, fps, width, height, out, samples, frames, *names = sys.argv[1:]
+arguments = sys.argv[1:]
+script = None
+if "--script" in arguments:
+    at = arguments.index("--script")
+    script, arguments = arguments[at + 1], arguments[:at] + arguments[at + 2 :]
+path, fps, width, height, out, samples, frames, *names = arguments
 frames = [int(frame) for frame in frames.split(",")]
 bpy.ops.wm.read_factory_settings(use_empty=True)
 scene = bpy.context.scene
@@ -29,6 +35,8 @@ world.node_tree.nodes["Background"].inputs["Color"].default_value = (ambient, am
 scene.world = world
 scene.view_settings.view_transform = "Standard"
 scene.camera = next(o for o in bpy.data.objects if o.type == "CAMERA")
+if script is not None:  # it makes its own camera the scene's
+    exec(compile(Path(script).read_text(), script, "exec"), {"__name__": "__main__"})
 scene.render.engine = "CYCLES"
 scene.cycles.device = "CPU"
 scene.cycles.samples = int(samples)
