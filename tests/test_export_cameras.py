@@ -3,12 +3,9 @@ reader), the Blender script (run against a fake bpy that records its calls) and 
 
 from __future__ import annotations
 
-import base64
 import json
 import math
 import os
-import shutil
-import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -16,7 +13,8 @@ from pathlib import Path
 import fake_bpy
 import numpy as np
 import pytest
-from factory import AROUND, shot
+from factory import AROUND, shot, spec_dict
+from gltf_helpers import accessor, keyed, needs_validator, node_index, raw_gltf, trs, validate
 from scipy.spatial.transform import Rotation
 
 from flythrough.animation.camera import shot_poses
@@ -25,13 +23,14 @@ from flythrough.errors import InputError
 from flythrough.export.blender import blender_script
 from flythrough.export.gltf import gltf_bytes
 from flythrough.export.open3d import open3d_trajectory
+from flythrough.export.spec_text import to_toml
 from flythrough.scene.load import scene_meshes
+from flythrough.spec import load_spec
 
 SOURCE = Path("/tmp/flythrough-test/cameras.toml")
 # +Z up in the spec -> +Y up in glTF: (x, y, z) -> (x, z, -y); +Y up -> +Z up in Blender: (x, y, z) -> (x, -z, y)
 Z_TO_Y = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], dtype=float)
 Y_TO_Z = np.linalg.inv(Z_TO_Y)
-VALIDATOR = Path(os.environ.get("FLYTHROUGH_GLTF_VALIDATOR", Path(__file__).parents[1] / ".venv" / "node"))
 
 
 def _shot(*, up=(0.0, 1.0, 0.0), fov=True, closed=False):
@@ -45,27 +44,6 @@ def _shot(*, up=(0.0, 1.0, 0.0), fov=True, closed=False):
     return shot(path, up=up, output={"width": 320, "height": 180, "fps": 12.0, "duration": 2.0}, source=SOURCE)
 
 
-def _raw_gltf(data: bytes) -> tuple[dict, bytes]:
-    """The JSON and the binary buffer of a GLB or a glTF with a data-URI buffer (per the glTF 2.0 spec)."""
-    if data[:4] == b"glTF":
-        length = struct.unpack_from("<I", data, 12)[0]
-        document = json.loads(data[20 : 20 + length])
-        start = 20 + length
-        size, kind = struct.unpack_from("<II", data, start)
-        assert kind == 0x004E4942  # "BIN\0"
-        return document, data[start + 8 : start + 8 + size]
-    document = json.loads(data)
-    return document, base64.b64decode(document["buffers"][0]["uri"].split(",", 1)[1])
-
-
-def _accessor(document: dict, blob: bytes, index: int) -> np.ndarray:
-    accessor = document["accessors"][index]
-    view = document["bufferViews"][accessor["bufferView"]]
-    width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[accessor["type"]]
-    offset = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
-    return np.frombuffer(blob, "<f4", accessor["count"] * width, offset).reshape(accessor["count"], width)
-
-
 def _animation(document: dict, blob: bytes) -> dict[str, np.ndarray]:
     """times, translation, rotation (x, y, z, w) and yfov of the one animation, by channel target."""
     animation = document["animations"][0]
@@ -73,35 +51,12 @@ def _animation(document: dict, blob: bytes) -> dict[str, np.ndarray]:
     for channel in animation["channels"]:
         sampler = animation["samplers"][channel["sampler"]]
         assert sampler["interpolation"] == "LINEAR"
-        found["times"] = _accessor(document, blob, sampler["input"])[:, 0]
+        found["times"] = accessor(document, blob, sampler["input"])[:, 0]
         target = channel["target"]
         pointer = target.get("extensions", {}).get("KHR_animation_pointer", {}).get("pointer")
         name = pointer if target["path"] == "pointer" else target["path"]
-        found[name] = _accessor(document, blob, sampler["output"])
+        found[name] = accessor(document, blob, sampler["output"])
     return found
-
-
-def _matrices(translation: np.ndarray, rotation: np.ndarray) -> np.ndarray:
-    out = np.tile(np.eye(4), (len(translation), 1, 1))
-    out[:, :3, :3] = Rotation.from_quat(rotation).as_matrix()
-    out[:, :3, 3] = translation
-    return out
-
-
-def _validate(data: bytes) -> dict:
-    """The Khronos glTF validator's report (npm gltf-validator, run by node)."""
-    script = ("const v = require('gltf-validator'); const d = require('fs').readFileSync(0);"
-              "v.validateBytes(new Uint8Array(d)).then(r => console.log(JSON.stringify(r.issues)))"
-              ".catch(e => { console.error(e); process.exit(3); });")
-    result = subprocess.run(["node", "-e", script], input=data, capture_output=True, check=True, timeout=60,
-                            env={**os.environ, "NODE_PATH": str(VALIDATOR / "node_modules")})
-    return json.loads(result.stdout)
-
-
-needs_validator = pytest.mark.skipif(
-    shutil.which("node") is None or not (VALIDATOR / "node_modules" / "gltf-validator").is_dir(),
-    reason=f"the Khronos glTF validator is not installed (npm install --prefix {VALIDATOR} gltf-validator)",
-)
 
 
 @pytest.mark.parametrize("binary", [True, False])
@@ -115,10 +70,10 @@ def test_gltf_animation_reads_back_to_the_poses(binary, up):
     world = Z_TO_Y if up[2] == 1 else np.eye(4)
     expected = world @ poses.camera_to_world
     # Reader 1: a raw reader of the file format.
-    document, blob = _raw_gltf(data)
+    document, blob = raw_gltf(data)
     animation = _animation(document, blob)
     np.testing.assert_allclose(animation["times"], np.arange(len(poses)) / 12.0, atol=1e-6)  # video time k / fps
-    np.testing.assert_allclose(_matrices(animation["translation"], animation["rotation"]), expected, atol=1e-6)
+    np.testing.assert_allclose(trs(animation["translation"], animation["rotation"]), expected, atol=1e-6)
     np.testing.assert_allclose(animation["/cameras/0/perspective/yfov"][:, 0], np.radians(poses.fov), atol=1e-6)
     assert document["extensionsUsed"] == ["KHR_animation_pointer"] and "extensionsRequired" not in document
     # Reader 2: pygltflib.
@@ -130,7 +85,7 @@ def test_gltf_animation_reads_back_to_the_poses(binary, up):
         "LINEAR"}
     rotations = np.frombuffer(gltf.binary_blob() if binary else blob, "<f4", offset=gltf.bufferViews[
         gltf.accessors[gltf.animations[0].samplers[1].output].bufferView].byteOffset, count=4 * len(poses))
-    np.testing.assert_allclose(_matrices(animation["translation"], rotations.reshape(-1, 4)), expected, atol=1e-6)
+    np.testing.assert_allclose(trs(animation["translation"], rotations.reshape(-1, 4)), expected, atol=1e-6)
     # Consecutive quaternions on the same side: interpolation turns the short way.
     assert (np.einsum("ij,ij->i", rotations.reshape(-1, 4)[1:], rotations.reshape(-1, 4)[:-1]) > 0).all()
     # Reader 3: trimesh, the camera node at rest (frame 0) and its fov.
@@ -143,7 +98,7 @@ def test_gltf_animation_reads_back_to_the_poses(binary, up):
 
 def test_gltf_constant_fov_has_no_pointer_animation():
     poses = shot_poses(_shot(fov=False))
-    document, blob = _raw_gltf(gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0))
+    document, blob = raw_gltf(gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0))
     assert set(_animation(document, blob)) == {"times", "translation", "rotation"}
     assert "extensionsUsed" not in document
 
@@ -171,7 +126,7 @@ def test_khronos_validator_finds_nothing(scene):
         data = gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, binary=binary,
                           scene=scene_meshes("shapes") if scene else None,
                           objects={"red cube": _moving_cube(len(poses))} if scene else None)
-        report = _validate(data)
+        report = validate(data)
         assert (report["numErrors"], report["numWarnings"], report["numHints"]) == (0, 0, 0), report["messages"]
         # The one info: the validator's support for KHR_animation_pointer is incomplete.
         assert [m["code"] for m in report["messages"]] == ["INCOMPLETE_EXTENSION_SUPPORT"]
@@ -203,7 +158,7 @@ def test_blender_script_keys_every_frame(up, monkeypatch):
     frames = range(len(poses))
     assert sorted(keys) == sorted([("location", f) for f in frames] + [("rotation_quaternion", f) for f in frames])
     quats = np.array([keys["rotation_quaternion", f] for f in frames])  # w, x, y, z
-    keyed = _matrices(np.array([keys["location", f] for f in frames]), np.roll(quats, -1, axis=1))
+    keyed = trs(np.array([keys["location", f] for f in frames]), np.roll(quats, -1, axis=1))
     world = np.eye(4) if up[2] == 1 else Y_TO_Z
     np.testing.assert_allclose(keyed, world @ poses.camera_to_world, atol=1e-12)
     assert (np.einsum("ij,ij->i", quats[1:], quats[:-1]) > 0).all()  # made compatible: no flips between keys
@@ -219,6 +174,44 @@ def test_blender_script_keeps_a_constant_fov_unkeyed(monkeypatch):
     data, render = bpy.created["camera"], bpy.context.scene.render
     assert data.keys == [] and math.degrees(data.angle_y) == pytest.approx(50.0)
     assert (render.fps, render.fps / render.fps_base) == (30, pytest.approx(29.97))
+
+
+@pytest.mark.parametrize("camera", [{"shutter": 0.5}, {"aperture": 0.2}, {"f_stop": 1.4, "sensor_height": 36.0},
+                                    {"aperture": 0.1, "focus": 3.5}, {}])
+def test_blender_script_carries_the_shutter_and_the_lens(camera, tmp_path: Path, monkeypatch):
+    """Motion blur with the spec's shutter, centred on the frame; depth of field keyed on every frame: the focus
+    distance (the look-at point's along the view, or the spec's) and the f-stop at which Cycles opens the
+    spec's aperture (diameter = lens mm / 1000 / f-stop Blender units), the spec's own f-stop when it gives one."""
+    spec = tmp_path / "shot.toml"
+    spec.write_text(to_toml(spec_dict({"closed": False, **AROUND}, camera=camera,
+                                      output={"width": 64, "height": 48, "fps": 12.0, "duration": 1.0})))
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "shot.py")]) == 0
+    poses = shot_poses(load_spec(spec))
+    bpy = _run_blender((tmp_path / "shot.py").read_text(), monkeypatch)
+    render, data = bpy.context.scene.render, bpy.created["camera"]
+    blurred = getattr(render, "use_motion_blur", False)
+    assert blurred == ("shutter" in camera)
+    if blurred:
+        assert (render.motion_blur_shutter, render.motion_blur_position) == (0.5, "CENTER")
+    assert data.sensor_height == camera.get("sensor_height", 24.0)
+    assert data.dof.use_dof == ("aperture" in camera or "f_stop" in camera)
+    keys = {(path, frame): float(value) for path, frame, value in data.keys}
+    if not data.dof.use_dof:
+        assert not any(path.startswith("dof.") for path, _ in keys)
+        return
+    frames = range(len(poses))
+    focus = np.array([keys["dof.focus_distance", f] for f in frames])
+    f_stop = np.array([keys["dof.aperture_fstop", f] for f in frames])
+    forward = -poses.camera_to_world[:, :3, 2]
+    expected = np.full(len(poses), camera["focus"]) if "focus" in camera else np.einsum(
+        "ij,ij->i", poses.look_at - poses.position, forward)
+    np.testing.assert_allclose(focus, expected, rtol=1e-12)
+    lens = data.sensor_height / 2 / np.tan(np.radians(poses.fov) / 2)  # mm, as Blender derives it from the fov
+    if "f_stop" in camera:
+        np.testing.assert_allclose(f_stop, 1.4, rtol=1e-12)
+    else:
+        np.testing.assert_allclose(lens / 1000 / f_stop, camera["aperture"], rtol=1e-12)
+    assert data.interpolations() == {"LINEAR"}
 
 
 def test_open3d_trajectory_projects_like_the_camera():
@@ -250,7 +243,7 @@ def test_poses_cli_writes_each_format(tmp_path: Path, monkeypatch):
     assert cli(["poses", str(spec), "-o", str(tmp_path / "shot.py")]) == 0
     assert cli(["poses", str(spec), "-o", str(tmp_path / "o3d.json"), "--format", "open3d"]) == 0
     assert (tmp_path / "cam.glb").read_bytes()[:4] == b"glTF"
-    document, _ = _raw_gltf((tmp_path / "cam.gltf").read_bytes())
+    document, _ = raw_gltf((tmp_path / "cam.gltf").read_bytes())
     assert len(document["meshes"]) == 5 and document["nodes"][-1]["camera"] == 0
     _run_blender((tmp_path / "shot.py").read_text(), monkeypatch)
     assert len(json.loads((tmp_path / "o3d.json").read_text())["parameters"]) == 5
@@ -285,6 +278,26 @@ def test_blender_script_in_real_blender(tmp_path: Path):
 
 
 @pytest.mark.skipif(not BPY_PYTHON.exists(), reason=f"no Python with Blender's bpy module at {BPY_PYTHON}")
+def test_blender_takes_the_shutter_and_the_lens(tmp_path: Path):
+    """Real Blender accepts the motion blur and the keyed depth of field: at every frame the aperture Cycles
+    opens (lens mm / 1000 / f-stop) is the spec's and the focus is on the look-at point."""
+    spec = tmp_path / "shot.toml"
+    spec.write_text(to_toml(spec_dict({"closed": False, **AROUND}, camera={"shutter": 0.5, "aperture": 0.2},
+                                      output={"width": 64, "height": 48, "fps": 12.0, "duration": 1.0})))
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "shot.py")]) == 0
+    poses = shot_poses(load_spec(spec))
+    result = subprocess.run([str(BPY_PYTHON), str(Path(__file__).parent / "data" / "blender" / "read_back.py"),
+                             str(tmp_path / "shot.py")], capture_output=True, text=True, timeout=300, check=True)
+    found = json.loads(next(line for line in result.stdout.splitlines() if line.startswith("READ-BACK "))[10:])
+    assert found["motion_blur"] == [True, 0.5, "CENTER"] and found["dof"] is True
+    frames = found["frames"]
+    np.testing.assert_allclose([f["lens"] / 1000 / f["f_stop"] for f in frames], 0.2, rtol=1e-5)  # float32
+    forward = -poses.camera_to_world[:, :3, 2]
+    np.testing.assert_allclose([f["focus"] for f in frames],
+                               np.einsum("ij,ij->i", poses.look_at - poses.position, forward), rtol=1e-5)
+
+
+@pytest.mark.skipif(not BPY_PYTHON.exists(), reason=f"no Python with Blender's bpy module at {BPY_PYTHON}")
 def test_blender_imports_the_gltf_scene_and_camera_frame_for_frame(tmp_path: Path):
     """Blender's own glTF importer at the shot's fps: the 5 meshes and the camera, flythrough's frame k on frame k
     (turned to Blender's +Z up as the importer turns glTF's +Y up), the fov animated, a moving object moving."""
@@ -314,36 +327,15 @@ def _moving_cube(count: int) -> np.ndarray:
     return transforms
 
 
-def _node_world(document: dict, index: int, local: np.ndarray) -> np.ndarray:
-    """A node's world transform from its local one and its parents' (raw glTF JSON)."""
-    parents = {child: i for i, node in enumerate(document["nodes"]) for child in node.get("children", [])}
-    world = local
-    while index in parents:
-        index = parents[index]
-        node = document["nodes"][index]
-        matrix = np.asarray(node["matrix"]).reshape(4, 4).T if "matrix" in node else _matrices(
-            np.asarray([node.get("translation", [0, 0, 0])]), np.asarray([node.get("rotation", [0, 0, 0, 1])]))[0]
-        world = matrix @ world
-    return world
-
-
 @pytest.mark.parametrize("up", [(0.0, 1.0, 0.0), (0.0, 0.0, 1.0)])
 def test_gltf_animates_moving_objects_as_nodes(up):
     poses = shot_poses(_shot(up=up))
     moving = _moving_cube(len(poses))
     data = gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, up=up,
                       scene=scene_meshes("shapes"), objects={"red cube": moving})
-    document, blob = _raw_gltf(data)
-    (index,) = [i for i, node in enumerate(document["nodes"]) if node.get("name") == "red cube"]
-    animation = document["animations"][0]
-    values = {}
-    for channel in animation["channels"]:
-        if channel["target"].get("node") == index:
-            values[channel["target"]["path"]] = _accessor(document, blob, animation["samplers"][channel["sampler"]]
-                                                          ["output"])
-    local = _matrices(values["translation"], values["rotation"])
-    local[:, :3, :3] *= values["scale"][:, None, :]
-    world = np.stack([_node_world(document, index, m) for m in local])
+    document, blob = raw_gltf(data)
+    times, world = keyed(document, blob, node_index(document, "red cube"))
+    assert times == pytest.approx(np.arange(len(poses)) / 12.0)
     turn = Z_TO_Y if up[2] == 1 else np.eye(4)
     np.testing.assert_allclose(world, turn @ moving, atol=1e-5)
     with pytest.raises(InputError, match="object 'no such' is not a node of the scene"):
@@ -371,7 +363,7 @@ def test_an_orthographic_shot_exports_a_gltf_orthographic_camera(heights):
     production = produce(_ortho_shot(heights))
     data = gltf_bytes(production.poses, width=320, height=180, fps=12.0, near=0.1, far=50.0,
                       lens=production.lens, ortho_height=production.ortho_height)
-    document, blob = _raw_gltf(data)
+    document, blob = raw_gltf(data)
     camera = document["cameras"][0]
     assert camera["type"] == "orthographic" and "perspective" not in camera
     expected = production.ortho_height / 2
@@ -383,9 +375,16 @@ def test_an_orthographic_shot_exports_a_gltf_orthographic_camera(heights):
         np.testing.assert_allclose(animation["/cameras/0/orthographic/xmag"][:, 0], expected * 320 / 180, rtol=1e-6)
     else:
         assert not any(name.startswith("/cameras") for name in animation)
-    if shutil.which("node") and (VALIDATOR / "node_modules" / "gltf-validator").is_dir():
-        report = _validate(data)
-        assert (report["numErrors"], report["numWarnings"]) == (0, 0), report["messages"]
+
+
+@needs_validator
+def test_an_orthographic_gltf_is_valid():
+    from flythrough.run.pipeline import produce
+
+    production = produce(_ortho_shot([2.0, 3.0, 4.0, 6.0]))
+    report = validate(gltf_bytes(production.poses, width=320, height=180, fps=12.0, near=0.1, far=50.0,
+                                 lens=production.lens, ortho_height=production.ortho_height))
+    assert (report["numErrors"], report["numWarnings"]) == (0, 0), report["messages"]
 
 
 def test_a_panorama_exports_as_a_perspective_camera_with_a_note():
@@ -394,7 +393,7 @@ def test_a_panorama_exports_as_a_perspective_camera_with_a_note():
     path = {key: value for key, value in AROUND.items() if key != "fov"}
     production = produce(shot(path, camera={"projection": "equirectangular"}, source=SOURCE,
                               output={"width": 512, "height": 256, "fps": 12.0, "duration": 2.0}))
-    document, _ = _raw_gltf(gltf_bytes(production.poses, width=512, height=256, fps=12.0, near=0.1, far=50.0,
+    document, _ = raw_gltf(gltf_bytes(production.poses, width=512, height=256, fps=12.0, near=0.1, far=50.0,
                                        lens=production.lens))
     camera = document["cameras"][0]
     assert camera["type"] == "perspective" and camera["perspective"]["yfov"] == pytest.approx(math.pi / 2)
