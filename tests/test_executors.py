@@ -13,9 +13,11 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from cli_helpers import cli_command, run_cli
 from factory import init_spec
+from PIL import Image
 from render_helpers import needs_gl
 
 from flythrough.errors import InputError, RenderError
@@ -191,6 +193,28 @@ def test_ray_render_equals_a_local_render(ray_instance, workdir, reference):
     result = _render_with(RayExecutor(RayOptions(workers=2)), workdir / "out")
     assert sorted(result.rendered) == list(range(COUNT))
     assert _frames(workdir / "out") == reference
+
+
+@pytest.mark.parametrize("lens", ["equirectangular", "fisheye"])
+def test_a_ray_render_of_a_panorama_equals_a_local_one(ray_instance, workdir, lens):
+    """The lens travels with the job: each actor builds the frame's plan and resamples as this process does."""
+    from render_helpers import render_poses
+
+    from flythrough.animation.lens import Lens
+    from flythrough.run.ray import RayExecutor, RayOptions
+    from flythrough.scene.scene import load_scene
+
+    scene = load_scene(None, "shapes")
+    poses = np.repeat(np.eye(4)[None], 3, axis=0)
+    poses[:, :3, 3] = [[0.0, 1.0, 4.0 + 0.5 * i] for i in range(3)]
+    frames = {}
+    for name, executor in (("local", None), ("ray", RayExecutor(RayOptions(workers=2)))):
+        render_poses(scene, poses, 90.0, width=64, height=32, out_dir=workdir / name, quiet=True, lens=Lens(lens),
+                     executor=executor)
+        frames[name] = _frames(workdir / name)
+    assert len(frames["local"]) == 3 and frames["ray"] == frames["local"]
+    with Image.open(workdir / "ray" / "frame_000000.png") as image:
+        assert np.asarray(image).std() > 10  # the shapes, not a blank frame
 
 
 def _actor_classes():
