@@ -298,3 +298,18 @@ def test_the_demo_rendered_as_a_360_video_is_recognised_as_one(tmp_path):
     assert "Spherical Mapping: equirectangular" in _ffmpeg_side_data(video)
     frames, _ = read_video(video)
     assert len(frames) == 6 and frames[0].shape == (128, 256, 3) and frames[0].std() > 10  # not a blank frame
+
+
+def test_a_size_that_is_not_two_to_one_is_refused_before_any_frame(tmp_path):
+    """--size overrides the spec's 2:1 frame after it was validated: the render refuses it, exit 2, nothing written."""
+    from cli_helpers import run_cli
+
+    spec = tmp_path / "pano.toml"
+    spec.write_text('[scene]\nbuiltin = "shapes"\n[output]\nwidth = 128\nheight = 64\nfps = 4\nframes = 2\n'
+                    '[camera]\nprojection = "equirectangular"\n[path]\ntarget = [0, 0.5, 0]\n[path.position]\n'
+                    'keys = [[4, 1.6, 0], [0, 2, 4]]\n')
+    done = run_cli("render", spec, "-o", tmp_path / "out", "--size", "640x360")
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert ("camera.projection = 'equirectangular': an equirectangular frame is 2:1; got 640x360 (--size or "
+            "[output] width and height)") in done.stderr
+    assert not (tmp_path / "out").exists()

@@ -59,7 +59,8 @@ def _check_options(production: Production, options: RenderOptions) -> None:
     lens = production.lens
     if lens.projection == "equirectangular" and production.width != (3 - lens.eyes) * production.height:
         shape = "1:1 (top-bottom stereo)" if lens.stereo else "2:1"
-        raise InputError(f"an equirectangular frame is {shape}; got {production.width}x{production.height}")
+        raise InputError(f"camera.projection = 'equirectangular': an equirectangular frame is {shape}; got "
+                         f"{production.width}x{production.height} (--size or [output] width and height)")
     if lens.projection == "orthographic" and production.ortho_height is None:
         raise InputError("an orthographic production needs ortho_height (N,): the height each frame spans")
     if options.claim and options.overwrite:
