@@ -174,13 +174,18 @@ def ortho_heights(shot: Shot, time: np.ndarray) -> np.ndarray | None:
     if shot.path.ortho_height is None:
         return np.full(len(time), float(shot.camera.ortho_height))
     rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
-    height = rig.evaluate("ortho_height", time)[:, 0]
-    if not (height > 0).all():
-        i = int(np.flatnonzero(height <= 0)[0])
-        raise CameraError(f"at {time[i]:.3f} s the ortho_height curve gives {height[i]:.4g}; expected a positive "
-                          f"height: {rig.keys_at('ortho_height', time[i])} (an overshooting family? try "
-                          f"kind = 'linear')")
-    return height
+    return positive_channel(rig, "ortho_height", time, "height")
+
+
+def positive_channel(rig: Rig, name: str, time: np.ndarray, what: str) -> np.ndarray:
+    """(N,) a keyed channel that must stay positive (focus, ortho_height) at the given seconds; CameraError naming
+    the keys around the first second where its curve (an overshooting family) reaches 0 or below."""
+    values = rig.evaluate(name, time)[:, 0]
+    if not (values > 0).all():
+        i = int(np.flatnonzero(values <= 0)[0])
+        raise CameraError(f"at {time[i]:.3f} s the {name} curve gives {values[i]:.4g}; expected a positive {what}: "
+                          f"{rig.keys_at(name, time[i])} (an overshooting family? try kind = 'linear')")
+    return values
 
 
 def camera_positions(shot: Shot, time: np.ndarray, *, rig: Rig | None = None) -> np.ndarray:

@@ -20,11 +20,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flythrough.animation.camera import Poses, ortho_heights, poses_at, shot_poses, shot_times
+from flythrough.animation.camera import Poses, ortho_heights, poses_at, positive_channel, shot_poses, shot_times
 from flythrough.animation.lens import aperture_from_f_stop, equivalent_fov, lens_of
 from flythrough.animation.rig import Rig
 from flythrough.animation.samples import Pattern, sample_count, sample_pattern
-from flythrough.errors import CameraError, InputError
+from flythrough.errors import InputError
 from flythrough.spec import Camera, Shot
 
 
@@ -182,13 +182,7 @@ def focus_distances(shot: Shot, poses: Poses) -> np.ndarray:
     """Focus distances (N,) along the view axis: [path.focus] keys, a fixed distance, or the look-at point's."""
     if shot.path.focus is not None:
         rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
-        focus = rig.evaluate("focus", poses.time)[:, 0]
-        if not (focus > 0).all():
-            i = int(np.flatnonzero(focus <= 0)[0])
-            raise CameraError(f"at {poses.time[i]:.3f} s the focus curve gives {focus[i]:.4g}; expected a positive "
-                              f"distance: {rig.keys_at('focus', poses.time[i])} (an overshooting family? try "
-                              f"kind = 'linear')")
-        return focus
+        return positive_channel(rig, "focus", poses.time, "distance")
     if isinstance(shot.camera.focus, float):
         return np.full(len(poses), shot.camera.focus)
     forward = -poses.camera_to_world[:, :3, 2]

@@ -43,6 +43,26 @@ def encode(linear: np.ndarray) -> np.ndarray:
     return _ENCODE[index.astype(np.int32)]
 
 
+def to_linear(color: np.ndarray) -> np.ndarray:
+    """sRGB bytes (h, w, 3|4) -> linear light float32, premultiplied by coverage with alpha (then 4 channels)."""
+    linear = DECODE[color[..., :3]]
+    if color.shape[-1] == 4:
+        weight = color[..., 3:].astype(np.float32) * np.float32(1.0 / 255.0)
+        linear = np.concatenate([linear * weight, weight], axis=-1)
+    return linear
+
+
+def from_linear(total: np.ndarray, count: int = 1) -> np.ndarray:
+    """The sum of ``count`` images in linear light (:func:`to_linear`'s) -> their mean as sRGB bytes, with alpha
+    the mean coverage as the fourth byte and the colour un-premultiplied."""
+    if total.shape[-1] == 3:
+        return encode(total * np.float32(1.0 / count))
+    coverage = total[..., 3:]
+    colour = total[..., :3] / np.maximum(coverage, np.float32(1e-6))
+    alpha = np.rint(np.clip(coverage * np.float32(255.0 / count), 0.0, 255.0)).astype(np.uint8)
+    return np.concatenate([encode(colour), alpha], axis=-1)
+
+
 class LinearAverage:
     """Running sum of (h, w, 3) or (h, w, 4) sRGB uint8 images in linear light; :meth:`mean` encodes it."""
 
@@ -57,17 +77,9 @@ class LinearAverage:
             self._first = color
             return
         if self._sum is None:
-            self._sum = self._linear(self._first)
+            self._sum = to_linear(self._first)
             self._first = None
-        self._sum += self._linear(color)
-
-    @staticmethod
-    def _linear(color: np.ndarray) -> np.ndarray:
-        linear = DECODE[color[..., :3]]
-        if color.shape[-1] == 4:
-            weight = color[..., 3:].astype(np.float32) * np.float32(1.0 / 255.0)
-            linear = np.concatenate([linear * weight, weight], axis=-1)
-        return linear
+        self._sum += to_linear(color)
 
     def mean(self) -> np.ndarray:
         """The average as sRGB uint8 of the images' shape (the image itself when there was one)."""
@@ -75,13 +87,7 @@ class LinearAverage:
             raise ValueError("no image was added")
         if self._sum is None:
             return self._first
-        total = self._sum
-        if total.shape[-1] == 3:
-            return encode(total * np.float32(1.0 / self._count))
-        coverage = total[..., 3:]
-        colour = total[..., :3] / np.maximum(coverage, np.float32(1e-6))
-        alpha = np.rint(coverage * np.float32(255.0 / self._count)).astype(np.uint8)
-        return np.concatenate([encode(colour), alpha], axis=-1)
+        return from_linear(self._sum, self._count)
 
 
 def render_exposure(

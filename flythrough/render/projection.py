@@ -34,7 +34,7 @@ from flythrough.animation.exposure import Exposure
 from flythrough.animation.lens import CUBE_FACES, Lens, brown_conrady_jacobian, focal_length, projections, rays
 from flythrough.errors import InputError
 from flythrough.gl.offscreen import Frame, Offscreen
-from flythrough.render.accumulate import DECODE, encode, place_nodes, scene_node
+from flythrough.render.accumulate import from_linear, place_nodes, scene_node, to_linear
 
 #: Pixels each cube face reaches beyond its 90° on every side (a bilinear blend never needs a neighbour face).
 MARGIN = 2
@@ -240,15 +240,6 @@ def frame_plan(lens: Lens, width: int, height: int, fov: float) -> Plan:
     return plan(lens, width, height, round(float(fov), 9) if lens.projection == "perspective" else None)
 
 
-def _linear(color: np.ndarray) -> np.ndarray:
-    """sRGB bytes (h, w, 3|4) -> linear light float32, premultiplied by coverage with alpha (then 4 channels)."""
-    linear = DECODE[color[..., :3]]
-    if color.shape[-1] == 4:
-        weight = color[..., 3:].astype(np.float32) * np.float32(1.0 / 255.0)
-        linear = np.concatenate([linear * weight, weight], axis=-1)
-    return linear
-
-
 def _view_pose(pose: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     view = pose.copy()
     view[:3, :3] = pose[:3, :3] @ rotation
@@ -283,10 +274,10 @@ def render_resampled(
             scene.set_camera(_view_pose(pose, rotation), fov=frame_plan_.fov, near=near, far=far,
                              aspect=frame_plan_.aspect, projection=matrix, headlight=pose)
             gl.stereo(_eye(lens, pose, eye))
-            total[view] += _linear(gl.render(scene.pyrender, alpha=alpha).color)
+            total[view] += to_linear(gl.render(scene.pyrender, alpha=alpha).color)
     gl.stereo(None)
     mean = frame_plan_.weights @ (total.reshape(-1, channels) * np.float32(1.0 / k))
-    color = _encode(mean.reshape(height, width, channels))
+    color = from_linear(mean.reshape(height, width, channels))
     depth_image = None
     if depth:
         place_nodes(scene.pyrender, nodes, {name: centres[index] for name, (_, centres) in objects.items()})
@@ -300,15 +291,6 @@ def _eye(lens: Lens, pose: np.ndarray, eye: int) -> tuple[np.ndarray, np.ndarray
     if eye == 0:
         return None
     return pose[:3, 3].copy(), pose[:3, 1].copy(), eye * lens.ipd / 2.0
-
-
-def _encode(linear: np.ndarray) -> np.ndarray:
-    """Linear light (h, w, 3|4; premultiplied with alpha) -> sRGB bytes (alpha: coverage as the fourth byte)."""
-    if linear.shape[-1] == 3:
-        return encode(linear)
-    coverage = linear[..., 3:]
-    colour = linear[..., :3] / np.maximum(coverage, np.float32(1e-6))
-    return np.concatenate([encode(colour), np.rint(np.clip(coverage, 0, 1) * 255).astype(np.uint8)], axis=-1)
 
 
 def _centre_depth(gl: Offscreen, scene: object, plan_: Plan, pose: np.ndarray, *, near: float, far: float,
