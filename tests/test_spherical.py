@@ -75,3 +75,18 @@ def test_what_cannot_be_marked_is_refused(tmp_path):
         write_spherical(text)
     with pytest.raises(InputError, match="stereo='sideways'"):
         write_spherical(text, stereo="sideways")
+
+
+def test_a_panorama_encoded_as_webm_or_gif_is_said_to_play_flat(tmp_path, capsys):
+    """Only the mp4 writer marks a 360° video: `flythrough video` says so for the other formats, and encodes."""
+    from flythrough.cli import main
+
+    write_frames(tmp_path / "frames", 4, (64, 32), manifest={"fps": 8.0, "lens": {"projection": "equirectangular"}})
+    for name in ("pano.webm", "pano.gif"):
+        assert main(["video", str(tmp_path / "frames"), "-o", str(tmp_path / name), "--quiet"]) == 0
+        err = capsys.readouterr().err
+        assert "frames are 360° panoramas, but only an .mp4 gets the spherical-video metadata" in err
+        assert (tmp_path / name).stat().st_size > 0
+    assert main(["video", str(tmp_path / "frames"), "-o", str(tmp_path / "pano.mp4"), "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+    assert read_spherical(tmp_path / "pano.mp4")["v2"]["projection"] == "equirectangular"

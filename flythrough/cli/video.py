@@ -7,6 +7,7 @@ right and bottom) and the render's frame rate unless --fps is given (30 without 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from flythrough.cli.arguments import integer_at_least
@@ -31,12 +32,15 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flythrough.output.video import encode_video
+    from flythrough.output.video import encode_video, find_frames
 
     video = encode_video(
         args.frames_dir, args.output, fps=args.fps, crf=args.crf, repeat=args.repeat,
         overwrite=args.overwrite, allow_gaps=args.allow_gaps, progress=not args.quiet,
     )  # fmt: skip
+    if video.suffix.lower() != ".mp4" and find_frames(args.frames_dir, allow_gaps=True).sphere is not None:
+        print(f"warning: {args.frames_dir}'s frames are 360° panoramas, but only an .mp4 gets the spherical-video "
+              f"metadata players need: {video} plays as a flat picture", file=sys.stderr)
     if not args.quiet:
         print(f"video: {video}")
     return 0
