@@ -82,6 +82,8 @@ def test_bad_options_exit_2_from_argparse(tmp_path, capsys, arguments, message):
     [
         (["nothing-here.glb"], 2, "'nothing-here.glb': no such file, and not a built-in scene"),
         (["shapes", "--frames", "9:x"], 2, "--frames '9:x'"),
+        (["shapes", "--frames", "500:600"], 2, "--frames '500:600' selects no frame: the shot's frames are 0:"),
+        (["shapes", "--frames", "10:5"], 2, "--frames '10:5' selects no frame"),
         (["shapes", "--shard", "3/3"], 2, "--shard '3/3'"),
         (["shapes", "--ssaa", "9"], 2, "ssaa=9"),
     ],
@@ -91,6 +93,7 @@ def test_bad_input_exits_2_with_the_option_quoted(tmp_path, monkeypatch, capsys,
     assert main(["render", *arguments]) == status
     err = capsys.readouterr().err
     assert message in err and err.startswith("flythrough render: error:")
+    assert list(tmp_path.iterdir()) == []  # refused before any output: no folder, no manifest
 
 
 def test_unreadable_mesh_exits_2(tmp_path, capsys):

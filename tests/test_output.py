@@ -27,7 +27,6 @@ from flythrough.safeio import remove_stale_temps, write_atomic
         ("42", [42]),
         ("-1", [299]),
         ("-3:", [297, 298, 299]),
-        ("400:500", []),
     ],
 )
 def test_frames_follow_python_slices(text, expected):
@@ -37,7 +36,8 @@ def test_frames_follow_python_slices(text, expected):
 @pytest.mark.parametrize(
     ("text", "match"),
     [("a:b", "expected START:STOP"), ("1:2:0", "step must be a positive"), ("1:2:-1", "step"), ("300", "outside"),
-     ("", "expected"), ("1:2:3:4", "expected")],
+     ("", "expected"), ("1:2:3:4", "expected"), ("10:5", "selects no frame: the shot's frames are 0:300"),
+     ("400:500", "selects no frame"), ("-1:-5", "selects no frame")],
 )
 def test_bad_frames_are_input_errors_that_quote_the_option(text, match):
     with pytest.raises(InputError, match=match):
@@ -59,6 +59,7 @@ def test_bad_shards_are_input_errors(text, match):
     shards=st.integers(1, 9),
 )
 def test_shards_are_disjoint_and_cover_the_selection(count, start, step, shards):
+    start = min(start, count - 1)  # an empty selection is refused (test above)
     selection = select_frames(count, frames=f"{start}::{step}")
     parts = [select_frames(count, frames=f"{start}::{step}", shard=f"{i}/{shards}") for i in range(shards)]
     joined = np.concatenate(parts)

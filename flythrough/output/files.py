@@ -26,7 +26,8 @@ _SHARD = re.compile(r"^\s*(\d+)\s*/\s*(\d+)\s*$")
 def parse_frames(text: str, count: int) -> range:
     """The frames of a shot of `count` frames chosen by `text`, Python slice syntax: "0:240:10", "100:", "42".
 
-    A single index selects that frame alone; negative values count from the end; the end is exclusive.
+    A single index selects that frame alone; negative values count from the end; the end is exclusive. A
+    selection of no frame is refused: "10:5" or "500:600" on 180 frames is a typo, not a request for nothing.
     """
     match = _SLICE.match(text)
     if match is None or not text.strip():
@@ -38,7 +39,10 @@ def parse_frames(text: str, count: int) -> range:
         return range(count)[start : start + 1 or None]
     if step is not None and step <= 0:
         raise InputError(f"--frames {text!r}: the step must be a positive integer, got {step}")
-    return range(count)[start:stop:step]
+    chosen = range(count)[start:stop:step]
+    if not chosen:
+        raise InputError(f"--frames {text!r} selects no frame: the shot's frames are 0:{count} (0 to {count - 1})")
+    return chosen
 
 
 def parse_shard(text: str) -> tuple[int, int]:
