@@ -76,8 +76,38 @@ def test_mp4_has_the_frames_count_size_rate_and_pixels(tmp_path):
 def test_fps_argument_beats_the_manifest_and_30_without_either(tmp_path):
     write_frames(tmp_path / "m", 6, manifest={"fps": 12})
     write_frames(tmp_path / "bare", 6)
-    assert read_video(encode_video(tmp_path / "m", tmp_path / "a.mp4", fps=24))[1] == pytest.approx(24)
+    frames, fps = read_video(encode_video(tmp_path / "m", tmp_path / "a.mp4", fps=24))
+    assert (len(frames), fps) == (12, pytest.approx(24))  # the render's 0.5 s kept: each frame held twice
     assert read_video(encode_video(tmp_path / "bare", tmp_path / "b.mp4"))[1] == pytest.approx(30)
+    assert len(read_video(encode_video(tmp_path / "bare", tmp_path / "c.mp4", fps=10))[0]) == 6  # no rate to keep
+
+
+def closest(frame: np.ndarray, images: list[np.ndarray]) -> int:
+    """The index of the image `frame` was encoded from (highest PSNR)."""
+    return int(np.argmax([psnr(frame, image) for image in images]))
+
+
+def test_a_lower_fps_skips_frames_and_keeps_the_duration(tmp_path):
+    images = write_frames(tmp_path / "f", 30, manifest={"fps": 30})
+    frames, fps = read_video(encode_video(tmp_path / "f", tmp_path / "ten.mp4", fps=10))
+    assert (len(frames), fps) == (10, pytest.approx(10))  # 1 s at 30 fps -> 1 s at 10 fps
+    assert [closest(frame, images) for frame in frames] == list(range(0, 30, 3))
+    gif, delays, _ = read_gif(encode_video(tmp_path / "f", tmp_path / "ten.gif", fps=10))
+    assert (len(gif), set(delays)) == (10, {100})
+    assert [closest(frame, images) for frame in gif] == list(range(0, 30, 3))
+
+
+def test_scale_and_width_shrink_the_video_not_the_frames(tmp_path):
+    images = write_frames(tmp_path / "f", 4, size=(64, 48), manifest={"fps": 10})
+    frames, _ = read_video(encode_video(tmp_path / "f", tmp_path / "half.mp4", scale=0.5))
+    assert frames[0].shape == (24, 32, 3)
+    small = np.asarray(Image.fromarray(images[2]).resize((32, 24), Image.Resampling.LANCZOS))
+    assert psnr(frames[2], small) >= 30
+    gif, _, _ = read_gif(encode_video(tmp_path / "f", tmp_path / "w.gif", width=40))
+    assert gif[0].shape == (30, 40, 3)  # GIF: the exact aspect, no even rounding
+    odd, _ = read_video(encode_video(tmp_path / "f", tmp_path / "odd.webm", width=33))
+    assert odd[0].shape[0] % 2 == 0 and odd[0].shape[1] % 2 == 0
+    assert Image.open(tmp_path / "f" / "frame_000000.png").size == (64, 48)
 
 
 def test_odd_size_is_padded_to_even_on_the_right_and_bottom_not_scaled(tmp_path):
@@ -319,7 +349,9 @@ def test_output_folder_is_created(tmp_path):
     ("options", "message"),
     [({"fps": 0}, "fps must be a positive number, got 0"), ({"fps": float("nan")}, "fps must be a positive"),
      ({"crf": 52}, r"crf must be an integer in 0\.\.51 for \.mp4, got 52"), ({"crf": 1.5}, "crf must be"),
-     ({"repeat": 0}, "repeat must be an integer >= 1, got 0")],
+     ({"repeat": 0}, "repeat must be an integer >= 1, got 0"), ({"scale": 0}, r"scale must be a number in \(0, 8\]"),
+     ({"width": 1}, r"width must be an integer number of pixels in \[2, 16384\], got 1"),
+     ({"scale": 0.5, "width": 32}, "give scale or width, not both")],
 )
 def test_bad_options(tmp_path, options, message):
     write_frames(tmp_path / "f", 2)
@@ -443,6 +475,12 @@ def test_cli_video_and_sheet(tmp_path, capsys):
     assert "exists" in capsys.readouterr().err
     assert main(["video", str(tmp_path / "f"), "-o", str(tmp_path / "v.mp4"), "--fps", "5", "--crf", "23"]) == 0
     assert read_video(tmp_path / "v.mp4")[1] == pytest.approx(5)
+    out = capsys.readouterr()
+    assert out.out == f"video: {tmp_path / 'v.mp4'} ({(tmp_path / 'v.mp4').stat().st_size / 1000:.1f} kB)\n"
+    assert "frame/s" not in out.err and "\r" not in out.err  # no progress bar into a log (stderr not a terminal)
+    with pytest.raises(SystemExit, match="2"):
+        main(["video", str(tmp_path / "f"), "-o", str(tmp_path / "x.mp4"), "--scale", "0.5", "--width", "9"])
+    assert "not allowed with argument" in capsys.readouterr().err
     assert main(["sheet", str(tmp_path / "f"), "-o", str(tmp_path / "s.png"), "--count", "4", "--thumb", "32"]) == 0
     assert Image.open(tmp_path / "s.png").size == (2 * 36 + 4, 2 * (24 + 16 + 4) + 4)
     (tmp_path / "f" / "frame_000002.png").unlink()

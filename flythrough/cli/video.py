@@ -1,15 +1,18 @@
 """``flythrough video DIR -o OUT``: encode a rendered frame directory into an mp4 (H.264), webm (VP9) or GIF.
 
 The format follows OUT's extension. The video keeps the frames' exact size (odd sizes padded to even on the
-right and bottom) and the render's frame rate unless --fps is given (30 without a manifest).
+right and bottom) unless --scale or --width shrinks it, and the render's frame rate unless --fps is given (30
+without a manifest); another --fps keeps the shot's duration by skipping frames (--fps 10 of a 30 fps render:
+every third frame), which with --scale makes a GIF small enough to share.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
-from flythrough.cli.arguments import integer_at_least
+from flythrough.cli.arguments import integer_at_least, positive_float
 
 
 def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
@@ -20,7 +23,11 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
     parser.add_argument(
         "-o", "--output", type=Path, required=True, metavar="OUT", help="video file: .mp4, .webm or .gif"
     )
-    parser.add_argument("--fps", type=float, metavar="N", help="frames per second (default: the render's, else 30)")
+    parser.add_argument("--fps", type=positive_float, metavar="N",
+                        help="frames per second, the shot's duration kept by skipping frames (default: the render's)")
+    size = parser.add_mutually_exclusive_group()
+    size.add_argument("--scale", type=positive_float, metavar="F", help="scale the video by F (0.5: half width)")
+    size.add_argument("--width", type=integer_at_least(2), metavar="W", help="scale the video to W pixels wide")
     parser.add_argument("--crf", type=integer_at_least(0), default=18,
                         help="quality, lower is better: 0-51 for mp4, 0-63 for webm (default 18; GIF: unused)")
     parser.add_argument("--repeat", type=integer_at_least(1), default=1, metavar="N", help="play the sequence N times")
@@ -35,8 +42,18 @@ def run(args: argparse.Namespace) -> int:
 
     video = encode_video(
         args.frames_dir, args.output, fps=args.fps, crf=args.crf, repeat=args.repeat,
-        overwrite=args.overwrite, allow_gaps=args.allow_gaps, progress=not args.quiet,
+        overwrite=args.overwrite, allow_gaps=args.allow_gaps, progress=not args.quiet and sys.stderr.isatty(),
+        scale=args.scale, width=args.width,
     )  # fmt: skip
     if not args.quiet:
-        print(f"video: {video}")
+        print(f"video: {video} ({file_size(video.stat().st_size)})")
     return 0
+
+
+def file_size(size: int) -> str:
+    """'20.3 MB' for a byte count (decimal units, as file managers show them)."""
+    for unit in ("bytes", "kB", "MB"):
+        if size < 1000:
+            return f"{size} {unit}" if unit == "bytes" else f"{size:.1f} {unit}"
+        size /= 1000
+    return f"{size:.1f} GB"

@@ -88,7 +88,7 @@ def find_frames(frames_dir: Path | str, *, allow_gaps: bool = False) -> Frames:
     if missing.size and not allow_gaps:
         raise InputError(
             f"{missing.size} of {wanted.size} frames missing in {str(frames_dir)!r}: indices "
-            f"{_ranges(missing)} (pass allow_gaps / --allow-gaps to encode the frames that exist)"
+            f"{_ranges(missing)} (pass --allow-gaps to encode the frames that exist)"
         )
     indices = np.array(sorted(present), dtype=np.int64)
     paths = tuple(present[int(i)] for i in indices)
@@ -105,11 +105,17 @@ def encode_video(
     overwrite: bool = False,
     allow_gaps: bool = False,
     progress: bool = False,
+    scale: float | None = None,
+    width: int | None = None,
 ) -> Path:
     """Encode the frames of ``frames_dir`` into ``output`` (.mp4 H.264, .webm VP9, .gif); returns its path.
 
-    fps : frames per second; None takes the render manifest's fps, else 30. A GIF stores per-frame
-        delays in hundredths of a second, so it plays at 100 / round(100 / fps).
+    fps : frames per second; None takes the render manifest's fps, else 30. When the manifest gives the
+        render's rate, another fps keeps the shot's duration: frames are skipped (or held) to the new rate,
+        so ``fps=10`` of a 30 fps render is a third of the frames. Without a manifest the frames play at fps.
+        A GIF stores per-frame delays in hundredths of a second, so it plays at 100 / round(100 / fps).
+    scale, width : shrink (or grow) the video: by a factor, or to a width with the aspect kept (one of the
+        two; Lanczos). mp4/webm sizes are rounded to even; the frames on disk are untouched.
     crf : constant rate factor, lower is better (libx264 0..51, VP9 0..63); not used for GIF.
     repeat : play the sequence this many times (for short loops); a GIF loops forever in any case.
     progress : show a progress bar on stderr.
@@ -127,27 +133,55 @@ def encode_video(
         raise InputError(f"repeat must be an integer >= 1, got {repeat!r}")
     _check_output(output, overwrite=overwrite)
     frames = find_frames(frames_dir, allow_gaps=allow_gaps)
-    rate = _rate(fps if fps is not None else frames.fps or DEFAULT_FPS, gif=suffix == ".gif")
-    paths = frames.paths * repeat
+    gif = suffix == ".gif"
+    resize = _resize(frames.size, scale=scale, width=width, even=not gif)
+    rate = _rate(fps if fps is not None else frames.fps or DEFAULT_FPS, gif=gif)
+    picked = frames.paths if fps is None or frames.fps is None else _resample(frames, float(rate))
+    paths = picked * repeat
     with atomic_output(output, overwrite=overwrite) as partial:
-        if suffix == ".gif":
+        if gif:
             with scratch_file(output.with_name(f"{output.stem}-palette.png")) as palette:
-                step = max(1, len(frames.paths) // _PALETTE_SAMPLES)
-                _ffmpeg(frames.paths[::step], frames.size, rate, palette,
-                        ["-vf", "palettegen=stats_mode=full:reserve_transparent=0", "-update", "1",
+                step = max(1, len(picked) // _PALETTE_SAMPLES)
+                _ffmpeg(picked[::step], frames.size, rate, palette,
+                        ["-vf", f"{resize}palettegen=stats_mode=full:reserve_transparent=0", "-update", "1",
                          "-f", "image2", "-c:v", "png"])
                 _ffmpeg(paths, frames.size, rate, partial,
-                        ["-lavfi", "[0:v][1:v]paletteuse=diff_mode=rectangle", "-loop", "0", "-f", "gif"],
-                        extra_input=palette, progress=progress)
-        elif suffix == ".webm":
-            _ffmpeg(paths, frames.size, rate, partial,
-                    ["-c:v", "libvpx-vp9", "-crf", str(crf), "-b:v", "0", "-row-mt", "1",
-                     "-pix_fmt", "yuv420p", "-f", "webm"], even=True, progress=progress)
+                        ["-lavfi", f"[0:v]{resize}null[v];[v][1:v]paletteuse=diff_mode=rectangle", "-loop", "0",
+                         "-f", "gif"], extra_input=palette, progress=progress)
         else:
-            _ffmpeg(paths, frames.size, rate, partial,
-                    ["-c:v", "libx264", "-crf", str(crf), "-pix_fmt", "yuv420p",
-                     "-movflags", "+faststart", "-f", "mp4"], even=True, progress=progress)
+            codec = (["-c:v", "libvpx-vp9", "-crf", str(crf), "-b:v", "0", "-row-mt", "1", "-f", "webm"]
+                     if suffix == ".webm" else
+                     ["-c:v", "libx264", "-crf", str(crf), "-movflags", "+faststart", "-f", "mp4"])
+            _ffmpeg(paths, frames.size, rate, partial, [*(["-vf", resize.rstrip(",")] if resize else []),
+                                                        "-pix_fmt", "yuv420p", *codec],
+                    even=not resize, progress=progress)
     return output
+
+
+def _resize(size: tuple[int, int], *, scale: float | None, width: int | None, even: bool) -> str:
+    """The ffmpeg filter (``"scale=W:H:flags=lanczos,"``) for --scale or --width, or "" to keep the size."""
+    if scale is not None and width is not None:
+        raise InputError(f"give scale or width, not both (got scale={scale!r}, width={width!r})")
+    if scale is None and width is None:
+        return ""
+    if scale is not None and not (isinstance(scale, numbers.Real) and math.isfinite(scale) and 0 < scale <= 8):
+        raise InputError(f"scale must be a number in (0, 8], got {scale!r}")
+    if width is not None and not (isinstance(width, int) and 2 <= width <= 16384):
+        raise InputError(f"width must be an integer number of pixels in [2, 16384], got {width!r}")
+    factor = scale if scale is not None else width / size[0]
+    step = 2 if even else 1
+    new_w, new_h = (max(step, round(side * factor / step) * step) for side in size)
+    return f"scale={new_w}:{new_h}:flags=lanczos,"
+
+
+def _resample(frames: Frames, fps: float) -> tuple[Path, ...]:
+    """The frames shown at ``fps`` over the shot's duration at its render rate: at output time k / fps the
+    latest frame rendered by then (frames skipped when slower, held when faster)."""
+    duration = (int(frames.indices[-1]) + 1) / frames.fps
+    count = max(1, round(duration * fps))
+    wanted = np.floor(np.arange(count) * frames.fps / fps + 1e-9).astype(np.int64)
+    positions = np.clip(np.searchsorted(frames.indices, wanted, side="right") - 1, 0, len(frames.paths) - 1)
+    return tuple(frames.paths[int(i)] for i in positions)
 
 
 def contact_sheet(
