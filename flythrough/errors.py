@@ -7,6 +7,9 @@ The CLI maps :class:`InputError` (the user's input is at fault) to exit status 2
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from difflib import get_close_matches
+
 #: The most characters of a value an error message quotes (a 50 MB string is cut, not printed).
 QUOTE_LIMIT = 200
 
@@ -18,6 +21,13 @@ def quoted(value: object, limit: int = QUOTE_LIMIT) -> str:
         return text
     size = len(value) if isinstance(value, str | bytes | list | tuple | dict) else len(text)
     return f"{text[: limit - 20]}... ({size} long)"
+
+
+def closest(value: str, known: Sequence[str]) -> str | None:
+    """The known name nearest to ``value`` (a typo's likely meaning), or None; every layer words its
+    "did you mean" with it."""
+    hint = get_close_matches(value[:100], known, n=1)
+    return hint[0] if hint else None
 
 
 class FlythroughError(Exception):

@@ -31,7 +31,10 @@ def test_render_mesh_without_output_writes_to_renders_mesh_name(tmp_path, monkey
     image = np.asarray(Image.open(out_dir / "frame_000060.png")).astype(int)
     assert np.abs(image[18, 32] - image[0, 0]).sum() > 30
     assert np.allclose(scene_bounds(mesh), [[-2, -2, -2], [2, 2, 2]], atol=1e-6)
-    assert "3 frame(s) rendered, 0 already complete" in capsys.readouterr().out
+    assert ("3 frame(s) rendered, 0 already complete: "
+            f"{out_dir / 'frame_000000.png'} ... frame_000120.png") in capsys.readouterr().out
+    assert main(["render", str(mesh), "--frames", "149", "--size", "64x36"]) == 0
+    assert capsys.readouterr().out.endswith(f"already complete: {out_dir / 'frame_000149.png'}\n")
 
 
 @needs_meshes

@@ -131,10 +131,8 @@ def run(args: argparse.Namespace) -> int:
     for warning in render_warnings(production) if not args.quiet else ():
         print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
-        print(
-            f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
-            f"{result.out_dir / shot.output.pattern.format(index=0)} ..."
-        )
+        print(f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
+              f"{_frame_span(result.out_dir, shot.output.pattern, result.rendered + result.skipped)}")
     if dataset is not None:
         from flythrough.run.dataset import write_dataset
 
@@ -158,3 +156,12 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"video: {video}")
     return 0
+
+
+def _frame_span(out_dir: Path, pattern: str, indices: list[int]) -> str:
+    """``renders/x/frame_000149.png`` for one frame, ``renders/x/frame_000010.png ... frame_000019.png`` for more."""
+    if not indices:  # a shard the selection left nothing to
+        return str(out_dir)
+    first, last = min(indices), max(indices)
+    span = out_dir / pattern.format(index=first)
+    return str(span) if first == last else f"{span} ... {pattern.format(index=last)}"

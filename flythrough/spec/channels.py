@@ -13,9 +13,9 @@ from pydantic import ConfigDict, Field, field_validator
 
 from flythrough.curves import FAMILIES, INTERPOLATING, family_options, make_curve
 from flythrough.curves.holds import held_curve
-from flythrough.errors import CurveError
+from flythrough.errors import CurveError, closest
 from flythrough.spec.fields import Coordinate, Number, StrictModel, Timing, Vec3
-from flythrough.spec.messages import closest, problem_at, unknown_name
+from flythrough.spec.messages import problem_at, unknown_name
 
 
 class Channel(StrictModel):

@@ -10,21 +10,14 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from difflib import get_close_matches
 
 from pydantic import BaseModel, ValidationError
 
-from flythrough.errors import quoted
+from flythrough.errors import closest, quoted
 
 #: Marks where one message carries several problems, or a field path below the validator's own.
 _SEPARATOR = "\x1e"
 _AT = "\x1f"
-
-
-def closest(value: str, known: Sequence[str]) -> str | None:
-    """The known name nearest to ``value`` (a typo's likely meaning), or None."""
-    hint = get_close_matches(value[:100], known, n=1)
-    return hint[0] if hint else None
 
 
 def unknown_name(what: str, value: str, known: Sequence[str]) -> str:

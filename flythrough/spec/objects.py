@@ -31,9 +31,10 @@ from typing import Annotated, Literal
 from pydantic import BeforeValidator, Field, ValidationInfo, field_validator, model_validator
 
 from flythrough.curves import INTERPOLATING
+from flythrough.errors import closest
 from flythrough.spec.channels import Channel, PointChannel, channel_problems
 from flythrough.spec.fields import StrictModel, Timing, Vec3, mesh_path
-from flythrough.spec.messages import closest, problem_at, raise_problems, split_problem
+from flythrough.spec.messages import problem_at, raise_problems, split_problem
 
 #: The local axes forward_axis can name.
 AXES = ("+x", "-x", "+y", "-y", "+z", "-z")

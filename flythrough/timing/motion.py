@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from flythrough.errors import TimingError
+from flythrough.errors import TimingError, closest
 from flythrough.timing.solve import increasing_root
 
 #: How far outside [0, 1] an argument may stray (rounding) before it is an error.
@@ -264,7 +264,9 @@ def motion_curve(name: str, *, points: Sequence[Sequence[float]] | Array | None 
         if len(numbers) != 4 or not all(np.isfinite(numbers)):
             raise TimingError(f"motion curve {name!r}: cubic-bezier needs four numbers x1, y1, x2, y2")
         return CubicBezier(*numbers)
-    raise TimingError(f"unknown motion curve {name!r}; expected one of {', '.join(MOTION_CURVES)}")
+    hint = closest(key, [*FORMULAS, *CSS_PRESETS, "cubic-bezier(x1, y1, x2, y2)"])
+    suggestion = f" (did you mean {hint!r}?)" if hint else ""
+    raise TimingError(f"unknown motion curve {name!r}{suggestion}; expected one of {', '.join(MOTION_CURVES)}")
 
 
 def _check_keys(points: Sequence[Sequence[float]] | Array) -> Array:
