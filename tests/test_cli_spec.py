@@ -93,6 +93,15 @@ def test_poses_json_csv_and_nerfstudio(spec: Path, tmp_path: Path):
     assert run("poses", spec, "-o", out, "--format", "nerfstudio", "--overwrite") == 0
 
 
+@pytest.mark.parametrize("name", ["poses.txt", "poses"])
+def test_poses_refuse_a_name_that_asks_for_no_format(spec: Path, tmp_path: Path, capsys, name):
+    assert run("poses", spec, "-o", tmp_path / name) == 2
+    assert "cannot tell the format from" in capsys.readouterr().err
+    assert not (tmp_path / name).exists()
+    assert run("poses", spec, "-o", tmp_path / name, "--format", "csv") == 0  # the format given: any name
+    assert (tmp_path / name).read_text().startswith("index,time,")
+
+
 def test_import_writes_a_spec_reproducing_the_cameras(spec: Path, tmp_path: Path):
     exported = tmp_path / "camera_path.json"
     assert run("poses", spec, "-o", exported, "--format", "nerfstudio") == 0

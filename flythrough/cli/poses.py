@@ -19,7 +19,7 @@ from flythrough.safeio import check_output
 #: The formats a pose file can have.
 FORMATS = ("json", "csv", "nerfstudio", "gltf", "blender", "open3d")
 #: The format a file name asks for when --format is not given.
-_BY_SUFFIX = {".csv": "csv", ".glb": "gltf", ".gltf": "gltf", ".py": "blender"}
+_BY_SUFFIX = {".json": "json", ".csv": "csv", ".glb": "gltf", ".gltf": "gltf", ".py": "blender"}
 
 
 def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.run.pipeline import produce
     from flythrough.spec import load_spec
 
-    kind = args.format or _BY_SUFFIX.get(args.output.suffix.lower(), "json")
+    kind = args.format or _format_of(args.output)
     if args.with_scene and kind != "gltf":
         raise InputError(f"--with-scene only applies to --format gltf, not {kind}")
     check_output(args.output, overwrite=args.overwrite)  # before the work, not after
@@ -60,6 +60,17 @@ def run(args: argparse.Namespace) -> int:
         write_bytes(beside, objects_csv(poses.time, objects).encode(), overwrite=args.overwrite)
         print(f"wrote {len(objects)} object(s) x {len(poses)} transforms to {beside}")
     return 0
+
+
+def _format_of(output: Path) -> str:
+    """The format a file name asks for; a name that asks for none is refused (a .txt silently full of JSON
+    would be a surprise later)."""
+    kind = _BY_SUFFIX.get(output.suffix.lower())
+    if kind is None:
+        asked = repr(output.suffix) if output.suffix else "a name without a suffix"
+        raise InputError(f"-o {str(output)!r}: cannot tell the format from {asked}; name it"
+                         f" {', '.join(_BY_SUFFIX)} or pass --format ({', '.join(FORMATS)})")
+    return kind
 
 
 def _encode(kind: str, production: object, args: argparse.Namespace, objects: dict) -> bytes:
