@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from factory import spec_dict, write_spec
 from PIL import Image
 from render_helpers import MESHES, needs_gl, needs_meshes
 
@@ -23,7 +24,7 @@ def test_render_mesh_without_output_writes_to_renders_mesh_name(tmp_path, monkey
 
     trimesh.creation.icosphere(radius=2.0).export(mesh)
     assert main(["render", str(mesh), "--frames", "0:180:60", "--size", "64x36"]) == 0
-    out_dir = tmp_path / "renders" / "ball"
+    out_dir = tmp_path / "renders" / "ball" / "64x36"  # a quick look at another size has its own folder
     assert sorted(p.name for p in out_dir.glob("*.png")) == [f"frame_{i:06d}.png" for i in (0, 60, 120)]
     manifest = json.loads((out_dir / "manifest.json").read_text())
     assert (manifest["width"], manifest["height"], manifest["fps"], manifest["frame_count"]) == (64, 36, 30, 180)
@@ -35,6 +36,20 @@ def test_render_mesh_without_output_writes_to_renders_mesh_name(tmp_path, monkey
             f"{out_dir / 'frame_000000.png'} ... frame_000120.png") in capsys.readouterr().out
     assert main(["render", str(mesh), "--frames", "149", "--size", "64x36"]) == 0
     assert capsys.readouterr().out.endswith(f"already complete: {out_dir / 'frame_000149.png'}\n")
+
+
+def test_a_quick_look_has_its_own_folder_and_never_blocks_the_real_render(tmp_path, capsys):
+    spec = write_spec(tmp_path, spec_dict(output={"duration": 1.0, "fps": 4.0, "width": 48, "height": 32}))
+    assert main(["render", str(spec), "--size", "24x16", "--draft", "--quiet"]) == 0
+    assert main(["render", str(spec), "--scale", "0.5", "--quiet"]) == 0
+    assert main(["render", str(spec), "--quiet"]) == 0  # the shot as its spec says, beside the quick looks
+    shot_dir = tmp_path / "renders" / "shot"
+    for folder, size in ((shot_dir / "24x16-draft", (24, 16)), (shot_dir / "24x16", (24, 16)), (shot_dir, (48, 32))):
+        assert Image.open(folder / "frame_000003.png").size == size
+    # with -o the user chose the folder: a mismatch is refused and says what differs, not two hashes
+    assert main(["render", str(spec), "--size", "24x16", "-o", str(shot_dir), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "of a different shot (this shot vs theirs: size 24x16 vs 48x32)" in err and "hash" not in err
 
 
 @needs_meshes

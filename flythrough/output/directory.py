@@ -36,6 +36,7 @@ from flythrough.output.manifest import (
     progress_path,
     recorded_checksums,
     remove_progress,
+    shot_differences,
 )
 from flythrough.safeio import confine, open_nofollow, private_dir, remove_stale_temps, write_atomic
 
@@ -203,9 +204,9 @@ class RenderDirectory:
             old_files = self.shot_files(existing)
             if old_files and not overwrite:
                 raise RenderError(
-                    f"{quoted(str(self.path))} holds {len(old_files)} frame(s) of a different shot (hash "
-                    f"{existing['hash'][:12]}, this shot {manifest['hash'][:12]}): pass --overwrite to replace "
-                    f"them or choose another output directory with -o"
+                    f"{quoted(str(self.path))} holds {len(old_files)} frame(s) of a different shot (this shot vs "
+                    f"theirs: {shot_differences(existing, manifest)}): pass --overwrite to replace them or choose "
+                    f"another output directory with -o"
                 )
             for path in old_files:
                 path.unlink(missing_ok=True)

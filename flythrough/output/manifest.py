@@ -103,6 +103,38 @@ def make_manifest(*, shot: str, description: dict, fps: float) -> dict:
     return {"flythrough": __version__, "hash": shot, **description, "fps": fps, "frames": []}
 
 
+def shot_differences(old: dict, new: dict) -> str:
+    """What sets two manifests' shots apart, in the user's words ("size 320x240 vs 1280x720, samples 1 vs 16"),
+    for the message that refuses to mix them; the hashes only when no described field differs."""
+    def size(m: dict) -> str:
+        return f"{m.get('width')}x{m.get('height')}"
+
+    fields = {
+        "size": size,
+        "frames": lambda m: m.get("frame_count"),
+        "fps": lambda m: m.get("fps"),
+        "ssaa": lambda m: m.get("ssaa"),
+        "samples per frame": lambda m: (m.get("samples") or {}).get("count") if isinstance(m.get("samples"), dict)
+        else None,
+        "alpha": lambda m: m.get("alpha"),
+        "depth": lambda m: m.get("depth"),
+        "scene": lambda m: (m.get("scene") or {}).get("name") if isinstance(m.get("scene"), dict) else None,
+    }
+    def shown(value: object) -> str:  # the old manifest is anyone's file: a value is cut, never printed whole
+        text = str(value)
+        return text if len(text) <= 60 else f"{text[:57]}..."
+
+    changes = [f"{name} {shown(getter(new))} vs {shown(getter(old))}" for name, getter in fields.items()
+               if getter(new) != getter(old)]
+    if not changes and isinstance(old.get("scene"), dict) and isinstance(new.get("scene"), dict) \
+            and old["scene"].get("digest") != new["scene"].get("digest"):
+        changes = ["the scene's meshes (or their --draft simplification)"]
+    if not changes:
+        changes = [f"the camera path, timing, lens or objects (shot {shown(new.get('hash'))[:12]} vs "
+                   f"{shown(old.get('hash'))[:12]})"]
+    return ", ".join(changes)
+
+
 def frame_records(
     indices: Iterable[int], *, poses: np.ndarray, fov: np.ndarray, near: np.ndarray, far: np.ndarray, fps: float
 ) -> list[dict]:

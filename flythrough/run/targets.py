@@ -39,6 +39,14 @@ class Sampling:
         width, height = self.size or (shot.output.width, shot.output.height)
         return max(1, round(width * self.scale)), max(1, round(height * self.scale))
 
+    def variant(self, shot: Shot) -> str | None:
+        """The folder name of a quick look (``320x240``, ``640x360-draft``, ``1280x720-ssaa2``), so that it never
+        blocks or mixes with the full render in the shot's folder; None for the shot as its spec says."""
+        if self.size is None and self.scale == 1.0 and self.ssaa == 1 and not self.draft:
+            return None
+        width, height = self.frame_size(shot)
+        return f"{width}x{height}" + (f"-ssaa{self.ssaa}" if self.ssaa != 1 else "") + ("-draft" if self.draft else "")
+
 
 @dataclass(frozen=True)
 class Target:
@@ -54,7 +62,8 @@ def load_target(
     target: str, *, output: Path | None, sampling: Sampling, report: Callable[[str], None] | None = None
 ) -> Target:
     """The production of ``target`` (a .toml spec, a mesh file or a built-in scene's name), refused as a render
-    refuses it; ``output`` overrides the directory (default: the spec's, or renders/<name>/ for a mesh)."""
+    refuses it; ``output`` overrides the directory (default: the spec's, or renders/<name>/ for a mesh; a quick
+    look with another size, scale, ssaa or --draft goes to a subfolder named after it, see Sampling.variant)."""
     if sampling.max_triangles is not None and not sampling.draft:
         raise InputError(f"--max-triangles {sampling.max_triangles}: only used with --draft; add --draft")
     if sampling.draft and sampling.ssaa != 1:
@@ -81,6 +90,8 @@ def load_target(
         scene = _scene(defaults | source, sampling, out_dir, report=report)
         extra = {} if sampling.size is None else {"size": sampling.size}
         shot = framed_orbit(object_points(scene.meshes), source=Path.cwd() / f"{name}.toml", scene=source, **extra)
+    variant = None if output is not None else sampling.variant(shot)
+    out_dir = Path(out_dir) if variant is None else Path(out_dir) / variant
     production = produce(shot, written=written, meshes=scene.meshes, rests=scene.rests,
                          size=sampling.frame_size(shot), ssaa=sampling.ssaa, draft=sampling.draft)
     refuse_unfilmable(production, target)
