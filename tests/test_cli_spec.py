@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -107,6 +108,8 @@ def test_import_writes_a_spec_reproducing_the_cameras(spec: Path, tmp_path: Path
     assert run("poses", spec, "-o", exported, "--format", "nerfstudio") == 0
     imported = tmp_path / "imported.toml"
     assert run("import", exported, "-o", imported, "--builtin", "shapes") == 0
+    text = imported.read_text()
+    assert "objects = []" not in text and "seed =" not in text and "lens_samples" not in text  # defaults left out
     assert run("validate", imported) == 0
     assert run("poses", imported, "-o", tmp_path / "again.json") == 0
     assert run("poses", spec, "-o", tmp_path / "first.json") == 0
@@ -132,6 +135,25 @@ def test_init_builtin_writes_a_valid_commented_orbit(tmp_path: Path):
     assert data["path"]["closed"] is True and len(data["path"]["position"]["keys"]) == 8
     assert (data["output"]["duration"], data["output"]["fps"]) == (6.0, 30.0)
     assert run("validate", out) == 0
+
+
+def test_init_writes_only_what_matters_rounded_and_commented(tmp_path: Path):
+    out = tmp_path / "orbit.toml"
+    assert run("init", "shapes", "-o", out) == 0
+    text = out.read_text()
+    data = tomllib.loads(text)
+    for absent in ("objects", "seed", "hemisphere", "follow_rotation", "lens_samples", "shutter", "point_size"):
+        assert f"{absent} =" not in text  # at their defaults, and not what an orbit is about
+    lines = text.splitlines()
+    for i, line in enumerate(lines):  # every field has its comment above (height shares width's)
+        if " = " in line and not line.startswith(("#", " ")) and not line.startswith("height"):
+            assert lines[i - 1].startswith("#"), line
+    numbers = re.findall(r"-?\d+\.\d+(?:e-?\d+)?", text)
+    assert numbers and all(len(n.split(".")[1]) <= 6 and "e" not in n for n in numbers)  # 1e-6 of a ~16 m scene
+    keys = np.array(data["path"]["position"]["keys"])
+    radius = np.linalg.norm(keys[:, [0, 2]], axis=1)
+    np.testing.assert_allclose(radius, radius[0], atol=2e-6)  # still the orbit, to the precision written
+    assert len({len(line) for line in lines if line.startswith("    [")}) == 1  # one key a line, aligned
 
 
 @pytest.mark.skipif(not MESHES.is_dir(), reason=f"mesh folder {MESHES} is absent")

@@ -82,10 +82,12 @@ def _write(args: argparse.Namespace, spec: Path, imported: Imported, warnings: S
     from flythrough.spec import parse_spec
 
     shot = parse_spec(imported.data, source=spec)
-    data = shot_data(shot, folder=spec.parent)
+    # the fields a reader looks for first, and those set away from their defaults; numbers kept exact (round trips)
+    essential = {"output.width", "output.height", "output.fps", "output.dir", "path.closed"}
+    data = shot_data(shot, folder=spec.parent, keep=essential)
     if "frames" in imported.data["output"]:  # one frame per camera: the count is what must survive
         data["output"]["frames"] = shot.output.frames
-        data["output"].pop("duration")
+        data["output"].pop("duration", None)
     for warning in warnings:
         print(f"flythrough import: warning: {warning}", file=sys.stderr)
     write_text(spec, to_toml(data, header=imported.header), overwrite=args.overwrite)

@@ -17,6 +17,8 @@ COMMENTS = {
     "scene.ambient": "Ambient light level in [0, 1].",
     "scene.lights": "Add the default light rig when the scene brings no lights.",
     "scene.up": "World up: the camera stays level with it. Z-up scenes use [0, 0, 1].",
+    "output.width": "Frame size in pixels (render --size WxH or --scale F is a quick look beside it).",
+    "output.height": "",
     "output.fps": "Frames per second.",
     "output.duration": "Seconds (or frames = N instead).",
     "output.dir": "Where the frames go, relative to this file.",
@@ -49,6 +51,8 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from flythrough.animation.orbit import framed_orbit, object_points
     from flythrough.export.spec_text import shot_data, to_toml
     from flythrough.scene.builtins import BUILTIN_SCENES
@@ -70,7 +74,9 @@ def run(args: argparse.Namespace) -> int:
     shot = framed_orbit(object_points(meshes), source=spec, scene=scene)
     header = (f"flythrough shot: an orbit around {args.mesh}.\nCheck it with `flythrough validate {args.output}`, "
               f"render it with `flythrough render {args.output}`.")
-    write_text(spec, to_toml(shot_data(shot, folder=spec.parent), comments=COMMENTS, header=header),
-               overwrite=args.overwrite)
+    points = object_points(meshes)
+    size = float(np.linalg.norm(np.ptp(points, axis=0))) if len(points) else 1.0
+    data = shot_data(shot, folder=spec.parent, keep=COMMENTS, precision=1e-6 * (size or 1.0))
+    write_text(spec, to_toml(data, comments=COMMENTS, header=header), overwrite=args.overwrite)
     print(f"wrote {args.output}: an orbit of {len(shot.path.position.keys)} keys, {shot.output.duration:g} s")
     return 0

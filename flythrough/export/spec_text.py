@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +59,8 @@ def _value(value: Any) -> str:
     if isinstance(value, str):
         return json.dumps(value)
     if isinstance(value, list | tuple | np.ndarray):
+        if _is_table(value):
+            return "[\n" + "".join(f"    {row},\n" for row in _aligned_rows(value)) + "]"
         items = [_value(v) for v in value]
         if any(isinstance(v, list | tuple | np.ndarray) for v in value):
             return "[\n" + "".join(f"    {item},\n" for item in items) + "]"
@@ -69,13 +71,38 @@ def _value(value: Any) -> str:
     raise InputError(f"cannot write {value!r} ({type(value).__name__}) to TOML")
 
 
-def shot_data(shot: Shot, *, folder: Path) -> dict[str, Any]:
+def _is_table(value: Any) -> bool:
+    """A list of equally long rows of numbers (keys, times): written one row a line, columns aligned."""
+    rows = list(value)
+    return len(rows) > 1 and all(isinstance(r, list | tuple | np.ndarray) and len(r) == len(rows[0]) and
+                                 all(isinstance(v, int | float | np.number) and not isinstance(v, bool) for v in r)
+                                 for r in rows)
+
+
+def _aligned_rows(rows: Any) -> list[str]:
+    cells = [[_value(v) for v in row] for row in rows]
+    widths = [max(len(row[i]) for row in cells) for i in range(len(cells[0]))]
+    return ["[" + ", ".join(cell.rjust(width) for cell, width in zip(row, widths, strict=True)) + "]"
+            for row in cells]
+
+
+def shot_data(shot: Shot, *, folder: Path, keep: Collection[str] | None = None,
+              precision: float | None = None) -> dict[str, Any]:
     """A shot as spec data for :func:`to_toml`: paths relative to ``folder`` (where the spec will live),
-    the duration rather than the frame count, unset fields left out."""
+    the duration rather than the frame count, unset fields left out.
+
+    keep : field paths written even at their default (the ones a starter spec explains); with it, every
+        other field at its default is left out, so the file holds what matters. None: every field.
+    precision : round numbers to this step (e.g. 1e-6 of the scene's size): 3.42952, not 3.429522346359251.
+    """
     data = shot.model_dump(exclude_none=True, exclude={"source"})
-    data["output"].pop("frames")
+    if keep is not None:
+        data = _pruned(data, shot.model_dump(exclude_none=True, exclude_defaults=True, exclude={"source"}), keep)
+    data["output"].pop("frames", None)
     if shot.path.view != "ahead":
-        data["path"].pop("look_ahead")
+        data["path"].pop("look_ahead", None)
+    if precision is not None:
+        data = _rounded(data, max(0, math.ceil(-math.log10(precision))))
 
     def plain(value: Any) -> Any:
         if isinstance(value, Path):
@@ -87,3 +114,29 @@ def shot_data(shot: Shot, *, folder: Path) -> dict[str, Any]:
         return value
 
     return plain(data)
+
+
+def _pruned(full: Mapping[str, Any], changed: Mapping[str, Any], keep: Collection[str], prefix: str = "") -> dict:
+    """``full`` with only the fields in ``changed`` (set away from their default) or named in ``keep``."""
+    out: dict[str, Any] = {}
+    for key, value in full.items():
+        path = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, Mapping):
+            inner = changed.get(key)
+            sub = _pruned(value, inner if isinstance(inner, Mapping) else {}, keep, path)
+            if sub:
+                out[key] = sub
+        elif key in changed or path in keep:
+            out[key] = value
+    return out
+
+
+def _rounded(value: Any, decimals: int) -> Any:
+    """Every float of nested data rounded to ``decimals`` places (and -0.0 written as 0.0)."""
+    if isinstance(value, float):
+        return round(value, decimals) + 0.0
+    if isinstance(value, Mapping):
+        return {k: _rounded(v, decimals) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_rounded(v, decimals) for v in value]
+    return value
