@@ -169,6 +169,29 @@ def test_alpha_makes_the_background_transparent(tmp_path):
     assert json.loads((tmp_path / "manifest.json").read_text())["alpha"] is True
 
 
+@pytest.mark.parametrize(("ssaa", "msaa"), [(1, 4), (2, 0), (3, 0)])
+def test_alpha_edges_carry_the_surface_colour_not_the_background(tmp_path, ssaa, msaa):
+    """A frame with alpha composited on white (or black) is the render on a white (black) background: its edge
+    pixels hold the surfaces' own (straight) colour, not the scene's background colour (a grey halo on white).
+    Measured before the fix: mean error 15.7 levels on the edges at ssaa 2 (mean RGB 108 against 182 inside)."""
+    pose = look_at(np.array([0.0, 9.0, 0.5]), np.array([0.0, 0.4, 0.0]))
+    rgba = _render_one(load_scene(None, "shapes", background=(0.5, 0.2, 0.8)), pose, tmp_path / "a", alpha=True,
+                       ssaa=ssaa, msaa=msaa)
+    alpha = rgba[..., 3:].astype(np.float64) / 255
+    edge = (rgba[..., 3] > 0) & (rgba[..., 3] < 255)
+    assert edge.sum() > 50
+    for level in (0.0, 1.0):
+        flat = _render_one(load_scene(None, "shapes", background=(level,) * 3), pose, tmp_path / f"on{level}",
+                           ssaa=ssaa, msaa=msaa).astype(np.float64)
+        if ssaa == 1:  # the GPU's multisample resolve mixes stored (sRGB) values
+            composite = alpha * rgba[..., :3] + (1 - alpha) * 255 * level
+        else:  # the accumulator mixes its (unmixed) samples in linear light
+            linear = alpha * _srgb_to_linear(rgba[..., :3]) + (1 - alpha) * level
+            composite = _linear_to_srgb(linear).astype(np.float64)
+        error = np.abs(composite - flat)[edge]
+        assert error.mean() < 2.0 and np.percentile(error, 99) < 12, (level, error.mean(), error.max())
+
+
 def test_depth_maps_hold_distances_along_the_view_axis(tmp_path):
     """Looking straight down from 5 units above the ground: ground depth is 5 at every pixel, tops are closer."""
     scene = load_scene(None, "shapes")

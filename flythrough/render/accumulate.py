@@ -3,7 +3,8 @@
 Each sample is rendered into the one offscreen buffer, read back as sRGB bytes, decoded to linear light (a
 256-entry table) and summed in float32 on the CPU; the mean is encoded back to sRGB once per frame. Averaging
 the sRGB bytes instead would darken every blurred edge (half white over black would give level 128, not 188).
-With alpha, colours are averaged weighted by coverage (premultiplied) and alpha is averaged as it is.
+With alpha, each sample's edge pixels are first un-mixed from the background (straight colour), then colours are
+averaged weighted by coverage (premultiplied) and alpha is averaged as it is.
 
 Every step is exact IEEE arithmetic in a fixed order (table look-ups, float32 sums, one multiplication, an
 integer table for the encoding), so a frame is byte-identical on every run, shard and machine. One sample is
@@ -84,6 +85,21 @@ class LinearAverage:
         return np.concatenate([encode(colour), alpha], axis=-1)
 
 
+def straight_colour(color: np.ndarray, background: np.ndarray) -> np.ndarray:
+    """(h, w, 4) uint8 RGBA drawn over the background colour ``background`` (3+,) floats at alpha 0 -> straight
+    (un-premultiplied) colour: where a pixel is partly covered, c' = (c - (1 - a) bg) / a, the covering surfaces'
+    own colour. Otherwise an edge carries the background into every composite (a grey halo on white)."""
+    alpha = color[..., 3]
+    edge = (alpha > 0) & (alpha < 255)
+    if not edge.any():
+        return color
+    a = alpha[edge].astype(np.float32)[:, None] * np.float32(1.0 / 255.0)
+    behind = np.asarray(background[:3], dtype=np.float32) * np.float32(255.0)
+    out = color.copy()
+    out[edge, :3] = np.clip(np.rint((color[edge][:, :3] - (1 - a) * behind) / a), 0, 255).astype(np.uint8)
+    return out
+
+
 def render_exposure(
     gl: Offscreen,
     scene: object,
@@ -105,11 +121,13 @@ def render_exposure(
     aspect = width / height
     k = exposure.samples
     nodes = {name: _node(scene.pyrender, name) for name in exposure.objects}
+    background = np.asarray(scene.pyrender.bg_color, dtype=np.float64)
     if k == 1 and not exposure.lens[index].any() and not exposure.jitter.any():
         _place(scene.pyrender, nodes, {name: samples[index, 0] for name, (samples, _) in exposure.objects.items()})
         scene.set_camera(exposure.camera_to_world[index, 0], fov=exposure.fov[index, 0], near=near, far=far,
                          aspect=aspect)
-        return gl.render(scene.pyrender, alpha=alpha, depth=depth)
+        frame = gl.render(scene.pyrender, alpha=alpha, depth=depth)
+        return Frame(color=straight_colour(frame.color, background), depth=frame.depth) if alpha else frame
     matrices = projections(exposure.fov[index], width=width, height=height, near=near, far=far,
                            lens=exposure.lens[index], focus=exposure.focus[index], jitter=exposure.jitter)
     average = LinearAverage()
@@ -117,7 +135,8 @@ def render_exposure(
         _place(scene.pyrender, nodes, {name: poses[index, sample] for name, (poses, _) in exposure.objects.items()})
         scene.set_camera(exposure.camera_to_world[index, sample], fov=exposure.fov[index, sample], near=near,
                          far=far, aspect=aspect, projection=matrices[sample])
-        average.add(gl.render(scene.pyrender, alpha=alpha).color)
+        color = gl.render(scene.pyrender, alpha=alpha).color
+        average.add(straight_colour(color, background) if alpha else color)
     depth_image = None
     if depth:
         pose, fov = centre
