@@ -93,10 +93,10 @@ Fields (the defaults apply when a field is left out)::
     <option>    ...             the family's options, e.g. alpha (catmull-rom), tension, bias,
                                 continuity (kochanek-bartels), degree (least-squares), ends (bspline)
 
-    [path.look_at]              points the camera looks at (the lecture's p + z); relative_to = "NAME"
+    [path.look_at]              points the camera looks at (p + forward); relative_to = "NAME"
                                 gives them in the frame of an [[objects]] entry
     [path.up]                   up points: the camera's up is the direction from the position to them
-                                (the lecture's p + y); default: the world up of [scene]
+                                (p + up); default: the world up of [scene]
     [path.roll]                 roll in degrees about the view direction, positive banks right
     [path.fov]                  vertical field of view keys in degrees
     [path.focus]                focus distance keys in scene units (a rack focus), like roll and fov

@@ -27,16 +27,30 @@ class Camera(StrictModel):
     """Lens: vertical field of view, clip planes (None: automatic from the scene bounds), shutter, aperture."""
 
     fov: Number = Field(50.0, gt=0.0, lt=180.0)
+    """Vertical field of view in degrees, in (0, 180); keyed zooms go in [path.fov]."""
     near: Number | None = Field(None, gt=0.0)
+    """Near clip plane (scene units); left out: from the scene bounds and the per-frame clearance, so it never cuts
+    geometry open."""
     far: Number | None = Field(None, gt=0.0)
+    """Far clip plane (scene units); left out: from the scene bounds."""
     clearance: Number = Field(0.0, ge=0.0)
+    """Distance to keep from every surface (scene units); closer is reported like a collision; 0: off."""
     shutter: Number = Field(0.0, ge=0.0, le=1.0)
+    """Fraction of the frame interval the shutter is open, centred on the frame's time (0.5: a 180-degree shutter); 0:
+    no motion blur."""
     motion_samples: int = Field(8, ge=1, le=256)
+    """Sub-frame times per frame when shutter > 0."""
     aperture: Number | None = Field(None, ge=0.0)
+    """Lens aperture diameter in scene units (depth of field); 0 or left out: a pinhole."""
     f_stop: Number | None = Field(None, gt=0.0)
+    """Instead of aperture: the focal length (from fov and sensor_height) over f_stop; the scene is taken in metres."""
     sensor_height: Number = Field(24.0, gt=0.0)
+    """Sensor height in millimetres, for f_stop."""
     focus: Annotated[str | float, PlainValidator(_focus_value)] | None = None
+    """Focus distance: "look_at" (the look-at point's distance; the default) or a number in scene units; [path.focus]
+    keys rack it."""
     lens_samples: int = Field(16, ge=1, le=256)
+    """Aperture samples per frame when the aperture is open."""
 
     @model_validator(mode="after")
     def _consistent(self) -> Camera:

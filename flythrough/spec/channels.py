@@ -21,11 +21,16 @@ from flythrough.spec.messages import problem_at, unknown_name
 class Channel(StrictModel):
     """One keyed channel: its keys, curve family and family options, optional key times and timing."""
 
-    model_config = ConfigDict(strict=True, extra="allow", frozen=True)
+    model_config = ConfigDict(strict=True, extra="allow", frozen=True, use_attribute_docstrings=True)
 
     kind: str = "catmull-rom"
+    """Curve family: linear, polynomial, piecewise-cubic, bezier, bspline, natural, catmull-rom, kochanek-bartels,
+    least-squares; its options (alpha, tension, bias, continuity, degree, ends) sit beside it."""
     times: list[Number] | None = None
+    """Seconds at which each key is passed, increasing from 0 (a closed path gives one more: its return to key 0). Equal
+    consecutive position keys with times are a hold."""
     timing: Timing | None = None
+    """This channel's own motion curve, as [path] timing; only with sync = "independent"."""
 
     @property
     def options(self) -> dict[str, Any]:
@@ -58,18 +63,21 @@ class PointChannel(Channel):
     """A channel of 3-D points: position, look-at or up points."""
 
     keys: list[Vec3] = Field(min_length=1)
+    """The points [[x, y, z], ...]: one per position key with sync = "keys" (or one, held)."""
 
 
 class ScalarChannel(Channel):
     """A channel of numbers: roll or fov, in degrees."""
 
     keys: list[Coordinate] = Field(min_length=1)
+    """The values [a, b, ...] (degrees for roll and fov, scene units for focus)."""
 
 
 class LookAtChannel(PointChannel):
     """Look-at points, in the world or in the frame of a moving object (``relative_to``)."""
 
     relative_to: str | None = None
+    """An [[objects]] name: the look-at keys are in that object's frame and move with it."""
 
 
 def channel_problems(

@@ -14,7 +14,7 @@ Fields of one ``[[objects]]`` table (the defaults apply when a field is left out
                                                                                                   default "+z"
 
     [objects.position]        required; a channel table as [path.position] (kind, keys, times, options)
-    [objects.forward]         points its forward axis points at (the lecture's p + z); keys only
+    [objects.forward]         points its forward axis points at (p + forward); keys only
     [objects.up]              up points (p + y); default: the world up, kept level and parallel-transported
     [objects.scale]           scale keys: numbers (uniform) or [sx, sy, sz]
 
@@ -51,6 +51,7 @@ class ScaleChannel(Channel):
     """Scale keys, each a number (uniform) or [sx, sy, sz]; every factor positive."""
 
     keys: list[Annotated[Vec3, BeforeValidator(_scale_key)]] = Field(min_length=1)
+    """Scale factors: a number (uniform) or [sx, sy, sz] per key, every factor positive."""
 
     @field_validator("keys")
     @classmethod
@@ -65,18 +66,31 @@ class SceneObject(StrictModel):
     """One animated object: which node (or file), its channels and how it is oriented."""
 
     name: str = Field(min_length=1)
+    """The object's name; also the scene node it animates unless node or mesh is given."""
     node: str | None = None
+    """Animate this node of the loaded scene (glTF node name), with everything below it."""
     mesh: Path | None = None
+    """Or add this mesh file as a new object, relative to the spec."""
     closed: bool = False
+    """A loop: its path returns to its first key."""
     timing: Timing | None = None
+    """Its motion curve, as [path] timing; per-key times go in [objects.position] times."""
     sync: Literal["keys", "independent"] = "keys"
+    """"keys" or "independent", as in [path]."""
     look: Literal["ahead"] | None = None
+    """"ahead": its forward axis points along its own path (like a car)."""
     target: Vec3 | None = None
+    """Or its forward axis points at this fixed point [x, y, z]."""
     forward_axis: Literal[AXES] = "+z"  # type: ignore[valid-type]
+    """Which local axis is forward: "+z", "-z" (glTF cameras, lights), "+x", ..."""
     position: PointChannel
+    """Required: a channel table as [path.position] (kind, keys, times, options)."""
     forward: PointChannel | None = None
+    """Points its forward axis points at, one per position key (p + forward)."""
     up: PointChannel | None = None
+    """Up points (p + y); default: the world up, kept level and parallel-transported."""
     scale: ScaleChannel | None = None
+    """Scale keys: numbers (uniform) or [sx, sy, sz]."""
 
     @field_validator("mesh", mode="before")
     @classmethod

@@ -19,12 +19,19 @@ class Output(StrictModel):
     """The frames: size, rate, count and where they go. After loading, frames and duration are both set."""
 
     width: int = Field(1280, ge=1, le=16384)
+    """Frame width in pixels (`render --size WxH` or `--scale F` makes a quick look beside it)."""
     height: int = Field(720, ge=1, le=16384)
+    """Frame height in pixels."""
     fps: Number = Field(30.0, gt=0.0, le=1000.0)
+    """Frames per second."""
     duration: Number | None = Field(None, gt=0.0)
+    """Seconds (or frames, not both); default: the last position key time, else 8 s."""
     frames: int | None = Field(None, ge=1, le=MAX_FRAMES)
+    """The frame count N instead of duration; the duration is then N / fps."""
     dir: Path | None = None
+    """Where the frames go, relative to the spec; default "renders/<spec name>"."""
     pattern: str = DEFAULT_PATTERN
+    """Frame file names: str.format with index (and nothing else)."""
 
     @field_validator("dir", mode="before")
     @classmethod

@@ -36,7 +36,9 @@ class OrientationChannel(StrictModel):
     [yaw, pitch, roll] in degrees, one per position key (or one, held); see :mod:`flythrough.animation.orientation`."""
 
     keys: list[list[Number]] = Field(min_length=1)
+    """Unit quaternions [[w, x, y, z], ...] (camera-to-world) or [[yaw, pitch, roll], ...] in degrees."""
     tension: Number | list[Number] = 0.0
+    """Kochanek-Bartels tension in [-1, 1] (or one per key); 0 is Catmull-Rom."""
 
     @field_validator("keys")
     @classmethod
@@ -112,30 +114,61 @@ class CameraPath(StrictModel):
     """The motion: the position channel, what the camera looks at, its up, roll and fov, and the timing."""
 
     closed: bool = False
+    """A loop: the path returns to its first key (and plays seamlessly as a looping video)."""
     timing: Timing | None = None
+    """"constant" (even speed), an easing ("ease-in-out", "smoothstep", ...), "cubic-bezier(x1, y1, x2, y2)", or
+    distance-time keys [[t, d], ...] normalised to [0, 1]; with position times it eases each key-to-key interval."""
     sync: Literal["keys", "independent"] = "keys"
+    """"keys": every channel passes its key i when the position passes key i; "independent": each channel runs over the
+    whole shot on its own timing."""
     look: Literal["ahead"] | None = None
+    """"ahead": look along the path (the default when neither look_at keys, target nor orientation keys are given)."""
     look_ahead: Coordinate = Field(0.0, ge=0.0)
+    """With look = "ahead": look at the path point this distance ahead; 0 looks along the tangent."""
     target: Target | None = None
+    """A fixed point [x, y, z] to look at instead of look_at keys, or "object:NAME": the moving origin of an [[objects]]
+    entry."""
     follow: str | None = None
+    """An [[objects]] name: the position keys are in that object's frame (+z its forward, +y its up), so the camera
+    rides with it."""
     follow_rotation: bool = True
+    """With follow: turn with the object too (false: only move with it)."""
     max_turn_rate: Number | None = Field(None, gt=0.0)
+    """Degrees per second the view may turn at most; faster frames are judged by collisions, unless retime."""
     retime: bool = False
+    """Re-pace the shot so the view never turns faster than max_turn_rate (slower there, up to 2x faster elsewhere to
+    keep the duration)."""
     collisions: Literal["error", "warn", "allow"] = "error"
+    """"error": crossing a surface or being inside a closed mesh stops validate (exit 2) and render; "warn": reported;
+    "allow": silent."""
     position: PointChannel | None = None
+    """The camera positions: a channel table (kind, keys, times, family options); required unless a sampler."""
     look_at: LookAtChannel | None = None
+    """Points the camera looks at (p + forward), one per position key."""
     up: PointChannel | None = None
+    """Up points: the camera's up is the direction from the position to them (p + y); default: the world up."""
     roll: ScalarChannel | None = None
+    """Roll in degrees about the view direction; positive banks right."""
     fov: ScalarChannel | None = None
+    """Vertical field of view keys in degrees (a zoom); instead of camera.fov."""
     focus: ScalarChannel | None = None
+    """Focus distance keys in scene units (a rack focus); with an open aperture."""
     orientation: OrientationChannel | None = None
+    """Instead of look_at, target or look (and up): the camera's rotation per key."""
     # Viewpoint samplers instead of a path (flythrough.animation.views): views around the target.
     sampler: Literal["sphere", "random"] | None = None
+    """Views for a training set instead of a path: "sphere" (a Fibonacci lattice around target) or "random" (uniform in
+    box), every view looking at target."""
     count: int | None = Field(None, ge=1)
+    """With sampler: how many views (one frame each)."""
     seed: int = 0
+    """With sampler: the lattice's turn and the random draws."""
     radius: Annotated[tuple[float, float] | None, BeforeValidator(_radius)] = None
+    """With sampler = "sphere": the distance from target, or a range [min, max]."""
     hemisphere: bool = False
+    """With sampler = "sphere": only the half above target."""
     box: list[Vec3] | None = Field(None, min_length=2, max_length=2)
+    """With sampler = "random": the box's min and max corners [[x, y, z], [x, y, z]]."""
 
     @property
     def channels(self) -> dict[str, Channel]:

@@ -22,13 +22,21 @@ class Scene(StrictModel):
     """What is filmed: a mesh file or a built-in scene, its background, lights and up axis."""
 
     mesh: Path | None = None
+    """Mesh, scene or point-cloud file (.glb .gltf .obj .ply .stl .off .las .laz), relative to the spec; or builtin."""
     builtin: str | None = None
+    """A built-in procedural scene instead of a file: "gallery", "shapes" or "traffic"."""
     background: Colour = (0.18, 0.2, 0.24)
+    """Clear colour [r, g, b], floats in [0, 1]."""
     ambient: Number = Field(0.3, ge=0.0, le=1.0)
+    """Ambient light level everywhere, in [0, 1]."""
     lights: bool = True
+    """Add the default light rig (key, fill, rim and a headlight) when the scene brings no lights."""
     up: Vec3 = (0.0, 1.0, 0.0)
+    """World up; the camera stays level with it. Z-up scenes (scans, CAD) set [0, 0, 1]."""
     point_size: Number = Field(2.0, gt=0.0, le=1000.0)
+    """Point clouds: the diameter of a point in output pixels."""
     point_size_world: Number | None = Field(None, gt=0.0)
+    """Point clouds: the diameter of a point in scene units instead (not with point_size)."""
 
     @field_validator("mesh", mode="before")
     @classmethod
