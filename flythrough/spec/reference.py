@@ -21,7 +21,7 @@ from flythrough.curves import FAMILIES, INTERPOLATING, family_options
 from flythrough.spec.camera import Camera
 from flythrough.spec.channels import LookAtChannel, PointChannel, ScalarChannel
 from flythrough.spec.fields import Colour, Coordinate, Number, Timing, Vec3
-from flythrough.spec.objects import SceneObject, ScaleChannel
+from flythrough.spec.objects import ScaleChannel, SceneObject
 from flythrough.spec.output import Output
 from flythrough.spec.path import CameraPath, OrientationChannel, Target
 from flythrough.spec.scene import Scene
