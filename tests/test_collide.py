@@ -10,16 +10,18 @@ import factory
 import numpy as np
 import pytest
 import trimesh
+from render_helpers import MESHES
 
 from flythrough.animation.camera import shot_times
 from flythrough.checks.collide import Collider
-from flythrough.checks.geometry import geometry_of
+from flythrough.checks.geometry import geometry_of, scene_geometry
 from flythrough.checks.scene_checks import CHORD_FRACTION, check_shot
 from flythrough.cli import main
 from flythrough.spec import load_spec, parse_spec
 
 REPO = Path(__file__).resolve().parents[1]
 EYE = np.eye(4)
+MESH_FILES = ("Duck.glb", "BoxTextured.glb", "fuze.obj", "bunny.ply", "suzanne.ply")
 
 
 def _box(size=(2.0, 2.0, 2.0), at=(0.0, 0.0, 0.0)) -> trimesh.Trimesh:
@@ -99,6 +101,66 @@ def test_a_look_at_point_behind_a_wall_is_occluded_only_while_the_wall_is_betwee
     assert hidden.start_time == pytest.approx(4 / 6, abs=1 / 29) and hidden.end_time == pytest.approx(8 / 6, abs=1 / 29)
     assert hidden.mesh == "wall" and not check.collisions
     assert any("look-at point is hidden behind mesh 'wall'" in w for w in check.warnings)
+
+
+def _model_scene() -> trimesh.Scene:
+    """A glTF-like scene: a 'truck' node whose two unnamed wheel nodes (trimesh names them '0_1', '0_2') sit at
+    z = +-1.5, and a top-level wall node left unnamed ('3') in the plane z = 4 beside it, at x = 3."""
+    scene = trimesh.Scene()
+    scene.graph.update(frame_to="truck", frame_from=scene.graph.base_frame)
+    for name, z in (("0_1", 1.5), ("0_2", -1.5)):
+        scene.add_geometry(_box((1.0, 1.0, 0.5)), node_name=name, geom_name=name, parent_node_name="truck",
+                           transform=trimesh.transformations.translation_matrix([0.0, 0.0, z]))
+    wall = trimesh.Trimesh([[2.0, -1.0, 4.0], [4.0, -1.0, 4.0], [4.0, 1.0, 4.0], [2.0, 1.0, 4.0]],
+                           [[0, 1, 2], [0, 2, 3]], process=False)
+    scene.add_geometry(wall, node_name="3", geom_name="wall")
+    return scene
+
+
+def test_a_point_inside_a_models_bounds_is_hidden_by_none_of_its_parts():
+    geometry = scene_geometry(_model_scene(), file="truck.glb")
+    assert geometry.models == ("truck",) * 2 + ("truck.glb/3",)
+    assert geometry.names == ("truck.glb/0_1", "truck.glb/0_2", "truck.glb/3")  # the file's names, not trimesh's
+    collider = Collider(geometry)
+    # the truck's centre between its wheels, seen through the front wheel (z = 1.5): the truck's own
+    hidden, _ = collider.blocked([[0.0, 0.0, 6.0]], [[0.0, 0.0, 0.0]])
+    assert not hidden.any()
+    # a point beside the front wheel at x = 3 is in no model's box but within the scene's: the scene's own
+    hidden, _ = collider.blocked([[3.0, 0.0, 6.0]], [[3.0, 0.0, 1.5]])
+    assert not hidden.any()
+    # a point past the scene's bounds behind the wall is hidden by it, named after the file and its index
+    hidden, blocker = collider.blocked([[3.0, 0.0, 6.0]], [[3.0, 0.0, -3.0]])
+    assert hidden.tolist() == [True] and geometry.names[blocker[0]] == "truck.glb/3"
+
+
+def test_an_orbit_of_a_scene_of_pieces_sees_its_centre():
+    """Two boxes at x = +-2 and a camera circling the origin at radius 6: the centre is in neither box but is
+    the scene's own (what an orbit of the whole scene looks at), so no box hides it."""
+    geometry = geometry_of([("left", _box(at=(-2.0, 0.0, 0.0)), EYE), ("right", _box(at=(2.0, 0.0, 0.0)), EYE)])
+    angles = np.linspace(0.0, 2 * np.pi, 64)
+    eyes = np.stack([6 * np.cos(angles), np.zeros_like(angles), 6 * np.sin(angles)], axis=1)
+    hidden, _ = Collider(geometry).blocked(eyes, np.zeros_like(eyes))
+    assert not hidden.any()
+    # the same look-at point on the right box: the left box hides it while the camera is behind it (x < -2)
+    hidden, blocker = Collider(geometry).blocked(eyes, np.tile([2.0, 0.0, 0.0], (len(eyes), 1)))
+    behind = np.abs(eyes[:, 2]) < 0.99 * 6 * 1.0 / np.hypot(4.0, 1.0)  # lines through the left box's face
+    assert hidden[eyes[:, 0] > 0].sum() == 0 and hidden[(eyes[:, 0] < 0) & behind].all()
+    assert {geometry.names[b] for b in blocker[hidden]} == {"left"}
+
+
+def test_one_stretch_behind_several_meshes_is_one_warning_with_its_frame_count():
+    """Two walls side by side (z in [-1, 0] and [0, 1]) between a camera moving along z and its target: the
+    point is hidden for one stretch, behind 'a' then 'b': one warning naming both, with the frames counted."""
+    a = trimesh.Trimesh([[0, -1, -1], [0, 1, -1], [0, 1, 0], [0, -1, 0]], [[0, 1, 2], [0, 2, 3]], process=False)
+    b = trimesh.Trimesh([[0, -1, 0], [0, 1, 0], [0, 1, 1], [0, -1, 1]], [[0, 1, 2], [0, 2, 3]], process=False)
+    geometry = geometry_of([("a", a, EYE), ("b", b, EYE)])
+    shot = _shot([[-2.0, 0.0, -6.0], [-2.0, 0.0, 6.0]], duration=2.0, target=[2.0, 0.0, 0.0])
+    check = check_shot(shot, geometry)
+    assert [o.mesh for o in check.occlusions] == ["a", "b"]  # --json keeps each mesh's interval
+    hidden = [w for w in check.warnings if "hidden" in w]
+    assert len(hidden) == 1 and "behind meshes 'a', 'b' from t = 0.6" in hidden[0]
+    frames = check.occlusions[-1].end_frame - check.occlusions[0].start_frame + 1
+    assert hidden[0].endswith(f": {frames} frames") and 19 <= frames <= 21  # |z_cam| <= 2 for 2/3 s, 59 frames/2 s
 
 
 def test_an_open_mesh_gives_clearance_and_crossings_but_never_inside():
@@ -184,6 +246,28 @@ def test_the_demo_spec_is_collision_free(capsys):
     assert summary["clearance"]["min"] == pytest.approx(0.6386, abs=1e-3)  # stated in the README
     assert set(summary) >= {"frames", "duration", "length", "speed", "clearance", "collisions", "occlusions",
                             "warnings", "errors"}
+
+
+@pytest.mark.parametrize("spec", sorted(p.relative_to(REPO).as_posix() for p in REPO.glob("scenes/*/*.toml")))
+def test_every_example_scene_validates_without_a_warning(spec, capsys):
+    assert main(["validate", str(REPO / spec), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["warnings"] == [] and summary["errors"] == []
+
+
+@pytest.mark.parametrize("scene", ["gallery", "shapes", "traffic", *(f"mesh:{m}" for m in MESH_FILES)])
+def test_an_init_orbit_validates_without_a_warning(scene, tmp_path, capsys):
+    """The orbit ``init`` writes looks at the scene's centre, inside it by design: nothing there is an obstacle."""
+    source = scene.removeprefix("mesh:")
+    if scene.startswith("mesh:"):
+        if not (MESHES / source).is_file():
+            pytest.skip(f"shared mesh {MESHES / source} is absent")
+        source = str(MESHES / source)
+    assert main(["init", source, "-o", str(tmp_path / "orbit.toml")]) == 0
+    capsys.readouterr()
+    assert main(["validate", str(tmp_path / "orbit.toml"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["warnings"] == [] and summary["errors"] == []
 
 
 def test_validate_json_lists_collisions_and_exits_2(tmp_path, capsys):

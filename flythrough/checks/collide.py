@@ -263,10 +263,11 @@ class Collider:
         return result
 
     @cached_property
-    def _boxes(self) -> np.ndarray:
-        """(C, 2, 3) the bounding box of each component's mesh (all components of the same name)."""
+    def _model_boxes(self) -> np.ndarray:
+        """(C, 2, 3) the bounding box of each component's model (all components of the same model; without
+        models, of the same mesh name)."""
         g = self.geometry
-        names, of_component = np.unique(np.array(g.names), return_inverse=True)
+        names, of_component = np.unique(np.array(g.models or g.names), return_inverse=True)
         of_component = of_component.reshape(-1)
         vertex_name = np.zeros(len(g.vertices), dtype=np.int64)
         vertex_name[g.faces.reshape(-1)] = np.repeat(of_component[g.component], 3)
@@ -285,9 +286,11 @@ class Collider:
         """Whether a surface lies between each eye and the point it looks at (N, 3), and the component (N,)
         that hides it (-1: none).
 
-        The mesh whose bounding box holds the point is part of what is looked at (an orbit aimed at an
-        object's centre sees the object, not an obstacle): its surfaces never hide that point; nor does a
-        surface the point lies on (within 1e-6 of the scene's size).
+        A point belongs to the model whose bounding box holds it (a model: a top-level node of the scene with
+        everything below it, so an orbit aimed at a truck's centre sees the truck, not its parts as obstacles):
+        that model's surfaces never hide it. A point within the scene's bounds but in no model's box (an
+        orbit's centre between a scene's pieces, a point in a street) is the scene's as a whole: nothing in
+        it hides that point. Nor does a surface the point lies on (within 1e-6 of the scene's size).
         """
         eye, point = _points(eye), _points(point)
         g = self.geometry
@@ -298,9 +301,14 @@ class Collider:
         rays = np.flatnonzero(length > tolerance)
         if not len(g.faces) or not len(rays):
             return hidden, blocker
-        box = self._boxes
+        box = self._model_boxes
         holds = np.all((point[rays, None] >= box[None, :, 0] - tolerance)
                        & (point[rays, None] <= box[None, :, 1] + tolerance), axis=2)  # (R, C)
+        low, high = g.vertices.min(axis=0) - tolerance, g.vertices.max(axis=0) + tolerance
+        of_scene = ~holds.any(axis=1) & np.all((point[rays] >= low) & (point[rays] <= high), axis=1)
+        rays, holds = rays[~of_scene], holds[~of_scene]
+        if not len(rays):
+            return hidden, blocker
         always = holds.all(axis=0)  # components looked into from every frame: never obstacles
         both = np.concatenate([eye[rays], point[rays]])
         faces = self._within(both.min(axis=0), both.max(axis=0), exclude=always[g.component])

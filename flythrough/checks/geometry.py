@@ -16,10 +16,12 @@ The queries on it are :class:`flythrough.checks.collide.Collider`'s.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
+
+from flythrough.scene.nodes import node_label
 
 
 @dataclass(frozen=True, eq=False)
@@ -28,7 +30,9 @@ class Geometry:
 
     vertices : (V, 3) float; faces : (F, 3) int; component : (F,) int, the component of each face;
     names : the mesh (node) name of each component; closed : (C,) bool, whether it has an inside;
-    points : (M, 3) float, point-cloud points, with ``point_radius`` (scene units).
+    points : (M, 3) float, point-cloud points, with ``point_radius`` (scene units);
+    models : the model each component belongs to (the top-level node of the scene it hangs under: a truck's
+    wheels and body are one model); empty: each mesh name is a model of its own.
     """
 
     vertices: np.ndarray
@@ -38,6 +42,7 @@ class Geometry:
     closed: np.ndarray
     points: np.ndarray
     point_radius: float = 0.0
+    models: tuple[str, ...] = ()
 
     @cached_property
     def size(self) -> float:
@@ -92,14 +97,26 @@ def geometry_of(parts: Iterable[tuple[str, object, np.ndarray]], *, point_radius
     )
 
 
-def scene_geometry(scene: object, *, point_radius: float = 0.0) -> Geometry:
-    """The :class:`Geometry` of a trimesh.Scene: one part per node that holds geometry, named after the node;
-    point-cloud points are spheres of ``point_radius`` (scene units)."""
-    parts = []
+def scene_geometry(scene: object, *, point_radius: float = 0.0, file: str | None = None) -> Geometry:
+    """The :class:`Geometry` of a trimesh.Scene: one part per node that holds geometry, named after the node
+    (a node the file left unnamed after ``file`` and its index, ``truck.glb/3``), each in the model of its
+    top-level node; point-cloud points are spheres of ``point_radius`` (scene units)."""
+    label = (lambda node: node_label(node, file=file)) if file else str
+    parts, model = [], {}
     for node in scene.graph.nodes_geometry:
         transform, key = scene.graph[node]
-        parts.append((node, scene.geometry[key], transform))
-    return geometry_of(parts, point_radius=point_radius)
+        parts.append((label(node), scene.geometry[key], transform))
+        model[label(node)] = label(_top_node(scene, node))
+    geometry = geometry_of(parts, point_radius=point_radius)
+    return replace(geometry, models=tuple(model[name] for name in geometry.names))
+
+
+def _top_node(scene: object, node: str) -> str:
+    """The ancestor of ``node`` just below the scene's root frame (the node itself at the top level)."""
+    parents, root = scene.graph.transforms.parents, scene.graph.base_frame
+    while parents.get(node, root) != root:
+        node = parents[node]
+    return node
 
 
 def _merge(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

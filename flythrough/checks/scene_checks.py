@@ -238,6 +238,31 @@ def describe(interval: Interval, rig: Rig) -> str:
     return f"{what} {when}"
 
 
+def _touching(intervals: list[Interval]) -> list[list[Interval]]:
+    """Intervals in runs of consecutive frames (one behind the other: one stretch behind several meshes)."""
+    groups: list[list[Interval]] = []
+    for interval in sorted(intervals, key=lambda i: i.start_time):
+        if groups and interval.start_frame <= groups[-1][-1].end_frame + 1:
+            groups[-1].append(interval)
+        else:
+            groups.append([interval])
+    return groups
+
+
+def _hidden(group: list[Interval], rig: Rig) -> str:
+    """One line for a stretch in which the look-at point is hidden, naming up to three meshes and the count."""
+    first, last = group[0], max(group, key=lambda i: i.end_frame)
+    whole = Interval("occlusion", first.start_time, max(i.end_time for i in group), first.start_frame,
+                     last.end_frame, first.mesh)
+    text = describe(whole, rig)
+    names = list(dict.fromkeys(i.mesh for i in group if i.mesh))
+    if len(names) > 1:
+        shown = ", ".join(repr(n) for n in names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        text = text.replace(f"mesh {first.mesh!r}", f"meshes {shown}", 1)
+    count = whole.end_frame - whole.start_frame + 1
+    return f"{text}: {count} frame{'s' if count > 1 else ''}"
+
+
 def _judge(shot: Shot, rig: Rig, collisions: list[Interval], occlusions: list[Interval], cuts: list[Interval],
            clearance: np.ndarray, near: np.ndarray) -> dict[str, tuple[str, ...]]:
     """The messages: collisions and clearance violations by ``path.collisions``; occlusion and cuts warn."""
@@ -248,7 +273,7 @@ def _judge(shot: Shot, rig: Rig, collisions: list[Interval], occlusions: list[In
                  for text in found]
     errors = found if policy == "error" else []
     warnings = found if policy == "warn" else []
-    warnings += [describe(o, rig) for o in occlusions]
+    warnings += [_hidden(group, rig) for group in _touching(occlusions)]
     for cut in cuts:
         frames = slice(cut.start_frame, cut.end_frame + 1)
         detail = (f"clearance {np.min(clearance[frames]):.4g} < near {np.max(near[frames]):.4g}"

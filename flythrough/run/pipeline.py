@@ -136,7 +136,8 @@ def produce(
         meshes = scene_meshes(source, shot.objects, process=False)
     if rests is None:
         rests = object_rests(source, shot.objects) if shot.objects else {}
-    geometry = scene_geometry(meshes, point_radius=0.5 * (shot.scene.point_size_world or 0.0))
+    geometry = scene_geometry(meshes, point_radius=0.5 * (shot.scene.point_size_world or 0.0),
+                              file=shot.scene.mesh.name if shot.scene.mesh is not None else None)
     collider = Collider(geometry)
     poses = shot_poses(shot, keep=clearance_filter(shot, collider))
     width, height = size or (shot.output.width, shot.output.height)
