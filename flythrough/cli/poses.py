@@ -21,7 +21,7 @@ from flythrough.safeio import check_output
 #: The formats a pose file can have.
 FORMATS = ("json", "csv", "nerfstudio", "gltf", "blender", "open3d")
 #: The format a file name asks for when --format is not given.
-_BY_SUFFIX = {".csv": "csv", ".glb": "gltf", ".gltf": "gltf", ".py": "blender"}
+_BY_SUFFIX = {".json": "json", ".csv": "csv", ".glb": "gltf", ".gltf": "gltf", ".py": "blender"}
 #: The formats that hold a pinhole camera only (a vertical fov, no projection or distortion), and why.
 _PINHOLE_ONLY = {"csv": "its one fov column", "blender": "the script keys a perspective lens",
                  "open3d": "a PinholeCameraTrajectory holds pinhole intrinsics"}
@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.run.pipeline import produce
     from flythrough.spec import load_spec
 
-    kind = args.format or _BY_SUFFIX.get(args.output.suffix.lower(), "json")
+    kind = args.format or _format_of(args.output)
     if args.with_scene and kind != "gltf":
         raise InputError(f"--with-scene only applies to --format gltf, not {kind}")
     check_output(args.output, overwrite=args.overwrite)  # before the work, not after
@@ -79,6 +79,17 @@ def _check_lens(kind: str, lens: object) -> None:
     field, what = lens.spec_field
     raise InputError(f"{field}: --format {kind} holds pinhole cameras only ({_PINHOLE_ONLY[kind]}), not {what}; "
                      f"use --format json or gltf, which carry the lens")
+
+
+def _format_of(output: Path) -> str:
+    """The format a file name asks for; a name that asks for none is refused (a .txt silently full of JSON
+    would be a surprise later)."""
+    kind = _BY_SUFFIX.get(output.suffix.lower())
+    if kind is None:
+        asked = repr(output.suffix) if output.suffix else "a name without a suffix"
+        raise InputError(f"-o {str(output)!r}: cannot tell the format from {asked}; name it"
+                         f" {', '.join(_BY_SUFFIX)} or pass --format ({', '.join(FORMATS)})")
+    return kind
 
 
 def _encode(kind: str, production: object, args: argparse.Namespace, objects: dict) -> bytes:

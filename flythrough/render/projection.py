@@ -14,12 +14,12 @@ pixels (equirectangular; a fisheye's from its focal length) is as fine at its ce
 equator, and twice as fine at its edges, so no detail is lost, and the sub-pixel grid filters what would alias
 where a face is finer than the frame.
 
-The views' samples are summed in linear light (each sample's faces decoded from sRGB, as in
-:mod:`flythrough.render.accumulate`), and the map applied once per frame: a linear map of an average is the
-average of the maps. Depth comes from the centre sample, per pixel from the view pixel nearest its centre (never
-a blend of two surfaces): a panorama's is the distance along the pixel's ray, a distorted perspective's the
-z-depth. Top-bottom stereo renders each eye's faces with the omni-directional stereo displacement of
-:mod:`flythrough.gl.offscreen` (the left eye's panorama on top).
+The views' samples are summed in linear light (each sample's faces decoded from sRGB, with alpha un-mixed from the
+background first, as in :mod:`flythrough.render.accumulate`), and the map applied once per frame: a linear map of
+an average is the average of the maps. Depth comes from the centre sample, per pixel from the view pixel nearest
+its centre (never a blend of two surfaces): a panorama's is the distance along the pixel's ray, a distorted
+perspective's the z-depth. Top-bottom stereo renders each eye's faces with the omni-directional stereo displacement
+of :mod:`flythrough.gl.offscreen` (the left eye's panorama on top).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from flythrough.animation.exposure import Exposure
 from flythrough.animation.lens import CUBE_FACES, Lens, brown_conrady_jacobian, focal_length, projections, rays
 from flythrough.errors import InputError
 from flythrough.gl.offscreen import Frame, Offscreen
-from flythrough.render.accumulate import from_linear, place_nodes, scene_node, to_linear
+from flythrough.render.accumulate import from_linear, place_nodes, scene_node, straight_colour, to_linear
 
 #: Pixels each cube face reaches beyond its 90° on every side (a bilinear blend never needs a neighbour face).
 MARGIN = 2
@@ -260,6 +260,7 @@ def render_resampled(
     nodes = {name: scene_node(scene.pyrender, name) for name in exposure.objects}
     objects = exposure.objects
     channels = 4 if alpha else 3
+    background = np.asarray(scene.pyrender.bg_color, dtype=np.float64)
     total = np.zeros((frame_plan_.views, h, w, channels), dtype=np.float32)
     for sample in range(k):
         place_nodes(scene.pyrender, nodes, {name: poses[index, sample] for name, (poses, _) in objects.items()})
@@ -274,7 +275,8 @@ def render_resampled(
             scene.set_camera(_view_pose(pose, rotation), fov=frame_plan_.fov, near=near, far=far,
                              aspect=frame_plan_.aspect, projection=matrix, headlight=pose)
             gl.stereo(_eye(lens, pose, eye))
-            total[view] += to_linear(gl.render(scene.pyrender, alpha=alpha).color)
+            color = gl.render(scene.pyrender, alpha=alpha).color
+            total[view] += to_linear(straight_colour(color, background) if alpha else color)
     gl.stereo(None)
     mean = frame_plan_.weights @ (total.reshape(-1, channels) * np.float32(1.0 / k))
     color = from_linear(mean.reshape(height, width, channels))

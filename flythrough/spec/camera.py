@@ -41,22 +41,45 @@ class Camera(StrictModel):
     aperture; distortion and stereo."""
 
     projection: Literal["perspective", "orthographic", "equirectangular", "fisheye"] = "perspective"
+    """"perspective" (a pinhole), "orthographic" (parallel rays, ortho_height tall), "equirectangular" (the full
+    sphere, 360°, 2:1 frames) or "fisheye" (equidistant, fisheye_fov across the frame's height)."""
     fov: Number = Field(50.0, gt=0.0, lt=180.0)
+    """Vertical field of view in degrees, in (0, 180), of a perspective camera; keyed zooms go in [path.fov]."""
     ortho_height: Number | None = Field(None, gt=0.0)
+    """Orthographic: the height in scene units the frame spans; [path.ortho_height] keys instead to animate it."""
     fisheye_fov: Number | None = Field(None, gt=0.0, le=220.0)
+    """Fisheye: the field of view in degrees across the frame's height, up to 220; left out: 180."""
     distortion: Annotated[tuple[float, float, float, float] | None, PlainValidator(_distortion_value)] = None
+    """OpenCV lens distortion: [k1, k2, p1, p2] (Brown-Conrady) for a perspective camera, [k1, k2, k3, k4] for a
+    fisheye; left out: none."""
     stereo: Literal["top-bottom"] | None = None
+    """Equirectangular: "top-bottom" renders omni-directional stereo, the left eye's panorama above the right's (1:1
+    frames)."""
     ipd: Number | None = Field(None, gt=0.0)
+    """With stereo: the distance between the eyes in scene units; left out: 0.064 (metres)."""
     near: Number | None = Field(None, gt=0.0)
+    """Near clip plane (scene units); left out: from the scene bounds and the per-frame clearance, so it never cuts
+    geometry open."""
     far: Number | None = Field(None, gt=0.0)
+    """Far clip plane (scene units); left out: from the scene bounds."""
     clearance: Number = Field(0.0, ge=0.0)
+    """Distance to keep from every surface (scene units); closer is reported like a collision; 0: off."""
     shutter: Number = Field(0.0, ge=0.0, le=1.0)
+    """Fraction of the frame interval the shutter is open, centred on the frame's time (0.5: a 180-degree shutter); 0:
+    no motion blur."""
     motion_samples: int = Field(8, ge=1, le=256)
+    """Sub-frame times per frame when shutter > 0."""
     aperture: Number | None = Field(None, ge=0.0)
+    """Lens aperture diameter in scene units (depth of field); 0 or left out: a pinhole."""
     f_stop: Number | None = Field(None, gt=0.0)
+    """Instead of aperture: the focal length (from fov and sensor_height) over f_stop; the scene is taken in metres."""
     sensor_height: Number = Field(24.0, gt=0.0)
+    """Sensor height in millimetres, for f_stop."""
     focus: Annotated[str | float, PlainValidator(_focus_value)] | None = None
+    """Focus distance: "look_at" (the look-at point's distance; the default) or a number in scene units; [path.focus]
+    keys rack it."""
     lens_samples: int = Field(16, ge=1, le=256)
+    """Aperture samples per frame when the aperture is open."""
 
     @model_validator(mode="after")
     def _consistent(self) -> Camera:
