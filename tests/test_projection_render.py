@@ -313,3 +313,13 @@ def test_a_size_that_is_not_two_to_one_is_refused_before_any_frame(tmp_path):
     assert ("camera.projection = 'equirectangular': an equirectangular frame is 2:1; got 640x360 (--size or "
             "[output] width and height)") in done.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_a_panoramas_alpha_edges_carry_the_surface_colour(tmp_path):
+    """With --alpha, every cube face is un-mixed from the background before the resampling (as the sample average
+    does): the partly covered pixels round a white ball on black hold white, not white darkened by the black."""
+    scene = _scene(tmp_path, {"ball": _ball(_direction(30.0, 10.0), 3.0, 0.6)})
+    rgba = _render(scene, Lens("equirectangular"), tmp_path / "out", width=W360, height=H360, alpha=True, msaa=4)
+    edge = (rgba[..., 3] > 0) & (rgba[..., 3] < 255)
+    assert edge.sum() > 30
+    assert rgba[edge][:, :3].min() >= 250, np.sort(rgba[edge][:, :3].min(axis=1))[:10]
