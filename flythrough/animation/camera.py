@@ -49,8 +49,11 @@ class Poses:
 
 def shot_times(shot: Shot) -> np.ndarray:
     """Seconds of every frame, (N,), evenly spaced from 0: an open path's last frame shows its end (at the
-    duration), a loop's last frame stops one step short of the start it returns to."""
-    return frame_times(shot.output.frames, closed=shot.path.closed) * shot.output.duration
+    duration), a loop's last frame stops one step short of the start it returns to; ``output.last_frame``
+    chooses either for any path."""
+    last = shot.output.last_frame
+    short = shot.path.closed if last is None else last == "before-end"
+    return frame_times(shot.output.frames, closed=short) * shot.output.duration
 
 
 @dataclass(frozen=True)

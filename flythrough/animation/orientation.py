@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from flythrough.animation.rig import Rig, least_aligned_axis
-from flythrough.curves.quaternion import QuaternionSpline, from_matrix, to_matrix, unit_keys
+from flythrough.curves.quaternion import QuaternionSpline, SlerpSpline, from_matrix, to_matrix, unit_keys
 from flythrough.timing import motion_curve
 
 
@@ -61,9 +61,14 @@ def orientation_frames(rig: Rig, time: np.ndarray) -> np.ndarray:
     keys = orientation_keys(channel.keys, np.asarray(rig.world_up))
     if len(keys) == 1:
         return np.broadcast_to(to_matrix(keys[0]), (len(time), 3, 3)).copy()
-    spline = QuaternionSpline(keys, closed=rig.path.closed, tension=channel.tension)
-    if rig.path.sync == "independent":
+    if getattr(channel, "form", "cumulative") == "slerp":
+        spline = SlerpSpline(keys, closed=rig.path.closed, tension=channel.tension)
+    else:
+        spline = QuaternionSpline(keys, closed=rig.path.closed, tension=channel.tension)
+    if rig.independent:
         u = rig.motion("position")(np.clip(time / rig.duration, 0.0, 1.0))
+    elif rig.parametric:
+        u = rig.key_parameter("position", rig.parameters("position", time), keys=spline.key_parameters)
     else:
         follow = motion_curve("keys", points=np.column_stack([rig.key_progress(), spline.key_parameters]))
         u = follow(rig.progress(time))

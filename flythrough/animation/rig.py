@@ -29,6 +29,7 @@ from flythrough.curves.holds import held_curve
 from flythrough.errors import CameraError, TimingError
 from flythrough.timing import ArcLength, MotionCurve, motion_curve, parameters_at, timing_curve
 from flythrough.timing.frames import HOLD_LENGTH
+from flythrough.timing.parametric import is_parametric, parametric_rate
 
 #: Closer than this to the up axis (degrees) the view is singular: the up is transported, not levelled.
 POLE_DEGREES = 10.0
@@ -161,11 +162,19 @@ class Rig:
         self.world_up = world_up
         self.curves: dict[str, Curve] = {}
         self.lengths: dict[str, ArcLength] = {}
+        #: One position key: a still; the other channels then run over the shot on their own clocks.
+        self.still = len(path.channels["position"].keys) == 1
+        self.independent = path.sync == "independent" or self.still
         for name, channel in path.channels.items():
             if len(channel.keys) > 1 or name == "position":
-                build = held_curve if name == "position" else make_curve
-                curve = build(np.asarray(channel.keys, dtype=np.float64), channel.kind, closed=path.closed,
-                              **channel.options)
+                keys = np.asarray(channel.keys, dtype=np.float64)
+                if name == "position" and self.parametric and not self.still:
+                    # Uniform in the spline's parameter: equal keys are passed like any key (nerfstudio's viewer).
+                    curve = make_curve(keys, channel.kind, closed=path.closed, seam_repeats=True, **channel.options)
+                elif name == "position":
+                    curve = held_curve(keys, channel.kind, closed=path.closed, **channel.options)
+                else:
+                    curve = make_curve(keys, channel.kind, closed=path.closed, seam_repeats=True, **channel.options)
                 self.curves[name] = curve
                 try:
                     self.lengths[name] = ArcLength(curve)
@@ -177,7 +186,7 @@ class Rig:
             name: _follower(self._lead / self._lead[-1], table.key_lengths / table.length,
                             corners=path.channels[name].kind == "linear")
             for name, table in self.lengths.items()
-            if name != "position" and path.sync == "keys" and table.length > 0.0
+            if name != "position" and not self.independent and table.length > 0.0
         }
 
     def motion(self, name: str) -> MotionCurve:
@@ -196,6 +205,12 @@ class Rig:
         table, motion = self.lengths["position"], self.motion("position")
         times = self.key_times("position")
         t = np.clip(time / self.duration, 0.0, 1.0)
+        if is_parametric(motion):
+            curve = self.curves["position"]
+            tau = None if times is None else (times - times[0]) / (times[-1] - times[0])
+            rate = parametric_rate(np.asarray(curve.key_parameters), tau, t, closed=self.path.closed)
+            return np.linalg.norm(curve.derivative(self.parameters("position", time), 1), axis=1) * rate / (
+                self.duration)
         if times is None:
             return motion.derivative(t) * (table.length / self.duration)
         k = np.clip(np.searchsorted(times, time, side="right") - 1, 0, len(times) - 2)
@@ -207,15 +222,30 @@ class Rig:
         """Curve parameters u (N,) of a channel at the given seconds."""
         t = np.clip(time / self.duration, 0.0, 1.0)
         table = self.lengths[name]
-        if name == "position" or self.path.sync == "independent":
-            if table.length == 0.0:
+        if name == "position" or self.independent:
+            if table.length == 0.0 and not (name == "position" and self.parametric and not self.still):
                 return t
             return parameters_at(table, self.motion(name), t, key_times=self.key_times(name))
+        if self.parametric:  # every channel at the position's parameter, key for key
+            return self.key_parameter(name, self.parameters("position", time))
         # In step with the position: the channel's own distance is a function of the position's (see _follower).
         if table.length == 0.0:
             return t
         progress = self._progress(self.parameters("position", time))
         return table.u(table.length * self._followers[name](progress / self._lead[-1]))
+
+    @property
+    def parametric(self) -> bool:
+        """Whether the position runs on ``timing = "parametric"`` (then synced channels share its parameter)."""
+        return is_parametric(self.motion("position"))
+
+    def key_parameter(self, name: str, u: np.ndarray, keys: np.ndarray | None = None) -> np.ndarray:
+        """The position's parameter u (N,) as the parameter of another channel (or ``keys``, a spline's key
+        parameters) that passes key i with it: piecewise linear through the key pairs (the identity when both
+        have as many segments)."""
+        lead = np.asarray(self.curves["position"].key_parameters)
+        own = np.asarray(self.curves[name].key_parameters) if keys is None else np.asarray(keys)
+        return np.interp(u, lead, own) if len(own) == len(lead) else u
 
     def _progress(self, u: np.ndarray) -> np.ndarray:
         """How far the position has come, (N,): its distance along the path, where each hold counts as the
@@ -233,14 +263,12 @@ class Rig:
 
     def progress(self, time: np.ndarray) -> np.ndarray:
         """How far the position has come at the given seconds, (N,), normalised to [0, 1]: what channels
-        synced to the keys follow (its distance along the path over the path's length)."""
-        lead = self.lengths["position"]
-        return lead.s(self.parameters("position", time)) / lead.length
+        synced to the keys follow (its distance along the path, each hold counted as in :meth:`_progress`)."""
+        return self._progress(self.parameters("position", time)) / self._lead[-1]
 
     def key_progress(self) -> np.ndarray:
         """:meth:`progress` at the position's keys, (m,) (a loop: m = n + 1)."""
-        lead = self.lengths["position"]
-        return lead.key_lengths / lead.length
+        return self._lead / self._lead[-1]
 
     def evaluate(self, name: str, time: np.ndarray) -> np.ndarray:
         """Channel values (N, dim) at the given seconds; a one-key channel holds its key."""

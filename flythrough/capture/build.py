@@ -55,7 +55,8 @@ def per_camera(capture: Capture, *, scene: Mapping[str, Any], closed: bool | Non
     ``i * seconds / n`` and the path returns to camera 0 at ``seconds``.
     """
     n = len(capture)
-    _require_moving(capture)
+    if n == 1 or not np.ptp(capture.position, axis=0).any():
+        return _still(capture, scene=scene, closed=closed)
     # Cameras sharing a position (a pan on the spot) are position keys that repeat with times: holds.
     loop, why = choose_closed(capture, closed)
     if loop and np.array_equal(capture.position[-1], capture.position[0]):
@@ -84,6 +85,40 @@ def per_camera(capture: Capture, *, scene: Mapping[str, Any], closed: bool | Non
     header = comment(f"flythrough shot imported from {capture.kind} ({n} cameras): camera i of it is key i (and "
                      f"frame i) here; {'closed' if loop else 'open'} ({why}).")
     return Imported(data=data, header=header, summary=f"{n} keys, {n} frames")
+
+
+def _still(capture: Capture, *, scene: Mapping[str, Any], closed: bool | None) -> Imported:
+    """One camera, or cameras that all share one position (a pan on the spot): a still camera (one position
+    key) whose look-at and up points are keyed per camera on their own clock, camera i at its frame's time."""
+    n = len(capture)
+    matrices = capture.camera_to_world
+    position = capture.position[0]
+    fps = capture.fps or DEFAULT_FPS
+    loop = bool(closed if closed is not None else capture.closed) and n > 1
+    seconds = capture.seconds or n / fps
+    path: dict[str, Any] = {"position": {"keys": [position.tolist()]}}
+    if n == 1:
+        path["look_at"] = {"keys": [(position - matrices[0, :3, 2]).tolist()]}
+        path["up"] = {"keys": [(position + matrices[0, :3, 1]).tolist()]}
+    else:
+        times = (np.arange(n) * seconds / (n if loop else n - 1)).tolist() + ([seconds] if loop else [])
+        ring = np.concatenate([matrices, matrices[:1]]) if loop else matrices
+        path["look_at"] = {"keys": (position - ring[:, :3, 2]).tolist(), "times": times}
+        path["up"] = {"keys": (position + ring[:, :3, 1]).tolist(), "times": times}
+    camera: dict[str, Any] = {}
+    if capture.fov is not None:
+        camera["fov"] = float(capture.fov[0])
+        if n > 1 and np.ptp(capture.fov) > 0:
+            fov = np.concatenate([capture.fov, capture.fov[:1]]) if loop else capture.fov
+            path["fov"] = {"kind": "catmull-rom", "keys": fov.tolist(), "times": times}
+    output = {**_size(capture), "fps": n / seconds, "frames": n}
+    if loop:
+        output["last_frame"] = "before-end"
+    data = {"scene": dict(scene), "output": output, "camera": camera, "path": path}
+    what = "one camera: a still" if n == 1 else (f"{n} cameras at one position (a pan on the spot): a still camera "
+                                                  f"that turns, camera i at frame i{', a loop' if loop else ''}")
+    header = comment(f"flythrough shot imported from {capture.kind}, {what}.")
+    return Imported(data=data, header=header, summary=f"{'a still' if n == 1 else 'a pan on the spot'}, {n} frames")
 
 
 def fitted(
@@ -175,7 +210,8 @@ def _size(capture: Capture) -> dict[str, int]:
 
 
 def _require_moving(capture: Capture) -> None:
-    """A single camera or a pan on the spot cannot be a path until holds exist: say what to do instead."""
-    if len(capture) < 2:
-        raise InputError("one camera is a still, not a path: flythrough's paths move through at least 2 "
-                         "positions (add a second camera, or render the still with a 2-key spec)")
+    """A fit needs a path: a single camera or a pan on the spot imports one key per camera (a still)."""
+    if len(capture) < 2 or not np.ptp(capture.position, axis=0).any():
+        what = "one camera" if len(capture) < 2 else "every camera at one position (a pan on the spot)"
+        raise InputError(f"{what}: there is no path to fit; import it without --keys/--smoothing (one key per "
+                         "camera: a still camera)")

@@ -1,13 +1,14 @@
 """``flythrough import camera_path.json --keyframes``: the nerfstudio viewer's keyframes as an editable spec.
 
-The viewer interpolates its keyframes with Kochanek-Bartels splines of tension ``smoothness_value`` (position,
-orientation and fov) and passes keyframe i at the summed transition times; ``camera_path`` is that sampled at
-frame i of ``int(fps * seconds)`` at ``i / num_frames`` of the duration. The spec written here keys the same
-things the same way: ``kochanek-bartels`` position keys with that tension and the transition sums as ``times``,
-``[path.orientation]`` quaternion keys with that tension, per-keyframe fov keys, ``is_cycle`` as ``closed``.
-Two differences remain, both measured against the file's own ``camera_path`` and written into the header:
-the viewer moves uniformly in its spline parameter between keyframes where flythrough moves at constant speed
-along the path, and its open ends are natural (zero curvature) where flythrough's reflect the neighbour key.
+The viewer interpolates its keyframes with the ``splines`` package's Kochanek-Bartels splines of tension
+``smoothness_value`` (position and fov: Hermite with natural open ends; orientation: De Casteljau slerps), all
+at one spline parameter, which it maps from seconds by a monotone cubic (PCHIP) through the summed transition
+times; ``camera_path`` is that sampled at frame i of ``int(fps * seconds)`` at ``i / num_frames`` of the
+duration. The spec written here says exactly that: ``kochanek-bartels`` position and fov keys with that tension
+and ``ends = "natural"``, the transition sums as ``times``, ``[path.orientation]`` quaternion keys with
+``form = "slerp"``, ``timing = "parametric"``, ``is_cycle`` as ``closed``, and the viewer's frames
+(``output.last_frame = "before-end"``, ``int(fps * seconds)`` of them). The header gives how far the spec's
+frames lie from the file's ``camera_path``, frame by frame.
 """
 
 from __future__ import annotations
@@ -24,8 +25,10 @@ from flythrough.capture.nerfstudio import Keyframes
 from flythrough.curves.quaternion import from_matrix
 from flythrough.errors import InputError
 
-#: Poses along the spec's path to measure how far the file's camera_path lies from the path itself.
-SHAPE_SAMPLES = 20001
+
+def viewer_frames(fps: float, seconds: float) -> int:
+    """The viewer's frame count: ``int(fps * seconds)`` (truncated, not rounded)."""
+    return int(fps * seconds)
 
 
 def keyframed(keyframes: Keyframes, *, scene: Mapping[str, Any], sampled: Capture | None = None,
@@ -33,59 +36,86 @@ def keyframed(keyframes: Keyframes, *, scene: Mapping[str, Any], sampled: Captur
     """Spec data keyed by the viewer's keyframes; ``sampled`` (the file's camera_path) is compared with it."""
     matrices = keyframes.camera_to_world
     position = matrices[:, :3, 3]
-    steps = np.linalg.norm(np.diff(np.concatenate([position, position[:1]]) if keyframes.closed else position,
-                                   axis=0), axis=1)
-    if (steps == 0).any():
-        i = int(np.flatnonzero(steps == 0)[0])
-        raise InputError(f"keyframes[{i}] and keyframes[{(i + 1) % len(position)}] share the position "
-                         f"{position[i].tolist()} (a pan on the spot): a flythrough path cannot hold the camera "
-                         "still between keys yet; import its camera_path smoothed (--keys N instead of "
-                         "--keyframes), or move one keyframe a little")
+    if len(position) == 1:
+        return _still(keyframes, scene=scene, source=source)
     tension = keyframes.tension
+    ends = {} if keyframes.closed else {"ends": "natural"}
+    seconds = float(keyframes.times[-1])
+    fps = keyframes.fps or 30.0
+    frames = viewer_frames(fps, seconds)
+    if frames < 1:
+        raise InputError(f"the keyframes last {seconds:g} s, which at {fps:g} fps is no frame (the viewer renders "
+                         "int(fps * seconds) frames)")
     path: dict[str, Any] = {
-        "closed": keyframes.closed, "sync": "keys", "timing": "constant",
-        "position": {"kind": "kochanek-bartels", "tension": tension, "keys": position.tolist(),
+        "closed": keyframes.closed, "sync": "keys", "timing": "parametric",
+        "position": {"kind": "kochanek-bartels", "tension": tension, **ends, "keys": position.tolist(),
                      "times": keyframes.times.tolist()},
-        "orientation": {"tension": tension, "keys": from_matrix(matrices[:, :3, :3]).tolist()},
+        "orientation": {"tension": tension, "form": "slerp", "keys": from_matrix(matrices[:, :3, :3]).tolist()},
     }
     if np.ptp(keyframes.fov) > 0:
-        path["fov"] = {"kind": "kochanek-bartels", "tension": tension, "keys": keyframes.fov.tolist()}
+        path["fov"] = {"kind": "kochanek-bartels", "tension": tension, **ends, "keys": keyframes.fov.tolist()}
     data = {"scene": {**scene, **mean_up(matrices)},
-            "output": {"width": keyframes.width, "height": keyframes.height, "fps": keyframes.fps or 30.0},
+            "output": {"width": keyframes.width, "height": keyframes.height, "fps": frames / seconds,
+                       "frames": frames, "last_frame": "before-end"},
             "camera": {"fov": float(keyframes.fov[0])}, "path": path}
     paragraphs = [f"flythrough shot from the nerfstudio viewer's {len(position)} keyframes of "
                   f"{source.name if source else 'a camera path'}: Kochanek-Bartels keys (tension = smoothness_value "
-                  f"{tension:g}), transitions as key times, {'closed' if keyframes.closed else 'open'} (is_cycle)."]
-    summary = f"{len(position)} keys from the viewer's keyframes"
+                  f"{tension:g}{'' if keyframes.closed else ', natural ends'}), transitions as key times, paced "
+                  f"uniformly in the spline parameter as the viewer paces them, {frames} frames "
+                  f"(int({fps:g} fps x {seconds:g} s), frame i at i / {frames} of the duration), "
+                  f"{'closed' if keyframes.closed else 'open'} (is_cycle)."]
+    summary = f"{len(position)} keys from the viewer's keyframes, {frames} frames"
     if sampled is not None and len(sampled):
-        distance, shape, angle, fov = _deviation(data, sampled, source)
-        ends = "" if keyframes.closed else ", at the open ends"
-        paragraphs.append(
-            f"Against the file's camera_path ({len(sampled)} frames): the path itself within {shape.max():.3g} "
-            f"(scene units{ends}); frame by frame position RMS {_rms(distance):.3g}, max {distance.max():.3g} (the "
-            f"viewer moves uniformly in its spline parameter, flythrough at constant speed along the path); view "
-            f"RMS {_rms(angle):.3g} deg, max {angle.max():.3g} deg; fov max {fov.max():.3g} deg.")
-        summary += f", within {distance.max():.3g} units and {angle.max():.3g} deg of its camera_path"
+        distance, angle, fov, size = _deviation(data, sampled, source)
+        if len(sampled) != frames:
+            paragraphs.append(f"The file's camera_path has {len(sampled)} frames where its keyframes give {frames}: "
+                              "it was not written from these keyframes at this rate.")
+        else:
+            paragraphs.append(
+                f"Against the file's camera_path, at the {frames} frames this spec renders: position max "
+                f"{distance.max():.3g} (scene units; {distance.max() / size:.3g} of the path's size), view max "
+                f"{angle.max():.3g} deg, fov max {fov.max():.3g} deg.")
+            summary += f", within {distance.max():.3g} units and {angle.max():.3g} deg of its camera_path"
     return Imported(data=data, header=comment(*paragraphs), summary=summary)
 
 
-def _deviation(data: dict[str, Any], sampled: Capture, source: Path | None) -> tuple[np.ndarray, ...]:
-    """Per camera_path frame: the distance to the spec's pose at its time, to the spec's path anywhere, and the
-    view angle (deg) and fov difference (deg) at its time."""
-    from flythrough.animation.camera import poses_at
+def _still(keyframes: Keyframes, *, scene: Mapping[str, Any], source: Path | None) -> Imported:
+    """One keyframe: the viewer renders nothing of it (its spline needs two); here it is a still camera, one
+    frame (or as many as its duration gives)."""
+    matrix = keyframes.camera_to_world[0]
+    fps = keyframes.fps or 30.0
+    frames = max(viewer_frames(fps, float(keyframes.times[-1])), 1)
+    data = {"scene": {**scene, **mean_up(keyframes.camera_to_world)},
+            "output": {"width": keyframes.width, "height": keyframes.height, "fps": fps, "frames": frames},
+            "camera": {"fov": float(keyframes.fov[0])},
+            "path": {"position": {"keys": [matrix[:3, 3].tolist()]},
+                     "orientation": {"keys": from_matrix(matrix[None, :3, :3]).tolist()}}}
+    header = comment(f"flythrough shot from the one keyframe of {source.name if source else 'a camera path'}: a "
+                     f"still camera, {frames} frame{'s' if frames > 1 else ''} (the viewer's own camera_path of one "
+                     "keyframe is empty).")
+    return Imported(data=data, header=header, summary=f"a still from the one keyframe, {frames} frame(s)")
+
+
+def _deviation(data: dict[str, Any], sampled: Capture, source: Path | None) -> tuple[Any, ...]:
+    """Per rendered frame against the file's camera_path frame: position distance, the angle (deg) between the
+    two rotations (view and roll), the fov difference (deg); and the path's size (its positions' extent)."""
+    from flythrough.animation.camera import shot_poses
     from flythrough.spec import parse_spec
 
     shot = parse_spec(data, source=source or Path("camera_path.toml"))
-    seconds = sampled.seconds or shot.output.duration
-    poses = poses_at(shot, np.arange(len(sampled)) / len(sampled) * seconds)
-    distance = np.linalg.norm(poses.position - sampled.position, axis=1)
-    dense = poses_at(shot, np.linspace(0.0, shot.output.duration, SHAPE_SAMPLES)).position
-    shape = np.array([np.linalg.norm(dense - point, axis=1).min() for point in sampled.position])
-    cosine = np.einsum("ij,ij->i", -poses.camera_to_world[:, :3, 2], sampled.forward)
-    angle = np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)))
-    fov = np.abs(poses.fov - sampled.fov) if sampled.fov is not None else np.zeros(1)
-    return distance, shape, angle, fov
+    poses = shot_poses(shot)
+    count = min(len(poses), len(sampled))
+    distance = np.linalg.norm(poses.position[:count] - sampled.position[:count], axis=1)
+    angle = rotation_angle(poses.camera_to_world[:count, :3, :3], sampled.camera_to_world[:count, :3, :3])
+    fov = np.abs(poses.fov[:count] - sampled.fov[:count]) if sampled.fov is not None else np.zeros(1)
+    size = max(float(np.ptp(sampled.position, axis=0).max()), 1e-300)
+    return distance, angle, fov, size
 
 
-def _rms(values: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(values**2)))
+def rotation_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Degrees (N,) of the rotation between rotation matrices a and b (N, 3, 3), stable at small angles."""
+    relative = np.einsum("nji,njk->nik", a, b)
+    sine = np.linalg.norm(np.stack([relative[:, 2, 1] - relative[:, 1, 2], relative[:, 0, 2] - relative[:, 2, 0],
+                                    relative[:, 1, 0] - relative[:, 0, 1]], axis=1), axis=1) / 2
+    cosine = (np.trace(relative, axis1=1, axis2=2) - 1) / 2
+    return np.degrees(np.arctan2(sine, cosine))

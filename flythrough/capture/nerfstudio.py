@@ -29,6 +29,9 @@ def read_camera_path(data: Mapping[str, Any]) -> Capture:
     """The cameras of a camera_path.json (``data`` as JSON gives it)."""
     width, height = _size(data)
     _check_camera_type(data)
+    if data.get("camera_path") == [] and data.get("keyframes"):
+        raise InputError("camera_path: empty (nerfstudio's viewer writes no camera for a single keyframe); import "
+                         "the keyframe with --keyframes: a still camera")
     cameras = _list(data, "camera_path")
     matrices = np.array([_matrix(camera, f"camera_path[{i}]", "camera_to_world") for i, camera in enumerate(cameras)])
     fov = np.array([_number(camera, f"camera_path[{i}]", "fov") for i, camera in enumerate(cameras)])
@@ -75,14 +78,12 @@ def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
     width, height = _size(data)
     _check_camera_type(data)
     frames = _list(data, "keyframes")
-    if len(frames) < 2:
-        raise InputError(f"keyframes: expected at least 2 keyframes, got {len(frames)}")
     matrices = np.array([_matrix(frame, f"keyframes[{i}]", "matrix") for i, frame in enumerate(frames)])
     fov = np.array([_number(frame, f"keyframes[{i}]", "fov") for i, frame in enumerate(frames)])
     default = _optional(data, "default_transition_sec")
     closed = _cycle(data)
     steps = []
-    for i in [*range(1, len(frames)), *([0] if closed else [])]:
+    for i in [*range(1, len(frames)), *([0] if closed and len(frames) > 1 else [])]:
         frame = frames[i]
         if frame.get("override_transition_enabled") and frame.get("override_transition_sec") is not None:
             step = _number(frame, f"keyframes[{i}]", "override_transition_sec")

@@ -51,10 +51,14 @@ def family_options(kind: str) -> dict[str, object]:
     return {name: p.default for name, p in parameters.items() if p.kind is p.KEYWORD_ONLY and name != "closed"}
 
 
-def make_curve(points: object, kind: str = "catmull-rom", *, closed: bool = False, **options: object) -> Curve:
+def make_curve(
+    points: object, kind: str = "catmull-rom", *, closed: bool = False, seam_repeats: bool = False, **options: object
+) -> Curve:
     """Build a curve of the given family through or near ``points`` (``(n, dim)``; a flat list is 1-D).
 
     Options are the family's keywords (see :func:`family_options`); unknown ones are an error, never ignored.
+    seam_repeats : closed, the last point may equal the first (a channel keyed per key of a loop, whose value
+        returns to where it started: its last segment stays put); otherwise that is an error.
     """
     constructor = _constructor(kind)
     known = family_options(kind)
@@ -69,7 +73,7 @@ def make_curve(points: object, kind: str = "catmull-rom", *, closed: bool = Fals
     if closed and kind not in CLOSABLE:
         raise CurveError(f"{kind}: closed curves are not supported; closable families: {', '.join(sorted(CLOSABLE))}")
     array = as_points(points, kind)
-    if closed:
+    if closed and not seam_repeats:
         require_unclosed_input(array, kind)
     return constructor(array, closed=closed, **options)
 

@@ -243,13 +243,18 @@ def kochanek_bartels(
     tension: float | list[float] = 0.0,
     continuity: float | list[float] = 0.0,
     bias: float | list[float] = 0.0,
+    ends: str = "reflected",
 ) -> Curve:
     """Kochanek-Bartels (TCB) spline: Hermite segments whose tangents are shaped per key.
 
     tension, continuity, bias : a scalar or one value per key, each in [-1, 1]; all zero is uniform
-    Catmull-Rom. C1 where continuity is 0. Open ends use the reflected phantom points, like Catmull-Rom.
+    Catmull-Rom. C1 where continuity is 0.
+    ends : an open curve's end tangents: "reflected" (the phantom points 2·P0 − P1, like Catmull-Rom) or
+        "natural" (zero second derivative at the ends: t0 = 3/2 (P1 − P0) − t1/2, as the ``splines`` package and
+        nerfstudio's viewer; two keys are a straight line)
     """
     kind = "kochanek-bartels"
+    ends = check.choice(ends, "ends", ("reflected", "natural"), kind)
     check.require_count(points, kind, 3 if closed else 2, closed)
     n = len(points)
     shape = {}
@@ -270,6 +275,12 @@ def kochanek_bartels(
     leaving = np.stack([-out_in[start], out_in[start] - out_out[start], out_out[start], zero], axis=1)
     # Tangent arriving at P_{i+1} = in_in (P_{i+1} - P_i) + in_out (P_{i+2} - P_{i+1}).
     arriving = np.stack([zero, -in_in[end], in_in[end] - in_out[end], in_out[end]], axis=1)
+    if ends == "natural" and not closed:
+        if n == 2:  # a straight line: both tangents the chord
+            leaving[0], arriving[0] = [0.0, -1.0, 1.0, 0.0], [0.0, -1.0, 1.0, 0.0]
+        else:  # t0 = 3/2 (P1 - P0) - (tangent arriving at P1) / 2, and mirrored at the last key
+            leaving[0] = 1.5 * np.array([0.0, -1.0, 1.0, 0.0]) - 0.5 * arriving[0]
+            arriving[-1] = 1.5 * np.array([0.0, -1.0, 1.0, 0.0]) - 0.5 * leaving[-1]
     return _hermite_spline(kind, points, closed, geometry, leaving, arriving)
 
 

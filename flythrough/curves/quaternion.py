@@ -170,3 +170,107 @@ class QuaternionSpline:
     def matrices(self, u: float | np.ndarray) -> np.ndarray:
         """Rotation matrices (..., 3, 3) at parameters u."""
         return to_matrix(self(u))
+
+
+def _power(q: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """q ** alpha for unit quaternions (..., 4) as the ``splines`` package takes it: exp(alpha log q) with the
+    angle acos(w) in [0, pi] (no shorter-arc flip), q itself where |w| >= 1."""
+    w = np.clip(q[..., :1], -1.0, 1.0)
+    half = np.arccos(w)
+    sine = np.sqrt(np.maximum(1.0 - w * w, 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        axis = np.where(sine > 0, q[..., 1:] / np.where(sine > 0, sine, 1.0), 0.0)
+    powered = exp(np.asarray(alpha)[..., None] * half * axis) if np.ndim(alpha) else exp(alpha * half * axis)
+    return np.where(np.abs(q[..., :1]) >= 1.0, q, powered)
+
+
+def _slerp(one: np.ndarray, two: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(two one⁻¹)^t one, arrays (..., 4) and t (...,): the ``splines`` package's slerp, in the global frame."""
+    return multiply(_power(multiply(two, conjugate(one)), t), one)
+
+
+class SlerpSpline:
+    """The ``splines`` package's Kochanek-Bartels rotation spline (``splines.quaternion.KochanekBartels`` with
+    ``tcb=(tension, 0, 0)``, uniform grid), as nerfstudio's viewer interpolates its keyframes.
+
+    Cubic Bézier segments evaluated by De Casteljau's algorithm with slerps; the control quaternions are
+    exp(±ω/3) q_k with ω = (1 - tension) / 2 · (log(q_k q_k-1⁻¹) + log(q_k+1 q_k⁻¹)), relative rotations taken in
+    the global frame. Open ends are the package's "natural" ones (the second control point half way from the
+    end key to its neighbour key); two keys are a plain slerp paced as a cubic. Keys are canonicalised as the
+    package does (each to the hemisphere of the one before, the first to w >= 0).
+    """
+
+    def __init__(self, keys: object, *, closed: bool = False, tension: float = 0.0) -> None:
+        q = unit_keys(keys)
+        n = len(q)
+        if n < (3 if closed else 2):
+            raise CurveError(f"a {'closed ' if closed else ''}quaternion spline needs at least "
+                             f"{3 if closed else 2} keys, got {n}")
+        tension = float(np.asarray(tension, dtype=np.float64).reshape(-1)[0]) if np.ndim(tension) == 0 else None
+        if tension is None or not -1.0 <= tension <= 1.0:
+            raise CurveError("quaternion spline (slerp form): expected one tension in [-1, 1]")
+        chain = np.concatenate([q, q[:1]]) if closed else q.copy()
+        previous = np.array([1.0, 0.0, 0.0, 0.0])
+        for i in range(len(chain)):  # splines.quaternion.canonicalized
+            if np.dot(previous, chain[i]) < 0:
+                chain[i] = -chain[i]
+            previous = chain[i]
+        if closed:
+            before = chain[-2] if np.dot(chain[-2], chain[0]) >= 0 else -chain[-2]
+            after = chain[1] if np.dot(chain[-1], chain[1]) >= 0 else -chain[1]
+            extended = np.concatenate([before[None], chain, after[None]])
+        else:
+            extended = chain
+        weight = 1.0 - tension
+
+        def controls(q_1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            omega = weight * (self._log(multiply(q0, conjugate(q_1))) + self._log(multiply(q1, conjugate(q0)))) / 2
+            return multiply(exp(-omega / 3), q0), multiply(exp(omega / 3), q0)
+
+        if not closed and n == 2:
+            offset = _power(multiply(chain[1], conjugate(chain[0])), 1.0 / 3.0)
+            segments = np.stack([chain[0], multiply(offset, chain[0]), multiply(conjugate(offset), chain[1]),
+                                 chain[1]])[None]
+        else:
+            inner = extended[1:-1]
+            before, after = controls(extended[:-2], inner, extended[2:])
+            if closed:  # segment k: q_k, after_k, before_k+1, q_k+1 over the chain's n + 1 entries
+                segments = np.stack([inner[:-1], after[:-1], before[1:], inner[1:]], axis=1)
+            else:
+                first = _slerp(chain[0], chain[1], np.array(0.5))
+                last = _slerp(chain[-1], chain[-2], np.array(0.5))
+                starts = np.concatenate([chain[:1], inner])
+                leaving = np.concatenate([first[None], after])
+                arriving = np.concatenate([before, last[None]])
+                stops = np.concatenate([inner, chain[-1:]])
+                segments = np.stack([starts, leaving, arriving, stops], axis=1)
+        self.closed = closed
+        self.segments = len(segments)
+        self.key_parameters = np.arange(self.segments + 1) / self.segments
+        self._controls = segments  # (S, 4, 4)
+
+    @staticmethod
+    def _log(q: np.ndarray) -> np.ndarray:
+        """The ``splines`` log map: half-angle acos(w) times the axis, no flip."""
+        w = np.clip(q[..., :1], -1.0, 1.0)
+        sine = np.sqrt(np.maximum(1.0 - w * w, 0.0))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(w >= 1.0, 0.0, np.arccos(w) * q[..., 1:] / np.where(sine > 0, sine, 1.0))
+
+    def __call__(self, u: float | np.ndarray) -> np.ndarray:
+        """Unit quaternions (..., 4) at parameters u (...) in [0, 1]."""
+        u = np.asarray(u, dtype=np.float64)
+        if u.size and not (u.min() >= -1e-12 and u.max() <= 1.0 + 1e-12):
+            raise CurveError(f"quaternion spline parameter u must lie in [0, 1], got {u.min()!r}..{u.max()!r}")
+        scaled = np.clip(u, 0.0, 1.0).ravel() * self.segments
+        k = np.minimum(scaled.astype(np.intp), self.segments - 1)
+        t = scaled - k
+        points = list(np.moveaxis(self._controls[k], 1, 0))  # 4 x (N, 4)
+        while len(points) > 2:
+            points = [_slerp(a, b, t) for a, b in zip(points, points[1:], strict=False)]
+        return _slerp(points[0], points[1], t).reshape(*u.shape, 4)
+
+    def matrices(self, u: float | np.ndarray) -> np.ndarray:
+        """Rotation matrices (..., 3, 3) at parameters u."""
+        q = self(u)
+        return to_matrix(q / np.linalg.norm(q, axis=-1, keepdims=True))

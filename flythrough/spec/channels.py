@@ -73,13 +73,22 @@ class LookAtChannel(PointChannel):
 
 
 def channel_problems(
-    channel: Channel, *, name: str, closed: bool, sync: str, position_keys: int, still: bool = False
+    channel: Channel, *, name: str, closed: bool, sync: str, position_keys: int, still: bool = False,
+    parametric: bool = False,
 ) -> list[str]:
     """Problems of one channel that need the path: its curve, key counts, times and timing per sync.
-    ``still``: a single position key is a place to stay (an object, or a camera's offset from one it follows).
+    ``still``: a single position key is a place to stay (a still camera, an object, a camera's offset from one
+    it follows); the other channels then run over the shot on their own clocks, as with sync = "independent".
+    ``parametric``: the path's timing is "parametric", whose position curve passes equal keys like any other.
     Each problem is a :func:`~flythrough.spec.messages.problem_at` relative to the channel."""
     problems = []
     keys = channel.keys
+    if position_keys == 1:
+        sync = "independent"
+        if name == "position" and closed:
+            problems.append(problem_at("keys", "one position key is a still camera, which cannot be a loop; set "
+                                               "closed = false (or give the loop's keys)"))
+            return problems
     if sync == "keys" and name != "position":
         if len(keys) not in (1, position_keys):
             problems.append(problem_at("keys", f"expected 1 key (held) or {position_keys} (one per position key) "
@@ -88,7 +97,7 @@ def channel_problems(
             if getattr(channel, field) is not None:
                 problems.append(problem_at(field, f"only with sync = 'independent'; with sync = 'keys' the "
                                                   f"channel follows {leader}"))
-    if name == "position" and len(keys) > 1:
+    if name == "position" and len(keys) > 1 and not parametric:
         for i in range(len(keys) - 1 + closed):
             j = (i + 1) % len(keys)
             if keys[i] == keys[j] and (channel.times is None or j == 0):
@@ -116,8 +125,11 @@ def channel_problems(
                                            f"options: {listed})"))
     if (len(keys) > 1 or name == "position") and not problems:
         try:
-            build = held_curve if name == "position" and (still or len(keys) > 1) else make_curve
-            build(list(keys), channel.kind, closed=closed, **channel.options)
+            if name == "position" and (still or len(keys) > 1) and not (parametric and len(keys) > 1):
+                held_curve(list(keys), channel.kind, closed=closed, **channel.options)
+            else:
+                make_curve(list(keys), channel.kind, closed=closed, seam_repeats=name != "position" or parametric,
+                           **channel.options)
         except (CurveError, TypeError) as error:
             problems.append(problem_at("kind" if "kind" in str(error) else "keys", str(error)))
     return problems

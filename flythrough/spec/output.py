@@ -7,6 +7,7 @@ default folder next to the spec are filled in by :class:`flythrough.spec.shot.Sh
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
@@ -25,6 +26,9 @@ class Output(StrictModel):
     frames: int | None = Field(None, ge=1, le=MAX_FRAMES)
     dir: Path | None = None
     pattern: str = DEFAULT_PATTERN
+    #: Where the frames sit in the shot: "end" (frame k at k / (N - 1) of the duration, the last shows the end:
+    #: an open path's default) or "before-end" (k / N: a loop's default, and nerfstudio's viewer's for every path).
+    last_frame: Literal["end", "before-end"] | None = None
 
     @field_validator("dir", mode="before")
     @classmethod

@@ -37,6 +37,9 @@ class OrientationChannel(StrictModel):
 
     keys: list[list[Number]] = Field(min_length=1)
     tension: Number | list[Number] = 0.0
+    #: The spline: "cumulative" (the C1 cumulative Bézier form, body-frame tangents) or "slerp" (De Casteljau
+    #: slerps, global-frame tangents, natural open ends: the ``splines`` package's, nerfstudio's viewer's).
+    form: Literal["cumulative", "slerp"] = "cumulative"
 
     @field_validator("keys")
     @classmethod
@@ -57,6 +60,12 @@ class OrientationChannel(StrictModel):
         if not all(-1.0 <= v <= 1.0 for v in (value if isinstance(value, list) else [value])):
             raise ValueError(f"expected a tension in [-1, 1] (or one per key), got {value!r}")
         return value
+
+    @model_validator(mode="after")
+    def _one_tension_for_slerp(self) -> OrientationChannel:
+        if self.form == "slerp" and isinstance(self.tension, list):
+            raise ValueError("tension: form = 'slerp' takes one tension for every key, not a list")
+        return self
 
 
 def _radius(value: object) -> tuple[float, float] | None:
@@ -194,9 +203,13 @@ class CameraPath(StrictModel):
             problems.extend(problem_at(f"focus.keys[{i}]", f"expected a positive focus distance, got {key}")
                             for i, key in enumerate(self.focus.keys) if key <= 0)
         n = len(self.position.keys)
+        parametric = isinstance(self.timing, str) and self.timing.strip().lower() == "parametric"
+        if n == 1 and self.view == "ahead":
+            problems.append(problem_at("look", "one position key is a still camera, with no path to look along; "
+                                               "give look_at keys, a target or orientation keys"))
         for name, channel in self.channels.items():
             found = channel_problems(channel, name=name, closed=self.closed, sync=self.sync, position_keys=n,
-                                     still=self.follow is not None)
+                                     still=True, parametric=parametric)
             for problem in found:
                 field, message = split_problem(problem)
                 problems.append(problem_at(f"{name}.{field}", message))
@@ -208,7 +221,7 @@ class CameraPath(StrictModel):
         problems, keys, n = [], self.orientation.keys, len(self.position.keys)
         if self.up is not None:
             problems.append(problem_at("up", "the orientation keys give the camera's up too; drop path.up"))
-        if self.sync == "keys" and len(keys) not in (1, n):
+        if self.sync == "keys" and n > 1 and len(keys) not in (1, n):
             problems.append(problem_at("orientation.keys", f"expected 1 key (held) or {n} (one per position key) with "
                                                            f"sync = 'keys', got {len(keys)}"))
         if len(keys) > 1 and len(keys) < (3 if self.closed else 2):

@@ -6,7 +6,7 @@ eases that interval on its own: at local time f in [0, 1] of interval i the came
 s = s_i + m(f) · (s_{i+1} - s_i), so ``linear`` is constant speed within each interval (the speed changes at
 the keys), ``ease-in-out`` stops at every key. Two equal consecutive keys are a hold: the position stays, and
 u moves on linearly in time from one key parameter to the next, so channels sharing u (look-at, fov) still
-move during the hold.
+move during the hold. ``timing = "parametric"`` moves uniformly in u instead (see :mod:`.parametric`).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import numpy as np
 from flythrough.errors import TimingError
 from flythrough.timing.arclength import ArcLength
 from flythrough.timing.motion import MotionCurve, motion_curve, unit_interval
+from flythrough.timing.parametric import is_parametric, parametric_parameters
 
 Array = np.ndarray
 #: Intervals shorter than this fraction of the path are holds.
@@ -68,6 +69,13 @@ def parameters_at(
     arc = curve if isinstance(curve, ArcLength) else ArcLength(curve)
     motion = m if isinstance(m, MotionCurve) else motion_curve(m)
     t = unit_interval(t, "t", "parameters_at")
+    if is_parametric(motion):
+        if key_times is None:
+            return t[()]
+        keys_u, _ = _keys(arc)
+        tau = _normalised_key_times(key_times, len(keys_u))
+        closed = bool(getattr(arc.curve, "closed", False))
+        return parametric_parameters(keys_u, tau, t, closed=closed)[()]
     if key_times is None:
         return arc.u(motion(t) * arc.length)
     keys_u, keys_s = _keys(arc)

@@ -327,7 +327,12 @@ def _bezier(handles: tuple[float, float], b: Array, order: int) -> Array:
 
 
 def timing_curve(timing: str | list[tuple[float, float]]) -> MotionCurve:
-    """The motion curve a spec's ``timing`` names: ``"constant"`` is linear time, a list is distance-time keys."""
+    """The motion curve a spec's ``timing`` names: ``"constant"`` is linear time, a list is distance-time keys,
+    ``"parametric"`` uniform in the curve parameter (see :mod:`flythrough.timing.parametric`)."""
     if isinstance(timing, list):
         return motion_curve("keys", points=timing)
+    if timing.strip().lower() == "parametric":
+        from flythrough.timing.parametric import Parametric
+
+        return Parametric()
     return motion_curve("linear" if timing.strip().lower() == "constant" else timing)
