@@ -34,6 +34,7 @@ def read_camera_path(data: Mapping[str, Any]) -> Capture:
                          "the keyframe with --keyframes: a still camera")
     cameras = _list(data, "camera_path")
     matrices = np.array([_matrix(camera, f"camera_path[{i}]", "camera_to_world") for i, camera in enumerate(cameras)])
+    matrices, _ = original_world(matrices, data)
     fov = np.array([_number(camera, f"camera_path[{i}]", "fov") for i, camera in enumerate(cameras)])
     warnings = []
     if data.get("crop") is not None:
@@ -45,7 +46,7 @@ def read_camera_path(data: Mapping[str, Any]) -> Capture:
     warnings.extend(_aspect_warnings(cameras, "camera_path", width / height))
     return Capture(camera_to_world=matrices, fov=fov, width=width, height=height, fps=_optional(data, "fps"),
                    seconds=_optional(data, "seconds"), kind="nerfstudio camera_path",
-                   warnings=tuple(warnings), closed=_cycle(data))
+                   warnings=tuple(warnings), closed=_closed(data))
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,7 @@ def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
     _check_camera_type(data)
     frames = _list(data, "keyframes")
     matrices = np.array([_matrix(frame, f"keyframes[{i}]", "matrix") for i, frame in enumerate(frames)])
+    matrices, _ = original_world(matrices, data)
     fov = np.array([_number(frame, f"keyframes[{i}]", "fov") for i, frame in enumerate(frames)])
     default = _optional(data, "default_transition_sec")
     closed = _cycle(data)
@@ -109,6 +111,38 @@ def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
                      fps=_optional(data, "fps"), warnings=tuple(warnings))
 
 
+def original_world(matrices: np.ndarray, data: Mapping[str, Any]) -> tuple[np.ndarray, list[str]]:
+    """Camera-to-world (N, 4, 4) in the data's original world: a file's ``applied_transform`` (3 x 4 or 4 x 4,
+    original -> saved, as nerfstudio's transforms.json and flythrough's exports give it) and ``applied_scale``
+    (saved positions = applied_scale x the transformed original) undone, with a note saying so (none when the
+    file has neither)."""
+    transform, scale = data.get("applied_transform"), data.get("applied_scale")
+    if transform is None and scale is None:
+        return matrices, []
+    full = np.eye(4)
+    if transform is not None:
+        try:
+            given = np.array(transform, dtype=np.float64)
+        except (TypeError, ValueError):
+            given = np.zeros(0)
+        if given.shape not in ((3, 4), (4, 4)) or not np.isfinite(given).all():
+            raise InputError(f"applied_transform: expected 3 rows of 4 finite numbers, got {_short(transform)}")
+        full[:3] = given[:3]
+        rotation = full[:3, :3]
+        if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6):
+            raise InputError(f"applied_transform: expected a rotation and translation, got {given[:3].tolist()}")
+    factor = 1.0
+    if scale is not None:
+        if isinstance(scale, bool) or not isinstance(scale, int | float) or not 0 < scale < math.inf:
+            raise InputError(f"applied_scale: expected a number > 0, got {_short(scale)}")
+        factor = float(scale)
+    scaled = np.array(matrices, dtype=np.float64)
+    scaled[:, :3, 3] /= factor
+    back = np.linalg.inv(full) @ scaled
+    back[:, 3] = [0.0, 0.0, 0.0, 1.0]
+    return back, ["applied_transform"]
+
+
 def _size(data: Mapping[str, Any]) -> tuple[int, int]:
     size = []
     for name in ("render_width", "render_height"):
@@ -131,6 +165,15 @@ def _cycle(data: Mapping[str, Any]) -> bool | None:
     if value is not None and not isinstance(value, bool):
         raise InputError(f"is_cycle: expected true or false, got {value!r}")
     return value
+
+
+def _closed(data: Mapping[str, Any]) -> bool | None:
+    """Whether the cameras are a loop: flythrough's own word (its exports' ``flythrough.closed``: their viewer
+    keyframes are an open list even for a loop), else is_cycle."""
+    notes = data.get("flythrough")
+    if isinstance(notes, Mapping) and isinstance(notes.get("closed"), bool):
+        return notes["closed"]
+    return _cycle(data)
 
 
 def _list(data: Mapping[str, Any], name: str) -> list[Mapping[str, Any]]:

@@ -3,7 +3,10 @@
 Intrinsics come from the frame or, where the frame has none, the file (nerfstudio reads per-frame ones first):
 ``fl_y`` with ``h``, else ``camera_angle_y``, else ``camera_angle_x`` (radians, horizontal) with ``w`` and ``h``,
 else ``fl_x`` (square pixels). Frames are taken in the file's order (the capture's order as
-``ns-process-data`` and instant-ngp's ``colmap2nerf`` write them).
+``ns-process-data`` and instant-ngp's ``colmap2nerf`` write them). Poses are taken back to the data's original
+world: ``applied_transform`` and ``applied_scale`` (nerfstudio's record of what processing did to it) undone.
+instant-ngp's ``scale`` and ``offset`` are not applied: they are how instant-ngp maps the file's world into its
+unit cube when it loads it, not a change of the file's poses.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from flythrough.capture import Capture, with_intrinsics
-from flythrough.capture.nerfstudio import _matrix
+from flythrough.capture.nerfstudio import _matrix, original_world
 from flythrough.errors import InputError
 
 
@@ -25,6 +28,7 @@ def read_transforms(data: Mapping[str, Any]) -> Capture:
     if not isinstance(frames, list) or not frames or not all(isinstance(frame, Mapping) for frame in frames):
         raise InputError("frames: expected a non-empty list of frame objects with transform_matrix")
     matrices = np.array([_matrix(frame, f"frames[{i}]", "transform_matrix") for i, frame in enumerate(frames)])
+    matrices, _ = original_world(matrices, data)
     intrinsics = [_intrinsics({**data, **frame}) for frame in frames]
     warnings = []
     if any(item is None for item in intrinsics):

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 from flythrough.cli.arguments import integer_at_least, positive_float
 from flythrough.cli.files import write_text
-from flythrough.errors import InputError
+from flythrough.errors import InputError, SpecError
 
 if TYPE_CHECKING:
     from flythrough.capture.build import Imported
@@ -45,6 +45,9 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
     loop = parser.add_mutually_exclusive_group()
     loop.add_argument("--closed", dest="closed", action="store_true", default=None, help="make the path a loop")
     loop.add_argument("--open", dest="closed", action="store_false", help="make the path open")
+    parser.add_argument("--dataparser-transforms", type=Path, metavar="FILE",
+                        help="a nerfstudio path in a trained model's frame: map it back to the data's (the mesh's) "
+                             "world with the dataparser_transforms.json ns-train wrote beside the model")
     parser.add_argument("--overwrite", action="store_true", help="replace the spec if it exists")
     parser.set_defaults(run=run)
 
@@ -57,16 +60,22 @@ def run(args: argparse.Namespace) -> int:
 
     spec = args.output.resolve()
     scene = {"mesh": str(args.mesh.resolve())} if args.mesh else {"builtin": args.builtin}
+    model = _dataparser(args.dataparser_transforms)
     if args.keyframes:
         if args.closed is not None:
             raise InputError("--closed/--open: with --keyframes the file's is_cycle decides")
         data = read_viewer_file(args.cameras)
-        keyframes = read_keyframes(data)
-        capture = read_camera_path(data) if data.get("camera_path") else None
+        keyframes = _from_model(read_keyframes(data), model, data, args.cameras)
+        capture = _from_model(read_camera_path(data), model, data, args.cameras) if data.get("camera_path") else None
         imported = keyframed(keyframes, scene=scene, sampled=capture, source=args.cameras)
         _write(args, spec, imported, list(dict.fromkeys([*keyframes.warnings, *(capture.warnings if capture else ())])))
         return 0
     capture = read_capture(args.cameras)
+    if model is not None:
+        if capture.kind != "nerfstudio camera_path":
+            raise InputError(f"--dataparser-transforms: {args.cameras} is a {capture.kind}, not a nerfstudio camera "
+                             "path (a dataset's transforms.json is in the data's world already)")
+        capture = _from_model(capture, model, _json(args.cameras), args.cameras)
     if args.keys is None and args.smoothing is None:
         imported = per_camera(capture, scene=scene, closed=args.closed)
     else:
@@ -76,12 +85,49 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _json(path: Path) -> dict:
+    import json
+
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise InputError(f"{path}: cannot read it: {error}") from None
+
+
+def _dataparser(path: Path | None) -> tuple | None:
+    """(transform, scale) of a dataparser_transforms.json, or None."""
+    if path is None:
+        return None
+    from flythrough.export.nerfstudio import dataparser_transform
+
+    return dataparser_transform(_json(path), where=str(path))
+
+
+def _from_model(cameras, model: tuple | None, data: dict, source: Path):
+    """A capture or the viewer's keyframes taken from the trained model's frame back to the data's world."""
+    if model is None:
+        return cameras
+    if "applied_transform" in data:
+        raise InputError(f"{source}: has applied_transform, so it is in a dataset's world already, not a trained "
+                         "model's; leave out --dataparser-transforms")
+    import dataclasses
+
+    from flythrough.export.nerfstudio import from_model
+
+    return dataclasses.replace(cameras, camera_to_world=from_model(cameras.camera_to_world, *model))
+
+
 def _write(args: argparse.Namespace, spec: Path, imported: Imported, warnings: Sequence[str]) -> None:
     """Validate the spec data, warn about what was not carried over, write the TOML with its header."""
     from flythrough.export.spec_text import shot_data, to_toml
     from flythrough.spec import parse_spec
 
-    shot = parse_spec(imported.data, source=spec)
+    try:
+        shot = parse_spec(imported.data, source=spec)
+    except SpecError as error:  # the input's fault, not the (not yet written) spec's
+        lines = "\n".join(f"  - {problem}" for problem in error.problems)
+        raise InputError(f"{args.cameras}: its cameras make no valid spec ({len(error.problems)} problem(s); "
+                         f"nothing was written to {args.output}):\n{lines}") from None
     data = shot_data(shot, folder=spec.parent)
     if "frames" in imported.data["output"]:  # one frame per camera: the count is what must survive
         data["output"]["frames"] = shot.output.frames

@@ -31,6 +31,10 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
                         help="json (default), csv, nerfstudio (camera_path.json), gltf (.glb or .gltf), blender "
                              "(a .py script), open3d (PinholeCameraTrajectory); by default from the file's suffix")
     parser.add_argument("--with-scene", action="store_true", help="gltf: include the scene's meshes")
+    parser.add_argument("--dataparser-transforms", type=Path, metavar="FILE",
+                        help="nerfstudio: write the path in a trained model's frame, from the "
+                             "dataparser_transforms.json ns-train wrote beside it (default: the dataset's +Z-up "
+                             "world, with applied_transform)")
     parser.add_argument("--overwrite", action="store_true", help="replace the file if it exists")
     parser.set_defaults(run=run)
 
@@ -43,6 +47,9 @@ def run(args: argparse.Namespace) -> int:
     kind = args.format or _BY_SUFFIX.get(args.output.suffix.lower(), "json")
     if args.with_scene and kind != "gltf":
         raise InputError(f"--with-scene only applies to --format gltf, not {kind}")
+    if args.dataparser_transforms is not None and kind != "nerfstudio":
+        raise InputError(f"--dataparser-transforms only applies to --format nerfstudio, not {kind}")
+    dataparser = _dataparser(args.dataparser_transforms)
     check_output(args.output, overwrite=args.overwrite)  # before the work, not after
     production = produce(paced(load_spec(args.spec)))
     poses = production.poses
@@ -52,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         if beside == args.output:
             raise InputError(f"{args.output}: the camera poses need another name (objects.csv holds the objects')")
         check_output(beside, overwrite=args.overwrite, what="objects file")
-    write_bytes(args.output, _encode(kind, production, args, objects), overwrite=args.overwrite)
+    write_bytes(args.output, _encode(kind, production, args, objects, dataparser), overwrite=args.overwrite)
     print(f"wrote {len(poses)} poses ({kind}) to {args.output}")
     if kind == "csv" and objects:
         from flythrough.export.tables import objects_csv
@@ -62,7 +69,20 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _encode(kind: str, production: object, args: argparse.Namespace, objects: dict) -> bytes:
+def _dataparser(path: Path | None) -> tuple | None:
+    """(transform, scale) of a dataparser_transforms.json, or None."""
+    if path is None:
+        return None
+    from flythrough.export.nerfstudio import dataparser_transform
+
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise InputError(f"{path}: cannot read a dataparser_transforms.json: {error}") from None
+    return dataparser_transform(data, where=str(path))
+
+
+def _encode(kind: str, production: object, args: argparse.Namespace, objects: dict, dataparser: tuple | None) -> bytes:
     """The file's bytes in the format asked for."""
     shot, poses, clearance = production.shot, production.poses, production.clearance
     out = shot.output
@@ -79,7 +99,8 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
             "json": lambda: poses_table(poses, width=out.width, height=out.height, fps=out.fps, clearance=clearance,
                                         objects=objects),
             "nerfstudio": lambda: nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps,
-                                                  duration=out.duration, closed=shot.path.closed),
+                                                  duration=out.duration, closed=shot.path.closed, up=shot.scene.up,
+                                                  dataparser=dataparser),
             "open3d": lambda: open3d_trajectory(poses, width=out.width, height=out.height),
         }[kind]()
         return (json.dumps(data, indent=1) + "\n").encode()

@@ -20,6 +20,8 @@ The global parameter u spreads evenly over the segments (key k at u = k / S), as
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 
 from flythrough.errors import CurveError
@@ -267,7 +269,7 @@ class SlerpSpline:
         t = scaled - k
         points = list(np.moveaxis(self._controls[k], 1, 0))  # 4 x (N, 4)
         while len(points) > 2:
-            points = [_slerp(a, b, t) for a, b in zip(points, points[1:], strict=False)]
+            points = [_slerp(a, b, t) for a, b in pairwise(points)]
         return _slerp(points[0], points[1], t).reshape(*u.shape, 4)
 
     def matrices(self, u: float | np.ndarray) -> np.ndarray:

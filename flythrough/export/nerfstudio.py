@@ -1,47 +1,158 @@
 """nerfstudio camera paths: export for ``ns-render camera-path`` and the viewer's "Load Path" (import:
 :mod:`flythrough.capture.nerfstudio`).
 
-Matrices are camera-to-world, OpenGL axes (the camera looks along -Z, +Y up), the convention nerfstudio
-uses too, so its ``camera_to_world`` (and a keyframe's ``matrix``) is ours, flattened row-major.
+Matrices are camera-to-world, OpenGL camera axes (the camera looks along -Z, +Y up), the convention nerfstudio
+uses too. The world is nerfstudio's:
+
+- by default the dataset's (``--dataset nerfstudio``): the spec's world turned by the smallest rotation taking
+  its up to +Z, that rotation written as ``applied_transform`` (3 x 4, as in the dataset's transforms.json), so
+  that ``flythrough import`` maps the file back to the spec's world;
+- with a ``dataparser_transforms.json`` (written by ``ns-train`` beside its checkpoints) the trained model's
+  normalised frame, the one ``ns-render`` and the viewer use: each pose mapped by its ``transform`` (which
+  starts from the data's original world, the spec's, ``applied_transform`` included) and its position scaled by
+  its ``scale``.
+
+The viewer's Load Path reads ``keyframes`` (nothing else but ``default_fov`` and ``default_transition_sec``);
+its Generate Command samples them at ``int(fps * duration)`` frames, frame i at ``i / num_frames`` of the
+duration, the duration the transitions summed in floats. So every frame is a keyframe, one more keyframe
+closes the list (past the end of an open shot, the return to frame 0 of a closed one) so that the transitions
+add up to the shot's frame count, and the transition is nudged up by a few ulps until the viewer's float sum
+still gives every frame: with the panel's FPS at the shot's (its default is 30) and Loop off (its default),
+Load Path + Generate Command give back every frame at its pose. ``default_fov`` is the panel's own default 75
+unless a frame's fov is that, so that no fov the panel would swallow into its slider is lost.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
 from flythrough.animation.camera import Poses
+from flythrough.errors import InputError
+from flythrough.export.axes import rotation_to
+
+#: The viewer's Default FOV slider's initial value, and how close a keyframe's fov to default_fov is "equal".
+PANEL_FOV, FOV_MATCH = 75.0, 1e-3
+NERFSTUDIO_UP = (0.0, 0.0, 1.0)
 
 
-def nerfstudio_path(poses: Poses, *, width: int, height: int, fps: float, duration: float, closed: bool) -> dict:
+def nerfstudio_world(up: Sequence[float]) -> np.ndarray:
+    """(4, 4) the rotation from the spec's world (``up``) to nerfstudio's (+Z up): ``applied_transform``."""
+    return rotation_to(np.asarray(up, dtype=np.float64), NERFSTUDIO_UP)
+
+
+def dataparser_transform(data: object, where: str = "dataparser_transforms.json") -> tuple[np.ndarray, float]:
+    """The (4, 4) rigid transform and the scale of a dataparser_transforms.json (as JSON gives it)."""
+    if not isinstance(data, dict) or "transform" not in data or "scale" not in data:
+        raise InputError(f"{where}: expected ns-train's dataparser_transforms.json, an object with transform "
+                         "(3 x 4) and scale")
+    try:
+        matrix = np.array(data["transform"], dtype=np.float64)
+        scale = float(data["scale"])
+    except (TypeError, ValueError):
+        matrix, scale = np.zeros(0), math.nan
+    if matrix.shape not in ((3, 4), (4, 4)) or not np.isfinite(matrix).all() or not (math.isfinite(scale)
+                                                                                      and scale > 0):
+        raise InputError(f"{where}: expected transform as 3 rows of 4 finite numbers and a scale > 0")
+    full = np.eye(4)
+    full[:3] = matrix[:3]
+    rotation = full[:3, :3]
+    if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-5) or np.linalg.det(rotation) < 0:
+        raise InputError(f"{where}: transform is not a rotation and translation (got {matrix[:3, :3].tolist()})")
+    return full, scale
+
+
+def to_model(camera_to_world: np.ndarray, transform: np.ndarray, scale: float) -> np.ndarray:
+    """Camera-to-world (N, 4, 4) mapped by a dataparser transform: rotation R·R_c, position s·(R p + t)."""
+    out = transform @ camera_to_world
+    out[:, :3, 3] *= scale
+    return out
+
+
+def from_model(camera_to_world: np.ndarray, transform: np.ndarray, scale: float) -> np.ndarray:
+    """The inverse of :func:`to_model`: a path in the trained model's frame back in the data's world."""
+    scaled = np.array(camera_to_world, dtype=np.float64)
+    scaled[:, :3, 3] /= scale
+    return np.linalg.inv(transform) @ scaled
+
+
+def viewer_transition(step: float, count: int, fps: float) -> float:
+    """The transition nearest ``step`` (at or above it) whose float sum over ``count`` transitions, added up as
+    the viewer adds them, still gives ``int(fps * total) == count`` frames."""
+    transition = step
+    for _ in range(64):
+        total = 0.0
+        for _ in range(count):
+            total += transition
+        if int(fps * total) >= count:
+            return transition
+        transition = math.nextafter(transition, math.inf)
+    return transition
+
+
+def nerfstudio_path(
+    poses: Poses,
+    *,
+    width: int,
+    height: int,
+    fps: float,
+    duration: float,
+    closed: bool,
+    up: Sequence[float] = (0.0, 1.0, 0.0),
+    dataparser: tuple[np.ndarray, float] | None = None,
+) -> dict:
     """A ``camera_path.json`` for ``ns-render camera-path`` and the viewer's "Load Path".
 
     ``camera_path`` (what ns-render reads): every frame, row-major flattened camera_to_world, vertical fov in
     degrees and the aspect ratio, ``seconds`` the shot's duration. ``keyframes`` (what the viewer reads): every
-    frame again, as the viewer writes its own (``matrix``, ``fov``, ``aspect``, transition overrides off), with
-    ``default_transition_sec`` the time between frames, so the viewer's duration (transitions summed, one more
-    on a cycle) is the shot's, and ``default_fov`` the first frame's fov (others that differ are overrides to
-    the viewer). ``smoothness_value`` 0: the viewer's Kochanek-Bartels tension through the dense frames.
+    frame again and one to close the list (see the module), transitions of one frame, ``is_cycle`` false (the
+    keyframe list is open, as the viewer writes it with Loop off); the shot's own closedness is in the
+    ``flythrough`` block. dataparser : (transform, scale) of a dataparser_transforms.json, else the dataset's
+    world (``applied_transform``).
     """
     aspect = width / height
-    count = len(poses)
-    transitions = count if closed else count - 1
-    cameras = [
-        {"camera_to_world": matrix.reshape(16).tolist(), "fov": float(fov), "aspect": aspect}
-        for matrix, fov in zip(poses.camera_to_world, poses.fov, strict=True)
-    ]
-    keyframes = [
-        {"matrix": camera["camera_to_world"], "fov": camera["fov"], "aspect": aspect,
-         "override_transition_enabled": False, "override_transition_sec": None}
-        for camera in cameras
-    ]
-    return {
-        "default_fov": float(poses.fov[0]),
-        "default_transition_sec": duration / transitions if transitions else duration,
+    if dataparser is None:
+        world = nerfstudio_world(up)
+        matrices = world @ poses.camera_to_world
+    else:
+        matrices = to_model(poses.camera_to_world, *dataparser)
+    count = len(matrices)
+    fovs = [float(fov) for fov in poses.fov]
+    cameras = [{"camera_to_world": matrix.reshape(16).tolist(), "fov": fov, "aspect": aspect}
+               for matrix, fov in zip(matrices, fovs, strict=True)]
+    closing = matrices[0] if closed or count < 2 else _past_the_end(matrices)
+    keyframes = [{"matrix": matrix.reshape(16).tolist(), "fov": fov, "aspect": aspect,
+                  "override_transition_enabled": False, "override_transition_sec": None}
+                 for matrix, fov in zip([*matrices, closing], [*fovs, fovs[0] if closed else fovs[-1]], strict=True)]
+    default_fov = PANEL_FOV if all(abs(fov - PANEL_FOV) > FOV_MATCH for fov in fovs) else min(fovs) / 2
+    data = {
+        "default_fov": default_fov,
+        "default_transition_sec": viewer_transition(1.0 / fps, count, fps),
         "keyframes": keyframes,
         "camera_type": "perspective",
         "render_height": height,
         "render_width": width,
         "fps": fps,
         "seconds": duration,
-        "is_cycle": closed,
+        "is_cycle": False,
         "smoothness_value": 0.0,
         "camera_path": cameras,
     }
+    notes = {"closed": closed, "frames": count,
+             "viewer": f"Load Path with the panel's FPS at {fps:g} and Loop off gives back these {count} frames"}
+    if dataparser is None:
+        data["applied_transform"] = world[:3].tolist()
+        notes["world"] = "nerfstudio's (+Z up): the spec's world turned by applied_transform"
+    else:
+        notes["world"] = "the trained model's (dataparser_transforms.json applied)"
+    data["flythrough"] = notes
+    return data
+
+
+def _past_the_end(matrices: np.ndarray) -> np.ndarray:
+    """A keyframe one frame past the last: its position stepped on as far as the last step, its rotation kept."""
+    extra = matrices[-1].copy()
+    extra[:3, 3] = 2 * matrices[-1, :3, 3] - matrices[-2, :3, 3]
+    return extra
