@@ -25,6 +25,8 @@ MEAN_UP, DEFAULT_UP = "the cameras' mean up", "the default (the cameras' ups can
 HEADER_WIDTH = 110
 #: Frame rate of a capture that has none (training sets): one camera per frame at 30 fps.
 DEFAULT_FPS = 30.0
+#: Cameras banked by more than this (degrees) from level get fitted up points (--keys N keeps the roll).
+ROLL_DEGREES = 0.5
 
 
 @dataclass(frozen=True)
@@ -161,6 +163,14 @@ def fitted(
         how = f"look-at points fitted {reach:.6g} units along each view"
     view /= np.linalg.norm(view, axis=1)[:, None]
     turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", view, forward), -1.0, 1.0)))
+    up = mean_up(capture.camera_to_world)
+    roll = rolls(capture.camera_to_world, np.asarray(up.get("up", (0.0, 1.0, 0.0))))
+    if np.abs(roll).max() > ROLL_DEGREES:  # the cameras bank: keep it with up points fitted like the look-at's
+        reach = float(np.linalg.norm(np.ptp(points, axis=0))) or 1.0
+        path["up"] = {"kind": "natural", "keys": F.fit_keys(points + reach * capture.camera_to_world[:, :3, 1], u,
+                                                            count, closed=loop).tolist()}
+        how += f"; the cameras roll up to {np.abs(roll).max():.3g} deg, kept by up points fitted {reach:.6g} " \
+               "units along each camera's up"
     camera: dict[str, Any] = {}
     if capture.fov is not None:
         camera["fov"] = float(np.mean(capture.fov))
@@ -169,7 +179,6 @@ def fitted(
                                                                  closed=loop)[:, 0].tolist()}
     fps = capture.fps or DEFAULT_FPS
     duration = capture.seconds or len(capture) / fps
-    up = mean_up(capture.camera_to_world)
     data = {"scene": {**scene, **up},
             "output": {**_size(capture), "fps": fps, "duration": duration}, "camera": camera, "path": path}
     rms, worst = float(np.sqrt(np.mean(deviation**2))), float(deviation.max())
@@ -187,6 +196,17 @@ def fitted(
     )
     return Imported(data=data, header=header,
                     summary=f"{count} keys fitted to {len(capture)} cameras, RMS {rms:.3g}, max {worst:.3g}")
+
+
+def rolls(camera_to_world: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Degrees (N,) each camera is banked about its view from level with the world ``up`` (0 looking along up)."""
+    forward, camera_up = -camera_to_world[:, :3, 2], camera_to_world[:, :3, 1]
+    level = np.cross(np.cross(forward, up), forward)
+    norm = np.linalg.norm(level, axis=1)
+    level = level / np.where(norm > 1e-9, norm, 1.0)[:, None]
+    sine = np.einsum("ij,ij->i", np.cross(level, camera_up), forward)
+    angle = np.degrees(np.arctan2(sine, np.einsum("ij,ij->i", level, camera_up)))
+    return np.where(norm > 1e-9, angle, 0.0)
 
 
 def comment(*paragraphs: str) -> str:

@@ -34,7 +34,7 @@ def read_camera_path(data: Mapping[str, Any]) -> Capture:
                          "the keyframe with --keyframes: a still camera")
     cameras = _list(data, "camera_path")
     matrices = np.array([_matrix(camera, f"camera_path[{i}]", "camera_to_world") for i, camera in enumerate(cameras)])
-    matrices, _ = original_world(matrices, data)
+    matrices = original_world(matrices, data)
     fov = np.array([_number(camera, f"camera_path[{i}]", "fov") for i, camera in enumerate(cameras)])
     warnings = []
     if data.get("crop") is not None:
@@ -80,7 +80,7 @@ def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
     _check_camera_type(data)
     frames = _list(data, "keyframes")
     matrices = np.array([_matrix(frame, f"keyframes[{i}]", "matrix") for i, frame in enumerate(frames)])
-    matrices, _ = original_world(matrices, data)
+    matrices = original_world(matrices, data)
     fov = np.array([_number(frame, f"keyframes[{i}]", "fov") for i, frame in enumerate(frames)])
     default = _optional(data, "default_transition_sec")
     closed = _cycle(data)
@@ -111,14 +111,17 @@ def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
                      fps=_optional(data, "fps"), warnings=tuple(warnings))
 
 
-def original_world(matrices: np.ndarray, data: Mapping[str, Any]) -> tuple[np.ndarray, list[str]]:
+def original_world(matrices: np.ndarray, data: Mapping[str, Any]) -> np.ndarray:
     """Camera-to-world (N, 4, 4) in the data's original world: a file's ``applied_transform`` (3 x 4 or 4 x 4,
-    original -> saved, as nerfstudio's transforms.json and flythrough's exports give it) and ``applied_scale``
-    (saved positions = applied_scale x the transformed original) undone, with a note saying so (none when the
-    file has neither)."""
+    original -> saved, as nerfstudio's transforms.json and flythrough's exports give it; flythrough's instant-ngp
+    sets give it as ``flythrough.applied_rotation``) and ``applied_scale``
+    (saved positions = applied_scale x the transformed original) undone; as given when the file has neither."""
     transform, scale = data.get("applied_transform"), data.get("applied_scale")
+    notes = data.get("flythrough")
+    if transform is None and isinstance(notes, Mapping):  # flythrough's instant-ngp sets say it only there
+        transform = notes.get("applied_rotation")
     if transform is None and scale is None:
-        return matrices, []
+        return matrices
     full = np.eye(4)
     if transform is not None:
         try:
@@ -140,7 +143,7 @@ def original_world(matrices: np.ndarray, data: Mapping[str, Any]) -> tuple[np.nd
     scaled[:, :3, 3] /= factor
     back = np.linalg.inv(full) @ scaled
     back[:, 3] = [0.0, 0.0, 0.0, 1.0]
-    return back, ["applied_transform"]
+    return back
 
 
 def _size(data: Mapping[str, Any]) -> tuple[int, int]:

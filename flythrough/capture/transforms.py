@@ -28,7 +28,7 @@ def read_transforms(data: Mapping[str, Any]) -> Capture:
     if not isinstance(frames, list) or not frames or not all(isinstance(frame, Mapping) for frame in frames):
         raise InputError("frames: expected a non-empty list of frame objects with transform_matrix")
     matrices = np.array([_matrix(frame, f"frames[{i}]", "transform_matrix") for i, frame in enumerate(frames)])
-    matrices, _ = original_world(matrices, data)
+    matrices = original_world(matrices, data)
     intrinsics = [_intrinsics({**data, **frame}) for frame in frames]
     warnings = []
     if any(item is None for item in intrinsics):
