@@ -65,7 +65,11 @@ def test_nerfstudio_path_has_the_fields_ns_render_reads(shot):
     assert (data["render_width"], data["render_height"], data["fps"], data["seconds"]) == (640, 360, 10.0, 3.0)
     camera = data["camera_path"][5]
     assert camera["aspect"] == pytest.approx(16 / 9) and camera["fov"] == poses.fov[5]
-    np.testing.assert_array_equal(np.reshape(camera["camera_to_world"], (4, 4)), poses.camera_to_world[5])
+    # nerfstudio's world (+Z up): the spec's turned by applied_transform, which the file gives (y up -> z up).
+    turn = np.vstack([data["applied_transform"], [0, 0, 0, 1]])
+    np.testing.assert_array_equal(turn[:3, :3], [[1, 0, 0], [0, 0, -1], [0, 1, 0]])
+    np.testing.assert_allclose(np.reshape(camera["camera_to_world"], (4, 4)), turn @ poses.camera_to_world[5],
+                               atol=1e-15)
 
 
 def test_to_toml_writes_comments_and_parses_back():

@@ -165,9 +165,13 @@ def test_follow_camera_without_a_view_looks_along_the_objects_forward():
     np.testing.assert_allclose(-poses.camera_to_world[:, :3, 2], forward, atol=1e-12)
 
 
-def test_a_single_position_key_needs_follow():
-    with pytest.raises(SpecError, match=r"path.position.keys: catmull-rom: curve needs at least 2 points, got 1"):
-        shot([], path={"target": [0, 0, 0], "position": {"keys": [[0, 1, 5]]}})
+def test_a_single_position_key_is_a_still_camera():
+    """Without follow, one position key is a still camera (issue 26); a still cannot be a loop."""
+    still = shot([], path={"target": [0, 0, 0], "position": {"keys": [[0, 1, 5]]}})
+    assert still.path.position.keys == [(0.0, 1.0, 5.0)]
+    with pytest.raises(SpecError, match=r"path.position.keys: one position key is a still camera, which cannot be a "
+                                        r"loop"):
+        shot([], path={"closed": True, "target": [0, 0, 0], "position": {"keys": [[0, 1, 5]]}})
 
 
 def test_an_objects_target_on_its_own_path_names_the_object_and_its_keys():

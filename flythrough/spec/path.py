@@ -204,7 +204,7 @@ class CameraPath(StrictModel):
                             for i, key in enumerate(self.focus.keys) if key <= 0)
         n = len(self.position.keys)
         parametric = isinstance(self.timing, str) and self.timing.strip().lower() == "parametric"
-        if n == 1 and self.view == "ahead":
+        if n == 1 and self.view == "ahead" and self.follow is None:
             problems.append(problem_at("look", "one position key is a still camera, with no path to look along; "
                                                "give look_at keys, a target or orientation keys"))
         for name, channel in self.channels.items():

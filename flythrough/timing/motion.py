@@ -326,13 +326,25 @@ def _bezier(handles: tuple[float, float], b: Array, order: int) -> Array:
     return np.full(np.shape(b), 6.0 * (1.0 - 3.0 * p2 + 3.0 * p1))
 
 
+#: The timing that moves uniformly in the curve parameter (see :mod:`flythrough.timing.parametric`).
+PARAMETRIC = "parametric"
+
+
+class Parametric(_Formula):
+    """``timing = "parametric"`` as a motion curve: linear, d = t; :mod:`flythrough.timing.parametric` maps
+    time to the curve parameter (no arc length in between)."""
+
+    parametric = True
+
+    def __init__(self) -> None:
+        super().__init__(PARAMETRIC, lambda t: t.copy(), np.ones_like, lambda d: d.copy())
+
+
 def timing_curve(timing: str | list[tuple[float, float]]) -> MotionCurve:
     """The motion curve a spec's ``timing`` names: ``"constant"`` is linear time, a list is distance-time keys,
     ``"parametric"`` uniform in the curve parameter (see :mod:`flythrough.timing.parametric`)."""
     if isinstance(timing, list):
         return motion_curve("keys", points=timing)
-    if timing.strip().lower() == "parametric":
-        from flythrough.timing.parametric import Parametric
-
+    if timing.strip().lower() == PARAMETRIC:
         return Parametric()
     return motion_curve("linear" if timing.strip().lower() == "constant" else timing)

@@ -15,19 +15,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from flythrough.timing.motion import _Formula
+from flythrough.timing.motion import PARAMETRIC, Parametric
 
-#: The name a spec gives it (``timing = "parametric"``).
-PARAMETRIC = "parametric"
-
-
-class Parametric(_Formula):
-    """The parametric pacing as a motion curve: linear, d = t; :func:`parametric_parameters` maps time to u."""
-
-    parametric = True
-
-    def __init__(self) -> None:
-        super().__init__(PARAMETRIC, lambda t: t.copy(), np.ones_like, lambda d: d.copy())
+__all__ = ["PARAMETRIC", "Parametric", "is_parametric", "parametric_parameters", "parametric_rate"]
 
 
 def is_parametric(motion: object) -> bool:
