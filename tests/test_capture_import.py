@@ -8,18 +8,18 @@ from __future__ import annotations
 
 import json
 import math
+import re
+import tomllib
 from pathlib import Path
 
 import capture_helpers as C
 import numpy as np
 import pytest
-import tomllib
 
 from flythrough.animation.camera import poses_at, shot_poses
 from flythrough.capture import fit as F
 from flythrough.capture.build import fitted, per_camera
-from flythrough.capture.keyframes import keyframed
-from flythrough.capture.nerfstudio import read_camera_path, read_keyframes
+from flythrough.capture.nerfstudio import read_camera_path
 from flythrough.capture.read import read_capture
 from flythrough.capture.transforms import read_transforms
 from flythrough.cli import main
@@ -215,8 +215,12 @@ def test_what_ns_render_accepts_is_accepted():
     assert captured.camera_to_world.shape == (2, 4, 4) and captured.position[1, 0] == 1.0
     single = read_camera_path(_camera_path([_camera(0.0)], camera_type="Perspective"))
     assert len(single) == 1
-    with pytest.raises(InputError, match="one camera is a still"):
-        per_camera(single, scene=SCENE)
+    # One camera, as ns-render renders it: a still camera, one frame at the camera's pose.
+    shot = parse_spec(per_camera(single, scene=SCENE).data, source=Path("/tmp/flythrough-test/still.toml"))
+    assert len(shot.path.position.keys) == 1 and shot.output.frames == 1
+    np.testing.assert_allclose(shot_poses(shot).camera_to_world, single.camera_to_world, atol=1e-12)
+    with pytest.raises(InputError, match="one camera: there is no path to fit; import it without --keys"):
+        fitted(single, scene=SCENE, keys=2)
 
 
 def test_a_pan_on_the_spot_imports_as_a_hold():
@@ -231,6 +235,26 @@ def test_a_pan_on_the_spot_imports_as_a_hold():
     np.testing.assert_allclose(poses.camera_to_world, expected, atol=1e-9)
     middle = poses_at(shot, np.linspace(0.0, 0.5, 11))  # the hold: still while it pans
     assert np.abs(middle.position - expected[0, :3, 3]).max() <= 1e-12
+
+
+@pytest.mark.parametrize("loop", [False, True])
+def test_a_pure_pan_on_the_spot_imports_as_a_still_that_turns(loop: bool):
+    cameras = []
+    for angle in np.radians([0.0, 30.0, 75.0, 120.0]):  # every camera at one position, turning about +Y
+        matrix = np.eye(4)
+        matrix[:3, :3] = [[np.cos(angle), 0, np.sin(angle)], [0, 1, 0], [-np.sin(angle), 0, np.cos(angle)]]
+        matrix[:3, 3] = [1.0, 2.0, 3.0]
+        cameras.append({"camera_to_world": matrix.reshape(16).tolist(), "fov": 50.0 + angle})
+    captured = read_camera_path(_camera_path(cameras, is_cycle=loop))
+    imported = per_camera(captured, scene=SCENE)
+    shot = parse_spec(imported.data, source=Path("/tmp/flythrough-test/pan.toml"))
+    assert shot.path.position.keys == [(1.0, 2.0, 3.0)] and shot.output.frames == 4
+    poses = shot_poses(shot)
+    np.testing.assert_allclose(poses.camera_to_world, captured.camera_to_world, atol=1e-9)
+    np.testing.assert_allclose(poses.fov, captured.fov, atol=1e-9)
+    assert "a pan on the spot" in imported.header
+    with pytest.raises(InputError, match=r"a pan on the spot\): there is no path to fit"):
+        fitted(captured, scene=SCENE, keys=3)
 
 
 def test_bad_camera_paths_name_the_field():
@@ -278,62 +302,7 @@ def test_fitted_refuses_more_keys_than_cameras(matrices: np.ndarray):
         fitted(captured, scene=SCENE, keys=6)
 
 
-# ---- --keyframes: the viewer's keyframes, against its own camera_path ------------------------------------------
-
 VIEWER = Path(__file__).parent / "data" / "nerfstudio"
-
-
-@pytest.mark.parametrize(("name", "shape", "position", "view"), [
-    # Measured: open 0.038 / 0.61 / 12.6 deg (natural vs reflected ends; parameter vs arc-length pacing),
-    # cycle 1.7e-4 / 0.124 / 8.5e-7 deg (the same spline on a symmetric ring: only the pacing differs).
-    ("viewer_open.json", 0.05, 0.7, 15.0),
-    ("viewer_cycle.json", 1e-3, 0.15, 1e-5),
-])
-def test_keyframes_give_an_editable_spec_close_to_the_viewers_camera_path(
-        tmp_path: Path, name: str, shape: float, position: float, view: float):
-    out = tmp_path / "keyed.toml"
-    text = _import(VIEWER / name, out, "--keyframes")
-    data = json.loads((VIEWER / name).read_text())
-    shot = load_spec(out)
-    keyframes = data["keyframes"]
-    assert len(shot.path.position.keys) == len(keyframes) and shot.path.position.kind == "kochanek-bartels"
-    assert shot.path.position.options["tension"] == data["smoothness_value"]
-    assert shot.path.orientation.tension == data["smoothness_value"] and shot.path.closed == data["is_cycle"]
-    assert shot.output.duration == pytest.approx(data["seconds"])
-    np.testing.assert_allclose(shot.path.position.keys, [np.reshape(k["matrix"], (4, 4))[:3, 3] for k in keyframes])
-    # The file's camera_path, frame by frame, at the viewer's frame times i / num_frames of the duration.
-    sampled = read_camera_path(data)
-    poses = poses_at(shot, np.arange(len(sampled)) / len(sampled) * data["seconds"])
-    distance = np.linalg.norm(poses.position - sampled.position, axis=1)
-    angle = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", -poses.camera_to_world[:, :3, 2], sampled.forward),
-                                         -1, 1)))
-    assert distance.max() < position and angle.max() < view
-    dense = poses_at(shot, np.linspace(0, shot.output.duration, 20001)).position
-    assert max(np.linalg.norm(dense - p, axis=1).min() for p in sampled.position) < shape
-    # The header states the same numbers.
-    header = _header(text)
-    assert f"max {distance.max():.3g} (the viewer" in header
-    assert f"view RMS {math.sqrt(np.mean(angle**2)):.3g} deg, max {angle.max():.3g} deg" in header
-    # Keyframes are hit: at keyframe i's time the pose is its matrix.
-    at_keys = poses_at(shot, np.asarray(shot.path.position.times[:len(keyframes)]))
-    np.testing.assert_allclose(at_keys.camera_to_world, [np.reshape(k["matrix"], (4, 4)) for k in keyframes],
-                               atol=1e-9)
-
-
-def test_keyframe_transition_overrides_become_key_times():
-    data = json.loads((VIEWER / "viewer_open.json").read_text())
-    keyframes = read_keyframes(data)
-    # Keyframe 2 overrides its transition with 1.5 s; the others take the default 1 s.
-    np.testing.assert_allclose(keyframes.times, [0.0, 1.0, 2.5, 3.5])
-    np.testing.assert_allclose(keyframes.fov, [75.0, 60.0, 75.0, 75.0])
-    cycle = read_keyframes(json.loads((VIEWER / "viewer_cycle.json").read_text()))
-    np.testing.assert_allclose(cycle.times, [0.0, 0.5, 1.0, 1.5, 2.0])  # a cycle returns to keyframe 0
-
-
-def test_keyframes_needs_keyframes(tmp_path: Path, files: dict[str, Path], capsys: pytest.CaptureFixture[str]):
-    assert main(["import", str(files["transforms"]), "-o", str(tmp_path / "k.toml"), "--builtin", "shapes",
-                 "--keyframes"]) == 2
-    assert "--keyframes needs a nerfstudio viewer camera_path.json with keyframes" in capsys.readouterr().err
 
 
 def test_a_viewer_cycle_imports_camera_for_camera_as_a_loop():
@@ -384,17 +353,6 @@ def test_smoothing_below_the_noise_stops_at_the_most_keys_and_says_so(monkeypatc
     assert "the most it takes, and still lies" in " ".join(imported.header.splitlines())
 
 
-def test_keyframes_warn_about_what_they_cannot_carry(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
-    data = json.loads((VIEWER / "viewer_open.json").read_text())
-    data["crop"] = {"crop_center": [0, 0, 0], "crop_scale": [1, 1, 1], "crop_rot": [0, 0, 0]}
-    data["keyframes"][1]["aspect"] = 1.0
-    source = tmp_path / "camera_path.json"
-    source.write_text(json.dumps(data))
-    assert main(["import", str(source), "-o", str(tmp_path / "k.toml"), "--builtin", "shapes", "--keyframes"]) == 0
-    err = capsys.readouterr().err
-    assert err.count("warning: crop:") == 1 and "warning: keyframes[1].aspect: 1 differs" in err
-
-
 def test_instant_ngp_intrinsics_give_the_same_fov(tmp_path: Path, matrices: np.ndarray):
     """instant-ngp writes camera_angle_x (horizontal, radians) with w and h; nerfstudio fl_y with h."""
     frames = [{"file_path": f"{i}.png", "transform_matrix": m.tolist()} for i, m in enumerate(matrices[:10])]
@@ -417,9 +375,69 @@ def test_a_colmap_binary_model_says_how_to_convert_it(tmp_path: Path):
             read_capture(given)
 
 
-def test_keyframes_on_the_spot_say_what_to_do():
-    data = json.loads((VIEWER / "viewer_open.json").read_text())
-    for index in (3, 7, 11):  # keyframe 2 turns where keyframe 1 stands: a pan on the spot
-        data["keyframes"][2]["matrix"][index] = data["keyframes"][1]["matrix"][index]
-    with pytest.raises(InputError, match=r"keyframes\[1\] and keyframes\[2\] share the position .*--keys N"):
-        keyframed(read_keyframes(data), scene=SCENE)
+@pytest.mark.parametrize("dataset", ["nerfstudio", "instant-ngp"])
+def test_flythroughs_own_dataset_imports_back_to_the_spec_poses(dataset: str, tmp_path: Path):
+    """spec -> transforms.json (+Z up, applied_transform) -> import -> the spec's poses, in the spec's world."""
+    from flythrough.export.dataset import DatasetFrame, transforms
+    from flythrough.scene.load import scene_bounds
+
+    shot = load_spec(VIEWER / "dataset_shot.toml")
+    poses = shot_poses(shot)
+    frames = [DatasetFrame(index=i, file_path=f"images/{i:04d}.png", camera_to_world=m, fov=float(f))
+              for i, (m, f) in enumerate(zip(poses.camera_to_world, poses.fov, strict=True))]
+    data = transforms(dataset, frames, width=64, height=48, up=shot.scene.up, bounds=scene_bounds("shapes"))
+    source = tmp_path / "transforms.json"
+    source.write_text(json.dumps(data))
+    captured = read_capture(source)
+    np.testing.assert_allclose(captured.camera_to_world, poses.camera_to_world, atol=1e-12)
+    _import(source, tmp_path / "back.toml")
+    again = shot_poses(load_spec(tmp_path / "back.toml"))
+    assert len(again) == len(poses)
+    np.testing.assert_allclose(again.camera_to_world, poses.camera_to_world, atol=1e-9)
+    np.testing.assert_allclose(again.fov, poses.fov, atol=1e-9)
+
+
+def test_applied_transform_and_scale_are_undone():
+    """nerfstudio's processing record: saved = applied_scale x (applied_transform @ original)."""
+    original = np.eye(4)
+    original[:3, 3] = [1.0, 2.0, 3.0]
+    applied = np.array([[0.0, 1.0, 0.0, 0.5], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0]])  # ns-process-data's
+    saved = np.vstack([applied, [0, 0, 0, 1]]) @ original
+    saved[:3, 3] *= 2.0
+    frames = [{"file_path": "a.png", "transform_matrix": saved.tolist()}]
+    captured = read_transforms({"applied_transform": applied.tolist(), "applied_scale": 2.0, "frames": frames})
+    np.testing.assert_allclose(captured.camera_to_world[0], original, atol=1e-12)
+    with pytest.raises(InputError, match="applied_transform: expected a rotation and translation"):
+        read_transforms({"applied_transform": (2 * np.eye(4))[:3].tolist(), "frames": frames})
+
+
+def test_keys_keep_the_roll_of_cameras_that_bank(tmp_path: Path, matrices: np.ndarray):
+    banked = matrices[::5].copy()
+    angle = np.radians(np.linspace(0.0, 20.0, len(banked)))  # bank up to 20 degrees about the view
+    turn = np.zeros((len(banked), 3, 3))
+    turn[:, 0, 0], turn[:, 0, 1], turn[:, 1, 0], turn[:, 1, 1], turn[:, 2, 2] = (np.cos(angle), -np.sin(angle),
+                                                                                np.sin(angle), np.cos(angle), 1.0)
+    banked[:, :3, :3] = banked[:, :3, :3] @ turn
+    imported = fitted(read_camera_path({"render_width": 64, "render_height": 48, "camera_path": [
+        {"camera_to_world": m.reshape(16).tolist(), "fov": 50.0} for m in banked]}), scene=SCENE, keys=8)
+    header = " ".join(imported.header.split())
+    roll = re.search(r"the cameras roll up to ([0-9.]+) deg, kept by up points", header)
+    assert "up" in imported.data["path"] and roll and 5.0 < float(roll[1]) <= 20.0  # part of it is the up's tilt
+    poses = shot_poses(parse_spec(imported.data, source=tmp_path / "roll.toml"))
+    ups = np.einsum("nij,nj->ni", poses.camera_to_world[[0, -1], :3, :3].transpose(0, 2, 1), banked[[0, -1], :3, 1])
+    assert np.degrees(np.arccos(np.clip(ups[:, 1], -1, 1))).max() < 2.0  # the frames' ups follow the cameras'
+    plain = fitted(read_camera_path({"render_width": 64, "render_height": 48, "camera_path": [
+        {"camera_to_world": m.reshape(16).tolist(), "fov": 50.0} for m in matrices[::5]]}), scene=SCENE, keys=8)
+    assert "up" not in plain.data["path"]
+    # Level cameras looking down at the centre: the world up is theirs (+Y), not their mean up (tilted 9 degrees).
+    np.testing.assert_allclose(plain.data["scene"]["up"], [0.0, 1.0, 0.0], atol=1e-12)
+
+
+def test_an_import_that_makes_no_spec_names_the_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    source = tmp_path / "camera_path.json"
+    looking = _camera(0.0)
+    source.write_text(json.dumps(_camera_path([looking, _camera(1.0)], render_width=100000)))
+    assert main(["import", str(source), "-o", str(tmp_path / "out.toml"), "--builtin", "shapes"]) == 2
+    err = capsys.readouterr().err
+    assert f"{source}: its cameras make no valid spec" in err and "nothing was written to" in err
+    assert not (tmp_path / "out.toml").exists()

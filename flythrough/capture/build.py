@@ -20,7 +20,7 @@ from flythrough.capture import fit as F
 from flythrough.errors import InputError
 
 #: How the header names the world up it chose.
-MEAN_UP, DEFAULT_UP = "the cameras' mean up", "the default (the cameras' ups cancel out)"
+MEAN_UP, DEFAULT_UP = "the up the cameras are level with", "the default (the cameras' ups cancel out)"
 #: Width of the header comment's lines.
 HEADER_WIDTH = 110
 #: Frame rate of a capture that has none (training sets): one camera per frame at 30 fps.
@@ -138,7 +138,8 @@ def fitted(
     (the capture's size: the diagonal of its positions' bounding box) are fitted with the same basis; an
     orbiting capture (every camera faces the point nearest all optical axes, missing it by at most
     :data:`~flythrough.capture.fit.ORBIT_DEGREES` RMS) looks at that point as its ``target`` instead. The world
-    up is the cameras' mean up; timing is constant speed over the capture's duration.
+    up is the one the cameras are level with (:func:`mean_up`); timing is constant speed over the
+    capture's duration.
     """
     _require_moving(capture)
     loop, why = choose_closed(capture, closed)
@@ -215,10 +216,22 @@ def comment(*paragraphs: str) -> str:
 
 
 def mean_up(camera_to_world: np.ndarray) -> dict[str, list[float]]:
-    """``{"up": ...}``, the cameras' mean up as the scene's world up, or nothing when their ups cancel out."""
-    up = camera_to_world[:, :3, 1].mean(axis=0)
+    """``{"up": ...}``, the world up the cameras are level with, or nothing when their ups cancel out.
+
+    Level cameras have their right axes at right angles to the world up, so the up is the direction least along
+    any of them (their mean up tilts towards where they look, and would read as roll); it points the cameras'
+    mean up's way. When the rights leave more than one direction free (they all point one way), the mean up is
+    kept in that freedom.
+    """
+    mean = camera_to_world[:, :3, 1].mean(axis=0)
+    if np.linalg.norm(mean) <= 0.1:
+        return {}
+    rights = camera_to_world[:, :3, 0]
+    values, vectors = np.linalg.eigh(rights.T @ rights)
+    free = vectors[:, values <= max(values[0], 1e-9 * len(rights))]
+    up = free @ (free.T @ mean)
     norm = np.linalg.norm(up)
-    return {"up": (up / norm).tolist()} if norm > 0.1 else {}
+    return {"up": (up / norm).tolist()} if norm > 0.1 else {"up": (mean / np.linalg.norm(mean)).tolist()}
 
 
 def _named(source: str, kind: str) -> str:
