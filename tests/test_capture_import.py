@@ -9,12 +9,12 @@ from __future__ import annotations
 import json
 import math
 import re
-import tomllib
 from pathlib import Path
 
 import capture_helpers as C
 import numpy as np
 import pytest
+import tomllib
 
 from flythrough.animation.camera import poses_at, shot_poses
 from flythrough.capture import fit as F

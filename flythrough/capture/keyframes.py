@@ -71,9 +71,10 @@ def keyframed(keyframes: Keyframes, *, scene: Mapping[str, Any], sampled: Captur
             paragraphs.append(f"The file's camera_path has {len(sampled)} frames where its keyframes give {frames}: "
                               "it was not written from these keyframes at this rate.")
         else:
+            relative = f"; {distance.max() / size:.3g} of the path's size" if size > 0 else ", a pan on the spot"
             paragraphs.append(
                 f"Against the file's camera_path, at the {frames} frames this spec renders: position max "
-                f"{distance.max():.3g} (scene units; {distance.max() / size:.3g} of the path's size), view max "
+                f"{distance.max():.3g} (scene units{relative}), view max "
                 f"{angle.max():.3g} deg, fov max {fov.max():.3g} deg.")
             summary += f", within {distance.max():.3g} units and {angle.max():.3g} deg of its camera_path"
     return Imported(data=data, header=comment(*paragraphs), summary=summary)
@@ -108,7 +109,7 @@ def _deviation(data: dict[str, Any], sampled: Capture, source: Path | None) -> t
     distance = np.linalg.norm(poses.position[:count] - sampled.position[:count], axis=1)
     angle = rotation_angle(poses.camera_to_world[:count, :3, :3], sampled.camera_to_world[:count, :3, :3])
     fov = np.abs(poses.fov[:count] - sampled.fov[:count]) if sampled.fov is not None else np.zeros(1)
-    size = max(float(np.ptp(sampled.position, axis=0).max()), 1e-300)
+    size = float(np.ptp(sampled.position, axis=0).max())
     return distance, angle, fov, size
 
 
