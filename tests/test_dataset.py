@@ -63,15 +63,23 @@ def _rays(data: dict, frame: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return pose[:3, 3], directions / np.linalg.norm(directions, axis=-1, keepdims=True), -pose[:3, 2]
 
 
+def _nerfstudio_depth(path: Path) -> np.ndarray:
+    """A depth file as nerfstudio loads it with its defaults (data_utils.get_depth_image_from_path, scale 1e-3:
+    float32 of np.load, or the 16-bit image's counts)."""
+    counts = np.load(path) if path.suffix == ".npy" else np.asarray(Image.open(path))
+    return counts.astype(np.float32) * 1e-3
+
+
 @pytest.fixture(scope="module")
 def plane_sets(tmp_path_factory) -> dict[str, Path]:
-    """The plane filmed as a nerfstudio set with z-depth and PNG normals, and with ray depth and .npy normals."""
+    """The plane filmed as a nerfstudio set with 16-bit PNG z-depth and PNG normals, and with the default .npy
+    depth (ray distance) and .npy normals."""
     folder = tmp_path_factory.mktemp("plane")
     spec = _spec(folder / "plane.toml", f'mesh = "{_plane_mesh(folder / "plane.ply").name}"')
     sets = {}
-    for kind, normals in (("z", "png"), ("ray", "npy")):
+    for kind, depth, normals in (("z", ["png"], "png"), ("ray", [], "npy")):
         out = folder / kind
-        assert main(["render", str(spec), "-o", str(out), "--quiet", "--dataset", "nerfstudio", "--depth",
+        assert main(["render", str(spec), "-o", str(out), "--quiet", "--dataset", "nerfstudio", "--depth", *depth,
                      "--depth-kind", kind, "--normals", normals, "--masks"]) == 0
         sets[kind] = out
     return sets
@@ -87,7 +95,7 @@ def test_depth_is_the_analytic_distance_to_the_plane(plane_sets, kind):
         origin, directions, axis = _rays(data, frame)
         distance = ((PLANE_POINT - origin) @ PLANE_NORMAL) / (directions @ PLANE_NORMAL)  # along each unit ray
         expected = distance if kind == "ray" else distance * (directions @ axis)
-        depth = np.asarray(Image.open(out / frame["depth_file_path"])).astype(np.float64) * 1e-3
+        depth = _nerfstudio_depth(out / frame["depth_file_path"])
         assert (depth > 0).all()  # the plane fills the view
         assert np.abs(depth - expected).max() < 1e-3  # 1 mm, in scene units of metres
 
@@ -142,7 +150,7 @@ def test_intrinsics_project_scene_points_onto_the_pixels_showing_them(shapes_set
             x, y, z = (world_to_camera @ applied @ [*point, 1.0])[:3]
             u, v = data["cx"] + frame["fl_x"] * x / -z, data["cy"] - frame["fl_y"] * y / -z
             image = np.asarray(Image.open(shapes_set / frame["file_path"])).astype(int)
-            depth = np.asarray(Image.open(shapes_set / frame["depth_file_path"])) * 1e-3
+            depth = _nerfstudio_depth(shapes_set / frame["depth_file_path"])
             pixel = image[int(v), int(u)]
             if depth[int(v), int(u)] == pytest.approx(-z, abs=0.1):  # visible there (not behind another object)
                 hits += 1
@@ -158,7 +166,7 @@ def test_mask_ids_match_the_legend_and_the_objects(shapes_set):
     frame = data["frames"][0]
     mask = np.asarray(Image.open(shapes_set / frame["mask_path"]))
     image = np.asarray(Image.open(shapes_set / frame["file_path"])).astype(float)
-    depth = np.asarray(Image.open(shapes_set / frame["depth_file_path"]))
+    depth = _nerfstudio_depth(shapes_set / frame["depth_file_path"])
     assert set(np.unique(mask)) <= {int(k) for k in legend}
     assert ((mask == 0) == (depth == 0)).all()  # background: no id, no depth
     for key, name in legend.items():
@@ -213,6 +221,24 @@ def test_seed_points_take_the_texture_colours():
     colours = np.asarray(cloud.colors)[:, :3].astype(int)
     yellow = (colours[:, 0] > 200) & (colours[:, 1] > 150) & (colours[:, 2] < 80)
     assert yellow.mean() > 0.5 and not (colours == 102).all(axis=1).any()
+
+
+def test_seed_points_colour_parts_without_uvs_from_their_material(tmp_path: Path):
+    """A glTF part with a base-colour factor and no UVs (a truck's windows) beside a vertex-coloured one."""
+    from trimesh.visual import TextureVisuals
+    from trimesh.visual.material import PBRMaterial
+
+    window = trimesh.creation.box(extents=(1, 1, 1))
+    window.visual = TextureVisuals(material=PBRMaterial(baseColorFactor=[40, 90, 200, 255]))
+    body = trimesh.creation.box(extents=(1, 1, 1)).apply_translation([3, 0, 0])
+    body.visual.vertex_colors = [200, 20, 20, 255]
+    trimesh.Scene([window, body]).export(tmp_path / "truck.glb")
+    cloud = trimesh.load(trimesh.util.wrap_as_stream(point_cloud_ply(scene_meshes(tmp_path / "truck.glb"), 400,
+                                                                     up=(0, 0, 1))), file_type="ply")
+    points, colours = np.asarray(cloud.vertices), np.asarray(cloud.colors)[:, :3]
+    on_window = points[:, 0] < 1.5
+    assert 100 < on_window.sum() < 300
+    assert (colours[on_window] == [40, 90, 200]).all() and (colours[~on_window] == [200, 20, 20]).all()
 
 
 def test_split_is_deterministic_exact_and_spread():
@@ -286,8 +312,10 @@ def test_dataset_flags_need_their_context(tmp_path: Path, capsys, flags, message
     assert message in capsys.readouterr().err and not (tmp_path / "o").exists()
 
 
-def test_far_scenes_get_a_coarser_depth_unit(tmp_path: Path, capsys):
-    """A wall 80 units ahead, square to the view: its z-depth is 80 at every pixel, beyond 16-bit millimetres."""
+def test_far_scenes_load_at_their_depth_with_nerfstudios_defaults(tmp_path: Path, capsys):
+    """A wall 80 units ahead, square to the view: its z-depth is 80 at every pixel, beyond 16-bit millimetres.
+    The default .npy loads right with nerfstudio's default scale; 16-bit PNG takes a coarser unit and says the
+    flag nerfstudio then needs."""
     wall = trimesh.Trimesh(vertices=[[-100, -100, -80], [100, -100, -80], [100, 100, -80], [-100, 100, -80]],
                            faces=[[0, 1, 2], [0, 2, 3]], process=False)
     wall.export(tmp_path / "wall.ply")
@@ -296,9 +324,21 @@ def test_far_scenes_get_a_coarser_depth_unit(tmp_path: Path, capsys):
                     '[path]\ntarget = [0, 0, -80]\n[path.position]\nkeys = [[0, 0, 0], [0, 0, -1]]\n')
     assert main(["render", str(spec), "-o", str(tmp_path / "o"), "--dataset", "nerfstudio", "--depth"]) == 0
     data = json.loads((tmp_path / "o" / "transforms.json").read_text())
+    assert data["depth_unit_scale_factor"] == 1e-3 and "--depth-unit-scale-factor" not in capsys.readouterr().err
+    for frame, distance in zip(data["frames"], (80.0, 79.0), strict=True):
+        assert frame["depth_file_path"].endswith(".npy")
+        assert np.abs(_nerfstudio_depth(tmp_path / "o" / frame["depth_file_path"]) - distance).max() <= 1e-4
+    assert main(["render", str(spec), "-o", str(tmp_path / "p"), "--dataset", "nerfstudio", "--depth", "png"]) == 0
+    data = json.loads((tmp_path / "p" / "transforms.json").read_text())
     unit = data["depth_unit_scale_factor"]
     assert unit > 1e-3 and math.log2(unit / 1e-3).is_integer()
-    assert f"--depth-unit-scale-factor {unit:g}" in capsys.readouterr().err
+    assert f"nerfstudio-data --depth-unit-scale-factor {unit:g}" in capsys.readouterr().err
     for frame, distance in zip(data["frames"], (80.0, 79.0), strict=True):
-        depth = np.asarray(Image.open(tmp_path / "o" / frame["depth_file_path"])) * unit
+        depth = _nerfstudio_depth(tmp_path / "p" / frame["depth_file_path"]) / 1e-3 * unit
         assert np.abs(depth - distance).max() <= unit / 2 + 1e-4
+
+
+def test_instant_ngp_takes_no_npy_depth(tmp_path: Path, capsys):
+    spec = _spec(tmp_path / "shot.toml", 'builtin = "shapes"')
+    assert main(["render", str(spec), "-o", str(tmp_path / "o"), "--dataset", "instant-ngp", "--depth", "npy"]) == 2
+    assert "instant-ngp reads depth only as 16-bit PNG" in capsys.readouterr().err and not (tmp_path / "o").exists()

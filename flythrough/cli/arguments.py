@@ -41,3 +41,11 @@ def integer_at_least(minimum: int) -> Callable[[str], int]:
         return value
 
     return parse
+
+
+def depth_format(text: str) -> str:
+    """``--depth [npy|png]``: the format asked for, or "" for a bare ``--depth`` (the output's own default: a
+    render's .npy, a dataset's the format its tool reads best)."""
+    if text not in ("", "npy", "png"):
+        raise argparse.ArgumentTypeError(f"invalid choice: {text!r} (choose from 'npy', 'png')")
+    return text

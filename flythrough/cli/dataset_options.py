@@ -22,7 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("training datasets")
     group.add_argument("--dataset", choices=DATASETS,
                        help="also write transforms.json (and the passes asked for) for nerfstudio or instant-ngp; "
-                            "with it --depth writes 16-bit millimetre PNGs under depths/")
+                            "with it --depth writes under depths/: for nerfstudio float32 .npy in millimetres "
+                            "(its default scale reads them at every range) or --depth png, for instant-ngp 16-bit "
+                            "PNG")
     group.add_argument("--depth-kind", choices=DEPTH_KINDS,
                        help="with --dataset --depth: z-depth along the view axis (default) or distance along the ray")
     group.add_argument("--normals", nargs="?", const="png", choices=NORMAL_FORMATS,
@@ -47,9 +49,23 @@ def dataset_options(args: argparse.Namespace) -> object | None:
         if loose:
             raise InputError(f"{', '.join(loose)} only apply with --dataset nerfstudio|instant-ngp")
         return None
-    if args.depth_kind and not args.depth:
+    if args.depth_kind and args.depth is None:
         raise InputError("--depth-kind applies to the dataset's depth: add --depth")
     if args.points and args.dataset != "nerfstudio":
         raise InputError("--points writes nerfstudio's ply_file_path; instant-ngp has no use for it")
-    return DatasetOptions(kind=args.dataset, depth=bool(args.depth), depth_kind=args.depth_kind or "z",
-                          normals=args.normals, masks=args.masks, split=args.split, points=args.points)
+    return DatasetOptions(kind=args.dataset, depth=_depth(args.dataset, args.depth),
+                          depth_kind=args.depth_kind or "z", normals=args.normals, masks=args.masks,
+                          split=args.split, points=args.points)
+
+
+def _depth(dataset: str, asked: str | None) -> str | None:
+    """The depth files' format: nerfstudio's default float32 .npy (in millimetres, which its default
+    depth_unit_scale_factor 1e-3 reads right at any range), instant-ngp's 16-bit PNG (the only one it reads)."""
+    if asked is None:
+        return None
+    if dataset == "instant-ngp":
+        if asked == "npy":
+            raise InputError("--depth npy: instant-ngp reads depth only as 16-bit PNG (integer_depth_scale); use "
+                             "--depth png or --depth")
+        return "png"
+    return asked or "npy"

@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from flythrough.cli.arguments import frame_size, integer_at_least, positive_float
+from flythrough.cli.arguments import depth_format, frame_size, integer_at_least, positive_float
 from flythrough.cli.dataset_options import add_arguments as add_dataset_arguments
 from flythrough.cli.dataset_options import dataset_options
 from flythrough.errors import InputError
@@ -68,8 +68,10 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
     )
     parser.add_argument("--alpha", action="store_true", help="RGBA frames with a transparent background")
     parser.add_argument(
-        "--depth", nargs="?", const="npy", choices=("npy", "png"),
-        help="also write depth maps under depth/: float32 .npy in scene units (default) or 16-bit PNG",
+        "--depth", nargs="?", const="", type=depth_format, metavar="{npy,png}",
+        help="also write depth maps under depth/: float32 .npy in scene units (default) or 16-bit PNG; with "
+             "--dataset under depths/: nerfstudio float32 .npy in millimetres (default) or 16-bit PNG, instant-ngp "
+             "16-bit PNG",
     )
     parser.add_argument("--video", action="store_true", help="encode an mp4 once every frame is there")
     parser.add_argument(
@@ -125,7 +127,8 @@ def run(args: argparse.Namespace) -> int:
     production, shot = target.production, target.production.shot
     shard, executor = _distribution(args)
     options = RenderOptions(out_dir=target.out_dir, frames=args.frames, shard=shard, overwrite=args.overwrite,
-                            alpha=args.alpha, depth=None if dataset else args.depth, quiet=args.quiet,
+                            alpha=args.alpha, depth=None if dataset or args.depth is None else args.depth or "npy",
+                            quiet=args.quiet,
                             claim=args.claim, executor=executor)
     result = render_frames(target.scene, production, options)
     for warning in render_warnings(production) if not args.quiet else ():
@@ -142,9 +145,10 @@ def run(args: argparse.Namespace) -> int:
                                 indices=sorted(result.rendered + result.skipped), overwrite=args.overwrite)
         if not args.quiet:
             print(f"{written.path}: {written.listed} of {written.total} frames ({dataset.kind})")
-            if dataset.depth and written.unit != 1e-3:
-                print(f"depth in counts of {written.unit:g} scene units (the shot sees beyond 65.5): pass "
-                      f"--depth-unit-scale-factor {written.unit:g} to nerfstudio", file=sys.stderr)
+            if dataset.depth == "png" and dataset.kind == "nerfstudio" and written.unit != 1e-3:
+                print(f"depth in 16-bit counts of {written.unit:g} scene units (the shot sees beyond 65.5): train "
+                      f"with `ns-train ... nerfstudio-data --depth-unit-scale-factor {written.unit:g}` (nerfstudio "
+                      "reads it only from its command line), or write --depth npy", file=sys.stderr)
     if args.video:
         count = len(production)
         missing = [i for i in range(count) if not (result.out_dir / shot.output.pattern.format(index=i)).is_file()]

@@ -13,9 +13,13 @@ Conventions, stated in the file too (its ``flythrough`` block):
   (so its exports map back to the spec's world) and ``orientation_override = "none"`` (it keeps the orientation
   rather than guessing one). Normals are given in the same turned world.
 - Depth is z-depth (along the view axis) unless ``--depth-kind ray`` (along the pixel's ray): nerfstudio's depth
-  models read z-depth unless told ``is_euclidean_depth``. 16-bit PNG counts of ``depth_unit_scale_factor`` scene
-  units (1e-3: millimetres for scenes in metres; a coarser power-of-two multiple when the shot sees farther than
-  65.535 units), 0 where nothing was hit; instant-ngp's ``integer_depth_scale`` is the same number.
+  models read z-depth unless told ``is_euclidean_depth``. nerfstudio multiplies what it loads by its
+  ``depth_unit_scale_factor``, which it takes only from its command line (default 1e-3), never from
+  transforms.json; so its default files are float32 ``.npy`` in millimetres (scene units / 1e-3), right at
+  every range without a flag. 16-bit PNG (instant-ngp's only kind, nerfstudio's on request) counts
+  ``depth_unit_scale_factor`` scene units (1e-3: millimetres for scenes in metres; a coarser power-of-two
+  multiple when the shot sees farther than 65.535 units, which nerfstudio must then be told), 0 where nothing
+  was hit; instant-ngp's ``integer_depth_scale`` is the same number.
 """
 
 from __future__ import annotations
@@ -34,6 +38,8 @@ from flythrough.output.files import encode_npy, encode_png
 
 DATASET_UP = (0.0, 0.0, 1.0)
 _COUNTS = 65535  # 16-bit PNG counts; 0 means no depth
+#: Scene units per depth unit of the files: millimetres for scenes in metres, nerfstudio's default scale.
+DEPTH_UNIT = 1e-3
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
@@ -76,9 +82,16 @@ def split_frames(indices: Sequence[int], fractions: tuple[float, float, float]) 
 
 def depth_unit(far: float) -> float:
     """Scene units per 16-bit count: 1e-3 (mm) unless ``far`` needs more range, then 1e-3 * 2**k."""
-    if far <= _COUNTS * 1e-3:
-        return 1e-3
-    return 1e-3 * 2.0 ** math.ceil(math.log2(far / (_COUNTS * 1e-3)))
+    if far <= _COUNTS * DEPTH_UNIT:
+        return DEPTH_UNIT
+    return DEPTH_UNIT * 2.0 ** math.ceil(math.log2(far / (_COUNTS * DEPTH_UNIT)))
+
+
+def depth_file(depth: np.ndarray, unit: float, kind: str) -> bytes:
+    """A depth map's file: float32 .npy of depth / unit (0 where nothing was hit), or :func:`depth_png`."""
+    if kind == "npy":
+        return encode_npy(np.ascontiguousarray(np.asarray(depth, dtype=np.float32) / np.float32(unit)))
+    return depth_png(depth, unit)
 
 
 def depth_png(depth: np.ndarray, unit: float) -> bytes:
@@ -196,7 +209,7 @@ def _notes(dataset: str, *, depth_kind: str, unit: float, turn: np.ndarray, lege
         "world": "+Z up; the spec's world turned by applied_rotation (4x4) to get here",
         "applied_rotation": turn.tolist(),
         "depth": f"{'z-depth along the view axis' if depth_kind == 'z' else 'distance along the pixel ray'}, "
-                 f"16-bit counts of {unit:g} scene units, 0 = nothing hit",
+                 f"in units of {unit:g} scene units (float32 .npy, or 16-bit PNG counts), 0 = nothing hit",
         "normals": "world-space geometric normals in this file's world, facing the camera; 0 = nothing hit",
     }
     if legend is not None:
@@ -204,7 +217,8 @@ def _notes(dataset: str, *, depth_kind: str, unit: float, turn: np.ndarray, lege
         notes["masks"] = ("instance ids per pixel, one per scene node, 0 = background; nerfstudio reads mask_path "
                           "as 'train only where non-zero', i.e. the background is left out of training")
     if dataset == "nerfstudio" and unit != 1e-3:
-        notes["depth"] += f" (nerfstudio: pass --depth-unit-scale-factor {unit:g}; its default is 0.001)"
+        notes["depth"] += (f" (nerfstudio reads its scale only from its command line: ns-train ... nerfstudio-data "
+                           f"--depth-unit-scale-factor {unit:g}; its default is 0.001)")
     if dataset == "nerfstudio" and depth_kind == "ray":
         notes["depth"] += " (nerfstudio: pass --pipeline.model.is-euclidean-depth True)"
     return notes
@@ -233,13 +247,30 @@ def point_cloud_ply(meshes: object, count: int, *, up: Sequence[float], seed: in
     for (mesh, transform), share in zip(parts, shares, strict=True):
         if share == 0:
             continue
-        material = getattr(mesh.visual, "material", None)
-        if material is not None and hasattr(material, "to_simple"):  # PBR textures: trimesh samples a simple one
-            mesh = mesh.copy()
-            mesh.visual.material = material.to_simple()
-        sampled, _, colour = trimesh.sample.sample_surface(mesh, int(share), sample_color=True, seed=seed)
+        sampled, colour = _sample(mesh, int(share), seed)
         points.append(trimesh.transform_points(sampled, turn @ transform))
-        colours.append(np.asarray(colour, dtype=np.uint8)[:, :3] if colour is not None
-                       else np.full((len(sampled), 3), 200, dtype=np.uint8))
+        colours.append(colour)
     cloud = trimesh.PointCloud(np.concatenate(points), colors=np.concatenate(colours))
     return cloud.export(file_type="ply")
+
+
+def _sample(mesh: object, count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` points (count, 3) on one mesh and their RGB colours (count, 3) uint8: its texture at the point,
+    its vertex colours, or, for a material without UVs (a glTF part with only a base colour, a truck's windows),
+    the material's colour; grey when it has none of them."""
+    import trimesh
+
+    visual = mesh.visual
+    material = getattr(visual, "material", None)
+    if isinstance(visual, trimesh.visual.TextureVisuals) and visual.uv is None:
+        sampled, _ = trimesh.sample.sample_surface(mesh, count, seed=seed)
+        colour = getattr(material, "main_color", None)
+        rgb = np.asarray(colour if colour is not None else (200, 200, 200), dtype=np.uint8)[:3]
+        return sampled, np.tile(rgb, (len(sampled), 1))
+    if material is not None and hasattr(material, "to_simple"):  # PBR textures: trimesh samples a simple one
+        mesh = mesh.copy()
+        mesh.visual.material = material.to_simple()
+    sampled, _, colour = trimesh.sample.sample_surface(mesh, count, sample_color=True, seed=seed)
+    if colour is None:
+        return sampled, np.full((len(sampled), 3), 200, dtype=np.uint8)
+    return sampled, np.asarray(colour, dtype=np.uint8)[:, :3]

@@ -18,8 +18,9 @@ import numpy as np
 
 from flythrough.export.choices import DATASETS
 from flythrough.export.dataset import (
+    DEPTH_UNIT,
     DatasetFrame,
-    depth_png,
+    depth_file,
     depth_unit,
     legend,
     mask_png,
@@ -47,12 +48,12 @@ _FOLDERS = {"depth": "depths", "normal": "normals", "mask": "masks"}
 
 @dataclass(frozen=True)
 class DatasetOptions:
-    """What the set holds: ``kind`` "nerfstudio" or "instant-ngp"; depth ("z" or "ray" kind), normals ("png" or
-    "npy"), masks; split (train, val, test) fractions or None; points: seed points on the surfaces (nerfstudio's
-    ply_file_path) or None."""
+    """What the set holds: ``kind`` "nerfstudio" or "instant-ngp"; depth files ("npy" or "png", None: none) of
+    ``depth_kind`` ("z" or "ray"), normals ("png" or "npy"), masks; split (train, val, test) fractions or None;
+    points: seed points on the surfaces (nerfstudio's ply_file_path) or None."""
 
     kind: str
-    depth: bool = False
+    depth: str | None = None
     depth_kind: str = "z"
     normals: str | None = None
     masks: bool = False
@@ -93,13 +94,13 @@ def write_dataset(
     up, scene_source = spec.up, spec.builtin or spec.mesh
     near_planes, far_planes = clip_planes(scene.bounds, poses[:, :3, 3], near=production.near, far=production.far,
                                           clearance=production.clearance, fov=fovs, aspect=width / height)
-    unit = depth_unit(float(far_planes.max()))
+    unit = depth_unit(float(far_planes.max())) if options.depth == "png" else DEPTH_UNIT
     stem = [Path(pattern.format(index=i)).stem for i in range(len(poses))]
 
     def pass_files(index: int) -> dict[str, str]:
         files = {}
         if options.depth:
-            files["depth"] = f"{_FOLDERS['depth']}/{stem[index]}.png"
+            files["depth"] = f"{_FOLDERS['depth']}/{stem[index]}.{options.depth}"
         if options.normals:
             files["normal"] = f"{_FOLDERS['normal']}/{stem[index]}.{options.normals}"
         if options.masks:
@@ -162,7 +163,7 @@ def _render_passes(
             frame = passes.render(gl, poses[index], fov=float(fovs[index]), near=float(near[index]),
                                   far=float(far[index]), depth_kind=options.depth_kind)
             encoded = {
-                "depth": lambda f=frame: depth_png(f.depth, unit),
+                "depth": lambda f=frame: depth_file(f.depth, unit, options.depth),
                 "normal": lambda f=frame: normals_file(f.normal, turn, options.normals),
                 "mask": lambda f=frame: mask_png(f.instance, len(passes.names)),
             }
