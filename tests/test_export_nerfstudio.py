@@ -85,7 +85,8 @@ def test_the_emulation_is_the_real_viewer():
                                   fov=data["default_fov"])
         assert len(again["camera_path"]) == len(data["camera_path"]), example.name
         np.testing.assert_allclose([c["camera_to_world"] for c in again["camera_path"]],
-                                   [c["camera_to_world"] for c in data["camera_path"]], atol=1e-12, err_msg=example.name)
+                                   [c["camera_to_world"] for c in data["camera_path"]], atol=1e-12,
+                                   err_msg=example.name)
         np.testing.assert_allclose([c["fov"] for c in again["camera_path"]], [c["fov"] for c in data["camera_path"]],
                                    atol=1e-12)
 
@@ -133,7 +134,7 @@ def test_default_fov_swallows_no_fov():
 
 @pytest.mark.parametrize("closed", [False, True])
 def test_camera_path_import_maps_back_to_the_spec_world(closed: bool):
-    s, poses, data = _export(closed, 10.0, 2.0)
+    _, poses, data = _export(closed, 10.0, 2.0)
     assert data["flythrough"]["closed"] is closed and data["is_cycle"] is False
     for imported in (per_camera(read_camera_path(data), scene=SCENE),
                      keyframed(read_keyframes(data), scene=SCENE, sampled=read_camera_path(data))):
@@ -168,7 +169,7 @@ def test_dataparser_transforms_are_checked(tmp_path: Path):
     transform, scale = dataparser_transform(json.loads((EXAMPLES / "dataparser_transforms.json").read_text()))
     poses = shot_poses(load_spec(EXAMPLES / "dataset_shot.toml")).camera_to_world
     np.testing.assert_allclose(from_model(to_model(poses, transform, scale), transform, scale), poses, atol=1e-12)
-    with pytest.raises(ValueError, match="expected ns-train's dataparser_transforms.json"):
+    with pytest.raises(ValueError, match=r"expected ns-train's dataparser_transforms\.json"):
         dataparser_transform({"transform": np.eye(4)[:3].tolist()})
     with pytest.raises(ValueError, match="not a rotation and translation"):
         dataparser_transform({"transform": (2 * np.eye(4))[:3].tolist(), "scale": 1.0})
