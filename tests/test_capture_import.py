@@ -418,19 +418,32 @@ def test_keys_keep_the_roll_of_cameras_that_bank(tmp_path: Path, matrices: np.nd
     turn[:, 0, 0], turn[:, 0, 1], turn[:, 1, 0], turn[:, 1, 1], turn[:, 2, 2] = (np.cos(angle), -np.sin(angle),
                                                                                 np.sin(angle), np.cos(angle), 1.0)
     banked[:, :3, :3] = banked[:, :3, :3] @ turn
-    imported = fitted(read_camera_path({"render_width": 64, "render_height": 48, "camera_path": [
-        {"camera_to_world": m.reshape(16).tolist(), "fov": 50.0} for m in banked]}), scene=SCENE, keys=8)
+    imported = fitted(read_capture(C.write_transforms(tmp_path / "banked.json", banked)), scene=SCENE, keys=8)
     header = " ".join(imported.header.split())
     roll = re.search(r"the cameras roll up to ([0-9.]+) deg, kept by up points", header)
     assert "up" in imported.data["path"] and roll and 5.0 < float(roll[1]) <= 20.0  # part of it is the up's tilt
     poses = shot_poses(parse_spec(imported.data, source=tmp_path / "roll.toml"))
     ups = np.einsum("nij,nj->ni", poses.camera_to_world[[0, -1], :3, :3].transpose(0, 2, 1), banked[[0, -1], :3, 1])
     assert np.degrees(np.arccos(np.clip(ups[:, 1], -1, 1))).max() < 2.0  # the frames' ups follow the cameras'
-    plain = fitted(read_camera_path({"render_width": 64, "render_height": 48, "camera_path": [
-        {"camera_to_world": m.reshape(16).tolist(), "fov": 50.0} for m in matrices[::5]]}), scene=SCENE, keys=8)
+    plain = fitted(read_capture(C.write_transforms(tmp_path / "plain.json", matrices[::5])), scene=SCENE, keys=8)
     assert "up" not in plain.data["path"]
     # Level cameras looking down at the centre: the world up is theirs (+Y), not their mean up (tilted 9 degrees).
     np.testing.assert_allclose(plain.data["scene"]["up"], [0.0, 1.0, 0.0], atol=1e-12)
+
+
+def test_a_nerfstudio_path_states_its_world_up(matrices: np.ndarray):
+    """nerfstudio's world is +Z up: a viewer file's cameras are level with it; a file with applied_transform
+    (flythrough's exports) has it turned back into the original world, so that exporting the import again gives
+    the same applied_transform."""
+    turned = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])  # +Y up to +Z up
+    cameras = [{"camera_to_world": (turned @ m).reshape(16).tolist(), "fov": 50.0} for m in matrices[::5]]
+    viewer = fitted(read_camera_path({"render_width": 64, "render_height": 48, "camera_path": cameras}),
+                    scene=SCENE, keys=8)
+    np.testing.assert_allclose(viewer.data["scene"]["up"], [0.0, 0.0, 1.0], atol=1e-12)
+    assert "up" not in viewer.data["path"]  # level with +Z: no roll to keep
+    ours = per_camera(read_camera_path({"render_width": 64, "render_height": 48, "camera_path": cameras,
+                                        "applied_transform": turned[:3].tolist()}), scene=SCENE)
+    np.testing.assert_allclose(ours.data["scene"]["up"], [0.0, 1.0, 0.0], atol=1e-12)
 
 
 def test_an_import_that_makes_no_spec_names_the_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]):

@@ -26,6 +26,8 @@ class Capture:
     kind : which format was read ("nerfstudio camera_path", "transforms.json", "COLMAP images.txt")
     warnings : what the file holds that a spec cannot carry over, each naming the field
     closed : whether the file says the sequence is a loop (nerfstudio's is_cycle), None when it does not say
+    up : the world up the file's convention fixes (a nerfstudio camera path's +Z, in the original world), None
+        when it fixes none (the cameras' own level is then taken)
     """
 
     camera_to_world: np.ndarray
@@ -37,6 +39,7 @@ class Capture:
     kind: str
     warnings: tuple[str, ...] = field(default=())
     closed: bool | None = None
+    up: tuple[float, float, float] | None = None
 
     def __len__(self) -> int:
         return len(self.camera_to_world)

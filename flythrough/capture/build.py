@@ -11,13 +11,16 @@ from __future__ import annotations
 import textwrap
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from flythrough.capture import Capture
 from flythrough.capture import fit as F
 from flythrough.errors import InputError
+
+if TYPE_CHECKING:
+    from flythrough.capture.nerfstudio import Keyframes
 
 #: How the header names the world up it chose.
 MEAN_UP, DEFAULT_UP = "the up the cameras are level with", "the default (the cameras' ups cancel out)"
@@ -82,7 +85,7 @@ def per_camera(capture: Capture, *, scene: Mapping[str, Any], closed: bool | Non
         camera["fov"] = float(capture.fov[0])
         if np.ptp(capture.fov) > 0:
             path["fov"] = {"kind": "catmull-rom", "keys": capture.fov.tolist()}
-    data = {"scene": dict(scene), "output": {**_size(capture), "fps": n / seconds, "frames": n},
+    data = {"scene": {**scene, **stated_up(capture)}, "output": {**_size(capture), "fps": n / seconds, "frames": n},
             "camera": camera, "path": path}
     header = comment(f"flythrough shot imported from {capture.kind} ({n} cameras): camera i of it is key i (and "
                      f"frame i) here; {'closed' if loop else 'open'} ({why}).")
@@ -116,7 +119,7 @@ def _still(capture: Capture, *, scene: Mapping[str, Any], closed: bool | None) -
     output = {**_size(capture), "fps": n / seconds, "frames": n}
     if loop:
         output["last_frame"] = "before-end"
-    data = {"scene": dict(scene), "output": output, "camera": camera, "path": path}
+    data = {"scene": {**scene, **stated_up(capture)}, "output": output, "camera": camera, "path": path}
     what = "one camera: a still" if n == 1 else (f"{n} cameras at one position (a pan on the spot): a still camera "
                                                   f"that turns, camera i at frame i{', a loop' if loop else ''}")
     header = comment(f"flythrough shot imported from {capture.kind}, {what}.")
@@ -164,7 +167,7 @@ def fitted(
         how = f"look-at points fitted {reach:.6g} units along each view"
     view /= np.linalg.norm(view, axis=1)[:, None]
     turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", view, forward), -1.0, 1.0)))
-    up = mean_up(capture.camera_to_world)
+    up = world_up(capture)
     roll = rolls(capture.camera_to_world, np.asarray(up.get("up", (0.0, 1.0, 0.0))))
     if np.abs(roll).max() > ROLL_DEGREES:  # the cameras bank: keep it with up points fitted like the look-at's
         reach = float(np.linalg.norm(np.ptp(points, axis=0))) or 1.0
@@ -213,6 +216,17 @@ def rolls(camera_to_world: np.ndarray, up: np.ndarray) -> np.ndarray:
 def comment(*paragraphs: str) -> str:
     """Header text: each paragraph wrapped to the width of the spec's lines."""
     return "\n".join(line for paragraph in paragraphs for line in textwrap.wrap(paragraph, HEADER_WIDTH))
+
+
+def world_up(capture: Capture | Keyframes) -> dict[str, list[float]]:
+    """``{"up": ...}``: the up the file's convention fixes, else the one its cameras are level with."""
+    return stated_up(capture) or mean_up(capture.camera_to_world)
+
+
+def stated_up(capture: Capture | Keyframes) -> dict[str, list[float]]:
+    """``{"up": ...}`` when the file's convention fixes its world up (a nerfstudio path's +Z), else nothing: the
+    spec's world is then the file's, and an export of it lands back in the file's world."""
+    return {"up": list(capture.up)} if capture.up is not None else {}
 
 
 def mean_up(camera_to_world: np.ndarray) -> dict[str, list[float]]:

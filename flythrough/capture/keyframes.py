@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from flythrough.capture import Capture
-from flythrough.capture.build import Imported, comment, mean_up
+from flythrough.capture.build import Imported, comment, world_up
 from flythrough.capture.nerfstudio import Keyframes
 from flythrough.curves.quaternion import from_matrix
 from flythrough.errors import InputError
@@ -54,7 +54,7 @@ def keyframed(keyframes: Keyframes, *, scene: Mapping[str, Any], sampled: Captur
     }
     if np.ptp(keyframes.fov) > 0:
         path["fov"] = {"kind": "kochanek-bartels", "tension": tension, **ends, "keys": keyframes.fov.tolist()}
-    data = {"scene": {**scene, **mean_up(matrices)},
+    data = {"scene": {**scene, **world_up(keyframes)},
             "output": {"width": keyframes.width, "height": keyframes.height, "fps": frames / seconds,
                        "frames": frames, "last_frame": "before-end"},
             "camera": {"fov": float(keyframes.fov[0])}, "path": path}
@@ -86,7 +86,7 @@ def _still(keyframes: Keyframes, *, scene: Mapping[str, Any], source: Path | Non
     matrix = keyframes.camera_to_world[0]
     fps = keyframes.fps or 30.0
     frames = max(viewer_frames(fps, float(keyframes.times[-1])), 1)
-    data = {"scene": {**scene, **mean_up(keyframes.camera_to_world)},
+    data = {"scene": {**scene, **world_up(keyframes)},
             "output": {"width": keyframes.width, "height": keyframes.height, "fps": fps, "frames": frames},
             "camera": {"fov": float(keyframes.fov[0])},
             "path": {"position": {"keys": [matrix[:3, 3].tolist()]},

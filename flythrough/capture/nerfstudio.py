@@ -46,7 +46,7 @@ def read_camera_path(data: Mapping[str, Any]) -> Capture:
     warnings.extend(_aspect_warnings(cameras, "camera_path", width / height))
     return Capture(camera_to_world=matrices, fov=fov, width=width, height=height, fps=_optional(data, "fps"),
                    seconds=_optional(data, "seconds"), kind="nerfstudio camera_path",
-                   warnings=tuple(warnings), closed=_closed(data))
+                   warnings=tuple(warnings), closed=_closed(data), up=nerfstudio_up(data))
 
 
 @dataclass(frozen=True)
@@ -67,6 +67,7 @@ class Keyframes:
     height: int
     fps: float | None
     warnings: tuple[str, ...]
+    up: tuple[float, float, float] | None = None
 
 
 def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
@@ -108,7 +109,14 @@ def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
     warnings.extend(_aspect_warnings(frames, "keyframes", width / height))
     return Keyframes(camera_to_world=matrices, fov=fov, times=np.concatenate([[0.0], np.cumsum(steps)]),
                      tension=float(tension), closed=closed, width=width, height=height,
-                     fps=_optional(data, "fps"), warnings=tuple(warnings))
+                     fps=_optional(data, "fps"), warnings=tuple(warnings), up=nerfstudio_up(data))
+
+
+def nerfstudio_up(data: Mapping[str, Any]) -> tuple[float, float, float]:
+    """nerfstudio's world up (+Z: its viewer's and its datasets') in the file's original world, so that a path
+    imported from it and exported again lands in the same world."""
+    turned = original_world(np.eye(4)[None], data)[0, :3, :3]
+    return tuple(float(v) for v in turned[:, 2])
 
 
 def original_world(matrices: np.ndarray, data: Mapping[str, Any]) -> np.ndarray:
