@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from flythrough.cli.arguments import integer_at_least, positive_float
+from flythrough.cli.dataparser import read_dataparser, read_json
 from flythrough.cli.files import write_text
 from flythrough.errors import InputError, SpecError
 
@@ -60,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
 
     spec = args.output.resolve()
     scene = {"mesh": str(args.mesh.resolve())} if args.mesh else {"builtin": args.builtin}
-    model = _dataparser(args.dataparser_transforms)
+    model = read_dataparser(args.dataparser_transforms)
     if args.keyframes:
         if args.closed is not None:
             raise InputError("--closed/--open: with --keyframes the file's is_cycle decides")
@@ -75,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         if capture.kind != "nerfstudio camera_path":
             raise InputError(f"--dataparser-transforms: {args.cameras} is a {capture.kind}, not a nerfstudio camera "
                              "path (a dataset's transforms.json is in the data's world already)")
-        capture = _from_model(capture, model, _json(args.cameras), args.cameras)
+        capture = _from_model(capture, model, read_json(args.cameras, "camera path"), args.cameras)
     if args.keys is None and args.smoothing is None:
         imported = per_camera(capture, scene=scene, closed=args.closed)
     else:
@@ -83,24 +84,6 @@ def run(args: argparse.Namespace) -> int:
                           source=args.cameras.name)
     _write(args, spec, imported, capture.warnings)
     return 0
-
-
-def _json(path: Path) -> dict:
-    import json
-
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise InputError(f"{path}: cannot read it: {error}") from None
-
-
-def _dataparser(path: Path | None) -> tuple | None:
-    """(transform, scale) of a dataparser_transforms.json, or None."""
-    if path is None:
-        return None
-    from flythrough.export.nerfstudio import dataparser_transform
-
-    return dataparser_transform(_json(path), where=str(path))
 
 
 def _from_model(cameras, model: tuple | None, data: dict, source: Path):

@@ -12,6 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
+from flythrough.cli.dataparser import read_dataparser
 from flythrough.cli.files import write_bytes
 from flythrough.errors import InputError
 from flythrough.safeio import check_output
@@ -49,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--with-scene only applies to --format gltf, not {kind}")
     if args.dataparser_transforms is not None and kind != "nerfstudio":
         raise InputError(f"--dataparser-transforms only applies to --format nerfstudio, not {kind}")
-    dataparser = _dataparser(args.dataparser_transforms)
+    dataparser = read_dataparser(args.dataparser_transforms)
     check_output(args.output, overwrite=args.overwrite)  # before the work, not after
     production = produce(paced(load_spec(args.spec)))
     poses = production.poses
@@ -67,19 +68,6 @@ def run(args: argparse.Namespace) -> int:
         write_bytes(beside, objects_csv(poses.time, objects).encode(), overwrite=args.overwrite)
         print(f"wrote {len(objects)} object(s) x {len(poses)} transforms to {beside}")
     return 0
-
-
-def _dataparser(path: Path | None) -> tuple | None:
-    """(transform, scale) of a dataparser_transforms.json, or None."""
-    if path is None:
-        return None
-    from flythrough.export.nerfstudio import dataparser_transform
-
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise InputError(f"{path}: cannot read a dataparser_transforms.json: {error}") from None
-    return dataparser_transform(data, where=str(path))
 
 
 def _encode(kind: str, production: object, args: argparse.Namespace, objects: dict, dataparser: tuple | None) -> bytes:
