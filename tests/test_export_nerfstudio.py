@@ -5,16 +5,12 @@ frame from dataparser_transforms.json) and the import that maps it back."""
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from factory import AROUND, shot
-from viewer_emulation import load_and_generate
+from viewer_emulation import load_and_generate, needs_real_viewer, real_load_and_generate
 
 from flythrough.animation.camera import shot_poses
 from flythrough.capture.build import per_camera
@@ -180,27 +176,10 @@ def test_dataparser_transforms_are_checked(tmp_path: Path):
 
 # ---- the real viewer, where a nerfstudio checkout and an environment with its packages are given ---------------
 
-def _real_viewer() -> tuple[str, str] | None:
-    panel, python = os.environ.get("NERFSTUDIO_RENDER_PANEL"), os.environ.get("NERFSTUDIO_PYTHON")
-    if panel and python and Path(panel).is_file() and shutil.which(python):
-        return panel, python
-    return None
-
-
-@pytest.mark.skipif(_real_viewer() is None, reason="nerfstudio's viewer is not here: set NERFSTUDIO_RENDER_PANEL to "
-                    "its viewer/render_panel.py and NERFSTUDIO_PYTHON to a Python with splines==0.3.0 viser==1.0.0 "
-                    "numpy==2.1.3 scipy (never the project's environment)")
+@needs_real_viewer
 def test_the_real_viewer_gives_back_every_frame(tmp_path: Path):
-    panel, python = _real_viewer()
     s, poses, data = _export(True, 29.97, 2.0, fov=[75.0, 50.0, 75.0, 60.0])
-    source, target = tmp_path / "ours.json", tmp_path / "back.json"
-    source.write_text(json.dumps(data))
-    script = (f"import json, sys; sys.path.insert(0, {str(EXAMPLES)!r}); from viewer_driver import round_trip; "
-              f"open({str(target)!r}, 'w').write(json.dumps(round_trip(json.load(open({str(source)!r})), FPS=29.97)))")
-    subprocess.run([python, "-c", script], check=True, timeout=300, capture_output=True,
-                   env={**os.environ, "NERFSTUDIO_RENDER_PANEL": panel})
-    back = json.loads(target.read_text())
+    back = real_load_and_generate(data, tmp_path, FPS=29.97)
     matrices = np.reshape([c["camera_to_world"] for c in back["camera_path"]], (-1, 4, 4))
     assert len(matrices) == len(poses)
     assert _relative(matrices, nerfstudio_world(s.scene.up) @ poses.camera_to_world) <= 1e-9
-    assert sys.version_info >= (3, 11)

@@ -9,12 +9,21 @@ undone on generate, commutes with the spline: relative rotations are taken in th
 
 from __future__ import annotations
 
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
 import numpy as np
+import pytest
 import splines
 import splines.quaternion
 from scipy import interpolate
 from scipy.spatial.transform import Rotation
 
+#: The folder of viewer_driver.py, which drives the real panel.
+DRIVER = Path(__file__).parent / "data" / "nerfstudio"
 #: The panel's defaults: FPS, Loop, Spline tension, Default FOV (degrees), Resolution.
 DEFAULTS = {"fps": 30.0, "loop": False, "tension": 0.0, "fov": 75.0, "resolution": (1920, 1080)}
 
@@ -66,3 +75,33 @@ def load_and_generate(data: dict, **panel: object) -> dict:
     width, height = settings["resolution"]
     return {"camera_path": cameras, "fps": fps, "seconds": duration, "is_cycle": loop, "smoothness_value": tension,
             "render_width": width, "render_height": height}
+
+
+def real_viewer() -> tuple[str, str] | None:
+    """(render_panel.py, python) of nerfstudio's real viewer where NERFSTUDIO_RENDER_PANEL and NERFSTUDIO_PYTHON give
+    them, else None (the project's CI has neither: the tests that need them skip)."""
+    panel, python = os.environ.get("NERFSTUDIO_RENDER_PANEL"), os.environ.get("NERFSTUDIO_PYTHON")
+    if panel and python and Path(panel).is_file() and shutil.which(python):
+        return panel, python
+    return None
+
+
+#: Marks a test that runs the real viewer's panel (tests/data/nerfstudio/viewer_driver.py).
+needs_real_viewer = pytest.mark.skipif(
+    real_viewer() is None, reason="nerfstudio's viewer is not here: set NERFSTUDIO_RENDER_PANEL to its "
+    "viewer/render_panel.py and NERFSTUDIO_PYTHON to a Python with splines==0.3.0 viser==1.0.0 numpy==2.1.3 scipy "
+    "(never the project's environment)")
+
+
+def real_load_and_generate(data: dict, folder: Path, **panel: object) -> dict:
+    """What the real panel's Generate Command writes after Load Path of ``data``, the panel set by label
+    (``FPS``, ``Loop``, ``Spline_tension``, ...), run in NERFSTUDIO_PYTHON through viewer_driver.round_trip."""
+    render_panel, python = real_viewer()
+    source, target = folder / "to-viewer.json", folder / "from-viewer.json"
+    source.write_text(json.dumps(data))
+    script = (f"import json, sys; sys.path.insert(0, {str(DRIVER)!r}); from viewer_driver import round_trip; "
+              f"open({str(target)!r}, 'w').write(json.dumps(round_trip(json.load(open({str(source)!r})), "
+              f"**{panel!r})))")
+    subprocess.run([python, "-c", script], check=True, timeout=300, capture_output=True,
+                   env={**os.environ, "NERFSTUDIO_RENDER_PANEL": render_panel})
+    return json.loads(target.read_text())
