@@ -36,6 +36,10 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
                         help="nerfstudio: write the path in a trained model's frame, from the "
                              "dataparser_transforms.json ns-train wrote beside it (default: the dataset's +Z-up "
                              "world, with applied_transform)")
+    parser.add_argument("--keyframes", choices=("frames", "keys"), default=None,
+                        help="nerfstudio: the viewer's keyframes are every frame (default: Load Path gives them "
+                             "back exactly) or the spec's own keys (editable in the viewer; the file says whether "
+                             "the viewer's spline through them is the spec's path)")
     parser.add_argument("--overwrite", action="store_true", help="replace the file if it exists")
     parser.set_defaults(run=run)
 
@@ -50,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--with-scene only applies to --format gltf, not {kind}")
     if args.dataparser_transforms is not None and kind != "nerfstudio":
         raise InputError(f"--dataparser-transforms only applies to --format nerfstudio, not {kind}")
+    if args.keyframes is not None and kind != "nerfstudio":
+        raise InputError(f"--keyframes only applies to --format nerfstudio, not {kind}")
     dataparser = read_dataparser(args.dataparser_transforms)
     check_output(args.output, overwrite=args.overwrite)  # before the work, not after
     production = produce(paced(load_spec(args.spec)))
@@ -62,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
         check_output(beside, overwrite=args.overwrite, what="objects file")
     write_bytes(args.output, _encode(kind, production, args, objects, dataparser), overwrite=args.overwrite)
     print(f"wrote {len(poses)} poses ({kind}) to {args.output}")
+    if args.keyframes == "keys":
+        print(f"keyframes: {json.loads(args.output.read_text())['flythrough']['viewer']}")
     if kind == "csv" and objects:
         from flythrough.export.tables import objects_csv
 
@@ -82,13 +90,15 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
         from flythrough.export.nerfstudio import nerfstudio_path
         from flythrough.export.open3d import open3d_trajectory
         from flythrough.export.tables import poses_table
+        from flythrough.export.viewer_keys import viewer_keys
 
         data = {
             "json": lambda: poses_table(poses, width=out.width, height=out.height, fps=out.fps, clearance=clearance,
                                         objects=objects),
             "nerfstudio": lambda: nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps,
                                                   duration=out.duration, closed=shot.path.closed, up=shot.scene.up,
-                                                  dataparser=dataparser),
+                                                  dataparser=dataparser,
+                                                  keys=viewer_keys(shot) if args.keyframes == "keys" else None),
             "open3d": lambda: open3d_trajectory(poses, width=out.width, height=out.height),
         }[kind]()
         return (json.dumps(data, indent=1) + "\n").encode()

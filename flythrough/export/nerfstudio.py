@@ -26,12 +26,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from flythrough.animation.camera import Poses
 from flythrough.errors import InputError
 from flythrough.export.axes import rotation_to
+
+if TYPE_CHECKING:
+    from flythrough.export.viewer_keys import ViewerKeys
 
 #: The viewer's Default FOV slider's initial value, and how close a keyframe's fov to default_fov is "equal".
 PANEL_FOV, FOV_MATCH = 75.0, 1e-3
@@ -102,6 +106,7 @@ def nerfstudio_path(
     closed: bool,
     up: Sequence[float] = (0.0, 1.0, 0.0),
     dataparser: tuple[np.ndarray, float] | None = None,
+    keys: ViewerKeys | None = None,
 ) -> dict:
     """A ``camera_path.json`` for ``ns-render camera-path`` and the viewer's "Load Path".
 
@@ -110,38 +115,58 @@ def nerfstudio_path(
     frame again and one to close the list (see the module), transitions of one frame, ``is_cycle`` false (the
     keyframe list is open, as the viewer writes it with Loop off); the shot's own closedness is in the
     ``flythrough`` block. dataparser : (transform, scale) of a dataparser_transforms.json, else the dataset's
-    world (``applied_transform``).
+    world (``applied_transform``). keys : the spec's own keys as the keyframes instead
+    (:mod:`flythrough.export.viewer_keys`), ``is_cycle`` and ``smoothness_value`` then the spec's.
     """
     aspect = width / height
     if dataparser is None:
         world = nerfstudio_world(up)
-        matrices = world @ poses.camera_to_world
+
+        def placed(camera_to_world: np.ndarray) -> np.ndarray:
+            return world @ camera_to_world
     else:
-        matrices = to_model(poses.camera_to_world, *dataparser)
+        def placed(camera_to_world: np.ndarray) -> np.ndarray:
+            return to_model(camera_to_world, *dataparser)
+    matrices = placed(poses.camera_to_world)
     count = len(matrices)
     fovs = [float(fov) for fov in poses.fov]
     cameras = [{"camera_to_world": matrix.reshape(16).tolist(), "fov": fov, "aspect": aspect}
                for matrix, fov in zip(matrices, fovs, strict=True)]
-    closing = matrices[0] if closed or count < 2 else _past_the_end(matrices)
+    if keys is None:
+        closing = matrices[0] if closed or count < 2 else _past_the_end(matrices)
+        keyed, keyed_fov = [*matrices, closing], [*fovs, fovs[0] if closed else fovs[-1]]
+        steps, cycle, tension = None, False, 0.0
+        viewer = f"Load Path with the panel's FPS at {fps:g} and Loop off gives back these {count} frames"
+    else:
+        keyed, keyed_fov = placed(keys.camera_to_world), [float(fov) for fov in keys.fov]
+        steps, cycle, tension = [float(step) for step in keys.transitions], closed, keys.tension
+        settings = f"FPS {keys.fps:g}, Loop {'on' if closed else 'off'}, Spline tension {tension:g}"
+        viewer = (f"the spec's {len(keyed)} keys: Load Path with the panel at {settings} gives back these {count} "
+                  "frames" if not keys.differs else
+                  f"the spec's {len(keyed)} keys, editable; with the panel at {settings} the viewer's spline "
+                  f"through them differs from the spec's path: {'; '.join(keys.differs)} (camera_path holds the "
+                  "spec's exact frames for ns-render)")
     keyframes = [{"matrix": matrix.reshape(16).tolist(), "fov": fov, "aspect": aspect,
-                  "override_transition_enabled": False, "override_transition_sec": None}
-                 for matrix, fov in zip([*matrices, closing], [*fovs, fovs[0] if closed else fovs[-1]], strict=True)]
-    default_fov = PANEL_FOV if all(abs(fov - PANEL_FOV) > FOV_MATCH for fov in fovs) else min(fovs) / 2
+                  "override_transition_enabled": steps is not None,
+                  "override_transition_sec": None if steps is None else steps[i]}
+                 for i, (matrix, fov) in enumerate(zip(keyed, keyed_fov, strict=True))]
+    default_fov = PANEL_FOV if all(abs(fov - PANEL_FOV) > FOV_MATCH for fov in [*fovs, *keyed_fov]) else \
+        min([*fovs, *keyed_fov]) / 2
     data = {
         "default_fov": default_fov,
-        "default_transition_sec": viewer_transition(1.0 / fps, count, fps),
+        "default_transition_sec": viewer_transition(1.0 / fps, count, fps) if steps is None else steps[0],
         "keyframes": keyframes,
         "camera_type": "perspective",
         "render_height": height,
         "render_width": width,
         "fps": fps,
         "seconds": duration,
-        "is_cycle": False,
-        "smoothness_value": 0.0,
+        "is_cycle": cycle,
+        "smoothness_value": tension,
         "camera_path": cameras,
     }
-    notes = {"closed": closed, "frames": count,
-             "viewer": f"Load Path with the panel's FPS at {fps:g} and Loop off gives back these {count} frames"}
+    notes = {"closed": closed, "frames": count, "keyframes": "frames" if keys is None else "keys",
+             "viewer": viewer}
     if dataparser is None:
         data["applied_transform"] = world[:3].tolist()
         notes["world"] = "nerfstudio's (+Z up): the spec's world turned by applied_transform"
