@@ -5,6 +5,9 @@ frame from dataparser_transforms.json) and the import that maps it back."""
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -173,6 +176,38 @@ def test_dataparser_transforms_are_checked(tmp_path: Path):
     assert main(["poses", str(EXAMPLES / "dataset_shot.toml"), "-o", str(flat), "--format", "json",
                  "--dataparser-transforms", str(EXAMPLES / "dataparser_transforms.json")]) == 2
 
+
+
+def _real_dataparser() -> tuple[str, str] | None:
+    """(camera_utils.py, python) of nerfstudio's pose normalisation and a Python with torch, where
+    NERFSTUDIO_CAMERA_UTILS and NERFSTUDIO_PYTHON give them (the project's CI has neither)."""
+    utils, python = os.environ.get("NERFSTUDIO_CAMERA_UTILS"), os.environ.get("NERFSTUDIO_PYTHON")
+    if utils and python and Path(utils).is_file() and shutil.which(python):
+        return utils, python
+    return None
+
+
+@pytest.mark.skipif(_real_dataparser() is None, reason="nerfstudio's dataparser is not here: set "
+                    "NERFSTUDIO_CAMERA_UTILS to its cameras/camera_utils.py and NERFSTUDIO_PYTHON to a Python with "
+                    "torch (CPU) and jaxtyping (never the project's environment)")
+def test_the_real_dataparser_puts_our_dataset_where_poses_puts_it(tmp_path: Path):
+    """Our --dataset nerfstudio, normalised by nerfstudio's own code now: its cameras are our model-frame poses,
+    and its dataparser_transforms.json is the stored one."""
+    utils, python = _real_dataparser()
+    spec = EXAMPLES / "dataset_shot.toml"
+    assert main(["render", str(spec), "-o", str(tmp_path / "set"), "--quiet", "--dataset", "nerfstudio"]) == 0
+    shutil.copy(tmp_path / "set" / "transforms.json", tmp_path / "dataset_transforms.json")
+    subprocess.run([python, str(EXAMPLES / "dataparser_driver.py"), str(tmp_path)], check=True, timeout=600,
+                   capture_output=True, env={**os.environ, "NERFSTUDIO_CAMERA_UTILS": utils})
+    model = tmp_path / "model.json"
+    assert main(["poses", str(spec), "-o", str(model), "--format", "nerfstudio", "--dataparser-transforms",
+                 str(tmp_path / "dataparser_transforms.json")]) == 0
+    ours = np.reshape([c["camera_to_world"] for c in json.loads(model.read_text())["camera_path"]], (-1, 4, 4))
+    theirs = np.array(json.loads((tmp_path / "dataparser_poses.json").read_text())["camera_to_world"])
+    assert np.abs(ours[:, :3] - theirs).max() < 1e-6  # the dataparser's float32
+    fresh, stored = (json.loads((folder / "dataparser_transforms.json").read_text()) for folder in (tmp_path, EXAMPLES))
+    np.testing.assert_allclose(fresh["transform"], stored["transform"], atol=1e-12)
+    assert fresh["scale"] == pytest.approx(stored["scale"], abs=1e-12)
 
 # ---- the real viewer, where a nerfstudio checkout and an environment with its packages are given ---------------
 

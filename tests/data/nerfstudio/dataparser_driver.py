@@ -12,7 +12,9 @@ that touch poses: ``orientation_override`` (else "up"), ``center_method`` "poses
 largest absolute coordinate), ``transform_matrix @ applied_transform``. Needs a separate environment with
 ``torch`` (CPU) and ``jaxtyping``, and ``NERFSTUDIO_CAMERA_UTILS`` naming nerfstudio's camera_utils.py::
 
-    NERFSTUDIO_CAMERA_UTILS=.../nerfstudio/cameras/camera_utils.py venv-ns/bin/python dataparser_driver.py
+    NERFSTUDIO_CAMERA_UTILS=.../nerfstudio/cameras/camera_utils.py venv-ns/bin/python dataparser_driver.py [FOLDER]
+
+FOLDER (default: this script's) holds the dataset_transforms.json read and gets the two files written.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -38,9 +41,9 @@ def _camera_utils():
     return module
 
 
-def main() -> None:
+def main(folder: Path = HERE) -> None:
     camera_utils = _camera_utils()
-    meta = json.loads((HERE / "dataset_transforms.json").read_text())
+    meta = json.loads((folder / "dataset_transforms.json").read_text())
     frames = sorted(meta["frames"], key=lambda frame: frame["file_path"])  # the dataparser sorts by file name
     poses = torch.from_numpy(np.array([frame["transform_matrix"] for frame in frames]).astype(np.float32))
     method = meta.get("orientation_override", "up")
@@ -50,12 +53,12 @@ def main() -> None:
     applied = torch.tensor(meta["applied_transform"], dtype=transform_matrix.dtype)
     dataparser_transform = transform_matrix @ torch.cat([applied, torch.tensor([[0, 0, 0, 1]],
                                                                                dtype=transform_matrix.dtype)], 0)
-    (HERE / "dataparser_transforms.json").write_text(json.dumps(
+    (folder / "dataparser_transforms.json").write_text(json.dumps(
         {"transform": dataparser_transform.tolist(), "scale": float(scale_factor)}, indent=4))
-    (HERE / "dataparser_poses.json").write_text(json.dumps(
+    (folder / "dataparser_poses.json").write_text(json.dumps(
         {"file_path": [frame["file_path"] for frame in frames], "camera_to_world": poses[:, :3, :4].tolist()}))
     print(f"{len(frames)} poses, orientation {method!r}, scale {scale_factor:.6g}")
 
 
 if __name__ == "__main__":
-    main()
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else HERE)
