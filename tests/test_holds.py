@@ -68,3 +68,15 @@ def test_look_ahead_keeps_facing_the_way_it_came_during_a_hold():
 def test_equal_keys_without_times_say_to_add_times():
     with pytest.raises(SpecError, match=r"path.position.keys\[2\]: keys\[1\] and keys\[2\] are equal .*give times"):
         shot({"position": {"keys": KEYS}}, output=OUTPUT)
+
+
+def test_a_loop_ends_on_its_first_key_in_every_channel_but_position():
+    """The viewer's loops end where they start: equal first and last fov keys are a loop's ordinary keys; a
+    repeated position key 0 is refused with the closed form explained (a loop returns to key 0 by itself)."""
+    ring = [[4.0, 1.6, 0.0], [0.0, 2.0, 4.0], [-4.0, 1.6, 0.0], [0.0, 3.0, -4.0]]
+    s = shot({"closed": True, "target": [0, 0.5, 0], "position": {"keys": ring}, "fov": {"keys": [50, 40, 45, 50]}},
+             output=OUTPUT)
+    np.testing.assert_allclose(poses_at(s, np.array([0.0, 4.0])).fov, [50.0, 50.0], atol=1e-9)
+    with pytest.raises(SpecError, match=r"path.position.keys\[0\]: keys\[4\] and keys\[0\] are equal .*returns to "
+                                        r"keys\[0\] by itself .*drop the last key"):
+        shot({"closed": True, "target": [0, 0.5, 0], "position": {"keys": [*ring, ring[0]]}}, output=OUTPUT)

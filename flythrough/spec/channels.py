@@ -109,11 +109,11 @@ def channel_problems(
         for i in range(len(keys) - 1 + closed):
             j = (i + 1) % len(keys)
             if keys[i] == keys[j] and (channel.times is None or j == 0):
-                fix = ("give times (a hold stands still for its own duration)" if channel.times is None
-                       else "a loop's return to key 0 cannot be a hold; drop the last key")
-                problems.append(problem_at(f"keys[{j}]", f"keys[{i}] and keys[{j}] are equal ({list(keys[i])}): "
-                                                         f"consecutive position keys must differ unless timed; "
-                                                         f"{fix}"))
+                why = ("a closed path returns to keys[0] by itself after its last key (the closed form: a repeated "
+                       "key 0 would be a hold at the seam); drop the last key" if j == 0 else
+                       "consecutive position keys must differ unless timed; give times (a hold stands still for its "
+                       "own duration)")
+                problems.append(problem_at(f"keys[{j}]", f"keys[{i}] and keys[{j}] are equal ({list(keys[i])}): {why}"))
     needs_keys = channel.times is not None or (sync == "keys" and name != "position" and len(keys) > 1)
     if needs_keys and channel.kind not in INTERPOLATING:
         problems.append(problem_at("kind", f"{channel.kind!r} does not pass through its keys, so it cannot be timed "
