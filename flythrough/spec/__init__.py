@@ -48,7 +48,8 @@ Fields (the defaults apply when a field is left out)::
     timing      str | [[t, d]]  "constant" (even speed), an easing name ("ease-in-out", ...),
                                 "cubic-bezier(x1, y1, x2, y2)", or distance-time keys [[t, d], ...] with
                                 t and d normalised to [0, 1]; with position times it eases each
-                                key-to-key interval on its own                         default "constant"
+                                key-to-key interval on its own; "parametric": uniform in the
+                                spline's parameter (nerfstudio's viewer's pacing)      default "constant"
     sync        str             "keys": every channel passes its key i when the position passes key i;
                                 "independent": each channel runs over the whole shot on its own timing
                                                                                            default "keys"

@@ -126,7 +126,8 @@ class CameraPath(StrictModel):
     """A loop: the path returns to its first key (and plays seamlessly as a looping video)."""
     timing: Timing | None = None
     """"constant" (even speed), an easing ("ease-in-out", "smoothstep", ...), "cubic-bezier(x1, y1, x2, y2)", or
-    distance-time keys [[t, d], ...] normalised to [0, 1]; with position times it eases each key-to-key interval."""
+    distance-time keys [[t, d], ...] normalised to [0, 1]; with position times it eases each key-to-key interval.
+    "parametric": uniform in the spline's parameter (nerfstudio's viewer's pacing, three.js getPoint)."""
     sync: Literal["keys", "independent"] = "keys"
     """"keys": every channel passes its key i when the position passes key i; "independent": each channel runs over the
     whole shot on its own timing."""

@@ -80,7 +80,9 @@ def spec_reference() -> str:
         lines.append(f"| `{kind}` | {'yes' if kind in INTERPOLATING else 'no'} | {options or '—'} |")
     lines += ["", "## Motion curves (`timing`)", "",
               "`\"constant\"` (even speed), a named easing: " + ", ".join(f"`{n}`" for n in (*FORMULAS, *CSS_PRESETS))
-              + "; `\"cubic-bezier(x1, y1, x2, y2)\"`; or distance-time keys `[[t, d], ...]` normalised to [0, 1].", ""]
+              + "; `\"cubic-bezier(x1, y1, x2, y2)\"`; distance-time keys `[[t, d], ...]` normalised to [0, 1]; or "
+              "`\"parametric\"`: uniform in the spline's parameter, key i at its key time (nerfstudio's viewer's "
+              "pacing, three.js `getPoint`).", ""]
     return "\n".join(lines)
 
 
