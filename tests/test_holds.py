@@ -80,3 +80,18 @@ def test_a_loop_ends_on_its_first_key_in_every_channel_but_position():
     with pytest.raises(SpecError, match=r"path.position.keys\[0\]: keys\[4\] and keys\[0\] are equal .*returns to "
                                         r"keys\[0\] by itself .*drop the last key"):
         shot({"closed": True, "target": [0, 0.5, 0], "position": {"keys": [*ring, ring[0]]}}, output=OUTPUT)
+
+
+def test_a_hold_turns_through_orientation_keys():
+    """A pan during a hold: the position stands still from 1 s to 3 s while the camera passes its rotation keys
+    (camera-to-world quaternions about the vertical, checked with scipy)."""
+    from scipy.spatial.transform import Rotation
+
+    turns = Rotation.from_euler("y", [[0.0], [20.0], [60.0], [90.0]], degrees=True)
+    wxyz = np.roll(turns.as_quat(), 1, axis=1).tolist()
+    s = shot({"position": {"kind": "catmull-rom", "keys": KEYS, "times": TIMES}, "orientation": {"keys": wxyz}},
+             output=OUTPUT)
+    poses = poses_at(s, np.array(TIMES))
+    np.testing.assert_allclose(poses.camera_to_world[:, :3, :3], turns.as_matrix(), atol=1e-9)
+    held = poses_at(s, np.linspace(1.0, 3.0, 9))
+    np.testing.assert_array_equal(held.position, np.tile(KEYS[1], (9, 1)))
