@@ -113,6 +113,16 @@ def shortest_arcs(keys: np.ndarray) -> np.ndarray:
     return keys
 
 
+def segment_of(u: np.ndarray, segments: int) -> tuple[np.ndarray, np.ndarray]:
+    """Segment index k (N,) and local parameter t (N,) in [0, 1] of spline parameters u (any shape, flattened)
+    in [0, 1] over ``segments`` equal segments; CurveError outside [0, 1]."""
+    if u.size and not (u.min() >= -1e-12 and u.max() <= 1.0 + 1e-12):
+        raise CurveError(f"quaternion spline parameter u must lie in [0, 1], got {u.min()!r}..{u.max()!r}")
+    scaled = np.clip(u, 0.0, 1.0).ravel() * segments
+    k = np.minimum(scaled.astype(np.intp), segments - 1)
+    return k, scaled - k
+
+
 class QuaternionSpline:
     """Unit quaternions over u in [0, 1] through n keys; closed: n segments, the last back to key 0.
 
@@ -155,11 +165,8 @@ class QuaternionSpline:
     def __call__(self, u: float | np.ndarray) -> np.ndarray:
         """Unit quaternions (..., 4) at parameters u (...), signs continuous with the keys."""
         u = np.asarray(u, dtype=np.float64)
-        if u.size and not (u.min() >= -1e-12 and u.max() <= 1.0 + 1e-12):
-            raise CurveError(f"quaternion spline parameter u must lie in [0, 1], got {u.min()!r}..{u.max()!r}")
-        scaled = np.clip(u, 0.0, 1.0).ravel() * self.segments
-        k = np.minimum(scaled.astype(np.intp), self.segments - 1)
-        t = (scaled - k)[:, None]
+        k, t = segment_of(u, self.segments)
+        t = t[:, None]
         beta = np.concatenate([1 - (1 - t) ** 3, 3 * t**2 - 2 * t**3, t**3], axis=1)  # (N, 3)
         w = self._w[k]
         q = self._start[k]
@@ -262,11 +269,7 @@ class SlerpSpline:
     def __call__(self, u: float | np.ndarray) -> np.ndarray:
         """Unit quaternions (..., 4) at parameters u (...) in [0, 1]."""
         u = np.asarray(u, dtype=np.float64)
-        if u.size and not (u.min() >= -1e-12 and u.max() <= 1.0 + 1e-12):
-            raise CurveError(f"quaternion spline parameter u must lie in [0, 1], got {u.min()!r}..{u.max()!r}")
-        scaled = np.clip(u, 0.0, 1.0).ravel() * self.segments
-        k = np.minimum(scaled.astype(np.intp), self.segments - 1)
-        t = scaled - k
+        k, t = segment_of(u, self.segments)
         points = list(np.moveaxis(self._controls[k], 1, 0))  # 4 x (N, 4)
         while len(points) > 2:
             points = [_slerp(a, b, t) for a, b in pairwise(points)]
