@@ -79,8 +79,11 @@ def _csv(path: Path, monkeypatch) -> tuple[np.ndarray, dict]:
 
 
 def _nerfstudio(path: Path, monkeypatch) -> tuple[np.ndarray, None]:
-    cameras = json.loads(path.read_text())["camera_path"]
-    return np.array([np.reshape(camera["camera_to_world"], (4, 4)) for camera in cameras]), None
+    """The cameras in the spec's world: the file's (nerfstudio's +Z up) turned back by its applied_transform."""
+    data = json.loads(path.read_text())
+    applied = np.vstack([data["applied_transform"], [0.0, 0.0, 0.0, 1.0]])
+    cameras = [np.reshape(camera["camera_to_world"], (4, 4)) for camera in data["camera_path"]]
+    return np.linalg.inv(applied) @ np.array(cameras), None
 
 
 def _open3d(path: Path, monkeypatch) -> tuple[np.ndarray, None]:
