@@ -124,17 +124,18 @@ def test_the_car_mask_is_where_the_colour_frame_draws_the_car(chase, index):
 
 @pytest.mark.parametrize("index", FRAMES)
 def test_the_car_depth_is_the_colour_frames(chase, index):
-    """The pass's 16-bit millimetres against the colour driver's float depth map of the same centre sample."""
+    """The pass's millimetres (float32 .npy, nerfstudio's default depth) against the colour driver's float depth
+    map of the same centre sample."""
     out, flat = chase["out"], chase["flat"]
     data = json.loads((out / "transforms.json").read_text())
     assert data["depth_unit_scale_factor"] == 1e-3
     mask = np.isin(np.asarray(Image.open(out / "masks" / f"frame_{index:06d}.png")), _car_ids(out))
     drawn = np.asarray(Image.open(flat / f"frame_{index:06d}.png").convert("L")) > 127
-    depth = np.asarray(Image.open(out / "depths" / f"frame_{index:06d}.png")) * 1e-3
+    depth = np.load(out / "depths" / f"frame_{index:06d}.npy").astype(np.float64) * 1e-3
     colour_depth = np.load(flat / "depth" / f"frame_{index:06d}.npy")
     both = mask & drawn
     assert both.sum() > 500
-    assert np.abs(depth[both] - colour_depth[both]).max() <= 5e-4 + 1e-4  # half a count, and float noise
+    assert np.abs(depth[both] - colour_depth[both]).max() <= 1e-4  # float32 noise
 
 
 @pytest.mark.parametrize("index", FRAMES)
@@ -211,8 +212,8 @@ def test_with_a_shutter_the_passes_show_the_centre_sample(tmp_path):
     assert target.production.exposure.samples > 1
     render_frames(target.scene, target.production, RenderOptions(out_dir=tmp_path / "colour", frames="40:41",
                                                                   msaa=0, depth="npy", quiet=True))
-    depth = np.asarray(Image.open(tmp_path / "set" / "depths" / "frame_000040.png")) * 1e-3
+    depth = np.load(tmp_path / "set" / "depths" / "frame_000040.npy").astype(np.float64) * 1e-3
     centre = np.load(tmp_path / "colour" / "depth" / "frame_000040.npy")
     car = np.isin(np.asarray(Image.open(tmp_path / "set" / "masks" / "frame_000040.png")), _car_ids(tmp_path / "set"))
     assert car.sum() > 150 and ((depth == 0) == (centre == 0)).all()
-    assert np.abs(depth - centre).max() <= 5e-4 + 1e-4
+    assert np.abs(depth - centre).max() <= 1e-4
