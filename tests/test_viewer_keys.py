@@ -101,6 +101,10 @@ def test_paths_that_miss_their_keys_are_refused(tmp_path: Path, capsys: pytest.C
     assert "the bspline path does not pass through keys" in capsys.readouterr().err and not out.exists()
     assert main(["poses", str(spec), "-o", str(out), "--format", "json", "--keyframes", "keys"]) == 2
     assert "--keyframes only applies to --format nerfstudio" in capsys.readouterr().err and not out.exists()
+    still = write_spec(tmp_path, spec_dict({"position": {"keys": [[4, 1.6, 0]]},
+                                            "look_at": {"keys": [[0, 0.5, 0], [0, 1, 1]]}}), name="still.toml")
+    assert main(["poses", str(still), "-o", str(out), "--format", "nerfstudio", "--keyframes", "keys"]) == 2
+    assert "one position key (a still camera) is one keyframe" in capsys.readouterr().err and not out.exists()
 
 
 def test_the_panel_fps_gives_the_spec_its_frame_count():

@@ -44,6 +44,9 @@ def viewer_keys(shot: Shot) -> ViewerKeys:
         raise InputError(f"--keyframes keys: the {path.position.kind if path.position else path.sampler} path "
                          "does not pass through keys the viewer could hold; use --keyframes frames (every frame)")
     count = len(path.position.keys)
+    if count < 2:
+        raise InputError("--keyframes keys: one position key (a still camera) is one keyframe, from which the viewer "
+                         "renders no frame; use --keyframes frames (every frame)")
     poses = poses_in_shot(shot, times[:count])
     steps = np.diff(times)
     transitions = np.concatenate([[steps[-1] if path.closed else steps[0]], steps[:count - 1]])
