@@ -91,6 +91,8 @@ def test_other_specs_get_their_keys_and_what_the_viewer_changes(tmp_path: Path):
     note = data["flythrough"]["viewer"]
     for differs in ("position is catmull-rom", "timing is 'constant'", "the view is given by"):
         assert differs in note
+    chase = _keys_file(Path(__file__).parents[1] / "scenes" / "chase" / "chase.toml", tmp_path / "chase.json")
+    assert "the position keys are in the moving frame of 'car'" in chase["flythrough"]["viewer"]
 
 
 def test_paths_that_miss_their_keys_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]):

@@ -87,6 +87,9 @@ def _differences(shot: Shot, tension: float, rendered: int) -> list[str]:
                      "[path.orientation] with form = 'slerp')")
     elif orientation.form != "slerp" or orientation.tension != tension:
         found.append("orientation is not form = 'slerp' at the position's tension")
+    if path.follow is not None:
+        found.append(f"the position keys are in the moving frame of {path.follow!r} (the viewer's are fixed in the "
+                     "world)")
     for name in ("up", "roll"):
         if name in path.channels:
             found.append(f"path.{name} is keyed (the viewer has no {name} channel)")
