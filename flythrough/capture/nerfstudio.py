@@ -29,8 +29,12 @@ def read_camera_path(data: Mapping[str, Any]) -> Capture:
     """The cameras of a camera_path.json (``data`` as JSON gives it)."""
     width, height = _size(data)
     _check_camera_type(data)
+    if data.get("camera_path") == [] and data.get("keyframes"):
+        raise InputError("camera_path: empty (nerfstudio's viewer writes no camera for a single keyframe); import "
+                         "the keyframe with --keyframes: a still camera")
     cameras = _list(data, "camera_path")
     matrices = np.array([_matrix(camera, f"camera_path[{i}]", "camera_to_world") for i, camera in enumerate(cameras)])
+    matrices = original_world(matrices, data)
     fov = np.array([_number(camera, f"camera_path[{i}]", "fov") for i, camera in enumerate(cameras)])
     warnings = []
     if data.get("crop") is not None:
@@ -42,7 +46,7 @@ def read_camera_path(data: Mapping[str, Any]) -> Capture:
     warnings.extend(_aspect_warnings(cameras, "camera_path", width / height))
     return Capture(camera_to_world=matrices, fov=fov, width=width, height=height, fps=_optional(data, "fps"),
                    seconds=_optional(data, "seconds"), kind="nerfstudio camera_path",
-                   warnings=tuple(warnings), closed=_cycle(data))
+                   warnings=tuple(warnings), closed=_closed(data), up=nerfstudio_up(data))
 
 
 @dataclass(frozen=True)
@@ -63,6 +67,7 @@ class Keyframes:
     height: int
     fps: float | None
     warnings: tuple[str, ...]
+    up: tuple[float, float, float] | None = None
 
 
 def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
@@ -75,14 +80,13 @@ def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
     width, height = _size(data)
     _check_camera_type(data)
     frames = _list(data, "keyframes")
-    if len(frames) < 2:
-        raise InputError(f"keyframes: expected at least 2 keyframes, got {len(frames)}")
     matrices = np.array([_matrix(frame, f"keyframes[{i}]", "matrix") for i, frame in enumerate(frames)])
+    matrices = original_world(matrices, data)
     fov = np.array([_number(frame, f"keyframes[{i}]", "fov") for i, frame in enumerate(frames)])
     default = _optional(data, "default_transition_sec")
     closed = _cycle(data)
     steps = []
-    for i in [*range(1, len(frames)), *([0] if closed else [])]:
+    for i in [*range(1, len(frames)), *([0] if closed and len(frames) > 1 else [])]:
         frame = frames[i]
         if frame.get("override_transition_enabled") and frame.get("override_transition_sec") is not None:
             step = _number(frame, f"keyframes[{i}]", "override_transition_sec")
@@ -105,7 +109,49 @@ def read_keyframes(data: Mapping[str, Any]) -> Keyframes:
     warnings.extend(_aspect_warnings(frames, "keyframes", width / height))
     return Keyframes(camera_to_world=matrices, fov=fov, times=np.concatenate([[0.0], np.cumsum(steps)]),
                      tension=float(tension), closed=closed, width=width, height=height,
-                     fps=_optional(data, "fps"), warnings=tuple(warnings))
+                     fps=_optional(data, "fps"), warnings=tuple(warnings), up=nerfstudio_up(data))
+
+
+def nerfstudio_up(data: Mapping[str, Any]) -> tuple[float, float, float]:
+    """nerfstudio's world up (+Z: its viewer's and its datasets') in the file's original world, so that a path
+    imported from it and exported again lands in the same world."""
+    turned = original_world(np.eye(4)[None], data)[0, :3, :3]
+    return tuple(float(v) for v in turned[:, 2])
+
+
+def original_world(matrices: np.ndarray, data: Mapping[str, Any]) -> np.ndarray:
+    """Camera-to-world (N, 4, 4) in the data's original world: a file's ``applied_transform`` (3 x 4 or 4 x 4,
+    original -> saved, as nerfstudio's transforms.json and flythrough's exports give it; flythrough's instant-ngp
+    sets give it as ``flythrough.applied_rotation``) and ``applied_scale``
+    (saved positions = applied_scale x the transformed original) undone; as given when the file has neither."""
+    transform, scale = data.get("applied_transform"), data.get("applied_scale")
+    notes = data.get("flythrough")
+    if transform is None and isinstance(notes, Mapping):  # flythrough's instant-ngp sets say it only there
+        transform = notes.get("applied_rotation")
+    if transform is None and scale is None:
+        return matrices
+    full = np.eye(4)
+    if transform is not None:
+        try:
+            given = np.array(transform, dtype=np.float64)
+        except (TypeError, ValueError):
+            given = np.zeros(0)
+        if given.shape not in ((3, 4), (4, 4)) or not np.isfinite(given).all():
+            raise InputError(f"applied_transform: expected 3 rows of 4 finite numbers, got {_short(transform)}")
+        full[:3] = given[:3]
+        rotation = full[:3, :3]
+        if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6):
+            raise InputError(f"applied_transform: expected a rotation and translation, got {given[:3].tolist()}")
+    factor = 1.0
+    if scale is not None:
+        if isinstance(scale, bool) or not isinstance(scale, int | float) or not 0 < scale < math.inf:
+            raise InputError(f"applied_scale: expected a number > 0, got {_short(scale)}")
+        factor = float(scale)
+    scaled = np.array(matrices, dtype=np.float64)
+    scaled[:, :3, 3] /= factor
+    back = np.linalg.inv(full) @ scaled
+    back[:, 3] = [0.0, 0.0, 0.0, 1.0]
+    return back
 
 
 def _size(data: Mapping[str, Any]) -> tuple[int, int]:
@@ -130,6 +176,15 @@ def _cycle(data: Mapping[str, Any]) -> bool | None:
     if value is not None and not isinstance(value, bool):
         raise InputError(f"is_cycle: expected true or false, got {value!r}")
     return value
+
+
+def _closed(data: Mapping[str, Any]) -> bool | None:
+    """Whether the cameras are a loop: flythrough's own word (its exports' ``flythrough.closed``: their viewer
+    keyframes are an open list even for a loop), else is_cycle."""
+    notes = data.get("flythrough")
+    if isinstance(notes, Mapping) and isinstance(notes.get("closed"), bool):
+        return notes["closed"]
+    return _cycle(data)
 
 
 def _list(data: Mapping[str, Any], name: str) -> list[Mapping[str, Any]]:

@@ -28,8 +28,9 @@ import numpy as np
 from flythrough.errors import RenderError, quoted
 from flythrough.export.choices import DATASETS
 from flythrough.export.dataset import (
+    DEPTH_UNIT,
     DatasetFrame,
-    depth_png,
+    depth_file,
     depth_unit,
     legend,
     mask_png,
@@ -62,12 +63,12 @@ _FOLDERS = {"depth": "depths", "normal": "normals", "mask": "masks"}
 
 @dataclass(frozen=True)
 class DatasetOptions:
-    """What the set holds: ``kind`` "nerfstudio" or "instant-ngp"; depth ("z" or "ray" kind), normals ("png" or
-    "npy"), masks; split (train, val, test) fractions or None; points: seed points on the surfaces (nerfstudio's
-    ply_file_path) or None."""
+    """What the set holds: ``kind`` "nerfstudio" or "instant-ngp"; depth files ("npy" or "png", None: none) of
+    ``depth_kind`` ("z" or "ray"), normals ("png" or "npy"), masks; split (train, val, test) fractions or None;
+    points: seed points on the surfaces (nerfstudio's ply_file_path) or None."""
 
     kind: str
-    depth: bool = False
+    depth: str | None = None
     depth_kind: str = "z"
     normals: str | None = None
     masks: bool = False
@@ -78,7 +79,7 @@ class DatasetOptions:
         """{kind: name} of the pass files of the frame whose colour file has this stem."""
         files = {}
         if self.depth:
-            files["depth"] = f"{_FOLDERS['depth']}/{stem}.png"
+            files["depth"] = f"{_FOLDERS['depth']}/{stem}.{self.depth}"
         if self.normals:
             files["normal"] = f"{_FOLDERS['normal']}/{stem}.{self.normals}"
         if self.masks:
@@ -100,7 +101,7 @@ class PassJob:
 
     poses : (N, 4, 4) camera-to-world; fov, near, far : (N,) the colour frames' (degrees, scene units);
     objects : moving object name -> (N, 4, 4) its transform at each frame's own time (the centre sample);
-    unit : depth PNG counts in scene units; up : the spec's world up (normals are turned like the poses).
+    unit : scene units per depth file unit; up : the spec's world up (normals are turned like the poses).
     """
 
     scene: Scene
@@ -142,7 +143,7 @@ class PassRenderer:
                                    objects={name: transform[index] for name, transform in job.objects.items()})
         encoded = {}
         if options.depth:
-            encoded["depth"] = depth_png(frame.depth, job.unit)
+            encoded["depth"] = depth_file(frame.depth, job.unit, options.depth)
         if options.normals:
             encoded["normal"] = normals_file(frame.normal, self.turn, options.normals)
         if options.masks:
@@ -201,7 +202,7 @@ def write_dataset(
     poses, fovs, count = production.camera_to_world, production.fov, len(production)
     width, height, pattern, up = production.width, production.height, production.pattern, production.shot.scene.up
     near_planes, far_planes = frame_clip_planes(scene, production)
-    unit = depth_unit(float(far_planes.max()))
+    unit = depth_unit(float(far_planes.max())) if options.depth == "png" else DEPTH_UNIT
     files = [options.files(Path(pattern.format(index=i)).stem) for i in range(count)]
 
     def whole(index: int) -> bool:
