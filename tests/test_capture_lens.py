@@ -1,5 +1,7 @@
-"""Camera models in and out: nerfstudio viewer files of every camera type (written by the viewer's own code,
-tests/data/nerfstudio/make_viewer_examples.py) import as the projection ns-render renders and export back,
+"""Camera models in and out: nerfstudio viewer files of every camera type (viewer_fisheye.json and
+viewer_equirectangular.json were written by an emulation of the viewer's render panel, its camera_type dropdown
+lower-cased as the panel writes it; tests/data/nerfstudio/viewer_driver.py, the real panel, can rewrite them)
+import as the projection ns-render renders and export back,
 transforms.json camera_model and COLMAP cameras.txt models carry their lens, and what a format cannot hold is
 refused by field."""
 
@@ -44,7 +46,7 @@ def _exported(shot) -> dict:
     poses = shot_poses(shot)
     out = shot.output
     return nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps, duration=out.duration,
-                           closed=shot.path.closed, lens=lens_of(shot.camera))
+                           closed=shot.path.closed, up=shot.scene.up, lens=lens_of(shot.camera))
 
 
 def test_a_viewer_fisheye_path_imports_as_ns_renders_fisheye_and_round_trips():
@@ -81,7 +83,7 @@ def test_a_viewer_equirectangular_path_round_trips():
     assert back["camera_type"] == "equirectangular" and (back["render_width"], back["render_height"]) == (512, 256)
     np.testing.assert_allclose([c["camera_to_world"] for c in back["camera_path"]],
                                [c["camera_to_world"] for c in data["camera_path"]], atol=1e-9)
-    assert back["is_cycle"] is True and len(back["camera_path"]) == len(data["camera_path"])
+    assert back["flythrough"]["closed"] is True and len(back["camera_path"]) == len(data["camera_path"])
 
 
 def test_omnidirectional_stereo_is_top_bottom_with_nerfstudios_eye_distance():

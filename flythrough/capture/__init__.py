@@ -30,6 +30,8 @@ class Capture:
     closed : whether the file says the sequence is a loop (nerfstudio's is_cycle), None when it does not say
     lens : the spec's ``[camera]`` fields of a camera that is not a plain pinhole (projection, fisheye_fov,
     distortion, stereo, ipd); a panorama's fov is None (it has no vertical fov), a fisheye's is in fisheye_fov
+    up : the world up the file's convention fixes (a nerfstudio camera path's +Z, in the original world), None
+        when it fixes none (the cameras' own level is then taken)
     """
 
     camera_to_world: np.ndarray
@@ -42,6 +44,7 @@ class Capture:
     warnings: tuple[str, ...] = field(default=())
     closed: bool | None = None
     lens: Mapping[str, Any] = field(default_factory=dict)
+    up: tuple[float, float, float] | None = None
 
     def __len__(self) -> int:
         return len(self.camera_to_world)

@@ -6,7 +6,10 @@ else ``fl_x`` (square pixels). ``camera_model`` (nerfstudio's; instant-ngp's fil
 OPENCV carries ``k1, k2, p1, p2`` over as ``distortion`` (its ``k3``, if any, is not: a warning), OPENCV_FISHEYE
 is an equidistant fisheye of ``fisheye_fov = h / fl_y`` radians with ``k1..k4``, EQUIRECTANGULAR the full sphere.
 Frames are taken in the file's order (the capture's order as
-``ns-process-data`` and instant-ngp's ``colmap2nerf`` write them).
+``ns-process-data`` and instant-ngp's ``colmap2nerf`` write them). Poses are taken back to the data's original
+world: ``applied_transform`` and ``applied_scale`` (nerfstudio's record of what processing did to it) undone.
+instant-ngp's ``scale`` and ``offset`` are not applied: they are how instant-ngp maps the file's world into its
+unit cube when it loads it, not a change of the file's poses.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import numpy as np
 
 from flythrough.animation.lens import MAX_FISHEYE_FOV
 from flythrough.capture import Capture, with_intrinsics
-from flythrough.capture.nerfstudio import _matrix
+from flythrough.capture.nerfstudio import _matrix, original_world
 from flythrough.errors import InputError
 
 
@@ -29,6 +32,7 @@ def read_transforms(data: Mapping[str, Any]) -> Capture:
     if not isinstance(frames, list) or not frames or not all(isinstance(frame, Mapping) for frame in frames):
         raise InputError("frames: expected a non-empty list of frame objects with transform_matrix")
     matrices = np.array([_matrix(frame, f"frames[{i}]", "transform_matrix") for i, frame in enumerate(frames)])
+    matrices = original_world(matrices, data)
     merged = [{**data, **frame} for frame in frames]
     warnings: list[str] = []
     lenses = [_lens(fields, f"frames[{i}]", warnings) for i, fields in enumerate(merged)]
