@@ -13,17 +13,18 @@ Moving objects sample at the same sub-frame times (:attr:`Exposure.time`): their
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from flythrough.animation.camera import Poses, poses_at, shot_poses, shot_times
-from flythrough.animation.lens import aperture_from_f_stop
+from flythrough.animation.camera import Poses, ortho_heights, poses_at, positive_channel, shot_poses, shot_times
+from flythrough.animation.lens import aperture_from_f_stop, equivalent_fov, lens_of
 from flythrough.animation.rig import Rig
 from flythrough.animation.samples import Pattern, sample_count, sample_pattern
-from flythrough.errors import CameraError, InputError
+from flythrough.errors import InputError
 from flythrough.spec import Camera, Shot
 
 
@@ -36,7 +37,8 @@ class Exposure:
     distances along the view axis, scene units (only used with a lens offset); jitter : (K, 2) sub-pixel
     offsets (right, down) in pixels; time : (N, K) seconds of the shot each sample shows; ssaa : the side of
     the sub-pixel grid; objects : scene node name -> (poses (N, K, 4, 4) at the sample times, poses (N, 4, 4)
-    at the frames' own times, for the centre sample)
+    at the frames' own times, for the centre sample); ortho_height : (N, K) the height an orthographic camera's
+    frame spans at each sample, scene units (None for other projections)
     """
 
     camera_to_world: np.ndarray
@@ -47,6 +49,7 @@ class Exposure:
     time: np.ndarray
     ssaa: int = 1
     objects: Mapping[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    ortho_height: np.ndarray | None = None
 
     @property
     def samples(self) -> int:
@@ -63,6 +66,8 @@ class Exposure:
         for name in sorted(self.objects):
             digest.update(name.encode())
             arrays.extend(self.objects[name])
+        if self.ortho_height is not None:
+            arrays.append(self.ortho_height)
         for array in arrays:
             digest.update(np.ascontiguousarray(array, dtype="<f4").tobytes())
         return digest.hexdigest()
@@ -141,7 +146,9 @@ def shot_exposure(shot: Shot, *, poses: Poses | None = None, ssaa: int = 1, draf
         matrices[..., :3, 3] += np.einsum("nkij,nkj->nki", matrices[..., :3, :2], lens)
     else:
         lens = np.zeros((*shape, 2))
-    return _exposure(matrices, fov, lens, focus, pattern, times, 1 if draft else ssaa)
+    exposure = _exposure(matrices, fov, lens, focus, pattern, times, 1 if draft else ssaa)
+    heights = ortho_heights(shot, times.ravel())
+    return exposure if heights is None else dataclasses.replace(exposure, ortho_height=heights.reshape(shape))
 
 
 def _exposure(poses, fov, lens, focus, pattern: Pattern, times, ssaa: int) -> Exposure:
@@ -165,23 +172,17 @@ def _poses_in_any_order(shot: Shot, times: np.ndarray) -> Poses:
 
 def aperture_diameters(camera: Camera, fov: np.ndarray) -> np.ndarray:
     """The open lens's aperture diameters (scene units), shaped as ``fov`` (vertical degrees): the spec's
-    ``aperture``, or its ``f_stop``'s on a lens whose focal length gives that fov."""
+    ``aperture``, or its ``f_stop``'s on a lens whose focal length gives that fov (a fisheye's: its own)."""
     if camera.f_stop is None:
         return np.full(np.shape(fov), float(camera.aperture))
-    return aperture_from_f_stop(fov, camera.f_stop, camera.sensor_height)
+    return aperture_from_f_stop(equivalent_fov(lens_of(camera), fov), camera.f_stop, camera.sensor_height)
 
 
 def focus_distances(shot: Shot, poses: Poses) -> np.ndarray:
     """Focus distances (N,) along the view axis: [path.focus] keys, a fixed distance, or the look-at point's."""
     if shot.path.focus is not None:
         rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
-        focus = rig.evaluate("focus", poses.time)[:, 0]
-        if not (focus > 0).all():
-            i = int(np.flatnonzero(focus <= 0)[0])
-            raise CameraError(f"at {poses.time[i]:.3f} s the focus curve gives {focus[i]:.4g}; expected a positive "
-                              f"distance: {rig.keys_at('focus', poses.time[i])} (an overshooting family? try "
-                              f"kind = 'linear')")
-        return focus
+        return positive_channel(rig, "focus", poses.time, "distance")
     if isinstance(shot.camera.focus, float):
         return np.full(len(poses), shot.camera.focus)
     forward = -poses.camera_to_world[:, :3, 2]

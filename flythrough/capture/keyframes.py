@@ -52,12 +52,15 @@ def keyframed(keyframes: Keyframes, *, scene: Mapping[str, Any], sampled: Captur
                      "times": keyframes.times.tolist()},
         "orientation": {"tension": tension, "form": "slerp", "keys": from_matrix(matrices[:, :3, :3]).tolist()},
     }
-    if np.ptp(keyframes.fov) > 0:
-        path["fov"] = {"kind": "kochanek-bartels", "tension": tension, **ends, "keys": keyframes.fov.tolist()}
+    camera: dict[str, Any] = dict(keyframes.lens)
+    if keyframes.fov is not None:
+        camera["fov"] = float(keyframes.fov[0])
+        if np.ptp(keyframes.fov) > 0:
+            path["fov"] = {"kind": "kochanek-bartels", "tension": tension, **ends, "keys": keyframes.fov.tolist()}
     data = {"scene": {**scene, **world_up(keyframes)},
             "output": {"width": keyframes.width, "height": keyframes.height, "fps": frames / seconds,
                        "frames": frames, "last_frame": "before-end"},
-            "camera": {"fov": float(keyframes.fov[0])}, "path": path}
+            "camera": camera, "path": path}
     paragraphs = [f"flythrough shot from the nerfstudio viewer's {len(position)} keyframes of "
                   f"{source.name if source else 'a camera path'}: Kochanek-Bartels keys (tension = smoothness_value "
                   f"{tension:g}{'' if keyframes.closed else ', natural ends'}), transitions as key times, paced "
@@ -88,7 +91,7 @@ def _still(keyframes: Keyframes, *, scene: Mapping[str, Any], source: Path | Non
     frames = max(viewer_frames(fps, float(keyframes.times[-1])), 1)
     data = {"scene": {**scene, **world_up(keyframes)},
             "output": {"width": keyframes.width, "height": keyframes.height, "fps": fps, "frames": frames},
-            "camera": {"fov": float(keyframes.fov[0])},
+            "camera": {**keyframes.lens, **({} if keyframes.fov is None else {"fov": float(keyframes.fov[0])})},
             "path": {"position": {"keys": [matrix[:3, 3].tolist()]},
                      "orientation": {"keys": from_matrix(matrix[None, :3, :3]).tolist()}}}
     header = comment(f"flythrough shot from the one keyframe of {source.name if source else 'a camera path'}: a "

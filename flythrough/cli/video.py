@@ -38,13 +38,16 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flythrough.output.video import encode_video
+    from flythrough.output.video import encode_video, find_frames
 
     video = encode_video(
         args.frames_dir, args.output, fps=args.fps, crf=args.crf, repeat=args.repeat,
         overwrite=args.overwrite, allow_gaps=args.allow_gaps, progress=not args.quiet and sys.stderr.isatty(),
         scale=args.scale, width=args.width,
     )  # fmt: skip
+    if video.suffix.lower() != ".mp4" and find_frames(args.frames_dir, allow_gaps=True).sphere is not None:
+        print(f"warning: {args.frames_dir}'s frames are 360° panoramas, but only an .mp4 gets the spherical-video "
+              f"metadata players need: {video} plays as a flat picture", file=sys.stderr)
     if not args.quiet:
         print(f"video: {video} ({file_size(video.stat().st_size)})")
     return 0

@@ -20,6 +20,12 @@ add up to the shot's frame count, and the transition is nudged up by a few ulps 
 still gives every frame: with the panel's FPS at the shot's (its default is 30) and Loop off (its default),
 Load Path + Generate Command give back every frame at its pose. ``default_fov`` is the panel's own default 75
 unless a frame's fov is that, so that no fov the panel would swallow into its slider is lost.
+
+``camera_type`` is the lens's, as ns-render reads it: "perspective", "fisheye" (equidistant with the focal
+length of a pinhole of ``fov``: flythrough's ``fisheye_fov`` F gives ``fov = 2 atan(F / 2)``, F in radians),
+"equirectangular" (the fov is not used), and "omnidirectional" for top-bottom stereo, whose
+``render_height`` is one eye's (ns-render renders each eye and stacks them, the left on top, as flythrough
+does). nerfstudio camera paths hold no distortion nor an orthographic camera: those are refused.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from flythrough.animation.camera import Poses
+from flythrough.animation.lens import PINHOLE, Lens, equivalent_fov
 from flythrough.errors import InputError
 from flythrough.export.axes import rotation_to
 
@@ -107,6 +114,7 @@ def nerfstudio_path(
     up: Sequence[float] = (0.0, 1.0, 0.0),
     dataparser: tuple[np.ndarray, float] | None = None,
     keys: ViewerKeys | None = None,
+    lens: Lens = PINHOLE,
 ) -> dict:
     """A ``camera_path.json`` for ``ns-render camera-path`` and the viewer's "Load Path".
 
@@ -116,8 +124,11 @@ def nerfstudio_path(
     keyframe list is open, as the viewer writes it with Loop off); the shot's own closedness is in the
     ``flythrough`` block. dataparser : (transform, scale) of a dataparser_transforms.json, else the dataset's
     world (``applied_transform``). keys : the spec's own keys as the keyframes instead
-    (:mod:`flythrough.export.viewer_keys`), ``is_cycle`` and ``smoothness_value`` then the spec's.
+    (:mod:`flythrough.export.viewer_keys`), ``is_cycle`` and ``smoothness_value`` then the spec's. lens : the
+    shot's projection (``camera_type``; a stereo pair's ``render_height`` is one eye's).
     """
+    kind = camera_type(lens)
+    height = height // lens.eyes
     aspect = width / height
     if dataparser is None:
         world = nerfstudio_world(up)
@@ -129,7 +140,7 @@ def nerfstudio_path(
             return to_model(camera_to_world, *dataparser)
     matrices = placed(poses.camera_to_world)
     count = len(matrices)
-    fovs = [float(fov) for fov in poses.fov]
+    fovs = [float(fov) for fov in equivalent_fov(lens, poses.fov)]
     cameras = [{"camera_to_world": matrix.reshape(16).tolist(), "fov": fov, "aspect": aspect}
                for matrix, fov in zip(matrices, fovs, strict=True)]
     if keys is None:
@@ -138,7 +149,7 @@ def nerfstudio_path(
         steps, cycle, tension = None, False, 0.0
         viewer = f"Load Path with the panel's FPS at {fps:g} and Loop off gives back these {count} frames"
     else:
-        keyed, keyed_fov = placed(keys.camera_to_world), [float(fov) for fov in keys.fov]
+        keyed, keyed_fov = placed(keys.camera_to_world), [float(fov) for fov in equivalent_fov(lens, keys.fov)]
         steps, cycle, tension = [float(step) for step in keys.transitions], closed, keys.tension
         settings = f"FPS {keys.fps:g}, Loop {'on' if closed else 'off'}, Spline tension {tension:g}"
         viewer = (f"the spec's {len(keyed)} keys: Load Path with the panel at {settings} gives back these {count} "
@@ -156,7 +167,7 @@ def nerfstudio_path(
         "default_fov": default_fov,
         "default_transition_sec": viewer_transition(1.0 / fps, count, fps) if steps is None else steps[0],
         "keyframes": keyframes,
-        "camera_type": "perspective",
+        "camera_type": kind,
         "render_height": height,
         "render_width": width,
         "fps": fps,
@@ -181,3 +192,15 @@ def _past_the_end(matrices: np.ndarray) -> np.ndarray:
     extra = matrices[-1].copy()
     extra[:3, 3] = 2 * matrices[-1, :3, 3] - matrices[-2, :3, 3]
     return extra
+
+
+def camera_type(lens: Lens) -> str:
+    """ns-render's ``camera_type`` of a lens; a lens a camera path cannot hold is refused, naming the field."""
+    if lens.distortion is not None and any(lens.distortion):
+        raise InputError("camera.distortion: a nerfstudio camera path holds no lens distortion; export the shot "
+                         "without it")
+    if lens.projection == "orthographic":
+        raise InputError("camera.projection: a nerfstudio camera path has no orthographic camera")
+    if lens.projection == "equirectangular":
+        return "omnidirectional" if lens.stereo else "equirectangular"
+    return lens.projection
