@@ -108,10 +108,10 @@ def test_ctrl_c_with_nothing_edited_says_nothing_was_saved_and_exits_0(tmp_path:
 
 def test_edit_of_a_bad_spec_names_the_field_and_exits_2(tmp_path: Path) -> None:
     bad = tmp_path / "bad.toml"
-    bad.write_text("[scene]\nbuiltin = 'gallery'\n[path.position]\nkeys = [[0, 0, 0]]\n")
+    bad.write_text("[scene]\nbuiltin = 'gallery'\n[path.position]\nkeys = [[0, 0, 0], [1, 1]]\n")
     result = run_cli("edit", bad, "--no-browser", cwd=ROOT, timeout=60)
     assert result.returncode == 2
-    assert "path.position.keys: catmull-rom: curve needs at least 2 points" in result.stderr
+    assert "path.position.keys[1]: expected 3 finite numbers [x, y, z], got [1, 1]" in result.stderr
     assert "Traceback" not in result.stderr
     assert result.stdout == ""
 

@@ -1,7 +1,7 @@
 """`flythrough edit` in a real browser: Debian's headless Chromium loads the editor, the scene appears, the
 server sees the client, and Ctrl-C stops it cleanly. Skips (with the reason) where no Chromium is installed.
 
-``pytest --update-golden`` also writes the screenshot to docs/editor.png for the README.
+``pytest --update-golden`` also writes the screenshot to docs/editor.png for docs/editor.md.
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from flythrough.errors import TimingError
+from flythrough.errors import TimingError, closest
 from flythrough.timing.solve import increasing_root
 
 #: How far outside [0, 1] an argument may stray (rounding) before it is an error.
@@ -264,7 +264,9 @@ def motion_curve(name: str, *, points: Sequence[Sequence[float]] | Array | None 
         if len(numbers) != 4 or not all(np.isfinite(numbers)):
             raise TimingError(f"motion curve {name!r}: cubic-bezier needs four numbers x1, y1, x2, y2")
         return CubicBezier(*numbers)
-    raise TimingError(f"unknown motion curve {name!r}; expected one of {', '.join(MOTION_CURVES)}")
+    hint = closest(key, [*FORMULAS, *CSS_PRESETS, "cubic-bezier(x1, y1, x2, y2)"])
+    suggestion = f" (did you mean {hint!r}?)" if hint else ""
+    raise TimingError(f"unknown motion curve {name!r}{suggestion}; expected one of {', '.join(MOTION_CURVES)}")
 
 
 def _check_keys(points: Sequence[Sequence[float]] | Array) -> Array:
@@ -326,8 +328,25 @@ def _bezier(handles: tuple[float, float], b: Array, order: int) -> Array:
     return np.full(np.shape(b), 6.0 * (1.0 - 3.0 * p2 + 3.0 * p1))
 
 
+#: The timing that moves uniformly in the curve parameter (see :mod:`flythrough.timing.parametric`).
+PARAMETRIC = "parametric"
+
+
+class Parametric(_Formula):
+    """``timing = "parametric"`` as a motion curve: linear, d = t; :mod:`flythrough.timing.parametric` maps
+    time to the curve parameter (no arc length in between)."""
+
+    parametric = True
+
+    def __init__(self) -> None:
+        super().__init__(PARAMETRIC, lambda t: t.copy(), np.ones_like, lambda d: d.copy())
+
+
 def timing_curve(timing: str | list[tuple[float, float]]) -> MotionCurve:
-    """The motion curve a spec's ``timing`` names: ``"constant"`` is linear time, a list is distance-time keys."""
+    """The motion curve a spec's ``timing`` names: ``"constant"`` is linear time, a list is distance-time keys,
+    ``"parametric"`` uniform in the curve parameter (see :mod:`flythrough.timing.parametric`)."""
     if isinstance(timing, list):
         return motion_curve("keys", points=timing)
+    if timing.strip().lower() == PARAMETRIC:
+        return Parametric()
     return motion_curve("linear" if timing.strip().lower() == "constant" else timing)
