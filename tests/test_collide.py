@@ -14,7 +14,8 @@ import trimesh
 from flythrough.animation.camera import shot_times
 from flythrough.checks.collide import Collider
 from flythrough.checks.geometry import geometry_of
-from flythrough.checks.scene_checks import CHORD_FRACTION, check_shot
+from flythrough.checks.sampling import CHORD_FRACTION
+from flythrough.checks.scene_checks import check_shot
 from flythrough.cli import main
 from flythrough.spec import load_spec, parse_spec
 
@@ -134,7 +135,7 @@ def test_the_sampling_rule_keeps_chords_within_the_stated_fraction():
     shot = _shot([[0, 0, 0], [4, 0, 3], [8, 0, 0], [4, 0, -3]], kind="catmull-rom", duration=1.0, fps=6.0,
                  closed=True)
     from flythrough.animation.rig import Rig
-    from flythrough.checks.scene_checks import sample_times
+    from flythrough.checks.sampling import sample_times
 
     rig = Rig(shot.path, duration=1.0)
     times, m = sample_times(shot, rig)
@@ -196,7 +197,8 @@ def test_validate_json_lists_collisions_and_exits_2(tmp_path, capsys):
     assert [c["mesh"] for c in inside] == ["red cube", "blue cylinder"]
     cube = inside[0]  # the red cube spans x in [-2, -1]; the camera runs x = -4 + 4t
     assert cube["start_time"] == pytest.approx(0.5, abs=1 / 59) and cube["end_time"] == pytest.approx(0.75, abs=1 / 59)
-    assert set(cube) == {"kind", "start_time", "end_time", "start_frame", "end_frame", "mesh"}
+    assert set(cube) == {"kind", "start_time", "end_time", "start_frame", "end_frame", "mesh", "object"}
+    assert cube["object"] is None  # the static scene
     assert summary["errors"]
     assert main(["render", str(spec), "-o", str(tmp_path / "out")]) == 2  # refused before any frame
     assert "not rendered" in capsys.readouterr().err and not (tmp_path / "out").exists()

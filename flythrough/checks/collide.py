@@ -263,7 +263,7 @@ class Collider:
         return result
 
     @cached_property
-    def _boxes(self) -> np.ndarray:
+    def boxes(self) -> np.ndarray:
         """(C, 2, 3) the bounding box of each component's mesh (all components of the same name)."""
         g = self.geometry
         names, of_component = np.unique(np.array(g.names), return_inverse=True)
@@ -298,7 +298,7 @@ class Collider:
         rays = np.flatnonzero(length > tolerance)
         if not len(g.faces) or not len(rays):
             return hidden, blocker
-        box = self._boxes
+        box = self.boxes
         holds = np.all((point[rays, None] >= box[None, :, 0] - tolerance)
                        & (point[rays, None] <= box[None, :, 1] + tolerance), axis=2)  # (R, C)
         always = holds.all(axis=0)  # components looked into from every frame: never obstacles

@@ -7,9 +7,11 @@ faces is matched by exactly one reversed edge (b, a): a watertight, consistently
 an inside. Closed components are oriented outward (by their signed volume) when the geometry is built. Open
 components (scans, single walls, CAD without caps) have no inside; they still give clearance and crossings.
 
-Moving objects or per-frame transforms: build a :class:`Geometry` from the parts posed at that time
-(:func:`geometry_of` takes (name, mesh, transform) triples). Point clouds are kept as points with a radius:
-they count for clearance (distance to the nearest point minus the radius), not for crossings or inside.
+Moving objects: :func:`object_geometry_local` builds an object's geometry once, in its own frame; the checks
+move the camera (or the scene's vertices) into that frame at every sample instead of moving the triangles
+(:mod:`flythrough.checks.moving`). :func:`geometry_of` takes (name, mesh, transform) triples. Point clouds are
+kept as points with a radius: they count for clearance (distance to the nearest point minus the radius), not
+for crossings or inside.
 The queries on it are :class:`flythrough.checks.collide.Collider`'s.
 """
 
@@ -100,6 +102,28 @@ def scene_geometry(scene: object, *, point_radius: float = 0.0) -> Geometry:
         transform, key = scene.graph[node]
         parts.append((node, scene.geometry[key], transform))
     return geometry_of(parts, point_radius=point_radius)
+
+
+def object_geometry_local(item: object, *, point_radius: float = 0.0) -> Geometry:
+    """The :class:`Geometry` of an animated object in its own frame (a
+    :class:`~flythrough.scene.nodes.ObjectGeometry`: its parts' local transforms and geometry keys of its
+    scene), each part named after its geometry key; the checks place it with the object's transform per sample."""
+    return geometry_of([(key, item.scene.geometry[key], local) for local, key in item.parts],
+                       point_radius=point_radius)
+
+
+def component_subset(geometry: Geometry, components: np.ndarray) -> Geometry:
+    """The faces of the given components (indices) alone, as a Geometry of their own (no points); its
+    component k is ``components[k]`` of ``geometry``."""
+    components = np.asarray(components, dtype=np.int64)
+    keep = np.isin(geometry.component, components)
+    faces = geometry.faces[keep]
+    used, inverse = np.unique(faces, return_inverse=True)
+    renumber = np.full(len(geometry.names), -1, dtype=np.int64)
+    renumber[components] = np.arange(len(components))
+    return Geometry(vertices=geometry.vertices[used], faces=inverse.reshape(-1, 3).astype(np.int64),
+                    component=renumber[geometry.component[keep]], names=tuple(geometry.names[k] for k in components),
+                    closed=geometry.closed[components], points=np.zeros((0, 3)))
 
 
 def _merge(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

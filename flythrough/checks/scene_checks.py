@@ -1,39 +1,39 @@
-"""A shot against its scene: clearance along the path, crossings, inside intervals, occlusion, near-plane cuts.
+"""A shot against its scene: clearance along the path, crossings, inside intervals, occlusion, near-plane cuts;
+the same against every moving object, and the objects against the static scene.
 
-Sampling rule: the path is sampled at every frame and at ``m`` equal sub-steps in time between frames, ``m``
-the smallest power of two (at most :data:`MAX_SUBSTEPS`) for which every chord between consecutive samples
-stays within :data:`CHORD_FRACTION` of its frame-to-frame step of the curve (measured at the chord's middle).
-Each chord is tested as a segment against every triangle (both ways, so entry and exit in one step are both
-found), so the polyline misses no surface at all; the curve can differ from it only by that 1 % of a step,
-so only a feature thinner than 1 % of the frame-to-frame step can slip between them. Clearance and "inside" are
-measured at every sample; clearance between samples is at least the sampled value minus half a sub-step.
+The path is sampled by :mod:`flythrough.checks.sampling`'s rule (every frame and ``m`` sub-steps between
+frames); the moving objects are measured at the same samples, each in its own frame
+(:mod:`flythrough.checks.moving`), so the camera collides with an object only where both are at once.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from flythrough.animation.camera import Poses, camera_positions, shot_poses, shot_times
+from flythrough.animation.camera import Poses, camera_positions, shot_poses
 from flythrough.animation.rig import Rig
 from flythrough.animation.runs import true_runs
 from flythrough.checks.collide import Collider
 from flythrough.checks.geometry import Geometry
+from flythrough.checks.moving import MovingObject, scene_contacts, stretch, to_local
+from flythrough.checks.sampling import MAX_SUBSTEPS, fine_times, sample_times
+from flythrough.errors import InputError
 from flythrough.scene.clip import clip_planes
 from flythrough.spec import Shot
-
-#: The chord of a sub-step may leave the curve by at most this fraction of the frame-to-frame step.
-CHORD_FRACTION = 0.01
-MAX_SUBSTEPS = 64
 
 
 @dataclass(frozen=True)
 class Interval:
-    """A stretch of the shot with one problem. kind: "crossing", "inside", "clearance", "occlusion", "near";
-    times in seconds, frames indices into the shot, mesh the mesh (node) name involved (None: none)."""
+    """A stretch of the shot with one problem. kind: "crossing", "inside", "clearance", "occlusion", "near",
+    "intersection" (a moving object through a static mesh); times in seconds, frames indices into the shot, mesh
+    the mesh (node) name involved (None: none), object the moving object's name (None: the static scene; for a
+    moving object ``mesh`` names its part)."""
 
     kind: str
     start_time: float
@@ -41,17 +41,20 @@ class Interval:
     start_frame: int
     end_frame: int
     mesh: str | None
+    object: str | None = None
 
     def as_dict(self) -> dict:
         return {"kind": self.kind, "start_time": self.start_time, "end_time": self.end_time,
-                "start_frame": self.start_frame, "end_frame": self.end_frame, "mesh": self.mesh}
+                "start_frame": self.start_frame, "end_frame": self.end_frame, "mesh": self.mesh,
+                "object": self.object}
 
 
 @dataclass(frozen=True)
 class SceneCheck:
-    """What :func:`check_shot` found. frame_clearance (N,) per frame (inf: no geometry); near (N,) the near
-    planes the renderer uses; the minimum over every sample with its time, frame, nearest position key and
-    mesh; problems as intervals; ``errors`` and ``warnings`` the messages under the spec's policy."""
+    """What :func:`check_shot` found. frame_clearance (N,) per frame to the static scene and every moving object
+    (inf: no geometry); near (N,) the near planes the renderer uses; the minimum over every sample with its time,
+    frame, nearest position key, mesh and object (None: the static scene); problems as intervals (intersections:
+    moving objects through static meshes); ``errors`` and ``warnings`` the messages under the spec's policy."""
 
     frame_clearance: np.ndarray
     near: np.ndarray
@@ -67,49 +70,34 @@ class SceneCheck:
     near_cuts: tuple[Interval, ...]
     errors: tuple[str, ...]
     warnings: tuple[str, ...]
-
-
-def sample_times(shot: Shot, rig: Rig) -> tuple[np.ndarray, int]:
-    """Seconds of every sample (the frames and ``m`` sub-steps between them; a loop also its return to the
-    start) and ``m``, by the module's sampling rule."""
-    frames = shot_times(shot)
-    if shot.path.closed:
-        frames = np.append(frames, shot.output.duration)
-    if len(frames) == 1:
-        return frames, 1
-    step = np.linalg.norm(np.diff(camera_positions(shot, frames, rig=rig), axis=0), axis=1)
-    slack = 1e-12 * max(float(step.max()), 1.0)
-    m = 1
-    while True:
-        fine = np.concatenate([frames[:-1, None] + np.diff(frames)[:, None] * np.arange(m) / m,
-                               [[frames[-1]]]], axis=None) if m > 1 else frames
-        if m >= MAX_SUBSTEPS:
-            return fine, m
-        points = camera_positions(shot, fine, rig=rig)
-        middle = camera_positions(shot, 0.5 * (fine[:-1] + fine[1:]), rig=rig)
-        deviation = np.linalg.norm(middle - 0.5 * (points[:-1] + points[1:]), axis=1)
-        if (deviation <= CHORD_FRACTION * np.repeat(step, m) + slack).all():
-            return fine, m
-        m *= 2
+    min_object: str | None = None
+    intersections: tuple[Interval, ...] = ()
 
 
 def check_shot(
     shot: Shot, geometry: Geometry, *, collider: Collider | None = None, poses: Poses | None = None,
-    aspect: float | None = None,
+    aspect: float | None = None, objects: Sequence[MovingObject] = (),
 ) -> SceneCheck:
-    """Measure the shot's path against the scene's geometry (its ``collider`` when already built) and judge it
-    by the spec's policies."""
+    """Measure the shot's path against the scene's static geometry (its ``collider`` when already built) and
+    every moving object (their transforms at :func:`~flythrough.checks.sampling.fine_times`), and judge it by
+    the spec's policies."""
     poses = shot_poses(shot) if poses is None else poses
-    if shot.path.sampler is not None:
-        return _views_check(shot, geometry, collider or Collider(geometry), poses, aspect=aspect)
-    rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
+    objects = tuple(objects)
+    expected = len(fine_times(shot)) if objects else 0
+    for item in objects:
+        if item.transform.shape != (expected, 4, 4):
+            raise InputError(f"object {item.name!r}: {item.transform.shape} transforms for the checks; expected "
+                             f"({expected}, 4, 4), one at every time of fine_times")
     collider = Collider(geometry) if collider is None else collider
-    times, m = sample_times(shot, rig)
+    if shot.path.sampler is not None:
+        return _views_check(shot, geometry, collider, poses, objects, aspect=aspect)
+    rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
+    times, m = sample_times(shot, rig, objects)
+    placed = [item.transform[:: MAX_SUBSTEPS // m] for item in objects]
     position = camera_positions(shot, times, rig=rig)
     count = len(poses)
     frame_of = _frame_index(shot, count)
     clearance, nearest, inside = collider.measure(position)
-    frame_clearance = clearance[: count * m : m][:count]
 
     def name(k: int) -> str | None:
         return geometry.names[k] if k >= 0 else None
@@ -120,7 +108,17 @@ def check_shot(
     if wanted > 0:
         close = (clearance < wanted) & (inside < 0)
         collisions.extend(_runs("clearance", close, nearest, times, frame_of, name))
+    nearest_name = np.array([name(int(k)) for k in nearest], dtype=object)
+    owner = np.full(len(times), None, dtype=object)
+    for item, transform in zip(objects, placed, strict=True):
+        found, distance, part = _against_object(item, transform, times, position, frame_of, wanted)
+        collisions.extend(found)
+        closer = distance < clearance
+        clearance = np.where(closer, distance, clearance)
+        nearest_name[closer], owner[closer] = part[closer], item.name
     collisions.sort(key=lambda interval: interval.start_time)
+    frame_clearance = clearance[: count * m : m][:count]
+    intersections = _intersections(collider, objects, placed, times, frame_of)
 
     occlusions: list[Interval] = []
     if shot.path.view not in ("ahead", "orientation") or shot.path.look_ahead > 0:  # a point is looked at
@@ -128,7 +126,7 @@ def check_shot(
         occlusions = _runs("occlusion", blocked, blocker, poses.time, frame_of, name)
 
     aspect = aspect or shot.output.width / shot.output.height
-    bounds = _bounds(geometry, poses.position)
+    bounds = _bounds(geometry, poses.position, objects, [transform[: count * m : m] for transform in placed])
     near, far = clip_planes(bounds, poses.position, near=shot.camera.near, far=shot.camera.far,
                             clearance=frame_clearance, fov=poses.fov, aspect=aspect)
     cuts = _runs("near", frame_clearance < near, np.full(count, -1), poses.time, frame_of, name)
@@ -138,40 +136,93 @@ def check_shot(
     return SceneCheck(
         frame_clearance=frame_clearance, near=near, far=far,
         min_clearance=float(clearance[lowest]), min_time=float(times[lowest]), min_frame=frame_of(times[lowest]),
-        min_key=int(np.argmin(np.linalg.norm(keys - position[lowest], axis=1))), min_mesh=name(int(nearest[lowest])),
-        substeps=m, collisions=tuple(collisions), occlusions=tuple(occlusions), near_cuts=tuple(cuts),
-        **_judge(shot, rig, collisions, occlusions, cuts, frame_clearance, near),
+        min_key=int(np.argmin(np.linalg.norm(keys - position[lowest], axis=1))), min_mesh=nearest_name[lowest],
+        min_object=owner[lowest], substeps=m, collisions=tuple(collisions), occlusions=tuple(occlusions),
+        near_cuts=tuple(cuts), intersections=tuple(intersections),
+        **_judge(shot, rig, collisions, occlusions, cuts, frame_clearance, near, intersections),
     )  # fmt: skip
 
 
-def _views_check(shot: Shot, geometry: Geometry, collider: Collider, poses: Poses, *,
-                 aspect: float | None) -> SceneCheck:
-    """A sampler shot's views, each on its own (no path between them): clearance, inside a closed mesh (judged
-    by ``path.collisions``; with ``camera.clearance`` the sampler has already left such views out), near cuts."""
+def _against_object(
+    item: MovingObject, transform: np.ndarray, times: np.ndarray, position: np.ndarray, frame_of, wanted: float
+) -> tuple[list[Interval], np.ndarray, np.ndarray]:
+    """The camera at ``position`` (S, 3) against one moving object at its transforms (S, 4, 4): the collisions
+    naming it, the clearance to it (S,) (a lower bound in world units) and its nearest part's name (S,)."""
+    local = to_local(transform, position)
+    distance, nearest, inside = item.collider.measure(local)
+    distance = distance * stretch(transform)
+    parts = item.geometry.names
+
+    def part(k: int) -> str | None:
+        return parts[k] if k >= 0 else None
+
+    found = _crossings(item.collider, times, local, frame_of, part)
+    found += _runs("inside", inside >= 0, inside, times, frame_of, part)
+    if wanted > 0:
+        found += _runs("clearance", (distance < wanted) & (inside < 0), nearest, times, frame_of, part)
+    names = np.array([part(int(k)) for k in nearest], dtype=object)
+    return [dataclasses.replace(interval, object=item.name) for interval in found], distance, names
+
+
+def _intersections(collider: Collider, objects: tuple[MovingObject, ...], placed: list[np.ndarray],
+                   times: np.ndarray, frame_of) -> list[Interval]:
+    """Each moving object through each static mesh, as intervals of the samples (naming both)."""
+    found = []
+    for item, transform in zip(objects, placed, strict=True):
+        for mesh, hit in scene_contacts(collider, item, transform).items():
+            for start, stop in true_runs(hit):
+                a, b = float(times[start]), float(times[stop - 1])
+                found.append(Interval("intersection", a, b, frame_of(a), frame_of(b), mesh, item.name))
+    return sorted(found, key=lambda interval: interval.start_time)
+
+
+def _views_check(shot: Shot, geometry: Geometry, collider: Collider, poses: Poses,
+                 objects: tuple[MovingObject, ...], *, aspect: float | None) -> SceneCheck:
+    """A sampler shot's views, each on its own (no path between them): clearance, inside a closed mesh or an
+    object standing in the scene (judged by ``path.collisions``; with ``camera.clearance`` the sampler has
+    already left such views out), near cuts."""
     clearance, nearest = collider.clearance(poses.position)
     inside = collider.inside(poses.position)
-    near, far = clip_planes(_bounds(geometry, poses.position), poses.position, near=shot.camera.near,
-                            far=shot.camera.far, clearance=clearance, fov=poses.fov,
-                            aspect=aspect or shot.output.width / shot.output.height)
-    name = {k: geometry.names[k] for k in set(inside.tolist()) | set(nearest.tolist()) if k >= 0}
-    found = [f"view {k} at {np.round(poses.position[k], 6).tolist()} is inside mesh {name[inside[k]]!r}"
-             for k in np.flatnonzero(inside >= 0)]
+    name = np.array([geometry.names[k] if k >= 0 else None for k in nearest], dtype=object)
+    owner = np.full(len(poses), None, dtype=object)
+    held = [(k, "mesh", geometry.names[inside[k]], None) for k in np.flatnonzero(inside >= 0)]
+    for item in objects:
+        local = to_local(item.transform, poses.position)
+        distance, part, within = item.collider.measure(local)
+        distance = distance * stretch(item.transform)
+        closer = distance < clearance
+        clearance = np.where(closer, distance, clearance)
+        name[closer] = [item.geometry.names[k] if k >= 0 else None for k in part[closer]]
+        owner[closer] = item.name
+        held += [(k, "object", item.name, item.geometry.names[within[k]]) for k in np.flatnonzero(within >= 0)]
+    held.sort(key=lambda found: found[0])
+    near, far = clip_planes(_bounds(geometry, poses.position, objects, [item.transform for item in objects]),
+                            poses.position, near=shot.camera.near, far=shot.camera.far, clearance=clearance,
+                            fov=poses.fov, aspect=aspect or shot.output.width / shot.output.height)
+    found = [f"view {k} at {np.round(poses.position[k], 6).tolist()} is inside {what} {which!r}"
+             for k, what, which, _ in held]
     cuts = [f"view {k}: the near plane cuts geometry open (clearance {clearance[k]:.4g} < near {near[k]:.4g})"
             for k in np.flatnonzero(clearance < near)]
     lowest = int(np.argmin(clearance))
     collisions = tuple(Interval("inside", float(poses.time[k]), float(poses.time[k]), int(k), int(k),
-                                name[inside[k]]) for k in np.flatnonzero(inside >= 0))
+                                which if what == "mesh" else part, which if what == "object" else None)
+                       for k, what, which, part in held)
     return SceneCheck(
         frame_clearance=clearance, near=near, far=far, min_clearance=float(clearance[lowest]),
-        min_time=float(poses.time[lowest]), min_frame=lowest, min_key=lowest, min_mesh=name.get(int(nearest[lowest])),
-        substeps=1, collisions=collisions, occlusions=(), near_cuts=(),
+        min_time=float(poses.time[lowest]), min_frame=lowest, min_key=lowest, min_mesh=name[lowest],
+        min_object=owner[lowest], substeps=1, collisions=collisions, occlusions=(), near_cuts=(),
         errors=tuple(found if shot.path.collisions == "error" else ()),
         warnings=tuple((found if shot.path.collisions == "warn" else []) + cuts),
     )  # fmt: skip
 
 
-def _bounds(geometry: Geometry, positions: np.ndarray) -> np.ndarray:
-    every = np.concatenate([geometry.vertices, geometry.points])
+def _bounds(geometry: Geometry, positions: np.ndarray, objects: tuple[MovingObject, ...] = (),
+            placed: Sequence[np.ndarray] = ()) -> np.ndarray:
+    """(2, 3) bounds of the static geometry and every object's box at its transforms (N, 4, 4) (the cameras'
+    positions when there is no geometry at all)."""
+    moved = [(np.einsum("nij,kj->nki", transform[:, :3, :3], item.box) + transform[:, None, :3, 3]).reshape(-1, 3)
+             for item, transform in zip(objects, placed, strict=True) if len(item.geometry.vertices)]
+    every = np.concatenate([geometry.vertices, geometry.points, *moved])
     if not len(every):
         every = positions
     return np.array([every.min(axis=0), every.max(axis=0)])
@@ -218,34 +269,38 @@ def _runs(kind: str, mask: np.ndarray, component: np.ndarray, times: np.ndarray,
 
 
 def describe(interval: Interval, rig: Rig) -> str:
-    """One line: what happens, when (seconds, frames) and between which position keys."""
+    """One line: what happens, to which mesh or moving object, when (seconds, frames) and between which
+    position keys of the camera (an object's pass through a mesh: when only)."""
     keys = re.findall(r"\d+", rig.keys_at("position", interval.start_time))
     where = f"position keys {keys[0]} and {keys[1]}" if keys else "position keys"
-    mesh = f" {interval.mesh!r}" if interval.mesh else ""
     frames = (f"frame {interval.start_frame}" if interval.start_frame == interval.end_frame
               else f"frames {interval.start_frame}-{interval.end_frame}")
+    keyed = interval.kind != "intersection"
     if f"{interval.start_time:.2f}" == f"{interval.end_time:.2f}":
-        when = f"at t = {interval.start_time:.2f} s ({frames}, between {where})"
+        when = f"at t = {interval.start_time:.2f} s ({frames}{f', between {where}' if keyed else ''})"
     else:
-        when = f"from t = {interval.start_time:.2f} s to {interval.end_time:.2f} s ({frames}, from {where})"
+        when = (f"from t = {interval.start_time:.2f} s to {interval.end_time:.2f} s "
+                f"({frames}{f', from {where}' if keyed else ''})")
+    mesh = f" {interval.mesh!r}" if interval.mesh else ""
+    thing = f"object {interval.object!r}" if interval.object else f"mesh{mesh}"
     what = {
-        "crossing": f"camera crosses a surface of mesh{mesh}",
-        "inside": f"camera inside mesh{mesh}",
-        "clearance": f"camera closer than the clearance to mesh{mesh}",
-        "occlusion": f"the look-at point is hidden behind mesh{mesh}",
+        "crossing": f"camera crosses a surface of {thing}",
+        "inside": f"camera inside {thing}",
+        "clearance": f"camera closer than the clearance to {thing}",
+        "occlusion": f"the look-at point is hidden behind {thing}",
         "near": "the near plane cuts geometry open",
+        "intersection": f"object {interval.object!r} passes through mesh{mesh}",
     }[interval.kind]
     return f"{what} {when}"
 
 
 def _judge(shot: Shot, rig: Rig, collisions: list[Interval], occlusions: list[Interval], cuts: list[Interval],
-           clearance: np.ndarray, near: np.ndarray) -> dict[str, tuple[str, ...]]:
-    """The messages: collisions and clearance violations by ``path.collisions``; occlusion and cuts warn."""
+           clearance: np.ndarray, near: np.ndarray, intersections: list[Interval]) -> dict[str, tuple[str, ...]]:
+    """The messages: collisions and clearance violations by ``path.collisions``; occlusion, cuts and objects
+    passing through the static scene warn."""
     policy = shot.path.collisions
-    found = [describe(c, rig) for c in collisions]
-    if shot.camera.clearance > 0:
-        found = [f"{text} (camera.clearance = {shot.camera.clearance:g})" if "clearance" in text else text
-                 for text in found]
+    wanted = f" (camera.clearance = {shot.camera.clearance:g})"
+    found = [describe(c, rig) + (wanted if c.kind == "clearance" else "") for c in collisions]
     errors = found if policy == "error" else []
     warnings = found if policy == "warn" else []
     warnings += [describe(o, rig) for o in occlusions]
@@ -254,6 +309,7 @@ def _judge(shot: Shot, rig: Rig, collisions: list[Interval], occlusions: list[In
         detail = (f"clearance {np.min(clearance[frames]):.4g} < near {np.max(near[frames]):.4g}"
                   + ("; lower camera.near or leave it out" if shot.camera.near is not None else ""))
         warnings.append(f"{describe(cut, rig)}: {detail}")
+    warnings += [describe(hit, rig) for hit in intersections]
     return {"errors": tuple(errors), "warnings": tuple(warnings)}
 
 

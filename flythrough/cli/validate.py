@@ -1,7 +1,8 @@
 """``flythrough validate SPEC``: check a spec file against its scene and summarise its shot.
 
-The scene is loaded and the whole path measured against it: clearance, surface crossings, time inside closed
-meshes, occlusion of the look-at point and near-plane cuts; and how fast the view turns. Exit 0 when the shot is
+The scene is loaded and the whole path measured against it and against every moving object at the same times:
+clearance, surface crossings, time inside closed meshes or objects, occlusion of the look-at point, near-plane
+cuts and objects that pass through the static scene; and how fast the view turns. Exit 0 when the shot is
 valid, 2 when the spec or the scene is wrong or a collision (or a turn faster than path.max_turn_rate) breaks
 the spec's path.collisions policy.
 """
@@ -72,17 +73,26 @@ def run(args: argparse.Namespace) -> int:
     if clearance["min"] is None:
         print("  clearance  no surfaces to measure")
     else:
-        mesh = f" to {clearance['mesh']!r}" if clearance["mesh"] else ""
+        mesh = _nearest(clearance)
         print(f"  clearance  min {clearance['min']:.6g}{mesh} at t = {clearance['time']:.3f} s (frame "
               f"{clearance['frame']}, nearest position key {clearance['key']})")
+    objects = f", {len(check.intersections)} object-scene intersection(s)" if shot.objects else ""
     print(f"  checked    {len(check.collisions)} collision(s), {len(check.occlusions)} occlusion(s), "
-          f"{len(check.near_cuts)} near-plane cut(s); {check.substeps} sample(s) per frame step")
+          f"{len(check.near_cuts)} near-plane cut(s){objects}; {check.substeps} sample(s) per frame step")
     print(f"  output     {shot.output.dir / shot.output.pattern}")
     for warning in summary["warnings"]:
         print(f"  warning    {warning}")
     for error in summary["errors"]:
         print(f"flythrough validate: error: {shot.source}: {error}", file=sys.stderr)
     return status
+
+
+def _nearest(clearance: dict) -> str:
+    """' to 'mesh'', or ' to object 'car' ('car_body')' for a moving object's part; '' for neither."""
+    if clearance["object"]:
+        part = f" ({clearance['mesh']!r})" if clearance["mesh"] else ""
+        return f" to object {clearance['object']!r}{part}"
+    return f" to {clearance['mesh']!r}" if clearance["mesh"] else ""
 
 
 def _sampled(shot: object, poses: object, check: object, *, as_json: bool) -> int:
@@ -99,7 +109,8 @@ def _sampled(shot: object, poses: object, check: object, *, as_json: bool) -> in
                           "target": list(path.target), "frames": shot.output.frames,
                           "distance": {"min": float(distance.min()), "max": float(distance.max())},
                           "clearance": {"min": finite(check.min_clearance), "frame": check.min_frame,
-                                        "mesh": check.min_mesh},
+                                        "mesh": check.min_mesh, "object": check.min_object},
+                          "collisions": [interval.as_dict() for interval in check.collisions],
                           "errors": list(check.errors), "warnings": list(check.warnings)}, indent=1))
         return status
     print(f"{shot.source}: {'valid' if not status else 'INVALID'}")
@@ -107,7 +118,8 @@ def _sampled(shot: object, poses: object, check: object, *, as_json: bool) -> in
     print(f"  views      {path.count} from sampler {path.sampler!r} (seed {path.seed}), looking at {list(path.target)}")
     print(f"  distance   {distance.min():.6g} .. {distance.max():.6g} from the target")
     if math.isfinite(check.min_clearance):
-        print(f"  clearance  min {check.min_clearance:.6g} to {check.min_mesh!r} (view {check.min_frame})")
+        nearest = _nearest({"mesh": check.min_mesh, "object": check.min_object})
+        print(f"  clearance  min {check.min_clearance:.6g}{nearest} (view {check.min_frame})")
     print(f"  frames     {shot.output.frames} of {shot.output.width}x{shot.output.height}")
     print(f"  output     {shot.output.dir / shot.output.pattern}")
     for warning in check.warnings:

@@ -1,16 +1,18 @@
 """The one pipeline: a spec -> the shot, ready to film (:class:`Production`) -> every consumer.
 
-spec -> paced :class:`~flythrough.spec.shot.Shot` -> the scene's geometry, read once -> one collider -> camera
-poses (a sampler's clearance filter gets that collider; it never reads a file), object transforms and exposure
-samples -> the scene checks, with the same collider. ``render``, ``validate``, ``poses``, ``preview``, ``edit``,
-the dataset writer and every executor read the :class:`Production`; none of them evaluates curves, places
-objects or loads geometry on its own, so what one of them sees every other sees too.
+spec -> paced :class:`~flythrough.spec.shot.Shot` -> the scene's geometry, read once -> one collider and each
+moving object's geometry in its own frame -> camera poses (a sampler's clearance filter gets that collider; it
+never reads a file), object transforms and exposure samples -> the scene checks, with the same collider and the
+objects' transforms at every time the checks sample (:func:`~flythrough.checks.sampling.fine_times`).
+``render``, ``validate``, ``poses``, ``preview``, ``edit``, the dataset writer and every executor read the
+:class:`Production`; none of them evaluates curves, places objects or loads geometry on its own, so what one of
+them sees every other sees too.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -22,12 +24,15 @@ from flythrough.animation.objects import exposure_objects, object_transforms
 from flythrough.animation.turning import TurnReport, turn_report
 from flythrough.checks.clearance import clearance_filter
 from flythrough.checks.collide import Collider
-from flythrough.checks.geometry import scene_geometry
+from flythrough.checks.geometry import object_geometry_local, scene_geometry
+from flythrough.checks.moving import MovingObject
+from flythrough.checks.sampling import fine_times
 from flythrough.checks.scene_checks import SceneCheck, check_shot
 from flythrough.errors import InputError
 from flythrough.limits import MAX_FRAMES
 from flythrough.pattern import DEFAULT_PATTERN
-from flythrough.scene.load import object_rests, scene_meshes
+from flythrough.scene.load import read_mesh, source_scene
+from flythrough.scene.nodes import ObjectGeometry, object_geometry, static_scene
 from flythrough.spec import Shot
 
 
@@ -38,8 +43,8 @@ class Production:
     poses : every frame's camera (its centre sample: the pose its depth map and manifest entry record).
     objects : name -> (N, 4, 4) world transform of each animated object at the frames; the exposure carries
     them at every sample's own time. exposure : the K samples of every frame (pose, fov, lens, focus, time).
-    clearance : (N,) each camera's distance to the static scene (None: not measured), which lets the
-    automatic near plane come that close; near, far : fixed clip planes from the spec (None: automatic).
+    clearance : (N,) each camera's distance to the static scene and every moving object (None: not measured),
+    which lets the automatic near plane come that close; near, far : fixed clip planes from the spec (None: automatic).
     shot, written, check : the spec as flown and as written, its scene checks (None when filmed from bare poses).
     """
 
@@ -122,6 +127,7 @@ def produce(
     written: Shot | None = None,
     meshes: object = None,
     rests: Mapping[str, np.ndarray] | None = None,
+    moving: Sequence[ObjectGeometry] | None = None,
     size: tuple[int, int] | None = None,
     ssaa: int = 1,
     draft: bool = False,
@@ -131,24 +137,41 @@ def produce(
 
     meshes : the scene's static geometry (a trimesh.Scene) when already loaded, else it is read here, once;
     rests : the animated objects' rest transforms by name (read from the scene file when None);
+    moving : the animated objects' geometry (read from the scene file when None and the shot has objects);
     size : (width, height) of the frames (default the spec's); ssaa, draft : the exposure's sampling.
     """
     source = shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin
-    if meshes is None:
-        meshes = scene_meshes(source, shot.objects, process=False)
+    if meshes is None or (moving is None and shot.objects):  # the scene file, read once (trimesh's clean-up skipped)
+        loaded = source_scene(source, process=False)[0]
+        found, animated = object_geometry(loaded, shot.objects, read=read_mesh)
+        meshes = meshes if meshes is not None else static_scene(loaded, animated) if shot.objects else loaded
+        moving = found if moving is None else moving
     if rests is None:
-        rests = object_rests(source, shot.objects) if shot.objects else {}
-    geometry = scene_geometry(meshes, point_radius=0.5 * (shot.scene.point_size_world or 0.0))
+        rests = {item.name: item.rest for item in moving or ()}
+    radius = 0.5 * (shot.scene.point_size_world or 0.0)
+    geometry = scene_geometry(meshes, point_radius=radius)
     collider = Collider(geometry)
-    poses = shot_poses(shot, keep=clearance_filter(shot, collider))
+    bodies = _moving_objects(shot, moving or (), rests, point_radius=radius)
+    poses = shot_poses(shot, keep=clearance_filter(shot, collider, bodies))
     width, height = size or (shot.output.width, shot.output.height)
     objects = object_transforms(shot, poses.time, rest=rests)
     exposure = shot_exposure(shot, poses=poses, ssaa=ssaa, draft=draft)
     if objects:  # moving objects are where they are at each sample's own time
         exposure = dataclasses.replace(exposure, objects=exposure_objects(shot, exposure.time, poses.time, rest=rests))
-    check = check_shot(shot, geometry, collider=collider, poses=poses, aspect=width / height)
+    check = check_shot(shot, geometry, collider=collider, poses=poses, aspect=width / height, objects=bodies)
     return Production(
         poses=poses, exposure=exposure, width=width, height=height, fps=shot.output.fps, pattern=shot.output.pattern,
         objects=objects, clearance=check.frame_clearance, near=shot.camera.near, far=shot.camera.far, shot=shot,
         written=written, check=check,
     )  # fmt: skip
+
+
+def _moving_objects(shot: Shot, moving: Sequence[ObjectGeometry], rests: Mapping[str, np.ndarray], *,
+                    point_radius: float) -> tuple[MovingObject, ...]:
+    """Each animated object as the checks take it: its geometry in its own frame and its world transforms at
+    every time the checks may sample."""
+    if not shot.objects:
+        return ()
+    placed = object_transforms(shot, fine_times(shot), rest=rests)
+    return tuple(MovingObject(name=item.name, geometry=object_geometry_local(item, point_radius=point_radius),
+                              transform=placed[item.name]) for item in moving)

@@ -81,7 +81,7 @@ def load_target(
         scene = _scene(defaults | source, sampling, out_dir, report=report)
         extra = {} if sampling.size is None else {"size": sampling.size}
         shot = framed_orbit(object_points(scene.meshes), source=Path.cwd() / f"{name}.toml", scene=source, **extra)
-    production = produce(shot, written=written, meshes=scene.meshes, rests=scene.rests,
+    production = produce(shot, written=written, meshes=scene.meshes, rests=scene.rests, moving=scene.moving,
                          size=sampling.frame_size(shot), ssaa=sampling.ssaa, draft=sampling.draft)
     refuse_unfilmable(production, target)
     return Target(production=production, scene=scene, out_dir=Path(out_dir), name=name)

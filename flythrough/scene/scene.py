@@ -24,7 +24,14 @@ from flythrough.scene.builtins import BUILTIN_SCENES
 from flythrough.scene.decimate import decimate
 from flythrough.scene.load import read_mesh, source_scene
 from flythrough.scene.meshes import surface_mesh
-from flythrough.scene.nodes import ObjectSource, object_geometry, static_bounds, static_scene, swept_bounds
+from flythrough.scene.nodes import (
+    ObjectGeometry,
+    ObjectSource,
+    object_geometry,
+    static_bounds,
+    static_scene,
+    swept_bounds,
+)
 from flythrough.scene.points import cloud_mesh, is_point_cloud
 
 # Directional rig in the frame (right, up, front) of the world up: direction the light comes from, intensity.
@@ -52,7 +59,7 @@ class Scene:
     digest : str, hex hash of everything in the scene that changes pixels
     name : str, the mesh file's stem or the built-in's name
     objects : the animated objects' pyrender nodes by name (named ``object:NAME``; the accumulator moves
-    them to each sample's pose, :mod:`flythrough.render.accumulate`)
+    them to each sample's pose, :mod:`flythrough.render.accumulate`); moving : their geometry (for the checks)
     """
 
     pyrender: object
@@ -66,6 +73,7 @@ class Scene:
     rests: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     _static: np.ndarray | None = field(default=None, repr=False)
     _boxes: dict[str, np.ndarray | None] = field(default_factory=dict, repr=False)
+    moving: tuple[ObjectGeometry, ...] = field(default=(), repr=False)
 
     def swept_bounds(self, transforms: Mapping[str, np.ndarray] | None) -> np.ndarray:
         """(2, 3) bounds of the scene with every object at each of its transforms (N, 4, 4): what a shot sees."""
@@ -249,4 +257,5 @@ def load_scene(
     return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight,
                  meshes=static_scene(loaded, animated) if animated else loaded, objects=groups,
                  _static=static_bounds(loaded, animated) if objects else bounds,
-                 rests={item.name: item.rest for item in moving}, _boxes={item.name: item.box for item in moving})
+                 rests={item.name: item.rest for item in moving}, _boxes={item.name: item.box for item in moving},
+                 moving=tuple(moving))

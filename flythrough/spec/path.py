@@ -83,9 +83,15 @@ def sampler_problems(path: CameraPath) -> list[tuple[str, str]]:
         if path.hemisphere:
             problems.append(("hemisphere", "only applies with sampler = 'sphere'"))
         return problems
-    for name in ("position", "look_at", "up", "roll"):
+    for name in ("position", "look_at", "up", "roll", "orientation"):
         if getattr(path, name) is not None:
             problems.append((name, f"a sampler shot has no {name} keys; remove them or the sampler"))
+    if path.focus is not None:
+        problems.append(("focus", "a sampler shot has no focus keys; set camera.focus (a distance, or 'look_at': "
+                                  "the target)"))
+    for name, given in (("look", path.look is not None), ("look_ahead", path.look_ahead > 0)):
+        if given:
+            problems.append((name, "a sampler's views look at the target; remove it or the sampler"))
     if path.target is None:
         problems.append(("target", f"sampler = {path.sampler!r} needs the target [x, y, z] every view looks at"))
     if path.count is None:

@@ -56,6 +56,7 @@ class Shot(StrictModel):
                 problems.append(problem_at("output.frames", f"a sampler shot has path.count = {self.path.count} "
                                                             "frames; leave output.frames and output.duration out"))
             duration = self.path.count / output.fps
+            problems.extend(self._sampler_problems())
         elif output.frames is not None:
             duration = output.frames / output.fps
         elif output.duration is not None:
@@ -84,6 +85,22 @@ class Shot(StrictModel):
             folder = (self.source.parent if self.source else Path.cwd()) / "renders" / stem
         complete = output.model_copy(update={"frames": frames, "duration": duration, "dir": folder})
         return self.model_copy(update={"output": complete})
+
+    def _sampler_problems(self) -> list[str]:
+        """What a sampler shot cannot have: its views are stills, each on its own, not moments of one motion."""
+        problems = []
+        if self.camera.shutter > 0:
+            problems.append(problem_at("camera.shutter", "a sampler's views are stills, each on its own, with no "
+                                                         "motion between them to blur; leave shutter out (0) or "
+                                                         "film a path"))
+        for i, item in enumerate(self.objects):
+            keyed = [name for name, channel in item.channels.items() if len(channel.keys) > 1]
+            if keyed:
+                problems.append(problem_at(f"objects[{i}].{keyed[0]}.keys",
+                                           f"{item.name!r} moves, but a sampler's views are stills of one scene, "
+                                           "not moments of a shot: give it one key per channel (it stands where "
+                                           "it is) or film it along a path"))
+        return problems
 
     def _object_problems(self, duration: float) -> list[str]:
         """The objects among themselves, and every reference the camera makes to one."""
