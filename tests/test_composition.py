@@ -13,18 +13,22 @@ from __future__ import annotations
 
 import csv
 import json
+import sys
 from pathlib import Path
 
 import factory
+import fake_bpy
 import numpy as np
 import pytest
 import trimesh
 from PIL import Image
 from render_helpers import needs_gl
+from scipy.spatial.transform import Rotation
 
 from flythrough.animation.turning import paced
 from flythrough.cli import main
 from flythrough.run.pipeline import produce
+from flythrough.scene.load import scene_meshes
 from flythrough.spec import load_spec
 
 FRAMES, DURATION = 12, 1.1  # 12 frames 0.1 s apart
@@ -264,3 +268,229 @@ def test_a_camera_through_a_moving_object_in_every_consumer(tmp_path: Path, caps
     assert min(clearance) < 0.5  # the camera's clearance is to the cube it is inside of
     assert main(["render", str(spec), "-o", str(tmp_path / "out")]) == 2
     assert "not rendered, the camera collides" in capsys.readouterr().err and not (tmp_path / "out").exists()
+
+
+# --- the dataset passes: depth, normals, masks -----------------------------------------------------------------
+
+MOVING = ("follow", "target object", "moving object")
+PASSES_OF_OBJECTS = pytest.mark.xfail(strict=True, reason="compose-datasets (issue 23): the dataset passes draw a "
+                                                          "moving object at its rest pose and name it node_N")
+LAST = FRAMES - 1
+
+
+def _dataset(folder: Path, feature: str, *extra: str) -> Path:
+    """The nerfstudio dataset of the feature's shot, frames 0 and LAST, with every pass (normals as float)."""
+    spec = _spec(folder, feature)
+    out = folder / "dataset"
+    args = ["render", str(spec), "-o", str(out), "--frames", f"0:{FRAMES}:{LAST}", "--quiet", "--dataset",
+            "nerfstudio", "--depth", "--normals", "npy", "--masks", *extra]
+    assert main(args) == 0
+    return out
+
+
+def _passes(out: Path) -> list[dict]:
+    """Each frame of a dataset: its colour, its points (H, W, 3) unprojected from the depth pass, its normals,
+    its mask and pose, all in the spec's world (the file's world turned back by its applied_rotation)."""
+    data = json.loads((out / "transforms.json").read_text())
+    back = np.linalg.inv(np.array(data["flythrough"]["applied_rotation"]))
+    legend = json.loads((out / "masks" / "legend.json").read_text())
+    u, v = np.meshgrid(np.arange(data["w"]) + 0.5, np.arange(data["h"]) + 0.5)
+    frames = []
+    for frame in data["frames"]:
+        pose = back @ np.array(frame["transform_matrix"])
+        depth = np.asarray(Image.open(out / frame["depth_file_path"]), dtype=np.float64) * data[
+            "depth_unit_scale_factor"]
+        camera = np.stack([(u - data["cx"]) / data["fl_x"] * depth, -(v - data["cy"]) / data["fl_y"] * depth, -depth],
+                          axis=-1)
+        frames.append({"colour": np.asarray(Image.open(out / frame["file_path"]))[..., :3].astype(int),
+                       "depth": depth, "points": camera @ pose[:3, :3].T + pose[:3, 3],
+                       "normals": np.load(out / frame["normal_path"]) @ back[:3, :3].T,
+                       "mask": np.asarray(Image.open(out / frame["mask_path"])), "pose": pose,
+                       "names": {int(k): name for k, name in legend.items()}})
+    return frames
+
+
+def _on_surface(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each point's distance to the mesh and the cosine between its normal and the nearest face's."""
+    _, distance, face = trimesh.proximity.closest_point(mesh, points)
+    return distance, np.einsum("ij,ij->i", normals, mesh.face_normals[face])
+
+
+def _assert_on(mesh: trimesh.Trimesh, frame: dict, pixels: np.ndarray) -> None:
+    """The depth pass puts every pixel of ``pixels`` on the mesh (to 1 cm: depth is in mm steps) and the normals
+    pass gives the face it lies on (all but edge pixels, whose nearest face may be the neighbour)."""
+    assert pixels.sum() > 0
+    distance, cosine = _on_surface(mesh, frame["points"][pixels], frame["normals"][pixels])
+    assert distance.max() < 0.01, distance.max()
+    assert np.mean(cosine > 0.99) >= 0.9, np.mean(cosine > 0.99)
+
+
+def test_passes(feature: str, tmp_path: Path):
+    """Every pixel the mask gives a static mesh lies on that mesh in the depth pass, with that mesh's normal; the
+    background is empty in all three; the passes are taken from the frame's camera (its centre sample)."""
+    frames = _passes(_dataset(tmp_path, feature))
+    production = produce(paced(load_spec(tmp_path / "shot.toml")))
+    static = scene_meshes("shapes").geometry
+    for index, frame in zip((0, LAST), frames, strict=True):
+        np.testing.assert_allclose(frame["pose"], production.poses.camera_to_world[index], atol=1e-9)
+        hit = frame["mask"] > 0
+        np.testing.assert_array_equal(frame["depth"] > 0, hit)
+        np.testing.assert_array_equal(np.linalg.norm(frame["normals"], axis=-1) > 0.5, hit)
+        for value, name in frame["names"].items():
+            if name in static and (frame["mask"] == value).any():
+                _assert_on(static[name], frame, frame["mask"] == value)
+        assert any(name in static for name in frame["names"].values())
+
+
+def _box_at(index: int) -> trimesh.Trimesh:
+    """The moving box where it is at frame ``index``."""
+    box = trimesh.creation.box((1.0, 1.0, 1.0))
+    start, end = np.array(CUBE["position"]["keys"])
+    box.apply_translation(start + (end - start) * index / LAST)
+    return box
+
+
+@pytest.mark.parametrize("feature", [pytest.param(name, marks=PASSES_OF_OBJECTS) for name in MOVING])
+def test_passes_of_moving_objects(feature: str, tmp_path: Path):
+    """The moving box is named after its object in the legend, lies where it is at that frame in the depth
+    pass, with its faces' normals, and covers the pixels the colour frame shows it in."""
+    frames = _passes(_dataset(tmp_path, feature))
+    for index, frame in zip((0, LAST), frames, strict=True):
+        (value,) = [value for value, name in frame["names"].items() if name == "cube"]
+        drawn = frame["mask"] == value
+        _assert_on(_box_at(index), frame, drawn)
+        red, green, blue = np.moveaxis(frame["colour"], -1, 0)
+        seen = (np.minimum(red, blue) > 2 * green)
+        assert (drawn & seen).sum() / (drawn | seen).sum() >= 0.9
+
+
+# --- glTF and Blender -----------------------------------------------------------------------------------------
+
+EXPORTS_OF_OBJECTS = pytest.mark.xfail(strict=True, reason="compose-exports (issue 23): poses --with-scene and the "
+                                                           "Blender script animate the camera only")
+#: +Y up (the spec) -> +Z up (Blender): (x, y, z) -> (x, -z, y).
+Y_TO_Z = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=float)
+
+
+def _gltf_nodes(path: Path) -> dict[str, np.ndarray]:
+    """Every animated node's world transform at its key times, by node name, read with pygltflib (the camera
+    node under the name 'camera')."""
+    import pygltflib
+
+    gltf = pygltflib.GLTF2().load(str(path))
+    blob = gltf.binary_blob()
+
+    def read(index: int) -> np.ndarray:
+        accessor = gltf.accessors[index]
+        view = gltf.bufferViews[accessor.bufferView]
+        width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[accessor.type]
+        start = (view.byteOffset or 0) + (accessor.byteOffset or 0)
+        return np.frombuffer(blob, "<f4", accessor.count * width, start).reshape(accessor.count, width)
+
+    def local(node: object) -> np.ndarray:
+        if node.matrix:
+            return np.array(node.matrix, dtype=np.float64).reshape(4, 4).T
+        matrix = np.eye(4)
+        matrix[:3, :3] = Rotation.from_quat(node.rotation or [0, 0, 0, 1]).as_matrix() * (node.scale or [1, 1, 1])
+        matrix[:3, 3] = node.translation or [0, 0, 0]
+        return matrix
+
+    parent = {child: i for i, node in enumerate(gltf.nodes) for child in node.children or []}
+    keyed: dict[int, dict[str, np.ndarray]] = {}
+    for animation in gltf.animations:
+        for channel in animation.channels:
+            sampler = animation.samplers[channel.sampler]
+            if channel.target.path in ("translation", "rotation", "scale"):
+                keyed.setdefault(channel.target.node, {})[channel.target.path] = read(sampler.output)
+    found = {}
+    for index, values in keyed.items():
+        count = len(next(iter(values.values())))
+        world = np.tile(np.eye(4), (count, 1, 1))
+        node = gltf.nodes[index]
+        world[:, :3, :3] = (Rotation.from_quat(values["rotation"]).as_matrix() if "rotation" in values
+                            else local(node)[:3, :3])
+        world[:, :3, :3] *= values.get("scale", np.ones((count, 3)))[:, None, :]
+        world[:, :3, 3] = values.get("translation", np.tile(local(node)[:3, 3], (count, 1)))
+        up = parent.get(index)
+        while up is not None:
+            world = local(gltf.nodes[up]) @ world
+            up = parent.get(up)
+        found["camera" if node.camera is not None else node.name] = world
+    return found
+
+
+def _exported(folder: Path, feature: str, suffix: str) -> tuple[Path, dict, np.ndarray]:
+    """The feature's shot written by ``poses`` as JSON and in the export format of ``suffix``."""
+    spec = _spec(folder, feature)
+    data, poses = _frames(folder, spec)
+    out = folder / f"shot{suffix}"
+    assert main(["poses", str(spec), "-o", str(out), *(["--with-scene"] if suffix == ".glb" else [])]) == 0
+    return out, data, poses
+
+
+def test_gltf(feature: str, tmp_path: Path):
+    out, _, poses = _exported(tmp_path, feature, ".glb")
+    np.testing.assert_allclose(_gltf_nodes(out)["camera"], poses, atol=1e-5)  # float32 keys
+
+
+@pytest.mark.parametrize("feature", [pytest.param(name, marks=EXPORTS_OF_OBJECTS) for name in MOVING])
+def test_gltf_moving_objects(feature: str, tmp_path: Path):
+    out, data, _ = _exported(tmp_path, feature, ".glb")
+    np.testing.assert_allclose(_gltf_nodes(out)["cube"], data["objects"]["cube"], atol=1e-5)
+
+
+def _blender(script: Path, monkeypatch) -> object:
+    """The fake Blender after running the exported script."""
+    bpy, mathutils = fake_bpy.modules()
+    monkeypatch.setitem(sys.modules, "bpy", bpy)
+    monkeypatch.setitem(sys.modules, "mathutils", mathutils)
+    exec(compile(script.read_text(), str(script), "exec"), {"__name__": "__main__"})
+    return bpy
+
+
+def _keyed(item: object, frames: int) -> np.ndarray:
+    """(frames, 4, 4) the world matrices keyed on a fake Blender object at frames 0 .. frames - 1."""
+    keys = {(path, frame): value for path, frame, value in item.keys}
+    matrices = np.tile(np.eye(4), (frames, 1, 1))
+    for k in range(frames):
+        w, x, y, z = keys["rotation_quaternion", k]
+        matrices[k, :3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix() * keys.get(("scale", k), np.ones(3))
+        matrices[k, :3, 3] = keys["location", k]
+    return matrices
+
+
+def test_blender(feature: str, tmp_path: Path, monkeypatch):
+    out, _, poses = _exported(tmp_path, feature, ".py")
+    bpy = _blender(out, monkeypatch)
+    np.testing.assert_allclose(_keyed(bpy.created["object"], FRAMES), Y_TO_Z @ poses, atol=1e-12)
+
+
+@pytest.mark.parametrize("feature", [pytest.param(name, marks=EXPORTS_OF_OBJECTS) for name in MOVING])
+def test_blender_moving_objects(feature: str, tmp_path: Path, monkeypatch):
+    out, data, _ = _exported(tmp_path, feature, ".py")
+    bpy = _blender(out, monkeypatch)
+    np.testing.assert_allclose(_keyed(bpy.objects["cube"], FRAMES), Y_TO_Z @ np.array(data["objects"]["cube"]),
+                               atol=1e-12)
+
+
+# --- executors: shards, claims, Ray -----------------------------------------------------------------------------
+
+DATASETS_ON_EXECUTORS = pytest.mark.xfail(strict=True, reason="compose-datasets (issue 23): --dataset renders its "
+                                                              "passes in the local process only")
+
+
+def _render(spec: Path, out: Path, *extra: str) -> dict[str, bytes]:
+    """Every file a render of frames 0..3 writes under ``out`` (but its bookkeeping), by relative path."""
+    assert main(["render", str(spec), "-o", str(out), "--frames", "0:4", "--quiet", *extra]) == 0
+    return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*"))
+            if p.is_file() and ".flythrough" not in p.parts and p.name != "manifest.json"}
+
+
+@pytest.mark.parametrize("feature", [pytest.param(name, marks=needs_gl) for name in FEATURES])
+def test_shards_and_claims_equal_a_local_render(feature: str, tmp_path: Path):
+    spec = _spec(tmp_path, feature)
+    local = _render(spec, tmp_path / "local")
+    assert len(local) == 4
+    assert len(_render(spec, tmp_path / "shards", "--shard", "0/2")) == 2
+    assert _render(spec, tmp_path / "shards", "--shard", "1/2") == local  # both shares, in one directory
+    assert _render(spec, tmp_path / "claimed", "--claim") == local
