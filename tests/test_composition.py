@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -73,6 +74,10 @@ def _spec(folder: Path, feature: str) -> Path:
     path = sections.pop("path")
     _box(folder)
     return factory.write_spec(folder, factory.spec_dict(path, **{"output": OUTPUT, **sections}))
+
+
+#: The features of the tests that render (they need OpenGL).
+RENDERED = [pytest.param(name, marks=needs_gl) for name in FEATURES]
 
 
 @pytest.fixture(params=list(FEATURES))
@@ -185,7 +190,7 @@ def test_poses_csv(feature: str, tmp_path: Path):
 
 # --- the colour render ------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("feature", [pytest.param(name, marks=needs_gl) for name in FEATURES])
+@pytest.mark.parametrize("feature", RENDERED)
 def test_render(feature: str, tmp_path: Path):
     spec = _spec(tmp_path, feature)
     out = tmp_path / "frames"
@@ -325,6 +330,7 @@ def _assert_on(mesh: trimesh.Trimesh, frame: dict, pixels: np.ndarray) -> None:
     assert np.mean(cosine > 0.99) >= 0.9, np.mean(cosine > 0.99)
 
 
+@pytest.mark.parametrize("feature", RENDERED)
 def test_passes(feature: str, tmp_path: Path):
     """Every pixel the mask gives a static mesh lies on that mesh in the depth pass, with that mesh's normal; the
     background is empty in all three; the passes are taken from the frame's camera (its centre sample)."""
@@ -350,7 +356,7 @@ def _box_at(index: int) -> trimesh.Trimesh:
     return box
 
 
-@pytest.mark.parametrize("feature", [pytest.param(name, marks=PASSES_OF_OBJECTS) for name in MOVING])
+@pytest.mark.parametrize("feature", [pytest.param(name, marks=[*needs_gl, PASSES_OF_OBJECTS]) for name in MOVING])
 def test_passes_of_moving_objects(feature: str, tmp_path: Path):
     """The moving box is named after its object in the legend, lies where it is at that frame in the depth
     pass, with its faces' normals, and covers the pixels the colour frame shows it in."""
@@ -469,28 +475,76 @@ def test_blender(feature: str, tmp_path: Path, monkeypatch):
 def test_blender_moving_objects(feature: str, tmp_path: Path, monkeypatch):
     out, data, _ = _exported(tmp_path, feature, ".py")
     bpy = _blender(out, monkeypatch)
-    np.testing.assert_allclose(_keyed(bpy.objects["cube"], FRAMES), Y_TO_Z @ np.array(data["objects"]["cube"]),
-                               atol=1e-12)
+    # the object turns with the world, as Blender's glTF importer turns a mesh node: conjugated by the turn
+    expected = Y_TO_Z @ np.array(data["objects"]["cube"]) @ np.linalg.inv(Y_TO_Z)
+    np.testing.assert_allclose(_keyed(bpy.objects["cube"], FRAMES), expected, atol=1e-12)
 
 
 # --- executors: shards, claims, Ray -----------------------------------------------------------------------------
 
-DATASETS_ON_EXECUTORS = pytest.mark.xfail(strict=True, reason="compose-datasets (issue 23): --dataset renders its "
-                                                              "passes in the local process only")
+DATASETS_ON_EXECUTORS = pytest.mark.xfail(strict=True, reason="compose-datasets (issue 23): the passes of a moving "
+                                                              "object differ between a local and a sharded dataset")
+DATASET = ("--dataset", "nerfstudio", "--depth", "--normals", "--masks")
 
 
 def _render(spec: Path, out: Path, *extra: str) -> dict[str, bytes]:
-    """Every file a render of frames 0..3 writes under ``out`` (but its bookkeeping), by relative path."""
-    assert main(["render", str(spec), "-o", str(out), "--frames", "0:4", "--quiet", *extra]) == 0
+    """Every file a dataset render of frames 0..3 writes under ``out`` (but its bookkeeping), by relative path."""
+    assert main(["render", str(spec), "-o", str(out), "--frames", "0:4", "--quiet", *DATASET, *extra]) == 0
     return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*"))
             if p.is_file() and ".flythrough" not in p.parts and p.name != "manifest.json"}
 
 
-@pytest.mark.parametrize("feature", [pytest.param(name, marks=needs_gl) for name in FEATURES])
+def _assert_same(files: dict[str, bytes], local: dict[str, bytes], *, passes: bool) -> None:
+    """The colour frames (and with ``passes`` every file) byte for byte those of the local render."""
+    colour = [name for name in local if name.startswith("frame_")]
+    assert len(colour) == 4 and {name: files.get(name) for name in colour} == {name: local[name] for name in colour}
+    if passes:
+        assert files == local
+
+
+def _on_shards_and_claims(spec: Path, folder: Path) -> tuple[dict, dict, dict]:
+    """The local render, the two shards' directory and the claimed one."""
+    local = _render(spec, folder / "local")
+    _render(spec, folder / "shards", "--shard", "0/2")
+    return local, _render(spec, folder / "shards", "--shard", "1/2"), _render(spec, folder / "claimed", "--claim")
+
+
+@pytest.mark.parametrize("feature", RENDERED)
 def test_shards_and_claims_equal_a_local_render(feature: str, tmp_path: Path):
-    spec = _spec(tmp_path, feature)
-    local = _render(spec, tmp_path / "local")
-    assert len(local) == 4
-    assert len(_render(spec, tmp_path / "shards", "--shard", "0/2")) == 2
-    assert _render(spec, tmp_path / "shards", "--shard", "1/2") == local  # both shares, in one directory
-    assert _render(spec, tmp_path / "claimed", "--claim") == local
+    """Both shares in one directory, or frames claimed one by one: the colour frames of every feature and the
+    passes of every feature but moving objects (see the next test) are the local render's."""
+    local, shards, claimed = _on_shards_and_claims(_spec(tmp_path, feature), tmp_path)
+    for files in (shards, claimed):
+        _assert_same(files, local, passes=feature not in MOVING)
+
+
+@pytest.mark.parametrize("feature", [pytest.param(name, marks=[*needs_gl, DATASETS_ON_EXECUTORS]) for name in MOVING])
+def test_shards_and_claims_of_moving_objects_equal_a_local_dataset(feature: str, tmp_path: Path):
+    local, shards, claimed = _on_shards_and_claims(_spec(tmp_path, feature), tmp_path)
+    assert shards == local and claimed == local
+
+
+@pytest.fixture(scope="module")
+def ray_instance():
+    """One local Ray instance (2 CPUs, loopback) for the module's Ray cells; the CLI joins it."""
+    os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+    ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'flythrough[ray]')")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    yield ray
+    ray.shutdown()
+
+
+def _on_ray(spec: Path, folder: Path) -> tuple[dict, dict]:
+    return _render(spec, folder / "local"), _render(spec, folder / "ray", "--executor", "ray", "--workers", "1")
+
+
+@pytest.mark.parametrize("feature", RENDERED)
+def test_ray_equals_a_local_render(feature: str, ray_instance, tmp_path: Path):
+    local, ray = _on_ray(_spec(tmp_path, feature), tmp_path)
+    _assert_same(ray, local, passes=feature not in MOVING)
+
+
+@pytest.mark.parametrize("feature", [pytest.param(name, marks=[*needs_gl, DATASETS_ON_EXECUTORS]) for name in MOVING])
+def test_ray_dataset_of_moving_objects_equals_a_local_dataset(feature: str, ray_instance, tmp_path: Path):
+    local, ray = _on_ray(_spec(tmp_path, feature), tmp_path)
+    assert ray == local
