@@ -230,6 +230,10 @@ REFUSED = {
     "sampler following an object": ({"path": {**SAMPLER, "follow": "cube"}, "objects": [CUBE],
                                      "output": STILL_OUTPUT},
                                     "path.follow: a sampler's views look at a fixed target"),
+    "sampler looking at a moving object": ({"path": {**SAMPLER, "target": "object:cube"}, "objects": [CUBE],
+                                            "output": STILL_OUTPUT},
+                                           "path.target: a sampler's views look at a fixed target [x, y, z], not a "
+                                           "moving object"),
     "sampler with a hold": ({"path": {**SAMPLER, "position": HELD}, "output": STILL_OUTPUT},
                             "path.position: a sampler shot has no position keys"),
 }
@@ -247,6 +251,48 @@ def test_refused(case: str, consumer: str, tmp_path: Path, capsys):
     assert main(command) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "p.json").exists() and not (tmp_path / "out").exists()
+
+
+#: What a sampler shot takes from the camera features: a lens (each view focused on the target) and an object
+#: standing still (one key), which the views keep their clearance from: the box hangs over the target, where
+#: the views' sphere (THROUGH_THE_BOX) passes through it.
+STANDING = {**CUBE, "position": {"keys": [[0.0, 3.1, 0.0]]}}
+SAMPLER_WITH = {"aperture": {"camera": {"aperture": 0.05, "lens_samples": 2, "focus": "look_at"}},
+                "standing object": {"objects": [STANDING], "camera": {"clearance": 1.0}}}
+
+
+#: Views on a sphere through the standing box's centre (2.6 over the target): some would come near the box.
+THROUGH_THE_BOX = {**SAMPLER, "count": 64, "radius": 2.6}
+
+
+def _sampled(folder: Path, case: str, *, objects: bool = True) -> object:
+    sections = dict(SAMPLER_WITH[case])
+    if not objects:
+        sections.pop("objects")
+    _box(folder)
+    path = THROUGH_THE_BOX if case == "standing object" else SAMPLER
+    return produce(paced(load_spec(factory.write_spec(folder, factory.spec_dict(path, output=STILL_OUTPUT,
+                                                                                 **sections)))))
+
+
+def _gap(position: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(np.maximum(np.abs(position - STANDING["position"]["keys"][0]) - 0.5, 0.0), axis=1)
+
+
+@pytest.mark.parametrize("case", list(SAMPLER_WITH))
+def test_a_sampler_honours(case: str, tmp_path: Path):
+    production = _sampled(tmp_path, case)
+    exposure, position = production.exposure, production.poses.position
+    if case == "aperture":  # every sample focused at the target, 4 away along each view's axis
+        assert exposure.samples == 2 and np.abs(exposure.lens).max() > 0
+        np.testing.assert_allclose(exposure.focus, 4.0, rtol=1e-9)
+    else:  # no view within 1.0 of the box: the filter had the pipeline's collider and the object
+        count = THROUGH_THE_BOX["count"]
+        assert len(position) == count and _gap(position).min() >= 1.0 - 1e-6
+        assert _gap(_sampled(_folder(tmp_path / "without"), case, objects=False).poses.position).min() < 1.0
+        np.testing.assert_allclose(production.objects["cube"][:, :3, 3], np.tile(STANDING["position"]["keys"][0],
+                                                                                  (count, 1)))
+        assert production.check.min_clearance >= 1.0 - 1e-6 and not production.check.errors
 
 
 def _through_the_cube(folder: Path) -> Path:
