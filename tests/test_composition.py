@@ -1,12 +1,17 @@
-"""The composition matrix: every spec feature through every consumer reachable from the pipeline's Production.
+"""The composition matrix: every spec feature through every consumer, each cell tested or its refusal pinned.
 
 Rows (spec features): a static path, a viewpoint sampler, a camera that follows an object, a target object, a
 moving object, a hold, a shutter (motion blur), an aperture (depth of field), orientation keys. Columns
-(consumers): the scene checks (``validate --json`` and the production's check), ``poses`` JSON, ``poses`` CSV and
-the colour render (32x24, two frames). Every cell asserts what the feature means for that consumer; the
-combinations refused by design (a sampler with a shutter, moving objects, focus or orientation keys, look; a
-camera through a moving object under ``collisions = "error"``) are pinned with their messages in every consumer.
-Shots are tiny (12 frames of the built-in 'shapes' scene; the moving object is an added magenta box).
+(consumers): the scene checks (``validate --json`` and the production's check), ``poses`` JSON and CSV, the
+colour render, the dataset passes (depth, normals, masks: every labelled pixel on its mesh, with its normal),
+glTF (read back with pygltflib) and the Blender script (run in tests/fake_bpy.py) against the JSON, and the
+executors (``--shard``, ``--claim`` and Ray byte for byte against a local render). The combinations refused by
+design (a sampler with a shutter, a moving object, a hold, follow, focus/orientation/look_at keys, look or a
+moving target; a camera through a moving object under ``collisions = "error"``) are pinned with their messages
+in validate, poses and render. Cells that other work of issue 23 completes are strict xfails naming it, so they
+flip when it lands: moving objects in the dataset passes and their passes on shards, claims and Ray
+(compose-datasets), moving objects in the glTF and Blender exports (compose-exports).
+Shots are tiny (32 x 24, 12 frames of the built-in 'shapes' scene; the moving object is an added magenta box).
 """
 
 from __future__ import annotations
@@ -225,6 +230,10 @@ REFUSED = {
                                       "path.orientation: a sampler shot has no orientation keys"),
     "sampler with focus keys": ({"path": {**SAMPLER, "focus": {"keys": [2.0]}}, "output": STILL_OUTPUT},
                                 "path.focus: a sampler shot has no focus keys; set camera.focus"),
+    "sampler with look_at keys": ({"path": {**SAMPLER, "look_at": {"keys": [[0, 0, 0]]}}, "output": STILL_OUTPUT},
+                                  "path.look_at: a sampler shot has no look_at keys"),
+    "sampler looking ahead of a point": ({"path": {**SAMPLER, "look_ahead": 0.5}, "output": STILL_OUTPUT},
+                                         "path.look_ahead: a sampler's views look at the target"),
     "sampler looking ahead": ({"path": {**SAMPLER, "look": "ahead"}, "output": STILL_OUTPUT},
                               "path.look: a sampler's views look at the target"),
     "sampler following an object": ({"path": {**SAMPLER, "follow": "cube"}, "objects": [CUBE],
