@@ -2,34 +2,30 @@
 
 Rows (spec features): a static path, a viewpoint sampler, a camera that follows an object, a target object, a
 moving object, a hold, a shutter (motion blur), an aperture (depth of field), orientation keys. Columns
-(consumers): the scene checks (``validate --json`` and the production's check), ``poses`` JSON and CSV, the
-colour render, the dataset passes (depth, normals, masks: every labelled pixel on its mesh, with its normal),
-glTF (read back with pygltflib) and the Blender script (run in tests/fake_bpy.py) against the JSON, and the
-executors (``--shard``, ``--claim`` and Ray byte for byte against a local render). The combinations refused by
-design (a sampler with a shutter, a moving object, a hold, follow, focus/orientation/look_at keys, look or a
-moving target; a camera through a moving object under ``collisions = "error"``) are pinned with their messages
-in validate, poses and render. Cells that other work of issue 23 completes are strict xfails naming it, so they
-flip when it lands: moving objects in the dataset passes and their passes on shards, claims and Ray
-(compose-datasets), moving objects in the glTF and Blender exports (compose-exports).
+(consumers): the scene checks (``validate --json`` and the production's check), what ``poses`` JSON says each
+feature means (the follow offset, the hold, the pitch, ...), the colour render, the dataset passes (depth,
+normals, masks: every labelled pixel on its mesh with its normal, the moving box where it is at that frame and
+where the colour frame shows it), and the executors (``--shard``, ``--claim`` and Ray: every dataset file byte
+for byte a local render's). The exports' column (JSON, CSV, nerfstudio, Open3D, glTF, Blender, each read back
+against the production, the objects included) is tests/test_cli_poses.py, on the same nine features. The
+combinations refused by design (a sampler with a shutter, a moving object, a hold, follow, focus, orientation or
+look_at keys, look, look_ahead or a moving target; a camera through a moving object under
+``collisions = "error"``) are pinned with their messages in validate, poses and render.
 Shots are tiny (32 x 24, 12 frames of the built-in 'shapes' scene; the moving object is an added magenta box).
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import os
-import sys
 from pathlib import Path
 
 import factory
-import fake_bpy
 import numpy as np
 import pytest
 import trimesh
 from PIL import Image
 from render_helpers import needs_gl
-from scipy.spatial.transform import Rotation
 
 from flythrough.animation.turning import paced
 from flythrough.cli import main
@@ -173,26 +169,6 @@ def _folder(path: Path) -> Path:
     return path
 
 
-def test_poses_csv(feature: str, tmp_path: Path):
-    spec = _spec(tmp_path, feature)
-    out = tmp_path / "poses.csv"
-    assert main(["poses", str(spec), "-o", str(out)]) == 0
-    rows = list(csv.DictReader(out.open()))
-    data, poses = _frames(tmp_path, spec)
-    assert len(rows) == FRAMES
-    matrices = np.array([[float(row[f"m{i}{j}"]) for i in range(4) for j in range(4)] for row in rows])
-    np.testing.assert_allclose(matrices.reshape(-1, 4, 4), poses, atol=1e-12)  # the same cameras as the JSON
-    np.testing.assert_allclose([float(row["clearance"]) for row in rows], [f["clearance"] for f in data["frames"]],
-                               rtol=1e-6)
-    objects = tmp_path / "objects.csv"
-    if "objects" in FEATURES[feature]:
-        table = list(csv.DictReader(objects.open()))
-        assert len(table) == FRAMES and {row["object"] for row in table} == {"cube"}
-        np.testing.assert_allclose([float(row["m23"]) for row in table], np.linspace(0.0, 2.2, FRAMES), atol=1e-6)
-    else:
-        assert not objects.exists()
-
-
 # --- the colour render ------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("feature", RENDERED)
@@ -333,8 +309,6 @@ def test_a_camera_through_a_moving_object_in_every_consumer(tmp_path: Path, caps
 # --- the dataset passes: depth, normals, masks -----------------------------------------------------------------
 
 MOVING = ("follow", "target object", "moving object")
-PASSES_OF_OBJECTS = pytest.mark.xfail(strict=True, reason="compose-datasets (issue 23): the dataset passes draw a "
-                                                          "moving object at its rest pose and name it node_N")
 LAST = FRAMES - 1
 
 
@@ -385,10 +359,33 @@ def _assert_on(mesh: trimesh.Trimesh, frame: dict, pixels: np.ndarray) -> None:
     assert np.mean(cosine > 0.99) >= 0.9, np.mean(cosine > 0.99)
 
 
+def _box_at(index: int) -> trimesh.Trimesh:
+    """The moving box where it is at frame ``index``."""
+    box = trimesh.creation.box((1.0, 1.0, 1.0))
+    start, end = np.array(CUBE["position"]["keys"])
+    box.apply_translation(start + (end - start) * index / LAST)
+    return box
+
+
+def _assert_box_where_the_colour_shows_it(frame: dict, box: trimesh.Trimesh) -> None:
+    """The moving box is named after its object in the legend, lies where it is at that frame in the depth pass
+    (with its faces' normals), and its mask is where the colour frame shows it: every pixel clearly magenta
+    (blue and red over twice the green) is masked as the box, and every masked pixel is tinted magenta (blue and
+    red at least 15 over the green; at 32 x 24 the box's edge pixels are blended with their neighbours)."""
+    (value,) = [value for value, name in frame["names"].items() if name == "cube"]
+    drawn = frame["mask"] == value
+    _assert_on(box, frame, drawn)
+    red, green, blue = np.moveaxis(frame["colour"], -1, 0)
+    tint = np.minimum(red, blue) - green
+    seen = np.minimum(red, blue) > 2 * green
+    assert seen.sum() >= 9 and not (seen & ~drawn).any() and (tint[drawn] >= 15).all()
+
+
 @pytest.mark.parametrize("feature", RENDERED)
 def test_passes(feature: str, tmp_path: Path):
-    """Every pixel the mask gives a static mesh lies on that mesh in the depth pass, with that mesh's normal; the
-    background is empty in all three; the passes are taken from the frame's camera (its centre sample)."""
+    """Every pixel the mask gives a mesh lies on that mesh in the depth pass, with that mesh's normal; the
+    background is empty in all three; the passes are taken from the frame's camera (its centre sample); a
+    moving object is drawn where it is at that frame."""
     frames = _passes(_dataset(tmp_path, feature))
     production = produce(paced(load_spec(tmp_path / "shot.toml")))
     static = scene_meshes("shapes").geometry
@@ -401,144 +398,12 @@ def test_passes(feature: str, tmp_path: Path):
             if name in static and (frame["mask"] == value).any():
                 _assert_on(static[name], frame, frame["mask"] == value)
         assert any(name in static for name in frame["names"].values())
-
-
-def _box_at(index: int) -> trimesh.Trimesh:
-    """The moving box where it is at frame ``index``."""
-    box = trimesh.creation.box((1.0, 1.0, 1.0))
-    start, end = np.array(CUBE["position"]["keys"])
-    box.apply_translation(start + (end - start) * index / LAST)
-    return box
-
-
-@pytest.mark.parametrize("feature", [pytest.param(name, marks=[*needs_gl, PASSES_OF_OBJECTS]) for name in MOVING])
-def test_passes_of_moving_objects(feature: str, tmp_path: Path):
-    """The moving box is named after its object in the legend, lies where it is at that frame in the depth
-    pass, with its faces' normals, and covers the pixels the colour frame shows it in."""
-    frames = _passes(_dataset(tmp_path, feature))
-    for index, frame in zip((0, LAST), frames, strict=True):
-        (value,) = [value for value, name in frame["names"].items() if name == "cube"]
-        drawn = frame["mask"] == value
-        _assert_on(_box_at(index), frame, drawn)
-        red, green, blue = np.moveaxis(frame["colour"], -1, 0)
-        seen = (np.minimum(red, blue) > 2 * green)
-        assert (drawn & seen).sum() / (drawn | seen).sum() >= 0.9
-
-
-# --- glTF and Blender -----------------------------------------------------------------------------------------
-
-EXPORTS_OF_OBJECTS = pytest.mark.xfail(strict=True, reason="compose-exports (issue 23): poses --with-scene and the "
-                                                           "Blender script animate the camera only")
-#: +Y up (the spec) -> +Z up (Blender): (x, y, z) -> (x, -z, y).
-Y_TO_Z = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=float)
-
-
-def _gltf_nodes(path: Path) -> dict[str, np.ndarray]:
-    """Every animated node's world transform at its key times, by node name, read with pygltflib (the camera
-    node under the name 'camera')."""
-    import pygltflib
-
-    gltf = pygltflib.GLTF2().load(str(path))
-    blob = gltf.binary_blob()
-
-    def read(index: int) -> np.ndarray:
-        accessor = gltf.accessors[index]
-        view = gltf.bufferViews[accessor.bufferView]
-        width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[accessor.type]
-        start = (view.byteOffset or 0) + (accessor.byteOffset or 0)
-        return np.frombuffer(blob, "<f4", accessor.count * width, start).reshape(accessor.count, width)
-
-    def local(node: object) -> np.ndarray:
-        if node.matrix:
-            return np.array(node.matrix, dtype=np.float64).reshape(4, 4).T
-        matrix = np.eye(4)
-        matrix[:3, :3] = Rotation.from_quat(node.rotation or [0, 0, 0, 1]).as_matrix() * (node.scale or [1, 1, 1])
-        matrix[:3, 3] = node.translation or [0, 0, 0]
-        return matrix
-
-    parent = {child: i for i, node in enumerate(gltf.nodes) for child in node.children or []}
-    keyed: dict[int, dict[str, np.ndarray]] = {}
-    for animation in gltf.animations:
-        for channel in animation.channels:
-            sampler = animation.samplers[channel.sampler]
-            if channel.target.path in ("translation", "rotation", "scale"):
-                keyed.setdefault(channel.target.node, {})[channel.target.path] = read(sampler.output)
-    found = {}
-    for index, values in keyed.items():
-        count = len(next(iter(values.values())))
-        world = np.tile(np.eye(4), (count, 1, 1))
-        node = gltf.nodes[index]
-        world[:, :3, :3] = (Rotation.from_quat(values["rotation"]).as_matrix() if "rotation" in values
-                            else local(node)[:3, :3])
-        world[:, :3, :3] *= values.get("scale", np.ones((count, 3)))[:, None, :]
-        world[:, :3, 3] = values.get("translation", np.tile(local(node)[:3, 3], (count, 1)))
-        up = parent.get(index)
-        while up is not None:
-            world = local(gltf.nodes[up]) @ world
-            up = parent.get(up)
-        found["camera" if node.camera is not None else node.name] = world
-    return found
-
-
-def _exported(folder: Path, feature: str, suffix: str) -> tuple[Path, dict, np.ndarray]:
-    """The feature's shot written by ``poses`` as JSON and in the export format of ``suffix``."""
-    spec = _spec(folder, feature)
-    data, poses = _frames(folder, spec)
-    out = folder / f"shot{suffix}"
-    assert main(["poses", str(spec), "-o", str(out), *(["--with-scene"] if suffix == ".glb" else [])]) == 0
-    return out, data, poses
-
-
-def test_gltf(feature: str, tmp_path: Path):
-    out, _, poses = _exported(tmp_path, feature, ".glb")
-    np.testing.assert_allclose(_gltf_nodes(out)["camera"], poses, atol=1e-5)  # float32 keys
-
-
-@pytest.mark.parametrize("feature", [pytest.param(name, marks=EXPORTS_OF_OBJECTS) for name in MOVING])
-def test_gltf_moving_objects(feature: str, tmp_path: Path):
-    out, data, _ = _exported(tmp_path, feature, ".glb")
-    np.testing.assert_allclose(_gltf_nodes(out)["cube"], data["objects"]["cube"], atol=1e-5)
-
-
-def _blender(script: Path, monkeypatch) -> object:
-    """The fake Blender after running the exported script."""
-    bpy, mathutils = fake_bpy.modules()
-    monkeypatch.setitem(sys.modules, "bpy", bpy)
-    monkeypatch.setitem(sys.modules, "mathutils", mathutils)
-    exec(compile(script.read_text(), str(script), "exec"), {"__name__": "__main__"})
-    return bpy
-
-
-def _keyed(item: object, frames: int) -> np.ndarray:
-    """(frames, 4, 4) the world matrices keyed on a fake Blender object at frames 0 .. frames - 1."""
-    keys = {(path, frame): value for path, frame, value in item.keys}
-    matrices = np.tile(np.eye(4), (frames, 1, 1))
-    for k in range(frames):
-        w, x, y, z = keys["rotation_quaternion", k]
-        matrices[k, :3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix() * keys.get(("scale", k), np.ones(3))
-        matrices[k, :3, 3] = keys["location", k]
-    return matrices
-
-
-def test_blender(feature: str, tmp_path: Path, monkeypatch):
-    out, _, poses = _exported(tmp_path, feature, ".py")
-    bpy = _blender(out, monkeypatch)
-    np.testing.assert_allclose(_keyed(bpy.created["object"], FRAMES), Y_TO_Z @ poses, atol=1e-12)
-
-
-@pytest.mark.parametrize("feature", [pytest.param(name, marks=EXPORTS_OF_OBJECTS) for name in MOVING])
-def test_blender_moving_objects(feature: str, tmp_path: Path, monkeypatch):
-    out, data, _ = _exported(tmp_path, feature, ".py")
-    bpy = _blender(out, monkeypatch)
-    # the object turns with the world, as Blender's glTF importer turns a mesh node: conjugated by the turn
-    expected = Y_TO_Z @ np.array(data["objects"]["cube"]) @ np.linalg.inv(Y_TO_Z)
-    np.testing.assert_allclose(_keyed(bpy.objects["cube"], FRAMES), expected, atol=1e-12)
+        if feature in MOVING:
+            _assert_box_where_the_colour_shows_it(frame, _box_at(index))
 
 
 # --- executors: shards, claims, Ray -----------------------------------------------------------------------------
 
-DATASETS_ON_EXECUTORS = pytest.mark.xfail(strict=True, reason="compose-datasets (issue 23): the passes of a moving "
-                                                              "object differ between a local and a sharded dataset")
 DATASET = ("--dataset", "nerfstudio", "--depth", "--normals", "--masks")
 
 
@@ -549,34 +414,31 @@ def _render(spec: Path, out: Path, *extra: str) -> dict[str, bytes]:
             if p.is_file() and ".flythrough" not in p.parts and p.name != "manifest.json"}
 
 
-def _assert_same(files: dict[str, bytes], local: dict[str, bytes], *, passes: bool) -> None:
-    """The colour frames (and with ``passes`` every file) byte for byte those of the local render."""
-    colour = [name for name in local if name.startswith("frame_")]
-    assert len(colour) == 4 and {name: files.get(name) for name in colour} == {name: local[name] for name in colour}
-    if passes:
-        assert files == local
+@pytest.fixture(scope="module")
+def local_dataset(tmp_path_factory) -> object:
+    """The local dataset render of a feature's shot (spec, files), made once for the module's executor cells."""
+    made: dict[str, tuple[Path, dict[str, bytes]]] = {}
 
+    def of(feature: str) -> tuple[Path, dict[str, bytes]]:
+        if feature not in made:
+            folder = tmp_path_factory.mktemp(feature.replace(" ", "-"))
+            spec = _spec(folder, feature)
+            files = _render(spec, folder / "local")
+            assert sum(name.startswith("frame_") for name in files) == 4 and "transforms.json" in files
+            made[feature] = spec, files
+        return made[feature]
 
-def _on_shards_and_claims(spec: Path, folder: Path) -> tuple[dict, dict, dict]:
-    """The local render, the two shards' directory and the claimed one."""
-    local = _render(spec, folder / "local")
-    _render(spec, folder / "shards", "--shard", "0/2")
-    return local, _render(spec, folder / "shards", "--shard", "1/2"), _render(spec, folder / "claimed", "--claim")
+    return of
 
 
 @pytest.mark.parametrize("feature", RENDERED)
-def test_shards_and_claims_equal_a_local_render(feature: str, tmp_path: Path):
-    """Both shares in one directory, or frames claimed one by one: the colour frames of every feature and the
-    passes of every feature but moving objects (see the next test) are the local render's."""
-    local, shards, claimed = _on_shards_and_claims(_spec(tmp_path, feature), tmp_path)
-    for files in (shards, claimed):
-        _assert_same(files, local, passes=feature not in MOVING)
-
-
-@pytest.mark.parametrize("feature", [pytest.param(name, marks=[*needs_gl, DATASETS_ON_EXECUTORS]) for name in MOVING])
-def test_shards_and_claims_of_moving_objects_equal_a_local_dataset(feature: str, tmp_path: Path):
-    local, shards, claimed = _on_shards_and_claims(_spec(tmp_path, feature), tmp_path)
-    assert shards == local and claimed == local
+def test_shards_and_claims_equal_a_local_render(feature: str, local_dataset, tmp_path: Path):
+    """Both shares in one directory, or frames claimed one by one: every file (colour frames, depth, normals,
+    masks, legend, transforms.json) is the local render's, byte for byte."""
+    spec, local = local_dataset(feature)
+    _render(spec, tmp_path / "shards", "--shard", "0/2")
+    assert _render(spec, tmp_path / "shards", "--shard", "1/2") == local
+    assert _render(spec, tmp_path / "claimed", "--claim") == local
 
 
 @pytest.fixture(scope="module")
@@ -589,17 +451,7 @@ def ray_instance():
     ray.shutdown()
 
 
-def _on_ray(spec: Path, folder: Path) -> tuple[dict, dict]:
-    return _render(spec, folder / "local"), _render(spec, folder / "ray", "--executor", "ray", "--workers", "1")
-
-
 @pytest.mark.parametrize("feature", RENDERED)
-def test_ray_equals_a_local_render(feature: str, ray_instance, tmp_path: Path):
-    local, ray = _on_ray(_spec(tmp_path, feature), tmp_path)
-    _assert_same(ray, local, passes=feature not in MOVING)
-
-
-@pytest.mark.parametrize("feature", [pytest.param(name, marks=[*needs_gl, DATASETS_ON_EXECUTORS]) for name in MOVING])
-def test_ray_dataset_of_moving_objects_equals_a_local_dataset(feature: str, ray_instance, tmp_path: Path):
-    local, ray = _on_ray(_spec(tmp_path, feature), tmp_path)
-    assert ray == local
+def test_ray_equals_a_local_render(feature: str, local_dataset, ray_instance, tmp_path: Path):
+    spec, local = local_dataset(feature)
+    assert _render(spec, tmp_path / "ray", "--executor", "ray", "--workers", "1") == local
