@@ -137,20 +137,6 @@ class TestOnScreen:
             assert np.linalg.norm(_centroid(green) - expected) < 2.0
 
 
-    def test_object_clearance_bounds_the_distance_to_a_moving_object(self, scene_file):
-        shot = _shot(scene_file, [[0, 0, 0], [1, 0, 0]])
-        scene = load_scene(shot.scene.mesh, None, objects=shot.objects)
-        transform = np.tile(np.eye(4), (2, 1, 1))
-        transform[:, :3, :3] = scene.rests["ball"][:3, :3]
-        transform[:, :3, 3] = [[0, 0, 0], [1, 0, 0]]
-        clearance = scene.object_clearance(np.array([[0.0, 0.0, 5.0], [1.0, 0.0, 0.1]]), {"ball": transform})
-        # The ball's node frame holds the ball (radius 0.25) and the mark's cube (to 0.68 along its x).
-        box = np.array([[-0.25, -0.25, -0.25], [0.68, 0.25, 0.25]])
-        centre = transform[0, :3, :3] @ box.mean(axis=0)
-        reach = 0.5 * np.linalg.norm(box[1] - box[0])
-        np.testing.assert_allclose(clearance, [np.linalg.norm([0, 0, 5] - centre) - reach, 0.0], atol=1e-6)
-
-
 def test_unknown_node_gets_a_suggestion_from_the_scenes_node_names(scene_file):
     shot = _shot(scene_file, [[0, 0, 0], [1, 0, 0]], node="bal")
     with pytest.raises(SceneError, match=r"objects\[0\] \('ball'\): no node 'bal' in the scene \(did you mean "

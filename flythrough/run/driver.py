@@ -138,14 +138,13 @@ class RenderOptions:
 
 def frame_clip_planes(scene: Scene, production: Production) -> tuple[np.ndarray, np.ndarray]:
     """(N,) near and (N,) far planes of every frame, the ones its colour frame and its dataset passes are cut by:
-    from the bounds the animated objects sweep and the clearance to the static scene and the moving objects."""
+    from the bounds the animated objects sweep and the production's clearance (to the static scene and every
+    moving object, measured by the scene checks)."""
     poses = production.camera_to_world
     objects = _validate_objects(production.objects, len(poses), scene)
-    clearance = production.clearance
-    if objects and clearance is not None:  # the measured clearance knows only the static scene
-        clearance = np.minimum(clearance, scene.object_clearance(poses[:, :3, 3], objects))
     return clip_planes(scene.swept_bounds(objects), poses[:, :3, 3], near=production.near, far=production.far,
-                       clearance=clearance, fov=production.fov, aspect=production.width / production.height)
+                       clearance=production.clearance, fov=production.fov,
+                       aspect=production.width / production.height)
 
 
 def render_frames(scene: Scene, production: Production, options: RenderOptions) -> RenderResult:

@@ -82,21 +82,6 @@ class Scene:
             return self.bounds
         return swept_bounds(self._static, self._boxes, dict(transforms))
 
-    def object_clearance(self, positions: np.ndarray, transforms: Mapping[str, np.ndarray]) -> np.ndarray:
-        """(N,) a lower bound of each camera's distance (positions (N, 3)) to the moving objects' geometry at
-        their transforms (N, 4, 4): the distance to each box's bounding sphere, so automatic near planes that
-        come as close as the measured clearance never cut a passing object."""
-        nearest = np.full(len(positions), np.inf)
-        for name, transform in transforms.items():
-            box = self._boxes.get(name)
-            if box is None:
-                continue
-            centre = np.einsum("nij,j->ni", transform[:, :3, :3], box.mean(axis=0)) + transform[:, :3, 3]
-            stretch = np.linalg.norm(transform[:, :3, :3], axis=1).max(axis=1)
-            reach = 0.5 * float(np.linalg.norm(box[1] - box[0])) * stretch
-            nearest = np.minimum(nearest, np.maximum(np.linalg.norm(positions - centre, axis=1) - reach, 0.0))
-        return nearest
-
     def set_camera(
         self, camera_to_world: np.ndarray, *, fov: float, near: float, far: float, aspect: float,
         projection: np.ndarray | None = None,
