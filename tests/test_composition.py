@@ -298,6 +298,8 @@ def test_a_camera_through_a_moving_object_in_every_consumer(tmp_path: Path, caps
     start, end = (1.25 - 0.5) / CUBE_SPEED, (1.25 + 0.5) / CUBE_SPEED  # its front, then its back, at z = 1.25
     assert inside[0]["start_time"] == pytest.approx(start, abs=0.1) and inside[0]["end_time"] == pytest.approx(
         end, abs=0.1)
+    crossings = [c["start_time"] for c in summary["collisions"] if c["kind"] == "crossing"]
+    np.testing.assert_allclose(crossings, [start, end], atol=1e-6)  # the chords meet its faces when it passes
     assert any(error.startswith("camera inside object 'cube' from t = ") for error in summary["errors"])
     assert main(["poses", str(spec), "-o", str(tmp_path / "p.json")]) == 0  # poses write what is asked
     clearance = [f["clearance"] for f in json.loads((tmp_path / "p.json").read_text())["frames"]]
