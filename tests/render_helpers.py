@@ -52,6 +52,13 @@ _PROBLEM = _gl_problem()
 needs_gl = [pytest.mark.render, pytest.mark.skipif(_PROBLEM is not None, reason=f"no OpenGL: {_PROBLEM}")]
 
 
+def with_gl(test):
+    """``needs_gl`` on one test function (a decorator; ``pytestmark`` or ``pytest.param(marks=)`` elsewhere)."""
+    for mark in needs_gl:
+        test = mark(test)
+    return test
+
+
 #: Keyword arguments of :meth:`Production.of_poses` (the rest are :class:`RenderOptions`).
 _PRODUCTION_FIELDS = {"fps", "ssaa", "exposure", "pattern", "objects", "clearance", "near", "far"}
 

@@ -11,7 +11,7 @@ import pytest
 import trimesh
 from gltf_helpers import accessor, needs_validator, raw_gltf, validate
 from PIL import Image
-from render_helpers import needs_gl
+from render_helpers import with_gl
 
 from flythrough.animation.camera import shot_poses
 from flythrough.export.gltf import gltf_bytes
@@ -199,13 +199,7 @@ def _moving(count: int) -> np.ndarray:
     return transforms
 
 
-def _gl(test):
-    for mark in reversed(needs_gl):
-        test = mark(test)
-    return test
-
-
-@_gl
+@with_gl
 def test_the_export_draws_what_the_renderer_draws(mixed):
     """Drift check: for every geometry of the built-ins and the mixed scene, the glTF's normals and material
     factors are those of the pyrender mesh flythrough's renderer builds (flythrough.scene.scene)."""

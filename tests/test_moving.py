@@ -11,6 +11,7 @@ import factory
 import numpy as np
 import pytest
 import trimesh
+from render_helpers import with_gl
 
 from flythrough.checks.geometry import geometry_of
 from flythrough.checks.moving import MovingObject, scene_contacts, to_local
@@ -149,6 +150,7 @@ def _street_spec(folder: Path, camera_keys, *, car_z: float = 0.0, **path) -> Pa
                   "position": {"kind": "linear", "keys": [[-6.0, 0.0, car_z], [6.0, 0.0, car_z]]}}]))
 
 
+@with_gl
 def test_a_car_through_a_pillar_is_a_warning_naming_both(tmp_path: Path, capsys):
     # the car x = -6 + 2t overlaps the pillar (|x| < 1.5) for t in (2.25, 3.75); its underside stands on the ground
     spec = _street_spec(tmp_path, [[0.0, 6.0, 12.0], [2.0, 6.0, 12.0]])
@@ -163,6 +165,8 @@ def test_a_car_through_a_pillar_is_a_warning_naming_both(tmp_path: Path, capsys)
     summary = json.loads(capsys.readouterr().out)
     assert summary["intersections"][0]["object"] == "car" and summary["intersections"][0]["mesh"] == "pillar"
     assert summary["warnings"] == list(check.warnings)
+    assert main(["render", str(spec), "-o", str(tmp_path / "out"), "--frames", "0:1"]) == 0  # rendered, warned
+    assert f"warning: {check.warnings[0]}" in capsys.readouterr().err
     # beside the pillar (z = 1.4: its side at z = 0.5, the car's at 1.4 - 0.7 = 0.7) it passes nothing
     clear = _street_spec(tmp_path, [[0.0, 6.0, 12.0], [2.0, 6.0, 12.0]], car_z=1.4)
     assert not produce(load_spec(clear)).check.intersections

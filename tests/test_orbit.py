@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 from PIL import Image
-from render_helpers import needs_gl
+from render_helpers import with_gl
 
 from flythrough.animation.orbit import FILL, REACH, framed_orbit, object_points, view_extent
 from flythrough.cli import main
@@ -30,13 +30,7 @@ def test_the_orbit_distance_meets_the_fill_or_the_edge_limit(size):
     assert fill == pytest.approx(FILL, rel=1e-3) or reach == pytest.approx(REACH, rel=1e-3)
 
 
-def _with_gl(test):
-    for mark in needs_gl:
-        test = mark(test)
-    return test
-
-
-@_with_gl
+@with_gl
 def test_a_long_flat_object_fills_the_rendered_frame_without_touching_its_edge(tmp_path, capsys):
     mesh = _plank(tmp_path)
     out = tmp_path / "frames"
