@@ -90,10 +90,10 @@ def scene_contacts(static: Collider, item: MovingObject, transform: np.ndarray) 
     corners = np.einsum("sij,kj->ski", transform[:, :3, :3], item.box) + transform[:, None, :3, 3]
     low, high = corners.min(axis=1), corners.max(axis=1)
     names = np.array(scene.names)
+    boxes = _name_boxes(scene)
     found = {}
-    for name in dict.fromkeys(scene.names):
+    for name, box in boxes.items():
         components = np.flatnonzero(names == name)
-        box = static.boxes[components[0]]
         near = np.flatnonzero(np.all((low < box[1] - tolerance) & (high > box[0] + tolerance), axis=1))
         if not len(near):
             continue
@@ -106,6 +106,18 @@ def scene_contacts(static: Collider, item: MovingObject, transform: np.ndarray) 
         if hit.any():
             found[str(name)] = hit
     return found
+
+
+def _name_boxes(geometry: Geometry) -> dict[str, np.ndarray]:
+    """(2, 3) the bounding box of each mesh name's faces (all its components), by name, in order of the names."""
+    index = {name: k for k, name in enumerate(dict.fromkeys(geometry.names))}
+    order = list(index)
+    of_face = np.array([index[name] for name in geometry.names], dtype=np.int64)[geometry.component]
+    corners = geometry.vertices[geometry.faces]  # (F, 3, 3)
+    low, high = np.full((len(order), 3), np.inf), np.full((len(order), 3), -np.inf)
+    np.minimum.at(low, of_face, corners.min(axis=1))
+    np.maximum.at(high, of_face, corners.max(axis=1))
+    return {name: np.array([low[k], high[k]]) for k, name in enumerate(order) if np.isfinite(low[k]).all()}
 
 
 class _Mesh:

@@ -147,7 +147,8 @@ def produce(
     if rests is None:
         rests = {item.name: item.rest for item in moving or ()}
     radius = 0.5 * (shot.scene.point_size_world or 0.0)
-    geometry = scene_geometry(meshes, point_radius=radius)
+    geometry = scene_geometry(meshes, point_radius=radius,
+                              file=shot.scene.mesh.name if shot.scene.mesh is not None else None)
     collider = Collider(geometry)
     bodies = _moving_objects(shot, moving or (), rests, point_radius=radius)
     poses = shot_poses(shot, keep=clearance_filter(shot, collider, bodies))
