@@ -334,8 +334,7 @@ def _passes(out: Path) -> list[dict]:
     frames = []
     for frame in data["frames"]:
         pose = back @ np.array(frame["transform_matrix"])
-        depth = np.asarray(Image.open(out / frame["depth_file_path"]), dtype=np.float64) * data[
-            "depth_unit_scale_factor"]
+        depth = np.load(out / frame["depth_file_path"]).astype(np.float64) * data["depth_unit_scale_factor"]
         camera = np.stack([(u - data["cx"]) / data["fl_x"] * depth, -(v - data["cy"]) / data["fl_y"] * depth, -depth],
                           axis=-1)
         frames.append({"colour": np.asarray(Image.open(out / frame["file_path"]))[..., :3].astype(int),
@@ -353,11 +352,11 @@ def _on_surface(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndarray) 
 
 
 def _assert_on(mesh: trimesh.Trimesh, frame: dict, pixels: np.ndarray) -> None:
-    """The depth pass puts every pixel of ``pixels`` on the mesh (to 1 cm: depth is in mm steps) and the normals
+    """The depth pass puts every pixel of ``pixels`` on the mesh (to 0.1 mm: float32 millimetres) and the normals
     pass gives the face it lies on (all but edge pixels, whose nearest face may be the neighbour)."""
     assert pixels.sum() > 0
     distance, cosine = _on_surface(mesh, frame["points"][pixels], frame["normals"][pixels])
-    assert distance.max() < 0.01, distance.max()
+    assert distance.max() < 1e-4, distance.max()
     assert np.mean(cosine > 0.99) >= 0.9, np.mean(cosine > 0.99)
 
 
