@@ -8,7 +8,11 @@ frame at the frame times, written with pygltflib; optionally with the scene as f
   frame shows the path's end.)
 
 - The camera is ``perspective``: ``yfov`` the first frame's vertical fov in radians, ``aspectRatio`` the frames'
-  width / height, ``znear``/``zfar`` the nearest and farthest clip planes of the shot.
+  width / height, ``znear``/``zfar`` the nearest and farthest clip planes of the shot. An orthographic one is
+  ``orthographic``: ``ymag`` half its ``ortho_height``, ``xmag`` half its width (keyed heights animate both).
+  glTF has no panoramic or distorted camera: an equirectangular or fisheye shot's is written as the perspective
+  camera looking along the frame's centre (a cube face's 90 degrees; a fisheye's pinhole of the same focal
+  length), and its ``extras.flythrough`` holds the real projection and a note saying so.
 - The animation's samplers are ``translation`` and ``rotation`` (unit quaternions, signs continuous); a fov that
   varies is animated through ``KHR_animation_pointer`` (``/cameras/0/perspective/yfov``), listed in
   ``extensionsUsed`` only, so viewers without it still play the motion.
@@ -31,12 +35,15 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from flythrough.animation.camera import Poses
+from flythrough.animation.lens import PINHOLE, Lens, equivalent_fov
 from flythrough.errors import FlythroughError, InputError
 from flythrough.export.axes import continuous_quaternions, rotation_to
 from flythrough.export.gltf_scene import GltfWriter, add_scene
 
 GLTF_UP = (0.0, 1.0, 0.0)
 _POINTER = "KHR_animation_pointer"
+_PANORAMA_NOTE = ("glTF has no camera of this projection: this perspective camera looks along the frame's centre; "
+                  "render through flythrough for the real one")
 _LIGHTS = "KHR_lights_punctual"
 
 
@@ -56,6 +63,8 @@ def gltf_bytes(
     background: tuple[float, float, float] | None = None,
     ambient: float | None = None,
     name: str = "flythrough camera",
+    lens: Lens = PINHOLE,
+    ortho_height: np.ndarray | None = None,
 ) -> bytes:
     """The glTF file (GLB bytes, or glTF JSON with its buffer embedded as a data URI when ``binary`` is False).
 
@@ -66,6 +75,7 @@ def gltf_bytes(
     animated too (translation, rotation, scale samplers on the camera's keys);
     lights : add flythrough's default lights (KHR_lights_punctual): the three world-fixed directional lights
     and the headlight, a child of the camera; background, ambient : the scene's, kept in the scene's extras.
+    lens : the shot's projection; ortho_height : (N,) an orthographic camera's frame height per frame.
     """
     try:
         import pygltflib
@@ -86,9 +96,20 @@ def gltf_bytes(
         gltf.scenes[gltf.scene].extras = {key: value for key, value in looks.items() if value is not None}
 
     quats = continuous_quaternions(matrices[:, :3, :3])
-    yfov = np.radians(poses.fov)
-    camera = pygltflib.Camera(type="perspective", name=name, perspective=pygltflib.Perspective(
-        yfov=float(yfov[0]), aspectRatio=width / height, znear=float(near), zfar=float(far)))
+    aspect = width / height
+    if lens.projection == "orthographic":
+        if ortho_height is None:
+            raise InputError("an orthographic camera's glTF export needs its ortho_height per frame")
+        animated = {"ymag": np.asarray(ortho_height, dtype=np.float64) / 2}
+        animated["xmag"] = animated["ymag"] * aspect
+        camera = pygltflib.Camera(type="orthographic", name=name, orthographic=pygltflib.Orthographic(
+            xmag=float(animated["xmag"][0]), ymag=float(animated["ymag"][0]), znear=float(near), zfar=float(far)))
+    else:
+        animated = {"yfov": np.radians(equivalent_fov(lens, poses.fov))}
+        camera = pygltflib.Camera(type="perspective", name=name, perspective=pygltflib.Perspective(
+            yfov=float(animated["yfov"][0]), aspectRatio=aspect, znear=float(near), zfar=float(far)))
+    if lens.resampled:
+        camera.extras = {"flythrough": {**lens.describe(), "note": _PANORAMA_NOTE}}
     gltf.cameras.append(camera)
     node = pygltflib.Node(name=name, camera=len(gltf.cameras) - 1, children=[] if headlight is None else [headlight],
                           translation=matrices[0, :3, 3].tolist(), rotation=quats[0].tolist())
@@ -107,10 +128,11 @@ def gltf_bytes(
 
     animate(node_index, "translation", matrices[:, :3, 3], "VEC3")
     animate(node_index, "rotation", quats, "VEC4")
-    if np.ptp(yfov) > 0:
-        pointer = {"pointer": f"/cameras/{len(gltf.cameras) - 1}/perspective/yfov"}
-        animate(None, "pointer", yfov, "SCALAR", **{_POINTER: pointer})
-        writer.uses(_POINTER)
+    for field, values in animated.items():
+        if np.ptp(values) > 0:
+            pointer = {"pointer": f"/cameras/{len(gltf.cameras) - 1}/{camera.type}/{field}"}
+            animate(None, "pointer", values, "SCALAR", **{_POINTER: pointer})
+            writer.uses(_POINTER)
     for node_name, transforms in (objects or {}).items():
         target = _node_named(gltf, node_name)
         local = np.linalg.inv(_parent_world(gltf, target)) @ world @ np.asarray(transforms, dtype=np.float64)

@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from flythrough.errors import RenderError, quoted
+from flythrough.animation.lens import Lens
+from flythrough.errors import InputError, RenderError, quoted
 from flythrough.export.choices import DATASETS
 from flythrough.export.dataset import (
     DEPTH_UNIT,
@@ -93,6 +94,16 @@ class DatasetResult:
     listed: int
     total: int
     unit: float
+
+
+def check_dataset_lens(lens: Lens) -> None:
+    """Refuse a lens a training set cannot hold: transforms.json gets pinhole intrinsics and the depth, normal and
+    mask passes are pinhole renders, so any other projection (or a distortion) would mislabel every pixel."""
+    if lens.pinhole:
+        return
+    field, what = lens.spec_field
+    raise InputError(f"{field}: --dataset writes pinhole cameras only (transforms.json's intrinsics and the depth, "
+                     f"normal and mask passes), not {what}; render the set with a plain perspective camera")
 
 
 @dataclass(frozen=True)
@@ -198,6 +209,7 @@ def write_dataset(
     """
     if options.kind not in DATASETS:
         raise ValueError(f"dataset kind {options.kind!r}: expected one of {DATASETS}")
+    check_dataset_lens(production.lens)
     directory = RenderDirectory(out_dir)
     poses, fovs, count = production.camera_to_world, production.fov, len(production)
     width, height, pattern, up = production.width, production.height, production.pattern, production.shot.scene.up

@@ -169,6 +169,8 @@ class CameraPath(StrictModel):
     """Vertical field of view keys in degrees (a zoom); instead of camera.fov."""
     focus: ScalarChannel | None = None
     """Focus distance keys in scene units (a rack focus); with an open aperture."""
+    ortho_height: ScalarChannel | None = None
+    """Orthographic frame height keys in scene units (a zoom); instead of camera.ortho_height."""
     orientation: OrientationChannel | None = None
     """Instead of look_at, target or look (and up): the camera's rotation per key."""
     # Viewpoint samplers instead of a path (flythrough.animation.views): views around the target.
@@ -189,7 +191,7 @@ class CameraPath(StrictModel):
     @property
     def channels(self) -> dict[str, Channel]:
         """The channels given, by name."""
-        names = ("position", "look_at", "up", "roll", "fov", "focus")
+        names = ("position", "look_at", "up", "roll", "fov", "focus", "ortho_height")
         return {name: getattr(self, name) for name in names if getattr(self, name) is not None}
 
     @property
@@ -239,9 +241,10 @@ class CameraPath(StrictModel):
                                                         f"interpolating kind ({', '.join(sorted(INTERPOLATING))}) "
                                                         "or sync = 'independent'"))
         problems.extend(self._points_on_the_camera())
-        if self.focus is not None:
-            problems.extend(problem_at(f"focus.keys[{i}]", f"expected a positive focus distance, got {key}")
-                            for i, key in enumerate(self.focus.keys) if key <= 0)
+        for name, what in (("focus", "focus distance"), ("ortho_height", "height in scene units")):
+            channel = getattr(self, name)
+            problems.extend(problem_at(f"{name}.keys[{i}]", f"expected a positive {what}, got {key}")
+                            for i, key in enumerate(channel.keys if channel else ()) if key <= 0)
         n = len(self.position.keys)
         parametric = isinstance(self.timing, str) and self.timing.strip().lower() == "parametric"
         if n == 1 and self.view == "ahead" and self.follow is None:
