@@ -1,7 +1,8 @@
 """The composition matrix: every spec feature through every consumer, each cell tested or its refusal pinned.
 
 Rows (spec features): a static path, a viewpoint sampler, a camera that follows an object, a target object, a
-moving object, a hold, a shutter (motion blur), an aperture (depth of field), orientation keys. Columns
+moving object, a hold, a shutter (motion blur), an aperture (depth of field), orientation keys, and the
+orthographic, equirectangular and fisheye projections (each filming the moving box). Columns
 (consumers): the scene checks (``validate --json`` and the production's check), what ``poses`` JSON says each
 feature means (the follow offset, the hold, the pitch, ...), the colour render, the dataset passes (depth,
 normals, masks: every labelled pixel on its mesh with its normal, the moving box where it is at that frame and
@@ -10,7 +11,8 @@ for byte a local render's). The exports' column (JSON, CSV, nerfstudio, Open3D, 
 against the production, the objects included) is tests/test_cli_poses.py, on the same nine features. The
 combinations refused by design (a sampler with a shutter, a moving object, a hold, follow, focus, orientation or
 look_at keys, look, look_ahead or a moving target; a camera through a moving object under
-``collisions = "error"``) are pinned with their messages in validate, poses and render.
+``collisions = "error"``) are pinned with their messages in validate, poses and render; ``--dataset`` with a
+projection other than a pinhole in render (its executor cells are then the colour frames).
 Shots are tiny (32 x 24, 12 frames of the built-in 'shapes' scene; the moving object is an added magenta box).
 """
 
@@ -61,6 +63,14 @@ FEATURES = {
     "aperture": {"path": PATH, "camera": {"aperture": 0.05, "lens_samples": 2, "focus": "look_at"}},
     "orientation keys": {"path": {"position": PATH["position"], "orientation": {"keys": [[0.0, -10.0, 0.0]]}}},
 }
+#: The projections, each filming the moving box along the static path: they reach the checks, poses, the colour
+#: render and every executor; ``--dataset`` refuses them (its intrinsics and passes are pinhole).
+PROJECTIONS = {
+    "orthographic": {"camera": {"projection": "orthographic", "ortho_height": 4.0}},
+    "equirectangular": {"camera": {"projection": "equirectangular"}, "output": {**OUTPUT, "width": 48}},
+    "fisheye": {"camera": {"projection": "fisheye"}},
+}
+FEATURES.update({name: {"path": PATH, "objects": [CUBE], **sections} for name, sections in PROJECTIONS.items()})
 
 
 def _box(folder: Path) -> None:
@@ -79,6 +89,8 @@ def _spec(folder: Path, feature: str) -> Path:
 
 #: The features of the tests that render (they need OpenGL).
 RENDERED = [pytest.param(name, marks=needs_gl) for name in FEATURES]
+#: The features a training set takes (every one but the projections).
+PINHOLE = [pytest.param(name, marks=needs_gl) for name in FEATURES if name not in PROJECTIONS]
 
 
 @pytest.fixture(params=list(FEATURES))
@@ -101,7 +113,7 @@ def test_checks(feature: str, tmp_path: Path, capsys):
         assert summary["distance"]["max"] == pytest.approx(4.0)
         return
     assert summary["frames"] == FRAMES and "object" in summary["clearance"]
-    if feature in ("follow", "target object", "moving object"):
+    if "objects" in FEATURES[feature]:
         # the cube counts in the clearance: never more than the distance to the (unturned) unit cube
         offset = poses.position - production.objects["cube"][:, :3, 3]
         gap = np.linalg.norm(np.maximum(np.abs(offset) - 0.5, 0.0), axis=1)
@@ -139,7 +151,7 @@ def test_poses_json(feature: str, tmp_path: Path):
         np.testing.assert_allclose(np.linalg.norm(position - VIEW["target"], axis=1), 4.0, rtol=1e-9)
         return
     cube = np.array(data["objects"]["cube"]) if "objects" in data else None
-    if feature in ("follow", "target object", "moving object"):
+    if "objects" in FEATURES[feature]:
         z = np.linspace(0.0, 2.2, FRAMES)
         np.testing.assert_allclose(cube[:, :3, 3], np.column_stack([np.full(FRAMES, -2.6), np.full(FRAMES, 0.5), z]),
                                    atol=1e-9)
@@ -150,7 +162,7 @@ def test_poses_json(feature: str, tmp_path: Path):
     if feature in ("follow", "target object"):
         towards = cube[:, :3, 3] - position
         np.testing.assert_allclose(forward, towards / np.linalg.norm(towards, axis=1)[:, None], atol=1e-9)
-    if feature in ("static path", "moving object", "shutter", "aperture"):
+    if feature in ("static path", "moving object", "shutter", "aperture", *PROJECTIONS):
         np.testing.assert_allclose(position[[0, -1]], PATH["position"]["keys"], atol=1e-9)
         # the frames' poses are the centre samples: the same with or without a shutter or lens
         plain, _ = _frames(tmp_path / "plain", _spec(_folder(tmp_path / "plain"), "static path"))
@@ -178,7 +190,8 @@ def test_render(feature: str, tmp_path: Path):
     last = FRAMES - 1
     assert main(["render", str(spec), "-o", str(out), "--frames", f"0:{FRAMES}:{last}", "--quiet"]) == 0
     first, final = (np.asarray(Image.open(out / f"frame_{i:06d}.png")) for i in (0, last))
-    assert first.shape[:2] == (24, 32) and final.shape[:2] == (24, 32)
+    size = FEATURES[feature].get("output", OUTPUT)
+    assert first.shape[:2] == final.shape[:2] == (size["height"], size["width"])
     assert len(np.unique(first.reshape(-1, first.shape[-1]), axis=0)) > 3  # the scene is in view, not a blank
     if feature in ("follow", "target object"):  # the cube's centre is looked at: it is in the middle of the frame
         for frame in (first, final):
@@ -310,7 +323,7 @@ def test_a_camera_through_a_moving_object_in_every_consumer(tmp_path: Path, caps
 
 # --- the dataset passes: depth, normals, masks -----------------------------------------------------------------
 
-MOVING = ("follow", "target object", "moving object")
+MOVING = ("follow", "target object", "moving object")  # the pinhole features with the moving box
 LAST = FRAMES - 1
 
 
@@ -382,7 +395,7 @@ def _assert_box_where_the_colour_shows_it(frame: dict, box: trimesh.Trimesh) -> 
     assert seen.sum() >= 9 and not (seen & ~drawn).any() and (tint[drawn] >= 15).all()
 
 
-@pytest.mark.parametrize("feature", RENDERED)
+@pytest.mark.parametrize("feature", PINHOLE)
 def test_passes(feature: str, tmp_path: Path):
     """Every pixel the mask gives a mesh lies on that mesh in the depth pass, with that mesh's normal; the
     background is empty in all three; the passes are taken from the frame's camera (its centre sample); a
@@ -408,24 +421,35 @@ def test_passes(feature: str, tmp_path: Path):
 DATASET = ("--dataset", "nerfstudio", "--depth", "--normals", "--masks")
 
 
-def _render(spec: Path, out: Path, *extra: str) -> dict[str, bytes]:
-    """Every file a dataset render of frames 0..3 writes under ``out`` (but its bookkeeping), by relative path."""
-    assert main(["render", str(spec), "-o", str(out), "--frames", "0:4", "--quiet", *DATASET, *extra]) == 0
+@pytest.mark.parametrize("feature", [pytest.param(name, marks=needs_gl) for name in PROJECTIONS])
+def test_a_dataset_refuses_a_projection(feature: str, tmp_path: Path, capsys):
+    out = tmp_path / "dataset"
+    assert main(["render", str(_spec(tmp_path, feature)), "-o", str(out), "--quiet", *DATASET]) == 2
+    assert "camera.projection: --dataset writes pinhole cameras only" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def _render(spec: Path, out: Path, feature: str, *extra: str) -> dict[str, bytes]:
+    """Every file a render of frames 0..3 writes under ``out`` (but its bookkeeping), by relative path: a dataset
+    with every pass, or the colour frames alone for a projection."""
+    dataset = () if feature in PROJECTIONS else DATASET
+    assert main(["render", str(spec), "-o", str(out), "--frames", "0:4", "--quiet", *dataset, *extra]) == 0
     return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*"))
             if p.is_file() and ".flythrough" not in p.parts and p.name != "manifest.json"}
 
 
 @pytest.fixture(scope="module")
-def local_dataset(tmp_path_factory) -> object:
-    """The local dataset render of a feature's shot (spec, files), made once for the module's executor cells."""
+def local_render(tmp_path_factory) -> object:
+    """The local render of a feature's shot (spec, files), made once for the module's executor cells."""
     made: dict[str, tuple[Path, dict[str, bytes]]] = {}
 
     def of(feature: str) -> tuple[Path, dict[str, bytes]]:
         if feature not in made:
             folder = tmp_path_factory.mktemp(feature.replace(" ", "-"))
             spec = _spec(folder, feature)
-            files = _render(spec, folder / "local")
-            assert sum(name.startswith("frame_") for name in files) == 4 and "transforms.json" in files
+            files = _render(spec, folder / "local", feature)
+            assert sum(name.startswith("frame_") for name in files) == 4
+            assert ("transforms.json" in files) == (feature not in PROJECTIONS)
             made[feature] = spec, files
         return made[feature]
 
@@ -433,13 +457,13 @@ def local_dataset(tmp_path_factory) -> object:
 
 
 @pytest.mark.parametrize("feature", RENDERED)
-def test_shards_and_claims_equal_a_local_render(feature: str, local_dataset, tmp_path: Path):
+def test_shards_and_claims_equal_a_local_render(feature: str, local_render, tmp_path: Path):
     """Both shares in one directory, or frames claimed one by one: every file (colour frames, depth, normals,
     masks, legend, transforms.json) is the local render's, byte for byte."""
-    spec, local = local_dataset(feature)
-    _render(spec, tmp_path / "shards", "--shard", "0/2")
-    assert _render(spec, tmp_path / "shards", "--shard", "1/2") == local
-    assert _render(spec, tmp_path / "claimed", "--claim") == local
+    spec, local = local_render(feature)
+    _render(spec, tmp_path / "shards", feature, "--shard", "0/2")
+    assert _render(spec, tmp_path / "shards", feature, "--shard", "1/2") == local
+    assert _render(spec, tmp_path / "claimed", feature, "--claim") == local
 
 
 @pytest.fixture(scope="module")
@@ -453,6 +477,6 @@ def ray_instance():
 
 
 @pytest.mark.parametrize("feature", RENDERED)
-def test_ray_equals_a_local_render(feature: str, local_dataset, ray_instance, tmp_path: Path):
-    spec, local = local_dataset(feature)
-    assert _render(spec, tmp_path / "ray", "--executor", "ray", "--workers", "1") == local
+def test_ray_equals_a_local_render(feature: str, local_render, ray_instance, tmp_path: Path):
+    spec, local = local_render(feature)
+    assert _render(spec, tmp_path / "ray", feature, "--executor", "ray", "--workers", "1") == local
