@@ -72,7 +72,11 @@ class Panel:
 
     def __init__(self) -> None:
         import viser
+        import viser._client_autobuild
 
+        # viser 0.2.7's check for a client to build walks every process and dies when one ends mid-walk; no
+        # browser is ever served here, so it is skipped
+        viser._client_autobuild.ensure_client_is_built = lambda: None
         self._viser = viser
         self._module = _render_panel()
         self._folder = Path(tempfile.mkdtemp(prefix="viewer-driver-"))
@@ -88,7 +92,11 @@ class Panel:
 
     def handle(self, label: str):
         """The newest GUI input with this label."""
-        found = [h for h in self.server.gui._gui_input_handle_from_uuid.values() if h.label == label]
+        gui = self.server.gui  # viser 1.0.0 (with commit 50e0e3c) or 0.2.7 (nerfstudio 1.1.5's pin)
+        if hasattr(gui, "_gui_input_handle_from_uuid"):
+            found = [h for h in gui._gui_input_handle_from_uuid.values() if h.label == label]
+        else:
+            found = [h for h in gui._gui_input_handle_from_id.values() if h._impl.label == label]
         if not found:
             raise KeyError(label)
         return found[-1]
