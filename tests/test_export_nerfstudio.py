@@ -8,12 +8,20 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from factory import AROUND, shot
-from viewer_emulation import load_and_generate, needs_real_viewer, real_load_and_generate
+from viewer_emulation import (
+    NERFSTUDIO_VENV,
+    load_and_generate,
+    needs_real_viewer,
+    nerfstudio_file,
+    nerfstudio_python,
+    real_load_and_generate,
+)
 
 from flythrough.animation.camera import shot_poses
 from flythrough.capture.build import per_camera
@@ -178,18 +186,22 @@ def test_dataparser_transforms_are_checked(tmp_path: Path):
 
 
 
+#: Where .ci/run puts Debian's CPU-only torch (python3-torch, on the system Python) with jaxtyping from PyPI.
+TORCH_VENV = NERFSTUDIO_VENV.parent / "nerfstudio-torch"
+
+
 def _real_dataparser() -> tuple[str, str] | None:
-    """(camera_utils.py, python) of nerfstudio's pose normalisation and a Python with torch, where
-    NERFSTUDIO_CAMERA_UTILS and NERFSTUDIO_PYTHON give them (the project's CI has neither)."""
-    utils, python = os.environ.get("NERFSTUDIO_CAMERA_UTILS"), os.environ.get("NERFSTUDIO_PYTHON")
-    if utils and python and Path(utils).is_file() and shutil.which(python):
-        return utils, python
-    return None
+    """(camera_utils.py, python) of nerfstudio's pose normalisation and a Python with torch: NERFSTUDIO_CAMERA_UTILS
+    and NERFSTUDIO_PYTHON, else .venv/nerfstudio's camera_utils.py and .venv/nerfstudio-torch (what .ci/run
+    builds); None where they are not there."""
+    utils, python = nerfstudio_file("NERFSTUDIO_CAMERA_UTILS", "cameras/camera_utils.py"), nerfstudio_python(TORCH_VENV)
+    return (utils, python) if utils and python else None
 
 
-@pytest.mark.skipif(_real_dataparser() is None, reason="nerfstudio's dataparser is not here: set "
-                    "NERFSTUDIO_CAMERA_UTILS to its cameras/camera_utils.py and NERFSTUDIO_PYTHON to a Python with "
-                    "torch (CPU) and jaxtyping (never the project's environment)")
+@pytest.mark.skipif(_real_dataparser() is None, reason="nerfstudio's dataparser is not here: .ci/run builds "
+                    ".venv/nerfstudio (its camera_utils.py) and .venv/nerfstudio-torch (Debian's python3-torch, "
+                    "jaxtyping), or set NERFSTUDIO_CAMERA_UTILS to its cameras/camera_utils.py and NERFSTUDIO_PYTHON "
+                    "to a Python with torch (CPU) and jaxtyping (never the project's environment)")
 def test_the_real_dataparser_puts_our_dataset_where_poses_puts_it(tmp_path: Path):
     """Our --dataset nerfstudio, normalised by nerfstudio's own code now: its cameras are our model-frame poses,
     and its dataparser_transforms.json is the stored one."""
@@ -210,6 +222,34 @@ def test_the_real_dataparser_puts_our_dataset_where_poses_puts_it(tmp_path: Path
     assert fresh["scale"] == pytest.approx(stored["scale"], abs=1e-12)
 
 # ---- the real viewer, where a nerfstudio checkout and an environment with its packages are given ---------------
+
+def test_the_real_nerfstudio_is_what_ci_builds_unless_a_variable_names_another(tmp_path: Path, monkeypatch):
+    """With no variables the real-nerfstudio tests find .ci/run's environments; a variable wins, even naming
+    nothing (then the test skips rather than run another nerfstudio than the one asked for)."""
+    for name in ("NERFSTUDIO_RENDER_PANEL", "NERFSTUDIO_CAMERA_UTILS", "NERFSTUDIO_PYTHON"):
+        monkeypatch.delenv(name, raising=False)
+    root = Path(__file__).parents[1]
+    for venv in (NERFSTUDIO_VENV, TORCH_VENV):
+        assert f" {venv.relative_to(root)}/bin/python" in (root / ".ci" / "run").read_text()
+    venv = tmp_path / "venv"
+    panel = venv / "lib" / "python3.11" / "site-packages" / "nerfstudio" / "viewer" / "render_panel.py"
+    panel.parent.mkdir(parents=True)
+    panel.write_text("")
+    (venv / "bin").mkdir()
+    (venv / "bin" / "python").symlink_to(sys.executable)
+    assert nerfstudio_file("NERFSTUDIO_RENDER_PANEL", "viewer/render_panel.py", venv) == str(panel)
+    assert nerfstudio_file("NERFSTUDIO_CAMERA_UTILS", "cameras/camera_utils.py", venv) is None
+    assert nerfstudio_python(venv) == str(venv / "bin" / "python")
+    assert nerfstudio_python(tmp_path / "elsewhere") is None
+    other = tmp_path / "render_panel.py"
+    other.write_text("")
+    monkeypatch.setenv("NERFSTUDIO_RENDER_PANEL", str(other))
+    monkeypatch.setenv("NERFSTUDIO_PYTHON", sys.executable)
+    assert nerfstudio_file("NERFSTUDIO_RENDER_PANEL", "viewer/render_panel.py", venv) == str(other)
+    assert nerfstudio_python(venv) == sys.executable
+    monkeypatch.setenv("NERFSTUDIO_RENDER_PANEL", str(tmp_path / "missing.py"))
+    assert nerfstudio_file("NERFSTUDIO_RENDER_PANEL", "viewer/render_panel.py", venv) is None
+
 
 @needs_real_viewer
 def test_the_real_viewer_gives_back_every_frame(tmp_path: Path):

@@ -2,9 +2,10 @@
 the viewer itself: "Load Path" then "Generate Command" with the panel's settings (its defaults unless given).
 
 Written from the panel's code, step for step, with the same packages it uses (``splines``, scipy's PCHIP);
-tests/data/nerfstudio/viewer_driver.py runs the real panel, and its files are what this emulation is checked
-against. Rotations are interpolated as the panel does (its extra 180 degree turn about x, applied on load and
-undone on generate, commutes with the spline: relative rotations are taken in the global frame).
+tests/data/nerfstudio/viewer_driver.py runs the real panel (in CI: PyPI's nerfstudio 1.1.5, whose panel does the
+same sums), and its files are what this emulation is checked against. Rotations are interpolated as the panel
+does (its extra 180 degree turn about x, applied on load and undone on generate, commutes with the spline:
+relative rotations are taken in the global frame).
 """
 
 from __future__ import annotations
@@ -77,19 +78,36 @@ def load_and_generate(data: dict, **panel: object) -> dict:
             "render_width": width, "render_height": height}
 
 
+#: Where .ci/run installs nerfstudio from PyPI (without its dependencies) beside the viewer's packages.
+NERFSTUDIO_VENV = Path(__file__).parents[1] / ".venv" / "nerfstudio"
+
+
+def nerfstudio_file(variable: str, relative: str, venv: Path = NERFSTUDIO_VENV) -> str | None:
+    """One of nerfstudio's own files: the one ``variable`` names, else ``relative`` in ``venv``'s nerfstudio; None
+    where neither is there."""
+    given = os.environ.get(variable)
+    found = [Path(given)] if given else sorted(venv.glob(f"lib/python3*/site-packages/nerfstudio/{relative}"))
+    return str(found[0]) if found and found[0].is_file() else None
+
+
+def nerfstudio_python(venv: Path = NERFSTUDIO_VENV) -> str | None:
+    """NERFSTUDIO_PYTHON, else ``venv``'s Python; None where it is not there."""
+    python = os.environ.get("NERFSTUDIO_PYTHON") or str(venv / "bin" / "python")
+    return python if shutil.which(python) else None
+
+
 def real_viewer() -> tuple[str, str] | None:
-    """(render_panel.py, python) of nerfstudio's real viewer where NERFSTUDIO_RENDER_PANEL and NERFSTUDIO_PYTHON give
-    them, else None (the project's CI has neither: the tests that need them skip)."""
-    panel, python = os.environ.get("NERFSTUDIO_RENDER_PANEL"), os.environ.get("NERFSTUDIO_PYTHON")
-    if panel and python and Path(panel).is_file() and shutil.which(python):
-        return panel, python
-    return None
+    """(render_panel.py, python) of nerfstudio's real viewer: NERFSTUDIO_RENDER_PANEL and NERFSTUDIO_PYTHON, else
+    .venv/nerfstudio's (what .ci/run builds); None where they are not there (the tests that need them skip)."""
+    panel, python = nerfstudio_file("NERFSTUDIO_RENDER_PANEL", "viewer/render_panel.py"), nerfstudio_python()
+    return (panel, python) if panel and python else None
 
 
 #: Marks a test that runs the real viewer's panel (tests/data/nerfstudio/viewer_driver.py).
 needs_real_viewer = pytest.mark.skipif(
-    real_viewer() is None, reason="nerfstudio's viewer is not here: set NERFSTUDIO_RENDER_PANEL to its "
-    "viewer/render_panel.py and NERFSTUDIO_PYTHON to a Python with splines==0.3.0 viser==1.0.0 numpy==2.1.3 scipy "
+    real_viewer() is None, reason="nerfstudio's viewer is not here: .ci/run builds .venv/nerfstudio (nerfstudio "
+    "from PyPI without its dependencies, splines==0.3.0 viser==0.2.7 numpy==2.1.3 scipy), or set "
+    "NERFSTUDIO_RENDER_PANEL to its viewer/render_panel.py and NERFSTUDIO_PYTHON to a Python with those packages "
     "(never the project's environment)")
 
 
