@@ -10,7 +10,8 @@ without images) as its ``nerfstudio-data`` dataparser does at ``ns-train`` with 
 The dataparser's own steps are the few lines of ``Nerfstudio._generate_dataparser_outputs`` (commit 50e0e3c)
 that touch poses: ``orientation_override`` (else "up"), ``center_method`` "poses", ``auto_scale_poses`` (1 / the
 largest absolute coordinate), ``transform_matrix @ applied_transform``. Needs a separate environment with
-``torch`` (CPU) and ``jaxtyping``, and ``NERFSTUDIO_CAMERA_UTILS`` naming nerfstudio's camera_utils.py::
+``torch`` (CPU; CI uses Debian's python3-torch 1.13) and ``jaxtyping``, and ``NERFSTUDIO_CAMERA_UTILS`` naming
+nerfstudio's camera_utils.py (CI: PyPI's nerfstudio 1.1.5, whose normalisation is the commit's)::
 
     NERFSTUDIO_CAMERA_UTILS=.../nerfstudio/cameras/camera_utils.py venv-ns/bin/python dataparser_driver.py [FOLDER]
 

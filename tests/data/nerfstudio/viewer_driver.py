@@ -2,8 +2,10 @@
 headless: its "Load Path" and "Generate Command" buttons, on a viser server on loopback, with its panel at its
 defaults unless told otherwise. The viewer files beside this script were written with it.
 
-Needs a separate environment (never the project's): ``splines==0.3.0 viser==1.0.0 numpy==2.1.3 scipy``, and a
-nerfstudio checkout (commit 50e0e3c was used) whose render_panel.py is given by ``NERFSTUDIO_RENDER_PANEL``::
+Needs a separate environment (never the project's) and nerfstudio's render_panel.py, given by
+``NERFSTUDIO_RENDER_PANEL``: the files here were written with a checkout at commit 50e0e3c and
+``splines==0.3.0 viser==1.0.0 numpy==2.1.3 scipy``; CI runs PyPI's nerfstudio 1.1.5 (the same panel maths) on its
+pinned ``viser==0.2.7`` instead, which gives them back to 1e-15::
 
     NERFSTUDIO_RENDER_PANEL=.../nerfstudio/viewer/render_panel.py venv-ns/bin/python viewer_driver.py
 
