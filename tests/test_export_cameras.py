@@ -341,3 +341,103 @@ def test_gltf_animates_moving_objects_as_nodes(up):
     with pytest.raises(InputError, match="object 'no such' is not a node of the scene"):
         gltf_bytes(poses, width=320, height=180, fps=12.0, near=0.1, far=50.0, scene=scene_meshes("shapes"),
                    objects={"no such": moving})
+
+
+def _ortho_shot(heights):
+    """The path round the origin through an orthographic camera, its height keyed (a list) or fixed (a number)."""
+    path = {key: value for key, value in AROUND.items() if key != "fov"}
+    camera = {"projection": "orthographic"}
+    if isinstance(heights, list):
+        path["ortho_height"] = {"kind": "linear", "keys": heights}
+    else:
+        camera["ortho_height"] = heights
+    return shot(path, camera=camera, output={"width": 320, "height": 180, "fps": 12.0, "duration": 2.0},
+                source=SOURCE)
+
+
+@pytest.mark.parametrize("heights", [3.0, [2.0, 3.0, 4.0, 6.0]], ids=["fixed", "keyed"])
+def test_an_orthographic_shot_exports_a_gltf_orthographic_camera(heights):
+    """glTF's xmag and ymag are half the frame's width and height in scene units: ymag = ortho_height / 2."""
+    from flythrough.run.pipeline import produce
+
+    production = produce(_ortho_shot(heights))
+    data = gltf_bytes(production.poses, width=320, height=180, fps=12.0, near=0.1, far=50.0,
+                      lens=production.lens, ortho_height=production.ortho_height)
+    document, blob = raw_gltf(data)
+    camera = document["cameras"][0]
+    assert camera["type"] == "orthographic" and "perspective" not in camera
+    expected = production.ortho_height / 2
+    assert camera["orthographic"]["ymag"] == pytest.approx(expected[0], rel=1e-6)
+    assert camera["orthographic"]["xmag"] == pytest.approx(expected[0] * 320 / 180, rel=1e-6)
+    animation = _animation(document, blob)
+    if isinstance(heights, list):
+        np.testing.assert_allclose(animation["/cameras/0/orthographic/ymag"][:, 0], expected, rtol=1e-6)
+        np.testing.assert_allclose(animation["/cameras/0/orthographic/xmag"][:, 0], expected * 320 / 180, rtol=1e-6)
+    else:
+        assert not any(name.startswith("/cameras") for name in animation)
+
+
+@needs_validator
+def test_an_orthographic_gltf_is_valid():
+    from flythrough.run.pipeline import produce
+
+    production = produce(_ortho_shot([2.0, 3.0, 4.0, 6.0]))
+    report = validate(gltf_bytes(production.poses, width=320, height=180, fps=12.0, near=0.1, far=50.0,
+                                 lens=production.lens, ortho_height=production.ortho_height))
+    assert (report["numErrors"], report["numWarnings"]) == (0, 0), report["messages"]
+
+
+def test_a_panorama_exports_as_a_perspective_camera_with_a_note():
+    from flythrough.run.pipeline import produce
+
+    path = {key: value for key, value in AROUND.items() if key != "fov"}
+    production = produce(shot(path, camera={"projection": "equirectangular"}, source=SOURCE,
+                              output={"width": 512, "height": 256, "fps": 12.0, "duration": 2.0}))
+    document, _ = raw_gltf(gltf_bytes(production.poses, width=512, height=256, fps=12.0, near=0.1, far=50.0,
+                                       lens=production.lens))
+    camera = document["cameras"][0]
+    assert camera["type"] == "perspective" and camera["perspective"]["yfov"] == pytest.approx(math.pi / 2)
+    assert camera["extras"]["flythrough"]["projection"] == "equirectangular"
+    assert camera["extras"]["flythrough"]["note"].startswith("glTF has no camera of this projection")
+
+
+def _lens_spec(folder: Path, camera: str, *, width: int = 64) -> Path:
+    spec = folder / "lens.toml"
+    spec.write_text(f'[scene]\nbuiltin = "shapes"\n[output]\nwidth = {width}\nheight = 32\nfps = 5\nduration = 1\n'
+                    f'[camera]\n{camera}\n[path]\ntarget = [0, 0.5, 0]\n[path.position]\n'
+                    'keys = [[4, 1.6, 0], [0, 2, 4]]\n')
+    return spec
+
+
+@pytest.mark.parametrize("kind", ["csv", "blender", "open3d"])
+@pytest.mark.parametrize("camera, message", [
+    ('projection = "equirectangular"', "camera.projection: --format {kind} holds pinhole cameras only"),
+    ('projection = "orthographic"\northo_height = 2.0', "not projection = 'orthographic'; use --format json or gltf"),
+    ("distortion = [0.1, 0.0, 0.0, 0.0]", "camera.distortion: --format {kind} holds pinhole cameras only ("),
+])
+def test_a_pose_format_that_holds_pinholes_only_refuses_another_lens(tmp_path: Path, capsys, kind, camera, message):
+    spec = _lens_spec(tmp_path, camera)
+    out = tmp_path / "poses.out"
+    assert cli(["poses", str(spec), "-o", str(out), "--format", kind]) == 2
+    err = capsys.readouterr().err
+    assert message.format(kind=kind) in err and "Traceback" not in err and not out.exists()
+
+
+def test_the_pose_table_holds_the_lens(tmp_path: Path):
+    """JSON poses: the lens block, an orthographic frame's height and no fov where there is no vertical fov."""
+    spec = _lens_spec(tmp_path, 'projection = "orthographic"\northo_height = 2.5')
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "ortho.json")]) == 0
+    table = json.loads((tmp_path / "ortho.json").read_text())
+    assert table["lens"] == {"projection": "orthographic"}
+    assert [frame["ortho_height"] for frame in table["frames"]] == [2.5] * 5
+    assert not any("fov" in frame for frame in table["frames"])
+    spec = _lens_spec(tmp_path, 'projection = "equirectangular"\nstereo = "top-bottom"', width=32)
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "pano.json")]) == 0
+    table = json.loads((tmp_path / "pano.json").read_text())
+    assert table["lens"] == {"projection": "equirectangular", "stereo": "top-bottom", "ipd": 0.064}
+    assert not any("fov" in frame or "ortho_height" in frame for frame in table["frames"])
+    spec = _lens_spec(tmp_path, "fov = 40.0\ndistortion = [0.1, 0.0, 0.0, 0.0]")
+    assert cli(["poses", str(spec), "-o", str(tmp_path / "bent.json")]) == 0
+    table = json.loads((tmp_path / "bent.json").read_text())
+    assert table["lens"] == {"projection": "perspective", "distortion": [0.1, 0.0, 0.0, 0.0]}
+    assert [frame["fov"] for frame in table["frames"]] == [40.0] * 5

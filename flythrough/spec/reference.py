@@ -47,7 +47,7 @@ _TABLES: tuple[tuple[str, type[BaseModel], str], ...] = (
                                       "family's options (below)."),
     ("[path.look_at]", LookAtChannel, "As [path.position], plus `relative_to`."),
     ("[path.up]", PointChannel, "As [path.position]."),
-    ("[path.roll], [path.fov], [path.focus]", ScalarChannel, "Channels of numbers."),
+    ("[path.roll], [path.fov], [path.focus], [path.ortho_height]", ScalarChannel, "Channels of numbers."),
     ("[path.orientation]", OrientationChannel, "Rotation keys instead of look-at points."),
     ("[[objects]]", SceneObject, "One animated scene node or added mesh file, on the camera's rig."),
     ("[objects.scale]", ScaleChannel, "[objects.position], [objects.forward] and [objects.up] are channel "
