@@ -92,7 +92,7 @@ def load_target(
         shot = framed_orbit(object_points(scene.meshes), source=Path.cwd() / f"{name}.toml", scene=source, **extra)
     variant = None if output is not None else sampling.variant(shot)
     out_dir = Path(out_dir) if variant is None else Path(out_dir) / variant
-    production = produce(shot, written=written, meshes=scene.meshes, rests=scene.rests,
+    production = produce(shot, written=written, meshes=scene.meshes, rests=scene.rests, moving=scene.moving,
                          size=sampling.frame_size(shot), ssaa=sampling.ssaa, draft=sampling.draft)
     refuse_unfilmable(production, target)
     return Target(production=production, scene=scene, out_dir=Path(out_dir), name=name)
