@@ -202,3 +202,21 @@ def test_the_key_panel_says_how_long_the_next_interval_is_and_how_it_is_eased() 
     assert interval_text(data, "car", 0, [0, 4]) == "to key 1: 4 s, constant speed (the shot's timing)"
     assert interval_text({"path": {"timing": [[0, 0], [1, 1]]}}, None, 0, None) == (
         "over the shot: eased by distance-time keys")
+
+
+def test_a_camera_through_the_moving_car_is_refused_named_and_drawn_red(tmp_path: Path) -> None:
+    text = (ROOT / "scenes" / "chase" / "chase.toml").read_text(encoding="utf-8")
+    path = tmp_path / "chase.toml"
+    path.write_text(text.replace('dir = "../../renders/chase"', 'dir = "renders"'), encoding="utf-8")
+    session = EditSession.from_spec(path)
+    assert session.refusals() == []
+    session.move_key("position", 1, [0.0, 0.7, 0.0])  # key 1 in the car's frame: inside its body
+    inside = [r for r in session.refusals() if r.startswith("camera inside object 'car' from t = ")]
+    assert inside
+    shown = drawing(session.production(), rests=session.world.rests)
+    spans = [(start, end) for start, end, kind in shown.problems if kind == "inside"]
+    assert len(spans) == len(inside) and len(problem_segments(shown)) > 0
+    assert session.save() == path  # written all the same: work is never lost
+    checked = run_cli("validate", path, timeout=120)  # and validate, on its own, refuses it for the same reasons
+    assert checked.returncode == 2
+    assert all(reason in checked.stdout + checked.stderr for reason in inside)

@@ -18,8 +18,6 @@ from flythrough.run.pipeline import Production, world_at
 
 #: Samples along the shot for the drawn curves.
 SAMPLES = 1200
-#: Interval kinds drawn red on the path and the timeline (the checks' problems).
-PROBLEMS = ("crossing", "inside", "clearance", "occlusion", "near")
 
 
 @dataclass(frozen=True)
@@ -62,8 +60,7 @@ def drawing(production: Production, *, rests: Mapping[str, np.ndarray], bounds: 
     extent = np.concatenate([dense.position, keys, *(p[:, :3, 3] for p in placed.values())]
                             + ([np.asarray(bounds)] if bounds is not None else []))
     check = production.check
-    found = () if check is None else (*check.collisions, *check.occlusions, *check.near_cuts,
-                                      *getattr(check, "intersections", ()))
+    found = () if check is None else (*check.collisions, *check.occlusions, *check.near_cuts, *check.intersections)
     return Drawing(
         path=dense.position,
         look_path=dense.look_at if moving else None,

@@ -14,7 +14,7 @@ def check_report(shot: Shot, check: SceneCheck) -> str:
     if check.min_clearance == float("inf"):
         lines.append("Clearance: no geometry to measure.")
     else:
-        to = getattr(check, "min_object", None) or check.min_mesh
+        to = check.min_object or check.min_mesh
         mesh = f" to {to!r}" if to else ""
         wanted = f" (camera.clearance = {shot.camera.clearance:g})" if shot.camera.clearance > 0 else ""
         lines.append(f"Closest approach {check.min_clearance:.4g}{mesh} at {check.min_time:.2f} s "
