@@ -45,15 +45,17 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
     parser.add_argument("--executor", choices=("local", "ray"), default="local",
                         help="render here (default) or on Ray actors (pip install 'flythrough[ray]')")
     parser.add_argument("--address", default="auto",
-                        help="with --executor ray: 'auto' (a running cluster, else a local instance) or "
-                             "ray://HOST:10001")
-    parser.add_argument("--workers", type=integer_at_least(1), help="with --executor ray: actors (default: CPUs)")
+                        help="with --executor ray: 'auto' (RAY_ADDRESS or the last `ray start` here, else a local "
+                             "instance), HOST:6379 or ray://HOST:10001")
+    parser.add_argument("--workers", type=integer_at_least(1),
+                        help="with --executor ray: actors (default: the cluster's free CPUs)")
     parser.add_argument("--gpus-per-worker", type=float, default=0.0, metavar="F",
                         help="with --executor ray: GPUs each actor reserves (default 0)")
     parser.add_argument(
         "--overwrite", action="store_true", help="re-render frames already complete; replace another shot's frames"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    parser.add_argument("--verbose", action="store_true", help="with --executor ray: Ray's own log lines too")
     parser.add_argument("--size", type=frame_size, metavar="WxH", help="frame size in pixels, e.g. 1280x720")
     parser.add_argument("--scale", type=positive_float, default=1.0, help="scale the frame size, e.g. 0.5")
     parser.add_argument(
@@ -100,18 +102,20 @@ def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | Non
     elif args.shard_count is not None:
         raise InputError("--shard-count only applies with --shard-from-env")
     ray_flags = [f for f, given in (("--workers", args.workers is not None), ("--gpus-per-worker",
-                 args.gpus_per_worker != 0.0), ("--address", args.address != "auto")) if given]
+                 args.gpus_per_worker != 0.0), ("--address", args.address != "auto"), ("--verbose", args.verbose))
+                 if given]
     if args.executor != "ray":
         if ray_flags:
             raise InputError(f"{', '.join(ray_flags)} only apply with --executor ray")
         return shard, None
     if args.claim:
         raise InputError("--claim and --executor ray: Ray's driver already hands frames out one by one; give one")
-    from flythrough.run.ray import RayExecutor, RayOptions, import_ray
+    from flythrough.run.ray import RayExecutor, RayOptions
+    from flythrough.run.ray_cluster import import_ray
 
     import_ray()
     options = RayOptions(address=args.address, workers=args.workers, gpus_per_worker=args.gpus_per_worker)
-    return shard, RayExecutor(options, quiet=args.quiet)
+    return shard, RayExecutor(options, quiet=args.quiet, verbose=args.verbose)
 
 
 def run(args: argparse.Namespace) -> int:

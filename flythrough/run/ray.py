@@ -1,37 +1,38 @@
 """``render --executor ray``: frames rendered by Ray actors, written by this process alone.
 
-Each actor is one process with one offscreen GL context and the scene, shipped to it once through Ray's
-object store (the loaded scene pickles whole, so no shared file system is needed). The driver hands frames
-out one at a time from a queue (a fast actor takes more frames), gets back the encoded files with their
-sha256, checks them and writes them through the same atomic writer and progress log as a local render, so
-the output is byte-identical to one and a killed driver resumes like any render.
+Each actor is one process with one offscreen GL context and the scene, shipped to it through Ray's object
+store (the loaded scene pickles whole, so no shared file system is needed). The driver hands frames out one
+at a time, only to actors that have started (a fast actor takes more frames), gets back the encoded files with
+their sha256, checks them and writes them through the same atomic writer and progress log as a local render,
+so the output is byte-identical to one and a killed driver resumes like any render.
 
-Faults: an actor that dies (killed, out of memory, node lost) is restarted by Ray (``max_restarts``) and its
-frame goes back into the queue; a frame that fails ``tries`` times (raising, or killing its actor) is given
-up, reported by index, and the run goes on with every other frame. Ray is an optional dependency
-(``pip install 'flythrough[ray]'``), imported only here.
+Faults: an actor that dies (killed, out of memory, its node lost) has its frame requeued at once, with one line
+saying so, and is restarted by Ray (``max_restarts``) wherever the cluster has room; the run ends as soon as
+every frame is written, whether or not a restart was ever placed, and kills its actors on the way out. A frame
+that fails ``tries`` times (raising, or killing its actor) is given up, reported by index, and the run goes on
+with every other frame. Finding and joining the cluster: :mod:`flythrough.run.ray_cluster`.
 """
 
 from __future__ import annotations
 
 import collections
+import contextlib
 import hashlib
+import logging
 import os
 import signal
 import sys
 import time
-from collections.abc import Iterable, Iterator, Sized
+from collections.abc import Callable, Iterable, Iterator, Sized
 from dataclasses import dataclass
 from types import ModuleType
 from typing import TYPE_CHECKING
 
 from flythrough.errors import InputError, RenderError
+from flythrough.run.ray_cluster import connect, import_ray, placeable_workers
 
 if TYPE_CHECKING:
     from flythrough.render.job import EncodedFrame, RenderJob
-
-INSTALL_HINT = "pip install 'flythrough[ray]'"
-
 
 @dataclass(frozen=True)
 class RayOptions:
@@ -60,35 +61,34 @@ class RayOptions:
                              "max_restarts >= 0")
 
 
-def import_ray() -> ModuleType:
-    """The ray module, or an InputError that says how to install it."""
-    try:
-        import ray
-    except ImportError:
-        raise InputError(f"--executor ray needs Ray, which is not installed: {INSTALL_HINT}") from None
-    return ray
-
-
 class FrameActor:
-    """One Ray actor: a GL context and the job's scene, rendering and encoding the frames it is handed."""
+    """One Ray actor: a GL context and the job's scene, rendering and encoding the frames it is handed.
 
-    def __init__(self, job_box: list) -> None:
+    The job comes through :meth:`start`, not the constructor: Ray keeps a restartable actor's constructor
+    arguments pinned and logs an error for each one; the driver calls ``start`` again after a restart."""
+
+    def __init__(self) -> None:
+        self._job: RenderJob | None = None
+        self._gl: object = None
+
+    def start(self, job_box: list) -> tuple[str, str, int]:
+        """Load the job (`job_box`: its object ref, boxed so Ray hands the ref over unresolved), once per
+        process; (node id, node address, pid) of where this actor runs."""
         import ray
 
         from flythrough.gl.platform import egl_device_for_gpu, load_pyrender
         from flythrough.render.frame import offscreen, prepare_scene
 
-        gpus = ray.get_gpu_ids()
-        if gpus:  # EGL ignores CUDA_VISIBLE_DEVICES: choose the device of the GPU Ray assigned
-            os.environ["EGL_DEVICE_ID"] = str(egl_device_for_gpu(int(gpus[0])))
-        load_pyrender(None)  # before the job unpickles: pyrender binds its GL platform on import
-        self._job = ray.get(job_box[0])
-        self._gl = offscreen(self._job).__enter__()
-        prepare_scene(self._job)
-
-    def pid(self) -> int:
-        """This actor's process id (tests kill it to check recovery)."""
-        return os.getpid()
+        if self._job is None:
+            gpus = ray.get_gpu_ids()
+            if gpus:  # EGL ignores CUDA_VISIBLE_DEVICES: choose the device of the GPU Ray assigned
+                os.environ["EGL_DEVICE_ID"] = str(egl_device_for_gpu(int(gpus[0])))
+            load_pyrender(None)  # before the job unpickles: pyrender binds its GL platform on import
+            job = ray.get(job_box[0])
+            self._gl = offscreen(job).__enter__()
+            prepare_scene(job)
+            self._job = job
+        return ray.get_runtime_context().get_node_id(), ray.util.get_node_ip_address(), os.getpid()
 
     def render(self, index: int) -> tuple[int, dict[str, bytes], dict[str, str]]:
         """Frame `index` encoded: (index, {kind: bytes}, {kind: sha256})."""
@@ -98,41 +98,87 @@ class FrameActor:
         return index, files, {kind: hashlib.sha256(data).hexdigest() for kind, data in files.items()}
 
 
-def _connect(ray: ModuleType, address: str) -> bool:
-    """Join the cluster at `address` or start a local instance; True when this call started Ray.
+def _say(message: str) -> None:
+    from tqdm import tqdm
 
-    Ray's core worker installs its own SIGTERM handler in the driver, which kills the process on the spot;
-    flythrough's (stop like Ctrl-C: frames written so far kept, Ray shut down, exit 143) is put back.
-    """
-    if ray.is_initialized():
-        return False
-    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    quiet = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+    tqdm.write(message, file=sys.stderr)  # above the progress bar, when there is one
+
+
+@contextlib.contextmanager
+def _quiet_ray(verbose: bool) -> Iterator[None]:
+    """Ray's Python log lines (worker deaths, lost nodes: flythrough says those in one line) off, unless
+    `verbose`; its C++ core logs only to its files (RAY_BACKEND_LOG_LEVEL is read when Ray connects)."""
+    logger = logging.getLogger("ray")
+    level, saved = logger.level, os.environ.get("RAY_BACKEND_LOG_LEVEL")
+    if not verbose:
+        logger.setLevel(logging.CRITICAL)
     try:
-        if address != "auto":
-            ray.init(address=address, **quiet)
-            return False
-        try:
-            ray.init(address="auto", **quiet)
-            return False
-        except ConnectionError:  # no cluster running: start one on this machine
-            ray.init(num_cpus=os.cpu_count() or 1, **quiet)
-            return True
+        yield
     finally:
-        for sig, handler in handlers.items():
-            if handler is not None:
-                signal.signal(sig, handler)
+        logger.setLevel(level)
+        if saved is not None:
+            os.environ["RAY_BACKEND_LOG_LEVEL"] = saved
+
+
+class _SignalRecorder:
+    """Ray turns an exception that a signal handler raises inside ``ray.wait``/``ray.get`` into a plain
+    KeyboardInterrupt (flythrough's SIGTERM would end as "interrupted (SIGINT)", 130): this wraps the
+    handlers and re-raises the handler's own exception in its place."""
+
+    def __init__(self) -> None:
+        self.raised: BaseException | None = None
+        self.saved: dict[int, object] = {}
+
+    def __enter__(self) -> _SignalRecorder:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            handler = signal.getsignal(sig)
+            if callable(handler):
+                self.saved[sig] = handler
+                signal.signal(sig, self._wrap(handler))
+        return self
+
+    def _wrap(self, handler: Callable) -> Callable:
+        def record(signum: int, frame: object) -> None:
+            try:
+                handler(signum, frame)
+            except BaseException as error:
+                self.raised = error
+                raise
+
+        return record
+
+    def __exit__(self, kind: type | None, error: BaseException | None, trace: object) -> None:
+        for sig, handler in self.saved.items():
+            signal.signal(sig, handler)
+        if isinstance(error, KeyboardInterrupt) and self.raised is not None and error is not self.raised:
+            raise self.raised.with_traceback(None) from None
 
 
 class RayExecutor:
     """An :class:`~flythrough.render.job.Executor` on Ray actors (see the module docstring)."""
 
-    def __init__(self, options: RayOptions, *, quiet: bool = True, actor: type = FrameActor) -> None:
-        """actor : the actor class (a :class:`FrameActor` or a subclass of it)."""
-        self.options, self.quiet, self.actor = options, quiet, actor
+    def __init__(self, options: RayOptions, *, quiet: bool = True, verbose: bool = False,
+                 actor: type = FrameActor) -> None:
+        """quiet : no progress bar; verbose : Ray's own log lines too; actor : the actor class (a
+        :class:`FrameActor` or a subclass of it)."""
+        self.options, self.quiet, self.verbose, self.actor = options, quiet, verbose, actor
 
     def check(self, job: RenderJob) -> None:
         """Nothing to check here: the frame buffer limit is the workers' (each actor's context says so)."""
+
+    def _count(self, ray: ModuleType, total: int | None) -> int:
+        """The actors to start: --workers, or one per free CPU (and GPUs), at most one per frame; a line when
+        some of them cannot be placed now."""
+        free = placeable_workers(ray, self.options.gpus_per_worker)
+        count = self.options.workers or max(1, free)
+        count = count if total is None else min(count, total)
+        if count > free:
+            room = (f"{free} free CPU(s)" if not self.options.gpus_per_worker
+                    else f"room for {free} actor(s) of {self.options.gpus_per_worker:g} GPU(s)")
+            given = f"--workers {count}" if self.options.workers else "the render"
+            _say(f"render: {given}, but the Ray cluster has {room}: {count - free} actor(s) wait to be placed "
+                 "(frames go to the actors that have started)")
+        return count
 
     def frames(self, job: RenderJob, indices: Iterable[int]) -> Iterator[EncodedFrame]:
         from flythrough.run.local import progress_bar
@@ -141,98 +187,153 @@ class RayExecutor:
         total = len(indices) if isinstance(indices, Sized) else None
         if total == 0:
             return
-        started = _connect(ray, self.options.address)
-        try:
-            job_ref = ray.put(job)
-            count = self.options.workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
-            actor_class = ray.remote(
-                num_cpus=1, num_gpus=self.options.gpus_per_worker, max_restarts=self.options.max_restarts,
-                max_task_retries=0,
-            )(self.actor)
-            actors = [actor_class.remote([job_ref]) for _ in range(count if total is None else min(count, total))]
-            driver = _Driver(ray, actors, indices, tries=self.options.tries)
-            with progress_bar(total, quiet=self.quiet) as bar:
-                for frame in driver.results():
-                    yield frame
-                    bar.update()
-            if driver.failed:
-                shown = ", ".join(str(i) for i in sorted(driver.failed)[:20]) + (" ..." if len(driver.failed) > 20
-                                                                                 else "")
-                raise RenderError(f"{len(driver.failed)} frame(s) failed on {self.options.tries} tries each: {shown}"
-                                  f"; every other frame is written, a rerun renders only what is missing")
-        finally:
-            if started:
-                ray.shutdown()
+        with _quiet_ray(self.verbose), _SignalRecorder():
+            initialized, _ = connect(ray, self.options.address, verbose=self.verbose)
+            actors: list = []
+            try:
+                actor_class = ray.remote(
+                    num_cpus=1, num_gpus=self.options.gpus_per_worker, max_restarts=self.options.max_restarts,
+                    max_task_retries=0,
+                )(self.actor)
+                actors = [actor_class.remote() for _ in range(self._count(ray, total))]
+                driver = _Driver(ray, actors, [ray.put(job)], indices, tries=self.options.tries)
+                with progress_bar(total, quiet=self.quiet) as bar:
+                    for frame in driver.results():
+                        yield frame
+                        bar.update()
+            finally:
+                for actor in actors:  # the restarts still pending too: nothing of this run stays on the cluster
+                    with contextlib.suppress(Exception):
+                        ray.kill(actor, no_restart=True)
+                if initialized:
+                    ray.shutdown()
+        if driver.failed:
+            shown = ", ".join(str(i) for i in sorted(driver.failed)[:20]) + (" ..." if len(driver.failed) > 20
+                                                                             else "")
+            raise RenderError(f"{len(driver.failed)} frame(s) failed on {self.options.tries} tries each: {shown}"
+                              f"; every other frame is written, a rerun renders only what is missing")
+
+
+@dataclass
+class _Worker:
+    """One actor of the run: its number (as the lines name it), its handle, where it last started, and how
+    often it died."""
+
+    number: int
+    handle: object
+    where: str = ""
+    deaths: int = 0
 
 
 class _Driver:
-    """The queue of frames and the actors' in-flight calls: one frame per actor at a time, so a dead actor's
+    """The queue of frames and the actors' calls: one frame per started actor at a time, so a dead actor's
     frame is known exactly and only that frame's tries are counted. New frames are drawn from `indices`
-    lazily, as actors fall idle; retried frames go first."""
+    lazily, as actors fall idle; retried frames go first. Actors not started (not placed yet, restarting)
+    are asked again, but never waited for once no frame is left."""
 
-    def __init__(self, ray: ModuleType, actors: list, indices: Iterable[int], *, tries: int) -> None:
-        self.ray, self.tries = ray, tries
+    def __init__(self, ray: ModuleType, actors: list, job_box: list, indices: Iterable[int], *, tries: int) -> None:
+        self.ray, self.tries, self.job_box = ray, tries, job_box
         self.fresh = iter(indices)
+        self.ahead: collections.deque[int] = collections.deque()  # drawn from `fresh` to see if any is left
         self.retry: collections.deque[int] = collections.deque()
-        self.idle = list(actors)
-        self.in_flight: dict[object, tuple[object, int]] = {}
-        self.recovering: dict[object, object] = {}
+        self.idle: list[_Worker] = []
+        self.in_flight: dict[object, tuple[_Worker, int]] = {}
+        self.starting: dict[object, _Worker] = {}
         self.attempts: collections.Counter[int] = collections.Counter()
         self.failed: dict[int, str] = {}
+        self.start_error = ""
+        for number, actor in enumerate(actors):
+            self._start(_Worker(number, actor))
+
+    def _start(self, worker: _Worker) -> None:
+        self.starting[worker.handle.start.remote(self.job_box)] = worker
 
     def _next(self) -> int | None:
         if self.retry:
             return self.retry.popleft()
+        if self.ahead:
+            return self.ahead.popleft()
         return next(self.fresh, None)
+
+    def _frames_left(self) -> bool:
+        if self.retry or self.ahead:
+            return True
+        following = next(self.fresh, None)
+        if following is None:
+            return False
+        self.ahead.append(following)
+        return True
 
     def results(self) -> Iterator[EncodedFrame]:
         """Yield (index, files) of each frame as it arrives, until every frame is done or given up."""
-        errors = self.ray.exceptions
         while True:
-            while self.idle:
-                index = self._next()
-                if index is None:
-                    break
-                actor = self.idle.pop()
-                self.in_flight[actor.render.remote(index)] = (actor, index)
-            if not self.in_flight and not self.recovering:
-                for index in [*self.retry, *self.fresh]:
-                    self.failed[index] = "no Ray actor left to render it"
+            while self.idle and (index := self._next()) is not None:
+                worker = self.idle.pop()
+                self.in_flight[worker.handle.render.remote(index)] = (worker, index)
+            if not self.in_flight and not self._frames_left():
                 return
-            ready, _ = self.ray.wait([*self.in_flight, *self.recovering], num_returns=1)
+            if not self.in_flight and not self.starting:
+                reason = self.start_error or "no Ray actor left to render it"
+                for index in [*self.retry, *self.ahead, *self.fresh]:
+                    self.failed[index] = reason
+                return
+            ready, _ = self.ray.wait([*self.in_flight, *self.starting], num_returns=1)
             ref = ready[0]
-            if ref in self.recovering:
-                actor = self.recovering.pop(ref)
-                try:
-                    self.ray.get(ref)
-                    self.idle.append(actor)
-                except errors.ActorDiedError:
-                    pass  # out of restarts: the others carry on
-                except errors.RayActorError:  # still restarting: ask again shortly
-                    time.sleep(0.1)
-                    self.recovering[actor.pid.remote()] = actor
-                continue
-            actor, index = self.in_flight.pop(ref)
-            try:
-                got, files, checksums = self.ray.get(ref)
-            except errors.RayTaskError as error:  # the frame raised: the actor is fine
-                self._retry(index, f"{type(error.cause).__name__}: {error.cause}")
-                self.idle.append(actor)
-                continue
-            except errors.RayActorError as error:  # the actor died rendering it: wait for its restart
-                self._retry(index, f"its Ray actor died ({type(error).__name__})")
-                self.recovering[actor.pid.remote()] = actor
-                continue
-            self.idle.append(actor)
-            if got != index or any(hashlib.sha256(files[k]).hexdigest() != v for k, v in checksums.items()):
-                self._retry(index, "its files arrived damaged (checksum mismatch)")
-                continue
-            yield index, files
+            if ref in self.starting:
+                self._started(ref, self.starting.pop(ref))
+            else:
+                frame = self._rendered(ref, *self.in_flight.pop(ref))
+                if frame is not None:
+                    yield frame
 
-    def _retry(self, index: int, reason: str) -> None:
+    def _started(self, ref: object, worker: _Worker) -> None:
+        errors = self.ray.exceptions
+        try:
+            node, address, _ = self.ray.get(ref)
+        except errors.ActorDiedError:
+            return  # out of restarts (or killed): the others carry on
+        except errors.RayActorError:  # restarting, or its node unreachable: ask again shortly
+            time.sleep(0.1)
+            self._start(worker)
+            return
+        except errors.RayTaskError as error:  # this node cannot render (no GL, say): the others carry on
+            self.start_error = f"its Ray actor could not start: {type(error.cause).__name__}: {error.cause}"
+            _say(f"render: Ray actor {worker.number} could not start: {type(error.cause).__name__}: {error.cause}")
+            with contextlib.suppress(Exception):
+                self.ray.kill(worker.handle, no_restart=True)
+            return
+        worker.where = f"node {address} ({node[:8]})"
+        if worker.deaths:
+            _say(f"render: Ray actor {worker.number} restarted on {worker.where}")
+        self.idle.append(worker)
+
+    def _rendered(self, ref: object, worker: _Worker, index: int) -> EncodedFrame | None:
+        errors = self.ray.exceptions
+        try:
+            got, files, checksums = self.ray.get(ref)
+        except errors.RayTaskError as error:  # the frame raised: the actor is fine
+            self._retry(index, f"{type(error.cause).__name__}: {error.cause}")
+            self.idle.append(worker)
+            return None
+        except errors.RayActorError as error:  # the actor died rendering it (killed, its node lost)
+            worker.deaths += 1
+            again = self._retry(index, f"its Ray actor died ({type(error).__name__})")
+            _say(f"render: Ray actor {worker.number} on {worker.where} lost ({type(error).__name__}): frame "
+                 f"{index} {'requeued' if again else 'given up'}")
+            self._start(worker)
+            return None
+        self.idle.append(worker)
+        if got != index or any(hashlib.sha256(files[k]).hexdigest() != v for k, v in checksums.items()):
+            self._retry(index, "its files arrived damaged (checksum mismatch)")
+            return None
+        return index, files
+
+    def _retry(self, index: int, reason: str) -> bool:
+        """Count a failed try of frame `index`; True when it goes back into the queue."""
         self.attempts[index] += 1
         if self.attempts[index] >= self.tries:
             self.failed[index] = reason
-            print(f"render: frame {index} failed on each of {self.tries} tries, last: {reason}", file=sys.stderr)
-        else:
-            self.retry.append(index)
+            _say(f"render: frame {index} failed on each of {self.tries} tries, last: {reason}")
+            return False
+        self.retry.append(index)
+        return True

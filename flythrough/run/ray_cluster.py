@@ -1,0 +1,213 @@
+"""Finding, joining or starting the Ray cluster of ``render --executor ray``, and keeping Ray on this machine.
+
+Ray's defaults reach beyond the machine: a head it starts runs a usage-stats module in its dashboard process
+that, even with usage stats off, probes cloud-metadata endpoints (169.254.169.254, metadata.google.internal)
+unless ``~/ray_bootstrap_config.yaml`` names the provider, and a head started the ``ray start`` way posts a
+"usage disabled" report to usage-stats.ray.io; and Ray rewrites a loopback address (``127.0.0.1``) to the
+host's routable address, found by a socket "connected" to 8.8.8.8. :func:`on_this_machine` turns each of these
+off for the Ray processes started inside it (they inherit the environment): every Ray instance flythrough
+starts, and the clusters its tests build, talk to loopback only.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ipaddress
+import os
+import signal
+import site
+import socket
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from types import ModuleType
+
+from flythrough.errors import InputError
+
+INSTALL_HINT = "pip install 'flythrough[ray]'"
+#: Seconds to wait for a cluster address to answer before it is an input error.
+CONNECT_TIMEOUT = 10.0
+#: What Ray's dashboard reads to learn the cloud provider instead of asking metadata endpoints.
+BOOTSTRAP_CONFIG = "ray_bootstrap_config.yaml"
+
+
+def import_ray() -> ModuleType:
+    """The ray module, or an InputError that says how to install it."""
+    try:
+        import ray
+    except ImportError:
+        raise InputError(f"--executor ray needs Ray, which is not installed: {INSTALL_HINT}") from None
+    return ray
+
+
+def _ray_address_file() -> Path:
+    """Where ``ray start`` records the cluster it started (Ray's own rule: RAY_TMPDIR, TMPDIR, /tmp)."""
+    base = os.environ.get("RAY_TMPDIR") or os.environ.get("TMPDIR") or "/tmp"
+    return Path(base) / "ray" / "ray_current_cluster"
+
+
+def resolve_address(address: str) -> tuple[str | None, str]:
+    """The cluster address to join and where it came from; (None, why) when "auto" finds no cluster.
+
+    "auto" is RAY_ADDRESS, else the cluster the last ``ray start`` on this machine recorded. Ray would also
+    join any GCS process it finds running; flythrough does not (a stranger's instance is not "the" cluster).
+    """
+    if address != "auto":
+        return address, "--address"
+    if os.environ.get("RAY_ADDRESS"):
+        return os.environ["RAY_ADDRESS"], "RAY_ADDRESS"
+    recorded = _ray_address_file()
+    with contextlib.suppress(OSError, UnicodeDecodeError):
+        found = recorded.read_text().strip()
+        if found:
+            return found, str(recorded)
+    return None, "no cluster found"
+
+
+def _host_port(address: str, source: str) -> tuple[str, int]:
+    """HOST and PORT of "HOST:PORT" or "ray://HOST:PORT" (IPv6 in brackets)."""
+    rest = address.removeprefix("ray://")
+    host, _, port = rest.rpartition(":")
+    host = host.strip("[]")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise InputError(f"{address} ({source}): expected HOST:PORT or ray://HOST:PORT")
+    return host, int(port)
+
+
+def is_loopback(host: str) -> bool:
+    """Whether `host` names this machine's loopback interface."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _wait_for_answer(address: str, source: str, timeout: float = CONNECT_TIMEOUT) -> None:
+    """Return once something accepts a TCP connection at `address`; an InputError after `timeout` s.
+
+    Ray itself retries a dead address for minutes while it prints warnings; a cluster that is just starting
+    gets the same `timeout` here.
+    """
+    host, port = _host_port(address, source)
+    deadline = time.monotonic() + timeout
+    while True:
+        left = deadline - time.monotonic()
+        try:
+            with socket.create_connection((host, port), timeout=max(0.1, min(left, 2.0))):
+                return
+        except OSError:
+            if left <= 0:
+                raise InputError(f"no Ray cluster answers at {address} ({source}) after {timeout:g} s: start one "
+                                 "(ray start --head) or give --address HOST:6379 or ray://HOST:10001") from None
+            time.sleep(min(0.5, max(left, 0)))
+
+
+def _state_dir() -> Path:
+    """A private directory of this user for the bootstrap config (Ray's temp root, like Ray's own files)."""
+    base = Path(os.environ.get("RAY_TMPDIR") or tempfile.gettempdir()) / f"flythrough-ray-{os.getuid()}"
+    base.mkdir(mode=0o700, exist_ok=True)
+    if base.is_symlink() or base.stat().st_uid != os.getuid():
+        raise InputError(f"{base}: expected a directory of this user's (not a symlink) for Ray's bootstrap config")
+    config = base / BOOTSTRAP_CONFIG
+    if not config.is_file():
+        partial = base / f".{BOOTSTRAP_CONFIG}.{os.getpid()}"
+        partial.write_text("# written by flythrough: a local cluster, so Ray asks no cloud-metadata endpoint\n"
+                           "provider:\n  type: local\n")
+        partial.replace(config)
+    return base
+
+
+#: The environment of every Ray process started inside :func:`on_this_machine`, and why.
+LOOPBACK_ENV = {
+    "RAY_USAGE_STATS_ENABLED": "0",  # no usage report
+    "RAY_USAGE_STATS_REPORT_URL": "http://127.0.0.1:9/",  # not even the "usage disabled" one of `ray start` heads
+    "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",  # node address: loopback, never the 8.8.8.8 probe's routable one
+}
+
+
+@contextlib.contextmanager
+def on_this_machine(ray: ModuleType) -> Iterator[None]:
+    """Ray processes started inside keep to loopback: :data:`LOOPBACK_ENV`, and HOME a private directory holding
+    a ``ray_bootstrap_config.yaml`` of a local provider, so the dashboard's usage module reads it instead of
+    asking cloud-metadata endpoints (PYTHONUSERBASE keeps the user's site-packages where they were).
+    The environment and Ray's already-imported switch are restored on the way out."""
+    from ray._private import ray_constants
+
+    env = dict(LOOPBACK_ENV, HOME=str(_state_dir()), PYTHONUSERBASE=os.environ.get("PYTHONUSERBASE")
+               or site.getuserbase())
+    saved = {name: os.environ.get(name) for name in env}
+    cluster_switch = ray_constants.ENABLE_RAY_CLUSTER
+    os.environ.update(env)
+    ray_constants.ENABLE_RAY_CLUSTER = False  # read at import; this process imported Ray already
+    try:
+        yield
+    finally:
+        ray_constants.ENABLE_RAY_CLUSTER = cluster_switch
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+def _check_client(address: str) -> None:
+    if address.startswith("ray://"):
+        try:
+            import grpc  # noqa: F401
+        except ImportError:
+            raise InputError(f"--address {address}: Ray Client needs grpcio, which is not installed: "
+                             f"{INSTALL_HINT} (or pip install 'ray[client]')") from None
+
+
+def connect(ray: ModuleType, address: str = "auto", *, verbose: bool = False) -> tuple[bool, bool]:
+    """Join the cluster `address` resolves to, or start a local instance (usage stats off, no dashboard, on
+    loopback); (this call ran ray.init, it started the instance). Nothing when Ray is initialized already.
+
+    Ray's ``ray.init`` replaces the SIGTERM handler with one that exits 15 at once, during and after the
+    call; flythrough's own (stop like Ctrl-C, exit 143) is put back, and a SIGTERM that came during the call
+    is raised again once it is."""
+    if ray.is_initialized():
+        return False, False
+    found, source = resolve_address(address)
+    if found is not None:
+        _wait_for_answer(found, source)
+        _check_client(found)
+    kwargs = {"include_dashboard": False, "log_to_driver": verbose, "configure_logging": verbose}
+    local = found is None or is_loopback(_host_port(found, source)[0])
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    stopped = False
+    try:
+        with on_this_machine(ray) if local else contextlib.nullcontext():
+            if found is None:
+                ray.init(address="local", num_cpus=os.cpu_count() or 1, **kwargs)
+            elif found.startswith("ray://"):
+                ray.init(address=found, log_to_driver=verbose)
+            else:
+                ray.init(address=found, **kwargs)
+    except SystemExit as stop:  # Ray's own SIGTERM handler
+        if stop.code != signal.SIGTERM:
+            raise
+        stopped = True
+    finally:
+        for sig, handler in handlers.items():
+            if handler is not None:
+                signal.signal(sig, handler)
+    if stopped:
+        with contextlib.suppress(Exception):
+            ray.shutdown()
+        signal.raise_signal(signal.SIGTERM)  # flythrough's handler: exit 143 with its message
+        sys.exit(128 + signal.SIGTERM)  # no handler of flythrough's: as Ray would, but with 143
+    return True, found is None
+
+
+def placeable_workers(ray: ModuleType, gpus_per_worker: float) -> int:
+    """How many actors of one CPU (and `gpus_per_worker` GPUs) the cluster's free resources hold now."""
+    free = ray.available_resources()
+    count = int(free.get("CPU", 0) + 1e-9)
+    if gpus_per_worker > 0:
+        count = min(count, int(free.get("GPU", 0) / gpus_per_worker + 1e-9))
+    return count
