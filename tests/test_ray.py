@@ -308,13 +308,24 @@ def test_ray_render_equals_a_local_render_with_actors_on_both_nodes(cluster, spe
     from flythrough.run.ray import FrameActor, RayExecutor, RayOptions
 
     class Where(FrameActor):
-        """Says on which node each frame was rendered (the node id, in a file of the test)."""
+        """Says on which node each actor started and each frame was rendered (node ids, in files of the
+        test); renders only once actors on two nodes have started (frames go to started actors only, and a
+        fast first actor could render all of them while the other starts), or after 120 s."""
 
         log: Path
+
+        def start(self, job_box):
+            where = super().start(job_box)
+            with open(self.log.with_suffix(".started"), "a") as log:
+                log.write(where[0] + "\n")
+            return where
 
         def render(self, index):
             import ray
 
+            started, deadline = self.log.with_suffix(".started"), time.monotonic() + 120
+            while len(set(started.read_text().split())) < 2 and time.monotonic() < deadline:
+                time.sleep(0.05)
             with open(self.log, "a") as log:
                 log.write(ray.get_runtime_context().get_node_id() + "\n")
             return super().render(index)

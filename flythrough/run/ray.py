@@ -22,6 +22,7 @@ import logging
 import os
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sized
 from dataclasses import dataclass
@@ -130,6 +131,8 @@ class _SignalRecorder:
         self.saved: dict[int, object] = {}
 
     def __enter__(self) -> _SignalRecorder:
+        if threading.current_thread() is not threading.main_thread():
+            return self  # handlers run in the main thread only; nothing to wrap
         for sig in (signal.SIGINT, signal.SIGTERM):
             handler = signal.getsignal(sig)
             if callable(handler):
