@@ -33,6 +33,8 @@ from flythrough.errors import InputError, RenderError
 
 pytestmark = needs_gl
 COUNT = 36
+#: The whole shot: the node-loss test needs a render long enough for the second node's actor to start.
+LONG = 180
 SIZE = (160, 120)
 #: Seconds any one render here may take (a hang fails its test instead of blocking the suite).
 RENDER_TIMEOUT = 240.0
@@ -47,6 +49,10 @@ def _render_args(spec: Path, out_dir: Path, *extra: str, count: int = COUNT) -> 
 
 def _frames(out_dir: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(out_dir.glob("frame_*.png"))}
+
+
+def _first(reference: dict[str, bytes], count: int = COUNT) -> dict[str, bytes]:
+    return {name: reference[name] for name in sorted(reference)[:count]}
 
 
 def _rendered(stdout: str) -> int:
@@ -143,7 +149,8 @@ class RayCluster:
         if self.client_port:
             head["ray_client_server_port"] = self.client_port
         with on_this_machine(ray):
-            self.cluster = Cluster(initialize_head=True, head_node_args=head)
+            # enable_token_auth=False: Cluster would otherwise set RAY_AUTH_MODE=token in this process
+            self.cluster = Cluster(initialize_head=True, head_node_args=head, enable_token_auth=False)
             self.second = self.cluster.add_node(**NODE)
             ray.init(address=self.cluster.address, log_to_driver=False, configure_logging=False)
         cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the test's actor classes travel by value
@@ -190,11 +197,12 @@ def spec(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def reference(spec, tmp_path_factory) -> dict[str, bytes]:
+    """The local render of the whole shot: every test compares its frames with these."""
     out_dir = tmp_path_factory.mktemp("reference")
-    done = run_cli(*_render_args(spec, out_dir), timeout=RENDER_TIMEOUT)
+    done = run_cli(*_render_args(spec, out_dir, count=LONG), timeout=RENDER_TIMEOUT)
     assert done.returncode == 0, done.stderr
     frames = _frames(out_dir)
-    assert len(frames) == COUNT
+    assert len(frames) == LONG
     return frames
 
 
@@ -333,7 +341,7 @@ def test_ray_render_equals_a_local_render_with_actors_on_both_nodes(cluster, spe
     Where.log = tmp_path / "nodes.log"
     result = _render_with(RayExecutor(RayOptions(workers=2), actor=Where), spec, tmp_path / "out")
     assert sorted(result.rendered) == list(range(COUNT))
-    assert _frames(tmp_path / "out") == reference
+    assert _frames(tmp_path / "out") == _first(reference)
     assert len(set(Where.log.read_text().split())) == 2  # both nodes rendered
 
 
@@ -355,7 +363,7 @@ def test_a_killed_ray_actor_is_replaced(cluster, spec, reference, tmp_path):
     result = _render_with(RayExecutor(RayOptions(workers=2), actor=DiesOnce), spec, tmp_path / "out")
     assert DiesOnce.marker.exists()  # an actor really died
     assert sorted(result.rendered) == list(range(COUNT))  # every frame written exactly once
-    assert _frames(tmp_path / "out") == reference
+    assert _frames(tmp_path / "out") == _first(reference)
 
 
 def test_a_frame_that_always_fails_is_reported_by_index(cluster, spec, reference, tmp_path):
@@ -370,7 +378,7 @@ def test_a_frame_that_always_fails_is_reported_by_index(cluster, spec, reference
     with pytest.raises(RenderError, match=r"1 frame\(s\) failed on 3 tries each: 3;"):
         _render_with(RayExecutor(RayOptions(workers=2), actor=AlwaysFailsOn3), spec, tmp_path / "out")
     written = _frames(tmp_path / "out")
-    assert sorted(written) == sorted(name for name in reference if name != "frame_000003.png")
+    assert sorted(written) == sorted(name for name in _first(reference) if name != "frame_000003.png")
     assert all(written[name] == reference[name] for name in written)
 
 
@@ -398,8 +406,8 @@ def test_losing_a_node_mid_render_ends_the_run_at_its_last_frame(cluster, spec, 
     import psutil
 
     out_dir = tmp_path / "out"
-    child = _start(spec, out_dir, command_env, "--address", cluster.address, "--workers", "2")
-    node = cluster.second.node_id
+    child = _start(spec, out_dir, command_env, "--address", cluster.address, "--workers", "2", count=LONG)
+    node, removed = cluster.second.node_id, False
 
     def rendering_on_the_second_node() -> bool:
         """An actor of the render on the second node is in a render call (Ray names its process after it)."""
@@ -412,14 +420,16 @@ def test_losing_a_node_mid_render_ends_the_run_at_its_last_frame(cluster, spec, 
     try:
         _wait_for(rendering_on_the_second_node, child, "frame on the second node")
         cluster.cluster.remove_node(cluster.second, allow_graceful=False)
+        removed = True
         out, err = child.communicate(timeout=RENDER_TIMEOUT)
         ended = time.time()
     finally:
         if child.poll() is None:
             child.kill()
-        cluster.replace_second()
+        if removed:
+            cluster.replace_second()
     assert child.returncode == 0, err
-    assert _rendered(out) == COUNT  # every frame once
+    assert _rendered(out) == LONG  # every frame once
     assert _frames(out_dir) == reference
     last = max(path.stat().st_mtime for path in out_dir.glob("frame_*.png"))
     assert ended - last < 30.0
@@ -435,7 +445,7 @@ def test_more_workers_than_cpus_finishes(cluster, spec, reference, tmp_path, com
                           capture_output=True, text=True, env=command_env, timeout=RENDER_TIMEOUT)
     assert done.returncode == 0, done.stderr
     assert "--workers 3, but the Ray cluster has 2 free CPU(s): 1 actor(s) wait to be placed" in done.stderr
-    assert _frames(tmp_path / "out") == {name: reference[name] for name in sorted(reference)[:12]}
+    assert _frames(tmp_path / "out") == _first(reference, 12)
     assert "constructor arguments" not in done.stderr and "Traceback" not in done.stderr
 
 
@@ -458,7 +468,7 @@ def test_a_shared_cluster_gets_one_actor_per_free_cpu(cluster, spec, reference, 
         ray.kill(holder)
     assert done.returncode == 0, done.stderr
     assert "wait to be placed" not in done.stderr, done.stderr  # one actor, placed at once
-    assert _frames(tmp_path / "out") == {name: reference[name] for name in sorted(reference)[:12]}
+    assert _frames(tmp_path / "out") == _first(reference, 12)
 
 
 @pytest.mark.skipif(not _has_grpc(), reason="Ray Client needs grpcio (pip install 'flythrough[ray]')")
@@ -468,7 +478,7 @@ def test_ray_client_render_equals_a_local_render(cluster, spec, reference, tmp_p
                                                     address, "--workers", "2")),
                           capture_output=True, text=True, env=command_env, timeout=RENDER_TIMEOUT)
     assert done.returncode == 0, done.stderr
-    assert _frames(tmp_path / "out") == reference
+    assert _frames(tmp_path / "out") == _first(reference)
 
 
 @pytest.mark.parametrize("phase", ["starting", "rendering"])
@@ -559,7 +569,7 @@ def test_a_local_render_opens_no_socket_beyond_loopback(ray_env, spec, reference
     done = subprocess.run(["unshare", "-n", "sh", "-c", script], capture_output=True, text=True, env=command_env,
                           timeout=RENDER_TIMEOUT * 2)
     assert done.returncode == 0, done.stderr
-    assert _frames(tmp_path / "out") == {name: reference[name] for name in sorted(reference)[:12]}
+    assert _frames(tmp_path / "out") == _first(reference, 12)
     text = trace.read_text()
     assert "127.0.0.1" in text  # the trace saw Ray's own loopback traffic
     assert _outside_loopback(text) == []

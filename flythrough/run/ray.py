@@ -107,18 +107,25 @@ def _say(message: str) -> None:
 
 @contextlib.contextmanager
 def _quiet_ray(verbose: bool) -> Iterator[None]:
-    """Ray's Python log lines (worker deaths, lost nodes: flythrough says those in one line) off, unless
-    `verbose`; its C++ core logs only to its files (RAY_BACKEND_LOG_LEVEL is read when Ray connects)."""
-    logger = logging.getLogger("ray")
-    level, saved = logger.level, os.environ.get("RAY_BACKEND_LOG_LEVEL")
+    """Ray's own log lines off unless `verbose`: its Python loggers, and the messages the GCS publishes to
+    every driver (a lost node's "Raylet is terminated" with 20 lines of its log, worker deaths), which Ray
+    prints to stdout from a thread of its own with no switch to turn them off; flythrough says what they
+    mean in one line each."""
+    from ray._private import worker
+
+    logger, printer = logging.getLogger("ray"), getattr(worker, "print_to_stdstream", None)
+    level = logger.level
     if not verbose:
         logger.setLevel(logging.CRITICAL)
+        if printer is not None:
+            worker.print_to_stdstream = lambda data, **kwargs: (
+                None if data.get("pid") == "raylet" else printer(data, **kwargs))
     try:
         yield
     finally:
         logger.setLevel(level)
-        if saved is not None:
-            os.environ["RAY_BACKEND_LOG_LEVEL"] = saved
+        if printer is not None:
+            worker.print_to_stdstream = printer
 
 
 class _SignalRecorder:
