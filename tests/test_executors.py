@@ -1,6 +1,5 @@
-"""Rendering beyond one process: `--claim` with several processes on one directory, `--shard-from-env`, and the
-Ray executor on a real local Ray instance (skipped with a reason when Ray is not installed). Every result must
-equal one local render byte for byte."""
+"""Rendering beyond one process: `--claim` with several processes on one directory, and `--shard-from-env`
+(the Ray executor: tests/test_ray.py). Every result must equal one local render byte for byte."""
 
 from __future__ import annotations
 
@@ -17,8 +16,6 @@ import pytest
 from cli_helpers import cli_command, run_cli
 from factory import init_spec
 from render_helpers import needs_gl
-
-from flythrough.errors import InputError, RenderError
 
 pytestmark = needs_gl
 COUNT = 24
@@ -131,132 +128,3 @@ def test_shard_from_env_renders_that_share(spec, reference, tmp_path):
     assert "shard 1/3 from SLURM_ARRAY_TASK_ID=2" in done.stderr
     names = sorted(reference)[1::3]
     assert _frames(tmp_path / "out") == {name: reference[name] for name in names}
-
-
-def test_ray_flags_need_the_ray_executor(spec, tmp_path):
-    done = run_cli(*_render_args(spec, tmp_path / "out", "--workers", "2"))
-    assert done.returncode == 2
-    assert "--workers only apply with --executor ray" in done.stderr
-
-
-def test_missing_ray_says_how_to_install(monkeypatch):
-    from flythrough.run.ray import import_ray
-
-    monkeypatch.setitem(sys.modules, "ray", None)
-    with pytest.raises(InputError, match=r"pip install 'flythrough\[ray\]'"):
-        import_ray()
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# Ray: a real local instance, shared by the tests of this module
-
-
-@pytest.fixture(scope="module")
-def ray_instance():
-    os.environ.setdefault("RAY_AUTH_MODE", "disabled")  # a throw-away local instance; Ray reads it on import
-    ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'flythrough[ray]')")
-    from ray import cloudpickle
-
-    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the test's actor classes travel by value
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
-    yield ray
-    ray.shutdown()
-
-
-def _render_with(executor, out_dir: Path):
-    from render_helpers import render_poses
-
-    from flythrough.animation.camera import shot_poses
-    from flythrough.scene.scene import load_scene
-    from flythrough.spec import load_spec
-
-    shot = load_spec(out_dir.parent / "shot.toml")
-    poses = shot_poses(shot)
-    scene = load_scene(shot.scene.mesh, shot.scene.builtin, background=shot.scene.background,
-                       ambient=shot.scene.ambient, lights=shot.scene.lights, up=shot.scene.up)
-    return render_poses(scene, poses.camera_to_world, poses.fov, width=SIZE[0], height=SIZE[1], out_dir=out_dir,
-                         pattern=shot.output.pattern, fps=shot.output.fps, frames=f"0:{COUNT}", quiet=True,
-                         executor=executor)
-
-
-@pytest.fixture
-def workdir(spec, tmp_path) -> Path:
-    (tmp_path / "shot.toml").write_text(spec.read_text())
-    return tmp_path
-
-
-def test_ray_render_equals_a_local_render(ray_instance, workdir, reference):
-    from flythrough.run.ray import RayExecutor, RayOptions
-
-    result = _render_with(RayExecutor(RayOptions(workers=2)), workdir / "out")
-    assert sorted(result.rendered) == list(range(COUNT))
-    assert _frames(workdir / "out") == reference
-
-
-def _actor_classes():
-    from flythrough.run.ray import FrameActor
-
-    class DiesOnce(FrameActor):
-        """Kills its own process (SIGKILL, its pid from itself) the first time it is handed frame 5."""
-
-        marker: Path  # set by the test; travels with the class (pickled by value)
-
-        def render(self, index):
-            if index == 5 and not self.marker.exists():
-                self.marker.write_text(str(os.getpid()))
-                os.kill(os.getpid(), signal.SIGKILL)
-            return super().render(index)
-
-    class AlwaysFailsOn3(FrameActor):
-        def render(self, index):
-            if index == 3:
-                raise ValueError("frame 3 cannot be drawn")
-            return super().render(index)
-
-    return DiesOnce, AlwaysFailsOn3
-
-
-def test_a_killed_ray_actor_is_replaced(ray_instance, workdir, reference):
-    from flythrough.run.ray import RayExecutor, RayOptions
-
-    marker = workdir / "killed"
-    dies_once, _ = _actor_classes()
-    dies_once.marker = marker
-    result = _render_with(RayExecutor(RayOptions(workers=2), actor=dies_once), workdir / "out")
-    assert marker.exists()  # an actor really died
-    assert sorted(result.rendered) == list(range(COUNT))  # every frame written exactly once
-    assert _frames(workdir / "out") == reference
-
-
-def test_a_frame_that_always_fails_is_reported_by_index(ray_instance, workdir, reference):
-    from flythrough.run.ray import RayExecutor, RayOptions
-
-    _, fails = _actor_classes()
-    with pytest.raises(RenderError, match=r"1 frame\(s\) failed on 3 tries each: 3;"):
-        _render_with(RayExecutor(RayOptions(workers=2), actor=fails), workdir / "out")
-    written = _frames(workdir / "out")
-    assert sorted(written) == sorted(name for name in reference if name != "frame_000003.png")
-    assert all(written[name] == reference[name] for name in written)
-
-
-def test_sigterm_stops_a_ray_render_cleanly(ray_instance, spec, tmp_path):
-    """Ray's driver-side SIGTERM handler would kill the process on the spot; flythrough's own stops it like
-    Ctrl-C: exit 143 with a message, the frames written so far whole, the next run resumes."""
-    from flythrough.output.files import png_complete
-
-    out_dir = tmp_path / "out"
-    command = cli_command(*_render_args(spec, out_dir, "--executor", "ray", "--workers", "2", "--quiet"))
-    command[command.index("--frames") + 1] = "0:180"
-    command[command.index("--size") + 1] = "640x480"
-    child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 300
-    while len(list(out_dir.glob("frame_*.png"))) < 3 and child.poll() is None:
-        assert time.monotonic() < deadline, "no frame written in 300 s"
-        time.sleep(0.05)
-    child.send_signal(signal.SIGTERM)
-    _, err = child.communicate(timeout=120)
-    assert child.returncode == 143, err
-    assert "interrupted (SIGTERM)" in err and "Traceback" not in err
-    frames = sorted(out_dir.glob("frame_*.png"))
-    assert 3 <= len(frames) < 180
-    assert all(png_complete(path, 640, 480) for path in frames)
