@@ -275,6 +275,37 @@ def test_ray_client_without_grpc_names_the_extra(ray, monkeypatch):
         connect(ray, "ray://127.0.0.1:10001")
 
 
+class _FlakyClient:
+    """A stand-in for the ray module whose Ray Client ``init`` fails its first `failures` calls the way Ray's
+    does when its proxy loses the forked session server (ray-project/ray#63202)."""
+
+    def __init__(self, failures: int) -> None:
+        self.failures, self.calls, self.shutdowns = failures, 0, 0
+
+    def init(self, address: str, log_to_driver: bool) -> None:
+        self.calls += 1
+        if self.calls <= self.failures:
+            raise ConnectionAbortedError("Initialization failure from server:\nTraceback ...\nRuntimeError: "
+                                         "Starting Ray client server failed.")
+
+    def shutdown(self) -> None:
+        self.shutdowns += 1
+
+
+def test_ray_client_session_is_tried_again_when_its_server_dies(capsys):
+    from flythrough.run.ray_cluster import CLIENT_TRIES, _init_client
+
+    flaky = _FlakyClient(failures=CLIENT_TRIES - 1)
+    _init_client(flaky, "ray://127.0.0.1:10001", verbose=False)
+    assert (flaky.calls, flaky.shutdowns) == (CLIENT_TRIES, CLIENT_TRIES - 1)
+    assert capsys.readouterr().err.count("trying again") == CLIENT_TRIES - 1
+    broken = _FlakyClient(failures=CLIENT_TRIES)
+    with pytest.raises(RenderError, match=rf"ray://127.0.0.1:10001: .* on each of {CLIENT_TRIES} tries, last: "
+                                          r"RuntimeError: Starting Ray client server failed\."):
+        _init_client(broken, "ray://127.0.0.1:10001", verbose=False)
+    assert broken.calls == CLIENT_TRIES
+
+
 def test_auto_finds_ray_address_then_the_last_ray_start(monkeypatch, tmp_path):
     from flythrough.run.ray_cluster import resolve_address
 
@@ -290,13 +321,21 @@ def test_auto_finds_ray_address_then_the_last_ray_start(monkeypatch, tmp_path):
 
 
 @pytest.mark.parametrize("address", ["127.0.0.1:{port}", "ray://127.0.0.1:{port}"])
-def test_an_address_where_nothing_answers_is_an_input_error(ray_env, spec, tmp_path, command_env, address):
+def test_an_address_where_nothing_answers_is_an_input_error(ray, ray_env, spec, tmp_path, command_env, monkeypatch,
+                                                            address):
+    """Given up after 10 s (Ray alone retries for minutes), timed in this process so that the command's own
+    start on a loaded machine does not count; the command line exits 2 with the address, and writes nothing."""
+    from flythrough.run.ray_cluster import connect
+
     address = address.format(port=_free_port())  # closed again: nothing listens there
+    monkeypatch.setattr(ray, "is_initialized", lambda: False)
     start = time.monotonic()
-    done = run_cli(*_render_args(spec, tmp_path / "out", "--executor", "ray", "--address", address), timeout=60,
+    with pytest.raises(InputError, match=rf"no Ray cluster answers at {re.escape(address)} \(--address\) after 10 s"):
+        _bounded(lambda: connect(ray, address), timeout=30)
+    assert 10.0 <= time.monotonic() - start <= 12.0
+    done = run_cli(*_render_args(spec, tmp_path / "out", "--executor", "ray", "--address", address), timeout=90,
                    env=command_env)
     assert done.returncode == 2, done.stderr
-    assert time.monotonic() - start <= 10.0 + 5.0  # ~10 s, plus the interpreter's start on a loaded machine
     assert f"no Ray cluster answers at {address} (--address)" in done.stderr, done.stderr
     assert "Traceback" not in done.stderr and not list((tmp_path / "out").glob("frame_*.png"))
 

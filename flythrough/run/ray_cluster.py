@@ -24,11 +24,13 @@ from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
 
-from flythrough.errors import InputError
+from flythrough.errors import InputError, RenderError
 
 INSTALL_HINT = "pip install 'flythrough[ray]'"
 #: Seconds to wait for a cluster address to answer before it is an input error.
 CONNECT_TIMEOUT = 10.0
+#: Sessions Ray Client is asked for before the run gives up (see :func:`_init_client`).
+CLIENT_TRIES = 3
 #: What Ray's dashboard reads to learn the cloud provider instead of asking metadata endpoints.
 BOOTSTRAP_CONFIG = "ray_bootstrap_config.yaml"
 
@@ -163,6 +165,25 @@ def _check_client(address: str) -> None:
                              f"{INSTALL_HINT} (or pip install 'ray[client]')") from None
 
 
+def _init_client(ray: ModuleType, address: str, verbose: bool) -> None:
+    """``ray.init`` through Ray Client, tried :data:`CLIENT_TRIES` times: Ray's client proxy forks the
+    server of each new session while its gRPC threads run, and the child sometimes dies at once
+    ("Starting Ray client server failed", ray-project/ray#63202, often on a loaded head)."""
+    for attempt in range(1, CLIENT_TRIES + 1):
+        try:
+            ray.init(address=address, log_to_driver=verbose)
+            return
+        except ConnectionAbortedError as error:
+            with contextlib.suppress(Exception):
+                ray.shutdown()
+            reason = str(error).strip().splitlines()[-1]
+            if attempt == CLIENT_TRIES:
+                raise RenderError(f"--address {address}: Ray Client's server failed to start a session on each of "
+                                  f"{CLIENT_TRIES} tries, last: {reason}") from None
+            print(f"render: Ray Client's server failed to start a session ({reason}); trying again",
+                  file=sys.stderr)
+
+
 def connect(ray: ModuleType, address: str = "auto", *, verbose: bool = False) -> tuple[bool, bool]:
     """Join the cluster `address` resolves to, or start a local instance (usage stats off, no dashboard, on
     loopback); (this call ran ray.init, it started the instance). Nothing when Ray is initialized already.
@@ -174,8 +195,8 @@ def connect(ray: ModuleType, address: str = "auto", *, verbose: bool = False) ->
         return False, False
     found, source = resolve_address(address)
     if found is not None:
+        _check_client(found)  # before any connection: a missing package is known at once
         _wait_for_answer(found, source)
-        _check_client(found)
     kwargs = {"include_dashboard": False, "log_to_driver": verbose, "configure_logging": verbose}
     local = found is None or is_loopback(_host_port(found, source)[0])
     handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -185,7 +206,7 @@ def connect(ray: ModuleType, address: str = "auto", *, verbose: bool = False) ->
             if found is None:
                 ray.init(address="local", num_cpus=os.cpu_count() or 1, **kwargs)
             elif found.startswith("ray://"):
-                ray.init(address=found, log_to_driver=verbose)
+                _init_client(ray, found, verbose)
             else:
                 ray.init(address=found, **kwargs)
     except SystemExit as stop:  # Ray's own SIGTERM handler
