@@ -351,6 +351,38 @@ def test_the_cluster_keeps_to_loopback(cluster):
     assert cluster.address.startswith("127.0.0.1:")
 
 
+def test_every_process_of_the_cluster_runs_with_the_loopback_settings(cluster):
+    """Ray's effective settings, read from the environment of each of the cluster's processes (both raylets, the
+    GCS, the workers): usage stats off, the "usage disabled" report aimed at loopback, a HOME whose
+    ray_bootstrap_config.yaml names a local provider (so the usage module asks no cloud-metadata endpoint), the
+    routable-address look-up off; and no dashboard, only the usage module's API server, on loopback."""
+    import urllib.parse
+
+    import psutil
+    import yaml
+
+    from flythrough.run.ray_cluster import is_loopback
+
+    processes = _ray_processes(cluster.temp_dir)
+    names, commands = [], []
+    for process in processes:
+        with contextlib.suppress(psutil.Error):
+            env, name, command = process.environ(), process.name(), " ".join(process.cmdline())
+            names.append(name)
+            commands.append(command)
+            assert env.get("RAY_USAGE_STATS_ENABLED") == "0", (name, command)
+            assert env.get("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER") == "0", (name, command)
+            assert is_loopback(urllib.parse.urlsplit(env["RAY_USAGE_STATS_REPORT_URL"]).hostname), (name, command)
+            config = yaml.safe_load((Path(env["HOME"]) / "ray_bootstrap_config.yaml").read_text())
+            assert config["provider"]["type"] == "local", (name, command)
+    assert names.count("raylet") == 2 and names.count("gcs_server") == 1, names
+    # include_dashboard=False: Ray still starts its API server on the head, for the usage module alone
+    dashboards = [command.split() for command in commands if "dashboard/dashboard.py" in command]
+    assert len(dashboards) <= 1, dashboards
+    for command in dashboards:
+        assert {"--modules-to-load=UsageStatsHead", "--disable-frontend", "--host=127.0.0.1"} <= set(command), command
+
+
 def test_ray_render_equals_a_local_render_with_actors_on_both_nodes(cluster, spec, reference, tmp_path):
     from flythrough.run.ray import FrameActor, RayExecutor, RayOptions
 
