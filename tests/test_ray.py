@@ -623,6 +623,24 @@ def _outside_loopback(trace: str) -> list[str]:
     return found
 
 
+def test_the_trace_check_finds_what_leaves_loopback():
+    """The check of the next test on lines as strace 6 prints them: a metadata probe, a DNS query and an IPv6
+    connection are found; loopback (also IPv4-mapped), the unspecified address and Unix sockets are not."""
+    trace = "\n".join([
+        '12 connect(5, {sa_family=AF_INET, sin_port=htons(80), sin_addr=inet_addr("169.254.169.254")}, 16) = -1',
+        '13 sendto(6, "\\x12\\x34", 40, MSG_NOSIGNAL, {sa_family=AF_INET, sin_port=htons(53), '
+        'sin_addr=inet_addr("10.1.2.3")}, 16) = 40',
+        '14 connect(7, {sa_family=AF_INET6, sin6_port=htons(443), sin6_flowinfo=htonl(0), '
+        'inet_pton(AF_INET6, "2001:db8::1", &sin6_addr), sin6_scope_id=0}, 28) = -1',
+        '15 connect(8, {sa_family=AF_INET, sin_port=htons(6379), sin_addr=inet_addr("127.0.0.1")}, 16) = 0',
+        '16 connect(9, {sa_family=AF_INET6, sin6_port=htons(6379), sin6_flowinfo=htonl(0), '
+        'inet_pton(AF_INET6, "::ffff:127.0.0.1", &sin6_addr), sin6_scope_id=0}, 28) = 0',
+        '17 connect(10, {sa_family=AF_INET, sin_port=htons(0), sin_addr=inet_addr("0.0.0.0")}, 16) = 0',
+        '18 connect(11, {sa_family=AF_UNIX, sun_path="/tmp/ray/session/sockets/raylet"}, 110) = 0',
+    ])
+    assert [line.split()[0] for line in _outside_loopback(trace)] == ["12", "13", "14"]
+
+
 @pytest.mark.skipif(not (shutil.which("strace") and shutil.which("unshare") and shutil.which("ip")),
                     reason="needs strace, unshare and ip (a network namespace of its own)")
 def test_a_local_render_opens_no_socket_beyond_loopback(ray_env, spec, reference, tmp_path, command_env):
@@ -634,7 +652,7 @@ def test_a_local_render_opens_no_socket_beyond_loopback(ray_env, spec, reference
     setup = "ip link set lo up && ip addr add 192.0.2.1/32 dev lo && ip route add default dev lo"
     command = " ".join(f"'{part}'" for part in cli_command(*_render_args(
         spec, tmp_path / "out", "--executor", "ray", "--workers", "2", "--quiet", count=12)))
-    script = f"{setup} && exec strace -f -qq -e trace=connect,sendto,sendmsg -o '{trace}' {command}"
+    script = f"{setup} && exec strace -f --seccomp-bpf -qq -e trace=connect,sendto,sendmsg -o '{trace}' {command}"
     if subprocess.run(["unshare", "-n", "true"], capture_output=True, timeout=30).returncode != 0:
         pytest.skip("cannot make a network namespace here (unshare -n needs root)")
     done = subprocess.run(["unshare", "-n", "sh", "-c", script], capture_output=True, text=True, env=command_env,
