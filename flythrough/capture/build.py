@@ -11,7 +11,7 @@ from __future__ import annotations
 import textwrap
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,12 +19,17 @@ from flythrough.capture import Capture
 from flythrough.capture import fit as F
 from flythrough.errors import InputError
 
+if TYPE_CHECKING:
+    from flythrough.capture.nerfstudio import Keyframes
+
 #: How the header names the world up it chose.
-MEAN_UP, DEFAULT_UP = "the cameras' mean up", "the default (the cameras' ups cancel out)"
+MEAN_UP, DEFAULT_UP = "the up the cameras are level with", "the default (the cameras' ups cancel out)"
 #: Width of the header comment's lines.
 HEADER_WIDTH = 110
 #: Frame rate of a capture that has none (training sets): one camera per frame at 30 fps.
 DEFAULT_FPS = 30.0
+#: Cameras banked by more than this (degrees) from level get fitted up points (--keys N keeps the roll).
+ROLL_DEGREES = 0.5
 
 
 @dataclass(frozen=True)
@@ -55,7 +60,8 @@ def per_camera(capture: Capture, *, scene: Mapping[str, Any], closed: bool | Non
     ``i * seconds / n`` and the path returns to camera 0 at ``seconds``.
     """
     n = len(capture)
-    _require_moving(capture)
+    if n == 1 or not np.ptp(capture.position, axis=0).any():
+        return _still(capture, scene=scene, closed=closed)
     # Cameras sharing a position (a pan on the spot) are position keys that repeat with times: holds.
     loop, why = choose_closed(capture, closed)
     if loop and np.array_equal(capture.position[-1], capture.position[0]):
@@ -79,11 +85,45 @@ def per_camera(capture: Capture, *, scene: Mapping[str, Any], closed: bool | Non
         camera["fov"] = float(capture.fov[0])
         if np.ptp(capture.fov) > 0:
             path["fov"] = {"kind": "catmull-rom", "keys": capture.fov.tolist()}
-    data = {"scene": dict(scene), "output": {**_size(capture), "fps": n / seconds, "frames": n},
+    data = {"scene": {**scene, **stated_up(capture)}, "output": {**_size(capture), "fps": n / seconds, "frames": n},
             "camera": camera, "path": path}
     header = comment(f"flythrough shot imported from {capture.kind} ({n} cameras): camera i of it is key i (and "
                      f"frame i) here; {'closed' if loop else 'open'} ({why}).")
     return Imported(data=data, header=header, summary=f"{n} keys, {n} frames")
+
+
+def _still(capture: Capture, *, scene: Mapping[str, Any], closed: bool | None) -> Imported:
+    """One camera, or cameras that all share one position (a pan on the spot): a still camera (one position
+    key) whose look-at and up points are keyed per camera on their own clock, camera i at its frame's time."""
+    n = len(capture)
+    matrices = capture.camera_to_world
+    position = capture.position[0]
+    fps = capture.fps or DEFAULT_FPS
+    loop = bool(closed if closed is not None else capture.closed) and n > 1
+    seconds = capture.seconds or n / fps
+    path: dict[str, Any] = {"position": {"keys": [position.tolist()]}}
+    if n == 1:
+        path["look_at"] = {"keys": [(position - matrices[0, :3, 2]).tolist()]}
+        path["up"] = {"keys": [(position + matrices[0, :3, 1]).tolist()]}
+    else:
+        times = (np.arange(n) * seconds / (n if loop else n - 1)).tolist() + ([seconds] if loop else [])
+        ring = np.concatenate([matrices, matrices[:1]]) if loop else matrices
+        path["look_at"] = {"keys": (position - ring[:, :3, 2]).tolist(), "times": times}
+        path["up"] = {"keys": (position + ring[:, :3, 1]).tolist(), "times": times}
+    camera: dict[str, Any] = {}
+    if capture.fov is not None:
+        camera["fov"] = float(capture.fov[0])
+        if n > 1 and np.ptp(capture.fov) > 0:
+            fov = np.concatenate([capture.fov, capture.fov[:1]]) if loop else capture.fov
+            path["fov"] = {"kind": "catmull-rom", "keys": fov.tolist(), "times": times}
+    output = {**_size(capture), "fps": n / seconds, "frames": n}
+    if loop:
+        output["last_frame"] = "before-end"
+    data = {"scene": {**scene, **stated_up(capture)}, "output": output, "camera": camera, "path": path}
+    what = "one camera: a still" if n == 1 else (f"{n} cameras at one position (a pan on the spot): a still camera "
+                                                  f"that turns, camera i at frame i{', a loop' if loop else ''}")
+    header = comment(f"flythrough shot imported from {capture.kind}, {what}.")
+    return Imported(data=data, header=header, summary=f"{'a still' if n == 1 else 'a pan on the spot'}, {n} frames")
 
 
 def fitted(
@@ -101,7 +141,8 @@ def fitted(
     (the capture's size: the diagonal of its positions' bounding box) are fitted with the same basis; an
     orbiting capture (every camera faces the point nearest all optical axes, missing it by at most
     :data:`~flythrough.capture.fit.ORBIT_DEGREES` RMS) looks at that point as its ``target`` instead. The world
-    up is the cameras' mean up; timing is constant speed over the capture's duration.
+    up is the one the cameras are level with (:func:`mean_up`); timing is constant speed over the
+    capture's duration.
     """
     _require_moving(capture)
     loop, why = choose_closed(capture, closed)
@@ -126,6 +167,14 @@ def fitted(
         how = f"look-at points fitted {reach:.6g} units along each view"
     view /= np.linalg.norm(view, axis=1)[:, None]
     turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", view, forward), -1.0, 1.0)))
+    up = world_up(capture)
+    roll = rolls(capture.camera_to_world, np.asarray(up.get("up", (0.0, 1.0, 0.0))))
+    if np.abs(roll).max() > ROLL_DEGREES:  # the cameras bank: keep it with up points fitted like the look-at's
+        reach = float(np.linalg.norm(np.ptp(points, axis=0))) or 1.0
+        path["up"] = {"kind": "natural", "keys": F.fit_keys(points + reach * capture.camera_to_world[:, :3, 1], u,
+                                                            count, closed=loop).tolist()}
+        how += f"; the cameras roll up to {np.abs(roll).max():.3g} deg, kept by up points fitted {reach:.6g} " \
+               "units along each camera's up"
     camera: dict[str, Any] = {}
     if capture.fov is not None:
         camera["fov"] = float(np.mean(capture.fov))
@@ -134,7 +183,6 @@ def fitted(
                                                                  closed=loop)[:, 0].tolist()}
     fps = capture.fps or DEFAULT_FPS
     duration = capture.seconds or len(capture) / fps
-    up = mean_up(capture.camera_to_world)
     data = {"scene": {**scene, **up},
             "output": {**_size(capture), "fps": fps, "duration": duration}, "camera": camera, "path": path}
     rms, worst = float(np.sqrt(np.mean(deviation**2))), float(deviation.max())
@@ -154,16 +202,50 @@ def fitted(
                     summary=f"{count} keys fitted to {len(capture)} cameras, RMS {rms:.3g}, max {worst:.3g}")
 
 
+def rolls(camera_to_world: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Degrees (N,) each camera is banked about its view from level with the world ``up`` (0 looking along up)."""
+    forward, camera_up = -camera_to_world[:, :3, 2], camera_to_world[:, :3, 1]
+    level = np.cross(np.cross(forward, up), forward)
+    norm = np.linalg.norm(level, axis=1)
+    level = level / np.where(norm > 1e-9, norm, 1.0)[:, None]
+    sine = np.einsum("ij,ij->i", np.cross(level, camera_up), forward)
+    angle = np.degrees(np.arctan2(sine, np.einsum("ij,ij->i", level, camera_up)))
+    return np.where(norm > 1e-9, angle, 0.0)
+
+
 def comment(*paragraphs: str) -> str:
     """Header text: each paragraph wrapped to the width of the spec's lines."""
     return "\n".join(line for paragraph in paragraphs for line in textwrap.wrap(paragraph, HEADER_WIDTH))
 
 
+def world_up(capture: Capture | Keyframes) -> dict[str, list[float]]:
+    """``{"up": ...}``: the up the file's convention fixes, else the one its cameras are level with."""
+    return stated_up(capture) or mean_up(capture.camera_to_world)
+
+
+def stated_up(capture: Capture | Keyframes) -> dict[str, list[float]]:
+    """``{"up": ...}`` when the file's convention fixes its world up (a nerfstudio path's +Z), else nothing: the
+    spec's world is then the file's, and an export of it lands back in the file's world."""
+    return {"up": list(capture.up)} if capture.up is not None else {}
+
+
 def mean_up(camera_to_world: np.ndarray) -> dict[str, list[float]]:
-    """``{"up": ...}``, the cameras' mean up as the scene's world up, or nothing when their ups cancel out."""
-    up = camera_to_world[:, :3, 1].mean(axis=0)
+    """``{"up": ...}``, the world up the cameras are level with, or nothing when their ups cancel out.
+
+    Level cameras have their right axes at right angles to the world up, so the up is the direction least along
+    any of them (their mean up tilts towards where they look, and would read as roll); it points the cameras'
+    mean up's way. When the rights leave more than one direction free (they all point one way), the mean up is
+    kept in that freedom.
+    """
+    mean = camera_to_world[:, :3, 1].mean(axis=0)
+    if np.linalg.norm(mean) <= 0.1:
+        return {}
+    rights = camera_to_world[:, :3, 0]
+    values, vectors = np.linalg.eigh(rights.T @ rights)
+    free = vectors[:, values <= max(values[0], 1e-9 * len(rights))]
+    up = free @ (free.T @ mean)
     norm = np.linalg.norm(up)
-    return {"up": (up / norm).tolist()} if norm > 0.1 else {}
+    return {"up": (up / norm).tolist()} if norm > 0.1 else {"up": (mean / np.linalg.norm(mean)).tolist()}
 
 
 def _named(source: str, kind: str) -> str:
@@ -175,7 +257,8 @@ def _size(capture: Capture) -> dict[str, int]:
 
 
 def _require_moving(capture: Capture) -> None:
-    """A single camera or a pan on the spot cannot be a path until holds exist: say what to do instead."""
-    if len(capture) < 2:
-        raise InputError("one camera is a still, not a path: flythrough's paths move through at least 2 "
-                         "positions (add a second camera, or render the still with a 2-key spec)")
+    """A fit needs a path: a single camera or a pan on the spot imports one key per camera (a still)."""
+    if len(capture) < 2 or not np.ptp(capture.position, axis=0).any():
+        what = "one camera" if len(capture) < 2 else "every camera at one position (a pan on the spot)"
+        raise InputError(f"{what}: there is no path to fit; import it without --keys/--smoothing (one key per "
+                         "camera: a still camera)")

@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from flythrough.cli.arguments import frame_size, integer_at_least, positive_float
+from flythrough.cli.arguments import depth_format, frame_size, integer_at_least, positive_float
 from flythrough.cli.dataset_options import add_arguments as add_dataset_arguments
 from flythrough.cli.dataset_options import dataset_options
 from flythrough.errors import InputError
@@ -70,8 +70,10 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
     )
     parser.add_argument("--alpha", action="store_true", help="RGBA frames with a transparent background")
     parser.add_argument(
-        "--depth", nargs="?", const="npy", choices=("npy", "png"),
-        help="also write depth maps under depth/: float32 .npy in scene units (default) or 16-bit PNG",
+        "--depth", nargs="?", const="", type=depth_format, metavar="{npy,png}",
+        help="also write depth maps under depth/: float32 .npy in scene units (default) or 16-bit PNG; with "
+             "--dataset under depths/: nerfstudio float32 .npy in millimetres (default) or 16-bit PNG, instant-ngp "
+             "16-bit PNG",
     )
     parser.add_argument("--video", action="store_true", help="encode an mp4 once every frame is there")
     parser.add_argument(
@@ -129,26 +131,27 @@ def run(args: argparse.Namespace) -> int:
     production, shot = target.production, target.production.shot
     shard, executor = _distribution(args)
     options = RenderOptions(out_dir=target.out_dir, frames=args.frames, shard=shard, overwrite=args.overwrite,
-                            alpha=args.alpha, depth=None if dataset else args.depth, quiet=args.quiet,
+                            alpha=args.alpha, depth=None if dataset or args.depth is None else args.depth or "npy",
+                            quiet=args.quiet,
                             claim=args.claim, executor=executor)
     result = render_frames(target.scene, production, options)
     for warning in render_warnings(production) if not args.quiet else ():
         print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
-        print(
-            f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
-            f"{result.out_dir / shot.output.pattern.format(index=0)} ..."
-        )
+        print(f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
+              f"{_frame_span(result.out_dir, shot.output.pattern, result.rendered + result.skipped)}")
     if dataset is not None:
         from flythrough.run.dataset import write_dataset
 
         written = write_dataset(target.scene, production, options=dataset, out_dir=result.out_dir,
-                                indices=sorted(result.rendered + result.skipped), overwrite=args.overwrite)
+                                indices=sorted(result.rendered + result.skipped), overwrite=args.overwrite,
+                                executor=executor, claim=args.claim)
         if not args.quiet:
             print(f"{written.path}: {written.listed} of {written.total} frames ({dataset.kind})")
-            if dataset.depth and written.unit != 1e-3:
-                print(f"depth in counts of {written.unit:g} scene units (the shot sees beyond 65.5): pass "
-                      f"--depth-unit-scale-factor {written.unit:g} to nerfstudio", file=sys.stderr)
+            if dataset.depth == "png" and dataset.kind == "nerfstudio" and written.unit != 1e-3:
+                print(f"depth in 16-bit counts of {written.unit:g} scene units (the shot sees beyond 65.5): train "
+                      f"with `ns-train ... nerfstudio-data --depth-unit-scale-factor {written.unit:g}` (nerfstudio "
+                      "reads it only from its command line), or write --depth npy", file=sys.stderr)
     if args.video:
         count = len(production)
         missing = [i for i in range(count) if not (result.out_dir / shot.output.pattern.format(index=i)).is_file()]
@@ -162,3 +165,12 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"video: {video}")
     return 0
+
+
+def _frame_span(out_dir: Path, pattern: str, indices: list[int]) -> str:
+    """``renders/x/frame_000149.png`` for one frame, ``renders/x/frame_000010.png ... frame_000019.png`` for more."""
+    if not indices:  # a shard the selection left nothing to
+        return str(out_dir)
+    first, last = min(indices), max(indices)
+    span = out_dir / pattern.format(index=first)
+    return str(span) if first == last else f"{span} ... {pattern.format(index=last)}"

@@ -66,7 +66,9 @@ class FrameActor:
     """One Ray actor: a GL context and the job's scene, rendering and encoding the frames it is handed.
 
     The job comes through :meth:`start`, not the constructor: Ray keeps a restartable actor's constructor
-    arguments pinned and logs an error for each one; the driver calls ``start`` again after a restart."""
+    arguments pinned and logs an error for each one; the driver calls ``start`` again after a restart.
+    A subclass films another kind of job (the dataset's passes, :class:`flythrough.run.dataset.PassActor`)
+    by overriding :meth:`_setup` and :meth:`_encode`."""
 
     def __init__(self) -> None:
         self._job: RenderJob | None = None
@@ -78,7 +80,6 @@ class FrameActor:
         import ray
 
         from flythrough.gl.platform import egl_device_for_gpu, load_pyrender
-        from flythrough.render.frame import offscreen, prepare_scene
 
         if self._job is None:
             gpus = ray.get_gpu_ids()
@@ -86,16 +87,26 @@ class FrameActor:
                 os.environ["EGL_DEVICE_ID"] = str(egl_device_for_gpu(int(gpus[0])))
             load_pyrender(None)  # before the job unpickles: pyrender binds its GL platform on import
             job = ray.get(job_box[0])
-            self._gl = offscreen(job).__enter__()
-            prepare_scene(job)
+            self._setup(job)
             self._job = job
         return ray.get_runtime_context().get_node_id(), ray.util.get_node_ip_address(), os.getpid()
 
-    def render(self, index: int) -> tuple[int, dict[str, bytes], dict[str, str]]:
-        """Frame `index` encoded: (index, {kind: bytes}, {kind: sha256})."""
+    def _setup(self, job: RenderJob) -> None:
+        """Open the GL context and prepare the scene, once per actor."""
+        from flythrough.render.frame import offscreen, prepare_scene
+
+        self._gl = offscreen(job).__enter__()
+        prepare_scene(job)
+
+    def _encode(self, index: int) -> dict[str, bytes]:
+        """The files of frame ``index``, encoded."""
         from flythrough.render.frame import encode_frame, render_frame
 
-        files = encode_frame(render_frame(self._job, self._gl, index), self._job)
+        return encode_frame(render_frame(self._job, self._gl, index), self._job)
+
+    def render(self, index: int) -> tuple[int, dict[str, bytes], dict[str, str]]:
+        """Frame `index` encoded: (index, {kind: bytes}, {kind: sha256})."""
+        files = self._encode(index)
         return index, files, {kind: hashlib.sha256(data).hexdigest() for kind, data in files.items()}
 
 

@@ -24,7 +24,14 @@ from flythrough.scene.builtins import BUILTIN_SCENES
 from flythrough.scene.decimate import decimate
 from flythrough.scene.load import read_mesh, source_scene
 from flythrough.scene.meshes import surface_mesh
-from flythrough.scene.nodes import ObjectSource, object_geometry, static_bounds, static_scene, swept_bounds
+from flythrough.scene.nodes import (
+    ObjectSource,
+    node_label,
+    object_geometry,
+    static_bounds,
+    static_scene,
+    swept_bounds,
+)
 from flythrough.scene.points import cloud_mesh, is_point_cloud
 
 # Directional rig in the frame (right, up, front) of the world up: direction the light comes from, intensity.
@@ -38,9 +45,9 @@ _RIG = (
     ((-1.0, 0.5, 0.4), 0.85),  # fill: left
     ((0.0, 0.6, -1.0), 1.0),  # back
 )
-_HEADLIGHT = 0.85
+HEADLIGHT = 0.85
 # Material for meshes that carry neither colours nor a material: a light matte grey.
-_PLAIN = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
+PLAIN_MATERIAL = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
 
 
 @dataclass(eq=False)
@@ -111,7 +118,7 @@ class Scene:
             self.pyrender.set_pose(self._headlight, camera_to_world)
 
 
-def _decorated(mesh: trimesh.Trimesh) -> bool:
+def decorated(mesh: trimesh.Trimesh) -> bool:
     """Whether a mesh brings colours or a material of its own (not trimesh's placeholder for bare UVs)."""
     if not mesh.visual.defined:
         return False
@@ -130,11 +137,11 @@ def _pyrender_mesh(
         return cloud_mesh(geometry, points, up)
     if not isinstance(geometry, trimesh.Trimesh):
         return None
-    material = None if _decorated(geometry) else pyrender.MetallicRoughnessMaterial(**_PLAIN)
+    material = None if decorated(geometry) else pyrender.MetallicRoughnessMaterial(**PLAIN_MATERIAL)
     return surface_mesh(geometry, material), np.eye(4)
 
 
-def _rig_poses(up: np.ndarray) -> list[tuple[np.ndarray, float]]:
+def rig_poses(up: np.ndarray) -> list[tuple[np.ndarray, float]]:
     """Light-to-world poses (a directional light shines along its -Z) and intensities of the fixed rig."""
     up = up / np.linalg.norm(up)
     helper = np.array([0.0, 0.0, 1.0]) if abs(up[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
@@ -180,7 +187,8 @@ def load_scene(
     background : (3,) floats in [0, 1]; ambient : float in [0, 1], light level everywhere;
     lights : add the default rig (world-fixed directional lights oriented by `up`, plus a headlight);
     up : (3,) world up; objects : the shot's animated objects (their nodes, or mesh files they add), each
-    put under a node of its own, ``object:NAME``, that the accumulator moves; point_size : diameter of a point cloud's
+    put under a node of its own, ``object:NAME``, that the accumulator moves (each part named after the object,
+    :func:`~flythrough.scene.nodes.part_label`: ``car``, ``car/wheel_fl``); point_size : diameter of a point cloud's
     points in output pixels, or point_size_world : in scene units (then point_size is unused); report : called
     with a progress message while a large file loads (e.g. ``print`` to stderr), None: silent; max_triangles :
     simplify meshes to about this many triangles in all (drafts; see :mod:`flythrough.scene.decimate`), cached in
@@ -206,14 +214,15 @@ def load_scene(
 
     pyrender = load_pyrender()
     scene = new_scene(bg_color=np.array([*background, 1.0]), ambient_light=np.full(3, ambient_level))
-    moving, animated = object_geometry(loaded, objects, read=read_mesh)
+    file = builtin if builtin is not None else Path(mesh).name
+    moving, animated = object_geometry(loaded, objects, read=read_mesh, source_name=file)
     meshes = {key: _pyrender_mesh(pyrender, simplified.get(key, g), points, up_vector)
               for key, g in loaded.geometry.items()}
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]
         if meshes[key] is not None and node not in animated:
             mesh, offset = meshes[key]
-            scene.add(mesh, pose=transform @ offset, name=str(node))
+            scene.add(mesh, pose=transform @ offset, name=node_label(str(node), file=file))
     groups = {}
     for item in moving:
         own = meshes
@@ -221,16 +230,17 @@ def load_scene(
             own = {key: _pyrender_mesh(pyrender, g, points, up_vector) for key, g in item.scene.geometry.items()}
         groups[item.name] = pyrender.Node(name=f"object:{item.name}", matrix=item.rest)
         scene.add_node(groups[item.name])
-        for local, key in item.parts:
+        for (local, key), label in zip(item.parts, item.labels, strict=True):
             if own[key] is not None:
                 mesh, offset = own[key]
-                scene.add_node(pyrender.Node(mesh=mesh, matrix=local @ offset), parent_node=groups[item.name])
+                scene.add_node(pyrender.Node(name=label, mesh=mesh, matrix=local @ offset),
+                               parent_node=groups[item.name])
     headlight = None
-    rig = _rig_poses(up_vector) if lights and not scene.light_nodes else []
+    rig = rig_poses(up_vector) if lights and not scene.light_nodes else []
     for pose, intensity in rig:
         scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=intensity), pose=pose)
     if rig:
-        headlight = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=_HEADLIGHT))
+        headlight = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=HEADLIGHT))
     camera = scene.add(new_camera(yfov=np.radians(50.0), znear=0.05, zfar=100.0))
 
     settings = {
@@ -238,8 +248,8 @@ def load_scene(
         "background": background.tolist(),
         "ambient": ambient_level,
         "rig": [[pose.round(12).tolist(), intensity] for pose, intensity in rig],
-        "headlight": _HEADLIGHT if rig else None,
-        "plain": _PLAIN,
+        "headlight": HEADLIGHT if rig else None,
+        "plain": PLAIN_MATERIAL,
         "objects": [[o.name, o.rest.round(12).tolist(), o.digest] for o in moving],
         "points": [points.pixels, points.world] if any(map(is_point_cloud, loaded.geometry.values())) else None,
         "decimated": max_triangles if simplified else None,

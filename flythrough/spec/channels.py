@@ -13,19 +13,24 @@ from pydantic import ConfigDict, Field, field_validator
 
 from flythrough.curves import FAMILIES, INTERPOLATING, family_options, make_curve
 from flythrough.curves.holds import held_curve
-from flythrough.errors import CurveError
+from flythrough.errors import CurveError, closest
 from flythrough.spec.fields import Coordinate, Number, StrictModel, Timing, Vec3
-from flythrough.spec.messages import closest, problem_at, unknown_name
+from flythrough.spec.messages import problem_at, unknown_name
 
 
 class Channel(StrictModel):
     """One keyed channel: its keys, curve family and family options, optional key times and timing."""
 
-    model_config = ConfigDict(strict=True, extra="allow", frozen=True)
+    model_config = ConfigDict(strict=True, extra="allow", frozen=True, use_attribute_docstrings=True)
 
     kind: str = "catmull-rom"
+    """Curve family: linear, polynomial, piecewise-cubic, bezier, bspline, natural, catmull-rom, kochanek-bartels,
+    least-squares; its options (alpha, tension, bias, continuity, degree, ends) sit beside it."""
     times: list[Number] | None = None
+    """Seconds at which each key is passed, increasing from 0 (a closed path gives one more: its return to key 0). Equal
+    consecutive position keys with times are a hold."""
     timing: Timing | None = None
+    """This channel's own motion curve, as [path] timing; only with sync = "independent"."""
 
     @property
     def options(self) -> dict[str, Any]:
@@ -58,28 +63,40 @@ class PointChannel(Channel):
     """A channel of 3-D points: position, look-at or up points."""
 
     keys: list[Vec3] = Field(min_length=1)
+    """The points [[x, y, z], ...]: one per position key with sync = "keys" (or one, held)."""
 
 
 class ScalarChannel(Channel):
     """A channel of numbers: roll or fov, in degrees."""
 
     keys: list[Coordinate] = Field(min_length=1)
+    """The values [a, b, ...] (degrees for roll and fov, scene units for focus)."""
 
 
 class LookAtChannel(PointChannel):
     """Look-at points, in the world or in the frame of a moving object (``relative_to``)."""
 
     relative_to: str | None = None
+    """An [[objects]] name: the look-at keys are in that object's frame and move with it."""
 
 
 def channel_problems(
-    channel: Channel, *, name: str, closed: bool, sync: str, position_keys: int, still: bool = False
+    channel: Channel, *, name: str, closed: bool, sync: str, position_keys: int, still: bool = False,
+    parametric: bool = False,
 ) -> list[str]:
     """Problems of one channel that need the path: its curve, key counts, times and timing per sync.
-    ``still``: a single position key is a place to stay (an object, or a camera's offset from one it follows).
+    ``still``: a single position key is a place to stay (a still camera, an object, a camera's offset from one
+    it follows); the other channels then run over the shot on their own clocks, as with sync = "independent".
+    ``parametric``: the path's timing is "parametric", whose position curve passes equal keys like any other.
     Each problem is a :func:`~flythrough.spec.messages.problem_at` relative to the channel."""
     problems = []
     keys = channel.keys
+    if position_keys == 1:
+        sync = "independent"
+        if name == "position" and closed:
+            problems.append(problem_at("keys", "one position key is a still camera, which cannot be a loop; set "
+                                               "closed = false (or give the loop's keys)"))
+            return problems
     if sync == "keys" and name != "position":
         if len(keys) not in (1, position_keys):
             problems.append(problem_at("keys", f"expected 1 key (held) or {position_keys} (one per position key) "
@@ -88,15 +105,15 @@ def channel_problems(
             if getattr(channel, field) is not None:
                 problems.append(problem_at(field, f"only with sync = 'independent'; with sync = 'keys' the "
                                                   f"channel follows {leader}"))
-    if name == "position" and len(keys) > 1:
+    if name == "position" and len(keys) > 1 and not parametric:
         for i in range(len(keys) - 1 + closed):
             j = (i + 1) % len(keys)
             if keys[i] == keys[j] and (channel.times is None or j == 0):
-                fix = ("give times (a hold stands still for its own duration)" if channel.times is None
-                       else "a loop's return to key 0 cannot be a hold; drop the last key")
-                problems.append(problem_at(f"keys[{j}]", f"keys[{i}] and keys[{j}] are equal ({list(keys[i])}): "
-                                                         f"consecutive position keys must differ unless timed; "
-                                                         f"{fix}"))
+                why = ("a closed path returns to keys[0] by itself after its last key (the closed form: a repeated "
+                       "key 0 would be a hold at the seam); drop the last key" if j == 0 else
+                       "consecutive position keys must differ unless timed; give times (a hold stands still for its "
+                       "own duration)")
+                problems.append(problem_at(f"keys[{j}]", f"keys[{i}] and keys[{j}] are equal ({list(keys[i])}): {why}"))
     needs_keys = channel.times is not None or (sync == "keys" and name != "position" and len(keys) > 1)
     if needs_keys and channel.kind not in INTERPOLATING:
         problems.append(problem_at("kind", f"{channel.kind!r} does not pass through its keys, so it cannot be timed "
@@ -116,8 +133,11 @@ def channel_problems(
                                            f"options: {listed})"))
     if (len(keys) > 1 or name == "position") and not problems:
         try:
-            build = held_curve if name == "position" and (still or len(keys) > 1) else make_curve
-            build(list(keys), channel.kind, closed=closed, **channel.options)
+            if name == "position" and (still or len(keys) > 1) and not (parametric and len(keys) > 1):
+                held_curve(list(keys), channel.kind, closed=closed, **channel.options)
+            else:
+                make_curve(list(keys), channel.kind, closed=closed, seam_repeats=name != "position" or parametric,
+                           **channel.options)
         except (CurveError, TypeError) as error:
             problems.append(problem_at("kind" if "kind" in str(error) else "keys", str(error)))
     return problems

@@ -36,7 +36,12 @@ class OrientationChannel(StrictModel):
     [yaw, pitch, roll] in degrees, one per position key (or one, held); see :mod:`flythrough.animation.orientation`."""
 
     keys: list[list[Number]] = Field(min_length=1)
+    """Unit quaternions [[w, x, y, z], ...] (camera-to-world) or [[yaw, pitch, roll], ...] in degrees."""
     tension: Number | list[Number] = 0.0
+    """Kochanek-Bartels tension in [-1, 1] (or one per key); 0 is Catmull-Rom."""
+    form: Literal["cumulative", "slerp"] = "cumulative"
+    """The spline: "cumulative" (the C1 cumulative Bézier form, body-frame tangents) or "slerp" (De Casteljau slerps,
+    global-frame tangents, natural open ends: the splines package's, nerfstudio's viewer's)."""
 
     @field_validator("keys")
     @classmethod
@@ -57,6 +62,12 @@ class OrientationChannel(StrictModel):
         if not all(-1.0 <= v <= 1.0 for v in (value if isinstance(value, list) else [value])):
             raise ValueError(f"expected a tension in [-1, 1] (or one per key), got {value!r}")
         return value
+
+    @model_validator(mode="after")
+    def _one_tension_for_slerp(self) -> OrientationChannel:
+        if self.form == "slerp" and isinstance(self.tension, list):
+            raise ValueError("tension: form = 'slerp' takes one tension for every key, not a list")
+        return self
 
 
 def _radius(value: object) -> tuple[float, float] | None:
@@ -112,30 +123,62 @@ class CameraPath(StrictModel):
     """The motion: the position channel, what the camera looks at, its up, roll and fov, and the timing."""
 
     closed: bool = False
+    """A loop: the path returns to its first key (and plays seamlessly as a looping video)."""
     timing: Timing | None = None
+    """"constant" (even speed), an easing ("ease-in-out", "smoothstep", ...), "cubic-bezier(x1, y1, x2, y2)", or
+    distance-time keys [[t, d], ...] normalised to [0, 1]; with position times it eases each key-to-key interval.
+    "parametric": uniform in the spline's parameter (nerfstudio's viewer's pacing, three.js getPoint)."""
     sync: Literal["keys", "independent"] = "keys"
+    """"keys": every channel passes its key i when the position passes key i; "independent": each channel runs over the
+    whole shot on its own timing."""
     look: Literal["ahead"] | None = None
+    """"ahead": look along the path (the default when neither look_at keys, target nor orientation keys are given)."""
     look_ahead: Coordinate = Field(0.0, ge=0.0)
+    """With look = "ahead": look at the path point this distance ahead; 0 looks along the tangent."""
     target: Target | None = None
+    """A fixed point [x, y, z] to look at instead of look_at keys, or "object:NAME": the moving origin of an [[objects]]
+    entry."""
     follow: str | None = None
+    """An [[objects]] name: the position keys are in that object's frame (+z its forward, +y its up), so the camera
+    rides with it."""
     follow_rotation: bool = True
+    """With follow: turn with the object too (false: only move with it)."""
     max_turn_rate: Number | None = Field(None, gt=0.0)
+    """Degrees per second the view may turn at most; faster frames are judged by collisions, unless retime."""
     retime: bool = False
+    """Re-pace the shot so the view never turns faster than max_turn_rate (slower there, up to 2x faster elsewhere to
+    keep the duration)."""
     collisions: Literal["error", "warn", "allow"] = "error"
+    """"error": crossing a surface or being inside a closed mesh stops validate (exit 2) and render; "warn": reported;
+    "allow": silent."""
     position: PointChannel | None = None
+    """The camera positions: a channel table (kind, keys, times, family options); required unless a sampler."""
     look_at: LookAtChannel | None = None
+    """Points the camera looks at (p + forward), one per position key."""
     up: PointChannel | None = None
+    """Up points: the camera's up is the direction from the position to them (p + y); default: the world up."""
     roll: ScalarChannel | None = None
+    """Roll in degrees about the view direction; positive banks right."""
     fov: ScalarChannel | None = None
+    """Vertical field of view keys in degrees (a zoom); instead of camera.fov."""
     focus: ScalarChannel | None = None
+    """Focus distance keys in scene units (a rack focus); with an open aperture."""
     orientation: OrientationChannel | None = None
+    """Instead of look_at, target or look (and up): the camera's rotation per key."""
     # Viewpoint samplers instead of a path (flythrough.animation.views): views around the target.
     sampler: Literal["sphere", "random"] | None = None
+    """Views for a training set instead of a path: "sphere" (a Fibonacci lattice around target) or "random" (uniform in
+    box), every view looking at target."""
     count: int | None = Field(None, ge=1)
+    """With sampler: how many views (one frame each)."""
     seed: int = 0
+    """With sampler: the lattice's turn and the random draws."""
     radius: Annotated[tuple[float, float] | None, BeforeValidator(_radius)] = None
+    """With sampler = "sphere": the distance from target, or a range [min, max]."""
     hemisphere: bool = False
+    """With sampler = "sphere": only the half above target."""
     box: list[Vec3] | None = Field(None, min_length=2, max_length=2)
+    """With sampler = "random": the box's min and max corners [[x, y, z], [x, y, z]]."""
 
     @property
     def channels(self) -> dict[str, Channel]:
@@ -194,9 +237,13 @@ class CameraPath(StrictModel):
             problems.extend(problem_at(f"focus.keys[{i}]", f"expected a positive focus distance, got {key}")
                             for i, key in enumerate(self.focus.keys) if key <= 0)
         n = len(self.position.keys)
+        parametric = isinstance(self.timing, str) and self.timing.strip().lower() == "parametric"
+        if n == 1 and self.view == "ahead" and self.follow is None:
+            problems.append(problem_at("look", "one position key is a still camera, with no path to look along; "
+                                               "give look_at keys, a target or orientation keys"))
         for name, channel in self.channels.items():
             found = channel_problems(channel, name=name, closed=self.closed, sync=self.sync, position_keys=n,
-                                     still=self.follow is not None)
+                                     still=True, parametric=parametric)
             for problem in found:
                 field, message = split_problem(problem)
                 problems.append(problem_at(f"{name}.{field}", message))
@@ -208,7 +255,7 @@ class CameraPath(StrictModel):
         problems, keys, n = [], self.orientation.keys, len(self.position.keys)
         if self.up is not None:
             problems.append(problem_at("up", "the orientation keys give the camera's up too; drop path.up"))
-        if self.sync == "keys" and len(keys) not in (1, n):
+        if self.sync == "keys" and n > 1 and len(keys) not in (1, n):
             problems.append(problem_at("orientation.keys", f"expected 1 key (held) or {n} (one per position key) with "
                                                            f"sync = 'keys', got {len(keys)}"))
         if len(keys) > 1 and len(keys) < (3 if self.closed else 2):
