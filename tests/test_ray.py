@@ -306,6 +306,49 @@ def test_ray_client_session_is_tried_again_when_its_server_dies(capsys):
     assert broken.calls == CLIENT_TRIES
 
 
+class _SwallowingInit:
+    """A stand-in for the ray module whose ``init`` installs Ray's SIGTERM handler (exit 15), as ``ray.init``
+    does first, and then loses the SystemExit a SIGTERM raises, as Python does when it arrives in an at-fork
+    callback (logging's, after each of the processes ``ray.init`` forks)."""
+
+    def __init__(self) -> None:
+        self.shutdowns = 0
+
+    def is_initialized(self) -> bool:
+        return False
+
+    def init(self, **kwargs: object) -> None:
+        from ray._private import utils
+
+        utils.set_sigterm_handler(lambda signum, frame: sys.exit(signum))
+        with contextlib.suppress(SystemExit):
+            signal.raise_signal(signal.SIGTERM)
+
+    def shutdown(self) -> None:
+        self.shutdowns += 1
+
+
+def test_a_sigterm_lost_inside_ray_init_still_stops_the_run(ray, monkeypatch, tmp_path):
+    from flythrough.run.ray_cluster import connect
+
+    class StoppedError(Exception):
+        """What flythrough's own SIGTERM handler stands for here."""
+
+    def stop(signum: int, frame: object) -> None:
+        raise StoppedError
+
+    monkeypatch.setenv("RAY_TMPDIR", str(tmp_path))  # no cluster recorded: a local instance is started
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    fake, previous = _SwallowingInit(), signal.signal(signal.SIGTERM, stop)
+    try:
+        with pytest.raises(StoppedError):
+            connect(fake, "auto")
+        assert signal.getsignal(signal.SIGTERM) is stop  # flythrough's handler back, not Ray's
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert fake.shutdowns == 1
+
+
 def test_auto_finds_ray_address_then_the_last_ray_start(monkeypatch, tmp_path):
     from flythrough.run.ray_cluster import resolve_address
 

@@ -19,8 +19,9 @@ import site
 import socket
 import sys
 import tempfile
+import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import ModuleType
 
@@ -184,13 +185,48 @@ def _init_client(ray: ModuleType, address: str, verbose: bool) -> None:
                   file=sys.stderr)
 
 
+@contextlib.contextmanager
+def _signals_recorded() -> Iterator[list[int]]:
+    """The SIGINTs and SIGTERMs that arrive inside, recorded even when the exception their handler raises is
+    lost: Python ignores an exception raised in an at-fork callback (logging's lock release runs after every
+    fork, and ``ray.init`` forks a dozen processes), and the stop would be swallowed. ``ray.init`` installs its
+    own SIGTERM handler (exit 15 at once), which is recorded too; every handler is put back on the way out."""
+    from ray._private import utils
+
+    arrived: list[int] = []
+
+    def recorded(handler: object) -> Callable[[int, object], None]:
+        def record(signum: int, frame: object) -> None:
+            arrived.append(signum)
+            if callable(handler):
+                handler(signum, frame)
+
+        return record
+
+    if threading.current_thread() is not threading.main_thread():
+        yield arrived  # handlers run in the main thread only
+        return
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    set_sigterm_handler = utils.set_sigterm_handler
+    utils.set_sigterm_handler = lambda handler: set_sigterm_handler(recorded(handler))
+    for sig, handler in saved.items():
+        signal.signal(sig, recorded(handler))
+    try:
+        yield arrived
+    finally:
+        utils.set_sigterm_handler = set_sigterm_handler
+        for sig, handler in saved.items():
+            if handler is not None:
+                signal.signal(sig, handler)
+
+
 def connect(ray: ModuleType, address: str = "auto", *, verbose: bool = False) -> tuple[bool, bool]:
     """Join the cluster `address` resolves to, or start a local instance (usage stats off, no dashboard, on
     loopback); (this call ran ray.init, it started the instance). Nothing when Ray is initialized already.
 
-    Ray's ``ray.init`` replaces the SIGTERM handler with one that exits 15 at once, during and after the
-    call; flythrough's own (stop like Ctrl-C, exit 143) is put back, and a SIGTERM that came during the call
-    is raised again once it is."""
+    A SIGINT or SIGTERM during ``ray.init`` (whose own SIGTERM handler exits 15 at once, or whose forks can
+    swallow the handler's exception) stops what it started and is raised again once flythrough's handlers are
+    back: exit 130 or 143 with the message, as in every other phase."""
     if ray.is_initialized():
         return False, False
     found, source = resolve_address(address)
@@ -199,29 +235,23 @@ def connect(ray: ModuleType, address: str = "auto", *, verbose: bool = False) ->
         _wait_for_answer(found, source)
     kwargs = {"include_dashboard": False, "log_to_driver": verbose, "configure_logging": verbose}
     local = found is None or is_loopback(_host_port(found, source)[0])
-    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    stopped = False
-    try:
-        with on_this_machine(ray) if local else contextlib.nullcontext():
-            if found is None:
-                ray.init(address="local", num_cpus=os.cpu_count() or 1, **kwargs)
-            elif found.startswith("ray://"):
-                _init_client(ray, found, verbose)
-            else:
-                ray.init(address=found, **kwargs)
-    except SystemExit as stop:  # Ray's own SIGTERM handler
-        if stop.code != signal.SIGTERM:
-            raise
-        stopped = True
-    finally:
-        for sig, handler in handlers.items():
-            if handler is not None:
-                signal.signal(sig, handler)
-    if stopped:
+    with _signals_recorded() as arrived:
+        try:
+            with on_this_machine(ray) if local else contextlib.nullcontext():
+                if found is None:
+                    ray.init(address="local", num_cpus=os.cpu_count() or 1, **kwargs)
+                elif found.startswith("ray://"):
+                    _init_client(ray, found, verbose)
+                else:
+                    ray.init(address=found, **kwargs)
+        except (SystemExit, KeyboardInterrupt):  # a signal's: raised again below, from plain code
+            if not arrived:
+                raise
+    if arrived:
         with contextlib.suppress(Exception):
             ray.shutdown()
-        signal.raise_signal(signal.SIGTERM)  # flythrough's handler: exit 143 with its message
-        sys.exit(128 + signal.SIGTERM)  # no handler of flythrough's: as Ray would, but with 143
+        signal.raise_signal(arrived[0])  # flythrough's handler: exit 130 or 143 with its message
+        sys.exit(128 + arrived[0])  # no handler of flythrough's that raises: as Ray would, with 128 + signal
     return True, found is None
 
 
