@@ -49,11 +49,13 @@ def test_ray_overhead_on_one_machine():
     os.environ.setdefault("RAY_AUTH_MODE", "disabled")
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'flythrough[ray]')")
     from flythrough.run.ray import RayExecutor, RayOptions
+    from flythrough.run.ray_cluster import on_this_machine
 
     with tempfile.TemporaryDirectory() as folder:
         local = _render(Path(folder) / "local", None)
         start = time.perf_counter()
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+        with on_this_machine(ray):  # flythrough's loopback-only settings, as for the instance it starts itself
+            ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
         startup = time.perf_counter() - start
         try:
             on_ray = _render(Path(folder) / "ray", RayExecutor(RayOptions(workers=2)))
