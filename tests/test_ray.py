@@ -595,6 +595,19 @@ def test_ray_client_render_equals_a_local_render(cluster, spec, reference, tmp_p
     assert _frames(tmp_path / "out") == _first(reference)
 
 
+def _stop_with_sigterm(child: subprocess.Popen, condition: Callable[[], bool], what: str) -> None:
+    """SIGTERM to `child` once `condition` holds; it must exit 143 with flythrough's message, no traceback."""
+    try:
+        _wait_for(condition, child, what)
+        child.send_signal(signal.SIGTERM)
+        _, err = child.communicate(timeout=120)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    assert child.returncode == 143, err
+    assert "interrupted (SIGTERM)" in err and "Traceback" not in err
+
+
 @pytest.mark.parametrize("phase", ["starting", "rendering"])
 def test_sigterm_while_ray_waits_exits_143(cluster, spec, tmp_path, command_env, phase):
     """SIGTERM while the driver waits in ray.wait, for its actors to start or for frames: exit 143 with
@@ -605,18 +618,10 @@ def test_sigterm_while_ray_waits_exits_143(cluster, spec, tmp_path, command_env,
     out_dir = tmp_path / "out"
     child = _start(spec, out_dir, command_env, "--address", cluster.address, "--workers", "2", "--quiet",
                    count=180)
-    try:
-        if phase == "starting":
-            _wait_for(lambda: bool(cluster.actors()), child, "actor")
-        else:
-            _wait_for(lambda: len(list(out_dir.glob("frame_*.png"))) >= 3, child, "third frame")
-        child.send_signal(signal.SIGTERM)
-        _, err = child.communicate(timeout=120)
-    finally:
-        if child.poll() is None:
-            child.kill()
-    assert child.returncode == 143, err
-    assert "interrupted (SIGTERM)" in err and "Traceback" not in err
+    if phase == "starting":
+        _stop_with_sigterm(child, lambda: bool(cluster.actors()), "actor")
+    else:
+        _stop_with_sigterm(child, lambda: len(list(out_dir.glob("frame_*.png"))) >= 3, "third frame")
     frames = sorted(out_dir.glob("frame_*.png"))
     assert len(frames) < 180 and all(png_complete(path, *SIZE) for path in frames)
 
@@ -638,15 +643,7 @@ def test_sigterm_while_ray_starts_exits_143(ray_env, spec, tmp_path, command_env
     """SIGTERM while ray.init starts a local instance (its GCS is up): exit 143 with the message, not Ray's own
     handler's silent exit 15, and nothing of the instance left (checked by the fixture)."""
     child = _start(spec, tmp_path / "out", command_env, "--quiet")
-    try:
-        _wait_for(lambda: _children_named(child.pid, "gcs_server"), child, "GCS")
-        child.send_signal(signal.SIGTERM)
-        _, err = child.communicate(timeout=120)
-    finally:
-        if child.poll() is None:
-            child.kill()
-    assert child.returncode == 143, err
-    assert "interrupted (SIGTERM)" in err and "Traceback" not in err
+    _stop_with_sigterm(child, lambda: _children_named(child.pid, "gcs_server"), "GCS")
 
 
 _ADDRESS = re.compile(r'inet_addr\("([^"]+)"\)|inet_pton\(AF_INET6, "([^"]+)"')
