@@ -11,6 +11,7 @@ after the module (skipped with a reason when Ray is not installed)."""
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import re
 import shutil
@@ -457,6 +458,30 @@ def test_ray_render_equals_a_local_render_with_actors_on_both_nodes(cluster, spe
     assert sorted(result.rendered) == list(range(COUNT))
     assert _frames(tmp_path / "out") == _first(reference)
     assert len(set(Where.log.read_text().split())) == 2  # both nodes rendered
+
+
+@pytest.mark.parametrize("lens", ["equirectangular", "fisheye"])
+def test_a_ray_render_of_a_panorama_equals_a_local_one(cluster, tmp_path, lens):
+    """The lens travels with the job: each actor builds the frame's plan and resamples as this process does."""
+    import numpy as np
+    from PIL import Image
+    from render_helpers import render_poses
+
+    from flythrough.animation.lens import Lens
+    from flythrough.run.ray import RayExecutor, RayOptions
+    from flythrough.scene.scene import load_scene
+
+    scene = load_scene(None, "shapes")
+    poses = np.repeat(np.eye(4)[None], 3, axis=0)
+    poses[:, :3, 3] = [[0.0, 1.0, 4.0 + 0.5 * i] for i in range(3)]
+    frames = {}
+    for name, executor in (("local", None), ("ray", RayExecutor(RayOptions(workers=2)))):
+        _bounded(functools.partial(render_poses, scene, poses, 90.0, width=64, height=32, out_dir=tmp_path / name,
+                                   quiet=True, lens=Lens(lens), executor=executor))
+        frames[name] = _frames(tmp_path / name)
+    assert len(frames["local"]) == 3 and frames["ray"] == frames["local"]
+    with Image.open(tmp_path / "ray" / "frame_000000.png") as image:
+        assert np.asarray(image).std() > 10  # the shapes, not a blank frame
 
 
 def test_a_killed_ray_actor_is_replaced(cluster, spec, reference, tmp_path):

@@ -80,7 +80,7 @@ def per_camera(capture: Capture, *, scene: Mapping[str, Any], closed: bool | Non
         "look_at": {"kind": "catmull-rom", "keys": (position - matrices[:, :3, 2]).tolist()},
         "up": {"kind": "catmull-rom", "keys": (position + matrices[:, :3, 1]).tolist()},
     }
-    camera: dict[str, Any] = {}
+    camera: dict[str, Any] = dict(capture.lens)
     if capture.fov is not None:
         camera["fov"] = float(capture.fov[0])
         if np.ptp(capture.fov) > 0:
@@ -110,7 +110,7 @@ def _still(capture: Capture, *, scene: Mapping[str, Any], closed: bool | None) -
         ring = np.concatenate([matrices, matrices[:1]]) if loop else matrices
         path["look_at"] = {"keys": (position - ring[:, :3, 2]).tolist(), "times": times}
         path["up"] = {"keys": (position + ring[:, :3, 1]).tolist(), "times": times}
-    camera: dict[str, Any] = {}
+    camera: dict[str, Any] = dict(capture.lens)
     if capture.fov is not None:
         camera["fov"] = float(capture.fov[0])
         if n > 1 and np.ptp(capture.fov) > 0:
@@ -175,7 +175,7 @@ def fitted(
                                                             count, closed=loop).tolist()}
         how += f"; the cameras roll up to {np.abs(roll).max():.3g} deg, kept by up points fitted {reach:.6g} " \
                "units along each camera's up"
-    camera: dict[str, Any] = {}
+    camera: dict[str, Any] = dict(capture.lens)
     if capture.fov is not None:
         camera["fov"] = float(np.mean(capture.fov))
         if np.ptp(capture.fov) > 1e-9 * camera["fov"]:

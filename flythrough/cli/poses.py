@@ -23,6 +23,9 @@ from flythrough.safeio import check_output
 FORMATS = ("json", "csv", "nerfstudio", "gltf", "blender", "open3d")
 #: The format a file name asks for when --format is not given.
 _BY_SUFFIX = {".json": "json", ".csv": "csv", ".glb": "gltf", ".gltf": "gltf", ".py": "blender"}
+#: The formats that hold a pinhole camera only (a vertical fov, no projection or distortion), and why.
+_PINHOLE_ONLY = {"csv": "its one fov column", "blender": "the script keys a perspective lens",
+                 "open3d": "a PinholeCameraTrajectory holds pinhole intrinsics"}
 
 
 def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
@@ -49,6 +52,7 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from flythrough.animation.lens import lens_of
     from flythrough.animation.turning import paced
     from flythrough.run.pipeline import produce
     from flythrough.spec import load_spec
@@ -62,7 +66,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--keyframes only applies to --format nerfstudio, not {kind}")
     dataparser = read_dataparser(args.dataparser_transforms)
     check_output(args.output, overwrite=args.overwrite)  # before the work, not after
-    production = produce(paced(load_spec(args.spec)))
+    shot = load_spec(args.spec)
+    _check_lens(kind, lens_of(shot.camera))
+    production = produce(paced(shot))
     poses = production.poses
     objects = production.objects if kind in ("csv", "json") else {}
     beside = args.output.with_name("objects.csv")
@@ -80,6 +86,15 @@ def run(args: argparse.Namespace) -> int:
         write_bytes(beside, objects_csv(poses.time, objects).encode(), overwrite=args.overwrite)
         print(f"wrote {len(objects)} object(s) x {len(poses)} transforms to {beside}")
     return 0
+
+
+def _check_lens(kind: str, lens: object) -> None:
+    """Refuse a format that would write a lens it cannot hold as a pinhole (json and gltf hold every lens)."""
+    if lens.pinhole or kind not in _PINHOLE_ONLY:
+        return
+    field, what = lens.spec_field
+    raise InputError(f"{field}: --format {kind} holds pinhole cameras only ({_PINHOLE_ONLY[kind]}), not {what}; "
+                     f"use --format json or gltf, which carry the lens")
 
 
 def _format_of(output: Path) -> str:
@@ -109,11 +124,12 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
 
         data = {
             "json": lambda: poses_table(poses, width=out.width, height=out.height, fps=out.fps, clearance=clearance,
-                                        objects=objects),
+                                        objects=objects, lens=production.lens, ortho_height=production.ortho_height),
             "nerfstudio": lambda: nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps,
                                                   duration=out.duration, closed=shot.path.closed, up=shot.scene.up,
                                                   dataparser=dataparser,
-                                                  keys=viewer_keys(shot) if args.keyframes == "keys" else None),
+                                                  keys=viewer_keys(shot) if args.keyframes == "keys" else None,
+                                                  lens=production.lens),
             "open3d": lambda: open3d_trajectory(poses, width=out.width, height=out.height),
         }[kind]()
         return (json.dumps(data, indent=1) + "\n").encode()
@@ -135,7 +151,8 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
     extras = {"lights": scene.lights, "background": scene.background, "ambient": scene.ambient}
     return gltf_bytes(poses, width=out.width, height=out.height, fps=out.fps, near=near, far=far, up=scene.up,
                       binary=args.output.suffix.lower() != ".gltf", scene=_meshes(shot) if args.with_scene else None,
-                      objects=nodes if args.with_scene else None, **(extras if args.with_scene else {}))
+                      objects=nodes if args.with_scene else None, lens=production.lens,
+                      ortho_height=production.ortho_height, **(extras if args.with_scene else {}))
 
 
 def _object_nodes(shot: object, objects: dict) -> dict:

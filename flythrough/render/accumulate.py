@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from flythrough.animation.exposure import Exposure
-from flythrough.animation.lens import projections
+from flythrough.animation.lens import orthographic_projections, projections
 from flythrough.errors import RenderError
 from flythrough.gl.offscreen import Frame, Offscreen
 
@@ -44,6 +44,26 @@ def encode(linear: np.ndarray) -> np.ndarray:
     return _ENCODE[index.astype(np.int32)]
 
 
+def to_linear(color: np.ndarray) -> np.ndarray:
+    """sRGB bytes (h, w, 3|4) -> linear light float32, premultiplied by coverage with alpha (then 4 channels)."""
+    linear = DECODE[color[..., :3]]
+    if color.shape[-1] == 4:
+        weight = color[..., 3:].astype(np.float32) * np.float32(1.0 / 255.0)
+        linear = np.concatenate([linear * weight, weight], axis=-1)
+    return linear
+
+
+def from_linear(total: np.ndarray, count: int = 1) -> np.ndarray:
+    """The sum of ``count`` images in linear light (:func:`to_linear`'s) -> their mean as sRGB bytes, with alpha
+    the mean coverage as the fourth byte and the colour un-premultiplied."""
+    if total.shape[-1] == 3:
+        return encode(total * np.float32(1.0 / count))
+    coverage = total[..., 3:]
+    colour = total[..., :3] / np.maximum(coverage, np.float32(1e-6))
+    alpha = np.rint(np.clip(coverage * np.float32(255.0 / count), 0.0, 255.0)).astype(np.uint8)
+    return np.concatenate([encode(colour), alpha], axis=-1)
+
+
 class LinearAverage:
     """Running sum of (h, w, 3) or (h, w, 4) sRGB uint8 images in linear light; :meth:`mean` encodes it."""
 
@@ -58,17 +78,9 @@ class LinearAverage:
             self._first = color
             return
         if self._sum is None:
-            self._sum = self._linear(self._first)
+            self._sum = to_linear(self._first)
             self._first = None
-        self._sum += self._linear(color)
-
-    @staticmethod
-    def _linear(color: np.ndarray) -> np.ndarray:
-        linear = DECODE[color[..., :3]]
-        if color.shape[-1] == 4:
-            weight = color[..., 3:].astype(np.float32) * np.float32(1.0 / 255.0)
-            linear = np.concatenate([linear * weight, weight], axis=-1)
-        return linear
+        self._sum += to_linear(color)
 
     def mean(self) -> np.ndarray:
         """The average as sRGB uint8 of the images' shape (the image itself when there was one)."""
@@ -76,13 +88,7 @@ class LinearAverage:
             raise ValueError("no image was added")
         if self._sum is None:
             return self._first
-        total = self._sum
-        if total.shape[-1] == 3:
-            return encode(total * np.float32(1.0 / self._count))
-        coverage = total[..., 3:]
-        colour = total[..., :3] / np.maximum(coverage, np.float32(1e-6))
-        alpha = np.rint(coverage * np.float32(255.0 / self._count)).astype(np.uint8)
-        return np.concatenate([encode(colour), alpha], axis=-1)
+        return from_linear(self._sum, self._count)
 
 
 def straight_colour(color: np.ndarray, background: np.ndarray) -> np.ndarray:
@@ -111,28 +117,37 @@ def render_exposure(
     far: float,
     alpha: bool,
     depth: bool,
+    ortho_height: float | None = None,
 ) -> Frame:
     """Render frame `index` of `exposure` (its K samples averaged) into a :class:`Frame`.
 
     scene : a :class:`flythrough.scene.scene.Scene`; centre : the frame's own pose (4, 4) and fov (degrees), whose
-    pinhole render gives the depth map (rendered once more when no sample is the centre one).
+    pinhole render gives the depth map (rendered once more when no sample is the centre one). An orthographic
+    camera: the exposure's ``ortho_height`` per sample, and ``ortho_height`` the centre's.
     """
     width, height = gl.width, gl.height
     aspect = width / height
     k = exposure.samples
-    nodes = {name: _node(scene.pyrender, name) for name in exposure.objects}
+    nodes = {name: scene_node(scene.pyrender, name) for name in exposure.objects}
+    objects = exposure.objects
+    ortho = exposure.ortho_height
     background = np.asarray(scene.pyrender.bg_color, dtype=np.float64)
     if k == 1 and not exposure.lens[index].any() and not exposure.jitter.any():
-        _place(scene.pyrender, nodes, {name: samples[index, 0] for name, (samples, _) in exposure.objects.items()})
+        place_nodes(scene.pyrender, nodes, {name: samples[index, 0] for name, (samples, _) in objects.items()})
         scene.set_camera(exposure.camera_to_world[index, 0], fov=exposure.fov[index, 0], near=near, far=far,
-                         aspect=aspect)
+                         aspect=aspect, projection=None if ortho is None else orthographic_projections(
+                             ortho[index], width=width, height=height, near=near, far=far)[0])
         frame = gl.render(scene.pyrender, alpha=alpha, depth=depth)
         return Frame(color=straight_colour(frame.color, background), depth=frame.depth) if alpha else frame
-    matrices = projections(exposure.fov[index], width=width, height=height, near=near, far=far,
-                           lens=exposure.lens[index], focus=exposure.focus[index], jitter=exposure.jitter)
+    if ortho is not None:
+        matrices = orthographic_projections(ortho[index], width=width, height=height, near=near, far=far,
+                                            jitter=exposure.jitter)
+    else:
+        matrices = projections(exposure.fov[index], width=width, height=height, near=near, far=far,
+                               lens=exposure.lens[index], focus=exposure.focus[index], jitter=exposure.jitter)
     average = LinearAverage()
     for sample in range(k):
-        _place(scene.pyrender, nodes, {name: poses[index, sample] for name, (poses, _) in exposure.objects.items()})
+        place_nodes(scene.pyrender, nodes, {name: poses[index, sample] for name, (poses, _) in objects.items()})
         scene.set_camera(exposure.camera_to_world[index, sample], fov=exposure.fov[index, sample], near=near,
                          far=far, aspect=aspect, projection=matrices[sample])
         color = gl.render(scene.pyrender, alpha=alpha).color
@@ -140,13 +155,14 @@ def render_exposure(
     depth_image = None
     if depth:
         pose, fov = centre
-        _place(scene.pyrender, nodes, {name: centres[index] for name, (_, centres) in exposure.objects.items()})
-        scene.set_camera(pose, fov=fov, near=near, far=far, aspect=aspect)
+        place_nodes(scene.pyrender, nodes, {name: centres[index] for name, (_, centres) in objects.items()})
+        scene.set_camera(pose, fov=fov, near=near, far=far, aspect=aspect, projection=None if ortho is None else
+                         orthographic_projections(ortho_height, width=width, height=height, near=near, far=far)[0])
         depth_image = gl.render(scene.pyrender, alpha=alpha, depth=True).depth
     return Frame(color=average.mean(), depth=depth_image)
 
 
-def _node(scene: object, name: str) -> object:
+def scene_node(scene: object, name: str) -> object:
     """The one node of a pyrender scene with this name (moving objects are addressed by name)."""
     found = scene.get_nodes(name=name)
     if len(found) != 1:
@@ -154,7 +170,7 @@ def _node(scene: object, name: str) -> object:
     return next(iter(found))
 
 
-def _place(scene: object, nodes: dict[str, object], poses: dict[str, np.ndarray]) -> None:
+def place_nodes(scene: object, nodes: dict[str, object], poses: dict[str, np.ndarray]) -> None:
     """Move each moving object's node to its (4, 4) pose."""
     for name, node in nodes.items():
         scene.set_pose(node, poses[name])
