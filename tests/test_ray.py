@@ -671,6 +671,18 @@ def test_sigterm_while_ray_starts_exits_143(ray_env, spec, tmp_path, command_env
     _stop_with_sigterm(child, lambda: _children_named(child.pid, "gcs_server"), "GCS")
 
 
+def test_a_local_instance_leaves_no_session_folder_behind(ray_env, spec, reference, tmp_path, command_env):
+    """The instance the command line starts keeps its logs and sockets in a session folder under Ray's temp root
+    (RAY_TMPDIR here); the run removes it, and the session_latest link, when it ends."""
+    done = run_cli(*_render_args(spec, tmp_path / "out", "--executor", "ray", "--quiet", count=6), env=command_env,
+                   timeout=RENDER_TIMEOUT)
+    assert done.returncode == 0, done.stderr
+    assert _frames(tmp_path / "out") == _first(reference, 6)
+    _assert_none_left(command_env["RAY_TMPDIR"])
+    left = [p.name for p in Path(command_env["RAY_TMPDIR"]).rglob("session_*")]
+    assert left == [], f"left in Ray's temp root: {left}"
+
+
 _ADDRESS = re.compile(r'inet_addr\("([^"]+)"\)|inet_pton\(AF_INET6, "([^"]+)"')
 
 

@@ -30,7 +30,7 @@ from types import ModuleType
 from typing import TYPE_CHECKING
 
 from flythrough.errors import InputError, RenderError
-from flythrough.run.ray_cluster import connect, import_ray, placeable_workers
+from flythrough.run.ray_cluster import connect, disconnect, import_ray, placeable_workers
 
 if TYPE_CHECKING:
     from flythrough.render.job import EncodedFrame, RenderJob
@@ -209,7 +209,7 @@ class RayExecutor:
         if total == 0:
             return
         with _quiet_ray(self.verbose), _SignalRecorder():
-            initialized, _ = connect(ray, self.options.address, verbose=self.verbose)
+            initialized, started = connect(ray, self.options.address, verbose=self.verbose)
             actors: list = []
             try:
                 actor_class = ray.remote(
@@ -227,7 +227,7 @@ class RayExecutor:
                     with contextlib.suppress(Exception):
                         ray.kill(actor, no_restart=True)
                 if initialized:
-                    ray.shutdown()
+                    disconnect(ray, started=started)
         if driver.failed:
             shown = ", ".join(str(i) for i in sorted(driver.failed)[:20]) + (" ..." if len(driver.failed) > 20
                                                                              else "")

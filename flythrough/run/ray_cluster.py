@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import ipaddress
 import os
+import shutil
 import signal
 import site
 import socket
@@ -253,6 +254,26 @@ def connect(ray: ModuleType, address: str = "auto", *, verbose: bool = False) ->
         signal.raise_signal(arrived[0])  # flythrough's handler: exit 130 or 143 with its message
         sys.exit(128 + arrived[0])  # no handler of flythrough's that raises: as Ray would, with 128 + signal
     return True, found is None
+
+
+def disconnect(ray: ModuleType, *, started: bool) -> None:
+    """Leave the cluster; when this run started the instance (``started``), also remove the session folder
+    Ray kept its logs and sockets in (``<temp>/ray/session_...``) and the ``session_latest`` link to it, so a
+    render leaves nothing behind in the system's temp folder (a joined cluster's files are its own)."""
+    session = None
+    if started:
+        with contextlib.suppress(Exception):
+            from ray._private import worker
+
+            session = Path(worker._global_node.get_session_dir_path())
+    ray.shutdown()
+    if session is None or not session.name.startswith("session_"):
+        return
+    latest = session.parent / "session_latest"
+    with contextlib.suppress(OSError):
+        if latest.is_symlink() and Path(os.readlink(latest)).name == session.name:
+            latest.unlink()
+    shutil.rmtree(session, ignore_errors=True)
 
 
 def placeable_workers(ray: ModuleType, gpus_per_worker: float) -> int:
