@@ -16,6 +16,9 @@ from flythrough.cli.dataset_options import dataset_options
 from flythrough.errors import InputError
 from flythrough.limits import DRAFT_TRIANGLES
 
+#: The look presets of flythrough.spec.look (named here so parsing loads no pydantic; a test keeps them equal).
+LOOK_PRESETS = ("plain", "studio", "outdoor")
+
 
 def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
     parser = subparsers.add_parser(
@@ -67,6 +70,11 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
              "--max-triangles simplified (cached in the output's .flythrough/)",
     )
     parser.add_argument("--alpha", action="store_true", help="RGBA frames with a transparent background")
+    parser.add_argument(
+        "--look", choices=LOOK_PRESETS,
+        help="finish the frames with a look preset: studio (AgX tone mapping, soft shadows), outdoor (ACES, "
+             "sun-sharp shadows) or plain; replaces the spec's [look] preset, keeps its explicit fields",
+    )
     parser.add_argument(
         "--depth", nargs="?", const="npy", choices=("npy", "png"),
         help="also write depth maps under depth/: float32 .npy in scene units (default) or 16-bit PNG",
@@ -121,7 +129,8 @@ def run(args: argparse.Namespace) -> int:
     sampling = Sampling(size=args.size, scale=args.scale, ssaa=args.ssaa, draft=args.draft,
                         max_triangles=args.max_triangles)
     dataset = dataset_options(args)
-    target = load_target(args.target, output=args.output, sampling=sampling, report=None if args.quiet else _say)
+    target = load_target(args.target, output=args.output, sampling=sampling, report=None if args.quiet else _say,
+                         look=args.look)
     production, shot = target.production, target.production.shot
     shard, executor = _distribution(args)
     options = RenderOptions(out_dir=target.out_dir, frames=args.frames, shard=shard, overwrite=args.overwrite,

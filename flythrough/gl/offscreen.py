@@ -21,6 +21,7 @@ from types import ModuleType, TracebackType
 import numpy as np
 
 from flythrough.errors import RenderError
+from flythrough.gl.look import directional_shadow_view, look_program_cache
 from flythrough.gl.platform import load_pyrender, missing_message, select_platform
 
 _SHADERS = Path(__file__).with_name("shaders")
@@ -32,12 +33,24 @@ _POINT_DEFINES = {"COLOR_0_LOC": 1, "INST_M_LOC": 2}
 class Frame:
     """One rendered image.
 
-    color : (h, w, 3) or (h, w, 4) uint8, rows top to bottom, RGB(A)
+    color : (h, w, 3) or (h, w, 4) uint8, rows top to bottom, RGB(A); from an ``hdr`` context (h, w, 4) float32
+    linear light premultiplied by coverage (alpha), over nothing (the background is the caller's to composite)
     depth : (h, w) float32 distance along the view axis in scene units, 0 where nothing was hit; or None
     """
 
     color: np.ndarray
     depth: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class Shadows:
+    """Soft shadows of the scene's lights (those not marked ``casts_shadow = False``): directional lights
+    see the sphere (``centre``, ``radius``) through one fixed box; ``spread`` is
+    :func:`flythrough.gl.look.penumbra_spread` of the lights' apparent size."""
+
+    centre: tuple[float, float, float]
+    radius: float
+    spread: float
 
 
 @dataclass(frozen=True)
@@ -127,26 +140,43 @@ def _renderer_class(pyrender: ModuleType) -> type:
 
     flags = pyrender.RenderFlags
     not_shaded = flags.DEPTH_ONLY | flags.SEG | flags.FLAT
+    flags_shadows = flags.SHADOWS_DIRECTIONAL | flags.SHADOWS_SPOT
+    material = pyrender.constants.ProgramFlags.USE_MATERIAL
 
     class _Renderer(pyrender.Renderer):
         samples = 4
         read_depth = False
         _points = None  # flythrough's shader cache, made on first use
         _scene = None  # the scene being rendered (its camera pose), for the point shader's float64 MV
+        hdr = False  # float colour buffers and linear, unclamped shading (the [look]'s tone mapping)
+        shadows: Shadows | None = None
+        _look = None  # the look's shader cache (flythrough.gl.look), made on first use
+        _casters = 0  # how many of the scene's directional lights (the first ones) cast shadows
 
         def render(self, scene: object, flags: int, seg_node_map: dict | None = None) -> object:
             self._scene = scene
+            casts = [getattr(node.light, "casts_shadow", True) for node in scene.directional_light_nodes]
+            self._casters = casts.index(False) if False in casts else len(casts)  # the leading ones cast
             try:
                 return super().render(scene, flags, seg_node_map)
             finally:
                 self._scene = None
 
         def _get_primitive_program(self, primitive: object, flags: int, program_flags: int) -> object:
-            if getattr(primitive, "point_style", None) is None or flags & not_shaded:
-                return super()._get_primitive_program(primitive, flags, program_flags)
+            if getattr(primitive, "point_style", None) is None or flags & not_shaded or not program_flags & material:
+                if not (self.hdr or self.shadows):
+                    return super()._get_primitive_program(primitive, flags, program_flags)
+                if self._look is None:
+                    self._look = look_program_cache(pyrender, linear=self.hdr)
+                own, self._program_cache = self._program_cache, self._look
+                try:
+                    return super()._get_primitive_program(primitive, flags, program_flags)
+                finally:
+                    self._program_cache = own
             if self._points is None:
                 self._points = pyrender.shader_program.ShaderProgramCache(shader_dir=str(_SHADERS))
-            program = self._points.get_program("points.vert", "points.frag", defines=_POINT_DEFINES)
+            defines = {**_POINT_DEFINES, "LINEAR_OUTPUT": 1} if self.hdr else _POINT_DEFINES
+            program = self._points.get_program("points.vert", "points.frag", defines=defines)
             if not program._in_context():
                 program._add_to_context()
             return program
@@ -159,11 +189,25 @@ def _renderer_class(pyrender: ModuleType) -> type:
                 program.set_uniform("point_pixels", float(style.pixels))
                 program.set_uniform("point_world", float(style.world or 0.0))
                 program.set_uniform("viewport_height", float(self.viewport_height))
+            elif self.shadows is not None and flags & flags_shadows and program.fragment_shader.endswith("mesh.frag"):
+                program.set_uniform("look_spread", float(self.shadows.spread))
+                program.set_uniform("look_casters", self._casters)
             super()._bind_and_draw_primitive(primitive, pose, program, flags)
 
+        def _shadow_mapping_pass(self, scene: object, light_node: object, flags: int) -> None:
+            if getattr(light_node.light, "casts_shadow", True):  # the others' maps are never sampled
+                super()._shadow_mapping_pass(scene, light_node, flags)
+
+        def _get_light_cam_matrices(self, scene: object, light_node: object, flags: int) -> tuple:
+            if self.shadows is None or not isinstance(light_node.light, pyrender.DirectionalLight):
+                return super()._get_light_cam_matrices(scene, light_node, flags)
+            return directional_shadow_view(scene.get_pose(light_node), np.asarray(self.shadows.centre),
+                                           self.shadows.radius)
+
         def delete(self) -> None:
-            if self._points is not None:
-                self._points.clear()
+            for cache in (self._points, self._look):
+                if cache is not None:
+                    cache.clear()
             super().delete()
 
         def _configure_main_framebuffer(self) -> None:
@@ -179,7 +223,8 @@ def _renderer_class(pyrender: ModuleType) -> type:
                 (self._main_fb, self._main_cb, self._main_db, 0),
                 (self._main_fb_ms, self._main_cb_ms, self._main_db_ms, self.samples),
             ):
-                for buffer, kind in ((color, GL.GL_RGBA), (depth, GL.GL_DEPTH_COMPONENT24)):
+                colour_kind = GL.GL_RGBA32F if self.hdr else GL.GL_RGBA
+                for buffer, kind in ((color, colour_kind), (depth, GL.GL_DEPTH_COMPONENT24)):
                     GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, buffer)
                     GL.glRenderbufferStorageMultisample(GL.GL_RENDERBUFFER, samples, kind, *dims)
                 GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, fb)
@@ -203,8 +248,9 @@ def _renderer_class(pyrender: ModuleType) -> type:
             GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, bits, GL.GL_NEAREST)
             GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
             GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
-            raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
-            color = np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 4)[::-1]
+            kind = np.float32 if self.hdr else np.uint8
+            raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_FLOAT if self.hdr else GL.GL_UNSIGNED_BYTE)
+            color = np.frombuffer(raw, dtype=kind).reshape(height, width, 4)[::-1]
             if not self.read_depth:
                 return color, None
             raw = GL.glReadPixels(0, 0, width, height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
@@ -225,16 +271,20 @@ class Offscreen:
     width, height : int, pixels
     msaa : int, multisample count (0 or 1: off, for pixel-exact output; 4 is pyrender's default)
     platform : "egl", "osmesa" or None (see :func:`select_platform`)
+    hdr : float colour buffers, linear unclamped light (see :class:`Frame`), for the look's tone mapping
+    shadows : the lights' soft shadows (:class:`Shadows`), None: no shadows
 
     Use as a context manager; :meth:`render` returns a :class:`Frame`.
     """
 
-    def __init__(self, width: int, height: int, *, msaa: int = 4, platform: str | None = None) -> None:
+    def __init__(self, width: int, height: int, *, msaa: int = 4, platform: str | None = None, hdr: bool = False,
+                 shadows: Shadows | None = None) -> None:
         if width < 1 or height < 1:
             raise RenderError(f"image size {width}x{height} must be at least 1x1 pixels")
         if msaa not in (0, 1, 2, 4, 8):
             raise RenderError(f"msaa={msaa!r} is not supported; expected 0, 1, 2, 4 or 8 samples")
         self.width, self.height, self.msaa = int(width), int(height), int(msaa)
+        self.hdr, self.shadows = bool(hdr), shadows
         self.platform_name = select_platform(platform)
         self._pyrender = load_pyrender(self.platform_name)
         self._platform = None
@@ -249,6 +299,7 @@ class Offscreen:
             raise RenderError(missing_message(f"{self.platform_name} context failed: {error}")) from error
         self._renderer = _renderer_class(self._pyrender)(self.width, self.height)
         self._renderer.samples = 0 if self.msaa == 1 else self.msaa
+        self._renderer.hdr, self._renderer.shadows = self.hdr, self.shadows
         return self
 
     def _make_platform(self) -> object:
@@ -294,10 +345,18 @@ class Offscreen:
         pyrender = self._pyrender
         self._renderer.read_depth = depth
         bits = flags | pyrender.RenderFlags.OFFSCREEN | pyrender.RenderFlags.RGBA
+        shaded = not flags & (pyrender.RenderFlags.FLAT | pyrender.RenderFlags.SEG)
+        if self.shadows is not None and shaded:
+            bits |= pyrender.RenderFlags.SHADOWS_DIRECTIONAL | pyrender.RenderFlags.SHADOWS_SPOT
+        background = scene.bg_color
+        if self.hdr:
+            scene.bg_color = np.zeros(4)  # coverage 0: the caller composites its background in linear light
         try:
             color, depth_image = self._renderer.render(scene, bits)
         except GLError as error:
             operation = getattr(error.baseOperation, "__name__", "a GL call")
             raise RenderError(f"OpenGL failed rendering a {self.width}x{self.height} frame: "
                               f"{error.description!r} in {operation} (out of memory?)") from None
-        return Frame(color=color if alpha else color[..., :3], depth=depth_image)
+        finally:
+            scene.bg_color = background
+        return Frame(color=color if alpha or self.hdr else color[..., :3], depth=depth_image)

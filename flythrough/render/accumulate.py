@@ -19,6 +19,7 @@ from flythrough.animation.exposure import Exposure
 from flythrough.animation.lens import projections
 from flythrough.errors import RenderError
 from flythrough.gl.offscreen import Frame, Offscreen
+from flythrough.render.tonemap import tone_map
 
 #: Resolution of the linear-light -> sRGB table (levels of the averaged linear value).
 _ENCODE_STEPS = 65535
@@ -69,6 +70,15 @@ class LinearAverage:
             linear = np.concatenate([linear * weight, weight], axis=-1)
         return linear
 
+    def add_linear(self, rgba: np.ndarray) -> None:
+        """Add an (h, w, 4) float32 image already in linear light, premultiplied (an HDR context's)."""
+        self._count += 1
+        self._sum = rgba.copy() if self._sum is None else self._sum + rgba
+
+    def linear_mean(self) -> np.ndarray:
+        """The mean of the images given to :meth:`add_linear`, float32 (h, w, 4)."""
+        return self._sum * np.float32(1.0 / self._count)
+
     def mean(self) -> np.ndarray:
         """The average as sRGB uint8 of the images' shape (the image itself when there was one)."""
         if self._count == 0:
@@ -109,7 +119,10 @@ def render_exposure(
         _place(scene.pyrender, nodes, {name: samples[index, 0] for name, (samples, _) in exposure.objects.items()})
         scene.set_camera(exposure.camera_to_world[index, 0], fov=exposure.fov[index, 0], near=near, far=far,
                          aspect=aspect)
-        return gl.render(scene.pyrender, alpha=alpha, depth=depth)
+        frame = gl.render(scene.pyrender, alpha=alpha, depth=depth)
+        if not gl.hdr:
+            return frame
+        return Frame(color=finish(frame.color, scene, alpha=alpha), depth=frame.depth)
     matrices = projections(exposure.fov[index], width=width, height=height, near=near, far=far,
                            lens=exposure.lens[index], focus=exposure.focus[index], jitter=exposure.jitter)
     average = LinearAverage()
@@ -117,14 +130,31 @@ def render_exposure(
         _place(scene.pyrender, nodes, {name: poses[index, sample] for name, (poses, _) in exposure.objects.items()})
         scene.set_camera(exposure.camera_to_world[index, sample], fov=exposure.fov[index, sample], near=near,
                          far=far, aspect=aspect, projection=matrices[sample])
-        average.add(gl.render(scene.pyrender, alpha=alpha).color)
+        color = gl.render(scene.pyrender, alpha=alpha).color
+        if gl.hdr:
+            average.add_linear(color)
+        else:
+            average.add(color)
     depth_image = None
     if depth:
         pose, fov = centre
         _place(scene.pyrender, nodes, {name: centres[index] for name, (_, centres) in exposure.objects.items()})
         scene.set_camera(pose, fov=fov, near=near, far=far, aspect=aspect)
         depth_image = gl.render(scene.pyrender, alpha=alpha, depth=True).depth
-    return Frame(color=average.mean(), depth=depth_image)
+    color = finish(average.linear_mean(), scene, alpha=alpha) if gl.hdr else average.mean()
+    return Frame(color=color, depth=depth_image)
+
+
+def finish(rgba: np.ndarray, scene: object, *, alpha: bool) -> np.ndarray:
+    """An HDR frame ((h, w, 4) linear light premultiplied by coverage) tone-mapped by the scene's look, then
+    over its background in linear light (or kept with its alpha), encoded to sRGB bytes once."""
+    look = scene.look
+    coverage = rgba[..., 3:]
+    colour = tone_map(rgba[..., :3] / np.maximum(coverage, np.float32(1e-6)), look.tone_mapping, look.exposure)
+    if alpha:
+        return np.concatenate([encode(colour), np.rint(coverage * np.float32(255.0)).astype(np.uint8)], axis=-1)
+    background = DECODE[np.rint(np.asarray(scene.pyrender.bg_color[:3]) * 255.0).astype(np.int64)]
+    return encode(colour * coverage + background * (np.float32(1.0) - coverage))
 
 
 def _node(scene: object, name: str) -> object:

@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from flythrough.gl.offscreen import Frame, Offscreen
+from flythrough.gl.look import penumbra_spread
+from flythrough.gl.offscreen import Frame, Offscreen, Shadows
 from flythrough.output.files import encode_npy, encode_png
 from flythrough.render.accumulate import render_exposure
 from flythrough.render.job import RenderJob
@@ -23,8 +24,17 @@ def prepare_scene(job: RenderJob) -> None:
 
 
 def offscreen(job: RenderJob) -> Offscreen:
-    """The GL context a job renders with (the frame's size: supersampling is the accumulator's)."""
-    return Offscreen(job.width, job.height, msaa=job.msaa, platform=job.platform)
+    """The GL context a job renders with (the frame's size: supersampling is the accumulator's), HDR when its
+    scene's look tone-maps or exposes, with its shadows fitted to the scene's bounds (fixed in the world)."""
+    look = job.scene.look
+    hdr = look is not None and (look.tone_mapping != "none" or look.exposure != 0.0)
+    shadows = None
+    if look is not None and look.shadows:
+        bounds = job.scene.bounds
+        radius = 0.5 * float(np.linalg.norm(bounds[1] - bounds[0]))
+        shadows = Shadows(centre=tuple(bounds.mean(axis=0).tolist()), radius=radius,
+                          spread=penumbra_spread(look.shadow_softness))
+    return Offscreen(job.width, job.height, msaa=job.msaa, platform=job.platform, hdr=hdr, shadows=shadows)
 
 
 def render_frame(job: RenderJob, gl: Offscreen, index: int) -> Frame:

@@ -22,6 +22,7 @@ from flythrough.safeio import check_name
 from flythrough.scene.scene import Scene, load_scene
 from flythrough.spec import BUILTIN_SCENES, Shot, load_spec
 from flythrough.spec import Scene as SceneSpec
+from flythrough.spec.look import Look
 
 
 @dataclass(frozen=True)
@@ -51,10 +52,12 @@ class Target:
 
 
 def load_target(
-    target: str, *, output: Path | None, sampling: Sampling, report: Callable[[str], None] | None = None
+    target: str, *, output: Path | None, sampling: Sampling, report: Callable[[str], None] | None = None,
+    look: str | None = None,
 ) -> Target:
     """The production of ``target`` (a .toml spec, a mesh file or a built-in scene's name), refused as a render
-    refuses it; ``output`` overrides the directory (default: the spec's, or renders/<name>/ for a mesh)."""
+    refuses it; ``output`` overrides the directory (default: the spec's, or renders/<name>/ for a mesh);
+    ``look`` a look preset that replaces the spec's (its explicit [look] fields still apply)."""
     if sampling.max_triangles is not None and not sampling.draft:
         raise InputError(f"--max-triangles {sampling.max_triangles}: only used with --draft; add --draft")
     if sampling.draft and sampling.ssaa != 1:
@@ -66,7 +69,8 @@ def load_target(
         written = load_spec(path)
         shot = paced(written)
         out_dir = output or shot.output.dir
-        scene = _scene(shot.scene.model_dump(), sampling, out_dir, objects=shot.objects, report=report)
+        scene = _scene(shot.scene.model_dump(), sampling, out_dir, objects=shot.objects, report=report,
+                       look=_look(shot.look, look))
         name = path.stem
     else:
         if path.is_file():
@@ -78,7 +82,7 @@ def load_target(
         # the orbit's scene has the spec's defaults: load it once, with them, and frame what it holds
         defaults = {key: field.default for key, field in SceneSpec.model_fields.items()}
         out_dir = output or Path.cwd() / "renders" / name
-        scene = _scene(defaults | source, sampling, out_dir, report=report)
+        scene = _scene(defaults | source, sampling, out_dir, report=report, look=_look(None, look))
         extra = {} if sampling.size is None else {"size": sampling.size}
         shot = framed_orbit(object_points(scene.meshes), source=Path.cwd() / f"{name}.toml", scene=source, **extra)
     production = produce(shot, written=written, meshes=scene.meshes, rests=scene.rests,
@@ -105,14 +109,23 @@ def render_warnings(production: Production) -> list[str]:
     return [*production.check.warnings, *(turns.warnings if turns else ())]
 
 
+def _look(written: Look | None, preset: str | None) -> Look | None:
+    """The spec's look with ``preset`` (``render --look``) in place of its own, its explicit fields kept."""
+    if preset is None:
+        return written
+    explicit = written.model_dump(include=written.model_fields_set - {"preset"}) if written is not None else {}
+    return Look.model_validate({**explicit, "preset": preset})
+
+
 def _scene(fields: dict, sampling: Sampling, out_dir: Path, *, objects: Sequence = (),
-           report: Callable[[str], None] | None) -> Scene:
+           report: Callable[[str], None] | None, look: Look | None) -> Scene:
     """The renderer's scene of a spec's [scene] fields, drafted, with the shot's animated objects under nodes of
     their own (a progress line through ``report`` while a large file loads)."""
     draft = {"max_triangles": sampling.max_triangles or DRAFT_TRIANGLES, "cache_dir": out_dir / STATE_DIR}
     return load_scene(
         fields["mesh"], fields["builtin"], background=fields["background"], ambient=fields["ambient"],
         lights=fields["lights"], up=fields["up"], point_size=fields["point_size"],
-        point_size_world=fields["point_size_world"], report=report, objects=objects,
+        point_size_world=fields["point_size_world"], report=report, objects=objects, look=look,
+        crease_angle=0.0 if fields["flat_shading"] else fields["crease_angle"],
         **(draft if sampling.draft else {}),
     )  # fmt: skip

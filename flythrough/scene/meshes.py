@@ -10,6 +10,8 @@ primitive is built from the arrays as they are.
 from __future__ import annotations
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from flythrough.gl.platform import load_pyrender
 
@@ -44,19 +46,52 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return _unit(total).astype(np.float32)
 
 
-def surface_mesh(geometry: object, material: object | None) -> object:
-    """A pyrender mesh of a trimesh.Trimesh: smooth-shaded unless it has face colours; `material` overrides its own."""
+def crease_split(geometry: object, crease: float) -> tuple[np.ndarray, np.ndarray]:
+    """(source, faces): a mesh's vertices split where faces meet at more than ``crease`` degrees, so normals
+    average only across the smooth edges around each vertex. source : (V', ) the original vertex of each new
+    one; faces : (F, 3) into the new vertices. Two corners of a vertex stay one vertex when a chain of faces
+    around it joins them across edges no sharper than the crease (0: every face on its own, flat shading)."""
+    faces = np.asarray(geometry.faces, dtype=np.int64)
+    count = 3 * len(faces)
+    pairs, edges = geometry.face_adjacency, geometry.face_adjacency_edges
+    smooth = geometry.face_adjacency_angles <= np.radians(crease) if crease > 0 else np.zeros(len(pairs), bool)
+    pairs, edges = pairs[smooth], edges[smooth]
+    links = []
+    for end in range(2):  # each shared edge joins the two faces' corners at both of its ends
+        vertex = edges[:, end]
+        corner = [pairs[:, side] * 3 + np.argmax(faces[pairs[:, side]] == vertex[:, None], axis=1) for side in (0, 1)]
+        links.append(np.column_stack(corner))
+    links = np.concatenate(links) if links else np.zeros((0, 2), np.int64)
+    graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(count, count))
+    _, labels = connected_components(graph, directed=False)
+    # number the new vertices in the order of their first corner, so the split is the same on every run
+    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return faces.reshape(-1)[first[order]], rank[inverse].reshape(-1, 3)
+
+
+def surface_mesh(geometry: object, material: object | None, *, crease: float = 180.0) -> object:
+    """A pyrender mesh of a trimesh.Trimesh: smooth-shaded unless it has face colours, its normals split at
+    edges sharper than ``crease`` degrees (180: smooth everywhere, 0: flat); `material` overrides its own."""
     pyrender = load_pyrender()
     if geometry.visual.kind == "face":  # one colour per face: every face needs its own vertices
         return pyrender.Mesh.from_trimesh(geometry, material=material, smooth=False)
     colours, uv, own = pyrender.Mesh._get_trimesh_props(geometry, smooth=True, material=material)
+    positions, faces = geometry.vertices, geometry.faces
+    if crease < 180.0 and len(faces):
+        source, faces = crease_split(geometry, crease)
+        positions = np.asarray(positions)[source]
+        colours = None if colours is None else colours[source]
+        uv = None if uv is None else uv[source]
     if material is None and own is None:  # pyrender's own default for a mesh that brings nothing
         own = pyrender.MetallicRoughnessMaterial(
             alphaMode="BLEND", baseColorFactor=[0.3, 0.3, 0.3, 1.0], metallicFactor=0.2, roughnessFactor=0.8
         )
     primitive = pyrender.Primitive(
-        positions=geometry.vertices,
-        normals=vertex_normals(geometry.vertices, geometry.faces),
+        positions=positions,
+        normals=vertex_normals(positions, faces),
         texcoord_0=uv,
         color_0=colours,
         material=material if material is not None else own,
@@ -64,7 +99,7 @@ def surface_mesh(geometry: object, material: object | None) -> object:
     )
     # pyrender's setter stores indices as float32, exact only below 2**24 vertices: a 40 M-triangle scan would
     # draw garbage. Its upload casts them to uint32 anyway, so they are kept as uint32 from the start.
-    primitive._indices = np.ascontiguousarray(geometry.faces, dtype=np.uint32)
+    primitive._indices = np.ascontiguousarray(faces, dtype=np.uint32)
     return pyrender.Mesh(primitives=[primitive])
 
 

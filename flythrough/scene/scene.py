@@ -26,6 +26,7 @@ from flythrough.scene.load import read_mesh, source_scene
 from flythrough.scene.meshes import surface_mesh
 from flythrough.scene.nodes import ObjectSource, object_geometry, static_bounds, static_scene, swept_bounds
 from flythrough.scene.points import cloud_mesh, is_point_cloud
+from flythrough.spec.look import Look
 
 # Directional rig in the frame (right, up, front) of the world up: direction the light comes from, intensity.
 # Three world-fixed lights plus the headlight: pyrender draws at most 4 directional lights
@@ -39,6 +40,10 @@ _RIG = (
     ((0.0, 0.6, -1.0), 1.0),  # back
 )
 _HEADLIGHT = 0.85
+# With a [look] the key light dominates (it alone casts the rig's shadow) and the others only lift what it
+# leaves dark, so a shadow reads as one: the fill, back and headlight together give less than half the key.
+_LOOK_RIG = (2.4, 0.45, 0.55)
+_LOOK_HEADLIGHT = 0.4
 # Material for meshes that carry neither colours nor a material: a light matte grey.
 _PLAIN = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
 
@@ -53,6 +58,7 @@ class Scene:
     name : str, the mesh file's stem or the built-in's name
     objects : the animated objects' pyrender nodes by name (named ``object:NAME``; the accumulator moves
     them to each sample's pose, :mod:`flythrough.render.accumulate`)
+    look : the spec's ``[look]`` (tone mapping, exposure, shadows), None: frames as they always were
     """
 
     pyrender: object
@@ -66,6 +72,7 @@ class Scene:
     rests: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     _static: np.ndarray | None = field(default=None, repr=False)
     _boxes: dict[str, np.ndarray | None] = field(default_factory=dict, repr=False)
+    look: Look | None = None
 
     def swept_bounds(self, transforms: Mapping[str, np.ndarray] | None) -> np.ndarray:
         """(2, 3) bounds of the scene with every object at each of its transforms (N, 4, 4): what a shot sees."""
@@ -123,7 +130,7 @@ def _decorated(mesh: trimesh.Trimesh) -> bool:
 
 
 def _pyrender_mesh(
-    pyrender: object, geometry: object, points: PointStyle, up: np.ndarray
+    pyrender: object, geometry: object, points: PointStyle, up: np.ndarray, crease: float
 ) -> tuple[object, np.ndarray] | None:
     """(pyrender mesh, (4, 4) pose offset) of one trimesh geometry; None for kinds pyrender cannot draw (paths)."""
     if is_point_cloud(geometry):
@@ -131,18 +138,20 @@ def _pyrender_mesh(
     if not isinstance(geometry, trimesh.Trimesh):
         return None
     material = None if _decorated(geometry) else pyrender.MetallicRoughnessMaterial(**_PLAIN)
-    return surface_mesh(geometry, material), np.eye(4)
+    return surface_mesh(geometry, material, crease=crease), np.eye(4)
 
 
-def _rig_poses(up: np.ndarray) -> list[tuple[np.ndarray, float]]:
-    """Light-to-world poses (a directional light shines along its -Z) and intensities of the fixed rig."""
+def _rig_poses(up: np.ndarray, look: bool) -> list[tuple[np.ndarray, float]]:
+    """Light-to-world poses (a directional light shines along its -Z) and intensities of the fixed rig
+    (``look``: rebalanced for the [look], the key light first)."""
     up = up / np.linalg.norm(up)
     helper = np.array([0.0, 0.0, 1.0]) if abs(up[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     right = np.cross(up, helper)
     right /= np.linalg.norm(right)
     front = np.cross(right, up)
     rig = []
-    for (r, u, f), intensity in _RIG:
+    for ((r, u, f), intensity), balanced in zip(_RIG, _LOOK_RIG, strict=True):
+        intensity = balanced if look else intensity
         z = r * right + u * up + f * front  # the light's +Z points back towards where it comes from
         z /= np.linalg.norm(z)
         x = np.cross(up if abs(z @ up) < 0.99 else front, z)
@@ -174,6 +183,8 @@ def load_scene(
     report: Callable[[str], None] | None = None,
     max_triangles: int | None = None,
     cache_dir: Path | None = None,
+    look: Look | None = None,
+    crease_angle: float = 180.0,
 ) -> Scene:
     """Load a mesh file or build a built-in scene (exactly one of `mesh`, `builtin`) into a :class:`Scene`.
 
@@ -184,12 +195,16 @@ def load_scene(
     points in output pixels, or point_size_world : in scene units (then point_size is unused); report : called
     with a progress message while a large file loads (e.g. ``print`` to stderr), None: silent; max_triangles :
     simplify meshes to about this many triangles in all (drafts; see :mod:`flythrough.scene.decimate`), cached in
-    `cache_dir` when given.
+    `cache_dir` when given; look : the spec's [look] (it rebalances the rig: only its key light casts shadows);
+    crease_angle : degrees, surface normals split at edges sharper than this (0: flat, 180: smooth everywhere).
     """
     if (mesh is None) == (builtin is None):
         raise SceneError(f"give exactly one of mesh={mesh!r} and builtin={builtin!r}")
     if builtin is not None and builtin not in BUILTIN_SCENES:
         raise SceneError(f"builtin={builtin!r} is not a built-in scene; expected one of {BUILTIN_SCENES}")
+    if not 0.0 <= crease_angle <= 180.0:
+        raise SceneError(f"crease_angle={crease_angle!r} must be between 0 and 180 degrees")
+    crease = float(crease_angle)
     background = _colour(background, "background", 3)
     ambient_level = float(_colour([ambient], "ambient", 1)[0])
     up_vector = np.asarray(up, dtype=np.float64).reshape(-1)
@@ -207,7 +222,7 @@ def load_scene(
     pyrender = load_pyrender()
     scene = new_scene(bg_color=np.array([*background, 1.0]), ambient_light=np.full(3, ambient_level))
     moving, animated = object_geometry(loaded, objects, read=read_mesh)
-    meshes = {key: _pyrender_mesh(pyrender, simplified.get(key, g), points, up_vector)
+    meshes = {key: _pyrender_mesh(pyrender, simplified.get(key, g), points, up_vector, crease)
               for key, g in loaded.geometry.items()}
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]
@@ -218,7 +233,8 @@ def load_scene(
     for item in moving:
         own = meshes
         if item.digest is not None:
-            own = {key: _pyrender_mesh(pyrender, g, points, up_vector) for key, g in item.scene.geometry.items()}
+            own = {key: _pyrender_mesh(pyrender, g, points, up_vector, crease)
+                   for key, g in item.scene.geometry.items()}
         groups[item.name] = pyrender.Node(name=f"object:{item.name}", matrix=item.rest)
         scene.add_node(groups[item.name])
         for local, key in item.parts:
@@ -226,11 +242,15 @@ def load_scene(
                 mesh, offset = own[key]
                 scene.add_node(pyrender.Node(mesh=mesh, matrix=local @ offset), parent_node=groups[item.name])
     headlight = None
-    rig = _rig_poses(up_vector) if lights and not scene.light_nodes else []
-    for pose, intensity in rig:
-        scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=intensity), pose=pose)
+    rig = _rig_poses(up_vector, look is not None) if lights and not scene.light_nodes else []
+    for number, (pose, intensity) in enumerate(rig):
+        light = pyrender.DirectionalLight(color=np.ones(3), intensity=intensity)
+        light.casts_shadow = number == 0  # the key light (flythrough.gl.offscreen: the leading casters)
+        scene.add(light, pose=pose)
+    head = _LOOK_HEADLIGHT if look is not None else _HEADLIGHT
     if rig:
-        headlight = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=_HEADLIGHT))
+        headlight = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=head))
+        headlight.light.casts_shadow = False
     camera = scene.add(new_camera(yfov=np.radians(50.0), znear=0.05, zfar=100.0))
 
     settings = {
@@ -238,15 +258,20 @@ def load_scene(
         "background": background.tolist(),
         "ambient": ambient_level,
         "rig": [[pose.round(12).tolist(), intensity] for pose, intensity in rig],
-        "headlight": _HEADLIGHT if rig else None,
+        "headlight": head if rig else None,
         "plain": _PLAIN,
         "objects": [[o.name, o.rest.round(12).tolist(), o.digest] for o in moving],
         "points": [points.pixels, points.world] if any(map(is_point_cloud, loaded.geometry.values())) else None,
         "decimated": max_triangles if simplified else None,
     }
+    if crease < 180.0:  # left out when smooth (as before the crease angle): those digests stay as they were
+        settings["crease"] = crease
+    if look is not None:  # left out without one: the digests of scenes without a look stay as they were
+        settings["look"] = look.model_dump()
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
     bounds = np.asarray(loaded.bounds, dtype=np.float64)  # of the full scene: a draft frames the same shot
     return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight,
                  meshes=static_scene(loaded, animated) if animated else loaded, objects=groups,
                  _static=static_bounds(loaded, animated) if objects else bounds,
-                 rests={item.name: item.rest for item in moving}, _boxes={item.name: item.box for item in moving})
+                 rests={item.name: item.rest for item in moving}, _boxes={item.name: item.box for item in moving},
+                 look=look)

@@ -29,6 +29,12 @@ class Scene(StrictModel):
     up: Vec3 = (0.0, 1.0, 0.0)
     point_size: Number = Field(2.0, gt=0.0, le=1000.0)
     point_size_world: Number | None = Field(None, gt=0.0)
+    crease_angle: Number = Field(30.0, ge=0.0, le=180.0)
+    """Degrees: surface normals are split where faces meet at more than this, so the flat faces of a CAD part
+    shade flat while a smooth scan stays smooth (180: smooth everywhere). Meshes with a colour per face are
+    always drawn flat."""
+    flat_shading: bool = False
+    """Every face shaded flat, with its own normal (a faceted look; the same as crease_angle = 0)."""
 
     @field_validator("mesh", mode="before")
     @classmethod

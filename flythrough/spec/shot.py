@@ -23,6 +23,7 @@ from flythrough.limits import MAX_FRAMES, MAX_KEYS, MAX_SPEC_BYTES, MAX_SPEC_DEP
 from flythrough.safeio import check_name
 from flythrough.spec.camera import Camera
 from flythrough.spec.fields import StrictModel
+from flythrough.spec.look import Look
 from flythrough.spec.messages import dotted, problem_at, raise_problems, validation_messages
 from flythrough.spec.objects import SceneObject, object_problems, object_reference
 from flythrough.spec.output import Output
@@ -39,6 +40,7 @@ class Shot(StrictModel):
     camera: Camera = Camera()
     path: CameraPath
     objects: list[SceneObject] = Field(default_factory=list)
+    look: Look | None = None
 
     @field_validator("source", mode="before")
     @classmethod

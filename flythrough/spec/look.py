@@ -1,0 +1,56 @@
+"""The ``[look]`` section: how the frames are finished (tone mapping, exposure, shadows), or a preset of them.
+
+A spec without ``[look]`` renders as it always has (every golden image byte-identical). With it, the fields
+left out come from ``preset`` ("plain" unless given), so ``preset = "studio"`` plus ``exposure = 0.5`` is the
+studio look half a stop brighter. ``render --look NAME`` replaces the preset and keeps the explicit fields.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from flythrough.spec.fields import Number, StrictModel
+
+#: Each preset's fields. "plain" is today's debug-viewport look with the rebalanced rig's room for a shadow.
+PRESETS: dict[str, dict[str, object]] = {
+    "plain": {"tone_mapping": "none", "exposure": 0.0, "shadows": False, "shadow_softness": 2.0},
+    "studio": {"tone_mapping": "agx", "exposure": 0.5, "shadows": True, "shadow_softness": 6.0},
+    "outdoor": {"tone_mapping": "aces", "exposure": 0.0, "shadows": True, "shadow_softness": 0.53},
+}
+
+
+class Look(StrictModel):
+    """How the frames are finished: tone mapping and exposure in linear light, and the key light's shadows."""
+
+    preset: Literal["plain", "studio", "outdoor"] = "plain"
+    """The look the other fields start from: "plain" (no tone mapping, no shadows), "studio" (AgX, soft
+    shadows of a large soft box, half a stop up) or "outdoor" (ACES, the sharp shadows of the sun's 0.53
+    degrees); any field given explicitly overrides the preset's."""
+
+    tone_mapping: Literal["none", "aces", "agx", "neutral"] = "none"
+    """The curve from scene light to display light, applied once per frame in linear light after the samples
+    are averaged: "none" clips at white, "aces" is three.js's ACESFilmicToneMapping, "agx" three.js's (and
+    Blender's) AgX, "neutral" Khronos PBR Neutral (colours kept up to 0.76, highlights rolled off)."""
+
+    exposure: Number = Field(0.0, ge=-16.0, le=16.0)
+    """Exposure in EV stops: the linear light is multiplied by 2 ** exposure before the tone mapping."""
+
+    shadows: bool = False
+    """The key light of the default rig (or every directional and spot light a scene brings) casts soft
+    shadows; with them the rig is rebalanced so the key light dominates and a shadow reads as one."""
+
+    shadow_softness: Number = Field(2.0, ge=0.0, le=45.0)
+    """The shadow-casting lights' apparent size in degrees: a penumbra widens by 2 tan(softness / 2) per unit
+    of distance between the occluder and the surface it shades (the sun is 0.53; 0 is a hard edge)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_preset(cls, data: object) -> object:
+        if not isinstance(data, dict):
+            return data
+        preset = data.get("preset", "plain")
+        if not isinstance(preset, str) or preset not in PRESETS:
+            return data  # the preset field's own check reports it
+        return {**PRESETS[preset], **data}

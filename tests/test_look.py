@@ -1,0 +1,263 @@
+"""The [look]: tone mapping against the published curves, the spec section and its presets, crease angles, and
+soft shadows against the analytic shadow of a sphere over a plane."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+from cli_helpers import run_cli
+from factory import shot, write_spec
+from render_helpers import needs_gl
+
+from flythrough.errors import SpecError
+from flythrough.render.accumulate import encode
+from flythrough.render.tonemap import TONE_MAPPINGS, tone_map
+from flythrough.spec.look import PRESETS, Look
+
+
+def _glsl_mat3(*columns: tuple[float, float, float]):
+    """GLSL's ``mat3(c0, c1, c2) * v`` (column-major), written out: the published shaders' own layout."""
+    return lambda v: tuple(sum(columns[j][i] * v[j] for j in range(3)) for i in range(3))
+
+
+def _aces_three(rgb: tuple[float, float, float]) -> tuple[float, ...]:
+    """three.js ACESFilmicToneMapping, transcribed per channel (toneMappingExposure = 1)."""
+    into = _glsl_mat3((0.59719, 0.07600, 0.02840), (0.35458, 0.90834, 0.13383), (0.04823, 0.01566, 0.83777))
+    out = _glsl_mat3((1.60475, -0.10208, -0.00327), (-0.53108, 1.10813, -0.07276), (-0.07367, -0.00605, 1.07602))
+    v = into(tuple(c / 0.6 for c in rgb))
+    v = tuple((x * (x + 0.0245786) - 0.000090537) / (x * (0.983729 * x + 0.4329510) + 0.238081) for x in v)
+    return tuple(min(max(c, 0.0), 1.0) for c in out(v))
+
+
+def _agx_three(rgb: tuple[float, float, float]) -> tuple[float, ...]:
+    """three.js AgXToneMapping, transcribed per channel; its inverse() matrices inverted here with numpy."""
+    rec2020_to_srgb = np.array([[1.6605, -0.5876, -0.0728], [-0.1246, 1.1329, -0.0083], [-0.0182, -0.1006, 1.1187]])
+    outset_inv = _glsl_mat3((0.899796955911611, 0.11142098895748, 0.11142098895748),
+                            (0.0871996192028351, 0.875575586156966, 0.0871996192028349),
+                            (0.013003424885555, 0.0130034248855548, 0.801379391839686))
+    outset = np.linalg.inv(np.column_stack([outset_inv(e) for e in np.eye(3)]))
+    inset = _glsl_mat3((0.856627153315983, 0.137318972929847, 0.11189821299995),
+                       (0.0951212405381588, 0.761241990602591, 0.0767994186031903),
+                       (0.0482516061458583, 0.101439036467562, 0.811302368396859))
+    v = [max(c, 0.0) for c in np.linalg.solve(rec2020_to_srgb, rgb)]
+    v = inset(v)
+    v = [min(max((math.log2(max(c, 1e-10)) + 12.47393) / (4.026069 + 12.47393), 0.0), 1.0) for c in v]
+    v = [15.5 * x**6 - 40.14 * x**5 + 31.96 * x**4 - 6.868 * x**3 + 0.4298 * x**2 + 0.1191 * x - 0.00232 for x in v]
+    v = [max(c, 0.0) ** 2.2 for c in outset @ v]
+    return tuple(min(max(c, 0.0), 1.0) for c in rec2020_to_srgb @ v)
+
+
+def _neutral_khronos(rgb: tuple[float, float, float]) -> tuple[float, ...]:
+    """Khronos PBR Neutral (KhronosGroup/ToneMapping pbrNeutral.glsl), transcribed."""
+    start, desaturation = 0.8 - 0.04, 0.15
+    x = min(rgb)
+    offset = x - 6.25 * x * x if x < 0.08 else 0.04
+    colour = [c - offset for c in rgb]
+    peak = max(colour)
+    if peak < start:
+        return tuple(colour)
+    d = 1.0 - start
+    new_peak = 1.0 - d * d / (peak + d - start)
+    colour = [c * new_peak / peak for c in colour]
+    g = 1.0 - 1.0 / (desaturation * (peak - new_peak) + 1.0)
+    return tuple(c * (1 - g) + new_peak * g for c in colour)
+
+
+#: Linear patches from deep shadow to eight stops over white, grey and saturated.
+PATCHES = [(v, v, v) for v in (0.0, 0.002, 0.01, 0.05, 0.18, 0.5, 0.8, 1.0, 2.0, 8.0, 64.0, 256.0)] + [
+    (1.0, 0.1, 0.05), (0.05, 0.8, 0.2), (0.1, 0.2, 4.0), (3.0, 2.0, 0.5), (0.5, 0.02, 0.9), (12.0, 0.3, 0.3)]
+
+
+@pytest.mark.parametrize(("curve", "reference"), [("aces", _aces_three), ("agx", _agx_three),
+                                                  ("neutral", _neutral_khronos)])
+def test_each_curve_matches_its_published_formula_to_one_level(curve, reference):
+    expected = encode(np.array([reference(p) for p in PATCHES], dtype=np.float32))
+    got = encode(tone_map(np.array(PATCHES), curve))
+    assert np.abs(got.astype(int) - expected.astype(int)).max() <= 1
+
+
+def test_known_points_of_the_curves():
+    grey = tone_map(np.array([[0.18, 0.18, 0.18], [0.5, 0.5, 0.5], [1e6, 1e6, 1e6]]), "neutral")
+    assert grey[0, 0] == pytest.approx(0.14, abs=1e-6)  # a base colour below 0.76 is offset by 0.04 only
+    assert grey[1, 0] == pytest.approx(0.46, abs=1e-6)
+    assert grey[2, 0] == pytest.approx(1.0, abs=1e-5)  # highlights roll off towards white, never past it
+    assert tone_map(np.array([[0.05, 0.05, 0.05]]), "neutral")[0, 0] == pytest.approx(6.25 * 0.05**2, abs=1e-7)
+    curve = tone_map(np.geomspace(1e-3, 1e3, 200)[:, None].repeat(3, axis=1), "aces")[:, 0]
+    assert np.all(np.diff(curve) >= 0) and curve[-1] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_exposure_is_in_stops_and_none_only_clips():
+    patch = np.array([[0.1, 0.2, 0.3]])
+    assert tone_map(patch, "none", exposure=1.0) == pytest.approx(np.array([[0.2, 0.4, 0.6]]))
+    assert tone_map(patch * 4, "aces", exposure=-2.0) == pytest.approx(tone_map(patch, "aces"))
+    assert tone_map(np.array([[3.0, 0.5, -1.0]]), "none").tolist() == [[1.0, 0.5, 0.0]]
+    assert set(TONE_MAPPINGS) == {"none", "aces", "agx", "neutral"}
+
+
+def test_a_preset_fills_the_fields_left_out_and_explicit_fields_win():
+    look = shot(look={"preset": "studio", "exposure": -1.0}).look
+    assert look == Look.model_validate({**PRESETS["studio"], "preset": "studio", "exposure": -1.0})
+    assert shot().look is None  # no [look]: the frames as they always were
+    assert shot(look={}).look.tone_mapping == "none"
+
+
+@pytest.mark.parametrize(("look", "words"), [
+    ({"preset": "studoi"}, ["look.preset", "'plain', 'studio' or 'outdoor'"]),
+    ({"tone_mapping": "filmic"}, ["look.tone_mapping", "'aces'"]),
+    ({"exposure": 40.0}, ["look.exposure", "16"]),
+    ({"shadow_softness": -1.0}, ["look.shadow_softness"]),
+    ({"shadows": "yes"}, ["look.shadows"]),
+])
+def test_bad_look_fields_are_named(look, words):
+    with pytest.raises(SpecError) as error:
+        shot(look=look)
+    for word in words:
+        assert word in str(error.value)
+
+
+def test_the_command_line_presets_are_the_specs():
+    from flythrough.cli.render import LOOK_PRESETS
+
+    assert tuple(PRESETS) == LOOK_PRESETS
+
+
+def test_a_bad_look_preset_on_the_command_line_exits_2(tmp_path):
+    result = run_cli("render", "shapes", "--look", "studoi", "-o", tmp_path / "out")
+    assert result.returncode == 2 and "--look" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_look_in_a_spec_file_with_a_bad_field_exits_2_naming_it(tmp_path):
+    spec = write_spec(tmp_path, replace={"[scene]": "[look]\ntone_mapping = \"filmic\"\n\n[scene]"})
+    result = run_cli("render", spec, "-o", tmp_path / "out")
+    assert result.returncode == 2 and "look.tone_mapping" in result.stderr and "Traceback" not in result.stderr
+
+
+# --- rendering ---------------------------------------------------------------------------------------------
+
+
+def _down(x: float, height: float) -> np.ndarray:
+    """A camera at (x, height, 0) looking straight down, image right +x and image down +z."""
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    pose[:3, 3] = (x, height, 0.0)
+    return pose
+
+
+def _scene_of(tmp_path, parts: list, **options: object):
+    from flythrough.scene.scene import load_scene
+
+    path = tmp_path / "scene.glb"
+    trimesh.Scene(parts).export(path)
+    return load_scene(path, None, **options)
+
+
+class TestRendered:
+    pytestmark = needs_gl
+
+    def test_a_cube_triangle_soup_shades_each_face_flat(self, tmp_path):
+        from flythrough.gl.offscreen import Offscreen
+
+        cube = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+        soup = tmp_path / "cube.stl"
+        trimesh.Trimesh(cube.vertices[cube.faces].reshape(-1, 3), np.arange(36).reshape(-1, 3),
+                        process=False).export(soup)
+        from render_helpers import look_at
+
+        from flythrough.render.passes import PassScene
+        from flythrough.scene.scene import load_scene
+
+        pose = look_at(np.array([1.6, 1.3, 2.0]), np.zeros(3))
+        stds = {}
+        for crease in (30.0, 180.0):
+            scene = load_scene(soup, None, crease_angle=crease)
+            scene.set_camera(pose, fov=40, near=0.1, far=10, aspect=1)
+            with Offscreen(200, 200, msaa=0) as gl:
+                image = gl.render(scene.pyrender).color.astype(float)
+                normals = PassScene(scene).render(gl, pose, fov=40, near=0.1, far=10).normal
+            # each face: the pixels whose triangle (the exact id pass) faces its way, its edges left out
+            stds[crease] = {}
+            for axis in np.eye(3):
+                face = normals @ axis > 0.99
+                inner = face & np.roll(face, 2, 0) & np.roll(face, -2, 0) & np.roll(face, 2, 1) & np.roll(face, -2, 1)
+                assert inner.sum() > 500
+                stds[crease][tuple(axis)] = float(image[inner].std(axis=0).max())
+        assert max(stds[30.0].values()) < 1.0, stds
+        assert max(stds[180.0].values()) > 3.0, stds  # smoothed across the edges: gradients over each face
+
+    def test_tone_mapping_keeps_the_background_and_rolls_off_a_white_surface(self, tmp_path):
+        from flythrough.animation.exposure import Exposure  # noqa: F401  (the accumulator's input type)
+        from flythrough.gl.offscreen import Offscreen
+        from flythrough.render.accumulate import finish
+
+        plane = trimesh.creation.box(extents=(4.0, 0.02, 4.0))
+        scene = _scene_of(tmp_path, [plane], look=Look(tone_mapping="neutral", exposure=2.0),
+                          background=(0.2, 0.4, 0.6))
+        scene.set_camera(_down(0.0, 8.0), fov=30, near=0.1, far=20, aspect=1)
+        with Offscreen(64, 64, msaa=0, hdr=True) as gl:
+            raw = gl.render(scene.pyrender).color
+        assert raw.dtype == np.float32 and raw[32, 32, 3] == 1.0 and raw[0, 0, 3] == 0.0
+        assert raw[32, 32, :3].max() * 4.0 > 1.0  # two stops up, the plain light grey is over white
+        image = finish(raw, scene, alpha=False)
+        assert tuple(image[0, 0]) == (51, 102, 153)  # the background exactly as given
+        expected = encode(tone_map(raw[32:33, 32:33, :3], "neutral", 2.0))[0, 0]
+        assert tuple(image[32, 32]) == tuple(expected) and image[32, 32].max() < 255
+
+    def test_the_shadow_of_a_sphere_over_a_plane_matches_its_analytic_ellipse(self, tmp_path):
+        from flythrough.gl.look import penumbra_spread
+        from flythrough.gl.offscreen import Offscreen, Shadows
+        from flythrough.gl.platform import load_pyrender
+
+        pyrender = load_pyrender()
+        radius, height = 0.5, 1.5
+        plane = trimesh.creation.box(extents=(8.0, 0.02, 8.0))
+        plane.apply_translation((0.0, -0.01, 0.0))
+        ball = trimesh.creation.icosphere(subdivisions=4, radius=radius)
+        ball.apply_translation((0.0, height, 0.0))
+        scene = _scene_of(tmp_path, [plane, ball], lights=False, ambient=0.2)
+        direction = np.array([1.0, -1.0, 0.0]) / math.sqrt(2.0)  # where the light shines: 45 degrees, +x
+        z = -direction
+        x = np.cross([0.0, 0.0, 1.0], z)
+        pose = np.eye(4)
+        pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+        light = scene.pyrender.add(pyrender.DirectionalLight(color=np.ones(3), intensity=3.0), pose=pose)
+        width, height_px, fov, camera_height = 640, 480, 50.0, 6.0
+        scene.set_camera(_down(1.5, camera_height), fov=fov, near=0.1, far=20, aspect=width / height_px)
+        bounds = scene.bounds
+        shadows = Shadows(centre=tuple(bounds.mean(axis=0)), radius=0.5 * float(np.linalg.norm(np.ptp(bounds, 0))),
+                          spread=penumbra_spread(0.0))
+        images = {}
+        for name, options in (("shadowed", {"shadows": shadows}), ("lit", {})):
+            with Offscreen(width, height_px, msaa=0, hdr=True, **options) as gl:
+                images[name] = gl.render(scene.pyrender).color[..., :3].mean(axis=-1)
+        scene.pyrender.remove_node(light)
+        with Offscreen(width, height_px, msaa=0, hdr=True) as gl:
+            images["ambient"] = gl.render(scene.pyrender).color[..., :3].mean(axis=-1)
+
+        focal = 0.5 * height_px / math.tan(math.radians(fov) / 2)
+        columns, rows = np.meshgrid(np.arange(width) + 0.5, np.arange(height_px) + 0.5)
+        wx = 1.5 + (columns - width / 2) / focal * camera_height  # the plane point each pixel sees (y = 0)
+        wz = (rows - height_px / 2) / focal * camera_height
+        # the sphere's shadow on y = 0 along the light: centre shifted by height, stretched by 1/cos(45)
+        ellipse = ((wx - height) / (radius * math.sqrt(2.0))) ** 2 + (wz / radius) ** 2 <= 1.0
+        ball_seen = np.hypot(wx - 0.0, wz) * (camera_height - height) / camera_height < 1.2 * radius
+        plane_lit, plane_dark = images["lit"], images["ambient"]
+        dark = (images["shadowed"] < 0.5 * (plane_lit + plane_dark)) & ~ball_seen
+        rows_hit = np.nonzero(dark.any(axis=1))[0]
+        cols_hit = np.nonzero(dark.any(axis=0))[0]
+        expect_rows = np.nonzero(ellipse.any(axis=1))[0]
+        expect_cols = np.nonzero(ellipse.any(axis=0))[0]
+        for got, want in ((rows_hit, expect_rows), (cols_hit, expect_cols)):
+            assert abs(int(got[0]) - int(want[0])) <= 2 and abs(int(got[-1]) - int(want[-1])) <= 2
+        inside = ellipse & ~ball_seen
+        core = inside & np.roll(inside, 4, 0) & np.roll(inside, -4, 0) & np.roll(inside, 4, 1) & np.roll(inside, -4, 1)
+        ratio = images["shadowed"][core] / images["ambient"][core]
+        assert np.all(np.abs(ratio - 1.0) < 0.05)  # the shadow takes the light's whole share, no more
+        away = ~ellipse
+        for _ in range(6):  # away from the shadow's edge by more than its penumbra and a few pixels
+            away = away & np.roll(away, 1, 0) & np.roll(away, -1, 0) & np.roll(away, 1, 1) & np.roll(away, -1, 1)
+        acne = np.abs(images["shadowed"][away] - images["lit"][away]) > 0.01 * images["lit"][away] + 1e-4
+        assert acne.sum() == 0  # lit surfaces (the plane and the ball's lit side) exactly as without shadows
