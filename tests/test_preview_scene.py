@@ -85,7 +85,8 @@ def test_a_scene_point_lands_on_its_plot_coordinates_in_every_view(tmp_path: Pat
         figure = path_figure(shot, size=(1200, 800), bounds=scene_box(shot), backdrop=backdrop)
     pixels = figure_pixels(figure)
     height = pixels.shape[0]
-    red = (pixels[..., 0] > 150) & (pixels[..., 1] < 110) & (pixels[..., 2] < 110)
+    # red by hue, not level: the cube's flat-shaded top (crease angle) is lit to (238, 110, 110) from above
+    red = (pixels[..., 0] > 150) & (pixels[..., 0] - pixels[..., 1] > 90) & (pixels[..., 0] - pixels[..., 2] > 90)
     views = world_views(np.asarray(shot.scene.up))
     axes = {ax.get_title(): ax for ax in figure.axes}
     for name, ((h, _), (v, _)) in views.items():
