@@ -8,7 +8,7 @@ checked, so a pyrender whose shader differs fails loudly instead of rendering so
 - ``shadow_calc``: instead of a 3x3 texel PCF (a hard edge that ignores the light's size) a percentage-closer
   soft shadow: the occluders' mean depth found over a Poisson disc, the penumbra widened in proportion to the
   distance from occluder to receiver by the light's apparent size (``look_spread``), then filtered over the
-  same disc (16 depth comparisons; 8 fetches where no occluder is found). The disc is fixed (not rotated per
+  same disc (16 + 16 depth fetches). The disc is fixed (not rotated per
   pixel), so the shadow does not crawl as the camera moves, and the depth bias grows with the filter radius
   and the surface's slope to the light, so lit surfaces stay free of acne;
 - the directional lights' shadow test: only the first ``look_casters`` lights cast one (the rig's key light;
@@ -70,9 +70,9 @@ float shadow_calc(mat4 light_matrix, sampler2D shadow_map, float nl)
     float search = max(c.z * look_spread, 2.0 * texel);
     float blockers = 0.0;
     float count = 0.0;
-    for (int i = 0; i < LOOK_TAPS; i += 2) {  // every other tap: a lit pixel costs 8 fetches
+    for (int i = 0; i < LOOK_TAPS; i++) {
         float depth = texture(shadow_map, c.xy + LOOK_DISC[i] * search).r;
-        if (depth < c.z - (2.0 * texel + search) * slope - 2.0 * texel) {
+        if (depth < c.z - (1.5 * texel + search) * slope - 1.5 * texel) {
             blockers += depth;
             count += 1.0;
         }
@@ -81,7 +81,7 @@ float shadow_calc(mat4 light_matrix, sampler2D shadow_map, float nl)
         return 0.0;
     }
     float radius = max((c.z - blockers / count) * look_spread, 1.5 * texel);
-    float compare = c.z - (2.0 * texel + radius) * slope - 2.0 * texel;
+    float compare = c.z - (1.5 * texel + radius) * slope - 1.5 * texel;
     float shadow = 0.0;
     for (int i = 0; i < LOOK_TAPS; i++) {
         shadow += texture2DCompare(shadow_map, c.xy + LOOK_DISC[i] * radius, compare);

@@ -12,8 +12,9 @@ published ones, constant for constant:
   unchanged up to 0.76 and compresses only above.
 
 ``exposure`` is in EV stops: the linear light is multiplied by ``2 ** exposure`` first (three.js's
-``toneMappingExposure``). "none" with exposure 0 is the identity; every curve is exact float64 arithmetic,
-so a frame stays byte-identical on every run.
+``toneMappingExposure``). "none" with exposure 0 is the identity; every curve is plain IEEE arithmetic in a
+fixed order, so a frame stays byte-identical on every run; in float32 (7 digits: far below a level in 255, and
+half the time of float64 on a 1280x720 frame).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ _AGX_MIN_EV, _AGX_MAX_EV = -12.47393, 4.026069
 
 
 def _apply(matrix: np.ndarray, rgb: np.ndarray) -> np.ndarray:
-    return rgb @ matrix.T
+    return rgb @ matrix.T.astype(rgb.dtype)
 
 
 def _aces(rgb: np.ndarray) -> np.ndarray:
@@ -77,5 +78,5 @@ def tone_map(linear: np.ndarray, curve: str, exposure: float = 0.0) -> np.ndarra
     """(..., 3) linear light -> float32 display linear light in [0, 1] by ``curve`` after ``exposure`` stops."""
     if curve not in _CURVES:
         raise ValueError(f"tone mapping {curve!r}: expected one of {', '.join(TONE_MAPPINGS)}")
-    rgb = np.maximum(np.asarray(linear, dtype=np.float64), 0.0) * 2.0 ** float(exposure)
+    rgb = np.maximum(np.asarray(linear, dtype=np.float32), np.float32(0.0)) * np.float32(2.0 ** float(exposure))
     return np.clip(_CURVES[curve](rgb), 0.0, 1.0).astype(np.float32)

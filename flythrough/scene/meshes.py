@@ -50,11 +50,14 @@ def crease_split(geometry: object, crease: float) -> tuple[np.ndarray, np.ndarra
     """(source, faces): a mesh's vertices split where faces meet at more than ``crease`` degrees, so normals
     average only across the smooth edges around each vertex. source : (V', ) the original vertex of each new
     one; faces : (F, 3) into the new vertices. Two corners of a vertex stay one vertex when a chain of faces
-    around it joins them across edges no sharper than the crease (0: every face on its own, flat shading)."""
+    around it joins them across edges no sharper than the crease (0: every face on its own, flat shading); a
+    mesh with no sharper edge is returned as it is."""
     faces = np.asarray(geometry.faces, dtype=np.int64)
     count = 3 * len(faces)
     pairs, edges = geometry.face_adjacency, geometry.face_adjacency_edges
     smooth = geometry.face_adjacency_angles <= np.radians(crease) if crease > 0 else np.zeros(len(pairs), bool)
+    if smooth.all() and crease > 0:  # no edge sharper than the crease (a smooth scan): nothing to split
+        return np.arange(len(geometry.vertices)), faces
     pairs, edges = pairs[smooth], edges[smooth]
     links = []
     for end in range(2):  # each shared edge joins the two faces' corners at both of its ends

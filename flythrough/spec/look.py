@@ -16,7 +16,7 @@ from flythrough.spec.fields import Number, StrictModel
 #: Each preset's fields. "plain" is today's debug-viewport look with the rebalanced rig's room for a shadow.
 PRESETS: dict[str, dict[str, object]] = {
     "plain": {"tone_mapping": "none", "exposure": 0.0, "shadows": False, "shadow_softness": 2.0},
-    "studio": {"tone_mapping": "agx", "exposure": 0.5, "shadows": True, "shadow_softness": 6.0},
+    "studio": {"tone_mapping": "neutral", "exposure": -0.75, "shadows": True, "shadow_softness": 3.0},
     "outdoor": {"tone_mapping": "aces", "exposure": 0.0, "shadows": True, "shadow_softness": 0.53},
 }
 

@@ -1,0 +1,68 @@
+"""What the [look] costs a frame: each look against the plain frame of the same run, same poses, 1280x720.
+
+The built-in "gallery" (the demo's street), 6 poses of one orbit, one sample a frame (MSAA 4), each frame as
+the renderer makes it (flythrough.render.accumulate.render_exposure: the GL render, the read-back and, with a
+tone mapping, the CPU curve and encoding), the best of 3 passes over the poses:
+  plain      no [look]: the frames as they always were (the baseline of every ratio)
+  rig        [look] with nothing on: the rebalanced rig only
+  tone       tone_mapping = "aces" (float colour buffers, linear read-back, the curve on the CPU)
+  shadows    shadows = true (the key light's soft shadow map and filter), no tone mapping
+  studio     the studio preset (tone mapping and shadows)
+Also the crease split's cost on a 1.3 M-triangle sphere (normals split at 30 degrees against none).
+Prints numbers only; timings are never asserted.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from render_helpers import orbit
+from timer import best_time
+
+LOOKS = {"plain": None, "rig": {}, "tone": {"tone_mapping": "aces"}, "shadows": {"shadows": True},
+         "studio": {"preset": "studio"}}
+
+
+def test_look_costs_against_the_plain_frame():
+    from flythrough.render.frame import offscreen
+    from flythrough.render.job import RenderJob
+    from flythrough.run.pipeline import Production
+    from flythrough.scene.scene import load_scene
+    from flythrough.spec.look import Look
+
+    width, height = 1280, 720
+    seconds = {}
+    for name, fields in LOOKS.items():
+        scene = load_scene(None, "gallery", look=None if fields is None else Look.model_validate(fields))
+        centre = scene.bounds.mean(axis=0)
+        poses = orbit(6, centre, 0.4 * float(np.ptp(scene.bounds[:, 0])), 4.0)
+        production = Production.of_poses(poses, 55.0, width=width, height=height)
+        job = RenderJob(scene=scene, poses=poses, fov=production.fov, near=np.full(6, 0.1), far=np.full(6, 200.0),
+                        width=width, height=height, exposure=production.exposure)
+        from flythrough.render.frame import render_frame
+
+        with offscreen(job) as gl:
+            seconds[name] = best_time(lambda gl=gl, job=job: [render_frame(job, gl, i) for i in range(6)], 3) / 6
+    for name, value in seconds.items():
+        print(f"{name:8s} {value * 1000:7.1f} ms/frame  {value / seconds['plain']:5.2f}x plain")
+
+
+def test_crease_split_cost():
+    import trimesh
+
+    from flythrough.scene.meshes import crease_split
+
+    sphere = trimesh.creation.icosphere(subdivisions=8)  # 1.3 M triangles
+    start = time.perf_counter()
+    sphere.face_adjacency_angles  # noqa: B018  (trimesh's adjacency, cached on the mesh: timed on its own)
+    adjacency = time.perf_counter() - start
+    start = time.perf_counter()
+    source, _ = crease_split(sphere, 30.0)
+    split = time.perf_counter() - start
+    print(f"crease split of {len(sphere.faces) / 1e6:.1f} M triangles: adjacency {adjacency:.2f} s, "
+          f"split {split:.2f} s, {len(source)} vertices of {len(sphere.vertices)}")
