@@ -261,3 +261,11 @@ class TestRendered:
             away = away & np.roll(away, 1, 0) & np.roll(away, -1, 0) & np.roll(away, 1, 1) & np.roll(away, -1, 1)
         acne = np.abs(images["shadowed"][away] - images["lit"][away]) > 0.01 * images["lit"][away] + 1e-4
         assert acne.sum() == 0  # lit surfaces (the plane and the ball's lit side) exactly as without shadows
+
+
+def test_a_gltf_export_with_the_scene_refuses_a_look_it_cannot_carry(tmp_path):
+    spec = write_spec(tmp_path, replace={"[scene]": "[look]\npreset = \"studio\"\n\n[scene]"})
+    result = run_cli("poses", spec, "-o", tmp_path / "shot.glb", "--with-scene")
+    assert result.returncode == 2 and "[look]" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "shot.glb").exists()
+    assert run_cli("poses", spec, "-o", tmp_path / "camera.glb").returncode == 0  # the camera alone is fine

@@ -24,7 +24,14 @@ from flythrough.scene.builtins import BUILTIN_SCENES
 from flythrough.scene.decimate import decimate
 from flythrough.scene.load import read_mesh, source_scene
 from flythrough.scene.meshes import surface_mesh
-from flythrough.scene.nodes import ObjectSource, object_geometry, static_bounds, static_scene, swept_bounds
+from flythrough.scene.nodes import (
+    ObjectSource,
+    node_label,
+    object_geometry,
+    static_bounds,
+    static_scene,
+    swept_bounds,
+)
 from flythrough.scene.points import cloud_mesh, is_point_cloud
 from flythrough.spec.look import Look
 
@@ -39,13 +46,13 @@ _RIG = (
     ((-1.0, 0.5, 0.4), 0.85),  # fill: left
     ((0.0, 0.6, -1.0), 1.0),  # back
 )
-_HEADLIGHT = 0.85
+HEADLIGHT = 0.85
 # With a [look] the key light dominates (it alone casts the rig's shadow) and the others only lift what it
 # leaves dark, so a shadow reads as one: the fill, back and headlight together give less than half the key.
 _LOOK_RIG = (2.4, 0.45, 0.55)
 _LOOK_HEADLIGHT = 0.4
 # Material for meshes that carry neither colours nor a material: a light matte grey.
-_PLAIN = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
+PLAIN_MATERIAL = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
 
 
 @dataclass(eq=False)
@@ -118,7 +125,7 @@ class Scene:
             self.pyrender.set_pose(self._headlight, camera_to_world)
 
 
-def _decorated(mesh: trimesh.Trimesh) -> bool:
+def decorated(mesh: trimesh.Trimesh) -> bool:
     """Whether a mesh brings colours or a material of its own (not trimesh's placeholder for bare UVs)."""
     if not mesh.visual.defined:
         return False
@@ -137,11 +144,11 @@ def _pyrender_mesh(
         return cloud_mesh(geometry, points, up)
     if not isinstance(geometry, trimesh.Trimesh):
         return None
-    material = None if _decorated(geometry) else pyrender.MetallicRoughnessMaterial(**_PLAIN)
+    material = None if decorated(geometry) else pyrender.MetallicRoughnessMaterial(**PLAIN_MATERIAL)
     return surface_mesh(geometry, material, crease=crease), np.eye(4)
 
 
-def _rig_poses(up: np.ndarray, look: bool) -> list[tuple[np.ndarray, float]]:
+def rig_poses(up: np.ndarray, look: bool = False) -> list[tuple[np.ndarray, float]]:
     """Light-to-world poses (a directional light shines along its -Z) and intensities of the fixed rig
     (``look``: rebalanced for the [look], the key light first)."""
     up = up / np.linalg.norm(up)
@@ -191,7 +198,8 @@ def load_scene(
     background : (3,) floats in [0, 1]; ambient : float in [0, 1], light level everywhere;
     lights : add the default rig (world-fixed directional lights oriented by `up`, plus a headlight);
     up : (3,) world up; objects : the shot's animated objects (their nodes, or mesh files they add), each
-    put under a node of its own, ``object:NAME``, that the accumulator moves; point_size : diameter of a point cloud's
+    put under a node of its own, ``object:NAME``, that the accumulator moves (each part named after the object,
+    :func:`~flythrough.scene.nodes.part_label`: ``car``, ``car/wheel_fl``); point_size : diameter of a point cloud's
     points in output pixels, or point_size_world : in scene units (then point_size is unused); report : called
     with a progress message while a large file loads (e.g. ``print`` to stderr), None: silent; max_triangles :
     simplify meshes to about this many triangles in all (drafts; see :mod:`flythrough.scene.decimate`), cached in
@@ -221,14 +229,15 @@ def load_scene(
 
     pyrender = load_pyrender()
     scene = new_scene(bg_color=np.array([*background, 1.0]), ambient_light=np.full(3, ambient_level))
-    moving, animated = object_geometry(loaded, objects, read=read_mesh)
+    file = builtin if builtin is not None else Path(mesh).name
+    moving, animated = object_geometry(loaded, objects, read=read_mesh, source_name=file)
     meshes = {key: _pyrender_mesh(pyrender, simplified.get(key, g), points, up_vector, crease)
               for key, g in loaded.geometry.items()}
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]
         if meshes[key] is not None and node not in animated:
             mesh, offset = meshes[key]
-            scene.add(mesh, pose=transform @ offset, name=str(node))
+            scene.add(mesh, pose=transform @ offset, name=node_label(str(node), file=file))
     groups = {}
     for item in moving:
         own = meshes
@@ -237,17 +246,18 @@ def load_scene(
                    for key, g in item.scene.geometry.items()}
         groups[item.name] = pyrender.Node(name=f"object:{item.name}", matrix=item.rest)
         scene.add_node(groups[item.name])
-        for local, key in item.parts:
+        for (local, key), label in zip(item.parts, item.labels, strict=True):
             if own[key] is not None:
                 mesh, offset = own[key]
-                scene.add_node(pyrender.Node(mesh=mesh, matrix=local @ offset), parent_node=groups[item.name])
+                scene.add_node(pyrender.Node(name=label, mesh=mesh, matrix=local @ offset),
+                               parent_node=groups[item.name])
     headlight = None
-    rig = _rig_poses(up_vector, look is not None) if lights and not scene.light_nodes else []
+    rig = rig_poses(up_vector, look is not None) if lights and not scene.light_nodes else []
     for number, (pose, intensity) in enumerate(rig):
         light = pyrender.DirectionalLight(color=np.ones(3), intensity=intensity)
         light.casts_shadow = number == 0  # the key light (flythrough.gl.offscreen: the leading casters)
         scene.add(light, pose=pose)
-    head = _LOOK_HEADLIGHT if look is not None else _HEADLIGHT
+    head = _LOOK_HEADLIGHT if look is not None else HEADLIGHT
     if rig:
         headlight = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=head))
         headlight.light.casts_shadow = False
@@ -259,7 +269,7 @@ def load_scene(
         "ambient": ambient_level,
         "rig": [[pose.round(12).tolist(), intensity] for pose, intensity in rig],
         "headlight": head if rig else None,
-        "plain": _PLAIN,
+        "plain": PLAIN_MATERIAL,
         "objects": [[o.name, o.rest.round(12).tolist(), o.digest] for o in moving],
         "points": [points.pixels, points.world] if any(map(is_point_cloud, loaded.geometry.values())) else None,
         "decimated": max_triangles if simplified else None,
