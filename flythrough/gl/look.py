@@ -39,9 +39,10 @@ _LINEAR_OUTPUT = f"""
 _DIRECTIONAL_SHADOW = ("float shadow = shadow_calc(\n            directional_lights[i].light_matrix,\n"
                        "            directional_lights[i].shadow_map,\n            nl\n        );")
 # a branch, not a ?: (llvmpipe evaluates both sides of a select): lights that cast no shadow cost nothing
-_DIRECTIONAL_CASTERS = ("float shadow = 0.0;\n        if (i < look_casters) {\n            shadow = shadow_calc(\n"
-                        "                directional_lights[i].light_matrix, directional_lights[i].shadow_map, nl);\n"
-                        "        }")
+_DIRECTIONAL_CASTERS = "float shadow = 0.0;\n" + "".join(
+    f"#if MAX_DIRECTIONAL_LIGHTS > {k}\n        if (i == {k} && look_casters > {k}) {{\n"
+    f"            shadow = shadow_calc(directional_lights[{k}].light_matrix, directional_lights[{k}].shadow_map, nl);\n"
+    f"        }}\n#endif\n" for k in range(4))
 _SHADOW_START = "float shadow_calc(mat4 light_matrix, sampler2D shadow_map, float nl)"
 _SHADOW_END = "///////////////////////////////////////////////////////////////////////////////\n// MAIN"
 # 16 points of a Poisson disc of radius 1 (fixed: the same taps at every pixel and frame).
@@ -110,8 +111,13 @@ def look_program_cache(pyrender: object, *, linear: bool) -> object:
 
     class _Program(base.ShaderProgram):
         def _load(self, shader_filename: str) -> str:
-            text = super()._load(shader_filename)
-            return look_fragment_shader(text) if Path(shader_filename).name == "mesh.frag" else text
+            if Path(shader_filename).name != "mesh.frag":
+                return super()._load(shader_filename)
+            # patched before the defines are applied: pyrender substitutes them in the text it read, which would
+            # miss the patch's own; as GLSL #defines the compiler's preprocessor applies them to all of it
+            version, _, body = Path(shader_filename).read_text().partition("\n")
+            defines = "".join(f"#define {name} {value}\n" for name, value in self.defines.items())
+            return f"{version}\n{defines}{look_fragment_shader(body)}"
 
     class _Cache(base.ShaderProgramCache):
         def get_program(self, vertex_shader: str, fragment_shader: str, geometry_shader: str | None = None,

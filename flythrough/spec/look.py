@@ -1,8 +1,8 @@
 """The ``[look]`` section: how the frames are finished (tone mapping, exposure, shadows), or a preset of them.
 
 A spec without ``[look]`` renders as it always has (every golden image byte-identical). With it, the fields
-left out come from ``preset`` ("plain" unless given), so ``preset = "studio"`` plus ``exposure = 0.0`` is the
-studio look three quarters of a stop brighter. ``render --look NAME`` replaces the preset and keeps the explicit fields.
+left out come from ``preset`` ("plain" unless given), so ``preset = "studio"`` plus ``exposure = 1.25`` is the
+studio look a stop brighter. ``render --look NAME`` replaces the preset and keeps the explicit fields.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from flythrough.spec.fields import Number, StrictModel
 #: Each preset's fields. "plain" is today's look on the rebalanced rig (the key light dominant).
 PRESETS: dict[str, dict[str, object]] = {
     "plain": {"tone_mapping": "none", "exposure": 0.0, "shadows": False, "shadow_softness": 2.0},
-    "studio": {"tone_mapping": "neutral", "exposure": -0.75, "shadows": True, "shadow_softness": 3.0},
+    "studio": {"tone_mapping": "neutral", "exposure": 0.25, "shadows": True, "shadow_softness": 3.0},
     "outdoor": {"tone_mapping": "aces", "exposure": 0.0, "shadows": True, "shadow_softness": 0.53},
 }
 
@@ -25,8 +25,8 @@ class Look(StrictModel):
     """How the frames are finished: tone mapping and exposure in linear light, and the key light's shadows."""
 
     preset: Literal["plain", "studio", "outdoor"] = "plain"
-    """The look the other fields start from: "plain" (no tone mapping, no shadows), "studio" (PBR Neutral at
-    -0.75 EV, the soft shadows of a 3-degree light) or "outdoor" (ACES, the sharp shadows of the sun's 0.53
+    """The look the other fields start from: "plain" (no tone mapping, no shadows), "studio" (PBR Neutral a
+    quarter stop up, the soft shadows of a 3-degree light) or "outdoor" (ACES, the sharp shadows of the sun's 0.53
     degrees); any field given explicitly overrides the preset's."""
 
     tone_mapping: Literal["none", "aces", "agx", "neutral"] = "none"
