@@ -263,9 +263,45 @@ class TestRendered:
         assert acne.sum() == 0  # lit surfaces (the plane and the ball's lit side) exactly as without shadows
 
 
+    def test_shadows_do_not_shimmer_under_a_moving_camera(self):
+        """A slow 24-frame dolly past the shapes with and without shadows: the colour at fixed points of the floor
+        (the pixel each projects to) may change from frame to frame by no more with shadows than without, plus a
+        quarter level: the shadow map is fixed in the world, so a point's shadow does not depend on the camera."""
+        from render_helpers import look_at
+
+        from flythrough.gl.look import penumbra_spread
+        from flythrough.gl.offscreen import Offscreen, Shadows
+        from flythrough.scene.scene import load_scene
+
+        width, height, fov = 320, 240, 50.0
+        grid = np.stack(np.meshgrid(np.linspace(-2.8, 2.8, 29), np.linspace(-2.8, 2.8, 29)), -1).reshape(-1, 2)
+        points = np.column_stack([grid[:, 0], np.full(len(grid), 0.0), grid[:, 1]])
+        eyes = np.column_stack([np.linspace(-1.0, 1.0, 24), np.full(24, 5.0), np.full(24, 6.0)])
+        changes = {}
+        for name in ("plain", "shadows"):
+            scene = load_scene(None, "shapes", look=Look(shadows=True) if name == "shadows" else Look())
+            bounds = scene.bounds
+            shadows = Shadows(centre=tuple(bounds.mean(axis=0)), radius=0.5 * float(np.linalg.norm(np.ptp(bounds, 0))),
+                              spread=penumbra_spread(3.0)) if name == "shadows" else None
+            samples = []
+            with Offscreen(width, height, msaa=0, shadows=shadows) as gl:
+                for eye in eyes:
+                    pose = look_at(eye, np.array([0.0, 0.0, 0.0]))
+                    scene.set_camera(pose, fov=fov, near=0.1, far=50, aspect=width / height)
+                    image = gl.render(scene.pyrender).color.astype(float)
+                    local = (points - eye) @ pose[:3, :3]  # camera frame: x right, y up, -z ahead
+                    focal = 0.5 * height / math.tan(math.radians(fov) / 2)
+                    col = np.floor(width / 2 + focal * local[:, 0] / -local[:, 2]).astype(int)
+                    row = np.floor(height / 2 - focal * local[:, 1] / -local[:, 2]).astype(int)
+                    samples.append(image[np.clip(row, 0, height - 1), np.clip(col, 0, width - 1)].mean(axis=-1))
+            changes[name] = float(np.abs(np.diff(np.array(samples), axis=0)).mean())
+        assert changes["shadows"] <= changes["plain"] + 0.25, changes
+
+
 def test_a_gltf_export_with_the_scene_refuses_a_look_it_cannot_carry(tmp_path):
     spec = write_spec(tmp_path, replace={"[scene]": "[look]\npreset = \"studio\"\n\n[scene]"})
     result = run_cli("poses", spec, "-o", tmp_path / "shot.glb", "--with-scene")
     assert result.returncode == 2 and "[look]" in result.stderr and "Traceback" not in result.stderr
     assert not (tmp_path / "shot.glb").exists()
     assert run_cli("poses", spec, "-o", tmp_path / "camera.glb").returncode == 0  # the camera alone is fine
+
