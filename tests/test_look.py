@@ -305,3 +305,20 @@ def test_a_gltf_export_with_the_scene_refuses_a_look_it_cannot_carry(tmp_path):
     assert not (tmp_path / "shot.glb").exists()
     assert run_cli("poses", spec, "-o", tmp_path / "camera.glb").returncode == 0  # the camera alone is fine
 
+
+
+def test_a_resampled_projection_renders_with_a_look(tmp_path):
+    """A fisheye frame is assembled from several views in linear light; with a look they are tone-mapped once,
+    after the resampling, and the background keeps its colour."""
+    spec = tmp_path / "fish.toml"
+    spec.write_text('[look]\npreset = "studio"\n\n[scene]\nbuiltin = "shapes"\nbackground = [0.2, 0.4, 0.6]\n\n'
+                    '[output]\nwidth = 96\nheight = 96\nframes = 1\n\n[camera]\nprojection = "fisheye"\n'
+                    'fisheye_fov = 180\n\n[path]\ntarget = [0, 0.5, 0]\n\n[path.position]\n'
+                    'keys = [[0, 2, 5], [1, 2, 5]]\n', encoding="utf-8")
+    result = run_cli("render", spec, "-o", tmp_path / "out", "--quiet")
+    assert result.returncode == 0, result.stderr
+    from PIL import Image
+
+    image = np.asarray(Image.open(tmp_path / "out" / "frame_000000.png"))
+    assert tuple(image[2, 2, :3]) == (51, 102, 153)
+    assert (np.abs(image.astype(int) - (51, 102, 153)).sum(axis=-1) > 30).mean() > 0.05  # the scene is there
