@@ -10,7 +10,7 @@ import pytest
 import trimesh
 from cli_helpers import run_cli
 from factory import shot, write_spec
-from render_helpers import needs_gl
+from render_helpers import MESHES, needs_gl, needs_meshes
 
 from flythrough.errors import SpecError
 from flythrough.render.accumulate import encode
@@ -189,7 +189,6 @@ class TestRendered:
         assert max(stds[180.0].values()) > 3.0, stds  # smoothed across the edges: gradients over each face
 
     def test_tone_mapping_keeps_the_background_and_rolls_off_a_white_surface(self, tmp_path):
-        from flythrough.animation.exposure import Exposure  # noqa: F401  (the accumulator's input type)
         from flythrough.gl.offscreen import Offscreen
         from flythrough.render.accumulate import finish
 
@@ -297,6 +296,36 @@ class TestRendered:
             changes[name] = float(np.abs(np.diff(np.array(samples), axis=0)).mean())
         assert changes["shadows"] <= changes["plain"] + 0.25, changes
 
+
+    @pytest.mark.parametrize("view", ["shapes-front", "shapes-top"])
+    def test_the_studio_look_matches_its_golden_image(self, view, tmp_path, request, update_golden):
+        from golden import check_image, read_png
+        from render_helpers import look_at, render_poses
+        from test_golden_images import VIEWS, H, W
+
+        from flythrough.scene.scene import load_scene
+
+        eye, target, fov = VIEWS[view]
+        scene = load_scene(None, "shapes", look=Look(preset="studio"))
+        render_poses(scene, look_at(np.array(eye), np.array(target))[None], np.array([fov]), width=W, height=H,
+                     out_dir=tmp_path, quiet=True, msaa=0)
+        check_image(f"{view}-studio", read_png(tmp_path / "frame_000000.png"), test_name=request.node.name,
+                    update=update_golden)
+
+    @needs_meshes
+    def test_a_scan_in_the_studio_look_matches_its_golden_image(self, tmp_path, request, update_golden):
+        from golden import check_image, read_png
+        from render_helpers import look_at, render_poses
+
+        from flythrough.scene.scene import load_scene
+
+        scene = load_scene(MESHES / "bunny.ply", None, look=Look(preset="studio"))
+        centre, size = scene.bounds.mean(axis=0), float(np.ptp(scene.bounds, axis=0).max())
+        pose = look_at(centre + size * np.array([0.9, 0.5, 1.4]), centre)
+        render_poses(scene, pose[None], np.array([40.0]), width=160, height=120, out_dir=tmp_path, quiet=True,
+                     msaa=0)
+        check_image("bunny-studio", read_png(tmp_path / "frame_000000.png"), test_name=request.node.name,
+                    update=update_golden)
 
 def test_a_gltf_export_with_the_scene_refuses_a_look_it_cannot_carry(tmp_path):
     spec = write_spec(tmp_path, replace={"[scene]": "[look]\npreset = \"studio\"\n\n[scene]"})
