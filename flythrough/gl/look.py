@@ -11,8 +11,8 @@ checked, so a pyrender whose shader differs fails loudly instead of rendering so
   same disc (16 + 16 depth fetches). The disc is fixed (not rotated per
   pixel), so the shadow does not crawl as the camera moves, and the depth bias grows with the filter radius
   and the surface's slope to the light, so lit surfaces stay free of acne;
-- the directional lights' shadow test: only the first ``look_casters`` lights cast one (the rig's key light;
-  a scene's own lights all do), behind a branch so the others cost nothing.
+- the directional lights' shadow test: only the first directional light casts one (the rig's key light; of a
+  scene's own lights the first), computed once before the light loop (``look_casters`` 0 turns it off).
 
 Directional lights see the scene through one orthographic box around the bounding sphere of the scene's static
 geometry (:func:`directional_shadow_view`): fitted once, fixed in the world, so the shadow map does not shimmer
@@ -38,11 +38,21 @@ _LINEAR_OUTPUT = f"""
 """
 _DIRECTIONAL_SHADOW = ("float shadow = shadow_calc(\n            directional_lights[i].light_matrix,\n"
                        "            directional_lights[i].shadow_map,\n            nl\n        );")
-# a branch, not a ?: (llvmpipe evaluates both sides of a select): lights that cast no shadow cost nothing
-_DIRECTIONAL_CASTERS = "float shadow = 0.0;\n" + "".join(
-    f"#if MAX_DIRECTIONAL_LIGHTS > {k}\n        if (i == {k} && look_casters > {k}) {{\n"
-    f"            shadow = shadow_calc(directional_lights[{k}].light_matrix, directional_lights[{k}].shadow_map, nl);\n"
-    f"        }}\n#endif\n" for k in range(4))
+# llvmpipe runs both sides of a branch under a mask (it does not jump over untaken code), so any shadow test in the
+# light loop costs every light its price: the first directional light's shadow (the rig's key) is found once,
+# before the loop, and the loop only reads it
+_DIRECTIONAL_CASTERS = "float shadow = i == 0 ? look_key_shadow : 0.0;"
+_LOOP_START = "    // Loop over lights\n    for (int i = 0; i < n_directional_lights; i++) {"
+_KEY_SHADOW = """    // the key light's shadow, once (flythrough's look)
+    float look_key_shadow = 0.0;
+#ifdef DIRECTIONAL_LIGHT_SHADOWS
+    if (n_directional_lights > 0 && look_casters > 0) {
+        vec3 look_l = normalize(-1.0 * directional_lights[0].direction);
+        look_key_shadow = shadow_calc(directional_lights[0].light_matrix, directional_lights[0].shadow_map,
+                                      clamp(dot(n, look_l), 0.0, 1.0));
+    }
+#endif
+"""
 _SHADOW_START = "float shadow_calc(mat4 light_matrix, sampler2D shadow_map, float nl)"
 _SHADOW_END = "///////////////////////////////////////////////////////////////////////////////\n// MAIN"
 # 16 points of a Poisson disc of radius 1 (fixed: the same taps at every pixel and frame).
@@ -97,11 +107,13 @@ _SOFT_SHADOW = _SOFT_SHADOW_TEMPLATE.replace("@POINTS@", ", ".join(f"vec2({x:.8f
 def look_fragment_shader(text: str) -> str:
     """pyrender's mesh.frag ``text`` with the look's output and shadow passages (see the module)."""
     start, end = text.find(_SHADOW_START), text.find(_SHADOW_END)
-    if text.count(_ORIGINAL_OUTPUT) != 1 or text.count(_DIRECTIONAL_SHADOW) != 1 or start < 0 or end < start:
+    if (text.count(_ORIGINAL_OUTPUT) != 1 or text.count(_DIRECTIONAL_SHADOW) != 1 or text.count(_LOOP_START) != 1
+            or start < 0 or end < start):
         raise RenderError("this pyrender's mesh.frag is not the one flythrough's [look] was written for "
                           "(pyrender 0.1.45); render without [look], or install pyrender 0.1.45")
     text = text[:start] + _SOFT_SHADOW + text[end:]
-    return text.replace(_ORIGINAL_OUTPUT, _LINEAR_OUTPUT).replace(_DIRECTIONAL_SHADOW, _DIRECTIONAL_CASTERS)
+    text = text.replace(_ORIGINAL_OUTPUT, _LINEAR_OUTPUT).replace(_DIRECTIONAL_SHADOW, _DIRECTIONAL_CASTERS)
+    return text.replace(_LOOP_START, _KEY_SHADOW + _LOOP_START)
 
 
 def look_program_cache(pyrender: object, *, linear: bool) -> object:
