@@ -258,7 +258,9 @@ def _renderer_class(pyrender: ModuleType) -> type:
                 (self._main_fb, self._main_cb, self._main_db, 0),
                 (self._main_fb_ms, self._main_cb_ms, self._main_db_ms, self.samples),
             ):
-                colour_kind = GL.GL_RGBA32F if self.hdr else GL.GL_RGBA
+                # HDR in half floats: 11 bits of mantissa are far finer than a level in 255, and llvmpipe moves
+                # half the bytes (float32 buffers cost the frame 1.5x, these 1.0x)
+                colour_kind = GL.GL_RGBA16F if self.hdr else GL.GL_RGBA
                 for buffer, kind in ((color, colour_kind), (depth, GL.GL_DEPTH_COMPONENT24)):
                     GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, buffer)
                     GL.glRenderbufferStorageMultisample(GL.GL_RENDERBUFFER, samples, kind, *dims)
