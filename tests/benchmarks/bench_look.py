@@ -29,7 +29,7 @@ LOOKS = {"plain": None, "rig": {}, "tone": {"tone_mapping": "aces"}, "shadows": 
 
 
 def test_look_costs_against_the_plain_frame():
-    from flythrough.render.frame import offscreen
+    from flythrough.render.frame import offscreen, render_frame
     from flythrough.render.job import RenderJob
     from flythrough.run.pipeline import Production
     from flythrough.scene.scene import load_scene
@@ -44,8 +44,6 @@ def test_look_costs_against_the_plain_frame():
         production = Production.of_poses(poses, 55.0, width=width, height=height)
         job = RenderJob(scene=scene, poses=poses, fov=production.fov, near=np.full(6, 0.1), far=np.full(6, 200.0),
                         width=width, height=height, exposure=production.exposure)
-        from flythrough.render.frame import render_frame
-
         with offscreen(job) as gl:
             seconds[name] = best_time(lambda gl=gl, job=job: [render_frame(job, gl, i) for i in range(6)], 3) / 6
     for name, value in seconds.items():
