@@ -148,6 +148,9 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
     from flythrough.export.gltf import gltf_bytes
 
     scene = shot.scene
+    if args.with_scene and shot.look is not None:
+        raise InputError(f"{args.spec}: [look] (tone mapping, shadows, the rebalanced light rig) cannot be carried "
+                         "into glTF; export --with-scene from a spec without [look], or the camera alone")
     extras = {"lights": scene.lights, "background": scene.background, "ambient": scene.ambient}
     return gltf_bytes(poses, width=out.width, height=out.height, fps=out.fps, near=near, far=far, up=scene.up,
                       binary=args.output.suffix.lower() != ".gltf", scene=_meshes(shot) if args.with_scene else None,
