@@ -28,7 +28,7 @@ test: $(STAMP) system-check
 	$(BIN)/python -m pytest
 
 bench: $(STAMP) system-check
-	$(BIN)/python -m pytest tests/benchmarks -s -o python_files="bench_*.py"
+	$(BIN)/python -m pytest tests/benchmarks -s -o python_files="bench_*.py" --bench-json .bench/latest.json
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

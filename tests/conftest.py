@@ -1,13 +1,18 @@
-"""Shared pytest set-up: the ``--update-golden`` option, and hypothesis profiles.
+"""Shared pytest set-up: the ``--update-golden`` option, hypothesis profiles, and the suite's wall time.
 
 ``--update-golden`` rewrites the golden files (tests/golden.py) instead of comparing. Under CI (``CI`` set)
 hypothesis runs derandomized, so a submission's verdict does not depend on the examples one run happened to
-draw; locally it keeps exploring new examples (and replays failures from its database).
+draw; locally it keeps exploring new examples (and replays failures from its database). The wall time of the run is
+printed at its end; a whole run (``make test``: no paths, no selection) also writes it to .bench/test-suite.json,
+which ``make bench`` reports beside its own figures (goal: under 5 minutes).
 """
 
 from __future__ import annotations
 
+import json
 import os
+import time
+from pathlib import Path
 
 import pytest
 from hypothesis import settings
@@ -15,6 +20,10 @@ from hypothesis import settings
 settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
 settings.register_profile("dev", deadline=None)
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
+
+SUITE_JSON = Path(__file__).resolve().parents[1] / ".bench" / "test-suite.json"
+SUITE_GOAL_SECONDS = 300
+_STARTED = pytest.StashKey[float]()
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -30,3 +39,19 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 def update_golden(request: pytest.FixtureRequest) -> bool:
     """Whether this run regenerates the golden files (only when asked with --update-golden)."""
     return bool(request.config.getoption("--update-golden"))
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    session.config.stash[_STARTED] = time.perf_counter()
+
+
+def pytest_terminal_summary(terminalreporter: object, exitstatus: int, config: pytest.Config) -> None:
+    """The run's wall time; a whole, passing run of the suite also keeps it for ``make bench``."""
+    seconds = time.perf_counter() - config.stash[_STARTED]
+    whole = not config.invocation_params.args and not config.getoption("keyword") and not config.getoption("markexpr")
+    terminalreporter.write_line(f"test suite wall time: {seconds:.1f} s"
+                                + (f" (goal < {SUITE_GOAL_SECONDS} s)" if whole else ""))
+    if whole and exitstatus == 0:
+        SUITE_JSON.parent.mkdir(parents=True, exist_ok=True)
+        SUITE_JSON.write_text(json.dumps({"seconds": round(seconds, 3), "when": time.strftime(
+            "%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "cpus": os.cpu_count()}) + "\n")

@@ -45,7 +45,7 @@ def shell_points(count: int, seed: int = 0) -> np.ndarray:
     return direction * rng.uniform(1.1, 3.0, size=(count, 1))
 
 
-def test_clearance_against_trimesh_closest_point():
+def test_clearance_against_trimesh_closest_point(figures):
     mesh = bumpy_sphere()
     points = shell_points(N_POINTS)
     geometry = geometry_of([("sphere", mesh, np.eye(4))])
@@ -66,6 +66,7 @@ def test_clearance_against_trimesh_closest_point():
     print(f"\nclearance of {N_POINTS} points, {len(mesh.faces)} triangles: flythrough {ours_time:.2f} s, trimesh "
           f"{baseline_time:.1f} s (r-tree {tree_time:.2f} s + {per_point * 1e3:.0f} ms/point, measured on "
           f"{BASELINE_POINTS} points) -> {ratio:.0f}x faster, max relative difference {error:.1e}")
+    figures.add("collide: clearance of 10^4 points, speed-up over trimesh", ratio, "x", goal=">= 20")
     assert error <= 1e-6
     assert ratio >= 20.0
 
@@ -78,7 +79,7 @@ def _spec(path: Path, mesh: str, frames: int = 240) -> Path:
     return path
 
 
-def test_validate_adds_little_beyond_loading_the_mesh(tmp_path, capsys):
+def test_validate_adds_little_beyond_loading_the_mesh(tmp_path, capsys, figures):
     bumpy_sphere().export(tmp_path / "sphere.ply")
     trimesh.creation.icosphere(subdivisions=0, radius=0.5).export(tmp_path / "tiny.ply")
     big, tiny = _spec(tmp_path / "big.toml", "sphere.ply"), _spec(tmp_path / "tiny.toml", "tiny.ply")
@@ -91,4 +92,6 @@ def test_validate_adds_little_beyond_loading_the_mesh(tmp_path, capsys):
     print(f"\nvalidate, 240 frames, {len(bumpy_sphere().faces)} triangles: {full:.2f} s; plain validate (a tiny mesh) "
           f"{plain:.2f} s; reading the mesh as render does {load:.2f} s: validate adds {added:.2f} s = "
           f"{added / load:.2f} load times (goal <= 1; validate / (plain + load) = {full / (plain + load):.2f})")
+    figures.add("validate 1.3 M: validate - plain validate, in load times", added / load, "x", goal="<= 1")
+    figures.add("validate 1.3 M: validate / (plain validate + load)", full / (plain + load), "x")
     assert added <= 6.0 * load  # a guard against regressions; the README gives the measured ratio

@@ -16,7 +16,7 @@ N_KEYS = 100
 N_SAMPLES = 10**6
 
 
-def test_evaluation_against_scipy_cubic_spline() -> None:
+def test_evaluation_against_scipy_cubic_spline(figures) -> None:
     rng = np.random.default_rng(1)
     keys = np.cumsum(rng.normal(size=(N_KEYS, 3)), axis=0)
     u = rng.random(N_SAMPLES)
@@ -41,3 +41,4 @@ def test_evaluation_against_scipy_cubic_spline() -> None:
     print(f"natural d/du: {derivative * 1e3:.1f} ms, scipy {scipy_derivative * 1e3:.1f} ms, "
           f"ratio {derivative / scipy_derivative:.2f}")
     print(f"worst ratio {worst:.2f} (goal <= 1.5)")
+    figures.add("curves: worst family time / scipy CubicSpline", worst, "x", goal="<= 1.5")

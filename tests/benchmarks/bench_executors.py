@@ -45,7 +45,7 @@ def _render(out_dir: Path, executor) -> float:
     return time.perf_counter() - start
 
 
-def test_ray_overhead_on_one_machine():
+def test_ray_overhead_on_one_machine(figures):
     os.environ.setdefault("RAY_AUTH_MODE", "disabled")
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'flythrough[ray]')")
     from flythrough.run.ray import RayExecutor, RayOptions
@@ -64,6 +64,7 @@ def test_ray_overhead_on_one_machine():
     print(f"\n{FRAMES} frames {SIZE[0]}x{SIZE[1]}: local {local:.2f} s ({FRAMES / local:.1f} fps), Ray 2 workers "
           f"{on_ray:.2f} s ({FRAMES / on_ray:.1f} fps, actor start-up included); throughput ratio Ray/local "
           f"{local / on_ray:.2f} (goal >= 0.85); local Ray instance start-up {startup:.2f} s; byte-identical: {same}")
+    figures.add("executors: Ray 2 workers / local throughput", local / on_ray, "x", goal=">= 0.85")
 
 
 def _throttle(process: subprocess.Popen, stop: threading.Event, period: float = 0.05) -> None:
@@ -99,7 +100,7 @@ def _pair(spec: Path, out_dir: Path, first: list[str], second: list[str]) -> flo
     return time.perf_counter() - start
 
 
-def test_claims_against_static_shards_with_a_slow_process():
+def test_claims_against_static_shards_with_a_slow_process(figures):
     with tempfile.TemporaryDirectory() as folder:
         spec = Path(folder) / "gallery.toml"
         made = subprocess.run([sys.executable, "-m", "flythrough", "init", "gallery", "-o", str(spec)],
@@ -110,3 +111,5 @@ def test_claims_against_static_shards_with_a_slow_process():
     print(f"\n2 processes, one at half speed, {FRAMES} frames {SIZE[0]}x{SIZE[1]}: static shards {static:.2f} s, "
           f"--claim {claimed:.2f} s; wall-time ratio claim/static {claimed / static:.2f} (lower is better; "
           f"ideal for speeds 1 and 0.5: 0.67)")
+    figures.add("executors: --claim / static shards wall time, one process at half speed", claimed / static, "x",
+                goal="~0.67")

@@ -142,7 +142,7 @@ def _flythrough(width: int, height: int, *, n: int = FRAMES, workers: int = 1) -
 
 
 @pytest.mark.parametrize(("width", "height", "repeats"), [(1280, 720, 2), (640, 480, 1)])
-def test_throughput_against_bare_loop_and_render_alone(width, height, repeats):
+def test_throughput_against_bare_loop_and_render_alone(width, height, repeats, figures):
     runs = {"bare": [], "render": [], "flythrough renderer only": [], "flythrough": [], "flythrough 2 writers": []}
     walls = {"bare": [], "flythrough": []}
     for _ in range(repeats):  # interleaved, best of the repeats: the machine may be shared
@@ -159,12 +159,19 @@ def test_throughput_against_bare_loop_and_render_alone(width, height, repeats):
     print(f"\n{width}x{height}, {FRAMES} frames of the bunny (best of {repeats}):")
     for name, value in fps.items():
         print(f"  {name:26s} {value:6.1f} fps   {value / fps['bare']:.2f}x bare   {value / fps['render']:.2f}x render")
+        figures.add(f"render {width}x{height}: {name} fps", value, "fps")
+    figures.add(f"render {width}x{height}: flythrough / bare loop", fps["flythrough"] / fps["bare"], "x", goal=">= 1.6")
+    figures.add(f"render {width}x{height}: flythrough / render alone", fps["flythrough"] / fps["render"], "x",
+                goal=">= 0.95")
     bare_wall, fly_wall = min(walls["bare"]), min(walls["flythrough"])
     print(f"  whole processes: bare {bare_wall:.2f} s, flythrough {fly_wall:.2f} s -> {bare_wall / fly_wall:.2f}x")
+    figures.add(f"render {width}x{height}: whole process, bare / flythrough wall", bare_wall / fly_wall, "x",
+                goal=">= 1.6")
 
 
-def test_memory_is_flat_in_frame_count():
+def test_memory_is_flat_in_frame_count(figures):
     _, _, rss_10 = _flythrough(640, 480, n=10)
     _, _, rss_300 = _flythrough(640, 480, n=300)
     print(f"\npeak RSS at 640x480: {rss_10:.0f} MiB after 10 frames, {rss_300:.0f} MiB after 300 "
           f"({rss_300 / rss_10:.2f}x)")
+    figures.add("render 640x480: peak RSS after 300 frames / after 10", rss_300 / rss_10, "x")

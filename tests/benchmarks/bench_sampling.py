@@ -24,7 +24,7 @@ FRAMES = 4
 SAMPLES = 8
 
 
-def test_eight_motion_samples_against_eight_single_renders() -> None:
+def test_eight_motion_samples_against_eight_single_renders(figures) -> None:
     shot = load_spec(DEMO)
     shot = shot.model_copy(update={"camera": shot.camera.model_copy(update={"shutter": 0.5,
                                                                                "motion_samples": SAMPLES})})
@@ -56,3 +56,4 @@ def test_eight_motion_samples_against_eight_single_renders() -> None:
     print(f"\n{FRAMES} frames x {SAMPLES} motion samples at {shot.output.width}x{shot.output.height}: "
           f"accumulated {accumulated_s:.2f} s ({accumulated_s / (FRAMES * SAMPLES) * 1e3:.0f} ms a sample), "
           f"{FRAMES * SAMPLES} separate single-sample frames {separate_s:.2f} s: ratio {ratio:.2f} (goal <= 1.1)")
+    figures.add("sampling: 8 accumulated samples / 8 single renders", ratio, "x", goal="<= 1.1")

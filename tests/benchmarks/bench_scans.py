@@ -118,7 +118,7 @@ def _cli_first_frame(path: Path, out: Path) -> dict:
     return {"first": time.perf_counter() - start, "first_cpu": cpu}
 
 
-def test_large_meshes_against_the_bare_baseline():
+def test_large_meshes_against_the_bare_baseline(figures):
     print()
     print(f"{'':>24} {'wall':>8} {'first frame':>17} {'per frame':>17}")
     print(f"{'mesh':>12} {'run':>11} {'load':>8} {'wall':>8} {'CPU':>8} {'wall':>8} {'CPU':>8} {'peak MB':>7}   "
@@ -140,9 +140,15 @@ def test_large_meshes_against_the_bare_baseline():
             print(f"{count / 1e6:>10.1f} M {'CLI render':>11} {'':>8} {cli['first']:>6.2f} s "
                   f"{cli['first_cpu']:>6.2f} s {'':>17} {'':>7}   "
                   f"first {cli['first_cpu'] / base['first_cpu']:.2f}x (imports, framing, checks)")
+            figures.add(f"scans {count / 1e6:.1f} M: CLI render first frame / bare load + render (CPU)",
+                        cli["first_cpu"] / base["first_cpu"], "x", goal="<= 1.15")
             for name, run in runs.items():
                 ratios = ""
                 if name == "flythrough":
+                    figures.add(f"scans {count / 1e6:.1f} M: first frame / bare (CPU)",
+                                run["first_cpu"] / base["first_cpu"], "x", goal="<= 1.2")
+                    figures.add(f"scans {count / 1e6:.1f} M: per frame / bare (CPU)",
+                                run["frame_cpu"] / base["frame_cpu"], "x", goal="<= 1.05")
                     ratios = (f"first {run['first_cpu'] / base['first_cpu']:.2f}x (<= 1.2)  "
                               f"peak {run['peak_mb'] / base['peak_mb']:.2f}x (<= 1.3)  "
                               f"frame {run['frame_cpu'] / base['frame_cpu']:.2f}x (<= 1.05)")

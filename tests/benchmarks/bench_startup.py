@@ -26,7 +26,7 @@ def _best(argv: list[str]) -> float:
     return best
 
 
-def test_help_starts_within_the_goal():
+def test_help_starts_within_the_goal(figures):
     bare = _best([sys.executable, "-c", "pass"])
     print(f"\npython -c pass: {bare:.3f} s (baseline)")
     slowest = 0.0
@@ -35,5 +35,8 @@ def test_help_starts_within_the_goal():
         slowest = max(slowest, seconds)
         name = " ".join([*words, "--help"])
         print(f"flythrough {name}: {seconds:.3f} s ({seconds / bare:.1f}x the bare interpreter)")
+        figures.add(f"startup: flythrough {name}", seconds, "s", goal=f"< {GOAL_SECONDS}")
     print(f"slowest: {slowest:.3f} s, goal < {GOAL_SECONDS} s")
+    figures.add("startup: python -c pass (baseline)", bare, "s")
+    figures.add("startup: slowest --help beyond the bare interpreter", slowest - bare, "s")
     assert slowest < GOAL_SECONDS

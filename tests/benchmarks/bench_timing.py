@@ -55,7 +55,7 @@ class QuadRuler:
         return np.array([self.starts[j] + self._quad(j / self.S, x) for j, x in zip(k, u, strict=True)])
 
 
-def test_inverse_against_unit_speed_adapter_and_chord_table() -> None:
+def test_inverse_against_unit_speed_adapter_and_chord_table(figures) -> None:
     rng = np.random.default_rng(3)
     keys = np.cumsum(rng.normal(size=(12, 3)) * [3.0, 2.0, 1.0], axis=0)
     curve = make_curve(keys, kind="catmull-rom")
@@ -95,3 +95,5 @@ def test_inverse_against_unit_speed_adapter_and_chord_table() -> None:
     print(f"flythrough over all {N_VALUES} values (ruler ArcLength.s): max |ds/mean-1| {np.max(np.abs(whole)):.2e}; "
           f"table build {build * 1e3:.2f} ms (included above)")
     print("goal: >= 100x faster than UnitSpeedAdapter, error <= its error, deviation <= 1e-6")
+    speedup = results["splines UnitSpeedAdapter"][0] / results["flythrough ArcLength.u"][0]
+    figures.add("timing: ArcLength.u speed-up over splines UnitSpeedAdapter", speedup, "x", goal=">= 100")

@@ -66,7 +66,7 @@ def timed(function) -> tuple[float, float]:
     return time.perf_counter() - start, cpu_seconds() - cpu
 
 
-def test_encode_mp4_against_plain_imageio_loop(tmp_path) -> None:
+def test_encode_mp4_against_plain_imageio_loop(tmp_path, figures) -> None:
     paths = write_frames(tmp_path / "frames")
     decode, _ = timed(lambda: [imageio.imread(p) for p in paths])
     loop, ours = [], []
@@ -83,3 +83,4 @@ def test_encode_mp4_against_plain_imageio_loop(tmp_path) -> None:
         print(f"{name:<19} best {wall:6.2f} s wall ({COUNT / wall:5.1f} fps), {cpu:6.2f} s CPU; runs {listed}")
     print(f"ratio flythrough / plain loop: {best_ours / best_loop:.2f} wall (goal <= 1), "
           f"{min(ours)[1] / min(loop)[1]:.2f} CPU")
+    figures.add("video: flythrough mp4 / plain imageio loop, wall", best_ours / best_loop, "x", goal="<= 1")
