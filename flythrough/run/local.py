@@ -23,7 +23,12 @@ def progress_bar(total: int | None, *, quiet: bool) -> object:
 
 class LocalExecutor:
     """Renders on one offscreen context in this process; encodes on worker threads (OpenCV's PNG encoder
-    releases the GIL), at most 2 frames per worker in flight, so memory stays flat.
+    releases the GIL), so the GL draw and read-back of one frame overlap the encoding of the ones before.
+
+    The queue between them is bounded: at most ``2 * workers`` rendered frames wait or encode while the next
+    renders, so memory stays flat at ``(2 * workers + 1) * width * height * (3 + 4 with depth)`` bytes of
+    frames, 8.3 MB at 1280x720 with one worker. The driver writes each frame as it is yielded (an atomic
+    file and a log line, well under a millisecond for a 100 kB PNG), in the order asked.
 
     ``indices`` may be any iterable, consumed lazily (frame claims hand out the next frame only when asked).
     """
