@@ -1,4 +1,5 @@
-"""Shared pytest set-up: the ``--update-golden`` option, hypothesis profiles, and the suite's wall time.
+"""Shared pytest set-up: the ``--update-golden`` option, hypothesis profiles, a cache folder of its own, and the suite's
+wall time.
 
 ``--update-golden`` rewrites the golden files (tests/golden.py) instead of comparing. Under CI (``CI`` set)
 hypothesis runs derandomized, so a submission's verdict does not depend on the examples one run happened to
@@ -9,8 +10,11 @@ which ``make bench`` reports beside its own figures (goal: under 5 minutes).
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
+import shutil
+import tempfile
 import time
 from pathlib import Path
 
@@ -20,6 +24,11 @@ from hypothesis import settings
 settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
 settings.register_profile("dev", deadline=None)
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
+
+# The user's cache of scene-only results (flythrough.output.cache): a fresh folder for this run, never the user's.
+_CACHE_HOME = tempfile.mkdtemp(prefix="flythrough-test-cache-")
+os.environ["XDG_CACHE_HOME"] = _CACHE_HOME
+atexit.register(shutil.rmtree, _CACHE_HOME, ignore_errors=True)
 
 SUITE_JSON = Path(__file__).resolve().parents[1] / ".bench" / "test-suite.json"
 SUITE_GOAL_SECONDS = 300

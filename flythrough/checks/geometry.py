@@ -10,12 +10,15 @@ components (scans, single walls, CAD without caps) have no inside; they still gi
 Moving objects or per-frame transforms: build a :class:`Geometry` from the parts posed at that time
 (:func:`geometry_of` takes (name, mesh, transform) triples). Point clouds are kept as points with a radius:
 they count for clearance (distance to the nearest point minus the radius), not for crossings or inside.
-The queries on it are :class:`flythrough.checks.collide.Collider`'s.
+The queries on it are :class:`flythrough.checks.collide.Collider`'s. A Geometry depends only on the scene's
+content, so it is kept in the user's cache (:func:`cached_geometry`) and a second run skips building it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import hashlib
+import json
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -183,3 +186,61 @@ def _outward(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray, closed
     out = faces.copy()
     out[flip] = out[flip][:, ::-1]
     return out
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The user's cache (flythrough.output.cache): a Geometry depends only on the scene's content
+
+_CACHE_KIND = "geometry"
+_CACHE_VERSION = 1  # of the arrays' layout and of how a Geometry is built: bump to ignore older entries
+
+
+def geometry_key(content: str, *, static: tuple[str, ...] = (), point_radius: float = 0.0, processed: bool) -> str:
+    """The cache key of a scene's geometry: its content hash, the animated nodes left out of it, the points'
+    radius and whether trimesh's load-time clean-up ran on it."""
+    text = json.dumps([_CACHE_VERSION, content, sorted(static), float(point_radius), bool(processed)])
+    return hashlib.sha256(text.encode()).hexdigest()[:40]
+
+
+def cached_geometry(key: str, build: Callable[[], Geometry]) -> Geometry:
+    """The geometry stored under ``key`` when a whole, consistent one is there, else ``build()`` (then stored)."""
+    from flythrough.output import cache
+
+    stored = cache.load(_CACHE_KIND, key)
+    geometry = None if stored is None else _from_arrays(stored)
+    if geometry is not None:
+        return geometry
+    geometry = build()
+    cache.store(_CACHE_KIND, key, {
+        "vertices": geometry.vertices, "faces": geometry.faces, "component": geometry.component,
+        "names": np.array(json.dumps(list(geometry.names))), "closed": geometry.closed, "points": geometry.points,
+        "point_radius": np.array(geometry.point_radius),
+    })  # fmt: skip
+    return geometry
+
+
+def _from_arrays(arrays: dict[str, np.ndarray]) -> Geometry | None:
+    """A Geometry of stored arrays when every one has the type, shape and range a built one has, else None."""
+    try:
+        vertices, faces, component = arrays["vertices"], arrays["faces"], arrays["component"]
+        closed, points, radius = arrays["closed"], arrays["points"], arrays["point_radius"]
+        names = json.loads(str(arrays["names"]))
+    except (KeyError, ValueError, TypeError):
+        return None
+    count = len(closed)
+    checks = (
+        vertices.dtype == np.float64 and vertices.ndim == 2 and vertices.shape[1] == 3,
+        faces.dtype == np.int64 and faces.ndim == 2 and faces.shape[1] == 3,
+        component.dtype == np.int64 and component.shape == (len(faces),),
+        closed.dtype == np.bool_ and closed.ndim == 1,
+        points.dtype == np.float64 and points.ndim == 2 and points.shape[1] == 3,
+        radius.dtype == np.float64 and radius.shape == () and np.isfinite(radius) and radius >= 0,
+        isinstance(names, list) and len(names) == count and all(isinstance(n, str) for n in names),
+    )
+    if not all(checks) or not (np.isfinite(vertices).all() and np.isfinite(points).all()):
+        return None
+    if len(faces) and not (faces.min() >= 0 and faces.max() < len(vertices)
+                           and component.min() >= 0 and component.max() < count):
+        return None
+    return Geometry(vertices=vertices, faces=faces, component=component, names=tuple(names), closed=closed,
+                    points=points, point_radius=float(radius))

@@ -34,6 +34,7 @@ COMMANDS = {
     "preview": ("preview", "plot the camera path or its timing (PNG or SVG)"),
     "curves": ("curves", "plot key points under every curve family, or the basis functions"),
     "edit": ("edit", "edit a spec's keys in the browser (viser)"),
+    "cache": ("cache", "clear or show the cache of scene-only results"),
 }
 
 

@@ -22,12 +22,12 @@ from flythrough.animation.objects import exposure_objects, object_transforms
 from flythrough.animation.turning import TurnReport, turn_report
 from flythrough.checks.clearance import clearance_filter
 from flythrough.checks.collide import Collider
-from flythrough.checks.geometry import scene_geometry
+from flythrough.checks.geometry import Geometry, cached_geometry, geometry_key, scene_geometry
 from flythrough.checks.scene_checks import SceneCheck, check_shot
 from flythrough.errors import InputError
 from flythrough.limits import MAX_FRAMES
 from flythrough.pattern import DEFAULT_PATTERN
-from flythrough.scene.load import object_rests, scene_meshes
+from flythrough.scene.load import file_content, object_rests, scene_meshes
 from flythrough.spec import Shot
 
 
@@ -123,20 +123,21 @@ def produce(
     size: tuple[int, int] | None = None,
     ssaa: int = 1,
     draft: bool = False,
+    content: str | None = None,
 ) -> Production:
     """The shot ready to film: ``shot`` as flown (see :func:`~flythrough.animation.turning.paced`), ``written``
     as the spec gives it (for the re-pacing note).
 
-    meshes : the scene's static geometry (a trimesh.Scene) when already loaded, else it is read here, once;
+    meshes : the scene's static geometry (a trimesh.Scene) when already loaded, else it is read here, once
+    (and not at all when its collision geometry is in the user's cache); content : its content hash (the
+    loaded scene's, :attr:`Scene.content`), the key of that cache;
     rests : the animated objects' rest transforms by name (read from the scene file when None);
     size : (width, height) of the frames (default the spec's); ssaa, draft : the exposure's sampling.
     """
     source = shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin
-    if meshes is None:
-        meshes = scene_meshes(source, shot.objects, process=False)
     if rests is None:
         rests = object_rests(source, shot.objects) if shot.objects else {}
-    geometry = scene_geometry(meshes, point_radius=0.5 * (shot.scene.point_size_world or 0.0))
+    geometry = _geometry(shot, source, meshes, content)
     collider = Collider(geometry)
     poses = shot_poses(shot, keep=clearance_filter(shot, collider))
     width, height = size or (shot.output.width, shot.output.height)
@@ -150,3 +151,20 @@ def produce(
         objects=objects, clearance=check.frame_clearance, near=shot.camera.near, far=shot.camera.far, shot=shot,
         written=written, check=check,
     )  # fmt: skip
+
+
+def _geometry(shot: Shot, source: object, meshes: object, content: str | None) -> Geometry:
+    """The scene's static collision geometry: from the user's cache when this content was seen before (a mesh
+    file is then not read at all), else built from ``meshes`` (read here when None) and kept there."""
+    radius = 0.5 * (shot.scene.point_size_world or 0.0)
+    processed = meshes is not None  # a loaded scene had trimesh's clean-up; one read here does not
+
+    def build() -> Geometry:
+        loaded = meshes if meshes is not None else scene_meshes(source, shot.objects, process=False)
+        return scene_geometry(loaded, point_radius=radius)
+
+    content = content if content is not None or meshes is not None else file_content(source)
+    if content is None:
+        return build()
+    static = tuple(item.node_name for item in shot.objects if item.node_name is not None)
+    return cached_geometry(geometry_key(content, static=static, point_radius=radius, processed=processed), build)

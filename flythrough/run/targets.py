@@ -8,20 +8,27 @@ so every interface that films refuses the same shots with the same words.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from flythrough.animation.orbit import framed_orbit, object_points
 from flythrough.animation.turning import paced
 from flythrough.errors import InputError
 from flythrough.limits import DRAFT_TRIANGLES
+from flythrough.output import cache
 from flythrough.output.manifest import STATE_DIR
 from flythrough.run.pipeline import Production, produce
 from flythrough.safeio import check_name
 from flythrough.scene.scene import Scene, load_scene
 from flythrough.spec import BUILTIN_SCENES, Shot, load_spec
 from flythrough.spec import Scene as SceneSpec
+
+_FRAMING_VERSION = 1  # of object_points' sampling: bump when it changes, so older cached points are not used
 
 
 @dataclass(frozen=True)
@@ -80,11 +87,26 @@ def load_target(
         out_dir = output or Path.cwd() / "renders" / name
         scene = _scene(defaults | source, sampling, out_dir, report=report)
         extra = {} if sampling.size is None else {"size": sampling.size}
-        shot = framed_orbit(object_points(scene.meshes), source=Path.cwd() / f"{name}.toml", scene=source, **extra)
-    production = produce(shot, written=written, meshes=scene.meshes, rests=scene.rests,
+        shot = framed_orbit(_framing_points(scene), source=Path.cwd() / f"{name}.toml", scene=source, **extra)
+    production = produce(shot, written=written, meshes=scene.meshes, rests=scene.rests, content=scene.content,
                          size=sampling.frame_size(shot), ssaa=sampling.ssaa, draft=sampling.draft)
     refuse_unfilmable(production, target)
     return Target(production=production, scene=scene, out_dir=Path(out_dir), name=name)
+
+
+def _framing_points(scene: Scene) -> np.ndarray:
+    """The hull points the automatic orbit frames (:func:`object_points`), kept in the user's cache by the scene's
+    content; a stored set is used only when it is finite points within the scene's bounds."""
+    key = hashlib.sha256(json.dumps([_FRAMING_VERSION, scene.content]).encode()).hexdigest()[:40]
+    stored = (cache.load("framing", key) or {}).get("points")
+    if stored is not None and stored.dtype == np.float64 and stored.ndim == 2 and stored.shape[1:] == (3,):
+        slack = 1e-9 * max(float(np.ptp(scene.bounds, axis=0).max()), 1.0)
+        inside = (stored >= scene.bounds[0] - slack).all() and (stored <= scene.bounds[1] + slack).all()
+        if len(stored) and np.isfinite(stored).all() and inside:
+            return stored
+    points = object_points(scene.meshes)
+    cache.store("framing", key, {"points": points})
+    return points
 
 
 def refuse_unfilmable(production: Production, target: str) -> None:

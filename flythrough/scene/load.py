@@ -86,10 +86,7 @@ def read_mesh(
     resolver = _RecordingResolver(path)
     try:
         _announce(path, suffix, report)
-        digest = hashlib.sha256()
-        with path.open("rb") as stream:  # streamed: no second copy of a large file in memory
-            for block in iter(lambda: stream.read(1 << 20), b""):
-                digest.update(block)
+        digest = _file_hash(path)
         if suffix == "gltf":
             _check_gltf(path, path.read_bytes())
         with _trimesh_problems() as problems:
@@ -113,6 +110,30 @@ def read_mesh(
     for name in sorted(resolver.assets):
         digest.update(name.encode() + b"\0" + resolver.assets[name])
     return loaded, digest.hexdigest()
+
+
+def _file_hash(path: Path) -> hashlib._Hash:
+    """The sha256 of a file's bytes, streamed: no second copy of a large file in memory."""
+    digest = hashlib.sha256()
+    with path.open("rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            digest.update(block)
+    return digest
+
+
+def file_content(source: Path | str) -> str | None:
+    """The content hash of a mesh file whose geometry is all in its own bytes (PLY, STL, OFF), read without
+    loading it; None for a built-in scene and for formats that pull geometry from other files (glTF buffers,
+    OBJ's materials, which split it), whose hash is known only once loaded (:func:`read_mesh`)."""
+    if isinstance(source, str) and source in BUILTIN_SCENES:
+        return None
+    path = Path(source)
+    if path.suffix.lower() not in (".ply", ".stl", ".off") or not path.is_file():
+        return None
+    try:
+        return _file_hash(path).hexdigest()
+    except OSError:
+        return None  # read_mesh says why, with the file's name
 
 
 def _check_gltf(path: Path, data: bytes) -> None:

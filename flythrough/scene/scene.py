@@ -53,6 +53,8 @@ class Scene:
     name : str, the mesh file's stem or the built-in's name
     objects : the animated objects' pyrender nodes by name (named ``object:NAME``; the accumulator moves
     them to each sample's pose, :mod:`flythrough.render.accumulate`)
+    content : hex hash of the source alone (the file and its assets): the key of what the user's cache keeps
+    of it
     """
 
     pyrender: object
@@ -66,6 +68,7 @@ class Scene:
     rests: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     _static: np.ndarray | None = field(default=None, repr=False)
     _boxes: dict[str, np.ndarray | None] = field(default_factory=dict, repr=False)
+    content: str = ""
 
     def swept_bounds(self, transforms: Mapping[str, np.ndarray] | None) -> np.ndarray:
         """(2, 3) bounds of the scene with every object at each of its transforms (N, 4, 4): what a shot sees."""
@@ -247,6 +250,7 @@ def load_scene(
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
     bounds = np.asarray(loaded.bounds, dtype=np.float64)  # of the full scene: a draft frames the same shot
     return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight,
+                 content=content,
                  meshes=static_scene(loaded, animated) if animated else loaded, objects=groups,
                  _static=static_bounds(loaded, animated) if objects else bounds,
                  rests={item.name: item.rest for item in moving}, _boxes={item.name: item.box for item in moving})
