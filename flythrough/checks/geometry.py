@@ -19,10 +19,12 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
+
+from flythrough.scene.nodes import node_label
 
 
 @dataclass(frozen=True, eq=False)
@@ -31,7 +33,9 @@ class Geometry:
 
     vertices : (V, 3) float; faces : (F, 3) int; component : (F,) int, the component of each face;
     names : the mesh (node) name of each component; closed : (C,) bool, whether it has an inside;
-    points : (M, 3) float, point-cloud points, with ``point_radius`` (scene units).
+    points : (M, 3) float, point-cloud points, with ``point_radius`` (scene units);
+    models : the model each component belongs to (the top-level node of the scene it hangs under: a truck's
+    wheels and body are one model); empty: each mesh name is a model of its own.
     """
 
     vertices: np.ndarray
@@ -41,6 +45,7 @@ class Geometry:
     closed: np.ndarray
     points: np.ndarray
     point_radius: float = 0.0
+    models: tuple[str, ...] = ()
 
     @cached_property
     def size(self) -> float:
@@ -95,14 +100,26 @@ def geometry_of(parts: Iterable[tuple[str, object, np.ndarray]], *, point_radius
     )
 
 
-def scene_geometry(scene: object, *, point_radius: float = 0.0) -> Geometry:
-    """The :class:`Geometry` of a trimesh.Scene: one part per node that holds geometry, named after the node;
-    point-cloud points are spheres of ``point_radius`` (scene units)."""
-    parts = []
+def scene_geometry(scene: object, *, point_radius: float = 0.0, file: str | None = None) -> Geometry:
+    """The :class:`Geometry` of a trimesh.Scene: one part per node that holds geometry, named after the node
+    (a node the file left unnamed after ``file`` and its index, ``truck.glb/3``), each in the model of its
+    top-level node; point-cloud points are spheres of ``point_radius`` (scene units)."""
+    label = (lambda node: node_label(node, file=file)) if file else str
+    parts, model = [], {}
     for node in scene.graph.nodes_geometry:
         transform, key = scene.graph[node]
-        parts.append((node, scene.geometry[key], transform))
-    return geometry_of(parts, point_radius=point_radius)
+        parts.append((label(node), scene.geometry[key], transform))
+        model[label(node)] = label(_top_node(scene, node))
+    geometry = geometry_of(parts, point_radius=point_radius)
+    return replace(geometry, models=tuple(model[name] for name in geometry.names))
+
+
+def _top_node(scene: object, node: str) -> str:
+    """The ancestor of ``node`` just below the scene's root frame (the node itself at the top level)."""
+    parents, root = scene.graph.transforms.parents, scene.graph.base_frame
+    while parents.get(node, root) != root:
+        node = parents[node]
+    return node
 
 
 def _merge(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -195,10 +212,11 @@ _CACHE_KIND = "geometry"
 _CACHE_VERSION = 1  # of the arrays' layout and of how a Geometry is built: bump to ignore older entries
 
 
-def geometry_key(content: str, *, static: tuple[str, ...] = (), point_radius: float = 0.0, processed: bool) -> str:
+def geometry_key(content: str, *, static: tuple[str, ...] = (), point_radius: float = 0.0, processed: bool,
+                 file: str | None = None) -> str:
     """The cache key of a scene's geometry: its content hash, the animated nodes left out of it, the points'
-    radius and whether trimesh's load-time clean-up ran on it."""
-    text = json.dumps([_CACHE_VERSION, content, sorted(static), float(point_radius), bool(processed)])
+    radius, whether trimesh's load-time clean-up ran on it and the file name unnamed nodes are named after."""
+    text = json.dumps([_CACHE_VERSION, content, sorted(static), float(point_radius), bool(processed), file])
     return hashlib.sha256(text.encode()).hexdigest()[:40]
 
 
@@ -214,7 +232,7 @@ def cached_geometry(key: str, build: Callable[[], Geometry]) -> Geometry:
     cache.store(_CACHE_KIND, key, {
         "vertices": geometry.vertices, "faces": geometry.faces, "component": geometry.component,
         "names": np.array(json.dumps(list(geometry.names))), "closed": geometry.closed, "points": geometry.points,
-        "point_radius": np.array(geometry.point_radius),
+        "point_radius": np.array(geometry.point_radius), "models": np.array(json.dumps(list(geometry.models))),
     })  # fmt: skip
     return geometry
 
@@ -224,7 +242,7 @@ def _from_arrays(arrays: dict[str, np.ndarray]) -> Geometry | None:
     try:
         vertices, faces, component = arrays["vertices"], arrays["faces"], arrays["component"]
         closed, points, radius = arrays["closed"], arrays["points"], arrays["point_radius"]
-        names = json.loads(str(arrays["names"]))
+        names, models = json.loads(str(arrays["names"])), json.loads(str(arrays["models"]))
     except (KeyError, ValueError, TypeError):
         return None
     count = len(closed)
@@ -236,6 +254,7 @@ def _from_arrays(arrays: dict[str, np.ndarray]) -> Geometry | None:
         points.dtype == np.float64 and points.ndim == 2 and points.shape[1] == 3,
         radius.dtype == np.float64 and radius.shape == () and np.isfinite(radius) and radius >= 0,
         isinstance(names, list) and len(names) == count and all(isinstance(n, str) for n in names),
+        isinstance(models, list) and len(models) in (0, count) and all(isinstance(n, str) for n in models),
     )
     if not all(checks) or not (np.isfinite(vertices).all() and np.isfinite(points).all()):
         return None
@@ -243,4 +262,4 @@ def _from_arrays(arrays: dict[str, np.ndarray]) -> Geometry | None:
                            and component.min() >= 0 and component.max() < count):
         return None
     return Geometry(vertices=vertices, faces=faces, component=component, names=tuple(names), closed=closed,
-                    points=points, point_radius=float(radius))
+                    points=points, point_radius=float(radius), models=tuple(models))

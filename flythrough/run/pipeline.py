@@ -158,13 +158,15 @@ def _geometry(shot: Shot, source: object, meshes: object, content: str | None) -
     file is then not read at all), else built from ``meshes`` (read here when None) and kept there."""
     radius = 0.5 * (shot.scene.point_size_world or 0.0)
     processed = meshes is not None  # a loaded scene had trimesh's clean-up; one read here does not
+    file = shot.scene.mesh.name if shot.scene.mesh is not None else None
 
     def build() -> Geometry:
         loaded = meshes if meshes is not None else scene_meshes(source, shot.objects, process=False)
-        return scene_geometry(loaded, point_radius=radius)
+        return scene_geometry(loaded, point_radius=radius, file=file)
 
     content = content if content is not None or meshes is not None else file_content(source)
     if content is None:
         return build()
     static = tuple(item.node_name for item in shot.objects if item.node_name is not None)
-    return cached_geometry(geometry_key(content, static=static, point_radius=radius, processed=processed), build)
+    key = geometry_key(content, static=static, point_radius=radius, processed=processed, file=file)
+    return cached_geometry(key, build)
