@@ -7,9 +7,10 @@ The mesh is an icosphere of subdivision 8 (1 310 720 triangles) with smooth bump
    1e-6 relative agreement. trimesh needs about 0.1 s per point on this mesh, so it runs on the first
    ``BASELINE_POINTS`` of the points (after building its triangle r-tree, which is timed on its own) and its
    time is scaled to 10^4; the agreement is taken on those points.
-2. ``flythrough validate`` of a 240-frame orbit of that mesh (read from a PLY file) against a plain validate
-   (the same shot with a tiny mesh): what validate adds, in units of the mesh's own load time (reading it as
-   ``render`` does, with trimesh's clean-up). The goal is at most one load time.
+2. ``flythrough validate`` of a 240-frame orbit of that mesh (read from a PLY file), the first time (nothing in
+   the user's cache) against ``trimesh.load`` of the mesh (goal: at most 1 s more), and once cached against a
+   plain validate, the same shot with a tiny mesh (goal: at most 0.5 s more). In one process (imports paid
+   once), medians of 3 interleaved runs (issue 25).
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ from timer import best_time
 from flythrough.checks.collide import Collider
 from flythrough.checks.geometry import geometry_of
 from flythrough.cli import main
-from flythrough.scene.load import scene_meshes
 
 N_POINTS = 10**4
 BASELINE_POINTS = 40
@@ -79,19 +79,29 @@ def _spec(path: Path, mesh: str, frames: int = 240) -> Path:
     return path
 
 
-def test_validate_adds_little_beyond_loading_the_mesh(tmp_path, capsys, figures):
+def test_validate_adds_little_beyond_loading_the_mesh(tmp_path, capsys, figures, monkeypatch):
     bumpy_sphere().export(tmp_path / "sphere.ply")
     trimesh.creation.icosphere(subdivisions=0, radius=0.5).export(tmp_path / "tiny.ply")
     big, tiny = _spec(tmp_path / "big.toml", "sphere.ply"), _spec(tmp_path / "tiny.toml", "tiny.ply")
-    full = best_time(lambda: main(["validate", str(big)]), repeats=2)
-    plain = best_time(lambda: main(["validate", str(tiny)]), repeats=2)
-    load = best_time(lambda: scene_meshes(tmp_path / "sphere.ply"), repeats=2)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    runs: dict[str, list[float]] = {"first": [], "cached": [], "plain": [], "load": []}
+    for _ in range(3):  # interleaved, medians: the machine may be shared
+        monkeypatch.setenv("FLYTHROUGH_CACHE_MB", "0")  # the first time: nothing cached
+        runs["first"].append(best_time(lambda: main(["validate", str(big)]), repeats=1))
+        monkeypatch.delenv("FLYTHROUGH_CACHE_MB")
+        runs["cached"].append(best_time(lambda: main(["validate", str(big)]), repeats=1))  # its warm-up caches
+        runs["plain"].append(best_time(lambda: main(["validate", str(tiny)]), repeats=1))
+        runs["load"].append(best_time(lambda: trimesh.load(tmp_path / "sphere.ply"), repeats=1))
     out = capsys.readouterr().out
     assert "valid" in out and "INVALID" not in out
-    added = full - plain
-    print(f"\nvalidate, 240 frames, {len(bumpy_sphere().faces)} triangles: {full:.2f} s; plain validate (a tiny mesh) "
-          f"{plain:.2f} s; reading the mesh as render does {load:.2f} s: validate adds {added:.2f} s = "
-          f"{added / load:.2f} load times (goal <= 1; validate / (plain + load) = {full / (plain + load):.2f})")
-    figures.add("validate 1.3 M: validate - plain validate, in load times", added / load, "x", goal="<= 1")
-    figures.add("validate 1.3 M: validate / (plain validate + load)", full / (plain + load), "x")
-    assert added <= 6.0 * load  # a guard against regressions; the README gives the measured ratio
+    first, cached, plain, load = (float(np.median(times)) for times in runs.values())
+    print(f"\nvalidate, 240 frames, {len(bumpy_sphere().faces)} triangles (medians of 3, in one process): first "
+          f"time {first:.2f} s, cached {cached:.2f} s; plain validate (a tiny mesh) {plain:.2f} s; trimesh.load "
+          f"{load:.2f} s")
+    print(f"  first time - load = {first - load:.2f} s (goal <= 1 s); cached - plain = {cached - plain:.2f} s "
+          f"(goal <= 0.5 s)")
+    figures.add("validate 1.3 M: first time", first, "s")
+    figures.add("validate 1.3 M: trimesh.load of the mesh", load, "s")
+    figures.add("validate 1.3 M: first time - trimesh.load", first - load, "s", goal="<= 1")
+    figures.add("validate 1.3 M: cached - plain validate", cached - plain, "s", goal="<= 0.5")
+    assert first - plain <= 6.0 * load  # a guard against regressions, not the goal

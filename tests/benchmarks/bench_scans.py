@@ -12,7 +12,9 @@ the frame. The ratios compare CPU seconds (of every thread, llvmpipe's included)
 time drifts with the others' load by more than the differences measured (a load average of 8 on 2 cores
 made the same baseline frame take 4 s in one run and 10 s in the next); wall times are printed beside them.
 "draft again" reuses the first draft's cache; "CLI render" is ``flythrough render MESH --frames 0:1`` as a
-user starts it (imports, the automatic orbit's framing and the scene checks included). Target ratios (issue
+user starts it (imports, the automatic orbit's framing and the scene checks included), "CLI again" the same
+into another folder, the scene's geometry and framing points now in the user's cache (a fresh folder per test
+run, tests/conftest.py). Target ratios (issue
 #17): first frame <= 1.2x, peak memory <= 1.3x, per frame <= 1.05x. Prints numbers only; timings are never
 asserted.
 """
@@ -136,12 +138,13 @@ def test_large_meshes_against_the_bare_baseline(figures):
                 "draft again": _run(_FLYTHROUGH, path, options=draft),
             }
             base = runs["baseline"]
-            cli = _cli_first_frame(path, Path(folder) / f"cli{subdivisions}")
-            print(f"{count / 1e6:>10.1f} M {'CLI render':>11} {'':>8} {cli['first']:>6.2f} s "
-                  f"{cli['first_cpu']:>6.2f} s {'':>17} {'':>7}   "
-                  f"first {cli['first_cpu'] / base['first_cpu']:.2f}x (imports, framing, checks)")
-            figures.add(f"scans {count / 1e6:.1f} M: CLI render first frame / bare load + render (CPU)",
-                        cli["first_cpu"] / base["first_cpu"], "x", goal="<= 1.15")
+            for run_name, goal in (("CLI render", "<= 1.15"), ("CLI again", "<= 1.05")):  # again: the cache's
+                cli = _cli_first_frame(path, Path(folder) / f"cli{subdivisions}-{len(goal)}-{run_name[-1]}")
+                print(f"{count / 1e6:>10.1f} M {run_name:>11} {'':>8} {cli['first']:>6.2f} s "
+                      f"{cli['first_cpu']:>6.2f} s {'':>17} {'':>7}   "
+                      f"first {cli['first_cpu'] / base['first_cpu']:.2f}x (imports, framing, checks)")
+                figures.add(f"scans {count / 1e6:.1f} M: {run_name} first frame / bare load + render (CPU)",
+                            cli["first_cpu"] / base["first_cpu"], "x", goal=goal)
             for name, run in runs.items():
                 ratios = ""
                 if name == "flythrough":
