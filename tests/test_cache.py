@@ -41,7 +41,9 @@ def _built(path):
 def _same(a, b):
     for name in ("vertices", "faces", "component", "closed", "points"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
-    assert a.names == b.names and a.point_radius == b.point_radius
+    assert a.names == b.names and a.point_radius == b.point_radius and a.models == b.models
+    np.testing.assert_array_equal(a.edge_extent[0], b.edge_extent[0])
+    assert a.edge_extent[1] == b.edge_extent[1]
 
 
 def test_the_cached_geometry_is_the_built_one(mesh_file, cache_home):
@@ -62,7 +64,7 @@ def test_a_changed_file_has_another_key(mesh_file):
 
 
 @pytest.mark.parametrize("tamper", ["face out of range", "names short", "nan vertex", "not npz", "pickle",
-                                    "compressed"])
+                                    "compressed", "large face out of range"])
 def test_a_tampered_entry_is_a_miss_and_rebuilt(mesh_file, cache_home, tamper):
     key = geometry_key(file_content(mesh_file), processed=False)
     cached_geometry(key, lambda: _built(mesh_file))
@@ -75,6 +77,8 @@ def test_a_tampered_entry_is_a_miss_and_rebuilt(mesh_file, cache_home, tamper):
         arrays["names"] = np.array("[]")
     elif tamper == "nan vertex":
         arrays["vertices"][0, 0] = np.nan
+    elif tamper == "large face out of range":
+        arrays["large"] = np.array([len(arrays["faces"])])
     if tamper == "not npz":
         entry.write_bytes(b"PK\x03\x04 not really a zip")
     elif tamper == "pickle":

@@ -137,13 +137,8 @@ class Collider:
         and the longest edge L of the others."""
         from scipy.spatial import cKDTree
 
-        g = self.geometry
-        a, b, c = (g.vertices[g.faces[:, k]] for k in range(3))
-        squares = [np.einsum("ij,ij->i", e, e) for e in (b - a, c - b, a - c)]
-        longest = np.sqrt(np.maximum(np.maximum(squares[0], squares[1]), squares[2]))
-        large = longest > 8.0 * float(np.median(longest))
-        edge = float(longest[~large].max()) if (~large).any() else 0.0
-        return cKDTree(g.vertices, balanced_tree=False, compact_nodes=False), np.flatnonzero(large), edge
+        large, edge = self.geometry.edge_extent
+        return cKDTree(self.geometry.vertices, balanced_tree=False, compact_nodes=False), large, edge
 
     def _candidates(self, points: np.ndarray) -> np.ndarray | None:
         """Indices of the faces that can hold the nearest surface point of any of ``points`` (None: all).

@@ -54,6 +54,19 @@ class Geometry:
         diagonal = float(np.linalg.norm(np.ptp(every, axis=0))) if len(every) else 0.0
         return diagonal or 1.0
 
+    @cached_property
+    def edge_extent(self) -> tuple[np.ndarray, float]:
+        """The few large faces (longest edge over 8x the median) and the longest edge of the others: what the
+        collider's candidate search needs (:meth:`~flythrough.checks.collide.Collider._candidates`). Kept in the
+        user's cache with the geometry, as it costs a pass over every triangle."""
+        if not len(self.faces):
+            return np.zeros(0, dtype=np.int64), 0.0
+        a, b, c = (self.vertices[self.faces[:, k]] for k in range(3))
+        squares = [np.einsum("ij,ij->i", e, e) for e in (b - a, c - b, a - c)]
+        longest = np.sqrt(np.maximum(np.maximum(squares[0], squares[1]), squares[2]))
+        large = longest > 8.0 * float(np.median(longest))
+        return np.flatnonzero(large), float(longest[~large].max()) if (~large).any() else 0.0
+
 
 def geometry_of(parts: Iterable[tuple[str, object, np.ndarray]], *, point_radius: float = 0.0) -> Geometry:
     """A :class:`Geometry` of named parts: (name, trimesh.Trimesh or trimesh.PointCloud, (4, 4) transform)."""
@@ -233,6 +246,7 @@ def cached_geometry(key: str, build: Callable[[], Geometry]) -> Geometry:
         "vertices": geometry.vertices, "faces": geometry.faces, "component": geometry.component,
         "names": np.array(json.dumps(list(geometry.names))), "closed": geometry.closed, "points": geometry.points,
         "point_radius": np.array(geometry.point_radius), "models": np.array(json.dumps(list(geometry.models))),
+        "large": geometry.edge_extent[0], "edge": np.array(geometry.edge_extent[1]),
     })  # fmt: skip
     return geometry
 
@@ -242,6 +256,7 @@ def _from_arrays(arrays: dict[str, np.ndarray]) -> Geometry | None:
     try:
         vertices, faces, component = arrays["vertices"], arrays["faces"], arrays["component"]
         closed, points, radius = arrays["closed"], arrays["points"], arrays["point_radius"]
+        large, edge = arrays["large"], arrays["edge"]
         names, models = json.loads(str(arrays["names"])), json.loads(str(arrays["models"]))
     except (KeyError, ValueError, TypeError):
         return None
@@ -255,11 +270,17 @@ def _from_arrays(arrays: dict[str, np.ndarray]) -> Geometry | None:
         radius.dtype == np.float64 and radius.shape == () and np.isfinite(radius) and radius >= 0,
         isinstance(names, list) and len(names) == count and all(isinstance(n, str) for n in names),
         isinstance(models, list) and len(models) in (0, count) and all(isinstance(n, str) for n in models),
+        large.dtype == np.int64 and large.ndim == 1 and edge.dtype == np.float64 and edge.shape == (),
+        np.isfinite(edge) and edge >= 0,
     )
     if not all(checks) or not (np.isfinite(vertices).all() and np.isfinite(points).all()):
         return None
     if len(faces) and not (faces.min() >= 0 and faces.max() < len(vertices)
                            and component.min() >= 0 and component.max() < count):
         return None
-    return Geometry(vertices=vertices, faces=faces, component=component, names=tuple(names), closed=closed,
-                    points=points, point_radius=float(radius), models=tuple(models))
+    if len(large) and not (large.min() >= 0 and large.max() < len(faces) and (np.diff(large) > 0).all()):
+        return None
+    geometry = Geometry(vertices=vertices, faces=faces, component=component, names=tuple(names), closed=closed,
+                        points=points, point_radius=float(radius), models=tuple(models))
+    geometry.__dict__["edge_extent"] = (large, float(edge))  # the cached_property, as stored
+    return geometry
