@@ -10,7 +10,8 @@ The mesh is an icosphere of subdivision 8 (1 310 720 triangles) with smooth bump
 2. ``flythrough validate`` of a 240-frame orbit of that mesh (read from a PLY file), the first time (nothing in
    the user's cache) against ``trimesh.load`` of the mesh (goal: at most 1 s more), and once cached against a
    plain validate, the same shot with a tiny mesh (goal: at most 0.5 s more). In one process (imports paid
-   once), medians of 3 interleaved runs (issue 25).
+   once), medians of 3 interleaved runs (issue 25), in CPU seconds (of every thread): on a machine shared by
+   other work, a validate of 1 CPU second took 3 to 6 s of wall time.
 """
 
 from __future__ import annotations
@@ -85,17 +86,18 @@ def test_validate_adds_little_beyond_loading_the_mesh(tmp_path, capsys, figures,
     big, tiny = _spec(tmp_path / "big.toml", "sphere.ply"), _spec(tmp_path / "tiny.toml", "tiny.ply")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     runs: dict[str, list[float]] = {"first": [], "cached": [], "plain": [], "load": []}
+    cpu = time.process_time
     for _ in range(3):  # interleaved, medians: the machine may be shared
         monkeypatch.setenv("FLYTHROUGH_CACHE_MB", "0")  # the first time: nothing cached
-        runs["first"].append(best_time(lambda: main(["validate", str(big)]), repeats=1))
+        runs["first"].append(best_time(lambda: main(["validate", str(big)]), repeats=1, clock=cpu))
         monkeypatch.delenv("FLYTHROUGH_CACHE_MB")
-        runs["cached"].append(best_time(lambda: main(["validate", str(big)]), repeats=1))  # its warm-up caches
-        runs["plain"].append(best_time(lambda: main(["validate", str(tiny)]), repeats=1))
-        runs["load"].append(best_time(lambda: trimesh.load(tmp_path / "sphere.ply"), repeats=1))
+        runs["cached"].append(best_time(lambda: main(["validate", str(big)]), repeats=1, clock=cpu))  # its warm-up caches
+        runs["plain"].append(best_time(lambda: main(["validate", str(tiny)]), repeats=1, clock=cpu))
+        runs["load"].append(best_time(lambda: trimesh.load(tmp_path / "sphere.ply"), repeats=1, clock=cpu))
     out = capsys.readouterr().out
     assert "valid" in out and "INVALID" not in out
     first, cached, plain, load = (float(np.median(times)) for times in runs.values())
-    print(f"\nvalidate, 240 frames, {len(bumpy_sphere().faces)} triangles (medians of 3, in one process): first "
+    print(f"\nvalidate, 240 frames, {len(bumpy_sphere().faces)} triangles (CPU, medians of 3, in one process): first "
           f"time {first:.2f} s, cached {cached:.2f} s; plain validate (a tiny mesh) {plain:.2f} s; trimesh.load "
           f"{load:.2f} s")
     print(f"  first time - load = {first - load:.2f} s (goal <= 1 s); cached - plain = {cached - plain:.2f} s "
