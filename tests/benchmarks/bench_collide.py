@@ -91,7 +91,8 @@ def test_validate_adds_little_beyond_loading_the_mesh(tmp_path, capsys, figures,
         monkeypatch.setenv("FLYTHROUGH_CACHE_MB", "0")  # the first time: nothing cached
         runs["first"].append(best_time(lambda: main(["validate", str(big)]), repeats=1, clock=cpu))
         monkeypatch.delenv("FLYTHROUGH_CACHE_MB")
-        runs["cached"].append(best_time(lambda: main(["validate", str(big)]), repeats=1, clock=cpu))  # its warm-up caches
+        # the warm-up run of best_time fills the cache
+        runs["cached"].append(best_time(lambda: main(["validate", str(big)]), repeats=1, clock=cpu))
         runs["plain"].append(best_time(lambda: main(["validate", str(tiny)]), repeats=1, clock=cpu))
         runs["load"].append(best_time(lambda: trimesh.load(tmp_path / "sphere.ply"), repeats=1, clock=cpu))
     out = capsys.readouterr().out
