@@ -139,3 +139,20 @@ def test_validate_twice_gives_the_same_summary_and_cache_clear_empties_it(mesh_f
     cleared = run_cli("cache", "clear", check=True)
     assert f"{cache_home}: removed 1 file(s)" in cleared.stdout
     assert not list(cache_home.glob("*.npz"))
+
+
+def test_the_automatic_orbit_frames_the_same_from_the_cache(mesh_file, cache_home, tmp_path, monkeypatch):
+    from flythrough.run import targets
+    from flythrough.run.targets import Sampling, load_target
+
+    def orbit_poses():
+        return load_target(str(mesh_file), output=tmp_path / "out", sampling=Sampling()).production.camera_to_world
+
+    first = orbit_poses()
+    (entry,) = cache_home.glob("framing-*.npz")
+    hull = targets.object_points
+    monkeypatch.setattr(targets, "object_points", lambda meshes: pytest.fail("framed again although cached"))
+    np.testing.assert_array_equal(orbit_poses(), first)
+    monkeypatch.setattr(targets, "object_points", hull)
+    np.savez(entry, points=np.array([[0.0, 0.0, 0.0], [100.0, 0.0, 0.0]]))  # beyond the scene: not its hull
+    np.testing.assert_array_equal(orbit_poses(), first)
