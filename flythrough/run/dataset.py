@@ -25,11 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from flythrough.errors import RenderError, quoted
+from flythrough.animation.lens import Lens
+from flythrough.errors import InputError, RenderError, quoted
 from flythrough.export.choices import DATASETS
 from flythrough.export.dataset import (
+    DEPTH_UNIT,
     DatasetFrame,
-    depth_png,
+    depth_file,
     depth_unit,
     legend,
     mask_png,
@@ -62,12 +64,12 @@ _FOLDERS = {"depth": "depths", "normal": "normals", "mask": "masks"}
 
 @dataclass(frozen=True)
 class DatasetOptions:
-    """What the set holds: ``kind`` "nerfstudio" or "instant-ngp"; depth ("z" or "ray" kind), normals ("png" or
-    "npy"), masks; split (train, val, test) fractions or None; points: seed points on the surfaces (nerfstudio's
-    ply_file_path) or None."""
+    """What the set holds: ``kind`` "nerfstudio" or "instant-ngp"; depth files ("npy" or "png", None: none) of
+    ``depth_kind`` ("z" or "ray"), normals ("png" or "npy"), masks; split (train, val, test) fractions or None;
+    points: seed points on the surfaces (nerfstudio's ply_file_path) or None."""
 
     kind: str
-    depth: bool = False
+    depth: str | None = None
     depth_kind: str = "z"
     normals: str | None = None
     masks: bool = False
@@ -78,7 +80,7 @@ class DatasetOptions:
         """{kind: name} of the pass files of the frame whose colour file has this stem."""
         files = {}
         if self.depth:
-            files["depth"] = f"{_FOLDERS['depth']}/{stem}.png"
+            files["depth"] = f"{_FOLDERS['depth']}/{stem}.{self.depth}"
         if self.normals:
             files["normal"] = f"{_FOLDERS['normal']}/{stem}.{self.normals}"
         if self.masks:
@@ -94,13 +96,23 @@ class DatasetResult:
     unit: float
 
 
+def check_dataset_lens(lens: Lens) -> None:
+    """Refuse a lens a training set cannot hold: transforms.json gets pinhole intrinsics and the depth, normal and
+    mask passes are pinhole renders, so any other projection (or a distortion) would mislabel every pixel."""
+    if lens.pinhole:
+        return
+    field, what = lens.spec_field
+    raise InputError(f"{field}: --dataset writes pinhole cameras only (transforms.json's intrinsics and the depth, "
+                     f"normal and mask passes), not {what}; render the set with a plain perspective camera")
+
+
 @dataclass(frozen=True)
 class PassJob:
     """Everything needed to render the passes of any frame (plain values, so it can be shipped to a Ray actor).
 
     poses : (N, 4, 4) camera-to-world; fov, near, far : (N,) the colour frames' (degrees, scene units);
     objects : moving object name -> (N, 4, 4) its transform at each frame's own time (the centre sample);
-    unit : depth PNG counts in scene units; up : the spec's world up (normals are turned like the poses).
+    unit : scene units per depth file unit; up : the spec's world up (normals are turned like the poses).
     """
 
     scene: Scene
@@ -142,7 +154,7 @@ class PassRenderer:
                                    objects={name: transform[index] for name, transform in job.objects.items()})
         encoded = {}
         if options.depth:
-            encoded["depth"] = depth_png(frame.depth, job.unit)
+            encoded["depth"] = depth_file(frame.depth, job.unit, options.depth)
         if options.normals:
             encoded["normal"] = normals_file(frame.normal, self.turn, options.normals)
         if options.masks:
@@ -197,11 +209,12 @@ def write_dataset(
     """
     if options.kind not in DATASETS:
         raise ValueError(f"dataset kind {options.kind!r}: expected one of {DATASETS}")
+    check_dataset_lens(production.lens)
     directory = RenderDirectory(out_dir)
     poses, fovs, count = production.camera_to_world, production.fov, len(production)
     width, height, pattern, up = production.width, production.height, production.pattern, production.shot.scene.up
     near_planes, far_planes = frame_clip_planes(scene, production)
-    unit = depth_unit(float(far_planes.max()))
+    unit = depth_unit(float(far_planes.max())) if options.depth == "png" else DEPTH_UNIT
     files = [options.files(Path(pattern.format(index=i)).stem) for i in range(count)]
 
     def whole(index: int) -> bool:

@@ -39,6 +39,9 @@ class OrientationChannel(StrictModel):
     """Unit quaternions [[w, x, y, z], ...] (camera-to-world) or [[yaw, pitch, roll], ...] in degrees."""
     tension: Number | list[Number] = 0.0
     """Kochanek-Bartels tension in [-1, 1] (or one per key); 0 is Catmull-Rom."""
+    form: Literal["cumulative", "slerp"] = "cumulative"
+    """The spline: "cumulative" (the C1 cumulative Bézier form, body-frame tangents) or "slerp" (De Casteljau slerps,
+    global-frame tangents, natural open ends: the splines package's, nerfstudio's viewer's)."""
 
     @field_validator("keys")
     @classmethod
@@ -59,6 +62,12 @@ class OrientationChannel(StrictModel):
         if not all(-1.0 <= v <= 1.0 for v in (value if isinstance(value, list) else [value])):
             raise ValueError(f"expected a tension in [-1, 1] (or one per key), got {value!r}")
         return value
+
+    @model_validator(mode="after")
+    def _one_tension_for_slerp(self) -> OrientationChannel:
+        if self.form == "slerp" and isinstance(self.tension, list):
+            raise ValueError("tension: form = 'slerp' takes one tension for every key, not a list")
+        return self
 
 
 def _radius(value: object) -> tuple[float, float] | None:
@@ -117,7 +126,8 @@ class CameraPath(StrictModel):
     """A loop: the path returns to its first key (and plays seamlessly as a looping video)."""
     timing: Timing | None = None
     """"constant" (even speed), an easing ("ease-in-out", "smoothstep", ...), "cubic-bezier(x1, y1, x2, y2)", or
-    distance-time keys [[t, d], ...] normalised to [0, 1]; with position times it eases each key-to-key interval."""
+    distance-time keys [[t, d], ...] normalised to [0, 1]; with position times it eases each key-to-key interval.
+    "parametric": uniform in the spline's parameter (nerfstudio's viewer's pacing, three.js getPoint)."""
     sync: Literal["keys", "independent"] = "keys"
     """"keys": every channel passes its key i when the position passes key i; "independent": each channel runs over the
     whole shot on its own timing."""
@@ -153,6 +163,8 @@ class CameraPath(StrictModel):
     """Vertical field of view keys in degrees (a zoom); instead of camera.fov."""
     focus: ScalarChannel | None = None
     """Focus distance keys in scene units (a rack focus); with an open aperture."""
+    ortho_height: ScalarChannel | None = None
+    """Orthographic frame height keys in scene units (a zoom); instead of camera.ortho_height."""
     orientation: OrientationChannel | None = None
     """Instead of look_at, target or look (and up): the camera's rotation per key."""
     # Viewpoint samplers instead of a path (flythrough.animation.views): views around the target.
@@ -173,7 +185,7 @@ class CameraPath(StrictModel):
     @property
     def channels(self) -> dict[str, Channel]:
         """The channels given, by name."""
-        names = ("position", "look_at", "up", "roll", "fov", "focus")
+        names = ("position", "look_at", "up", "roll", "fov", "focus", "ortho_height")
         return {name: getattr(self, name) for name in names if getattr(self, name) is not None}
 
     @property
@@ -223,13 +235,18 @@ class CameraPath(StrictModel):
                                                         f"interpolating kind ({', '.join(sorted(INTERPOLATING))}) "
                                                         "or sync = 'independent'"))
         problems.extend(self._points_on_the_camera())
-        if self.focus is not None:
-            problems.extend(problem_at(f"focus.keys[{i}]", f"expected a positive focus distance, got {key}")
-                            for i, key in enumerate(self.focus.keys) if key <= 0)
+        for name, what in (("focus", "focus distance"), ("ortho_height", "height in scene units")):
+            channel = getattr(self, name)
+            problems.extend(problem_at(f"{name}.keys[{i}]", f"expected a positive {what}, got {key}")
+                            for i, key in enumerate(channel.keys if channel else ()) if key <= 0)
         n = len(self.position.keys)
+        parametric = isinstance(self.timing, str) and self.timing.strip().lower() == "parametric"
+        if n == 1 and self.view == "ahead" and self.follow is None:
+            problems.append(problem_at("look", "one position key is a still camera, with no path to look along; "
+                                               "give look_at keys, a target or orientation keys"))
         for name, channel in self.channels.items():
             found = channel_problems(channel, name=name, closed=self.closed, sync=self.sync, position_keys=n,
-                                     still=self.follow is not None)
+                                     still=True, parametric=parametric)
             for problem in found:
                 field, message = split_problem(problem)
                 problems.append(problem_at(f"{name}.{field}", message))
@@ -241,7 +258,7 @@ class CameraPath(StrictModel):
         problems, keys, n = [], self.orientation.keys, len(self.position.keys)
         if self.up is not None:
             problems.append(problem_at("up", "the orientation keys give the camera's up too; drop path.up"))
-        if self.sync == "keys" and len(keys) not in (1, n):
+        if self.sync == "keys" and n > 1 and len(keys) not in (1, n):
             problems.append(problem_at("orientation.keys", f"expected 1 key (held) or {n} (one per position key) with "
                                                            f"sync = 'keys', got {len(keys)}"))
         if len(keys) > 1 and len(keys) < (3 if self.closed else 2):

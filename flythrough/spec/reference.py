@@ -47,7 +47,7 @@ _TABLES: tuple[tuple[str, type[BaseModel], str], ...] = (
                                       "family's options (below)."),
     ("[path.look_at]", LookAtChannel, "As [path.position], plus `relative_to`."),
     ("[path.up]", PointChannel, "As [path.position]."),
-    ("[path.roll], [path.fov], [path.focus]", ScalarChannel, "Channels of numbers."),
+    ("[path.roll], [path.fov], [path.focus], [path.ortho_height]", ScalarChannel, "Channels of numbers."),
     ("[path.orientation]", OrientationChannel, "Rotation keys instead of look-at points."),
     ("[[objects]]", SceneObject, "One animated scene node or added mesh file, on the camera's rig."),
     ("[objects.scale]", ScaleChannel, "[objects.position], [objects.forward] and [objects.up] are channel "
@@ -80,7 +80,9 @@ def spec_reference() -> str:
         lines.append(f"| `{kind}` | {'yes' if kind in INTERPOLATING else 'no'} | {options or '—'} |")
     lines += ["", "## Motion curves (`timing`)", "",
               "`\"constant\"` (even speed), a named easing: " + ", ".join(f"`{n}`" for n in (*FORMULAS, *CSS_PRESETS))
-              + "; `\"cubic-bezier(x1, y1, x2, y2)\"`; or distance-time keys `[[t, d], ...]` normalised to [0, 1].", ""]
+              + "; `\"cubic-bezier(x1, y1, x2, y2)\"`; distance-time keys `[[t, d], ...]` normalised to [0, 1]; or "
+              "`\"parametric\"`: uniform in the spline's parameter, key i at its key time (nerfstudio's viewer's "
+              "pacing, three.js `getPoint`).", ""]
     return "\n".join(lines)
 
 
