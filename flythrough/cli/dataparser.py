@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from flythrough.errors import InputError
+
+if TYPE_CHECKING:  # --help of poses and import loads no numpy (tests/test_cli_startup.py)
+    import numpy as np
 
 
 def read_json(path: Path, what: str) -> object:
