@@ -1,16 +1,18 @@
 """The one pipeline: a spec -> the shot, ready to film (:class:`Production`) -> every consumer.
 
-spec -> paced :class:`~flythrough.spec.shot.Shot` -> the scene's geometry, read once -> one collider -> camera
-poses (a sampler's clearance filter gets that collider; it never reads a file), object transforms and exposure
-samples -> the scene checks, with the same collider. ``render``, ``validate``, ``poses``, ``preview``, ``edit``,
-the dataset writer and every executor read the :class:`Production`; none of them evaluates curves, places
-objects or loads geometry on its own, so what one of them sees every other sees too.
+spec -> paced :class:`~flythrough.spec.shot.Shot` -> the scene's geometry, read once -> one collider and each
+moving object's geometry in its own frame -> camera poses (a sampler's clearance filter gets that collider; it
+never reads a file), object transforms and exposure samples -> the scene checks, with the same collider and the
+objects' transforms at every time the checks sample (:func:`~flythrough.checks.sampling.fine_times`).
+``render``, ``validate``, ``poses``, ``preview``, ``edit``, the dataset writer and every executor read the
+:class:`Production`; none of them evaluates curves, places objects or loads geometry on its own, so what one of
+them sees every other sees too.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -23,12 +25,15 @@ from flythrough.animation.objects import exposure_objects, object_transforms
 from flythrough.animation.turning import TurnReport, turn_report
 from flythrough.checks.clearance import clearance_filter
 from flythrough.checks.collide import Collider
-from flythrough.checks.geometry import Geometry, cached_geometry, geometry_key, scene_geometry
+from flythrough.checks.geometry import Geometry, cached_geometry, geometry_key, object_geometry_local, scene_geometry
+from flythrough.checks.moving import MovingObject
+from flythrough.checks.sampling import fine_times
 from flythrough.checks.scene_checks import SceneCheck, check_shot
 from flythrough.errors import InputError
 from flythrough.limits import MAX_FRAMES
 from flythrough.pattern import DEFAULT_PATTERN
-from flythrough.scene.load import file_content, object_rests, scene_meshes
+from flythrough.scene.load import file_content, read_mesh, source_scene
+from flythrough.scene.nodes import ObjectGeometry, object_geometry, static_scene
 from flythrough.spec import Shot
 
 
@@ -39,8 +44,8 @@ class Production:
     poses : every frame's camera (its centre sample: the pose its depth map and manifest entry record).
     objects : name -> (N, 4, 4) world transform of each animated object at the frames; the exposure carries
     them at every sample's own time. exposure : the K samples of every frame (pose, fov, lens, focus, time).
-    clearance : (N,) each camera's distance to the static scene (None: not measured), which lets the
-    automatic near plane come that close; near, far : fixed clip planes from the spec (None: automatic).
+    clearance : (N,) each camera's distance to the static scene and every moving object (None: not measured),
+    which lets the automatic near plane come that close; near, far : fixed clip planes from the spec (None: automatic).
     shot, written, check : the spec as flown and as written, its scene checks (None when filmed from bare poses).
     lens : the camera's projection (intrinsics beside the per-frame fov); ortho_height : (N,) the height an
     orthographic camera's frame spans at every frame, scene units (None for other projections).
@@ -133,6 +138,7 @@ def produce(
     written: Shot | None = None,
     meshes: object = None,
     rests: Mapping[str, np.ndarray] | None = None,
+    moving: Sequence[ObjectGeometry] | None = None,
     size: tuple[int, int] | None = None,
     ssaa: int = 1,
     draft: bool = False,
@@ -145,20 +151,29 @@ def produce(
     (and not at all when its collision geometry is in the user's cache); content : its content hash (the
     loaded scene's, :attr:`Scene.content`), the key of that cache;
     rests : the animated objects' rest transforms by name (read from the scene file when None);
+    moving : the animated objects' geometry (read from the scene file when None and the shot has objects);
     size : (width, height) of the frames (default the spec's); ssaa, draft : the exposure's sampling.
     """
     source = shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin
+    processed = meshes is not None  # a scene loaded by the caller had trimesh's clean-up; one read here does not
+    if shot.objects and (meshes is None or moving is None):  # the scene file, read once (clean-up skipped)
+        loaded = source_scene(source, process=False)[0]
+        found, animated = object_geometry(loaded, shot.objects, read=read_mesh)
+        meshes = meshes if meshes is not None else static_scene(loaded, animated)
+        moving = found if moving is None else moving
     if rests is None:
-        rests = object_rests(source, shot.objects) if shot.objects else {}
-    geometry = _geometry(shot, source, meshes, content)
+        rests = {item.name: item.rest for item in moving or ()}
+    radius = 0.5 * (shot.scene.point_size_world or 0.0)
+    geometry = _geometry(shot, source, meshes, content, processed=processed, point_radius=radius)
     collider = Collider(geometry)
-    poses = shot_poses(shot, keep=clearance_filter(shot, collider))
+    bodies = _moving_objects(shot, moving or (), rests, point_radius=radius)
+    poses = shot_poses(shot, keep=clearance_filter(shot, collider, bodies))
     width, height = size or (shot.output.width, shot.output.height)
     objects = object_transforms(shot, poses.time, rest=rests)
     exposure = shot_exposure(shot, poses=poses, ssaa=ssaa, draft=draft)
     if objects:  # moving objects are where they are at each sample's own time
         exposure = dataclasses.replace(exposure, objects=exposure_objects(shot, exposure.time, poses.time, rest=rests))
-    check = check_shot(shot, geometry, collider=collider, poses=poses, aspect=width / height)
+    check = check_shot(shot, geometry, collider=collider, poses=poses, aspect=width / height, objects=bodies)
     return Production(
         poses=poses, exposure=exposure, width=width, height=height, fps=shot.output.fps, pattern=shot.output.pattern,
         objects=objects, clearance=check.frame_clearance, near=shot.camera.near, far=shot.camera.far, shot=shot,
@@ -166,20 +181,31 @@ def produce(
     )  # fmt: skip
 
 
-def _geometry(shot: Shot, source: object, meshes: object, content: str | None) -> Geometry:
+def _geometry(shot: Shot, source: object, meshes: object, content: str | None, *, processed: bool,
+              point_radius: float) -> Geometry:
     """The scene's static collision geometry: from the user's cache when this content was seen before (a mesh
-    file is then not read at all), else built from ``meshes`` (read here when None) and kept there."""
-    radius = 0.5 * (shot.scene.point_size_world or 0.0)
-    processed = meshes is not None  # a loaded scene had trimesh's clean-up; one read here does not
+    file without moving objects is then not read at all), else built from ``meshes`` (read here when None)
+    and kept there. ``processed``: ``meshes`` came from the caller, with trimesh's clean-up."""
     file = shot.scene.mesh.name if shot.scene.mesh is not None else None
 
     def build() -> Geometry:
-        loaded = meshes if meshes is not None else scene_meshes(source, shot.objects, process=False)
-        return scene_geometry(loaded, point_radius=radius, file=file)
+        loaded = meshes if meshes is not None else source_scene(source, process=False)[0]
+        return scene_geometry(loaded, point_radius=point_radius, file=file)
 
-    content = content if content is not None or meshes is not None else file_content(source)
+    content = content if content is not None or processed else file_content(source)
     if content is None:
         return build()
     static = tuple(item.node_name for item in shot.objects if item.node_name is not None)
-    key = geometry_key(content, static=static, point_radius=radius, processed=processed, file=file)
+    key = geometry_key(content, static=static, point_radius=point_radius, processed=processed, file=file)
     return cached_geometry(key, build)
+
+
+def _moving_objects(shot: Shot, moving: Sequence[ObjectGeometry], rests: Mapping[str, np.ndarray], *,
+                    point_radius: float) -> tuple[MovingObject, ...]:
+    """Each animated object as the checks take it: its geometry in its own frame and its world transforms at
+    every time the checks may sample."""
+    if not shot.objects:
+        return ()
+    placed = object_transforms(shot, fine_times(shot), rest=rests)
+    return tuple(MovingObject(name=item.name, geometry=object_geometry_local(item, point_radius=point_radius),
+                              transform=placed[item.name]) for item in moving)

@@ -25,6 +25,7 @@ from flythrough.scene.decimate import decimate
 from flythrough.scene.load import read_mesh, source_scene
 from flythrough.scene.meshes import surface_mesh
 from flythrough.scene.nodes import (
+    ObjectGeometry,
     ObjectSource,
     node_label,
     object_geometry,
@@ -59,7 +60,7 @@ class Scene:
     digest : str, hex hash of everything in the scene that changes pixels
     name : str, the mesh file's stem or the built-in's name
     objects : the animated objects' pyrender nodes by name (named ``object:NAME``; the accumulator moves
-    them to each sample's pose, :mod:`flythrough.render.accumulate`)
+    them to each sample's pose, :mod:`flythrough.render.accumulate`); moving : their geometry (for the checks)
     content : hex hash of the source alone (the file and its assets): the key of what the user's cache keeps
     of it
     """
@@ -75,6 +76,7 @@ class Scene:
     rests: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     _static: np.ndarray | None = field(default=None, repr=False)
     _boxes: dict[str, np.ndarray | None] = field(default_factory=dict, repr=False)
+    moving: tuple[ObjectGeometry, ...] = field(default=(), repr=False)
     content: str = ""
 
     def swept_bounds(self, transforms: Mapping[str, np.ndarray] | None) -> np.ndarray:
@@ -82,21 +84,6 @@ class Scene:
         if not transforms:
             return self.bounds
         return swept_bounds(self._static, self._boxes, dict(transforms))
-
-    def object_clearance(self, positions: np.ndarray, transforms: Mapping[str, np.ndarray]) -> np.ndarray:
-        """(N,) a lower bound of each camera's distance (positions (N, 3)) to the moving objects' geometry at
-        their transforms (N, 4, 4): the distance to each box's bounding sphere, so automatic near planes that
-        come as close as the measured clearance never cut a passing object."""
-        nearest = np.full(len(positions), np.inf)
-        for name, transform in transforms.items():
-            box = self._boxes.get(name)
-            if box is None:
-                continue
-            centre = np.einsum("nij,j->ni", transform[:, :3, :3], box.mean(axis=0)) + transform[:, :3, 3]
-            stretch = np.linalg.norm(transform[:, :3, :3], axis=1).max(axis=1)
-            reach = 0.5 * float(np.linalg.norm(box[1] - box[0])) * stretch
-            nearest = np.minimum(nearest, np.maximum(np.linalg.norm(positions - centre, axis=1) - reach, 0.0))
-        return nearest
 
     def set_camera(
         self, camera_to_world: np.ndarray, *, fov: float, near: float, far: float, aspect: float,
@@ -264,4 +251,5 @@ def load_scene(
                  content=content,
                  meshes=static_scene(loaded, animated) if animated else loaded, objects=groups,
                  _static=static_bounds(loaded, animated) if objects else bounds,
-                 rests={item.name: item.rest for item in moving}, _boxes={item.name: item.box for item in moving})
+                 rests={item.name: item.rest for item in moving}, _boxes={item.name: item.box for item in moving},
+                 moving=tuple(moving))

@@ -2,8 +2,10 @@
 headless: its "Load Path" and "Generate Command" buttons, on a viser server on loopback, with its panel at its
 defaults unless told otherwise. The viewer files beside this script were written with it.
 
-Needs a separate environment (never the project's): ``splines==0.3.0 viser==1.0.0 numpy==2.1.3 scipy``, and a
-nerfstudio checkout (commit 50e0e3c was used) whose render_panel.py is given by ``NERFSTUDIO_RENDER_PANEL``::
+Needs a separate environment (never the project's) and nerfstudio's render_panel.py, given by
+``NERFSTUDIO_RENDER_PANEL``: the files here were written with a checkout at commit 50e0e3c and
+``splines==0.3.0 viser==1.0.0 numpy==2.1.3 scipy``; CI runs PyPI's nerfstudio 1.1.5 (the same panel maths) on its
+pinned ``viser==0.2.7`` instead, which gives them back to 1e-15::
 
     NERFSTUDIO_RENDER_PANEL=.../nerfstudio/viewer/render_panel.py venv-ns/bin/python viewer_driver.py
 
@@ -72,7 +74,11 @@ class Panel:
 
     def __init__(self) -> None:
         import viser
+        import viser._client_autobuild
 
+        # viser 0.2.7's check for a client to build walks every process and dies when one ends mid-walk; no
+        # browser is ever served here, so it is skipped
+        viser._client_autobuild.ensure_client_is_built = lambda: None
         self._viser = viser
         self._module = _render_panel()
         self._folder = Path(tempfile.mkdtemp(prefix="viewer-driver-"))
@@ -88,7 +94,11 @@ class Panel:
 
     def handle(self, label: str):
         """The newest GUI input with this label."""
-        found = [h for h in self.server.gui._gui_input_handle_from_uuid.values() if h.label == label]
+        gui = self.server.gui  # viser 1.0.0 (with commit 50e0e3c) or 0.2.7 (nerfstudio 1.1.5's pin)
+        if hasattr(gui, "_gui_input_handle_from_uuid"):
+            found = [h for h in gui._gui_input_handle_from_uuid.values() if h.label == label]
+        else:
+            found = [h for h in gui._gui_input_handle_from_id.values() if h._impl.label == label]
         if not found:
             raise KeyError(label)
         return found[-1]
