@@ -186,7 +186,7 @@ class PassActor(FrameActor):
 def pass_executor(executor: object | None) -> object:
     """Where the passes are rendered: on Ray actors when the frames were (a :class:`RayExecutor`), else here."""
     if isinstance(executor, RayExecutor):
-        return RayExecutor(executor.options, quiet=executor.quiet, actor=PassActor)
+        return RayExecutor(executor.options, quiet=executor.quiet, verbose=executor.verbose, actor=PassActor)
     return LocalPasses()
 
 
