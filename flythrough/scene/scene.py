@@ -67,6 +67,8 @@ class Scene:
     objects : the animated objects' pyrender nodes by name (named ``object:NAME``; the accumulator moves
     them to each sample's pose, :mod:`flythrough.render.accumulate`); moving : their geometry (for the checks)
     look : the spec's ``[look]`` (tone mapping, exposure, shadows), None: frames as they always were
+    content : hex hash of the source alone (the file and its assets): the key of what the user's cache keeps
+    of it
     """
 
     pyrender: object
@@ -82,6 +84,7 @@ class Scene:
     _boxes: dict[str, np.ndarray | None] = field(default_factory=dict, repr=False)
     moving: tuple[ObjectGeometry, ...] = field(default=(), repr=False)
     look: Look | None = None
+    content: str = ""
 
     def swept_bounds(self, transforms: Mapping[str, np.ndarray] | None) -> np.ndarray:
         """(2, 3) bounds of the scene with every object at each of its transforms (N, 4, 4): what a shot sees."""
@@ -269,6 +272,7 @@ def load_scene(
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
     bounds = np.asarray(loaded.bounds, dtype=np.float64)  # of the full scene: a draft frames the same shot
     return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight,
+                 content=content,
                  meshes=static_scene(loaded, animated) if animated else loaded, objects=groups,
                  _static=static_bounds(loaded, animated) if objects else bounds,
                  rests={item.name: item.rest for item in moving}, _boxes={item.name: item.box for item in moving},
