@@ -16,6 +16,9 @@ from flythrough.cli.dataset_options import dataset_options
 from flythrough.errors import InputError
 from flythrough.limits import DRAFT_TRIANGLES
 
+#: The look presets of flythrough.spec.look (named here so parsing loads no pydantic; a test keeps them equal).
+LOOK_PRESETS = ("plain", "studio", "outdoor")
+
 
 def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
     parser = subparsers.add_parser(
@@ -45,15 +48,17 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
     parser.add_argument("--executor", choices=("local", "ray"), default="local",
                         help="render here (default) or on Ray actors (pip install 'flythrough[ray]')")
     parser.add_argument("--address", default="auto",
-                        help="with --executor ray: 'auto' (a running cluster, else a local instance) or "
-                             "ray://HOST:10001")
-    parser.add_argument("--workers", type=integer_at_least(1), help="with --executor ray: actors (default: CPUs)")
+                        help="with --executor ray: 'auto' (RAY_ADDRESS or the last `ray start` here, else a local "
+                             "instance), HOST:6379 or ray://HOST:10001")
+    parser.add_argument("--workers", type=integer_at_least(1),
+                        help="with --executor ray: actors (default: the cluster's free CPUs)")
     parser.add_argument("--gpus-per-worker", type=float, default=0.0, metavar="F",
                         help="with --executor ray: GPUs each actor reserves (default 0)")
     parser.add_argument(
         "--overwrite", action="store_true", help="re-render frames already complete; replace another shot's frames"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    parser.add_argument("--verbose", action="store_true", help="with --executor ray: Ray's own log lines too")
     parser.add_argument("--size", type=frame_size, metavar="WxH", help="frame size in pixels, e.g. 1280x720")
     parser.add_argument("--scale", type=positive_float, default=1.0, help="scale the frame size, e.g. 0.5")
     parser.add_argument(
@@ -67,6 +72,11 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
              "--max-triangles simplified (cached in the output's .flythrough/)",
     )
     parser.add_argument("--alpha", action="store_true", help="RGBA frames with a transparent background")
+    parser.add_argument(
+        "--look", choices=LOOK_PRESETS,
+        help="finish the frames with a look preset: studio (PBR Neutral tone mapping, soft shadows), outdoor (ACES, "
+             "sun-sharp shadows) or plain; replaces the spec's [look] preset, keeps its explicit fields",
+    )
     parser.add_argument(
         "--depth", nargs="?", const="", type=depth_format, metavar="{npy,png}",
         help="also write depth maps under depth/: float32 .npy in scene units (default) or 16-bit PNG; with "
@@ -102,18 +112,20 @@ def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | Non
     elif args.shard_count is not None:
         raise InputError("--shard-count only applies with --shard-from-env")
     ray_flags = [f for f, given in (("--workers", args.workers is not None), ("--gpus-per-worker",
-                 args.gpus_per_worker != 0.0), ("--address", args.address != "auto")) if given]
+                 args.gpus_per_worker != 0.0), ("--address", args.address != "auto"), ("--verbose", args.verbose))
+                 if given]
     if args.executor != "ray":
         if ray_flags:
             raise InputError(f"{', '.join(ray_flags)} only apply with --executor ray")
         return shard, None
     if args.claim:
         raise InputError("--claim and --executor ray: Ray's driver already hands frames out one by one; give one")
-    from flythrough.run.ray import RayExecutor, RayOptions, import_ray
+    from flythrough.run.ray import RayExecutor, RayOptions
+    from flythrough.run.ray_cluster import import_ray
 
     import_ray()
     options = RayOptions(address=args.address, workers=args.workers, gpus_per_worker=args.gpus_per_worker)
-    return shard, RayExecutor(options, quiet=args.quiet)
+    return shard, RayExecutor(options, quiet=args.quiet, verbose=args.verbose)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -123,7 +135,8 @@ def run(args: argparse.Namespace) -> int:
     sampling = Sampling(size=args.size, scale=args.scale, ssaa=args.ssaa, draft=args.draft,
                         max_triangles=args.max_triangles)
     dataset = dataset_options(args)
-    target = load_target(args.target, output=args.output, sampling=sampling, report=None if args.quiet else _say)
+    target = load_target(args.target, output=args.output, sampling=sampling, report=None if args.quiet else _say,
+                         look=args.look)
     production, shot = target.production, target.production.shot
     if dataset is not None:  # before any frame: the set could not describe them
         from flythrough.run.dataset import check_dataset_lens

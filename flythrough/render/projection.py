@@ -34,7 +34,7 @@ from flythrough.animation.exposure import Exposure
 from flythrough.animation.lens import CUBE_FACES, Lens, brown_conrady_jacobian, focal_length, projections, rays
 from flythrough.errors import InputError
 from flythrough.gl.offscreen import Frame, Offscreen
-from flythrough.render.accumulate import from_linear, place_nodes, scene_node, straight_colour, to_linear
+from flythrough.render.accumulate import finish, from_linear, place_nodes, scene_node, straight_colour, to_linear
 
 #: Pixels each cube face reaches beyond its 90° on every side (a bilinear blend never needs a neighbour face).
 MARGIN = 2
@@ -259,7 +259,7 @@ def render_resampled(
     k = exposure.samples
     nodes = {name: scene_node(scene.pyrender, name) for name in exposure.objects}
     objects = exposure.objects
-    channels = 4 if alpha else 3
+    channels = 4 if alpha or gl.hdr else 3  # an HDR view: linear light premultiplied, with its coverage
     background = np.asarray(scene.pyrender.bg_color, dtype=np.float64)
     total = np.zeros((frame_plan_.views, h, w, channels), dtype=np.float32)
     for sample in range(k):
@@ -276,10 +276,11 @@ def render_resampled(
                              aspect=frame_plan_.aspect, projection=matrix, headlight=pose)
             gl.stereo(_eye(lens, pose, eye))
             color = gl.render(scene.pyrender, alpha=alpha).color
-            total[view] += to_linear(straight_colour(color, background) if alpha else color)
+            total[view] += color if gl.hdr else to_linear(straight_colour(color, background) if alpha else color)
     gl.stereo(None)
     mean = frame_plan_.weights @ (total.reshape(-1, channels) * np.float32(1.0 / k))
-    color = from_linear(mean.reshape(height, width, channels))
+    mean = mean.reshape(height, width, channels)
+    color = finish(mean, scene, alpha=alpha) if gl.hdr else from_linear(mean)
     depth_image = None
     if depth:
         place_nodes(scene.pyrender, nodes, {name: centres[index] for name, (_, centres) in objects.items()})

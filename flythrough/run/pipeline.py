@@ -25,14 +25,14 @@ from flythrough.animation.objects import exposure_objects, object_transforms
 from flythrough.animation.turning import TurnReport, turn_report
 from flythrough.checks.clearance import clearance_filter
 from flythrough.checks.collide import Collider
-from flythrough.checks.geometry import object_geometry_local, scene_geometry
+from flythrough.checks.geometry import Geometry, cached_geometry, geometry_key, object_geometry_local, scene_geometry
 from flythrough.checks.moving import MovingObject
 from flythrough.checks.sampling import fine_times
 from flythrough.checks.scene_checks import SceneCheck, check_shot
 from flythrough.errors import InputError
 from flythrough.limits import MAX_FRAMES
 from flythrough.pattern import DEFAULT_PATTERN
-from flythrough.scene.load import read_mesh, source_scene
+from flythrough.scene.load import file_content, read_mesh, source_scene
 from flythrough.scene.nodes import ObjectGeometry, object_geometry, static_scene
 from flythrough.spec import Shot
 
@@ -150,26 +150,29 @@ def produce(
     size: tuple[int, int] | None = None,
     ssaa: int = 1,
     draft: bool = False,
+    content: str | None = None,
 ) -> Production:
     """The shot ready to film: ``shot`` as flown (see :func:`~flythrough.animation.turning.paced`), ``written``
     as the spec gives it (for the re-pacing note).
 
-    meshes : the scene's static geometry (a trimesh.Scene) when already loaded, else it is read here, once;
+    meshes : the scene's static geometry (a trimesh.Scene) when already loaded, else it is read here, once
+    (and not at all when its collision geometry is in the user's cache); content : its content hash (the
+    loaded scene's, :attr:`Scene.content`), the key of that cache;
     rests : the animated objects' rest transforms by name (read from the scene file when None);
     moving : the animated objects' geometry (read from the scene file when None and the shot has objects);
     size : (width, height) of the frames (default the spec's); ssaa, draft : the exposure's sampling.
     """
     source = shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin
-    if meshes is None or (moving is None and shot.objects):  # the scene file, read once (trimesh's clean-up skipped)
+    processed = meshes is not None  # a scene loaded by the caller had trimesh's clean-up; one read here does not
+    if shot.objects and (meshes is None or moving is None):  # the scene file, read once (clean-up skipped)
         loaded = source_scene(source, process=False)[0]
         found, animated = object_geometry(loaded, shot.objects, read=read_mesh)
-        meshes = meshes if meshes is not None else static_scene(loaded, animated) if shot.objects else loaded
+        meshes = meshes if meshes is not None else static_scene(loaded, animated)
         moving = found if moving is None else moving
     if rests is None:
         rests = {item.name: item.rest for item in moving or ()}
     radius = 0.5 * (shot.scene.point_size_world or 0.0)
-    geometry = scene_geometry(meshes, point_radius=radius,
-                              file=shot.scene.mesh.name if shot.scene.mesh is not None else None)
+    geometry = _geometry(shot, source, meshes, content, processed=processed, point_radius=radius)
     collider = Collider(geometry)
     bodies = _moving_objects(shot, moving or (), rests, point_radius=radius)
     poses = shot_poses(shot, keep=clearance_filter(shot, collider, bodies))
@@ -184,6 +187,25 @@ def produce(
         objects=objects, clearance=check.frame_clearance, near=shot.camera.near, far=shot.camera.far, shot=shot,
         written=written, check=check, lens=lens_of(shot.camera), ortho_height=ortho_heights(shot, poses.time),
     )  # fmt: skip
+
+
+def _geometry(shot: Shot, source: object, meshes: object, content: str | None, *, processed: bool,
+              point_radius: float) -> Geometry:
+    """The scene's static collision geometry: from the user's cache when this content was seen before (a mesh
+    file without moving objects is then not read at all), else built from ``meshes`` (read here when None)
+    and kept there. ``processed``: ``meshes`` came from the caller, with trimesh's clean-up."""
+    file = shot.scene.mesh.name if shot.scene.mesh is not None else None
+
+    def build() -> Geometry:
+        loaded = meshes if meshes is not None else source_scene(source, process=False)[0]
+        return scene_geometry(loaded, point_radius=point_radius, file=file)
+
+    content = content if content is not None or processed else file_content(source)
+    if content is None:
+        return build()
+    static = tuple(item.node_name for item in shot.objects if item.node_name is not None)
+    key = geometry_key(content, static=static, point_radius=point_radius, processed=processed, file=file)
+    return cached_geometry(key, build)
 
 
 def _moving_objects(shot: Shot, moving: Sequence[ObjectGeometry], rests: Mapping[str, np.ndarray], *,

@@ -37,6 +37,12 @@ class Scene(StrictModel):
     """Point clouds: the diameter of a point in output pixels."""
     point_size_world: Number | None = Field(None, gt=0.0)
     """Point clouds: the diameter of a point in scene units instead (not with point_size)."""
+    crease_angle: Number = Field(30.0, ge=0.0, le=180.0)
+    """Degrees: surface normals are split where faces meet at more than this, so the flat faces of a CAD part
+    shade flat while a smooth scan stays smooth (180: smooth everywhere). Meshes with a colour per face are
+    always drawn flat."""
+    flat_shading: bool = False
+    """Every face shaded flat, with its own normal (a faceted look; the same as crease_angle = 0)."""
 
     @field_validator("mesh", mode="before")
     @classmethod

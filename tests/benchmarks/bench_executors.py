@@ -45,15 +45,17 @@ def _render(out_dir: Path, executor) -> float:
     return time.perf_counter() - start
 
 
-def test_ray_overhead_on_one_machine():
+def test_ray_overhead_on_one_machine(figures):
     os.environ.setdefault("RAY_AUTH_MODE", "disabled")
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'flythrough[ray]')")
     from flythrough.run.ray import RayExecutor, RayOptions
+    from flythrough.run.ray_cluster import on_this_machine
 
     with tempfile.TemporaryDirectory() as folder:
         local = _render(Path(folder) / "local", None)
         start = time.perf_counter()
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+        with on_this_machine(ray):  # flythrough's loopback-only settings, as for the instance it starts itself
+            ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
         startup = time.perf_counter() - start
         try:
             on_ray = _render(Path(folder) / "ray", RayExecutor(RayOptions(workers=2)))
@@ -64,6 +66,7 @@ def test_ray_overhead_on_one_machine():
     print(f"\n{FRAMES} frames {SIZE[0]}x{SIZE[1]}: local {local:.2f} s ({FRAMES / local:.1f} fps), Ray 2 workers "
           f"{on_ray:.2f} s ({FRAMES / on_ray:.1f} fps, actor start-up included); throughput ratio Ray/local "
           f"{local / on_ray:.2f} (goal >= 0.85); local Ray instance start-up {startup:.2f} s; byte-identical: {same}")
+    figures.add("executors: Ray 2 workers / local throughput", local / on_ray, "x", goal=">= 0.85")
 
 
 def _throttle(process: subprocess.Popen, stop: threading.Event, period: float = 0.05) -> None:
@@ -99,7 +102,7 @@ def _pair(spec: Path, out_dir: Path, first: list[str], second: list[str]) -> flo
     return time.perf_counter() - start
 
 
-def test_claims_against_static_shards_with_a_slow_process():
+def test_claims_against_static_shards_with_a_slow_process(figures):
     with tempfile.TemporaryDirectory() as folder:
         spec = Path(folder) / "gallery.toml"
         made = subprocess.run([sys.executable, "-m", "flythrough", "init", "gallery", "-o", str(spec)],
@@ -110,3 +113,5 @@ def test_claims_against_static_shards_with_a_slow_process():
     print(f"\n2 processes, one at half speed, {FRAMES} frames {SIZE[0]}x{SIZE[1]}: static shards {static:.2f} s, "
           f"--claim {claimed:.2f} s; wall-time ratio claim/static {claimed / static:.2f} (lower is better; "
           f"ideal for speeds 1 and 0.5: 0.67)")
+    figures.add("executors: --claim / static shards wall time, one process at half speed", claimed / static, "x",
+                goal="~0.67")
