@@ -25,23 +25,20 @@ _BATCH = 12
 
 
 class SceneCache:
-    """The renderer's scene of a spec, loaded once per [scene] section and set of objects."""
+    """The renderer's scene of a spec (:func:`~flythrough.run.targets.spec_scene`, as ``render`` loads it), loaded
+    once per [scene] section, set of objects and [look]."""
 
     def __init__(self) -> None:
         self._key: str | None = None
         self._scene: object = None
 
     def scene(self, shot: Shot) -> object:
-        from flythrough.scene.scene import load_scene
+        from flythrough.run.targets import Sampling, spec_scene
 
-        fields = shot.scene
-        key = repr((fields.model_dump(), [item.model_dump() for item in shot.objects]))
+        look = None if shot.look is None else shot.look.model_dump()
+        key = repr((shot.scene.model_dump(), [item.model_dump() for item in shot.objects], look))
         if key != self._key:
-            self._scene = load_scene(
-                fields.mesh, fields.builtin, background=fields.background, ambient=fields.ambient,
-                lights=fields.lights, up=fields.up, point_size=fields.point_size,
-                point_size_world=fields.point_size_world, objects=shot.objects,
-            )  # fmt: skip
+            self._scene = spec_scene(shot, Sampling(), Path(shot.output.dir))
             self._key = key
         return self._scene
 

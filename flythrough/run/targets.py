@@ -85,8 +85,7 @@ def load_target(
         written = load_spec(path)
         shot = paced(written)
         out_dir = output or shot.output.dir
-        scene = _scene(shot.scene.model_dump(), sampling, out_dir, objects=shot.objects, report=report,
-                       look=_look(shot.look, look))
+        scene = spec_scene(shot, sampling, out_dir, report=report, look=look)
         name = path.stem
     else:
         if path.is_file():
@@ -149,6 +148,14 @@ def _look(written: Look | None, preset: str | None) -> Look | None:
         return written
     explicit = written.model_dump(include=written.model_fields_set - {"preset"}) if written is not None else {}
     return Look.model_validate({**explicit, "preset": preset})
+
+
+def spec_scene(shot: Shot, sampling: Sampling, out_dir: Path, *, report: Callable[[str], None] | None = None,
+               look: str | None = None) -> Scene:
+    """The renderer's scene of a spec's shot, as ``render`` loads it: its [scene], animated objects and [look]
+    (``look`` a preset in place of the spec's). The editor renders its frames through it too."""
+    return _scene(shot.scene.model_dump(), sampling, out_dir, objects=shot.objects, report=report,
+                  look=_look(shot.look, look))
 
 
 def _scene(fields: dict, sampling: Sampling, out_dir: Path, *, objects: Sequence = (),
