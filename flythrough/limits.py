@@ -24,3 +24,21 @@ MAX_MANIFEST_BYTES = 128 * 2**20
 MAX_FRAME_SIDE = 16384
 #: The triangle budget of a whole scene under ``render --draft`` when no --max-triangles is given.
 DRAFT_TRIANGLES = 500_000
+#: Bytes of a small state file read back from an output directory (a claim, the dataset state).
+MAX_STATE_BYTES = 16 * 2**20
+#: Bytes of all of one progress log read back by a resume (a line per frame and run, about 200 bytes each).
+MAX_PROGRESS_BYTES = 256 * 2**20
+
+
+def max_frame_bytes(width: int, height: int) -> int:
+    """The largest PNG or .npy file a frame (or a pass) of ``width`` x ``height`` can be: 16 bytes a pixel
+    (RGBA at 16 bits, float32 normals with a fourth channel to spare), its row filter bytes, zlib's stored
+    blocks and a megabyte of headers and chunks. A file past this is not one flythrough wrote."""
+    return 16 * (int(width) + 1) * int(height) + 2**20
+#: Largest absolute vertex coordinate of a mesh, in scene units (after its node transforms): the bound of spec
+#: coordinates, so distances, squares and the collision engine's arithmetic stay far inside float64.
+MAX_MESH_COORDINATE = MAX_COORDINATE
+#: Bytes of one file a mesh pulls in (a glTF buffer, an MTL, a texture).
+MAX_ASSET_BYTES = 2**32
+#: Pixels of one texture (8192 x 8192): a larger one is skipped with a warning (decoded it would take GBs).
+MAX_TEXTURE_PIXELS = 8192 * 8192

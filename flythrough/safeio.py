@@ -7,6 +7,11 @@ symlink, at the temporary name or at the final one, is never written through: th
 claimed in advance, and a final name that is a symlink is refused. A reader sees the old file, the whole new
 one or nothing, never a truncated file.
 
+Reading follows the same rule from the other side: every file flythrough reads back from a directory someone
+else may have written (manifests, progress logs, claims, dataset state, frames, caches) is opened by
+:func:`open_regular` / :func:`read_regular` / :func:`hash_regular`: without following a symlink, without
+blocking on a FIFO, refusing anything that is not a regular file, and with a size cap checked before reading.
+
 Names derived from a spec, a manifest or the command line go through :func:`confine`: a relative path of plain
 components (no ``..``, no NUL byte, at most 255 bytes each), inside the directory, through no symlinked folder.
 """
@@ -15,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import hashlib
 import os
 import re
 import secrets
@@ -22,6 +28,7 @@ import socket
 import stat
 from collections.abc import Iterator
 from pathlib import Path
+from typing import BinaryIO
 
 from flythrough.errors import InputError, WriteError, quoted
 
@@ -207,11 +214,95 @@ def private_dir(path: Path) -> Path:
     return path
 
 
+def _kind(mode: int) -> str:
+    """What a file that is not a regular one is, for a message."""
+    for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket"), (stat.S_ISLNK, "a symbolic link")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _regular_fd(fd: int, path: Path, what: str, limit: int | None) -> os.stat_result:
+    """fstat of an open descriptor: InputError (``fd`` closed) unless a regular file of at most ``limit`` bytes."""
+    info = os.fstat(fd)
+    problem = None
+    if not stat.S_ISREG(info.st_mode):
+        problem = f"is not a regular file ({_kind(info.st_mode)}); refusing to read it (remove it)"
+    elif limit is not None and info.st_size > limit:
+        problem = (f"is too large ({info.st_size} bytes; at most {limit} are read), so it is not one flythrough "
+                   f"wrote (remove it)")
+    if problem is not None:
+        os.close(fd)
+        raise InputError(f"{what} {quoted(str(path))} {problem}")
+    return info
+
+
 def open_nofollow(path: Path, flags: int) -> int:
-    """``os.open`` with ``O_NOFOLLOW``: a file descriptor of ``path`` itself, never of a symlink's target."""
+    """``os.open`` with ``O_NOFOLLOW``: a file descriptor of ``path`` itself, never of a symlink's target, and
+    of a regular file (a FIFO, device or directory planted at the name is refused without blocking)."""
     try:
-        return os.open(path, flags | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0), 0o666)
+        fd = os.open(path, flags | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0), 0o666)
     except OSError as error:
         if error.errno == errno.ELOOP:
             raise InputError(f"{quoted(str(path))} is a symbolic link; refusing to follow it (remove it)") from None
+        if error.errno in (errno.ENXIO, errno.EISDIR):
+            raise InputError(f"{quoted(str(path))} is not a regular file; refusing to use it (remove it)") from None
         raise WriteError(f"cannot open {quoted(str(path))}: {_reason(error)}") from None
+    _regular_fd(fd, path, "file", None)
+    os.set_blocking(fd, True)
+    return fd
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Reading what someone else may have written
+
+
+def open_regular(path: Path | str, what: str = "file", *, limit: int, follow: bool = False) -> BinaryIO:
+    """A binary reader of ``path`` as an untrusted input: the file itself (a symlink is refused, never
+    followed), a regular file (a FIFO, device, socket or directory is refused without blocking on it) of at
+    most ``limit`` bytes. Raises FileNotFoundError when there is none, InputError naming ``what`` and the path
+    otherwise. The caller reads at most ``limit`` bytes even when the file grows meanwhile
+    (:func:`read_regular`) or reads it in chunks. ``follow``: a symlink is followed (the user's own input,
+    such as a mesh's textures), but what it leads to must still be a regular file within the limit."""
+    path = Path(path)
+    nofollow = 0 if follow else os.O_NOFOLLOW
+    try:
+        fd = os.open(path, os.O_RDONLY | nofollow | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise
+    except OSError as error:
+        if error.errno == errno.ELOOP:
+            raise InputError(f"{what} {quoted(str(path))} is a symbolic link; refusing to follow it "
+                             f"(remove it)") from None
+        raise InputError(f"cannot read {what} {quoted(str(path))}: {error.strerror or error}") from None
+    _regular_fd(fd, path, what, limit)
+    os.set_blocking(fd, True)
+    return os.fdopen(fd, "rb")
+
+
+def read_regular(path: Path | str, what: str = "file", *, limit: int, follow: bool = False) -> bytes:
+    """The bytes of ``path`` read as :func:`open_regular` opens it: at most ``limit`` bytes, or InputError."""
+    with open_regular(path, what, limit=limit, follow=follow) as handle:
+        data = handle.read(limit + 1)
+    if len(data) > limit:
+        raise InputError(f"{what} {quoted(str(path))} is too large (more than {limit} bytes; it grew while read)")
+    return data
+
+
+def regular_file(path: Path | str) -> bool:
+    """Whether ``path`` is a regular file itself (a symlink, even to a file, is not; nothing is opened)."""
+    try:
+        return stat.S_ISREG(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def hash_regular(path: Path | str, what: str = "file", *, limit: int, chunk: int = 1 << 20) -> str:
+    """Hex sha256 of a file opened as :func:`open_regular` opens it, read in chunks (memory stays ``chunk``)."""
+    digest = hashlib.sha256()
+    with open_regular(path, what, limit=limit) as handle:
+        for block in iter(lambda: handle.read(chunk), b""):
+            digest.update(block)
+    return digest.hexdigest()

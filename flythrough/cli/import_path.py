@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 from flythrough.cli.arguments import integer_at_least, positive_float
 from flythrough.cli.files import write_text
 from flythrough.errors import InputError
+from flythrough.safeio import check_output
 
 if TYPE_CHECKING:
     from flythrough.capture.build import Imported
@@ -55,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.capture.nerfstudio import read_camera_path, read_keyframes
     from flythrough.capture.read import read_capture, read_viewer_file
 
-    spec = args.output.resolve()
+    check_output(args.output, overwrite=args.overwrite, what="spec file")  # before anything resolves a link
+    spec = args.output.absolute()  # never .resolve(): a symlink at -o must be refused, not followed
     scene = {"mesh": str(args.mesh.resolve())} if args.mesh else {"builtin": args.builtin}
     if args.keyframes:
         if args.closed is not None:

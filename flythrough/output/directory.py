@@ -22,11 +22,9 @@ import stat
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-import numpy as np
-
 from flythrough.errors import InputError, RenderError, quoted
-from flythrough.limits import MAX_MANIFEST_BYTES
-from flythrough.output.files import png_complete, sha256_file
+from flythrough.limits import MAX_MANIFEST_BYTES, max_frame_bytes
+from flythrough.output.files import npy_complete, png_complete, sha256_file
 from flythrough.output.manifest import (
     MANIFEST,
     STATE_DIR,
@@ -37,16 +35,15 @@ from flythrough.output.manifest import (
     recorded_checksums,
     remove_progress,
 )
-from flythrough.safeio import confine, open_nofollow, private_dir, remove_stale_temps, write_atomic
-
-
-def _regular(path: Path) -> bool:
-    """Whether ``path`` is a regular file itself (a symlink, even to a file, is not)."""
-    try:
-        return stat.S_ISREG(os.lstat(path).st_mode)
-    except OSError:
-        return False
-
+from flythrough.safeio import (
+    confine,
+    open_nofollow,
+    private_dir,
+    read_regular,
+    regular_file,
+    remove_stale_temps,
+    write_atomic,
+)
 
 class RenderDirectory:
     """A frame directory: ``manifest.json``, the frames its pattern names, and ``.flythrough/`` state."""
@@ -64,19 +61,12 @@ class RenderDirectory:
         """
         path = self.path / MANIFEST
         try:
-            fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0))
+            data = read_regular(path, "manifest", limit=MAX_MANIFEST_BYTES)
         except FileNotFoundError:
             return None
-        except OSError as error:
-            raise InputError(f"cannot read {quoted(str(path))}: {error.strerror or error} (a symlink is not "
-                             f"followed; remove it or use --overwrite)") from None
-        with os.fdopen(fd, "rb") as handle:
-            if not stat.S_ISREG(os.fstat(handle.fileno()).st_mode):
-                raise InputError(f"{quoted(str(path))} is not a regular file; remove it")
-            data = handle.read(MAX_MANIFEST_BYTES + 1)
-        if len(data) > MAX_MANIFEST_BYTES:
-            raise InputError(f"{quoted(str(path))} is larger than {MAX_MANIFEST_BYTES} bytes; not a manifest of "
-                             f"a shot within the frame limit (remove it or use --overwrite)")
+        except InputError as error:
+            raise InputError(f"{error}; not a manifest of a shot within the frame limit (remove it or use "
+                             f"--overwrite)") from None
         try:
             manifest = json.loads(data.decode("utf-8"))
         except (UnicodeDecodeError, ValueError, RecursionError) as error:
@@ -224,7 +214,6 @@ class RenderDirectory:
         if merged != existing:
             write_atomic(self.path / MANIFEST, manifest_text(merged))
 
-
 class RenderSession:
     """An open claim on a directory for one shot: says which frames are missing, accepts encoded frames."""
 
@@ -266,9 +255,11 @@ class RenderSession:
     def _complete(self, index: int, recorded: dict[str, str] | None) -> dict[str, str] | None:
         checksums = {}
         for kind, path in self.directory.frame_files(self.manifest, index).items():
-            if not _regular(path):
+            if not regular_file(path):
                 return None
-            checksum = sha256_file(path)
+            checksum = sha256_file(path, max_frame_bytes(self.manifest["width"], self.manifest["height"]))
+            if checksum is None:
+                return None
             whole = recorded.get(kind) == checksum if recorded is not None else self._whole(kind, path)
             if not whole:
                 return None
@@ -279,11 +270,7 @@ class RenderSession:
         width, height = self.manifest["width"], self.manifest["height"]
         if kind == "color" or self.manifest["depth"]["format"] == "png":
             return png_complete(path, width, height)
-        try:
-            return np.load(path, mmap_mode="r").shape == (height, width)
-        except (OSError, ValueError):
-            return False
-
+        return npy_complete(path, (height, width))
 
 @contextlib.contextmanager
 def _flock(path: Path, operation: int) -> Iterator[contextlib.ExitStack]:
@@ -293,7 +280,6 @@ def _flock(path: Path, operation: int) -> Iterator[contextlib.ExitStack]:
         release.callback(os.close, fd)
         fcntl.flock(fd, operation)
         yield release
-
 
 def _held(path: Path) -> bool:
     """Whether another process holds a lock on ``path`` (a render is running in the directory)."""

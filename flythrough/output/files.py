@@ -7,8 +7,8 @@ with OpenCV: lossless, and of the well-kept encoders measured here the fastest (
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import io
+import os
 import re
 import warnings
 from collections.abc import Iterator
@@ -17,10 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from flythrough.errors import InputError, RenderError, VideoError, quoted
+from flythrough.limits import MAX_FRAME_SIDE, max_frame_bytes
+from flythrough.safeio import hash_regular, open_regular, read_regular
 
 _SLICE = re.compile(r"^\s*(-?\d*)\s*(?::\s*(-?\d*)\s*(?::\s*(-?\d*)\s*)?)?$")
 _IEND = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the last chunk of every PNG: length 0, type, CRC
 _SHARD = re.compile(r"^\s*(\d+)\s*/\s*(\d+)\s*$")
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_LARGEST_FRAME = max_frame_bytes(MAX_FRAME_SIDE, MAX_FRAME_SIDE)
 
 
 def parse_frames(text: str, count: int) -> range:
@@ -101,43 +105,87 @@ def encode_npy(array: np.ndarray) -> bytes:
     return buffer.getvalue()
 
 
-def sha256_file(path: Path) -> str | None:
-    """Hex sha256 of a file's bytes, None when it cannot be read."""
+def sha256_file(path: Path, limit: int) -> str | None:
+    """Hex sha256 of a frame file's bytes read in chunks, None when it is not a regular file of at most
+    ``limit`` bytes that can be read (it is then not a complete frame)."""
     try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError:
+        return hash_regular(path, "frame", limit=limit)
+    except (OSError, InputError):
         return None
 
 
 @contextlib.contextmanager
-def open_image(source: Path | io.BytesIO, what: str) -> Iterator[object]:
-    """A Pillow image opened from a file that may come from anyone: one larger than Pillow's
+def open_image(source: Path | io.BytesIO, what: str, *, limit: int | None = None) -> Iterator[object]:
+    """A Pillow image opened from a file that may come from anyone: a path is opened as an untrusted file
+    (:func:`flythrough.safeio.open_regular`: no symlink, no FIFO or device, at most ``limit`` bytes, default
+    :func:`~flythrough.limits.max_frame_bytes` of the largest frame); one larger than Pillow's
     decompression-bomb limit is an InputError naming ``what``, one that cannot be read a VideoError."""
     from PIL import Image
 
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-            image = Image.open(source)
-    except Image.DecompressionBombError as error:
-        raise InputError(f"{what} is too large to decode safely ({error})") from None
-    except OSError as error:
-        raise VideoError(f"cannot read {what}: {error}") from None
-    with image:
-        yield image
+    with contextlib.ExitStack() as stack:
+        if not isinstance(source, io.BytesIO):
+            try:
+                source = stack.enter_context(open_regular(source, what, limit=limit or _LARGEST_FRAME))
+            except FileNotFoundError:
+                raise VideoError(f"cannot read {what}: it does not exist") from None
+            _check_png_size(source, what)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+                image = Image.open(source)
+        except Image.DecompressionBombError as error:
+            raise InputError(f"{what} is too large to decode safely ({error})") from None
+        except OSError as error:
+            raise VideoError(f"cannot read {what}: {error}") from None
+        with image:
+            yield image
+
+
+def _check_png_size(handle: object, what: str) -> None:
+    """InputError when an open PNG file is larger than a PNG of the size its IHDR chunk declares can be (a
+    huge chunk, or a sparse file, would be read whole by Pillow); other files are left to Pillow."""
+    head = handle.read(24)
+    handle.seek(0)
+    if len(head) < 24 or not head.startswith(_PNG_SIGNATURE) or head[12:16] != b"IHDR":
+        return
+    width, height = int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+    size = os.fstat(handle.fileno()).st_size
+    if size > max_frame_bytes(width, height):
+        raise InputError(f"{what} is too large: {size} bytes, more than a {width}x{height} PNG can hold "
+                         f"({max_frame_bytes(width, height)}); not a frame flythrough wrote (remove it)")
 
 
 def png_complete(path: Path, width: int, height: int) -> bool:
-    """Whether `path` is a whole PNG of `width` x `height` pixels: it ends with the IEND chunk and every
-    chunk's CRC checks out (a file cut anywhere, even in its last byte, fails)."""
+    """Whether `path` is a whole PNG of `width` x `height` pixels: a regular file of at most
+    :func:`~flythrough.limits.max_frame_bytes` that ends with the IEND chunk and every chunk's CRC checks out
+    (a file cut anywhere, even in its last byte, fails; a FIFO, a symlink or a sparse giant is never read)."""
     try:
-        data = path.read_bytes()
+        data = read_regular(path, "frame", limit=max_frame_bytes(width, height))
         if not data.endswith(_IEND):
             return False
         with open_image(io.BytesIO(data), quoted(str(path))) as image:
             if image.format != "PNG" or image.size != (width, height):
                 return False
             image.verify()
-    except (OSError, SyntaxError, ValueError, VideoError):
+    except (OSError, SyntaxError, ValueError, VideoError):  # InputError is a ValueError
         return False
     return True
+
+
+def npy_complete(path: Path, shape: tuple[int, ...]) -> bool:
+    """Whether `path` is a whole .npy file whose array's shape starts with `shape`: a regular file (never
+    followed, never a FIFO) whose header parses and whose size is exactly the header plus the data it declares.
+    Only the header is read."""
+    try:
+        with open_regular(path, "pass file", limit=max_frame_bytes(shape[1], shape[0])) as handle:
+            version = np.lib.format.read_magic(handle)
+            if version not in ((1, 0), (2, 0), (3, 0)):
+                return False
+            read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                           else np.lib.format.read_array_header_2_0)
+            found, fortran, dtype = read_header(handle, max_header_size=10_000)
+            if dtype.hasobject or tuple(found[: len(shape)]) != tuple(shape):
+                return False
+            return os.fstat(handle.fileno()).st_size == handle.tell() + int(np.prod(found)) * dtype.itemsize
+    except (OSError, ValueError, SyntaxError, TypeError):
+        return False

@@ -17,7 +17,6 @@ import math
 import os
 import re
 import socket
-import stat
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -25,9 +24,9 @@ import numpy as np
 
 from flythrough import __version__
 from flythrough.errors import InputError, RenderError, quoted
-from flythrough.limits import MAX_FRAME_SIDE, MAX_FRAMES
+from flythrough.limits import MAX_FRAME_SIDE, MAX_FRAMES, MAX_PROGRESS_BYTES
 from flythrough.pattern import check_pattern, depth_pattern
-from flythrough.safeio import open_nofollow
+from flythrough.safeio import open_nofollow, open_regular, regular_file
 
 MANIFEST = "manifest.json"
 STATE_DIR = ".flythrough"
@@ -136,15 +135,20 @@ def recorded_checksums(out_dir: Path, shot: str) -> dict[int, dict[str, str]]:
     """
     checksums: dict[int, dict[str, str]] = {}
     for log in sorted((Path(out_dir) / STATE_DIR).glob("progress-*.jsonl")):
-        if not stat.S_ISREG(os.lstat(log).st_mode):
-            continue  # a planted symlink is not this directory's log
-        for line in log.read_text(errors="replace").splitlines():
-            try:
-                record = json.loads(line)
-                if record["hash"] == shot:
-                    checksums[int(record["index"])] = dict(record["sha256"])
-            except (json.JSONDecodeError, KeyError, TypeError, ValueError):
-                continue
+        if not regular_file(log):
+            continue  # a planted symlink (or FIFO) is not this directory's log
+        try:
+            handle = open_regular(log, "progress log", limit=MAX_PROGRESS_BYTES)
+        except FileNotFoundError:
+            continue
+        with handle:
+            for line in handle:
+                try:
+                    record = json.loads(line)
+                    if record["hash"] == shot:
+                        checksums[int(record["index"])] = dict(record["sha256"])
+                except (UnicodeDecodeError, KeyError, TypeError, ValueError, RecursionError):
+                    continue
     return checksums
 
 

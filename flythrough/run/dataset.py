@@ -30,11 +30,13 @@ from flythrough.export.dataset import (
 )
 from flythrough.gl.offscreen import Offscreen
 from flythrough.output.directory import RenderDirectory
-from flythrough.output.files import png_complete
+from flythrough.errors import InputError
+from flythrough.limits import MAX_STATE_BYTES
+from flythrough.output.files import npy_complete, png_complete
 from flythrough.output.manifest import STATE_DIR
 from flythrough.render.passes import PassScene
 from flythrough.run.pipeline import Production
-from flythrough.safeio import confine, private_dir, write_atomic
+from flythrough.safeio import confine, private_dir, read_regular, write_atomic
 from flythrough.scene.clip import clip_planes
 from flythrough.scene.load import scene_meshes
 from flythrough.scene.scene import Scene
@@ -173,15 +175,19 @@ def _render_passes(
 
 def _whole(path: Path, width: int, height: int) -> bool:
     if path.suffix == ".npy":
-        try:
-            return np.load(path, mmap_mode="r").shape[:2] == (height, width)
-        except (OSError, ValueError):
-            return False
-    return path.is_file() and png_complete(path, width, height)
+        return npy_complete(path, (height, width))
+    return png_complete(path, width, height)
 
 
 def _read_state(out_dir: Path) -> dict | None:
+    """The state the pass files were made for; None when there is none or it is not valid JSON (the set is then
+    remade). A state that is not a regular file of at most MAX_STATE_BYTES is an InputError naming it."""
     try:
-        return json.loads((out_dir / _STATE).read_text())
-    except (OSError, ValueError):
+        state = json.loads(read_regular(out_dir / _STATE, "dataset state", limit=MAX_STATE_BYTES))
+    except FileNotFoundError:
         return None
+    except InputError:
+        raise
+    except (OSError, ValueError, RecursionError):  # unreadable or not JSON (UnicodeDecodeError too)
+        return None
+    return state if isinstance(state, dict) else None

@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import hashlib
+import sys
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,6 +44,11 @@ class RenderResult:
     out_dir: Path
     rendered: tuple[int, ...]
     skipped: tuple[int, ...]
+
+
+def _note(message: str) -> None:
+    """A line on stderr while a claiming render waits for other processes."""
+    print(f"flythrough render: {message}", file=sys.stderr, flush=True)
 
 
 def _check_options(production: Production, options: RenderOptions) -> None:
@@ -184,7 +190,8 @@ def render_frames(scene: Scene, production: Production, options: RenderOptions) 
             batches: Iterable[Iterable[int]] = [todo]
             if claim:
                 claims = stack.enter_context(FrameClaims(directory.state))
-                batches = claimed_batches(todo, claims, done=lambda index: not session.missing([index])[0])
+                batches = claimed_batches(todo, claims, done=lambda index: not session.missing([index])[0],
+                                          report=None if options.quiet else _note)
             for batch in batches:
                 for index, files in executor.frames(job, batch):
                     session.accept(index, files)

@@ -15,6 +15,7 @@ import contextlib
 import hashlib
 import json
 import logging
+import os
 import urllib.parse
 import warnings
 from collections.abc import Callable, Iterator, Sequence
@@ -24,8 +25,10 @@ import numpy as np
 import trimesh
 from trimesh.resolvers import FilePathResolver
 
-from flythrough.errors import SceneError, SceneWarning, quoted
-from flythrough.safeio import confine
+from flythrough.errors import InputError, SceneError, SceneWarning, quoted
+from flythrough.limits import MAX_ASSET_BYTES, MAX_MESH_COORDINATE, MAX_TEXTURE_PIXELS
+from flythrough.safeio import confine, open_regular, read_regular
+from flythrough.scene.headers import check_header
 from flythrough.scene.builtins import BUILTIN_SCENES, builtin_scene
 from flythrough.scene.meshes import ply_counts
 from flythrough.scene.nodes import ObjectSource, object_geometry, static_bounds, static_scene, swept_bounds
@@ -43,9 +46,23 @@ class _RecordingResolver(FilePathResolver):
         self.assets: dict[str, bytes] = {}
 
     def get(self, name: str) -> bytes:
-        data = super().get(name)
-        self.assets[name] = data
-        return data
+        """The bytes of asset ``name`` (as trimesh's resolver finds it, inside the mesh's folder), read as an
+        untrusted file: a FIFO, device or directory is refused without blocking, a file over
+        :data:`MAX_ASSET_BYTES` too (trimesh then skips a texture with a warning, or fails on a buffer)."""
+        for candidate in (name.strip(), name.strip().lstrip("/"), os.path.split(name)[-1]):
+            try:
+                path = Path(self.absolute(candidate))
+            except ValueError:
+                continue
+            if os.path.lexists(path):
+                try:
+                    data = read_regular(path, "mesh asset", limit=MAX_ASSET_BYTES, follow=True)
+                except (InputError, FileNotFoundError) as error:
+                    raise OSError(str(error)) from None
+                self.assets[name] = data
+                return data
+        self.absolute(name)  # a name that leaves the folder raises trimesh's own error
+        raise FileNotFoundError(name)
 
 
 def _announce(path: Path, suffix: str, report: Callable[[str], None] | None) -> None:
@@ -76,7 +93,8 @@ def read_mesh(
     """The trimesh scene of a mesh file and the hash of the file with every asset it resolved."""
     path = Path(path)
     if not path.is_file():
-        raise SceneError(f"mesh {str(path)!r}: no such file")
+        kind = "not a regular file" if os.path.exists(path) else "no such file"
+        raise SceneError(f"mesh {str(path)!r}: {kind}")
     suffix = path.suffix.lower().lstrip(".")
     readable = (*trimesh.available_formats(), *LAS_SUFFIXES)
     if suffix not in readable:
@@ -87,21 +105,26 @@ def read_mesh(
     try:
         _announce(path, suffix, report)
         digest = hashlib.sha256()
-        with path.open("rb") as stream:  # streamed: no second copy of a large file in memory
+        with open_regular(path, "mesh", limit=2**63, follow=True) as stream:  # no second copy in memory
             for block in iter(lambda: stream.read(1 << 20), b""):
                 digest.update(block)
+        check_header(path, suffix)
         if suffix == "gltf":
-            _check_gltf(path, path.read_bytes())
-        with _trimesh_problems() as problems:
+            _check_gltf(path, read_regular(path, "mesh", limit=MAX_ASSET_BYTES, follow=True))
+        with _trimesh_problems() as problems, _texture_guard():
             if suffix in LAS_SUFFIXES:
                 loaded = trimesh.Scene(read_las(path))
             else:
                 loaded = trimesh.load(path, force="scene", resolver=resolver, process=False)
-                _process(loaded, path, clean=process, merge=not _indexed(path, suffix))
-    except OSError as error:
-        raise SceneError(f"mesh {quoted(str(path))}: cannot read it ({error.strerror or error})") from error
+            _validate(loaded, path)
+            _skip_large_textures(loaded, problems)
+            _process(loaded, path, clean=process, merge=not _indexed(path, suffix))
     except SceneError:
         raise
+    except InputError as error:
+        raise SceneError(f"mesh {quoted(str(path))}: {error}") from None
+    except OSError as error:
+        raise SceneError(f"mesh {quoted(str(path))}: cannot read it ({error.strerror or error})") from error
     except Exception as error:  # trimesh's loaders raise anything from KeyError to struct.error
         reason = str(error)[:200] or f"{type(error).__name__}: truncated or malformed data"
         raise SceneError(f"mesh {quoted(str(path))}: not a readable {suffix} file ({reason})") from error
@@ -110,6 +133,7 @@ def read_mesh(
     drawable = (trimesh.Trimesh, trimesh.PointCloud)
     if not any(isinstance(g, drawable) and len(getattr(g, "faces", g.vertices)) for g in loaded.geometry.values()):
         raise SceneError(f"mesh {quoted(str(path))}: holds no triangles or points to render")
+    _check_bounds(loaded, path)
     for name in sorted(resolver.assets):
         digest.update(name.encode() + b"\0" + resolver.assets[name])
     return loaded, digest.hexdigest()
@@ -167,25 +191,120 @@ def _trimesh_problems() -> Iterator[list[str]]:
 
 
 def _process(loaded: trimesh.Scene, path: Path, *, clean: bool, merge: bool = True) -> None:
-    """trimesh's load-time processing (``clean``: drop non-finite vertices, and with ``merge`` merge
-    duplicates), done here so the faces with NaN or infinite vertices can be reported: they are not drawn (all
-    of them: blank frames). A scan that shares its vertices already skips the merge (seconds on millions)."""
-    total = bad = 0
+    """trimesh's load-time processing (``clean`` and ``merge``: merge duplicate vertices); the vertices and
+    faces it cannot draw were dropped by :func:`_validate` already, for every command alike. A scan that shares
+    its vertices already skips the merge (seconds on millions)."""
+    if not (clean and merge):
+        return
     for geometry in loaded.geometry.values():
         if isinstance(geometry, trimesh.Trimesh):
-            kept = None
-            if len(geometry.faces):
-                kept = np.isfinite(geometry.vertices).all(axis=1)[geometry.faces].all(axis=1)
-                total += len(geometry.faces)
-                bad += int((~kept).sum())
-            if clean and merge:
-                geometry.process()
-            elif clean and kept is not None and not kept.all():
-                geometry.update_faces(kept)
-    if bad:
-        what = "every face" if bad == total else f"{bad} of {total} faces"
-        warnings.warn(f"mesh {quoted(str(path))}: {what} has NaN or infinite vertex coordinates and is not "
-                      f"drawn", SceneWarning, stacklevel=2)
+            geometry.process()
+
+
+def _validate(loaded: trimesh.Scene, path: Path) -> None:
+    """Check every geometry before any native code (the renderer, the collision engine) sees it, the same for
+    every command: a coordinate beyond :data:`MAX_MESH_COORDINATE` or a face index outside the vertices is a
+    SceneError; NaN or infinite vertices, the faces that use them and degenerate faces (a vertex repeated) are
+    dropped, with one warning saying how many."""
+    bad_faces = total = bad_points = degenerate = 0
+    for name, geometry in loaded.geometry.items():
+        if not isinstance(geometry, trimesh.Trimesh | trimesh.PointCloud):
+            continue
+        vertices = np.asarray(geometry.vertices)
+        if vertices.ndim != 2 or (vertices.size and vertices.shape[1] != 3) or vertices.dtype.kind not in "fiu":
+            raise SceneError(f"mesh {quoted(str(path))}: geometry {quoted(name)} has vertices of shape "
+                             f"{vertices.shape}, expected (n, 3) numbers")
+        finite = np.isfinite(vertices).all(axis=1)
+        with np.errstate(invalid="ignore"):
+            huge = finite & (np.abs(vertices) > MAX_MESH_COORDINATE).any(axis=1)
+        if huge.any():
+            first = int(np.flatnonzero(huge)[0])
+            raise SceneError(f"mesh {quoted(str(path))}: vertex {first} of {quoted(name)} is at "
+                             f"{np.array2string(vertices[first], precision=3)}; mesh coordinates must lie within "
+                             f"+-{MAX_MESH_COORDINATE:g} (the bound of spec coordinates)")
+        if isinstance(geometry, trimesh.PointCloud):
+            if not finite.all():
+                bad_points += int((~finite).sum())
+                colours = geometry.colors if len(geometry.colors) == len(vertices) else None
+                geometry.vertices = vertices[finite]
+                if colours is not None:
+                    geometry.colors = np.asarray(colours)[finite]
+            continue
+        faces = np.asarray(geometry.faces)
+        if faces.size:
+            if faces.ndim != 2 or faces.shape[1] != 3 or faces.dtype.kind not in "iu":
+                raise SceneError(f"mesh {quoted(str(path))}: geometry {quoted(name)} has faces of shape "
+                                 f"{faces.shape}, expected (n, 3) vertex indices")
+            if faces.min() < 0 or faces.max() >= len(vertices):
+                raise SceneError(f"mesh {quoted(str(path))}: geometry {quoted(name)} has face indices in "
+                                 f"[{faces.min()}, {faces.max()}] but {len(vertices)} vertices")
+        total += len(faces)
+        kept = finite[faces].all(axis=1) if len(faces) else np.ones(0, dtype=bool)
+        repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2]) \
+            if len(faces) else np.zeros(0, dtype=bool)
+        bad_faces += int((~kept).sum())
+        degenerate += int((repeated & kept).sum())
+        if not (kept & ~repeated).all():
+            geometry.update_faces(kept & ~repeated)
+        if not finite.all():
+            if len(faces) == 0:  # a cloud of vertices without faces
+                bad_points += int((~finite).sum())
+            geometry.update_vertices(finite)
+    if bad_faces:
+        what = "every face" if bad_faces == total else f"{bad_faces} of {total} faces"
+        warnings.warn(f"mesh {quoted(str(path))}: {what} has NaN or infinite vertex coordinates; dropped, for "
+                      f"every command", SceneWarning, stacklevel=3)
+    if degenerate:
+        warnings.warn(f"mesh {quoted(str(path))}: {degenerate} degenerate face(s) (a vertex repeated) dropped",
+                      SceneWarning, stacklevel=3)
+    if bad_points:
+        warnings.warn(f"mesh {quoted(str(path))}: {bad_points} point(s) with NaN or infinite coordinates dropped",
+                      SceneWarning, stacklevel=3)
+
+
+def _check_bounds(loaded: trimesh.Scene, path: Path) -> None:
+    """The scene's world bounds (its node transforms applied) finite and within :data:`MAX_MESH_COORDINATE`."""
+    try:
+        bounds = loaded.bounds
+    except (ValueError, IndexError):  # trimesh on a graph it cannot place
+        bounds = np.full((2, 3), np.nan)
+    if bounds is None:
+        return
+    bounds = np.asarray(bounds, dtype=np.float64)
+    if not np.isfinite(bounds).all() or np.abs(bounds).max() > MAX_MESH_COORDINATE:
+        raise SceneError(f"mesh {quoted(str(path))}: its node transforms place geometry at "
+                         f"{np.array2string(bounds, precision=3)}; world coordinates must be finite and within "
+                         f"+-{MAX_MESH_COORDINATE:g}")
+
+
+@contextlib.contextmanager
+def _texture_guard() -> Iterator[None]:
+    """While trimesh loads: Pillow's decompression-bomb warning silenced (a texture over the limit is reported
+    by :func:`_skip_large_textures`, naming the mesh, and a bomb over Pillow's own error limit fails to load
+    with a warning)."""
+    from PIL import Image
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+        yield
+
+
+def _skip_large_textures(loaded: trimesh.Scene, problems: list[str]) -> None:
+    """Drop every texture of more than :data:`MAX_TEXTURE_PIXELS` (read from its header; decoding it would
+    take GBs), noting each in ``problems``."""
+    for name, geometry in loaded.geometry.items():
+        material = getattr(getattr(geometry, "visual", None), "material", None)
+        if material is None:
+            continue
+        for attribute in ("image", "baseColorTexture", "emissiveTexture", "normalTexture",
+                          "metallicRoughnessTexture", "occlusionTexture"):
+            image = getattr(material, attribute, None)
+            size = getattr(image, "size", None)
+            if isinstance(size, tuple) and len(size) == 2 and size[0] * size[1] > MAX_TEXTURE_PIXELS:
+                with contextlib.suppress(AttributeError, TypeError, ValueError):
+                    setattr(material, attribute, None)
+                problems.append(f"texture {attribute} of {quoted(name)} is {size[0]}x{size[1]} pixels, more than "
+                                f"{MAX_TEXTURE_PIXELS} (skipped)")
 
 
 def source_scene(
