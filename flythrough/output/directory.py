@@ -45,6 +45,7 @@ from flythrough.safeio import (
     write_atomic,
 )
 
+
 class RenderDirectory:
     """A frame directory: ``manifest.json``, the frames its pattern names, and ``.flythrough/`` state."""
 

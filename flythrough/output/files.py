@@ -183,7 +183,7 @@ def npy_complete(path: Path, shape: tuple[int, ...]) -> bool:
                 return False
             read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
                            else np.lib.format.read_array_header_2_0)
-            found, fortran, dtype = read_header(handle, max_header_size=10_000)
+            found, _, dtype = read_header(handle, max_header_size=10_000)
             if dtype.hasobject or tuple(found[: len(shape)]) != tuple(shape):
                 return False
             return os.fstat(handle.fileno()).st_size == handle.tell() + int(np.prod(found)) * dtype.itemsize

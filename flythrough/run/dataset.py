@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flythrough.errors import InputError
 from flythrough.export.choices import DATASETS
 from flythrough.export.dataset import (
     DatasetFrame,
@@ -29,9 +30,8 @@ from flythrough.export.dataset import (
     world_turn,
 )
 from flythrough.gl.offscreen import Offscreen
-from flythrough.output.directory import RenderDirectory
-from flythrough.errors import InputError
 from flythrough.limits import MAX_STATE_BYTES
+from flythrough.output.directory import RenderDirectory
 from flythrough.output.files import npy_complete, png_complete
 from flythrough.output.manifest import STATE_DIR
 from flythrough.render.passes import PassScene

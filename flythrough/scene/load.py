@@ -28,8 +28,8 @@ from trimesh.resolvers import FilePathResolver
 from flythrough.errors import InputError, SceneError, SceneWarning, quoted
 from flythrough.limits import MAX_ASSET_BYTES, MAX_MESH_COORDINATE, MAX_TEXTURE_PIXELS
 from flythrough.safeio import confine, open_regular, read_regular
-from flythrough.scene.headers import check_header
 from flythrough.scene.builtins import BUILTIN_SCENES, builtin_scene
+from flythrough.scene.headers import check_header
 from flythrough.scene.meshes import ply_counts
 from flythrough.scene.nodes import ObjectSource, object_geometry, static_bounds, static_scene, swept_bounds
 from flythrough.scene.points import LAS_SUFFIXES, read_las
