@@ -4,6 +4,7 @@ directory may be created, changed or deleted."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -404,11 +405,31 @@ def _alive(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
+def _is_ffmpeg(pid: int) -> bool:
+    """Whether process ``pid`` runs ffmpeg already (not Python between fork and exec)."""
+    try:
+        return "ffmpeg" in os.readlink(f"/proc/{pid}/exe")
+    except OSError:
+        return False
+
+
+def _wait_for(condition, seconds: float, what: str) -> None:
+    """Poll ``condition()`` until it holds; fail naming ``what`` after ``seconds``."""
+    import time
+
+    deadline = time.monotonic() + seconds
+    while not condition():
+        assert time.monotonic() < deadline, f"{what} (waited {seconds:g} s)"
+        time.sleep(0.02)
+
+
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc to find ffmpeg")
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGKILL"])
 def test_a_stopped_video_takes_ffmpeg_with_it_and_the_next_run_cleans_up(tmp_path, sig):
+    """Waits for states, never for a time: the signal goes when ffmpeg runs (exec'd, not a forked Python) and
+    has written to the partial, so frames are flowing; every wait is bounded and the process is killed if the
+    test fails, so a stuck encode fails this test instead of hanging the suite."""
     import signal
-    import time
 
     frames = tmp_path / "frames"
     frames.mkdir()
@@ -418,22 +439,27 @@ def test_a_stopped_video_takes_ffmpeg_with_it_and_the_next_run_cleans_up(tmp_pat
     out = tmp_path / "out"
     process = subprocess.Popen(cli_command("video", frames, "-o", out / "v.mp4", "--repeat", "10000", "--quiet"),
                                stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    encoder = []
-    while not (encoder and any(out.glob(".v.mp4.*.tmp"))):  # ffmpeg runs, writing the partial (80 000 frames)
-        assert process.poll() is None, process.communicate()
-        assert time.monotonic() < deadline, "ffmpeg never started writing"
-        encoder = _children(process.pid)
-        time.sleep(0.01)
-    process.send_signal(getattr(signal, sig))
-    _, stderr = process.communicate(timeout=60)
-    for _ in range(500):  # the kernel delivers the parent-death signal as the parent exits
-        if not any(_alive(pid) for pid in encoder):
-            break
-        time.sleep(0.01)
-    assert not any(_alive(pid) for pid in encoder), "ffmpeg outlived flythrough"
+    encoder: list[int] = []
+    try:
+        def encoding() -> bool:  # ffmpeg runs and has written to the partial (80 000 frames to go)
+            assert process.poll() is None, process.communicate()
+            encoder[:] = [pid for pid in _children(process.pid) if _is_ffmpeg(pid)]
+            return bool(encoder) and any(p.stat().st_size for p in out.glob(".v.mp4.*.tmp"))
+
+        _wait_for(encoding, 120, "ffmpeg never started writing")
+        process.send_signal(getattr(signal, sig))
+        _, stderr = process.communicate(timeout=120)
+        # the kernel delivers the parent-death signal as the parent exits
+        _wait_for(lambda: not any(_alive(pid) for pid in encoder), 60, "ffmpeg outlived flythrough")
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate(timeout=60)
+        for pid in encoder:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
     if sig == "SIGTERM":
-        assert process.returncode == 143 and "interrupted (SIGTERM)" in stderr and "Traceback" not in stderr
+        assert process.returncode == 143 and "interrupted (SIGTERM)" in stderr and "Traceback" not in stderr, stderr
         assert sorted(p.name for p in out.iterdir()) == []
     else:
         assert process.returncode == -signal.SIGKILL
@@ -441,6 +467,39 @@ def test_a_stopped_video_takes_ffmpeg_with_it_and_the_next_run_cleans_up(tmp_pat
     done = run_cli("video", frames, "-o", out / "v.gif", "--quiet")
     assert done.returncode == 0, done.stderr
     assert sorted(p.name for p in out.iterdir()) == ["v.gif"]  # stale partials and palettes removed
+
+
+def test_a_stop_while_ffmpeg_starts_still_ends_it(tmp_path, monkeypatch):
+    """A SIGTERM taken while Popen is starting ffmpeg (the window the test above cannot aim at) is held until
+    the encoder is known, then ends it like any other stop: no ffmpeg left, no partial."""
+    import signal
+
+    from flythrough.cli import Terminated, _terminate
+    from flythrough.output import video
+
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for i in range(2):
+        Image.new("RGB", (16, 16)).save(frames / f"frame_{i:06d}.png")
+    started = []
+    popen = subprocess.Popen
+
+    def stopped_meanwhile(command, *args, **kwargs):
+        child = popen(command, *args, **kwargs)
+        if "rawvideo" in command:  # the encoder, not imageio-ffmpeg's probe of its binary
+            started.append(child)
+            signal.raise_signal(signal.SIGTERM)  # as if it came before Popen returned
+        return child
+
+    monkeypatch.setattr(video.subprocess, "Popen", stopped_meanwhile)
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        with pytest.raises(Terminated):
+            video.encode_video(frames, tmp_path / "out" / "v.mp4")
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert started and started[0].poll() is not None  # ended and reaped
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == []
 
 
 # --- 6. consistency: scene files -----------------------------------------------------------------------------

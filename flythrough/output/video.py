@@ -11,15 +11,18 @@ file under the final name.
 from __future__ import annotations
 
 import contextlib
+import errno
 import math
 import numbers
 import os
 import re
+import select
 import signal
 import stat
 import subprocess
 import sys
 import tempfile
+import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor
@@ -242,9 +245,23 @@ def read_frame(path: Path, size: tuple[int, int], *, even: bool = False) -> np.n
     return np.pad(rgb, ((0, size[1] % 2), (0, size[0] % 2), (0, 0)), mode="edge")
 
 
+#: The signals that stop a command: only the main thread takes them (it alone runs Python's handlers).
+_STOPS = {signal.SIGINT, signal.SIGTERM}
+#: Seconds a blocked write to ffmpeg waits before the main thread looks at pending signals again.
+_POLL = 0.1
+#: Seconds ffmpeg may take no frame data at all before it is taken for hung.
+STALL_AFTER = 300.0
+
+
+def _main_thread_only() -> None:
+    """Block the stop signals in a worker thread, so the kernel always hands them to the main thread: a
+    signal taken by a worker would leave the main thread blocked in a write, its handler waiting."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, _STOPS)
+
+
 def prefetch(function: Callable, items: Iterable, *, depth: int = _PREFETCH) -> Iterator:
     """``map(function, items)`` computed up to ``depth`` items ahead in a worker thread, in order."""
-    with ThreadPoolExecutor(max_workers=1) as pool:
+    with ThreadPoolExecutor(max_workers=1, initializer=_main_thread_only) as pool:
         pending: deque = deque()
         try:
             for item in items:
@@ -256,6 +273,27 @@ def prefetch(function: Callable, items: Iterable, *, depth: int = _PREFETCH) -> 
         finally:
             for future in pending:
                 future.cancel()
+
+
+def _feed(process: subprocess.Popen, data: memoryview, *, stall_after: float = STALL_AFTER) -> None:
+    """Write ``data`` to ffmpeg's stdin (non-blocking) in waits of at most ``_POLL`` seconds, so a signal is
+    handled within that time however slowly ffmpeg reads; BrokenPipeError when ffmpeg quits, VideoError when
+    it takes nothing for ``stall_after`` seconds."""
+    fd = process.stdin.fileno()
+    last = time.monotonic()
+    while data:
+        try:
+            written = os.write(fd, data)
+        except BlockingIOError:
+            written = 0
+        if written:
+            data, last = data[written:], time.monotonic()
+            continue
+        if process.poll() is not None:
+            raise BrokenPipeError(errno.EPIPE, "ffmpeg exited")
+        if time.monotonic() - last > stall_after:
+            raise VideoError(f"ffmpeg took no frame data for {stall_after:g} s; stopped it")
+        select.select([], [fd], [], _POLL)
 
 
 def _ffmpeg(
@@ -280,13 +318,17 @@ def _ffmpeg(
         command += ["-i", str(extra_input)]
     command += [*output_args, str(output)]
     with tempfile.TemporaryFile() as log:
-        process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=log,
-                                   preexec_fn=_die_with_parent(os.getpid()))
+        with _stops_deferred() as stopped:  # a stop inside Popen would leave an ffmpeg nobody ends
+            process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=log,
+                                       preexec_fn=_die_with_parent(os.getpid()))
         try:
+            for signum in stopped:  # raised here, where ffmpeg is ended with the rest
+                signal.raise_signal(signum)
+            os.set_blocking(process.stdin.fileno(), False)
             frames = contextlib.closing(prefetch(lambda path: read_frame(path, size, even=even), paths))
             with frames as decoded:
                 for frame in tqdm(decoded, total=len(paths), unit="frame", disable=not progress, leave=False):
-                    process.stdin.write(frame.data if frame.flags.c_contiguous else frame.tobytes())
+                    _feed(process, memoryview(np.ascontiguousarray(frame)).cast("B"))
             process.stdin.close()
         except BrokenPipeError:
             pass  # ffmpeg quit early; its log below says why
@@ -297,11 +339,37 @@ def _ffmpeg(
         finally:
             with contextlib.suppress(BrokenPipeError):
                 process.stdin.close()
-        status = process.wait()
+        try:
+            status = process.wait()
+        except BaseException:  # stopped while ffmpeg finishes: it ends with this process
+            process.kill()
+            process.wait()
+            raise
         if status != 0:
             log.seek(0)
             message = log.read().decode(errors="replace").strip()[-2000:]
             raise VideoError(f"ffmpeg failed (exit status {status}) writing {str(output)!r}:\n{message}")
+
+
+@contextlib.contextmanager
+def _stops_deferred() -> Iterator[list[int]]:
+    """Within the block, SIGINT and SIGTERM are only noted (in the list it yields), their handlers put back
+    after it; outside the main thread (where handlers cannot be set) nothing changes."""
+    import threading
+
+    noted: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield noted
+        return
+    previous = {signum: signal.getsignal(signum) for signum in _STOPS}
+    deferred = [signum for signum, handler in previous.items() if callable(handler)]
+    for signum in deferred:
+        signal.signal(signum, lambda number, frame: noted.append(number))
+    try:
+        yield noted
+    finally:
+        for signum in deferred:
+            signal.signal(signum, previous[signum])
 
 
 def _die_with_parent(parent: int) -> Callable[[], None] | None:
