@@ -502,6 +502,53 @@ def test_a_stop_while_ffmpeg_starts_still_ends_it(tmp_path, monkeypatch):
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == []
 
 
+_BLOCKED_FEED = """
+import os, signal, subprocess, sys, threading, time
+from flythrough.output.video import _feed
+helper = threading.Thread(target=time.sleep, args=(120,), daemon=True)
+helper.start()  # takes SIGTERM: the main thread blocks it below, as when a library thread is handed the signal
+child = subprocess.Popen(["sleep", "120"], stdin=subprocess.PIPE)  # an encoder that never reads
+signal.signal(signal.SIGTERM, lambda *_: (child.kill(), child.wait(), sys.exit(143)))
+signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+os.set_blocking(child.stdin.fileno(), False)
+print("feeding", flush=True)
+try:
+    _feed(child, memoryview(bytes(1 << 20)), stall_after=%s)
+except Exception as error:
+    print(error, file=sys.stderr)
+    sys.exit(1)
+finally:
+    child.kill()
+    child.wait()
+"""
+
+
+def test_a_stop_handled_by_another_thread_ends_a_write_to_a_stuck_encoder():
+    """The hang seen under load: the signal's C handler ran on another thread, so the main thread, blocked in a
+    write to an ffmpeg that reads nothing, never returned to run the Python handler. The feed waits in slices
+    of 0.1 s, so the pending handler runs and the process ends at once."""
+    import signal
+    import sys
+
+    process = subprocess.Popen([sys.executable, "-c", _BLOCKED_FEED % "600"], stdout=subprocess.PIPE, text=True)
+    try:
+        assert process.stdout.readline().strip() == "feeding"
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(timeout=30) == 143
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(timeout=30)
+
+
+def test_an_encoder_that_takes_nothing_is_a_clean_error():
+    import sys
+
+    result = subprocess.run([sys.executable, "-c", _BLOCKED_FEED % "0.5"], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 1 and "ffmpeg took no frame data for 0.5 s" in result.stderr, result.stderr
+
+
 # --- 6. consistency: scene files -----------------------------------------------------------------------------
 
 
