@@ -34,7 +34,7 @@ from flythrough.errors import InputError, WriteError, quoted
 
 #: The longest file name (one path component) Linux and macOS file systems take, in bytes.
 NAME_MAX = 255
-_TEMP = re.compile(r"^\..*\.(?P<host>[^.]*)\.(?P<pid>\d+)\.[0-9a-f]{16}\.tmp$")
+_TEMP = re.compile(r"^\..*\.(?P<host>[^.]*)\.(?P<pid>\d{1,10})\.[0-9a-f]{16}\.tmp$")
 _FLAGS = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
 
 

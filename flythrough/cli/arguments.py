@@ -6,7 +6,7 @@ import argparse
 import re
 from collections.abc import Callable
 
-_SIZE = re.compile(r"^\s*(\d+)\s*[xX×]\s*(\d+)\s*$")
+_SIZE = re.compile(r"^\s*(\d{1,9})\s*[xX×]\s*(\d{1,9})\s*$")
 
 
 def frame_size(text: str) -> tuple[int, int]:

@@ -20,7 +20,7 @@ from flythrough.export.axes import rotation_to
 
 BLENDER_UP = (0.0, 0.0, 1.0)
 
-_SCRIPT = '''"""flythrough shot for Blender: blender --background --python {name}"""
+_SCRIPT = '''{docstring}
 import math
 
 import bpy
@@ -89,6 +89,7 @@ def blender_script(poses: Poses, *, width: int, height: int, fps: float, near: f
         for index, (matrix, fov) in enumerate(zip(matrices, poses.fov, strict=True))
     )
     return _SCRIPT.format(
-        name=name, width=int(width), height=int(height), fps=float(fps), near=float(near), far=float(far),
+        docstring=repr(f"flythrough shot for Blender: blender --background --python {name}"),  # a name is data
+        width=int(width), height=int(height), fps=float(fps), near=float(near), far=float(far),
         frames=f"[\n    {frames},\n]", animate_fov=bool(np.ptp(poses.fov) > 0),
     )

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Mapping
@@ -20,7 +19,7 @@ def to_toml(data: Mapping[str, Any], *, comments: Mapping[str, str] | None = Non
     arrays for other sequences; ``comments`` by field path (``"path.position.keys"``) go above their line,
     ``header`` (lines) on top."""
     comments = comments or {}
-    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+    lines = [f"# {_escaped(line)}".rstrip() for line in header.splitlines()]
 
     def tables(value: Any) -> bool:
         return isinstance(value, list | tuple) and bool(value) and all(isinstance(v, Mapping) for v in value)
@@ -34,7 +33,7 @@ def to_toml(data: Mapping[str, Any], *, comments: Mapping[str, str] | None = Non
         for key, value in scalars.items():
             note = comments.get(f"{prefix}.{key}" if prefix else key)
             if note:
-                lines.extend(f"# {line}" for line in note.splitlines())
+                lines.extend(f"# {_escaped(line)}" for line in note.splitlines())
             lines.append(f"{key} = {_value(value)}")
         for key, value in values.items():
             if isinstance(value, Mapping):
@@ -57,7 +56,9 @@ def _value(value: Any) -> str:
             raise InputError(f"TOML cannot hold the number {value!r}")
         return repr(float(value))
     if isinstance(value, str):
-        return json.dumps(value)
+        if any(0xD800 <= ord(char) < 0xE000 for char in value):  # a file name's undecodable bytes
+            raise InputError(f"TOML cannot hold {value!r}: it is not valid UTF-8 text")
+        return '"' + _escaped(value.replace("\\", "\\\\").replace('"', '\\"')) + '"'
     if isinstance(value, list | tuple | np.ndarray):
         items = [_value(v) for v in value]
         if any(isinstance(v, list | tuple | np.ndarray) for v in value):
@@ -67,6 +68,14 @@ def _value(value: Any) -> str:
             return "[\n" + "".join(f"    {row},\n" for row in rows) + "]"
         return "[" + ", ".join(items) + "]"
     raise InputError(f"cannot write {value!r} ({type(value).__name__}) to TOML")
+
+
+def _escaped(text: str) -> str:
+    """``text`` with every character TOML forbids raw in a string or a comment (control characters but tab,
+    DEL, lone surrogates) as a ``\\uXXXX`` escape: a name from a user is data, it never ends a string or a line.
+    (In a comment the escape is only shown, which is all a comment is for.)"""
+    return "".join(f"\\u{ord(char):04x}" if (ord(char) < 0x20 and char != "\t") or 0x7F <= ord(char) < 0xA0
+                   or 0xD800 <= ord(char) < 0xE000 else char for char in text)
 
 
 def shot_data(shot: Shot, *, folder: Path) -> dict[str, Any]:

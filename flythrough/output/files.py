@@ -20,9 +20,10 @@ from flythrough.errors import InputError, RenderError, VideoError, quoted
 from flythrough.limits import MAX_FRAME_SIDE, max_frame_bytes
 from flythrough.safeio import hash_regular, open_regular, read_regular
 
-_SLICE = re.compile(r"^\s*(-?\d*)\s*(?::\s*(-?\d*)\s*(?::\s*(-?\d*)\s*)?)?$")
+#: Numbers have at most 18 digits, so int() never meets its 4300-digit limit (a ValueError traceback).
+_SLICE = re.compile(r"^\s*(-?\d{0,18})\s*(?::\s*(-?\d{0,18})\s*(?::\s*(-?\d{0,18})\s*)?)?$")
 _IEND = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the last chunk of every PNG: length 0, type, CRC
-_SHARD = re.compile(r"^\s*(\d+)\s*/\s*(\d+)\s*$")
+_SHARD = re.compile(r"^\s*(\d{1,18})\s*/\s*(\d{1,18})\s*$")
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _LARGEST_FRAME = max_frame_bytes(MAX_FRAME_SIDE, MAX_FRAME_SIDE)
 

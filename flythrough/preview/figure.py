@@ -29,7 +29,7 @@ FORMATS = {".png": "png", ".svg": "svg"}
 
 def parse_size(text: str) -> tuple[int, int]:
     """``"1600x1000"`` -> (1600, 1000): width and height in pixels."""
-    match = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", str(text))
+    match = re.fullmatch(r"\s*(\d{1,9})\s*[xX×]\s*(\d{1,9})\s*", str(text))
     low, high = SIZE_RANGE
     if not match:
         raise InputError(f"--size must be WIDTHxHEIGHT in pixels such as 1600x1000, got {text!r}")

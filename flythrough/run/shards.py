@@ -14,6 +14,7 @@ log shows why a process rendered the frames it did. Looked for in this order:
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -39,7 +40,7 @@ class EnvShard:
 
 def _integer(env: Mapping[str, str], name: str) -> int:
     text = env[name].strip()
-    if not text.isdigit():
+    if not re.fullmatch(r"[0-9]{1,18}", text):  # not str.isdigit(): '²' passes it, and int() fails on it
         raise InputError(f"--shard-from-env: {name}={env[name]!r} is not a non-negative integer")
     return int(text)
 

@@ -1,0 +1,81 @@
+"""Hardening, round two, at the command line: values a user (or a batch system, or a file name) hands flythrough
+are data. Names never become code in what it generates; numbers past what the spec and the machine allow are a
+clean error naming the field and the number, before any work; derived sizes meet the same limits.
+"""
+
+from __future__ import annotations
+
+import ast
+import os
+import subprocess
+import sys
+
+import pytest
+import tomllib
+import trimesh
+from cli_helpers import run_cli
+from factory import init_spec
+from sandbox import clean_error
+
+from flythrough.errors import InputError
+from flythrough.run.shards import shard_from_env
+
+#: A name that closes a docstring or a TOML string and runs code, or starts a table, or holds characters TOML
+#: forbids raw (DEL, a control character) or escapes wrongly (a character outside the BMP).
+HOSTILE = 'a"""+str(__import__("os").system("touch PWNED"))+"""\n[evil]\x7f\x01\U0001f3a5'
+
+
+# --- 16. code injection through a file name -----------------------------------------------------------------
+
+
+def test_a_file_name_never_becomes_code_in_a_blender_script(tmp_path):
+    spec = init_spec(tmp_path)
+    name = HOSTILE.replace("\n", " ") + ".py"
+    result = run_cli("poses", spec, "--format", "blender", "-o", tmp_path / name)
+    assert result.returncode == 0, result.stderr
+    script = tmp_path / name
+    module = ast.parse(script.read_text())
+    assert ast.get_docstring(module).endswith(f"--python {name}")
+    ran = subprocess.run([sys.executable, script.name], cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert "No module named 'bpy'" in ran.stderr  # line one ran as a docstring, the import of bpy came next
+    assert not (tmp_path / "PWNED").exists()
+
+
+def test_a_mesh_name_is_a_string_in_the_spec_init_writes(tmp_path):
+    mesh = tmp_path / (HOSTILE + ".ply")
+    trimesh.creation.box().export(mesh)
+    spec = tmp_path / "shot.toml"
+    made = run_cli("init", mesh, "-o", spec)
+    assert made.returncode == 0, made.stderr
+    data = tomllib.loads(spec.read_text(encoding="utf-8"))
+    assert data["scene"]["mesh"] == mesh.name and "evil" not in data
+    checked = run_cli("validate", spec)
+    assert checked.returncode == 0, checked.stderr
+
+
+# --- 12. environment values ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("env", [
+    {"FLYTHROUGH_SHARD": "\u00b2/3"},
+    {"FLYTHROUGH_SHARD": "0/" + "1" * 5000},
+    {"SLURM_ARRAY_TASK_ID": "\u00b2", "SLURM_ARRAY_TASK_COUNT": "3"},
+    {"SLURM_ARRAY_TASK_ID": "0", "SLURM_ARRAY_TASK_COUNT": "9" * 5000},
+    {"JOB_COMPLETION_INDEX": "\u00b2"},
+    {"JOB_COMPLETION_INDEX": "1" * 4301},
+], ids=["superscript shard", "5000-digit shard", "superscript Slurm id", "5000-digit Slurm count",
+        "superscript index", "4301-digit index"])
+def test_an_environment_value_int_cannot_read_is_a_clean_error(env):
+    culprit = next(name for name, value in env.items() if not value.isascii() or len(value) > 1)
+    with pytest.raises(InputError, match="--shard" if culprit == "FLYTHROUGH_SHARD" else f"{culprit}="):
+        shard_from_env(env, shard_count=3)
+
+
+def test_a_shard_or_frame_range_of_thousands_of_digits_is_a_clean_error(tmp_path):
+    spec = init_spec(tmp_path)
+    digits = "1" * 5000
+    for args, fragment in [(("--shard", f"0/{digits}"), "--shard"), (("--frames", f"0:{digits}"), "--frames"),
+                           (("--shard-from-env", "--shard-count", "3"), "JOB_COMPLETION_INDEX")]:
+        result = run_cli("render", spec, *args, env={**os.environ, "JOB_COMPLETION_INDEX": digits})
+        clean_error(result, 2, fragment)
+        assert not (tmp_path / "renders").exists()
