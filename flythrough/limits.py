@@ -14,6 +14,12 @@ MAX_KEYS = 10_000
 #: Largest absolute coordinate of a key, in scene units: squares and products of coordinates, derivatives
 #: and arc lengths stay far inside the float64 range (about 1.8e308), with digits to spare for the path.
 MAX_COORDINATE = 1e12
+#: Largest distance (clip planes, clearance, radius, aperture, focus): across the coordinate box, rounded up.
+MAX_DISTANCE = 4e12
+#: Smallest near clip plane, in scene units: a projection built from less loses every depth to rounding.
+MIN_NEAR = 1e-6
+#: Smallest field of view in degrees (a 36 arc-second telescope): a narrower one overflows the projection.
+MIN_FOV = 0.01
 #: Bytes of a spec file: 10 000 keys of full-precision floats take about 0.6 MB per channel.
 MAX_SPEC_BYTES = 4 * 2**20
 #: Nesting of tables and arrays in a spec (a key list is 2 deep, the deepest table 3).

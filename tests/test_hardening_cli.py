@@ -9,16 +9,19 @@ import ast
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import tomllib
 import trimesh
 from cli_helpers import run_cli
-from factory import init_spec
+from factory import init_spec, spec_dict
 from sandbox import clean_error
 
-from flythrough.errors import InputError
+from flythrough.errors import InputError, SpecError
+from flythrough.export.spec_text import to_toml
 from flythrough.run.shards import shard_from_env
+from flythrough.spec import parse_spec
 
 #: A name that closes a docstring or a TOML string and runs code, or starts a table, or holds characters TOML
 #: forbids raw (DEL, a control character) or escapes wrongly (a character outside the BMP).
@@ -79,3 +82,54 @@ def test_a_shard_or_frame_range_of_thousands_of_digits_is_a_clean_error(tmp_path
         result = run_cli("render", spec, *args, env={**os.environ, "JOB_COMPLETION_INDEX": digits})
         clean_error(result, 2, fragment)
         assert not (tmp_path / "renders").exists()
+
+
+# --- 8. limits bypassed by derived values -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("rate", ["0.02", "0.001", "1e-300"])
+def test_a_retimed_duration_meets_the_frame_limit(tmp_path, rate):
+    spec = init_spec(tmp_path)
+    text = spec.read_text().replace("retime = false", f"retime = true\nmax_turn_rate = {rate}")
+    spec.write_text(text.replace("duration = 6.0", "duration = 0.2"))
+    for command in ("validate", "render"):
+        result = run_cli(command, spec, *(["--quiet"] if command == "render" else []))
+        clean_error(result, 2, "path.retime", "frames", "more than the 100000 frames")
+        assert not (tmp_path / "renders").exists()
+    frames = float(result.stderr.split(" frames at ")[0].rsplit("(", 1)[1])
+    assert frames > 100_000  # the number it would have been
+
+
+# --- 9. numbers outside the documented bounds ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("section", "field", "value"), [
+    ("path", "seed", -1), ("path", "seed", 2**64), ("path", "radius", 1e300), ("path", "count", 10**9),
+    ("camera", "fov", 1e-300), ("camera", "near", 1e-300), ("camera", "far", 1e308),
+    ("camera", "aperture", 1e300), ("camera", "f_stop", 1e-300), ("camera", "focus", 1e300),
+    ("camera", "clearance", 1e300), ("camera", "sensor_height", 1e-300), ("scene", "point_size_world", 1e300),
+])
+def test_every_numeric_field_is_bounded_naming_its_path(section, field, value):
+    sampler = {"sampler": "sphere", "count": 4, "radius": 5.0, "target": [0.0, 0.5, 0.0]}
+    data = spec_dict(sampler) if section == "path" else spec_dict()
+    data.setdefault(section, {})[field] = value
+    with pytest.raises(SpecError, match=rf"{section}\.{field}: expected"):
+        parse_spec(data, source=Path("shot.toml"))
+
+
+def test_a_keyed_fov_is_bounded_like_the_cameras(tmp_path):
+    data = spec_dict()
+    data["path"]["fov"] = {"keys": [50.0, 1e-300, 200.0, 40.0]}
+    with pytest.raises(SpecError) as raised:
+        parse_spec(data, source=Path("shot.toml"))
+    assert [p.split(":")[0] for p in raised.value.problems] == ["path.fov.keys[1]", "path.fov.keys[2]"]
+
+
+def test_a_sampler_at_the_largest_radius_validates_and_renders(tmp_path):
+    spec = tmp_path / "shot.toml"
+    spec.write_text(to_toml(spec_dict({"sampler": "sphere", "count": 2, "radius": 4e12, "target": [0.0, 0.5, 0.0]},
+                                      output={"width": 32, "height": 24, "fps": 30.0})))
+    for command in (("validate", spec), ("render", spec, "-o", tmp_path / "out", "--quiet")):
+        result = run_cli(*command)
+        assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr[-2000:]
+    assert sorted(p.name for p in (tmp_path / "out").glob("*.png")) == ["frame_000000.png", "frame_000001.png"]

@@ -16,6 +16,8 @@ import numpy as np
 
 from flythrough.animation.camera import poses_at, shot_times
 from flythrough.animation.runs import true_runs
+from flythrough.errors import SpecError
+from flythrough.limits import MAX_FRAMES
 from flythrough.spec import Shot
 from flythrough.timing import timing_curve
 from flythrough.timing.retime import capped_pacing
@@ -123,7 +125,15 @@ def paced(shot: Shot) -> Shot:
                            cap=path.max_turn_rate, duration=shot.output.duration)
     if result is None:
         return shot
-    frames = round(result.duration * shot.output.fps) if result.grew else shot.output.frames
+    frames = shot.output.frames
+    if result.grew:
+        exact = result.duration * shot.output.fps  # a derived size: the same limit as a written duration
+        if not exact <= MAX_FRAMES:
+            raise SpecError(shot.source, [
+                f"path.retime: re-pacing under max_turn_rate = {path.max_turn_rate:g} deg/s would make the shot "
+                f"{result.duration:.6g} s long ({exact:.6g} frames at {shot.output.fps:g} fps), more than the "
+                f"{MAX_FRAMES} frames one shot may have; raise max_turn_rate or slow the camera where it turns"])
+        frames = round(exact)
     output = shot.output.model_copy(update={"duration": result.duration, "frames": frames})
     keyed = path.model_copy(update={"timing": [tuple(pair) for pair in result.keys.tolist()]})
     return shot.model_copy(update={"path": keyed, "output": output})

@@ -11,6 +11,7 @@ from typing import Annotated
 
 from pydantic import Field, PlainValidator, model_validator
 
+from flythrough.limits import MAX_DISTANCE, MIN_FOV, MIN_NEAR
 from flythrough.spec.fields import Number, StrictModel
 from flythrough.spec.messages import problem_at, raise_problems
 
@@ -18,23 +19,26 @@ from flythrough.spec.messages import problem_at, raise_problems
 def _focus_value(value: object) -> str | float:
     if value == "look_at":
         return value
-    if isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value) and value > 0:
+    if isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value) \
+            and 0 < value <= MAX_DISTANCE:
         return float(value)
-    raise ValueError(f"expected \"look_at\" or a positive focus distance in scene units, got {value!r}")
+    raise ValueError(f"expected \"look_at\" or a positive focus distance in scene units (at most {MAX_DISTANCE:g}), "
+                     f"got {value!r}")
 
 
 class Camera(StrictModel):
     """Lens: vertical field of view, clip planes (None: automatic from the scene bounds), shutter, aperture."""
 
-    fov: Number = Field(50.0, gt=0.0, lt=180.0)
-    near: Number | None = Field(None, gt=0.0)
-    far: Number | None = Field(None, gt=0.0)
-    clearance: Number = Field(0.0, ge=0.0)
+    fov: Number = Field(50.0, ge=MIN_FOV, lt=180.0)
+    near: Number | None = Field(None, ge=MIN_NEAR, le=MAX_DISTANCE)
+    far: Number | None = Field(None, gt=MIN_NEAR, le=MAX_DISTANCE)
+    clearance: Number = Field(0.0, ge=0.0, le=MAX_DISTANCE)
     shutter: Number = Field(0.0, ge=0.0, le=1.0)
     motion_samples: int = Field(8, ge=1, le=256)
-    aperture: Number | None = Field(None, ge=0.0)
-    f_stop: Number | None = Field(None, gt=0.0)
-    sensor_height: Number = Field(24.0, gt=0.0)
+    aperture: Number | None = Field(None, ge=0.0, le=MAX_DISTANCE)
+    #: f/0.01 to f/10 000: a wider f-stop gives an aperture past any scene (a focal length over 1e-300 is 1e300).
+    f_stop: Number | None = Field(None, ge=0.01, le=10_000.0)
+    sensor_height: Number = Field(24.0, ge=0.01, le=10_000.0)
     focus: Annotated[str | float, PlainValidator(_focus_value)] | None = None
     lens_samples: int = Field(16, ge=1, le=256)
 

@@ -13,6 +13,7 @@ from typing import Annotated, Literal
 from pydantic import BeforeValidator, Field, PlainValidator, field_validator, model_validator
 
 from flythrough.curves import INTERPOLATING
+from flythrough.limits import MAX_DISTANCE, MAX_FRAMES, MIN_FOV
 from flythrough.spec.channels import Channel, LookAtChannel, PointChannel, ScalarChannel, channel_problems
 from flythrough.spec.fields import Coordinate, Number, StrictModel, Timing, Vec3, finite_vector
 from flythrough.spec.messages import problem_at, raise_problems, split_problem
@@ -66,8 +67,9 @@ def _radius(value: object) -> tuple[float, float] | None:
     pair = [value, value] if isinstance(value, int | float) and not isinstance(value, bool) else value
     ok = isinstance(pair, list | tuple) and len(pair) == 2
     ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in pair)
-    if not ok or not 0 < pair[0] <= pair[1]:
-        raise ValueError(f"expected a radius > 0 or a range [min, max] with 0 < min <= max, got {value!r}")
+    if not ok or not 0 < pair[0] <= pair[1] <= MAX_DISTANCE:
+        raise ValueError(f"expected a radius > 0 or a range [min, max] with 0 < min <= max, at most "
+                         f"{MAX_DISTANCE:g}, got {value!r}")
     return float(pair[0]), float(pair[1])
 
 
@@ -131,8 +133,8 @@ class CameraPath(StrictModel):
     orientation: OrientationChannel | None = None
     # Viewpoint samplers instead of a path (flythrough.animation.views): views around the target.
     sampler: Literal["sphere", "random"] | None = None
-    count: int | None = Field(None, ge=1)
-    seed: int = 0
+    count: int | None = Field(None, ge=1, le=MAX_FRAMES)  # a view is a frame
+    seed: int = Field(0, ge=0, le=2**64 - 1)  # what numpy's generator takes
     radius: Annotated[tuple[float, float] | None, BeforeValidator(_radius)] = None
     hemisphere: bool = False
     box: list[Vec3] | None = Field(None, min_length=2, max_length=2)
@@ -157,12 +159,14 @@ class CameraPath(StrictModel):
 
     @model_validator(mode="after")
     def _consistent(self) -> CameraPath:
+        fovs = [problem_at(f"fov.keys[{i}]", f"expected a field of view in [{MIN_FOV:g}, 180) degrees, got {key}")
+                for i, key in enumerate(self.fov.keys if self.fov is not None else []) if not MIN_FOV <= key < 180.0]
         if self.sampler is not None or self.position is None:
             moving = [problem_at(field, "a sampler's views look at a fixed target [x, y, z], not a moving object")
                       for field, given in (("target", self.target_object), ("follow", self.follow)) if given]
-            raise_problems([problem_at(field, message) for field, message in sampler_problems(self)] + moving)
+            raise_problems([problem_at(field, message) for field, message in sampler_problems(self)] + moving + fovs)
             return self
-        problems = [problem_at(field, message) for field, message in sampler_problems(self)]
+        problems = [problem_at(field, message) for field, message in sampler_problems(self)] + fovs
         views = [name for name, given in (("look_at", self.look_at), ("target", self.target),
                                           ("orientation", self.orientation)) if given is not None]
         if self.look is not None:

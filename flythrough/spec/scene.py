@@ -11,6 +11,7 @@ from pathlib import Path
 
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
+from flythrough.limits import MAX_DISTANCE
 from flythrough.spec.fields import Colour, Number, StrictModel, Vec3, mesh_path
 from flythrough.spec.messages import unknown_name
 
@@ -28,7 +29,7 @@ class Scene(StrictModel):
     lights: bool = True
     up: Vec3 = (0.0, 1.0, 0.0)
     point_size: Number = Field(2.0, gt=0.0, le=1000.0)
-    point_size_world: Number | None = Field(None, gt=0.0)
+    point_size_world: Number | None = Field(None, gt=0.0, le=MAX_DISTANCE)
 
     @field_validator("mesh", mode="before")
     @classmethod
