@@ -30,6 +30,13 @@ MAX_MANIFEST_BYTES = 128 * 2**20
 MAX_FRAME_SIDE = 16384
 #: The triangle budget of a whole scene under ``render --draft`` when no --max-triangles is given.
 DRAFT_TRIANGLES = 500_000
+#: Cameras of one capture ``import`` reads (fitting keys to them takes about 11 KB a camera: 0.55 GB at most).
+MAX_CAPTURE_CAMERAS = 50_000
+#: Bytes of a capture's JSON file (a camera_path.json of MAX_CAPTURE_CAMERAS cameras takes about 4 MB).
+MAX_CAPTURE_JSON_BYTES = 256 * 2**20
+#: Bytes of a COLMAP images.txt, read line by line (its 2-D point lines are skipped, never kept), and of a line.
+MAX_COLMAP_BYTES = 16 * 2**30
+MAX_COLMAP_LINE = 256 * 2**20
 #: Bytes of a small state file read back from an output directory (a claim, the dataset state).
 MAX_STATE_BYTES = 16 * 2**20
 #: Bytes of all of one progress log read back by a resume (a line per frame and run, about 200 bytes each).

@@ -6,18 +6,24 @@ clean error naming the field and the number, before any work; derived sizes meet
 from __future__ import annotations
 
 import ast
+import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import capture_helpers as C
+import numpy as np
 import pytest
 import tomllib
 import trimesh
 from cli_helpers import run_cli
 from factory import init_spec, spec_dict
-from sandbox import clean_error
+from sandbox import clean_error, peak_rss
 
+from flythrough.capture.fit import arc_parameters
+from flythrough.capture.read import read_capture
 from flythrough.errors import InputError, SpecError
 from flythrough.export.spec_text import to_toml
 from flythrough.run.shards import shard_from_env
@@ -133,3 +139,70 @@ def test_a_sampler_at_the_largest_radius_validates_and_renders(tmp_path):
         result = run_cli(*command)
         assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr[-2000:]
     assert sorted(p.name for p in (tmp_path / "out").glob("*.png")) == ["frame_000000.png", "frame_000001.png"]
+
+
+# --- 13. import is bounded and leaks no traceback -----------------------------------------------------------
+
+
+def _transforms(tmp_path: Path, change=None, *, text=None) -> Path:
+    path = C.write_transforms(tmp_path / "transforms.json", C.capture(12))
+    data = json.loads(path.read_text())
+    if change is not None:
+        change(data)
+    path.write_text(text(json.dumps(data)) if text is not None else json.dumps(data))
+    return path
+
+
+def _matrix_entry(data):
+    data["frames"][3]["transform_matrix"][0][3] = 1e300
+
+
+IMPORT_CASES = {
+    "a 400-digit fl_y": (dict(text=lambda s: s.replace('"fl_y": ', '"fl_y": ' + "9" * 400 + ', "was": ', 1)),
+                         "fl_y: expected a positive number"),
+    "a 5000-digit fl_y": (dict(text=lambda s: s.replace('"fl_y": ', '"fl_y": ' + "9" * 5000 + ', "was": ', 1)),
+                          "fl_y: expected a positive number"),
+    "a 400-digit matrix entry": (dict(text=lambda s: s.replace("[[", "[[" + "7" * 400 + ", ", 1)),
+                                 "frames[0].transform_matrix: expected 16 finite numbers"),
+    "100 000 nested arrays": (dict(text=lambda s: '{"frames": ' + "[" * 100_000 + "]" * 100_000 + "}"),
+                              "nested too deeply"),
+    "a translation of 1e300": (dict(change=_matrix_entry), "frames[3].transform_matrix: the camera position"),
+    "60 000 cameras": (dict(change=lambda d: d.update(frames=d["frames"] * 5000)), "60000 cameras; import reads at "
+                                                                                   "most 50000"),
+}
+
+
+@pytest.mark.parametrize("case", list(IMPORT_CASES))
+def test_a_hostile_capture_is_an_error_naming_the_file_and_field(tmp_path, case):
+    options, fragment = IMPORT_CASES[case]
+    path = _transforms(tmp_path, **options)
+    with pytest.raises(InputError, match=re.escape(fragment)) as raised:
+        read_capture(path)
+    assert str(path) in str(raised.value)
+
+
+def test_a_colmap_file_of_millions_of_lines_is_refused_by_its_camera_count_in_bounded_memory(tmp_path):
+    folder = C.write_colmap(tmp_path / "colmap", C.capture(12)).parent
+    line = (folder / "images.txt").read_text().splitlines()[3]
+    with open(folder / "images.txt", "w") as handle:
+        handle.writelines(f"{line}\n{'1.5 2.5 -1 ' * 20}\n" for _ in range(1_000_000))  # 10^6 images, 2-D points
+    result, peak = peak_rss("import", folder, "-o", tmp_path / "shot.toml", "--builtin", "shapes", "--keys", "6")
+    clean_error(result, 2, "images.txt", "50001 cameras; import reads at most 50000")
+    assert peak < 400 * 2**20, peak
+    assert not (tmp_path / "shot.toml").exists()
+
+
+def test_a_colmap_file_without_its_blank_point_lines_keeps_every_image(tmp_path):
+    folder = C.write_colmap(tmp_path / "colmap", C.capture(12)).parent
+    images = folder / "images.txt"
+    images.write_text("\n".join(line for line in images.read_text().splitlines() if line.strip()) + "\n")
+    capture = read_capture(folder)
+    assert len(capture) == 12
+    np.testing.assert_allclose(capture.camera_to_world, C.capture(12), atol=1e-9)
+    assert any("POINTS2D" in warning for warning in capture.warnings)
+
+
+def test_the_arc_parameter_of_a_long_capture_ends_at_exactly_one():
+    points = np.random.default_rng(3).normal(size=(1_000_000, 3))
+    u = arc_parameters(points, closed=False)
+    assert u[-1] == 1.0 and (np.diff(u) >= 0).all()

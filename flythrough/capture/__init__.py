@@ -14,6 +14,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flythrough.errors import InputError
+from flythrough.limits import MAX_CAPTURE_CAMERAS, MAX_COORDINATE
+
+
+def check_count(count: int, what: str) -> None:
+    """Refuse a capture of more cameras than :data:`MAX_CAPTURE_CAMERAS` before any array is built for them."""
+    if count > MAX_CAPTURE_CAMERAS:
+        raise InputError(f"{what}: {count if count < 10**9 else 'over a billion'} cameras; import reads at most "
+                         f"{MAX_CAPTURE_CAMERAS} (thin the capture, e.g. every n-th frame)")
+
+
+def check_position(position: object, where: str) -> None:
+    """Refuse a camera centre beyond the spec's coordinate bound (the path fit and the spec could not hold it)."""
+    if not np.all(np.abs(np.asarray(position, dtype=np.float64)) <= MAX_COORDINATE):
+        raise InputError(f"{where}: the camera position {np.asarray(position).tolist()} lies beyond "
+                         f"±{MAX_COORDINATE:g}, the largest coordinate a spec may hold")
+
 
 @dataclass(frozen=True)
 class Capture:

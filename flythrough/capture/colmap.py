@@ -10,10 +10,11 @@ Images are ordered by NAME: image ids follow registration, not the capture, whil
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 import numpy as np
 
-from flythrough.capture import Capture, with_intrinsics
+from flythrough.capture import Capture, check_count, check_position, with_intrinsics
 from flythrough.errors import InputError
 
 #: Camera models whose second parameter is fy; the others have one focal length f first.
@@ -23,31 +24,49 @@ SINGLE_F = ("SIMPLE_PINHOLE", "SIMPLE_RADIAL", "RADIAL", "SIMPLE_RADIAL_FISHEYE"
 OPENCV_TO_OPENGL = np.diag([1.0, -1.0, -1.0])
 
 
-def read_colmap(images: str, *, cameras: str | None = None) -> Capture:
-    """The cameras of an images.txt text, with the fov from a cameras.txt text when given."""
-    lines = [line for line in images.splitlines() if not line.lstrip().startswith("#")]
+def read_colmap(images: str | Iterable[str], *, cameras: str | None = None) -> Capture:
+    """The cameras of an images.txt (its text, or its lines as they are read), with the fov from a cameras.txt
+    text when given. Each image line is followed by its POINTS2D line (skipped as it comes); an image line where
+    that was due (a file whose blank lines were stripped) is read as the image it is, with a warning."""
+    lines = images.splitlines() if isinstance(images, str) else images
     records = []
-    for number, line in enumerate(lines[0::2]):
+    points_due = False
+    unpaired = 0
+    for line in lines:
+        if line.lstrip().startswith("#"):
+            continue
         fields = line.split()
+        if points_due:
+            points_due = False
+            if not _image_line(fields):
+                continue
+            unpaired += 1
         if not fields:
             continue
+        number = len(records) + 1
         if len(fields) < 10:
-            raise InputError(f"image line {number + 1}: expected IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME, "
+            raise InputError(f"image line {number}: expected IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME, "
                              f"got {line.strip()[:80]!r} (not a COLMAP images.txt?)")
         try:
             values = np.array([float(v) for v in fields[1:8]])
             camera_id = int(fields[8])
         except ValueError:
-            raise InputError(f"image line {number + 1}: expected numbers for QW..TZ and CAMERA_ID, got "
+            raise InputError(f"image line {number}: expected numbers for QW..TZ and CAMERA_ID, got "
                              f"{line.strip()[:80]!r} (not a COLMAP images.txt?)") from None
         if not np.isfinite(values).all() or not np.linalg.norm(values[:4]) > 0:
             raise InputError(f"image {fields[9]}: expected a finite, non-zero quaternion, got {fields[1:5]}")
+        check_position(values[4:7], f"image {fields[9]}")  # |R^T t| = |t|: the camera centre's distance
         records.append((" ".join(fields[9:]), values, camera_id))
+        check_count(len(records), "images.txt")
+        points_due = True
+    warnings: list[str] = []
+    if unpaired:
+        warnings.append(f"images.txt: {unpaired} image line(s) came where a POINTS2D line was due (the file lost "
+                        "its blank lines?); each was read as an image")
     if not records:
         raise InputError("no image lines; expected IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME per image")
     records.sort(key=lambda record: record[0])
     matrices = np.array([_camera_to_world(values) for _, values, _ in records])
-    warnings: list[str] = []
     used = None
     if cameras is None:
         warnings.append("cameras.txt: not found beside images.txt; the spec keeps the default fov")
@@ -58,6 +77,18 @@ def read_colmap(images: str, *, cameras: str | None = None) -> Capture:
             raise InputError(f"cameras.txt: has no CAMERA_ID {missing[0]} that images.txt uses")
         used = [intrinsics[camera_id] for _, _, camera_id in records]
     return with_intrinsics(matrices, used, kind="COLMAP images.txt", warnings=warnings, size_field="cameras.txt")
+
+
+def _image_line(fields: list[str]) -> bool:
+    """Whether a line's fields are an image line rather than a POINTS2D line (X Y POINT3D_ID triples, numbers
+    only): at least 10 fields, and a name that is not a number or a count that is not triples."""
+    if len(fields) < 10:
+        return False
+    try:
+        float(fields[9])
+    except ValueError:
+        return True
+    return len(fields) % 3 != 0
 
 
 def _camera_to_world(values: np.ndarray) -> np.ndarray:
@@ -93,8 +124,9 @@ def _cameras(text: str, warnings: list[str]) -> dict[int, tuple[float, int, int]
         if model not in SEPARATE_FY + SINGLE_F:
             raise InputError(f"cameras.txt: camera {camera_id} has the unknown model {fields[1]!r}; expected one "
                              f"of {', '.join(SEPARATE_FY + SINGLE_F)}")
-        if not (fy > 0 and height > 0 and width > 0):
-            raise InputError(f"cameras.txt: camera {camera_id} needs a positive size and focal length")
+        if not (0 < fy < math.inf and 0 < height <= 10**6 and 0 < width <= 10**6):
+            raise InputError(f"cameras.txt: camera {camera_id} needs a size of 1 to 1000000 pixels and a positive "
+                             "focal length")
         if model not in ("PINHOLE", "SIMPLE_PINHOLE") and any(params[4 if model in SEPARATE_FY else 3:]):
             distorted.append(camera_id)
         result[camera_id] = (math.degrees(2 * math.atan(height / (2 * fy))), width, height)

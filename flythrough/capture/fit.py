@@ -40,10 +40,13 @@ ORBIT_DEGREES = 5.0
 def arc_parameters(points: np.ndarray, *, closed: bool) -> np.ndarray:
     """u (M,) in [0, 1): each sample's cumulative chord length over the total (closed: with the return)."""
     steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    total = steps.sum() + (np.linalg.norm(points[-1] - points[0]) if closed else 0.0)
+    cumulative = np.concatenate([[0.0], np.cumsum(steps)])
+    # the total is the cumsum's own last value (not steps.sum(), a pairwise sum that differs in the last
+    # digits), so an open capture's last u is exactly 1
+    total = cumulative[-1] + (np.linalg.norm(points[-1] - points[0]) if closed else 0.0)
     if not total > 0:
         raise InputError("every camera has the same position (a pan on the spot): there is no path to fit")
-    return np.concatenate([[0.0], np.cumsum(steps)]) / total
+    return cumulative / total
 
 
 def basis(u: np.ndarray, count: int, *, closed: bool) -> np.ndarray:

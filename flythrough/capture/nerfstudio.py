@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from flythrough.capture import Capture
+from flythrough.capture import Capture, check_count, check_position
 from flythrough.errors import InputError
 
 #: ns-render's camera types that are not a pinhole camera: flythrough cannot render them.
@@ -134,6 +134,8 @@ def _cycle(data: Mapping[str, Any]) -> bool | None:
 
 def _list(data: Mapping[str, Any], name: str) -> list[Mapping[str, Any]]:
     items = data.get(name)
+    if isinstance(items, list):
+        check_count(len(items), name)
     if not isinstance(items, list) or not items or not all(isinstance(item, Mapping) for item in items):
         raise InputError(f"{name}: expected a non-empty list of camera objects, got {_short(items)}")
     return items
@@ -154,6 +156,7 @@ def _matrix(camera: Mapping[str, Any], where: str, name: str) -> np.ndarray:
     if not np.allclose(matrix[3], [0, 0, 0, 1]) or not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6):
         raise InputError(f"{where}.{name}: expected a rigid camera-to-world matrix (orthonormal rotation, last "
                          f"row 0 0 0 1), got {matrix.tolist()}")
+    check_position(matrix[:3, 3], f"{where}.{name}")
     return matrix
 
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from flythrough.capture import Capture, with_intrinsics
+from flythrough.capture import Capture, check_count, with_intrinsics
 from flythrough.capture.nerfstudio import _matrix
 from flythrough.errors import InputError
 
@@ -22,6 +22,8 @@ from flythrough.errors import InputError
 def read_transforms(data: Mapping[str, Any]) -> Capture:
     """The cameras of a transforms.json (``data`` as JSON gives it)."""
     frames = data.get("frames")
+    if isinstance(frames, list):
+        check_count(len(frames), "frames")
     if not isinstance(frames, list) or not frames or not all(isinstance(frame, Mapping) for frame in frames):
         raise InputError("frames: expected a non-empty list of frame objects with transform_matrix")
     matrices = np.array([_matrix(frame, f"frames[{i}]", "transform_matrix") for i, frame in enumerate(frames)])
