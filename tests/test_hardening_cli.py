@@ -206,3 +206,38 @@ def test_the_arc_parameter_of_a_long_capture_ends_at_exactly_one():
     points = np.random.default_rng(3).normal(size=(1_000_000, 3))
     u = arc_parameters(points, closed=False)
     assert u[-1] == 1.0 and (np.diff(u) >= 0).all()
+
+
+# --- 3. data loss across shards -----------------------------------------------------------------------------
+
+
+def _small_spec(tmp_path: Path) -> Path:
+    spec = init_spec(tmp_path)
+    text = spec.read_text().replace("width = 1280", "width = 32").replace("height = 720", "height = 24")
+    spec.write_text(text.replace("duration = 6.0", "frames = 6"))
+    return spec
+
+
+def test_shards_with_overwrite_keep_each_others_dataset_and_the_last_lists_every_frame(tmp_path):
+    spec, out = _small_spec(tmp_path), tmp_path / "out"
+    passes = ["--dataset", "nerfstudio", "--depth", "--normals", "--masks"]
+    for shard in ("0/2", "1/2", "0/2"):  # the third: a shard rerun with --overwrite after the other finished
+        result = run_cli("render", spec, "-o", out, "--quiet", "--overwrite", "--shard", shard, *passes)
+        assert result.returncode == 0, result.stderr[-2000:]
+    for folder in ("depths", "normals", "masks"):
+        assert sorted(p.stem for p in (out / folder).glob("frame_*.png")) == [f"frame_{i:06d}" for i in range(6)]
+    listed = json.loads((out / "transforms.json").read_text())["frames"]
+    assert sorted(frame["file_path"] for frame in listed) == [f"frame_{i:06d}.png" for i in range(6)]
+
+
+def test_a_pass_file_replaced_by_a_symlink_is_not_listed(tmp_path):
+    spec, out = _small_spec(tmp_path), tmp_path / "out"
+    assert run_cli("render", spec, "-o", out, "--quiet", "--dataset", "nerfstudio", "--depth").returncode == 0
+    outside_file = tmp_path / "elsewhere.png"
+    (out / "depths" / "frame_000002.png").rename(outside_file)
+    (out / "depths" / "frame_000002.png").symlink_to(outside_file)
+    result = run_cli("render", spec, "-o", out, "--quiet", "--frames", "0:2", "--dataset", "nerfstudio", "--depth")
+    assert result.returncode == 0, result.stderr[-2000:]
+    listed = json.loads((out / "transforms.json").read_text())["frames"]
+    assert "frame_000002.png" not in [frame["file_path"] for frame in listed] and len(listed) == 5
+    assert (out / "depths" / "frame_000002.png").is_symlink()  # left alone: not this run's frame to remake

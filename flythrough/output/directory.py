@@ -126,6 +126,14 @@ class RenderDirectory:
         return self.path / STATE_DIR
 
     @contextlib.contextmanager
+    def locked(self, name: str) -> Iterator[None]:
+        """Hold the exclusive lock ``.flythrough/NAME``: a step that processes sharing the directory (shards,
+        claimants) take in turn, such as deciding which pass files are stale or listing the dataset."""
+        private_dir(self.state)
+        with _flock(self.state / name, fcntl.LOCK_EX):
+            yield
+
+    @contextlib.contextmanager
     def session(
         self,
         manifest: dict,

@@ -36,7 +36,7 @@ from flythrough.output.files import npy_complete, png_complete
 from flythrough.output.manifest import STATE_DIR
 from flythrough.render.passes import PassScene
 from flythrough.run.pipeline import Production
-from flythrough.safeio import confine, private_dir, read_regular, write_atomic
+from flythrough.safeio import confine, private_dir, read_regular, regular_file, write_atomic
 from flythrough.scene.clip import clip_planes
 from flythrough.scene.load import scene_meshes
 from flythrough.scene.scene import Scene
@@ -44,6 +44,7 @@ from flythrough.scene.scene import Scene
 TRANSFORMS = "transforms.json"
 POINTS = "sparse_pc.ply"
 _STATE = f"{STATE_DIR}/dataset.json"  # the shot hash and options the pass files were made for
+_LOCK = "dataset-lock"  # held while the set's state is decided and while transforms.json is listed
 _FOLDERS = {"depth": "depths", "normal": "normals", "mask": "masks"}
 
 
@@ -108,18 +109,20 @@ def write_dataset(
             files["mask"] = f"{_FOLDERS['mask']}/{stem[index]}.png"
         return files
 
-    state = {"shot": (RenderDirectory(out_dir).read_manifest() or {}).get("hash"), "options": asdict(options),
-             "unit": unit}
-    fresh = not overwrite and _read_state(out_dir) == json.loads(json.dumps(state))
-    todo = [i for i in indices if not fresh or not all(_whole(confine(out_dir, f), width, height)
-                                                        for f in pass_files(i).values())]
-    if not fresh:  # another shot's or other options' pass files: none of them may be listed as this set's
-        asked = set(indices)
-        for index in (i for i in range(len(poses)) if i not in asked):
-            for name in pass_files(index).values():
-                confine(out_dir, name).unlink(missing_ok=True)
-    private_dir(out_dir / STATE_DIR)
-    write_atomic(out_dir / _STATE, (json.dumps(state, indent=1) + "\n").encode())
+    directory = RenderDirectory(out_dir)
+    state = {"shot": (directory.read_manifest() or {}).get("hash"), "options": asdict(options), "unit": unit}
+    with directory.locked(_LOCK):  # shards decide in turn: the first of a new shot clears, the others see its state
+        same = _read_state(out_dir) == json.loads(json.dumps(state))
+        if not same:  # another shot's or other options' pass files: none of them may be listed as this set's
+            asked = set(indices)
+            for index in (i for i in range(len(poses)) if i not in asked):
+                for name in pass_files(index).values():
+                    confine(out_dir, name).unlink(missing_ok=True)
+            write_atomic(out_dir / _STATE, (json.dumps(state, indent=1) + "\n").encode())
+    # --overwrite remakes this run's own frames only: other shards' files for the same shot and options stay
+    redo = overwrite or not same
+    todo = [i for i in indices if redo or not all(_whole(confine(out_dir, f), width, height)
+                                                  for f in pass_files(i).values())]
     if pass_files(0):
         for kind in pass_files(0):
             private_dir(out_dir / _FOLDERS[kind])
@@ -131,19 +134,22 @@ def write_dataset(
     ply = None
     if options.points:
         ply = POINTS
-        if not fresh or not (out_dir / POINTS).is_file():
+        if redo or not regular_file(out_dir / POINTS):
             write_atomic(out_dir / POINTS, point_cloud_ply(scene_meshes(scene_source), options.points, up=up))
-    # Listed: every frame whose files are all there (written atomically, so present means whole; this run's
-    # frames were checked above, other shards' by their own runs).
-    complete = [i for i in range(len(poses))
-                if all(confine(out_dir, f).is_file() for f in (pattern.format(index=i), *pass_files(i).values()))]
-    frames = [DatasetFrame(index=i, file_path=pattern.format(index=i), camera_to_world=poses[i], fov=float(fovs[i]),
-                           **pass_files(i)) for i in complete]
-    data = transforms(options.kind, frames, width=width, height=height, up=up, bounds=scene.bounds,
-                      depth_kind=options.depth_kind, unit=unit, split=options.split,
-                      mask_legend=f"{_FOLDERS['mask']}/legend.json" if options.masks else None, ply_file_path=ply)
+    # Listed, from what is on disk under the lock (so the last shard to finish lists every shard's frames):
+    # every frame whose files are all there, regular files (written atomically, so present means whole; a
+    # symlink planted in their place, leading anywhere, is not this set's file).
     path = out_dir / TRANSFORMS
-    write_atomic(path, (json.dumps(data, indent=1) + "\n").encode())
+    with directory.locked(_LOCK):
+        complete = [i for i in range(len(poses)) if all(regular_file(confine(out_dir, f))
+                                                        for f in (pattern.format(index=i), *pass_files(i).values()))]
+        frames = [DatasetFrame(index=i, file_path=pattern.format(index=i), camera_to_world=poses[i],
+                               fov=float(fovs[i]), **pass_files(i)) for i in complete]
+        data = transforms(options.kind, frames, width=width, height=height, up=up, bounds=scene.bounds,
+                          depth_kind=options.depth_kind, unit=unit, split=options.split,
+                          mask_legend=f"{_FOLDERS['mask']}/legend.json" if options.masks else None,
+                          ply_file_path=ply)
+        write_atomic(path, (json.dumps(data, indent=1) + "\n").encode())
     return DatasetResult(path=path, listed=len(frames), total=len(poses), unit=unit)
 
 
