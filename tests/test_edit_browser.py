@@ -69,6 +69,12 @@ class Server:
                 pytest.fail(f"the editor never said {text!r}; it said:\n" + "\n".join(self.lines))
             time.sleep(0.1)
 
+    @property
+    def token(self) -> str:
+        """The session token of the address the editor printed (without it the editor refuses the websocket)."""
+        line = next(line for line in self.lines if "?token=" in line)
+        return line.split("?token=", 1)[1].split()[0]
+
     def stop(self) -> int:
         if self.process.poll() is None:
             self.process.send_signal(signal.SIGINT)
@@ -144,7 +150,7 @@ def test_the_editor_shows_the_scene_in_chromium_and_stops_on_ctrl_c(browser, tmp
     server = Server(str(spec))
     try:
         server.wait_for("editing", timeout=60)
-        browser.get(f"http://127.0.0.1:{server.port}")
+        browser.get(f"http://127.0.0.1:{server.port}/?token={server.token}")
         server.wait_for("connected", timeout=120)
         wait_for_text(browser, "valid · 7 keys · 240 frames", timeout=120)  # the GUI came over the websocket
         # software WebGL on a loaded 2-core machine is slow: wait for the canvas, then screenshot sparingly

@@ -22,6 +22,7 @@ from flythrough.animation.rig import unit_perpendicular
 from flythrough.curves import FAMILIES
 from flythrough.edit.display import TRIANGLE_BUDGET, display_meshes
 from flythrough.edit.drawing import Drawing, drawing, opencv_rotation, segments
+from flythrough.edit.guard import serve
 from flythrough.edit.report import SceneChecks
 from flythrough.edit.session import EditSession
 from flythrough.errors import FlythroughError, InputError, SpecError
@@ -350,11 +351,8 @@ def run_editor(session: EditSession, *, host: str = "127.0.0.1", port: int = 808
     """Serve the editor until Ctrl-C (or SIGTERM); 0 when nothing is left unsaved, 130 with unsaved edits."""
     viser = _import_viser()
     say = say or (lambda message: print(message, flush=True))
-    try:
-        server = viser.ViserServer(host=host, port=port, verbose=False)
-    except OSError as error:
-        raise FlythroughError(f"cannot serve the editor on {host}:{port}: {error.strerror or error}") from None
-    url = f"http://{'localhost' if host in LOOPBACK else host}:{server.get_port()}"
+    server, token = serve(viser, host, port)
+    url = f"http://{'localhost' if host in LOOPBACK else host}:{server.get_port()}/?token={token}"
     previous = {name: signal.getsignal(name) for name in (signal.SIGINT, signal.SIGTERM)}
     signal.signal(signal.SIGINT, signal.default_int_handler)  # even where the parent ignores Ctrl-C
     signal.signal(signal.SIGTERM, signal.default_int_handler)
