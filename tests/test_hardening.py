@@ -474,8 +474,8 @@ def test_a_stop_while_ffmpeg_starts_still_ends_it(tmp_path, monkeypatch):
     the encoder is known, then ends it like any other stop: no ffmpeg left, no partial."""
     import signal
 
-    from flythrough.cli import Terminated, _terminate
     from flythrough.output import video
+    from flythrough.stops import Terminated, handle
 
     frames = tmp_path / "frames"
     frames.mkdir()
@@ -492,7 +492,7 @@ def test_a_stop_while_ffmpeg_starts_still_ends_it(tmp_path, monkeypatch):
         return child
 
     monkeypatch.setattr(video.subprocess, "Popen", stopped_meanwhile)
-    previous = signal.signal(signal.SIGTERM, _terminate)
+    previous = signal.signal(signal.SIGTERM, handle)
     try:
         with pytest.raises(Terminated):
             video.encode_video(frames, tmp_path / "out" / "v.mp4")

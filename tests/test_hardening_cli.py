@@ -241,3 +241,41 @@ def test_a_pass_file_replaced_by_a_symlink_is_not_listed(tmp_path):
     listed = json.loads((out / "transforms.json").read_text())["frames"]
     assert "frame_000002.png" not in [frame["file_path"] for frame in listed] and len(listed) == 5
     assert (out / "depths" / "frame_000002.png").is_symlink()  # left alone: not this run's frame to remake
+
+
+# --- 18. a stop a library swallows --------------------------------------------------------------------------
+
+
+def _swallowing(load, then=None):
+    """trimesh.load as trimesh behaves when a SIGTERM lands in one of its ``except BaseException`` blocks: the
+    stop's exception is swallowed and the load goes on (or fails later, on what the stop cut short)."""
+
+    def swallowing(*args, **kwargs):
+        import contextlib
+        import signal
+
+        with contextlib.suppress(BaseException):  # trimesh's own pattern, the case under test
+            signal.raise_signal(signal.SIGTERM)
+        if then is not None:
+            raise then
+        return load(*args, **kwargs)
+
+    return swallowing
+
+
+@pytest.mark.parametrize(("command", "then"), [
+    ("validate", None), ("render", None), ("validate", AttributeError("module 'scipy' has no attribute 'spatial'")),
+], ids=["validate runs on", "render runs on", "an unrelated error later"])
+def test_a_stop_a_library_swallows_still_stops_the_command(tmp_path, monkeypatch, capsys, command, then):
+    import flythrough.scene.load as load
+    from flythrough.cli import main
+
+    trimesh.creation.box().export(tmp_path / "box.ply")
+    spec = tmp_path / "shot.toml"
+    spec.write_text(to_toml(spec_dict(scene={"mesh": "box.ply"}, output={"frames": 3, "fps": 30.0})))
+    monkeypatch.setattr(load.trimesh, "load", _swallowing(trimesh.load, then))
+    arguments = ["render", str(spec), "-o", str(tmp_path / "out"), "--size", "32x18"] if command == "render" else [
+        "validate", str(spec)]
+    assert main(arguments) == 143
+    assert f"flythrough {command}: interrupted (SIGTERM)" in capsys.readouterr().err
+    assert not list((tmp_path / "out").glob("*.png")) if command == "render" else True

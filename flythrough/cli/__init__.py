@@ -19,8 +19,9 @@ import sys
 import warnings
 from collections.abc import Sequence
 
-from flythrough import __version__
+from flythrough import __version__, stops
 from flythrough.errors import FlythroughError, InputError
+from flythrough.stops import Terminated
 
 # Command name -> (module under flythrough.cli, its one line in `--help`), in the order `--help` lists them.
 COMMANDS = {
@@ -55,44 +56,47 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where the main thread is, so it unwinds exactly like Ctrl-C."""
-
-
-def _terminate(signum: int, frame: object) -> None:
-    raise Terminated
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(argv).parse_args(argv)
-    previous = signal.signal(signal.SIGTERM, _terminate)
+    stops.clear()
+    previous = {signal.SIGTERM: signal.signal(signal.SIGTERM, stops.handle)}
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not where the parent ignores Ctrl-C
+        previous[signal.SIGINT] = signal.signal(signal.SIGINT, stops.handle)
     show = warnings.showwarning
     warnings.showwarning = lambda message, *_, **__: print(  # one line each, no source line
         f"flythrough {args.command}: warning: {message}", file=sys.stderr
     )
     try:
         status = int(args.run(args) or 0)
+        stops.check()  # a stop a library swallowed is still a stop, not a success
         sys.stdout.flush()  # here, where a closed pipe is caught, not at exit
         return status
-    except InputError as error:
-        print(f"flythrough {args.command}: error: {error}", file=sys.stderr)
-        return 2
-    except FlythroughError as error:
-        print(f"flythrough {args.command}: failed: {error}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt as stop:
-        sig = signal.SIGTERM if isinstance(stop, Terminated) else signal.SIGINT
-        print(f"flythrough {args.command}: interrupted ({sig.name})", file=sys.stderr)
-        return 128 + sig
+        return _interrupted(args.command, signal.SIGTERM if isinstance(stop, Terminated) else signal.SIGINT)
     except BrokenPipeError:  # the reader went away (`... | head`): stop quietly, as a killed pipe writer would
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 128 + signal.SIGPIPE
+    except Exception as error:
+        if stops.received() is not None:  # the consequence of a stop a library swallowed (a module missing ...)
+            return _interrupted(args.command, signal.Signals(stops.received()))
+        if isinstance(error, InputError):
+            print(f"flythrough {args.command}: error: {error}", file=sys.stderr)
+            return 2
+        if isinstance(error, FlythroughError):
+            print(f"flythrough {args.command}: failed: {error}", file=sys.stderr)
+            return 1
+        raise
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
         warnings.showwarning = show
 
+
+def _interrupted(command: str, sig: signal.Signals) -> int:
+    print(f"flythrough {command}: interrupted ({sig.name})", file=sys.stderr)
+    return 128 + sig
 
 if __name__ == "__main__":
     sys.exit(main())

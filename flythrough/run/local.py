@@ -7,6 +7,7 @@ import sys
 from collections.abc import Iterable, Iterator, Sized
 from concurrent.futures import Future, ThreadPoolExecutor
 
+from flythrough import stops
 from flythrough.gl.framebuffer import check_frame_buffer
 from flythrough.render.frame import encode_frame, offscreen, prepare_scene, render_frame
 from flythrough.render.job import EncodedFrame, RenderJob
@@ -47,6 +48,7 @@ class LocalExecutor:
         ):
             try:
                 for index in indices:
+                    stops.check()  # a stop a library swallowed ends the render here
                     pending.append((index, pool.submit(encode_frame, render_frame(job, gl, index), job)))
                     bar.update()
                     while len(pending) > 2 * job.workers:

@@ -25,6 +25,7 @@ import numpy as np
 import trimesh
 from trimesh.resolvers import FilePathResolver
 
+from flythrough import stops
 from flythrough.errors import InputError, SceneError, SceneWarning, quoted
 from flythrough.limits import MAX_ASSET_BYTES, MAX_MESH_COORDINATE, MAX_TEXTURE_PIXELS
 from flythrough.safeio import confine, open_regular, read_regular
@@ -128,6 +129,7 @@ def read_mesh(
     except Exception as error:  # trimesh's loaders raise anything from KeyError to struct.error
         reason = str(error)[:200] or f"{type(error).__name__}: truncated or malformed data"
         raise SceneError(f"mesh {quoted(str(path))}: not a readable {suffix} file ({reason})") from error
+    stops.check()  # trimesh's `except BaseException` may have swallowed a stop
     for problem in problems:
         warnings.warn(f"mesh {quoted(str(path))}: {problem}; it renders without it", SceneWarning, stacklevel=2)
     drawable = (trimesh.Trimesh, trimesh.PointCloud)
