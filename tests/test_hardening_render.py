@@ -8,10 +8,11 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+import pytest
 from cli_helpers import cli_command, run_cli
 from PIL import Image
 from render_helpers import needs_gl, orbit, render_poses
-from sandbox import clean_error, outside, peak_rss, snapshot
+from sandbox import outside, peak_rss, snapshot
 
 from flythrough.scene.scene import load_scene
 
@@ -100,10 +101,36 @@ def test_two_renders_of_different_shots_started_at_once_never_mix(tmp_path):
     assert frames == [f"frame_{i:06d}.png" for i in range(manifest["frame_count"])]  # one shot, whole
 
 
-def test_a_frame_buffer_past_the_gl_limit_is_refused_before_any_file(tmp_path):
+def test_a_frame_buffer_past_the_gl_limit_is_refused_before_any_file(tmp_path, monkeypatch, capsys):
+    from flythrough.cli import main
+    from flythrough.gl import framebuffer
+
+    monkeypatch.setattr(framebuffer, "framebuffer_limit", lambda platform=None: (4096, 2048, False))
     spec = tmp_path / "shot.toml"
     spec.write_text(SPEC.replace("FRAMES", "2"))
     before = snapshot(tmp_path)
-    result = run_cli("render", spec, "-o", tmp_path / "out", "--size", "16384x16384", "--ssaa", "4")
-    clean_error(result, 2, "65536x65536 frame buffer", "GL_MAX_RENDERBUFFER_SIZE")
+    assert main(["render", str(spec), "-o", str(tmp_path / "out"), "--size", "8192x32"]) == 2
+    error = capsys.readouterr().err
+    assert "frames of 8192x32 need a frame buffer that large" in error and "takes at most 4096x2048" in error
+    assert "use --size 4096x16 or smaller" in error
     assert snapshot(tmp_path) == before
+
+
+def test_software_frame_buffers_past_the_memory_available_are_refused(monkeypatch):
+    from flythrough.errors import InputError
+    from flythrough.gl import framebuffer
+
+    monkeypatch.setattr(framebuffer, "framebuffer_limit", lambda platform=None: (16384, 16384, True))
+    monkeypatch.setattr(framebuffer, "_available_memory", lambda: 2**30)
+    framebuffer.check_frame_buffer(4096, 4096, msaa=0)  # 4096² x (8 x 2 + 16) bytes = 0.5 GiB
+    with pytest.raises(InputError, match=r"8192x4096 \(msaa 4\) need about 1.8 GiB .* only 1.0 GiB"):
+        framebuffer.check_frame_buffer(8192, 4096, msaa=4)  # 8192 x 4096 x (8 x 5 + 16) bytes = 1.75 GiB
+
+
+def test_supersampling_renders_at_the_frames_size_so_a_wide_frame_is_not_refused(tmp_path):
+    """--ssaa averages jittered frames: a 4200-wide frame at --ssaa 4 needs a 4200-wide buffer, not 16800."""
+    spec = tmp_path / "shot.toml"
+    spec.write_text(SPEC.replace("FRAMES", "1"))
+    result = run_cli("render", spec, "-o", tmp_path / "out", "--size", "4200x32", "--ssaa", "4", "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert Image.open(tmp_path / "out" / "frame_000000.png").size == (4200, 32)

@@ -41,26 +41,21 @@ def _available_memory() -> int | None:
     return None
 
 
-def check_frame_buffer(
-    width: int, height: int, *, ssaa: int = 1, msaa: int = 4, platform: str | None = None
-) -> None:
-    """InputError, saying what fits, when frames of ``width`` x ``height`` at ``ssaa`` exceed the GL limit
-    (or, rendering in software, the memory available: colour and depth at every sample, and the read-back)."""
+def check_frame_buffer(width: int, height: int, *, msaa: int = 4, platform: str | None = None) -> None:
+    """InputError, saying what fits, when frames of ``width`` x ``height`` exceed the GL limit (or, rendering in
+    software, the memory available: colour and depth at every sample, and the read-back). The buffer is the
+    frame's size at any ``--ssaa``: supersampling averages jittered frames in the accumulator."""
     limit_w, limit_h, software = framebuffer_limit(platform)
-    if width * ssaa > limit_w or height * ssaa > limit_h:
-        fits = min(limit_w // width, limit_h // height)
-        if fits >= 1:
-            hint = f"use --ssaa {fits}" + (" or less" if fits > 1 else "")
-        else:
-            scale = min(limit_w / width, limit_h / height)
-            hint = f"use --size {max(1, int(width * scale))}x{max(1, int(height * scale))} or smaller"
-        raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} need a {width * ssaa}x{height * ssaa} "
-                         f"frame buffer, but this OpenGL ({select_platform(platform)}) takes at most "
-                         f"{limit_w}x{limit_h} (GL_MAX_RENDERBUFFER_SIZE, GL_MAX_VIEWPORT_DIMS): {hint}")
-    pixels = width * ssaa * height * ssaa
+    if width > limit_w or height > limit_h:
+        scale = min(limit_w / width, limit_h / height)
+        raise InputError(f"frames of {width}x{height} need a frame buffer that large, but this OpenGL "
+                         f"({select_platform(platform)}) takes at most {limit_w}x{limit_h} (GL_MAX_RENDERBUFFER_SIZE, "
+                         f"GL_MAX_VIEWPORT_DIMS): use --size {max(1, int(width * scale))}x"
+                         f"{max(1, int(height * scale))} or smaller")
+    pixels = width * height
     needed = pixels * 8 * (1 + max(msaa, 1)) + pixels * 16
     available = _available_memory() if software else None
     if available is not None and needed > available:
-        raise InputError(f"frames of {width}x{height} with --ssaa {ssaa} (msaa {msaa}) need about "
-                         f"{needed / 2**30:.1f} GiB for the frame buffers, but only {available / 2**30:.1f} GiB "
-                         f"of memory is available: render smaller, or with less --ssaa")
+        raise InputError(f"frames of {width}x{height} (msaa {msaa}) need about {needed / 2**30:.1f} GiB for the "
+                         f"frame buffers, but only {available / 2**30:.1f} GiB of memory is available: render "
+                         "smaller")

@@ -33,7 +33,7 @@ class LocalExecutor:
         self.quiet = quiet
 
     def check(self, job: RenderJob) -> None:
-        check_frame_buffer(job.width, job.height, ssaa=job.ssaa, msaa=job.msaa, platform=job.platform)
+        check_frame_buffer(job.width, job.height, msaa=job.msaa, platform=job.platform)
 
     def frames(self, job: RenderJob, indices: Iterable[int]) -> Iterator[EncodedFrame]:
         total = len(indices) if isinstance(indices, Sized) else None
