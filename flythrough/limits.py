@@ -55,3 +55,5 @@ MAX_MESH_COORDINATE = MAX_COORDINATE
 MAX_ASSET_BYTES = 2**32
 #: Pixels of one texture (8192 x 8192): a larger one is skipped with a warning (decoded it would take GBs).
 MAX_TEXTURE_PIXELS = 8192 * 8192
+#: Seed points of a nerfstudio set (--points): sampling takes about 70 bytes a point (300 million took 21 GB).
+MAX_SEED_POINTS = 5_000_000

@@ -279,3 +279,15 @@ def test_a_stop_a_library_swallows_still_stops_the_command(tmp_path, monkeypatch
     assert main(arguments) == 143
     assert f"flythrough {command}: interrupted (SIGTERM)" in capsys.readouterr().err
     assert not list((tmp_path / "out").glob("*.png")) if command == "render" else True
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--scale", "1e308"], "--scale 1e+308 makes frames of 1280x720 more than 16384 pixels a side"),
+    (["--scale", "13"], "--scale 13 makes frames of 1280x720 more than 16384 pixels a side"),
+    (["--size", "32x18", "--dataset", "nerfstudio", "--points", "300000000"],
+     "--points 300000000: a set takes 1 to 5,000,000 seed points"),
+], ids=["scale 1e308", "scale 13", "300 million seed points"])
+def test_a_render_option_past_its_bound_is_refused_before_any_frame(tmp_path, args, message):
+    result = run_cli("render", "shapes", "-o", tmp_path / "out", "--frames", "0:1", *args)
+    clean_error(result, 2, message)
+    assert not (tmp_path / "out").exists()

@@ -30,7 +30,7 @@ from flythrough.export.dataset import (
     world_turn,
 )
 from flythrough.gl.offscreen import Offscreen
-from flythrough.limits import MAX_STATE_BYTES
+from flythrough.limits import MAX_SEED_POINTS, MAX_STATE_BYTES
 from flythrough.output.directory import RenderDirectory
 from flythrough.output.files import npy_complete, png_complete
 from flythrough.output.manifest import STATE_DIR
@@ -61,6 +61,10 @@ class DatasetOptions:
     masks: bool = False
     split: tuple[float, float, float] | None = None
     points: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.points is not None and not 1 <= self.points <= MAX_SEED_POINTS:  # refused before any frame
+            raise InputError(f"--points {self.points}: a set takes 1 to {MAX_SEED_POINTS:,} seed points")
 
 
 @dataclass(frozen=True)

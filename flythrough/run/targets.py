@@ -15,7 +15,7 @@ from pathlib import Path
 from flythrough.animation.orbit import framed_orbit, object_points
 from flythrough.animation.turning import paced
 from flythrough.errors import InputError
-from flythrough.limits import DRAFT_TRIANGLES
+from flythrough.limits import DRAFT_TRIANGLES, MAX_FRAME_SIDE
 from flythrough.output.manifest import STATE_DIR
 from flythrough.run.pipeline import Production, produce
 from flythrough.safeio import check_name
@@ -36,8 +36,13 @@ class Sampling:
     max_triangles: int | None = None
 
     def frame_size(self, shot: Shot) -> tuple[int, int]:
+        """The frame's pixels after ``scale``; InputError with the size it would have been past the side limit."""
         width, height = self.size or (shot.output.width, shot.output.height)
-        return max(1, round(width * self.scale)), max(1, round(height * self.scale))
+        scaled = width * self.scale, height * self.scale
+        if max(scaled) > MAX_FRAME_SIDE:
+            raise InputError(f"--scale {self.scale:g} makes frames of {width}x{height} more than {MAX_FRAME_SIDE} "
+                             "pixels a side")
+        return max(1, round(scaled[0])), max(1, round(scaled[1]))
 
 
 @dataclass(frozen=True)
