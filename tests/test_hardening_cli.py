@@ -291,3 +291,18 @@ def test_a_render_option_past_its_bound_is_refused_before_any_frame(tmp_path, ar
     result = run_cli("render", "shapes", "-o", tmp_path / "out", "--frames", "0:1", *args)
     clean_error(result, 2, message)
     assert not (tmp_path / "out").exists()
+
+
+def test_one_far_key_does_not_make_a_target_five_units_away_coincide():
+    from flythrough.animation.camera import shot_poses
+    from flythrough.errors import CameraError
+
+    def poses(first):
+        path = {"target": [0.0, 0.0, 0.0], "position": {"kind": "linear", "keys": [first, [5.0, 1.0, 0.0],
+                                                                                   [9.9e11, 1.0, 0.0]]}}
+        return shot_poses(parse_spec(spec_dict(path, output={"frames": 10, "fps": 10.0}), source=Path("s.toml")))
+
+    start = poses([0.0, 1.0, 5.0]).position[0]
+    np.testing.assert_allclose(start, [0.0, 1.0, 5.0])
+    with pytest.raises(CameraError, match="the target point coincides with the camera position"):
+        poses([1e-12, 0.0, 0.0])  # a real coincidence (a picometre away) is still one

@@ -20,6 +20,7 @@ from flythrough.animation.rig import (
     COINCIDENT,
     Rig,
     aim,
+    coincidence_scale,
     level_frames,
     path_scale,
     rigid,
@@ -199,7 +200,7 @@ def _clear_of_objects(
     """A CameraError when an object's origin falls on the camera at some time (its keys put it there)."""
     for index, item in enumerate(shot.objects):
         gap = np.linalg.norm(moving[item.name].position - position, axis=1)
-        bad = np.flatnonzero(gap <= COINCIDENT * scale)
+        bad = np.flatnonzero(gap <= COINCIDENT * coincidence_scale(scale, moving[item.name].position, position))
         if bad.size:
             at = float(time[bad[0]])
             raise CameraError(f"at {at:.3f} s objects[{index}] ({item.name!r}) is on the camera: its origin "

@@ -132,8 +132,16 @@ def _angle_about(axis: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.arctan2(np.einsum("ij,ij->i", axis, np.cross(a, b)), np.einsum("ij,ij->i", a, b))
 
 
-def unit_rows(vectors: np.ndarray, scale: float, blame) -> np.ndarray:
-    """Rows normalised; a zero row is a CameraError with the message ``blame(index)`` gives."""
+def coincidence_scale(scale: float, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N,) what the gap between rows of ``a`` and ``b`` (N, 3) is measured against: the path's ``scale``, but
+    never more than the points' own magnitude (at least 1), so one far key does not make near points coincide."""
+    own = np.maximum(np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1))
+    return np.minimum(scale, np.maximum(own, 1.0))
+
+
+def unit_rows(vectors: np.ndarray, scale: float | np.ndarray, blame) -> np.ndarray:
+    """Rows normalised; a row within ``COINCIDENT * scale`` (per row when an array) of zero is a CameraError
+    with the message ``blame(index)`` gives."""
     norm = np.linalg.norm(vectors, axis=1)
     bad = norm <= COINCIDENT * scale
     if bad.any():
@@ -363,7 +371,8 @@ def aim(
         look_at = rig.ahead(time, look_ahead, scale)
         blame = ("position",)
     what = what or {"look_at": "look-at", "target": "target"}.get(view, "look-ahead")
-    forward = unit_rows(look_at - position, scale, lambda i: rig.blame(time[i], blame, what))
+    forward = unit_rows(look_at - position, coincidence_scale(scale, look_at, position),
+                        lambda i: rig.blame(time[i], blame, what))
     if view == "ahead" and not look_ahead:
         look_at = position + forward
     return look_at, forward
@@ -372,8 +381,9 @@ def aim(
 def up_directions(rig: Rig, time: np.ndarray, position: np.ndarray, *, scale: float) -> np.ndarray:
     """Unit up vectors (N, 3): towards the ``up`` channel's points (p + y) if the path has one, else world up."""
     if "up" in rig.path.channels:
-        up = rig.evaluate("up", time) - position
-        return unit_rows(up, scale, lambda i: rig.blame(time[i], ("position", "up"), "up"))
+        points = rig.evaluate("up", time)
+        return unit_rows(points - position, coincidence_scale(scale, points, position),
+                         lambda i: rig.blame(time[i], ("position", "up"), "up"))
     return np.broadcast_to(np.asarray(rig.world_up, dtype=np.float64), position.shape)
 
 
