@@ -103,3 +103,20 @@ def test_an_address_the_editor_cannot_serve_on_is_exit_2_at_once(args, message):
     assert result.returncode == 2, result.stderr
     assert message in result.stderr and "Traceback" not in result.stderr
     assert result.stdout == "" and took < 30
+
+
+def test_a_mesh_given_through_a_link_gets_its_spec_beside_the_link(tmp_path):
+    import trimesh
+
+    from flythrough.edit import EditSession
+
+    (tmp_path / "theirs").mkdir()
+    (tmp_path / "mine").mkdir()
+    trimesh.creation.box().export(tmp_path / "theirs" / "real.glb")
+    link = tmp_path / "mine" / "LINK.glb"
+    link.symlink_to(tmp_path / "theirs" / "real.glb")
+    session = EditSession.from_mesh(link)
+    assert session.path == tmp_path / "mine" / "LINK.toml"
+    session.save()
+    assert sorted(p.name for p in (tmp_path / "theirs").iterdir()) == ["real.glb"]  # nothing beside the target
+    assert (tmp_path / "mine" / "LINK.toml").is_file()

@@ -91,7 +91,7 @@ class EditSession:
 
         source = Path(mesh)
         if source.is_file():
-            source = source.resolve()
+            source = Path(os.path.abspath(source))  # not resolved: a link's spec goes beside the link
             scene: dict[str, Any] = {"mesh": source}
             default = source.with_suffix(".toml")
         elif str(mesh) in BUILTIN_SCENES:
