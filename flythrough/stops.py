@@ -30,12 +30,12 @@ def handle(signum: int, frame: object) -> None:
 
 
 def received() -> int | None:
-    """The first stop signal since :func:`clear`, if any."""
+    """The first stop signal recorded since :func:`clear`, if any."""
     return _received[0] if _received else None
 
 
 def clear() -> None:
-    """Forget earlier stops (a command starting in a process that ran another)."""
+    """Forget the stops recorded (a command that ended, in a process that goes on)."""
     _received.clear()
 
 

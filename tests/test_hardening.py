@@ -475,7 +475,7 @@ def test_a_stop_while_ffmpeg_starts_still_ends_it(tmp_path, monkeypatch):
     import signal
 
     from flythrough.output import video
-    from flythrough.stops import Terminated, handle
+    from flythrough.stops import Terminated, clear, handle
 
     frames = tmp_path / "frames"
     frames.mkdir()
@@ -498,6 +498,7 @@ def test_a_stop_while_ffmpeg_starts_still_ends_it(tmp_path, monkeypatch):
             video.encode_video(frames, tmp_path / "out" / "v.mp4")
     finally:
         signal.signal(signal.SIGTERM, previous)
+        clear()  # as the command line does when a command ends
     assert started and started[0].poll() is not None  # ended and reaped
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == []
 

@@ -306,3 +306,19 @@ def test_one_far_key_does_not_make_a_target_five_units_away_coincide():
     np.testing.assert_allclose(start, [0.0, 1.0, 5.0])
     with pytest.raises(CameraError, match="the target point coincides with the camera position"):
         poses([1e-12, 0.0, 0.0])  # a real coincidence (a picometre away) is still one
+
+
+def test_a_stop_is_forgotten_when_its_command_ends(tmp_path, monkeypatch, capsys):
+    """A process that goes on after a stopped command (a test run, a notebook) loads scenes afresh."""
+    import flythrough.scene.load as load
+    from flythrough.cli import main
+
+    trimesh.creation.box().export(tmp_path / "box.ply")
+    spec = tmp_path / "shot.toml"
+    spec.write_text(to_toml(spec_dict(scene={"mesh": "box.ply"}, output={"frames": 3, "fps": 30.0})))
+    real = trimesh.load
+    monkeypatch.setattr(load.trimesh, "load", _swallowing(real))
+    assert main(["validate", str(spec)]) == 143
+    monkeypatch.setattr(load.trimesh, "load", real)
+    assert main(["validate", str(spec)]) == 0
+    assert len(load.scene_meshes(tmp_path / "box.ply").geometry) == 1

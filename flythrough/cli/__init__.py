@@ -60,7 +60,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(argv).parse_args(argv)
-    stops.clear()
     previous = {signal.SIGTERM: signal.signal(signal.SIGTERM, stops.handle)}
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not where the parent ignores Ctrl-C
         previous[signal.SIGINT] = signal.signal(signal.SIGINT, stops.handle)
@@ -91,6 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+        stops.clear()  # the stop ended this command; library code run after it in this process starts afresh
         warnings.showwarning = show
 
 
