@@ -131,15 +131,14 @@ def run(args: argparse.Namespace) -> int:
     for warning in render_warnings(production) if not args.quiet else ():
         print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
-        print(
-            f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
-            f"{result.out_dir / shot.output.pattern.format(index=0)} ..."
-        )
+        print(f"{len(result.rendered)} frame(s) rendered, {len(result.skipped)} already complete: "
+              f"{_frame_span(result.out_dir, shot.output.pattern, result.rendered + result.skipped)}")
     if dataset is not None:
         from flythrough.run.dataset import write_dataset
 
         written = write_dataset(target.scene, production, options=dataset, out_dir=result.out_dir,
-                                indices=sorted(result.rendered + result.skipped), overwrite=args.overwrite)
+                                indices=sorted(result.rendered + result.skipped), overwrite=args.overwrite,
+                                executor=executor, claim=args.claim)
         if not args.quiet:
             print(f"{written.path}: {written.listed} of {written.total} frames ({dataset.kind})")
             if dataset.depth and written.unit != 1e-3:
@@ -158,3 +157,12 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"video: {video}")
     return 0
+
+
+def _frame_span(out_dir: Path, pattern: str, indices: list[int]) -> str:
+    """``renders/x/frame_000149.png`` for one frame, ``renders/x/frame_000010.png ... frame_000019.png`` for more."""
+    if not indices:  # a shard the selection left nothing to
+        return str(out_dir)
+    first, last = min(indices), max(indices)
+    span = out_dir / pattern.format(index=first)
+    return str(span) if first == last else f"{span} ... {pattern.format(index=last)}"

@@ -34,6 +34,7 @@ from flythrough.output.manifest import (
     progress_path,
     recorded_checksums,
     remove_progress,
+    shot_differences,
 )
 from flythrough.safeio import (
     confine,
@@ -126,12 +127,59 @@ class RenderDirectory:
         return self.path / STATE_DIR
 
     @contextlib.contextmanager
-    def locked(self, name: str) -> Iterator[None]:
-        """Hold the exclusive lock ``.flythrough/NAME``: a step that processes sharing the directory (shards,
-        claimants) take in turn, such as deciding which pass files are stale or listing the dataset."""
-        private_dir(self.state)
-        with _flock(self.state / name, fcntl.LOCK_EX):
+    def locked(self) -> Iterator[None]:
+        """Hold the directory's start-up lock (the one a :meth:`session` starts under): a read, check and write
+        of files beside the frames done inside is seen whole by every other process (``transforms.json`` listing
+        what shards finishing together wrote)."""
+        with _flock(self._made("") / "lock", fcntl.LOCK_EX):
             yield
+
+    def _made(self, folder: str) -> Path:
+        """The state folder, made with the directory and ``folder`` (relative; "" for none) when missing."""
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            if folder:
+                private_dir(confine(self.path, folder, "folder name"))
+            return private_dir(self.state)
+        except OSError as error:
+            raise RenderError(f"cannot write to {quoted(str(self.path))}: {error.strerror or error}") from None
+
+    def held(self, name: str) -> bool:
+        """Whether another process holds the lock ``.flythrough/NAME`` (see :meth:`holding`)."""
+        return _held(confine(self.state, name, "lock name"))
+
+    @contextlib.contextmanager
+    def holding(self, name: str) -> Iterator[None]:
+        """Hold the lock ``.flythrough/NAME`` shared while a step works (others test it with :meth:`held`)."""
+        with _flock(confine(self.state, name, "lock name"), fcntl.LOCK_SH):
+            yield
+
+    def named(self, name: str) -> Path:
+        """The path of the file ``name`` beside the frames (a relative name, confined to the directory)."""
+        return confine(self.path, name)
+
+    def has(self, name: str) -> bool:
+        """Whether the file ``name`` beside the frames is there as a regular file (a symlink is not)."""
+        return regular_file(self.named(name))
+
+    def write(self, name: str, data: bytes | str) -> Path:
+        """Write the file ``name`` (relative, confined) atomically, its folders made (never through a symlink)."""
+        path = self.named(name)
+        folder = self.path
+        for part in Path(name).parts[:-1]:
+            folder = private_dir(folder / part)
+        write_atomic(path, data)
+        return path
+
+    def remove(self, name: str) -> None:
+        """Delete the file ``name`` beside the frames when it is there."""
+        self.named(name).unlink(missing_ok=True)
+
+    def tidy(self, folder: str) -> None:
+        """Remove the temporary files this host's dead processes left in ``folder`` (relative, confined)."""
+        path = confine(self.path, folder, "folder name") if folder else self.path
+        if path.is_dir():
+            remove_stale_temps(path)
 
     @contextlib.contextmanager
     def session(
@@ -147,13 +195,7 @@ class RenderDirectory:
         per_process : a progress log of this process's own (processes claiming frames share no shard name).
         """
         fresh = not os.path.lexists(self.path)
-        try:
-            self.path.mkdir(parents=True, exist_ok=True)
-            if manifest.get("depth"):
-                private_dir(self.path / "depth")
-            state = private_dir(self.path / STATE_DIR)
-        except OSError as error:
-            raise RenderError(f"cannot write to {quoted(str(self.path))}: {error.strerror or error}") from None
+        state = self._made("depth" if manifest.get("depth") else "")
         with contextlib.ExitStack() as stack:
             start = stack.enter_context(_flock(state / "lock", fcntl.LOCK_EX))
             busy = state / "busy"
@@ -202,9 +244,9 @@ class RenderDirectory:
             old_files = self.shot_files(existing)
             if old_files and not overwrite:
                 raise RenderError(
-                    f"{quoted(str(self.path))} holds {len(old_files)} frame(s) of a different shot (hash "
-                    f"{existing['hash'][:12]}, this shot {manifest['hash'][:12]}): pass --overwrite to replace "
-                    f"them or choose another output directory with -o"
+                    f"{quoted(str(self.path))} holds {len(old_files)} frame(s) of a different shot (this shot vs "
+                    f"theirs: {shot_differences(existing, manifest)}): pass --overwrite to replace them or choose "
+                    f"another output directory with -o"
                 )
             for path in old_files:
                 path.unlink(missing_ok=True)
@@ -222,6 +264,7 @@ class RenderDirectory:
         merged = manifest | {"frames": list(records.values())}
         if merged != existing:
             write_atomic(self.path / MANIFEST, manifest_text(merged))
+
 
 class RenderSession:
     """An open claim on a directory for one shot: says which frames are missing, accepts encoded frames."""
@@ -281,6 +324,7 @@ class RenderSession:
             return png_complete(path, width, height)
         return npy_complete(path, (height, width))
 
+
 @contextlib.contextmanager
 def _flock(path: Path, operation: int) -> Iterator[contextlib.ExitStack]:
     """Hold ``flock(operation)`` on ``path`` (opened without following a symlink); ``close()`` releases early."""
@@ -289,6 +333,7 @@ def _flock(path: Path, operation: int) -> Iterator[contextlib.ExitStack]:
         release.callback(os.close, fd)
         fcntl.flock(fd, operation)
         yield release
+
 
 def _held(path: Path) -> bool:
     """Whether another process holds a lock on ``path`` (a render is running in the directory)."""
