@@ -32,8 +32,9 @@ MAX_FRAME_SIDE = 16384
 DRAFT_TRIANGLES = 500_000
 #: Cameras of one capture ``import`` reads (fitting keys to them takes about 11 KB a camera: 0.55 GB at most).
 MAX_CAPTURE_CAMERAS = 50_000
-#: Bytes of a capture's JSON file (a camera_path.json of MAX_CAPTURE_CAMERAS cameras takes about 4 MB).
-MAX_CAPTURE_JSON_BYTES = 256 * 2**20
+#: Bytes of a capture's JSON file: MAX_CAPTURE_CAMERAS cameras at 1.3 KB each (a camera_path.json camera takes
+#: about 330 bytes at full precision). Parsing takes about 5 times the file's size, so memory stays near 350 MB.
+MAX_CAPTURE_JSON_BYTES = 64 * 2**20
 #: Bytes of a COLMAP images.txt, read line by line (its 2-D point lines are skipped, never kept), and of a line.
 MAX_COLMAP_BYTES = 16 * 2**30
 MAX_COLMAP_LINE = 256 * 2**20

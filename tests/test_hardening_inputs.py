@@ -132,11 +132,12 @@ def test_import_never_writes_through_a_symlink(tmp_path, overwrite):
 
 @pytest.mark.parametrize("kind", PLANTS)
 def test_the_dataset_state_is_read_as_untrusted_input(tmp_path, kind):
+    from flythrough.output.directory import RenderDirectory
     from flythrough.run.dataset import _read_state
 
     _plant(tmp_path / ".flythrough" / "dataset.json", kind)
     with deadline(10, kind), pytest.raises(InputError, match=r"dataset state .*dataset\.json"):
-        _read_state(tmp_path)
+        _read_state(RenderDirectory(tmp_path))
 
 
 @pytest.mark.parametrize("kind", PLANTS)
@@ -588,8 +589,9 @@ def test_nothing_outside_the_output_directory_changes_when_a_state_file_is_hosti
     (out / ".flythrough").mkdir(parents=True)
     (out / ".flythrough" / "dataset.json").symlink_to(victim)
     before = snapshot(tmp_path)
+    from flythrough.output.directory import RenderDirectory
     from flythrough.run.dataset import _read_state
 
     with pytest.raises(InputError, match="symbolic link"):
-        _read_state(out)
+        _read_state(RenderDirectory(out))
     assert outside(before, snapshot(tmp_path), "out") == {}
