@@ -19,8 +19,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from flythrough.cli.arguments import integer_at_least, positive_float
+from flythrough.cli.dataparser import read_dataparser, read_json
 from flythrough.cli.files import write_text
-from flythrough.errors import InputError
+from flythrough.errors import InputError, SpecError
 from flythrough.safeio import check_output
 
 if TYPE_CHECKING:
@@ -46,6 +47,9 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
     loop = parser.add_mutually_exclusive_group()
     loop.add_argument("--closed", dest="closed", action="store_true", default=None, help="make the path a loop")
     loop.add_argument("--open", dest="closed", action="store_false", help="make the path open")
+    parser.add_argument("--dataparser-transforms", type=Path, metavar="FILE",
+                        help="a nerfstudio path in a trained model's frame: map it back to the data's (the mesh's) "
+                             "world with the dataparser_transforms.json ns-train wrote beside the model")
     parser.add_argument("--overwrite", action="store_true", help="replace the spec if it exists")
     parser.set_defaults(run=run)
 
@@ -59,16 +63,22 @@ def run(args: argparse.Namespace) -> int:
     check_output(args.output, overwrite=args.overwrite, what="spec file")  # before anything resolves a link
     spec = args.output.absolute()  # never .resolve(): a symlink at -o must be refused, not followed
     scene = {"mesh": str(args.mesh.resolve())} if args.mesh else {"builtin": args.builtin}
+    model = read_dataparser(args.dataparser_transforms)
     if args.keyframes:
         if args.closed is not None:
             raise InputError("--closed/--open: with --keyframes the file's is_cycle decides")
         data = read_viewer_file(args.cameras)
-        keyframes = read_keyframes(data)
-        capture = read_camera_path(data) if data.get("camera_path") else None
+        keyframes = _from_model(read_keyframes(data), model, data, args.cameras)
+        capture = _from_model(read_camera_path(data), model, data, args.cameras) if data.get("camera_path") else None
         imported = keyframed(keyframes, scene=scene, sampled=capture, source=args.cameras)
         _write(args, spec, imported, list(dict.fromkeys([*keyframes.warnings, *(capture.warnings if capture else ())])))
         return 0
     capture = read_capture(args.cameras)
+    if model is not None:
+        if capture.kind != "nerfstudio camera_path":
+            raise InputError(f"--dataparser-transforms: {args.cameras} is a {capture.kind}, not a nerfstudio camera "
+                             "path (a dataset's transforms.json is in the data's world already)")
+        capture = _from_model(capture, model, read_json(args.cameras, "camera path"), args.cameras)
     if args.keys is None and args.smoothing is None:
         imported = per_camera(capture, scene=scene, closed=args.closed)
     else:
@@ -78,12 +88,31 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _from_model(cameras, model: tuple | None, data: dict, source: Path):
+    """A capture or the viewer's keyframes taken from the trained model's frame back to the data's world."""
+    if model is None:
+        return cameras
+    if "applied_transform" in data:
+        raise InputError(f"{source}: has applied_transform, so it is in a dataset's world already, not a trained "
+                         "model's; leave out --dataparser-transforms")
+    import dataclasses
+
+    from flythrough.export.nerfstudio import from_model
+
+    return dataclasses.replace(cameras, camera_to_world=from_model(cameras.camera_to_world, *model))
+
+
 def _write(args: argparse.Namespace, spec: Path, imported: Imported, warnings: Sequence[str]) -> None:
     """Validate the spec data, warn about what was not carried over, write the TOML with its header."""
     from flythrough.export.spec_text import shot_data, to_toml
     from flythrough.spec import parse_spec
 
-    shot = parse_spec(imported.data, source=spec)
+    try:
+        shot = parse_spec(imported.data, source=spec)
+    except SpecError as error:  # the input's fault, not the (not yet written) spec's
+        lines = "\n".join(f"  - {problem}" for problem in error.problems)
+        raise InputError(f"{args.cameras}: its cameras make no valid spec ({len(error.problems)} problem(s); "
+                         f"nothing was written to {args.output}):\n{lines}") from None
     # the fields a reader looks for first, and those set away from their defaults; numbers kept exact (round trips)
     essential = {"output.width", "output.height", "output.fps", "output.dir", "path.closed"}
     data = shot_data(shot, folder=spec.parent, keep=essential)

@@ -14,6 +14,7 @@ import argparse
 import json
 from pathlib import Path
 
+from flythrough.cli.dataparser import read_dataparser
 from flythrough.cli.files import write_bytes
 from flythrough.errors import InputError
 from flythrough.safeio import check_output
@@ -22,6 +23,9 @@ from flythrough.safeio import check_output
 FORMATS = ("json", "csv", "nerfstudio", "gltf", "blender", "open3d")
 #: The format a file name asks for when --format is not given.
 _BY_SUFFIX = {".json": "json", ".csv": "csv", ".glb": "gltf", ".gltf": "gltf", ".py": "blender"}
+#: The formats that hold a pinhole camera only (a vertical fov, no projection or distortion), and why.
+_PINHOLE_ONLY = {"csv": "its one fov column", "blender": "the script keys a perspective lens",
+                 "open3d": "a PinholeCameraTrajectory holds pinhole intrinsics"}
 
 
 def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
@@ -35,11 +39,20 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
     parser.add_argument("--with-scene", action="store_true",
                         help="gltf: include the scene as flythrough draws it (meshes with normals and materials, "
                              "the moving objects animated, the default lights, the background in the extras)")
+    parser.add_argument("--dataparser-transforms", type=Path, metavar="FILE",
+                        help="nerfstudio: write the path in a trained model's frame, from the "
+                             "dataparser_transforms.json ns-train wrote beside it (default: the dataset's +Z-up "
+                             "world, with applied_transform)")
+    parser.add_argument("--keyframes", choices=("frames", "keys"), default=None,
+                        help="nerfstudio: the viewer's keyframes are every frame (default: Load Path gives them "
+                             "back exactly) or the spec's own keys (editable in the viewer; the file says whether "
+                             "the viewer's spline through them is the spec's path)")
     parser.add_argument("--overwrite", action="store_true", help="replace the file if it exists")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from flythrough.animation.lens import lens_of
     from flythrough.animation.turning import paced
     from flythrough.run.pipeline import produce
     from flythrough.spec import load_spec
@@ -47,8 +60,15 @@ def run(args: argparse.Namespace) -> int:
     kind = args.format or _format_of(args.output)
     if args.with_scene and kind != "gltf":
         raise InputError(f"--with-scene only applies to --format gltf, not {kind}")
+    if args.dataparser_transforms is not None and kind != "nerfstudio":
+        raise InputError(f"--dataparser-transforms only applies to --format nerfstudio, not {kind}")
+    if args.keyframes is not None and kind != "nerfstudio":
+        raise InputError(f"--keyframes only applies to --format nerfstudio, not {kind}")
+    dataparser = read_dataparser(args.dataparser_transforms)
     check_output(args.output, overwrite=args.overwrite)  # before the work, not after
-    production = produce(paced(load_spec(args.spec)))
+    shot = load_spec(args.spec)
+    _check_lens(kind, lens_of(shot.camera))
+    production = produce(paced(shot))
     poses = production.poses
     objects = production.objects if kind in ("csv", "json") else {}
     beside = args.output.with_name("objects.csv")
@@ -56,14 +76,25 @@ def run(args: argparse.Namespace) -> int:
         if beside == args.output:
             raise InputError(f"{args.output}: the camera poses need another name (objects.csv holds the objects')")
         check_output(beside, overwrite=args.overwrite, what="objects file")
-    write_bytes(args.output, _encode(kind, production, args, objects), overwrite=args.overwrite)
+    write_bytes(args.output, _encode(kind, production, args, objects, dataparser), overwrite=args.overwrite)
     print(f"wrote {len(poses)} poses ({kind}) to {args.output}")
+    if args.keyframes == "keys":
+        print(f"keyframes: {json.loads(args.output.read_text())['flythrough']['viewer']}")
     if kind == "csv" and objects:
         from flythrough.export.tables import objects_csv
 
         write_bytes(beside, objects_csv(poses.time, objects).encode(), overwrite=args.overwrite)
         print(f"wrote {len(objects)} object(s) x {len(poses)} transforms to {beside}")
     return 0
+
+
+def _check_lens(kind: str, lens: object) -> None:
+    """Refuse a format that would write a lens it cannot hold as a pinhole (json and gltf hold every lens)."""
+    if lens.pinhole or kind not in _PINHOLE_ONLY:
+        return
+    field, what = lens.spec_field
+    raise InputError(f"{field}: --format {kind} holds pinhole cameras only ({_PINHOLE_ONLY[kind]}), not {what}; "
+                     f"use --format json or gltf, which carry the lens")
 
 
 def _format_of(output: Path) -> str:
@@ -77,7 +108,7 @@ def _format_of(output: Path) -> str:
     return kind
 
 
-def _encode(kind: str, production: object, args: argparse.Namespace, objects: dict) -> bytes:
+def _encode(kind: str, production: object, args: argparse.Namespace, objects: dict, dataparser: tuple | None) -> bytes:
     """The file's bytes in the format asked for."""
     shot, poses, clearance = production.shot, production.poses, production.clearance
     out = shot.output
@@ -89,12 +120,16 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
         from flythrough.export.nerfstudio import nerfstudio_path
         from flythrough.export.open3d import open3d_trajectory
         from flythrough.export.tables import poses_table
+        from flythrough.export.viewer_keys import viewer_keys
 
         data = {
             "json": lambda: poses_table(poses, width=out.width, height=out.height, fps=out.fps, clearance=clearance,
-                                        objects=objects),
+                                        objects=objects, lens=production.lens, ortho_height=production.ortho_height),
             "nerfstudio": lambda: nerfstudio_path(poses, width=out.width, height=out.height, fps=out.fps,
-                                                  duration=out.duration, closed=shot.path.closed),
+                                                  duration=out.duration, closed=shot.path.closed, up=shot.scene.up,
+                                                  dataparser=dataparser,
+                                                  keys=viewer_keys(shot) if args.keyframes == "keys" else None,
+                                                  lens=production.lens),
             "open3d": lambda: open3d_trajectory(poses, width=out.width, height=out.height),
         }[kind]()
         return (json.dumps(data, indent=1) + "\n").encode()
@@ -116,7 +151,8 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
     extras = {"lights": scene.lights, "background": scene.background, "ambient": scene.ambient}
     return gltf_bytes(poses, width=out.width, height=out.height, fps=out.fps, near=near, far=far, up=scene.up,
                       binary=args.output.suffix.lower() != ".gltf", scene=_meshes(shot) if args.with_scene else None,
-                      objects=nodes if args.with_scene else None, **(extras if args.with_scene else {}))
+                      objects=nodes if args.with_scene else None, lens=production.lens,
+                      ortho_height=production.ortho_height, **(extras if args.with_scene else {}))
 
 
 def _object_nodes(shot: object, objects: dict) -> dict:
