@@ -33,6 +33,7 @@ import numpy as np
 from flythrough.animation.exposure import Exposure
 from flythrough.animation.lens import CUBE_FACES, Lens, brown_conrady_jacobian, focal_length, projections, rays
 from flythrough.errors import InputError
+from flythrough.limits import MAX_FRAME_SIDE
 from flythrough.gl.offscreen import Frame, Offscreen
 from flythrough.render.accumulate import from_linear, place_nodes, scene_node, straight_colour, to_linear
 
@@ -86,7 +87,12 @@ def face_size(lens: Lens, width: int, height: int) -> int:
         k1, k2, k3, k4 = lens.distortion
         t2 = theta * theta
         slope = 1.0 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
-    return math.ceil(2.0 * focal_length(lens, height) * float(slope.max()))
+    n = 2.0 * focal_length(lens, height) * float(slope.max())
+    if not n <= MAX_FRAME_SIDE:  # a derived size: the distortion's slope can ask for any number of pixels
+        raise InputError(f"camera.distortion {list(lens.distortion or ())}: a {lens.fisheye_fov:g}-degree fisheye "
+                         f"of {width}x{height} pixels would need cube faces of {n:.4g} pixels a side, more than "
+                         f"{MAX_FRAME_SIDE}")
+    return math.ceil(n)
 
 
 def _points(width: int, rows: range, subsamples: int) -> np.ndarray:
