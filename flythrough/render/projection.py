@@ -33,8 +33,8 @@ import numpy as np
 from flythrough.animation.exposure import Exposure
 from flythrough.animation.lens import CUBE_FACES, Lens, brown_conrady_jacobian, focal_length, projections, rays
 from flythrough.errors import InputError
-from flythrough.limits import MAX_FRAME_SIDE
 from flythrough.gl.offscreen import Frame, Offscreen
+from flythrough.limits import MAX_FRAME_SIDE
 from flythrough.render.accumulate import from_linear, place_nodes, scene_node, straight_colour, to_linear
 
 #: Pixels each cube face reaches beyond its 90° on every side (a bilinear blend never needs a neighbour face).
