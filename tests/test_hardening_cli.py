@@ -225,7 +225,7 @@ def test_shards_with_overwrite_keep_each_others_dataset_and_the_last_lists_every
         result = run_cli("render", spec, "-o", out, "--quiet", "--overwrite", "--shard", shard, *passes)
         assert result.returncode == 0, result.stderr[-2000:]
     for folder in ("depths", "normals", "masks"):
-        assert sorted(p.stem for p in (out / folder).glob("frame_*.png")) == [f"frame_{i:06d}" for i in range(6)]
+        assert sorted(p.stem for p in (out / folder).glob("frame_*.*")) == [f"frame_{i:06d}" for i in range(6)]
     listed = json.loads((out / "transforms.json").read_text())["frames"]
     assert sorted(frame["file_path"] for frame in listed) == [f"frame_{i:06d}.png" for i in range(6)]
 
@@ -233,14 +233,15 @@ def test_shards_with_overwrite_keep_each_others_dataset_and_the_last_lists_every
 def test_a_pass_file_replaced_by_a_symlink_is_not_listed(tmp_path):
     spec, out = _small_spec(tmp_path), tmp_path / "out"
     assert run_cli("render", spec, "-o", out, "--quiet", "--dataset", "nerfstudio", "--depth").returncode == 0
-    outside_file = tmp_path / "elsewhere.png"
-    (out / "depths" / "frame_000002.png").rename(outside_file)
-    (out / "depths" / "frame_000002.png").symlink_to(outside_file)
+    depth = next((out / "depths").glob("frame_000002.*"))  # .npy (metres) or .png (millimetres)
+    outside_file = tmp_path / f"elsewhere{depth.suffix}"
+    depth.rename(outside_file)
+    depth.symlink_to(outside_file)
     result = run_cli("render", spec, "-o", out, "--quiet", "--frames", "0:2", "--dataset", "nerfstudio", "--depth")
     assert result.returncode == 0, result.stderr[-2000:]
     listed = json.loads((out / "transforms.json").read_text())["frames"]
     assert "frame_000002.png" not in [frame["file_path"] for frame in listed] and len(listed) == 5
-    assert (out / "depths" / "frame_000002.png").is_symlink()  # left alone: not this run's frame to remake
+    assert depth.is_symlink()  # left alone: not this run's frame to remake
 
 
 # --- 18. a stop a library swallows --------------------------------------------------------------------------
