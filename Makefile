@@ -38,7 +38,7 @@ test: $(STAMP) system-check
 	$(BIN)/python -m pytest
 
 bench: $(STAMP) system-check
-	$(BIN)/python -m pytest tests/benchmarks -s -o python_files="bench_*.py"
+	$(BIN)/python -m pytest tests/benchmarks -s -o python_files="bench_*.py" --bench-json .bench/latest.json
 
 docs: $(STAMP)  # docs/spec.md from the spec's own field docs (tests/test_docs.py checks it is current)
 	$(BIN)/python -m flythrough.spec.reference > docs/spec.md

@@ -8,20 +8,28 @@ so every interface that films refuses the same shots with the same words.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from flythrough.animation.orbit import framed_orbit, object_points
 from flythrough.animation.turning import paced
 from flythrough.errors import InputError
 from flythrough.limits import DRAFT_TRIANGLES, MAX_FRAME_SIDE
+from flythrough.output import cache
 from flythrough.output.manifest import STATE_DIR
 from flythrough.run.pipeline import Production, produce
 from flythrough.safeio import check_name
 from flythrough.scene.scene import Scene, load_scene
 from flythrough.spec import BUILTIN_SCENES, Shot, load_spec
 from flythrough.spec import Scene as SceneSpec
+from flythrough.spec.look import Look
+
+_FRAMING_VERSION = 1  # of object_points' sampling: bump when it changes, so older cached points are not used
 
 
 @dataclass(frozen=True)
@@ -36,7 +44,7 @@ class Sampling:
     max_triangles: int | None = None
 
     def frame_size(self, shot: Shot) -> tuple[int, int]:
-        """The frame's pixels after ``scale``; InputError with the size it would have been past the side limit."""
+        """The frame's pixels after ``scale``; InputError past the side limit (1e308 overflows an int)."""
         width, height = self.size or (shot.output.width, shot.output.height)
         scaled = width * self.scale, height * self.scale
         if max(scaled) > MAX_FRAME_SIDE:
@@ -64,11 +72,13 @@ class Target:
 
 
 def load_target(
-    target: str, *, output: Path | None, sampling: Sampling, report: Callable[[str], None] | None = None
+    target: str, *, output: Path | None, sampling: Sampling, report: Callable[[str], None] | None = None,
+    look: str | None = None,
 ) -> Target:
     """The production of ``target`` (a .toml spec, a mesh file or a built-in scene's name), refused as a render
     refuses it; ``output`` overrides the directory (default: the spec's, or renders/<name>/ for a mesh; a quick
-    look with another size, scale, ssaa or --draft goes to a subfolder named after it, see Sampling.variant)."""
+    look with another size, scale, ssaa or --draft goes to a subfolder named after it, see Sampling.variant);
+    ``look`` a look preset that replaces the spec's (its explicit [look] fields still apply)."""
     if sampling.max_triangles is not None and not sampling.draft:
         raise InputError(f"--max-triangles {sampling.max_triangles}: only used with --draft; add --draft")
     if sampling.draft and sampling.ssaa != 1:
@@ -80,7 +90,8 @@ def load_target(
         written = load_spec(path)
         shot = paced(written)
         out_dir = output or shot.output.dir
-        scene = _scene(shot.scene.model_dump(), sampling, out_dir, objects=shot.objects, report=report)
+        scene = _scene(shot.scene.model_dump(), sampling, out_dir, objects=shot.objects, report=report,
+                       look=_look(shot.look, look))
         name = path.stem
     else:
         if path.is_file():
@@ -92,15 +103,31 @@ def load_target(
         # the orbit's scene has the spec's defaults: load it once, with them, and frame what it holds
         defaults = {key: field.default for key, field in SceneSpec.model_fields.items()}
         out_dir = output or Path.cwd() / "renders" / name
-        scene = _scene(defaults | source, sampling, out_dir, report=report)
+        scene = _scene(defaults | source, sampling, out_dir, report=report, look=_look(None, look))
         extra = {} if sampling.size is None else {"size": sampling.size}
-        shot = framed_orbit(object_points(scene.meshes), source=Path.cwd() / f"{name}.toml", scene=source, **extra)
+        shot = framed_orbit(_framing_points(scene), source=Path.cwd() / f"{name}.toml", scene=source, **extra)
     variant = None if output is not None else sampling.variant(shot)
     out_dir = Path(out_dir) if variant is None else Path(out_dir) / variant
     production = produce(shot, written=written, meshes=scene.meshes, rests=scene.rests, moving=scene.moving,
-                         size=sampling.frame_size(shot), ssaa=sampling.ssaa, draft=sampling.draft)
+                         content=scene.content, size=sampling.frame_size(shot), ssaa=sampling.ssaa,
+                         draft=sampling.draft)
     refuse_unfilmable(production, target)
     return Target(production=production, scene=scene, out_dir=Path(out_dir), name=name)
+
+
+def _framing_points(scene: Scene) -> np.ndarray:
+    """The hull points the automatic orbit frames (:func:`object_points`), kept in the user's cache by the scene's
+    content; a stored set is used only when it is finite points within the scene's bounds."""
+    key = hashlib.sha256(json.dumps([_FRAMING_VERSION, scene.content]).encode()).hexdigest()[:40]
+    stored = (cache.load("framing", key) or {}).get("points")
+    if stored is not None and stored.dtype == np.float64 and stored.ndim == 2 and stored.shape[1:] == (3,):
+        slack = 1e-9 * max(float(np.ptp(scene.bounds, axis=0).max()), 1.0)
+        inside = (stored >= scene.bounds[0] - slack).all() and (stored <= scene.bounds[1] + slack).all()
+        if len(stored) and np.isfinite(stored).all() and inside:
+            return stored
+    points = object_points(scene.meshes)
+    cache.store("framing", key, {"points": points})
+    return points
 
 
 def refuse_unfilmable(production: Production, target: str) -> None:
@@ -121,14 +148,23 @@ def render_warnings(production: Production) -> list[str]:
     return [*production.check.warnings, *(turns.warnings if turns else ())]
 
 
+def _look(written: Look | None, preset: str | None) -> Look | None:
+    """The spec's look with ``preset`` (``render --look``) in place of its own, its explicit fields kept."""
+    if preset is None:
+        return written
+    explicit = written.model_dump(include=written.model_fields_set - {"preset"}) if written is not None else {}
+    return Look.model_validate({**explicit, "preset": preset})
+
+
 def _scene(fields: dict, sampling: Sampling, out_dir: Path, *, objects: Sequence = (),
-           report: Callable[[str], None] | None) -> Scene:
+           report: Callable[[str], None] | None, look: Look | None) -> Scene:
     """The renderer's scene of a spec's [scene] fields, drafted, with the shot's animated objects under nodes of
     their own (a progress line through ``report`` while a large file loads)."""
     draft = {"max_triangles": sampling.max_triangles or DRAFT_TRIANGLES, "cache_dir": out_dir / STATE_DIR}
     return load_scene(
         fields["mesh"], fields["builtin"], background=fields["background"], ambient=fields["ambient"],
         lights=fields["lights"], up=fields["up"], point_size=fields["point_size"],
-        point_size_world=fields["point_size_world"], report=report, objects=objects,
+        point_size_world=fields["point_size_world"], report=report, objects=objects, look=look,
+        crease_angle=0.0 if fields["flat_shading"] else fields["crease_angle"],
         **(draft if sampling.draft else {}),
     )  # fmt: skip

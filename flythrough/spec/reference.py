@@ -21,6 +21,7 @@ from flythrough.curves import FAMILIES, INTERPOLATING, family_options
 from flythrough.spec.camera import Camera
 from flythrough.spec.channels import LookAtChannel, PointChannel, ScalarChannel
 from flythrough.spec.fields import Colour, Coordinate, Number, Timing, Vec3
+from flythrough.spec.look import Look
 from flythrough.spec.objects import ScaleChannel, SceneObject
 from flythrough.spec.output import Output
 from flythrough.spec.path import CameraPath, OrientationChannel, Target
@@ -52,6 +53,8 @@ _TABLES: tuple[tuple[str, type[BaseModel], str], ...] = (
     ("[[objects]]", SceneObject, "One animated scene node or added mesh file, on the camera's rig."),
     ("[objects.scale]", ScaleChannel, "[objects.position], [objects.forward] and [objects.up] are channel "
                                       "tables as [path.position]."),
+    ("[look]", Look, "How the frames are finished; left out, they render as they always have. The fields "
+                     "left out come from `preset`; `render --look NAME` replaces the preset."),
 )
 
 
