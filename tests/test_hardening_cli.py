@@ -334,3 +334,12 @@ def test_a_fisheye_whose_distortion_asks_for_giant_cube_faces_is_refused_before_
     result = run_cli("render", spec, "-o", tmp_path / "out", "--quiet")
     clean_error(result, 2, "camera.distortion", "cube faces of 1.359e+10 pixels a side, more than 16384")
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("value", ["1e308", "inf", "nan", "-1"])
+def test_a_cache_size_past_any_disk_is_a_clean_error(monkeypatch, value):
+    from flythrough.output.cache import cache_limit
+
+    monkeypatch.setenv("FLYTHROUGH_CACHE_MB", value)
+    with pytest.raises(InputError, match=r"FLYTHROUGH_CACHE_MB=.* must be a number of megabytes from 0 to 1073741824"):
+        cache_limit()

@@ -26,6 +26,8 @@ from flythrough.errors import InputError, WriteError
 from flythrough.safeio import open_nofollow, private_dir, write_atomic
 
 DEFAULT_MB = 2048
+#: The largest cap taken (a petabyte), far past any disk.
+MAX_CACHE_MB = 2**30
 _SUFFIX = ".npz"
 
 
@@ -42,8 +44,9 @@ def cache_limit() -> int:
         megabytes = float(text)
     except ValueError:
         megabytes = -1.0
-    if not megabytes >= 0:
-        raise InputError(f"FLYTHROUGH_CACHE_MB={text!r} must be a number of megabytes >= 0 (0 turns the cache off)")
+    if not 0 <= megabytes <= MAX_CACHE_MB:  # 1e308 megabytes would overflow the byte count
+        raise InputError(f"FLYTHROUGH_CACHE_MB={text!r} must be a number of megabytes from 0 to {MAX_CACHE_MB} (0 "
+                         "turns the cache off)")
     return int(megabytes * 2**20)
 
 
