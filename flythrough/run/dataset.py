@@ -41,8 +41,9 @@ from flythrough.export.dataset import (
     world_turn,
 )
 from flythrough.gl.offscreen import Offscreen
+from flythrough.limits import MAX_SEED_POINTS, MAX_STATE_BYTES
 from flythrough.output.directory import RenderDirectory
-from flythrough.output.files import png_complete
+from flythrough.output.files import npy_complete, png_complete
 from flythrough.output.manifest import STATE_DIR
 from flythrough.render.job import EncodedFrame
 from flythrough.render.passes import PassScene, instance_names
@@ -50,7 +51,7 @@ from flythrough.run.claims import FrameClaims, claimed_batches
 from flythrough.run.driver import frame_clip_planes
 from flythrough.run.pipeline import Production
 from flythrough.run.ray import FrameActor, RayExecutor
-from flythrough.safeio import private_dir
+from flythrough.safeio import private_dir, read_regular
 from flythrough.scene.scene import Scene
 
 TRANSFORMS = "transforms.json"
@@ -75,6 +76,10 @@ class DatasetOptions:
     masks: bool = False
     split: tuple[float, float, float] | None = None
     points: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.points is not None and not 1 <= self.points <= MAX_SEED_POINTS:  # refused before any frame
+            raise InputError(f"--points {self.points}: a set takes 1 to {MAX_SEED_POINTS:,} seed points")
 
     def files(self, stem: str) -> dict[str, str]:
         """{kind: name} of the pass files of the frame whose colour file has this stem."""
@@ -293,17 +298,19 @@ def _whole(directory: RenderDirectory, name: str, width: int, height: int) -> bo
         return False
     path = directory.named(name)
     if path.suffix == ".npy":
-        try:
-            return np.load(path, mmap_mode="r").shape[:2] == (height, width)
-        except (OSError, ValueError):
-            return False
+        return npy_complete(path, (height, width))
     return png_complete(path, width, height)
 
 
 def _read_state(directory: RenderDirectory) -> dict | None:
-    if not directory.has(_STATE):
-        return None
+    """The state the pass files were made for; None when there is none or it is not valid JSON (the set is then
+    remade). A state that is not a regular file of at most MAX_STATE_BYTES is an InputError naming it."""
     try:
-        return json.loads(directory.named(_STATE).read_text())
-    except (OSError, ValueError):
+        state = json.loads(read_regular(directory.named(_STATE), "dataset state", limit=MAX_STATE_BYTES))
+    except FileNotFoundError:
         return None
+    except InputError:
+        raise
+    except (OSError, ValueError, RecursionError):  # unreadable or not JSON (UnicodeDecodeError too)
+        return None
+    return state if isinstance(state, dict) else None

@@ -19,7 +19,7 @@ import numpy as np
 from flythrough.animation.orbit import framed_orbit, object_points
 from flythrough.animation.turning import paced
 from flythrough.errors import InputError
-from flythrough.limits import DRAFT_TRIANGLES
+from flythrough.limits import DRAFT_TRIANGLES, MAX_FRAME_SIDE
 from flythrough.output import cache
 from flythrough.output.manifest import STATE_DIR
 from flythrough.run.pipeline import Production, produce
@@ -44,8 +44,13 @@ class Sampling:
     max_triangles: int | None = None
 
     def frame_size(self, shot: Shot) -> tuple[int, int]:
+        """The frame's pixels after ``scale``; InputError past the side limit (1e308 overflows an int)."""
         width, height = self.size or (shot.output.width, shot.output.height)
-        return max(1, round(width * self.scale)), max(1, round(height * self.scale))
+        scaled = width * self.scale, height * self.scale
+        if max(scaled) > MAX_FRAME_SIDE:
+            raise InputError(f"--scale {self.scale:g} makes frames of {width}x{height} more than {MAX_FRAME_SIDE} "
+                             "pixels a side")
+        return max(1, round(scaled[0])), max(1, round(scaled[1]))
 
     def variant(self, shot: Shot) -> str | None:
         """The folder name of a quick look (``320x240``, ``640x360-draft``, ``1280x720-ssaa2``), so that it never

@@ -13,6 +13,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, PlainValidator, model_validator
 
+from flythrough.limits import MAX_DISTANCE, MIN_FOV, MIN_NEAR
 from flythrough.spec.fields import Number, StrictModel, finite_vector
 from flythrough.spec.messages import problem_at, raise_problems
 
@@ -23,9 +24,11 @@ DEFAULT_IPD = 0.064
 def _focus_value(value: object) -> str | float:
     if value == "look_at":
         return value
-    if isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value) and value > 0:
+    if isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value) \
+            and 0 < value <= MAX_DISTANCE:
         return float(value)
-    raise ValueError(f"expected \"look_at\" or a positive focus distance in scene units, got {value!r}")
+    raise ValueError(f"expected \"look_at\" or a positive focus distance in scene units (at most {MAX_DISTANCE:g}), "
+                     f"got {value!r}")
 
 
 def _distortion_value(value: object) -> tuple[float, float, float, float] | None:
@@ -43,9 +46,9 @@ class Camera(StrictModel):
     projection: Literal["perspective", "orthographic", "equirectangular", "fisheye"] = "perspective"
     """"perspective" (a pinhole), "orthographic" (parallel rays, ortho_height tall), "equirectangular" (the full
     sphere, 360°, 2:1 frames) or "fisheye" (equidistant, fisheye_fov across the frame's height)."""
-    fov: Number = Field(50.0, gt=0.0, lt=180.0)
-    """Vertical field of view in degrees, in (0, 180), of a perspective camera; keyed zooms go in [path.fov]."""
-    ortho_height: Number | None = Field(None, gt=0.0)
+    fov: Number = Field(50.0, ge=MIN_FOV, lt=180.0)
+    """Vertical field of view in degrees, in [0.01, 180), of a perspective camera; keyed zooms go in [path.fov]."""
+    ortho_height: Number | None = Field(None, ge=MIN_NEAR, le=MAX_DISTANCE)
     """Orthographic: the height in scene units the frame spans; [path.ortho_height] keys instead to animate it."""
     fisheye_fov: Number | None = Field(None, gt=0.0, le=220.0)
     """Fisheye: the field of view in degrees across the frame's height, up to 220; left out: 180."""
@@ -55,25 +58,26 @@ class Camera(StrictModel):
     stereo: Literal["top-bottom"] | None = None
     """Equirectangular: "top-bottom" renders omni-directional stereo, the left eye's panorama above the right's (1:1
     frames)."""
-    ipd: Number | None = Field(None, gt=0.0)
+    ipd: Number | None = Field(None, gt=0.0, le=MAX_DISTANCE)
     """With stereo: the distance between the eyes in scene units; left out: 0.064 (metres)."""
-    near: Number | None = Field(None, gt=0.0)
+    near: Number | None = Field(None, ge=MIN_NEAR, le=MAX_DISTANCE)
     """Near clip plane (scene units); left out: from the scene bounds and the per-frame clearance, so it never cuts
     geometry open."""
-    far: Number | None = Field(None, gt=0.0)
+    far: Number | None = Field(None, gt=MIN_NEAR, le=MAX_DISTANCE)
     """Far clip plane (scene units); left out: from the scene bounds."""
-    clearance: Number = Field(0.0, ge=0.0)
+    clearance: Number = Field(0.0, ge=0.0, le=MAX_DISTANCE)
     """Distance to keep from every surface (scene units); closer is reported like a collision; 0: off."""
     shutter: Number = Field(0.0, ge=0.0, le=1.0)
     """Fraction of the frame interval the shutter is open, centred on the frame's time (0.5: a 180-degree shutter); 0:
     no motion blur."""
     motion_samples: int = Field(8, ge=1, le=256)
     """Sub-frame times per frame when shutter > 0."""
-    aperture: Number | None = Field(None, ge=0.0)
+    aperture: Number | None = Field(None, ge=0.0, le=MAX_DISTANCE)
     """Lens aperture diameter in scene units (depth of field); 0 or left out: a pinhole."""
-    f_stop: Number | None = Field(None, gt=0.0)
+    #: f/0.01 to f/10 000: a wider f-stop gives an aperture past any scene (a focal length over 1e-300 is 1e300).
+    f_stop: Number | None = Field(None, ge=0.01, le=10_000.0)
     """Instead of aperture: the focal length (from fov and sensor_height) over f_stop; the scene is taken in metres."""
-    sensor_height: Number = Field(24.0, gt=0.0)
+    sensor_height: Number = Field(24.0, ge=0.01, le=10_000.0)
     """Sensor height in millimetres, for f_stop."""
     focus: Annotated[str | float, PlainValidator(_focus_value)] | None = None
     """Focus distance: "look_at" (the look-at point's distance; the default) or a number in scene units; [path.focus]
