@@ -71,6 +71,17 @@ class Server:
                 pytest.fail(f"the editor never said {text!r}; it said:\n" + "\n".join(self.lines))
             time.sleep(0.1)
 
+    @property
+    def url(self) -> str:
+        """The address the editor printed, with its session token."""
+        return f"http://127.0.0.1:{self.port}/?token={self.token}"
+
+    @property
+    def token(self) -> str:
+        """The session token of the address the editor printed (without it the editor refuses the websocket)."""
+        line = next(line for line in self.lines if "?token=" in line)
+        return line.split("?token=", 1)[1].split()[0]
+
     def stop(self) -> int:
         if self.process.poll() is None:
             self.process.send_signal(signal.SIGINT)
@@ -181,7 +192,7 @@ def test_the_editor_shows_the_scene_in_chromium_and_stops_on_ctrl_c(browser, tmp
     spec = tmp_path / "demo.toml"
     shutil.copyfile(ROOT / "scenes" / "demo" / "demo.toml", spec)
     with editing(str(spec)) as server:
-        browser.get(f"http://127.0.0.1:{server.port}")
+        browser.get(server.url)
         server.wait_for("connected", timeout=120)
         wait_for_text(browser, "valid · 7 keys · 240 frames", timeout=120)  # the GUI came over the websocket
         # software WebGL on a loaded 2-core machine is slow: wait for the canvas, then screenshot sparingly
@@ -278,10 +289,10 @@ def test_key_time_and_fov_undo_redo_render_and_save_with_two_browsers(browser, s
     text = (ROOT / "scenes" / "chase" / "chase.toml").read_text(encoding="utf-8")
     spec.write_text(text.replace('dir = "../../renders/chase"', 'dir = "renders"'), encoding="utf-8")
     with editing(str(spec)) as server:
-        browser.get(f"http://127.0.0.1:{server.port}")
+        browser.get(server.url)
         wait_for_text(browser, "valid · 4 keys · 192 frames", timeout=180)
         hide_the_3d_view(browser)
-        second_browser.get(f"http://127.0.0.1:{server.port}")
+        second_browser.get(server.url)
         wait_for_text(second_browser, "valid · 4 keys · 192 frames", timeout=180)
         hide_the_3d_view(second_browser)
         choose(browser, "selected key", "1")
@@ -316,7 +327,7 @@ def test_a_path_made_from_scratch_on_a_mesh_in_the_browser_alone(browser, tmp_pa
     mesh = tmp_path / "suzanne.ply"
     shutil.copyfile(ROOT / "scenes" / "orbit" / "suzanne.ply", mesh)
     with editing(str(mesh)) as server:
-        browser.get(f"http://127.0.0.1:{server.port}")
+        browser.get(server.url)
         wait_for_text(browser, "valid · 8 keys · 180 frames · 6 s at 30 fps · not saved yet", timeout=180)
         hide_the_3d_view(browser)
         browser.execute_script("arguments[0].click()", field(browser, "closed"))

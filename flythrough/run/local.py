@@ -7,6 +7,7 @@ import sys
 from collections.abc import Iterable, Iterator, Sized
 from concurrent.futures import Future, ThreadPoolExecutor
 
+from flythrough import stops
 from flythrough.gl.framebuffer import check_frame_buffer
 from flythrough.render.frame import encode_frame, offscreen, prepare_scene, render_frame
 from flythrough.render.job import EncodedFrame, RenderJob
@@ -37,7 +38,7 @@ class LocalExecutor:
         self.quiet = quiet
 
     def check(self, job: RenderJob) -> None:
-        check_frame_buffer(job.width, job.height, ssaa=job.ssaa, msaa=job.msaa, platform=job.platform)
+        check_frame_buffer(job.width, job.height, msaa=job.msaa, platform=job.platform)
 
     def frames(self, job: RenderJob, indices: Iterable[int]) -> Iterator[EncodedFrame]:
         total = len(indices) if isinstance(indices, Sized) else None
@@ -52,6 +53,7 @@ class LocalExecutor:
         ):
             try:
                 for index in indices:
+                    stops.check()  # a stop a library swallowed ends the render here
                     pending.append((index, pool.submit(encode_frame, render_frame(job, gl, index), job)))
                     bar.update()
                     while len(pending) > 2 * job.workers:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
+from flythrough.limits import MAX_DISTANCE
 from flythrough.spec.fields import Colour, Number, StrictModel, Vec3, mesh_path
 from flythrough.spec.messages import unknown_name
 
@@ -35,7 +36,7 @@ class Scene(StrictModel):
     """World up; the camera stays level with it. Z-up scenes (scans, CAD) set [0, 0, 1]."""
     point_size: Number = Field(2.0, gt=0.0, le=1000.0)
     """Point clouds: the diameter of a point in output pixels."""
-    point_size_world: Number | None = Field(None, gt=0.0)
+    point_size_world: Number | None = Field(None, gt=0.0, le=MAX_DISTANCE)
     """Point clouds: the diameter of a point in scene units instead (not with point_size)."""
     crease_angle: Number = Field(30.0, ge=0.0, le=180.0)
     """Degrees: surface normals are split where faces meet at more than this, so the flat faces of a CAD part
