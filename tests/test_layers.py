@@ -15,7 +15,7 @@ import flythrough
 
 PACKAGE = Path(flythrough.__file__).resolve().parent
 #: The only modules at the package's top level: the ground layer, the package itself and ``python -m``.
-TOP_LEVEL = {"__init__", "__main__", "errors", "limits", "safeio", "pattern"}
+TOP_LEVEL = {"__init__", "__main__", "errors", "limits", "safeio", "pattern", "stops"}
 
 
 @pytest.fixture(scope="module")
