@@ -64,3 +64,12 @@ def pytest_terminal_summary(terminalreporter: object, exitstatus: int, config: p
         SUITE_JSON.parent.mkdir(parents=True, exist_ok=True)
         SUITE_JSON.write_text(json.dumps({"seconds": round(seconds, 3), "when": time.strftime(
             "%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "cpus": os.cpu_count()}) + "\n")
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory) -> Path:
+    """The spec ``flythrough init`` writes for the shapes scene, once per module: the shot the executor, resume
+    and Ray tests render (a module's own ``spec`` fixture takes its place)."""
+    from factory import init_spec
+
+    return init_spec(tmp_path_factory.mktemp("spec"))

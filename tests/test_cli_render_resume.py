@@ -14,8 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
-from cli_helpers import cli_command, run_cli
-from factory import init_spec
+from cli_helpers import cli_command, frame_bytes, reference_frames, run_cli
 from render_helpers import needs_gl
 
 pytestmark = [*needs_gl, pytest.mark.slow]
@@ -29,10 +28,6 @@ def _render_args(spec: Path, out_dir: Path, *extra: str) -> list[str]:
     return ["render", str(spec), "-o", str(out_dir), "--size", SIZE, "--frames", FRAMES, *extra]
 
 
-def _frames(out_dir: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(out_dir.glob("frame_*.png"))}
-
-
 def _counts(stdout: str) -> tuple[int, int]:
     match = re.search(r"(\d+) frame\(s\) rendered, (\d+) already complete", stdout)
     assert match, stdout
@@ -40,19 +35,11 @@ def _counts(stdout: str) -> tuple[int, int]:
 
 
 @pytest.fixture(scope="module")
-def spec(tmp_path_factory) -> Path:
-    return init_spec(tmp_path_factory.mktemp("spec"))
-
-
-@pytest.fixture(scope="module")
 def reference(spec, tmp_path_factory) -> dict[str, bytes]:
     """The frames of one uninterrupted render."""
     out_dir = tmp_path_factory.mktemp("reference")
-    done = run_cli(*_render_args(spec, out_dir), timeout=300)
-    assert done.returncode == 0, done.stderr
+    done, frames = reference_frames(_render_args(spec, out_dir), out_dir, count=COUNT)
     assert _counts(done.stdout) == (COUNT, 0)
-    frames = _frames(out_dir)
-    assert len(frames) == COUNT
     return frames
 
 
@@ -104,13 +91,13 @@ def test_killed_render_resumes_with_only_the_missing_frames(spec, reference, tmp
     out_dir = tmp_path / "out"
     process = _start_and_stop(spec, out_dir, signal.SIGKILL)
     assert process.returncode == -signal.SIGKILL
-    survivors = _frames(out_dir)
+    survivors = frame_bytes(out_dir)
     assert len(survivors) == 8
     assert all(reference[name] == data for name, data in survivors.items())  # no frame is truncated
     again = run_cli(*_render_args(spec, out_dir), timeout=300)
     assert again.returncode == 0, again.stderr
     assert _counts(again.stdout) == (COUNT - 8, 8)
-    assert _frames(out_dir) == reference
+    assert frame_bytes(out_dir) == reference
     assert not list(out_dir.glob(".*.tmp"))  # the killed process's temporary files are gone
 
 
@@ -121,12 +108,12 @@ def test_ctrl_c_or_sigterm_exits_cleanly_and_the_rerun_resumes(spec, reference, 
     _, stderr = process.communicate()
     assert process.returncode == status, stderr
     assert f"interrupted ({sig.name})" in stderr and "Traceback" not in stderr
-    survivors = _frames(out_dir)
+    survivors = frame_bytes(out_dir)
     assert len(survivors) == 8 and all(reference[name] == data for name, data in survivors.items())
     assert not list(out_dir.glob(".*.tmp"))
     again = run_cli(*_render_args(spec, out_dir), timeout=300)
     assert _counts(again.stdout) == (COUNT - 8, 8)
-    assert _frames(out_dir) == reference
+    assert frame_bytes(out_dir) == reference
 
 
 def test_concurrent_shards_fill_one_directory_without_overlap(spec, reference, tmp_path):
@@ -142,7 +129,7 @@ def test_concurrent_shards_fill_one_directory_without_overlap(spec, reference, t
     assert [r[0]["asked"] for r in records] == [list(range(i, COUNT, 3)) for i in range(3)]
     shares = [{r["index"] for r in log if "index" in r} for log in records]
     assert set.union(*shares) == set(range(COUNT)) and sum(map(len, shares)) == COUNT  # disjoint, complete
-    assert _frames(tmp_path) == reference
+    assert frame_bytes(tmp_path) == reference
 
 
 def test_partial_renders_and_a_missing_mesh_report_clearly(spec, tmp_path):

@@ -13,8 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from cli_helpers import cli_command, run_cli
-from factory import init_spec
+from cli_helpers import cli_command, frame_bytes, reference_frames, run_cli
 from render_helpers import needs_gl
 
 pytestmark = needs_gl
@@ -28,10 +27,6 @@ def _render_args(spec: Path, out_dir: Path, *extra: str) -> list[str]:
             *extra]
 
 
-def _frames(out_dir: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(out_dir.glob("frame_*.png"))}
-
-
 def _rendered(stdout: str) -> int:
     match = re.search(r"(\d+) frame\(s\) rendered", stdout)
     assert match, stdout
@@ -39,18 +34,9 @@ def _rendered(stdout: str) -> int:
 
 
 @pytest.fixture(scope="module")
-def spec(tmp_path_factory) -> Path:
-    return init_spec(tmp_path_factory.mktemp("spec"))
-
-
-@pytest.fixture(scope="module")
 def reference(spec, tmp_path_factory) -> dict[str, bytes]:
     out_dir = tmp_path_factory.mktemp("reference")
-    done = run_cli(*_render_args(spec, out_dir), timeout=300)
-    assert done.returncode == 0, done.stderr
-    frames = _frames(out_dir)
-    assert len(frames) == COUNT
-    return frames
+    return reference_frames(_render_args(spec, out_dir), out_dir, count=COUNT)[1]
 
 
 def test_three_claimants_render_every_frame_once(spec, reference, tmp_path):
@@ -61,7 +47,7 @@ def test_three_claimants_render_every_frame_once(spec, reference, tmp_path):
     assert [p.returncode for p in processes] == [0, 0, 0], [err for _, err in results]
     counts = [_rendered(out) for out, _ in results]
     assert sum(counts) == COUNT, counts  # no frame rendered twice, none left out
-    assert _frames(out_dir) == reference
+    assert frame_bytes(out_dir) == reference
     assert not list((out_dir / ".flythrough" / "claims").glob("*.claim"))  # every claim released
 
 
@@ -92,7 +78,7 @@ def test_a_killed_claimants_frames_are_redone(spec, reference, tmp_path):
     victim.wait(timeout=60)
     _, err = survivor.communicate(timeout=300)
     assert survivor.returncode == 0, err
-    assert _frames(out_dir) == reference
+    assert frame_bytes(out_dir) == reference
 
 
 def test_a_claim_left_by_a_dead_process_is_recovered(spec, reference, tmp_path):
@@ -111,7 +97,7 @@ def test_a_claim_left_by_a_dead_process_is_recovered(spec, reference, tmp_path):
     again = run_cli(*_render_args(spec, out_dir, "--claim"), timeout=300)
     assert again.returncode == 0, again.stderr
     assert _rendered(again.stdout) == 1
-    assert _frames(out_dir) == reference
+    assert frame_bytes(out_dir) == reference
     assert not claim.exists()
 
 
@@ -127,4 +113,4 @@ def test_shard_from_env_renders_that_share(spec, reference, tmp_path):
     assert done.returncode == 0, done.stderr
     assert "shard 1/3 from SLURM_ARRAY_TASK_ID=2" in done.stderr
     names = sorted(reference)[1::3]
-    assert _frames(tmp_path / "out") == {name: reference[name] for name in names}
+    assert frame_bytes(tmp_path / "out") == {name: reference[name] for name in names}

@@ -26,8 +26,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
-from cli_helpers import cli_command, run_cli
-from factory import init_spec
+from cli_helpers import cli_command, frame_bytes, reference_frames, run_cli
 from render_helpers import needs_gl
 
 from flythrough.errors import InputError, RenderError
@@ -46,10 +45,6 @@ NODE = {"num_cpus": 1, "node_ip_address": "127.0.0.1"}
 def _render_args(spec: Path, out_dir: Path, *extra: str, count: int = COUNT) -> list[str]:
     return ["render", str(spec), "-o", str(out_dir), "--size", f"{SIZE[0]}x{SIZE[1]}", "--frames", f"0:{count}",
             *extra]
-
-
-def _frames(out_dir: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(out_dir.glob("frame_*.png"))}
 
 
 def _first(reference: dict[str, bytes], count: int = COUNT) -> dict[str, bytes]:
@@ -192,19 +187,10 @@ def cluster(ray, ray_env) -> Iterator[RayCluster]:
 
 
 @pytest.fixture(scope="module")
-def spec(tmp_path_factory) -> Path:
-    return init_spec(tmp_path_factory.mktemp("spec"))
-
-
-@pytest.fixture(scope="module")
 def reference(spec, tmp_path_factory) -> dict[str, bytes]:
     """The local render of the whole shot: every test compares its frames with these."""
     out_dir = tmp_path_factory.mktemp("reference")
-    done = run_cli(*_render_args(spec, out_dir, count=LONG), timeout=RENDER_TIMEOUT)
-    assert done.returncode == 0, done.stderr
-    frames = _frames(out_dir)
-    assert len(frames) == LONG
-    return frames
+    return reference_frames(_render_args(spec, out_dir, count=LONG), out_dir, count=LONG, timeout=RENDER_TIMEOUT)[1]
 
 
 @pytest.fixture
@@ -456,7 +442,7 @@ def test_ray_render_equals_a_local_render_with_actors_on_both_nodes(cluster, spe
     Where.log = tmp_path / "nodes.log"
     result = _render_with(RayExecutor(RayOptions(workers=2), actor=Where), spec, tmp_path / "out")
     assert sorted(result.rendered) == list(range(COUNT))
-    assert _frames(tmp_path / "out") == _first(reference)
+    assert frame_bytes(tmp_path / "out") == _first(reference)
     assert len(set(Where.log.read_text().split())) == 2  # both nodes rendered
 
 
@@ -478,7 +464,7 @@ def test_a_ray_render_of_a_panorama_equals_a_local_one(cluster, tmp_path, lens):
     for name, executor in (("local", None), ("ray", RayExecutor(RayOptions(workers=2)))):
         _bounded(functools.partial(render_poses, scene, poses, 90.0, width=64, height=32, out_dir=tmp_path / name,
                                    quiet=True, lens=Lens(lens), executor=executor))
-        frames[name] = _frames(tmp_path / name)
+        frames[name] = frame_bytes(tmp_path / name)
     assert len(frames["local"]) == 3 and frames["ray"] == frames["local"]
     with Image.open(tmp_path / "ray" / "frame_000000.png") as image:
         assert np.asarray(image).std() > 10  # the shapes, not a blank frame
@@ -502,7 +488,7 @@ def test_a_killed_ray_actor_is_replaced(cluster, spec, reference, tmp_path):
     result = _render_with(RayExecutor(RayOptions(workers=2), actor=DiesOnce), spec, tmp_path / "out")
     assert DiesOnce.marker.exists()  # an actor really died
     assert sorted(result.rendered) == list(range(COUNT))  # every frame written exactly once
-    assert _frames(tmp_path / "out") == _first(reference)
+    assert frame_bytes(tmp_path / "out") == _first(reference)
 
 
 def test_a_frame_that_always_fails_is_reported_by_index(cluster, spec, reference, tmp_path):
@@ -516,7 +502,7 @@ def test_a_frame_that_always_fails_is_reported_by_index(cluster, spec, reference
 
     with pytest.raises(RenderError, match=r"1 frame\(s\) failed on 3 tries each: 3;"):
         _render_with(RayExecutor(RayOptions(workers=2), actor=AlwaysFailsOn3), spec, tmp_path / "out")
-    written = _frames(tmp_path / "out")
+    written = frame_bytes(tmp_path / "out")
     assert sorted(written) == sorted(name for name in _first(reference) if name != "frame_000003.png")
     assert all(written[name] == reference[name] for name in written)
 
@@ -569,7 +555,7 @@ def test_losing_a_node_mid_render_ends_the_run_at_its_last_frame(cluster, spec, 
             cluster.replace_second()
     assert child.returncode == 0, err
     assert _rendered(out) == LONG  # every frame once
-    assert _frames(out_dir) == reference
+    assert frame_bytes(out_dir) == reference
     last = max(path.stat().st_mtime for path in out_dir.glob("frame_*.png"))
     assert ended - last < 30.0
     lost = [line for line in err.splitlines() if "lost" in line]
@@ -584,7 +570,7 @@ def test_more_workers_than_cpus_finishes(cluster, spec, reference, tmp_path, com
                           capture_output=True, text=True, env=command_env, timeout=RENDER_TIMEOUT)
     assert done.returncode == 0, done.stderr
     assert "--workers 3, but the Ray cluster has 2 free CPU(s): 1 actor(s) wait to be placed" in done.stderr
-    assert _frames(tmp_path / "out") == _first(reference, 12)
+    assert frame_bytes(tmp_path / "out") == _first(reference, 12)
     assert "constructor arguments" not in done.stderr and "Traceback" not in done.stderr
 
 
@@ -607,7 +593,7 @@ def test_a_shared_cluster_gets_one_actor_per_free_cpu(cluster, spec, reference, 
         ray.kill(holder)
     assert done.returncode == 0, done.stderr
     assert "wait to be placed" not in done.stderr, done.stderr  # one actor, placed at once
-    assert _frames(tmp_path / "out") == _first(reference, 12)
+    assert frame_bytes(tmp_path / "out") == _first(reference, 12)
 
 
 @pytest.mark.skipif(not _has_grpc(), reason="Ray Client needs grpcio (pip install 'flythrough[ray]')")
@@ -617,7 +603,7 @@ def test_ray_client_render_equals_a_local_render(cluster, spec, reference, tmp_p
                                                     address, "--workers", "2")),
                           capture_output=True, text=True, env=command_env, timeout=RENDER_TIMEOUT)
     assert done.returncode == 0, done.stderr
-    assert _frames(tmp_path / "out") == _first(reference)
+    assert frame_bytes(tmp_path / "out") == _first(reference)
 
 
 def _stop_with_sigterm(child: subprocess.Popen, condition: Callable[[], bool], what: str) -> None:
@@ -677,7 +663,7 @@ def test_a_local_instance_leaves_no_session_folder_behind(ray_env, spec, referen
     done = run_cli(*_render_args(spec, tmp_path / "out", "--executor", "ray", "--quiet", count=6), env=command_env,
                    timeout=RENDER_TIMEOUT)
     assert done.returncode == 0, done.stderr
-    assert _frames(tmp_path / "out") == _first(reference, 6)
+    assert frame_bytes(tmp_path / "out") == _first(reference, 6)
     _assert_none_left(command_env["RAY_TMPDIR"])
     left = [p.name for p in Path(command_env["RAY_TMPDIR"]).rglob("session_*")]
     assert left == [], f"left in Ray's temp root: {left}"
@@ -735,7 +721,7 @@ def test_a_local_render_opens_no_socket_beyond_loopback(ray_env, spec, reference
     done = subprocess.run(["unshare", "-n", "sh", "-c", script], capture_output=True, text=True, env=command_env,
                           timeout=RENDER_TIMEOUT * 2)
     assert done.returncode == 0, done.stderr
-    assert _frames(tmp_path / "out") == _first(reference, 12)
+    assert frame_bytes(tmp_path / "out") == _first(reference, 12)
     text = trace.read_text()
     assert "127.0.0.1" in text  # the trace saw Ray's own loopback traffic
     assert _outside_loopback(text) == []
