@@ -14,6 +14,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from flythrough.gl.platform import load_pyrender
+from flythrough.scene.occlusion import refine
 
 _CHUNK = 1 << 20  # faces per pass: bounds the temporary arrays to ~100 MB however large the mesh
 
@@ -75,9 +76,11 @@ def crease_split(geometry: object, crease: float) -> tuple[np.ndarray, np.ndarra
     return faces.reshape(-1)[first[order]], rank[inverse].reshape(-1, 3)
 
 
-def surface_mesh(geometry: object, material: object | None, *, crease: float = 180.0) -> object:
+def surface_mesh(geometry: object, material: object | None, *, crease: float = 180.0,
+                 max_edge: float | None = None) -> object:
     """A pyrender mesh of a trimesh.Trimesh: smooth-shaded unless it has face colours, its normals split at
-    edges sharper than ``crease`` degrees (180: smooth everywhere, 0: flat); `material` overrides its own."""
+    edges sharper than ``crease`` degrees (180: smooth everywhere, 0: flat); `material` overrides its own;
+    ``max_edge``: longer triangles split (for the baked occlusion's vertices, :func:`~flythrough.scene.occlusion.refine`)."""
     pyrender = load_pyrender()
     if geometry.visual.kind == "face":  # one colour per face: every face needs its own vertices
         return pyrender.Mesh.from_trimesh(geometry, material=material, smooth=False)
@@ -88,6 +91,9 @@ def surface_mesh(geometry: object, material: object | None, *, crease: float = 1
         positions = np.asarray(positions)[source]
         colours = None if colours is None else colours[source]
         uv = None if uv is None else uv[source]
+    if max_edge is not None and len(faces):
+        positions, faces, extra = refine(positions, faces, {"uv": uv, "colours": colours}, max_edge)
+        uv, colours = extra["uv"], extra["colours"]
     if material is None and own is None:  # pyrender's own default for a mesh that brings nothing
         own = pyrender.MetallicRoughnessMaterial(
             alphaMode="BLEND", baseColorFactor=[0.3, 0.3, 0.3, 1.0], metallicFactor=0.2, roughnessFactor=0.8

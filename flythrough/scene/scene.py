@@ -33,6 +33,7 @@ from flythrough.scene.nodes import (
     static_scene,
     swept_bounds,
 )
+from flythrough.scene.occlusion import occlude
 from flythrough.scene.points import cloud_mesh, is_point_cloud
 from flythrough.spec.look import Look
 
@@ -52,6 +53,10 @@ HEADLIGHT = 0.85
 # leaves dark, so a shadow reads as one: the fill, back and headlight together give less than half the key.
 _LOOK_RIG = (2.4, 0.45, 0.55)
 _LOOK_HEADLIGHT = 0.4
+# The baked occlusion reaches 5 % of the scene's diagonal unless [look] ao_distance says; triangles longer than
+# half the reach are split first, so contact shadows have vertices to fall on.
+_DEFAULT_REACH = 0.05
+_REFINE = 0.5
 # Material for meshes that carry neither colours nor a material: a light matte grey.
 PLAIN_MATERIAL = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
 
@@ -128,15 +133,27 @@ def decorated(mesh: trimesh.Trimesh) -> bool:
 
 
 def _pyrender_mesh(
-    pyrender: object, geometry: object, points: PointStyle, up: np.ndarray, crease: float
+    pyrender: object, geometry: object, points: PointStyle, up: np.ndarray, crease: float,
+    max_edge: float | None = None,
 ) -> tuple[object, np.ndarray] | None:
-    """(pyrender mesh, (4, 4) pose offset) of one trimesh geometry; None for kinds pyrender cannot draw (paths)."""
+    """(pyrender mesh, (4, 4) pose offset) of one trimesh geometry; None for kinds pyrender cannot draw (paths);
+    ``max_edge``: longer triangles split (the baked occlusion's vertices)."""
     if is_point_cloud(geometry):
         return cloud_mesh(geometry, points, up)
     if not isinstance(geometry, trimesh.Trimesh):
         return None
     material = None if decorated(geometry) else pyrender.MetallicRoughnessMaterial(**PLAIN_MATERIAL)
-    return surface_mesh(geometry, material, crease=crease), np.eye(4)
+    return surface_mesh(geometry, material, crease=crease, max_edge=max_edge), np.eye(4)
+
+
+def _occlusion_distance(look: Look | None, bounds: np.ndarray) -> float | None:
+    """The baked occlusion's reach in scene units (None: no occlusion): the look's, else 5 % of the bounds'
+    diagonal."""
+    if look is None or look.ambient_occlusion != "baked":
+        return None
+    if look.ao_distance is not None:
+        return float(look.ao_distance)
+    return max(_DEFAULT_REACH * float(np.linalg.norm(bounds[1] - bounds[0])), 1e-9)
 
 
 def rig_poses(up: np.ndarray, look: bool = False) -> list[tuple[np.ndarray, float]]:
@@ -222,13 +239,16 @@ def load_scene(
     scene = new_scene(bg_color=np.array([*background, 1.0]), ambient_light=np.full(3, ambient_level))
     file = builtin if builtin is not None else Path(mesh).name
     moving, animated = object_geometry(loaded, objects, read=read_mesh, source_name=file)
-    meshes = {key: _pyrender_mesh(pyrender, simplified.get(key, g), points, up_vector, crease)
+    occlusion = _occlusion_distance(look, np.asarray(loaded.bounds, dtype=np.float64))
+    meshes = {key: _pyrender_mesh(pyrender, simplified.get(key, g), points, up_vector, crease,
+                                  None if occlusion is None else occlusion * _REFINE)
               for key, g in loaded.geometry.items()}
+    static = []
     for node in loaded.graph.nodes_geometry:
         transform, key = loaded.graph[node]
         if meshes[key] is not None and node not in animated:
             mesh, offset = meshes[key]
-            scene.add(mesh, pose=transform @ offset, name=node_label(str(node), file=file))
+            static.append(scene.add(mesh, pose=transform @ offset, name=node_label(str(node), file=file)))
     groups = {}
     for item in moving:
         own = meshes
@@ -270,6 +290,8 @@ def load_scene(
     if look is not None:  # left out without one: the digests of scenes without a look stay as they were
         settings["look"] = look.model_dump()
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
+    if occlusion is not None:
+        occlude(scene, static, distance=occlusion, strength=float(look.ao_strength), key=digest)
     bounds = np.asarray(loaded.bounds, dtype=np.float64)  # of the full scene: a draft frames the same shot
     return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight,
                  content=content,

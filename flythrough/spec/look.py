@@ -9,15 +9,18 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from flythrough.spec.fields import Number, StrictModel
 
 #: Each preset's fields. "plain" is today's look on the rebalanced rig (the key light dominant).
 PRESETS: dict[str, dict[str, object]] = {
-    "plain": {"tone_mapping": "none", "exposure": 0.0, "shadows": False, "shadow_softness": 2.0},
-    "studio": {"tone_mapping": "neutral", "exposure": 0.25, "shadows": True, "shadow_softness": 3.0},
-    "outdoor": {"tone_mapping": "aces", "exposure": 0.0, "shadows": True, "shadow_softness": 0.53},
+    "plain": {"tone_mapping": "none", "exposure": 0.0, "shadows": False, "shadow_softness": 2.0,
+              "ambient_occlusion": "off"},
+    "studio": {"tone_mapping": "neutral", "exposure": 0.25, "shadows": True, "shadow_softness": 3.0,
+               "ambient_occlusion": "off"},
+    "outdoor": {"tone_mapping": "aces", "exposure": 0.0, "shadows": True, "shadow_softness": 0.53,
+                "ambient_occlusion": "off"},
 }
 
 
@@ -45,6 +48,25 @@ class Look(StrictModel):
     shadow_softness: Number = Field(2.0, ge=0.0, le=45.0)
     """The shadow-casting lights' apparent size in degrees: a penumbra widens by 2 tan(softness / 2) per unit
     of distance between the occluder and the surface it shades (the sun is 0.53; 0 is a hard edge)."""
+
+    ambient_occlusion: Literal["off", "baked"] = "off"
+    """"baked": each vertex of the static meshes is darkened by the share of its hemisphere that other surfaces
+    within ``ao_distance`` hide (48 fixed rays, found once per scene and kept in the user's cache), so creases
+    and contacts darken identically in every frame. Point clouds and animated objects get none (see
+    ``eye_dome`` for point clouds). A screen-space ("screen") pass is not built."""
+
+    ao_distance: Number | None = Field(None, gt=0.0)
+    """How far (scene units) a surface still occludes; left out, 5 % of the diagonal of the scene's bounds."""
+
+    ao_strength: Number = Field(1.0, ge=0.0, le=1.0)
+    """How much of the occlusion darkens: a vertex's colour is multiplied by 1 - ao_strength * (blocked share)."""
+
+    @field_validator("ambient_occlusion", mode="before")
+    @classmethod
+    def _not_screen(cls, value: object) -> object:
+        if value == "screen":
+            raise ValueError("'screen' (screen-space ambient occlusion) is not built; use 'baked' or 'off'")
+        return value
 
     @model_validator(mode="before")
     @classmethod
