@@ -91,16 +91,18 @@ def surface_mesh(geometry: object, material: object | None, *, crease: float = 1
         positions = np.asarray(positions)[source]
         colours = None if colours is None else colours[source]
         uv = None if uv is None else uv[source]
-    if max_edge is not None and len(faces):
-        positions, faces, extra = refine(positions, faces, {"uv": uv, "colours": colours}, max_edge)
-        uv, colours = extra["uv"], extra["colours"]
+    normals = vertex_normals(positions, faces)
+    if max_edge is not None and len(faces):  # the normals interpolated too: split triangles shade as before
+        positions, faces, extra = refine(positions, faces, {"uv": uv, "colours": colours, "normals": normals},
+                                         max_edge)
+        uv, colours, normals = extra["uv"], extra["colours"], _unit(extra["normals"]).astype(np.float32)
     if material is None and own is None:  # pyrender's own default for a mesh that brings nothing
         own = pyrender.MetallicRoughnessMaterial(
             alphaMode="BLEND", baseColorFactor=[0.3, 0.3, 0.3, 1.0], metallicFactor=0.2, roughnessFactor=0.8
         )
     primitive = pyrender.Primitive(
         positions=positions,
-        normals=vertex_normals(positions, faces),
+        normals=normals,
         texcoord_0=uv,
         color_0=colours,
         material=material if material is not None else own,

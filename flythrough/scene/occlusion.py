@@ -17,6 +17,8 @@ only if it is a float32 array of exactly the vertex count with every value in [0
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from flythrough.output import cache
@@ -24,6 +26,7 @@ from flythrough.output import cache
 #: Rays per vertex: a blocked share resolves to 1/48 (2 %), a level in 255 is 0.4 %.
 RAYS = 48
 _KIND = "occlusion"
+_VERSION = f"1-{RAYS}"  # of the bake itself: a change to it misses every older entry
 _CHUNK = 1 << 16  # vertices per ray batch: 3 M rays, ~150 MB of origins and directions
 _NEAR = 0.01  # of the distance: hits closer than this are the vertex's own faces (smooth normals at an edge)
 _MAX_FACES = 4_000_000  # refine no further than this many triangles in one mesh
@@ -91,9 +94,10 @@ def bake(points: np.ndarray, normals: np.ndarray, vertices: np.ndarray, faces: n
     return np.where(np.linalg.norm(normals, axis=1) > 0, factor, 1.0).astype(np.float32)
 
 
-def cached_bake(key: str, count: int, compute: object) -> np.ndarray:
-    """The (count,) factors kept under ``key`` if the entry is exactly that (float32, in [0, 1]), else
-    ``compute()``'s, then kept."""
+def cached_bake(digest: str, count: int, compute: object) -> np.ndarray:
+    """The (count,) factors kept for the scene ``digest`` if the entry is exactly that (float32, in [0, 1]),
+    else ``compute()``'s, then kept."""
+    key = hashlib.sha256(f"{digest}:{_VERSION}".encode()).hexdigest()
     stored = cache.load(_KIND, key)
     factor = None if stored is None else stored.get("factor")
     if (factor is not None and factor.dtype == np.float32 and factor.shape == (count,)
@@ -112,7 +116,7 @@ def _triangles(mesh: object) -> list[object]:
     return [p for p in mesh.primitives if p.mode == mode and p.poses is None and p.indices is not None]
 
 
-def occlude(scene: object, nodes: list[object], *, distance: float, strength: float, key: str) -> None:
+def occlude(scene: object, nodes: list[object], *, distance: float, strength: float, digest: str) -> None:
     """Multiply the vertex colours of the static mesh ``nodes`` of the pyrender ``scene`` by their baked
     occlusion among each other (see the module); a mesh several nodes share gets a copy per node first."""
     from flythrough.gl.platform import load_pyrender
@@ -139,7 +143,7 @@ def occlude(scene: object, nodes: list[object], *, distance: float, strength: fl
     if not parts:
         return
     points_all, normals_all = np.concatenate(points), np.concatenate(normals)
-    factor = cached_bake(key, len(points_all), lambda: bake(
+    factor = cached_bake(digest, len(points_all), lambda: bake(
         points_all, normals_all, points_all, np.concatenate(faces), distance=distance, strength=strength))
     start = 0
     for primitive in parts:

@@ -291,7 +291,7 @@ def load_scene(
         settings["look"] = look.model_dump()
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
     if occlusion is not None:
-        occlude(scene, static, distance=occlusion, strength=float(look.ao_strength), key=digest)
+        occlude(scene, static, distance=occlusion, strength=float(look.ao_strength), digest=digest)
     bounds = np.asarray(loaded.bounds, dtype=np.float64)  # of the full scene: a draft frames the same shot
     return Scene(pyrender=scene, bounds=bounds, digest=digest, name=name, _camera=camera, _headlight=headlight,
                  content=content,
