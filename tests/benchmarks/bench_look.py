@@ -8,7 +8,8 @@ tone mapping, the CPU curve and encoding), the best of 3 passes over the poses:
   tone       tone_mapping = "aces" (float colour buffers, linear read-back, the curve on the CPU)
   shadows    shadows = true (the key light's soft shadow map and filter), no tone mapping
   studio     the studio preset (tone mapping and shadows)
-Also the crease split's cost on a 1.3 M-triangle sphere (normals split at 30 degrees against none).
+Also the crease split's cost on a 1.3 M-triangle sphere (normals split at 30 degrees against none), and the
+baked ambient occlusion of a 1.3 M-triangle scene (a sphere on a plane, read from a PLY) against loading it.
 Prints numbers only; timings are never asserted.
 """
 
@@ -64,3 +65,28 @@ def test_crease_split_cost():
     split = time.perf_counter() - start
     print(f"crease split of {len(sphere.faces) / 1e6:.1f} M triangles: adjacency {adjacency:.2f} s, "
           f"split {split:.2f} s, {len(source)} vertices of {len(sphere.vertices)}")
+
+
+def test_baked_occlusion_cost_against_the_load(tmp_path, monkeypatch):
+    import trimesh
+
+    from flythrough.scene.scene import load_scene
+    from flythrough.spec.look import Look
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    sphere = trimesh.creation.icosphere(subdivisions=8, radius=1.0)  # 1.3 M triangles
+    sphere.apply_translation((0.0, 1.0, 0.0))
+    floor = trimesh.creation.box(extents=(6.0, 0.02, 6.0))
+    floor.apply_translation((0.0, -0.01, 0.0))
+    path = tmp_path / "scan.ply"
+    trimesh.util.concatenate([sphere, floor]).export(path)
+    seconds = {}
+    for name, look in (("load", Look()), ("baked", Look(ambient_occlusion="baked")),
+                       ("cached", Look(ambient_occlusion="baked"))):
+        start = time.perf_counter()
+        load_scene(path, None, look=look, crease_angle=30.0)
+        seconds[name] = time.perf_counter() - start
+    faces = len(sphere.faces) + len(floor.faces)
+    print(f"baked occlusion of {faces / 1e6:.2f} M triangles: load {seconds['load']:.1f} s, with the bake "
+          f"{seconds['baked']:.1f} s (the bake {seconds['baked'] - seconds['load']:.1f} s), from the cache "
+          f"{seconds['cached']:.1f} s")
