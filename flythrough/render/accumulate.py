@@ -20,6 +20,7 @@ from flythrough.animation.exposure import Exposure
 from flythrough.animation.lens import orthographic_projections, projections
 from flythrough.errors import RenderError
 from flythrough.gl.offscreen import Frame, Offscreen
+from flythrough.render.eyedome import eye_dome_factor
 from flythrough.render.tonemap import tone_map
 
 #: Resolution of the linear-light -> sRGB table (levels of the averaged linear value).
@@ -147,7 +148,7 @@ def render_exposure(
         scene.set_camera(exposure.camera_to_world[index, 0], fov=exposure.fov[index, 0], near=near, far=far,
                          aspect=aspect, projection=None if ortho is None else orthographic_projections(
                              ortho[index], width=width, height=height, near=near, far=far)[0])
-        frame = gl.render(scene.pyrender, alpha=alpha, depth=depth)
+        frame = _rendered(gl, scene, alpha=alpha, depth=depth)
         if gl.hdr:  # straight colour already: the tone mapping divides by coverage
             return Frame(color=finish(frame.color, scene, alpha=alpha), depth=frame.depth)
         return Frame(color=straight_colour(frame.color, background), depth=frame.depth) if alpha else frame
@@ -162,7 +163,7 @@ def render_exposure(
         place_nodes(scene.pyrender, nodes, {name: poses[index, sample] for name, (poses, _) in objects.items()})
         scene.set_camera(exposure.camera_to_world[index, sample], fov=exposure.fov[index, sample], near=near,
                          far=far, aspect=aspect, projection=matrices[sample])
-        color = gl.render(scene.pyrender, alpha=alpha).color
+        color = _rendered(gl, scene, alpha=alpha, depth=False).color
         if gl.hdr:
             average.add_linear(color)
         else:
@@ -176,6 +177,22 @@ def render_exposure(
         depth_image = gl.render(scene.pyrender, alpha=alpha, depth=True).depth
     color = finish(average.linear_mean(), scene, alpha=alpha) if gl.hdr else average.mean()
     return Frame(color=color, depth=depth_image)
+
+
+def _rendered(gl: Offscreen, scene: object, *, alpha: bool, depth: bool) -> Frame:
+    """One view as ``gl`` draws it, with the look's eye-dome lighting from its own depth (then read back too)."""
+    look = scene.look
+    dome = look is not None and look.eye_dome
+    frame = gl.render(scene.pyrender, alpha=alpha, depth=depth or dome)
+    if not dome:
+        return frame
+    factor = eye_dome_factor(frame.depth, strength=look.eye_dome_strength, radius=look.eye_dome_radius)[..., None]
+    color = frame.color
+    if color.dtype == np.uint8:  # sRGB bytes: darkened in linear light, the alpha (coverage) kept
+        shaded = np.concatenate([encode(DECODE[color[..., :3]] * factor), color[..., 3:]], axis=-1)
+    else:  # linear light premultiplied by coverage
+        shaded = np.concatenate([color[..., :3] * factor, color[..., 3:]], axis=-1)
+    return Frame(color=shaded, depth=frame.depth if depth else None)
 
 
 def finish(rgba: np.ndarray, scene: object, *, alpha: bool) -> np.ndarray:

@@ -61,6 +61,19 @@ class Look(StrictModel):
     ao_strength: Number = Field(1.0, ge=0.0, le=1.0)
     """How much of the occlusion darkens: a vertex's colour is multiplied by 1 - ao_strength * (blocked share)."""
 
+    eye_dome: bool = False
+    """Eye-dome lighting, the depth cue of point-cloud viewers (CloudCompare, PyVista, Potree): each pixel darkens
+    by how much deeper it lies than the pixels ``eye_dome_radius`` around it, from the frame's own depth, so
+    edges and steps of a cloud read. It shades the whole frame (meshes too); not with the equirectangular and
+    fisheye projections (their frames are assembled from several views)."""
+
+    eye_dome_strength: Number = Field(1.0, gt=0.0, le=100.0)
+    """How dark an edge gets: a pixel behind 3 of its 8 neighbours by 5 % keeps 27 % of its light at 1, 52 % at
+    0.5 (the factor is exp(-50 * strength * the mean log2 depth excess))."""
+
+    eye_dome_radius: Number = Field(1.5, ge=0.5, le=32.0)
+    """How far (output pixels) each pixel looks for nearer neighbours: the width of the dark rim along an edge."""
+
     @field_validator("ambient_occlusion", mode="before")
     @classmethod
     def _not_screen(cls, value: object) -> object:

@@ -74,6 +74,11 @@ class Shot(StrictModel):
                                                               f"{duration:g} s, got {end:g}"))
         problems.extend(_focus_problems(self.camera, self.path))
         problems.extend(_projection_problems(self.camera, self.path, output))
+        if self.look is not None and self.look.eye_dome and self.camera.projection in ("equirectangular", "fisheye"):
+            problems.append(problem_at("look.eye_dome", f"eye-dome lighting works on one view's depth buffer; a "
+                                                        f"{self.camera.projection} frame is assembled from several "
+                                                        "views: leave eye_dome out or film a perspective or "
+                                                        "orthographic shot"))
         frames = output.frames or round(min(duration * output.fps, MAX_FRAMES + 1))
         if frames > MAX_FRAMES:
             problems.append(problem_at("output.duration", f"{duration:g} s at {output.fps:g} fps gives more than "
