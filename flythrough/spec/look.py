@@ -18,7 +18,7 @@ PRESETS: dict[str, dict[str, object]] = {
     "plain": {"tone_mapping": "none", "exposure": 0.0, "shadows": False, "shadow_softness": 2.0,
               "ambient_occlusion": "off"},
     "studio": {"tone_mapping": "neutral", "exposure": 0.25, "shadows": True, "shadow_softness": 3.0,
-               "ambient_occlusion": "off"},
+               "ambient_occlusion": "baked"},
     "outdoor": {"tone_mapping": "aces", "exposure": 0.0, "shadows": True, "shadow_softness": 0.53,
                 "ambient_occlusion": "off"},
 }
@@ -29,8 +29,8 @@ class Look(StrictModel):
 
     preset: Literal["plain", "studio", "outdoor"] = "plain"
     """The look the other fields start from: "plain" (no tone mapping, no shadows), "studio" (PBR Neutral a
-    quarter stop up, the soft shadows of a 3-degree light) or "outdoor" (ACES, the sharp shadows of the sun's 0.53
-    degrees); any field given explicitly overrides the preset's."""
+    quarter stop up, the soft shadows of a 3-degree light, baked ambient occlusion) or "outdoor" (ACES, the sharp
+    shadows of the sun's 0.53 degrees); any field given explicitly overrides the preset's."""
 
     tone_mapping: Literal["none", "aces", "agx", "neutral"] = "none"
     """The curve from scene light to display light, applied once per frame in linear light after the samples
