@@ -7,7 +7,9 @@ tone mapping, the CPU curve and encoding), the best of 3 passes over the poses:
   rig        [look] with nothing on: the rebalanced rig only
   tone       tone_mapping = "aces" (float colour buffers, linear read-back, the curve on the CPU)
   shadows    shadows = true (the key light's soft shadow map and filter), no tone mapping
-  studio     the studio preset (tone mapping and shadows)
+  studio     the studio preset (tone mapping, shadows and baked ambient occlusion, baked before the timing)
+  occlusion  ambient_occlusion = "baked" alone (nothing per frame: the factors are in the vertex colours)
+  eyedome    eye_dome = true (the depth read back and the 8-neighbour shading on the CPU)
 Also the crease split's cost on a 1.3 M-triangle sphere (normals split at 30 degrees against none), and the
 baked ambient occlusion of a 1.3 M-triangle scene (a sphere on a plane, read from a PLY) against loading it.
 Prints numbers only; timings are never asserted.
@@ -26,7 +28,7 @@ from render_helpers import orbit
 from timer import best_time
 
 LOOKS = {"plain": None, "rig": {}, "tone": {"tone_mapping": "aces"}, "shadows": {"shadows": True},
-         "studio": {"preset": "studio"}}
+         "studio": {"preset": "studio"}, "occlusion": {"ambient_occlusion": "baked"}, "eyedome": {"eye_dome": True}}
 
 
 def test_look_costs_against_the_plain_frame():
