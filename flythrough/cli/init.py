@@ -73,7 +73,9 @@ def run(args: argparse.Namespace) -> int:
         raise SceneError(f"mesh {args.mesh!r} is neither a file nor a built-in scene ({', '.join(BUILTIN_SCENES)})")
     shot = framed_orbit(object_points(meshes), source=spec, scene=scene)
     header = (f"flythrough shot: an orbit around {args.mesh}.\nCheck it with `flythrough validate {args.output}`, "
-              f"render it with `flythrough render {args.output}`.")
+              f"render it with `flythrough render {args.output}`.\n"
+              "For a finished look (soft shadows, ambient occlusion, tone mapping) add a [look] section with\n"
+              "preset = \"studio\", or render with --look studio: about 3x the time of a plain frame here.")
     points = object_points(meshes)
     size = float(np.linalg.norm(np.ptp(points, axis=0))) if len(points) else 1.0
     data = shot_data(shot, folder=spec.parent, keep=COMMENTS, precision=1e-6 * (size or 1.0))

@@ -186,12 +186,12 @@ def _rendered(gl: Offscreen, scene: object, *, alpha: bool, depth: bool) -> Fram
     frame = gl.render(scene.pyrender, alpha=alpha, depth=depth or dome)
     if not dome:
         return frame
-    factor = eye_dome_factor(frame.depth, strength=look.eye_dome_strength, radius=look.eye_dome_radius)[..., None]
-    color = frame.color
-    if color.dtype == np.uint8:  # sRGB bytes: darkened in linear light, the alpha (coverage) kept
-        shaded = np.concatenate([encode(DECODE[color[..., :3]] * factor), color[..., 3:]], axis=-1)
-    else:  # linear light premultiplied by coverage
-        shaded = np.concatenate([color[..., :3] * factor, color[..., 3:]], axis=-1)
+    factor = eye_dome_factor(frame.depth, strength=look.eye_dome_strength, radius=look.eye_dome_radius)
+    shaded = frame.color.copy()
+    darker = factor < 1.0  # only these pixels change (flat areas keep their colour exactly)
+    rgb, kept = shaded[darker, :3], factor[darker][:, None]
+    # sRGB bytes darken in linear light; an HDR context's linear light (premultiplied) directly; alpha kept
+    shaded[darker, :3] = encode(DECODE[rgb] * kept) if rgb.dtype == np.uint8 else rgb * kept
     return Frame(color=shaded, depth=frame.depth if depth else None)
 
 

@@ -16,6 +16,7 @@ import numpy as np
 #: Response (mean log2 depth excess) to darkening: a pixel one in 20 deeper than three of its 8 neighbours
 #: (a 5 % step, log2 1.05 = 0.07) has a response of 0.026, and at strength 1 keeps exp(-1.3) = 27 % of its light.
 SCALE = 50.0
+_FAR = 1e4
 
 
 def eye_dome_factor(depth: np.ndarray, *, strength: float, radius: float) -> np.ndarray:
@@ -23,14 +24,16 @@ def eye_dome_factor(depth: np.ndarray, *, strength: float, radius: float) -> np.
     depth = np.asarray(depth, dtype=np.float32)
     height, width = depth.shape
     hit = depth > 0
-    level = np.where(hit, np.log2(np.where(hit, depth, 1.0)), np.inf).astype(np.float32)  # background: far
+    # the background as far beyond any depth (log2 of 1e30 is 100): deeper than every neighbour it adds nothing
+    # to them, and its own response is discarded below
+    level = np.where(hit, np.log2(np.where(hit, depth, np.float32(1.0))), np.float32(_FAR)).astype(np.float32)
     pad = int(np.ceil(radius)) + 1
-    padded = np.pad(level, pad, constant_values=np.inf)
+    padded = np.pad(level, pad, constant_values=np.float32(_FAR))
     response = np.zeros_like(level)
+    excess = np.empty_like(level)
     for angle in np.arange(8) * (np.pi / 4):
-        dy, dx = (int(round(radius * np.sin(angle))), int(round(radius * np.cos(angle))))
-        neighbour = padded[pad + dy : pad + dy + height, pad + dx : pad + dx + width]
-        with np.errstate(invalid="ignore"):  # background minus background: not counted below
-            excess = level - neighbour
-        response += np.where(hit & np.isfinite(neighbour) & (excess > 0), excess, np.float32(0.0))
-    return np.exp(np.float32(-SCALE * strength / 8.0) * response).astype(np.float32)
+        dy, dx = round(float(radius * np.sin(angle))), round(float(radius * np.cos(angle)))
+        np.subtract(level, padded[pad + dy : pad + dy + height, pad + dx : pad + dx + width], out=excess)
+        response += np.maximum(excess, np.float32(0.0), out=excess)
+    factor = np.exp(np.float32(-SCALE * strength / 8.0) * response)
+    return np.where(hit, factor, np.float32(1.0)).astype(np.float32)

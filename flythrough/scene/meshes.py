@@ -80,7 +80,7 @@ def surface_mesh(geometry: object, material: object | None, *, crease: float = 1
                  max_edge: float | None = None) -> object:
     """A pyrender mesh of a trimesh.Trimesh: smooth-shaded unless it has face colours, its normals split at
     edges sharper than ``crease`` degrees (180: smooth everywhere, 0: flat); `material` overrides its own;
-    ``max_edge``: longer triangles split (the baked occlusion's vertices, :func:`~flythrough.scene.occlusion.refine`)."""
+    ``max_edge``: longer triangles split (for the baked occlusion, :func:`~flythrough.scene.occlusion.refine`)."""
     pyrender = load_pyrender()
     if geometry.visual.kind == "face":  # one colour per face: every face needs its own vertices
         return pyrender.Mesh.from_trimesh(geometry, material=material, smooth=False)
