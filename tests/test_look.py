@@ -263,9 +263,10 @@ class TestRendered:
 
 
     def test_shadows_do_not_shimmer_under_a_moving_camera(self):
-        """A slow 24-frame dolly past the shapes with and without shadows: the colour at fixed points of the floor
-        (the pixel each projects to) may change from frame to frame by no more with shadows than without, plus a
-        quarter level: the shadow map is fixed in the world, so a point's shadow does not depend on the camera."""
+        """A slow 24-frame dolly past the shapes with and without shadows (and baked occlusion): the colour at
+        fixed points of the floor (the pixel each projects to) may change from frame to frame by no more with them
+        than without, plus a quarter level: the shadow map is fixed in the world, so a point's shadow does not
+        depend on the camera, and the occlusion is in the vertex colours."""
         from render_helpers import look_at
 
         from flythrough.gl.look import penumbra_spread
@@ -277,11 +278,13 @@ class TestRendered:
         points = np.column_stack([grid[:, 0], np.full(len(grid), 0.0), grid[:, 1]])
         eyes = np.column_stack([np.linspace(-1.0, 1.0, 24), np.full(24, 5.0), np.full(24, 6.0)])
         changes = {}
-        for name in ("plain", "shadows"):
-            scene = load_scene(None, "shapes", look=Look(shadows=True) if name == "shadows" else Look())
+        looks = {"plain": Look(), "shadows": Look(shadows=True),
+                 "occlusion": Look(shadows=True, ambient_occlusion="baked")}
+        for name, look in looks.items():
+            scene = load_scene(None, "shapes", look=look)
             bounds = scene.bounds
             shadows = Shadows(centre=tuple(bounds.mean(axis=0)), radius=0.5 * float(np.linalg.norm(np.ptp(bounds, 0))),
-                              spread=penumbra_spread(3.0)) if name == "shadows" else None
+                              spread=penumbra_spread(3.0)) if look.shadows else None
             samples = []
             with Offscreen(width, height, msaa=0, shadows=shadows) as gl:
                 for eye in eyes:
@@ -295,6 +298,7 @@ class TestRendered:
                     samples.append(image[np.clip(row, 0, height - 1), np.clip(col, 0, width - 1)].mean(axis=-1))
             changes[name] = float(np.abs(np.diff(np.array(samples), axis=0)).mean())
         assert changes["shadows"] <= changes["plain"] + 0.25, changes
+        assert changes["occlusion"] <= changes["plain"] + 0.25, changes
 
 
     @pytest.mark.parametrize("view", ["shapes-front", "shapes-top"])
