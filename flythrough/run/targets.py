@@ -19,7 +19,7 @@ import numpy as np
 from flythrough.animation.orbit import framed_orbit, object_points
 from flythrough.animation.turning import paced
 from flythrough.errors import InputError
-from flythrough.limits import DRAFT_TRIANGLES
+from flythrough.limits import DRAFT_TRIANGLES, MAX_FRAME_SIDE
 from flythrough.output import cache
 from flythrough.output.manifest import STATE_DIR
 from flythrough.run.pipeline import Production, produce
@@ -44,8 +44,13 @@ class Sampling:
     max_triangles: int | None = None
 
     def frame_size(self, shot: Shot) -> tuple[int, int]:
+        """The frame's pixels after ``scale``; InputError past the side limit (1e308 overflows an int)."""
         width, height = self.size or (shot.output.width, shot.output.height)
-        return max(1, round(width * self.scale)), max(1, round(height * self.scale))
+        scaled = width * self.scale, height * self.scale
+        if max(scaled) > MAX_FRAME_SIDE:
+            raise InputError(f"--scale {self.scale:g} makes frames of {width}x{height} more than {MAX_FRAME_SIDE} "
+                             "pixels a side")
+        return max(1, round(scaled[0])), max(1, round(scaled[1]))
 
     def variant(self, shot: Shot) -> str | None:
         """The folder name of a quick look (``320x240``, ``640x360-draft``, ``1280x720-ssaa2``), so that it never
@@ -85,8 +90,7 @@ def load_target(
         written = load_spec(path)
         shot = paced(written)
         out_dir = output or shot.output.dir
-        scene = _scene(shot.scene.model_dump(), sampling, out_dir, objects=shot.objects, report=report,
-                       look=_look(shot.look, look))
+        scene = spec_scene(shot, sampling, out_dir, report=report, look=look)
         name = path.stem
     else:
         if path.is_file():
@@ -149,6 +153,14 @@ def _look(written: Look | None, preset: str | None) -> Look | None:
         return written
     explicit = written.model_dump(include=written.model_fields_set - {"preset"}) if written is not None else {}
     return Look.model_validate({**explicit, "preset": preset})
+
+
+def spec_scene(shot: Shot, sampling: Sampling, out_dir: Path, *, report: Callable[[str], None] | None = None,
+               look: str | None = None) -> Scene:
+    """The renderer's scene of a spec's shot, as ``render`` loads it: its [scene], animated objects and [look]
+    (``look`` a preset in place of the spec's). The editor renders its frames through it too."""
+    return _scene(shot.scene.model_dump(), sampling, out_dir, objects=shot.objects, report=report,
+                  look=_look(shot.look, look))
 
 
 def _scene(fields: dict, sampling: Sampling, out_dir: Path, *, objects: Sequence = (),
