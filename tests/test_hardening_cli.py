@@ -325,15 +325,20 @@ def test_a_stop_is_forgotten_when_its_command_ends(tmp_path, monkeypatch, capsys
     assert len(load.scene_meshes(tmp_path / "box.ply").geometry) == 1
 
 
-def test_a_fisheye_whose_distortion_asks_for_giant_cube_faces_is_refused_before_any_frame(tmp_path):
+@pytest.mark.parametrize("command", ["render", "validate", "poses", "preview --timing"])
+def test_a_fisheye_whose_distortion_asks_for_giant_cube_faces_is_refused_by_every_command(tmp_path, command):
     """A derived size: the cube faces a distorted fisheye is rendered through grow with the distortion's slope
-    (k4 = 1e6 asked for faces of 1.4e10 pixels: an int32 OverflowError traceback)."""
+    (k4 = 1e6 asked for faces of 1.4e10 pixels: an int32 OverflowError traceback in render, "valid" from
+    validate). Every command that goes through the production (the path-only preview does not) refuses it by
+    the same check, before the scene is read or anything is written."""
     spec = tmp_path / "fish.toml"
     spec.write_text(to_toml(spec_dict(camera={"projection": "fisheye", "distortion": [0.0, 0.0, 0.0, 1e6]},
                                       output={"frames": 2, "fps": 10.0, "width": 64, "height": 64})))
-    result = run_cli("render", spec, "-o", tmp_path / "out", "--quiet")
+    name = {"render": "out", "poses": "out.json", "preview --timing": "out.png"}.get(command)
+    output = ("-o", tmp_path / name) if name else ()
+    result = run_cli(*command.split(), spec, *output, *(("--quiet",) if command == "render" else ()))
     clean_error(result, 2, "camera.distortion", "cube faces of 1.359e+10 pixels a side, more than 16384")
-    assert not (tmp_path / "out").exists()
+    assert sorted(tmp_path.iterdir()) == [spec]
 
 
 @pytest.mark.parametrize("value", ["1e308", "inf", "nan", "-1"])

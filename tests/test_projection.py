@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from flythrough.animation.lens import Lens, focal_length, rays
+from flythrough.animation.lens import Lens, face_size, focal_length, rays
 from flythrough.errors import InputError
-from flythrough.render.projection import MARGIN, face_size, plan
+from flythrough.render.projection import MARGIN, plan
 
 FACE_LENSES = [Lens("equirectangular"), Lens("fisheye", fisheye_fov=200.0),
                Lens("fisheye", fisheye_fov=150.0, distortion=(0.05, -0.01, 0.001, 0.0))]

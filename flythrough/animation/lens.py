@@ -34,6 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flythrough.errors import InputError
+from flythrough.limits import MAX_FRAME_SIDE
+
 #: Millimetres per scene unit when an aperture is given as an f-stop (the scene is taken to be in metres).
 MM_PER_UNIT = 1000.0
 PROJECTIONS = ("perspective", "orthographic", "equirectangular", "fisheye")
@@ -137,6 +140,25 @@ def focal_length(lens: Lens, height: int, fov: float | None = None) -> float:
     if lens.projection == "fisheye":
         return 0.5 * height / math.radians(lens.fisheye_fov / 2.0)
     return 0.5 * height / math.tan(math.radians(fov) / 2.0)
+
+
+def face_size(lens: Lens, width: int, height: int) -> int:
+    """N, the pixels across a cube face's 90°: as fine as the frame's finest angle between pixels (w / π for an
+    equirectangular frame; a fisheye's focal length times the steepest slope of its distortion, times 2)."""
+    if lens.projection == "equirectangular":
+        return math.ceil(width / math.pi)
+    theta = np.linspace(0.0, math.radians(lens.fisheye_fov / 2.0), 512)
+    slope = np.ones_like(theta)
+    if lens.distortion:
+        k1, k2, k3, k4 = lens.distortion
+        t2 = theta * theta
+        slope = 1.0 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
+    n = 2.0 * focal_length(lens, height) * float(slope.max())
+    if not n <= MAX_FRAME_SIDE:  # a derived size: the distortion's slope can ask for any number of pixels
+        raise InputError(f"camera.distortion {list(lens.distortion or ())}: a {lens.fisheye_fov:g}-degree fisheye "
+                         f"of {width}x{height} pixels would need cube faces of {n:.4g} pixels a side, more than "
+                         f"{MAX_FRAME_SIDE}")
+    return math.ceil(n)
 
 
 def equivalent_fov(lens: Lens, fov: np.ndarray) -> np.ndarray:

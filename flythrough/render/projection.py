@@ -31,10 +31,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from flythrough.animation.exposure import Exposure
-from flythrough.animation.lens import CUBE_FACES, Lens, brown_conrady_jacobian, focal_length, projections, rays
+from flythrough.animation.lens import (
+    CUBE_FACES,
+    Lens,
+    brown_conrady_jacobian,
+    face_size,
+    focal_length,
+    projections,
+    rays,
+)
 from flythrough.errors import InputError
 from flythrough.gl.offscreen import Frame, Offscreen
-from flythrough.limits import MAX_FRAME_SIDE
 from flythrough.render.accumulate import finish, from_linear, place_nodes, scene_node, straight_colour, to_linear
 
 #: Pixels each cube face reaches beyond its 90° on every side (a bilinear blend never needs a neighbour face).
@@ -74,25 +81,6 @@ class Plan:
     @property
     def views(self) -> int:
         return len(self.rotations)
-
-
-def face_size(lens: Lens, width: int, height: int) -> int:
-    """N, the pixels across a cube face's 90°: as fine as the frame's finest angle between pixels (w / π for an
-    equirectangular frame; a fisheye's focal length times the steepest slope of its distortion, times 2)."""
-    if lens.projection == "equirectangular":
-        return math.ceil(width / math.pi)
-    theta = np.linspace(0.0, math.radians(lens.fisheye_fov / 2.0), 512)
-    slope = np.ones_like(theta)
-    if lens.distortion:
-        k1, k2, k3, k4 = lens.distortion
-        t2 = theta * theta
-        slope = 1.0 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
-    n = 2.0 * focal_length(lens, height) * float(slope.max())
-    if not n <= MAX_FRAME_SIDE:  # a derived size: the distortion's slope can ask for any number of pixels
-        raise InputError(f"camera.distortion {list(lens.distortion or ())}: a {lens.fisheye_fov:g}-degree fisheye "
-                         f"of {width}x{height} pixels would need cube faces of {n:.4g} pixels a side, more than "
-                         f"{MAX_FRAME_SIDE}")
-    return math.ceil(n)
 
 
 def _points(width: int, rows: range, subsamples: int) -> np.ndarray:

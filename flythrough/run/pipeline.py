@@ -20,7 +20,7 @@ import numpy as np
 
 from flythrough.animation.camera import Poses, ortho_heights, poses_in_shot, shot_poses
 from flythrough.animation.exposure import Exposure, check_ssaa, shot_exposure, still_exposure
-from flythrough.animation.lens import PINHOLE, Lens, lens_of
+from flythrough.animation.lens import PINHOLE, Lens, face_size, lens_of
 from flythrough.animation.objects import exposure_objects, object_transforms
 from flythrough.animation.turning import TurnReport, turn_report
 from flythrough.checks.clearance import clearance_filter
@@ -162,6 +162,9 @@ def produce(
     moving : the animated objects' geometry (read from the scene file when None and the shot has objects);
     size : (width, height) of the frames (default the spec's); ssaa, draft : the exposure's sampling.
     """
+    lens, (width, height) = lens_of(shot.camera), size or (shot.output.width, shot.output.height)
+    if lens.resampled and lens.projection != "perspective":  # cube faces: a derived size, checked before any read
+        face_size(lens, *lens.eye_size(width, height))
     source = shot.scene.mesh if shot.scene.mesh is not None else shot.scene.builtin
     processed = meshes is not None  # a scene loaded by the caller had trimesh's clean-up; one read here does not
     if shot.objects and (meshes is None or moving is None):  # the scene file, read once (clean-up skipped)
@@ -176,7 +179,6 @@ def produce(
     collider = Collider(geometry)
     bodies = _moving_objects(shot, moving or (), rests, point_radius=radius)
     poses = shot_poses(shot, keep=clearance_filter(shot, collider, bodies))
-    width, height = size or (shot.output.width, shot.output.height)
     objects = object_transforms(shot, poses.time, rest=rests)
     exposure = shot_exposure(shot, poses=poses, ssaa=ssaa, draft=draft)
     if objects:  # moving objects are where they are at each sample's own time
@@ -185,7 +187,7 @@ def produce(
     return Production(
         poses=poses, exposure=exposure, width=width, height=height, fps=shot.output.fps, pattern=shot.output.pattern,
         objects=objects, clearance=check.frame_clearance, near=shot.camera.near, far=shot.camera.far, shot=shot,
-        written=written, check=check, lens=lens_of(shot.camera), ortho_height=ortho_heights(shot, poses.time),
+        written=written, check=check, lens=lens, ortho_height=ortho_heights(shot, poses.time),
     )  # fmt: skip
 
 
