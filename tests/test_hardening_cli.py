@@ -24,7 +24,7 @@ from sandbox import clean_error, peak_rss
 
 from flythrough.capture.fit import arc_parameters
 from flythrough.capture.read import read_capture
-from flythrough.errors import InputError, SpecError
+from flythrough.errors import CameraError, InputError, SpecError
 from flythrough.export.spec_text import to_toml
 from flythrough.run.shards import shard_from_env
 from flythrough.spec import parse_spec
@@ -129,6 +129,34 @@ def test_a_keyed_fov_is_bounded_like_the_cameras(tmp_path):
     with pytest.raises(SpecError) as raised:
         parse_spec(data, source=Path("shot.toml"))
     assert [p.split(":")[0] for p in raised.value.problems] == ["path.fov.keys[1]", "path.fov.keys[2]"]
+
+
+def test_keyed_ortho_heights_are_bounded_like_the_cameras(tmp_path):
+    """camera.ortho_height lies in [MIN_NEAR, MAX_DISTANCE]; its keys had only to be positive (1e-300 rendered
+    blank frames with exit 0)."""
+    data = spec_dict(camera={"projection": "orthographic"})
+    data["path"]["ortho_height"] = {"kind": "linear", "keys": [2.0, 1e-300, 9e-7, 1e-6]}
+    with pytest.raises(SpecError) as raised:
+        parse_spec(data, source=Path("shot.toml"))
+    assert [p.split(":")[0] for p in raised.value.problems] == ["path.ortho_height.keys[1]",
+                                                               "path.ortho_height.keys[2]"]
+    spec = tmp_path / "ortho.toml"
+    spec.write_text(to_toml(data))
+    clean_error(run_cli("validate", spec), 2, "path.ortho_height.keys[1]: expected a positive height in scene units "
+                                              "in [1e-06, 4e+12], got 1e-300")
+    assert sorted(tmp_path.iterdir()) == [spec]
+
+
+def test_an_ortho_height_curve_that_overshoots_below_the_bound_is_an_error_naming_its_keys():
+    """Positive, yet below the bound its keys have (1.4e-7 between keys of 2e-6): refused like a key."""
+    from flythrough.animation.camera import ortho_heights
+
+    data = spec_dict(camera={"projection": "orthographic"}, output={"frames": 40, "fps": 10.0})
+    data["path"]["ortho_height"] = {"kind": "catmull-rom", "keys": [1e-4, 2e-6, 2e-6, 1e-4]}
+    shot = parse_spec(data, source=Path("shot.toml"))
+    with pytest.raises(CameraError, match=r"ortho_height curve gives 1.429e-07; expected a positive height of at least "
+                                          r"1e-06: "):
+        ortho_heights(shot, np.linspace(0.0, shot.output.duration, 400))
 
 
 def test_a_sampler_at_the_largest_radius_validates_and_renders(tmp_path):

@@ -29,6 +29,7 @@ from flythrough.animation.rig import (
 )
 from flythrough.animation.views import sample_positions
 from flythrough.errors import CameraError
+from flythrough.limits import MIN_NEAR
 from flythrough.spec import CameraPath, Scene, Shot, parse_spec
 from flythrough.timing import frame_times
 
@@ -178,17 +179,20 @@ def ortho_heights(shot: Shot, time: np.ndarray) -> np.ndarray | None:
     if shot.path.ortho_height is None:
         return np.full(len(time), float(shot.camera.ortho_height))
     rig = Rig(shot.path, duration=shot.output.duration, world_up=shot.scene.up)
-    return positive_channel(rig, "ortho_height", time, "height")
+    return positive_channel(rig, "ortho_height", time, "height", least=MIN_NEAR)
 
 
-def positive_channel(rig: Rig, name: str, time: np.ndarray, what: str) -> np.ndarray:
-    """(N,) a keyed channel that must stay positive (focus, ortho_height) at the given seconds; CameraError naming
-    the keys around the first second where its curve (an overshooting family) reaches 0 or below."""
+def positive_channel(rig: Rig, name: str, time: np.ndarray, what: str, *, least: float = 0.0) -> np.ndarray:
+    """(N,) a keyed channel that must stay positive (focus, ortho_height: at least ``least``, the bound its keys
+    have) at the given seconds; CameraError naming the keys around the first second where its curve (an
+    overshooting family) falls below."""
     values = rig.evaluate(name, time)[:, 0]
-    if not (values > 0).all():
-        i = int(np.flatnonzero(values <= 0)[0])
-        raise CameraError(f"at {time[i]:.3f} s the {name} curve gives {values[i]:.4g}; expected a positive {what}: "
-                          f"{rig.keys_at(name, time[i])} (an overshooting family? try kind = 'linear')")
+    bad = ~((values > 0) & (values >= least))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        at_least = f" of at least {least:g}" if least else ""
+        raise CameraError(f"at {time[i]:.3f} s the {name} curve gives {values[i]:.4g}; expected a positive {what}"
+                          f"{at_least}: {rig.keys_at(name, time[i])} (an overshooting family? try kind = 'linear')")
     return values
 
 

@@ -13,7 +13,7 @@ from typing import Annotated, Literal
 from pydantic import BeforeValidator, Field, PlainValidator, field_validator, model_validator
 
 from flythrough.curves import INTERPOLATING
-from flythrough.limits import MAX_DISTANCE, MAX_FRAMES, MIN_FOV
+from flythrough.limits import MAX_DISTANCE, MAX_FRAMES, MIN_FOV, MIN_NEAR
 from flythrough.spec.channels import Channel, LookAtChannel, PointChannel, ScalarChannel, channel_problems
 from flythrough.spec.fields import Coordinate, Number, StrictModel, Timing, Vec3, finite_vector
 from flythrough.spec.messages import problem_at, raise_problems, split_problem
@@ -245,10 +245,12 @@ class CameraPath(StrictModel):
                                                         f"interpolating kind ({', '.join(sorted(INTERPOLATING))}) "
                                                         "or sync = 'independent'"))
         problems.extend(self._points_on_the_camera())
-        for name, what in (("focus", "focus distance"), ("ortho_height", "height in scene units")):
-            channel = getattr(self, name)
-            problems.extend(problem_at(f"{name}.keys[{i}]", f"expected a positive {what}, got {key}")
-                            for i, key in enumerate(channel.keys if channel else ()) if key <= 0)
+        for name, what, low in (("focus", "focus distance", 0.0), ("ortho_height", "height in scene units", MIN_NEAR)):
+            channel = getattr(self, name)  # bounded like camera.focus and camera.ortho_height
+            bounds = f"in ({low:g}, {MAX_DISTANCE:g}]" if low == 0 else f"in [{low:g}, {MAX_DISTANCE:g}]"
+            problems.extend(problem_at(f"{name}.keys[{i}]", f"expected a positive {what} {bounds}, got {key}")
+                            for i, key in enumerate(channel.keys if channel else ())
+                            if not (key > 0 and low <= key <= MAX_DISTANCE))
         n = len(self.position.keys)
         parametric = isinstance(self.timing, str) and self.timing.strip().lower() == "parametric"
         if n == 1 and self.view == "ahead" and self.follow is None:
