@@ -13,7 +13,10 @@ import urllib.request
 from pathlib import Path
 
 import pytest
+import tomllib
 from cli_helpers import cli_command, run_cli
+
+from flythrough.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 pytest.importorskip("viser")
@@ -120,3 +123,20 @@ def test_a_mesh_given_through_a_link_gets_its_spec_beside_the_link(tmp_path):
     session.save()
     assert sorted(p.name for p in (tmp_path / "theirs").iterdir()) == ["real.glb"]  # nothing beside the target
     assert (tmp_path / "mine" / "LINK.toml").is_file()
+    assert tomllib.loads((tmp_path / "mine" / "LINK.toml").read_text())["scene"]["mesh"] == "LINK.glb"
+    assert load_spec(tmp_path / "mine" / "LINK.toml").scene.mesh == (tmp_path / "theirs" / "real.glb").resolve()
+
+
+def test_a_spec_saved_elsewhere_names_the_link_relative_to_itself(tmp_path):
+    import trimesh
+
+    from flythrough.edit import EditSession
+
+    (tmp_path / "theirs").mkdir()
+    (tmp_path / "mine").mkdir()
+    trimesh.creation.box().export(tmp_path / "theirs" / "real.glb")
+    (tmp_path / "mine" / "LINK.glb").symlink_to(tmp_path / "theirs" / "real.glb")
+    session = EditSession.from_mesh(tmp_path / "mine" / "LINK.glb", tmp_path / "shots" / "a.toml")
+    saved = session.save()
+    assert tomllib.loads(saved.read_text())["scene"]["mesh"] == "../mine/LINK.glb"
+    assert load_spec(saved).scene.mesh == session.shot().scene.mesh == (tmp_path / "theirs" / "real.glb").resolve()

@@ -167,8 +167,10 @@ class EditSession:
         header = (f"flythrough shot of {Path(str(mesh)).name}, written by `flythrough edit`.\n"
                   f"Check it with `flythrough validate {target.name}`, render it with `flythrough render "
                   f"{target.name}`.")
-        text = to_toml(shot_data(shot, folder=target.parent), header=header)
-        return cls(tomlkit.parse(text), target, existing=False)
+        data = shot_data(shot, folder=target.parent)
+        if "mesh" in scene:  # as given: the shot holds the resolved file, a link's target
+            data["scene"]["mesh"] = Path(os.path.relpath(source, target.parent)).as_posix()
+        return cls(tomlkit.parse(to_toml(data, header=header)), target, existing=False)
 
     # -- reading -----------------------------------------------------------------------------------------------
 
