@@ -5,6 +5,7 @@ checked by the Khronos validator, and compared with the meshes the renderer buil
 from __future__ import annotations
 
 import io
+import itertools
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from flythrough.export.gltf_scene import COLOURED_MATERIAL, SAMPLER
 from flythrough.scene.load import scene_meshes
 from flythrough.scene.meshes import vertex_normals
 from flythrough.scene.scene import HEADLIGHT, PLAIN_MATERIAL, rig_poses
+from flythrough.spec.scene import Scene as SceneSection
 
 CHECKER = Image.fromarray(np.kron(np.array([[0, 255], [255, 0]], dtype=np.uint8), np.ones((8, 8), np.uint8)))
 
@@ -209,11 +211,13 @@ def test_the_export_draws_what_the_renderer_draws(mixed):
 
     pyrender = load_pyrender()
     up = np.array([0.0, 1.0, 0.0])
-    for scene in (mixed[0], scene_meshes("gallery"), scene_meshes("shapes")):
+    scenes = (mixed[0], scene_meshes("gallery"), scene_meshes("shapes"))
+    creases = (SceneSection.model_fields["crease_angle"].default, 0.0, 180.0)  # the default, flat, smooth
+    for scene, crease in itertools.product(scenes, creases):
         document, blob = raw_gltf(gltf_bytes(shot_poses(_camera()), width=64, height=48, fps=12.0, near=0.1,
-                                             far=50.0, scene=scene))
+                                             far=50.0, scene=scene, crease=crease))
         for key, geometry in scene.geometry.items():
-            drawn = _pyrender_mesh(pyrender, geometry, PointStyle(), up)
+            drawn = _pyrender_mesh(pyrender, geometry, PointStyle(), up, crease)
             if drawn is None:
                 assert key not in {m["name"] for m in document["meshes"]}
                 continue

@@ -155,7 +155,8 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
     return gltf_bytes(poses, width=out.width, height=out.height, fps=out.fps, near=near, far=far, up=scene.up,
                       binary=args.output.suffix.lower() != ".gltf", scene=_meshes(shot) if args.with_scene else None,
                       objects=nodes if args.with_scene else None, lens=production.lens,
-                      ortho_height=production.ortho_height, **(extras if args.with_scene else {}))
+                      ortho_height=production.ortho_height, crease=scene.crease,
+                      **(extras if args.with_scene else {}))
 
 
 def _object_nodes(shot: object, objects: dict) -> dict:

@@ -65,6 +65,7 @@ def gltf_bytes(
     name: str = "flythrough camera",
     lens: Lens = PINHOLE,
     ortho_height: np.ndarray | None = None,
+    crease: float = 180.0,
 ) -> bytes:
     """The glTF file (GLB bytes, or glTF JSON with its buffer embedded as a data URI when ``binary`` is False).
 
@@ -75,7 +76,8 @@ def gltf_bytes(
     animated too (translation, rotation, scale samplers on the camera's keys);
     lights : add flythrough's default lights (KHR_lights_punctual): the three world-fixed directional lights
     and the headlight, a child of the camera; background, ambient : the scene's, kept in the scene's extras.
-    lens : the shot's projection; ortho_height : (N,) an orthographic camera's frame height per frame.
+    lens : the shot's projection; ortho_height : (N,) an orthographic camera's frame height per frame;
+    crease : the spec's crease angle (degrees): the scene's normals split where the renderer splits them.
     """
     try:
         import pygltflib
@@ -88,7 +90,8 @@ def gltf_bytes(
     gltf = writer.gltf
     if scene is not None:
         gltf.asset.generator = "flythrough (the scene as flythrough draws it)"
-        add_scene(writer, scene, world=world, up=np.asarray(up, dtype=np.float64), keep=set(objects or ()))
+        add_scene(writer, scene, world=world, up=np.asarray(up, dtype=np.float64), keep=set(objects or ()),
+                  crease=crease)
     headlight = _lights(writer, world, up) if lights else None
     looks = {"background": None if background is None else [float(c) for c in background],
              "ambient": None if ambient is None else float(ambient)}

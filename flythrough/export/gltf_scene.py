@@ -116,10 +116,11 @@ class GltfWriter:
 
 
 def add_scene(writer: GltfWriter, scene: object, *, world: np.ndarray, up: np.ndarray,
-              keep: Collection[str] = ()) -> dict[str, int]:
+              keep: Collection[str] = (), crease: float = 180.0) -> dict[str, int]:
     """Add a trimesh.Scene's node tree (its root nodes turned by ``world`` (4, 4)) with its meshes as drawn;
     ``up`` (3,) the spec's world up (a point cloud without colours is coloured by height along it). Nodes that
-    hold nothing drawn are left out, except those named in ``keep`` (the animated ones).
+    hold nothing drawn are left out, except those named in ``keep`` (the animated ones); ``crease`` (degrees)
+    splits normals at sharp edges as the renderer does.
     Returns the node indices by name."""
     graph = scene.graph
     children = graph.transforms.children
@@ -131,7 +132,7 @@ def add_scene(writer: GltfWriter, scene: object, *, world: np.ndarray, up: np.nd
         local = turn @ np.asarray(edge.get("matrix", np.eye(4)), dtype=np.float64)
         key = edge.get("geometry")
         if key is not None and key not in meshes:
-            meshes[key] = _mesh(writer, scene.geometry[key], str(key), up)
+            meshes[key] = _mesh(writer, scene.geometry[key], str(key), up, crease)
         kids = [index for child in children.get(node, []) if (index := add(child, node, np.eye(4))) is not None]
         mesh = meshes.get(key) if key is not None else None
         if mesh is None and not kids and str(node) not in keep:
@@ -148,7 +149,7 @@ def add_scene(writer: GltfWriter, scene: object, *, world: np.ndarray, up: np.nd
     return named
 
 
-def _mesh(writer: GltfWriter, geometry: object, name: str, up: np.ndarray) -> int | None:
+def _mesh(writer: GltfWriter, geometry: object, name: str, up: np.ndarray, crease: float) -> int | None:
     """The glTF mesh of one trimesh geometry as the renderer draws it, or None for what it does not draw."""
     import trimesh
 
@@ -157,7 +158,7 @@ def _mesh(writer: GltfWriter, geometry: object, name: str, up: np.ndarray) -> in
     if is_point_cloud(geometry):
         primitive = _points(writer, geometry, up)
     elif isinstance(geometry, trimesh.Trimesh) and len(geometry.faces):
-        primitive = _surface(writer, geometry)
+        primitive = _surface(writer, geometry, crease)
     else:
         return None
     writer.gltf.meshes.append(writer.pygltflib.Mesh(name=name, primitives=[primitive]))
@@ -177,9 +178,10 @@ def _points(writer: GltfWriter, geometry: object, up: np.ndarray) -> object:
     return p.Primitive(attributes=attributes, mode=POINTS, material=material)
 
 
-def _surface(writer: GltfWriter, mesh: object) -> object:
-    """A triangle primitive: positions, normals, colours or texture coordinates, and the material drawn."""
-    from flythrough.scene.meshes import vertex_normals
+def _surface(writer: GltfWriter, mesh: object, crease: float) -> object:
+    """A triangle primitive: positions, normals (split at edges sharper than ``crease``), colours or texture
+    coordinates, and the material drawn."""
+    from flythrough.scene.meshes import crease_split, vertex_normals
     from flythrough.scene.scene import PLAIN_MATERIAL, decorated
 
     p = writer.pygltflib
@@ -191,12 +193,16 @@ def _surface(writer: GltfWriter, mesh: object) -> object:
         normals = np.repeat(np.asarray(mesh.face_normals), 3, axis=0)
         colours, faces = np.repeat(mesh.visual.face_colors, 3, axis=0), None
     else:
-        positions, normals = np.asarray(mesh.vertices), vertex_normals(mesh.vertices, mesh.faces)
+        source = np.arange(len(mesh.vertices))
+        if crease < 180.0:
+            source, faces = crease_split(mesh, crease)
+        positions = np.asarray(mesh.vertices)[source]
+        normals = vertex_normals(positions, faces)
         if kind == "vertex":
-            colours = mesh.visual.vertex_colors
+            colours = np.asarray(mesh.visual.vertex_colors)[source]
         elif kind == "texture" and getattr(mesh.visual, "uv", None) is not None and len(mesh.visual.uv) == len(
-                positions):
-            uv = np.array(mesh.visual.uv, dtype=np.float64)[:, :2]
+                mesh.vertices):
+            uv = np.array(mesh.visual.uv, dtype=np.float64)[source, :2]
             uv[:, 1] = 1.0 - uv[:, 1]  # trimesh's v runs up the image, glTF's down
     attributes = p.Attributes(POSITION=writer.accessor(positions, "VEC3", target=ARRAY_BUFFER),
                               NORMAL=writer.accessor(_unit(normals), "VEC3", target=ARRAY_BUFFER))

@@ -30,7 +30,7 @@ def shot_scene(shot: Shot) -> object:
     scene = shot.scene
     return load_scene(scene.mesh, scene.builtin, background=scene.background, ambient=scene.ambient,
                       lights=scene.lights, up=scene.up,
-                      crease_angle=0.0 if scene.flat_shading else scene.crease_angle)
+                      crease_angle=scene.crease)
 
 
 def view_camera(view: View, centre: np.ndarray, distance: float) -> np.ndarray:

@@ -28,6 +28,7 @@ from flythrough.scene.scene import Scene, load_scene
 from flythrough.spec import BUILTIN_SCENES, Shot, load_spec
 from flythrough.spec import Scene as SceneSpec
 from flythrough.spec.look import Look
+from flythrough.spec.scene import shading_crease
 
 _FRAMING_VERSION = 1  # of object_points' sampling: bump when it changes, so older cached points are not used
 
@@ -172,6 +173,6 @@ def _scene(fields: dict, sampling: Sampling, out_dir: Path, *, objects: Sequence
         fields["mesh"], fields["builtin"], background=fields["background"], ambient=fields["ambient"],
         lights=fields["lights"], up=fields["up"], point_size=fields["point_size"],
         point_size_world=fields["point_size_world"], report=report, objects=objects, look=look,
-        crease_angle=0.0 if fields["flat_shading"] else fields["crease_angle"],
+        crease_angle=shading_crease(fields["crease_angle"], fields["flat_shading"]),
         **(draft if sampling.draft else {}),
     )  # fmt: skip

@@ -45,6 +45,11 @@ class Scene(StrictModel):
     flat_shading: bool = False
     """Every face shaded flat, with its own normal (a faceted look; the same as crease_angle = 0)."""
 
+    @property
+    def crease(self) -> float:
+        """The crease angle the renderer and the glTF export shade with (degrees)."""
+        return shading_crease(self.crease_angle, self.flat_shading)
+
     @field_validator("mesh", mode="before")
     @classmethod
     def _mesh_file(cls, value: object, info: ValidationInfo) -> object:
@@ -79,3 +84,8 @@ class Scene(StrictModel):
         if {"point_size", "point_size_world"} <= self.model_fields_set:
             raise ValueError("give point_size (pixels) or point_size_world (scene units), not both")
         return self
+
+
+def shading_crease(crease_angle: float, flat_shading: bool) -> float:
+    """Degrees at which normals split: 0 with ``flat_shading`` (every face on its own), else ``crease_angle``."""
+    return 0.0 if flat_shading else float(crease_angle)
