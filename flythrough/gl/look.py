@@ -13,6 +13,9 @@ checked, so a pyrender whose shader differs fails loudly instead of rendering so
   and the surface's slope to the light, so lit surfaces stay free of acne;
 - the directional lights' shadow test: only the first directional light casts one (the rig's key light; of a
   scene's own lights the first), computed once before the light loop (``look_casters`` 0 turns it off).
+- the ambient term: with ``LOOK_ENVIRONMENT`` the environment's diffuse light is added to it, the irradiance
+  E(n) = n^T M n of its 9 spherical-harmonic coefficients (Ramamoorthi and Hanrahan 2001; one (4, 4) matrix
+  per colour, uniforms ``look_irradiance_r/g/b``, n the world normal) times the diffuse albedo over pi.
 
 Directional lights see the scene through one orthographic box around the bounding sphere of the scene's static
 geometry (:func:`directional_shadow_view`): fitted once, fixed in the world, so the shadow map does not shimmer
@@ -53,6 +56,14 @@ _KEY_SHADOW = """    // the key light's shadow, once (flythrough's look)
     }
 #endif
 """
+_AMBIENT = "    color.xyz += base_color.xyz * ambient_light;\n"
+_ENVIRONMENT_LIGHT = _AMBIENT + """#ifdef LOOK_ENVIRONMENT
+    vec4 look_n = vec4(n, 1.0);
+    vec3 look_e = vec3(dot(look_n, look_irradiance_r * look_n), dot(look_n, look_irradiance_g * look_n),
+                       dot(look_n, look_irradiance_b * look_n));
+    color.xyz += base_color.rgb * (1.0 - metallic) * max(look_e, vec3(0.0)) / PI;
+#endif
+"""
 _SHADOW_START = "float shadow_calc(mat4 light_matrix, sampler2D shadow_map, float nl)"
 _SHADOW_END = "///////////////////////////////////////////////////////////////////////////////\n// MAIN"
 # 16 points of a Poisson disc of radius 1 (fixed: the same taps at every pixel and frame).
@@ -64,6 +75,11 @@ _POISSON = (
 )
 _SOFT_SHADOW_TEMPLATE = """uniform float look_spread;  // filter radius, shadow-map uv per unit of light depth
 uniform int look_casters;   // the first look_casters directional lights cast shadows, the others none
+#ifdef LOOK_ENVIRONMENT
+uniform mat4 look_irradiance_r;  // the environment's irradiance, one quadratic form per colour
+uniform mat4 look_irradiance_g;
+uniform mat4 look_irradiance_b;
+#endif
 const int LOOK_TAPS = 16;
 const vec2 LOOK_DISC[16] = vec2[](@POINTS@);
 
@@ -108,17 +124,19 @@ def look_fragment_shader(text: str) -> str:
     """pyrender's mesh.frag ``text`` with the look's output and shadow passages (see the module)."""
     start, end = text.find(_SHADOW_START), text.find(_SHADOW_END)
     if (text.count(_ORIGINAL_OUTPUT) != 1 or text.count(_DIRECTIONAL_SHADOW) != 1 or text.count(_LOOP_START) != 1
-            or start < 0 or end < start):
+            or text.count(_AMBIENT) != 1 or start < 0 or end < start):
         raise RenderError("this pyrender's mesh.frag is not the one flythrough's [look] was written for "
                           "(pyrender 0.1.45); render without [look], or install pyrender 0.1.45")
     text = text[:start] + _SOFT_SHADOW + text[end:]
     text = text.replace(_ORIGINAL_OUTPUT, _LINEAR_OUTPUT).replace(_DIRECTIONAL_SHADOW, _DIRECTIONAL_CASTERS)
+    text = text.replace(_AMBIENT, _ENVIRONMENT_LIGHT)
     return text.replace(_LOOP_START, _KEY_SHADOW + _LOOP_START)
 
 
-def look_program_cache(pyrender: object, *, linear: bool) -> object:
+def look_program_cache(pyrender: object, *, linear: bool, environment: bool = False) -> object:
     """A pyrender shader cache whose mesh.frag is :func:`look_fragment_shader`'s (the other shaders as they are);
-    ``linear``: its programs write linear light (``LINEAR_OUTPUT``)."""
+    ``linear``: its programs write linear light (``LINEAR_OUTPUT``); ``environment``: they add its diffuse
+    light (``LOOK_ENVIRONMENT``)."""
     base = pyrender.shader_program
 
     class _Program(base.ShaderProgram):
@@ -137,7 +155,8 @@ def look_program_cache(pyrender: object, *, linear: bool) -> object:
             original = base.ShaderProgram
             base.ShaderProgram = _Program  # the cache builds its programs by this module-level name
             try:
-                own = {**(defines or {}), **({"LINEAR_OUTPUT": 1} if linear else {})}
+                own = {**(defines or {}), **({"LINEAR_OUTPUT": 1} if linear else {}),
+                       **({"LOOK_ENVIRONMENT": 1} if environment else {})}
                 return super().get_program(vertex_shader, fragment_shader, geometry_shader, own)
             finally:
                 base.ShaderProgram = original

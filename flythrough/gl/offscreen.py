@@ -170,6 +170,7 @@ def _renderer_class(pyrender: ModuleType) -> type:
         _scene = None  # the scene being rendered (its camera pose), for the point shader's float64 MV
         hdr = False  # float colour buffers and linear, unclamped shading (the [look]'s tone mapping)
         shadows: Shadows | None = None
+        irradiance: np.ndarray | None = None  # (3, 4, 4) the environment's diffuse light (flythrough.gl.look)
         _look = None  # the look's shader cache (flythrough.gl.look), made on first use
         _casters = 0  # how many of the scene's directional lights (the first ones) cast shadows
         stereo_eye = None  # (centre (3,), up (3,), signed radius): meshes as that ODS eye sees them
@@ -186,13 +187,15 @@ def _renderer_class(pyrender: ModuleType) -> type:
 
         def _get_primitive_program(self, primitive: object, flags: int, program_flags: int) -> object:
             if getattr(primitive, "point_style", None) is None or flags & not_shaded or not program_flags & material:
-                look, stereo = self.hdr or self.shadows is not None, self.stereo_eye is not None
+                look = self.hdr or self.shadows is not None or self.irradiance is not None
+                stereo = self.stereo_eye is not None
                 if flags & not_shaded or not (look or stereo):
                     return super()._get_primitive_program(primitive, flags, program_flags)
                 own = cache = self._program_cache
                 if look:
                     if self._look is None:
-                        self._look = look_program_cache(pyrender, linear=self.hdr)
+                        self._look = look_program_cache(pyrender, linear=self.hdr,
+                                                        environment=self.irradiance is not None)
                     cache = self._look
                 if stereo:
                     if not self._stereo_programs:
@@ -224,9 +227,13 @@ def _renderer_class(pyrender: ModuleType) -> type:
                 program.set_uniform("point_pixels", float(style.pixels))
                 program.set_uniform("point_world", float(style.world or 0.0))
                 program.set_uniform("viewport_height", float(self.viewport_height))
-            elif self.shadows is not None and flags & flags_shadows and program.fragment_shader.endswith("mesh.frag"):
-                program.set_uniform("look_spread", float(self.shadows.spread))
-                program.set_uniform("look_casters", self._casters)
+            elif not flags & not_shaded and program.fragment_shader.endswith("mesh.frag"):
+                if self.shadows is not None and flags & flags_shadows:
+                    program.set_uniform("look_spread", float(self.shadows.spread))
+                    program.set_uniform("look_casters", self._casters)
+                if self.irradiance is not None:
+                    for channel, matrix in zip("rgb", self.irradiance, strict=True):
+                        program.set_uniform(f"look_irradiance_{channel}", matrix)
             super()._bind_and_draw_primitive(primitive, pose, program, flags)
 
         def _shadow_mapping_pass(self, scene: object, light_node: object, flags: int) -> None:
@@ -320,18 +327,21 @@ class Offscreen:
     platform : "egl", "osmesa" or None (see :func:`select_platform`)
     hdr : float colour buffers, linear unclamped light (see :class:`Frame`), for the look's tone mapping
     shadows : the lights' soft shadows (:class:`Shadows`), None: no shadows
+    irradiance : (3, 4, 4) an environment's diffuse light, one quadratic form of the world normal per colour
+    (:mod:`flythrough.gl.look`), None: none
 
     Use as a context manager; :meth:`render` returns a :class:`Frame`.
     """
 
     def __init__(self, width: int, height: int, *, msaa: int = 4, platform: str | None = None, hdr: bool = False,
-                 shadows: Shadows | None = None) -> None:
+                 shadows: Shadows | None = None, irradiance: np.ndarray | None = None) -> None:
         if width < 1 or height < 1:
             raise RenderError(f"image size {width}x{height} must be at least 1x1 pixels")
         if msaa not in (0, 1, 2, 4, 8):
             raise RenderError(f"msaa={msaa!r} is not supported; expected 0, 1, 2, 4 or 8 samples")
         self.width, self.height, self.msaa = int(width), int(height), int(msaa)
         self.hdr, self.shadows = bool(hdr), shadows
+        self.irradiance = None if irradiance is None else np.asarray(irradiance, dtype=np.float64).reshape(3, 4, 4)
         self.platform_name = select_platform(platform)
         self._pyrender = load_pyrender(self.platform_name)
         self._platform = None
@@ -347,6 +357,7 @@ class Offscreen:
         self._renderer = _renderer_class(self._pyrender)(self.width, self.height)
         self._renderer.samples = 0 if self.msaa == 1 else self.msaa
         self._renderer.hdr, self._renderer.shadows = self.hdr, self.shadows
+        self._renderer.irradiance = self.irradiance
         return self
 
     def _make_platform(self) -> object:

@@ -197,14 +197,32 @@ def _rendered(gl: Offscreen, scene: object, *, alpha: bool, depth: bool) -> Fram
 
 def finish(rgba: np.ndarray, scene: object, *, alpha: bool) -> np.ndarray:
     """An HDR frame ((h, w, 4) linear light premultiplied by coverage) tone-mapped by the scene's look, then
-    over its background in linear light (or kept with its alpha), encoded to sRGB bytes once."""
+    over its background in linear light (or kept with its alpha), encoded to sRGB bytes once. The environment
+    as background goes under it before the tone mapping, as the scene's camera (its last sample) sees it."""
     look = scene.look
     coverage = rgba[..., 3:]
+    if look.background == "environment" and not alpha:
+        behind = scene.environment.lookup(view_directions(scene.pyrender, *rgba.shape[:2]))
+        return encode(tone_map(rgba[..., :3] + behind * (np.float32(1.0) - coverage), look.tone_mapping,
+                               look.exposure))
     colour = tone_map(rgba[..., :3] / np.maximum(coverage, np.float32(1e-6)), look.tone_mapping, look.exposure)
     if alpha:
         return np.concatenate([encode(colour), np.rint(coverage * np.float32(255.0)).astype(np.uint8)], axis=-1)
     background = DECODE[np.rint(np.asarray(scene.pyrender.bg_color[:3]) * 255.0).astype(np.int64)]
     return encode(colour * coverage + background * (np.float32(1.0) - coverage))
+
+
+def view_directions(scene: object, height: int, width: int) -> np.ndarray:
+    """(height, width, 3) world directions through the pixel centres of a pyrender scene's main camera (its
+    projection matrix inverted: any frustum, off-axis or orthographic)."""
+    node = scene.main_camera_node
+    inverse = np.linalg.inv(node.camera.get_projection_matrix(width, height))
+    x = (np.arange(width) + 0.5) / width * 2 - 1
+    y = 1 - (np.arange(height) + 0.5) / height * 2
+    ndc = np.stack(np.broadcast_arrays(x[None, :], y[:, None], 1.0, 1.0), axis=-1)
+    far, near = ndc @ inverse.T, (ndc * [1, 1, -1, 1]) @ inverse.T
+    ray = far[..., :3] / far[..., 3:] - near[..., :3] / near[..., 3:]  # from the near plane to the far one
+    return ray @ scene.get_pose(node)[:3, :3].T
 
 
 def scene_node(scene: object, name: str) -> object:

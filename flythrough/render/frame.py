@@ -27,16 +27,18 @@ def prepare_scene(job: RenderJob) -> None:
 def offscreen(job: RenderJob) -> Offscreen:
     """The GL context a job renders with (the frame's size: supersampling is the accumulator's; a resampled
     projection's views are sized by its plan, :mod:`flythrough.render.projection`), HDR when its scene's look
-    tone-maps or exposes, with its shadows fitted to the scene's bounds (fixed in the world)."""
-    look = job.scene.look
-    hdr = look is not None and (look.tone_mapping != "none" or look.exposure != 0.0)
+    tone-maps, exposes or has an environment (lit by it), with its shadows fitted to the scene's bounds (fixed in
+    the world)."""
+    look, environment = job.scene.look, job.scene.environment
+    hdr = look is not None and (look.tone_mapping != "none" or look.exposure != 0.0 or environment is not None)
     shadows = None
     if look is not None and look.shadows:
         bounds = job.scene.bounds
         radius = 0.5 * float(np.linalg.norm(bounds[1] - bounds[0]))
         shadows = Shadows(centre=tuple(bounds.mean(axis=0).tolist()), radius=radius,
                           spread=penumbra_spread(look.shadow_softness))
-    return Offscreen(job.width, job.height, msaa=job.msaa, platform=job.platform, hdr=hdr, shadows=shadows)
+    return Offscreen(job.width, job.height, msaa=job.msaa, platform=job.platform, hdr=hdr, shadows=shadows,
+                     irradiance=None if environment is None else environment.irradiance)
 
 
 def render_frame(job: RenderJob, gl: Offscreen, index: int) -> Frame:

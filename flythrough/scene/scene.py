@@ -22,6 +22,7 @@ from flythrough.gl.offscreen import PointStyle, new_camera, new_scene
 from flythrough.gl.platform import load_pyrender
 from flythrough.scene.builtins import BUILTIN_SCENES
 from flythrough.scene.decimate import decimate
+from flythrough.scene.environment import Environment, load_environment
 from flythrough.scene.load import read_mesh, source_scene
 from flythrough.scene.meshes import surface_mesh
 from flythrough.scene.nodes import (
@@ -58,6 +59,8 @@ _LOOK_HEADLIGHT = 0.4
 _DEFAULT_REACH = 0.05
 _REFINE = 0.5
 # Material for meshes that carry neither colours nor a material: a light matte grey.
+#: The look's environment fields, left out of a digest when it has none.
+_ENVIRONMENT_FIELDS = ("environment", "environment_intensity", "environment_rotation", "background")
 PLAIN_MATERIAL = {"baseColorFactor": (0.78, 0.78, 0.76, 1.0), "metallicFactor": 0.0, "roughnessFactor": 0.65}
 
 
@@ -74,6 +77,7 @@ class Scene:
     look : the spec's ``[look]`` (tone mapping, exposure, shadows), None: frames as they always were
     content : hex hash of the source alone (the file and its assets): the key of what the user's cache keeps
     of it
+    environment : the look's environment (:mod:`flythrough.scene.environment`), None: none
     """
 
     pyrender: object
@@ -90,6 +94,7 @@ class Scene:
     moving: tuple[ObjectGeometry, ...] = field(default=(), repr=False)
     look: Look | None = None
     content: str = ""
+    environment: Environment | None = field(default=None, repr=False)
 
     def swept_bounds(self, transforms: Mapping[str, np.ndarray] | None) -> np.ndarray:
         """(2, 3) bounds of the scene with every object at each of its transforms (N, 4, 4): what a shot sees."""
@@ -156,14 +161,30 @@ def _occlusion_distance(look: Look | None, bounds: np.ndarray) -> float | None:
     return max(_DEFAULT_REACH * float(np.linalg.norm(bounds[1] - bounds[0])), 1e-9)
 
 
-def rig_poses(up: np.ndarray, look: bool = False) -> list[tuple[np.ndarray, float]]:
-    """Light-to-world poses (a directional light shines along its -Z) and intensities of the fixed rig
-    (``look``: rebalanced for the [look], the key light first)."""
-    up = up / np.linalg.norm(up)
+def up_frame(up: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(up, right, front) unit vectors of the world up's frame, the one the rig and the environment turn with."""
+    up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
     helper = np.array([0.0, 0.0, 1.0]) if abs(up[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     right = np.cross(up, helper)
     right /= np.linalg.norm(right)
-    front = np.cross(right, up)
+    return up, right, np.cross(right, up)
+
+
+def _look_settings(look: Look) -> dict:
+    """What of the look changes pixels, for the digest: without an environment its fields are left out (the
+    digests of looks from before environments stay as they were); with a file, its bytes' hash too."""
+    settings = look.model_dump(mode="json")
+    if look.environment is None:
+        return {key: value for key, value in settings.items() if key not in _ENVIRONMENT_FIELDS}
+    if look.environment != "studio":
+        settings["environment_content"] = hashlib.sha256(Path(look.environment).read_bytes()).hexdigest()
+    return settings
+
+
+def rig_poses(up: np.ndarray, look: bool = False) -> list[tuple[np.ndarray, float]]:
+    """Light-to-world poses (a directional light shines along its -Z) and intensities of the fixed rig
+    (``look``: rebalanced for the [look], the key light first)."""
+    up, right, front = up_frame(up)
     rig = []
     for ((r, u, f), intensity), balanced in zip(_RIG, _LOOK_RIG, strict=True):
         intensity = balanced if look else intensity
@@ -288,7 +309,7 @@ def load_scene(
     if crease < 180.0:  # left out when smooth (as before the crease angle): those digests stay as they were
         settings["crease"] = crease
     if look is not None:  # left out without one: the digests of scenes without a look stay as they were
-        settings["look"] = look.model_dump()
+        settings["look"] = _look_settings(look)
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
     if occlusion is not None:
         occlude(scene, static, distance=occlusion, strength=float(look.ao_strength), digest=digest)
@@ -298,4 +319,13 @@ def load_scene(
                  meshes=static_scene(loaded, animated) if animated else loaded, objects=groups,
                  _static=static_bounds(loaded, animated) if objects else bounds,
                  rests={item.name: item.rest for item in moving}, _boxes={item.name: item.box for item in moving},
-                 moving=tuple(moving), look=look)
+                 moving=tuple(moving), look=look, environment=_environment(look, up_vector))
+
+
+def _environment(look: Look | None, up: np.ndarray) -> Environment | None:
+    """The look's environment in the world of ``up`` (None: it has none)."""
+    if look is None or look.environment is None:
+        return None
+    up, right, _ = up_frame(up)
+    return load_environment(look.environment, intensity=float(look.environment_intensity),
+                            rotation=float(look.environment_rotation), up=up, right=right)

@@ -7,11 +7,13 @@ studio look a stop brighter. ``render --look NAME`` replaces the preset and keep
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
-from flythrough.spec.fields import Number, StrictModel
+from flythrough.spec.fields import Number, StrictModel, resolve_path
+from flythrough.spec.messages import problem_at, raise_problems
 
 #: Each preset's fields. "plain" is today's look on the rebalanced rig (the key light dominant).
 PRESETS: dict[str, dict[str, object]] = {
@@ -74,12 +76,47 @@ class Look(StrictModel):
     eye_dome_radius: Number = Field(1.5, ge=0.5, le=32.0)
     """How far (output pixels) each pixel looks for nearer neighbours: the width of the dark rim along an edge."""
 
+    environment: Literal["studio"] | Path | None = None
+    """Light from all around: "studio" (a built-in soft-box studio, no file) or an equirectangular Radiance .hdr
+    file (relative to the spec's folder; its top row is the scene's up). It lights the surfaces diffusely
+    (irradiance from 9 spherical harmonics of the map, added to the lights'); reflections of it are not built."""
+
+    environment_intensity: Number = Field(1.0, ge=0.0, le=1000.0)
+    """The environment's radiance is the map's (linear) times this."""
+
+    environment_rotation: Number = Field(0.0, ge=-360.0, le=360.0)
+    """Degrees the environment is turned about the scene's up (right-handed)."""
+
+    background: Literal["scene", "environment"] = "scene"
+    """What shows where nothing is hit: "scene" ([scene] background's colour) or "environment" (the
+    environment seen in that direction, in linear light before the tone mapping; perspective and orthographic
+    cameras only)."""
+
     @field_validator("ambient_occlusion", mode="before")
     @classmethod
     def _not_screen(cls, value: object) -> object:
         if value == "screen":
             raise ValueError("'screen' (screen-space ambient occlusion) is not built; use 'baked' or 'off'")
         return value
+
+    @field_validator("environment", mode="before")
+    @classmethod
+    def _environment_file(cls, value: object, info: ValidationInfo) -> object:
+        if value is None or value == "studio":
+            return value
+        path = resolve_path(value, info, "environment")
+        if path.suffix.lower() != ".hdr":
+            raise ValueError(f"expected \"studio\" or a Radiance .hdr file, got {path.name!r}")
+        if not path.is_file():
+            raise ValueError(f"environment file not found: {path} (relative paths start at the spec's folder)")
+        return path
+
+    @model_validator(mode="after")
+    def _background_needs_environment(self) -> Look:
+        if self.background == "environment" and self.environment is None:
+            raise_problems([problem_at("background", 'shows the environment: give environment = "studio" or a '
+                                                     '.hdr file, or leave background out')])
+        return self
 
     @model_validator(mode="before")
     @classmethod

@@ -79,6 +79,12 @@ class Shot(StrictModel):
                                                         f"{self.camera.projection} frame is assembled from several "
                                                         "views: leave eye_dome out or film a perspective or "
                                                         "orthographic shot"))
+        if self.look is not None and self.look.background == "environment" and (
+                self.camera.projection in ("equirectangular", "fisheye") or any(self.camera.distortion or ())):
+            problems.append(problem_at("look.background", "the environment is drawn behind one pinhole view; a "
+                                                          "panoramic or distorted frame is assembled from several: "
+                                                          "leave background out (the environment still lights the "
+                                                          "scene) or film a perspective or orthographic shot"))
         frames = output.frames or round(min(duration * output.fps, MAX_FRAMES + 1))
         if frames > MAX_FRAMES:
             problems.append(problem_at("output.duration", f"{duration:g} s at {output.fps:g} fps gives more than "
