@@ -16,7 +16,6 @@ from render_helpers import needs_gl
 from flythrough.errors import SpecError
 from flythrough.render.accumulate import DECODE
 from flythrough.scene.environment import irradiance_matrices, load_environment, map_frame, pixel_directions
-from flythrough.spec.look import Look
 
 Y_UP, X = np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])
 
@@ -57,7 +56,7 @@ def test_the_look_up_returns_each_pixel_along_its_own_direction(tmp_path):
     environment = load_environment(tmp_path / "noise.hdr", intensity=2.0, rotation=30.0, up=Y_UP, right=X)
     local, _ = pixel_directions(32, 64)
     got = environment.lookup(local @ environment.to_world.T)
-    assert np.allclose(got, environment.radiance, rtol=1e-5)
+    assert np.allclose(got, environment.radiance, rtol=1e-5, atol=1e-4)  # float32 directions
     stored = cv2.imread(str(tmp_path / "noise.hdr"), cv2.IMREAD_UNCHANGED)[..., ::-1]  # RGBE's 8-bit mantissas
     assert np.array_equal(environment.radiance, 2.0 * stored)
 
@@ -124,6 +123,25 @@ def _inner_ball(size: int) -> np.ndarray:
     return np.hypot(rows, columns) < disc - 2
 
 
+def _rays(size: int) -> np.ndarray:
+    """(size, size, 3) the unit view direction through each pixel's centre of :func:`_spec`'s camera (at +z looking
+    down -z, image right +x and up +y, 40 degrees)."""
+    half = math.tan(math.radians(20.0))
+    v, u = (np.mgrid[:size, :size] + 0.5) / size * 2 - 1
+    ray = np.stack([u * half, -v * half, -np.ones_like(u)], axis=-1)
+    return ray / np.linalg.norm(ray, axis=-1, keepdims=True)
+
+
+def _sphere_normals(size: int) -> np.ndarray:
+    """(size, size, 3) the normal of the sphere of :func:`_spec` each pixel's ray meets, nan off it."""
+    ray = _rays(size)
+    origin = np.array([0.0, 0.0, 5.0])
+    b = ray @ origin
+    with np.errstate(invalid="ignore"):
+        t = -b - np.sqrt(b * b - (origin @ origin - 0.25))
+    return (origin + t[..., None] * ray) / 0.5
+
+
 class TestRendered:
     pytestmark = needs_gl
 
@@ -134,16 +152,21 @@ class TestRendered:
         assert np.abs(linear / 0.6 - 1.0).max() <= 0.03, (linear.min(), linear.max())
 
     def test_a_two_colour_environment_lights_the_top_red_and_the_bottom_blue(self, tmp_path):
+        """Radiance 1 red above the horizon, 1 blue below: a white normal n at elevation sin a = n . up gets
+        (1 + n . up) / 2 of red and (1 - n . up) / 2 of blue (the hemisphere's irradiance over pi, which order 2
+        holds exactly: a step's higher bands are odd and a Lambertian surface sees none of them)."""
         sky = np.zeros((16, 32, 3), dtype=np.float32)
         sky[:8, :, 0], sky[8:, :, 2] = 1.0, 1.0
         _write_hdr(tmp_path / "two.hdr", sky)
-        image = _rendered(tmp_path, _spec(tmp_path, 'environment = "two.hdr"')).astype(int)
+        image = _rendered(tmp_path, _spec(tmp_path, 'environment = "two.hdr"'))
         inner = _inner_ball(96)
-        top, bottom = inner.copy(), inner.copy()
-        top[48:], bottom[:48] = False, False
-        assert (image[top & (np.arange(96)[:, None] < 36)][:, 0] > image[top & (np.arange(96)[:, None] < 36)][:, 2]).all()
-        assert (image[bottom & (np.arange(96)[:, None] > 60)][:, 2] > image[bottom & (np.arange(96)[:, None] > 60)][:, 0]).all()
-        assert image[top][:, 1].max() == 0 and image[bottom][:, 1].max() == 0  # no green anywhere
+        normal_up = _sphere_normals(96)[..., 1][inner]
+        linear = DECODE[image[inner]]
+        assert np.abs(linear[:, 0] - (1 + normal_up) / 2).max() <= 0.03
+        assert np.abs(linear[:, 2] - (1 - normal_up) / 2).max() <= 0.03
+        assert linear[:, 1].max() == 0.0
+        top, bottom = normal_up > 0.5, normal_up < -0.5
+        assert (linear[top, 0] > 2 * linear[top, 2]).all() and (linear[bottom, 2] > 2 * linear[bottom, 0]).all()
 
     def test_the_environment_shows_behind_the_scene_along_each_view_direction(self, tmp_path):
         rows, columns = 256, 512
@@ -153,12 +176,7 @@ class TestRendered:
         size = 96
         image = _rendered(tmp_path, _spec(tmp_path, 'environment = "smooth.hdr"\nbackground = "environment"',
                                           size=size)).astype(int)
-        # the camera at +z looks down -z, image right +x, up +y; the map's axes in world: (x, z, y) for y up
-        half = math.tan(math.radians(20.0))
-        v, u = (np.mgrid[:size, :size] + 0.5) / size * 2 - 1
-        ray = np.stack([u * half, -v * half, -np.ones_like(u)], axis=-1)
-        ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
-        expected_linear = 0.5 + 0.4 * ray[..., [0, 2, 1]]
+        expected_linear = 0.5 + 0.4 * _rays(size)[..., [0, 2, 1]]  # the map's axes in a y-up world: x, z, y
         from flythrough.render.accumulate import encode
 
         expected = encode(expected_linear.astype(np.float32)).astype(int)

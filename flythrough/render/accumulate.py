@@ -202,9 +202,11 @@ def finish(rgba: np.ndarray, scene: object, *, alpha: bool) -> np.ndarray:
     look = scene.look
     coverage = rgba[..., 3:]
     if look.background == "environment" and not alpha:
-        behind = scene.environment.lookup(view_directions(scene.pyrender, *rgba.shape[:2]))
-        return encode(tone_map(rgba[..., :3] + behind * (np.float32(1.0) - coverage), look.tone_mapping,
-                               look.exposure))
+        colour = rgba[..., :3].copy()
+        seen = coverage[..., 0] < 1.0  # only there does the background show
+        directions = view_directions(scene.pyrender, *rgba.shape[:2], np.nonzero(seen))
+        colour[seen] += scene.environment.lookup(directions) * (np.float32(1.0) - coverage[seen])
+        return encode(tone_map(colour, look.tone_mapping, look.exposure))
     colour = tone_map(rgba[..., :3] / np.maximum(coverage, np.float32(1e-6)), look.tone_mapping, look.exposure)
     if alpha:
         return np.concatenate([encode(colour), np.rint(coverage * np.float32(255.0)).astype(np.uint8)], axis=-1)
@@ -212,16 +214,18 @@ def finish(rgba: np.ndarray, scene: object, *, alpha: bool) -> np.ndarray:
     return encode(colour * coverage + background * (np.float32(1.0) - coverage))
 
 
-def view_directions(scene: object, height: int, width: int) -> np.ndarray:
-    """(height, width, 3) world directions through the pixel centres of a pyrender scene's main camera (its
-    projection matrix inverted: any frustum, off-axis or orthographic)."""
+def view_directions(scene: object, height: int, width: int, pixels: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """(N, 3) world directions through the centres of ``pixels`` (rows (N,), columns (N,)) of a ``height`` x
+    ``width`` frame of a pyrender scene's main camera (its projection matrix inverted: any frustum, off-axis or
+    orthographic)."""
     node = scene.main_camera_node
     inverse = np.linalg.inv(node.camera.get_projection_matrix(width, height))
-    x = (np.arange(width) + 0.5) / width * 2 - 1
-    y = 1 - (np.arange(height) + 0.5) / height * 2
-    ndc = np.stack(np.broadcast_arrays(x[None, :], y[:, None], 1.0, 1.0), axis=-1)
+    rows, columns = pixels
+    ndc = np.ones((len(rows), 4))
+    ndc[:, 0] = (columns + 0.5) / width * 2 - 1
+    ndc[:, 1] = 1 - (rows + 0.5) / height * 2
     far, near = ndc @ inverse.T, (ndc * [1, 1, -1, 1]) @ inverse.T
-    ray = far[..., :3] / far[..., 3:] - near[..., :3] / near[..., 3:]  # from the near plane to the far one
+    ray = far[:, :3] / far[:, 3:] - near[:, :3] / near[:, 3:]  # from the near plane to the far one
     return ray @ scene.get_pose(node)[:3, :3].T
 
 

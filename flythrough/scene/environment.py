@@ -41,18 +41,20 @@ class Environment:
 
     def lookup(self, directions: np.ndarray) -> np.ndarray:
         """The radiance (..., 3) float32 seen along world ``directions`` (..., 3), bilinear between pixels."""
-        local = np.asarray(directions, dtype=np.float64) @ self.to_world
-        local /= np.maximum(np.linalg.norm(local, axis=-1, keepdims=True), 1e-300)
+        local = np.asarray(directions, dtype=np.float32) @ self.to_world.astype(np.float32)
         h, w = self.radiance.shape[:2]
-        x = (np.arctan2(local[..., 1], local[..., 0]) / (2 * math.pi) + 0.5) * w - 0.5
-        y = np.arccos(np.clip(local[..., 2], -1.0, 1.0)) / math.pi * h - 0.5
+        across, along, up = local[..., 0], local[..., 1], local[..., 2]
+        x = np.arctan2(along, across) * np.float32(w / (2 * math.pi)) + np.float32(w / 2 - 0.5)
+        y = np.arctan2(np.hypot(across, along), up) * np.float32(h / math.pi) - np.float32(0.5)
         x0, y0 = np.floor(x), np.floor(y)
         fx, fy = (x - x0)[..., None], (y - y0)[..., None]
-        columns = [(x0.astype(np.int64) + step) % w for step in (0, 1)]  # the longitude wraps around
-        rows = [np.clip(y0.astype(np.int64) + step, 0, h - 1) for step in (0, 1)]
-        top = self.radiance[rows[0], columns[0]] * (1 - fx) + self.radiance[rows[0], columns[1]] * fx
-        bottom = self.radiance[rows[1], columns[0]] * (1 - fx) + self.radiance[rows[1], columns[1]] * fx
-        return (top * (1 - fy) + bottom * fy).astype(np.float32)
+        column, row = x0.astype(np.int64), y0.astype(np.int64)
+        columns = [column % w, (column + 1) % w]  # the longitude wraps around
+        rows = [np.clip(row, 0, h - 1) * w, np.clip(row + 1, 0, h - 1) * w]
+        flat = self.radiance.reshape(-1, 3)
+        top = flat[rows[0] + columns[0]] * (1 - fx) + flat[rows[0] + columns[1]] * fx
+        bottom = flat[rows[1] + columns[0]] * (1 - fx) + flat[rows[1] + columns[1]] * fx
+        return top * (1 - fy) + bottom * fy
 
 
 def load_environment(source: str | Path, *, intensity: float, rotation: float, up: np.ndarray,

@@ -10,6 +10,10 @@ tone mapping, the CPU curve and encoding), the best of 3 passes over the poses:
   studio     the studio preset (tone mapping, shadows and baked ambient occlusion, baked before the timing)
   occlusion  ambient_occlusion = "baked" alone (nothing per frame: the factors are in the vertex colours)
   eyedome    eye_dome = true (the depth read back and the 8-neighbour shading on the CPU)
+  environment  environment = "studio" (its diffuse light: three 4x4 quadratic forms per fragment; float colour
+             buffers and the linear read-back, as "tone")
+  envback    environment = "studio" and background = "environment" (each pixel's view direction looked up on
+             the CPU too)
 Also the crease split's cost on a 1.3 M-triangle sphere (normals split at 30 degrees against none), and the
 baked ambient occlusion of a 1.3 M-triangle scene (a sphere on a plane, read from a PLY) against loading it.
 Prints numbers only; timings are never asserted.
@@ -28,7 +32,8 @@ from render_helpers import orbit
 from timer import best_time
 
 LOOKS = {"plain": None, "rig": {}, "tone": {"tone_mapping": "aces"}, "shadows": {"shadows": True},
-         "studio": {"preset": "studio"}, "occlusion": {"ambient_occlusion": "baked"}, "eyedome": {"eye_dome": True}}
+         "studio": {"preset": "studio"}, "occlusion": {"ambient_occlusion": "baked"}, "eyedome": {"eye_dome": True},
+         "environment": {"environment": "studio"}, "envback": {"environment": "studio", "background": "environment"}}
 
 
 def test_look_costs_against_the_plain_frame():
@@ -50,7 +55,7 @@ def test_look_costs_against_the_plain_frame():
         with offscreen(job) as gl:
             seconds[name] = best_time(lambda gl=gl, job=job: [render_frame(job, gl, i) for i in range(6)], 3) / 6
     for name, value in seconds.items():
-        print(f"{name:8s} {value * 1000:7.1f} ms/frame  {value / seconds['plain']:5.2f}x plain")
+        print(f"{name:11s} {value * 1000:7.1f} ms/frame  {value / seconds['plain']:5.2f}x plain")
 
 
 def test_crease_split_cost():
