@@ -215,18 +215,20 @@ def finish(rgba: np.ndarray, scene: object, *, alpha: bool) -> np.ndarray:
 
 
 def view_directions(scene: object, height: int, width: int, pixels: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """(N, 3) world directions through the centres of ``pixels`` (rows (N,), columns (N,)) of a ``height`` x
-    ``width`` frame of a pyrender scene's main camera (its projection matrix inverted: any frustum, off-axis or
-    orthographic)."""
+    """(N, 3) float32 world directions (not unit) through the centres of ``pixels`` (rows (N,), columns (N,)) of a
+    ``height`` x ``width`` frame of a pyrender scene's main camera: its projection matrix inverted, from the near
+    plane to the far one. Affine in the pixel for every projection whose depth does not vary across the image
+    (perspective, off-axis lens samples, orthographic), so found at three points and spread by two products."""
     node = scene.main_camera_node
     inverse = np.linalg.inv(node.camera.get_projection_matrix(width, height))
-    rows, columns = pixels
-    ndc = np.ones((len(rows), 4))
-    ndc[:, 0] = (columns + 0.5) / width * 2 - 1
-    ndc[:, 1] = 1 - (rows + 0.5) / height * 2
+    ndc = np.array([[0.0, 0.0, 1.0, 1.0], [1.0, 0.0, 1.0, 1.0], [0.0, 1.0, 1.0, 1.0]])
     far, near = ndc @ inverse.T, (ndc * [1, 1, -1, 1]) @ inverse.T
-    ray = far[:, :3] / far[:, 3:] - near[:, :3] / near[:, 3:]  # from the near plane to the far one
-    return ray @ scene.get_pose(node)[:3, :3].T
+    ray = (far[:, :3] / far[:, 3:] - near[:, :3] / near[:, 3:]) @ scene.get_pose(node)[:3, :3].T
+    centre, across, down = ray[0], ray[1] - ray[0], ray[0] - ray[2]  # per unit of NDC x; of -NDC y
+    rows, columns = pixels
+    x = ((columns + 0.5) * (2.0 / width) - 1.0).astype(np.float32)[:, None]
+    y = ((rows + 0.5) * (2.0 / height) - 1.0).astype(np.float32)[:, None]
+    return centre.astype(np.float32) + x * across.astype(np.float32) + y * down.astype(np.float32)
 
 
 def scene_node(scene: object, name: str) -> object:
