@@ -183,3 +183,7 @@ class TestRendered:
         outside = ~_inner_ball(size) & ~np.pad(np.ones((size - 2 * 30, size - 2 * 30), bool), 30)
         assert outside.sum() > 0.5 * size * size
         assert np.abs(image[outside] - expected[outside]).max() <= 2
+
+    def test_the_environment_lights_a_fisheye_frame_assembled_from_several_views(self, tmp_path):
+        spec = _spec(tmp_path, 'environment = "studio"', camera='projection = "fisheye"\nfisheye_fov = 180', size=64)
+        assert _rendered(tmp_path, spec)[32, 32].max() > 40  # the sphere ahead, lit by the studio alone
