@@ -202,11 +202,9 @@ def finish(rgba: np.ndarray, scene: object, *, alpha: bool) -> np.ndarray:
     look = scene.look
     coverage = rgba[..., 3:]
     if look.background == "environment" and not alpha:
-        colour = rgba[..., :3].copy()
-        seen = coverage[..., 0] < 1.0  # only there does the background show
-        directions = view_directions(scene.pyrender, *rgba.shape[:2], np.nonzero(seen))
-        colour[seen] += scene.environment.lookup(directions) * (np.float32(1.0) - coverage[seen])
-        return encode(tone_map(colour, look.tone_mapping, look.exposure))
+        behind = scene.environment.lookup(view_directions(scene.pyrender, *rgba.shape[:2]))
+        return encode(tone_map(rgba[..., :3] + behind * (np.float32(1.0) - coverage), look.tone_mapping,
+                               look.exposure))
     colour = tone_map(rgba[..., :3] / np.maximum(coverage, np.float32(1e-6)), look.tone_mapping, look.exposure)
     if alpha:
         return np.concatenate([encode(colour), np.rint(coverage * np.float32(255.0)).astype(np.uint8)], axis=-1)
@@ -214,21 +212,21 @@ def finish(rgba: np.ndarray, scene: object, *, alpha: bool) -> np.ndarray:
     return encode(colour * coverage + background * (np.float32(1.0) - coverage))
 
 
-def view_directions(scene: object, height: int, width: int, pixels: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """(N, 3) float32 world directions (not unit) through the centres of ``pixels`` (rows (N,), columns (N,)) of a
-    ``height`` x ``width`` frame of a pyrender scene's main camera: its projection matrix inverted, from the near
-    plane to the far one. Affine in the pixel for every projection whose depth does not vary across the image
-    (perspective, off-axis lens samples, orthographic), so found at three points and spread by two products."""
+def view_directions(scene: object, height: int, width: int) -> np.ndarray:
+    """(height, width, 3) float32 world directions (not unit) through the pixel centres of a pyrender scene's main
+    camera: its projection matrix inverted, from the near plane to the far one. Affine in the pixel for every
+    projection whose depth does not vary across the image (perspective, off-axis lens samples, orthographic), so
+    found at three points and spread by two products."""
     node = scene.main_camera_node
     inverse = np.linalg.inv(node.camera.get_projection_matrix(width, height))
     ndc = np.array([[0.0, 0.0, 1.0, 1.0], [1.0, 0.0, 1.0, 1.0], [0.0, 1.0, 1.0, 1.0]])
     far, near = ndc @ inverse.T, (ndc * [1, 1, -1, 1]) @ inverse.T
     ray = (far[:, :3] / far[:, 3:] - near[:, :3] / near[:, 3:]) @ scene.get_pose(node)[:3, :3].T
-    centre, across, down = ray[0], ray[1] - ray[0], ray[0] - ray[2]  # per unit of NDC x; of -NDC y
-    rows, columns = pixels
-    x = ((columns + 0.5) * (2.0 / width) - 1.0).astype(np.float32)[:, None]
-    y = ((rows + 0.5) * (2.0 / height) - 1.0).astype(np.float32)[:, None]
-    return centre.astype(np.float32) + x * across.astype(np.float32) + y * down.astype(np.float32)
+    centre = ray[0].astype(np.float32)
+    across, down = (ray[1] - ray[0]).astype(np.float32), (ray[0] - ray[2]).astype(np.float32)  # NDC x, -NDC y
+    x = ((np.arange(width) + 0.5) * (2.0 / width) - 1.0).astype(np.float32)[None, :, None]
+    y = ((np.arange(height) + 0.5) * (2.0 / height) - 1.0).astype(np.float32)[:, None, None]
+    return centre + x * across + y * down
 
 
 def scene_node(scene: object, name: str) -> object:

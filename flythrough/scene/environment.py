@@ -13,6 +13,7 @@ environments, within a few percent for any (the order-2 band keeps 99 % of a Lam
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +31,7 @@ _STUDIO_ROWS = 256
 _C1, _C2, _C3, _C4, _C5 = 0.429043, 0.511664, 0.743125, 0.886227, 0.247708
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False)
 class Environment:
     """radiance : (h, w, 3) float32 linear, rows from up to down; to_world : (3, 3), columns the map's axes
     (the centre column's direction, a quarter turn on, up) in world coordinates; irradiance : (3, 4, 4)."""
@@ -40,21 +41,20 @@ class Environment:
     irradiance: np.ndarray
 
     def lookup(self, directions: np.ndarray) -> np.ndarray:
-        """The radiance (..., 3) float32 seen along world ``directions`` (..., 3), bilinear between pixels."""
+        """The radiance (h, w, 3) float32 seen along world ``directions`` (h, w, 3; an image's: h and w below
+        32767), bilinear between pixels (OpenCV's remap, 1/32 pixel steps), the longitude wrapping around."""
         local = np.asarray(directions, dtype=np.float32) @ self.to_world.astype(np.float32)
         h, w = self.radiance.shape[:2]
         across, along, up = local[..., 0], local[..., 1], local[..., 2]
-        x = np.arctan2(along, across) * np.float32(w / (2 * math.pi)) + np.float32(w / 2 - 0.5)
-        y = np.arctan2(np.hypot(across, along), up) * np.float32(h / math.pi) - np.float32(0.5)
-        x0, y0 = np.floor(x), np.floor(y)
-        fx, fy = (x - x0)[..., None], (y - y0)[..., None]
-        column, row = x0.astype(np.int64), y0.astype(np.int64)
-        columns = [column % w, (column + 1) % w]  # the longitude wraps around
-        rows = [np.clip(row, 0, h - 1) * w, np.clip(row + 1, 0, h - 1) * w]
-        flat = self.radiance.reshape(-1, 3)
-        top = flat[rows[0] + columns[0]] * (1 - fx) + flat[rows[0] + columns[1]] * fx
-        bottom = flat[rows[1] + columns[0]] * (1 - fx) + flat[rows[1] + columns[1]] * fx
-        return top * (1 - fy) + bottom * fy
+        # in the padded map (a row more above and below, a wrapped column either side): pixel centres at + 0.5
+        x = np.arctan2(along, across) * np.float32(w / (2 * math.pi)) + np.float32(w / 2 + 0.5)
+        y = np.arctan2(np.hypot(across, along), up) * np.float32(h / math.pi) + np.float32(0.5)
+        return cv2.remap(self._padded, x, y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+    @functools.cached_property
+    def _padded(self) -> np.ndarray:
+        rows = np.pad(self.radiance, ((1, 1), (0, 0), (0, 0)), mode="edge")
+        return np.ascontiguousarray(np.concatenate([rows[:, -1:], rows, rows[:, :1]], axis=1))
 
 
 def load_environment(source: str | Path, *, intensity: float, rotation: float, up: np.ndarray,
