@@ -67,6 +67,14 @@ def test_the_studio_is_brighter_above_than_below_and_lights_everything():
     assert (above > 2 * below).all() and (below > 0).all()
 
 
+def test_an_unreadable_hdr_is_refused_naming_it(tmp_path):
+    from flythrough.errors import SceneError
+
+    (tmp_path / "bad.hdr").write_bytes(b"not an image")
+    with pytest.raises(SceneError, match=r"bad\.hdr: not a readable Radiance \.hdr"):
+        load_environment(tmp_path / "bad.hdr", intensity=1.0, rotation=0.0, up=Y_UP, right=X)
+
+
 @pytest.mark.parametrize(("look", "words"), [
     ({"environment": "missing.hdr"}, ["environment", "not found"]),
     ({"environment": "sky.exr"}, ["environment", ".hdr"]),
