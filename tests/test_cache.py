@@ -156,3 +156,26 @@ def test_the_automatic_orbit_frames_the_same_from_the_cache(mesh_file, cache_hom
     monkeypatch.setattr(targets, "object_points", hull)
     np.savez(entry, points=np.array([[0.0, 0.0, 0.0], [100.0, 0.0, 0.0]]))  # beyond the scene: not its hull
     np.testing.assert_array_equal(orbit_poses(), first)
+
+
+def test_the_orbit_distance_is_read_back_only_where_the_framing_ends(mesh_file, cache_home, tmp_path, monkeypatch):
+    """The second automatic orbit of a scene takes its distance from the cache (no bisection); a stored distance
+    the bisection could not have ended on (one 20 % farther) is a miss, measured again: the same poses."""
+    from flythrough.run import targets
+    from flythrough.run.targets import Sampling, load_target
+
+    def orbit_poses():
+        return load_target(str(mesh_file), output=tmp_path / "out", sampling=Sampling()).production.camera_to_world
+
+    first = orbit_poses()
+    (entry,) = cache_home.glob("orbit-*.npz")
+    measure = targets.orbit_distance
+    monkeypatch.setattr(targets, "orbit_distance", lambda *a, **k: pytest.fail("measured again although cached"))
+    np.testing.assert_array_equal(orbit_poses(), first)
+    with np.load(entry) as stored:
+        distance = float(stored["distance"])
+    np.savez(entry, distance=np.float64(distance * 1.2))
+    calls = []
+    monkeypatch.setattr(targets, "orbit_distance", lambda *a, **k: calls.append(1) or measure(*a, **k))
+    np.testing.assert_array_equal(orbit_poses(), first)
+    assert calls == [1]

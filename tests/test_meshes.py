@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import trimesh
 from render_helpers import MESHES, needs_meshes
 
@@ -89,3 +90,53 @@ def test_an_indexed_ply_skips_trimeshs_processing_and_a_triangle_soup_is_still_m
     soup.export(tmp_path / "soup.ply")  # three vertices of its own per face
     [loaded] = scene_meshes(tmp_path / "soup.ply").geometry.values()
     assert len(loaded.vertices) == 8  # merged, so shaded smooth as before
+
+
+def _edge_set(pairs, edges):
+    return set(map(tuple, np.column_stack([pairs, edges]).tolist()))
+
+
+def test_shared_edges_are_trimeshs_face_adjacency_on_any_soup():
+    """Random soups (edges used once, twice and three times, degenerate faces with a repeated vertex), a box,
+    a sphere: the same face pairs and edges as trimesh's face_adjacency."""
+    from flythrough.scene.meshes import shared_edges
+
+    rng = np.random.default_rng(11)
+    soups = [trimesh.Trimesh(rng.random((10, 3)), rng.integers(0, 10, (rng.integers(1, 50), 3)), process=False)
+             for _ in range(40)]
+    for mesh in [*soups, trimesh.creation.box(), trimesh.creation.icosphere(3)]:
+        pairs, edges = shared_edges(mesh.faces)
+        assert (pairs[:, 0] < pairs[:, 1]).all() and (edges[:, 0] <= edges[:, 1]).all()
+        assert len(pairs) == len(mesh.face_adjacency)
+        assert _edge_set(pairs, edges) == _edge_set(mesh.face_adjacency, mesh.face_adjacency_edges)
+
+
+@pytest.mark.parametrize("mesh", ["box", "sphere"])
+def test_the_crease_split_is_read_back_from_the_cache_as_it_was_computed(mesh, monkeypatch, tmp_path):
+    """A box splits at its 90-degree edges, a smooth sphere not at all (stored as 'nothing split'); the second
+    call reads the split back without the edge search; a tampered entry is a miss and computed again."""
+    from flythrough.output import cache
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    geometry = trimesh.creation.box() if mesh == "box" else trimesh.creation.icosphere(4)
+    expected = meshes.crease_split(geometry, 30.0)
+    first = meshes.cached_crease_split(geometry, 30.0, "scene-content")
+    split = meshes.crease_split
+    monkeypatch.setattr(meshes, "crease_split", lambda *args: pytest.fail("split again although cached"))
+    second = meshes.cached_crease_split(geometry, 30.0, "scene-content")
+    for got in (first, second):
+        np.testing.assert_array_equal(got[0], expected[0])
+        np.testing.assert_array_equal(got[1], expected[1])
+    assert (len(expected[0]) > len(geometry.vertices)) == (mesh == "box")
+    (entry,) = (tmp_path / "flythrough").glob("crease-*.npz")
+    with np.load(entry) as stored:
+        arrays = dict(stored)
+    arrays["faces"] = arrays["faces"] + len(geometry.vertices) * 8 if len(arrays["faces"]) else np.ones((2, 3),
+                                                                                                      np.uint32)
+    np.savez(entry, **arrays)
+    calls = []
+    monkeypatch.setattr(meshes, "crease_split", lambda *args: calls.append(1) or split(*args))
+    again = meshes.cached_crease_split(geometry, 30.0, "scene-content")
+    assert calls == [1]
+    np.testing.assert_array_equal(again[1], expected[1])
+    assert cache.load("crease", entry.stem.split("-")[1]) is not None  # stored anew

@@ -75,7 +75,11 @@ def view_extent(shot: Shot, points: np.ndarray) -> tuple[float, float]:
     in its limiting dimension, and the largest distance from the centre (1 = the frame's edge; inf behind)."""
     poses = shot_poses(shot)
     rotation, origin = poses.camera_to_world[:, :3, :3], poses.camera_to_world[:, :3, 3]
-    local = np.einsum("nji,nkj->nki", rotation, points[None, :, :] - origin[:, None, :])  # world -> camera
+    offset = points[None, :, :] - origin[:, None, :]
+    # world -> camera, rotation^T @ offset: the products summed in order, as einsum("nji,nkj->nki") sums them
+    # (the same bits), in a third of its time
+    local = np.stack([offset[..., 0] * rotation[:, 0, i, None] + offset[..., 1] * rotation[:, 1, i, None]
+                      + offset[..., 2] * rotation[:, 2, i, None] for i in range(3)], axis=-1)
     depth = -local[..., 2]
     if (depth <= 1e-9 * max(1.0, float(np.abs(points).max()))).any():
         return math.inf, math.inf
@@ -88,28 +92,54 @@ def view_extent(shot: Shot, points: np.ndarray) -> tuple[float, float]:
     return float(fill.max()), float(reach.max())
 
 
-def framed_orbit(points: np.ndarray, *, source: Path, scene: Mapping[str, object], **options: object) -> Shot:
+def framed_orbit(points: np.ndarray, *, source: Path, scene: Mapping[str, object], distance: float | None = None,
+                 **options: object) -> Shot:
     """The automatic orbit (:func:`~flythrough.animation.camera.orbit_shot`, same options) around ``points`` (K, 3),
     at the distance where the object fills :data:`FILL` of the frame without coming nearer the edge than
-    :data:`REACH`."""
+    :data:`REACH` (:func:`orbit_distance`; ``distance``: that distance as measured before)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    bounds = np.array([points.min(axis=0), points.max(axis=0)])
+    if distance is None:
+        distance = orbit_distance(points, source=source, scene=scene, **options)
+    return orbit_shot(_bounds(points), source=source, scene=scene, distance=distance, **options)
 
-    def shot(distance: float | None) -> Shot:
-        return orbit_shot(bounds, source=source, scene=scene, distance=distance, **options)
 
-    sphere = float(np.linalg.norm(np.asarray(shot(None).path.position.keys[0]) - bounds.mean(axis=0)))
+def orbit_distance(points: np.ndarray, *, source: Path, scene: Mapping[str, object], **options: object
+                   ) -> float | None:
+    """The keys' distance from the centre where the object just fills the frame (see the module's docstring):
+    a bisection to 1e-4; None for points without extent (orbit_shot's own distance then)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    bounds = _bounds(points)
+    sphere = float(np.linalg.norm(np.asarray(orbit_shot(bounds, source=source, scene=scene, **options)
+                                             .path.position.keys[0]) - bounds.mean(axis=0)))
     if not sphere > 0:
-        return shot(None)
-
-    def too_close(distance: float) -> bool:
-        fill, reach = view_extent(shot(distance), points)
-        return fill > FILL or reach > REACH
-
+        return None
     low, high = sphere / 64, sphere * 8
     for _ in range(_STEPS):
         middle = math.sqrt(low * high)
-        low, high = (middle, high) if too_close(middle) else (low, middle)
+        too_close = _too_close(points, bounds, middle, source=source, scene=scene, **options)
+        low, high = (middle, high) if too_close else (low, middle)
         if high / low < 1 + 1e-4:
             break
-    return shot(high)
+    return high
+
+
+def is_framed(points: np.ndarray, distance: float, *, source: Path, scene: Mapping[str, object],
+              **options: object) -> bool:
+    """Whether ``distance`` is one :func:`orbit_distance` could end on: the object not too close there, and
+    too close 1e-4 nearer (what a distance read back from a cache must be)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    bounds = _bounds(points)
+    if not (math.isfinite(distance) and distance > 0):
+        return False
+    return (not _too_close(points, bounds, distance, source=source, scene=scene, **options)
+            and _too_close(points, bounds, distance / (1 + 1e-4), source=source, scene=scene, **options))
+
+
+def _bounds(points: np.ndarray) -> np.ndarray:
+    return np.array([points.min(axis=0), points.max(axis=0)])
+
+
+def _too_close(points: np.ndarray, bounds: np.ndarray, distance: float, **options: object) -> bool:
+    """Whether the orbit at ``distance`` fills more than FILL of a frame or comes nearer its edge than REACH."""
+    fill, reach = view_extent(orbit_shot(bounds, distance=distance, **options), points)
+    return fill > FILL or reach > REACH

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flythrough.animation.orbit import framed_orbit, object_points
+from flythrough.animation.orbit import framed_orbit, is_framed, object_points, orbit_distance
 from flythrough.animation.turning import paced
 from flythrough.errors import InputError
 from flythrough.limits import DRAFT_TRIANGLES, MAX_FRAME_SIDE
@@ -104,8 +104,7 @@ def load_target(
         defaults = {key: field.default for key, field in SceneSpec.model_fields.items()}
         out_dir = output or Path.cwd() / "renders" / name
         scene = _scene(defaults | source, sampling, out_dir, report=report, look=_look(None, look))
-        extra = {} if sampling.size is None else {"size": sampling.size}
-        shot = framed_orbit(_framing_points(scene), source=Path.cwd() / f"{name}.toml", scene=source, **extra)
+        shot = _framed_shot(scene, source, Path.cwd() / f"{name}.toml", sampling.size)
     variant = None if output is not None else sampling.variant(shot)
     out_dir = Path(out_dir) if variant is None else Path(out_dir) / variant
     production = produce(shot, written=written, meshes=scene.meshes, rests=scene.rests, moving=scene.moving,
@@ -128,6 +127,23 @@ def _framing_points(scene: Scene) -> np.ndarray:
     points = object_points(scene.meshes)
     cache.store("framing", key, {"points": points})
     return points
+
+
+def _framed_shot(scene: Scene, source: dict, spec: Path, size: tuple[int, int] | None) -> Shot:
+    """The automatic orbit around the scene, its distance kept in the user's cache beside its framing points
+    (the bisection projects them into every frame some 17 times); a stored distance is used only when the
+    bisection could have ended there (:func:`~flythrough.animation.orbit.is_framed`)."""
+    points = _framing_points(scene)
+    options = {"source": spec, "scene": source, **({} if size is None else {"size": size})}
+    key = hashlib.sha256(json.dumps([_FRAMING_VERSION, scene.content, size]).encode()).hexdigest()[:40]
+    stored = (cache.load("orbit", key) or {}).get("distance")
+    if stored is not None and stored.dtype == np.float64 and stored.shape == () and \
+            is_framed(points, float(stored), **options):
+        return framed_orbit(points, distance=float(stored), **options)
+    distance = orbit_distance(points, **options)
+    if distance is not None:
+        cache.store("orbit", key, {"distance": np.float64(distance)})
+    return framed_orbit(points, distance=distance, **options)
 
 
 def refuse_unfilmable(production: Production, target: str) -> None:

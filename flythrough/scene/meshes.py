@@ -9,14 +9,20 @@ primitive is built from the arrays as they are.
 
 from __future__ import annotations
 
+import hashlib
+import json
+
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from flythrough.gl.platform import load_pyrender
+from flythrough.output import cache
 from flythrough.scene.occlusion import refine
 
 _CHUNK = 1 << 20  # faces per pass: bounds the temporary arrays to ~100 MB however large the mesh
+_CREASE_KIND = "crease"
+_CREASE_VERSION = 1  # of crease_split's numbering: bump when it changes, so older splits are not used
 
 
 def _unit(vectors: np.ndarray) -> np.ndarray:
@@ -47,16 +53,41 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return _unit(total).astype(np.float32)
 
 
+def shared_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(pairs, edges): the faces (K, 2), lower index first, that share an edge no other face uses, and that
+    edge's vertices (K, 2), lower first; trimesh's ``face_adjacency`` and ``face_adjacency_edges`` (a pair of
+    sides of one degenerate face left out as there), from one sort of integer edge keys instead of its row
+    hashing: 0.5 s instead of 1.0 s of CPU on a 1.3 M-triangle scan."""
+    faces = np.asarray(faces, dtype=np.int64)
+    turned = np.roll(faces, -1, axis=1)  # side k of a face runs from its corner k to corner k + 1
+    low, high = np.minimum(faces, turned).reshape(-1), np.maximum(faces, turned).reshape(-1)
+    key = low * (int(high.max(initial=0)) + 1) + high  # one number per undirected edge
+    order = np.argsort(key)
+    key = key[order]
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1], True])
+    twice = starts[:-1][np.diff(starts) == 2]  # edges used by exactly two face sides
+    first, second = order[twice], order[twice + 1]
+    keep = first // 3 != second // 3
+    first, second = first[keep], second[keep]
+    pairs = np.sort(np.column_stack([first // 3, second // 3]), axis=1)
+    return pairs, np.column_stack([low[first], high[first]])
+
+
 def crease_split(geometry: object, crease: float) -> tuple[np.ndarray, np.ndarray]:
     """(source, faces): a mesh's vertices split where faces meet at more than ``crease`` degrees, so normals
     average only across the smooth edges around each vertex. source : (V', ) the original vertex of each new
     one; faces : (F, 3) into the new vertices. Two corners of a vertex stay one vertex when a chain of faces
     around it joins them across edges no sharper than the crease (0: every face on its own, flat shading); a
     mesh with no sharper edge is returned as it is."""
+    from trimesh.geometry import vector_angle
+
     faces = np.asarray(geometry.faces, dtype=np.int64)
     count = 3 * len(faces)
-    pairs, edges = geometry.face_adjacency, geometry.face_adjacency_edges
-    smooth = geometry.face_adjacency_angles <= np.radians(crease) if crease > 0 else np.zeros(len(pairs), bool)
+    pairs, edges = shared_edges(faces)
+    # the angles as trimesh's face_adjacency_angles computes them, so the same edges count as sharp
+    smooth = np.zeros(len(pairs), bool)
+    if crease > 0:
+        smooth = vector_angle(geometry.face_normals[pairs]) <= np.radians(crease)
     if smooth.all() and crease > 0:  # no edge sharper than the crease (a smooth scan): nothing to split
         return np.arange(len(geometry.vertices)), faces
     pairs, edges = pairs[smooth], edges[smooth]
@@ -76,18 +107,57 @@ def crease_split(geometry: object, crease: float) -> tuple[np.ndarray, np.ndarra
     return faces.reshape(-1)[first[order]], rank[inverse].reshape(-1, 3)
 
 
+def cached_crease_split(geometry: object, crease: float, key: str | None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`crease_split`, kept in the user's cache under ``key`` (what the geometry depends on: the scene's
+    content and the mesh's name in it; None: not cached), so a second run of a scene skips the edge search
+    (2 s of CPU on a 1.3 M-triangle scan). A smooth mesh is stored as an empty ``source`` (nothing split); a
+    stored split is used only when its indices are integers within the mesh's vertices and faces."""
+    if key is None:
+        return crease_split(geometry, crease)
+    faces = np.asarray(geometry.faces, dtype=np.int64)
+    name = hashlib.sha256(json.dumps([_CREASE_VERSION, key, crease, len(geometry.vertices), len(faces)]).encode())
+    name = name.hexdigest()[:40]
+    stored = _valid_split(cache.load(_CREASE_KIND, name), len(geometry.vertices), faces.shape)
+    if stored == "smooth":
+        return np.arange(len(geometry.vertices)), faces
+    if stored is not None:
+        return stored
+    source, split = crease_split(geometry, crease)
+    unchanged = len(source) == len(geometry.vertices) and np.array_equal(split, faces)  # nothing split
+    cache.store(_CREASE_KIND, name, {"source": np.zeros(0, np.uint32) if unchanged else source.astype(np.uint32),
+                                     "faces": np.zeros((0, 3), np.uint32) if unchanged else split.astype(np.uint32)})
+    return source, split
+
+
+def _valid_split(stored: dict | None, vertices: int, shape: tuple[int, int]) -> tuple | str | None:
+    """A stored split as (source, faces) int64, "smooth" for a mesh left as it is, None when absent or not a
+    split of a mesh of ``vertices`` vertices and faces of ``shape``."""
+    if stored is None or set(stored) != {"source", "faces"}:
+        return None
+    source, faces = stored["source"], stored["faces"]
+    if source.dtype != np.uint32 or faces.dtype != np.uint32 or source.ndim != 1 or faces.ndim != 2:
+        return None
+    if not len(source) and faces.shape == (0, 3):
+        return "smooth"
+    if faces.shape != shape or not len(faces) or int(source.max()) >= vertices or int(faces.max()) >= len(source):
+        return None
+    return source.astype(np.int64), faces.astype(np.int64)
+
+
 def surface_mesh(geometry: object, material: object | None, *, crease: float = 180.0,
-                 max_edge: float | None = None) -> object:
+                 max_edge: float | None = None, cache_key: str | None = None) -> object:
     """A pyrender mesh of a trimesh.Trimesh: smooth-shaded unless it has face colours, its normals split at
     edges sharper than ``crease`` degrees (180: smooth everywhere, 0: flat); `material` overrides its own;
-    ``max_edge``: longer triangles split (for the baked occlusion, :func:`~flythrough.scene.occlusion.refine`)."""
+    ``max_edge``: longer triangles split (for the baked occlusion, :func:`~flythrough.scene.occlusion.refine`);
+    ``cache_key``: what the mesh depends on, to keep its crease split in the user's cache
+    (:func:`cached_crease_split`)."""
     pyrender = load_pyrender()
     if geometry.visual.kind == "face":  # one colour per face: every face needs its own vertices
         return pyrender.Mesh.from_trimesh(geometry, material=material, smooth=False)
     colours, uv, own = pyrender.Mesh._get_trimesh_props(geometry, smooth=True, material=material)
     positions, faces = geometry.vertices, geometry.faces
     if crease < 180.0 and len(faces):
-        source, faces = crease_split(geometry, crease)
+        source, faces = cached_crease_split(geometry, crease, cache_key)
         positions = np.asarray(positions)[source]
         colours = None if colours is None else colours[source]
         uv = None if uv is None else uv[source]

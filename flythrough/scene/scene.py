@@ -139,16 +139,17 @@ def decorated(mesh: trimesh.Trimesh) -> bool:
 
 def _pyrender_mesh(
     pyrender: object, geometry: object, points: PointStyle, up: np.ndarray, crease: float,
-    max_edge: float | None = None,
+    max_edge: float | None = None, cache_key: str | None = None,
 ) -> tuple[object, np.ndarray] | None:
     """(pyrender mesh, (4, 4) pose offset) of one trimesh geometry; None for kinds pyrender cannot draw (paths);
-    ``max_edge``: longer triangles split (the baked occlusion's vertices)."""
+    ``max_edge``: longer triangles split (the baked occlusion's vertices); ``cache_key``: what the geometry
+    depends on, for the user's cache of its crease split (None: not cached)."""
     if is_point_cloud(geometry):
         return cloud_mesh(geometry, points, up)
     if not isinstance(geometry, trimesh.Trimesh):
         return None
     material = None if decorated(geometry) else pyrender.MetallicRoughnessMaterial(**PLAIN_MATERIAL)
-    return surface_mesh(geometry, material, crease=crease, max_edge=max_edge), np.eye(4)
+    return surface_mesh(geometry, material, crease=crease, max_edge=max_edge, cache_key=cache_key), np.eye(4)
 
 
 def _occlusion_distance(look: Look | None, bounds: np.ndarray) -> float | None:
@@ -262,7 +263,8 @@ def load_scene(
     moving, animated = object_geometry(loaded, objects, read=read_mesh, source_name=file)
     occlusion = _occlusion_distance(look, np.asarray(loaded.bounds, dtype=np.float64))
     meshes = {key: _pyrender_mesh(pyrender, simplified.get(key, g), points, up_vector, crease,
-                                  None if occlusion is None else occlusion * _REFINE)
+                                  None if occlusion is None else occlusion * _REFINE,
+                                  json.dumps([content, key, max_triangles if key in simplified else None]))
               for key, g in loaded.geometry.items()}
     static = []
     for node in loaded.graph.nodes_geometry:
