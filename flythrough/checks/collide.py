@@ -60,7 +60,7 @@ class Collider:
             _, large, edge = self._vertex_tree
             grow = edge * (1 + 1e-9) + 1e-9 * g.size
             near = np.all((g.vertices >= low - grow) & (g.vertices <= high + grow), axis=1)
-            keep = near[g.faces].any(axis=1)
+            keep = _any_vertex(near, g.faces)
             keep[large] = True
         if exclude is not None:
             keep &= ~exclude
@@ -138,7 +138,8 @@ class Collider:
         from scipy.spatial import cKDTree
 
         large, edge = self.geometry.edge_extent
-        return cKDTree(self.geometry.vertices, balanced_tree=False, compact_nodes=False), large, edge
+        # leaves of 64: built and queried a third faster than of 16 on a 1.3 M-triangle scan, the same answers
+        return cKDTree(self.geometry.vertices, leafsize=64, balanced_tree=False, compact_nodes=False), large, edge
 
     def _candidates(self, points: np.ndarray) -> np.ndarray | None:
         """Indices of the faces that can hold the nearest surface point of any of ``points`` (None: all).
@@ -156,8 +157,11 @@ class Collider:
         if tree.query_ball_point(points, ball, return_length=True).sum() > 2 * len(g.vertices):
             return None
         near = np.zeros(len(g.vertices), dtype=bool)
-        near[np.concatenate([np.asarray(i, dtype=np.int64) for i in tree.query_ball_point(points, ball)])] = True
-        faces = np.union1d(np.flatnonzero(near[g.faces].any(axis=1)), large)
+        found = tree.query_ball_point(points, ball, return_sorted=False)  # only their union counts
+        near[np.concatenate([np.asarray(i, dtype=np.int64) for i in found])] = True
+        keep = _any_vertex(near, g.faces)
+        keep[large] = True
+        faces = np.flatnonzero(keep)
         return faces if len(faces) < len(g.faces) // 2 else None
 
     def first_hit(self, start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -264,13 +268,14 @@ class Collider:
         g = self.geometry
         names, of_component = np.unique(np.array(g.models or g.names), return_inverse=True)
         of_component = of_component.reshape(-1)
-        vertex_name = np.zeros(len(g.vertices), dtype=np.int64)
-        vertex_name[g.faces.reshape(-1)] = np.repeat(of_component[g.component], 3)
         used = np.zeros(len(g.vertices), dtype=bool)
         used[g.faces.reshape(-1)] = True
-        if len(names) == 1:
-            corners = g.vertices[used]
-            return np.broadcast_to(np.stack([corners.min(axis=0), corners.max(axis=0)]), (len(g.names), 2, 3))
+        if len(names) == 1:  # one model (a scan): the box of the vertices its faces use, every one as a rule
+            box = g.vertex_bounds if used.all() else np.stack([g.vertices[used].min(axis=0),
+                                                               g.vertices[used].max(axis=0)])
+            return np.broadcast_to(box, (len(g.names), 2, 3))
+        vertex_name = np.zeros(len(g.vertices), dtype=np.int64)
+        vertex_name[g.faces.reshape(-1)] = np.repeat(of_component[g.component], 3)
         order = np.flatnonzero(used)[np.argsort(vertex_name[used], kind="stable")]
         starts = np.searchsorted(vertex_name[order], np.arange(len(names)))  # every name has vertices
         low = np.minimum.reduceat(g.vertices[order], starts, axis=0)
@@ -299,7 +304,7 @@ class Collider:
         box = self._model_boxes
         holds = np.all((point[rays, None] >= box[None, :, 0] - tolerance)
                        & (point[rays, None] <= box[None, :, 1] + tolerance), axis=2)  # (R, C)
-        low, high = g.vertices.min(axis=0) - tolerance, g.vertices.max(axis=0) + tolerance
+        low, high = g.vertex_bounds[0] - tolerance, g.vertex_bounds[1] + tolerance
         of_scene = ~holds.any(axis=1) & np.all((point[rays] >= low) & (point[rays] <= high), axis=1)
         rays, holds = rays[~of_scene], holds[~of_scene]
         if not len(rays):
@@ -325,6 +330,12 @@ class Collider:
             if not len(todo):
                 break
         return hidden, blocker
+
+
+def _any_vertex(marked: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F,) whether any of each face's vertices is marked (V,): ``marked[faces].any(axis=1)``, a column at a time
+    (no (F, 3) temporary)."""
+    return marked[faces[:, 0]] | marked[faces[:, 1]] | marked[faces[:, 2]]
 
 
 def _points(points: np.ndarray) -> np.ndarray:

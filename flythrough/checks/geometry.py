@@ -50,10 +50,26 @@ class Geometry:
     models: tuple[str, ...] = ()
 
     @cached_property
+    def vertex_bounds(self) -> np.ndarray:
+        """(2, 3) the box of the triangles' vertices (min, max); (inf, -inf) without any."""
+        if not len(self.vertices):
+            return np.array([np.full(3, np.inf), np.full(3, -np.inf)])
+        return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+
+    @cached_property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) the box of the vertices and the point-cloud points; (inf, -inf) without any (measured once:
+        the checks, the clip planes and the tolerances all take it)."""
+        if not len(self.points):
+            return self.vertex_bounds
+        low, high = self.points.min(axis=0), self.points.max(axis=0)
+        return np.stack([np.minimum(self.vertex_bounds[0], low), np.maximum(self.vertex_bounds[1], high)])
+
+    @cached_property
     def size(self) -> float:
         """The diagonal of the geometry's bounding box (1 for empty geometry): the scale of tolerances."""
-        every = np.concatenate([self.vertices, self.points])
-        diagonal = float(np.linalg.norm(np.ptp(every, axis=0))) if len(every) else 0.0
+        empty = not (len(self.vertices) or len(self.points))
+        diagonal = 0.0 if empty else float(np.linalg.norm(self.bounds[1] - self.bounds[0]))
         return diagonal or 1.0
 
     @cached_property

@@ -222,9 +222,8 @@ def _bounds(geometry: Geometry, positions: np.ndarray, objects: tuple[MovingObje
     positions when there is no geometry at all)."""
     moved = [(np.einsum("nij,kj->nki", transform[:, :3, :3], item.box) + transform[:, None, :3, 3]).reshape(-1, 3)
              for item, transform in zip(objects, placed, strict=True) if len(item.geometry.vertices)]
-    every = np.concatenate([geometry.vertices, geometry.points, *moved])
-    if not len(every):
-        every = positions
+    every = [geometry.bounds] if len(geometry.vertices) or len(geometry.points) else []
+    every = np.concatenate([*every, *moved]) if every or moved else positions
     return np.array([every.min(axis=0), every.max(axis=0)])
 
 
