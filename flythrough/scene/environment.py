@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from flythrough.errors import SceneError
@@ -49,6 +48,8 @@ class Environment:
         # in the padded map (a row more above and below, a wrapped column either side): pixel centres at + 0.5
         x = np.arctan2(along, across) * np.float32(w / (2 * math.pi)) + np.float32(w / 2 + 0.5)
         y = np.arctan2(np.hypot(across, along), up) * np.float32(h / math.pi) + np.float32(0.5)
+        import cv2  # here, not at the top: 0.2 s of every render's start, needed only with an environment
+
         return cv2.remap(self._padded, x, y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
     @functools.cached_property
@@ -69,6 +70,8 @@ def load_environment(source: str | Path, *, intensity: float, rotation: float, u
 
 def read_hdr(path: Path) -> np.ndarray:
     """A Radiance .hdr file as (h, w, 3) float32 linear RGB, refused (naming it) when unreadable or not finite."""
+    import cv2
+
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if image is None or image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.float32:
         raise SceneError(f"environment {path}: not a readable Radiance .hdr image (expected an RGBE "
