@@ -59,7 +59,10 @@ class Collider:
         if len(g.faces) >= 20000:  # a face meeting the box has every vertex within its longest edge of it
             _, large, edge = self._vertex_tree
             grow = edge * (1 + 1e-9) + 1e-9 * g.size
-            near = np.all((g.vertices >= low - grow) & (g.vertices <= high + grow), axis=1)
+            low, high = low - grow, high + grow
+            near = np.ones(len(g.vertices), dtype=bool)
+            for k in range(3):  # a column at a time: no (V, 3) temporaries
+                near &= (g.vertices[:, k] >= low[k]) & (g.vertices[:, k] <= high[k])
             keep = _any_vertex(near, g.faces)
             keep[large] = True
         if exclude is not None:

@@ -108,6 +108,8 @@ def irradiance_matrices(radiance: np.ndarray, to_world: np.ndarray) -> np.ndarra
     """(3, 4, 4) the irradiance's quadratic form per colour, in world coordinates (see the module)."""
     h, w = radiance.shape[:2]
     if h > _PROJECTION_ROWS:
+        import cv2
+
         radiance = cv2.resize(radiance, (max(1, round(w * _PROJECTION_ROWS / h)), _PROJECTION_ROWS),
                               interpolation=cv2.INTER_AREA)
         h, w = radiance.shape[:2]
