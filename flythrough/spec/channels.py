@@ -21,7 +21,7 @@ from flythrough.spec.messages import problem_at, unknown_name
 class Channel(StrictModel):
     """One keyed channel: its keys, curve family and family options, optional key times and timing."""
 
-    model_config = ConfigDict(strict=True, extra="allow", frozen=True, use_attribute_docstrings=True)
+    model_config = ConfigDict(strict=True, extra="allow", frozen=True)  # field docs: read by spec.reference
 
     kind: str = "catmull-rom"
     """Curve family: linear, polynomial, piecewise-cubic, bezier, bspline, natural, catmull-rom, kochanek-bartels,

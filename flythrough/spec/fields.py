@@ -22,7 +22,7 @@ from flythrough.timing import timing_curve
 class StrictModel(BaseModel):
     """A spec section: strict types (no "3" for 3), unknown fields rejected, frozen once validated."""
 
-    model_config = ConfigDict(strict=True, extra="forbid", frozen=True, use_attribute_docstrings=True)
+    model_config = ConfigDict(strict=True, extra="forbid", frozen=True)  # field docs: read by spec.reference
 
 
 def finite_vector(value: object, size: int, what: str) -> tuple[float, ...]:

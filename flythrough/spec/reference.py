@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, get_args, get_origin, get_type_hints
 
 from pydantic import BaseModel
+from pydantic._internal._docs_extraction import extract_docstrings_from_cls
 from pydantic_core import PydanticUndefined
 
 from flythrough.curves import FAMILIES, INTERPOLATING, family_options
@@ -58,6 +59,17 @@ _TABLES: tuple[tuple[str, type[BaseModel], str], ...] = (
 )
 
 
+def _field_docs(model: type[BaseModel]) -> dict[str, str]:
+    """Each field's attribute docstring, the nearest class's that defines it. Read here, not by pydantic when
+    the models are defined (``use_attribute_docstrings``): parsing the sources took 0.1 s of every command's
+    start."""
+    docs: dict[str, str] = {}
+    for cls in reversed(model.__mro__):
+        if issubclass(cls, BaseModel) and cls is not BaseModel:
+            docs.update(extract_docstrings_from_cls(cls, use_inspect=True))
+    return docs
+
+
 def spec_reference() -> str:
     """The Markdown text of ``docs/spec.md``."""
     lines = ["# The spec file: every field", "",
@@ -67,10 +79,11 @@ def spec_reference() -> str:
     for header, model, note in _TABLES:
         lines += [f"## {header}", "", note, "", "| field | type | default | what it does |", "|---|---|---|---|"]
         channel_fields = _channel_fields(model)
+        docs = _field_docs(model)
         for name, field in model.model_fields.items():
             if name == "source" or name in channel_fields:
                 continue
-            doc = " ".join((field.description or "").split()).replace("|", "\\|")
+            doc = " ".join((field.description or docs.get(name, "")).split()).replace("|", "\\|")
             lines.append(f"| `{name}` | {_type_name(model, name)} | {_default(field)} | {doc} |")
         if channel_fields:
             lines += ["", "Tables: " + ", ".join(f"`{header.strip('[]')}.{name}`" for name in channel_fields) + "."]
