@@ -140,3 +140,24 @@ def test_the_crease_split_is_read_back_from_the_cache_as_it_was_computed(mesh, m
     assert calls == [1]
     np.testing.assert_array_equal(again[1], expected[1])
     assert cache.load("crease", entry.stem.split("-")[1]) is not None  # stored anew
+
+
+def test_the_smooth_shortcut_only_says_smooth_where_trimesh_finds_no_sharper_edge():
+    """_surely_smooth (no edge search) against trimesh's face_adjacency_angles: whenever it says smooth, no
+    adjacent faces meet at more than the crease; on a fine sphere it does say so (the scan's shortcut), on a
+    box or with a degenerate face it leaves the decision to the edge search."""
+    rng = np.random.default_rng(4)
+    said = []
+    for subdivisions, noise, crease in [(4, 0.0, 30.0), (2, 0.0, 30.0), (1, 0.0, 25.0), (3, 0.05, 20.0),
+                                        (3, 0.02, 10.0), (4, 0.01, 5.0), (2, 0.1, 45.0)]:
+        sphere = trimesh.creation.icosphere(subdivisions)
+        mesh = trimesh.Trimesh(sphere.vertices * rng.uniform(1 - noise, 1 + noise, (len(sphere.vertices), 1)),
+                               sphere.faces)
+        smooth = meshes._surely_smooth(mesh.face_normals, mesh.faces, len(mesh.vertices), crease)
+        assert not smooth or (mesh.face_adjacency_angles <= np.radians(crease)).all()
+        said.append(smooth)
+    assert said[0] and not all(said)
+    box = trimesh.creation.box()
+    assert not meshes._surely_smooth(box.face_normals, box.faces, len(box.vertices), 100.0)
+    flat = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [2, 0, 0]], [[0, 1, 2], [0, 1, 3]], process=False)
+    assert not meshes._surely_smooth(flat.face_normals, flat.faces, 4, 30.0)  # a zero-area face
