@@ -11,7 +11,9 @@ The mesh is an icosphere of subdivision 8 (1 310 720 triangles) with smooth bump
    the user's cache) against ``trimesh.load`` of the mesh (goal: at most 1 s more), and once cached against a
    plain validate, the same shot with a tiny mesh (goal: at most 0.5 s more). In one process (imports paid
    once), medians of 3 interleaved runs (issue 25), in CPU seconds (of every thread): on a machine shared by
-   other work, a validate of 1 CPU second took 3 to 6 s of wall time.
+   other work, a validate of 1 CPU second took 3 to 6 s of wall time. Measured (issue 25): first time - load
+   0.78 s, cached - plain 0.34 s (0.59 s before the candidate search, the bounds and the model boxes were
+   trimmed; docs/scene.md says what moved it).
 """
 
 from __future__ import annotations
