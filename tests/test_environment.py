@@ -99,12 +99,13 @@ def test_the_environment_behind_a_panorama_is_refused(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def _spec(tmp_path, look: str, *, camera: str = "fov = 40", size: int = 96) -> object:
-    """A white Lambertian sphere of radius 0.5 at the origin, no lights, filmed from (0, 0, 5) at 40 degrees
-    (``camera``: [camera] fields instead)."""
-    ball = trimesh.creation.icosphere(subdivisions=4, radius=0.5)
+def _spec(tmp_path, look: str, *, camera: str = "fov = 40", size: int = 96, metallic: float = 0.0,
+          roughness: float = 1.0, grey: int = 255) -> object:
+    """A white Lambertian sphere of radius 0.5 at the origin (or of base colour ``grey``, ``metallic`` and
+    ``roughness``), no lights, filmed from (0, 0, 5) at 40 degrees (``camera``: [camera] fields instead)."""
+    ball = trimesh.creation.icosphere(subdivisions=5, radius=0.5)
     ball.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
-        baseColorFactor=[255, 255, 255, 255], metallicFactor=0.0, roughnessFactor=1.0))
+        baseColorFactor=[grey, grey, grey, 255], metallicFactor=metallic, roughnessFactor=roughness))
     trimesh.Scene([ball]).export(tmp_path / "ball.glb")
     spec = tmp_path / "ball.toml"
     spec.write_text(f'[look]\n{look}\n\n[scene]\nmesh = "ball.glb"\nlights = false\nambient = 0.0\n'

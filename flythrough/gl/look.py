@@ -15,7 +15,8 @@ checked, so a pyrender whose shader differs fails loudly instead of rendering so
   scene's own lights the first), computed once before the light loop (``look_casters`` 0 turns it off).
 - the ambient term: with ``LOOK_ENVIRONMENT`` the environment's diffuse light is added to it, the irradiance
   E(n) = n^T M n of its 9 spherical-harmonic coefficients (Ramamoorthi and Hanrahan 2001; one (4, 4) matrix
-  per colour, uniforms ``look_irradiance_r/g/b``, n the world normal) times the diffuse albedo over pi.
+  per colour, uniforms ``look_irradiance_r/g/b``, n the world normal) times the diffuse albedo over pi; with
+  ``LOOK_SPECULAR`` too its reflections, and the two mixed as glTF's BRDF says (:mod:`flythrough.gl.specular`).
 
 Directional lights see the scene through one orthographic box around the bounding sphere of the scene's static
 geometry (:func:`directional_shadow_view`): fitted once, fixed in the world, so the shadow map does not shimmer
@@ -30,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from flythrough.errors import RenderError
+from flythrough.gl.specular import DECLARATIONS
 
 _ORIGINAL_OUTPUT = ("frag_color = clamp(vec4(pow(color.xyz, vec3(1.0/2.2)), color.a * base_color.a), 0.0, 1.0);")
 _LINEAR_OUTPUT = f"""
@@ -61,7 +63,12 @@ _ENVIRONMENT_LIGHT = _AMBIENT + """#ifdef LOOK_ENVIRONMENT
     vec4 look_n = vec4(n, 1.0);
     vec3 look_e = vec3(dot(look_n, look_irradiance_r * look_n), dot(look_n, look_irradiance_g * look_n),
                        dot(look_n, look_irradiance_b * look_n));
+#ifdef LOOK_SPECULAR
+    color.xyz += look_environment(n, normalize(cam_pos - frag_position), max(look_e, vec3(0.0)), base_color.rgb,
+                                  metallic, roughness);
+#else
     color.xyz += base_color.rgb * (1.0 - metallic) * max(look_e, vec3(0.0)) / PI;
+#endif
 #endif
 """
 _SHADOW_START = "float shadow_calc(mat4 light_matrix, sampler2D shadow_map, float nl)"
@@ -127,16 +134,17 @@ def look_fragment_shader(text: str) -> str:
             or text.count(_AMBIENT) != 1 or start < 0 or end < start):
         raise RenderError("this pyrender's mesh.frag is not the one flythrough's [look] was written for "
                           "(pyrender 0.1.45); render without [look], or install pyrender 0.1.45")
-    text = text[:start] + _SOFT_SHADOW + text[end:]
+    text = text[:start] + _SOFT_SHADOW + DECLARATIONS + text[end:]
     text = text.replace(_ORIGINAL_OUTPUT, _LINEAR_OUTPUT).replace(_DIRECTIONAL_SHADOW, _DIRECTIONAL_CASTERS)
     text = text.replace(_AMBIENT, _ENVIRONMENT_LIGHT)
     return text.replace(_LOOP_START, _KEY_SHADOW + _LOOP_START)
 
 
-def look_program_cache(pyrender: object, *, linear: bool, environment: bool = False) -> object:
+def look_program_cache(pyrender: object, *, linear: bool, environment: bool = False,
+                       specular: bool = False) -> object:
     """A pyrender shader cache whose mesh.frag is :func:`look_fragment_shader`'s (the other shaders as they are);
     ``linear``: its programs write linear light (``LINEAR_OUTPUT``); ``environment``: they add its diffuse
-    light (``LOOK_ENVIRONMENT``)."""
+    light (``LOOK_ENVIRONMENT``); ``specular``: and its reflections (``LOOK_SPECULAR``)."""
     base = pyrender.shader_program
 
     class _Program(base.ShaderProgram):
@@ -156,7 +164,8 @@ def look_program_cache(pyrender: object, *, linear: bool, environment: bool = Fa
             base.ShaderProgram = _Program  # the cache builds its programs by this module-level name
             try:
                 own = {**(defines or {}), **({"LINEAR_OUTPUT": 1} if linear else {}),
-                       **({"LOOK_ENVIRONMENT": 1} if environment else {})}
+                       **({"LOOK_ENVIRONMENT": 1} if environment else {}),
+                       **({"LOOK_SPECULAR": 1} if specular else {})}
                 return super().get_program(vertex_shader, fragment_shader, geometry_shader, own)
             finally:
                 base.ShaderProgram = original

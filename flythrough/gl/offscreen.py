@@ -27,6 +27,7 @@ import numpy as np
 from flythrough.errors import RenderError
 from flythrough.gl.look import directional_shadow_view, look_program_cache
 from flythrough.gl.platform import load_pyrender, missing_message, select_platform
+from flythrough.gl.specular import SpecularLight, SpecularTextures
 
 _SHADERS = Path(__file__).with_name("shaders")
 # Vertex layout of a point primitive: positions (0) and colours only, then pyrender's instance matrices.
@@ -171,6 +172,8 @@ def _renderer_class(pyrender: ModuleType) -> type:
         hdr = False  # float colour buffers and linear, unclamped shading (the [look]'s tone mapping)
         shadows: Shadows | None = None
         irradiance: np.ndarray | None = None  # (3, 4, 4) the environment's diffuse light (flythrough.gl.look)
+        specular: SpecularLight | None = None  # its reflections (flythrough.gl.specular)
+        _specular_textures: SpecularTextures | None = None  # made on first use
         _look = None  # the look's shader cache (flythrough.gl.look), made on first use
         _casters = 0  # how many of the scene's directional lights (the first ones) cast shadows
         stereo_eye = None  # (centre (3,), up (3,), signed radius): meshes as that ODS eye sees them
@@ -195,7 +198,8 @@ def _renderer_class(pyrender: ModuleType) -> type:
                 if look:
                     if self._look is None:
                         self._look = look_program_cache(pyrender, linear=self.hdr,
-                                                        environment=self.irradiance is not None)
+                                                        environment=self.irradiance is not None,
+                                                        specular=self.specular is not None)
                     cache = self._look
                 if stereo:
                     if not self._stereo_programs:
@@ -234,6 +238,11 @@ def _renderer_class(pyrender: ModuleType) -> type:
                 if self.irradiance is not None:
                     for channel, matrix in zip("rgb", self.irradiance, strict=True):
                         program.set_uniform(f"look_irradiance_{channel}", matrix)
+                if self.specular is not None:
+                    if self._specular_textures is None:
+                        self._specular_textures = SpecularTextures(self.specular)
+                    units = (self._get_next_active_texture(), self._get_next_active_texture())
+                    self._specular_textures.bind(program, units)
             super()._bind_and_draw_primitive(primitive, pose, program, flags)
 
         def _shadow_mapping_pass(self, scene: object, light_node: object, flags: int) -> None:
@@ -250,6 +259,8 @@ def _renderer_class(pyrender: ModuleType) -> type:
             for cache in (self._points, self._look):
                 if cache is not None:
                     cache.clear()
+            if self._specular_textures is not None:
+                self._specular_textures.delete()
             super().delete()
 
         def _configure_main_framebuffer(self) -> None:
@@ -329,12 +340,14 @@ class Offscreen:
     shadows : the lights' soft shadows (:class:`Shadows`), None: no shadows
     irradiance : (3, 4, 4) an environment's diffuse light, one quadratic form of the world normal per colour
     (:mod:`flythrough.gl.look`), None: none
+    specular : an environment's reflections (:mod:`flythrough.gl.specular`; with ``irradiance``), None: none
 
     Use as a context manager; :meth:`render` returns a :class:`Frame`.
     """
 
     def __init__(self, width: int, height: int, *, msaa: int = 4, platform: str | None = None, hdr: bool = False,
-                 shadows: Shadows | None = None, irradiance: np.ndarray | None = None) -> None:
+                 shadows: Shadows | None = None, irradiance: np.ndarray | None = None,
+                 specular: SpecularLight | None = None) -> None:
         if width < 1 or height < 1:
             raise RenderError(f"image size {width}x{height} must be at least 1x1 pixels")
         if msaa not in (0, 1, 2, 4, 8):
@@ -342,6 +355,9 @@ class Offscreen:
         self.width, self.height, self.msaa = int(width), int(height), int(msaa)
         self.hdr, self.shadows = bool(hdr), shadows
         self.irradiance = None if irradiance is None else np.asarray(irradiance, dtype=np.float64).reshape(3, 4, 4)
+        if specular is not None and self.irradiance is None:
+            raise RenderError("an environment's reflections need its irradiance too")
+        self.specular = specular
         self.platform_name = select_platform(platform)
         self._pyrender = load_pyrender(self.platform_name)
         self._platform = None
@@ -357,7 +373,7 @@ class Offscreen:
         self._renderer = _renderer_class(self._pyrender)(self.width, self.height)
         self._renderer.samples = 0 if self.msaa == 1 else self.msaa
         self._renderer.hdr, self._renderer.shadows = self.hdr, self.shadows
-        self._renderer.irradiance = self.irradiance
+        self._renderer.irradiance, self._renderer.specular = self.irradiance, self.specular
         return self
 
     def _make_platform(self) -> object:

@@ -13,6 +13,7 @@ from flythrough.output.files import encode_npy, encode_png
 from flythrough.render.accumulate import render_exposure
 from flythrough.render.job import RenderJob
 from flythrough.render.projection import render_resampled
+from flythrough.scene.reflections import specular_light
 
 #: 16-bit depth PNGs: counts, 0 meaning nothing was hit.
 DEPTH_COUNTS = 65535
@@ -27,8 +28,8 @@ def prepare_scene(job: RenderJob) -> None:
 def offscreen(job: RenderJob) -> Offscreen:
     """The GL context a job renders with (the frame's size: supersampling is the accumulator's; a resampled
     projection's views are sized by its plan, :mod:`flythrough.render.projection`), HDR when its scene's look
-    tone-maps, exposes or has an environment (lit by it), with its shadows fitted to the scene's bounds (fixed in
-    the world)."""
+    tone-maps, exposes or has an environment (lit by it, diffuse and reflected), with its shadows fitted to the
+    scene's bounds (fixed in the world)."""
     look, environment = job.scene.look, job.scene.environment
     hdr = look is not None and (look.tone_mapping != "none" or look.exposure != 0.0 or environment is not None)
     shadows = None
@@ -38,7 +39,8 @@ def offscreen(job: RenderJob) -> Offscreen:
         shadows = Shadows(centre=tuple(bounds.mean(axis=0).tolist()), radius=radius,
                           spread=penumbra_spread(look.shadow_softness))
     return Offscreen(job.width, job.height, msaa=job.msaa, platform=job.platform, hdr=hdr, shadows=shadows,
-                     irradiance=None if environment is None else environment.irradiance)
+                     irradiance=None if environment is None else environment.irradiance,
+                     specular=None if environment is None else specular_light(environment))
 
 
 def render_frame(job: RenderJob, gl: Offscreen, index: int) -> Frame:

@@ -44,17 +44,29 @@ class Environment:
         """The radiance (h, w, 3) float32 seen along world ``directions`` (h, w, 3; an image's: h and w below
         32767), bilinear between pixels (OpenCV's remap, 1/32 pixel steps), the longitude wrapping around."""
         local = np.asarray(directions, dtype=np.float32) @ self.to_world.astype(np.float32)
-        h, w = self.radiance.shape[:2]
-        across, along, up = local[..., 0], local[..., 1], local[..., 2]
-        # in the padded map (a row more above and below, a wrapped column either side): pixel centres at + 0.5
-        x = np.arctan2(along, across) * np.float32(w / (2 * math.pi)) + np.float32(w / 2 + 0.5)
-        y = np.arctan2(np.hypot(across, along), up) * np.float32(h / math.pi) + np.float32(0.5)
-        return cv2.remap(self._padded, x, y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return sample_padded(self._padded, local)
 
     @functools.cached_property
     def _padded(self) -> np.ndarray:
-        rows = np.pad(self.radiance, ((1, 1), (0, 0), (0, 0)), mode="edge")
-        return np.ascontiguousarray(np.concatenate([rows[:, -1:], rows, rows[:, :1]], axis=1))
+        return padded(self.radiance)
+
+
+def padded(radiance: np.ndarray) -> np.ndarray:
+    """An (h, w, 3) map with a row more above and below and a wrapped column either side, for
+    :func:`sample_padded`."""
+    rows = np.pad(radiance, ((1, 1), (0, 0), (0, 0)), mode="edge")
+    return np.ascontiguousarray(np.concatenate([rows[:, -1:], rows, rows[:, :1]], axis=1))
+
+
+def sample_padded(padded_map: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """The radiance (h, w, 3) float32 of a :func:`padded` map along map-frame ``local`` directions (h, w, 3)
+    float32, bilinear between pixels, the longitude wrapping around."""
+    h, w = padded_map.shape[0] - 2, padded_map.shape[1] - 2
+    across, along, up = local[..., 0], local[..., 1], local[..., 2]
+    # in the padded map: pixel centres at + 0.5
+    x = np.arctan2(along, across) * np.float32(w / (2 * math.pi)) + np.float32(w / 2 + 0.5)
+    y = np.arctan2(np.hypot(across, along), up) * np.float32(h / math.pi) + np.float32(0.5)
+    return cv2.remap(padded_map, x, y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
 def load_environment(source: str | Path, *, intensity: float, rotation: float, up: np.ndarray,
