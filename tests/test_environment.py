@@ -4,6 +4,7 @@ the scene."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import cv2
@@ -196,3 +197,97 @@ class TestRendered:
     def test_the_environment_lights_a_fisheye_frame_assembled_from_several_views(self, tmp_path):
         spec = _spec(tmp_path, 'environment = "studio"', camera='projection = "fisheye"\nfisheye_fov = 180', size=64)
         assert _rendered(tmp_path, spec)[32, 32].max() > 40  # the sphere ahead, lit by the studio alone
+
+
+def _reflected(size: int) -> np.ndarray:
+    """(size, size, 3) the mirror direction of each pixel's ray off :func:`_spec`'s sphere (nan off it)."""
+    ray, normal = _rays(size), _sphere_normals(size)
+    return ray - 2 * (ray * normal).sum(axis=-1, keepdims=True) * normal
+
+
+def _two_colour(tmp_path) -> str:
+    """An environment of radiance 1 red above the horizon and 1 blue below, as a .hdr beside the spec."""
+    sky = np.zeros((64, 128, 3), dtype=np.float32)
+    sky[:32, :, 0], sky[32:, :, 2] = 1.0, 1.0
+    _write_hdr(tmp_path / "two.hdr", sky)
+    return 'environment = "two.hdr"'
+
+
+class TestReflections:
+    """Metal and dielectric spheres reflecting the environment (the split sum of flythrough.gl.specular)."""
+
+    pytestmark = needs_gl
+
+    @pytest.mark.parametrize(("rotation", "intensity"), [(0.0, 1.0), (90.0, 1.5)])
+    def test_a_mirror_sphere_shows_the_environment_in_each_pixels_reflection_direction(self, tmp_path, rotation,
+                                                                                      intensity):
+        """A white metal of roughness 0 (pyrender's least, 0.04): each pixel is the environment along the
+        reflection of its ray off the sphere's analytic normal, turned by the rotation, times the intensity."""
+        rows, columns = 256, 512
+        local, _ = pixel_directions(rows, columns)
+        sky = 0.5 + 0.4 * local
+        _write_hdr(tmp_path / "smooth.hdr", sky.astype(np.float32))
+        size = 128
+        image = _rendered(tmp_path, _spec(tmp_path, f'environment = "smooth.hdr"\nenvironment_rotation = '
+                                          f'{rotation}\nenvironment_intensity = {intensity}', size=size,
+                                          metallic=1.0, roughness=0.0)).astype(int)
+        inner = _inner_ball(size)
+        mirrored = _reflected(size)[inner] @ map_frame(Y_UP, X, rotation)  # the map's axes
+        from flythrough.render.accumulate import encode
+
+        expected = encode((intensity * (0.5 + 0.4 * mirrored)).astype(np.float32)).astype(int)
+        assert np.abs(image[inner] - expected).max() <= 3
+
+    def test_a_sharp_edge_is_reflected_where_the_mirror_direction_crosses_it(self, tmp_path):
+        """Red above the horizon, blue below: a mirror sphere's pixels are red where the reflection points 5
+        degrees or more above the horizon and blue where 5 degrees below."""
+        size = 128
+        image = _rendered(tmp_path, _spec(tmp_path, _two_colour(tmp_path), size=size, metallic=1.0, roughness=0.0))
+        inner = _inner_ball(size)
+        up = _reflected(size)[inner][:, 1]
+        linear = DECODE[image[inner]]
+        above, below = up > math.sin(math.radians(5)), up < -math.sin(math.radians(5))
+        assert above.sum() > 200 and below.sum() > 200
+        assert (linear[above, 0] > 0.95).all() and (linear[above, 2] < 0.05).all()
+        assert (linear[below, 2] > 0.95).all() and (linear[below, 0] < 0.05).all()
+
+    @pytest.mark.parametrize("roughness", [0.0, 0.3, 0.6, 1.0])
+    def test_a_white_metal_in_a_constant_environment_is_at_its_radiance_at_any_roughness(self, tmp_path, roughness):
+        """The white furnace: a metal of base colour 1 reflects all the light (the multiple-scattering term
+        gives back what a rough microfacet surface's single bounce loses)."""
+        _write_hdr(tmp_path / "grey.hdr", np.full((16, 32, 3), 0.5, dtype=np.float32))
+        image = _rendered(tmp_path, _spec(tmp_path, 'environment = "grey.hdr"\nenvironment_intensity = 1.2',
+                                          metallic=1.0, roughness=roughness))
+        linear = DECODE[image[_inner_ball(96)]]
+        assert np.abs(linear / 0.6 - 1.0).max() <= 0.03, (linear.min(), linear.max())
+
+    def test_a_grey_dielectric_adds_its_small_fresnel_reflection_to_its_diffuse_light(self, tmp_path):
+        """Base colour c, metallic 0, in a constant L: the diffuse c L where the surface faces the camera plus
+        a reflection of L times F = 4 % to 8 % (the Schlick Fresnel of F0 = 0.04 over a rough lobe), growing
+        towards the rim."""
+        _write_hdr(tmp_path / "grey.hdr", np.full((16, 32, 3), 0.5, dtype=np.float32))
+        image = _rendered(tmp_path, _spec(tmp_path, 'environment = "grey.hdr"', grey=128, roughness=0.5))
+        base = 128 / 255  # glTF colour factors are linear
+        linear = DECODE[image][..., 1]
+        facing = np.nan_to_num(-(_sphere_normals(96) * _rays(96)).sum(axis=-1))  # n . v
+        centre = linear[facing > 0.98]
+        fresnel = (centre / 0.5 - base) / (1 - base)
+        assert (fresnel > 0.03).all() and (fresnel < 0.08).all(), (fresnel.min(), fresnel.max())
+        rim = linear[_inner_ball(96) & (facing < 0.65)]
+        assert rim.mean() > centre.mean(), (rim.mean(), centre.mean())
+
+    def test_the_reflections_contrast_falls_as_the_roughness_grows(self, tmp_path):
+        """The two-colour environment on white metal: red above the horizon's reflection minus red below it,
+        falling strictly from the mirror's 1 as the lobe widens."""
+        size = 96
+        inner = _inner_ball(size)
+        up = _reflected(size)[inner][:, 1]
+        contrasts = []
+        for roughness in (0.0, 0.25, 0.5, 0.75, 1.0):
+            folder = tmp_path / f"r{roughness}"
+            folder.mkdir()
+            linear = DECODE[_rendered(folder, _spec(folder, _two_colour(folder), size=size, metallic=1.0,
+                                                    roughness=roughness))[inner]]
+            contrasts.append(linear[up > 0.3, 0].mean() - linear[up < -0.3, 0].mean())
+        assert contrasts[0] > 0.95
+        assert all(later < earlier - 0.02 for earlier, later in itertools.pairwise(contrasts)), contrasts

@@ -9,7 +9,7 @@ roughness). Both are computed here once, in numpy:
   size of the one before, level i convolved with the GGX lobe of perceptual roughness i / (LEVELS - 1) (level 0
   is the map itself: a mirror). The lobe is importance-sampled at a fixed Hammersley set (identical in every run),
   each sample read from an area-averaged pyramid of the map at the level its solid angle covers ("filtered
-  importance sampling", Krivanek and Colbert 2008), so a few dozen samples leave no noise.
+  importance sampling", Krivanek and Colbert 2008), so 64 to 512 samples a level leave no noise.
 - :func:`brdf_table`: A and B for the glTF BRDF (GGX, the height-correlated Smith visibility, Schlick's
   Fresnel), importance-sampled.
 
@@ -30,8 +30,9 @@ from flythrough.scene.environment import Environment, padded, pixel_directions, 
 #: Rows of level 0: the map's rows up to this, as a power of two (its finest reflections).
 _MAX_ROWS = 512
 _MIN_ROWS = 256
-#: Hammersley samples of each blurred level's lobe.
-_SAMPLES = 64
+#: Hammersley samples of each blurred level's lobe (levels 1 to LEVELS - 1; the wider lobes take more, on
+#: smaller levels).
+_SAMPLES = (64, 128, 256, 512, 512)
 #: Table size (n . v and roughness) and samples per entry of the environment BRDF.
 _TABLE = 32
 _TABLE_SAMPLES = 1024
@@ -84,18 +85,19 @@ def prefiltered_levels(radiance: np.ndarray) -> list[np.ndarray]:
         pyramid.append(cv2.resize(finer, (finer.shape[1] // 2, finer.shape[0] // 2), interpolation=cv2.INTER_AREA))
     sources = [padded(level) for level in pyramid]
     pixel_solid = 4 * math.pi / base.shape[0] / base.shape[1]
-    u, v = _hammersley(_SAMPLES)
     levels = [base]
     for i in range(1, LEVELS):
         alpha = (i / (LEVELS - 1)) ** 2
+        u, v = _hammersley(_SAMPLES[i - 1])
         normals, _ = pixel_directions(rows >> i, 2 * rows >> i)
         cos_h = _ggx_half_cosines(alpha, u)
         sin_h = np.sqrt(1.0 - cos_h * cos_h)
         cos_l = 2.0 * cos_h * cos_h - 1.0  # n . l with n = v: l is v mirrored about h
         keep = cos_l > 0
         # the solid angle a sample stands for against a level-0 pixel's: the pyramid level to read it from
-        sample_solid = 4.0 / (_SAMPLES * _ggx(alpha, cos_h[keep]))
-        lods = np.clip(0.5 * np.log2(sample_solid / pixel_solid) + 1.0, 0.0, len(sources) - 1.0)
+        # (without GPU Gems' one level more: the area-averaged pyramid already flattens the slopes it keeps)
+        sample_solid = 4.0 / (len(u) * _ggx(alpha, cos_h[keep]))
+        lods = np.clip(0.5 * np.log2(sample_solid / pixel_solid), 0.0, len(sources) - 1.0)
         levels.append(_convolved(sources, normals, cos_h[keep], sin_h[keep], v[keep], cos_l[keep], lods))
     return levels
 
