@@ -79,7 +79,8 @@ class Look(StrictModel):
     environment: Literal["studio"] | Path | None = None
     """Light from all around: "studio" (a built-in soft-box studio, no file) or an equirectangular Radiance .hdr
     file (relative to the spec's folder; its top row is the scene's up). It lights the surfaces diffusely
-    (irradiance from 9 spherical harmonics of the map, added to the lights'); reflections of it are not built."""
+    (irradiance from 9 spherical harmonics of the map, added to the lights') and is reflected by them as their
+    glTF metallic and roughness say (the map prefiltered by roughness, split-sum)."""
 
     environment_intensity: Number = Field(1.0, ge=0.0, le=1000.0)
     """The environment's radiance is the map's (linear) times this."""
