@@ -10,8 +10,9 @@ tone mapping, the CPU curve and encoding), the best of 3 passes over the poses:
   studio     the studio preset (tone mapping, shadows and baked ambient occlusion, baked before the timing)
   occlusion  ambient_occlusion = "baked" alone (nothing per frame: the factors are in the vertex colours)
   eyedome    eye_dome = true (the depth read back and the 8-neighbour shading on the CPU)
-  environment  environment = "studio" (its diffuse light: three 4x4 quadratic forms per fragment; float colour
-             buffers and the linear read-back, as "tone")
+  environment  environment = "studio" (its diffuse light: three 4x4 quadratic forms per fragment, and its
+             reflections: a trilinear look-up of the prefiltered map and a bilinear one of the BRDF table per
+             fragment; float colour buffers and the linear read-back, as "tone")
   envback    environment = "studio" and background = "environment" (each pixel's view direction looked up on
              the CPU too)
 Also the crease split's cost on a 1.3 M-triangle sphere (normals split at 30 degrees against none), and the
