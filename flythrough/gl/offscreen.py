@@ -355,8 +355,6 @@ class Offscreen:
         self.width, self.height, self.msaa = int(width), int(height), int(msaa)
         self.hdr, self.shadows = bool(hdr), shadows
         self.irradiance = None if irradiance is None else np.asarray(irradiance, dtype=np.float64).reshape(3, 4, 4)
-        if specular is not None and self.irradiance is None:
-            raise RenderError("an environment's reflections need its irradiance too")
         self.specular = specular
         self.platform_name = select_platform(platform)
         self._pyrender = load_pyrender(self.platform_name)
