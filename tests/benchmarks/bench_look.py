@@ -15,8 +15,10 @@ tone mapping, the CPU curve and encoding), the best of 3 passes over the poses:
              fragment; float colour buffers and the linear read-back, as "tone")
   envback    environment = "studio" and background = "environment" (each pixel's view direction looked up on
              the CPU too)
-Also the crease split's cost on a 1.3 M-triangle sphere (normals split at 30 degrees against none), and the
-baked ambient occlusion of a 1.3 M-triangle scene (a sphere on a plane, read from a PLY) against loading it.
+Also the reflections alone: the same environment-lit frames with and without them, the contexts interleaved,
+wall and CPU time (steadier on shared cores). Also the crease split's cost on a 1.3 M-triangle sphere (normals
+split at 30 degrees against none), and the baked ambient occlusion of a 1.3 M-triangle scene (a sphere on a
+plane, read from a PLY) against loading it.
 Prints numbers only; timings are never asserted.
 """
 
@@ -57,6 +59,38 @@ def test_look_costs_against_the_plain_frame():
             seconds[name] = best_time(lambda gl=gl, job=job: [render_frame(job, gl, i) for i in range(6)], 3) / 6
     for name, value in seconds.items():
         print(f"{name:11s} {value * 1000:7.1f} ms/frame  {value / seconds['plain']:5.2f}x plain")
+
+
+def test_reflections_cost_against_the_diffuse_environment():
+    import time
+
+    from flythrough.gl.offscreen import Offscreen
+    from flythrough.render.frame import render_frame
+    from flythrough.render.job import RenderJob
+    from flythrough.run.pipeline import Production
+    from flythrough.scene.reflections import specular_light
+    from flythrough.scene.scene import load_scene
+    from flythrough.spec.look import Look
+
+    width, height = 1280, 720
+    scene = load_scene(None, "gallery", look=Look(environment="studio"))
+    poses = orbit(6, scene.bounds.mean(axis=0), 0.4 * float(np.ptp(scene.bounds[:, 0])), 4.0)
+    production = Production.of_poses(poses, 55.0, width=width, height=height)
+    job = RenderJob(scene=scene, poses=poses, fov=production.fov, near=np.full(6, 0.1), far=np.full(6, 200.0),
+                    width=width, height=height, exposure=production.exposure)
+    start = time.process_time()
+    light = specular_light.__wrapped__(scene.environment)
+    print(f"prefiltering the studio and the BRDF table: {time.process_time() - start:.2f} s of CPU")
+    lit = {"diffuse": {}, "reflected": {"specular": light}}
+    seconds = {name: {"wall": [], "cpu": []} for name in lit}
+    for _ in range(4):
+        for name, extra in lit.items():
+            with Offscreen(width, height, hdr=True, irradiance=scene.environment.irradiance, **extra) as gl:
+                for clock, kind in ((time.perf_counter, "wall"), (time.process_time, "cpu")):
+                    seconds[name][kind].append(best_time(lambda gl=gl: [render_frame(job, gl, i) for i in range(6)],
+                                                         1, clock) / 6)
+    for name, times in seconds.items():
+        print(f"{name:9s} wall {min(times['wall']) * 1000:6.1f} ms/frame  cpu {min(times['cpu']) * 1000:6.1f} ms/frame")
 
 
 def test_crease_split_cost():
