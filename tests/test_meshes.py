@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import trimesh
 from render_helpers import MESHES, needs_meshes
 
@@ -89,3 +90,66 @@ def test_an_indexed_ply_skips_trimeshs_processing_and_a_triangle_soup_is_still_m
     soup.export(tmp_path / "soup.ply")  # three vertices of its own per face
     [loaded] = scene_meshes(tmp_path / "soup.ply").geometry.values()
     assert len(loaded.vertices) == 8  # merged, so shaded smooth as before
+
+
+def _soup(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """An STL's triangle soup, merged on load as trimesh (and flythrough's loader) merges it."""
+    return trimesh.Trimesh(mesh.vertices[mesh.faces].reshape(-1, 3), np.arange(3 * len(mesh.faces)).reshape(-1, 3))
+
+
+def _noisy_sphere(amplitude: float) -> trimesh.Trimesh:
+    """A unit sphere of 20 480 triangles, each vertex moved along its radius by Gaussian noise of ``amplitude``."""
+    sphere = trimesh.creation.icosphere(subdivisions=5)
+    rng = np.random.default_rng(1)
+    return trimesh.Trimesh(sphere.vertices * (1 + amplitude * rng.standard_normal((len(sphere.vertices), 1))),
+                           sphere.faces)
+
+
+@pytest.mark.parametrize(("sections", "per_rim_vertex"), [(6, 3), (16, 2), (20, 2), (48, 2)])
+def test_a_cad_cylinder_splits_at_its_rims_and_between_coarse_sides(sections, per_rim_vertex):
+    """Each rim vertex becomes one per face group it touches: the cap and the side (the side's own facets too
+    when they meet at more than 30 degrees, 360 / 6 = 60), the caps' two centres stay one each."""
+    from flythrough.scene.meshes import crease_split, sampled_surface
+
+    cylinder = _soup(trimesh.creation.cylinder(radius=0.5, height=2.0, sections=sections))
+    assert not sampled_surface(cylinder.face_adjacency_angles, 30.0)
+    source, _ = crease_split(cylinder, 30.0)
+    assert len(source) == 2 + 2 * sections * per_rim_vertex
+
+
+def test_a_cube_soup_splits_each_corner_into_its_three_faces():
+    from flythrough.scene.meshes import crease_split
+
+    source, faces = crease_split(_soup(trimesh.creation.box()), 30.0)
+    assert len(source) == 8 * 3 and np.bincount(source).tolist() == [3] * 8
+    assert len(np.unique(faces)) == 24
+
+
+def test_a_noisy_sphere_stays_smooth_where_the_old_rule_split_it():
+    """0.5 % radial noise on a 20 480-triangle sphere folds 7 % of its edges past 30 degrees (the bunny: 5 %);
+    they are the tail of its spread of angles, not creases: no vertex is split, the normals are the smooth ones."""
+    from flythrough.scene.meshes import crease_split, sampled_surface
+
+    sphere = _noisy_sphere(0.005)
+    angles = np.degrees(sphere.face_adjacency_angles)
+    assert (angles > 30).mean() > 0.05 and (angles > 60).sum() > 0
+    assert sampled_surface(sphere.face_adjacency_angles, 30.0)
+    source, faces = crease_split(sphere, 30.0)
+    np.testing.assert_array_equal(source, np.arange(len(sphere.vertices)))
+    np.testing.assert_array_equal(faces, sphere.faces)
+    primitive = meshes.surface_mesh(sphere, None, crease=30.0).primitives[0]
+    np.testing.assert_allclose(primitive.normals, vertex_normals(sphere.vertices, sphere.faces), atol=1e-7)
+    # the same sphere as flat shading (crease 0) is split at every one of its edges
+    assert len(crease_split(sphere, 0.0)[0]) == 3 * len(sphere.faces)
+
+
+@needs_meshes
+@pytest.mark.parametrize("name", ["bunny.ply", "suzanne.ply", "fuze.obj"])
+def test_scans_and_sculpts_are_sampled_surfaces(name):
+    from flythrough.scene.load import scene_meshes
+    from flythrough.scene.meshes import crease_split, sampled_surface
+
+    for mesh in scene_meshes(MESHES / name).geometry.values():
+        assert (mesh.face_adjacency_angles > np.radians(30)).sum() > 0  # the old rule split them
+        assert sampled_surface(mesh.face_adjacency_angles, 30.0)
+        np.testing.assert_array_equal(crease_split(mesh, 30.0)[0], np.arange(len(mesh.vertices)))

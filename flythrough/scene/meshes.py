@@ -17,6 +17,9 @@ from flythrough.gl.platform import load_pyrender
 from flythrough.scene.occlusion import refine
 
 _CHUNK = 1 << 20  # faces per pass: bounds the temporary arrays to ~100 MB however large the mesh
+#: The crease rule's version, in the scene digest: frames shaded by an older rule are rendered again, not resumed
+#: (2: sampled surfaces are left smooth).
+CREASE_RULE = 2
 
 
 def _unit(vectors: np.ndarray) -> np.ndarray:
@@ -47,17 +50,34 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return _unit(total).astype(np.float32)
 
 
+def sampled_surface(angles: np.ndarray, crease: float) -> bool:
+    """Whether a mesh's dihedral ``angles`` (radians, one per shared edge) are those of a sampled surface (a scan,
+    a sculpt) rather than of faceted CAD: more of its edges lie just under the crease (between half of it and it)
+    than over it.
+
+    A CAD part's creases are discontinuities: its angles fall into two groups, its faces' own (0 on a flat face,
+    360 / sections on a tessellated curve) and its creases' (90 on a box), with a gap between. On a sampled
+    surface a fold is only the tail of one continuous spread of angles, and the band under the crease holds more
+    edges than the tail over it (measured at 30 degrees: the Stanford bunny 3272 edges under against 1242 over,
+    suzanne 88 / 60, fuze 304 / 54, a sphere with 0.5 % noise 9224 / 2287; a cube, cylinders of 6-48 sections,
+    a cone, an annulus 0-0.5 under for every one over)."""
+    sharp = np.count_nonzero(angles > np.radians(crease))
+    under = np.count_nonzero((angles > np.radians(crease / 2)) & (angles <= np.radians(crease)))
+    return under > sharp
+
+
 def crease_split(geometry: object, crease: float) -> tuple[np.ndarray, np.ndarray]:
     """(source, faces): a mesh's vertices split where faces meet at more than ``crease`` degrees, so normals
     average only across the smooth edges around each vertex. source : (V', ) the original vertex of each new
     one; faces : (F, 3) into the new vertices. Two corners of a vertex stay one vertex when a chain of faces
     around it joins them across edges no sharper than the crease (0: every face on its own, flat shading); a
-    mesh with no sharper edge is returned as it is."""
+    mesh with no sharper edge, or a sampled surface (:func:`sampled_surface`: a scan's folds are not creases),
+    is returned as it is."""
     faces = np.asarray(geometry.faces, dtype=np.int64)
     count = 3 * len(faces)
-    pairs, edges = geometry.face_adjacency, geometry.face_adjacency_edges
-    smooth = geometry.face_adjacency_angles <= np.radians(crease) if crease > 0 else np.zeros(len(pairs), bool)
-    if smooth.all() and crease > 0:  # no edge sharper than the crease (a smooth scan): nothing to split
+    pairs, edges, angles = geometry.face_adjacency, geometry.face_adjacency_edges, geometry.face_adjacency_angles
+    smooth = angles <= np.radians(crease) if crease > 0 else np.zeros(len(pairs), bool)
+    if crease > 0 and (smooth.all() or sampled_surface(angles, crease)):  # nothing to split
         return np.arange(len(geometry.vertices)), faces
     pairs, edges = pairs[smooth], edges[smooth]
     links = []

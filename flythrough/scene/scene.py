@@ -24,7 +24,7 @@ from flythrough.scene.builtins import BUILTIN_SCENES
 from flythrough.scene.decimate import decimate
 from flythrough.scene.environment import Environment, load_environment
 from flythrough.scene.load import read_mesh, source_scene
-from flythrough.scene.meshes import surface_mesh
+from flythrough.scene.meshes import CREASE_RULE, surface_mesh
 from flythrough.scene.nodes import (
     ObjectGeometry,
     ObjectSource,
@@ -307,7 +307,7 @@ def load_scene(
         "decimated": max_triangles if simplified else None,
     }
     if crease < 180.0:  # left out when smooth (as before the crease angle): those digests stay as they were
-        settings["crease"] = crease
+        settings["crease"] = [crease, CREASE_RULE]
     if look is not None:  # left out without one: the digests of scenes without a look stay as they were
         settings["look"] = _look_settings(look)
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
