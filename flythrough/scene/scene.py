@@ -51,9 +51,15 @@ _RIG = (
 )
 HEADLIGHT = 0.85
 # With a [look] the key light dominates (it alone casts the rig's shadow) and the others only lift what it
-# leaves dark, so a shadow reads as one: the fill, back and headlight together give less than half the key.
-_LOOK_RIG = (2.4, 0.45, 0.55)
-_LOOK_HEADLIGHT = 0.4
+# leaves dark, so a shadow reads as one: the fill, back and headlight together give less than the key. The two
+# lights that fall on whatever the camera sees, the headlight and [scene] ambient (0.4 of it), are kept low: light
+# from the camera's side lights a surface evenly and flattens its form (the Stanford bunny under the studio look
+# read as an almost uniformly white shape with key 2.4, fill 0.45, back 0.55, headlight 0.4 and all the ambient).
+# The directions are the plain rig's (a key from higher and more to the side modelled the bunny a little more but
+# put the demo's objects facing the camera in shadow).
+_LOOK_RIG = tuple((direction, intensity) for (direction, _), intensity in zip(_RIG, (3.0, 0.5, 0.6), strict=True))
+_LOOK_HEADLIGHT = 0.15
+_LOOK_AMBIENT = 0.4
 # The baked occlusion reaches 5 % of the scene's diagonal unless [look] ao_distance says; triangles longer than
 # half the reach are split first, so contact shadows have vertices to fall on.
 _DEFAULT_REACH = 0.05
@@ -186,8 +192,7 @@ def rig_poses(up: np.ndarray, look: bool = False) -> list[tuple[np.ndarray, floa
     (``look``: rebalanced for the [look], the key light first)."""
     up, right, front = up_frame(up)
     rig = []
-    for ((r, u, f), intensity), balanced in zip(_RIG, _LOOK_RIG, strict=True):
-        intensity = balanced if look else intensity
+    for (r, u, f), intensity in _LOOK_RIG if look else _RIG:
         z = r * right + u * up + f * front  # the light's +Z points back towards where it comes from
         z /= np.linalg.norm(z)
         x = np.cross(up if abs(z @ up) < 0.99 else front, z)
@@ -232,7 +237,8 @@ def load_scene(
     points in output pixels, or point_size_world : in scene units (then point_size is unused); report : called
     with a progress message while a large file loads (e.g. ``print`` to stderr), None: silent; max_triangles :
     simplify meshes to about this many triangles in all (drafts; see :mod:`flythrough.scene.decimate`), cached in
-    `cache_dir` when given; look : the spec's [look] (it rebalances the rig: only its key light casts shadows);
+    `cache_dir` when given; look : the spec's [look] (it rebalances the rig and the ambient: only the key light
+    casts shadows);
     crease_angle : degrees, surface normals split at edges sharper than this (0: flat, 180: smooth everywhere).
     """
     if (mesh is None) == (builtin is None):
@@ -243,7 +249,7 @@ def load_scene(
         raise SceneError(f"crease_angle={crease_angle!r} must be between 0 and 180 degrees")
     crease = float(crease_angle)
     background = _colour(background, "background", 3)
-    ambient_level = float(_colour([ambient], "ambient", 1)[0])
+    ambient_level = float(_colour([ambient], "ambient", 1)[0]) * (_LOOK_AMBIENT if look is not None else 1.0)
     up_vector = np.asarray(up, dtype=np.float64).reshape(-1)
     if up_vector.shape != (3,) or not np.linalg.norm(up_vector) > 0:
         raise SceneError(f"up={up!r} must be a non-zero 3-vector")

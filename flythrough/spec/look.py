@@ -19,7 +19,7 @@ from flythrough.spec.messages import problem_at, raise_problems
 PRESETS: dict[str, dict[str, object]] = {
     "plain": {"tone_mapping": "none", "exposure": 0.0, "shadows": False, "shadow_softness": 2.0,
               "ambient_occlusion": "off"},
-    "studio": {"tone_mapping": "neutral", "exposure": 0.25, "shadows": True, "shadow_softness": 3.0,
+    "studio": {"tone_mapping": "neutral", "exposure": 0.0, "shadows": True, "shadow_softness": 3.0,
                "ambient_occlusion": "baked"},
     "outdoor": {"tone_mapping": "aces", "exposure": 0.0, "shadows": True, "shadow_softness": 0.53,
                 "ambient_occlusion": "off"},
@@ -30,9 +30,9 @@ class Look(StrictModel):
     """How the frames are finished: tone mapping and exposure in linear light, and the key light's shadows."""
 
     preset: Literal["plain", "studio", "outdoor"] = "plain"
-    """The look the other fields start from: "plain" (no tone mapping, no shadows), "studio" (PBR Neutral a
-    quarter stop up, the soft shadows of a 3-degree light, baked ambient occlusion) or "outdoor" (ACES, the sharp
-    shadows of the sun's 0.53 degrees); any field given explicitly overrides the preset's."""
+    """The look the other fields start from: "plain" (no tone mapping, no shadows), "studio" (PBR Neutral,
+    the soft shadows of a 3-degree light, baked ambient occlusion) or "outdoor" (ACES, the sharp shadows of the
+    sun's 0.53 degrees); any field given explicitly overrides the preset's."""
 
     tone_mapping: Literal["none", "aces", "agx", "neutral"] = "none"
     """The curve from scene light to display light, applied once per frame in linear light after the samples
@@ -45,7 +45,8 @@ class Look(StrictModel):
     shadows: bool = False
     """The key light of the default rig (or every directional and spot light a scene brings) casts soft
     shadows, fitted to the scene's bounds and fixed in the world. Any [look] rebalances the rig so the key
-    light dominates and its shadow reads as one."""
+    light dominates and its shadow reads as one (key 3, fill 0.5, back 0.6, headlight 0.15, and 0.4 of [scene]
+    ambient: the lights from the camera's side flatten a shape's form)."""
 
     shadow_softness: Number = Field(2.0, ge=0.0, le=45.0)
     """The shadow-casting lights' apparent size in degrees: a penumbra widens by 2 tan(softness / 2) per unit

@@ -29,7 +29,7 @@ class Scene(StrictModel):
     background: Colour = (0.18, 0.2, 0.24)
     """Clear colour [r, g, b], floats in [0, 1]."""
     ambient: Number = Field(0.3, ge=0.0, le=1.0)
-    """Ambient light level everywhere, in [0, 1]."""
+    """Ambient light level everywhere, in [0, 1] (with a [look], 0.4 of it: the rig's key models the form)."""
     lights: bool = True
     """Add the default light rig (key, fill, rim and a headlight) when the scene brings no lights."""
     up: Vec3 = (0.0, 1.0, 0.0)
