@@ -155,6 +155,25 @@ def _scene_of(tmp_path, parts: list, **options: object):
     return load_scene(path, None, **options)
 
 
+def _pyrender_brdf(n, v, light, base, roughness):
+    """pyrender 0.1.45's mesh.frag compute_brdf for one directional light of intensity 1, transcribed per pixel:
+    n, v (P, 3) unit normals and directions to the eye, light (3,) the direction to the light; dielectric (f0 0.04)."""
+    h = v + light
+    h /= np.linalg.norm(h, axis=1, keepdims=True)
+    nl = np.clip(n @ light, 0.001, 1.0)
+    nv = np.clip(np.abs(np.einsum("ij,ij->i", n, v)), 0.001, 1.0)
+    nh = np.clip(np.einsum("ij,ij->i", n, h), 0.0, 1.0)
+    vh = np.clip(np.einsum("ij,ij->i", v, h), 0.0, 1.0)
+    fresnel = 0.04 + 0.96 * (1.0 - vh) ** 5
+    k = (roughness + 1.0) ** 2 / 8.0
+    geometry = nv / (nv * (1 - k) + k) * nl / (nl * (1 - k) + k)
+    a2 = roughness**4
+    distribution = a2 / (np.pi * (nh * nh * (a2 - 1.0) + 1.0) ** 2)
+    diffuse = (1.0 - fresnel)[:, None] * (np.asarray(base) * 0.96)[None] / np.pi
+    specular = (fresnel * geometry * distribution / (4.0 * nl * nv + 0.001))[:, None]
+    return nl[:, None] * (diffuse + specular)
+
+
 class TestRendered:
     pytestmark = needs_gl
 
@@ -187,6 +206,49 @@ class TestRendered:
                 stds[crease][tuple(axis)] = float(image[inner].std(axis=0).max())
         assert max(stds[30.0].values()) < 1.0, stds
         assert max(stds[180.0].values()) > 3.0, stds  # smoothed across the edges: gradients over each face
+
+    def test_the_look_rig_lights_a_plain_sphere_as_its_lights_sum_with_the_key_modelling_it(self, tmp_path):
+        """A plain (undecorated) sphere under a [look] from the automatic orbit's first view (front, 20 degrees
+        up): every pixel's linear light is the sum over the scene's lights of pyrender's BRDF (transcribed above)
+        at the sphere's analytic normal, plus the ambient, within 0.5 %; and the key models it: the visible disc
+        spans at least 4:1, and the light from the camera's side (headlight and ambient) is under a quarter of its
+        centre's."""
+        from render_helpers import look_at
+
+        from flythrough.gl.offscreen import Offscreen
+        from flythrough.scene.scene import PLAIN_MATERIAL
+
+        ball = trimesh.creation.icosphere(subdivisions=6, radius=1.0)
+        scene = _scene_of(tmp_path, [ball], look=Look(tone_mapping="neutral"), ambient=0.3)
+        lift, size, fov = math.radians(20.0), 160, 30.0
+        eye = 6.0 * np.array([0.0, math.sin(lift), math.cos(lift)])
+        pose = look_at(eye, np.zeros(3))
+        scene.set_camera(pose, fov=fov, near=0.1, far=20, aspect=1)
+        with Offscreen(size, size, msaa=0, hdr=True) as gl:
+            raw = gl.render(scene.pyrender).color[..., :3].astype(np.float64)
+        rows, cols = np.mgrid[0:size, 0:size] + 0.5
+        focal = 0.5 * size / math.tan(math.radians(fov) / 2)
+        rays = np.stack([cols - size / 2, size / 2 - rows, np.full_like(rows, -focal)], axis=-1).reshape(-1, 3)
+        rays = rays @ pose[:3, :3].T
+        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+        b = rays @ eye
+        reach = b * b - (eye @ eye - 1.0)
+        inner = reach > 0.1  # the disc (radius 1) without its silhouette's pixels
+        normals = eye + (-b - np.sqrt(np.maximum(reach, 0.0)))[:, None] * rays
+        base, roughness = np.array(PLAIN_MATERIAL["baseColorFactor"][:3]), PLAIN_MATERIAL["roughnessFactor"]
+        lit = [(scene.pyrender.get_pose(node)[:3, 2], node.light.intensity) for node in scene.pyrender.light_nodes]
+        parts = [intensity * _pyrender_brdf(normals[inner], -rays[inner], to, base, roughness) for to, intensity in lit]
+        ambient = base * scene.pyrender.ambient_light
+        expected = sum(parts) + ambient
+        got = raw.reshape(-1, 3)[inner]
+        assert inner.sum() > 5000
+        assert np.abs(got / expected - 1.0).max() < 0.005  # measured 0.17 % (the mesh's interpolated normals)
+        grey = got.mean(axis=1)
+        assert np.percentile(grey, 99) > 4.0 * np.percentile(grey, 1)  # 5.9 (the rig before: 2.9)
+        centre = np.argmin(np.linalg.norm(normals[inner] - eye / np.linalg.norm(eye), axis=1))
+        head = [k for k, (to, _) in enumerate(lit) if np.allclose(to, pose[:3, 2])]
+        flat = (sum(parts[k] for k in head) + ambient)[centre].mean()
+        assert flat < 0.25 * expected[centre].mean()  # 18 % (the rig before: 41 %)
 
     def test_tone_mapping_keeps_the_background_and_rolls_off_a_white_surface(self, tmp_path):
         from flythrough.gl.offscreen import Offscreen
