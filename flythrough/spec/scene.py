@@ -40,8 +40,9 @@ class Scene(StrictModel):
     """Point clouds: the diameter of a point in scene units instead (not with point_size)."""
     crease_angle: Number = Field(30.0, ge=0.0, le=180.0)
     """Degrees: surface normals are split where faces meet at more than this, so the flat faces of a CAD part
-    shade flat while a smooth scan stays smooth (180: smooth everywhere). Meshes with a colour per face are
-    always drawn flat."""
+    shade flat while a smooth scan stays smooth (180: smooth everywhere): a mesh with more edges just under the
+    angle (between half of it and it) than over it is a sampled surface, whose folds are not creases, and is not
+    split. Meshes with a colour per face are always drawn flat."""
     flat_shading: bool = False
     """Every face shaded flat, with its own normal (a faceted look; the same as crease_angle = 0)."""
 
