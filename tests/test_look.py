@@ -207,6 +207,28 @@ class TestRendered:
         assert max(stds[30.0].values()) < 1.0, stds
         assert max(stds[180.0].values()) > 3.0, stds  # smoothed across the edges: gradients over each face
 
+    def test_a_noisy_scan_renders_as_smoothly_at_the_default_crease_as_with_none(self, tmp_path):
+        """A sphere scanned with 0.5 % radial noise (7 % of its edges folded past 30 degrees, the bunny 5 %) read
+        from a PLY renders at the default crease angle exactly as smooth-shaded everywhere (180): its folds are not
+        split into seams (splitting them, the rule before, gave 2.5 times the pixels that jump more than 16 levels
+        from a neighbour, 1083 against 429 in a 256x256 view)."""
+        from render_helpers import look_at
+
+        from flythrough.gl.offscreen import Offscreen
+        from flythrough.scene.scene import load_scene
+
+        sphere = trimesh.creation.icosphere(subdivisions=5)
+        radii = 1 + 0.005 * np.random.default_rng(1).standard_normal((len(sphere.vertices), 1))
+        trimesh.Trimesh(sphere.vertices * radii, sphere.faces).export(tmp_path / "scan.ply")
+        images = []
+        for crease in (30.0, 180.0):
+            scene = load_scene(tmp_path / "scan.ply", None, crease_angle=crease)
+            scene.set_camera(look_at(np.array([0.0, 1.0, 3.2]), np.zeros(3)), fov=40, near=0.1, far=10, aspect=1)
+            with Offscreen(128, 128, msaa=0) as gl:
+                images.append(gl.render(scene.pyrender).color)
+        assert (np.abs(images[0].astype(int) - images[0][0, 0]).sum(axis=-1) > 0).mean() > 0.3  # the sphere is there
+        np.testing.assert_array_equal(images[0], images[1])
+
     def test_the_look_rig_lights_a_plain_sphere_as_its_lights_sum_with_the_key_modelling_it(self, tmp_path):
         """A plain (undecorated) sphere under a [look] from the automatic orbit's first view (front, 20 degrees
         up): every pixel's linear light is the sum over the scene's lights of pyrender's BRDF (transcribed above)
