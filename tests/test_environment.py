@@ -104,10 +104,7 @@ def _spec(tmp_path, look: str, *, camera: str = "fov = 40", size: int = 96, meta
           roughness: float = 1.0, grey: int = 255) -> object:
     """A white Lambertian sphere of radius 0.5 at the origin (or of base colour ``grey``, ``metallic`` and
     ``roughness``), no lights, filmed from (0, 0, 5) at 40 degrees (``camera``: [camera] fields instead)."""
-    ball = trimesh.creation.icosphere(subdivisions=5, radius=0.5)
-    ball.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
-        baseColorFactor=[grey, grey, grey, 255], metallicFactor=metallic, roughnessFactor=roughness))
-    trimesh.Scene([ball]).export(tmp_path / "ball.glb")
+    _ball(tmp_path, metallic=metallic, roughness=roughness, grey=grey)
     spec = tmp_path / "ball.toml"
     spec.write_text(f'[look]\n{look}\n\n[scene]\nmesh = "ball.glb"\nlights = false\nambient = 0.0\n'
                     f'background = [0.2, 0.4, 0.6]\n\n[output]\nwidth = {size}\nheight = {size}\nduration = 1.0\n'
@@ -115,6 +112,15 @@ def _spec(tmp_path, look: str, *, camera: str = "fov = 40", size: int = 96, meta
                     f'[camera]\n{camera}\n[path]\ntarget = [0, 0, 0]\n\n[path.position]\n'
                     f'keys = [[0, 0, 5], [0, 0, 4]]\n', encoding="utf-8")
     return spec
+
+
+def _ball(folder, *, metallic: float, roughness: float, grey: int) -> object:
+    """ball.glb in ``folder``: :func:`_spec`'s sphere and material; its path."""
+    ball = trimesh.creation.icosphere(subdivisions=5, radius=0.5)
+    ball.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
+        baseColorFactor=[grey, grey, grey, 255], metallicFactor=metallic, roughnessFactor=roughness))
+    trimesh.Scene([ball]).export(folder / "ball.glb")
+    return folder / "ball.glb"
 
 
 def _rendered(tmp_path, spec) -> np.ndarray:
@@ -205,18 +211,43 @@ def _reflected(size: int) -> np.ndarray:
     return ray - 2 * (ray * normal).sum(axis=-1, keepdims=True) * normal
 
 
-def _two_colour(tmp_path) -> str:
-    """An environment of radiance 1 red above the horizon and 1 blue below, as a .hdr beside the spec."""
+def _two_colour_sky() -> np.ndarray:
+    """An environment of radiance 1 red above the horizon and 1 blue below."""
     sky = np.zeros((64, 128, 3), dtype=np.float32)
     sky[:32, :, 0], sky[32:, :, 2] = 1.0, 1.0
-    _write_hdr(tmp_path / "two.hdr", sky)
-    return 'environment = "two.hdr"'
+    return sky
+
+
+def _reflecting(tmp_path, environment: str, *, size: int = 96, metallic: float = 1.0, roughness: float = 0.0,
+                grey: int = 255, **look: float) -> np.ndarray:
+    """(size, size, 3) uint8: :func:`_spec`'s sphere, camera and unlit scene in the ``environment`` (a file in
+    ``tmp_path``) with the ``look``'s other fields, rendered in this process (as the CLI would: the same scene
+    and pose, without a fresh interpreter's start-up)."""
+    from PIL import Image
+    from render_helpers import look_at, render_poses
+
+    from flythrough.scene.scene import load_scene
+    from flythrough.spec.look import Look
+
+    folder = tmp_path / f"render{len(list(tmp_path.glob('render*')))}"
+    folder.mkdir()
+    scene = load_scene(_ball(folder, metallic=metallic, roughness=roughness, grey=grey), None, lights=False,
+                       ambient=0.0, background=(0.2, 0.4, 0.6),
+                       look=Look.model_validate({"environment": str(tmp_path / environment), **look}))
+    render_poses(scene, look_at(np.array([[0.0, 0.0, 5.0]]), np.zeros((1, 3))), 40.0, width=size, height=size,
+                 out_dir=folder / "out")
+    return np.asarray(Image.open(folder / "out" / "frame_000000.png"))[..., :3]
 
 
 class TestReflections:
     """Metal and dielectric spheres reflecting the environment (the split sum of flythrough.gl.specular)."""
 
     pytestmark = needs_gl
+
+    def test_the_in_process_render_is_the_clis(self, tmp_path):
+        _write_hdr(tmp_path / "two.hdr", _two_colour_sky())
+        cli = _rendered(tmp_path, _spec(tmp_path, 'environment = "two.hdr"', metallic=1.0, roughness=0.3))
+        assert np.array_equal(_reflecting(tmp_path, "two.hdr", roughness=0.3), cli)
 
     @pytest.mark.parametrize(("rotation", "intensity"), [(0.0, 1.0), (90.0, 1.5)])
     def test_a_mirror_sphere_shows_the_environment_in_each_pixels_reflection_direction(self, tmp_path, rotation,
@@ -228,9 +259,8 @@ class TestReflections:
         sky = 0.5 + 0.4 * local
         _write_hdr(tmp_path / "smooth.hdr", sky.astype(np.float32))
         size = 128
-        image = _rendered(tmp_path, _spec(tmp_path, f'environment = "smooth.hdr"\nenvironment_rotation = '
-                                          f'{rotation}\nenvironment_intensity = {intensity}', size=size,
-                                          metallic=1.0, roughness=0.0)).astype(int)
+        image = _reflecting(tmp_path, "smooth.hdr", size=size, environment_rotation=rotation,
+                            environment_intensity=intensity).astype(int)
         inner = _inner_ball(size)
         mirrored = _reflected(size)[inner] @ map_frame(Y_UP, X, rotation)  # the map's axes
         from flythrough.render.accumulate import encode
@@ -242,7 +272,8 @@ class TestReflections:
         """Red above the horizon, blue below: a mirror sphere's pixels are red where the reflection points 5
         degrees or more above the horizon and blue where 5 degrees below."""
         size = 128
-        image = _rendered(tmp_path, _spec(tmp_path, _two_colour(tmp_path), size=size, metallic=1.0, roughness=0.0))
+        _write_hdr(tmp_path / "two.hdr", _two_colour_sky())
+        image = _reflecting(tmp_path, "two.hdr", size=size)
         inner = _inner_ball(size)
         up = _reflected(size)[inner][:, 1]
         linear = DECODE[image[inner]]
@@ -256,8 +287,7 @@ class TestReflections:
         """The white furnace: a metal of base colour 1 reflects all the light (the multiple-scattering term
         gives back what a rough microfacet surface's single bounce loses)."""
         _write_hdr(tmp_path / "grey.hdr", np.full((16, 32, 3), 0.5, dtype=np.float32))
-        image = _rendered(tmp_path, _spec(tmp_path, 'environment = "grey.hdr"\nenvironment_intensity = 1.2',
-                                          metallic=1.0, roughness=roughness))
+        image = _reflecting(tmp_path, "grey.hdr", roughness=roughness, environment_intensity=1.2)
         linear = DECODE[image[_inner_ball(96)]]
         assert np.abs(linear / 0.6 - 1.0).max() <= 0.03, (linear.min(), linear.max())
 
@@ -266,7 +296,7 @@ class TestReflections:
         a reflection of L times F = 4 % to 8 % (the Schlick Fresnel of F0 = 0.04 over a rough lobe), growing
         towards the rim."""
         _write_hdr(tmp_path / "grey.hdr", np.full((16, 32, 3), 0.5, dtype=np.float32))
-        image = _rendered(tmp_path, _spec(tmp_path, 'environment = "grey.hdr"', grey=128, roughness=0.5))
+        image = _reflecting(tmp_path, "grey.hdr", metallic=0.0, roughness=0.5, grey=128)
         base = 128 / 255  # glTF colour factors are linear
         linear = DECODE[image][..., 1]
         facing = np.nan_to_num(-(_sphere_normals(96) * _rays(96)).sum(axis=-1))  # n . v
@@ -282,12 +312,10 @@ class TestReflections:
         size = 96
         inner = _inner_ball(size)
         up = _reflected(size)[inner][:, 1]
+        _write_hdr(tmp_path / "two.hdr", _two_colour_sky())
         contrasts = []
         for roughness in (0.0, 0.25, 0.5, 0.75, 1.0):
-            folder = tmp_path / f"r{roughness}"
-            folder.mkdir()
-            linear = DECODE[_rendered(folder, _spec(folder, _two_colour(folder), size=size, metallic=1.0,
-                                                    roughness=roughness))[inner]]
+            linear = DECODE[_reflecting(tmp_path, "two.hdr", size=size, roughness=roughness)[inner]]
             contrasts.append(linear[up > 0.3, 0].mean() - linear[up < -0.3, 0].mean())
         assert contrasts[0] > 0.95
         assert all(later < earlier - 0.02 for earlier, later in itertools.pairwise(contrasts)), contrasts
