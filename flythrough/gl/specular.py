@@ -69,7 +69,7 @@ class SpecularTextures:
     def __init__(self, light: SpecularLight) -> None:
         from OpenGL import GL
 
-        self.frame = np.eye(4)  # a mat4: pyrender's set_uniform uploads a (3, 3) as a mat4
+        self.frame = np.eye(4)  # a mat4: pyrender 0.1.45 uploads a (3, 3) with glUniformMatrix4fv (its bug)
         self.frame[:3, :3] = light.frame
         self.chain, self.table = (int(name) for name in GL.glGenTextures(2))
         GL.glBindTexture(GL.GL_TEXTURE_2D, self.chain)
