@@ -111,35 +111,47 @@ def test_shared_edges_are_trimeshs_face_adjacency_on_any_soup():
         assert _edge_set(pairs, edges) == _edge_set(mesh.face_adjacency, mesh.face_adjacency_edges)
 
 
+@pytest.mark.parametrize("tamper", ["face out of range", "normals too long", "normals short"])
 @pytest.mark.parametrize("mesh", ["box", "sphere"])
-def test_the_crease_split_is_read_back_from_the_cache_as_it_was_computed(mesh, monkeypatch, tmp_path):
+def test_the_crease_split_and_normals_are_read_back_from_the_cache_as_computed(mesh, tamper, monkeypatch,
+                                                                              tmp_path):
     """A box splits at its 90-degree edges, a smooth sphere not at all (stored as 'nothing split'); the second
-    call reads the split back without the edge search; a tampered entry is a miss and computed again."""
+    call reads the split and its vertex normals back without the edge search or the normals; a tampered entry
+    is a miss and computed again."""
     from flythrough.output import cache
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(meshes, "_CACHED_FACES", 1)
     geometry = trimesh.creation.box() if mesh == "box" else trimesh.creation.icosphere(4)
-    expected = meshes.crease_split(geometry, 30.0)
-    first = meshes.cached_crease_split(geometry, 30.0, "scene-content")
-    split = meshes.crease_split
+    source, faces = meshes.crease_split(geometry, 30.0)
+    expected = source, faces, vertex_normals(geometry.vertices[source], faces)
+    first = meshes.shading(geometry, 30.0, "scene-content")
+    split, normals = meshes.crease_split, meshes.vertex_normals
     monkeypatch.setattr(meshes, "crease_split", lambda *args: pytest.fail("split again although cached"))
-    second = meshes.cached_crease_split(geometry, 30.0, "scene-content")
+    monkeypatch.setattr(meshes, "vertex_normals", lambda *args: pytest.fail("normals again although cached"))
+    second = meshes.shading(geometry, 30.0, "scene-content")
     for got in (first, second):
-        np.testing.assert_array_equal(got[0], expected[0])
-        np.testing.assert_array_equal(got[1], expected[1])
-    assert (len(expected[0]) > len(geometry.vertices)) == (mesh == "box")
-    (entry,) = (tmp_path / "flythrough").glob("crease-*.npz")
+        for array, want in zip(got, expected, strict=True):
+            np.testing.assert_array_equal(array, want)
+    assert (len(source) > len(geometry.vertices)) == (mesh == "box")
+    (entry,) = (tmp_path / "flythrough").glob("shading-*.npz")
     with np.load(entry) as stored:
         arrays = dict(stored)
-    arrays["faces"] = arrays["faces"] + len(geometry.vertices) * 8 if len(arrays["faces"]) else np.ones((2, 3),
-                                                                                                      np.uint32)
+    if tamper == "face out of range":
+        arrays["faces"] = arrays["faces"] + len(source) if len(arrays["faces"]) else np.ones((2, 3), np.uint32)
+    elif tamper == "normals too long":
+        arrays["normals"] = arrays["normals"] * 2
+    else:
+        arrays["normals"] = arrays["normals"][1:]
     np.savez(entry, **arrays)
     calls = []
     monkeypatch.setattr(meshes, "crease_split", lambda *args: calls.append(1) or split(*args))
-    again = meshes.cached_crease_split(geometry, 30.0, "scene-content")
+    monkeypatch.setattr(meshes, "vertex_normals", normals)
+    again = meshes.shading(geometry, 30.0, "scene-content")
     assert calls == [1]
-    np.testing.assert_array_equal(again[1], expected[1])
-    assert cache.load("crease", entry.stem.split("-")[1]) is not None  # stored anew
+    for array, want in zip(again, expected, strict=True):
+        np.testing.assert_array_equal(array, want)
+    assert cache.load("shading", entry.stem.split("-")[1]) is not None  # stored anew
 
 
 def test_the_smooth_shortcut_only_says_smooth_where_trimesh_finds_no_sharper_edge():

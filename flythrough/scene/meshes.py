@@ -21,8 +21,11 @@ from flythrough.output import cache
 from flythrough.scene.occlusion import refine
 
 _CHUNK = 1 << 20  # faces per pass: bounds the temporary arrays to ~100 MB however large the mesh
-_CREASE_KIND = "crease"
-_CREASE_VERSION = 1  # of crease_split's numbering: bump when it changes, so older splits are not used
+_SHADING_KIND = "shading"
+_SHADING_VERSION = 1  # of crease_split's numbering and the entry's arrays: bump when they change
+#: Meshes with fewer faces are shaded anew each time (milliseconds), not kept in the cache: a scene of thousands
+#: of small parts would otherwise write as many entries.
+_CACHED_FACES = 20000
 #: The crease rule's version, in the scene digest: frames shaded by an older rule are rendered again, not resumed
 #: (2: sampled surfaces are left smooth).
 CREASE_RULE = 2
@@ -151,41 +154,57 @@ def crease_split(geometry: object, crease: float) -> tuple[np.ndarray, np.ndarra
     return faces.reshape(-1)[first[order]], rank[inverse].reshape(-1, 3)
 
 
-def cached_crease_split(geometry: object, crease: float, key: str | None) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`crease_split`, kept in the user's cache under ``key`` (what the geometry depends on: the scene's
-    content and the mesh's name in it; None: not cached), so a second run of a scene skips the edge search
-    (2 s of CPU on a 1.3 M-triangle scan). A smooth mesh is stored as an empty ``source`` (nothing split); a
-    stored split is used only when its indices are integers within the mesh's vertices and faces."""
-    if key is None:
-        return crease_split(geometry, crease)
+def shading(geometry: object, crease: float, key: str | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(source, faces, normals): a mesh's vertices split at the crease (:func:`crease_split`; not at 180) and the
+    split mesh's vertex normals (V', 3) float32 (:func:`vertex_normals`), kept in the user's cache under ``key``
+    (what the geometry depends on: the scene's content and the mesh's name in it; None, or a mesh of fewer than
+    _CACHED_FACES faces: not cached), so a second run of a scene skips the edge search and the normals (2.3 s
+    of CPU on a 1.3 M-triangle scan). A mesh left as it is is stored with an empty ``source``; a stored entry
+    is used only when its indices lie within the mesh's vertices and faces and its normals are finite, of
+    length 1 or 0, one per vertex."""
     faces = np.asarray(geometry.faces, dtype=np.int64)
-    fields = [_CREASE_VERSION, CREASE_RULE, key, crease, len(geometry.vertices), len(faces)]
+    count = len(geometry.vertices)
+
+    def computed() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        source, split = crease_split(geometry, crease) if crease < 180.0 else (np.arange(count), faces)
+        return source, split, vertex_normals(np.asarray(geometry.vertices)[source], split)
+
+    if key is None or len(faces) < _CACHED_FACES:
+        return computed()
+    fields = [_SHADING_VERSION, CREASE_RULE, key, crease, count, len(faces)]
     name = hashlib.sha256(json.dumps(fields).encode()).hexdigest()[:40]
-    stored = _valid_split(cache.load(_CREASE_KIND, name), len(geometry.vertices), faces.shape)
-    if stored == "smooth":
-        return np.arange(len(geometry.vertices)), faces
+    stored = _valid_shading(cache.load(_SHADING_KIND, name), count, faces.shape)
     if stored is not None:
-        return stored
-    source, split = crease_split(geometry, crease)
-    unchanged = len(source) == len(geometry.vertices) and np.array_equal(split, faces)  # nothing split
-    cache.store(_CREASE_KIND, name, {"source": np.zeros(0, np.uint32) if unchanged else source.astype(np.uint32),
-                                     "faces": np.zeros((0, 3), np.uint32) if unchanged else split.astype(np.uint32)})
-    return source, split
+        source, split, normals = stored
+        return (np.arange(count), faces, normals) if source is None else (source, split, normals)
+    source, split, normals = computed()
+    unchanged = len(source) == count and np.array_equal(split, faces)  # nothing split
+    cache.store(_SHADING_KIND, name, {
+        "source": np.zeros(0, np.uint32) if unchanged else source.astype(np.uint32),
+        "faces": np.zeros((0, 3), np.uint32) if unchanged else split.astype(np.uint32), "normals": normals,
+    })  # fmt: skip
+    return source, split, normals
 
 
-def _valid_split(stored: dict | None, vertices: int, shape: tuple[int, int]) -> tuple | str | None:
-    """A stored split as (source, faces) int64, "smooth" for a mesh left as it is, None when absent or not a
-    split of a mesh of ``vertices`` vertices and faces of ``shape``."""
-    if stored is None or set(stored) != {"source", "faces"}:
+def _valid_shading(stored: dict | None, vertices: int, shape: tuple[int, int]) -> tuple | None:
+    """A stored entry as (source, faces) int64 (None, None for a mesh left as it is) and normals, or None when
+    absent or not one of a mesh of ``vertices`` vertices and faces of ``shape``."""
+    if stored is None or set(stored) != {"source", "faces", "normals"}:
         return None
-    source, faces = stored["source"], stored["faces"]
+    source, faces, normals = stored["source"], stored["faces"], stored["normals"]
     if source.dtype != np.uint32 or faces.dtype != np.uint32 or source.ndim != 1 or faces.ndim != 2:
         return None
-    if not len(source) and faces.shape == (0, 3):
-        return "smooth"
-    if faces.shape != shape or not len(faces) or int(source.max()) >= vertices or int(faces.max()) >= len(source):
+    unchanged = not len(source) and faces.shape == (0, 3)
+    if not unchanged and (faces.shape != shape or not len(faces) or int(source.max()) >= vertices
+                          or int(faces.max()) >= len(source)):
         return None
-    return source.astype(np.int64), faces.astype(np.int64)
+    if normals.dtype != np.float32 or normals.shape != (vertices if unchanged else len(source), 3):
+        return None
+    if not (np.isfinite(normals).all() and (np.einsum("ij,ij->i", normals, normals) <= 1 + 1e-5).all()):
+        return None
+    if unchanged:
+        return None, None, normals
+    return source.astype(np.int64), faces.astype(np.int64), normals
 
 
 def surface_mesh(geometry: object, material: object | None, *, crease: float = 180.0,
@@ -193,19 +212,20 @@ def surface_mesh(geometry: object, material: object | None, *, crease: float = 1
     """A pyrender mesh of a trimesh.Trimesh: smooth-shaded unless it has face colours, its normals split at
     edges sharper than ``crease`` degrees (180: smooth everywhere, 0: flat); `material` overrides its own;
     ``max_edge``: longer triangles split (for the baked occlusion, :func:`~flythrough.scene.occlusion.refine`);
-    ``cache_key``: what the mesh depends on, to keep its crease split in the user's cache
-    (:func:`cached_crease_split`)."""
+    ``cache_key``: what the mesh depends on, to keep its crease split and normals in the user's cache
+    (:func:`shading`)."""
     pyrender = load_pyrender()
     if geometry.visual.kind == "face":  # one colour per face: every face needs its own vertices
         return pyrender.Mesh.from_trimesh(geometry, material=material, smooth=False)
     colours, uv, own = pyrender.Mesh._get_trimesh_props(geometry, smooth=True, material=material)
     positions, faces = geometry.vertices, geometry.faces
-    if crease < 180.0 and len(faces):
-        source, faces = cached_crease_split(geometry, crease, cache_key)
+    if len(faces):
+        source, faces, normals = shading(geometry, crease, cache_key)
         positions = np.asarray(positions)[source]
         colours = None if colours is None else colours[source]
         uv = None if uv is None else uv[source]
-    normals = vertex_normals(positions, faces)
+    else:
+        normals = vertex_normals(positions, faces)
     if max_edge is not None and len(faces):  # the normals interpolated too: split triangles shade as before
         positions, faces, extra = refine(positions, faces, {"uv": uv, "colours": colours, "normals": normals},
                                          max_edge)
