@@ -18,10 +18,10 @@ cache (a fresh folder per test run, tests/conftest.py). Target ratios (issue #17
 memory <= 1.3x, per frame <= 1.05x; issue #25: CLI render <= 1.15x, CLI again <= 1.05x, at both sizes. The CLI
 is charged what the baseline is not: its imports (1.3 s of CPU, 0.9 s of them the baseline's own pyrender,
 trimesh and numpy) and the process's exit (0.4-0.5 s, most of it Mesa's teardown), about 0.5x of the 1.3 M
-baseline. Measured (issue 25, 2 cores shared with four other sessions, one run each): CLI render 2.33-2.58x at
-1.3 M, 1.82-1.89x at 5.2 M (2.61x and 2.22x before); CLI again 1.19-1.41x at 1.3 M (1.91x before, the same
-4.6 s of CPU in both runs against a baseline of 3.3-3.9 s), 0.66-0.70x at 5.2 M (1.43x before); per frame
-0.87-1.00x. Prints numbers only; timings are never asserted.
+baseline. Measured (issue 25, 2 cores shared with four other sessions): CLI render 2.25-2.58x at 1.3 M,
+1.82-2.11x at 5.2 M (2.61x and 2.22x before); CLI again 1.17-1.41x at 1.3 M (1.91x before; 3.6-4.6 s of CPU
+against a baseline of 2.9-4.0 s), 0.55-0.77x at 5.2 M (1.43x before); per frame 0.87-1.00x (docs/scene.md,
+"Speed of a scan's first frame", says what moved each). Prints numbers only; timings are never asserted.
 """
 
 from __future__ import annotations
