@@ -155,6 +155,36 @@ def _scene_of(tmp_path, parts: list, **options: object):
     return load_scene(path, None, **options)
 
 
+def _ball_over_plane(tmp_path, radius: float, height: float) -> tuple:
+    """(scene, light node, Shadows) of a ball at ``height`` over an 8 x 8 plane at y = 0, lit by one hard
+    directional light shining at 45 degrees toward +x (the rig off, ambient 0.2)."""
+    from flythrough.gl.look import penumbra_spread
+    from flythrough.gl.offscreen import Shadows
+    from flythrough.gl.platform import load_pyrender
+
+    plane = trimesh.creation.box(extents=(8.0, 0.02, 8.0))
+    plane.apply_translation((0.0, -0.01, 0.0))
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=radius)
+    ball.apply_translation((0.0, height, 0.0))
+    scene = _scene_of(tmp_path, [plane, ball], lights=False, ambient=0.2)
+    z = -np.array([1.0, -1.0, 0.0]) / math.sqrt(2.0)  # the light's -z is where it shines
+    x = np.cross([0.0, 0.0, 1.0], z)
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    light = scene.pyrender.add(load_pyrender().DirectionalLight(color=np.ones(3), intensity=3.0), pose=pose)
+    bounds = scene.bounds
+    shadows = Shadows(centre=tuple(bounds.mean(axis=0)), radius=0.5 * float(np.linalg.norm(np.ptp(bounds, 0))),
+                      spread=penumbra_spread(0.0))
+    return scene, light, shadows
+
+
+def _plane_seen(width: int, height: int, fov: float, x: float, camera_height: float) -> tuple[np.ndarray, ...]:
+    """(x, z) (height, width) of the point of the plane y = 0 each pixel of :func:`_down` (x, camera_height) sees."""
+    focal = 0.5 * height / math.tan(math.radians(fov) / 2)
+    columns, rows = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+    return x + (columns - width / 2) / focal * camera_height, (rows - height / 2) / focal * camera_height
+
+
 class TestRendered:
     pytestmark = needs_gl
 
@@ -206,28 +236,12 @@ class TestRendered:
         assert tuple(image[32, 32]) == tuple(expected) and image[32, 32].max() < 255
 
     def test_the_shadow_of_a_sphere_over_a_plane_matches_its_analytic_ellipse(self, tmp_path):
-        from flythrough.gl.look import penumbra_spread
-        from flythrough.gl.offscreen import Offscreen, Shadows
-        from flythrough.gl.platform import load_pyrender
+        from flythrough.gl.offscreen import Offscreen
 
-        pyrender = load_pyrender()
         radius, height = 0.5, 1.5
-        plane = trimesh.creation.box(extents=(8.0, 0.02, 8.0))
-        plane.apply_translation((0.0, -0.01, 0.0))
-        ball = trimesh.creation.icosphere(subdivisions=4, radius=radius)
-        ball.apply_translation((0.0, height, 0.0))
-        scene = _scene_of(tmp_path, [plane, ball], lights=False, ambient=0.2)
-        direction = np.array([1.0, -1.0, 0.0]) / math.sqrt(2.0)  # where the light shines: 45 degrees, +x
-        z = -direction
-        x = np.cross([0.0, 0.0, 1.0], z)
-        pose = np.eye(4)
-        pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
-        light = scene.pyrender.add(pyrender.DirectionalLight(color=np.ones(3), intensity=3.0), pose=pose)
+        scene, light, shadows = _ball_over_plane(tmp_path, radius, height)
         width, height_px, fov, camera_height = 640, 480, 50.0, 6.0
         scene.set_camera(_down(1.5, camera_height), fov=fov, near=0.1, far=20, aspect=width / height_px)
-        bounds = scene.bounds
-        shadows = Shadows(centre=tuple(bounds.mean(axis=0)), radius=0.5 * float(np.linalg.norm(np.ptp(bounds, 0))),
-                          spread=penumbra_spread(0.0))
         images = {}
         for name, options in (("shadowed", {"shadows": shadows}), ("lit", {})):
             with Offscreen(width, height_px, msaa=0, hdr=True, **options) as gl:
@@ -236,10 +250,7 @@ class TestRendered:
         with Offscreen(width, height_px, msaa=0, hdr=True) as gl:
             images["ambient"] = gl.render(scene.pyrender).color[..., :3].mean(axis=-1)
 
-        focal = 0.5 * height_px / math.tan(math.radians(fov) / 2)
-        columns, rows = np.meshgrid(np.arange(width) + 0.5, np.arange(height_px) + 0.5)
-        wx = 1.5 + (columns - width / 2) / focal * camera_height  # the plane point each pixel sees (y = 0)
-        wz = (rows - height_px / 2) / focal * camera_height
+        wx, wz = _plane_seen(width, height_px, fov, 1.5, camera_height)
         # the sphere's shadow on y = 0 along the light: centre shifted by height, stretched by 1/cos(45)
         ellipse = ((wx - height) / (radius * math.sqrt(2.0))) ** 2 + (wz / radius) ** 2 <= 1.0
         ball_seen = np.hypot(wx - 0.0, wz) * (camera_height - height) / camera_height < 1.2 * radius
@@ -261,6 +272,40 @@ class TestRendered:
         acne = np.abs(images["shadowed"][away] - images["lit"][away]) > 0.01 * images["lit"][away] + 1e-4
         assert acne.sum() == 0  # lit surfaces (the plane and the ball's lit side) exactly as without shadows
 
+
+    def test_a_moving_objects_shadow_moves_with_it(self, tmp_path):
+        """The shadow map is drawn once and kept while nothing moves: a ball moved 1 unit along +x between two
+        frames of one context casts its shadow (its dark pixels' mean plane x) 1 unit further, as a fresh context
+        draws it to the bit, and moved back it gives the first frame again to the bit."""
+        from flythrough.gl.offscreen import Offscreen
+
+        scene, _, shadows = _ball_over_plane(tmp_path, 0.5, 1.5)
+        width, height, fov = 320, 240, 50.0
+        scene.set_camera(_down(1.5, 6.0), fov=fov, near=0.1, far=20, aspect=width / height)
+        ball = next(node for node in scene.pyrender.mesh_nodes if node.mesh.bounds[1, 1] > 1.0)
+        rest = scene.pyrender.get_pose(ball)
+        moved = rest.copy()
+        moved[0, 3] += 1.0
+        frames = []
+        with Offscreen(width, height, msaa=0, hdr=True, shadows=shadows) as gl:
+            for pose in (rest, moved, rest):
+                scene.pyrender.set_pose(ball, pose)
+                frames.append(gl.render(scene.pyrender).color[..., :3].mean(axis=-1))
+        with Offscreen(width, height, msaa=0, hdr=True, shadows=shadows) as gl:
+            scene.pyrender.set_pose(ball, moved)
+            fresh = gl.render(scene.pyrender).color[..., :3].mean(axis=-1)
+        assert np.array_equal(frames[1], fresh) and np.array_equal(frames[0], frames[2])
+        assert not np.array_equal(frames[0], frames[1])
+        wx, wz = _plane_seen(width, height, fov, 1.5, 6.0)
+        centres = []
+        for frame, ball_x in zip(frames[:2], (0.0, 1.0), strict=True):
+            # the plane past the ball as the camera sees it (the ball hides |x - ball_x| < 0.67), not its edge
+            beyond = (wx > ball_x + 0.75) & (wx < 3.9) & (np.abs(wz) < 3.9)
+            floor = frame[beyond].min()  # the ambient light alone: the hard shadow (the lit plane is brighter)
+            dark = beyond & (frame < 1.02 * floor)
+            centres.append(float(wx[dark].mean()))
+        assert abs(centres[0] - 1.5) < 0.05  # the shadow of a ball 1.5 over the plane, the light at 45 degrees
+        assert abs(centres[1] - centres[0] - 1.0) < 0.02, centres
 
     def test_shadows_do_not_shimmer_under_a_moving_camera(self):
         """A slow 24-frame dolly past the shapes with and without shadows (and baked occlusion): the colour at

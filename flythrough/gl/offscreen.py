@@ -176,6 +176,10 @@ def _renderer_class(pyrender: ModuleType) -> type:
         stereo_eye = None  # (centre (3,), up (3,), signed radius): meshes as that ODS eye sees them
         _stereo_programs: set = frozenset()
 
+        def __init__(self, width: int, height: int) -> None:
+            super().__init__(width, height)
+            self._shadow_maps: dict = {}  # light node: what its map was drawn of (see _shadow_mapping_pass)
+
         def render(self, scene: object, flags: int, seg_node_map: dict | None = None) -> object:
             self._scene = scene
             casts = [getattr(node.light, "casts_shadow", True) for node in scene.directional_light_nodes]
@@ -237,8 +241,17 @@ def _renderer_class(pyrender: ModuleType) -> type:
             super()._bind_and_draw_primitive(primitive, pose, program, flags)
 
         def _shadow_mapping_pass(self, scene: object, light_node: object, flags: int) -> None:
-            if getattr(light_node.light, "casts_shadow", True):  # the others' maps are never sampled
+            if not getattr(light_node.light, "casts_shadow", True):  # the others' maps are never sampled
+                return
+            # pyrender draws every map again for every render; it depends only on the light's box and where the
+            # meshes are, so it is drawn again only when one of them moved (an animated object, another scene)
+            view, projection = self._get_light_cam_matrices(scene, light_node, flags)
+            drawn = (scene, light_node.light.shadow_texture, view.tobytes(), projection.tobytes(),
+                     *((node.mesh, node.mesh.is_visible, scene.get_pose(node).tobytes())
+                       for node in scene.mesh_nodes))
+            if self._shadow_maps.get(light_node) != drawn:
                 super()._shadow_mapping_pass(scene, light_node, flags)
+                self._shadow_maps[light_node] = drawn
 
         def _get_light_cam_matrices(self, scene: object, light_node: object, flags: int) -> tuple:
             if self.shadows is None or not isinstance(light_node.light, pyrender.DirectionalLight):
