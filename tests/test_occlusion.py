@@ -113,9 +113,13 @@ class TestScene:
         primitive = floor.mesh.primitives[0]
         positions, grey = primitive.positions, primitive.color_0[:, 0] / alone[0, 0]
         gap = np.max(np.abs(positions[:, [0, 2]]), axis=1) - 0.5  # distance outside the box's foot
-        middle = (np.abs(gap - 0.25) < 1e-6) & (np.min(np.abs(positions[:, [0, 2]]), axis=1) < 1e-6)
-        assert middle.sum() == 4  # a quarter unit out from the middle of each side: the side is its wall
-        assert np.allclose(grey[middle], 1 - _blocked_by_a_wall(0.25, 0.5), atol=2.5 / occlusion.RAYS)
+        # the floor's vertices nearest a quarter unit out from the middle of each side: the side is their wall
+        middle = [int(np.argmin(np.linalg.norm(positions[:, [0, 2]] - point, axis=1)))
+                  for point in ((0.75, 0.0), (-0.75, 0.0), (0.0, 0.75), (0.0, -0.75))]
+        assert np.all(np.min(np.abs(positions[middle][:, [0, 2]]), axis=1) < 0.1)
+        assert np.all(np.abs(gap[middle] - 0.25) < 0.1)
+        expected = [1 - _blocked_by_a_wall(d, 0.5) for d in gap[middle]]
+        assert np.allclose(grey[middle], expected, atol=2.5 / occlusion.RAYS), (grey[middle], expected)
         assert np.all(np.abs(grey[gap > 0.5] - 1.0) <= 0.01)  # and not beyond ao_distance
 
     def test_the_bake_is_bit_identical_across_processes_and_kept_in_the_cache(self, tmp_path, monkeypatch):

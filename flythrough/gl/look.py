@@ -8,9 +8,7 @@ checked, so a pyrender whose shader differs fails loudly instead of rendering so
 - ``shadow_calc``: instead of a 3x3 texel PCF (a hard edge that ignores the light's size) a percentage-closer
   soft shadow: the occluders' mean depth found over a Poisson disc, the penumbra widened in proportion to the
   distance from occluder to receiver by the light's apparent size (``look_spread``), then filtered over the
-  same disc: 8 depth fetches for the search (the disc's 8 points farthest apart), 16 for the filter, which is
-  skipped (a loop of no steps) where the search found no occluder, so lit surfaces cost the 8 alone (at
-  1280x720 the shadows' cost fell from 1.8x a plain frame to the ratio in ``tests/benchmarks/bench_look.py``).
+  same disc (8 + 8 depth fetches: 16 + 16 cost the frame 1.8x, these 1.5x, ``tests/benchmarks/bench_look.py``).
   The disc is fixed (not rotated per pixel), so the shadow does not crawl as the camera moves, and the depth
   bias grows with the filter radius and the surface's slope to the light, so lit surfaces stay free of acne;
 - the directional lights' shadow test: only the first directional light casts one (the rig's key light; of a
@@ -21,7 +19,8 @@ checked, so a pyrender whose shader differs fails loudly instead of rendering so
 
 Directional lights see the scene through one orthographic box around the bounding sphere of the scene's static
 geometry (:func:`directional_shadow_view`): fitted once, fixed in the world, so the shadow map does not shimmer
-as the camera or an animated object moves.
+as the camera or an animated object moves. The map is drawn again only when a mesh moved
+(:mod:`flythrough.gl.offscreen`): once a shot for a static scene.
 """
 
 from __future__ import annotations
@@ -68,13 +67,11 @@ _ENVIRONMENT_LIGHT = _AMBIENT + """#ifdef LOOK_ENVIRONMENT
 """
 _SHADOW_START = "float shadow_calc(mat4 light_matrix, sampler2D shadow_map, float nl)"
 _SHADOW_END = "///////////////////////////////////////////////////////////////////////////////\n// MAIN"
-# 16 points of a Poisson disc of radius 1 (fixed: the same taps at every pixel and frame); its first 8, the
-# blocker search's, are the 8 of them farthest apart (0.67 at least, their centroid within 0.02 of the centre).
+# 8 points of a Poisson disc of radius 1 (fixed: the same taps at every pixel and frame): of the 16-point disc
+# the look used first, the 8 farthest apart (0.67 at least), their centroid within 0.02 of the centre.
 _POISSON = (
     (0.94558609, -0.76890725), (-0.09418410, -0.92938870), (-0.81544232, -0.87912464), (-0.38277543, 0.27676845),
     (0.97484398, 0.75648379), (-0.81409955, 0.91437590), (0.19984126, 0.78641367), (0.14383161, -0.14100790),
-    (-0.94201624, -0.39906216), (0.34495938, 0.29387760), (-0.91588581, 0.45771432), (0.44323325, -0.97511554),
-    (0.53742981, -0.47373420), (-0.26496911, -0.41893023), (0.79197514, 0.19090188), (-0.24188840, 0.99706507),
 )
 _SOFT_SHADOW_TEMPLATE = """uniform float look_spread;  // filter radius, shadow-map uv per unit of light depth
 uniform int look_casters;   // the first look_casters directional lights cast shadows, the others none
@@ -83,9 +80,8 @@ uniform mat4 look_irradiance_r;  // the environment's irradiance, one quadratic 
 uniform mat4 look_irradiance_g;
 uniform mat4 look_irradiance_b;
 #endif
-const int LOOK_TAPS = 16;
-const int LOOK_SEARCH = 8;  // the blocker search's taps: the disc's first
-const vec2 LOOK_DISC[16] = vec2[](@POINTS@);
+const int LOOK_TAPS = 8;
+const vec2 LOOK_DISC[8] = vec2[](@POINTS@);
 
 float shadow_calc(mat4 light_matrix, sampler2D shadow_map, float nl)
 {
@@ -101,23 +97,22 @@ float shadow_calc(mat4 light_matrix, sampler2D shadow_map, float nl)
     float search = max(c.z * look_spread, 2.0 * texel);
     float blockers = 0.0;
     float count = 0.0;
-    for (int i = 0; i < LOOK_SEARCH; i++) {
+    for (int i = 0; i < LOOK_TAPS; i++) {
         float depth = texture(shadow_map, c.xy + LOOK_DISC[i] * search).r;
         if (depth < c.z - (1.5 * texel + search) * slope - 1.5 * texel) {
             blockers += depth;
             count += 1.0;
         }
     }
-    // no blocker: lit, and the filter is not run (a loop bound, not a branch: llvmpipe leaves a loop when all
-    // of its pixels have, but runs both sides of a branch)
-    int taps = count == 0.0 ? 0 : LOOK_TAPS;
+    // both loops run at every pixel (llvmpipe runs the untaken side of a branch too, and a loop whose length
+    // varies costs more than one it unrolls): no blocker found makes the result 0 instead
     float radius = max((c.z - blockers / max(count, 1.0)) * look_spread, 1.5 * texel);
     float compare = c.z - (1.5 * texel + radius) * slope - 1.5 * texel;
     float shadow = 0.0;
-    for (int i = 0; i < taps; i++) {
+    for (int i = 0; i < LOOK_TAPS; i++) {
         shadow += texture2DCompare(shadow_map, c.xy + LOOK_DISC[i] * radius, compare);
     }
-    return shadow / float(LOOK_TAPS);
+    return count == 0.0 ? 0.0 : shadow / float(LOOK_TAPS);
 }
 
 """
