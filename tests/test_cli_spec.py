@@ -134,6 +134,8 @@ def test_init_builtin_writes_a_valid_commented_orbit(tmp_path: Path):
     data = tomllib.loads(text)
     assert data["path"]["closed"] is True and len(data["path"]["position"]["keys"]) == 8
     assert (data["output"]["duration"], data["output"]["fps"]) == (6.0, 30.0)
+    assert data["look"] == {"shadows": True}  # the starter look: shadows on, the rest plain
+    assert "soft shadows: about 1.5x the time of a plain frame" in text  # their measured cost, in the header
     assert run("validate", out) == 0
 
 

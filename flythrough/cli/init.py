@@ -38,6 +38,8 @@ COMMENTS = {
     "path.position.kind": "Curve family: linear, polynomial, piecewise-cubic, bezier, bspline, natural, "
     "catmull-rom,\nkochanek-bartels, least-squares. Family options (alpha, tension, ...) go here too.",
     "path.position.keys": "Camera positions [x, y, z]; add times = [...] (seconds) to pass each at a given time.",
+    "look.shadows": "The key light's soft shadow, fixed in the world (about 1.5x the time of a frame without;\n"
+    "false, or no [look] section, for the plain light).",
 }
 
 
@@ -57,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     from flythrough.export.spec_text import shot_data, to_toml
     from flythrough.scene.builtins import BUILTIN_SCENES
     from flythrough.scene.load import scene_meshes
+    from flythrough.spec.look import Look
 
     check_name(args.output, "spec file")
     mesh = Path(args.mesh)
@@ -71,11 +74,13 @@ def run(args: argparse.Namespace) -> int:
         meshes = scene_meshes(args.mesh)
     else:
         raise SceneError(f"mesh {args.mesh!r} is neither a file nor a built-in scene ({', '.join(BUILTIN_SCENES)})")
-    shot = framed_orbit(object_points(meshes), source=spec, scene=scene)
+    shot = framed_orbit(object_points(meshes), source=spec, scene=scene).model_copy(
+        update={"look": Look(shadows=True)})
     header = (f"flythrough shot: an orbit around {args.mesh}.\nCheck it with `flythrough validate {args.output}`, "
               f"render it with `flythrough render {args.output}`.\n"
-              "For a finished look (soft shadows, ambient occlusion, tone mapping) add a [look] section with\n"
-              "preset = \"studio\", or render with --look studio: about 3x the time of a plain frame here.")
+              "Its [look] casts soft shadows: about 1.5x the time of a plain frame. For the finished look (tone\n"
+              "mapping and baked ambient occlusion too) set preset = \"studio\" in it, or render with --look studio:\n"
+              "about 3x (1280x720 on 2 CPU cores, tests/benchmarks/bench_look.py).")
     points = object_points(meshes)
     size = float(np.linalg.norm(np.ptp(points, axis=0))) if len(points) else 1.0
     data = shot_data(shot, folder=spec.parent, keep=COMMENTS, precision=1e-6 * (size or 1.0))
