@@ -6,9 +6,11 @@ tone mapping, the CPU curve and encoding), the best of 3 passes over the poses:
   plain      no [look]: the frames as they always were (the baseline of every ratio)
   rig        [look] with nothing on: the rebalanced rig only
   tone       tone_mapping = "aces" (float colour buffers, linear read-back, the curve on the CPU)
-  shadows    shadows = true (the key light's soft shadow map and filter), no tone mapping
+  shadows    shadows = true (the key light's soft shadow: its map drawn once, the scene being static, and
+             8 + 8 filter taps a pixel), no tone mapping
   studio     the studio preset (tone mapping, shadows and baked ambient occlusion, baked before the timing)
-  occlusion  ambient_occlusion = "baked" alone (nothing per frame: the factors are in the vertex colours)
+  occlusion  ambient_occlusion = "baked" alone (the factors are in the vertex colours: what it costs a frame
+             is the triangles split for them, 18 k instead of 11 k)
   eyedome    eye_dome = true (the depth read back and the 8-neighbour shading on the CPU)
   environment  environment = "studio" (its diffuse light: three 4x4 quadratic forms per fragment; float colour
              buffers and the linear read-back, as "tone")
@@ -16,7 +18,9 @@ tone mapping, the CPU curve and encoding), the best of 3 passes over the poses:
              the CPU too)
 Also the crease split's cost on a 1.3 M-triangle sphere (normals split at 30 degrees against none), and the
 baked ambient occlusion of a 1.3 M-triangle scene (a sphere on a plane, read from a PLY) against loading it.
-Prints numbers only; timings are never asserted.
+Prints numbers only; timings are never asserted. On a shared machine the wall-clock ratios are wide (at a load
+of 7-11 on 2 cores the rig, which adds nothing, measured 1.04-1.75x); docs/look.md has the ratios measured with
+the contexts interleaved, in CPU seconds of one rasteriser thread (shadows 1.46x, occlusion 1.47x, studio 3.53x).
 """
 
 from __future__ import annotations
