@@ -12,12 +12,15 @@ tone mapping, the CPU curve and encoding), the best of 3 passes over the poses:
   occlusion  ambient_occlusion = "baked" alone (the factors are in the vertex colours: what it costs a frame
              is the triangles split for them, 18 k instead of 11 k)
   eyedome    eye_dome = true (the depth read back and the 8-neighbour shading on the CPU)
-  environment  environment = "studio" (its diffuse light: three 4x4 quadratic forms per fragment; float colour
-             buffers and the linear read-back, as "tone")
+  environment  environment = "studio" (its diffuse light: three 4x4 quadratic forms per fragment, and its
+             reflections: a trilinear look-up of the prefiltered map and a bilinear one of the BRDF table per
+             fragment; float colour buffers and the linear read-back, as "tone")
   envback    environment = "studio" and background = "environment" (each pixel's view direction looked up on
              the CPU too)
-Also the crease split's cost on a 1.3 M-triangle sphere (normals split at 30 degrees against none), and the
-baked ambient occlusion of a 1.3 M-triangle scene (a sphere on a plane, read from a PLY) against loading it.
+Also the reflections alone: the same environment-lit frames with and without them, the contexts interleaved,
+wall and CPU time (steadier on shared cores). Also the crease split's cost on a 1.3 M-triangle sphere (normals
+split at 30 degrees against none), and the baked ambient occlusion of a 1.3 M-triangle scene (a sphere on a
+plane, read from a PLY) against loading it.
 Prints numbers only; timings are never asserted. On a shared machine the wall-clock ratios are wide (at a load
 of 7-11 on 2 cores the rig, which adds nothing, measured 1.04-1.75x); docs/look.md has the ratios measured with
 the contexts interleaved, in CPU seconds of one rasteriser thread (shadows 1.46x, occlusion 1.47x, studio 3.53x).
@@ -60,6 +63,38 @@ def test_look_costs_against_the_plain_frame():
             seconds[name] = best_time(lambda gl=gl, job=job: [render_frame(job, gl, i) for i in range(6)], 3) / 6
     for name, value in seconds.items():
         print(f"{name:11s} {value * 1000:7.1f} ms/frame  {value / seconds['plain']:5.2f}x plain")
+
+
+def test_reflections_cost_against_the_diffuse_environment():
+    import time
+
+    from flythrough.gl.offscreen import Offscreen
+    from flythrough.render.frame import render_frame
+    from flythrough.render.job import RenderJob
+    from flythrough.run.pipeline import Production
+    from flythrough.scene.reflections import specular_light
+    from flythrough.scene.scene import load_scene
+    from flythrough.spec.look import Look
+
+    width, height = 1280, 720
+    scene = load_scene(None, "gallery", look=Look(environment="studio"))
+    poses = orbit(6, scene.bounds.mean(axis=0), 0.4 * float(np.ptp(scene.bounds[:, 0])), 4.0)
+    production = Production.of_poses(poses, 55.0, width=width, height=height)
+    job = RenderJob(scene=scene, poses=poses, fov=production.fov, near=np.full(6, 0.1), far=np.full(6, 200.0),
+                    width=width, height=height, exposure=production.exposure)
+    start = time.process_time()
+    light = specular_light.__wrapped__(scene.environment)
+    print(f"prefiltering the studio and the BRDF table: {time.process_time() - start:.2f} s of CPU")
+    lit = {"diffuse": {}, "reflected": {"specular": light}}
+    seconds = {name: {"wall": [], "cpu": []} for name in lit}
+    for _ in range(4):
+        for name, extra in lit.items():
+            with Offscreen(width, height, hdr=True, irradiance=scene.environment.irradiance, **extra) as gl:
+                for clock, kind in ((time.perf_counter, "wall"), (time.process_time, "cpu")):
+                    seconds[name][kind].append(best_time(lambda gl=gl: [render_frame(job, gl, i) for i in range(6)],
+                                                         1, clock) / 6)
+    for name, times in seconds.items():
+        print(f"{name:9s} wall {min(times['wall']) * 1000:6.1f} ms/frame  cpu {min(times['cpu']) * 1000:6.1f} ms/frame")
 
 
 def test_crease_split_cost():
