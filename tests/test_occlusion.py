@@ -85,6 +85,20 @@ def test_refine_splits_long_triangles_and_interpolates_their_attributes():
     assert np.allclose(extra["colours"][:, 0], np.rint(out[:, 0] / 4.0 * 200), atol=1)
 
 
+
+def test_refine_makes_a_long_thin_box_strips_without_cracks():
+    """A 24 x 1.2 x 0.3 wall (the gallery's) split to edges of 0.655: closed and wound as before (no crack, the
+    same volume), and within 4x the fewest triangles that size could cover it with (equilateral ones); halving
+    every edge of its long faces again and again made 32 k."""
+    wall = trimesh.creation.box(extents=(24.0, 1.2, 0.3))
+    positions, faces, _ = occlusion.refine(wall.vertices, wall.faces, {}, 0.655)
+    split = trimesh.Trimesh(positions, faces, process=False)
+    edges = np.linalg.norm(positions[faces] - np.roll(positions[faces], 1, axis=1), axis=2)
+    assert edges.max() <= 0.655 and split.is_watertight and split.is_winding_consistent
+    assert split.volume == pytest.approx(wall.volume, rel=1e-12)
+    fewest = wall.area / (math.sqrt(3) / 4 * 0.655**2)
+    assert len(faces) < 4 * fewest, (len(faces), fewest)
+
 def _scene_with_ao(tmp_path, parts: list, **look: object):
     from flythrough.scene.scene import load_scene
 

@@ -12,7 +12,7 @@ A vertex factor is only as fine as the mesh: :func:`refine` first splits the tri
 fraction of the distance (a floor made of two triangles would otherwise get no contact shadow at all) into strips
 of triangles that size. Those are drawn in every frame, so they are as few as the size allows: llvmpipe's cost
 grows with the triangles' count and edges (halving every edge of a triangle again and again, as at first, made the
-gallery's walls 65 k slivers and its frames 2.9x as slow; the strips, 1.3x).
+gallery's walls 65 k slivers and its frames 2.9x as slow; the strips, 1.5x).
 
 Bakes are kept in the user's cache (:mod:`flythrough.output.cache`) under the scene's digest; an entry is used
 only if it is a float32 array of exactly the vertex count with every value in [0, 1].
@@ -30,7 +30,7 @@ from flythrough.output import cache
 #: Rays per vertex: a blocked share resolves to 1/48 (2 %), a level in 255 is 0.4 %.
 RAYS = 48
 _KIND = "occlusion"
-_VERSION = f"2-{RAYS}"  # of the bake and its vertices (2: the edge split): a change misses every older entry
+_VERSION = f"2-{RAYS}"  # of the bake and its vertices (2: the strips): a change misses every older entry
 _CHUNK = 1 << 16  # vertices per ray batch: 3 M rays, ~150 MB of origins and directions
 _NEAR = 0.01  # of the distance: hits closer than this are the vertex's own faces (smooth normals at an edge)
 _MAX_FACES = 4_000_000  # refine no further than this many triangles in one mesh
@@ -106,8 +106,9 @@ def _strip(ab: list[int], ac: list[int], bc: list[int], points: _Points, max_edg
 
 def _split_long_edges(positions: np.ndarray, faces: np.ndarray, own: dict[str, np.ndarray], max_edge: float
                       ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-    """The few edges a strip leaves longer than ``max_edge`` (between two rungs) halved until none is, for both
-    faces that share each; a face with one, two or three of them becomes two, three or four."""
+    """The few edges a strip leaves longer than ``max_edge`` (between two rungs): each face's longest, if long,
+    halved for both faces that share it until none is; a face with one, two or three halved edges becomes two,
+    three or four."""
     for _ in range(32):
         ends = np.sort(np.stack([faces, np.roll(faces, -1, axis=1)], axis=2), axis=2).reshape(-1, 2)
         keys, inverse = np.unique(ends[:, 0] * len(positions) + ends[:, 1], return_inverse=True)
