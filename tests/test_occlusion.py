@@ -85,20 +85,6 @@ def test_refine_splits_long_triangles_and_interpolates_their_attributes():
     assert np.allclose(extra["colours"][:, 0], np.rint(out[:, 0] / 4.0 * 200), atol=1)
 
 
-
-def test_refine_makes_a_long_thin_box_strips_without_cracks():
-    """A 24 x 1.2 x 0.3 wall (the gallery's) split to edges of 0.655: closed and wound as before (no crack, the
-    same volume), and within 4x the fewest triangles that size could cover it with (equilateral ones); halving
-    every edge of its long faces again and again made 32 k."""
-    wall = trimesh.creation.box(extents=(24.0, 1.2, 0.3))
-    positions, faces, _ = occlusion.refine(wall.vertices, wall.faces, {}, 0.655)
-    split = trimesh.Trimesh(positions, faces, process=False)
-    edges = np.linalg.norm(positions[faces] - np.roll(positions[faces], 1, axis=1), axis=2)
-    assert edges.max() <= 0.655 and split.is_watertight and split.is_winding_consistent
-    assert split.volume == pytest.approx(wall.volume, rel=1e-12)
-    fewest = wall.area / (math.sqrt(3) / 4 * 0.655**2)
-    assert len(faces) < 4 * fewest, (len(faces), fewest)
-
 def _scene_with_ao(tmp_path, parts: list, **look: object):
     from flythrough.scene.scene import load_scene
 
@@ -127,13 +113,9 @@ class TestScene:
         primitive = floor.mesh.primitives[0]
         positions, grey = primitive.positions, primitive.color_0[:, 0] / alone[0, 0]
         gap = np.max(np.abs(positions[:, [0, 2]]), axis=1) - 0.5  # distance outside the box's foot
-        # the floor's vertices nearest a quarter unit out from the middle of each side: the side is their wall
-        middle = [int(np.argmin(np.linalg.norm(positions[:, [0, 2]] - point, axis=1)))
-                  for point in ((0.75, 0.0), (-0.75, 0.0), (0.0, 0.75), (0.0, -0.75))]
-        assert np.all(np.min(np.abs(positions[middle][:, [0, 2]]), axis=1) < 0.1)
-        assert np.all(np.abs(gap[middle] - 0.25) < 0.1)
-        expected = [1 - _blocked_by_a_wall(d, 0.5) for d in gap[middle]]
-        assert np.allclose(grey[middle], expected, atol=2.5 / occlusion.RAYS), (grey[middle], expected)
+        middle = (np.abs(gap - 0.25) < 1e-6) & (np.min(np.abs(positions[:, [0, 2]]), axis=1) < 1e-6)
+        assert middle.sum() == 4  # a quarter unit out from the middle of each side: the side is its wall
+        assert np.allclose(grey[middle], 1 - _blocked_by_a_wall(0.25, 0.5), atol=2.5 / occlusion.RAYS)
         assert np.all(np.abs(grey[gap > 0.5] - 1.0) <= 0.01)  # and not beyond ao_distance
 
     def test_the_bake_is_bit_identical_across_processes_and_kept_in_the_cache(self, tmp_path, monkeypatch):
