@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
               f"render it with `flythrough render {args.output}`.\n"
               "Its [look] casts soft shadows: about 1.5x the time of a plain frame. For the finished look (tone\n"
               "mapping and baked ambient occlusion too) set preset = \"studio\" in it, or render with --look studio:\n"
-              "about 3x (1280x720 on 2 CPU cores, tests/benchmarks/bench_look.py).")
+              "about 6x (1280x720 on 2 CPU cores, tests/benchmarks/bench_look.py).")
     points = object_points(meshes)
     size = float(np.linalg.norm(np.ptp(points, axis=0))) if len(points) else 1.0
     data = shot_data(shot, folder=spec.parent, keep=COMMENTS, precision=1e-6 * (size or 1.0))

@@ -10,7 +10,7 @@ tone mapping, the CPU curve and encoding), the best of 3 passes over the poses:
              8 + 8 filter taps a pixel), no tone mapping
   studio     the studio preset (tone mapping, shadows and baked ambient occlusion, baked before the timing)
   occlusion  ambient_occlusion = "baked" alone (the factors are in the vertex colours: what it costs a frame
-             is the triangles split for them, 18 k instead of 11 k)
+             is the triangles split for them, 89 k instead of 11 k)
   eyedome    eye_dome = true (the depth read back and the 8-neighbour shading on the CPU)
   environment  environment = "studio" (its diffuse light: three 4x4 quadratic forms per fragment, and its
              reflections: a trilinear look-up of the prefiltered map and a bilinear one of the BRDF table per
@@ -23,7 +23,7 @@ split at 30 degrees against none), and the baked ambient occlusion of a 1.3 M-tr
 plane, read from a PLY) against loading it.
 Prints numbers only; timings are never asserted. On a shared machine the wall-clock ratios are wide (at a load
 of 7-11 on 2 cores the rig, which adds nothing, measured 1.04-1.75x); docs/look.md has the ratios measured with
-the contexts interleaved, in CPU seconds of one rasteriser thread (shadows 1.46x, occlusion 1.47x, studio 3.53x).
+the contexts interleaved, in CPU seconds of one rasteriser thread (shadows 1.46x, occlusion 3.24x, studio 5.96x).
 """
 
 from __future__ import annotations
