@@ -35,7 +35,7 @@ demo: $(RENDER_STAMP) system-check
 
 test: $(STAMP) system-check
 	$(BIN)/lint-imports  # the layers contract in pyproject.toml
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto --dist loadgroup  # every core (tests/conftest.py)
 
 bench: $(STAMP) system-check
 	$(BIN)/python -m pytest tests/benchmarks -s -o python_files="bench_*.py" --bench-json .bench/latest.json

@@ -6,6 +6,11 @@ hypothesis runs derandomized, so a submission's verdict does not depend on the e
 draw; locally it keeps exploring new examples (and replays failures from its database). The wall time of the run is
 printed at its end; a whole run (``make test``: no paths, no selection) also writes it to .bench/test-suite.json,
 which ``make bench`` reports beside its own figures (goal: under 5 minutes).
+
+``make test`` runs the suite on every core (pytest-xdist, ``-n auto --dist loadgroup``): each module's tests stay
+on one worker, so its module-scoped fixtures (reference renders, a browser's scene) are made once, and the tests
+marked ``xdist_group("ray")`` share one worker across modules, so at most one Ray instance runs at a time, as in
+a serial run. Each worker imports this file itself: its own cache folder, its own tmp_path root.
 """
 
 from __future__ import annotations
@@ -50,6 +55,14 @@ def update_golden(request: pytest.FixtureRequest) -> bool:
     return bool(request.config.getoption("--update-golden"))
 
 
+@pytest.hookimpl(tryfirst=True)  # before xdist's own hook reads the groups
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """A test without an ``xdist_group`` of its own is in its module's group (see the module docstring)."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))
+
+
 def pytest_sessionstart(session: pytest.Session) -> None:
     session.config.stash[_STARTED] = time.perf_counter()
 
@@ -57,7 +70,8 @@ def pytest_sessionstart(session: pytest.Session) -> None:
 def pytest_terminal_summary(terminalreporter: object, exitstatus: int, config: pytest.Config) -> None:
     """The run's wall time; a whole, passing run of the suite also keeps it for ``make bench``."""
     seconds = time.perf_counter() - config.stash[_STARTED]
-    whole = not config.invocation_params.args and not config.getoption("keyword") and not config.getoption("markexpr")
+    whole = (config.args_source == pytest.Config.ArgsSource.TESTPATHS and not config.getoption("keyword")
+             and not config.getoption("markexpr"))
     terminalreporter.write_line(f"test suite wall time: {seconds:.1f} s"
                                 + (f" (goal < {SUITE_GOAL_SECONDS} s)" if whole else ""))
     if whole and exitstatus == 0:

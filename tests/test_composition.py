@@ -476,6 +476,7 @@ def ray_instance():
     ray.shutdown()
 
 
+@pytest.mark.xdist_group("ray")  # one Ray instance at a time (tests/conftest.py)
 @pytest.mark.parametrize("feature", RENDERED)
 def test_ray_equals_a_local_render(feature: str, local_render, ray_instance, tmp_path: Path):
     spec, local = local_render(feature)

@@ -92,6 +92,7 @@ def test_two_processes_write_the_local_tree(spec, reference, tmp_path, how):
         assert not list((out_dir / ".flythrough" / "dataset" / "claims").glob("*.claim"))  # every claim released
 
 
+@pytest.mark.xdist_group("ray")  # one Ray instance at a time (tests/conftest.py)
 def test_ray_writes_the_local_tree(spec, reference, tmp_path):
     pytest.importorskip("ray")
     env = {**os.environ, "RAY_AUTH_MODE": "disabled"}
