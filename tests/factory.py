@@ -61,9 +61,21 @@ def write_spec(folder: Path, spec: str | dict | None = None, *, name: str = "sho
     return path
 
 
+#: What ``flythrough init SCENE`` wrote, by scene: (the spec's path, its text), once per test process.
+_INITS: dict[str, tuple[Path, str]] = {}
+
+
 def init_spec(folder: Path, scene: str = "shapes") -> Path:
-    """A spec of the automatic orbit of a built-in scene, written by ``flythrough init`` (a real user's start)."""
+    """A spec of the automatic orbit of a built-in scene, written by ``flythrough init`` (a real user's start).
+
+    The command runs once per test process and scene (its output depends on nothing else); later specs are its
+    text with the spec's path (in its comments) changed, which saves the suite a process start per spec."""
     spec = Path(folder) / "shot.toml"
-    made = run_cli("init", scene, "-o", spec)
-    assert made.returncode == 0, made.stderr
+    if scene not in _INITS:
+        made = run_cli("init", scene, "-o", spec)
+        assert made.returncode == 0, made.stderr
+        _INITS[scene] = spec, spec.read_text(encoding="utf-8")
+        return spec
+    first, text = _INITS[scene]
+    spec.write_text(text.replace(str(first), str(spec)), encoding="utf-8")
     return spec

@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 import trimesh
 from cli_helpers import run_cli
+from factory import init_spec
 from PIL import Image
 from sandbox import clean_error, outside, snapshot
 
@@ -392,9 +393,7 @@ def _obj(path: Path, vertices, faces) -> Path:
 @pytest.mark.parametrize("scale", [1e90, 1e100, 1e150, 1e13])
 def test_a_mesh_with_huge_coordinates_is_refused_before_the_collision_engine(tmp_path, scale):
     mesh = _obj(tmp_path / "huge.obj", [[scale, 0, 0], [0, scale, 0], [0, 0, scale]], [[1, 2, 3]])
-    spec = tmp_path / "shot.toml"
-    made = run_cli("init", "shapes", "-o", spec)
-    assert made.returncode == 0, made.stderr
+    spec = init_spec(tmp_path)
     spec.write_text(spec.read_text().replace('builtin = "shapes"', f"mesh = {str(mesh)!r}"))
     for command in (("validate", spec), ("init", mesh, "-o", tmp_path / "other.toml")):
         result = run_cli(*command)
@@ -522,8 +521,7 @@ def test_a_point_cloud_header_promising_more_than_its_file_is_refused(tmp_path, 
         else:
             data[107:111] = struct.pack("<I", 10**9)
         path.write_bytes(bytes(data))
-    spec = tmp_path / "shot.toml"
-    assert run_cli("init", "shapes", "-o", spec).returncode == 0
+    spec = init_spec(tmp_path)
     spec.write_text(spec.read_text().replace('builtin = "shapes"', f"mesh = {str(path)!r}"))
     started = time.monotonic()
     result = run_cli("validate", spec, timeout=60)
