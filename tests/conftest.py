@@ -55,12 +55,22 @@ def update_golden(request: pytest.FixtureRequest) -> bool:
     return bool(request.config.getoption("--update-golden"))
 
 
+def _group(item: pytest.Item) -> str:
+    mark = item.get_closest_marker("xdist_group")
+    return mark.args[0] if mark.args else mark.kwargs["name"]
+
+
 @pytest.hookimpl(tryfirst=True)  # before xdist's own hook reads the groups
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """A test without an ``xdist_group`` of its own is in its module's group (see the module docstring)."""
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """A test without an ``xdist_group`` of its own is in its module's group (see the module docstring). Spread
+    over workers, the groups holding a ``slow`` test start first (xdist hands groups out in collection order), so
+    the longest (the Ray tests, the browser's) never run alone at the end; a serial run keeps the order."""
     for item in items:
         if item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))
+    if getattr(config, "workerinput", None) is not None:
+        slow = {_group(item) for item in items if item.get_closest_marker("slow")}
+        items.sort(key=lambda item: _group(item) not in slow)  # stable: the order within a group is kept
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:

@@ -31,7 +31,7 @@ from render_helpers import needs_gl
 
 from flythrough.errors import InputError, RenderError
 
-pytestmark = [*needs_gl, pytest.mark.xdist_group("ray")]  # one Ray instance at a time (tests/conftest.py)
+pytestmark = [*needs_gl, pytest.mark.slow, pytest.mark.xdist_group("ray")]  # one Ray instance at a time
 COUNT = 36
 #: The whole shot: the node-loss test needs a render long enough for the second node's actor to start.
 LONG = 180
