@@ -8,7 +8,7 @@ printed at its end; a whole run (``make test``: no paths, no selection) also wri
 which ``make bench`` reports beside its own figures (goal: under 5 minutes).
 
 ``make test`` runs the suite on every core (pytest-xdist, ``-n auto --dist loadgroup``): each module's tests stay
-on one worker, so its module-scoped fixtures (reference renders, a browser's scene) are made once, and the tests
+on one worker, so its module-scoped fixtures (reference renders, a Ray cluster) are made once, and the tests
 marked ``xdist_group("ray")`` share one worker across modules, so at most one Ray instance runs at a time, as in
 a serial run. Each worker imports this file itself: its own cache folder, its own tmp_path root.
 """
