@@ -207,7 +207,9 @@ class Collider:
             normal[others] = self._pseudo_normals(face[sided[others]], corners[others])
         behind = np.einsum("ij,ij->i", points[sided] - nearest, normal) < 0
         result[sided[behind]] = g.component[face[sided[behind]]]
-        rest = np.setdiff1d(np.arange(len(points)), sided)
+        unsided = np.ones(len(points), dtype=bool)
+        unsided[sided] = False
+        rest = np.flatnonzero(unsided)  # a mask, not setdiff1d: its sort was 2.2 of 6.0 s of a moving shot's poses
         if len(rest):
             result[rest] = self._probe(points[rest])
         return result
