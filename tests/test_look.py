@@ -460,13 +460,30 @@ class TestRendered:
         check_image("bunny-studio", read_png(tmp_path / "frame_000000.png"), test_name=request.node.name,
                     update=update_golden)
 
-def test_a_gltf_export_with_the_scene_refuses_a_look_it_cannot_carry(tmp_path):
+def test_a_gltf_export_with_the_scene_refuses_the_look_fields_it_cannot_carry(tmp_path):
     spec = write_spec(tmp_path, replace={"[scene]": "[look]\npreset = \"studio\"\n\n[scene]"})
     result = run_cli("poses", spec, "-o", tmp_path / "shot.glb", "--with-scene")
-    assert result.returncode == 2 and "[look]" in result.stderr and "Traceback" not in result.stderr
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "look.tone_mapping, look.ambient_occlusion cannot be carried into glTF" in result.stderr
     assert not (tmp_path / "shot.glb").exists()
     assert run_cli("poses", spec, "-o", tmp_path / "camera.glb").returncode == 0  # the camera alone is fine
 
+
+def test_a_gltf_export_with_the_scene_carries_the_look_rig_and_its_shadow(tmp_path):
+    """init's [look] (shadows only) exports: the rebalanced rig's intensities, the key light marked as the one
+    casting (with its softness), and the ambient at the look's share of [scene] ambient."""
+    from gltf_helpers import raw_gltf
+
+    spec = write_spec(tmp_path, replace={"[scene]": "[look]\nshadows = true\nshadow_softness = 4.0\n\n[scene]\n"
+                                                    "ambient = 0.5"})
+    result = run_cli("poses", spec, "-o", tmp_path / "shot.glb", "--with-scene")
+    assert result.returncode == 0, result.stderr
+    document, _ = raw_gltf((tmp_path / "shot.glb").read_bytes())
+    lights = document["extensions"]["KHR_lights_punctual"]["lights"]
+    assert [light["intensity"] for light in lights] == [3.0, 0.5, 0.6, 0.15]  # key, fill, back, headlight
+    assert lights[0]["extras"] == {"casts_shadow": True, "shadow_softness_degrees": 4.0}
+    assert all("extras" not in light for light in lights[1:])
+    assert document["scenes"][0]["extras"]["ambient"] == pytest.approx(0.5 * 0.4)
 
 
 def test_a_resampled_projection_renders_with_a_look(tmp_path):

@@ -148,15 +148,34 @@ def _encode(kind: str, production: object, args: argparse.Namespace, objects: di
     from flythrough.export.gltf import gltf_bytes
 
     scene = shot.scene
-    if args.with_scene and shot.look is not None:
-        raise InputError(f"{args.spec}: [look] (tone mapping, shadows, the rebalanced light rig) cannot be carried "
-                         "into glTF; export --with-scene from a spec without [look], or the camera alone")
-    extras = {"lights": scene.lights, "background": scene.background, "ambient": scene.ambient}
+    look = shot.look
+    if args.with_scene and look is not None:
+        _refuse_what_gltf_cannot_carry(args.spec, look)
+    from flythrough.scene.scene import rig_lights
+
+    extras = {"lights": scene.lights, "background": scene.background,
+              "ambient": scene.ambient * rig_lights(look is not None)[1], "look_rig": look is not None,
+              "shadow_softness": look.shadow_softness if look is not None and look.shadows else None}
     return gltf_bytes(poses, width=out.width, height=out.height, fps=out.fps, near=near, far=far, up=scene.up,
                       binary=args.output.suffix.lower() != ".gltf", scene=_meshes(shot) if args.with_scene else None,
                       objects=nodes if args.with_scene else None, lens=production.lens,
                       ortho_height=production.ortho_height, crease=scene.crease,
                       **(extras if args.with_scene else {}))
+
+
+def _refuse_what_gltf_cannot_carry(spec: object, look: object) -> None:
+    """InputError naming the [look] fields a glTF scene has no place for; its rebalanced rig and the key
+    light's shadow it carries (as lights and a note on the key light)."""
+    uncarried = [name for name, given in (("tone_mapping", look.tone_mapping != "none"),
+                                          ("exposure", look.exposure != 0.0),
+                                          ("ambient_occlusion", look.ambient_occlusion != "off"),
+                                          ("environment", look.environment is not None),
+                                          ("eye_dome", look.eye_dome)) if given]
+    if uncarried:
+        fields = ", ".join(f"look.{name}" for name in uncarried)
+        raise InputError(f"{spec}: {fields} cannot be carried into glTF (it has no tone mapping, exposure, baked "
+                         "occlusion, environment or eye-dome); export --with-scene without them (the rig and "
+                         "shadows of a [look] are carried), or the camera alone")
 
 
 def _object_nodes(shot: object, objects: dict) -> dict:

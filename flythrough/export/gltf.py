@@ -60,6 +60,8 @@ def gltf_bytes(
     scene: object | None = None,
     objects: Mapping[str, np.ndarray] | None = None,
     lights: bool = False,
+    look_rig: bool = False,
+    shadow_softness: float | None = None,
     background: tuple[float, float, float] | None = None,
     ambient: float | None = None,
     name: str = "flythrough camera",
@@ -75,7 +77,9 @@ def gltf_bytes(
     objects : node name -> (N, 4, 4) world transforms (the spec's world) per frame: those nodes of ``scene`` are
     animated too (translation, rotation, scale samplers on the camera's keys);
     lights : add flythrough's default lights (KHR_lights_punctual): the three world-fixed directional lights
-    and the headlight, a child of the camera; background, ambient : the scene's, kept in the scene's extras.
+    and the headlight, a child of the camera (``look_rig``: the rig as a [look] rebalances it);
+    background, ambient : the scene's, kept in the scene's extras; shadow_softness : degrees, when the [look]
+    casts the key light's shadow (glTF's lights say nothing of shadows: a note in the key light's extras).
     lens : the shot's projection; ortho_height : (N,) an orthographic camera's frame height per frame;
     crease : the spec's crease angle (degrees): the scene's normals split where the renderer splits them.
     """
@@ -92,7 +96,7 @@ def gltf_bytes(
         gltf.asset.generator = "flythrough (the scene as flythrough draws it)"
         add_scene(writer, scene, world=world, up=np.asarray(up, dtype=np.float64), keep=set(objects or ()),
                   crease=crease)
-    headlight = _lights(writer, world, up) if lights else None
+    headlight = _lights(writer, world, up, look_rig, shadow_softness) if lights else None
     looks = {"background": None if background is None else [float(c) for c in background],
              "ambient": None if ambient is None else float(ambient)}
     if any(value is not None for value in looks.values()):
@@ -150,19 +154,23 @@ def gltf_bytes(
     return writer.to_bytes(binary=binary)
 
 
-def _lights(writer: GltfWriter, world: np.ndarray, up: tuple[float, float, float]) -> int:
+def _lights(writer: GltfWriter, world: np.ndarray, up: tuple[float, float, float], look_rig: bool,
+            shadow_softness: float | None) -> int:
     """flythrough's default rig as KHR_lights_punctual directional lights (white, the renderer's intensities,
     each shining along its node's -Z like pyrender's): the world-fixed ones as root nodes, the headlight as a
     node to put under the camera. Returns the headlight's node index."""
-    from flythrough.scene.scene import HEADLIGHT, rig_poses
+    from flythrough.scene.scene import rig_lights, rig_poses
 
     p = writer.pygltflib
-    rig = rig_poses(np.asarray(up, dtype=np.float64))
+    rig = rig_poses(np.asarray(up, dtype=np.float64), look_rig)
+    headlight = rig_lights(look_rig)[0]
     names = ("key", "fill", "back")
     lights = [{"type": "directional", "name": f"flythrough {n} light", "color": [1.0, 1.0, 1.0],
                "intensity": float(intensity)} for n, (_, intensity) in zip(names, rig, strict=True)]
     lights.append({"type": "directional", "name": "flythrough headlight", "color": [1.0, 1.0, 1.0],
-                   "intensity": float(HEADLIGHT)})
+                   "intensity": float(headlight)})
+    if shadow_softness is not None:  # the key light, the only one that casts in flythrough's render
+        lights[0]["extras"] = {"casts_shadow": True, "shadow_softness_degrees": float(shadow_softness)}
     writer.gltf.extensions = {**(writer.gltf.extensions or {}), _LIGHTS: {"lights": lights}}
     writer.uses(_LIGHTS)
     for index, ((pose, _), label) in enumerate(zip(rig, names, strict=True)):

@@ -187,6 +187,11 @@ def _look_settings(look: Look) -> dict:
     return settings
 
 
+def rig_lights(look: bool) -> tuple[float, float]:
+    """(headlight intensity, share of [scene] ambient) of the default rig, plain or rebalanced for a [look]."""
+    return (_LOOK_HEADLIGHT, _LOOK_AMBIENT) if look else (HEADLIGHT, 1.0)
+
+
 def rig_poses(up: np.ndarray, look: bool = False) -> list[tuple[np.ndarray, float]]:
     """Light-to-world poses (a directional light shines along its -Z) and intensities of the fixed rig
     (``look``: rebalanced for the [look], the key light first)."""
@@ -249,7 +254,7 @@ def load_scene(
         raise SceneError(f"crease_angle={crease_angle!r} must be between 0 and 180 degrees")
     crease = float(crease_angle)
     background = _colour(background, "background", 3)
-    ambient_level = float(_colour([ambient], "ambient", 1)[0]) * (_LOOK_AMBIENT if look is not None else 1.0)
+    ambient_level = float(_colour([ambient], "ambient", 1)[0]) * rig_lights(look is not None)[1]
     up_vector = np.asarray(up, dtype=np.float64).reshape(-1)
     if up_vector.shape != (3,) or not np.linalg.norm(up_vector) > 0:
         raise SceneError(f"up={up!r} must be a non-zero 3-vector")
@@ -295,7 +300,7 @@ def load_scene(
         light = pyrender.DirectionalLight(color=np.ones(3), intensity=intensity)
         light.casts_shadow = number == 0  # the key light (flythrough.gl.offscreen: the leading casters)
         scene.add(light, pose=pose)
-    head = _LOOK_HEADLIGHT if look is not None else HEADLIGHT
+    head = rig_lights(look is not None)[0]
     if rig:
         headlight = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=head))
         headlight.light.casts_shadow = False
