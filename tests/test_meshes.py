@@ -92,6 +92,89 @@ def test_an_indexed_ply_skips_trimeshs_processing_and_a_triangle_soup_is_still_m
     assert len(loaded.vertices) == 8  # merged, so shaded smooth as before
 
 
+def _edge_set(pairs, edges):
+    return set(map(tuple, np.column_stack([pairs, edges]).tolist()))
+
+
+def test_shared_edges_are_trimeshs_face_adjacency_on_any_soup():
+    """Random soups (edges used once, twice and three times, degenerate faces with a repeated vertex), a box,
+    a sphere: the same face pairs and edges as trimesh's face_adjacency."""
+    from flythrough.scene.meshes import shared_edges
+
+    rng = np.random.default_rng(11)
+    soups = [trimesh.Trimesh(rng.random((10, 3)), rng.integers(0, 10, (rng.integers(1, 50), 3)), process=False)
+             for _ in range(40)]
+    for mesh in [*soups, trimesh.creation.box(), trimesh.creation.icosphere(3)]:
+        pairs, edges = shared_edges(mesh.faces)
+        assert (pairs[:, 0] < pairs[:, 1]).all() and (edges[:, 0] <= edges[:, 1]).all()
+        assert len(pairs) == len(mesh.face_adjacency)
+        assert _edge_set(pairs, edges) == _edge_set(mesh.face_adjacency, mesh.face_adjacency_edges)
+
+
+@pytest.mark.parametrize("tamper", ["face out of range", "normals too long", "normals short"])
+@pytest.mark.parametrize("mesh", ["box", "sphere"])
+def test_the_crease_split_and_normals_are_read_back_from_the_cache_as_computed(mesh, tamper, monkeypatch,
+                                                                              tmp_path):
+    """A box splits at its 90-degree edges, a smooth sphere not at all (stored as 'nothing split'); the second
+    call reads the split and its vertex normals back without the edge search or the normals; a tampered entry
+    is a miss and computed again."""
+    from flythrough.output import cache
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(meshes, "_CACHED_FACES", 1)
+    geometry = trimesh.creation.box() if mesh == "box" else trimesh.creation.icosphere(4)
+    source, faces = meshes.crease_split(geometry, 30.0)
+    expected = source, faces, vertex_normals(geometry.vertices[source], faces)
+    first = meshes.shading(geometry, 30.0, "scene-content")
+    split, normals = meshes.crease_split, meshes.vertex_normals
+    monkeypatch.setattr(meshes, "crease_split", lambda *args: pytest.fail("split again although cached"))
+    monkeypatch.setattr(meshes, "vertex_normals", lambda *args: pytest.fail("normals again although cached"))
+    second = meshes.shading(geometry, 30.0, "scene-content")
+    for got in (first, second):
+        for array, want in zip(got, expected, strict=True):
+            np.testing.assert_array_equal(array, want)
+    assert (len(source) > len(geometry.vertices)) == (mesh == "box")
+    (entry,) = (tmp_path / "flythrough").glob("shading-*.npz")
+    with np.load(entry) as stored:
+        arrays = dict(stored)
+    if tamper == "face out of range":
+        arrays["faces"] = arrays["faces"] + len(source) if len(arrays["faces"]) else np.ones((2, 3), np.uint32)
+    elif tamper == "normals too long":
+        arrays["normals"] = arrays["normals"] * 2
+    else:
+        arrays["normals"] = arrays["normals"][1:]
+    np.savez(entry, **arrays)
+    calls = []
+    monkeypatch.setattr(meshes, "crease_split", lambda *args: calls.append(1) or split(*args))
+    monkeypatch.setattr(meshes, "vertex_normals", normals)
+    again = meshes.shading(geometry, 30.0, "scene-content")
+    assert calls == [1]
+    for array, want in zip(again, expected, strict=True):
+        np.testing.assert_array_equal(array, want)
+    assert cache.load("shading", entry.stem.split("-")[1]) is not None  # stored anew
+
+
+def test_the_smooth_shortcut_only_says_smooth_where_trimesh_finds_no_sharper_edge():
+    """_surely_smooth (no edge search) against trimesh's face_adjacency_angles: whenever it says smooth, no
+    adjacent faces meet at more than the crease; on a fine sphere it does say so (the scan's shortcut), on a
+    box or with a degenerate face it leaves the decision to the edge search."""
+    rng = np.random.default_rng(4)
+    said = []
+    for subdivisions, noise, crease in [(4, 0.0, 30.0), (2, 0.0, 30.0), (1, 0.0, 25.0), (3, 0.05, 20.0),
+                                        (3, 0.02, 10.0), (4, 0.01, 5.0), (2, 0.1, 45.0)]:
+        sphere = trimesh.creation.icosphere(subdivisions)
+        mesh = trimesh.Trimesh(sphere.vertices * rng.uniform(1 - noise, 1 + noise, (len(sphere.vertices), 1)),
+                               sphere.faces)
+        smooth = meshes._surely_smooth(mesh.face_normals, mesh.faces, len(mesh.vertices), crease)
+        assert not smooth or (mesh.face_adjacency_angles <= np.radians(crease)).all()
+        said.append(smooth)
+    assert said[0] and not all(said)
+    box = trimesh.creation.box()
+    assert not meshes._surely_smooth(box.face_normals, box.faces, len(box.vertices), 100.0)
+    flat = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [2, 0, 0]], [[0, 1, 2], [0, 1, 3]], process=False)
+    assert not meshes._surely_smooth(flat.face_normals, flat.faces, 4, 30.0)  # a zero-area face
+
+
 def _soup(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     """An STL's triangle soup, merged on load as trimesh (and flythrough's loader) merges it."""
     return trimesh.Trimesh(mesh.vertices[mesh.faces].reshape(-1, 3), np.arange(3 * len(mesh.faces)).reshape(-1, 3))
