@@ -26,6 +26,7 @@ import numpy as np
 
 from flythrough.errors import RenderError
 from flythrough.gl.look import directional_shadow_view, look_program_cache
+from flythrough.gl.post import Finish, Post, View, view_rays
 from flythrough.gl.platform import load_pyrender, missing_message, select_platform
 
 _SHADERS = Path(__file__).with_name("shaders")
@@ -174,6 +175,12 @@ def _renderer_class(pyrender: ModuleType) -> type:
         _look = None  # the look's shader cache (flythrough.gl.look), made on first use
         _casters = 0  # how many of the scene's directional lights (the first ones) cast shadows
         stereo_eye = None  # (centre (3,), up (3,), signed radius): meshes as that ODS eye sees them
+        finish: Finish | None = None  # the look's post pass (flythrough.gl.post), None: the colour read back
+        post_mode = None  # "view": the next render finished to bytes, "add": added to the frame's sum
+        post_first = False  # the view added starts the sum
+        post_background = np.zeros(3, dtype=np.float32)  # linear light behind partly covered pixels
+        post_alpha = False  # the finished bytes keep the coverage as alpha
+        _post = None  # the pass's GL objects, made on first use
         _stereo_programs: set = frozenset()
 
         def render(self, scene: object, flags: int, seg_node_map: dict | None = None) -> object:
@@ -250,6 +257,8 @@ def _renderer_class(pyrender: ModuleType) -> type:
             for cache in (self._points, self._look):
                 if cache is not None:
                     cache.clear()
+            if self._post is not None:
+                self._post.delete()
             super().delete()
 
         def _configure_main_framebuffer(self) -> None:
@@ -284,17 +293,42 @@ def _renderer_class(pyrender: ModuleType) -> type:
                                       f"--ssaa or msaa")
             self._main_fb_dims = dims
 
-        def _read_main_framebuffer(self, scene: object, flags: int) -> tuple[np.ndarray, np.ndarray | None]:
+        def post(self) -> Post:
+            """The post pass of this renderer's context (made on first use)."""
+            if self._post is None:
+                self._post = Post(self.finish or Finish(), hdr=self.hdr)
+            return self._post
+
+        def view(self, scene: object) -> View:
+            """The post pass's view of the scene's main camera."""
+            node = scene.main_camera_node
+            camera = node.camera
+            projection = camera.get_projection_matrix(self.viewport_width, self.viewport_height)
+            return View(near=float(camera.znear), far=float(camera.zfar), orthographic=_orthographic(camera),
+                        rays=view_rays(projection, scene.get_pose(node)))
+
+        def _read_main_framebuffer(self, scene: object, flags: int) -> tuple[np.ndarray | None, np.ndarray | None]:
             width, height = self._main_fb_dims
-            bits = GL.GL_COLOR_BUFFER_BIT | (GL.GL_DEPTH_BUFFER_BIT if self.read_depth else 0)
+            mode = self.post_mode
+            dome = mode is not None and self.finish is not None and self.finish.eye_dome is not None
+            bits = GL.GL_COLOR_BUFFER_BIT | (GL.GL_DEPTH_BUFFER_BIT if self.read_depth or dome else 0)
+            target = self._main_fb if mode is None else self.post().view_buffer(width, height)
             GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb_ms)
-            GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._main_fb)
+            GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, target)
             GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, bits, GL.GL_NEAREST)
-            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
+            color = None
+            if mode == "view":
+                color = self.post().finish_view(self.view(scene), background=self.post_background,
+                                                alpha=self.post_alpha)
+            elif mode == "add":
+                self.post().add_view(self.view(scene), first=self.post_first)
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, target)
             GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
-            kind = np.float32 if self.hdr else np.uint8
-            raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_FLOAT if self.hdr else GL.GL_UNSIGNED_BYTE)
-            color = np.frombuffer(raw, dtype=kind).reshape(height, width, 4)[::-1]
+            if mode is None:
+                kind = np.float32 if self.hdr else np.uint8
+                raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGBA,
+                                      GL.GL_FLOAT if self.hdr else GL.GL_UNSIGNED_BYTE)
+                color = np.frombuffer(raw, dtype=kind).reshape(height, width, 4)[::-1]
             if not self.read_depth:
                 return color, None
             raw = GL.glReadPixels(0, 0, width, height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
@@ -329,18 +363,21 @@ class Offscreen:
     shadows : the lights' soft shadows (:class:`Shadows`), None: no shadows
     irradiance : (3, 4, 4) an environment's diffuse light, one quadratic form of the world normal per colour
     (:mod:`flythrough.gl.look`), None: none
+    finish : the look's post pass (:mod:`flythrough.gl.post`: eye-dome, environment behind, tone curve, sRGB) for
+    :meth:`render_finished`, :meth:`add_sample` and the ``finish_*`` methods; None: only :meth:`render`
 
-    Use as a context manager; :meth:`render` returns a :class:`Frame`.
+    Use as a context manager; :meth:`render` returns a :class:`Frame` of the colour as drawn.
     """
 
     def __init__(self, width: int, height: int, *, msaa: int = 4, platform: str | None = None, hdr: bool = False,
-                 shadows: Shadows | None = None, irradiance: np.ndarray | None = None) -> None:
+                 shadows: Shadows | None = None, irradiance: np.ndarray | None = None,
+                 finish: Finish | None = None) -> None:
         if width < 1 or height < 1:
             raise RenderError(f"image size {width}x{height} must be at least 1x1 pixels")
         if msaa not in (0, 1, 2, 4, 8):
             raise RenderError(f"msaa={msaa!r} is not supported; expected 0, 1, 2, 4 or 8 samples")
         self.width, self.height, self.msaa = int(width), int(height), int(msaa)
-        self.hdr, self.shadows = bool(hdr), shadows
+        self.hdr, self.shadows, self.finish = bool(hdr), shadows, finish
         self.irradiance = None if irradiance is None else np.asarray(irradiance, dtype=np.float64).reshape(3, 4, 4)
         self.platform_name = select_platform(platform)
         self._pyrender = load_pyrender(self.platform_name)
@@ -357,7 +394,7 @@ class Offscreen:
         self._renderer = _renderer_class(self._pyrender)(self.width, self.height)
         self._renderer.samples = 0 if self.msaa == 1 else self.msaa
         self._renderer.hdr, self._renderer.shadows = self.hdr, self.shadows
-        self._renderer.irradiance = self.irradiance
+        self._renderer.irradiance, self._renderer.finish = self.irradiance, self.finish
         return self
 
     def _make_platform(self) -> object:
@@ -411,25 +448,68 @@ class Offscreen:
         depth : also read back the linear depth
         flags : extra pyrender ``RenderFlags`` (e.g. shadows, flat shading)
         """
+        color, depth_image = self._draw(scene, depth=depth, flags=flags, mode=None)
+        return Frame(color=color if alpha or self.hdr else color[..., :3], depth=depth_image)
+
+    def render_finished(self, scene: object, *, background: np.ndarray, alpha: bool = False, depth: bool = False,
+                        flags: int = 0) -> Frame:
+        """Render one view and finish it by the post pass on the GPU: a :class:`Frame` of sRGB bytes, over
+        ``background`` (3,) linear light (or its coverage as alpha), as :meth:`render`'s otherwise."""
+        self._post_settings(background, alpha)
+        color, depth_image = self._draw(scene, depth=depth, flags=flags, mode="view")
+        return Frame(color=color if alpha else color[..., :3], depth=depth_image)
+
+    def add_sample(self, scene: object, *, first: bool, flags: int = 0) -> None:
+        """Render one sample view of a frame and add it (eye-domed) to the frame's sum on the GPU; ``first``
+        starts a new sum. :meth:`finish_samples` finishes their mean."""
+        self._require("add_sample")
+        self._renderer.post_first = first
+        self._draw(scene, depth=False, flags=flags, mode="add")
+
+    def finish_samples(self, count: int, scene: object, *, background: np.ndarray, alpha: bool) -> np.ndarray:
+        """(h, w, 3|4) uint8: the mean of the ``count`` samples added, finished as :meth:`render_finished`'s; the
+        environment behind it as the scene's main camera sees it now."""
+        self._require("finish_samples")
+        renderer = self._renderer
+        color = renderer.post().finish_sum(count, renderer.view(scene), background=background, alpha=alpha)
+        return color if alpha else color[..., :3]
+
+    def finish_image(self, rgba: np.ndarray, *, background: np.ndarray, alpha: bool) -> np.ndarray:
+        """(h, w, 3|4) uint8 of an (h, w, 4) float32 image in linear light premultiplied by coverage: exposure and
+        tone curve over ``background`` (a resampled projection's frame: no eye-dome, no environment behind)."""
+        self._require("finish_image")
+        color = self._renderer.post().finish_image(rgba, background=background, alpha=alpha)
+        return color if alpha else color[..., :3]
+
+    def _post_settings(self, background: np.ndarray, alpha: bool) -> None:
+        self._require("render_finished")
+        self._renderer.post_background = np.asarray(background, dtype=np.float32)[:3]
+        self._renderer.post_alpha = alpha
+
+    def _require(self, name: str) -> None:
+        if self._renderer is None:
+            raise RenderError(f"Offscreen.{name} called outside its `with` block")
+
+    def _draw(self, scene: object, *, depth: bool, flags: int, mode: str | None) -> tuple:
+        """(colour, depth) of one view drawn by pyrender, read back (``mode`` None) or through the post pass."""
         from OpenGL.error import GLError
 
-        if self._renderer is None:
-            raise RenderError("Offscreen.render called outside its `with` block")
+        self._require("render")
         pyrender = self._pyrender
-        self._renderer.read_depth = depth
+        self._renderer.read_depth, self._renderer.post_mode = depth, mode
         bits = flags | pyrender.RenderFlags.OFFSCREEN | pyrender.RenderFlags.RGBA
         shaded = not flags & (pyrender.RenderFlags.FLAT | pyrender.RenderFlags.SEG)
         if self.shadows is not None and shaded:
             bits |= pyrender.RenderFlags.SHADOWS_DIRECTIONAL | pyrender.RenderFlags.SHADOWS_SPOT
         background = scene.bg_color
         if self.hdr:
-            scene.bg_color = np.zeros(4)  # coverage 0: the caller composites its background in linear light
+            scene.bg_color = np.zeros(4)  # coverage 0: the background is composited in linear light
         try:
-            color, depth_image = self._renderer.render(scene, bits)
+            return self._renderer.render(scene, bits)
         except GLError as error:
             operation = getattr(error.baseOperation, "__name__", "a GL call")
             raise RenderError(f"OpenGL failed rendering a {self.width}x{self.height} frame: "
                               f"{error.description!r} in {operation} (out of memory?)") from None
         finally:
             scene.bg_color = background
-        return Frame(color=color if alpha or self.hdr else color[..., :3], depth=depth_image)
+            self._renderer.post_mode = None

@@ -20,8 +20,6 @@ from flythrough.animation.exposure import Exposure
 from flythrough.animation.lens import orthographic_projections, projections
 from flythrough.errors import RenderError
 from flythrough.gl.offscreen import Frame, Offscreen
-from flythrough.render.eyedome import eye_dome_factor
-from flythrough.render.tonemap import tone_map
 
 #: Resolution of the linear-light -> sRGB table (levels of the averaged linear value).
 _ENCODE_STEPS = 65535
@@ -84,15 +82,6 @@ class LinearAverage:
             self._first = None
         self._sum += to_linear(color)
 
-    def add_linear(self, rgba: np.ndarray) -> None:
-        """Add an (h, w, 4) float32 image already in linear light, premultiplied (an HDR context's)."""
-        self._count += 1
-        self._sum = rgba.copy() if self._sum is None else self._sum + rgba
-
-    def linear_mean(self) -> np.ndarray:
-        """The mean of the images given to :meth:`add_linear`, float32 (h, w, 4)."""
-        return self._sum * np.float32(1.0 / self._count)
-
     def mean(self) -> np.ndarray:
         """The average as sRGB uint8 of the images' shape (the image itself when there was one)."""
         if self._count == 0:
@@ -135,6 +124,10 @@ def render_exposure(
     scene : a :class:`flythrough.scene.scene.Scene`; centre : the frame's own pose (4, 4) and fov (degrees), whose
     pinhole render gives the depth map (rendered once more when no sample is the centre one). An orthographic
     camera: the exposure's ``ortho_height`` per sample, and ``ortho_height`` the centre's.
+
+    With a look (``gl.finish``, or an HDR context) each view goes through the GPU post pass
+    (:mod:`flythrough.gl.post`): an HDR frame's samples are summed on the GPU and finished once (the tone curve
+    after the average), an 8-bit one's eye-domed views are averaged here as any frame's.
     """
     width, height = gl.width, gl.height
     aspect = width / height
@@ -143,15 +136,20 @@ def render_exposure(
     objects = exposure.objects
     ortho = exposure.ortho_height
     background = np.asarray(scene.pyrender.bg_color, dtype=np.float64)
+    post = gl.hdr or gl.finish is not None
+    behind = linear_background(scene.pyrender)
     if k == 1 and not exposure.lens[index].any() and not exposure.jitter.any():
         place_nodes(scene.pyrender, nodes, {name: samples[index, 0] for name, (samples, _) in objects.items()})
         scene.set_camera(exposure.camera_to_world[index, 0], fov=exposure.fov[index, 0], near=near, far=far,
                          aspect=aspect, projection=None if ortho is None else orthographic_projections(
                              ortho[index], width=width, height=height, near=near, far=far)[0])
-        frame = _rendered(gl, scene, alpha=alpha, depth=depth)
-        if gl.hdr:  # straight colour already: the tone mapping divides by coverage
-            return Frame(color=finish(frame.color, scene, alpha=alpha), depth=frame.depth)
-        return Frame(color=straight_colour(frame.color, background), depth=frame.depth) if alpha else frame
+        if post:
+            frame = gl.render_finished(scene.pyrender, background=behind, alpha=alpha, depth=depth)
+        else:
+            frame = gl.render(scene.pyrender, alpha=alpha, depth=depth)
+        if alpha and not gl.hdr:  # an HDR frame's bytes are straight colour already
+            return Frame(color=straight_colour(frame.color, background), depth=frame.depth)
+        return frame
     if ortho is not None:
         matrices = orthographic_projections(ortho[index], width=width, height=height, near=near, far=far,
                                             jitter=exposure.jitter)
@@ -163,11 +161,14 @@ def render_exposure(
         place_nodes(scene.pyrender, nodes, {name: poses[index, sample] for name, (poses, _) in objects.items()})
         scene.set_camera(exposure.camera_to_world[index, sample], fov=exposure.fov[index, sample], near=near,
                          far=far, aspect=aspect, projection=matrices[sample])
-        color = _rendered(gl, scene, alpha=alpha, depth=False).color
         if gl.hdr:
-            average.add_linear(color)
+            gl.add_sample(scene.pyrender, first=sample == 0)
+            continue
+        if post:
+            color = gl.render_finished(scene.pyrender, background=behind, alpha=alpha).color
         else:
-            average.add(straight_colour(color, background) if alpha else color)
+            color = gl.render(scene.pyrender, alpha=alpha).color
+        average.add(straight_colour(color, background) if alpha else color)
     depth_image = None
     if depth:
         pose, fov = centre
@@ -175,58 +176,16 @@ def render_exposure(
         scene.set_camera(pose, fov=fov, near=near, far=far, aspect=aspect, projection=None if ortho is None else
                          orthographic_projections(ortho_height, width=width, height=height, near=near, far=far)[0])
         depth_image = gl.render(scene.pyrender, alpha=alpha, depth=True).depth
-    color = finish(average.linear_mean(), scene, alpha=alpha) if gl.hdr else average.mean()
+    if gl.hdr:
+        color = gl.finish_samples(k, scene.pyrender, background=behind, alpha=alpha)
+    else:
+        color = average.mean()
     return Frame(color=color, depth=depth_image)
 
 
-def _rendered(gl: Offscreen, scene: object, *, alpha: bool, depth: bool) -> Frame:
-    """One view as ``gl`` draws it, with the look's eye-dome lighting from its own depth (then read back too)."""
-    look = scene.look
-    dome = look is not None and look.eye_dome
-    frame = gl.render(scene.pyrender, alpha=alpha, depth=depth or dome)
-    if not dome:
-        return frame
-    factor = eye_dome_factor(frame.depth, strength=look.eye_dome_strength, radius=look.eye_dome_radius)
-    shaded = frame.color.copy()
-    darker = factor < 1.0  # only these pixels change (flat areas keep their colour exactly)
-    rgb, kept = shaded[darker, :3], factor[darker][:, None]
-    # sRGB bytes darken in linear light; an HDR context's linear light (premultiplied) directly; alpha kept
-    shaded[darker, :3] = encode(DECODE[rgb] * kept) if rgb.dtype == np.uint8 else rgb * kept
-    return Frame(color=shaded, depth=frame.depth if depth else None)
-
-
-def finish(rgba: np.ndarray, scene: object, *, alpha: bool) -> np.ndarray:
-    """An HDR frame ((h, w, 4) linear light premultiplied by coverage) tone-mapped by the scene's look, then
-    over its background in linear light (or kept with its alpha), encoded to sRGB bytes once. The environment
-    as background goes under it before the tone mapping, as the scene's camera (its last sample) sees it."""
-    look = scene.look
-    coverage = rgba[..., 3:]
-    if look.background == "environment" and not alpha:
-        behind = scene.environment.lookup(view_directions(scene.pyrender, *rgba.shape[:2]))
-        return encode(tone_map(rgba[..., :3] + behind * (np.float32(1.0) - coverage), look.tone_mapping,
-                               look.exposure))
-    colour = tone_map(rgba[..., :3] / np.maximum(coverage, np.float32(1e-6)), look.tone_mapping, look.exposure)
-    if alpha:
-        return np.concatenate([encode(colour), np.rint(coverage * np.float32(255.0)).astype(np.uint8)], axis=-1)
-    background = DECODE[np.rint(np.asarray(scene.pyrender.bg_color[:3]) * 255.0).astype(np.int64)]
-    return encode(colour * coverage + background * (np.float32(1.0) - coverage))
-
-
-def view_directions(scene: object, height: int, width: int) -> np.ndarray:
-    """(height, width, 3) float32 world directions (not unit) through the pixel centres of a pyrender scene's main
-    camera: its projection matrix inverted, from the near plane to the far one. Affine in the pixel for every
-    projection whose depth does not vary across the image (perspective, off-axis lens samples, orthographic), so
-    found at three points and spread by two products."""
-    node = scene.main_camera_node
-    inverse = np.linalg.inv(node.camera.get_projection_matrix(width, height))
-    ndc = np.array([[0.0, 0.0, 1.0, 1.0], [1.0, 0.0, 1.0, 1.0], [0.0, 1.0, 1.0, 1.0]])
-    far, near = ndc @ inverse.T, (ndc * [1, 1, -1, 1]) @ inverse.T
-    ray = (far[:, :3] / far[:, 3:] - near[:, :3] / near[:, 3:]) @ scene.get_pose(node)[:3, :3].T
-    centre = ray[0].astype(np.float32)
-    across, down = (ray[1] - ray[0]).astype(np.float32), (ray[0] - ray[2]).astype(np.float32)  # NDC x, -NDC y
-    x = ((np.arange(width) + 0.5) * (2.0 / width) - 1.0).astype(np.float32)[None, :, None]
-    y = ((np.arange(height) + 0.5) * (2.0 / height) - 1.0).astype(np.float32)[:, None, None]
-    return centre + x * across + y * down
+def linear_background(scene: object) -> np.ndarray:
+    """(3,) float32 linear light of a pyrender scene's background colour, as its sRGB bytes decode."""
+    return DECODE[np.rint(np.asarray(scene.bg_color[:3]) * 255.0).astype(np.int64)]
 
 
 def scene_node(scene: object, name: str) -> object:

@@ -9,6 +9,7 @@ import numpy as np
 
 from flythrough.gl.look import penumbra_spread
 from flythrough.gl.offscreen import Frame, Offscreen, Shadows
+from flythrough.gl.post import Finish
 from flythrough.output.files import encode_npy, encode_png
 from flythrough.render.accumulate import render_exposure
 from flythrough.render.job import RenderJob
@@ -28,7 +29,7 @@ def offscreen(job: RenderJob) -> Offscreen:
     """The GL context a job renders with (the frame's size: supersampling is the accumulator's; a resampled
     projection's views are sized by its plan, :mod:`flythrough.render.projection`), HDR when its scene's look
     tone-maps, exposes or has an environment (lit by it), with its shadows fitted to the scene's bounds (fixed in
-    the world)."""
+    the world), and the look's post pass (:class:`Finish`) when it has one to do."""
     look, environment = job.scene.look, job.scene.environment
     hdr = look is not None and (look.tone_mapping != "none" or look.exposure != 0.0 or environment is not None)
     shadows = None
@@ -37,8 +38,14 @@ def offscreen(job: RenderJob) -> Offscreen:
         radius = 0.5 * float(np.linalg.norm(bounds[1] - bounds[0]))
         shadows = Shadows(centre=tuple(bounds.mean(axis=0).tolist()), radius=radius,
                           spread=penumbra_spread(look.shadow_softness))
+    finish = None
+    if hdr or (look is not None and look.eye_dome):
+        behind = look.background == "environment" and environment is not None
+        finish = Finish(tone_mapping=look.tone_mapping, exposure=float(look.exposure),
+                        eye_dome=(float(look.eye_dome_strength), float(look.eye_dome_radius)) if look.eye_dome else None,
+                        environment=(environment.radiance, environment.to_world) if behind else None)
     return Offscreen(job.width, job.height, msaa=job.msaa, platform=job.platform, hdr=hdr, shadows=shadows,
-                     irradiance=None if environment is None else environment.irradiance)
+                     irradiance=None if environment is None else environment.irradiance, finish=finish)
 
 
 def render_frame(job: RenderJob, gl: Offscreen, index: int) -> Frame:

@@ -42,7 +42,14 @@ from flythrough.animation.lens import (
 )
 from flythrough.errors import InputError
 from flythrough.gl.offscreen import Frame, Offscreen
-from flythrough.render.accumulate import finish, from_linear, place_nodes, scene_node, straight_colour, to_linear
+from flythrough.render.accumulate import (
+    from_linear,
+    linear_background,
+    place_nodes,
+    scene_node,
+    straight_colour,
+    to_linear,
+)
 
 #: Pixels each cube face reaches beyond its 90° on every side (a bilinear blend never needs a neighbour face).
 MARGIN = 2
@@ -274,7 +281,10 @@ def render_resampled(
     gl.stereo(None)
     mean = frame_plan_.weights @ (total.reshape(-1, channels) * np.float32(1.0 / k))
     mean = mean.reshape(height, width, channels)
-    color = finish(mean, scene, alpha=alpha) if gl.hdr else from_linear(mean)
+    if gl.hdr:  # tone-mapped once, after the resampling, on the GPU
+        color = gl.finish_image(mean, background=linear_background(scene.pyrender), alpha=alpha)
+    else:
+        color = from_linear(mean)
     depth_image = None
     if depth:
         place_nodes(scene.pyrender, nodes, {name: centres[index] for name, (_, centres) in objects.items()})

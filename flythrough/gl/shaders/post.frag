@@ -1,0 +1,160 @@
+// flythrough's post pass (flythrough/gl/post.py): one full-screen triangle over a rendered view (or the sum of a
+// frame's sample views) -> the frame's sRGB bytes. Switched by #defines prepended to this text:
+//   SRGB_INPUT   the view is pyrender's 8-bit sRGB output (only the eye-dome changes it, in linear light)
+//   EYE_DOME     darken by the depth map (Boucheny's eye-dome lighting, the rule of the module's docstring)
+//   ADD          write the eye-domed linear light as it is (added to a float sum by blending), no tone curve
+//   ENVIRONMENT  the environment map behind the view along each pixel's ray, in linear light
+//   ALPHA        keep the coverage as alpha (colour un-premultiplied) instead of compositing the background
+//   TONE         0 none, 1 ACES (three.js), 2 AgX (three.js / Blender), 3 Khronos PBR Neutral
+// Matrices are GLSL mat3(columns): the published shaders' own layout.
+
+uniform sampler2D colour_map;   // linear light premultiplied by coverage (or sRGB with SRGB_INPUT)
+uniform float colour_scale;     // 1 / K: the sum's mean
+uniform float exposure_scale;   // 2 ** exposure
+uniform vec3 background;        // linear light behind partly covered pixels (not with ENVIRONMENT)
+#ifdef EYE_DOME
+uniform sampler2D depth_map;    // window depth of the view
+uniform vec2 clip_planes;       // near, far
+uniform bool orthographic;
+uniform ivec2 dome_offsets[8];  // the 8 neighbours, GL pixel offsets
+uniform float dome_scale;       // -SCALE * strength / 8
+#endif
+#ifdef ENVIRONMENT
+uniform sampler2D environment_map;  // equirectangular, padded: a row above and below, a wrapped column each side
+uniform mat3 environment_from_world;
+uniform vec3 ray_centre;            // the ray through NDC (0, 0) and its steps per unit NDC x and -y
+uniform vec3 ray_across;
+uniform vec3 ray_down;
+#endif
+
+out vec4 frag_color;
+
+const float FAR_LEVEL = 1e4;  // log2 depth of the background: deeper than any neighbour
+const float PI = 3.14159265358979;
+
+vec3 srgb_decode(vec3 c) {
+    return mix(c / 12.92, pow((c + 0.055) / 1.055, vec3(2.4)), greaterThan(c, vec3(0.04045)));
+}
+
+// display linear light -> the nearest sRGB level, as a unorm value the 8-bit target stores exactly
+vec3 srgb_bytes(vec3 l) {
+    l = clamp(l, 0.0, 1.0);
+    vec3 c = mix(12.92 * l, 1.055 * pow(l, vec3(1.0 / 2.4)) - 0.055, greaterThan(l, vec3(0.0031308)));
+    return floor(c * 255.0 + 0.5) / 255.0;
+}
+
+#ifdef EYE_DOME
+float depth_level(ivec2 p) {
+    if (any(lessThan(p, ivec2(0))) || any(greaterThanEqual(p, textureSize(depth_map, 0)))) {
+        return FAR_LEVEL;
+    }
+    float z = texelFetch(depth_map, p, 0).r;
+    if (z >= 1.0) {
+        return FAR_LEVEL;
+    }
+    float near = clip_planes.x, far = clip_planes.y;
+    float linear = orthographic ? near + z * (far - near)
+                                : (2.0 * near * far) / (far + near - (2.0 * z - 1.0) * (far - near));
+    return log2(linear);
+}
+
+float dome_factor(ivec2 p) {
+    float level = depth_level(p);
+    if (level == FAR_LEVEL) {
+        return 1.0;
+    }
+    float response = 0.0;
+    for (int i = 0; i < 8; i++) {
+        response += max(level - depth_level(p + dome_offsets[i]), 0.0);
+    }
+    return exp(dome_scale * response);
+}
+#endif
+
+vec3 tone(vec3 rgb) {
+    rgb = max(rgb, vec3(0.0)) * exposure_scale;
+#if TONE == 1
+    const mat3 aces_in = mat3(vec3(0.59719, 0.07600, 0.02840), vec3(0.35458, 0.90834, 0.13383),
+                              vec3(0.04823, 0.01566, 0.83777));
+    const mat3 aces_out = mat3(vec3(1.60475, -0.10208, -0.00327), vec3(-0.53108, 1.10813, -0.07276),
+                               vec3(-0.07367, -0.00605, 1.07602));
+    vec3 v = aces_in * (rgb / 0.6);
+    v = (v * (v + 0.0245786) - 0.000090537) / (v * (0.983729 * v + 0.4329510) + 0.238081);
+    rgb = aces_out * v;
+#elif TONE == 2
+    const mat3 rec2020_to_srgb = mat3(vec3(1.6605, -0.1246, -0.0182), vec3(-0.5876, 1.1329, -0.1006),
+                                      vec3(-0.0728, -0.0083, 1.1187));
+    const mat3 inset = mat3(vec3(0.856627153315983, 0.137318972929847, 0.11189821299995),
+                            vec3(0.0951212405381588, 0.761241990602591, 0.0767994186031903),
+                            vec3(0.0482516061458583, 0.101439036467562, 0.811302368396859));
+    const mat3 outset_inv = mat3(vec3(0.899796955911611, 0.11142098895748, 0.11142098895748),
+                                 vec3(0.0871996192028351, 0.875575586156966, 0.0871996192028349),
+                                 vec3(0.013003424885555, 0.0130034248855548, 0.801379391839686));
+    const float min_ev = -12.47393, max_ev = 4.026069;
+    vec3 v = max(inverse(rec2020_to_srgb) * rgb, vec3(0.0));
+    v = log2(max(inset * v, vec3(1e-10)));
+    vec3 x = clamp((v - min_ev) / (max_ev - min_ev), 0.0, 1.0);
+    vec3 x2 = x * x;
+    vec3 x4 = x2 * x2;
+    v = 15.5 * x4 * x2 - 40.14 * x4 * x + 31.96 * x4 - 6.868 * x2 * x + 0.4298 * x2 + 0.1191 * x - 0.00232;
+    v = pow(max(inverse(outset_inv) * v, vec3(0.0)), vec3(2.2));
+    rgb = rec2020_to_srgb * v;
+#elif TONE == 3
+    const float start = 0.8 - 0.04, desaturation = 0.15;
+    float x = min(rgb.r, min(rgb.g, rgb.b));
+    vec3 colour = rgb - (x < 0.08 ? x - 6.25 * x * x : 0.04);
+    float peak = max(colour.r, max(colour.g, colour.b));
+    if (peak >= start) {
+        float d = 1.0 - start;
+        float new_peak = 1.0 - d * d / (peak + d - start);
+        colour *= new_peak / peak;
+        float g = 1.0 - 1.0 / (desaturation * (peak - new_peak) + 1.0);
+        colour = mix(colour, vec3(new_peak), g);
+    }
+    rgb = colour;
+#endif
+    return clamp(rgb, 0.0, 1.0);
+}
+
+#ifdef ENVIRONMENT
+vec3 environment(vec2 frag) {
+    vec2 size = vec2(textureSize(environment_map, 0)) - 2.0;  // the map's own pixels
+    vec2 ndc = vec2(frag.x * 2.0 / float(textureSize(colour_map, 0).x) - 1.0,
+                    1.0 - frag.y * 2.0 / float(textureSize(colour_map, 0).y));
+    vec3 local = environment_from_world * (ray_centre + ndc.x * ray_across + ndc.y * ray_down);
+    // padded pixel coordinates as OpenCV's remap takes them (centres at integers), then texture coordinates
+    vec2 at = vec2(atan(local.y, local.x) * size.x / (2.0 * PI) + size.x / 2.0 + 0.5,
+                   atan(length(local.xy), local.z) * size.y / PI + 0.5);
+    return texture(environment_map, (at + 0.5) / (size + 2.0)).rgb;
+}
+#endif
+
+void main() {
+    ivec2 p = ivec2(gl_FragCoord.xy);
+    vec4 c = texelFetch(colour_map, p, 0) * colour_scale;
+#ifdef SRGB_INPUT
+  #ifdef EYE_DOME
+    float factor = dome_factor(p);
+    if (factor < 1.0) {  // only these pixels change: flat areas keep their bytes exactly
+        c.rgb = srgb_bytes(srgb_decode(c.rgb) * factor);
+    }
+  #endif
+    frag_color = c;
+#else
+  #ifdef EYE_DOME
+    c.rgb *= dome_factor(p);
+  #endif
+  #if defined(ADD)
+    frag_color = c;
+  #elif defined(ENVIRONMENT)
+    frag_color = vec4(srgb_bytes(tone(c.rgb + environment(gl_FragCoord.xy) * (1.0 - c.a))), 1.0);
+  #else
+    vec3 colour = tone(c.rgb / max(c.a, 1e-6));
+    #ifdef ALPHA
+    frag_color = vec4(srgb_bytes(colour), roundEven(clamp(c.a, 0.0, 1.0) * 255.0) / 255.0);
+    #else
+    frag_color = vec4(srgb_bytes(colour * c.a + background * (1.0 - c.a)), 1.0);
+    #endif
+  #endif
+#endif
+}

@@ -1,0 +1,5 @@
+// flythrough's post pass: one triangle covering the viewport, no vertex buffer (corners from gl_VertexID).
+void main() {
+    vec2 corner = vec2(float((gl_VertexID & 1) << 2), float((gl_VertexID & 2) << 1)) - 1.0;
+    gl_Position = vec4(corner, 0.0, 1.0);
+}
