@@ -26,8 +26,8 @@ import numpy as np
 
 from flythrough.errors import RenderError
 from flythrough.gl.look import directional_shadow_view, look_program_cache
-from flythrough.gl.post import Finish, Post, View, view_rays
 from flythrough.gl.platform import load_pyrender, missing_message, select_platform
+from flythrough.gl.post import Finish, Post, View, view_rays
 
 _SHADERS = Path(__file__).with_name("shaders")
 # Vertex layout of a point primitive: positions (0) and colours only, then pyrender's instance matrices.

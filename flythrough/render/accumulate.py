@@ -176,10 +176,7 @@ def render_exposure(
         scene.set_camera(pose, fov=fov, near=near, far=far, aspect=aspect, projection=None if ortho is None else
                          orthographic_projections(ortho_height, width=width, height=height, near=near, far=far)[0])
         depth_image = gl.render(scene.pyrender, alpha=alpha, depth=True).depth
-    if gl.hdr:
-        color = gl.finish_samples(k, scene.pyrender, background=behind, alpha=alpha)
-    else:
-        color = average.mean()
+    color = gl.finish_samples(k, scene.pyrender, background=behind, alpha=alpha) if gl.hdr else average.mean()
     return Frame(color=color, depth=depth_image)
 
 

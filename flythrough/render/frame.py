@@ -41,8 +41,8 @@ def offscreen(job: RenderJob) -> Offscreen:
     finish = None
     if hdr or (look is not None and look.eye_dome):
         behind = look.background == "environment" and environment is not None
-        finish = Finish(tone_mapping=look.tone_mapping, exposure=float(look.exposure),
-                        eye_dome=(float(look.eye_dome_strength), float(look.eye_dome_radius)) if look.eye_dome else None,
+        dome = (float(look.eye_dome_strength), float(look.eye_dome_radius)) if look.eye_dome else None
+        finish = Finish(tone_mapping=look.tone_mapping, exposure=float(look.exposure), eye_dome=dome,
                         environment=(environment.radiance, environment.to_world) if behind else None)
     return Offscreen(job.width, job.height, msaa=job.msaa, platform=job.platform, hdr=hdr, shadows=shadows,
                      irradiance=None if environment is None else environment.irradiance, finish=finish)

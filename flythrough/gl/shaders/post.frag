@@ -44,30 +44,24 @@ vec3 srgb_bytes(vec3 l) {
 }
 
 #ifdef EYE_DOME
-float depth_level(ivec2 p) {
-    if (any(lessThan(p, ivec2(0))) || any(greaterThanEqual(p, textureSize(depth_map, 0)))) {
-        return FAR_LEVEL;
-    }
-    float z = texelFetch(depth_map, p, 0).r;
-    if (z >= 1.0) {
-        return FAR_LEVEL;
-    }
+// a quantity inversely proportional to the distance along the view axis of window depth z (0: nothing there):
+// the ratio of two pixels' depths is the inverse ratio of theirs, so the 8 log2 excesses are one log2 of a product
+float inverse_depth(ivec2 p, ivec2 size) {
+    float z = texelFetch(depth_map, clamp(p, ivec2(0), size - 1), 0).r;
     float near = clip_planes.x, far = clip_planes.y;
-    float linear = orthographic ? near + z * (far - near)
-                                : (2.0 * near * far) / (far + near - (2.0 * z - 1.0) * (far - near));
-    return log2(linear);
+    float w = orthographic ? 1.0 / (near + z * (far - near)) : far + near - (2.0 * z - 1.0) * (far - near);
+    bool inside = all(greaterThanEqual(p, ivec2(0))) && all(lessThan(p, size));
+    return inside && z < 1.0 ? w : 0.0;  // branch-free: llvmpipe runs both sides of a branch anyway
 }
 
 float dome_factor(ivec2 p) {
-    float level = depth_level(p);
-    if (level == FAR_LEVEL) {
-        return 1.0;
-    }
-    float response = 0.0;
+    ivec2 size = textureSize(depth_map, 0);
+    float w = inverse_depth(p, size);
+    float product = 1.0;  // of depth / neighbour's depth, where the neighbour is nearer (a background one never is)
     for (int i = 0; i < 8; i++) {
-        response += max(level - depth_level(p + dome_offsets[i]), 0.0);
+        product *= max(inverse_depth(p + dome_offsets[i], size) / w, 1.0);
     }
-    return exp(dome_scale * response);
+    return w > 0.0 ? exp(dome_scale * log2(product)) : 1.0;
 }
 #endif
 
@@ -87,17 +81,21 @@ vec3 tone(vec3 rgb) {
     const mat3 inset = mat3(vec3(0.856627153315983, 0.137318972929847, 0.11189821299995),
                             vec3(0.0951212405381588, 0.761241990602591, 0.0767994186031903),
                             vec3(0.0482516061458583, 0.101439036467562, 0.811302368396859));
-    const mat3 outset_inv = mat3(vec3(0.899796955911611, 0.11142098895748, 0.11142098895748),
-                                 vec3(0.0871996192028351, 0.875575586156966, 0.0871996192028349),
-                                 vec3(0.013003424885555, 0.0130034248855548, 0.801379391839686));
+    // the inverses of rec2020_to_srgb and of Filament's AgXOutsetMatrixInv (three.js's AgXOutsetMatrix)
+    const mat3 srgb_to_rec2020 = mat3(vec3(0.6274094405, 0.0691248390, 0.0164233580),
+                                      vec3(0.3292602522, 0.9195486138, 0.0880478476),
+                                      vec3(0.0432718936, 0.0113207668, 0.8956167137));
+    const mat3 outset = mat3(vec3(1.1271005818144368, -0.1413297634984383, -0.14132976349843826),
+                             vec3(-0.11060664309660323, 1.157823702216272, -0.11060664309660294),
+                             vec3(-0.016493938717834573, -0.016493938717834257, 1.2519364065950405));
     const float min_ev = -12.47393, max_ev = 4.026069;
-    vec3 v = max(inverse(rec2020_to_srgb) * rgb, vec3(0.0));
+    vec3 v = max(srgb_to_rec2020 * rgb, vec3(0.0));
     v = log2(max(inset * v, vec3(1e-10)));
     vec3 x = clamp((v - min_ev) / (max_ev - min_ev), 0.0, 1.0);
     vec3 x2 = x * x;
     vec3 x4 = x2 * x2;
     v = 15.5 * x4 * x2 - 40.14 * x4 * x + 31.96 * x4 - 6.868 * x2 * x + 0.4298 * x2 + 0.1191 * x - 0.00232;
-    v = pow(max(inverse(outset_inv) * v, vec3(0.0)), vec3(2.2));
+    v = pow(max(outset * v, vec3(0.0)), vec3(2.2));
     rgb = rec2020_to_srgb * v;
 #elif TONE == 3
     const float start = 0.8 - 0.04, desaturation = 0.15;
