@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import trimesh
 from cli_helpers import run_cli
+from look_reference import environment_lookup
 from render_helpers import needs_gl
 
 from flythrough.errors import SpecError
@@ -55,7 +56,7 @@ def test_the_look_up_returns_each_pixel_along_its_own_direction(tmp_path):
     _write_hdr(tmp_path / "noise.hdr", image)
     environment = load_environment(tmp_path / "noise.hdr", intensity=2.0, rotation=30.0, up=Y_UP, right=X)
     local, _ = pixel_directions(32, 64)
-    got = environment.lookup(local @ environment.to_world.T)
+    got = environment_lookup(environment, local @ environment.to_world.T)
     assert np.allclose(got, environment.radiance, rtol=1e-5, atol=1e-4)  # float32 directions
     stored = cv2.imread(str(tmp_path / "noise.hdr"), cv2.IMREAD_UNCHANGED)[..., ::-1]  # RGBE's 8-bit mantissas
     assert np.array_equal(environment.radiance, 2.0 * stored)

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 import trimesh
 from cli_helpers import run_cli
+from look_reference import eye_dome_factor
 from render_helpers import needs_gl
 
-from flythrough.render.eyedome import SCALE, eye_dome_factor
+from flythrough.gl.post import DOME_SCALE
 from flythrough.spec.look import Look
 
 
@@ -22,7 +23,7 @@ def test_a_depth_step_darkens_the_far_side_of_its_edge_by_the_formula():
     factor = eye_dome_factor(depth, strength=1.0, radius=1.0)
     excess = math.log2(5.0 / 4.0)
     # column 10: its left neighbours (left, up-left, down-left at radius 1 rounded) are nearer, 3 of 8
-    assert factor[5, 10] == pytest.approx(math.exp(-SCALE * 3 * excess / 8), rel=1e-5)
+    assert factor[5, 10] == pytest.approx(math.exp(-DOME_SCALE * 3 * excess / 8), rel=1e-5)
     assert np.all(factor[:, :10] == 1.0) and np.all(factor[:, 11:] == 1.0)  # near side, flat, background
     half = eye_dome_factor(depth, strength=0.5, radius=1.0)
     assert half[5, 10] == pytest.approx(math.sqrt(factor[5, 10]), rel=1e-5)

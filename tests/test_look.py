@@ -10,11 +10,11 @@ import pytest
 import trimesh
 from cli_helpers import run_cli
 from factory import shot, write_spec
+from look_reference import TONE_MAPPINGS, finish, tone_map
 from render_helpers import MESHES, needs_gl, needs_meshes
 
 from flythrough.errors import SpecError
 from flythrough.render.accumulate import encode
-from flythrough.render.tonemap import TONE_MAPPINGS, tone_map
 from flythrough.spec.look import PRESETS, Look
 
 
@@ -190,7 +190,6 @@ class TestRendered:
 
     def test_tone_mapping_keeps_the_background_and_rolls_off_a_white_surface(self, tmp_path):
         from flythrough.gl.offscreen import Offscreen
-        from flythrough.render.accumulate import finish
 
         plane = trimesh.creation.box(extents=(4.0, 0.02, 4.0))
         scene = _scene_of(tmp_path, [plane], look=Look(tone_mapping="neutral", exposure=2.0),

@@ -1,4 +1,4 @@
-"""The ``[look]``'s environment: an equirectangular radiance map around the scene, its diffuse light and its look-up.
+"""The ``[look]``'s environment: an equirectangular radiance map around the scene and its diffuse light.
 
 The map is linear radiance (a Radiance .hdr read by OpenCV, which decodes RGBE to float32 itself, or the
 built-in "studio"), times ``environment_intensity``. Its frame: the top row is the scene's up; the centre column
@@ -13,7 +13,6 @@ environments, within a few percent for any (the order-2 band keeps 99 % of a Lam
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,22 +38,6 @@ class Environment:
     radiance: np.ndarray
     to_world: np.ndarray
     irradiance: np.ndarray
-
-    def lookup(self, directions: np.ndarray) -> np.ndarray:
-        """The radiance (h, w, 3) float32 seen along world ``directions`` (h, w, 3; an image's: h and w below
-        32767), bilinear between pixels (OpenCV's remap, 1/32 pixel steps), the longitude wrapping around."""
-        local = np.asarray(directions, dtype=np.float32) @ self.to_world.astype(np.float32)
-        h, w = self.radiance.shape[:2]
-        across, along, up = local[..., 0], local[..., 1], local[..., 2]
-        # in the padded map (a row more above and below, a wrapped column either side): pixel centres at + 0.5
-        x = np.arctan2(along, across) * np.float32(w / (2 * math.pi)) + np.float32(w / 2 + 0.5)
-        y = np.arctan2(np.hypot(across, along), up) * np.float32(h / math.pi) + np.float32(0.5)
-        return cv2.remap(self._padded, x, y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-
-    @functools.cached_property
-    def _padded(self) -> np.ndarray:
-        rows = np.pad(self.radiance, ((1, 1), (0, 0), (0, 0)), mode="edge")
-        return np.ascontiguousarray(np.concatenate([rows[:, -1:], rows, rows[:, :1]], axis=1))
 
 
 def load_environment(source: str | Path, *, intensity: float, rotation: float, up: np.ndarray,
