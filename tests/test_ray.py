@@ -470,6 +470,27 @@ def test_a_ray_render_of_a_panorama_equals_a_local_one(cluster, tmp_path, lens):
         assert np.asarray(image).std() > 10  # the shapes, not a blank frame
 
 
+def test_a_ray_render_with_a_look_equals_a_local_one(cluster, tmp_path):
+    """The look's post pass runs in each actor's own context (eye-dome, the environment behind, the tone curve
+    after four supersamples' average): the same bytes as this process's."""
+    import numpy as np
+    from render_helpers import look_at, render_poses
+
+    from flythrough.run.ray import RayExecutor, RayOptions
+    from flythrough.scene.scene import load_scene
+    from flythrough.spec.look import Look
+
+    look = Look(preset="outdoor", eye_dome=True, environment="studio", background="environment")
+    scene = load_scene(None, "shapes", look=look)
+    poses = np.stack([look_at(np.array([3.0 - i, 2.0, 4.0]), np.array([0.0, 0.5, 0.0])) for i in range(3)])
+    frames = {}
+    for name, executor in (("local", None), ("ray", RayExecutor(RayOptions(workers=2)))):
+        _bounded(functools.partial(render_poses, scene, poses, 50.0, width=64, height=48, out_dir=tmp_path / name,
+                                   quiet=True, ssaa=2, executor=executor))
+        frames[name] = frame_bytes(tmp_path / name)
+    assert len(frames["local"]) == 3 and frames["ray"] == frames["local"]
+
+
 def test_a_killed_ray_actor_is_replaced(cluster, spec, reference, tmp_path):
     from flythrough.run.ray import FrameActor, RayExecutor, RayOptions
 

@@ -3,8 +3,8 @@
 pyrender's ``mesh.frag`` is used as it ships, with three of its passages replaced when it is loaded (the text is
 checked, so a pyrender whose shader differs fails loudly instead of rendering something else):
 
-- the output: linear light, unclamped, with ``LINEAR_OUTPUT`` (the tone mapping then rolls off the highlights on
-  the CPU, :mod:`flythrough.render.tonemap`) instead of pyrender's gamma 2.2 clamped to 1;
+- the output: linear light, unclamped, with ``LINEAR_OUTPUT`` (the tone mapping then rolls off the highlights in
+  the post pass, :mod:`flythrough.gl.post`) instead of pyrender's gamma 2.2 clamped to 1;
 - ``shadow_calc``: instead of a 3x3 texel PCF (a hard edge that ignores the light's size) a percentage-closer
   soft shadow: the occluders' mean depth found over a Poisson disc, the penumbra widened in proportion to the
   distance from occluder to receiver by the light's apparent size (``look_spread``), then filtered over the

@@ -9,6 +9,10 @@ Point clouds (:func:`point_mesh`) are drawn by flythrough's own shader (``shader
 light them like surfaces (a point coloured (230, 30, 30) came out (177, 70, 70)) as square sprites of one
 size. Here each point is a disc of its file's colour, unlit, sized in pixels or in scene units, depth-tested.
 
+The look (:mod:`flythrough.gl.post`): :meth:`Offscreen.render_finished` resolves a view into textures and
+finishes it on the GPU (eye-dome, the environment behind, exposure, tone curve, sRGB), reading back only bytes;
+:meth:`Offscreen.add_sample` sums a frame's samples on the GPU for :meth:`Offscreen.finish_samples`.
+
 Cameras: a projection matrix of its own (``camera.projection``: an off-axis lens sample, an orthographic frame,
 a cube face), whose depth is read back linear either way; :meth:`Offscreen.stereo` draws meshes as one eye of
 an omni-directional stereo pair sees them (``shaders/mesh_ods.vert``; point clouds are drawn from the centre).

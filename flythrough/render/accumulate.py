@@ -10,6 +10,11 @@ Every step is exact IEEE arithmetic in a fixed order (table look-ups, float32 su
 integer table for the encoding), so a frame is byte-identical on every run, shard and machine. One sample is
 passed through untouched. Depth maps (and anything else per pixel that cannot be averaged) come from the
 centre sample: the pinhole at the frame's own pose and time, no sub-pixel offset.
+
+With a ``[look]`` that tone-maps, exposes, has an environment or eye-dome lighting, each view goes through the
+GPU post pass (:mod:`flythrough.gl.post`) and only its 8-bit bytes are read back: a float frame's K samples are
+summed on the GPU (float32, additive blending) and the pass, with its tone curve, runs once on their mean; an
+8-bit frame's eye-domed views are averaged here like any other.
 """
 
 from __future__ import annotations

@@ -1,19 +1,22 @@
 """What the [look] costs a frame: each look against the plain frame of the same run, same poses, 1280x720.
 
 The built-in "gallery" (the demo's street), 6 poses of one orbit, one sample a frame (MSAA 4), each frame as
-the renderer makes it (flythrough.render.accumulate.render_exposure: the GL render, the read-back and, with a
-tone mapping, the CPU curve and encoding), the best of 3 passes over the poses:
+the renderer makes it (flythrough.render.accumulate.render_exposure: the GL render and, with a look that
+tone-maps, exposes, has an environment or eye-dome lighting, the post pass on the GPU, flythrough.gl.post: the
+view resolved into textures, one full-screen pass to sRGB bytes, only those read back), the best of 3 passes over
+the poses, wall time and CPU time (every thread of the process: llvmpipe's too; steadier on a shared machine):
   plain      no [look]: the frames as they always were (the baseline of every ratio)
   rig        [look] with nothing on: the rebalanced rig only
-  tone       tone_mapping = "aces" (float colour buffers, linear read-back, the curve on the CPU)
+  tone       tone_mapping = "aces" (half-float colour buffers, the curve and the sRGB encoding in the post pass)
   shadows    shadows = true (the key light's soft shadow map and filter), no tone mapping
   studio     the studio preset (tone mapping, shadows and baked ambient occlusion, baked before the timing)
   occlusion  ambient_occlusion = "baked" alone (nothing per frame: the factors are in the vertex colours)
-  eyedome    eye_dome = true (the depth read back and the 8-neighbour shading on the CPU)
-  environment  environment = "studio" (its diffuse light: three 4x4 quadratic forms per fragment; float colour
-             buffers and the linear read-back, as "tone")
-  envback    environment = "studio" and background = "environment" (each pixel's view direction looked up on
-             the CPU too)
+  eyedome    eye_dome = true (the depth resolved into a texture, the 8-neighbour shading in the post pass on the
+             8-bit colour)
+  environment  environment = "studio" (its diffuse light: three 4x4 quadratic forms per fragment; half-float
+             colour buffers and the post pass, as "tone")
+  envback    environment = "studio" and background = "environment" (each pixel's view direction looked up in the
+             map, a float texture, in the post pass too)
 Also the crease split's cost on a 1.3 M-triangle sphere (normals split at 30 degrees against none), and the
 baked ambient occlusion of a 1.3 M-triangle scene (a sphere on a plane, read from a PLY) against loading it.
 Prints numbers only; timings are never asserted.
@@ -44,7 +47,7 @@ def test_look_costs_against_the_plain_frame():
     from flythrough.spec.look import Look
 
     width, height = 1280, 720
-    seconds = {}
+    seconds, cpu = {}, {}
     for name, fields in LOOKS.items():
         scene = load_scene(None, "gallery", look=None if fields is None else Look.model_validate(fields))
         centre = scene.bounds.mean(axis=0)
@@ -53,9 +56,12 @@ def test_look_costs_against_the_plain_frame():
         job = RenderJob(scene=scene, poses=poses, fov=production.fov, near=np.full(6, 0.1), far=np.full(6, 200.0),
                         width=width, height=height, exposure=production.exposure)
         with offscreen(job) as gl:
-            seconds[name] = best_time(lambda gl=gl, job=job: [render_frame(job, gl, i) for i in range(6)], 3) / 6
+            frames = lambda gl=gl, job=job: [render_frame(job, gl, i) for i in range(6)]  # noqa: E731
+            seconds[name] = best_time(frames, 3) / 6
+            cpu[name] = best_time(frames, 3, clock=time.process_time) / 6
     for name, value in seconds.items():
-        print(f"{name:11s} {value * 1000:7.1f} ms/frame  {value / seconds['plain']:5.2f}x plain")
+        print(f"{name:11s} {value * 1000:7.1f} ms/frame  {value / seconds['plain']:5.2f}x plain   CPU "
+              f"{cpu[name] * 1000:7.1f} ms  {cpu[name] / cpu['plain']:5.2f}x")
 
 
 def test_crease_split_cost():
