@@ -125,7 +125,8 @@ def test_a_rendered_frame_is_the_cpu_reference_to_one_level(tmp_path, look, ssaa
         expected = _cpu_frame(gl, scene, job, alpha=alpha)
     assert got.shape == expected.shape == (72, 96, 4 if alpha else 3)
     difference = np.abs(got.astype(int) - expected.astype(int))
-    assert difference.max() <= 1 and (difference > 0).mean() < 0.05, (difference.max(), (difference > 0).mean())
+    off = float((difference.max(axis=-1) > 0).mean())
+    assert difference.max() <= 1 and off < 0.01, (difference.max(), off)  # measured: at most 0.23 % of them
     assert got.tobytes() == again.tobytes()  # the same bytes on every run
     if not alpha:
         assert (np.abs(got.astype(int) - np.rint(BACKGROUND * 255)).sum(axis=-1) > 30).mean() > 0.2  # a scene
