@@ -1,4 +1,5 @@
-"""The look's post pass on the GPU: a rendered view's float colour and depth -> the frame's sRGB bytes.
+"""The look's post pass on the GPU: a rendered view's colour (float; 8-bit for eye-dome alone) and depth -> the
+frame's sRGB bytes.
 
 One full-screen triangle (``shaders/post.*``) per frame does, per pixel, what the CPU did on the read-back
 image at ~40 ms a 1280x720 frame: eye-dome lighting from the depth texture (:class:`Finish`'s ``eye_dome``),
@@ -129,6 +130,8 @@ class Post:
         """Add the resolved view, eye-domed, to the float32 sum of the frame's samples (``first``: start it)."""
         from OpenGL import GL
 
+        if not self.hdr:
+            raise RenderError("the post pass sums only float (HDR) views; an 8-bit view is finished on its own")
         _, colour, size = self._targets["view"]
         fb, _, _ = self._target("sum", *size, GL.GL_RGBA32F)
         GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, fb)
@@ -139,8 +142,8 @@ class Post:
         GL.glBlendEquation(GL.GL_FUNC_ADD)
         GL.glBlendFunc(GL.GL_ONE, GL.GL_ONE)
         try:
-            self._draw(fb, colour, size, view, defines={"ADD": 1, **self._dome_define()}, scale=1.0,
-                       background=np.zeros(3))
+            dome = {} if self.finish.eye_dome is None else {"EYE_DOME": 1}
+            self._draw(fb, colour, size, view, defines={"ADD": 1, **dome}, scale=1.0, background=np.zeros(3))
         finally:
             GL.glDisable(GL.GL_BLEND)
 
@@ -166,17 +169,13 @@ class Post:
         return self._run(colour, size, None, scale=1.0, background=background, alpha=alpha, srgb=False, dome=False,
                          environment=False)
 
-    def _dome_define(self) -> dict:
-        return {} if self.finish.eye_dome is None else {"EYE_DOME": 1}
-
     def _run(self, colour: int, size: tuple[int, int], view: View | None, *, scale: float, background: np.ndarray,
              alpha: bool, srgb: bool, dome: bool, environment: bool) -> np.ndarray:
         """Draw the finishing pass over ``colour`` into the 8-bit target and read its bytes back."""
         from OpenGL import GL
 
-        defines = {"TONE": TONE_CURVES[self.finish.tone_mapping]}
-        defines.update({"SRGB_INPUT": 1} if srgb else {}, **({"EYE_DOME": 1} if dome else {}),
-                       **({"ENVIRONMENT": 1} if environment else {}), **({"ALPHA": 1} if alpha else {}))
+        switches = {"SRGB_INPUT": srgb, "EYE_DOME": dome, "ENVIRONMENT": environment, "ALPHA": alpha}
+        defines = {"TONE": TONE_CURVES[self.finish.tone_mapping], **{name: 1 for name, on in switches.items() if on}}
         fb, _, _ = self._target("bytes", *size, GL.GL_RGBA8)
         self._draw(fb, colour, size, view, defines=defines, scale=scale, background=background)
         GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, fb)
