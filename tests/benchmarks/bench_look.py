@@ -3,8 +3,10 @@
 The built-in "gallery" (the demo's street), 6 poses of one orbit, one sample a frame (MSAA 4), each frame as
 the renderer makes it (flythrough.render.accumulate.render_exposure: the GL render and, with a look that
 tone-maps, exposes, has an environment or eye-dome lighting, the post pass on the GPU, flythrough.gl.post: the
-view resolved into textures, one full-screen pass to sRGB bytes, only those read back), the best of 3 passes over
-the poses, wall time and CPU time (every thread of the process: llvmpipe's too; steadier on a shared machine):
+view resolved into textures, one full-screen pass to sRGB bytes, only those read back), the best of 3 rounds over
+the looks in turn (a fresh context each, one warm-up frame then one timed pass over the poses), wall time and CPU
+time (every thread of the process: llvmpipe's too; steadier on a shared machine, but numpy's one thread counts
+once where llvmpipe's two count twice):
   plain      no [look]: the frames as they always were (the baseline of every ratio)
   rig        [look] with nothing on: the rebalanced rig only
   tone       tone_mapping = "aces" (half-float colour buffers, the curve and the sRGB encoding in the post pass)
@@ -24,6 +26,7 @@ Prints numbers only; timings are never asserted.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -32,7 +35,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from render_helpers import orbit
-from timer import best_time
 
 LOOKS = {"plain": None, "rig": {}, "tone": {"tone_mapping": "aces"}, "shadows": {"shadows": True},
          "studio": {"preset": "studio"}, "occlusion": {"ambient_occlusion": "baked"}, "eyedome": {"eye_dome": True},
@@ -47,18 +49,25 @@ def test_look_costs_against_the_plain_frame():
     from flythrough.spec.look import Look
 
     width, height = 1280, 720
-    seconds, cpu = {}, {}
+    jobs = {}
     for name, fields in LOOKS.items():
         scene = load_scene(None, "gallery", look=None if fields is None else Look.model_validate(fields))
         centre = scene.bounds.mean(axis=0)
         poses = orbit(6, centre, 0.4 * float(np.ptp(scene.bounds[:, 0])), 4.0)
         production = Production.of_poses(poses, 55.0, width=width, height=height)
-        job = RenderJob(scene=scene, poses=poses, fov=production.fov, near=np.full(6, 0.1), far=np.full(6, 200.0),
-                        width=width, height=height, exposure=production.exposure)
-        with offscreen(job) as gl:
-            frames = lambda gl=gl, job=job: [render_frame(job, gl, i) for i in range(6)]  # noqa: E731
-            seconds[name] = best_time(frames, 3) / 6
-            cpu[name] = best_time(frames, 3, clock=time.process_time) / 6
+        jobs[name] = RenderJob(scene=scene, poses=poses, fov=production.fov, near=np.full(6, 0.1),
+                               far=np.full(6, 200.0), width=width, height=height, exposure=production.exposure)
+    seconds = {name: math.inf for name in LOOKS}
+    cpu = dict(seconds)
+    for _ in range(3):  # the looks taken in turn, so a burst of other load hits them alike
+        for name, job in jobs.items():
+            with offscreen(job) as gl:
+                render_frame(job, gl, 0)  # warm-up: shaders compiled, buffers made
+                wall, work = time.perf_counter(), time.process_time()
+                for i in range(6):
+                    render_frame(job, gl, i)
+                seconds[name] = min(seconds[name], (time.perf_counter() - wall) / 6)
+                cpu[name] = min(cpu[name], (time.process_time() - work) / 6)
     for name, value in seconds.items():
         print(f"{name:11s} {value * 1000:7.1f} ms/frame  {value / seconds['plain']:5.2f}x plain   CPU "
               f"{cpu[name] * 1000:7.1f} ms  {cpu[name] / cpu['plain']:5.2f}x")
