@@ -158,7 +158,9 @@ def test_the_view_rays_pass_through_the_pixel_centres():
 
 def test_the_eye_dome_of_a_point_cloud_step_is_the_cpu_reference(tmp_path):
     """Two planes of points with a half-unit step, seen from above, 8-bit colour: the GPU's eye-dome against the
-    CPU's on the same view and depth; the edge darkens, the flat planes keep their bytes."""
+    CPU's on the same view and depth (perspective at two strengths and radii, orthographic); the edge darkens, the
+    flat planes keep their bytes."""
+    from flythrough.animation.lens import orthographic_projections
     from flythrough.gl.offscreen import Offscreen
     from flythrough.gl.post import Finish
     from flythrough.render.accumulate import linear_background
@@ -172,8 +174,10 @@ def test_the_eye_dome_of_a_point_cloud_step_is_the_cpu_reference(tmp_path):
     pose = np.eye(4)
     pose[:3, :3] = np.column_stack([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
     pose[:3, 3] = (0.0, 5.0, 0.0)
-    scene.set_camera(pose, fov=30.0, near=0.1, far=20.0, aspect=1.0)
-    for strength, radius in ((1.0, 1.5), (0.5, 3.0)):
+    orthographic = orthographic_projections(np.array([2 * 4.5 * math.tan(math.radians(15.0))]), width=160,
+                                            height=160, near=0.1, far=20.0)[0]  # the upper plane as wide
+    for strength, radius, projection in ((1.0, 1.5, None), (0.5, 3.0, None), (1.0, 1.5, orthographic)):
+        scene.set_camera(pose, fov=30.0, near=0.1, far=20.0, aspect=1.0, projection=projection)
         with Offscreen(160, 160, msaa=0, finish=Finish(eye_dome=(strength, radius))) as gl:
             raw = gl.render(scene.pyrender, depth=True)
             got = gl.render_finished(scene.pyrender, background=linear_background(scene.pyrender)).color
