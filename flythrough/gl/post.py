@@ -143,6 +143,7 @@ class Post:
         GL.glBlendFunc(GL.GL_ONE, GL.GL_ONE)
         try:
             dome = {} if self.finish.eye_dome is None else {"EYE_DOME": 1}
+            dome.update({"ORTHOGRAPHIC": 1} if dome and view.orthographic else {})
             self._draw(fb, colour, size, view, defines={"ADD": 1, **dome}, scale=1.0, background=np.zeros(3))
         finally:
             GL.glDisable(GL.GL_BLEND)
@@ -174,7 +175,8 @@ class Post:
         """Draw the finishing pass over ``colour`` into the 8-bit target and read its bytes back."""
         from OpenGL import GL
 
-        switches = {"SRGB_INPUT": srgb, "EYE_DOME": dome, "ENVIRONMENT": environment, "ALPHA": alpha}
+        switches = {"SRGB_INPUT": srgb, "EYE_DOME": dome, "ORTHOGRAPHIC": dome and view.orthographic,
+                    "ENVIRONMENT": environment, "ALPHA": alpha}
         defines = {"TONE": TONE_CURVES[self.finish.tone_mapping], **{name: 1 for name, on in switches.items() if on}}
         fb, _, _ = self._target("bytes", *size, GL.GL_RGBA8)
         self._draw(fb, colour, size, view, defines=defines, scale=scale, background=background)
@@ -207,7 +209,6 @@ class Post:
             _bind(1, self._depth)
             GL.glUniform1i(uniform("depth_map"), 1)
             GL.glUniform2f(uniform("clip_planes"), float(np.float32(view.near)), float(np.float32(view.far)))
-            GL.glUniform1i(uniform("orthographic"), int(view.orthographic))
             offsets = dome_offsets(radius) * [1, -1]  # GL rows go up
             GL.glUniform2iv(uniform("dome_offsets"), 8, offsets.astype(np.int32))
             GL.glUniform1f(uniform("dome_scale"), float(np.float32(-DOME_SCALE * strength / 8.0)))

@@ -1,7 +1,8 @@
 // flythrough's post pass (flythrough/gl/post.py): one full-screen triangle over a rendered view (or the sum of a
 // frame's sample views) -> the frame's sRGB bytes. Switched by #defines prepended to this text:
 //   SRGB_INPUT   the view is pyrender's 8-bit sRGB output (only the eye-dome changes it, in linear light)
-//   EYE_DOME     darken by the depth map (Boucheny's eye-dome lighting, the rule of the module's docstring)
+//   EYE_DOME     darken by the depth map (Boucheny's eye-dome lighting, the rule of the module's docstring);
+//                ORTHOGRAPHIC its window depth is linear in the distance
 //   ADD          write the eye-domed linear light as it is (added to a float sum by blending), no tone curve
 //   ENVIRONMENT  the environment map behind the view along each pixel's ray, in linear light
 //   ALPHA        keep the coverage as alpha (colour un-premultiplied) instead of compositing the background
@@ -15,7 +16,6 @@ uniform vec3 background;        // linear light behind partly covered pixels (no
 #ifdef EYE_DOME
 uniform sampler2D depth_map;    // window depth of the view
 uniform vec2 clip_planes;       // near, far
-uniform bool orthographic;
 uniform ivec2 dome_offsets[8];  // the 8 neighbours, GL pixel offsets
 uniform float dome_scale;       // -SCALE * strength / 8
 #endif
@@ -46,20 +46,25 @@ vec3 srgb_bytes(vec3 l) {
 #ifdef EYE_DOME
 // a quantity inversely proportional to the distance along the view axis of window depth z (0: nothing there):
 // the ratio of two pixels' depths is the inverse ratio of theirs, so the 8 log2 excesses are one log2 of a product
-float inverse_depth(ivec2 p, ivec2 size) {
-    float z = texelFetch(depth_map, clamp(p, ivec2(0), size - 1), 0).r;
+float inverse_depth(ivec2 p, uvec2 size) {
+    float z = texelFetch(depth_map, clamp(p, ivec2(0), ivec2(size) - 1), 0).r;
     float near = clip_planes.x, far = clip_planes.y;
-    float w = orthographic ? 1.0 / (near + z * (far - near)) : far + near - (2.0 * z - 1.0) * (far - near);
-    bool inside = all(greaterThanEqual(p, ivec2(0))) && all(lessThan(p, size));
+#ifdef ORTHOGRAPHIC
+    float w = 1.0 / (near + z * (far - near));
+#else
+    float w = far + near - (2.0 * z - 1.0) * (far - near);  // 2 near far / depth
+#endif
+    bool inside = all(lessThan(uvec2(p), size));  // a negative coordinate is a large unsigned one
     return inside && z < 1.0 ? w : 0.0;  // branch-free: llvmpipe runs both sides of a branch anyway
 }
 
 float dome_factor(ivec2 p) {
-    ivec2 size = textureSize(depth_map, 0);
+    uvec2 size = uvec2(textureSize(depth_map, 0));
     float w = inverse_depth(p, size);
+    float per = 1.0 / w;
     float product = 1.0;  // of depth / neighbour's depth, where the neighbour is nearer (a background one never is)
     for (int i = 0; i < 8; i++) {
-        product *= max(inverse_depth(p + dome_offsets[i], size) / w, 1.0);
+        product *= max(inverse_depth(p + dome_offsets[i], size) * per, 1.0);
     }
     return w > 0.0 ? exp(dome_scale * log2(product)) : 1.0;
 }
