@@ -10,20 +10,18 @@ reproduce within a level in 255, in numpy, as the renderer applied them before t
   neighbours ``radius`` pixels away (every 45 degrees), the mean excess darkening by ``exp(-SCALE * strength * r)``;
   the background and the border count as far away.
 - :func:`environment_lookup` and :func:`view_directions`: an equirectangular map along each pixel's view ray
-  (OpenCV's bilinear remap on the padded map).
+  (the renderer's own bilinear remap on the padded map, flythrough.scene.environment).
 - :func:`finish`: a linear frame (premultiplied by coverage) over its background (or the environment), tone-mapped
   and encoded to sRGB bytes once.
 """
 
 from __future__ import annotations
 
-import math
-
-import cv2
 import numpy as np
 
 from flythrough.gl.post import DOME_SCALE, view_rays
 from flythrough.render.accumulate import DECODE, encode
+from flythrough.scene.environment import padded, sample_padded
 
 _FAR = 1e4  # the log2 depth of the background and the border: deeper than any neighbour
 
@@ -110,16 +108,9 @@ def eye_dome_factor(depth: np.ndarray, *, strength: float, radius: float) -> np.
 
 def environment_lookup(environment: object, directions: np.ndarray) -> np.ndarray:
     """The radiance (h, w, 3) float32 of a :class:`flythrough.scene.environment.Environment` seen along world
-    ``directions`` (h, w, 3), bilinear between pixels (OpenCV's remap, 1/32 pixel steps) on the map padded by a
-    row above and below and a wrapped column either side."""
+    ``directions`` (h, w, 3), bilinear between pixels (OpenCV's remap on the padded map)."""
     local = np.asarray(directions, dtype=np.float32) @ environment.to_world.astype(np.float32)
-    h, w = environment.radiance.shape[:2]
-    across, along, up = local[..., 0], local[..., 1], local[..., 2]
-    x = np.arctan2(along, across) * np.float32(w / (2 * math.pi)) + np.float32(w / 2 + 0.5)
-    y = np.arctan2(np.hypot(across, along), up) * np.float32(h / math.pi) + np.float32(0.5)
-    rows = np.pad(environment.radiance, ((1, 1), (0, 0), (0, 0)), mode="edge")
-    padded = np.ascontiguousarray(np.concatenate([rows[:, -1:], rows, rows[:, :1]], axis=1))
-    return cv2.remap(padded, x, y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return sample_padded(padded(environment.radiance), local)
 
 
 def view_directions(scene: object, height: int, width: int) -> np.ndarray:

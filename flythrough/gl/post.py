@@ -36,8 +36,9 @@ _SHADERS = Path(__file__).with_name("shaders")
 @dataclass(frozen=True, eq=False)
 class Finish:
     """What the post pass does to a frame: ``tone_mapping`` (a :data:`TONE_CURVES` name) after ``exposure``
-    stops, ``eye_dome`` (strength, radius in pixels) or None, ``environment`` behind the scene: (radiance (h, w, 3)
-    float32 equirectangular, to_world (3, 3) the map's axes in world coordinates) or None."""
+    stops, ``eye_dome`` (strength, radius in pixels) or None, ``environment`` behind the scene: (radiance (h + 2,
+    w + 2, 3) float32 equirectangular, padded by a row above and below and a wrapped column either side, as
+    :func:`flythrough.scene.environment.padded`; to_world (3, 3) the map's axes in world coordinates) or None."""
 
     tone_mapping: str = "none"
     exposure: float = 0.0
@@ -235,16 +236,14 @@ class Post:
         return self._programs[key]
 
     def _environment_texture(self) -> int:
-        """The environment map, padded (a row more above and below, a wrapped column either side: bilinear
-        filtering then never needs the edge), as an RGB float32 texture; uploaded once."""
+        """The (padded) environment map as an RGB float32 texture, bilinear (the padding: never past an edge);
+        uploaded once."""
         if self._environment is None:
             from OpenGL import GL
 
-            radiance = np.asarray(self.finish.environment[0], dtype=np.float32)
-            rows = np.pad(radiance, ((1, 1), (0, 0), (0, 0)), mode="edge")
-            padded = np.ascontiguousarray(np.concatenate([rows[:, -1:], rows, rows[:, :1]], axis=1))
-            self._environment = _texture(padded.shape[1], padded.shape[0], GL.GL_RGB32F, GL.GL_RGB, GL.GL_FLOAT,
-                                         data=padded, linear=True)
+            radiance = np.ascontiguousarray(self.finish.environment[0], dtype=np.float32)
+            self._environment = _texture(radiance.shape[1], radiance.shape[0], GL.GL_RGB32F, GL.GL_RGB,
+                                         GL.GL_FLOAT, data=radiance, linear=True)
         return self._environment
 
     def delete(self) -> None:

@@ -40,6 +40,24 @@ class Environment:
     irradiance: np.ndarray
 
 
+def padded(radiance: np.ndarray) -> np.ndarray:
+    """An (h, w, 3) map with a row more above and below and a wrapped column either side, for
+    :func:`sample_padded`."""
+    rows = np.pad(radiance, ((1, 1), (0, 0), (0, 0)), mode="edge")
+    return np.ascontiguousarray(np.concatenate([rows[:, -1:], rows, rows[:, :1]], axis=1))
+
+
+def sample_padded(padded_map: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """The radiance (h, w, 3) float32 of a :func:`padded` map along map-frame ``local`` directions (h, w, 3)
+    float32, bilinear between pixels, the longitude wrapping around."""
+    h, w = padded_map.shape[0] - 2, padded_map.shape[1] - 2
+    across, along, up = local[..., 0], local[..., 1], local[..., 2]
+    # in the padded map: pixel centres at + 0.5
+    x = np.arctan2(along, across) * np.float32(w / (2 * math.pi)) + np.float32(w / 2 + 0.5)
+    y = np.arctan2(np.hypot(across, along), up) * np.float32(h / math.pi) + np.float32(0.5)
+    return cv2.remap(padded_map, x, y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
 def load_environment(source: str | Path, *, intensity: float, rotation: float, up: np.ndarray,
                      right: np.ndarray) -> Environment:
     """The environment of ``source`` ("studio" or a .hdr path) times ``intensity``, turned ``rotation`` degrees
