@@ -29,7 +29,6 @@ uniform vec3 ray_down;
 
 out vec4 frag_color;
 
-const float FAR_LEVEL = 1e4;  // log2 depth of the background: deeper than any neighbour
 const float PI = 3.14159265358979;
 
 vec3 srgb_decode(vec3 c) {
