@@ -1,4 +1,4 @@
-"""The ``[look]``'s environment: an equirectangular radiance map around the scene, its diffuse light and its look-up.
+"""The ``[look]``'s environment: an equirectangular radiance map around the scene and its diffuse light.
 
 The map is linear radiance (a Radiance .hdr read by OpenCV, which decodes RGBE to float32 itself, or the
 built-in "studio"), times ``environment_intensity``. Its frame: the top row is the scene's up; the centre column
@@ -13,7 +13,6 @@ environments, within a few percent for any (the order-2 band keeps 99 % of a Lam
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,16 +38,6 @@ class Environment:
     radiance: np.ndarray
     to_world: np.ndarray
     irradiance: np.ndarray
-
-    def lookup(self, directions: np.ndarray) -> np.ndarray:
-        """The radiance (h, w, 3) float32 seen along world ``directions`` (h, w, 3; an image's: h and w below
-        32767), bilinear between pixels (OpenCV's remap, 1/32 pixel steps), the longitude wrapping around."""
-        local = np.asarray(directions, dtype=np.float32) @ self.to_world.astype(np.float32)
-        return sample_padded(self._padded, local)
-
-    @functools.cached_property
-    def _padded(self) -> np.ndarray:
-        return padded(self.radiance)
 
 
 def padded(radiance: np.ndarray) -> np.ndarray:
