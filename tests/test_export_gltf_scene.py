@@ -205,8 +205,8 @@ def _moving(count: int) -> np.ndarray:
 def test_the_export_draws_what_the_renderer_draws(mixed):
     """Drift check: for every geometry of the built-ins and the mixed scene, the glTF's normals and material
     factors are those of the pyrender mesh flythrough's renderer builds (flythrough.scene.scene)."""
-    from flythrough.gl.offscreen import PointStyle
     from flythrough.gl.platform import load_pyrender
+    from flythrough.gl.scenes import PointStyle
     from flythrough.scene.scene import _pyrender_mesh
 
     pyrender = load_pyrender()

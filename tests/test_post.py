@@ -147,7 +147,7 @@ def test_the_environment_behind_is_the_cpu_look_up_to_one_level(tmp_path):
 
 def test_the_view_rays_pass_through_the_pixel_centres():
     """A 90-degree camera at the origin looking down -z: NDC (1, 0) looks along (1, 0, -1), NDC -y down the image."""
-    from flythrough.gl.offscreen import new_camera
+    from flythrough.gl.scenes import new_camera
 
     camera = new_camera(yfov=math.radians(90.0), znear=0.1, zfar=10.0)
     centre, across, down = view_rays(camera.get_projection_matrix(100, 100), np.eye(4)) / (10.0 - 0.1)

@@ -89,7 +89,7 @@ def _pixel(matrix: np.ndarray, point_camera: np.ndarray, width: int, height: int
 
 
 def test_a_centred_lens_is_pyrenders_perspective_camera():
-    from flythrough.gl.offscreen import new_camera
+    from flythrough.gl.scenes import new_camera
 
     camera = new_camera(yfov=np.radians(47.0), znear=0.3, zfar=40.0)
     camera.aspectRatio = 160 / 90

@@ -1,13 +1,14 @@
-"""The one offscreen renderer: pyrender's, wrapped once, and the pyrender scenes and cameras it draws.
+"""The one offscreen renderer: pyrender's, wrapped once (the scenes and cameras it draws: :mod:`.scenes`).
 
 :class:`Offscreen` wraps pyrender's renderer once: a context manager with an explicit platform
 (:mod:`flythrough.gl.platform`), one frame type (:class:`Frame`), multisampling that can be switched off (for
 pixel-exact golden images) and a depth read-back only when asked for (pyrender always reads depth, which costs
 ~10 ms a frame at 1280x720).
 
-Point clouds (:func:`point_mesh`) are drawn by flythrough's own shader (``shaders/points.*``): pyrender would
-light them like surfaces (a point coloured (230, 30, 30) came out (177, 70, 70)) as square sprites of one
-size. Here each point is a disc of its file's colour, unlit, sized in pixels or in scene units, depth-tested.
+Point clouds (:func:`flythrough.gl.scenes.point_mesh`) are drawn by flythrough's own shader
+(``shaders/points.*``): pyrender would light them like surfaces (a point coloured (230, 30, 30) came out
+(177, 70, 70)) as square sprites of one size. Here each point is a disc of its file's colour, unlit, sized in
+pixels or in scene units, depth-tested.
 
 The look (:mod:`flythrough.gl.post`): :meth:`Offscreen.render_finished` resolves a view into textures and
 finishes it on the GPU (eye-dome, the environment behind, exposure, tone curve, sRGB), reading back only bytes;
@@ -20,7 +21,6 @@ an omni-directional stereo pair sees them (``shaders/mesh_ods.vert``; point clou
 
 from __future__ import annotations
 
-import functools
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,87 +61,6 @@ class Shadows:
     centre: tuple[float, float, float]
     radius: float
     spread: float
-
-
-@dataclass(frozen=True)
-class PointStyle:
-    """How a point cloud's points are drawn: discs `pixels` wide on the output frame, or `world` scene units."""
-
-    pixels: float = 2.0
-    world: float | None = None
-
-
-def point_mesh(positions: np.ndarray, colours: np.ndarray, style: PointStyle) -> object:
-    """A pyrender mesh of points drawn by flythrough's point shader.
-
-    positions : (N, 3) float, in the node's frame (keep them small: they are uploaded as float32);
-    colours : (N, 4) uint8 sRGB, drawn as they are.
-    """
-    pyrender = load_pyrender()
-
-    class _PointPrimitive(pyrender.Primitive):
-        point_style = style
-
-    primitive = _PointPrimitive(positions=positions, color_0=colours, mode=pyrender.constants.GLTF.POINTS)
-    return pyrender.Mesh(primitives=[primitive])
-
-
-def new_scene(*, bg_color: np.ndarray, ambient_light: np.ndarray) -> object:
-    """An empty pyrender scene that draws and lights its nodes in the order they were added.
-
-    pyrender keeps nodes in sets, whose order follows memory addresses: light contributions would be summed in
-    a different order in every process, so a frame rendered again (a resumed render, a shard, a golden image)
-    could differ by one level in a few pixels.
-    """
-    return _ordered_scene_class()(bg_color=bg_color, ambient_light=ambient_light)
-
-
-@functools.cache
-def _ordered_scene_class() -> type:
-    """pyrender.Scene with insertion-ordered node lists; made on first use (pyrender loads only then)."""
-    pyrender = load_pyrender()
-
-    class _OrderedScene(pyrender.Scene):
-        def add_node(self, node: object, parent_node: object = None) -> None:
-            self.__dict__.setdefault("_sequence", {})[node] = len(self.__dict__.get("_sequence", {}))
-            super().add_node(node, parent_node=parent_node)
-
-        def _ordered(self, nodes: set) -> list:
-            return sorted(nodes, key=self.__dict__.get("_sequence", {}).__getitem__)
-
-        mesh_nodes = property(lambda self: self._ordered(self._mesh_nodes))
-        light_nodes = property(lambda self: self._ordered(self._point_light_nodes | self._spot_light_nodes
-                                                          | self._directional_light_nodes))
-        point_light_nodes = property(lambda self: self._ordered(self._point_light_nodes))
-        spot_light_nodes = property(lambda self: self._ordered(self._spot_light_nodes))
-        directional_light_nodes = property(lambda self: self._ordered(self._directional_light_nodes))
-
-    _OrderedScene.__module__, _OrderedScene.__qualname__ = __name__, "_OrderedScene"
-    return _OrderedScene
-
-
-def __getattr__(name: str) -> object:
-    """``flythrough.gl.offscreen._OrderedScene`` for pickle: a scene loaded once is shipped whole to other processes
-    (Ray actors), which load pyrender, with their own platform, when they unpickle it."""
-    if name == "_OrderedScene":
-        return _ordered_scene_class()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def new_camera(*, yfov: float, znear: float, zfar: float) -> object:
-    """A pyrender perspective camera whose projection matrix can also be given outright (``camera.projection``,
-    (4, 4), e.g. a thin-lens sample's off-axis frustum); None keeps pyrender's symmetric one."""
-    pyrender = load_pyrender()
-
-    class _Camera(pyrender.PerspectiveCamera):
-        projection: np.ndarray | None = None
-
-        def get_projection_matrix(self, width: int | None = None, height: int | None = None) -> np.ndarray:
-            if self.projection is None:
-                return super().get_projection_matrix(width, height)
-            return self.projection
-
-    return _Camera(yfov=yfov, znear=znear, zfar=zfar)
 
 
 def _renderer_class(pyrender: ModuleType) -> type:

@@ -19,8 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from flythrough.errors import InputError, SceneError
-from flythrough.gl.offscreen import Offscreen, new_scene
+from flythrough.gl.offscreen import Offscreen
 from flythrough.gl.platform import load_pyrender
+from flythrough.gl.scenes import new_scene
 from flythrough.pattern import DEPTH_KINDS
 
 _ID_LIMIT = 1 << 24  # triangle ids are 24-bit colours

@@ -15,7 +15,7 @@ import numpy as np
 import trimesh
 
 from flythrough.errors import SceneError
-from flythrough.gl.offscreen import PointStyle, point_mesh
+from flythrough.gl.scenes import PointStyle, point_mesh
 
 LAS_SUFFIXES = ("las", "laz")
 # Height ramp, low to high (viridis' ends and quarter points): readable on dark and light backgrounds.

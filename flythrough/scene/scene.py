@@ -18,8 +18,8 @@ import numpy as np
 import trimesh
 
 from flythrough.errors import SceneError
-from flythrough.gl.offscreen import PointStyle, new_camera, new_scene
 from flythrough.gl.platform import load_pyrender
+from flythrough.gl.scenes import PointStyle, new_camera, new_scene
 from flythrough.scene.builtins import BUILTIN_SCENES
 from flythrough.scene.decimate import decimate
 from flythrough.scene.environment import Environment, load_environment
