@@ -252,13 +252,13 @@ def _renderer_class(pyrender: ModuleType) -> type:
             camera = node.camera
             projection = camera.get_projection_matrix(self.viewport_width, self.viewport_height)
             return View(near=float(camera.znear), far=float(camera.zfar), orthographic=_orthographic(camera),
-                        rays=view_rays(projection, scene.get_pose(node)))
+                        rays=view_rays(projection, scene.get_pose(node)), projection=projection)
 
         def _read_main_framebuffer(self, scene: object, flags: int) -> tuple[np.ndarray | None, np.ndarray | None]:
             width, height = self._main_fb_dims
             mode = self.post_mode
-            dome = mode is not None and self.finish is not None and self.finish.eye_dome is not None
-            bits = GL.GL_COLOR_BUFFER_BIT | (GL.GL_DEPTH_BUFFER_BIT if self.read_depth or dome else 0)
+            shades = mode is not None and self.finish is not None and self.finish.reads_depth
+            bits = GL.GL_COLOR_BUFFER_BIT | (GL.GL_DEPTH_BUFFER_BIT if self.read_depth or shades else 0)
             target = self._main_fb if mode is None else self.post().view_buffer(width, height)
             GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb_ms)
             GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, target)

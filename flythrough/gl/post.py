@@ -13,6 +13,16 @@ The rules are those of the CPU references in the tests (``tests/look_reference.p
 the log2 depths of 8 neighbours ``radius`` pixels away (every 45 degrees, rounded), ``exp(-SCALE * strength *
 mean excess)``, the background and the border as far away; within a level in 255 of them (float32 on both
 sides; llvmpipe's log2, pow and exp differ in the last bits).
+
+Screen-space ambient occlusion (:class:`Finish`'s ``occlusion``), for scans too large to bake: each pixel's
+view-space point from the depth map, its normal from the neighbouring points (on each axis the side whose depth
+differs less, so a crease or a silhouette does not bend it), then 16 fixed cosine-weighted directions of the
+hemisphere about it (a golden-angle spiral, the same at every pixel: no noise, no temporal accumulation, so
+nothing crawls), each marched in 6 steps to ``distance`` (scene units); a ray that passes behind the depth map
+(by less than ``distance``: a far background behind a silhouette is no occluder) at t occludes 1 - t / distance,
+so the factor falls smoothly toward a crease instead of in 16 steps. The view's linear light is multiplied by
+``1 - strength * mean occlusion``: all its light, not only an ambient term (the usual approximation); the
+background is untouched. It sees only what is on screen: an occluder off the frame or hidden occludes nothing.
 """
 
 from __future__ import annotations
@@ -38,23 +48,32 @@ class Finish:
     """What the post pass does to a frame: ``tone_mapping`` (a :data:`TONE_CURVES` name) after ``exposure``
     stops, ``eye_dome`` (strength, radius in pixels) or None, ``environment`` behind the scene: (radiance (h + 2,
     w + 2, 3) float32 equirectangular, padded by a row above and below and a wrapped column either side, as
-    :func:`flythrough.scene.environment.padded`; to_world (3, 3) the map's axes in world coordinates) or None."""
+    :func:`flythrough.scene.environment.padded`; to_world (3, 3) the map's axes in world coordinates) or None,
+    ``occlusion`` (distance in scene units, strength) of the screen-space ambient occlusion or None."""
 
     tone_mapping: str = "none"
     exposure: float = 0.0
     eye_dome: tuple[float, float] | None = None
     environment: tuple[np.ndarray, np.ndarray] | None = None
+    occlusion: tuple[float, float] | None = None
+
+    @property
+    def reads_depth(self) -> bool:
+        """Whether the pass needs the view's depth (eye-dome or screen-space occlusion)."""
+        return self.eye_dome is not None or self.occlusion is not None
 
 
 @dataclass(frozen=True)
 class View:
     """What the pass needs of the camera that drew a view: clip planes, whether orthographic, and the world ray
-    through NDC (0, 0) with its steps per unit of NDC x and of -y (rows (3, 3); see :func:`view_rays`)."""
+    through NDC (0, 0) with its steps per unit of NDC x and of -y (rows (3, 3); see :func:`view_rays`), and its
+    (4, 4) projection (view space to clip space)."""
 
     near: float
     far: float
     orthographic: bool
     rays: np.ndarray
+    projection: np.ndarray
 
 
 def view_rays(projection: np.ndarray, camera_to_world: np.ndarray) -> np.ndarray:
@@ -125,7 +144,7 @@ class Post:
         _, colour, size = self._targets["view"]
         environment = self.finish.environment is not None and not alpha
         return self._run(colour, size, view, scale=1.0, background=background, alpha=alpha,
-                         srgb=not self.hdr, dome=self.finish.eye_dome is not None, environment=environment)
+                         srgb=not self.hdr, depth=True, environment=environment)
 
     def add_view(self, view: View, *, first: bool) -> None:
         """Add the resolved view, eye-domed, to the float32 sum of the frame's samples (``first``: start it)."""
@@ -143,9 +162,8 @@ class Post:
         GL.glBlendEquation(GL.GL_FUNC_ADD)
         GL.glBlendFunc(GL.GL_ONE, GL.GL_ONE)
         try:
-            dome = {} if self.finish.eye_dome is None else {"EYE_DOME": 1}
-            dome.update({"ORTHOGRAPHIC": 1} if dome and view.orthographic else {})
-            self._draw(fb, colour, size, view, defines={"ADD": 1, **dome}, scale=1.0, background=np.zeros(3))
+            self._draw(fb, colour, size, view, defines={"ADD": 1, **self._depth_defines(view)}, scale=1.0,
+                       background=np.zeros(3))
         finally:
             GL.glDisable(GL.GL_BLEND)
 
@@ -154,7 +172,7 @@ class Post:
         _, colour, size = self._targets["sum"]
         environment = self.finish.environment is not None and not alpha
         return self._run(colour, size, view, scale=float(np.float32(1.0 / count)), background=background,
-                         alpha=alpha, srgb=False, dome=False, environment=environment)
+                         alpha=alpha, srgb=False, depth=False, environment=environment)
 
     def finish_image(self, rgba: np.ndarray, *, background: np.ndarray, alpha: bool) -> np.ndarray:
         """An (h, w, 4) float32 image in linear light premultiplied (a resampled projection's) finished: tone
@@ -168,23 +186,31 @@ class Post:
         GL.glTexSubImage2D(GL.GL_TEXTURE_2D, 0, 0, 0, width, height, GL.GL_RGBA, GL.GL_FLOAT,
                            np.ascontiguousarray(rgba[::-1], dtype=np.float32))
         GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
-        return self._run(colour, size, None, scale=1.0, background=background, alpha=alpha, srgb=False, dome=False,
+        return self._run(colour, size, None, scale=1.0, background=background, alpha=alpha, srgb=False, depth=False,
                          environment=False)
 
     def _run(self, colour: int, size: tuple[int, int], view: View | None, *, scale: float, background: np.ndarray,
-             alpha: bool, srgb: bool, dome: bool, environment: bool) -> np.ndarray:
-        """Draw the finishing pass over ``colour`` into the 8-bit target and read its bytes back."""
+             alpha: bool, srgb: bool, depth: bool, environment: bool) -> np.ndarray:
+        """Draw the finishing pass over ``colour`` into the 8-bit target and read its bytes back (``depth``: with
+        the passes from the view's depth, eye-dome and occlusion, the finish has)."""
         from OpenGL import GL
 
-        switches = {"SRGB_INPUT": srgb, "EYE_DOME": dome, "ORTHOGRAPHIC": dome and view.orthographic,
-                    "ENVIRONMENT": environment, "ALPHA": alpha}
-        defines = {"TONE": TONE_CURVES[self.finish.tone_mapping], **{name: 1 for name, on in switches.items() if on}}
+        switches = {"SRGB_INPUT": srgb, "ENVIRONMENT": environment, "ALPHA": alpha}
+        defines = {"TONE": TONE_CURVES[self.finish.tone_mapping], **{name: 1 for name, on in switches.items() if on},
+                   **(self._depth_defines(view) if depth else {})}
         fb, _, _ = self._target("bytes", *size, GL.GL_RGBA8)
         self._draw(fb, colour, size, view, defines=defines, scale=scale, background=background)
         GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, fb)
         GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
         raw = GL.glReadPixels(0, 0, size[0], size[1], GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
         return np.frombuffer(raw, dtype=np.uint8).reshape(size[1], size[0], 4)[::-1]
+
+    def _depth_defines(self, view: View) -> dict[str, int]:
+        """The shader switches of the finish's passes from a view's depth."""
+        switches = {"EYE_DOME": self.finish.eye_dome is not None, "SSAO": self.finish.occlusion is not None}
+        if any(switches.values()):
+            switches["ORTHOGRAPHIC"] = view.orthographic
+        return {name: 1 for name, on in switches.items() if on}
 
     def _draw(self, fb: int, colour: int, size: tuple[int, int], view: View | None, *, defines: dict, scale: float,
               background: np.ndarray) -> None:
@@ -205,10 +231,18 @@ class Post:
         GL.glUniform1f(uniform("colour_scale"), scale)
         GL.glUniform1f(uniform("exposure_scale"), float(np.float32(2.0 ** float(self.finish.exposure))))
         GL.glUniform3f(uniform("background"), *(float(v) for v in np.asarray(background, np.float32)[:3]))
-        if "EYE_DOME" in defines:
-            strength, radius = self.finish.eye_dome
+        if "EYE_DOME" in defines or "SSAO" in defines:
             _bind(1, self._depth)
             GL.glUniform1i(uniform("depth_map"), 1)
+        if "SSAO" in defines:
+            projection = np.asarray(view.projection, dtype=np.float64)
+            for name, matrix in (("projection", projection), ("unprojection", np.linalg.inv(projection))):
+                GL.glUniformMatrix4fv(uniform(name), 1, GL.GL_TRUE, np.ascontiguousarray(matrix, dtype=np.float32))
+            distance, strength = self.finish.occlusion
+            GL.glUniform1f(uniform("ao_radius"), float(np.float32(distance)))
+            GL.glUniform1f(uniform("ao_strength"), float(np.float32(strength)))
+        if "EYE_DOME" in defines:
+            strength, radius = self.finish.eye_dome
             GL.glUniform2f(uniform("clip_planes"), float(np.float32(view.near)), float(np.float32(view.far)))
             offsets = dome_offsets(radius) * [1, -1]  # GL rows go up
             GL.glUniform2iv(uniform("dome_offsets"), 8, offsets.astype(np.int32))

@@ -16,6 +16,7 @@ from flythrough.render.job import RenderJob
 from flythrough.render.projection import render_resampled
 from flythrough.scene.environment import padded
 from flythrough.scene.reflections import specular_light
+from flythrough.scene.scene import occlusion_reach
 
 #: 16-bit depth PNGs: counts, 0 meaning nothing was hit.
 DEPTH_COUNTS = 65535
@@ -31,7 +32,8 @@ def offscreen(job: RenderJob) -> Offscreen:
     """The GL context a job renders with (the frame's size: supersampling is the accumulator's; a resampled
     projection's views are sized by its plan, :mod:`flythrough.render.projection`), HDR when its scene's look
     tone-maps, exposes or has an environment (lit by it, diffuse and reflected), with its shadows fitted to the
-    scene's bounds (fixed in the world), and the look's post pass (:class:`Finish`) when it has one to do."""
+    scene's bounds (fixed in the world), and the look's post pass (:class:`Finish`: eye-dome, screen-space
+    occlusion, tone curve) when it has one to do."""
     look, environment = job.scene.look, job.scene.environment
     hdr = look is not None and (look.tone_mapping != "none" or look.exposure != 0.0 or environment is not None)
     shadows = None
@@ -41,11 +43,14 @@ def offscreen(job: RenderJob) -> Offscreen:
         shadows = Shadows(centre=tuple(bounds.mean(axis=0).tolist()), radius=radius,
                           spread=penumbra_spread(look.shadow_softness))
     finish = None
-    if hdr or (look is not None and look.eye_dome):
+    screen = look is not None and look.ambient_occlusion == "screen"
+    if hdr or screen or (look is not None and look.eye_dome):
         behind = look.background == "environment" and environment is not None
         dome = (float(look.eye_dome_strength), float(look.eye_dome_radius)) if look.eye_dome else None
+        occlusion = (occlusion_reach(look, job.scene.bounds), float(look.ao_strength)) if screen else None
         finish = Finish(tone_mapping=look.tone_mapping, exposure=float(look.exposure), eye_dome=dome,
-                        environment=(padded(environment.radiance), environment.to_world) if behind else None)
+                        environment=(padded(environment.radiance), environment.to_world) if behind else None,
+                        occlusion=occlusion)
     return Offscreen(job.width, job.height, msaa=job.msaa, platform=job.platform, hdr=hdr, shadows=shadows,
                      irradiance=None if environment is None else environment.irradiance,
                      specular=None if environment is None else specular_light(environment), finish=finish)

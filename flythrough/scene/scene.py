@@ -159,10 +159,15 @@ def _pyrender_mesh(
 
 
 def _occlusion_distance(look: Look | None, bounds: np.ndarray) -> float | None:
-    """The baked occlusion's reach in scene units (None: no occlusion): the look's, else 5 % of the bounds'
-    diagonal."""
+    """The baked occlusion's reach in scene units (None: none baked)."""
     if look is None or look.ambient_occlusion != "baked":
         return None
+    return occlusion_reach(look, bounds)
+
+
+def occlusion_reach(look: Look, bounds: np.ndarray) -> float:
+    """The ambient occlusion's reach (baked or screen) in scene units: the look's, else 5 % of the bounds'
+    diagonal."""
     if look.ao_distance is not None:
         return float(look.ao_distance)
     return max(_DEFAULT_REACH * float(np.linalg.norm(bounds[1] - bounds[0])), 1e-9)

@@ -52,17 +52,21 @@ class Look(StrictModel):
     """The shadow-casting lights' apparent size in degrees: a penumbra widens by 2 tan(softness / 2) per unit
     of distance between the occluder and the surface it shades (the sun is 0.53; 0 is a hard edge)."""
 
-    ambient_occlusion: Literal["off", "baked"] = "off"
+    ambient_occlusion: Literal["off", "baked", "screen"] = "off"
     """"baked": each vertex of the static meshes is darkened by the share of its hemisphere that other surfaces
     within ``ao_distance`` hide (48 fixed rays, found once per scene and kept in the user's cache), so creases
     and contacts darken identically in every frame. Point clouds and animated objects get none (see
-    ``eye_dome`` for point clouds). A screen-space ("screen") pass is not built."""
+    ``eye_dome`` for point clouds). "screen": each frame from its own depth map, nothing baked, for scans too
+    large to bake (16 fixed directions a pixel, no noise; it sees only what is on screen, darkens all the light
+    of a pixel, not only the ambient, and moves slightly with the camera: docs/look.md); not with the
+    equirectangular and fisheye projections."""
 
     ao_distance: Number | None = Field(None, gt=0.0)
     """How far (scene units) a surface still occludes; left out, 5 % of the diagonal of the scene's bounds."""
 
     ao_strength: Number = Field(1.0, ge=0.0, le=1.0)
-    """How much of the occlusion darkens: a vertex's colour is multiplied by 1 - ao_strength * (blocked share)."""
+    """How much of the occlusion darkens: a vertex's (or, "screen", a pixel's) colour is multiplied by
+    1 - ao_strength * (blocked share)."""
 
     eye_dome: bool = False
     """Eye-dome lighting, the depth cue of point-cloud viewers (CloudCompare, PyVista, Potree): each pixel darkens
@@ -93,13 +97,6 @@ class Look(StrictModel):
     """What shows where nothing is hit: "scene" ([scene] background's colour) or "environment" (the
     environment seen in that direction, in linear light before the tone mapping; perspective and orthographic
     cameras only)."""
-
-    @field_validator("ambient_occlusion", mode="before")
-    @classmethod
-    def _not_screen(cls, value: object) -> object:
-        if value == "screen":
-            raise ValueError("'screen' (screen-space ambient occlusion) is not built; use 'baked' or 'off'")
-        return value
 
     @field_validator("environment", mode="before")
     @classmethod

@@ -79,6 +79,12 @@ class Shot(StrictModel):
                                                         f"{self.camera.projection} frame is assembled from several "
                                                         "views: leave eye_dome out or film a perspective or "
                                                         "orthographic shot"))
+        if self.look is not None and self.look.ambient_occlusion == "screen" and (
+                self.camera.projection in ("equirectangular", "fisheye") or any(self.camera.distortion or ())):
+            problems.append(problem_at("look.ambient_occlusion", "\"screen\" works on one pinhole view's depth "
+                                                                 "buffer; a panoramic or distorted frame is "
+                                                                 "assembled from several: use \"baked\" or film a "
+                                                                 "perspective or orthographic shot"))
         if self.look is not None and self.look.background == "environment" and (
                 self.camera.projection in ("equirectangular", "fisheye") or any(self.camera.distortion or ())):
             problems.append(problem_at("look.background", "the environment is drawn behind one pinhole view; a "

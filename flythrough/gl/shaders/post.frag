@@ -3,6 +3,7 @@
 //   SRGB_INPUT   the view is pyrender's 8-bit sRGB output (only the eye-dome changes it, in linear light)
 //   EYE_DOME     darken by the depth map (Boucheny's eye-dome lighting, the rule of the module's docstring);
 //                ORTHOGRAPHIC its window depth is linear in the distance
+//   SSAO         darken by screen-space ambient occlusion from the depth map (the rule of post.py's docstring)
 //   ADD          write the eye-domed linear light as it is (added to a float sum by blending), no tone curve
 //   ENVIRONMENT  the environment map behind the view along each pixel's ray, in linear light
 //   ALPHA        keep the coverage as alpha (colour un-premultiplied) instead of compositing the background
@@ -13,8 +14,16 @@ uniform sampler2D colour_map;   // linear light premultiplied by coverage (or sR
 uniform float colour_scale;     // 1 / K: the sum's mean
 uniform float exposure_scale;   // 2 ** exposure
 uniform vec3 background;        // linear light behind partly covered pixels (not with ENVIRONMENT)
-#ifdef EYE_DOME
+#if defined(EYE_DOME) || defined(SSAO)
 uniform sampler2D depth_map;    // window depth of the view
+#endif
+#ifdef SSAO
+uniform mat4 projection;        // view space -> clip space of the camera that drew the view
+uniform mat4 unprojection;      // its inverse
+uniform float ao_radius;        // ao_distance, view (scene) units
+uniform float ao_strength;
+#endif
+#ifdef EYE_DOME
 uniform vec2 clip_planes;       // near, far
 uniform ivec2 dome_offsets[8];  // the 8 neighbours, GL pixel offsets
 uniform float dome_scale;       // -SCALE * strength / 8
@@ -66,6 +75,82 @@ float dome_factor(ivec2 p) {
         product *= max(inverse_depth(p + dome_offsets[i], size) * per, 1.0);
     }
     return w > 0.0 ? exp(dome_scale * log2(product)) : 1.0;
+}
+#endif
+
+#ifdef SSAO
+const int AO_RAYS = 16;
+const int AO_STEPS = 6;
+
+// the view-space point seen at pixel p whose window depth is z
+vec3 view_position(ivec2 p, float z, vec2 size) {
+    vec4 v = unprojection * vec4((vec2(p) + 0.5) / size * 2.0 - 1.0, 2.0 * z - 1.0, 1.0);
+    return v.xyz / v.w;
+}
+
+float window_depth(ivec2 p, ivec2 size) {
+    return texelFetch(depth_map, clamp(p, ivec2(0), size - 1), 0).r;
+}
+
+// the step to a neighbour's point on the side whose depth differs less (a crease or a silhouette is on the other)
+vec3 tangent_step(ivec2 p, ivec2 axis, vec3 here, ivec2 size) {
+    vec3 ahead = view_position(p + axis, window_depth(p + axis, size), vec2(size)) - here;
+    vec3 behind = here - view_position(p - axis, window_depth(p - axis, size), vec2(size));
+    return abs(ahead.z) < abs(behind.z) ? ahead : behind;
+}
+
+// 1 - strength * the cosine-weighted mean, over AO_RAYS fixed directions of the hemisphere about the normal, of
+// the ray's occlusion: where it first passes behind the depth map (by less than radius) at t, 1 up to radius / 2
+// fading linearly to 0 at 1.5 radius (on average the baked occlusion's sharp reach, without AO_RAYS steps)
+float ao_factor(ivec2 p) {
+    ivec2 size = textureSize(depth_map, 0);
+    float z = texelFetch(depth_map, p, 0).r;
+    if (z >= 1.0) {
+        return 1.0;
+    }
+    vec3 here = view_position(p, z, vec2(size));
+    vec3 normal = normalize(cross(tangent_step(p, ivec2(1, 0), here, size), tangent_step(p, ivec2(0, 1), here, size)));
+#ifdef ORTHOGRAPHIC
+    vec3 towards = vec3(0.0, 0.0, -1.0);
+#else
+    vec3 towards = here;
+#endif
+    normal = dot(normal, towards) > 0.0 ? -normal : normal;
+    // Duff et al.'s orthonormal basis: continuous for every normal but (0, 0, -1), which faces away from the camera
+    float a = -1.0 / max(1.0 + normal.z, 1e-4);
+    float b = normal.x * normal.y * a;
+    vec3 across = vec3(1.0 + normal.x * normal.x * a, b, -normal.x);
+    vec3 up = vec3(b, 1.0 + normal.y * normal.y * a, -normal.y);
+    float slack = 0.02 * ao_radius;  // depth-map noise and the facets of curved surfaces are not occluders
+    float occluded = 0.0;
+    for (int i = 0; i < AO_RAYS; i++) {
+        // cosine-weighted (Malley): a golden-angle spiral of points uniform on the unit disc, lifted
+        float r = sqrt((float(i) + 0.5) / float(AO_RAYS));
+        float phi = float(i) * 2.39996323;
+        vec3 ray = (across * cos(phi) + up * sin(phi)) * r + normal * sqrt(1.0 - r * r);
+        float last_t = 0.0, last_gap = -1.0;
+        for (int j = 1; j <= AO_STEPS; j++) {
+            float t = 1.5 * ao_radius * float(j * j) / float(AO_STEPS * AO_STEPS);  // finer near: contacts
+            vec3 q = here + ray * t;
+            vec4 clip = projection * vec4(q, 1.0);
+            ivec2 at = ivec2(floor((clip.xy / clip.w * 0.5 + 0.5) * vec2(size)));
+            if (any(lessThan(at, ivec2(0))) || any(greaterThanEqual(at, size))) {
+                break;  // off the screen: unknown, taken as open
+            }
+            float seen_z = texelFetch(depth_map, at, 0).r;
+            float gap = seen_z < 1.0 ? view_position(at, seen_z, vec2(size)).z - q.z - slack : -1.0;  // q behind
+            if (gap > 0.0 && gap < ao_radius) {
+                // where the gap crossed zero, linearly between the steps (the first: from a gap of -t there)
+                float before = j == 1 ? -t : last_gap;
+                float hit = last_t + (t - last_t) * (-before / (gap - before));
+                occluded += clamp(1.5 - hit / ao_radius, 0.0, 1.0) * clamp(2.0 - 2.0 * gap / ao_radius, 0.0, 1.0);
+                break;
+            }
+            last_t = t;
+            last_gap = min(gap, 0.0);
+        }
+    }
+    return 1.0 - ao_strength * occluded / float(AO_RAYS);
 }
 #endif
 
@@ -135,8 +220,14 @@ void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
     vec4 c = texelFetch(colour_map, p, 0) * colour_scale;
 #ifdef SRGB_INPUT
+    float factor = 1.0;
   #ifdef EYE_DOME
-    float factor = dome_factor(p);
+    factor *= dome_factor(p);
+  #endif
+  #ifdef SSAO
+    factor *= ao_factor(p);
+  #endif
+  #if defined(EYE_DOME) || defined(SSAO)
     if (factor < 1.0) {  // only these pixels change: flat areas keep their bytes exactly
         c.rgb = srgb_bytes(srgb_decode(c.rgb) * factor);
     }
@@ -145,6 +236,9 @@ void main() {
 #else
   #ifdef EYE_DOME
     c.rgb *= dome_factor(p);
+  #endif
+  #ifdef SSAO
+    c.rgb *= ao_factor(p);
   #endif
   #if defined(ADD)
     frag_color = c;
