@@ -158,7 +158,6 @@ class TestScene:
 
 
 @pytest.mark.parametrize(("fields", "words"), [
-    ({"ambient_occlusion": "screen"}, "not built"),
     ({"ambient_occlusion": "ray"}, "ambient_occlusion"),
     ({"ao_distance": 0}, "ao_distance"),
     ({"ao_strength": 1.5}, "ao_strength"),

@@ -121,7 +121,7 @@ float ao_factor(ivec2 p) {
     float b = normal.x * normal.y * a;
     vec3 across = vec3(1.0 + normal.x * normal.x * a, b, -normal.x);
     vec3 up = vec3(b, 1.0 + normal.y * normal.y * a, -normal.y);
-    float slack = 0.02 * ao_radius;  // depth-map noise and the facets of curved surfaces are not occluders
+    float slack = 0.005 * ao_radius;  // depth-map noise and the facets of curved surfaces are not occluders
     float occluded = 0.0;
     for (int i = 0; i < AO_RAYS; i++) {
         // cosine-weighted (Malley): a golden-angle spiral of points uniform on the unit disc, lifted
