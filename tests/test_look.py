@@ -394,12 +394,16 @@ class TestRendered:
         """A slow 24-frame dolly past the shapes with and without shadows (and baked occlusion): the colour at
         fixed points of the floor (the pixel each projects to) may change from frame to frame by no more with them
         than without, plus a quarter level: the shadow map is fixed in the world, so a point's shadow does not
-        depend on the camera, and the occlusion is in the vertex colours."""
+        depend on the camera, and the occlusion is in the vertex colours. Screen-space occlusion is found anew
+        in each frame from what the camera sees, so it may change a point by up to half a level more than
+        without (its 16 directions are fixed, no noise, so it drifts rather than crawls: docs/look.md)."""
         from render_helpers import look_at
 
         from flythrough.gl.look import penumbra_spread
         from flythrough.gl.offscreen import Offscreen, Shadows
-        from flythrough.scene.scene import load_scene
+        from flythrough.gl.post import Finish
+        from flythrough.render.accumulate import linear_background
+        from flythrough.scene.scene import load_scene, occlusion_reach
 
         width, height, fov = 320, 240, 50.0
         grid = np.stack(np.meshgrid(np.linspace(-2.8, 2.8, 29), np.linspace(-2.8, 2.8, 29)), -1).reshape(-1, 2)
@@ -407,18 +411,23 @@ class TestRendered:
         eyes = np.column_stack([np.linspace(-1.0, 1.0, 24), np.full(24, 5.0), np.full(24, 6.0)])
         changes = {}
         looks = {"plain": Look(), "shadows": Look(shadows=True),
-                 "occlusion": Look(shadows=True, ambient_occlusion="baked")}
+                 "occlusion": Look(shadows=True, ambient_occlusion="baked"),
+                 "screen": Look(shadows=True, ambient_occlusion="screen")}
         for name, look in looks.items():
             scene = load_scene(None, "shapes", look=look)
             bounds = scene.bounds
             shadows = Shadows(centre=tuple(bounds.mean(axis=0)), radius=0.5 * float(np.linalg.norm(np.ptp(bounds, 0))),
                               spread=penumbra_spread(3.0)) if look.shadows else None
+            screen = look.ambient_occlusion == "screen"
+            finish = Finish(occlusion=(occlusion_reach(look, bounds), 1.0)) if screen else None
             samples = []
-            with Offscreen(width, height, msaa=0, shadows=shadows) as gl:
+            with Offscreen(width, height, msaa=0, shadows=shadows, finish=finish) as gl:
                 for eye in eyes:
                     pose = look_at(eye, np.array([0.0, 0.0, 0.0]))
                     scene.set_camera(pose, fov=fov, near=0.1, far=50, aspect=width / height)
-                    image = gl.render(scene.pyrender).color.astype(float)
+                    frame = (gl.render_finished(scene.pyrender, background=linear_background(scene.pyrender))
+                             if screen else gl.render(scene.pyrender))
+                    image = frame.color.astype(float)
                     local = (points - eye) @ pose[:3, :3]  # camera frame: x right, y up, -z ahead
                     focal = 0.5 * height / math.tan(math.radians(fov) / 2)
                     col = np.floor(width / 2 + focal * local[:, 0] / -local[:, 2]).astype(int)
@@ -427,6 +436,7 @@ class TestRendered:
             changes[name] = float(np.abs(np.diff(np.array(samples), axis=0)).mean())
         assert changes["shadows"] <= changes["plain"] + 0.25, changes
         assert changes["occlusion"] <= changes["plain"] + 0.25, changes
+        assert changes["screen"] <= changes["shadows"] + 0.5, changes
 
 
     @pytest.mark.parametrize("view", ["shapes-front", "shapes-top"])
