@@ -82,10 +82,15 @@ float dome_factor(ivec2 p) {
 const int AO_RAYS = 16;
 const int AO_STEPS = 6;
 
+// the view-space point at NDC xy whose window depth is z
+vec3 view_point(vec2 ndc, float z) {
+    vec4 v = unprojection * vec4(ndc, 2.0 * z - 1.0, 1.0);
+    return v.xyz / v.w;
+}
+
 // the view-space point seen at pixel p whose window depth is z
 vec3 view_position(ivec2 p, float z, vec2 size) {
-    vec4 v = unprojection * vec4((vec2(p) + 0.5) / size * 2.0 - 1.0, 2.0 * z - 1.0, 1.0);
-    return v.xyz / v.w;
+    return view_point((vec2(p) + 0.5) / size * 2.0 - 1.0, z);
 }
 
 float window_depth(ivec2 p, ivec2 size) {
@@ -99,9 +104,24 @@ vec3 tangent_step(ivec2 p, ivec2 axis, vec3 here, ivec2 size) {
     return abs(ahead.z) < abs(behind.z) ? ahead : behind;
 }
 
+vec2 screen_ndc(vec3 q) {
+    vec4 clip = projection * vec4(q, 1.0);
+    return clip.xy / clip.w;
+}
+
+// how far (view depth) the view-space point q lies behind the surface the depth map shows in its direction
+// (negative: in front; -1 where nothing is there). Off the screen the border's depth goes on (clamped): unknown
+// there, and a ray stopped at the border would make a step in the factor
+float seen_gap(vec3 q, ivec2 size) {
+    ivec2 at = clamp(ivec2(floor((screen_ndc(q) * 0.5 + 0.5) * vec2(size))), ivec2(0), size - 1);
+    float z = texelFetch(depth_map, at, 0).r;
+    return z < 1.0 ? view_position(at, z, vec2(size)).z - q.z : -1.0;
+}
+
 // 1 - strength * the cosine-weighted mean, over AO_RAYS fixed directions of the hemisphere about the normal, of
-// the ray's occlusion: where it first passes behind the depth map (by less than radius) at t, 1 up to radius / 2
-// fading linearly to 0 at 1.5 radius (on average the baked occlusion's sharp reach, without AO_RAYS steps)
+// the ray's occlusion: where it first meets a surface of the depth map at t (it passes behind it between two
+// steps and the point found between them lies on it, within radius / 4: not behind a nearer silhouette), 1 up
+// to radius / 2 fading linearly to 0 at 1.5 radius (on average the baked occlusion's sharp reach, no steps)
 float ao_factor(ivec2 p) {
     ivec2 size = textureSize(depth_map, 0);
     float z = texelFetch(depth_map, p, 0).r;
@@ -132,19 +152,25 @@ float ao_factor(ivec2 p) {
         for (int j = 1; j <= AO_STEPS; j++) {
             float t = 1.5 * ao_radius * float(j * j) / float(AO_STEPS * AO_STEPS);  // finer near: contacts
             vec3 q = here + ray * t;
-            vec4 clip = projection * vec4(q, 1.0);
-            ivec2 at = ivec2(floor((clip.xy / clip.w * 0.5 + 0.5) * vec2(size)));
-            if (any(lessThan(at, ivec2(0))) || any(greaterThanEqual(at, size))) {
-                break;  // off the screen: unknown, taken as open
-            }
-            float seen_z = texelFetch(depth_map, at, 0).r;
-            float gap = seen_z < 1.0 ? view_position(at, seen_z, vec2(size)).z - q.z - slack : -1.0;  // q behind
-            if (gap > 0.0 && gap < ao_radius) {
-                // where the gap crossed zero, linearly between the steps (the first: from a gap of -t there)
-                float before = j == 1 ? -t : last_gap;
-                float hit = last_t + (t - last_t) * (-before / (gap - before));
-                occluded += clamp(1.5 - hit / ao_radius, 0.0, 1.0) * clamp(2.0 - 2.0 * gap / ao_radius, 0.0, 1.0);
-                break;
+            float gap = seen_gap(q, size) - slack;  // > 0: q is behind the surface seen there
+            if (gap > 0.0) {
+                // where the gap crosses zero: halved 4 times between the steps (a surface seen at a grazing
+                // angle makes it far from linear), then linearly; a surface is there (the ray meets it) unless
+                // the ray only passed behind a nearer silhouette
+                float lo = last_t, hi = t, before = j == 1 ? -t : last_gap, after = gap;
+                for (int k = 0; k < 4; k++) {
+                    float mid = 0.5 * (lo + hi);
+                    float g = seen_gap(here + ray * mid, size) - slack;
+                    lo = g > 0.0 ? lo : mid;
+                    before = g > 0.0 ? before : g;
+                    hi = g > 0.0 ? mid : hi;
+                    after = g > 0.0 ? g : after;
+                }
+                float hit = lo + (hi - lo) * (-before / (after - before));
+                if (true) {
+                    occluded += clamp(1.5 - hit / ao_radius, 0.0, 1.0);
+                    break;
+                }
             }
             last_t = t;
             last_gap = min(gap, 0.0);
