@@ -17,6 +17,8 @@ once where llvmpipe's two count twice):
              is the triangles split for them, 89 k instead of 11 k)
   eyedome    eye_dome = true (the depth resolved into a texture, the 8-neighbour shading in the post pass on the
              8-bit colour)
+  screen     ambient_occlusion = "screen" (the depth resolved into a texture, 16 directions of 6 steps a pixel
+             and a bisection where one meets a surface, in the post pass on the 8-bit colour)
   environment  environment = "studio" (its diffuse light: three 4x4 quadratic forms per fragment, and its
              reflections: a trilinear look-up of the prefiltered map and a bilinear one of the BRDF table per
              fragment; half-float colour buffers and the post pass, as "tone")
@@ -46,6 +48,7 @@ from timer import best_time
 
 LOOKS = {"plain": None, "rig": {}, "tone": {"tone_mapping": "aces"}, "shadows": {"shadows": True},
          "studio": {"preset": "studio"}, "occlusion": {"ambient_occlusion": "baked"}, "eyedome": {"eye_dome": True},
+         "screen": {"ambient_occlusion": "screen"},
          "environment": {"environment": "studio"}, "envback": {"environment": "studio", "background": "environment"}}
 
 
