@@ -59,7 +59,7 @@ class Look(StrictModel):
     ``eye_dome`` for point clouds). "screen": each frame from its own depth map, nothing baked, for scans too
     large to bake (16 fixed directions a pixel, no noise; it sees only what is on screen, darkens all the light
     of a pixel, not only the ambient, and moves slightly with the camera: docs/look.md); not with the
-    equirectangular and fisheye projections."""
+    equirectangular and fisheye projections or a distorted lens."""
 
     ao_distance: Number | None = Field(None, gt=0.0)
     """How far (scene units) a surface still occludes; left out, 5 % of the diagonal of the scene's bounds."""
