@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 import trimesh
-from cli_helpers import run_cli
 from look_reference import eye_dome_factor
 from render_helpers import needs_gl
 
@@ -32,19 +31,12 @@ def test_a_depth_step_darkens_the_far_side_of_its_edge_by_the_formula():
     assert eye_dome_factor(depth * 7.0, strength=1.0, radius=1.0).tobytes() == factor.tobytes()  # units
 
 
-def test_eye_dome_fields_are_checked_and_refused_with_a_panorama(tmp_path):
+def test_eye_dome_fields_are_checked():
     from pydantic import ValidationError
 
     for bad in ({"eye_dome_strength": 0}, {"eye_dome_radius": 100}):
         with pytest.raises(ValidationError, match=next(iter(bad))):
             Look.model_validate(bad)
-    spec = tmp_path / "fish.toml"
-    spec.write_text('[look]\neye_dome = true\n\n[scene]\nbuiltin = "shapes"\n\n[output]\nwidth = 64\nheight = 64\n'
-                    'frames = 1\n\n[camera]\nprojection = "fisheye"\nfisheye_fov = 180\n\n[path]\n'
-                    'target = [0, 0.5, 0]\n\n[path.position]\nkeys = [[0, 2, 5], [1, 2, 5]]\n', encoding="utf-8")
-    result = run_cli("render", spec, "-o", tmp_path / "out", "--quiet")
-    assert result.returncode == 2 and "eye_dome" in result.stderr and "Traceback" not in result.stderr
-    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").glob("*.png"))
 
 
 class TestRendered:

@@ -495,6 +495,19 @@ def test_a_gltf_export_with_the_scene_carries_the_look_rig_and_its_shadow(tmp_pa
     assert document["scenes"][0]["extras"]["ambient"] == pytest.approx(0.5 * 0.4)
 
 
+@pytest.mark.parametrize(("line", "field"), [("eye_dome = true", "eye_dome"),
+                                           ('ambient_occlusion = "screen"', "look.ambient_occlusion")])
+def test_a_look_read_from_one_view_s_depth_is_refused_with_a_panorama(tmp_path, line, field):
+    """Eye-dome and screen-space occlusion read one view's depth; a fisheye frame is assembled from several."""
+    spec = tmp_path / "fish.toml"
+    spec.write_text(f'[look]\n{line}\n\n[scene]\nbuiltin = "shapes"\n\n[output]\nwidth = 64\nheight = 64\n'
+                    'frames = 1\n\n[camera]\nprojection = "fisheye"\nfisheye_fov = 180\n\n[path]\n'
+                    'target = [0, 0.5, 0]\n\n[path.position]\nkeys = [[0, 2, 5], [1, 2, 5]]\n', encoding="utf-8")
+    result = run_cli("render", spec, "-o", tmp_path / "out", "--quiet")
+    assert result.returncode == 2 and field in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").glob("*.png"))
+
+
 def test_a_resampled_projection_renders_with_a_look(tmp_path):
     """A fisheye frame is assembled from several views in linear light; with a look they are tone-mapped once,
     after the resampling, and the background keeps its colour."""

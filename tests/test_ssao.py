@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from cli_helpers import run_cli
 from render_helpers import look_at, needs_gl
 from test_occlusion import _blocked_by_a_wall, _grid
 
@@ -97,13 +96,3 @@ class TestRendered:
         look = Look(ambient_occlusion="screen", ao_distance=1.0, tone_mapping="neutral")
         first, second = (_frame(corner, look, tmp_path / name) for name in ("a", "b"))
         assert first.tobytes() == second.tobytes()
-
-
-def test_screen_occlusion_is_refused_with_a_panorama(tmp_path):
-    spec = tmp_path / "fish.toml"
-    spec.write_text('[look]\nambient_occlusion = "screen"\n\n[scene]\nbuiltin = "shapes"\n\n[output]\nwidth = 64\n'
-                    'height = 64\nframes = 1\n\n[camera]\nprojection = "fisheye"\nfisheye_fov = 180\n\n[path]\n'
-                    'target = [0, 0.5, 0]\n\n[path.position]\nkeys = [[0, 2, 5], [1, 2, 5]]\n', encoding="utf-8")
-    result = run_cli("render", spec, "-o", tmp_path / "out", "--quiet")
-    assert result.returncode == 2 and "look.ambient_occlusion" in result.stderr and "Traceback" not in result.stderr
-    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").glob("*.png"))
