@@ -52,9 +52,6 @@ def register(subparsers: argparse._SubParsersAction, summary: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flythrough.animation.lens import lens_of
-    from flythrough.animation.turning import paced
-    from flythrough.run.pipeline import produce
     from flythrough.spec import load_spec
 
     kind = args.format or _format_of(args.output)
@@ -66,7 +63,11 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--keyframes only applies to --format nerfstudio, not {kind}")
     dataparser = read_dataparser(args.dataparser_transforms)
     check_output(args.output, overwrite=args.overwrite)  # before the work, not after
-    shot = load_spec(args.spec)
+    shot = load_spec(args.spec)  # refused before the pipeline is imported
+    from flythrough.animation.lens import lens_of
+    from flythrough.animation.turning import paced
+    from flythrough.run.pipeline import produce
+
     _check_lens(kind, lens_of(shot.camera))
     production = produce(paced(shot))
     poses = production.poses

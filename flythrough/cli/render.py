@@ -129,6 +129,10 @@ def _distribution(args: argparse.Namespace) -> tuple[str | tuple[int, int] | Non
 
 
 def run(args: argparse.Namespace) -> int:
+    from flythrough.spec import load_spec
+
+    # a spec is read (and refused) before the renderer is imported: 1.8 s a bad spec would wait for
+    spec = load_spec(Path(args.target)) if Path(args.target).suffix.lower() == ".toml" else None
     from flythrough.run.driver import RenderOptions, render_frames
     from flythrough.run.targets import Sampling, load_target, render_warnings
 
@@ -136,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
                         max_triangles=args.max_triangles)
     dataset = dataset_options(args)
     target = load_target(args.target, output=args.output, sampling=sampling, report=None if args.quiet else _say,
-                         look=args.look)
+                         look=args.look, spec=spec)
     production, shot = target.production, target.production.shot
     if dataset is not None:  # before any frame: the set could not describe them
         from flythrough.run.dataset import check_dataset_lens

@@ -74,12 +74,13 @@ class Target:
 
 def load_target(
     target: str, *, output: Path | None, sampling: Sampling, report: Callable[[str], None] | None = None,
-    look: str | None = None,
+    look: str | None = None, spec: Shot | None = None,
 ) -> Target:
     """The production of ``target`` (a .toml spec, a mesh file or a built-in scene's name), refused as a render
     refuses it; ``output`` overrides the directory (default: the spec's, or renders/<name>/ for a mesh; a quick
     look with another size, scale, ssaa or --draft goes to a subfolder named after it, see Sampling.variant);
-    ``look`` a look preset that replaces the spec's (its explicit [look] fields still apply)."""
+    ``look`` a look preset that replaces the spec's (its explicit [look] fields still apply); ``spec`` the
+    target's spec when the caller has read it already."""
     if sampling.max_triangles is not None and not sampling.draft:
         raise InputError(f"--max-triangles {sampling.max_triangles}: only used with --draft; add --draft")
     if sampling.draft and sampling.ssaa != 1:
@@ -88,7 +89,7 @@ def load_target(
     check_name(path, "render target")
     written = None
     if path.suffix.lower() == ".toml":
-        written = load_spec(path)
+        written = spec if spec is not None else load_spec(path)
         shot = paced(written)
         out_dir = output or shot.output.dir
         scene = spec_scene(shot, sampling, out_dir, report=report, look=look)

@@ -17,7 +17,6 @@ import re
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from flythrough.errors import TimingError, closest
 from flythrough.timing.solve import increasing_root
@@ -199,6 +198,8 @@ class KeyedMotion(MotionCurve):
     _strictly_increasing = False
 
     def __init__(self, points: Sequence[Sequence[float]] | Array) -> None:
+        from scipy.interpolate import PchipInterpolator  # here, not at the top: 0.5 s every spec check would pay
+
         self.points = _check_keys(points)
         with np.errstate(over="ignore", divide="ignore"):  # scipy's harmonic mean of subnormal slopes -> 0
             self._pchip = PchipInterpolator(self.points[:, 0], self.points[:, 1])

@@ -12,10 +12,14 @@ on smoothly across the seam.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from flythrough.timing.motion import PARAMETRIC, Parametric
+
+if TYPE_CHECKING:
+    from scipy.interpolate import PchipInterpolator
 
 __all__ = ["PARAMETRIC", "Parametric", "is_parametric", "parametric_parameters", "parametric_rate"]
 
@@ -26,6 +30,8 @@ def is_parametric(motion: object) -> bool:
 
 
 def _interpolator(key_u: np.ndarray, tau: np.ndarray, closed: bool) -> PchipInterpolator:
+    from scipy.interpolate import PchipInterpolator  # here, not at the top: 0.5 s every spec check would pay
+
     if closed and len(tau) >= 3:
         tau = np.concatenate([[tau[0] - (tau[-1] - tau[-2])], tau, [tau[-1] + (tau[1] - tau[0])]])
         key_u = np.concatenate([[key_u[0] - (key_u[-1] - key_u[-2])], key_u, [key_u[-1] + (key_u[1] - key_u[0])]])
