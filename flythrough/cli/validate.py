@@ -36,13 +36,14 @@ def _exposure_line(exposure: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from flythrough.spec import load_spec
+
+    written = load_spec(args.spec)  # refused before the pipeline and the checks are imported
     from flythrough.animation.camera import motion_summary
     from flythrough.animation.turning import paced
     from flythrough.checks.summary import shot_summary
     from flythrough.run.pipeline import produce
-    from flythrough.spec import load_spec
 
-    written = load_spec(args.spec)
     production = produce(paced(written), written=written)  # a rig without a pose for every frame is not valid
     shot, check = production.shot, production.check
     if shot.path.sampler is not None:
